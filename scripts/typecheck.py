@@ -1,0 +1,42 @@
+"""Run mypy on every ROS-free module of the packages under src/.
+
+A module is ROS-free when it imports neither rclpy nor generated message packages; nodes are
+thin wiring around those modules and are left to ruff and the integration tests.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROS_IMPORT = re.compile(
+    r"^\s*(from|import)\s+(rclpy|std_msgs|sensor_msgs|trajectory_msgs|builtin_interfaces|"
+    r"rosgraph_msgs|std_srvs|gesture_interfaces|launch|launch_ros)\b",
+    re.M,
+)
+
+
+def ros_free_modules(root: Path) -> list[str]:
+    modules = []
+    for path in sorted(root.glob("src/*/*/**/*.py")):
+        if "setup.py" == path.name or not ROS_IMPORT.search(path.read_text()) is None:
+            continue
+        modules.append(str(path))
+    return modules
+
+
+def main() -> int:
+    root = Path(__file__).resolve().parent.parent
+    modules = ros_free_modules(root)
+    if not modules:
+        print("typecheck: no ROS-free modules found", file=sys.stderr)
+        return 1
+    print(f"typecheck: mypy on {len(modules)} ROS-free modules")
+    return subprocess.call([sys.executable, "-m", "mypy", "--config-file", str(root / "pyproject.toml"),
+                            *modules])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Gesture data (BVH+WAV corpora, gesture-phase segmentation, the five motion parameters) and the HMM/CRF models of Levine (2009), chapters 2, 3, 5 and 6, with a node that predicts motion-parameter horizons."""

@@ -1,0 +1,1 @@
+"""MuJoCo simulation of the project's upper-body humanoid."""

@@ -1,0 +1,1 @@
+"""Motion planner of Levine (2009), chapter 7."""

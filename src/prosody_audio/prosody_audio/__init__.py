@@ -1,0 +1,1 @@
+"""Speech prosody for gesture."""

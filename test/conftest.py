@@ -1,0 +1,43 @@
+"""Shared test fixtures.
+
+Every test run gets its own DDS domain and stays on localhost, so parallel runs on one machine
+never see each other's topics (ROS_DOMAIN_ID is derived from the process id, 1..101).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+SHARED_DIR = Path(os.environ.get("GESTURE_SHARED_DIR", REPO_ROOT.parent / "shared"))
+
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO_ROOT
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The read-only shared data folder beside the checkout (real speech and motion capture)."""
+    if not (SHARED_DIR / "data").is_dir():
+        pytest.skip(f"shared data folder not found at {SHARED_DIR} (set GESTURE_SHARED_DIR)")
+    return SHARED_DIR
+
+
+@pytest.fixture(scope="session")
+def speech_dir(shared_dir: Path) -> Path:
+    return shared_dir / "data" / "speech"
+
+
+@pytest.fixture(scope="session")
+def mocap_dir(shared_dir: Path) -> Path:
+    return shared_dir / "data" / "mocap"
