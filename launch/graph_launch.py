@@ -12,7 +12,7 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from graph_spec import ARGUMENT_TYPES, load_graph  # noqa: E402
+from graph_spec import ARGUMENT_TYPES, load_graph
 
 
 def graph_launch_description(graph: str) -> LaunchDescription:

@@ -11,7 +11,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from graph_launch import graph_launch_description  # noqa: E402
+from graph_launch import graph_launch_description
 
 
 def generate_launch_description():

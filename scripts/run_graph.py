@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "launch"))
-from graph_spec import DEFAULT_GRAPH_FILE, GraphSpec, GraphSpecError, NodeSpec, load_graph, ros_arguments  # noqa: E402
+from graph_spec import DEFAULT_GRAPH_FILE, GraphSpec, GraphSpecError, NodeSpec, load_graph, ros_arguments
 
 GRACE_S = 10.0
 

@@ -21,7 +21,7 @@ ROS_IMPORT = re.compile(
 def ros_free_modules(root: Path) -> list[str]:
     modules = []
     for path in sorted(root.glob("src/*/*/**/*.py")):
-        if "setup.py" == path.name or not ROS_IMPORT.search(path.read_text()) is None:
+        if "setup.py" == path.name or ROS_IMPORT.search(path.read_text()) is not None:
             continue
         modules.append(str(path))
     return modules

@@ -126,7 +126,7 @@ def _from_run_graph(graph: str, arguments: dict[str, str]) -> dict[str, dict[str
         nodes[node_name[0]] = {
             "package": command["package"],
             "executable": command["executable"],
-            "params_file": [v for flag, v in pairs if flag == "--params-file"][0],
+            "params_file": next(v for flag, v in pairs if flag == "--params-file"),
             "remappings": [r for r in remaps if r[0] != "__node"],
             "parameters": parameters,
         }
