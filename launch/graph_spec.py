@@ -42,7 +42,8 @@ class ArgumentSpec:
                 raise GraphSpecError(f"argument {self.name}: expected true or false, got {text!r}")
             return lowered == "true"
         try:
-            return ARGUMENT_TYPES[self.value_type](text)  # type: ignore[no-any-return]
+            converted: bool | int | float | str = ARGUMENT_TYPES[self.value_type](text)
+            return converted
         except ValueError as exc:
             raise GraphSpecError(f"argument {self.name}: expected {self.value_type}, got {text!r}") from exc
 

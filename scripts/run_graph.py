@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "launch"))
 from graph_spec import DEFAULT_GRAPH_FILE, GraphSpec, GraphSpecError, NodeSpec, load_graph, ros_arguments
@@ -40,7 +41,7 @@ def find_executable(node: NodeSpec) -> Path:
     )
 
 
-def plan(spec: GraphSpec, graph: str, values: dict[str, str]) -> list[dict[str, object]]:
+def plan(spec: GraphSpec, graph: str, values: dict[str, str]) -> list[dict[str, Any]]:
     """Command lines for every node of ``graph``, without starting anything."""
     overrides = spec.parameter_overrides(graph, values)
     commands = []
@@ -65,7 +66,7 @@ def run(spec: GraphSpec, graph: str, values: dict[str, str], until: str | None) 
     commands = plan(spec, graph, values)
     for command in commands:
         node = spec.nodes[str(command["name"])]
-        argv = [str(find_executable(node)), *command["ros_args"]]  # type: ignore[misc]
+        argv = [str(find_executable(node)), *command["ros_args"]]
         proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
         procs[node.name] = proc
         threading.Thread(target=_pump, args=(node.name, proc.stdout, sys.stdout), daemon=True).start()

@@ -20,8 +20,9 @@ ROS_IMPORT = re.compile(
 
 def ros_free_modules(root: Path) -> list[str]:
     modules = []
-    for path in sorted(root.glob("src/*/*/**/*.py")):
-        if "setup.py" == path.name or ROS_IMPORT.search(path.read_text()) is not None:
+    candidates = [*root.glob("src/*/*/**/*.py"), *root.glob("launch/*.py"), *root.glob("scripts/*.py")]
+    for path in sorted(candidates):
+        if path.name == "setup.py" or path.name.endswith(".launch.py") or ROS_IMPORT.search(path.read_text()):
             continue
         modules.append(str(path))
     return modules
