@@ -17,6 +17,23 @@ log() { printf '[setup] %s\n' "$*" >&2; }
 
 hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -c1-16; }
 
+# 0. Debian packages: espeak-ng (speech for the synthetic corpus and tests), PortAudio (microphone),
+#    EGL/Mesa (offscreen MuJoCo rendering on CPU). Installed when missing and we may (root + apt).
+SYSTEM_PACKAGES=(espeak-ng libportaudio2 libegl1 libegl-mesa0 libgl1-mesa-dri)
+missing=()
+for pkg in "${SYSTEM_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    log "installing Debian packages: ${missing[*]}"
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"; } \
+      > log/apt.out 2>&1 || { cat log/apt.out >&2; log "apt-get install failed"; exit 1; }
+  else
+    log "WARNING: missing Debian packages ${missing[*]} (install them with apt as root); dependent features will fail"
+  fi
+fi
+
 # 1. virtual environment and pinned packages
 if [ ! -x "$VENV/bin/python" ]; then
   log "creating virtual environment in $VENV"
