@@ -1,0 +1,97 @@
+"""Analysis settings for prosody extraction (Levine 2009, chapter 4), with validation.
+
+The pitch settings are Praat's "To Pitch (ac)" defaults (Boersma 1993), except the time step, which is fixed
+at 10 ms so that every track in this package runs at 100 Hz.  The intensity settings are Praat's
+"To Intensity" defaults.  The syllable settings implement section 4.2 and were tuned on CMU ARCTIC a0009
+(see bench/prosody_accuracy.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True)
+class ProsodyConfig:
+    """All analysis settings.  Times in seconds, frequencies in Hz, levels in dB.
+
+    Pitch (section 4.1, Boersma 1993; Praat defaults):
+        pitch_floor_hz: lowest F0 searched; sets the window (3 periods = 40 ms at 75 Hz).
+        pitch_ceiling_hz: highest F0; candidates above it count as unvoiced.
+        time_step_s: frame hop of every track (fixed 10 ms in this package's messages).
+        max_candidates: pitch candidates per frame, including the unvoiced one.
+        silence_threshold: frames whose local peak amplitude is below this fraction of the global peak
+            (offline) or of the running peak of all samples pushed so far (online) are pushed towards unvoiced.
+        voicing_threshold: normalised autocorrelation strength needed to call a frame voiced.
+        octave_cost: per-octave bonus for higher candidates (favours the true F0 over subharmonics).
+        octave_jump_cost: path cost per octave of F0 jump between frames.
+        voiced_unvoiced_cost: path cost of a voiced/unvoiced transition.
+        pitch_path_lag_s: online only: the Viterbi path is decided with this fixed delay.
+    Intensity (section 4.1, Praat "To Intensity"):
+        intensity_floor_hz: sets the Gaussian window (effective duration 3.2 / floor, physical 6.4 / floor).
+        subtract_mean: subtract the window mean (DC) before squaring, as Praat does by default.
+    Syllables (section 4.2):
+        peak_window_s: a syllable peak is the highest intensity within +/- this radius (also the minimum
+            distance between two syllable peaks).
+        min_peak_prominence_db: a trough must lie this far below the lower of its two neighbouring peaks
+            to separate two syllables.
+        silence_threshold_db: frames below (running maximum intensity - this) are silence: boundary.
+        min_syllable_s: voiced stretches shorter than this are not syllables.
+    """
+
+    pitch_floor_hz: float = 75.0
+    pitch_ceiling_hz: float = 600.0
+    time_step_s: float = 0.01
+    max_candidates: int = 15
+    silence_threshold: float = 0.03
+    voicing_threshold: float = 0.45
+    octave_cost: float = 0.01
+    octave_jump_cost: float = 0.35
+    voiced_unvoiced_cost: float = 0.14
+    pitch_path_lag_s: float = 0.05
+    intensity_floor_hz: float = 75.0
+    subtract_mean: bool = True
+    peak_window_s: float = 0.07
+    min_peak_prominence_db: float = 2.0
+    silence_threshold_db: float = 30.0
+    min_syllable_s: float = 0.03
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad field, with the expected range and the value got."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"ProsodyConfig.{f.name}: expected a finite number, got {value!r}")
+
+        def need(ok: bool, name: str, expected: str) -> None:
+            if not ok:
+                raise ValueError(f"ProsodyConfig.{name}: expected {expected}, got {getattr(self, name)!r}")
+
+        need(self.pitch_floor_hz > 0, "pitch_floor_hz", "> 0 Hz")
+        need(self.pitch_ceiling_hz > self.pitch_floor_hz, "pitch_ceiling_hz",
+             f"> pitch_floor_hz ({self.pitch_floor_hz} Hz)")
+        need(0.001 <= self.time_step_s <= 0.1, "time_step_s", "between 0.001 and 0.1 s")
+        need(isinstance(self.max_candidates, int) and 2 <= self.max_candidates <= 50, "max_candidates",
+             "an integer between 2 and 50")
+        need(0 <= self.silence_threshold < 1, "silence_threshold", "in [0, 1)")
+        need(0 < self.voicing_threshold < 1, "voicing_threshold", "in (0, 1)")
+        need(self.octave_cost >= 0, "octave_cost", ">= 0")
+        need(self.octave_jump_cost >= 0, "octave_jump_cost", ">= 0")
+        need(self.voiced_unvoiced_cost >= 0, "voiced_unvoiced_cost", ">= 0")
+        need(0 <= self.pitch_path_lag_s <= 2.0, "pitch_path_lag_s", "between 0 and 2 s")
+        need(self.intensity_floor_hz > 0, "intensity_floor_hz", "> 0 Hz")
+        need(0 < self.peak_window_s <= 1.0, "peak_window_s", "in (0, 1] s")
+        need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
+        need(self.silence_threshold_db > 0, "silence_threshold_db", "> 0 dB")
+        need(0 <= self.min_syllable_s <= 1.0, "min_syllable_s", "in [0, 1] s")
+
+    def check_sample_rate(self, sample_rate: int) -> None:
+        """Raise ValueError if the sample rate cannot carry this configuration."""
+        if not isinstance(sample_rate, int | float) or not math.isfinite(sample_rate) or sample_rate < 1000:
+            raise ValueError(f"sample_rate: expected >= 1000 Hz, got {sample_rate!r}")
+        if self.pitch_ceiling_hz >= sample_rate / 4:
+            raise ValueError(
+                f"ProsodyConfig.pitch_ceiling_hz: expected < sample_rate / 4 ({sample_rate / 4} Hz), "
+                f"got {self.pitch_ceiling_hz!r}"
+            )

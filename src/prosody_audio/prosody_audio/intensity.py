@@ -1,0 +1,78 @@
+"""Intensity I in dB: the squared signal smoothed by a Gaussian-like analysis window (Levine 2009, section 4.1).
+
+As Praat's "To Intensity" (Sound_to_Intensity.cpp): the window is a Kaiser-Bessel approximation of a
+Gaussian with physical duration 6.4 / floor (effective duration 3.2 / floor), i.e. 85 ms at 75 Hz:
+    w(x) = I0((2 pi^2 + 0.5) sqrt(1 - x^2)),  x in [-1, 1] over the half window.
+Per frame, the (unweighted) mean of the samples under the window is subtracted first when
+`subtract_mean` is set (Praat's default: it removes DC and very low frequencies), then
+    I = 10 log10( sum(w (x - mean)^2) / sum(w) / (2e-5)^2 )      [dB re 20 uPa, samples taken as Pa]
+and frames with a power below 1e-30 get -300 dB, as in Praat.  At the ends of the signal the window is
+clipped to the available samples (Praat does the same).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from prosody_audio.config import ProsodyConfig
+
+REFERENCE_PRESSURE_SQUARED = 4e-10  # (2e-5 Pa)^2
+SILENT_DB = -300.0  # Praat's value for a frame with no power
+
+
+class GaussianIntensity:
+    """Intensity frames for one sample rate; window as in Praat."""
+
+    def __init__(self, sample_rate: int, config: ProsodyConfig) -> None:
+        self.sample_rate = int(sample_rate)
+        self.subtract_mean = config.subtract_mean
+        half_duration = 3.2 / config.intensity_floor_hz
+        self.half_window = math.floor(half_duration * sample_rate)
+        i = np.arange(-self.half_window, self.half_window + 1, dtype=np.float64)
+        x = i / (half_duration * sample_rate)
+        root = 1.0 - x * x
+        self.window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
+        self.window_sum = float(self.window.sum())
+        self.reach = self.half_window
+
+    def frames_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int) -> np.ndarray:
+        """Intensity (dB) of frames centred at `centres` (indices into `samples`).
+
+        Only samples[valid_lo:valid_hi] exist; windows reaching outside are clipped to that range.
+        """
+        centres = np.asarray(centres, dtype=np.int64)
+        out = np.empty(centres.size)
+        h = self.half_window
+        inner = (centres - h >= valid_lo) & (centres + h < valid_hi)
+        if np.any(inner):
+            views = np.lib.stride_tricks.sliding_window_view(samples, 2 * h + 1)
+            frames = views[centres[inner] - h]
+            weighted_sq = (frames * frames) @ self.window
+            if self.subtract_mean:
+                mean = frames.mean(axis=1)
+                weighted = frames @ self.window
+                power_sum = weighted_sq - 2.0 * mean * weighted + mean * mean * self.window_sum
+            else:
+                power_sum = weighted_sq
+            out[inner] = self._to_db(power_sum / self.window_sum)
+        for j in np.nonzero(~inner)[0]:
+            c = int(centres[j])
+            lo = max(valid_lo, c - h)
+            hi = min(valid_hi, c + h + 1)
+            if hi <= lo:
+                out[j] = SILENT_DB
+                continue
+            seg = samples[lo:hi]
+            w = self.window[lo - (c - h) : hi - (c - h)]
+            if self.subtract_mean:
+                seg = seg - seg.mean()
+            out[j] = self._to_db(np.array([float(np.dot(seg * seg, w) / w.sum())]))[0]
+        return out
+
+    @staticmethod
+    def _to_db(power: np.ndarray) -> np.ndarray:
+        intensity = np.maximum(power, 0.0) / REFERENCE_PRESSURE_SQUARED
+        with np.errstate(divide="ignore"):
+            return np.where(intensity < 1e-30, SILENT_DB, 10.0 * np.log10(np.maximum(intensity, 1e-300)))

@@ -1,0 +1,303 @@
+"""Prosody of a speech signal, offline (`analyze`) and online (`ProsodyStream`) (Levine 2009, chapter 4).
+
+Frame grid: frame k is centred on audio time t_k = k * time_step_s (k = 0, 1, ... while t_k lies within the
+signal), so offline and online tracks share one clock.  Pitch windows reaching outside the signal see zeros;
+intensity windows are clipped to the signal (as Praat).
+
+Online, a frame is final once every sample under its windows has been pushed (intensity: 3.2/floor = 43 ms
+after its centre at 75 Hz) and the pitch path has been decided `pitch_path_lag_s` later.  Syllables are
+emitted by the progressive segmenter as soon as their end is known (syllables.py).
+
+Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
+the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
+threshold is relative to the running maximum (offline: the global maximum), and the pitch path is decided
+with a fixed lag instead of over the whole signal.
+
+Non-finite samples (NaN, +/-inf) are replaced by 0 and counted in `nonfinite_samples`; they never reach the
+analysis.  Input must be one-dimensional (mono); anything else raises ValueError.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.features import syllable_features
+from prosody_audio.intensity import GaussianIntensity
+from prosody_audio.pitch import AutocorrelationPitch, FixedLagViterbi, local_scores, viterbi_path
+from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
+
+__all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze"]
+
+OFFLINE_BATCH_FRAMES = 2000  # bounds the memory of the frame matrices for long files
+
+
+@dataclass(frozen=True)
+class Syllable:
+    """One syllable; times in seconds of audio time from the stream start (sections 4.1-4.2).
+
+    start_s/end_s are the boundaries (frame edges: half a time step around the frame centres), peak_s the
+    intensity peak.  mean_f0_hz is NaN without voiced frames, mean_df0_dt_hz_per_s with fewer than two
+    adjacent voiced frames.  decided_at_s: audio time of the last sample pushed when the syllable was emitted.
+    """
+
+    start_s: float
+    end_s: float
+    peak_s: float
+    mean_f0_hz: float
+    mean_df0_dt_hz_per_s: float
+    mean_intensity_db: float
+    voiced_fraction: float
+    decided_at_s: float
+
+
+@dataclass(frozen=True)
+class FrameBlock:
+    """Per-frame tracks at 1 / time_step_s (100 Hz by default): F0 in Hz (NaN unvoiced), intensity in dB."""
+
+    times_s: np.ndarray
+    f0_hz: np.ndarray
+    intensity_db: np.ndarray
+    voiced: np.ndarray
+
+    @staticmethod
+    def empty() -> FrameBlock:
+        return FrameBlock(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
+
+    @staticmethod
+    def concatenate(blocks: list[FrameBlock]) -> FrameBlock:
+        if not blocks:
+            return FrameBlock.empty()
+        return FrameBlock(
+            np.concatenate([b.times_s for b in blocks]),
+            np.concatenate([b.f0_hz for b in blocks]),
+            np.concatenate([b.intensity_db for b in blocks]),
+            np.concatenate([b.voiced for b in blocks]),
+        )
+
+    def __len__(self) -> int:
+        return int(self.times_s.size)
+
+
+@dataclass(frozen=True)
+class ProsodyAnalysis:
+    """Result of `analyze`: frame tracks and syllables of a whole signal."""
+
+    frames: FrameBlock
+    syllables: list[Syllable]
+    sample_rate: int
+    nonfinite_samples: int = 0
+    config: ProsodyConfig = field(default_factory=ProsodyConfig)
+
+
+def _as_mono(samples: np.ndarray) -> tuple[np.ndarray, int]:
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim != 1:
+        raise ValueError(f"samples: expected a 1-D mono array, got shape {x.shape}")
+    bad = ~np.isfinite(x)
+    n_bad = int(bad.sum())
+    if n_bad:
+        x = np.where(bad, 0.0, x)
+    return x, n_bad
+
+
+def _frame_centres(first: int, count: int, time_step_s: float, sample_rate: int) -> np.ndarray:
+    k = np.arange(first, first + count, dtype=np.float64)
+    return np.floor(k * time_step_s * sample_rate + 1e-6).astype(np.int64)
+
+
+def _frame_count(n_samples: int, time_step_s: float, sample_rate: int) -> int:
+    """Frames whose centre lies on a sample of the signal."""
+    if n_samples <= 0:
+        return 0
+    return math.floor((n_samples - 1) / sample_rate / time_step_s + 1e-9) + 1
+
+
+def _make_syllable(span: SyllableSpan, first_frame: int, f0: np.ndarray, intensity: np.ndarray,
+                   config: ProsodyConfig, decided_at_s: float) -> Syllable:
+    """Syllable from a span of absolute frame indices; f0/intensity start at absolute frame first_frame."""
+    a, b = span.start - first_frame, span.end - first_frame
+    feats = syllable_features(f0[a:b], intensity[a:b], config.time_step_s)
+    step = config.time_step_s
+    return Syllable(
+        start_s=(span.start - 0.5) * step,
+        end_s=(span.end - 0.5) * step,
+        peak_s=span.peak * step,
+        mean_f0_hz=feats.mean_f0_hz,
+        mean_df0_dt_hz_per_s=feats.mean_df0_dt_hz_per_s,
+        mean_intensity_db=feats.mean_intensity_db,
+        voiced_fraction=feats.voiced_fraction,
+        decided_at_s=decided_at_s,
+    )
+
+
+def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None) -> ProsodyAnalysis:
+    """Offline analysis of a whole mono signal: pitch (full Viterbi path), intensity, syllables."""
+    config = config or ProsodyConfig()
+    config.validate()
+    config.check_sample_rate(sample_rate)
+    x, n_bad = _as_mono(samples)
+    pitch = AutocorrelationPitch(sample_rate, config)
+    intensity = GaussianIntensity(sample_rate, config)
+    reach = max(pitch.reach, intensity.reach) + 1
+    n = x.size
+    n_frames = _frame_count(n, config.time_step_s, sample_rate)
+    padded = np.concatenate((np.zeros(reach), x, np.zeros(reach)))
+    global_peak = float(np.max(np.abs(x - x.mean()))) if n else 0.0
+    deltas, freqs, intensities = [], [], []
+    for first in range(0, n_frames, OFFLINE_BATCH_FRAMES):
+        count = min(OFFLINE_BATCH_FRAMES, n_frames - first)
+        centres = _frame_centres(first, count, config.time_step_s, sample_rate) + reach
+        frames, local_mean = pitch.frame_samples(padded, centres)
+        delta, freq = local_scores(pitch.candidates(frames, local_mean, global_peak), config)
+        deltas.append(delta)
+        freqs.append(freq)
+        intensities.append(intensity.frames_db(padded, centres, reach, reach + n))
+    k_states = config.max_candidates
+    delta_all = np.concatenate(deltas) if deltas else np.zeros((0, k_states))
+    freq_all = np.concatenate(freqs) if freqs else np.zeros((0, k_states))
+    f0 = viterbi_path(delta_all, freq_all, config)
+    intensity_db = np.concatenate(intensities) if intensities else np.zeros(0)
+    voiced = np.isfinite(f0)
+    times = np.arange(n_frames) * config.time_step_s
+    decided = n / sample_rate
+    spans = segment_offline(intensity_db, voiced, config)
+    syllables = [_make_syllable(s, 0, f0, intensity_db, config, decided) for s in spans]
+    return ProsodyAnalysis(FrameBlock(times, f0, intensity_db, voiced), syllables, int(sample_rate), n_bad, config)
+
+
+class ProsodyStream:
+    """Online prosody: push mono samples in chunks of any size, get finalised frames and finished syllables.
+
+    After `finish()` the stream is closed; `reset()` starts a new one (e.g. a new utterance or speaker).
+    """
+
+    def __init__(self, sample_rate: int, config: ProsodyConfig | None = None) -> None:
+        self.config = config or ProsodyConfig()
+        self.config.validate()
+        self.config.check_sample_rate(sample_rate)
+        self.sample_rate = int(sample_rate)
+        self._pitch = AutocorrelationPitch(self.sample_rate, self.config)
+        self._intensity = GaussianIntensity(self.sample_rate, self.config)
+        self._reach = max(self._pitch.reach, self._intensity.reach) + 1
+        lag = max(0, round(self.config.pitch_path_lag_s / self.config.time_step_s))
+        self._viterbi = FixedLagViterbi(self.config, lag)
+        self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
+        self.reset()
+
+    @property
+    def latency_s(self) -> float:
+        """Audio time between a frame's centre and the moment it is final (window reach + path lag)."""
+        return self._reach / self.sample_rate + self._viterbi.lag_frames * self.config.time_step_s
+
+    def reset(self) -> None:
+        """Forget everything: the next sample pushed is audio time 0."""
+        self._viterbi.reset()
+        self._segmenter.reset()
+        # buffer of samples; absolute sample index of buffer[0] (negative: leading zero padding)
+        self._buffer = np.zeros(self._reach)
+        self._buffer_start = -self._reach
+        self._n_pushed = 0
+        self._next_frame = 0  # next frame to analyse
+        self._running_peak = 0.0
+        self._pending_intensity: list[float] = []  # analysed frames waiting for their pitch decision
+        self._final_frames = 0  # frames finalised so far
+        self._hist_first = 0  # absolute frame index of _hist_f0[0]
+        self._hist_f0: list[float] = []
+        self._hist_db: list[float] = []
+        self._out_syllables: list[Syllable] = []
+        self._finished = False
+        self.nonfinite_samples = 0
+
+    def push(self, samples: np.ndarray) -> tuple[list[Syllable], FrameBlock]:
+        """Add samples (1-D, float in [-1, 1]); returns syllables finished and frames finalised by them."""
+        if self._finished:
+            raise RuntimeError("ProsodyStream.push after finish(): call reset() to start a new stream")
+        x, n_bad = _as_mono(samples)
+        self.nonfinite_samples += n_bad
+        if x.size:
+            self._running_peak = max(self._running_peak, float(np.max(np.abs(x))))
+            self._buffer = np.concatenate((self._buffer, x))
+            self._n_pushed += x.size
+        last_needed = self._n_pushed - 1 - self._reach  # a frame centre may be at most here
+        if last_needed < 0:
+            return self._collect(FrameBlock.empty())
+        ready = _frame_count(last_needed + 1, self.config.time_step_s, self.sample_rate) - self._next_frame
+        return self._collect(self._analyse(max(0, ready), final=False))
+
+    def finish(self) -> tuple[list[Syllable], FrameBlock]:
+        """End of stream: analyse the remaining frames and close the last syllable."""
+        if self._finished:
+            return [], FrameBlock.empty()
+        total = _frame_count(self._n_pushed, self.config.time_step_s, self.sample_rate)
+        self._buffer = np.concatenate((self._buffer, np.zeros(self._reach)))
+        block = self._analyse(total - self._next_frame, final=True)
+        self._finished = True
+        return self._collect(block)
+
+    def _collect(self, block: FrameBlock) -> tuple[list[Syllable], FrameBlock]:
+        out, self._out_syllables = self._out_syllables, []
+        return out, block
+
+    def _analyse(self, count: int, final: bool) -> FrameBlock:
+        decided: np.ndarray
+        if count > 0:
+            centres_abs = _frame_centres(self._next_frame, count, self.config.time_step_s, self.sample_rate)
+            centres = centres_abs - self._buffer_start
+            frames, local_mean = self._pitch.frame_samples(self._buffer, centres)
+            cands = self._pitch.candidates(frames, local_mean, self._running_peak)
+            delta, freq = local_scores(cands, self.config)
+            valid_lo = -self._buffer_start if self._buffer_start < 0 else 0
+            valid_hi = self._n_pushed - self._buffer_start
+            level = self._intensity.frames_db(self._buffer, centres, valid_lo, valid_hi)
+            self._pending_intensity.extend(level.tolist())
+            decided = self._viterbi.push(delta, freq)
+            self._next_frame += count
+            self._trim_buffer()
+        else:
+            decided = np.zeros(0)
+        if final:
+            decided = np.concatenate((decided, self._viterbi.flush()))
+        n_dec = decided.size
+        first = self._final_frames
+        intensity_db = np.asarray(self._pending_intensity[:n_dec], dtype=np.float64)
+        del self._pending_intensity[:n_dec]
+        voiced = np.isfinite(decided)
+        self._hist_f0.extend(decided.tolist())
+        self._hist_db.extend(intensity_db.tolist())
+        for j in range(n_dec):
+            self._final_frames += 1
+            self._segmenter.push_frame(float(intensity_db[j]), bool(voiced[j]))
+        if final:
+            self._segmenter.finish()
+        self._forget_history()
+        times = np.arange(first, first + n_dec) * self.config.time_step_s
+        return FrameBlock(times, decided, intensity_db, voiced)
+
+    def _trim_buffer(self) -> None:
+        keep_from = int(_frame_centres(self._next_frame, 1, self.config.time_step_s, self.sample_rate)[0]) \
+            - self._reach
+        drop = keep_from - self._buffer_start
+        if drop > 4 * self._reach:  # amortised: trim in large steps
+            self._buffer = self._buffer[drop:].copy()
+            self._buffer_start = keep_from
+
+    def _on_span(self, span: SyllableSpan) -> None:
+        f0 = np.asarray(self._hist_f0, dtype=np.float64)
+        db = np.asarray(self._hist_db, dtype=np.float64)
+        self._out_syllables.append(
+            _make_syllable(span, self._hist_first, f0, db, self.config, self._n_pushed / self.sample_rate)
+        )
+
+    def _forget_history(self) -> None:
+        """Frames before the open syllable (or all, outside speech) are never needed again."""
+        open_start = self._segmenter.open_start
+        keep_from = self._final_frames if open_start is None else open_start
+        drop = keep_from - self._hist_first
+        if drop > 0:
+            del self._hist_f0[:drop]
+            del self._hist_db[:drop]
+            self._hist_first = keep_from
