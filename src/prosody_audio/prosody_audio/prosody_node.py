@@ -1,0 +1,411 @@
+"""ROS 2 node ``prosody_audio``: hears a file, a microphone or an audio topic and publishes one
+``gesture_interfaces/SyllableProsody`` per syllable (Levine 2009, sections 4.1-4.2), as soon as the
+progressive segmentation has decided it.
+
+The analysis is :class:`prosody_audio.prosody_pipeline.ProsodyPipeline`; this class only wires
+parameters, timers, topics and a service to it. Parameters are documented in
+``config/prosody_audio.yaml``; topics and time mapping in the README of the package.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+from dataclasses import fields
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, Float32
+from std_srvs.srv import Trigger
+
+from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
+from prosody_audio.audio_io import MAX_SAMPLE_RATE, MIN_SAMPLE_RATE, AudioFormatError, read_audio
+from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
+from prosody_audio.ros_conversions import syllable_message, time_to_ns
+
+SOURCES = ("file", "mic", "topic")
+TOPIC_STYLES = ("plain", "ros4hri")
+AUDIO_MSG_TYPES = ("AudioStamped", "AudioDataStamped")
+# In fast file mode one timer callback analyses at most this much wall time, so the executor still
+# serves ~/reset_speaker between batches.
+_FAST_BATCH_WALL_S = 0.02
+
+
+class NodeParameterError(ValueError):
+    """A parameter value the node cannot start with; the message names the parameter."""
+
+
+def _name_prosody_parameter(message: str) -> str:
+    """ProsodyConfig's "ProsodyConfig.<field>: ..." -> the node parameter "parameter 'prosody.<field>': ..."."""
+    return re.sub(r"ProsodyConfig\.(\w+):", r"parameter 'prosody.\1':", message)
+
+
+def _parameter_defaults() -> dict[str, Any]:
+    """Every parameter and its default; ``prosody.*`` mirrors the fields of ProsodyConfig."""
+    defaults: dict[str, Any] = {
+        "source": "file",
+        "voice_id": "voice_0",
+        "topic_style": "plain",
+        "syllables_topic": "syllables",
+        "pitch_topic": "pitch",
+        "intensity_topic": "intensity",
+        "voice_activity_topic": "voice_activity",
+        "publish_frames": False,
+        "publish_voice_activity": True,
+        "calibration_syllables": 20,
+        "vad_hangover_s": 0.3,
+        "exit_when_done": False,
+        "file.path": "",
+        "file.realtime": True,
+        "file.loop": False,
+        "file.start_delay_s": 0.0,
+        "file.wait_for_subscribers": 0,
+        "file.chunk_ms": 10.0,
+        "mic.device": "",
+        "mic.sample_rate": 16000,
+        "mic.block_ms": 10.0,
+        "mic.channels": 1,
+        "topic.audio_topic": "audio",
+        "topic.audio_msg_type": "AudioStamped",
+        "topic.audio_info_topic": "audio_info",
+        "topic.depth": 100,
+    }
+    for field in fields(ProsodyConfig):
+        defaults[f"prosody.{field.name}"] = field.default
+    return defaults
+
+
+class ProsodyNode(Node):
+    """Audio in (file | mic | topic), syllable prosody out. See the module docstring."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("prosody_audio", **node_kwargs)
+        self.params = self._read_parameters()
+        self.done = False  # the file has been read to its end and flushed
+        self.pipeline: ProsodyPipeline | None = None
+        self._dropped_messages = 0
+        self._voice_active_published: bool | None = None
+
+        self._make_publishers()
+        self.create_service(Trigger, "~/reset_speaker", self._on_reset_speaker)
+
+        source = self.params["source"]
+        if source == "file":
+            self._start_file()
+        elif source == "mic":
+            self._start_microphone()
+        else:
+            self._start_topic()
+
+    # ----- parameters -------------------------------------------------------------------------
+    def _read_parameters(self) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for name, default in _parameter_defaults().items():
+            if isinstance(default, float):
+                # YAML writes 100 for 100.0: accept ints for float parameters, check the type ourselves.
+                value: Any = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise NodeParameterError(f"parameter '{name}': expected a number, got {value!r}")
+                values[name] = float(value)
+                continue
+            try:
+                values[name] = self.declare_parameter(name, default).value
+            except InvalidParameterTypeException as error:
+                raise NodeParameterError(
+                    f"parameter '{name}': expected {type(default).__name__} (like the default {default!r}); {error}"
+                ) from error
+        self._validate(values)
+        return values
+
+    @staticmethod
+    def _validate(p: dict[str, Any]) -> None:
+        def need(ok: bool, name: str, expected: str) -> None:
+            if not ok:
+                raise NodeParameterError(f"parameter '{name}': expected {expected}, got {p[name]!r}")
+
+        need(p["source"] in SOURCES, "source", " | ".join(SOURCES))
+        need(p["topic_style"] in TOPIC_STYLES, "topic_style", " | ".join(TOPIC_STYLES))
+        need(bool(p["voice_id"].strip()) and p["voice_id"].replace("_", "").isalnum(), "voice_id",
+             "a non-empty name of letters, digits and '_'")
+        need(p["calibration_syllables"] >= 1, "calibration_syllables", ">= 1")
+        need(math.isfinite(p["vad_hangover_s"]) and p["vad_hangover_s"] >= 0, "vad_hangover_s", ">= 0 s")
+        if p["source"] == "file":
+            need(bool(p["file.path"].strip()), "file.path", "the path of a WAV/FLAC file when source is 'file'")
+            need(math.isfinite(p["file.start_delay_s"]) and p["file.start_delay_s"] >= 0, "file.start_delay_s",
+                 ">= 0 s")
+            need(p["file.wait_for_subscribers"] >= 0, "file.wait_for_subscribers", ">= 0")
+            need(1.0 <= p["file.chunk_ms"] <= 1000.0, "file.chunk_ms", "between 1 and 1000 ms")
+        if p["source"] == "mic":
+            need(MIN_SAMPLE_RATE <= p["mic.sample_rate"] <= MAX_SAMPLE_RATE, "mic.sample_rate",
+                 f"{MIN_SAMPLE_RATE}..{MAX_SAMPLE_RATE} Hz")
+            need(1.0 <= p["mic.block_ms"] <= 1000.0, "mic.block_ms", "between 1 and 1000 ms")
+            need(1 <= p["mic.channels"] <= 32, "mic.channels", "1..32")
+        if p["source"] == "topic":
+            need(p["topic.audio_msg_type"] in AUDIO_MSG_TYPES, "topic.audio_msg_type", " | ".join(AUDIO_MSG_TYPES))
+            need(bool(p["topic.audio_topic"].strip()), "topic.audio_topic", "a topic name")
+            need(p["topic.depth"] >= 1, "topic.depth", ">= 1")
+        try:
+            ProsodyNode.prosody_config(p).validate()
+        except (ValueError, TypeError) as error:
+            raise NodeParameterError(_name_prosody_parameter(str(error))) from error
+
+    @staticmethod
+    def prosody_config(p: dict[str, Any]) -> ProsodyConfig:
+        return ProsodyConfig(**{f.name: p[f"prosody.{f.name}"] for f in fields(ProsodyConfig)})
+
+    # ----- outputs ------------------------------------------------------------------------------
+    def _topic(self, plain_param: str, ros4hri_name: str) -> str:
+        if self.params["topic_style"] == "ros4hri":
+            return f"/humans/voices/{self.params['voice_id']}/{ros4hri_name}"
+        return str(self.params[plain_param])
+
+    def _make_publishers(self) -> None:
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.syllable_pub = self.create_publisher(
+            SyllableProsody, self._topic("syllables_topic", "syllables"), reliable
+        )
+        self.pitch_pub = self.intensity_pub = self.voice_pub = None
+        if self.params["publish_frames"]:
+            self.pitch_pub = self.create_publisher(Float32, self._topic("pitch_topic", "pitch"), reliable)
+            self.intensity_pub = self.create_publisher(Float32, self._topic("intensity_topic", "intensity"), reliable)
+        if self.params["publish_voice_activity"]:
+            latched = QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+            )
+            self.voice_pub = self.create_publisher(Bool, self._topic("voice_activity_topic", "is_speaking"), latched)
+
+    def _publish(self, output: PipelineOutput) -> None:
+        frame_id = self.params["voice_id"]
+        for stamped in output.syllables:
+            self.syllable_pub.publish(syllable_message(stamped, frame_id))
+        if self.pitch_pub is not None and self.intensity_pub is not None:
+            for f0_hz, intensity_db in zip(output.frames.f0_hz, output.frames.intensity_db, strict=True):
+                self.pitch_pub.publish(Float32(data=float(f0_hz)))
+                self.intensity_pub.publish(Float32(data=float(intensity_db)))
+        if self.voice_pub is not None:
+            for _, active in output.voice_activity:
+                if active != self._voice_active_published:
+                    self.voice_pub.publish(Bool(data=active))
+                    self._voice_active_published = active
+
+    def _new_pipeline(self, sample_rate: int) -> ProsodyPipeline:
+        return ProsodyPipeline(
+            sample_rate,
+            self.prosody_config(self.params),
+            calibration_syllables=self.params["calibration_syllables"],
+            vad_hangover_s=self.params["vad_hangover_s"],
+        )
+
+    def _on_reset_speaker(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.pipeline is None:
+            response.success, response.message = False, "no audio yet: nothing to reset"
+            return response
+        self.pipeline.reset_speaker()
+        response.success = True
+        response.message = (
+            f"speaker statistics cleared; recalibrating over {self.params['calibration_syllables']} syllables"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    # ----- file source --------------------------------------------------------------------------
+    def _start_file(self) -> None:
+        loaded = read_audio(self.params["file.path"])  # AudioFormatError -> main() exits non-zero
+        for problem in loaded.quality.problems():
+            self.get_logger().warning(f"{self.params['file.path']}: {problem}")
+        self.get_logger().info(
+            f"file {self.params['file.path']}: {loaded.duration_s:.2f} s at {loaded.sample_rate} Hz, "
+            f"{loaded.source_channels} channel(s) {loaded.subtype}; "
+            f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
+            f"{', looping' if self.params['file.loop'] else ''}"
+        )
+        self.file_source = FileSource(
+            loaded.samples, loaded.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
+        )
+        try:
+            self.pipeline = self._new_pipeline(loaded.sample_rate)
+        except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
+            raise NodeParameterError(f"{self.params['file.path']}: {_name_prosody_parameter(str(error))}") from error
+        self._created_ns = self.get_clock().now().nanoseconds
+        self._file_origin_ns: int | None = None
+        period_s = self.params["file.chunk_ms"] * 1e-3 if self.params["file.realtime"] else 0.001
+        self._file_timer = self.create_timer(period_s, self._on_file_timer)
+
+    def _file_may_start(self, now_ns: int) -> bool:
+        if now_ns - self._created_ns < self.params["file.start_delay_s"] * 1e9:
+            return False
+        return self.syllable_pub.get_subscription_count() >= self.params["file.wait_for_subscribers"]
+
+    def _on_file_timer(self) -> None:
+        assert self.pipeline is not None
+        now_ns = self.get_clock().now().nanoseconds
+        if self._file_origin_ns is None:
+            if not self._file_may_start(now_ns):
+                return
+            self._file_origin_ns = now_ns  # audio t=0 <-> node clock now (sim time when use_sim_time)
+            self.pipeline.timeline.add_anchor(0.0, now_ns)
+        if self.params["file.realtime"]:
+            chunks = self.file_source.chunks_until((now_ns - self._file_origin_ns) * 1e-9)
+            for chunk in chunks:
+                self._publish(self.pipeline.push(chunk.samples))
+        else:
+            deadline = time.monotonic() + _FAST_BATCH_WALL_S
+            while time.monotonic() < deadline and (chunk := self.file_source.next_chunk()) is not None:
+                self._publish(self.pipeline.push(chunk.samples))
+        if self.file_source.exhausted:
+            self._publish(self.pipeline.finish())
+            if self.voice_pub is not None and self._voice_active_published:
+                self.voice_pub.publish(Bool(data=False))  # no more voice after the end of the file
+                self._voice_active_published = False
+            self._file_timer.cancel()
+            self.done = True
+            self.get_logger().info(
+                f"end of file: {self.pipeline.next_seq} syllables published"
+                + ("; exiting" if self.params["exit_when_done"] else "; idle")
+            )
+
+    # ----- microphone source --------------------------------------------------------------------
+    def _start_microphone(self) -> None:
+        device_param = self.params["mic.device"].strip()
+        self.microphone = MicrophoneSource(
+            device=device_param or None,
+            sample_rate=self.params["mic.sample_rate"],
+            block_ms=self.params["mic.block_ms"],
+            channels=self.params["mic.channels"],
+        )  # MicrophoneError -> main() exits non-zero
+        self.microphone.start()
+        self.pipeline = self._new_pipeline(self.params["mic.sample_rate"])
+        self._mic_reported = (0, 0)
+        self._mic_timer = self.create_timer(self.params["mic.block_ms"] * 1e-3, self._on_mic_timer)
+        self.get_logger().info(
+            f"microphone {device_param or 'default'} at {self.params['mic.sample_rate']} Hz started"
+        )
+
+    def _on_mic_timer(self) -> None:
+        assert self.pipeline is not None
+        chunks = self.microphone.read()
+        if not chunks:
+            return
+        if len(self.pipeline.timeline) == 0:
+            # The last sample read was captured about now: audio t=0 is now minus what was read.
+            read_ns = round(sum(chunk.duration_s for chunk in chunks) * 1e9)
+            self.pipeline.timeline.add_anchor(0.0, self.get_clock().now().nanoseconds - read_ns)
+        for chunk in chunks:
+            self._publish(self.pipeline.push(chunk.samples))
+        counts = (self.microphone.overflow_count, self.microphone.dropped_blocks)
+        if counts != self._mic_reported:
+            self._mic_reported = counts
+            self.get_logger().warning(
+                f"microphone overruns: {counts[0]} PortAudio overflows, {counts[1]} blocks dropped, "
+                f"{1e3 * self.microphone.gap_samples / self.microphone.sample_rate:.0f} ms filled with silence"
+            )
+
+    # ----- topic source -------------------------------------------------------------------------
+    def _start_topic(self) -> None:
+        self.topic_buffer = TopicAudioBuffer()
+        self._audio_info: AudioInfo | None = None
+        qos = QoSProfile(depth=self.params["topic.depth"], reliability=ReliabilityPolicy.RELIABLE)
+        topic = self.params["topic.audio_topic"]
+        if self.params["topic.audio_msg_type"] == "AudioStamped":
+            self.create_subscription(AudioStamped, topic, self._on_audio_stamped, qos)
+        else:
+            self.create_subscription(AudioDataStamped, topic, self._on_audio_data_stamped, qos)
+            self.create_subscription(AudioInfo, self.params["topic.audio_info_topic"], self._on_audio_info, qos)
+        self.get_logger().info(f"listening to {self.params['topic.audio_msg_type']} on '{topic}'")
+
+    def _on_audio_info(self, info: AudioInfo) -> None:
+        self._audio_info = info
+
+    def _on_audio_stamped(self, message: AudioStamped) -> None:
+        self._handle_audio(message.header.stamp, message.info, message.audio.data)
+
+    def _on_audio_data_stamped(self, message: AudioDataStamped) -> None:
+        if self._audio_info is None:
+            self._drop(f"no AudioInfo received yet on '{self.params['topic.audio_info_topic']}'")
+            return
+        self._handle_audio(message.header.stamp, self._audio_info, message.audio.data)
+
+    def _drop(self, reason: str) -> None:
+        self._dropped_messages += 1
+        self.get_logger().warning(
+            f"dropped audio message ({self._dropped_messages} so far): {reason}", throttle_duration_sec=1.0
+        )
+
+    def _handle_audio(self, stamp: Any, info: AudioInfo, data: Any) -> None:
+        try:
+            decoded = self.topic_buffer.decode(
+                bytes(data), info.sample_format, int(info.channels), int(info.sample_rate),
+                time_to_ns(stamp), info.coding_format,
+            )
+        except AudioFormatError as error:
+            self._drop(str(error))
+            return
+        if decoded.quality.n_nonfinite:
+            self.get_logger().warning(
+                f"{decoded.quality.n_nonfinite} NaN/inf samples replaced by 0", throttle_duration_sec=1.0
+            )
+        rate = decoded.chunk.sample_rate
+        if self.pipeline is None or self.pipeline.sample_rate != rate:
+            try:
+                self.prosody_config(self.params).check_sample_rate(rate)
+            except ValueError as error:
+                self._drop(_name_prosody_parameter(str(error)))
+                return
+            if self.pipeline is None:
+                self.pipeline = self._new_pipeline(rate)
+            else:
+                self.get_logger().warning(
+                    f"sample rate changed from {self.pipeline.sample_rate} to {rate} Hz: analysis restarted "
+                    f"(the open syllable was flushed)"
+                )
+                self._publish(self.pipeline.finish())
+                self.pipeline.restart(rate)
+        stamp_ns = decoded.stamp_ns
+        if stamp_ns == 0:  # unstamped publisher: the chunk's last sample arrived now
+            stamp_ns = self.get_clock().now().nanoseconds - round(decoded.chunk.duration_s * 1e9)
+        self.pipeline.timeline.add_anchor(self.pipeline.audio_time_s, stamp_ns)
+        self._publish(self.pipeline.push(decoded.chunk.samples))
+
+    def wait_for_delivery(self, timeout_s: float = 2.0) -> None:
+        """Give reliable subscribers time to acknowledge the last syllables before the process ends."""
+        self.syllable_pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node: ProsodyNode | None = None
+    exit_code = 0
+    try:
+        node = ProsodyNode()
+        while rclpy.ok() and not (node.done and node.params["exit_when_done"]):
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.wait_for_delivery()
+    except (NodeParameterError, AudioFormatError, MicrophoneError) as error:
+        rclpy.logging.get_logger("prosody_audio").error(str(error))
+        exit_code = 2 if isinstance(error, NodeParameterError) else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if node.params.get("source") == "mic" and hasattr(node, "microphone"):
+                node.microphone.stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    if exit_code:
+        sys.exit(exit_code)
+
+
+if __name__ == "__main__":
+    main()
+
