@@ -93,6 +93,12 @@ class BvhMotion:
             )
         if len(self.channels) != n_joints:
             raise ValueError(f"{self.source}: {len(self.channels)} channel lists for {n_joints} joints")
+        for name, channels in zip(self.joint_names, self.channels, strict=True):
+            rotations = [c for c in channels if c.endswith("rotation")]
+            if (len(channels) not in (3, 6) or set(channels) - set(CHANNEL_NAMES) or len(set(channels)) != len(channels)
+                    or len(rotations) != 3):
+                raise ValueError(f"{self.source}: joint {name} has channels {channels}; expected 3 or 6 distinct "
+                                 f"names from {CHANNEL_NAMES} including X, Y and Z rotation")
         for j, parent in enumerate(self.parents):
             if not -1 <= parent < j:
                 raise ValueError(f"{self.source}: joint {self.joint_names[j]} has parent {parent}, "
