@@ -36,8 +36,9 @@ from prosody_audio.ros_conversions import syllable_message, time_to_ns
 SOURCES = ("file", "mic", "topic")
 TOPIC_STYLES = ("plain", "ros4hri")
 AUDIO_MSG_TYPES = ("AudioStamped", "AudioDataStamped")
-# In fast file mode one timer callback analyses at most this much wall time, so the executor still
-# serves ~/reset_speaker between batches.
+# In fast file mode one timer callback analyses at most this much audio and wall time, so the executor
+# still serves ~/reset_speaker between batches and bursts stay within the publishers' depth of 100.
+_FAST_BATCH_AUDIO_S = 0.1
 _FAST_BATCH_WALL_S = 0.02
 
 
@@ -260,7 +261,11 @@ class ProsodyNode(Node):
                 self._publish(self.pipeline.push(chunk.samples))
         else:
             deadline = time.monotonic() + _FAST_BATCH_WALL_S
-            while time.monotonic() < deadline and (chunk := self.file_source.next_chunk()) is not None:
+            audio_end_s = self.file_source.position_s + _FAST_BATCH_AUDIO_S
+            while time.monotonic() < deadline and self.file_source.position_s < audio_end_s - 1e-9:
+                chunk = self.file_source.next_chunk()
+                if chunk is None:
+                    break
                 self._publish(self.pipeline.push(chunk.samples))
         if self.file_source.exhausted:
             self._publish(self.pipeline.finish())

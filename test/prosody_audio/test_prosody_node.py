@@ -1,0 +1,315 @@
+"""The prosody_audio node over DDS: file input, topic input with bad messages, parameters, service."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rclpy
+import soundfile
+from builtin_interfaces.msg import Time
+from prosody_audio.audio_io import encode_pcm, load_audio
+from prosody_audio.prosody_node import ProsodyNode
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from scipy.signal import resample_poly
+from std_msgs.msg import Bool, Float32
+from std_srvs.srv import Trigger
+
+from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
+
+pytestmark = pytest.mark.ros
+
+VOWELS = {"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw"}
+NS = 1_000_000_000
+
+
+def vowel_count(label_path: Path) -> int:
+    phones = [line.split()[2].split("-")[1].split("+")[0] for line in label_path.read_text().splitlines() if line]
+    return sum(phone in VOWELS for phone in phones)
+
+
+def stamp_s(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+@pytest.fixture
+def context() -> Iterator[Context]:
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+class Listener:
+    """A node that records everything the prosody node publishes."""
+
+    def __init__(self, context: Context, prefix: str = "") -> None:
+        self.node = Node("prosody_test_listener", context=context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.syllables: list[SyllableProsody] = []
+        self.pitch: list[float] = []
+        self.intensity: list[float] = []
+        self.voice: list[bool] = []
+        self.node.create_subscription(SyllableProsody, f"{prefix}syllables", self.syllables.append, qos)
+        self.node.create_subscription(Float32, f"{prefix}pitch", lambda m: self.pitch.append(m.data), qos)
+        self.node.create_subscription(Float32, f"{prefix}intensity", lambda m: self.intensity.append(m.data), qos)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched.durability = rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL
+        self.node.create_subscription(Bool, f"{prefix}voice_activity", lambda m: self.voice.append(m.data), latched)
+
+
+def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=0.01)
+    return condition()
+
+
+def make_node(context: Context, **params: Any) -> ProsodyNode:
+    overrides = [Parameter(name, value=value) for name, value in params.items()]
+    return ProsodyNode(context=context, parameter_overrides=overrides)
+
+
+@pytest.mark.slow
+def test_file_as_fast_as_possible(context: Context, speech_dir: Path) -> None:
+    wav = speech_dir / "arctic_a0009.wav"
+    listener = Listener(context)
+    node = make_node(
+        context, **{"file.path": str(wav), "file.realtime": False, "file.wait_for_subscribers": 1,
+                    "calibration_syllables": 5, "publish_frames": True}
+    )
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(listener.node)
+    start_s = node.get_clock().now().nanoseconds / NS
+    assert spin_until(executor, lambda: node.done, 20.0)
+    duration_s = load_audio(wav)[0].size / 16000
+    frames = round(duration_s * 100)
+    spin_until(
+        executor,
+        lambda: min(len(listener.pitch), len(listener.intensity)) >= frames and listener.voice[-1:] == [False],
+        5.0,
+    )
+
+    syllables = listener.syllables
+    vowels = vowel_count(speech_dir / "arctic_a0009_phone.lab")
+    assert 0.7 * vowels <= len(syllables) <= 1.3 * vowels, (len(syllables), vowels)
+    assert [m.seq for m in syllables] == list(range(len(syllables)))
+    for m in syllables:
+        assert m.header.frame_id == "voice_0"
+        assert stamp_s(m.header.stamp) == stamp_s(m.end)
+        assert stamp_s(m.start) <= stamp_s(m.peak) <= stamp_s(m.end)
+        assert 0.0 <= m.voiced_fraction <= 1.0
+    ends = [stamp_s(m.end) for m in syllables]
+    starts = [stamp_s(m.start) for m in syllables]
+    assert all(e <= s + 1e-9 for e, s in zip(ends, starts[1:], strict=False))
+    # audio t=0 is the node clock when the file started: all syllables within the file's span from then
+    assert start_s - 0.5 <= starts[0] and ends[-1] <= start_s + duration_s + 5.0
+    calibrated = [m for m in syllables if m.normalization_calibrated]
+    assert len(calibrated) >= len(syllables) - 5
+    for m in calibrated:
+        assert math.isfinite(m.normalized_intensity)
+        assert math.isfinite(m.normalized_f0) == math.isfinite(m.mean_f0_hz)
+    assert len(listener.pitch) == len(listener.intensity) == frames
+    voiced_pitch = [p for p in listener.pitch if math.isfinite(p)]
+    assert voiced_pitch and 60.0 < float(np.median(voiced_pitch)) < 250.0  # a male voice
+    assert listener.voice[0] is True and listener.voice[-1] is False
+    node.destroy_node()
+
+
+@pytest.mark.slow
+def test_real_time_file_follows_sim_time(context: Context, speech_dir: Path) -> None:
+    """use_sim_time: audio time runs on /clock, so 3.1 s of audio take 3.1 s of *simulated* time."""
+    listener = Listener(context)
+    clock_node = Node("fake_clock", context=context)
+    clock_pub = clock_node.create_publisher(Clock, "/clock", 10)
+    sim_ns = [1000 * NS]
+
+    def tick() -> None:
+        sim_ns[0] += 50_000_000  # 50 ms of simulated time per 5 ms of wall time: 10x
+        clock_pub.publish(Clock(clock=Time(sec=sim_ns[0] // NS, nanosec=sim_ns[0] % NS)))
+
+    clock_node.create_timer(0.005, tick)
+    node = make_node(
+        context, use_sim_time=True,
+        **{"file.path": str(speech_dir / "arctic_a0009.wav"), "file.realtime": True, "file.wait_for_subscribers": 1}
+    )
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, listener.node, clock_node):
+        executor.add_node(n)
+    wall_start = time.monotonic()
+    assert spin_until(executor, lambda: node.done, 20.0)
+    wall_s = time.monotonic() - wall_start
+    spin_until(executor, lambda: False, 0.3)
+    assert listener.syllables
+    assert all(1000.0 <= stamp_s(m.start) <= 1010.0 for m in listener.syllables)
+    assert wall_s < 3.0  # faster than the wall clock because sim time runs 10x
+    node.destroy_node()
+
+
+def audio_messages(samples: np.ndarray, rate: int, chunk_s: float, base_ns: int, fmt: str = "S16LE",
+                   start_s: float = 0.0) -> list[AudioStamped]:
+    step = round(chunk_s * rate)
+    messages = []
+    for first in range(0, samples.size, step):
+        message = AudioStamped()
+        t_ns = base_ns + round((start_s + first / rate) * NS)
+        message.header.stamp = Time(sec=t_ns // NS, nanosec=t_ns % NS)
+        message.info = AudioInfo(channels=1, sample_rate=rate, sample_format=fmt, bitrate=0, coding_format="raw")
+        message.audio.data = encode_pcm(samples[first : first + step], fmt)
+        messages.append(message)
+    return messages
+
+
+@pytest.mark.slow
+def test_topic_input_survives_bad_messages(context: Context, speech_dir: Path) -> None:
+    samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
+    listener = Listener(context)
+    talker = Node("audio_talker", context=context)
+    audio_pub = talker.create_publisher(AudioStamped, "audio", QoSProfile(depth=1000))
+    reset_client = talker.create_client(Trigger, "/prosody_audio/reset_speaker")
+    node = make_node(context, source="topic", calibration_syllables=5)
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, listener.node, talker):
+        executor.add_node(n)
+    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
+
+    base_ns = 500 * NS
+    good = audio_messages(samples, rate, 0.1, base_ns)
+    bad_format = audio_messages(samples[:1600], rate, 0.1, base_ns)[0]
+    bad_format.info.sample_format = "S16BE"
+    odd_bytes = audio_messages(samples[:1600], rate, 0.1, base_ns)[0]
+    odd_bytes.audio.data = bytes(odd_bytes.audio.data)[:-1]
+    nan_floats = audio_messages(np.full(1600, np.nan), rate, 0.1, base_ns, fmt="F32LE")[0]
+    bad_rate = audio_messages(samples[:1600], rate, 0.1, base_ns)[0]
+    bad_rate.info.sample_rate = 1_000_000
+    sequence = [*good[:10], bad_format, odd_bytes, bad_rate, *good[10:20], *good[20:]]
+    for message in sequence:
+        audio_pub.publish(message)
+        executor.spin_once(timeout_sec=0.001)
+    half = len(listener.syllables)
+    spin_until(executor, lambda: len(listener.syllables) > half, 2.0)
+    first_pass = len(listener.syllables)
+    assert first_pass >= 6, first_pass
+    assert node._dropped_messages == 3  # wrong format string, odd byte count, unsupported rate
+    assert all(500.0 <= stamp_s(m.start) <= 504.0 for m in listener.syllables)
+
+    # NaN samples (replaced by 0), then the same speech at 8 kHz: the analysis restarts, seq continues.
+    audio_pub.publish(nan_floats)
+    low = resample_poly(samples, 1, 2)
+    for message in audio_messages(low, 8000, 0.1, base_ns, start_s=10.0):
+        audio_pub.publish(message)
+        executor.spin_once(timeout_sec=0.001)
+    spin_until(executor, lambda: len(listener.syllables) >= first_pass + 6, 5.0)
+    seqs = [m.seq for m in listener.syllables]
+    assert seqs == list(range(len(seqs)))
+    assert len(seqs) >= first_pass + 6
+    assert any(stamp_s(m.start) >= 510.0 for m in listener.syllables)
+
+    # still serving: the service answers
+    assert reset_client.wait_for_service(timeout_sec=2.0)
+    future = reset_client.call_async(Trigger.Request())
+    assert spin_until(executor, future.done, 5.0)
+    assert future.result() is not None and future.result().success
+    node.destroy_node()
+
+
+@pytest.mark.slow
+def test_audio_data_stamped_with_separate_info(context: Context, speech_dir: Path) -> None:
+    samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
+    listener = Listener(context)
+    talker = Node("audio_talker", context=context)
+    qos = QoSProfile(depth=1000)
+    data_pub = talker.create_publisher(AudioDataStamped, "mic/audio", qos)
+    info_pub = talker.create_publisher(AudioInfo, "mic/audio_info", qos)
+    node = make_node(
+        context, source="topic",
+        **{"topic.audio_msg_type": "AudioDataStamped", "topic.audio_topic": "mic/audio",
+           "topic.audio_info_topic": "mic/audio_info"}
+    )
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, listener.node, talker):
+        executor.add_node(n)
+    assert spin_until(executor, lambda: info_pub.get_subscription_count() >= 1, 5.0)
+    info_pub.publish(AudioInfo(channels=2, sample_rate=rate, sample_format="S32LE", bitrate=0, coding_format="raw"))
+    assert spin_until(executor, lambda: node._audio_info is not None, 2.0)
+    for message in audio_messages(samples, rate, 0.05, 0, fmt="S16LE"):
+        stereo = AudioDataStamped(header=message.header)
+        t = np.frombuffer(bytes(message.audio.data), "<i2") / 32768.0
+        stereo.audio.data = encode_pcm(t, "S32LE", channels=2)
+        data_pub.publish(stereo)
+        executor.spin_once(timeout_sec=0.001)
+    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 5.0)
+    node.destroy_node()
+
+
+def test_ros4hri_topic_names(context: Context, tmp_path: Path) -> None:
+    wav = tmp_path / "silence.wav"
+    soundfile.write(wav, np.zeros(1600), 16000)
+    node = make_node(
+        context, topic_style="ros4hri", voice_id="voice_7", publish_frames=True, **{"file.path": str(wav)}
+    )
+    names = {name for name, _ in node.get_topic_names_and_types()}
+    assert {
+        "/humans/voices/voice_7/syllables", "/humans/voices/voice_7/pitch",
+        "/humans/voices/voice_7/intensity", "/humans/voices/voice_7/is_speaking",
+    } <= names
+    node.destroy_node()
+
+
+def run_node(*ros_args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "prosody_audio.prosody_node", "--ros-args", *ros_args],
+        capture_output=True, text=True, timeout=30, env=os.environ.copy(),
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["-p", "source:=radio"], 2, "parameter 'source': expected file | mic | topic, got 'radio'"),
+        (["-p", "source:=file"], 2, "parameter 'file.path': expected the path of a WAV/FLAC file"),
+        (["-p", "file.path:=/nonexistent.wav"], 1, "/nonexistent.wav: no such file"),
+        (["-p", "source:=mic", "-p", "mic.sample_rate:=-16000"], 2,
+         "parameter 'mic.sample_rate': expected 8000..48000"),
+        (["-p", "source:=file", "-p", "file.path:=x.wav", "-p", "prosody.pitch_floor_hz:=-1.0"], 2,
+         "parameter 'prosody.pitch_floor_hz': expected > 0 Hz"),
+    ],
+)
+def test_bad_parameters_exit_with_a_message(args: list[str], code: int, message: str) -> None:
+    result = run_node(*args)
+    assert result.returncode == code, result.stderr
+    assert message in result.stderr + result.stdout
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.slow
+def test_no_microphone_exits_cleanly() -> None:
+    result = run_node("-p", "source:=mic")
+    try:
+        import sounddevice
+
+        has_input = any(int(d["max_input_channels"]) > 0 for d in sounddevice.query_devices())
+    except OSError:
+        has_input = False
+    if has_input:
+        pytest.skip("this machine has a microphone")
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    assert "PortAudio" in result.stderr or "no audio input device" in result.stderr
