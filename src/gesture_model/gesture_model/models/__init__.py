@@ -1,0 +1,34 @@
+"""The probabilistic gesture-speech models of Levine (2009), chapter 5.
+
+=============================  ==========================================  ==========
+class                          model                                        section
+=============================  ==========================================  ==========
+RemappedGaussianHMM            continuous remapped HMM (Brand 1999)         5.2
+JointGaussianHMM               continuous jointly-trained HMM               5.2
+DiscreteRemappedHMM            discrete remapped HMM (clustered x, y)       5.2
+DiscreteJointHMM               discrete jointly-trained HMM                 5.2
+DiscreteCRF                    CRF with features f_ij, f_io                 5.3
+ContinuousCRF                  CRF with features f_ij, f_ip, f_ipq          5.3
+(entropic_prior=True)          entropic-prior variants of the HMMs          5.4, 6.3
+=============================  ==========================================  ==========
+"""
+
+from gesture_model.models.base import (
+    INPUT_FEATURES,
+    OUTPUT_FEATURES,
+    GestureModel,
+    LatentStateModel,
+    NotFittedError,
+)
+from gesture_model.models.joint_hmm import JointGaussianHMM
+from gesture_model.models.remapped_hmm import RemappedGaussianHMM
+
+__all__ = [
+    "INPUT_FEATURES",
+    "OUTPUT_FEATURES",
+    "GestureModel",
+    "JointGaussianHMM",
+    "LatentStateModel",
+    "NotFittedError",
+    "RemappedGaussianHMM",
+]

@@ -1,0 +1,88 @@
+"""Continuous jointly-trained HMM (Levine 2009, section 5.2, Figure 5.1).
+
+One Gaussian HMM (hmmlearn ``GaussianHMM``) is trained by EM on the concatenated observation
+``(y_t, x_context_t)``: normalised motion parameters followed by the stacked normalised input
+context. Its state Gaussians factor into the output block (the state's output mean/variance)
+and the input block, whose marginal ``N(x; mu_x, Sigma_xx)`` is the input observation model
+P(x_t | q_t) used at synthesis.
+
+Covariances are full by default: the context lags are strongly correlated (see
+:mod:`gesture_model.models.remapped_hmm`), and a full joint Gaussian is what the report's joint
+model over ``(y, x)^T`` describes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from gesture_model.models.base import N_OUTPUT, GaussianInputModel, check_training_pairs
+from gesture_model.models.context import check_context
+from gesture_model.models.entropic import make_gaussian_hmm
+
+
+class JointGaussianHMM(GaussianInputModel):
+    """Continuous jointly-trained HMM; ``entropic_prior=True`` gives the entropic variant (section 6.3)."""
+
+    def __init__(
+        self,
+        n_states: int = 48,
+        input_context: int = 3,
+        covariance_type: str = "full",
+        n_iter: int = 40,
+        tol: float = 1e-2,
+        min_covar: float = 1e-3,
+        covariance_pseudo_count: float = 1.0,
+        entropic_prior: bool = False,
+        entropic_weight: float = 1.0,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_states = n_states
+        self.input_context = input_context
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.tol = tol
+        self.min_covar = min_covar
+        self.covariance_pseudo_count = covariance_pseudo_count
+        self.entropic_prior = entropic_prior
+        self.entropic_weight = entropic_weight
+        self.random_state = random_state
+
+    def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> JointGaussianHMM:
+        """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
+        check_context(self.input_context)
+        xs, ys = check_training_pairs(X, Y)
+        self._fit_normalisation(xs, ys)
+        joint = np.concatenate(
+            [np.hstack([self.normalise_output(y), self.input_contexts(x)]) for x, y in zip(xs, ys, strict=True)]
+        )
+        lengths = [y.shape[0] for y in ys]
+        if joint.shape[0] < self.n_states:
+            raise ValueError(f"{joint.shape[0]} training steps are fewer than n_states={self.n_states}")
+        hmm = make_gaussian_hmm(
+            self.n_states,
+            self.covariance_type,
+            entropic_prior=self.entropic_prior,
+            entropic_weight=self.entropic_weight,
+            n_iter=self.n_iter,
+            tol=self.tol,
+            min_covar=self.min_covar,
+            random_state=self.random_state,
+            n_features=joint.shape[1],
+            covariance_pseudo_count=self.covariance_pseudo_count,
+        )
+        hmm.fit(joint, lengths)
+        posteriors = hmm.predict_proba(joint, lengths)
+        self.transmat_ = np.array(hmm.transmat_)
+        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
+        covars = np.array(hmm.covars_)
+        means = np.array(hmm.means_)
+        self.output_means_ = self.denormalise_output(means[:, :N_OUTPUT])
+        self.output_variances_ = np.diagonal(covars[:, :N_OUTPUT, :N_OUTPUT], axis1=1, axis2=2) * self.output_scale_**2
+        self.input_means_ = means[:, N_OUTPUT:]
+        self.input_covars_ = covars[:, N_OUTPUT:, N_OUTPUT:]
+        self._input_density = None
+        self.n_iter_ = int(hmm.monitor_.iter)
+        return self

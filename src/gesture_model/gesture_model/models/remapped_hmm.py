@@ -1,0 +1,105 @@
+"""Continuous remapped HMM (Levine 2009, section 5.2; Brand 1999, "voice puppetry").
+
+Training has two stages:
+
+1. a Gaussian-output HMM (hmmlearn ``GaussianHMM``) is trained by EM on the normalised motion
+   parameters y alone, so the hidden states capture the structure of the gesture signal;
+2. the states are *remapped* onto the input: with the state posteriors gamma_t(i) of the
+   training data, the input observation model P(x_t | q_t = i) is the posterior-weighted
+   Gaussian of the stacked input context ``(x_t, x_{t-1}, ..., x_{t-c_x+1})`` (sections 5.1,
+   5.2), regularised towards the pooled covariance (``input_pseudo_count``) plus a variance floor.
+
+At synthesis the input model replaces the output model in the forward/Viterbi recursions and
+each selected state emits its output mean (see :mod:`gesture_model.inference`).
+
+Covariances: the output HMM uses diagonal covariances by default (5 correlated log-parameters x
+48 states would need 720 covariance entries from 12 minutes of data; extra states absorb the
+correlation instead). The input model uses full covariances, because the lags of one context
+window are strongly correlated and a diagonal model would count the same evidence c_x times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from gesture_model.models.base import GaussianInputModel, check_training_pairs, weighted_gaussians
+from gesture_model.models.context import check_context
+from gesture_model.models.entropic import make_gaussian_hmm
+
+
+class RemappedGaussianHMM(GaussianInputModel):
+    """Continuous remapped HMM; ``entropic_prior=True`` gives the entropic variant (section 6.3).
+
+    Fitted attributes: ``startprob_`` (state prior P(Q_i), section 5.4), ``transmat_``,
+    ``output_means_``/``output_variances_`` (original units), ``input_means_``/``input_covars_``
+    (normalised context units), and the normalisation ``input_mean_``, ``input_scale_``,
+    ``output_mean_``, ``output_scale_``.
+    """
+
+    def __init__(
+        self,
+        n_states: int = 48,
+        input_context: int = 3,
+        covariance_type: str = "diag",
+        n_iter: int = 40,
+        tol: float = 1e-2,
+        min_covar: float = 1e-3,
+        covariance_pseudo_count: float = 1.0,
+        input_pseudo_count: float = 5.0,
+        input_min_variance: float = 1e-3,
+        entropic_prior: bool = False,
+        entropic_weight: float = 1.0,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_states = n_states
+        self.input_context = input_context
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.tol = tol
+        self.min_covar = min_covar
+        self.covariance_pseudo_count = covariance_pseudo_count
+        self.input_pseudo_count = input_pseudo_count
+        self.input_min_variance = input_min_variance
+        self.entropic_prior = entropic_prior
+        self.entropic_weight = entropic_weight
+        self.random_state = random_state
+
+    def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> RemappedGaussianHMM:
+        """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
+        check_context(self.input_context)
+        xs, ys = check_training_pairs(X, Y)
+        self._fit_normalisation(xs, ys)
+        outputs = np.concatenate([self.normalise_output(y) for y in ys])
+        contexts = np.concatenate([self.input_contexts(x) for x in xs])
+        lengths = [y.shape[0] for y in ys]
+        if outputs.shape[0] < self.n_states:
+            raise ValueError(f"{outputs.shape[0]} training steps are fewer than n_states={self.n_states}")
+        hmm = make_gaussian_hmm(
+            self.n_states,
+            self.covariance_type,
+            entropic_prior=self.entropic_prior,
+            entropic_weight=self.entropic_weight,
+            n_iter=self.n_iter,
+            tol=self.tol,
+            min_covar=self.min_covar,
+            random_state=self.random_state,
+            n_features=outputs.shape[1],
+            covariance_pseudo_count=self.covariance_pseudo_count,
+        )
+        hmm.fit(outputs, lengths)
+        posteriors = hmm.predict_proba(outputs, lengths)
+        self.transmat_ = np.array(hmm.transmat_)
+        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
+        variances = np.diagonal(hmm.covars_, axis1=1, axis2=2)
+        self.output_means_ = self.denormalise_output(hmm.means_)
+        self.output_variances_ = variances * self.output_scale_**2
+        # remapping: P(x_t | q_t) from the posteriors of the output-trained states
+        self.input_means_, self.input_covars_ = weighted_gaussians(
+            contexts, posteriors, self.input_pseudo_count, self.input_min_variance
+        )
+        self._input_density = None
+        self.n_iter_ = int(hmm.monitor_.iter)
+        return self
