@@ -1,0 +1,272 @@
+"""ROS 2 node ``simulator``: the MuJoCo character following ``joint_trajectory``, publishing ``joint_states``.
+
+Topics: subscribes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable); publishes
+``joint_states`` (sensor_msgs/JointState: position, velocity, effort) at ``publish_rate_hz`` of sim
+time and, with ``headless_fast``, ``/clock`` (rosgraph_msgs/Clock). Service ``~/snapshot``
+(std_srvs/Trigger) writes a PNG to ``snapshot_dir`` and returns its path in ``message``.
+
+Clocks: in real-time mode sim time runs at ``realtime_factor`` x the node clock from the node's start
+(sim time s <-> node-clock stamp t0 + s / realtime_factor); ``joint_states`` carry the node-clock
+stamp of their sim time, and a trajectory stamp (node clock) starts it at the matching sim time. With
+``headless_fast`` the simulation steps as fast as it can, publishes its sim time on ``/clock`` and
+stamps everything, and reads trajectory stamps, in sim time. A zero stamp means "now" in both modes.
+
+The algorithms live in ROS-free modules (``simulation``, ``follower``, ``model``, ``renderer``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from gesture_sim.character import default_limits_path, default_urdf_path
+from gesture_sim.follower import TrajectoryCommand, TrajectoryError
+from gesture_sim.renderer import Renderer, VideoWriter
+from gesture_sim.simulation import Simulation
+
+# wall time one headless_fast timer callback may run before the executor serves subscriptions again
+HEADLESS_SLICE_S = 0.005
+# name -> default; the same names, documented, are in config/simulator.yaml
+PARAMETERS: dict[str, str | float | int | bool] = {
+    "urdf_path": "",  # empty: $GESTURE_ROOT/urdf, else the checkout's urdf/ (gesture_sim.character)
+    "limits_path": "",  # acceleration-limit YAML; empty: the character's, beside its URDF
+    "control_rate_hz": 100.0,  # servo reference updates per second of sim time
+    "publish_rate_hz": 100.0,  # joint_states per second of sim time (<= control_rate_hz)
+    "headless_fast": False,  # step as fast as possible and publish /clock
+    "realtime_factor": 1.0,  # sim seconds per node-clock second (ignored when headless_fast)
+    "limit_policy": "clamp",  # trajectory positions outside the limits: "clamp" or "reject"
+    "video_path": "",  # MP4 to write; empty: no video
+    "audio_path": "",  # WAV (any ffmpeg input) muxed into the MP4
+    "video_fps": 30.0,
+    "width": 320,
+    "height": 240,
+    "duration_s": 0.0,  # stop after this much sim time; 0: run until shut down
+    "snapshot_dir": "output/snapshots",  # where ~/snapshot writes PNGs (relative to the working directory)
+}
+# real-time mode never runs more than this much sim time per callback (after a stall it falls behind)
+MAX_CATCH_UP_S = 0.1
+
+
+def _seconds_to_time_msg(seconds: float) -> Time:
+    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def trajectory_command(message: JointTrajectory, start_time: float | None) -> TrajectoryCommand:
+    """The ROS message as the follower's ROS-free command (no checks here: the follower validates)."""
+    return TrajectoryCommand(
+        joint_names=list(message.joint_names),
+        times_from_start=[p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points],
+        positions=[list(p.positions) for p in message.points],
+        velocities=[list(p.velocities) for p in message.points],
+        accelerations=[list(p.accelerations) for p in message.points],
+        start_time=start_time,
+    )
+
+
+class SimulatorNode(Node):
+    """Thin wiring of parameters, topics, timers and the snapshot service around :class:`Simulation`."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        for name, default in PARAMETERS.items():
+            # numbers accept ints or floats (":=50" and ":=50.0"); _check_parameters checks them
+            dynamic = isinstance(default, float)
+            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=dynamic))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self._check_parameters(p)
+
+        urdf_path = Path(p["urdf_path"]) if p["urdf_path"] else default_urdf_path()
+        limits_path = Path(p["limits_path"]) if p["limits_path"] else None
+        if limits_path is None and urdf_path.resolve() == default_urdf_path().resolve():
+            limits_path = default_limits_path()
+        self.sim = Simulation(
+            urdf_path, limits_path, control_rate_hz=float(p["control_rate_hz"]), policy=p["limit_policy"]
+        )
+        self.headless_fast = bool(p["headless_fast"])
+        self.realtime_factor = float(p["realtime_factor"])
+        self.publish_period_s = 1.0 / float(p["publish_rate_hz"])
+        self.duration_s = float(p["duration_s"])
+        self.snapshot_dir = Path(p["snapshot_dir"])
+        self.size = (int(p["width"]), int(p["height"]))
+        self.finished = False
+        self._next_publish_s = 0.0
+
+        self._renderer: Renderer | None = None
+        self._video: VideoWriter | None = None
+        self.frame_period_s = 1.0 / float(p["video_fps"])
+        self._next_frame_s = 0.0
+        if p["video_path"]:
+            self._renderer = Renderer(self.sim.humanoid.model, *self.size)
+            self._video = VideoWriter(
+                p["video_path"], float(p["video_fps"]), *self.size, audio_path=p["audio_path"] or None
+            )
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self.on_trajectory, reliable)
+        self.joint_state_publisher = self.create_publisher(JointState, "joint_states", 10)
+        self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.headless_fast else None
+        self.create_service(Trigger, "~/snapshot", self.on_snapshot)
+        self._wall_start = time.monotonic()
+        self._ros_start_s = self._ros_now_s()
+        self.create_timer(0.001 if self.headless_fast else self.sim.control_period_s / self.realtime_factor,
+                          self.on_timer)
+        mode = "headless, as fast as possible" if self.headless_fast else f"real time x{self.realtime_factor:g}"
+        self.get_logger().info(
+            f"simulating {urdf_path.name} ({len(self.sim.joint_names)} joints, {mode}); "
+            f"joint_states at {1.0 / self.publish_period_s:g} Hz"
+            + (f"; video {p['video_path']}" if self._video else "")
+        )
+
+    def _check_parameters(self, p: dict) -> None:
+        """ValueError naming the first bad parameter."""
+        positive = ("control_rate_hz", "publish_rate_hz", "realtime_factor", "video_fps", "width", "height")
+        for name in positive:
+            if not _is_number(p[name]) or not p[name] > 0:
+                raise ValueError(f"parameter {name!r} must be a positive number, got {p[name]!r}")
+        if p["publish_rate_hz"] > p["control_rate_hz"]:
+            raise ValueError(
+                f"parameter 'publish_rate_hz' ({p['publish_rate_hz']}) must not exceed "
+                f"'control_rate_hz' ({p['control_rate_hz']})"
+            )
+        if not _is_number(p["duration_s"]) or p["duration_s"] < 0:
+            raise ValueError(f"parameter 'duration_s' must be >= 0 (0 = forever), got {p['duration_s']!r}")
+        if p["limit_policy"] not in ("clamp", "reject"):
+            raise ValueError(f"parameter 'limit_policy' must be 'clamp' or 'reject', got {p['limit_policy']!r}")
+        for name in ("urdf_path", "limits_path", "audio_path"):
+            if p[name] and not Path(p[name]).is_file():
+                raise ValueError(f"parameter {name!r}: file {p[name]!r} does not exist")
+        if p["audio_path"] and not p["video_path"]:
+            raise ValueError("parameter 'audio_path' is set but 'video_path' is empty (audio goes into the MP4)")
+        if p["video_path"] and (int(p["width"]) % 2 or int(p["height"]) % 2):
+            raise ValueError(f"parameters 'width'/'height' must be even for H.264, got {p['width']}x{p['height']}")
+
+    def _ros_now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_trajectory(self, message: JointTrajectory) -> None:
+        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        start: float | None = None
+        if stamp != 0.0:
+            start = self._sim_time_of_stamp(stamp)
+        try:
+            accepted = self.sim.submit(trajectory_command(message, start))
+        except TrajectoryError as error:
+            self.get_logger().error(f"rejected trajectory: {error}")
+            return
+        if accepted.warnings:
+            self.get_logger().warning("trajectory clamped: " + "; ".join(accepted.warnings))
+
+    def on_timer(self) -> None:
+        if self.finished:
+            return
+        if self.headless_fast:
+            deadline = time.monotonic() + HEADLESS_SLICE_S
+            while not self.finished and time.monotonic() < deadline:
+                self._step()
+            return
+        target = (time.monotonic() - self._wall_start) * self.realtime_factor
+        target = min(target, self.sim.time + MAX_CATCH_UP_S)
+        while not self.finished and self.sim.time + 0.5 * self.sim.control_period_s < target:
+            self._step()
+
+    def _step(self) -> None:
+        self.sim.step_control()
+        now = self.sim.time
+        if self.clock_publisher is not None:
+            self.clock_publisher.publish(Clock(clock=_seconds_to_time_msg(now)))
+        if now + 1e-9 >= self._next_publish_s:
+            self._publish_joint_state(now)
+            while self._next_publish_s <= now + 1e-9:
+                self._next_publish_s += self.publish_period_s
+        if self._video is not None and self._renderer is not None and now + 1e-9 >= self._next_frame_s:
+            self._video.append(self._renderer.render(self.sim.humanoid.data))
+            self._next_frame_s += self.frame_period_s
+        if self.duration_s > 0 and now + 1e-9 >= self.duration_s:
+            self.finished = True
+            self.get_logger().info(f"duration {self.duration_s:g} s of sim time reached")
+
+    def _stamp_s(self, sim_time: float) -> float:
+        if self.headless_fast:
+            return sim_time
+        return self._ros_start_s + sim_time / self.realtime_factor
+
+    def _sim_time_of_stamp(self, stamp_s: float) -> float:
+        """Inverse of ``_stamp_s``: the sim time a node-clock (or, headless, sim-clock) stamp refers to."""
+        if self.headless_fast:
+            return stamp_s
+        return (stamp_s - self._ros_start_s) * self.realtime_factor
+
+    def _publish_joint_state(self, sim_time: float) -> None:
+        positions, velocities, efforts = self.sim.joint_state()
+        message = JointState()
+        message.header.stamp = _seconds_to_time_msg(self._stamp_s(sim_time))
+        message.name = list(self.sim.joint_names)
+        message.position = positions.tolist()
+        message.velocity = velocities.tolist()
+        message.effort = efforts.tolist()
+        self.joint_state_publisher.publish(message)
+
+    def on_snapshot(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        try:
+            if self._renderer is None:
+                self._renderer = Renderer(self.sim.humanoid.model, *self.size)
+            path = self.snapshot_dir / f"snapshot_{self.sim.time:010.3f}.png"
+            response.message = str(self._renderer.snapshot(self.sim.humanoid.data, path).resolve())
+            response.success = True
+        except (OSError, RuntimeError) as error:  # unwritable folder, no OpenGL context
+            response.success = False
+            response.message = f"snapshot failed: {error}"
+            self.get_logger().error(response.message)
+        return response
+
+    def close(self) -> None:
+        """Finalises the MP4 and frees the OpenGL context; called once on shutdown."""
+        if self._video is not None:
+            self._video.close()
+            self.get_logger().info(f"wrote {self._video.frames_written} frames to {self._video.path}")
+            self._video = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: SimulatorNode | None = None
+    try:
+        node = SimulatorNode()
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileNotFoundError) as error:  # bad parameters or character files
+        print(f"simulator: {error}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

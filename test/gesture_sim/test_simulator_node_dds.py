@@ -1,0 +1,226 @@
+"""Multi-process DDS tests: the simulator node runs as its own process, this test talks to it over DDS.
+
+One process (this test) streams a sine trajectory on a shoulder and an elbow as short trajectories
+that replace the future; the simulator process moves the joints; the test reads /joint_states and
+compares each measured position with the commanded curve at the message's stamp.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from builtin_interfaces.msg import Duration  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+JOINTS = ("left_shoulder_z", "left_elbow")
+CENTRE = np.array([-0.4, 1.0])
+AMPLITUDE, FREQUENCY_HZ = 0.5, 1.0
+
+
+def commanded(t: np.ndarray | float) -> np.ndarray:
+    """The streamed curve (rad) at ROS time ``t`` (s), shape (..., 2)."""
+    phase = 2 * math.pi * FREQUENCY_HZ * np.asarray(t)[..., None]
+    return CENTRE + AMPLITUDE * np.sin(phase)
+
+
+def commanded_velocity(t: float) -> np.ndarray:
+    return AMPLITUDE * 2 * math.pi * FREQUENCY_HZ * np.cos(2 * math.pi * FREQUENCY_HZ * t) * np.ones(2)
+
+
+def start_simulator(*parameters: str) -> subprocess.Popen[str]:
+    arguments = [sys.executable, "-m", "gesture_sim.simulator_node", "--ros-args"]
+    for parameter in parameters:
+        arguments += ["-p", parameter]
+    return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def stop(process: subprocess.Popen[str]) -> tuple[int, str]:
+    """SIGINT (Ctrl-C), as a user or a launcher stops the node; returns (exit code, output)."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        output, _ = process.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return process.returncode, output
+
+
+def spin_until(node: Node, condition: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+        if condition():
+            return True
+    return False
+
+
+class Client(Node):
+    """The test side: trajectory publisher, joint_states / clock subscribers, snapshot client."""
+
+    def __init__(self) -> None:
+        super().__init__("simulator_test_client")
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.trajectory_publisher = self.create_publisher(JointTrajectory, "joint_trajectory", reliable)
+        self.states: list[JointState] = []
+        self.clock_times: list[float] = []
+        self.create_subscription(JointState, "joint_states", self.states.append, 100)
+        self.create_subscription(Clock, "/clock", lambda m: self.clock_times.append(
+            m.clock.sec + m.clock.nanosec * 1e-9), 100)
+        self.snapshot_client = self.create_client(Trigger, "/simulator/snapshot")
+
+    def publish_chunk(self, stamp_s: float, horizon_s: float = 0.3, step_s: float = 0.02) -> None:
+        """A short Hermite trajectory of the sine from ``stamp_s`` on (the future it replaces)."""
+        message = JointTrajectory()
+        message.header.stamp.sec, nanosec = divmod(round(stamp_s * 1e9), 1_000_000_000)
+        message.header.stamp.nanosec = nanosec
+        message.joint_names = list(JOINTS)
+        for k in range(1, round(horizon_s / step_s) + 1):
+            t = k * step_s
+            point = JointTrajectoryPoint()
+            point.positions = commanded(stamp_s + t).tolist()
+            point.velocities = commanded_velocity(stamp_s + t).tolist()
+            point.time_from_start = Duration(sec=int(t), nanosec=round((t % 1) * 1e9))
+            message.points.append(point)
+        self.trajectory_publisher.publish(message)
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+
+@pytest.fixture(scope="module")
+def ros_context() -> Iterator[None]:
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture(scope="module")
+def realtime_simulator(ros_context: None, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
+        tuple[subprocess.Popen[str], Client, Path]]:
+    snapshot_dir = tmp_path_factory.mktemp("snapshots")
+    process = start_simulator("publish_rate_hz:=100.0", f"snapshot_dir:={snapshot_dir}")
+    client = Client()
+    if not spin_until(client, lambda: len(client.states) > 5 or process.poll() is not None, 20.0):
+        stop(process)
+        pytest.fail("simulator published no joint_states within 20 s")
+    yield process, client, snapshot_dir
+    client.destroy_node()
+    if process.poll() is None:
+        stop(process)
+
+
+def test_streamed_sine_is_tracked_over_dds(realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
+    process, client, _ = realtime_simulator
+    assert client.trajectory_publisher.get_subscription_count() >= 1
+    stream_start = client.now_s()
+    next_chunk = stream_start
+    client.states.clear()
+    while client.now_s() < stream_start + 4.0:
+        if client.now_s() >= next_chunk:
+            client.publish_chunk(client.now_s())
+            next_chunk += 0.1
+        rclpy.spin_once(client, timeout_sec=0.005)
+    assert process.poll() is None, "simulator exited while streaming"
+
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in client.states])
+    index = [list(client.states[0].name).index(j) for j in JOINTS]
+    measured = np.array([[m.position[i] for i in index] for m in client.states])
+    settled = stamps > stream_start + 1.0  # the first second moves from the rest pose onto the sine
+    assert settled.sum() > 150, f"only {settled.sum()} joint_states in the last 3 s"
+    error = measured[settled] - commanded(stamps[settled])
+    rms = np.sqrt(np.mean(error**2, axis=0))
+    assert np.all(rms < 0.05), f"tracking RMS error {rms} rad (shoulder, elbow)"
+    # 100 Hz of sim time: stamps 10 ms apart
+    assert np.median(np.diff(stamps)) == pytest.approx(0.01, abs=1e-4)
+    assert len(client.states[-1].effort) == len(client.states[-1].name)
+
+
+def test_bad_trajectory_is_rejected_and_node_keeps_running(
+    realtime_simulator: tuple[subprocess.Popen[str], Client, Path],
+) -> None:
+    process, client, _ = realtime_simulator
+    bad = JointTrajectory()
+    bad.joint_names = ["left_elbow", "no_such_joint"]
+    bad.points.append(JointTrajectoryPoint(positions=[0.5, 0.1], time_from_start=Duration(sec=1)))
+    nan = JointTrajectory()
+    nan.joint_names = ["left_elbow"]
+    nan.points.append(JointTrajectoryPoint(positions=[float("nan")], time_from_start=Duration(sec=1)))
+    client.trajectory_publisher.publish(bad)
+    client.trajectory_publisher.publish(nan)
+    client.trajectory_publisher.publish(JointTrajectory())
+    client.states.clear()
+    assert spin_until(client, lambda: len(client.states) > 50, 5.0), "no joint_states after bad messages"
+    assert process.poll() is None
+
+
+def test_snapshot_service_writes_png(realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
+    import imageio.v3 as iio
+
+    _, client, snapshot_dir = realtime_simulator
+    assert client.snapshot_client.wait_for_service(timeout_sec=5.0)
+    future = client.snapshot_client.call_async(Trigger.Request())
+    assert spin_until(client, future.done, 10.0)
+    response = future.result()
+    assert response.success, response.message
+    path = Path(response.message)
+    assert path.parent == snapshot_dir.resolve()
+    assert iio.imread(path).shape == (240, 320, 3)
+
+
+def test_sigint_shuts_down_cleanly(realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
+    process, _, _ = realtime_simulator
+    code, output = stop(process)
+    assert code == 0, output
+    assert "Traceback" not in output, output
+
+
+def test_headless_fast_publishes_clock_and_writes_video_with_audio(
+    ros_context: None, tmp_path: Path
+) -> None:
+    import imageio_ffmpeg
+    import soundfile
+
+    wav = tmp_path / "tone.wav"
+    rate = 16000
+    soundfile.write(wav, 0.3 * np.sin(2 * np.pi * 220 * np.arange(4 * rate) / rate), rate)
+    video = tmp_path / "run.mp4"
+    client = Client()
+    process = start_simulator(
+        "headless_fast:=true", "duration_s:=4.0", "video_fps:=15.0", f"video_path:={video}", f"audio_path:={wav}"
+    )
+    try:
+        spin_until(client, lambda: process.poll() is not None, 30.0)
+        spin_until(client, lambda: False, 0.3)  # drain what is in flight
+    finally:
+        code, output = stop(process)
+        client.destroy_node()
+    assert code == 0, output
+    assert client.clock_times, "no /clock message received"
+    assert np.all(np.diff(client.clock_times) > 0)
+    # joint_states are stamped in sim time, which starts at zero
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in client.states]
+    assert stamps and max(stamps) <= 4.0 + 1e-6
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
+    assert frames == 60 and seconds == pytest.approx(4.0, abs=0.1)
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)
+    assert "Audio: aac" in probe.stderr
