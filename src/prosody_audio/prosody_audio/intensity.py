@@ -35,6 +35,7 @@ class GaussianIntensity:
         root = 1.0 - x * x
         self.window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
         self.window_sum = float(self.window.sum())
+        self._box = np.ones(self.window.size)
         self.reach = self.half_window
 
     def frames_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int) -> np.ndarray:
@@ -47,12 +48,12 @@ class GaussianIntensity:
         h = self.half_window
         inner = (centres - h >= valid_lo) & (centres + h < valid_hi)
         if np.any(inner):
-            views = np.lib.stride_tricks.sliding_window_view(samples, 2 * h + 1)
-            frames = views[centres[inner] - h]
-            weighted_sq = (frames * frames) @ self.window
+            starts = centres[inner] - h
+            weighted_sq = self._weighted_sums(samples * samples, starts, self.window)
             if self.subtract_mean:
-                mean = frames.mean(axis=1)
-                weighted = frames @ self.window
+                # sum w (x - m)^2 = sum w x^2 - 2 m sum w x + m^2 sum w, with m the plain window mean
+                mean = self._weighted_sums(samples, starts, self._box) / self._box.size
+                weighted = self._weighted_sums(samples, starts, self.window)
                 power_sum = weighted_sq - 2.0 * mean * weighted + mean * mean * self.window_sum
             else:
                 power_sum = weighted_sq
@@ -70,6 +71,36 @@ class GaussianIntensity:
                 seg = seg - seg.mean()
             out[j] = self._to_db(np.array([float(np.dot(seg * seg, w) / w.sum())]))[0]
         return out
+
+    def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+        """sum_j kernel[j] * values[start + j] for each start.
+
+        Evenly spaced starts (the usual case) are done in blocks of one hop: the signal is cut into rows of
+        `hop` samples, multiplied once by the window cut the same way, and frame k sums the diagonal
+        M[k + b, b] -- about (window / hop) times fewer multiplications than one dot product per frame.
+        """
+        length = kernel.size
+        if starts.size > 2:
+            hop = int(starts[1] - starts[0])
+            even = hop > 0 and bool(np.all(np.diff(starts) == hop))
+        else:
+            even = False
+        if not even:
+            views = np.lib.stride_tricks.sliding_window_view(values, length)
+            return np.asarray(views[starts] @ kernel)
+        n_blocks = -(-length // hop)
+        blocks = np.zeros(n_blocks * hop)
+        blocks[:length] = kernel
+        rows = starts.size + n_blocks - 1
+        first = int(starts[0])
+        seg = values[first : first + rows * hop]
+        if seg.size < rows * hop:  # the last rows may run past the end: those samples get weight 0
+            seg = np.concatenate((seg, np.zeros(rows * hop - seg.size)))
+        products = seg.reshape(rows, hop) @ blocks.reshape(n_blocks, hop).T
+        total = np.zeros(starts.size)
+        for b in range(n_blocks):
+            total += products[b : b + starts.size, b]
+        return total
 
     @staticmethod
     def _to_db(power: np.ndarray) -> np.ndarray:

@@ -25,12 +25,13 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 
 from prosody_audio.config import ProsodyConfig
 
 PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accurate"
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
-SINC_DEPTH = 30  # half-width (in lags) of the windowed-sinc interpolation of r_x
+SINC_DEPTH = 8  # half-width (in lags) of the windowed-sinc interpolation of r_x
 
 
 @dataclass(frozen=True)
@@ -62,12 +63,25 @@ class AutocorrelationPitch:
         maximum_lag = min(math.floor(self.window_length / PERIODS_PER_WINDOW) + 2, self.window_length)
         self.lag_hi = min(maximum_lag, self.max_lag_r)  # candidate lags i < lag_hi
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
-        self.nfft = 1 << math.ceil(math.log2(self.window_length * (1.0 + INTERPOLATION_DEPTH)))
+        # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
+        nfft = scipy.fft.next_fast_len(self.window_length + self.max_lag_r + 1, real=True)
+        while nfft % 2:  # the DCT-I shortcut below needs an even length
+            nfft = scipy.fft.next_fast_len(nfft + 1, real=True)
+        self.nfft = nfft
         j = np.arange(1, self.window_length + 1, dtype=np.float64)
         self.window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (self.window_length + 1))
         spectrum = np.fft.rfft(self.window, self.nfft)
         window_r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft)[: self.max_lag_r + 1]
         self.window_r = window_r / window_r[0]
+        self.window32 = self.window.astype(np.float32)
+        self.window_r32 = self.window_r.astype(np.float32)
+        offsets = np.arange(-SINC_DEPTH + 1, SINC_DEPTH + 1)
+        self._sinc_offsets = offsets
+        self._sinc_sign = np.where(offsets % 2 == 0, 1.0, -1.0)  # sin(pi (phase - o)) = (-1)^o sin(pi phase)
+        a = np.pi / (SINC_DEPTH + 0.5)
+        self._sinc_a = a
+        self._win_cos = np.cos(a * offsets)
+        self._win_sin = np.sin(a * offsets)
         # samples needed on each side of a frame centre (window and local mean)
         self.reach = max(self.half_window, self.period)
         peak_lo = max(0, self.half_window - self.half_period)
@@ -80,18 +94,26 @@ class AutocorrelationPitch:
 
         `samples` must extend `self.reach` samples beyond every centre (callers pad with zeros).
         Praat's convention: the window of a frame at sample position c spans [c + 1 - h, c + h].
+        Frames are returned in single precision (all later steps run in float32 for speed).
         """
-        views = np.lib.stride_tricks.sliding_window_view(samples, self.window_length)
+        views = np.lib.stride_tricks.sliding_window_view(samples.astype(np.float32, copy=False), self.window_length)
         frames = views[centres + 1 - self.half_window]
-        csum = np.concatenate(([0.0], np.cumsum(samples)))
-        local_mean = (csum[centres + 1 + self.period] - csum[centres + 1 - self.period]) / (2 * self.period)
+        if self.period <= self.half_window:  # the mean's span lies inside the window: sum the frame
+            span = frames[:, self.half_window - self.period : self.half_window + self.period]
+            local_mean = span.sum(axis=1, dtype=np.float64) / (2 * self.period)
+        else:
+            csum = np.concatenate(([0.0], np.cumsum(samples, dtype=np.float64)))
+            local_mean = (csum[centres + 1 + self.period] - csum[centres + 1 - self.period]) / (2 * self.period)
         return frames, local_mean
 
     def candidates(self, frames: np.ndarray, local_mean: np.ndarray, global_peak: float) -> PitchCandidates:
         """Boersma steps 1-3 for a batch of raw frames (n, window_length)."""
         n = frames.shape[0]
         slots = self.n_slots
-        windowed = (frames - local_mean[:, None]) * self.window
+        # window into a zero-padded FFT buffer in one pass
+        padded = np.zeros((n, self.nfft), dtype=np.float32)
+        windowed = padded[:, : self.window_length]
+        np.multiply(frames - local_mean[:, None].astype(np.float32), self.window32, out=windowed)
         local_peak = np.abs(windowed[:, self._peak_slice]).max(axis=1) if n else np.zeros(0)
         if global_peak > 0:
             relative_peak = np.minimum(local_peak / global_peak, 1.0)
@@ -101,11 +123,14 @@ class AutocorrelationPitch:
         strength = np.zeros((n, slots))
         if n == 0:
             return PitchCandidates(freq, strength, relative_peak)
-        spectrum = np.fft.rfft(windowed, self.nfft, axis=1)
-        ac = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft, axis=1)[:, : self.max_lag_r + 1]
+        # single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6 at twice the speed
+        spectrum = scipy.fft.rfft(padded, axis=1, overwrite_x=True)
+        power = spectrum.real**2 + spectrum.imag**2
+        # the power spectrum is real and even, so its inverse FFT is a DCT-I (half the work of irfft)
+        ac = scipy.fft.dct(power, type=1, axis=1, overwrite_x=True)[:, : self.max_lag_r + 1]
         energy = ac[:, :1]
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
-        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r)
+        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
         r[silent] = 0.0
         lo, hi = self.lag_lo, self.lag_hi
         centre = r[:, lo:hi]
@@ -117,9 +142,9 @@ class AutocorrelationPitch:
         if rows.size == 0:
             return PitchCandidates(freq, strength, relative_peak)
         lag_i = cols + lo
-        y0 = r[rows, lag_i - 1]
-        y1 = r[rows, lag_i]
-        y2 = r[rows, lag_i + 1]
+        y0 = r[rows, lag_i - 1].astype(np.float64)
+        y1 = r[rows, lag_i].astype(np.float64)
+        y2 = r[rows, lag_i + 1].astype(np.float64)
         dr = 0.5 * (y2 - y0)
         d2r = 2.0 * y1 - y0 - y2
         safe = np.where(d2r > 0, d2r, 1.0)
@@ -140,33 +165,41 @@ class AutocorrelationPitch:
         refined_strength = np.where(refined_strength > 1.0, 1.0 / refined_strength, refined_strength)
         f = self.sample_rate / refined_lag
         ok = (f < self.config.pitch_ceiling_hz) & (f > 0)
-        freq[rows[ok], rank[ok]] = f[ok]
-        strength[rows[ok], rank[ok]] = refined_strength[ok]
+        rows, f, refined_strength = rows[ok], f[ok], refined_strength[ok]
+        rank = np.arange(rows.size) - np.searchsorted(rows, rows, side="left")  # voiced slots stay a prefix
+        freq[rows, rank] = f
+        strength[rows, rank] = refined_strength
         return PitchCandidates(freq, strength, relative_peak)
 
     def _sinc_interpolate(self, r: np.ndarray, rows: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Windowed-sinc interpolation of r_x (symmetric in the lag) at fractional lags x (Praat's
-        NUM_interpolate_sinc with a raised-cosine window)."""
+        NUM_interpolate_sinc: sinc(d) * (1 + cos(pi d / (depth + 1/2))) / 2 over 2 * depth lags)."""
         base = np.floor(x).astype(np.int64)
-        offsets = np.arange(-SINC_DEPTH + 1, SINC_DEPTH + 1)
-        idx = base[:, None] + offsets[None, :]
-        d = x[:, None] - idx
-        inside = np.abs(idx) <= self.max_lag_r
-        idx_c = np.minimum(np.abs(idx), self.max_lag_r)
-        values = r[rows[:, None], idx_c]
-        weights = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
-        return np.sum(np.where(inside, values * weights, 0.0), axis=1)
+        phase = np.maximum(x - base, 1e-9)  # d = phase - offset is never 0
+        idx = base[:, None] + self._sinc_offsets[None, :]
+        d = phase[:, None] - self._sinc_offsets[None, :]
+        sinc = (np.sin(np.pi * phase)[:, None] * self._sinc_sign) / (np.pi * d)
+        # cos(a (phase - o)) = cos(a phase) cos(a o) + sin(a phase) sin(a o)
+        ap = self._sinc_a * phase
+        window = 0.5 + 0.5 * (np.cos(ap)[:, None] * self._win_cos + np.sin(ap)[:, None] * self._win_sin)
+        idx_c = np.abs(idx)
+        weights = sinc * window
+        weights[idx_c > self.max_lag_r] = 0.0
+        values = r[rows[:, None], np.minimum(idx_c, self.max_lag_r)]
+        return np.einsum("ij,ij->i", values, weights)
 
     def _refine(self, r: np.ndarray, rows: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Improve the parabolic maximum with one parabola through three sinc-interpolated points."""
-        h = 0.1
+        """Improve the parabolic maximum: a parabola through three sinc-interpolated points around it
+        (Praat maximises the sinc interpolation with Brent's method; one parabola step is within 1e-3 lag)."""
+        h = 0.25
         xs = np.concatenate((lag - h, lag, lag + h))
         ys = self._sinc_interpolate(r, np.tile(rows, 3), xs).reshape(3, -1)
         dr = 0.5 * (ys[2] - ys[0])
         d2r = 2.0 * ys[1] - ys[0] - ys[2]
-        step = np.where(d2r > 0, h * dr / np.where(d2r > 0, d2r, 1.0), 0.0)
-        x1 = lag + np.clip(step, -0.5, 0.5)
-        return x1, self._sinc_interpolate(r, rows, x1)
+        ok = d2r > 0
+        safe = np.where(ok, d2r, 1.0)
+        step = np.where(ok, np.clip(dr / safe, -1.0, 1.0), 0.0)
+        return lag + h * step, ys[1] + np.where(ok, 0.5 * dr * dr / safe, 0.0)
 
 
 def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -193,48 +226,85 @@ def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndar
     return delta, freq
 
 
-def transition_costs(freq_prev: np.ndarray, freq_cur: np.ndarray, config: ProsodyConfig) -> np.ndarray:
-    """Cost of going from each state of the previous frame to each of the current one (eq. 27).
+class PathCosts:
+    """One Viterbi step of Praat's Pitch_pathFinder (eq. 27), for lists of states (state 0 = unvoiced).
 
-    freq_prev, freq_cur: (..., K) state frequencies (0 = unvoiced); returns (..., K, K).
+    Most frames have only a few candidates, where plain Python beats numpy's per-call overhead; larger
+    frames use numpy.  Both give the same result.
     """
-    correction = 0.01 / config.time_step_s
-    jump = config.octave_jump_cost * correction
-    vuv = config.voiced_unvoiced_cost * correction
-    f1 = freq_prev[..., :, None]
-    f2 = freq_cur[..., None, :]
-    v1 = f1 > 0
-    v2 = f2 > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        octave = np.abs(np.log2(np.where(v1, f1, 1.0) / np.where(v2, f2, 1.0)))
-    return np.where(v1 & v2, jump * octave, np.where(v1 == v2, 0.0, vuv))
+
+    SMALL = 36  # states(prev) * states(cur) up to which the pure-Python step is used
+
+    def __init__(self, config: ProsodyConfig) -> None:
+        correction = 0.01 / config.time_step_s  # Praat scales the costs to a 10 ms time step
+        self.jump = config.octave_jump_cost * correction
+        self.vuv = config.voiced_unvoiced_cost * correction
+
+    def step(self, score: list[float], log_prev: list[float], delta_cur: list[float], log_cur: list[float]
+             ) -> tuple[list[float], list[int]]:
+        """New scores of the current states and the best previous state of each."""
+        kp, kc = len(score), len(delta_cur)
+        if kc == 1 and kp == 1:  # silence: nothing to choose
+            return [score[0] + delta_cur[0]], [0]
+        if kp * kc <= self.SMALL:
+            jump, vuv = self.jump, self.vuv
+            new_score: list[float] = []
+            back: list[int] = []
+            for j in range(kc):
+                if j == 0:
+                    best, arg = score[0], 0
+                    for i in range(1, kp):
+                        value = score[i] - vuv
+                        if value > best:
+                            best, arg = value, i
+                else:
+                    best, arg = score[0] - vuv, 0
+                    lj = log_cur[j]
+                    for i in range(1, kp):
+                        value = score[i] - jump * abs(log_prev[i] - lj)
+                        if value > best:
+                            best, arg = value, i
+                new_score.append(best + delta_cur[j])
+                back.append(arg)
+            return new_score, back
+        lp = np.asarray(log_prev)
+        lc = np.asarray(log_cur)
+        cost = self.jump * np.abs(lp[:, None] - lc[None, :])
+        cost[0, :] = self.vuv
+        cost[:, 0] = self.vuv
+        cost[0, 0] = 0.0
+        total = np.asarray(score)[:, None] - cost
+        best_i = total.argmax(axis=0)
+        values = total[best_i, np.arange(kc)] + np.asarray(delta_cur)
+        return values.tolist(), best_i.tolist()
+
+
+def state_lists(delta: np.ndarray, freq: np.ndarray) -> tuple[list[list[float]], list[list[float]]]:
+    """Per frame: local strengths of its states and log2 of their frequencies (state 0 unvoiced, log 0)."""
+    counts = np.sum(np.isfinite(delta), axis=1)
+    log_f = np.log2(np.where(freq > 0, freq, 1.0))
+    d_rows, l_rows = delta.tolist(), log_f.tolist()
+    c = counts.tolist()
+    return [row[:k] for row, k in zip(d_rows, c, strict=True)], [row[:k] for row, k in zip(l_rows, c, strict=True)]
 
 
 def viterbi_path(delta: np.ndarray, freq: np.ndarray, config: ProsodyConfig) -> np.ndarray:
     """Best path over a whole signal (Praat's Pitch_pathFinder); returns F0 per frame, NaN where unvoiced."""
-    n, k = delta.shape
+    n = delta.shape[0]
     if n == 0:
         return np.zeros(0)
-    present = np.isfinite(delta)
-    used = int(np.max(np.where(present, np.arange(k) + 1, 1)))
-    # candidates are stored strongest-first, so unused trailing slots can be dropped for speed
-    delta = delta[:, :used]
-    freq = freq[:, :used]
-    trans = transition_costs(freq[:-1], freq[1:], config)
-    back = np.zeros((n, used), dtype=np.int64)
-    score = delta[0].copy()
-    cols = np.arange(used)
+    costs = PathCosts(config)
+    deltas, logs = state_lists(delta, freq)
+    score = deltas[0]
+    back: list[list[int]] = [[0] * len(score)]
     for t in range(1, n):
-        total = score[:, None] - trans[t - 1]
-        best = np.argmax(total, axis=0)
-        back[t] = best
-        score = total[best, cols] + delta[t]
-        score -= score[0] if np.isfinite(score[0]) else 0.0
-    state = int(np.argmax(score))
+        score, b = costs.step(score, logs[t - 1], deltas[t], logs[t])
+        back.append(b)
+    state = max(range(len(score)), key=score.__getitem__)
     path = np.empty(n, dtype=np.int64)
     for t in range(n - 1, -1, -1):
         path[t] = state
-        state = int(back[t, state])
+        state = back[t][state]
     f0 = freq[np.arange(n), path]
     return np.where(f0 > 0, f0, np.nan)
 
@@ -246,56 +316,57 @@ class FixedLagViterbi:
     def __init__(self, config: ProsodyConfig, lag_frames: int) -> None:
         self.config = config
         self.lag_frames = int(lag_frames)
+        self._costs = PathCosts(config)
         self.reset()
 
     def reset(self) -> None:
-        self._score: np.ndarray | None = None
-        self._freq_prev: np.ndarray | None = None
-        self._back: deque[np.ndarray] = deque()
-        self._freqs: deque[np.ndarray] = deque()
+        self._score: list[float] = []
+        self._log_prev: list[float] = []
+        self._back: deque[list[int]] = deque()
+        self._freqs: deque[list[float]] = deque()
 
     def push(self, delta: np.ndarray, freq: np.ndarray) -> np.ndarray:
         """Add frames (n, K); return F0 (NaN unvoiced) of the frames decided by them, oldest first."""
         decided: list[float] = []
-        k = delta.shape[1] if delta.ndim == 2 else 0
-        cols = np.arange(k)
-        for t in range(delta.shape[0]):
-            if self._score is None or self._freq_prev is None:
-                self._score = delta[t].copy()
-                self._back.append(np.zeros(k, dtype=np.int64))
+        deltas, logs = state_lists(delta, freq)
+        freq_rows = freq.tolist()
+        for t in range(len(deltas)):
+            if not self._score:
+                self._score = deltas[t]
+                self._back.append([0] * len(self._score))
             else:
-                total = self._score[:, None] - transition_costs(self._freq_prev, freq[t], self.config)
-                best = np.argmax(total, axis=0)
-                self._score = total[best, cols] + delta[t]
-                self._score -= self._score[0]
-                self._back.append(best)
-            self._freq_prev = freq[t]
-            self._freqs.append(freq[t])
+                self._score, b = self._costs.step(self._score, self._log_prev, deltas[t], logs[t])
+                top = max(self._score)
+                self._score = [v - top for v in self._score]  # keep the numbers small on endless streams
+                self._back.append(b)
+            self._log_prev = logs[t]
+            self._freqs.append(freq_rows[t][: len(deltas[t])])
             if len(self._freqs) > self.lag_frames:
                 decided.append(self._decide_oldest())
         return np.asarray(decided, dtype=np.float64)
 
-    def _decide_oldest(self) -> float:
-        assert self._score is not None
-        state = int(np.argmax(self._score))
+    def _best_states(self) -> list[int]:
+        """Best path through the undecided frames, oldest first."""
+        state = max(range(len(self._score)), key=self._score.__getitem__)
+        states = [state]
         for t in range(len(self._back) - 1, 0, -1):
-            state = int(self._back[t][state])
-        f = float(self._freqs[0][state])
+            state = self._back[t][state]
+            states.append(state)
+        states.reverse()
+        return states
+
+    def _decide_oldest(self) -> float:
+        state = self._best_states()[0]
+        f = self._freqs[0][state]
         self._back.popleft()
         self._freqs.popleft()
         return f if f > 0 else math.nan
 
     def flush(self) -> np.ndarray:
         """Decide all remaining frames along the best path (end of stream)."""
-        if self._score is None or not self._freqs:
+        if not self._score or not self._freqs:
             return np.zeros(0)
-        state = int(np.argmax(self._score))
-        states = [state]
-        for t in range(len(self._back) - 1, 0, -1):
-            state = int(self._back[t][state])
-            states.append(state)
-        states.reverse()
-        out = [float(fr[s]) for fr, s in zip(self._freqs, states, strict=True)]
+        out = [fr[s] for fr, s in zip(self._freqs, self._best_states(), strict=True)]
         self._back.clear()
         self._freqs.clear()
         return np.array([f if f > 0 else math.nan for f in out], dtype=np.float64)

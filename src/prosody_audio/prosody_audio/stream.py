@@ -146,12 +146,13 @@ def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None 
     n = x.size
     n_frames = _frame_count(n, config.time_step_s, sample_rate)
     padded = np.concatenate((np.zeros(reach), x, np.zeros(reach)))
+    padded32 = padded.astype(np.float32)
     global_peak = float(np.max(np.abs(x - x.mean()))) if n else 0.0
     deltas, freqs, intensities = [], [], []
     for first in range(0, n_frames, OFFLINE_BATCH_FRAMES):
         count = min(OFFLINE_BATCH_FRAMES, n_frames - first)
         centres = _frame_centres(first, count, config.time_step_s, sample_rate) + reach
-        frames, local_mean = pitch.frame_samples(padded, centres)
+        frames, local_mean = pitch.frame_samples(padded32, centres)
         delta, freq = local_scores(pitch.candidates(frames, local_mean, global_peak), config)
         deltas.append(delta)
         freqs.append(freq)
