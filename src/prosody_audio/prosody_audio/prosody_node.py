@@ -3,8 +3,34 @@
 progressive segmentation has decided it.
 
 The analysis is :class:`prosody_audio.prosody_pipeline.ProsodyPipeline`; this class only wires
-parameters, timers, topics and a service to it. Parameters are documented in
-``config/prosody_audio.yaml``; topics and time mapping in the README of the package.
+parameters, timers, topics and a service to it. Parameters: ``config/prosody_audio.yaml``.
+
+Topics (``topic_style: plain`` names are relative and remappable; ``ros4hri`` uses
+``/humans/voices/<voice_id>/<name>``):
+
+==========================  ===================  ===========================================================
+plain (parameter)           ros4hri name         type, QoS, content
+==========================  ===================  ===========================================================
+syllables (syllables_topic)  syllables           SyllableProsody, reliable depth 100, one per syllable
+pitch (pitch_topic)          pitch               std_msgs/Float32 per 10 ms frame, Hz, NaN unvoiced (publish_frames)
+intensity (intensity_topic)  intensity           std_msgs/Float32 per 10 ms frame, dB (publish_frames)
+voice_activity               is_speaking         std_msgs/Bool on change, reliable + transient local (latched)
+audio (topic.audio_topic)    (input)             AudioStamped, or AudioDataStamped + AudioInfo on topic.audio_info_topic
+~/reset_speaker              (service)           std_srvs/Trigger: restart the speaker normalisation's calibration
+==========================  ===================  ===========================================================
+
+Audio time -> ROS time (all stamps of a message share the node's clock, so ``use_sim_time`` works):
+- file: audio t=0 is the node clock when the file starts (after ``file.start_delay_s`` and
+  ``file.wait_for_subscribers``); in real-time mode chunks are released as the node clock advances
+  (with sim time, as /clock advances); as fast as possible, stamps run ahead of the clock.
+- topic: each message's header.stamp is the capture time of its first sample (0 = unstamped: the
+  arrival time minus the chunk duration); a time maps through the latest message at or before it.
+- mic: the node clock at the first read minus the duration read (the ADC clock of PortAudio is not
+  the ROS clock; it is used only to measure overrun gaps, which are filled with silence).
+
+Bad messages (unknown format, partial frames, unsupported rate, no AudioInfo yet) are dropped with one
+throttled warning line each; NaN/inf samples become 0; a sample-rate change flushes the open syllable and
+restarts the analysis (``seq`` continues, speaker statistics are kept).
 """
 
 from __future__ import annotations
