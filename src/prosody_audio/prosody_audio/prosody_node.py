@@ -8,16 +8,17 @@ parameters, timers, topics and a service to it. Parameters: ``config/prosody_aud
 Topics (``topic_style: plain`` names are relative and remappable; ``ros4hri`` uses
 ``/humans/voices/<voice_id>/<name>``):
 
-==========================  ===================  ===========================================================
-plain (parameter)           ros4hri name         type, QoS, content
-==========================  ===================  ===========================================================
-syllables (syllables_topic)  syllables           SyllableProsody, reliable depth 100, one per syllable
-pitch (pitch_topic)          pitch               std_msgs/Float32 per 10 ms frame, Hz, NaN unvoiced (publish_frames)
-intensity (intensity_topic)  intensity           std_msgs/Float32 per 10 ms frame, dB (publish_frames)
-voice_activity               is_speaking         std_msgs/Bool on change, reliable + transient local (latched)
-audio (topic.audio_topic)    (input)             AudioStamped, or AudioDataStamped + AudioInfo on topic.audio_info_topic
-~/reset_speaker              (service)           std_srvs/Trigger: restart the speaker normalisation's calibration
-==========================  ===================  ===========================================================
+- ``syllables`` (param ``syllables_topic``; ros4hri ``syllables``): SyllableProsody, reliable depth 100,
+  one message per syllable.
+- ``pitch`` (``pitch_topic``; ros4hri ``pitch``): std_msgs/Float32 per 10 ms frame in Hz, NaN when
+  unvoiced; only with ``publish_frames``.
+- ``intensity`` (``intensity_topic``; ros4hri ``intensity``): std_msgs/Float32 per 10 ms frame in dB;
+  only with ``publish_frames``.
+- ``voice_activity`` (``voice_activity_topic``; ros4hri ``is_speaking``): std_msgs/Bool on every change,
+  reliable + transient local (a late subscriber gets the current state).
+- input ``audio`` (``topic.audio_topic``): AudioStamped, or AudioDataStamped with AudioInfo on
+  ``topic.audio_info_topic`` (``topic.audio_msg_type``).
+- service ``~/reset_speaker``: std_srvs/Trigger, restarts the speaker normalisation's calibration.
 
 Audio time -> ROS time (all stamps of a message share the node's clock, so ``use_sim_time`` works):
 - file: audio t=0 is the node clock when the file starts (after ``file.start_delay_s`` and
