@@ -5,12 +5,15 @@ from __future__ import annotations
 import builtins
 import importlib.util
 import sys
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import pytest
-from prosody_audio.audio_io import AudioFormatError, encode_pcm
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from prosody_audio.audio_io import PCM_FORMATS, AudioFormatError, encode_pcm, load_audio
 from prosody_audio.audio_sources import (
     FileSource,
     MicrophoneError,
@@ -19,6 +22,7 @@ from prosody_audio.audio_sources import (
     load_sounddevice,
     resolve_input_device,
 )
+from prosody_audio.stream import ProsodyStream
 
 
 def test_file_source_chunks_cover_the_file_once() -> None:
@@ -253,3 +257,38 @@ def test_topic_buffer_rejects_bad_messages(kwargs: dict[str, Any], message: str)
         buffer.decode(**arguments)
     # the buffer still works afterwards
     assert buffer.decode(b"\x00" * 320, "S16LE", 1, 16000, stamp_ns=0).chunk.samples.size == 160
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    data=st.binary(max_size=256),
+    sample_format=st.sampled_from([*PCM_FORMATS, "S16BE", "", "f32le"]),
+    channels=st.integers(0, 8),
+    sample_rate=st.sampled_from([0, 7999, 8000, 16000, 44100, 48000, 48001, 2**32 - 1]),
+)
+def test_topic_buffer_never_fails_other_than_by_a_format_error(
+    data: bytes, sample_format: str, channels: int, sample_rate: int
+) -> None:
+    """Arbitrary message contents: either a clear AudioFormatError or finite samples in [-1, 1]."""
+    try:
+        decoded = TopicAudioBuffer().decode(data, sample_format, channels, sample_rate, stamp_ns=0)
+    except AudioFormatError:
+        return
+    samples = decoded.chunk.samples
+    assert samples.size > 0 and np.all(np.isfinite(samples)) and np.max(np.abs(samples)) <= 1.0
+
+
+def test_dc_offset_on_a_topic_leaves_the_syllables_unchanged(speech_dir: Path) -> None:
+    samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
+
+    def syllable_ends(offset: float) -> list[float]:
+        buffer, stream = TopicAudioBuffer(), ProsodyStream(rate)
+        ends = []
+        for first in range(0, samples.size, 160):
+            pcm = encode_pcm(0.5 * samples[first : first + 160] + offset, "S16LE")
+            ends += [s.end_s for s in stream.push(buffer.decode(pcm, "S16LE", 1, rate, 0).chunk.samples)[0]]
+        return ends + [s.end_s for s in stream.finish()[0]]
+
+    clean, shifted = syllable_ends(0.0), syllable_ends(0.4)
+    assert len(shifted) == len(clean)
+    np.testing.assert_allclose(shifted, clean, atol=0.021)

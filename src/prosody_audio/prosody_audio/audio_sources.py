@@ -174,7 +174,8 @@ class MicrophoneSource:
     time stays aligned with the clock (a syllable is never stretched across the hole, silence ends it).
     When the consumer falls behind and ``max_queued_blocks`` is reached, new blocks are dropped and also
     replaced by silence. Both are counted (:attr:`overflow_count`, :attr:`dropped_blocks`,
-    :attr:`gap_samples`) and logged once per event.
+    :attr:`gap_samples`) and logged once per event. Host APIs that report no ADC time (0) give no
+    measure of an overflow's length: it is counted, nothing is inserted.
 
     Args:
         device: name (exact or unique substring), index, or None/"" for the default input.
@@ -280,7 +281,7 @@ class MicrophoneSource:
                 silence = self._blocker.process(np.zeros(gap))
                 chunks.append(AudioChunk(silence, self.sample_rate, self._read_index / self.sample_rate))
                 self._read_index = start_index
-            clean = self._blocker.process(block)
+            clean = np.clip(self._blocker.process(block), -1.0, 1.0)
             chunks.append(AudioChunk(clean, self.sample_rate, self._read_index / self.sample_rate))
             self._read_index += block.size
         return chunks
@@ -335,7 +336,8 @@ class TopicAudioBuffer:
             self._samples_seen = 0
         assert self._blocker is not None
         clean, quality = sanitize_samples(raw)
-        filtered = self._blocker.process(clean)
+        # the high-pass of a full-scale step overshoots: keep the analysis' [-1, 1] contract
+        filtered = np.clip(self._blocker.process(clean), -1.0, 1.0)
         chunk = AudioChunk(filtered, sample_rate, self._samples_seen / sample_rate)
         self._samples_seen += filtered.size
         return TopicChunk(chunk, stamp_ns, quality, restarted)
