@@ -22,15 +22,19 @@ upper bound is placed on segment length."
    seconds) reaches ``min_integral``; otherwise the crossing is ignored and the segment goes on, which
    merges the short piece into the segment that follows it. The last piece of the recording, if too
    short, is merged into the previous segment.
-3. Segments longer than ``max_length_s`` are split at the lowest point of smoothed z (the deepest dip,
-   keeping ``min_length_s`` on both sides), recursively until no part is longer than ``max_length_s``.
+3. Segments longer than ``max_length_s`` are split into the fewest parts no longer than it, each cut at
+   the deepest dip of smoothed z among the positions that still allow that number of parts.
 
 Segments tile the recording: ``start_frame`` is inclusive, ``end_frame`` exclusive, and each segment's
 ``end_frame`` is the next one's ``start_frame``.
 
-Defaults (threshold 1.0 x median, 0.05 s smoothing, 0.3 s minimum length, min integral 1.0, 2.0 s
-maximum) were chosen on the two GENEA 2023 samples so that most segments fall in the 0.3-1.5 s range
-of gesture phases; see ``bench/plot_segmentation.py`` and the measured numbers in its docstring.
+Defaults (threshold 1.0 x median of z, 0.05 s smoothing, 0.3 s minimum length, minimum integral 1.0
+median-z seconds, 1.5 s maximum) were chosen with ``bench/plot_segmentation.py --sweep`` on the two
+GENEA 2023 samples (and checked on the mocapbank one) so that segments fall in the 0.3-1.5 s of gesture
+phases while most boundaries remain threshold crossings, not forced splits. Measured with these
+defaults: genea2023_sample1 35 segments (median 0.63 s), genea2023_sample2 40 (0.68 s), mocapbank 17
+(0.83 s); 94-100 % of segments within 0.3-1.5 s. A longer ``max_length_s`` (2 s) leaves 26-37 % of the
+GENEA segments outside that range, a 0.1 s smoothing lengthens the median to 0.9 s.
 """
 
 from __future__ import annotations
@@ -128,7 +132,7 @@ class GesturePhaseSegmenter:
         threshold: float = 1.0,
         min_length_s: float = 0.3,
         min_integral: float = 1.0,
-        max_length_s: float = 2.0,
+        max_length_s: float = 1.5,
         smoothing_s: float = 0.05,
         reference_quantile: float = 0.5,
         z_reference: float | None = None,
@@ -226,16 +230,22 @@ class GesturePhaseSegmenter:
 
 
 def _split_at_dips(smoothed: np.ndarray, start: int, end: int, max_frames: int, min_frames: int) -> list[int]:
-    """Ends of the parts of [start, end) after splitting it at its deepest dips until no part exceeds
-    ``max_frames``; each cut leaves at least ``min_frames`` on both sides when the length allows."""
-    if end - start <= max_frames:
-        return [end]
-    margin = min(min_frames, (end - start) // 2)
-    # cut strictly inside, keeping both parts >= margin (and >= 1 frame)
-    lo, hi = start + max(margin, 1), end - max(margin, 1)
-    cut = lo + int(np.argmin(smoothed[lo : hi + 1]))
-    return [*_split_at_dips(smoothed, start, cut, max_frames, min_frames),
-            *_split_at_dips(smoothed, cut, end, max_frames, min_frames)]
+    """Ends of the parts of [start, end) split into the fewest parts of at most ``max_frames``.
+
+    Left to right, each cut goes to the deepest dip of ``smoothed`` among the positions that keep the
+    part <= ``max_frames``, leave a remainder that the remaining number of parts can still cover, and
+    (when possible) make the part at least ``min_frames`` long.
+    """
+    ends = []
+    while end - start > max_frames:
+        parts = math.ceil((end - start) / max_frames)
+        hi = start + max_frames
+        lo = min(hi, max(start + min(min_frames, max_frames), end - (parts - 1) * max_frames, start + 1))
+        cut = lo + int(np.argmin(smoothed[lo : hi + 1]))
+        ends.append(cut)
+        start = cut
+    ends.append(end)
+    return ends
 
 
 def _reference(values: np.ndarray, quantile: float) -> float:
