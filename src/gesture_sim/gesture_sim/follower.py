@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -95,8 +95,8 @@ def _apply_limit(
     warnings = []
     for j in (int(i) for i in np.flatnonzero(outside.any(axis=0))):
         k = int(np.flatnonzero(outside[:, j])[0])
-        worst = values[k, j]
-        text = f"joint {names[j]!r}: {kind} {worst:.6g} at point {k} outside [{low[j]:.6g}, {high[j]:.6g}]"
+        value = values[k, j]
+        text = f"joint {names[j]!r}: {kind} {value:.6g} at point {k} outside [{low[j]:.6g}, {high[j]:.6g}]"
         if policy == "reject":
             raise TrajectoryError(text)
         n_bad = int(outside[:, j].sum())
@@ -147,7 +147,8 @@ def validate_trajectory(
     if accelerations is not None:
         _check_finite(accelerations, "acceleration", names)
     sub = limits.select(names)
-    positions = np.clip(positions, sub.lower - tolerance, sub.upper + tolerance)  # rounding noise
+    # rounding noise just outside a limit is clamped without a word
+    positions = np.where(sub.within(positions, tolerance), sub.clip_positions(positions), positions)
     positions, warnings = _apply_limit(positions, sub.lower, sub.upper, "position", names, policy)
     if velocities is not None:
         velocities, velocity_warnings = _apply_limit(
@@ -157,29 +158,39 @@ def validate_trajectory(
     return ValidTrajectory(names, times, positions, velocities, command.start_time, tuple(warnings))
 
 
-@dataclass
+@dataclass(frozen=True)
 class _JointPlan:
-    """Knots of one joint: times (s), positions, velocities (NaN = not given: linear segment)."""
+    """Knots of one joint: times (s), positions, velocities, and whether the segment from each knot
+    to the next is cubic Hermite (else linear, velocities unused). Holds before the first and after
+    the last knot."""
 
-    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    positions: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    velocities: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    hermite: np.ndarray
+
+    @staticmethod
+    def holding(position: float, time: float) -> _JointPlan:
+        return _JointPlan(np.array([time]), np.array([position]), np.array([0.0]), np.array([False]))
+
+    def tail(self, first: int) -> _JointPlan:
+        return _JointPlan(self.times[first:], self.positions[first:], self.velocities[first:], self.hermite[first:])
 
 
 def _sample_plan(plan: _JointPlan, t: float) -> tuple[float, float]:
     times = plan.times
-    if t <= times[0]:
+    if t < times[0]:
         return float(plan.positions[0]), 0.0
     if t >= times[-1]:
         return float(plan.positions[-1]), 0.0
     k = int(np.searchsorted(times, t, side="right")) - 1
     t0, t1 = times[k], times[k + 1]
     p0, p1 = plan.positions[k], plan.positions[k + 1]
-    v0, v1 = plan.velocities[k], plan.velocities[k + 1]
     h = t1 - t0
-    if not (math.isfinite(v0) and math.isfinite(v1)):
+    if not plan.hermite[k]:
         slope = (p1 - p0) / h
         return float(p0 + slope * (t - t0)), float(slope)
+    v0, v1 = plan.velocities[k], plan.velocities[k + 1]
     s = (t - t0) / h  # cubic Hermite basis on s in [0, 1]
     h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
     position = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
@@ -211,9 +222,7 @@ class TrajectoryFollower:
         self.policy: LimitPolicy = policy
         self.tolerance = tolerance
         start = limits.clip_positions(initial)
-        self._plans = [
-            _JointPlan(np.array([0.0]), np.array([p]), np.array([0.0])) for p in start
-        ]
+        self._plans = [_JointPlan.holding(float(p), 0.0) for p in start]
 
     def set_trajectory(self, command: TrajectoryCommand, now: float) -> ValidTrajectory:
         """Validates and merges ``command``; returns it checked (with clamp warnings). Raises TrajectoryError."""
@@ -223,35 +232,42 @@ class TrajectoryFollower:
             j = self.limits.index(name)
             velocities = (
                 trajectory.velocities[:, i] if trajectory.velocities is not None
-                else np.full(len(trajectory.times_from_start), np.nan)
+                else np.zeros(len(trajectory.times_from_start))
             )
-            self._replace_future(j, start, trajectory.times_from_start, trajectory.positions[:, i], velocities)
+            self._replace_future(
+                j, start, trajectory.times_from_start, trajectory.positions[:, i], velocities,
+                hermite=trajectory.velocities is not None,
+            )
         self.prune(now)
         return trajectory
 
     def _replace_future(
-        self, j: int, start: float, offsets: np.ndarray, positions: np.ndarray, velocities: np.ndarray
+        self, j: int, start: float, offsets: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+        hermite: bool,
     ) -> None:
         plan = self._plans[j]
         p_start, v_start = _sample_plan(plan, start)
         keep = plan.times < start
-        times = [plan.times[keep]]
-        knots_p, knots_v = [plan.positions[keep]], [plan.velocities[keep]]
-        if offsets[0] > 0:  # join from the old plan's reference at the start time
-            times.append(np.array([start]))
-            knots_p.append(np.array([p_start]))
-            knots_v.append(np.array([v_start]))
-        times.append(start + offsets)
-        knots_p.append(positions)
-        knots_v.append(velocities)
-        self._plans[j] = _JointPlan(np.concatenate(times), np.concatenate(knots_p), np.concatenate(knots_v))
+        kept_hermite = plan.hermite[keep].copy()
+        if start >= plan.times[-1] and kept_hermite.size:
+            kept_hermite[-1] = False  # the old plan was holding its last point up to the start
+        # splitting the old segment at the start keeps its shape: a line stays a line, and a cubic split
+        # at its own position and velocity is the same cubic
+        times = [plan.times[keep], np.array([start]) if offsets[0] > 0 else np.zeros(0), start + offsets]
+        knots_p = [plan.positions[keep], np.array([p_start]) if offsets[0] > 0 else np.zeros(0), positions]
+        knots_v = [plan.velocities[keep], np.array([v_start]) if offsets[0] > 0 else np.zeros(0), velocities]
+        modes = [kept_hermite, np.array([hermite]) if offsets[0] > 0 else np.zeros(0, bool),
+                 np.full(len(offsets), hermite)]
+        self._plans[j] = _JointPlan(
+            np.concatenate(times), np.concatenate(knots_p), np.concatenate(knots_v), np.concatenate(modes)
+        )
 
     def prune(self, now: float) -> None:
         """Forgets knots that can no longer matter (all but the last one at or before ``now``)."""
         for j, plan in enumerate(self._plans):
             first = max(int(np.searchsorted(plan.times, now, side="right")) - 1, 0)
             if first > 0:
-                self._plans[j] = _JointPlan(plan.times[first:], plan.positions[first:], plan.velocities[first:])
+                self._plans[j] = plan.tail(first)
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Reference (positions, velocities) at time ``t``, inside the position and velocity limits."""
@@ -270,4 +286,4 @@ class TrajectoryFollower:
     def hold(self, positions: np.ndarray, now: float) -> None:
         """Drops every plan and holds ``positions`` (clamped) from ``now`` on."""
         held = self.limits.clip_positions(np.asarray(positions, dtype=float))
-        self._plans = [_JointPlan(np.array([now]), np.array([p]), np.array([0.0])) for p in held]
+        self._plans = [_JointPlan.holding(float(p), now) for p in held]
