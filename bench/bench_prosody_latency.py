@@ -38,6 +38,7 @@ def percentiles(values_ms: list[float]) -> str:
 
 def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig) -> None:
     lookahead_ms: list[float] = []
+    segmenter_wait_ms: list[float] = []
     processing_ms: list[float] = []
     total_ms: list[float] = []
     push_ms: list[float] = []
@@ -54,12 +55,18 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig) 
                 for syllable in syllables:
                     ahead = 1e3 * (syllable.decided_at_s - syllable.end_s)
                     lookahead_ms.append(ahead)
+                    # the first frame after the boundary (centre end_s + half a step) must be final first
+                    finalisation_ms = 1e3 * (stream.latency_s + 0.5 * config.time_step_s)
+                    segmenter_wait_ms.append(max(0.0, ahead - finalisation_ms))
                     processing_ms.append(elapsed_ms)
                     total_ms.append(ahead + elapsed_ms)
             stream.finish()  # the last syllable of a file is flushed by finish(), not decided online
     print(f"stream latency_s (window reach + pitch path lag) = {1e3 * ProsodyStream(16000, config).latency_s:.1f} ms")
     print("algorithmic latency, closing trough -> emission (10 ms chunks):")
     print(f"  audio look-ahead (decided_at_s - end_s):  {percentiles(lookahead_ms)}")
+    finalisation_ms = 1e3 * (ProsodyStream(16000, config).latency_s + 0.5 * config.time_step_s)
+    print(f"    of which frame finalisation (reach + path lag + half a frame) = {finalisation_ms:.1f} ms, then")
+    print(f"    segmenter wait + 10 ms chunk quantisation: {percentiles(segmenter_wait_ms)}")
     print(f"  processing time of the emitting push:     {percentiles(processing_ms)}")
     print(f"  total:                                    {percentiles(total_ms)}   floor <= 50 ms")
     print(f"  every 10 ms push:                         {percentiles(push_ms)}")

@@ -146,6 +146,12 @@ class ProsodyNode(Node):
                     raise NodeParameterError(f"parameter '{name}': expected a number, got {value!r}")
                 values[name] = float(value)
                 continue
+            if name == "mic.device":  # a name or an index: `device: 2` in YAML is an integer
+                value = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+                if isinstance(value, bool) or not isinstance(value, int | str):
+                    raise NodeParameterError(f"parameter '{name}': expected a device name or index, got {value!r}")
+                values[name] = str(value)
+                continue
             try:
                 values[name] = self.declare_parameter(name, default).value
             except InvalidParameterTypeException as error:
