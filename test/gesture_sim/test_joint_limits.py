@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from gesture_sim.character import default_limits_path, default_urdf_path
 from gesture_sim.joint_limits import JointLimits, load_joint_limits
 
@@ -98,10 +97,11 @@ def test_bad_acceleration_yaml(tmp_path: Path, yaml_text: str, message: str) -> 
 
 def test_acceleration_flag_false_means_unlimited(tmp_path: Path) -> None:
     urdf = write(tmp_path, ROBOT.format(extra=""))
-    yaml_path = write(tmp_path, "joint_limits:\n  j1: {has_acceleration_limits: false, max_acceleration: 9}\n", "l.yaml")
+    text = "joint_limits:\n  j1: {has_acceleration_limits: false, max_acceleration: 9}\n"
+    yaml_path = write(tmp_path, text, "l.yaml")
     assert np.isinf(load_joint_limits(urdf, yaml_path).acceleration[0])
 
 
 def test_dataclass_checks_array_lengths() -> None:
-    with pytest.raises(ValueError, match="JointLimits.upper"):
+    with pytest.raises(ValueError, match=r"JointLimits\.upper"):
         JointLimits(("a",), np.zeros(1), np.zeros(2), np.ones(1), np.ones(1), np.ones(1))

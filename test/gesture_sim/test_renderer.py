@@ -10,7 +10,6 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 import soundfile
-
 from gesture_sim.character import load_rest_pose
 from gesture_sim.model import HumanoidModel
 from gesture_sim.renderer import Renderer, VideoWriter
@@ -55,7 +54,7 @@ def test_video_with_audio_track(humanoid: HumanoidModel, tmp_path: Path) -> None
 
 
 def test_video_writer_bad_input(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="missing.wav"):
+    with pytest.raises(FileNotFoundError, match=r"missing\.wav"):
         VideoWriter(tmp_path / "a.mp4", 10, 64, 48, audio_path=tmp_path / "missing.wav")
     with VideoWriter(tmp_path / "b.mp4", 10, 64, 48) as video, pytest.raises(ValueError, match="64x48"):
         video.append(np.zeros((10, 10, 3), np.uint8))

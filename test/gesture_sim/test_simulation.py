@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from gesture_sim.character import load_rest_pose
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.model import ServoConfig
@@ -80,7 +79,7 @@ def test_joint_state_has_one_value_per_joint(sim: Simulation) -> None:
 def test_control_period_must_be_whole_physics_steps() -> None:
     with pytest.raises(ValueError, match="whole number"):
         Simulation(control_rate_hz=300.0, servo=ServoConfig(timestep_s=0.002))
-    with pytest.raises(ValueError, match="ServoConfig.damping_ratio"):
+    with pytest.raises(ValueError, match=r"ServoConfig\.damping_ratio"):
         ServoConfig(damping_ratio=0.0)
 
 
