@@ -1,0 +1,293 @@
+"""Mapping report-skeleton rotations onto a robot's hinge joints through a YAML joint map (issue 6).
+
+The planner streams parent-relative rotations of the report's joints (section 2.1's skeleton, BVH
+axes: x left, y up, z forward). A robot has hinges. A joint map says, for each robot joint, which report
+joint drives it and how to read one angle from that joint's rotation::
+
+    name: character
+    description: free text
+    # source (BVH) axis -> robot axis; the rotation is conjugated by this axis change
+    axes: {x: y, y: z, z: x}
+    # limits: "character" (the project's humanoid via gesture_sim.character), or a URDF path relative
+    # to this YAML with an optional acceleration-limits YAML, or inline per-joint limits
+    limits: {urdf: arm6.urdf, acceleration: arm6_limits.yaml}
+    rest_pose: {joint: angle_rad, ...}          # optional (default: the character's file, or zeros)
+    joints:
+      left_shoulder_x: {source: left_shoulder, euler: XYZ, index: 0}
+      left_elbow:      {source: left_elbow, axis: [0, 0, -1]}
+      arm_yaw:         {source: right_shoulder, euler: ZXY, index: 2, sign: -1, offset: 0.1}
+
+Reading an angle, with ``R`` the report joint's rotation expressed in robot axes (``R = A R_bvh A^T``):
+
+* ``euler: SEQ, index: k`` -- angle k of the *intrinsic* Euler decomposition of R in the order SEQ
+  (upper-case, scipy convention), which is exact for a chain of three hinges about those axes in that
+  order from parent to child (the character's ``<joint>_x -> _y -> _z`` chains);
+* ``axis: [ax, ay, az]`` -- the twist of R about that hinge axis (swing-twist decomposition), the
+  closest single-hinge rotation, used for elbows;
+* then ``angle = sign * angle + offset``.
+
+Zero angles must mean the source skeleton's rest pose (for the character and BVH, both are T-poses).
+:meth:`JointMap.to_rotations` inverts the map (used to start the blender from a robot's current pose):
+exact for complete Euler triples and single hinges, with unmapped rotation components left at zero.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from scipy.spatial.transform import Rotation
+
+from motion_planner.limits import JointLimitArrays
+from motion_planner.segment_library import REPORT_PARENTS
+
+
+class JointMapError(ValueError):
+    """A joint-map YAML is malformed or does not fit the library; names the file and field."""
+
+
+@dataclass(frozen=True)
+class JointRule:
+    robot_joint: str
+    source: str
+    euler: str | None
+    index: int
+    axis: np.ndarray | None
+    sign: float
+    offset: float
+
+
+_AXIS_VECTORS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
+
+
+class JointMap:
+    """Report-joint rotations -> robot joint angles (see module docstring for the YAML and the maths)."""
+
+    def __init__(self, name: str, rules: Sequence[JointRule], axes: np.ndarray, limits: JointLimitArrays,
+                 rest_pose: np.ndarray, source: str = "<memory>") -> None:
+        self.name = name
+        self.rules = tuple(rules)
+        self.axes = np.asarray(axes, dtype=float)
+        self.limits = limits
+        self.rest_pose = np.asarray(rest_pose, dtype=float)
+        self.source = source
+        self.joint_names = tuple(r.robot_joint for r in self.rules)
+        if limits.names != self.joint_names:
+            raise JointMapError(f"{source}: limits cover {list(limits.names)}, joints are {list(self.joint_names)}")
+        self._axes_rot = Rotation.from_matrix(self.axes)
+
+    # ---- reading -----------------------------------------------------------------------------------
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> JointMap:
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise JointMapError(f"{path}: no such joint map") from None
+        except yaml.YAMLError as error:
+            raise JointMapError(f"{path}: not valid YAML ({error})") from None
+        return cls.from_dict(data, source=str(path), base_dir=path.parent)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<dict>", base_dir: Path | None = None) -> JointMap:
+        if not isinstance(data, Mapping):
+            raise JointMapError(f"{source}: expected a mapping at top level, got {type(data).__name__}")
+        unknown = sorted(set(data) - {"name", "description", "axes", "limits", "rest_pose", "joints"})
+        if unknown:
+            raise JointMapError(f"{source}: unknown top-level keys {unknown}")
+        name = data.get("name")
+        if not isinstance(name, str) or not name:
+            raise JointMapError(f"{source}: field 'name' must be a non-empty string, got {name!r}")
+        axes = _axes_matrix(data.get("axes", {"x": "x", "y": "y", "z": "z"}), source)
+        raw_joints = data.get("joints")
+        if not isinstance(raw_joints, Mapping) or not raw_joints:
+            raise JointMapError(f"{source}: field 'joints' must be a non-empty mapping of robot joint -> rule")
+        rules = [_rule(str(joint), entry, source) for joint, entry in raw_joints.items()]
+        names = [r.robot_joint for r in rules]
+        limits = _limits(data.get("limits"), names, source, base_dir)
+        rest = np.zeros(len(names))
+        raw_rest = data.get("rest_pose")
+        if raw_rest == "character":
+            from gesture_sim.character import load_rest_pose
+
+            raw_rest = load_rest_pose()
+        if raw_rest is not None:
+            if not isinstance(raw_rest, Mapping):
+                raise JointMapError(f"{source}: rest_pose must map joint -> angle, got {raw_rest!r}")
+            for joint, value in raw_rest.items():
+                if joint in names:
+                    if not isinstance(value, int | float) or not math.isfinite(value):
+                        raise JointMapError(f"{source}: rest_pose.{joint} must be a number, got {value!r}")
+                    rest[names.index(joint)] = float(value)
+        rest = np.clip(rest, limits.lower, limits.upper)
+        return cls(name, rules, axes, limits, rest, source)
+
+    # ---- mapping -----------------------------------------------------------------------------------
+    def check_library_joints(self, joint_names: Sequence[str]) -> None:
+        missing = sorted({r.source for r in self.rules} - set(joint_names))
+        if missing:
+            raise JointMapError(f"{self.source}: report joints {missing} are not in the library "
+                                f"(library joints: {list(joint_names)})")
+
+    def to_joint_positions(self, local_rotations: np.ndarray, joint_names: Sequence[str]) -> np.ndarray:
+        """(..., J) robot joint angles from (..., K, 4) report-joint local rotations (columns ``joint_names``)."""
+        local = np.asarray(local_rotations, dtype=float)
+        batch = local.shape[:-2]
+        flat = local.reshape(-1, local.shape[-2], 4)
+        out = np.empty((flat.shape[0], len(self.rules)))
+        cache: dict[tuple[str, str | None], np.ndarray] = {}
+        robot_rot: dict[str, Rotation] = {}
+        for j, rule in enumerate(self.rules):
+            if rule.source not in robot_rot:
+                k = list(joint_names).index(rule.source)
+                robot_rot[rule.source] = self._axes_rot * Rotation.from_quat(flat[:, k]) * self._axes_rot.inv()
+            rotation = robot_rot[rule.source]
+            if rule.euler is not None:
+                key = (rule.source, rule.euler)
+                if key not in cache:
+                    cache[key] = rotation.as_euler(rule.euler)
+                angle = cache[key][:, rule.index]
+            else:
+                assert rule.axis is not None
+                quat = rotation.as_quat()
+                along = quat[:, :3] @ rule.axis
+                angle = 2.0 * np.arctan2(along, quat[:, 3])
+                angle = (angle + np.pi) % (2 * np.pi) - np.pi
+            out[:, j] = rule.sign * angle + rule.offset
+        return out.reshape(*batch, len(self.rules))
+
+    def to_rotations(self, joint_positions: np.ndarray, joint_names: Sequence[str],
+                     base_local: np.ndarray) -> np.ndarray:
+        """(K, 4) local rotations reproducing ``joint_positions`` (J,); joints without rules keep ``base_local``."""
+        q = np.asarray(joint_positions, dtype=float)
+        result = np.asarray(base_local, dtype=float).copy()
+        by_source: dict[str, list[tuple[JointRule, float]]] = {}
+        for rule, value in zip(self.rules, q, strict=True):
+            by_source.setdefault(rule.source, []).append((rule, (value - rule.offset) / rule.sign))
+        for source, entries in by_source.items():
+            k = list(joint_names).index(source)
+            euler_rules = [(r, a) for r, a in entries if r.euler is not None]
+            if euler_rules:
+                sequence = euler_rules[0][0].euler
+                angles = np.zeros(3)
+                for r, a in euler_rules:
+                    angles[r.index] = a
+                rotation = Rotation.from_euler(str(sequence), angles)
+            else:
+                rotation = Rotation.identity()
+                for r, a in entries:
+                    assert r.axis is not None
+                    rotation = rotation * Rotation.from_rotvec(a * r.axis)
+            result[k] = (self._axes_rot.inv() * rotation * self._axes_rot).as_quat()
+        return result
+
+
+def _axes_matrix(raw: Any, source: str) -> np.ndarray:
+    """Matrix A with A @ v_source = v_robot from ``{source_axis: robot_axis}`` (signs allowed: "-y")."""
+    if not isinstance(raw, Mapping) or sorted(raw) != ["x", "y", "z"]:
+        raise JointMapError(f"{source}: 'axes' must map each of x, y, z to a robot axis, got {raw!r}")
+    matrix = np.zeros((3, 3))
+    for src, dst in raw.items():
+        text = str(dst).strip()
+        sign = -1.0 if text.startswith("-") else 1.0
+        axis = text.lstrip("+-")
+        if axis not in _AXIS_VECTORS:
+            raise JointMapError(f"{source}: axes.{src} must be x, y or z (optionally signed), got {dst!r}")
+        matrix[:, "xyz".index(src)] = sign * _AXIS_VECTORS[axis]
+    if not math.isclose(abs(np.linalg.det(matrix)), 1.0) or np.linalg.det(matrix) < 0:
+        raise JointMapError(f"{source}: 'axes' {dict(raw)} is not a proper rotation (det must be +1)")
+    return matrix
+
+
+def _rule(joint: str, entry: Any, source: str) -> JointRule:
+    where = f"{source}: joints.{joint}"
+    if not isinstance(entry, Mapping):
+        raise JointMapError(f"{where}: expected a mapping with 'source' and 'euler'/'index' or 'axis'")
+    unknown = sorted(set(entry) - {"source", "euler", "index", "axis", "sign", "offset"})
+    if unknown:
+        raise JointMapError(f"{where}: unknown keys {unknown}")
+    src = entry.get("source")
+    if src not in REPORT_PARENTS:
+        raise JointMapError(f"{where}.source: expected a report joint {list(REPORT_PARENTS)}, got {src!r}")
+    euler, axis = entry.get("euler"), entry.get("axis")
+    if (euler is None) == (axis is None):
+        raise JointMapError(f"{where}: give exactly one of 'euler' (with 'index') or 'axis'")
+    index = 0
+    axis_vec = None
+    if euler is not None:
+        if not isinstance(euler, str) or len(euler) != 3 or set(euler) - set("XYZ") or len(set(euler)) < 2:
+            raise JointMapError(f"{where}.euler: expected an intrinsic sequence such as 'XYZ', got {euler!r}")
+        raw_index = entry.get("index")
+        if raw_index not in (0, 1, 2):
+            raise JointMapError(f"{where}.index: expected 0, 1 or 2, got {raw_index!r}")
+        index = int(raw_index)
+    else:
+        vec = np.asarray(axis, dtype=float) if isinstance(axis, list | tuple) else np.zeros(0)
+        if vec.shape != (3,) or not np.linalg.norm(vec) > 0:
+            raise JointMapError(f"{where}.axis: expected three numbers (not all zero), got {axis!r}")
+        axis_vec = vec / np.linalg.norm(vec)
+    sign, offset = entry.get("sign", 1.0), entry.get("offset", 0.0)
+    if sign not in (1, -1, 1.0, -1.0):
+        raise JointMapError(f"{where}.sign: expected 1 or -1, got {sign!r}")
+    if not isinstance(offset, int | float) or not math.isfinite(offset):
+        raise JointMapError(f"{where}.offset: expected a number (rad), got {offset!r}")
+    return JointRule(joint, str(src), euler, int(index), axis_vec, float(sign), float(offset))
+
+
+def _limits(raw: Any, names: list[str], source: str, base_dir: Path | None) -> JointLimitArrays:
+    from gesture_sim.joint_limits import load_joint_limits
+
+    if raw == "character":
+        from gesture_sim.character import default_limits_path, default_urdf_path
+
+        return JointLimitArrays.from_joint_limits(load_joint_limits(default_urdf_path(), default_limits_path()),
+                                                  names)
+    if isinstance(raw, Mapping) and "urdf" in raw:
+        base = base_dir or Path(".")
+        urdf = base / str(raw["urdf"])
+        accel = base / str(raw["acceleration"]) if raw.get("acceleration") else None
+        try:
+            table = load_joint_limits(urdf, accel)
+        except (OSError, ValueError) as error:
+            raise JointMapError(f"{source}: limits: {error}") from None
+        try:
+            return JointLimitArrays.from_joint_limits(table, names)
+        except ValueError as error:
+            raise JointMapError(f"{source}: limits: {error}") from None
+    if isinstance(raw, Mapping):
+        rows = {}
+        for joint in names:
+            entry = raw.get(joint)
+            if not isinstance(entry, Mapping):
+                raise JointMapError(f"{source}: limits.{joint}: expected lower, upper, velocity, acceleration")
+            rows[joint] = entry
+        try:
+            return JointLimitArrays.from_joint_limits(rows, names)
+        except ValueError as error:
+            raise JointMapError(f"{source}: limits: {error}") from None
+    raise JointMapError(f"{source}: 'limits' must be 'character', {{urdf: ..., acceleration: ...}} or per-joint "
+                        f"limits, got {raw!r}")
+
+
+def available_joint_maps() -> list[str]:
+    """Names of the joint maps shipped in ``motion_planner/data/joint_maps``."""
+    folder = importlib.resources.files("motion_planner").joinpath("data", "joint_maps")
+    return sorted(e.name[:-5] for e in folder.iterdir() if e.name.endswith(".yaml"))
+
+
+def load_joint_map(name_or_path: str | Path) -> JointMap:
+    """A shipped joint map by name (``"character"``, ``"arm6"``) or any YAML by path."""
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith((".yaml", ".yml")) or "/" in text:
+        return JointMap.from_yaml(name_or_path)
+    resource = importlib.resources.files("motion_planner").joinpath("data", "joint_maps", f"{text}.yaml")
+    if not resource.is_file():
+        raise JointMapError(f"no shipped joint map named {text!r}; available: {available_joint_maps()}")
+    with importlib.resources.as_file(resource) as path:
+        return JointMap.from_yaml(path)

@@ -1,0 +1,301 @@
+"""Scheduling segments in time (Levine 2009, section 7.2) and the streamed animation (section 7.4).
+
+:class:`SegmentPlanner` keeps the timeline: the segment playing now, when it started, and the next one,
+chosen "whenever the current one nears its end" (``selection_lead_s`` before it) with the latest
+horizon by :class:`motion_planner.selection.SegmentSelector`; the new segment starts where the previous
+one ends, so the parameter cost uses ``t'`` = that end time on the horizon's clock.
+
+Idle behaviour, when there is no horizon or the latest one has ended more than ``horizon_timeout_s``
+ago: ``idle_mode="low_energy"`` keeps selecting segments against a constant *rest horizon* (the
+library's ``idle_quantile`` of every log parameter, i.e. small, slow motions, with the median length),
+``idle_mode="rest"`` stops selecting and the stream turns toward the rest pose at ``idle_speed_rad_s``.
+
+:class:`AnimationStream` (the ROS-free object the planner node calls) runs, for every output point
+``point_period`` apart: desired world rotations of the scheduled segment (heading-normalised, see
+:mod:`motion_planner.segment_library`) -> velocity-based blending (:mod:`motion_planner.blending`) ->
+local rotations -> robot joint angles (:mod:`motion_planner.joint_map`) -> limits filter
+(:mod:`motion_planner.limits`). Points are committed once planned: :meth:`AnimationStream.next_points`
+returns the planned points at or after ``now`` and plans further ones as needed, so overlapping
+look-ahead windows always agree. A new horizon affects the first segment selected after it arrives.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from motion_planner.blending import blend_step, local_to_world, world_to_local
+from motion_planner.joint_map import JointMap
+from motion_planner.limits import JointLimitArrays, LimitsFilter
+from motion_planner.segment_library import SegmentLibrary
+from motion_planner.selection import Horizon, SegmentSelector, Selection
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Settings of :class:`SegmentPlanner` and :class:`AnimationStream` (seconds, radians)."""
+
+    #: time between streamed points (>= 50 points/s means <= 0.02)
+    point_period: float = 0.01
+    #: select the next segment when the current one has less than this left
+    selection_lead_s: float = 0.1
+    #: a horizon counts as absent once it ended this long ago
+    horizon_timeout_s: float = 1.0
+    #: "low_energy" (calm segments) or "rest" (return to the rest pose) when there is no horizon
+    idle_mode: str = "low_energy"
+    #: quantile of the library's parameters used as the idle horizon
+    idle_quantile: float = 0.1
+    #: angular speed toward the rest pose in idle_mode "rest" (and toward it after resume)
+    idle_speed_rad_s: float = 0.5
+    smoothness_weight: float = 1.0
+    parameter_weight: float = 1.0
+    stochastic: bool = False
+    k_best: int = 8
+    temperature: float = 1.0
+    seed: int | None = None
+    #: safety margins on the robot's velocity/acceleration limits, in (0, 1]
+    velocity_scale: float = 1.0
+    acceleration_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.point_period <= 0.1):
+            raise ValueError(f"point_period must be in (0, 0.1] s, got {self.point_period}")
+        if self.idle_mode not in ("low_energy", "rest"):
+            raise ValueError(f"idle_mode must be 'low_energy' or 'rest', got {self.idle_mode!r}")
+        if not 0 < self.idle_quantile < 1:
+            raise ValueError(f"idle_quantile must be in (0, 1), got {self.idle_quantile}")
+        if self.selection_lead_s < 0 or self.horizon_timeout_s < 0 or self.idle_speed_rad_s <= 0:
+            raise ValueError("selection_lead_s and horizon_timeout_s must be >= 0, idle_speed_rad_s > 0")
+
+
+@dataclass
+class ScheduledSegment:
+    index: int
+    start_time: float
+    selection: Selection | None = None
+
+    def end_time(self, library: SegmentLibrary) -> float:
+        return self.start_time + float(library.duration_s[self.index])
+
+
+class SegmentPlanner:
+    """Which segment plays when (see module docstring)."""
+
+    def __init__(self, library: SegmentLibrary, config: PlannerConfig | None = None,
+                 selector: SegmentSelector | None = None) -> None:
+        self.library = library
+        self.config = config or PlannerConfig()
+        c = self.config
+        self.selector = selector or SegmentSelector(
+            library, smoothness_weight=c.smoothness_weight, parameter_weight=c.parameter_weight,
+            stochastic=c.stochastic, k_best=c.k_best, temperature=c.temperature, seed=c.seed)
+        rest = np.quantile(library.parameters, c.idle_quantile, axis=0)
+        rest[0] = float(np.median(library.parameters[:, 0]))  # T: typical length, not the shortest
+        self.idle_parameters = rest
+        self.horizon: Horizon | None = None
+        self.current: ScheduledSegment | None = None
+        self.next: ScheduledSegment | None = None
+        self.history: list[ScheduledSegment] = []
+
+    def update_horizon(self, horizon: Horizon) -> None:
+        self.horizon = horizon
+
+    def active_horizon(self, time_s: float) -> Horizon | None:
+        """The latest horizon, or None when absent / ended more than ``horizon_timeout_s`` before ``time_s``."""
+        h = self.horizon
+        if h is None or time_s > h.end_time + self.config.horizon_timeout_s:
+            return None
+        return h
+
+    def _idle_horizon(self, time_s: float) -> Horizon:
+        steps = 8
+        return Horizon(np.tile(self.idle_parameters, (steps, 1)), np.zeros((steps, 5)), time_s, 1.0 / 3.0)
+
+    def gesturing(self, time_s: float) -> bool:
+        return self.active_horizon(time_s) is not None or self.config.idle_mode == "low_energy"
+
+    def _choose(self, after: int | None, start_time: float) -> ScheduledSegment | None:
+        horizon = self.active_horizon(start_time)
+        if horizon is None:
+            if self.config.idle_mode == "rest":
+                return None
+            horizon = self._idle_horizon(start_time)
+        selection = self.selector.select(after, horizon, start_time)
+        return ScheduledSegment(selection.index, start_time, selection)
+
+    def segment_at(self, time_s: float) -> tuple[ScheduledSegment | None, bool]:
+        """(segment playing at ``time_s`` or None when resting, whether it started since the last call)."""
+        lib = self.library
+        started = False
+        if self.current is None:
+            self.current = self._choose(None, time_s)
+            if self.current is not None:
+                self.history.append(self.current)
+            return self.current, self.current is not None
+        end = self.current.end_time(lib)
+        if self.next is None and time_s >= end - self.config.selection_lead_s:
+            self.next = self._choose(self.current.index, end)
+        while time_s >= end:
+            if self.next is None:
+                self.current = None  # rest mode with no horizon: the timeline stops here
+                return None, False
+            self.current, self.next = self.next, None
+            self.history.append(self.current)
+            started = True
+            end = self.current.end_time(lib)
+            if time_s >= end - self.config.selection_lead_s:
+                self.next = self._choose(self.current.index, end)
+        return self.current, started
+
+
+class AnimationStream:
+    """Streams limit-respecting joint points that follow the planned segments (see module docstring).
+
+    ``library`` gives the motion, ``joint_map`` the robot joints, ``limits`` (default: the map's) the
+    limits enforced on every point. Times are seconds on the caller's clock (ROS time in the node).
+    """
+
+    def __init__(self, library: SegmentLibrary, joint_map: JointMap, limits: JointLimitArrays | None = None,
+                 config: PlannerConfig | None = None, start_time: float = 0.0,
+                 initial_positions: np.ndarray | None = None) -> None:
+        self.config = config or PlannerConfig()
+        self.library = library
+        self.joint_map = joint_map
+        joint_map.check_library_joints(library.joint_names)
+        base = limits if limits is not None else joint_map.limits
+        self.limits = base.subset(joint_map.joint_names).scaled(self.config.velocity_scale,
+                                                                  self.config.acceleration_scale)
+        self.planner = SegmentPlanner(library, self.config)
+        q0 = joint_map.rest_pose if initial_positions is None else np.asarray(initial_positions, dtype=float)
+        self.filter = LimitsFilter(self.limits, q0)
+        # rotations of joints the robot does not have (pelvis, legs) follow the library's mean pose
+        self._neutral_local = _mean_rotations(library.local_rotations)
+        self._rest_world = self._world_from_joints(joint_map.rest_pose)
+        self._world = self._world_from_joints(self.filter.positions)
+        self._desired_previous: np.ndarray | None = None
+        self._time = float(start_time)  # time of the last planned point
+        self._points: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        # the last point dropped from the queue (or the start state): where a rewind restarts
+        self._anchor: tuple[float, np.ndarray, np.ndarray] = (self._time, self.filter.positions.copy(),
+                                                              self.filter.velocities.copy())
+        self.stopped = False
+        self._stopping = False
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.joint_map.joint_names
+
+    def _world_from_joints(self, positions: np.ndarray) -> np.ndarray:
+        local = self.joint_map.to_rotations(positions, self.library.joint_names, self._neutral_local)
+        return local_to_world(local, self.library.joint_parents)
+
+    # ---- inputs ------------------------------------------------------------------------------------
+    def update_horizon(self, horizon_means: np.ndarray, horizon_stddevs: np.ndarray, first_step_time: float,
+                       step_period: float) -> None:
+        """Latest prediction (H, 5) means and stddevs in order (T, V, D, A, C); raises HorizonError if bad."""
+        self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period))
+
+    def stop(self, now: float) -> None:
+        """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.
+
+        Used for the e-stop and the watchdog. Points planned for times >= ``now`` are re-planned.
+        """
+        self._rewind(now)
+        self._stopping = True
+
+    def resume(self, now: float) -> None:
+        """Leave the stopped state at ``now``: blending restarts from the pose where the stream is."""
+        self._rewind(now)
+        self._stopping = False
+        self.stopped = False
+        self._world = self._world_from_joints(self.filter.positions)
+        self._desired_previous = None
+        self.planner.current = None
+        self.planner.next = None
+
+    @property
+    def stopping(self) -> bool:
+        return self._stopping
+
+    def _rewind(self, now: float) -> None:
+        """Forget planned points at or after ``now``; the filter restarts from the last point before it."""
+        while self._points and self._points[-1][0] >= now - 1e-9:
+            self._points.pop()
+        t, q, v = self._points[-1] if self._points else self._anchor
+        self.filter.reset(q, v)
+        self._time = t
+
+    # ---- planning ----------------------------------------------------------------------------------
+    def _plan_one(self) -> None:
+        dt = self.config.point_period
+        t = self._time + dt
+        if self._stopping:
+            q, v = self.filter.stop_step(dt)
+            self.stopped = self.filter.at_rest
+        else:
+            target = self._target_at(t)
+            q, v = self.filter.step(target, dt)
+        self._time = t
+        self._points.append((t, q, v))
+
+    def _target_at(self, t: float) -> np.ndarray:
+        lib = self.library
+        segment, started = self.planner.segment_at(t)
+        if segment is None:  # resting: turn toward the rest pose at idle speed
+            desired = self._rest_world
+            step = self.config.idle_speed_rad_s * self.config.point_period
+            self._world = _turn_toward(self._world, desired, step)
+            self._desired_previous = None
+        else:
+            offset = t - segment.start_time
+            desired = lib.world_at(segment.index, offset)
+            if started or self._desired_previous is None:
+                previous = lib.world_at(segment.index, offset - self.config.point_period)
+            else:
+                previous = self._desired_previous
+            self._world = blend_step(self._world, desired, previous)
+            self._desired_previous = desired
+        local = world_to_local(self._world, lib.joint_parents)
+        return np.asarray(self.joint_map.to_joint_positions(local, lib.joint_names))
+
+    def _drop_before(self, now: float) -> None:
+        while self._points and self._points[0][0] < now - 1e-9:
+            self._anchor = self._points.popleft()
+
+    def next_points(self, now: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``n`` planned points at or after ``now``: (times (n,), positions (n, J), velocities (n, J)).
+
+        Planned points are never changed; points before ``now`` are dropped. If ``now`` is far ahead of
+        the plan (the caller stalled for over a second), planning skips ahead without moving the robot.
+        """
+        if n < 1:
+            raise ValueError(f"n must be >= 1, got {n}")
+        dt = self.config.point_period
+        self._drop_before(now)
+        if not self._points and now - self._time > 1.0:
+            self._time = now - dt  # a long stall: continue from here; the filter still bounds every step
+        while len(self._points) < n or self._points[-1][0] < now:
+            self._plan_one()
+            self._drop_before(now)
+        chosen = list(self._points)[:n]
+        times = np.array([p[0] for p in chosen])
+        return times, np.stack([p[1] for p in chosen]), np.stack([p[2] for p in chosen])
+
+
+def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:
+    """(K, 4) mean rotation of each joint over all frames (scipy's chordal mean)."""
+    return np.stack([Rotation.from_quat(quaternions[:, k]).mean().as_quat() for k in range(quaternions.shape[1])])
+
+
+def _turn_toward(current: np.ndarray, target: np.ndarray, max_angle: float) -> np.ndarray:
+    """Rotate each joint toward ``target`` by at most ``max_angle`` (a slerp with a fixed step)."""
+    r = Rotation.from_quat(current)
+    remaining = Rotation.from_quat(target) * r.inv()
+    angle = remaining.magnitude()
+    fraction = np.where(angle > max_angle, max_angle / np.maximum(angle, 1e-12), 1.0)
+    return np.asarray((Rotation.from_rotvec(remaining.as_rotvec() * fraction[:, None]) * r).as_quat())
+
+

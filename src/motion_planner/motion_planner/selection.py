@@ -1,0 +1,235 @@
+"""Choosing the next segment: parameter cost, successor cost, greedy and stochastic selection.
+
+Levine (2009), section 7.2. Given predicted parameters y_t, ..., y_{t+n} of the horizon, with prefix
+sums ``P_i = sum_{j=t}^{t+i} y_j``, a candidate segment s of length ``l_s`` (in horizon steps) with
+parameters ``Y_s`` starting where the previous segment ends (step ``t'``) costs
+
+    C(Y_s, l_s, t') = || Y_s - (P_{t'+l_s} - P_{t'}) / l_s ||^2                  (section 7.2)
+
+i.e. the squared difference between the segment's parameters and the average prediction over the
+steps it would cover. Conventions here:
+
+* ``P`` is the *exclusive* prefix sum, ``P(0) = 0``, ``P(k) = y_0 + ... + y_{k-1}``, and is linearly
+  interpolated between integers: that is the exact integral of the piecewise-constant prediction, so
+  fractional segment lengths and start times (segments rarely last a whole number of 1/3-s steps)
+  average exactly the part of each step they overlap.
+* Beyond the horizon (or before its first step) the first/last step's prediction is held constant.
+* Each parameter dimension is divided by the library's standard deviation of that parameter before the
+  squared norm, and the sum is divided by the number of dimensions (so C is a mean squared z-score).
+
+Total cost of inserting j after the current segment i (section 7.2: "a weighted sum of these two"):
+
+    cost_j = w_smooth * S_ij / median(S) + w_param * C_j
+
+with S from :class:`motion_planner.segment_distance.SegmentDistance` (median over the library, so both
+terms are dimensionless; defaults w_smooth = w_param = 1). With no current segment S is left out.
+
+Selection: greedy argmin, or (section 8.1's proposed improvement, "stochastic selection of the
+appropriate gesture by using the output mean and covariance ... as a distribution over the
+candidates") seeded sampling among the ``k_best`` cheapest candidates with probabilities
+``softmax(-(cost - min cost) / tau)``, ``tau = temperature * u`` where ``u`` is the horizon's mean
+normalised variance ``mean((sigma_h / sigma_library)^2)`` over the steps the cheapest candidate would
+cover. A confident horizon (u -> 0) gives the greedy choice; an uncertain one spreads the choice over
+candidates whose cost differences are within the prediction's own uncertainty.
+Cost: O(N) numpy per decision (``np.argpartition`` for the k best).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from motion_planner.segment_distance import SegmentDistance
+from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
+
+
+class HorizonError(ValueError):
+    """A horizon is malformed (shape, non-finite values, step period)."""
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Predicted parameters for steps ``k = 0..H-1`` covering ``[first_step_time + k*step_period, +step_period)``."""
+
+    means: np.ndarray
+    stddevs: np.ndarray
+    first_step_time: float
+    step_period: float
+
+    def __post_init__(self) -> None:
+        means = np.asarray(self.means, dtype=float)
+        stddevs = np.asarray(self.stddevs, dtype=float)
+        dims = len(PARAMETER_NAMES)
+        if means.ndim != 2 or means.shape[1] != dims or means.shape[0] < 1:
+            raise HorizonError(f"horizon means: expected (steps >= 1, {dims}) in order {PARAMETER_NAMES}, "
+                               f"got {means.shape}")
+        if stddevs.shape != means.shape:
+            raise HorizonError(f"horizon stddevs: expected {means.shape} like the means, got {stddevs.shape}")
+        if not np.all(np.isfinite(means)):
+            raise HorizonError("horizon means contain nan or inf")
+        if not np.all(np.isfinite(stddevs)) or np.any(stddevs < 0):
+            raise HorizonError("horizon stddevs must be finite and non-negative")
+        if not (math.isfinite(self.step_period) and self.step_period > 0):
+            raise HorizonError(f"horizon step_period must be a positive number of seconds, got {self.step_period}")
+        if not math.isfinite(self.first_step_time):
+            raise HorizonError(f"horizon first_step_time must be finite, got {self.first_step_time}")
+        object.__setattr__(self, "means", means)
+        object.__setattr__(self, "stddevs", stddevs)
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.means.shape[0])
+
+    @property
+    def end_time(self) -> float:
+        return self.first_step_time + self.n_steps * self.step_period
+
+    def step_of(self, time_s: float) -> float:
+        """Fractional step index of a time."""
+        return (time_s - self.first_step_time) / self.step_period
+
+
+def prefix_sums(values: np.ndarray) -> np.ndarray:
+    """Exclusive prefix sums P (H + 1, D): ``P[0] = 0``, ``P[k] = sum_{m<k} values[m]`` (section 7.2's P)."""
+    return np.vstack([np.zeros((1, values.shape[1])), np.cumsum(values, axis=0)])
+
+
+def interpolated_prefix(prefix: np.ndarray, values: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """P at real-valued step positions (M,) -> (M, D): piecewise-linear, constant y held outside the horizon."""
+    n_steps = values.shape[0]
+    inside = np.clip(positions, 0.0, n_steps)
+    k = np.minimum(np.floor(inside).astype(int), n_steps - 1)
+    frac = (inside - k)[:, None]
+    result = prefix[k] + frac * values[k]
+    result = result + np.minimum(positions, 0.0)[:, None] * values[0]  # before step 0: y_0 held
+    result = result + np.maximum(positions - n_steps, 0.0)[:, None] * values[-1]  # after the end: y_{H-1}
+    return np.asarray(result)
+
+
+def parameter_cost(
+    segment_parameters: np.ndarray,
+    segment_lengths_steps: np.ndarray,
+    horizon_means: np.ndarray,
+    start_step: float,
+    parameter_scale: np.ndarray | None = None,
+) -> np.ndarray:
+    """C(Y_s, l_s, t') of section 7.2 for N candidates: (N,) mean squared (scaled) difference.
+
+    ``segment_parameters`` (N, D), ``segment_lengths_steps`` (N,) in horizon steps (fractional allowed),
+    ``start_step`` = t' (fractional allowed), ``parameter_scale`` (D,) divides each dimension.
+    """
+    values = np.asarray(horizon_means, dtype=float)
+    prefix = prefix_sums(values)
+    lengths = np.maximum(np.asarray(segment_lengths_steps, dtype=float), 1e-6)
+    p_start = interpolated_prefix(prefix, values, np.array([start_step]))[0]
+    p_end = interpolated_prefix(prefix, values, start_step + lengths)
+    average = (p_end - p_start) / lengths[:, None]
+    diff = np.asarray(segment_parameters) - average
+    if parameter_scale is not None:
+        diff = diff / parameter_scale
+    return np.asarray(np.mean(diff * diff, axis=1))
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The outcome of one decision."""
+
+    index: int
+    cost: float
+    parameter_cost: float
+    successor_cost: float
+    #: candidates considered by stochastic selection and their probabilities (greedy: the one chosen, 1.0)
+    candidates: np.ndarray
+    probabilities: np.ndarray
+
+
+class SegmentSelector:
+    """Section 7.2's selection of the next segment (greedy or seeded stochastic, see the module docstring).
+
+    Parameters
+    ----------
+    smoothness_weight, parameter_weight:
+        w_smooth and w_param of the total cost.
+    stochastic:
+        sample among the ``k_best`` instead of taking the argmin.
+    temperature:
+        multiplies the horizon's mean normalised variance to give the softmax temperature tau.
+    seed:
+        seed of the sampler (numpy Generator).
+    repeat_penalty:
+        added to the cost of playing the current segment again right after itself.
+    """
+
+    def __init__(self, library: SegmentLibrary, distance: SegmentDistance | None = None,
+                 smoothness_weight: float = 1.0, parameter_weight: float = 1.0, stochastic: bool = False,
+                 k_best: int = 8, temperature: float = 1.0, seed: int | None = None,
+                 repeat_penalty: float = 1.0) -> None:
+        if smoothness_weight < 0 or parameter_weight < 0:
+            raise ValueError(f"weights must be >= 0, got {smoothness_weight}, {parameter_weight}")
+        if k_best < 1:
+            raise ValueError(f"k_best must be >= 1, got {k_best}")
+        if not temperature >= 0:
+            raise ValueError(f"temperature must be >= 0, got {temperature}")
+        self.library = library
+        self.distance = distance or SegmentDistance(library)
+        self.smoothness_weight = smoothness_weight
+        self.parameter_weight = parameter_weight
+        self.stochastic = stochastic
+        self.k_best = k_best
+        self.temperature = temperature
+        self.repeat_penalty = repeat_penalty
+        self.rng = np.random.default_rng(seed)
+        std = library.parameters.std(axis=0)
+        self.parameter_scale = np.where(std > 1e-9, std, 1.0)
+        self._params = library.parameters.astype(float)
+        self._durations = library.duration_s.astype(float)
+        # median of S over random pairs, from the distance's own median (S is a sum of two D terms)
+        self.successor_scale = 2.0 * self.distance.median_distance
+
+    def costs(self, current: int | None, horizon: Horizon, start_time: float) -> tuple[np.ndarray, np.ndarray,
+                                                                                          np.ndarray]:
+        """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``."""
+        start_step = horizon.step_of(start_time)
+        lengths = self._durations / horizon.step_period
+        param = parameter_cost(self._params, lengths, horizon.means, start_step, self.parameter_scale)
+        if current is None or self.smoothness_weight == 0:
+            succ = np.zeros_like(param)
+        else:
+            succ = self.distance.successor_row(int(current)) / self.successor_scale
+        total = self.smoothness_weight * succ + self.parameter_weight * param
+        if current is not None and len(total) > 1:
+            total[int(current)] += self.repeat_penalty  # the same gesture twice in a row looks mechanical
+        return total, param, succ
+
+    def horizon_uncertainty(self, horizon: Horizon, start_time: float, length_s: float) -> float:
+        """Mean normalised variance ``(sigma_h / sigma_library)^2`` over the steps of ``[start, start+length)``."""
+        start = horizon.step_of(start_time)
+        first = int(np.clip(math.floor(start), 0, horizon.n_steps - 1))
+        last = int(np.clip(math.ceil(start + max(length_s / horizon.step_period, 1e-6)), first + 1, horizon.n_steps))
+        z = horizon.stddevs[first:last] / self.parameter_scale
+        return float(np.mean(z * z))
+
+    def select(self, current: int | None, horizon: Horizon, start_time: float) -> Selection:
+        """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock)."""
+        total, param, succ = self.costs(current, horizon, start_time)
+        n = len(total)
+        if not self.stochastic or n == 1:
+            best = int(np.argmin(total))
+            return Selection(best, float(total[best]), float(param[best]), float(succ[best]),
+                             np.array([best]), np.array([1.0]))
+        k = min(self.k_best, n)
+        candidates = np.argpartition(total, k - 1)[:k]
+        candidates = candidates[np.argsort(total[candidates])]
+        tau = self.temperature * self.horizon_uncertainty(horizon, start_time, float(self._durations[candidates[0]]))
+        if tau <= 1e-12:
+            probabilities = np.zeros(k)
+            probabilities[0] = 1.0
+        else:
+            logits = -(total[candidates] - total[candidates[0]]) / tau
+            probabilities = np.exp(logits - logits.max())
+            probabilities /= probabilities.sum()
+        choice = int(candidates[self.rng.choice(k, p=probabilities)])
+        return Selection(choice, float(total[choice]), float(param[choice]), float(succ[choice]), candidates,
+                         probabilities)
