@@ -9,6 +9,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
+from prosody_audio import prosody_node
 
 pytestmark = pytest.mark.ros
 
@@ -313,3 +315,56 @@ def test_no_microphone_exits_cleanly() -> None:
     assert result.returncode == 1
     assert "Traceback" not in result.stderr
     assert "PortAudio" in result.stderr or "no audio input device" in result.stderr
+
+
+class ReplayMicrophone:
+    """Stands in for the sounddevice module: one input device whose stream the test drives by hand."""
+
+    def __init__(self) -> None:
+        self.callback: Callable[..., None] | None = None
+
+    def query_devices(self) -> list[dict[str, Any]]:
+        return [{"name": "Test Mic", "max_input_channels": 1}]
+
+    def check_input_settings(self, **settings: Any) -> None:
+        pass
+
+    def InputStream(self, callback: Callable[..., None], **settings: Any) -> Any:
+        self.callback = callback
+        return SimpleNamespace(start=lambda: None, stop=lambda: None, close=lambda: None)
+
+
+@pytest.mark.slow
+def test_microphone_input_with_an_overrun(
+    context: Context, speech_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
+    backend = ReplayMicrophone()
+    real_source = prosody_node.MicrophoneSource
+    monkeypatch.setattr(
+        prosody_node, "MicrophoneSource", lambda **kwargs: real_source(**kwargs, backend=backend)
+    )
+    listener = Listener(context)
+    node = make_node(context, source="mic", **{"mic.device": "test", "mic.sample_rate": rate})
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(listener.node)
+    assert spin_until(executor, lambda: node.syllable_pub.get_subscription_count() >= 1, 5.0)
+    assert backend.callback is not None
+    block = rate // 100
+    blocks = [samples[i : i + block].astype(np.float32)[:, None] for i in range(0, samples.size - block, block)]
+    blocks += [np.zeros((block, 1), np.float32)] * 50  # a pause closes the last syllable
+    captured_at = node.get_clock().now().nanoseconds / NS
+    for k, data in enumerate(blocks):
+        overflow = k == 150  # 20 ms lost just before block 150 (its ADC time is 2 blocks late)
+        adc_time = 10.0 + (k + (2 if k >= 150 else 0)) * 0.01
+        backend.callback(data, block, SimpleNamespace(inputBufferAdcTime=adc_time),
+                         SimpleNamespace(input_overflow=overflow))
+    assert spin_until(executor, lambda: len(listener.syllables) >= 8, 10.0)
+    spin_until(executor, lambda: False, 0.3)
+    assert node.microphone.overflow_count == 1 and node.microphone.gap_samples == 2 * block
+    seqs = [m.seq for m in listener.syllables]
+    assert seqs == list(range(len(seqs)))
+    # audio t=0 maps to the node clock at the first read minus the audio read then: before capture ended
+    assert all(captured_at - 5.0 <= stamp_s(m.start) <= captured_at + 1.0 for m in listener.syllables)
+    node.destroy_node()
