@@ -20,12 +20,18 @@ from gesture_model.models.base import (
     LatentStateModel,
     NotFittedError,
 )
+from gesture_model.models.crf import ContinuousCRF, DiscreteCRF
+from gesture_model.models.discrete_hmm import DiscreteJointHMM, DiscreteRemappedHMM
 from gesture_model.models.joint_hmm import JointGaussianHMM
 from gesture_model.models.remapped_hmm import RemappedGaussianHMM
 
 __all__ = [
     "INPUT_FEATURES",
     "OUTPUT_FEATURES",
+    "ContinuousCRF",
+    "DiscreteCRF",
+    "DiscreteJointHMM",
+    "DiscreteRemappedHMM",
     "GestureModel",
     "JointGaussianHMM",
     "LatentStateModel",

@@ -220,7 +220,7 @@ def entropic_map_rows(
     return result
 
 
-class _EntropicTransitionsMixin:
+class EntropicTransitionsMixin:
     """Replaces the hmmlearn transition-matrix M-step by the entropic MAP of each row.
 
     ``entropic_weight`` (Brand's z) is read from the instance; it defaults to 1.
@@ -240,11 +240,11 @@ class _EntropicTransitionsMixin:
             self.transmat_ = rows
 
 
-class EntropicGaussianHMM(_EntropicTransitionsMixin, GaussianHMM):
+class EntropicGaussianHMM(EntropicTransitionsMixin, GaussianHMM):
     """hmmlearn ``GaussianHMM`` trained with the entropic prior on the transition rows (section 6.3)."""
 
 
-class EntropicCategoricalHMM(_EntropicTransitionsMixin, CategoricalHMM):
+class EntropicCategoricalHMM(EntropicTransitionsMixin, CategoricalHMM):
     """hmmlearn ``CategoricalHMM`` trained with the entropic prior on the transition rows (section 6.3)."""
 
 
