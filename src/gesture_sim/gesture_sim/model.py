@@ -49,6 +49,7 @@ def _add_scenery(spec: mujoco.MjSpec) -> None:
     """Floor, lights and sky for rendering; visual only (no contacts)."""
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
+    spec.visual.headlight.specular = [0.1, 0.1, 0.1]
     spec.visual.quality.shadowsize = 0
     spec.add_texture(
         name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
@@ -64,7 +65,9 @@ def _add_scenery(spec: mujoco.MjSpec) -> None:
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05], material="floor",
         contype=0, conaffinity=0, group=2,
     )
-    spec.worldbody.add_light(name="key", pos=[2.0, -1.5, 3.0], dir=[-0.55, 0.4, -0.75], diffuse=[0.6, 0.6, 0.6])
+    spec.worldbody.add_light(name="key", pos=[2.0, -1.5, 3.0], dir=[-0.55, 0.4, -0.75], diffuse=[0.6, 0.6, 0.6],
+        specular=[0.15, 0.15, 0.15],
+    )
 
 
 def build_spec(urdf_path: str | Path, limits: JointLimits, config: ServoConfig) -> mujoco.MjSpec:

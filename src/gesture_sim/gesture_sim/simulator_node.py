@@ -201,7 +201,11 @@ class SimulatorNode(Node):
             self._next_frame_s += self.frame_period_s
         if self.duration_s > 0 and now + 1e-9 >= self.duration_s:
             self.finished = True
-            self.get_logger().info(f"duration {self.duration_s:g} s of sim time reached")
+            wall = time.monotonic() - self._wall_start
+            self.get_logger().info(
+                f"duration {self.duration_s:g} s of sim time reached after {wall:.3f} s wall "
+                f"({now / wall:.1f}x real time)"
+            )
 
     def _stamp_s(self, sim_time: float) -> float:
         if self.headless_fast:
