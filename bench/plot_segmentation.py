@@ -13,7 +13,8 @@ lasting 0.3-1.5 s (the usual length of a gesture phase) in each file; it is how 
 
 Top panel: z (log scale) raw and smoothed, the threshold, and the segment boundaries. Bottom panel:
 speed of both hands (m/s) with the same boundaries, so a person can check that boundaries fall in the
-dips between strokes. Prints the number of segments and their length distribution.
+dips between strokes. Prints the number of segments, their length distribution and the quartiles of
+the five motion parameters of section 3.3 (T, V, D, A, C) in both readings.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from gesture_model.bvh import read_bvh
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+from gesture_model.motion_parameters import segment_parameters
 from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
 from gesture_model.skeleton import detect_skeleton_map, load_skeleton_map
 
@@ -86,6 +88,14 @@ def main() -> None:
           f"median {np.median(durations):.2f}, mean {durations.mean():.2f}, q75 {np.quantile(durations, 0.75):.2f}, "
           f"max {durations.max():.2f}; {100 * in_range:.0f}% within 0.3-1.5 s; "
           f"{forced_splits} boundaries from max-length splits, the others are threshold crossings")
+
+    for reading in ("printed", "magnitude"):
+        values = np.stack([p.as_array() for p in segment_parameters(hands, segments, reading)])
+        q25, q50, q75 = np.quantile(values, [0.25, 0.5, 0.75], axis=0)
+        cells = ", ".join(
+            f"{name} {a:.2f}/{b:.2f}/{c:.2f}" for name, a, b, c in zip("TVDAC", q25, q50, q75, strict=True)
+        )
+        print(f"  parameters ({reading}), quartiles q25/median/q75: {cells}")
 
     t = np.arange(motion.n_frames) * motion.frame_time
     start = args.start

@@ -190,3 +190,15 @@ def test_real_samples_give_sane_parameters(mocap_dir: Path, name: str) -> None:
     starts, grid = parameters_on_grid(segments, printed)
     assert len(starts) == int(motion.n_frames * motion.frame_time * 3 + 1e-9)
     assert not np.any(np.isnan(grid))
+
+
+def test_position_smoothing_damps_acceleration_noise(mocap_dir: Path) -> None:
+    motion = read_bvh(mocap_dir / "genea2023_sample2.bvh")
+    skeleton = detect_skeleton_map(motion)
+    _, raw = motion_parameters_of(motion, skeleton, reading="magnitude")
+    _, smooth = motion_parameters_of(motion, skeleton, reading="magnitude", position_smoothing_s=2 / 30)
+    raw_a = np.median([p.log_acceleration for p in raw])
+    smooth_a = np.median([p.log_acceleration for p in smooth])
+    assert smooth_a < raw_a - 0.3
+    with pytest.raises(ValueError, match="position_smoothing_s"):
+        motion_parameters_of(motion, skeleton, position_smoothing_s=-1.0)

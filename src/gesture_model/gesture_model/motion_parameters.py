@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from gesture_model.bvh import BvhMotion
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
@@ -234,12 +235,23 @@ def motion_parameters_of(
     skeleton: SkeletonMap | ResolvedSkeleton,
     segmenter: GesturePhaseSegmenter | None = None,
     reading: Reading = "printed",
+    position_smoothing_s: float = 0.0,
 ) -> tuple[list[Segment], list[MotionParameters]]:
-    """Whole pipeline for one BVH: FK, z (section 2.2), segments, and their parameters (section 3.3)."""
+    """Whole pipeline for one BVH: FK, z (section 2.2), segments, and their parameters (section 3.3).
+
+    ``position_smoothing_s`` > 0 smooths the hand positions with a Gaussian of that standard deviation
+    before the finite differences. The report does not smooth (default 0); second differences of
+    captured positions are noise-sensitive (on genea2023_sample2, a 2-frame smoothing lowers the
+    median magnitude-reading A by 0.8 in log units while V and D change by < 0.2).
+    """
+    if position_smoothing_s < 0:
+        raise ValueError(f"position_smoothing_s must be >= 0, got {position_smoothing_s}")
     resolved = skeleton.resolve(motion) if isinstance(skeleton, SkeletonMap) else skeleton
     pose = forward_kinematics(motion, resolved.skeleton.scale_to_metres)
     _, omega = report_angular_velocities(motion, resolved, pose)
     z = motion_energy(omega, resolved.weights)
     segments = (segmenter or GesturePhaseSegmenter()).segment(z, motion.frame_time)
     hands = hand_positions(motion, resolved, pose)
+    if position_smoothing_s > 0:
+        hands = gaussian_filter1d(hands, position_smoothing_s / motion.frame_time, axis=0, mode="nearest")
     return segments, segment_parameters(hands, segments, reading)
