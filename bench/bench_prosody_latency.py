@@ -33,7 +33,8 @@ REPO = Path(__file__).resolve().parent.parent
 def percentiles(values_ms: list[float]) -> str:
     v = np.asarray(values_ms)
     p50, p99 = np.percentile(v, [50, 99])
-    return f"n={v.size:3d}  p50={p50:6.1f} ms  p99={p99:6.1f} ms  max={v.max():6.1f} ms"
+    within = 100.0 * np.mean(v <= 50.0)
+    return f"n={v.size:3d}  p50={p50:6.1f} ms  p99={p99:6.1f} ms  max={v.max():6.1f} ms  <=50 ms: {within:5.1f}%"
 
 
 def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig) -> None:
