@@ -152,3 +152,43 @@ def test_real_samples_give_a_human_sized_body(mocap_dir: Path, name: str, skelet
     speeds = np.linalg.norm(omega, axis=2)
     assert np.all(np.isfinite(speeds))
     assert 0.005 < np.median(speeds) < 5.0  # rad/s: conversational motion
+
+
+def _axis_matrix(axis: str, degrees: float) -> np.ndarray:
+    c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    return {
+        "X": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "Y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "Z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
+
+
+@pytest.mark.parametrize("order", ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
+def test_every_rotation_order_matches_explicit_matrix_products(order: str) -> None:
+    """World positions against an independent computation: R = R_axis1 @ R_axis2 @ R_axis3 per joint."""
+    rng = np.random.default_rng([ord(c) for c in order])
+    channels = tuple(f"{axis}rotation" for axis in order)
+    offsets = rng.normal(size=(3, 3))
+    angles = rng.uniform(-180, 180, size=(4, 3, 3))  # frames, joints, channel values in listed order
+    root_position = rng.normal(size=(4, 3))
+    frames = np.concatenate([root_position, angles.reshape(4, 9)], axis=1)
+    motion = BvhMotion(
+        joint_names=["root", "b", "c"],
+        parents=np.array([-1, 0, 1]),
+        offsets=offsets,
+        channels=[("Xposition", "Yposition", "Zposition", *channels), channels, channels],
+        frame_time=0.1,
+        frames=frames,
+    )
+    pose = forward_kinematics(motion)
+    for f in range(4):
+        rotation, position = np.eye(3), np.zeros(3)
+        for j in range(3):
+            translation = root_position[f] if j == 0 else offsets[j]
+            position = position + rotation @ translation
+            local = np.eye(3)
+            for axis, value in zip(order, angles[f, j], strict=True):
+                local = local @ _axis_matrix(axis, value)
+            rotation = rotation @ local
+            np.testing.assert_allclose(pose.world_positions[f, j], position, atol=1e-9)
+            np.testing.assert_allclose(pose.world_rotation(j).as_matrix()[f], rotation, atol=1e-9)
