@@ -72,6 +72,19 @@ class GaussianIntensity:
             out[j] = self._to_db(np.array([float(np.dot(seg * seg, w) / w.sum())]))[0]
         return out
 
+    def frame_db(self, samples: np.ndarray, centre: int, valid_lo: int, valid_hi: int) -> float:
+        """`frames_db` for one frame (online hot path)."""
+        h = self.half_window
+        if centre - h < valid_lo or centre + h >= valid_hi:
+            return float(self.frames_db(samples, np.array([centre]), valid_lo, valid_hi)[0])
+        seg = samples[centre - h : centre + h + 1]
+        power = float(np.dot(seg * seg, self.window))
+        if self.subtract_mean:
+            mean = float(seg.mean())
+            power += -2.0 * mean * float(np.dot(seg, self.window)) + mean * mean * self.window_sum
+        level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
+        return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
+
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.
 

@@ -88,6 +88,10 @@ class AutocorrelationPitch:
         peak_hi = min(self.window_length, self.half_window + self.half_period)
         self._peak_slice = slice(peak_lo, peak_hi)
         self.n_slots = config.max_candidates - 1
+        self._three = np.array([-1, 0, 1])
+        self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
+        self.inverse_window_r32 = (1.0 / self.window_r).astype(np.float32)
+        self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
 
     def frame_samples(self, samples: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Windows (n, window_length) and local means (n,) for frame centres (indices into `samples`).
@@ -96,8 +100,13 @@ class AutocorrelationPitch:
         Praat's convention: the window of a frame at sample position c spans [c + 1 - h, c + h].
         Frames are returned in single precision (all later steps run in float32 for speed).
         """
-        views = np.lib.stride_tricks.sliding_window_view(samples.astype(np.float32, copy=False), self.window_length)
-        frames = views[centres + 1 - self.half_window]
+        x32 = samples.astype(np.float32, copy=False)
+        starts = centres + 1 - self.half_window
+        if centres.size <= 4:  # online: a frame or two per push; slicing is cheaper than a strided view
+            frames = np.stack([x32[s : s + self.window_length] for s in starts.tolist()]) if centres.size else \
+                np.zeros((0, self.window_length), dtype=np.float32)
+        else:
+            frames = np.lib.stride_tricks.sliding_window_view(x32, self.window_length)[starts]
         if self.period <= self.half_window:  # the mean's span lies inside the window: sum the frame
             span = frames[:, self.half_window - self.period : self.half_window + self.period]
             local_mean = span.sum(axis=1, dtype=np.float64) / (2 * self.period)
@@ -142,25 +151,23 @@ class AutocorrelationPitch:
         if rows.size == 0:
             return PitchCandidates(freq, strength, relative_peak)
         lag_i = cols + lo
-        y0 = r[rows, lag_i - 1].astype(np.float64)
-        y1 = r[rows, lag_i].astype(np.float64)
-        y2 = r[rows, lag_i + 1].astype(np.float64)
-        dr = 0.5 * (y2 - y0)
-        d2r = 2.0 * y1 - y0 - y2
-        safe = np.where(d2r > 0, d2r, 1.0)
-        lag = lag_i + np.where(d2r > 0, dr / safe, 0.0)
-        first_strength = y1 + np.where(d2r > 0, 0.5 * dr * dr / safe, 0.0)
+        y = r[rows[:, None], lag_i[:, None] + self._three].astype(np.float64)  # r at lags i-1, i, i+1
+        dr = 0.5 * (y[:, 2] - y[:, 0])
+        d2r = 2.0 * y[:, 1] - y[:, 0] - y[:, 2]
+        d2r[d2r <= 0] = np.inf  # no curvature: keep the integer lag
+        lag = lag_i + dr / d2r
+        first_strength = y[:, 1] + 0.5 * dr * dr / d2r
         first_strength = np.where(first_strength > 1.0, 1.0 / first_strength, first_strength)
         # keep the strongest (slots) maxima per frame, with high frequencies favoured (octave cost)
-        score = first_strength + self.config.octave_cost * np.log2(
-            self.sample_rate / lag / self.config.pitch_floor_hz
-        )
-        order = np.lexsort((-score, rows))
-        rows, lag, lag_i = rows[order], lag[order], lag_i[order]
-        starts = np.searchsorted(rows, rows, side="left")
-        rank = np.arange(rows.size) - starts
+        score = first_strength - self.config.octave_cost * np.log2(lag * self._floor_lag_ratio)
+        if n == 1:
+            order = np.argsort(-score, kind="stable")
+        else:
+            order = np.lexsort((-score, rows))
+        rows, lag = rows[order], lag[order]
+        rank = np.arange(rows.size) - np.searchsorted(rows, rows, side="left")
         keep = rank < slots
-        rows, lag, rank = rows[keep], lag[keep], rank[keep]
+        rows, lag = rows[keep], lag[keep]
         refined_lag, refined_strength = self._refine(r, rows, lag)
         refined_strength = np.where(refined_strength > 1.0, 1.0 / refined_strength, refined_strength)
         f = self.sample_rate / refined_lag
@@ -170,6 +177,54 @@ class AutocorrelationPitch:
         freq[rows, rank] = f
         strength[rows, rank] = refined_strength
         return PitchCandidates(freq, strength, relative_peak)
+
+    def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
+                        ) -> tuple[list[float], list[float], float]:
+        """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
+        per-call overhead would dominate.  Returns (frequencies, strengths, relative_peak), strongest first."""
+        buf = self._single_buffer
+        windowed = buf[: self.window_length]
+        np.subtract(frame, np.float32(local_mean), out=windowed)
+        windowed *= self.window32
+        local_peak = float(np.abs(windowed[self._peak_slice]).max())
+        relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
+        spectrum = scipy.fft.rfft(buf)
+        ac = scipy.fft.dct(spectrum.real**2 + spectrum.imag**2, type=1)[: self.max_lag_r + 1]
+        energy = float(ac[0])
+        if energy <= 0.0 or local_peak == 0.0:
+            return [], [], relative_peak
+        r = ac * (self.inverse_window_r32 * np.float32(1.0 / energy))
+        lo, hi = self.lag_lo, self.lag_hi
+        centre = r[lo:hi]
+        is_max = (centre > 0.5 * self.config.voicing_threshold) & (centre > r[lo - 1 : hi - 1]) & (
+            centre >= r[lo + 1 : hi + 1])
+        found = np.flatnonzero(is_max)
+        if found.size == 0:
+            return [], [], relative_peak
+        octave_cost = self.config.octave_cost
+        scored = []
+        for i in (found + lo).tolist():
+            y0, y1, y2 = float(r[i - 1]), float(r[i]), float(r[i + 1])
+            dr = 0.5 * (y2 - y0)
+            d2r = 2.0 * y1 - y0 - y2
+            if d2r <= 0:
+                d2r = math.inf
+            lag = i + dr / d2r
+            first = y1 + 0.5 * dr * dr / d2r
+            if first > 1.0:
+                first = 1.0 / first
+            scored.append((first - octave_cost * math.log2(lag * self._floor_lag_ratio), lag))
+        scored.sort(key=lambda item: -item[0])
+        lags = np.array([lag for _, lag in scored[: self.n_slots]])
+        refined_lag, refined_strength = self._refine(r[None, :], np.zeros(lags.size, dtype=np.int64), lags)
+        freqs: list[float] = []
+        strengths: list[float] = []
+        for lag, strength in zip(refined_lag.tolist(), refined_strength.tolist(), strict=True):
+            f = self.sample_rate / lag
+            if 0 < f < self.config.pitch_ceiling_hz:
+                freqs.append(f)
+                strengths.append(1.0 / strength if strength > 1.0 else strength)
+        return freqs, strengths, relative_peak
 
     def _sinc_interpolate(self, r: np.ndarray, rows: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Windowed-sinc interpolation of r_x (symmetric in the lag) at fractional lags x (Praat's
@@ -196,10 +251,8 @@ class AutocorrelationPitch:
         ys = self._sinc_interpolate(r, np.tile(rows, 3), xs).reshape(3, -1)
         dr = 0.5 * (ys[2] - ys[0])
         d2r = 2.0 * ys[1] - ys[0] - ys[2]
-        ok = d2r > 0
-        safe = np.where(ok, d2r, 1.0)
-        step = np.where(ok, np.clip(dr / safe, -1.0, 1.0), 0.0)
-        return lag + h * step, ys[1] + np.where(ok, 0.5 * dr * dr / safe, 0.0)
+        d2r[d2r <= 0] = np.inf  # no curvature: keep the parabolic estimate
+        return lag + h * np.clip(dr / d2r, -1.0, 1.0), ys[1] + 0.5 * dr * dr / d2r
 
 
 def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -215,12 +268,8 @@ def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndar
         unvoiced = np.full(cands.relative_peak.shape, v)
     f = cands.frequency_hz
     present = f > 0
-    with np.errstate(divide="ignore"):
-        voiced = np.where(
-            present,
-            cands.strength - config.octave_cost * np.log2(config.pitch_ceiling_hz / np.where(present, f, 1.0)),
-            -np.inf,
-        )
+    voiced = cands.strength - config.octave_cost * np.log2(config.pitch_ceiling_hz / np.where(present, f, 1.0))
+    voiced[~present] = -np.inf
     delta = np.concatenate((unvoiced[:, None], voiced), axis=1)
     freq = np.concatenate((np.zeros((f.shape[0], 1)), f), axis=1)
     return delta, freq
@@ -279,6 +328,19 @@ class PathCosts:
         return values.tolist(), best_i.tolist()
 
 
+def frame_states(freqs: list[float], strengths: list[float], relative_peak: float, config: ProsodyConfig
+                 ) -> tuple[list[float], list[float], list[float]]:
+    """`local_scores` + `state_lists` for one frame of `candidate_lists`: (deltas, log2 F, F) of its states."""
+    v = config.voicing_threshold
+    s = config.silence_threshold
+    unvoiced = v + max(0.0, 2.0 - relative_peak / (s / (1.0 + v))) if s > 0 else v
+    log_ceiling = math.log2(config.pitch_ceiling_hz)
+    logs = [0.0] + [math.log2(f) for f in freqs]
+    deltas = [unvoiced] + [st - config.octave_cost * (log_ceiling - lf)
+                           for st, lf in zip(strengths, logs[1:], strict=True)]
+    return deltas, logs, [0.0, *freqs]
+
+
 def state_lists(delta: np.ndarray, freq: np.ndarray) -> tuple[list[list[float]], list[list[float]]]:
     """Per frame: local strengths of its states and log2 of their frequencies (state 0 unvoiced, log 0)."""
     counts = np.sum(np.isfinite(delta), axis=1)
@@ -331,19 +393,26 @@ class FixedLagViterbi:
         deltas, logs = state_lists(delta, freq)
         freq_rows = freq.tolist()
         for t in range(len(deltas)):
-            if not self._score:
-                self._score = deltas[t]
-                self._back.append([0] * len(self._score))
-            else:
-                self._score, b = self._costs.step(self._score, self._log_prev, deltas[t], logs[t])
-                top = max(self._score)
-                self._score = [v - top for v in self._score]  # keep the numbers small on endless streams
-                self._back.append(b)
-            self._log_prev = logs[t]
-            self._freqs.append(freq_rows[t][: len(deltas[t])])
-            if len(self._freqs) > self.lag_frames:
-                decided.append(self._decide_oldest())
+            f0 = self.push_states(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
+            if f0 is not None:
+                decided.append(f0)
         return np.asarray(decided, dtype=np.float64)
+
+    def push_states(self, deltas: list[float], logs: list[float], freqs: list[float]) -> float | None:
+        """Add one frame's states; return the F0 (NaN unvoiced) of the frame decided by it, if any."""
+        if not self._score:
+            self._score = deltas
+            self._back.append([0] * len(deltas))
+        else:
+            score, back = self._costs.step(self._score, self._log_prev, deltas, logs)
+            top = max(score)
+            self._score = [v - top for v in score]  # keep the numbers small on endless streams
+            self._back.append(back)
+        self._log_prev = logs
+        self._freqs.append(freqs)
+        if len(self._freqs) > self.lag_frames:
+            return self._decide_oldest()
+        return None
 
     def _best_states(self) -> list[int]:
         """Best path through the undecided frames, oldest first."""

@@ -27,7 +27,7 @@ import numpy as np
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.features import syllable_features
 from prosody_audio.intensity import GaussianIntensity
-from prosody_audio.pitch import AutocorrelationPitch, FixedLagViterbi, local_scores, viterbi_path
+from prosody_audio.pitch import AutocorrelationPitch, FixedLagViterbi, frame_states, local_scores, viterbi_path
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
 
 __all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze"]
@@ -244,39 +244,58 @@ class ProsodyStream:
         return out, block
 
     def _analyse(self, count: int, final: bool) -> FrameBlock:
-        decided: np.ndarray
-        if count > 0:
+        if count == 1 and not final:
+            decided = self._analyse_one()
+        elif count > 0:
             centres_abs = _frame_centres(self._next_frame, count, self.config.time_step_s, self.sample_rate)
             centres = centres_abs - self._buffer_start
             frames, local_mean = self._pitch.frame_samples(self._buffer, centres)
             cands = self._pitch.candidates(frames, local_mean, self._running_peak)
             delta, freq = local_scores(cands, self.config)
-            valid_lo = -self._buffer_start if self._buffer_start < 0 else 0
-            valid_hi = self._n_pushed - self._buffer_start
+            valid_lo, valid_hi = self._valid_range()
             level = self._intensity.frames_db(self._buffer, centres, valid_lo, valid_hi)
             self._pending_intensity.extend(level.tolist())
-            decided = self._viterbi.push(delta, freq)
+            decided = self._viterbi.push(delta, freq).tolist()
             self._next_frame += count
             self._trim_buffer()
         else:
-            decided = np.zeros(0)
+            decided = []
         if final:
-            decided = np.concatenate((decided, self._viterbi.flush()))
-        n_dec = decided.size
+            decided.extend(self._viterbi.flush().tolist())
+        n_dec = len(decided)
         first = self._final_frames
-        intensity_db = np.asarray(self._pending_intensity[:n_dec], dtype=np.float64)
+        levels = self._pending_intensity[:n_dec]
         del self._pending_intensity[:n_dec]
-        voiced = np.isfinite(decided)
-        self._hist_f0.extend(decided.tolist())
-        self._hist_db.extend(intensity_db.tolist())
-        for j in range(n_dec):
+        self._hist_f0.extend(decided)
+        self._hist_db.extend(levels)
+        for f0, level in zip(decided, levels, strict=True):
             self._final_frames += 1
-            self._segmenter.push_frame(float(intensity_db[j]), bool(voiced[j]))
+            self._segmenter.push_frame(level, f0 == f0)  # NaN != NaN: unvoiced
         if final:
             self._segmenter.finish()
         self._forget_history()
+        f0_arr = np.array(decided, dtype=np.float64)
         times = np.arange(first, first + n_dec) * self.config.time_step_s
-        return FrameBlock(times, decided, intensity_db, voiced)
+        return FrameBlock(times, f0_arr, np.array(levels, dtype=np.float64), np.isfinite(f0_arr))
+
+    def _valid_range(self) -> tuple[int, int]:
+        """Buffer indices of the samples that exist (before 0 there is only zero padding)."""
+        return (-self._buffer_start if self._buffer_start < 0 else 0), self._n_pushed - self._buffer_start
+
+    def _analyse_one(self) -> list[float]:
+        """The online hot path: one new frame per 10 ms push, with Python scalars where possible."""
+        centre = math.floor(self._next_frame * self.config.time_step_s * self.sample_rate + 1e-6) - self._buffer_start
+        pitch = self._pitch
+        frame = self._buffer[centre + 1 - pitch.half_window : centre + 1 + pitch.half_window]
+        local_mean = float(self._buffer[centre + 1 - pitch.period : centre + 1 + pitch.period].mean())
+        freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, self._running_peak)
+        deltas, logs, states = frame_states(freqs, strengths, relative_peak, self.config)
+        valid_lo, valid_hi = self._valid_range()
+        self._pending_intensity.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
+        f0 = self._viterbi.push_states(deltas, logs, states)
+        self._next_frame += 1
+        self._trim_buffer()
+        return [] if f0 is None else [f0]
 
     def _trim_buffer(self) -> None:
         keep_from = int(_frame_centres(self._next_frame, 1, self.config.time_step_s, self.sample_rate)[0]) \
