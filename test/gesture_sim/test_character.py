@@ -115,3 +115,25 @@ def test_rest_pose_file_errors_name_the_file(tmp_path: Path) -> None:
     bad.write_text("rest_pose:\n  left_elbow: bent\n")
     with pytest.raises(ValueError, match=r"pose.yaml.*left_elbow"):
         load_rest_pose(bad)
+
+
+def test_bvh_zxy_angles_map_onto_the_hinge_chain_unchanged() -> None:
+    """README claim: BVH (Y up, Z forward, X left) Zrotation/Xrotation/Yrotation -> <joint>_x/_y/_z."""
+    from scipy.spatial.transform import Rotation
+
+    # columns: where BVH x, y, z point in the URDF frame (x forward, y left, z up)
+    bvh_to_urdf = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    model = mujoco.MjModel.from_xml_path(str(URDF))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        z_angle, x_angle, y_angle = rng.uniform(-0.5, 0.5, 3)
+        bvh = Rotation.from_euler("ZXY", [z_angle, x_angle, y_angle]).as_matrix()  # intrinsic, BVH order
+        expected = bvh_to_urdf @ bvh @ bvh_to_urdf.T
+        data.qpos[:] = 0
+        for axis, angle in zip("xyz", (z_angle, x_angle, y_angle), strict=True):
+            joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"left_shoulder_{axis}")
+            data.qpos[model.jnt_qposadr[joint]] = angle
+        mujoco.mj_forward(model, data)
+        upper_arm = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "left_upper_arm")
+        np.testing.assert_allclose(data.xmat[upper_arm].reshape(3, 3), expected, atol=1e-9)
