@@ -216,7 +216,7 @@ class GesturePhaseSegmenter:
         max_frames = max(math.floor(self.max_length_s / frame_time + 1e-9), 1)
         split = [0]
         for start, end in itertools.pairwise(edges):
-            split.extend(_split_at_dips(smoothed, start, end, max_frames, math.ceil(min_frames)))
+            split.extend(_split_at_dips(smoothed, start, end, max_frames, math.ceil(min_frames - 1e-9)))
         return np.array(split, dtype=int)
 
     def segment(self, z: np.ndarray, frame_time: float) -> list[Segment]:
