@@ -81,6 +81,9 @@ class JointLimitArrays:
             all_names = tuple(limits.names)
             arrays = {a: np.asarray(getattr(limits, a), dtype=float) for a in ("lower", "upper", "velocity",
                                                                               "acceleration")}
+            unknown = [n for n in (names or all_names) if n not in all_names]
+            if unknown:
+                raise LimitsError(f"no limits for joints {unknown}; limits cover {list(all_names)}")
             order = [all_names.index(n) for n in (names or all_names)]
             return cls(tuple(names or all_names), *(arrays[a][order] for a in ("lower", "upper", "velocity",
                                                                                 "acceleration")))

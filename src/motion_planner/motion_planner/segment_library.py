@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -338,7 +339,7 @@ class SegmentLibrary:
                 contents = {name: data[name] for name in data.files}
         except FileNotFoundError:
             raise LibraryFormatError(f"{path}: no such library file") from None
-        except (ValueError, OSError, EOFError) as error:
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
             raise LibraryFormatError(f"{path}: not a readable .npz segment library ({error})") from None
         if "metadata" not in contents:
             raise LibraryFormatError(f"{path}: missing the 'metadata' entry; expected a motion_planner library")
