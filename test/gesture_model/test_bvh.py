@@ -178,3 +178,27 @@ def test_motion_rejects_invalid_channel_lists() -> None:
             frame_time=0.1,
             frames=np.zeros((1, 2)),
         )
+
+
+def test_mutated_files_either_parse_or_raise_bvh_format_error() -> None:
+    """Deleting, duplicating or corrupting any token never escapes as another exception type."""
+    rng = np.random.default_rng(7)
+    tokens = TINY.replace("\n", " \n ").split(" ")
+    outcomes = {"parsed": 0, "rejected": 0}
+    for _ in range(300):
+        mutated = list(tokens)
+        k = int(rng.integers(len(mutated)))
+        action = rng.integers(3)
+        if action == 0:
+            del mutated[k]
+        elif action == 1:
+            mutated.insert(k, mutated[k])
+        else:
+            mutated[k] = str(rng.choice(["x", "{", "}", "-1", "1e400", "JOINT", "End", "nan"]))
+        try:
+            parse_bvh(" ".join(mutated), "mutated.bvh")
+            outcomes["parsed"] += 1
+        except BvhFormatError as err:
+            assert str(err).startswith("mutated.bvh")
+            outcomes["rejected"] += 1
+    assert outcomes["rejected"] > 100
