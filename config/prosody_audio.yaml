@@ -38,7 +38,8 @@ prosody_audio:
       audio_topic: audio
       audio_msg_type: AudioStamped      # "AudioStamped" (format inside) or "AudioDataStamped" (+ AudioInfo)
       audio_info_topic: audio_info      # gesture_interfaces/AudioInfo, only for AudioDataStamped
-      depth: 100                        # reliable subscription depth
+      depth: 100                        # subscription depth
+      reliability: reliable             # "reliable" or "best_effort" (needed for sensor-data publishers)
 
     # Analysis settings: the fields of prosody_audio.config.ProsodyConfig (Praat defaults; see there).
     prosody:

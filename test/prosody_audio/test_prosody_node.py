@@ -149,7 +149,8 @@ def test_real_time_file_follows_sim_time(context: Context, speech_dir: Path) -> 
     clock_node.create_timer(0.005, tick)
     node = make_node(
         context, use_sim_time=True,
-        **{"file.path": str(speech_dir / "arctic_a0009.wav"), "file.realtime": True, "file.wait_for_subscribers": 1}
+        **{"file.path": str(speech_dir / "arctic_a0009.wav"), "file.realtime": True, "file.wait_for_subscribers": 1,
+           "file.start_delay_s": 1.0}
     )
     executor = SingleThreadedExecutor(context=context)
     for n in (node, listener.node, clock_node):
@@ -159,7 +160,8 @@ def test_real_time_file_follows_sim_time(context: Context, speech_dir: Path) -> 
     wall_s = time.monotonic() - wall_start
     spin_until(executor, lambda: False, 0.3)
     assert listener.syllables
-    assert all(1000.0 <= stamp_s(m.start) <= 1010.0 for m in listener.syllables)
+    # t=0 of the audio is 1 s of sim time (start delay) after the first /clock message
+    assert all(1001.0 <= stamp_s(m.start) <= 1010.0 for m in listener.syllables)
     assert wall_s < 3.0  # faster than the wall clock because sim time runs 10x
     node.destroy_node()
 
@@ -256,6 +258,25 @@ def test_audio_data_stamped_with_separate_info(context: Context, speech_dir: Pat
         stereo.audio.data = encode_pcm(t, "S32LE", channels=2)
         data_pub.publish(stereo)
         executor.spin_once(timeout_sec=0.001)
+    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 5.0)
+    node.destroy_node()
+
+
+@pytest.mark.slow
+def test_best_effort_audio_topic(context: Context, speech_dir: Path) -> None:
+    samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
+    listener = Listener(context)
+    talker = Node("audio_talker", context=context)
+    sensor_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    audio_pub = talker.create_publisher(AudioStamped, "audio", sensor_qos)
+    node = make_node(context, source="topic", **{"topic.reliability": "best_effort"})
+    executor = SingleThreadedExecutor(context=context)
+    for n in (node, listener.node, talker):
+        executor.add_node(n)
+    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
+    for message in audio_messages(samples, rate, 0.1, 0):
+        audio_pub.publish(message)
+        spin_until(executor, lambda: False, 0.005)
     assert spin_until(executor, lambda: len(listener.syllables) >= 6, 5.0)
     node.destroy_node()
 

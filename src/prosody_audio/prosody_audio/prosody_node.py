@@ -63,6 +63,7 @@ from prosody_audio.ros_conversions import syllable_message, time_to_ns
 SOURCES = ("file", "mic", "topic")
 TOPIC_STYLES = ("plain", "ros4hri")
 AUDIO_MSG_TYPES = ("AudioStamped", "AudioDataStamped")
+RELIABILITIES = ("reliable", "best_effort")
 # In fast file mode one timer callback analyses at most this much audio and wall time, so the executor
 # still serves ~/reset_speaker between batches and bursts stay within the publishers' depth of 100.
 _FAST_BATCH_AUDIO_S = 0.1
@@ -107,6 +108,7 @@ def _parameter_defaults() -> dict[str, Any]:
         "topic.audio_msg_type": "AudioStamped",
         "topic.audio_info_topic": "audio_info",
         "topic.depth": 100,
+        "topic.reliability": "reliable",
     }
     for field in fields(ProsodyConfig):
         defaults[f"prosody.{field.name}"] = field.default
@@ -188,6 +190,7 @@ class ProsodyNode(Node):
             need(p["topic.audio_msg_type"] in AUDIO_MSG_TYPES, "topic.audio_msg_type", " | ".join(AUDIO_MSG_TYPES))
             need(bool(p["topic.audio_topic"].strip()), "topic.audio_topic", "a topic name")
             need(p["topic.depth"] >= 1, "topic.depth", ">= 1")
+            need(p["topic.reliability"] in RELIABILITIES, "topic.reliability", " | ".join(RELIABILITIES))
         try:
             ProsodyNode.prosody_config(p).validate()
         except (ValueError, TypeError) as error:
@@ -270,13 +273,15 @@ class ProsodyNode(Node):
             self.pipeline = self._new_pipeline(loaded.sample_rate)
         except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
             raise NodeParameterError(f"{self.params['file.path']}: {_name_prosody_parameter(str(error))}") from error
-        self._created_ns = self.get_clock().now().nanoseconds
+        self._clock_started_ns: int | None = None  # first non-zero node clock reading (sim time may start late)
         self._file_origin_ns: int | None = None
         period_s = self.params["file.chunk_ms"] * 1e-3 if self.params["file.realtime"] else 0.001
         self._file_timer = self.create_timer(period_s, self._on_file_timer)
 
     def _file_may_start(self, now_ns: int) -> bool:
-        if now_ns - self._created_ns < self.params["file.start_delay_s"] * 1e9:
+        if self._clock_started_ns is None:
+            self._clock_started_ns = now_ns
+        if now_ns - self._clock_started_ns < self.params["file.start_delay_s"] * 1e9:
             return False
         return self.syllable_pub.get_subscription_count() >= self.params["file.wait_for_subscribers"]
 
@@ -284,7 +289,7 @@ class ProsodyNode(Node):
         assert self.pipeline is not None
         now_ns = self.get_clock().now().nanoseconds
         if self._file_origin_ns is None:
-            if not self._file_may_start(now_ns):
+            if now_ns == 0 or not self._file_may_start(now_ns):  # 0: use_sim_time and no /clock yet
                 return
             self._file_origin_ns = now_ns  # audio t=0 <-> node clock now (sim time when use_sim_time)
             self.pipeline.timeline.add_anchor(0.0, now_ns)
@@ -352,7 +357,12 @@ class ProsodyNode(Node):
     def _start_topic(self) -> None:
         self.topic_buffer = TopicAudioBuffer()
         self._audio_info: AudioInfo | None = None
-        qos = QoSProfile(depth=self.params["topic.depth"], reliability=ReliabilityPolicy.RELIABLE)
+        # best_effort also matches reliable publishers; reliable does not match best-effort (sensor-data) ones
+        reliability = (
+            ReliabilityPolicy.RELIABLE if self.params["topic.reliability"] == "reliable"
+            else ReliabilityPolicy.BEST_EFFORT
+        )
+        qos = QoSProfile(depth=self.params["topic.depth"], reliability=reliability)
         topic = self.params["topic.audio_topic"]
         if self.params["topic.audio_msg_type"] == "AudioStamped":
             self.create_subscription(AudioStamped, topic, self._on_audio_stamped, qos)
