@@ -40,7 +40,7 @@ from __future__ import annotations
 import importlib.resources
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -166,7 +166,6 @@ class SkeletonMap:
     points: Mapping[str, str]
     description: str = ""
     units: str = ""
-    extra: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> SkeletonMap:
