@@ -6,10 +6,14 @@ from __future__ import annotations
 
 import math
 import re
+import shutil
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from prosody_audio.stream import FrameBlock, ProsodyConfig, ProsodyStream, Syllable
 
 VOWELS = frozenset({"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw"})
 HTS_TIME_UNIT_S = 1e-7  # HTS labels count in units of 100 ns
@@ -146,3 +150,55 @@ def compare_pitch(ref_times: np.ndarray, ref_f0: np.ndarray, times: np.ndarray, 
     else:
         median_st, gross = math.nan, math.nan
     return PitchAgreement(int(ref.size), int(both.sum()), float(np.mean(ref_v == mine_v)), median_st, gross)
+
+
+def stream_in_chunks(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None,
+                     chunk: int = 160) -> tuple[list[Syllable], FrameBlock]:
+    """Run a ProsodyStream over a signal in fixed chunks (online analysis); all syllables and frames."""
+    stream = ProsodyStream(sample_rate, config)
+    syllables: list[Syllable] = []
+    blocks: list[FrameBlock] = []
+    for i in range(0, len(samples), chunk):
+        syl, block = stream.push(samples[i : i + chunk])
+        syllables += syl
+        blocks.append(block)
+    syl, block = stream.finish()
+    return syllables + syl, FrameBlock.concatenate([*blocks, block])
+
+
+def praat_tracks(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Praat's own "To Pitch (ac)" and "To Intensity" (via parselmouth) with the same settings:
+    (pitch times, F0 with 0 = unvoiced, intensity times, intensity dB)."""
+    import parselmouth  # only needed for evaluation
+
+    config = config or ProsodyConfig()
+    sound = parselmouth.Sound(np.asarray(samples, dtype=np.float64), sampling_frequency=float(sample_rate))
+    pitch = sound.to_pitch_ac(
+        time_step=config.time_step_s, pitch_floor=config.pitch_floor_hz, max_number_of_candidates=config.max_candidates,
+        very_accurate=False, silence_threshold=config.silence_threshold, voicing_threshold=config.voicing_threshold,
+        octave_cost=config.octave_cost, octave_jump_cost=config.octave_jump_cost,
+        voiced_unvoiced_cost=config.voiced_unvoiced_cost, pitch_ceiling=config.pitch_ceiling_hz,
+    )
+    intensity = sound.to_intensity(minimum_pitch=config.intensity_floor_hz, time_step=config.time_step_s,
+                                   subtract_mean=config.subtract_mean)
+    return (np.asarray(pitch.xs()), np.asarray(pitch.selected_array["frequency"]), np.asarray(intensity.xs()),
+            np.asarray(intensity.values[0]))
+
+
+ESPEAK_SENTENCES = (
+    "The quick brown fox jumps over the lazy dog while the children are playing in the garden.",
+    "Please call me tomorrow morning, and we will talk about the new project together.",
+)
+ESPEAK_SYLLABLES = (22, 21)  # dictionary syllable counts of the sentences above
+ESPEAK_VOICES = ("en-us+m3", "en+f3", "en-gb+m1", "de")
+
+
+def synthesize_espeak(text: str, voice: str, path: str | Path) -> Path:
+    """Speak `text` with espeak-ng into a WAV file; FileNotFoundError if espeak-ng is not installed."""
+    exe = shutil.which("espeak-ng")
+    if exe is None:
+        raise FileNotFoundError("espeak-ng not found on PATH (apt-get install espeak-ng)")
+    path = Path(path)
+    subprocess.run([exe, "-v", voice, "-w", str(path), text], check=True, capture_output=True, timeout=60)
+    return path

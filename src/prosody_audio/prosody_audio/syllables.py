@@ -3,10 +3,11 @@
 Frames are *active* when voiced and louder than (maximum intensity - silence_threshold_db); boundaries are
 inserted at every change of activity (voiced/unvoiced transitions and silence).  Inside an active stretch:
 
-Offline (`segment_offline`, first paragraph of 4.2): a syllable peak is a frame whose intensity is the highest
-within +/- peak_window_s (inside the stretch); a boundary goes at the lowest trough between two consecutive
-peaks.  Two peaks whose trough is less than min_peak_prominence_db below the lower of them are one syllable
-(the lower peak is dropped), so ripples of the intensity curve do not split syllables.
+Offline (`segment_offline`, first paragraph of 4.2): the peaks of the curve are its local maxima; a syllable
+peak is a peak that is the highest within +/- peak_window_s (inside the stretch); a boundary goes at the
+lowest trough between two consecutive syllable peaks.  Two peaks whose trough is less than
+min_peak_prominence_db below the lower of them are one syllable (the lower peak is dropped), so ripples of
+the intensity curve do not split syllables.
 
 Online (`ProgressiveSegmenter`, second paragraph of 4.2): the curve is scanned frame by frame.  The current
 peak is the highest maximum within peak_window_s; scanning continues to the next local maximum; if it is at
@@ -72,13 +73,15 @@ def segment_offline(intensity_db: np.ndarray, voiced: np.ndarray, config: Prosod
         if end - start < _min_frames(config):
             continue
         seg = intensity[start:end]
-        n = seg.size
-        padded = np.concatenate((np.full(radius, -np.inf), seg, np.full(radius, -np.inf)))
-        window_max = np.lib.stride_tricks.sliding_window_view(padded, 2 * radius + 1).max(axis=1)
-        # highest within the window; among equal values keep the first
-        peaks = [i for i in np.nonzero(seg >= window_max)[0].tolist() if i == 0 or seg[i - 1] < seg[i]]
-        if not peaks:
-            peaks = [int(np.argmax(seg))]
+        # peaks of the curve: strict local maxima (the stretch's first frame counts, as online)
+        is_max = np.zeros(seg.size, dtype=bool)
+        is_max[1:-1] = (seg[1:-1] > seg[:-2]) & (seg[1:-1] > seg[2:])
+        is_max[0] = True
+        maxima = np.nonzero(is_max)[0]
+        # keep a peak if no higher peak lies within +/- radius (ties: the earlier one)
+        peaks = [int(m) for m in maxima
+                 if not np.any((np.abs(maxima - m) <= radius) & ((seg[maxima] > seg[m]) |
+                                                                  ((seg[maxima] == seg[m]) & (maxima < m))))]
         peaks = _merge_shallow(seg, peaks, config.min_peak_prominence_db)
         bounds = [start]
         for a, b in itertools.pairwise(peaks):
@@ -86,7 +89,6 @@ def segment_offline(intensity_db: np.ndarray, voiced: np.ndarray, config: Prosod
         bounds.append(end)
         for i, p in enumerate(peaks):
             spans.append(SyllableSpan(bounds[i], bounds[i + 1], start + p))
-        del n
     return spans
 
 
