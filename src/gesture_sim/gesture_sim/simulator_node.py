@@ -25,6 +25,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -175,7 +176,7 @@ class SimulatorNode(Node):
             self.get_logger().warning("trajectory clamped: " + "; ".join(accepted.warnings))
 
     def on_timer(self) -> None:
-        if self.finished:
+        if self.finished or not self.context.ok():
             return
         if self.headless_fast:
             deadline = time.monotonic() + HEADLESS_SLICE_S
@@ -245,7 +246,11 @@ class SimulatorNode(Node):
         """Finalises the MP4 and frees the OpenGL context; called once on shutdown."""
         if self._video is not None:
             self._video.close()
-            self.get_logger().info(f"wrote {self._video.frames_written} frames to {self._video.path}")
+            text = f"wrote {self._video.frames_written} frames to {self._video.path}"
+            if self.context.ok():
+                self.get_logger().info(text)
+            else:  # after SIGINT the rosout publisher is gone
+                print(f"[simulator] {text}", file=sys.stderr)
             self._video = None
         if self._renderer is not None:
             self._renderer.close()
@@ -261,6 +266,10 @@ def main(args: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
     except (ValueError, FileNotFoundError) as error:  # bad parameters or character files
         print(f"simulator: {error}", file=sys.stderr)
         return 2
