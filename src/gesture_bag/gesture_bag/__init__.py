@@ -1,0 +1,1 @@
+"""Rosbag2 recording, replay and replay evaluation for the gesture pipeline."""
