@@ -20,7 +20,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "simulator_node = gesture_bag.simulator_node:main",
+            "bag_recorder = gesture_bag.recorder_node:main",
+            "bag_player = gesture_bag.player_node:main",
+            "gesture-bag-eval = gesture_bag.evaluate_cli:main",
         ],
     },
 )
