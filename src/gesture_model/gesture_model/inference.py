@@ -19,7 +19,8 @@
 Numerics: emission log-likelihoods are shifted by their maximum before exponentiation and the
 state distributions are renormalised every step (scaled forward algorithm), so long streams
 neither underflow nor overflow. If an input is impossible under every reachable state the
-filter restarts from the state prior rather than producing NaN.
+filter restarts from the state prior (or from the input likelihood alone) rather than
+producing NaN.
 
 The model interface needed here (duck-typed, see ``gesture_model.models.base.LatentStateModel``):
 ``startprob_``, ``transmat_``, ``output_means_``, ``output_variances_``, ``input_context``,
@@ -182,8 +183,12 @@ class OnlineDecoder:
             alpha = (self.forward_probs @ self._transmat) * b
         total = alpha.sum()
         if not total > 0:
-            alpha = self._startprob * b  # impossible under every reachable state: restart
+            # impossible under every reachable state: restart from the prior, or from the
+            # input alone if even the prior excludes every state that explains it
+            alpha = self._startprob * b
             total = alpha.sum()
+            if not total > 0:
+                alpha, total = b, b.sum()
         alpha = alpha / total
         if self.mode == "alpha":
             select = alpha
