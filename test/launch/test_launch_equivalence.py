@@ -182,3 +182,18 @@ def test_malformed_graph_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text("format_version: 1\nnodes:\n  a: {package: p}\ngraphs: {g: [a]}\n")
     with pytest.raises(graph_spec.GraphSpecError, match=r"nodes.a: missing field 'executable'"):
         graph_spec.load_graph(bad)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_pip_launcher_runs_the_sim_graph_to_completion(tmp_path: Path) -> None:
+    """The pip path really starts the graph: the simulator runs its duration, writes its MP4, exits 0."""
+    video = tmp_path / "sim.mp4"
+    result = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "duration_s:=1.0",
+         f"video_path:={video}", "--until", "simulator"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "[simulator]" in result.stdout
+    assert video.is_file() and video.stat().st_size > 1000
