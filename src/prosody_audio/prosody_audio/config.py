@@ -31,6 +31,8 @@ class ProsodyConfig:
     Intensity (section 4.1, Praat "To Intensity"):
         intensity_floor_hz: sets the Gaussian window (effective duration 3.2 / floor, physical 6.4 / floor).
         subtract_mean: subtract the window mean (DC) before squaring, as Praat does by default.
+        intensity_window_fraction: part of the window's half-length used (1 = Praat's full window; 0.6 drops
+            tails holding 0.4 % of the weight and cuts the online look-ahead from 43 to 26 ms at 75 Hz).
     Syllables (section 4.2):
         peak_window_s: a syllable peak is the highest intensity within +/- this radius (also the minimum
             distance between two syllable peaks).
@@ -49,9 +51,10 @@ class ProsodyConfig:
     octave_cost: float = 0.01
     octave_jump_cost: float = 0.35
     voiced_unvoiced_cost: float = 0.14
-    pitch_path_lag_s: float = 0.05
+    pitch_path_lag_s: float = 0.02
     intensity_floor_hz: float = 75.0
     subtract_mean: bool = True
+    intensity_window_fraction: float = 0.6
     peak_window_s: float = 0.07
     min_peak_prominence_db: float = 2.0
     silence_threshold_db: float = 30.0
@@ -81,6 +84,7 @@ class ProsodyConfig:
         need(self.voiced_unvoiced_cost >= 0, "voiced_unvoiced_cost", ">= 0")
         need(0 <= self.pitch_path_lag_s <= 2.0, "pitch_path_lag_s", "between 0 and 2 s")
         need(self.intensity_floor_hz > 0, "intensity_floor_hz", "> 0 Hz")
+        need(0.3 <= self.intensity_window_fraction <= 1.0, "intensity_window_fraction", "in [0.3, 1]")
         need(0 < self.peak_window_s <= 1.0, "peak_window_s", "in (0, 1] s")
         need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
         need(self.silence_threshold_db > 0, "silence_threshold_db", "> 0 dB")

@@ -173,7 +173,10 @@ def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None 
 class ProsodyStream:
     """Online prosody: push mono samples in chunks of any size, get finalised frames and finished syllables.
 
-    After `finish()` the stream is closed; `reset()` starts a new one (e.g. a new utterance or speaker).
+    Pitch candidates of a frame are computed as soon as its pitch window is complete, its intensity as soon
+    as the intensity window is complete; the frame is final when its pitch has also been decided by the
+    fixed-lag path (`latency_s` after its centre).  After `finish()` the stream is closed; `reset()` starts
+    a new one (e.g. a new utterance or speaker).
     """
 
     def __init__(self, sample_rate: int, config: ProsodyConfig | None = None) -> None:
@@ -183,7 +186,7 @@ class ProsodyStream:
         self.sample_rate = int(sample_rate)
         self._pitch = AutocorrelationPitch(self.sample_rate, self.config)
         self._intensity = GaussianIntensity(self.sample_rate, self.config)
-        self._reach = max(self._pitch.reach, self._intensity.reach) + 1
+        self._pad = max(self._pitch.reach, self._intensity.reach) + 1
         lag = max(0, round(self.config.pitch_path_lag_s / self.config.time_step_s))
         self._viterbi = FixedLagViterbi(self.config, lag)
         self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
@@ -191,20 +194,23 @@ class ProsodyStream:
 
     @property
     def latency_s(self) -> float:
-        """Audio time between a frame's centre and the moment it is final (window reach + path lag)."""
-        return self._reach / self.sample_rate + self._viterbi.lag_frames * self.config.time_step_s
+        """Audio time from a frame's centre until it is final: window reach (+ path lag for the pitch)."""
+        pitch = (self._pitch.reach + 1) / self.sample_rate + self._viterbi.lag_frames * self.config.time_step_s
+        return max(pitch, (self._intensity.reach + 1) / self.sample_rate)
 
     def reset(self) -> None:
         """Forget everything: the next sample pushed is audio time 0."""
         self._viterbi.reset()
         self._segmenter.reset()
         # buffer of samples; absolute sample index of buffer[0] (negative: leading zero padding)
-        self._buffer = np.zeros(self._reach)
-        self._buffer_start = -self._reach
+        self._buffer = np.zeros(self._pad)
+        self._buffer_start = -self._pad
         self._n_pushed = 0
-        self._next_frame = 0  # next frame to analyse
+        self._next_pitch = 0  # next frame whose pitch candidates are computed
+        self._next_level = 0  # next frame whose intensity is computed
         self._running_peak = 0.0
-        self._pending_intensity: list[float] = []  # analysed frames waiting for their pitch decision
+        self._decided_f0: list[float] = []  # pitch decided, waiting for intensity (or the reverse)
+        self._levels: list[float] = []
         self._final_frames = 0  # frames finalised so far
         self._hist_first = 0  # absolute frame index of _hist_f0[0]
         self._hist_f0: list[float] = []
@@ -223,49 +229,75 @@ class ProsodyStream:
             self._running_peak = max(self._running_peak, float(np.max(np.abs(x))))
             self._buffer = np.concatenate((self._buffer, x))
             self._n_pushed += x.size
-        last_needed = self._n_pushed - 1 - self._reach  # a frame centre may be at most here
-        if last_needed < 0:
-            return self._collect(FrameBlock.empty())
-        ready = _frame_count(last_needed + 1, self.config.time_step_s, self.sample_rate) - self._next_frame
-        return self._collect(self._analyse(max(0, ready), final=False))
+        n_pitch = self._ready(self._pitch.reach) - self._next_pitch
+        n_level = self._ready(self._intensity.reach) - self._next_level
+        self._analyse_pitch(n_pitch)
+        self._analyse_levels(n_level)
+        self._trim_buffer()
+        return self._collect(self._finalise(final=False))
 
     def finish(self) -> tuple[list[Syllable], FrameBlock]:
         """End of stream: analyse the remaining frames and close the last syllable."""
         if self._finished:
             return [], FrameBlock.empty()
         total = _frame_count(self._n_pushed, self.config.time_step_s, self.sample_rate)
-        self._buffer = np.concatenate((self._buffer, np.zeros(self._reach)))
-        block = self._analyse(total - self._next_frame, final=True)
+        self._buffer = np.concatenate((self._buffer, np.zeros(self._pad)))
+        self._analyse_pitch(total - self._next_pitch)
+        self._decided_f0.extend(self._viterbi.flush().tolist())
+        self._analyse_levels(total - self._next_level)
         self._finished = True
-        return self._collect(block)
+        return self._collect(self._finalise(final=True))
+
+    def _ready(self, reach: int) -> int:
+        """Number of frames whose window of this reach lies within the samples pushed so far."""
+        last_centre = self._n_pushed - 1 - reach
+        return 0 if last_centre < 0 else _frame_count(last_centre + 1, self.config.time_step_s, self.sample_rate)
 
     def _collect(self, block: FrameBlock) -> tuple[list[Syllable], FrameBlock]:
         out, self._out_syllables = self._out_syllables, []
         return out, block
 
-    def _analyse(self, count: int, final: bool) -> FrameBlock:
-        if count == 1 and not final:
-            decided = self._analyse_one()
-        elif count > 0:
-            centres_abs = _frame_centres(self._next_frame, count, self.config.time_step_s, self.sample_rate)
-            centres = centres_abs - self._buffer_start
-            frames, local_mean = self._pitch.frame_samples(self._buffer, centres)
+    def _centre(self, frame: int) -> int:
+        """Buffer index of a frame's centre sample."""
+        return math.floor(frame * self.config.time_step_s * self.sample_rate + 1e-6) - self._buffer_start
+
+    def _analyse_pitch(self, count: int) -> None:
+        if count == 1:  # the online hot path: one frame per 10 ms push, Python scalars where possible
+            pitch = self._pitch
+            c = self._centre(self._next_pitch)
+            frame = self._buffer[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
+            local_mean = float(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period].mean())
+            freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, self._running_peak)
+            f0 = self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
+            if f0 is not None:
+                self._decided_f0.append(f0)
+        elif count > 1:
+            centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
+            frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
             cands = self._pitch.candidates(frames, local_mean, self._running_peak)
-            delta, freq = local_scores(cands, self.config)
-            valid_lo, valid_hi = self._valid_range()
-            level = self._intensity.frames_db(self._buffer, centres, valid_lo, valid_hi)
-            self._pending_intensity.extend(level.tolist())
-            decided = self._viterbi.push(delta, freq).tolist()
-            self._next_frame += count
-            self._trim_buffer()
-        else:
-            decided = []
-        if final:
-            decided.extend(self._viterbi.flush().tolist())
-        n_dec = len(decided)
+            self._decided_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
+        self._next_pitch += max(0, count)
+
+    def _analyse_levels(self, count: int) -> None:
+        valid_lo = -self._buffer_start if self._buffer_start < 0 else 0  # before 0 there is only padding
+        valid_hi = self._n_pushed - self._buffer_start
+        if count == 1:
+            self._levels.append(self._intensity.frame_db(self._buffer, self._centre(self._next_level),
+                                                         valid_lo, valid_hi))
+        elif count > 1:
+            centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
+            levels = self._intensity.frames_db(self._buffer, centres - self._buffer_start, valid_lo, valid_hi)
+            self._levels.extend(levels.tolist())
+        self._next_level += max(0, count)
+
+    def _finalise(self, final: bool) -> FrameBlock:
+        """Pair decided pitch with intensity, feed the segmenter, return the newly final frames."""
+        n = min(len(self._decided_f0), len(self._levels))
+        decided = self._decided_f0[:n]
+        levels = self._levels[:n]
+        del self._decided_f0[:n]
+        del self._levels[:n]
         first = self._final_frames
-        levels = self._pending_intensity[:n_dec]
-        del self._pending_intensity[:n_dec]
         self._hist_f0.extend(decided)
         self._hist_db.extend(levels)
         for f0, level in zip(decided, levels, strict=True):
@@ -275,33 +307,14 @@ class ProsodyStream:
             self._segmenter.finish()
         self._forget_history()
         f0_arr = np.array(decided, dtype=np.float64)
-        times = np.arange(first, first + n_dec) * self.config.time_step_s
+        times = np.arange(first, first + n) * self.config.time_step_s
         return FrameBlock(times, f0_arr, np.array(levels, dtype=np.float64), np.isfinite(f0_arr))
 
-    def _valid_range(self) -> tuple[int, int]:
-        """Buffer indices of the samples that exist (before 0 there is only zero padding)."""
-        return (-self._buffer_start if self._buffer_start < 0 else 0), self._n_pushed - self._buffer_start
-
-    def _analyse_one(self) -> list[float]:
-        """The online hot path: one new frame per 10 ms push, with Python scalars where possible."""
-        centre = math.floor(self._next_frame * self.config.time_step_s * self.sample_rate + 1e-6) - self._buffer_start
-        pitch = self._pitch
-        frame = self._buffer[centre + 1 - pitch.half_window : centre + 1 + pitch.half_window]
-        local_mean = float(self._buffer[centre + 1 - pitch.period : centre + 1 + pitch.period].mean())
-        freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, self._running_peak)
-        deltas, logs, states = frame_states(freqs, strengths, relative_peak, self.config)
-        valid_lo, valid_hi = self._valid_range()
-        self._pending_intensity.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
-        f0 = self._viterbi.push_states(deltas, logs, states)
-        self._next_frame += 1
-        self._trim_buffer()
-        return [] if f0 is None else [f0]
-
     def _trim_buffer(self) -> None:
-        keep_from = int(_frame_centres(self._next_frame, 1, self.config.time_step_s, self.sample_rate)[0]) \
-            - self._reach
+        oldest = min(self._next_pitch, self._next_level)
+        keep_from = math.floor(oldest * self.config.time_step_s * self.sample_rate + 1e-6) - self._pad
         drop = keep_from - self._buffer_start
-        if drop > 4 * self._reach:  # amortised: trim in large steps
+        if drop > 4 * self._pad:  # amortised: trim in large steps
             self._buffer = self._buffer[drop:].copy()
             self._buffer_start = keep_from
 

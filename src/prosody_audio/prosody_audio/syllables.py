@@ -12,7 +12,9 @@ the intensity curve do not split syllables.
 Online (`ProgressiveSegmenter`, second paragraph of 4.2): the curve is scanned frame by frame.  The current
 peak is the highest maximum within peak_window_s; scanning continues to the next local maximum; if it is at
 least peak_window_s after the current peak (and the trough between them is prominent), the current peak's
-syllable ends at the lowest point between the two.  The decision needs one frame after that local maximum.
+syllable ends at the lowest point between the two.  The decision needs one frame after that local maximum,
+or is taken earlier, as soon as the curve has risen min_peak_prominence_db above the trough at least
+peak_window_s after the peak (the coming maximum then necessarily satisfies both conditions).
 
 The maximum intensity is the global maximum offline and the running maximum online.  Stretches shorter than
 min_syllable_s are dropped (they are unvoiced blips, not syllables).  Syllables are half-open frame ranges
@@ -163,7 +165,18 @@ class ProgressiveSegmenter:
             self._on_local_max(m, self._prev_db)
         if k > self._peak and intensity_db < self._trough_db:
             self._trough, self._trough_db = k, intensity_db
+        elif self._trough >= 0 and k - self._peak >= self.radius and self._rises_past_trough(intensity_db):
+            # early decision: the curve has already risen a full prominence above the trough, so the next
+            # local maximum (>= this level, > radius after the peak) will close the syllable at this trough
+            self.emit(SyllableSpan(self._start, self._trough, self._peak))
+            self._start = self._trough
+            self._peak, self._peak_db = k, intensity_db
+            self._trough, self._trough_db = -1, np.inf
         self._prev2_db, self._prev_db = self._prev_db, intensity_db
+
+    def _rises_past_trough(self, intensity_db: float) -> bool:
+        prominence = self.config.min_peak_prominence_db
+        return min(self._peak_db, intensity_db) - self._trough_db >= prominence
 
     def _on_local_max(self, m: int, m_db: float) -> None:
         far = m - self._peak >= self.radius

@@ -1,0 +1,107 @@
+"""Speed of prosody_audio on one core, with Praat (parselmouth) measured in the same run.
+
+Usage:  python bench/bench_prosody.py [--speech-dir DIR] [--repeats 30]
+
+Prints:
+  - offline `analyze` (pitch, intensity, syllables) time per file and x real time (median and best of N);
+  - parselmouth's To Pitch (ac) + To Intensity with the same settings, and the ratio of the two;
+  - online `ProsodyStream.push` time per 10 ms hop (160 samples at 16 kHz): p50 / p99 / max of wall-clock
+    time, and p99 of the thread's CPU time (which excludes time the OS gave to other processes);
+  - the library's algorithmic latency: audio time between a syllable's end boundary and the last sample
+    that had been pushed when it was emitted (decided_at_s - end_s).
+BLAS/FFT threads are pinned to one (OMP_NUM_THREADS=1 etc. are set before numpy is imported).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import soundfile as sf  # noqa: E402
+from prosody_audio.evaluation import praat_tracks  # noqa: E402
+from prosody_audio.stream import ProsodyConfig, ProsodyStream, analyze  # noqa: E402
+
+DEFAULT_SPEECH = Path(__file__).resolve().parents[2] / "shared" / "data" / "speech"
+
+
+def timed(fn: object, repeats: int) -> tuple[float, float]:
+    """(median, best) wall time of fn() over repeats, after one warm-up call."""
+    assert callable(fn)
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), float(np.min(times))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--speech-dir", type=Path, default=DEFAULT_SPEECH)
+    parser.add_argument("--repeats", type=int, default=30)
+    args = parser.parse_args()
+    files = sorted(args.speech_dir.glob("*.wav"))
+    if not files:
+        print(f"no WAV files in {args.speech_dir}")
+        return 1
+    config = ProsodyConfig()
+    print(f"one core: OMP/OPENBLAS/MKL threads = {os.environ['OMP_NUM_THREADS']}; load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (other processes share the machine)")
+    total_audio = total_ours = total_ours_best = total_praat = 0.0
+    for path in files:
+        x, fs = sf.read(path, dtype="float64")
+        duration = x.size / fs
+        ours_med, ours_best = timed(lambda x=x, fs=fs: analyze(x, fs, config), args.repeats)
+        praat_med, _ = timed(lambda x=x, fs=fs: praat_tracks(x, fs, config), max(5, args.repeats // 3))
+        total_audio += duration
+        total_ours += ours_med
+        total_ours_best += ours_best
+        total_praat += praat_med
+        print(f"{path.name}: {duration:.2f} s audio; analyze median {ours_med * 1e3:.2f} ms "
+              f"({duration / ours_med:.0f}x real time, best {duration / ours_best:.0f}x); "
+              f"parselmouth pitch+intensity {praat_med * 1e3:.2f} ms ({duration / praat_med:.0f}x)")
+    print(f"OFFLINE all files: {total_audio / total_ours:.0f}x real time (median runs; best runs "
+          f"{total_audio / total_ours_best:.0f}x; floor >= 500x); parselmouth {total_audio / total_praat:.0f}x; "
+          f"ours / Praat time ratio {total_ours / total_praat:.2f}")
+
+    wall: list[float] = []
+    cpu: list[float] = []
+    latency: list[float] = []
+    for _ in range(max(1, args.repeats // 6)):
+        for path in files:
+            x, fs = sf.read(path, dtype="float64")
+            hop = round(config.time_step_s * fs)
+            stream = ProsodyStream(fs, config)
+            for i in range(0, x.size, hop):
+                chunk = x[i : i + hop]
+                c0 = time.thread_time()
+                t0 = time.perf_counter()
+                syllables, _ = stream.push(chunk)
+                wall.append(time.perf_counter() - t0)
+                cpu.append(time.thread_time() - c0)
+                latency += [s.decided_at_s - s.end_s for s in syllables]
+            stream.finish()
+    w = np.array(wall) * 1e3
+    c = np.array(cpu) * 1e3
+    print(f"ONLINE per 10 ms hop ({w.size} pushes): wall p50 {np.percentile(w, 50):.3f} ms, "
+          f"p99 {np.percentile(w, 99):.3f} ms, max {w.max():.3f} ms; thread CPU p50 {np.percentile(c, 50):.3f} ms, "
+          f"p99 {np.percentile(c, 99):.3f} ms (floor p99 <= 0.3 ms)")
+    lat = np.array(latency) * 1e3
+    if lat.size:
+        print(f"LATENCY syllable end boundary -> emitted (audio time, {lat.size} syllables): median "
+              f"{np.median(lat):.0f} ms, p95 {np.percentile(lat, 95):.0f} ms, max {lat.max():.0f} ms "
+              f"(frame finalisation alone: {ProsodyStream(16000, config).latency_s * 1e3:.0f} ms)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
