@@ -9,8 +9,8 @@ Clock and steps (:class:`TimeGrid`). Times are on the *motion clock*: BVH frame 
 is ``t_audio = t_motion + audio_offset_s`` (``audio_offset_s`` = audio time of BVH frame 0; 0 for the
 usual corpus where both start together). Step k covers ``[k / r, (k + 1) / r)`` s, r = steps per second,
 and only whole steps that both signals cover are kept: k = ceil(max(0, -offset) r) ..
-floor(min(motion end, audio end - offset) r) - 1. The grid is aligned with
-:func:`gesture_model.motion_parameters.parameters_on_grid`, which is reused for y_t.
+floor(min(motion end, audio end - offset) r) - 1 (with 0.1 ms of slack for rounded frame times).
+The grid is aligned with :func:`gesture_model.motion_parameters.parameters_on_grid`, which is reused for y_t.
 
 How a step's x_t = (F0, dF0/dt, I) is formed (:func:`prosody_on_grid`), with w_s the overlap in seconds
 of syllable s with the step and Δ = 1 / r the step length:
@@ -51,6 +51,9 @@ from gesture_model.segmentation import Segment
 #: the report's grid (section 6.2)
 DEFAULT_STEPS_PER_SECOND = 3.0
 _EPS = 1e-9
+#: slack in seconds when deciding whether a step is whole: BVH "Frame Time" is printed to ~8 digits, so
+#: n_frames * frame_time can fall short of the true duration by far less than this
+_DURATION_SLACK_S = 1e-4
 
 
 @dataclass(frozen=True)
@@ -91,8 +94,8 @@ def common_grid(
         raise ValueError(f"durations must be >= 0, got motion {motion_duration_s} s, audio {audio_duration_s} s")
     start = max(0.0, -audio_offset_s)
     end = min(motion_duration_s, audio_duration_s - audio_offset_s)
-    first = math.ceil(start * steps_per_second - _EPS)
-    last = math.floor(end * steps_per_second + _EPS)
+    first = math.ceil((start - _DURATION_SLACK_S) * steps_per_second)
+    last = math.floor((end + _DURATION_SLACK_S) * steps_per_second)
     return TimeGrid(float(steps_per_second), first, max(last - first, 0), float(audio_offset_s))
 
 

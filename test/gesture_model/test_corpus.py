@@ -1,0 +1,229 @@
+"""Corpus discovery, ingestion, cache and errors (gesture_model.corpus, gesture-corpus build)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+from gesture_model.bvh import read_bvh, write_bvh
+from gesture_model.character_skeleton import load_character_skeleton
+from gesture_model.corpus import (
+    BuildSettings,
+    CorpusBuildError,
+    CorpusError,
+    MissingPartnerError,
+    assign_splits,
+    build_corpus,
+    discover_pairs,
+    load_corpus,
+)
+from gesture_model.corpus_cli import main as corpus_cli
+
+SAMPLE_RATE = 16000
+
+
+def speech_like(seconds: float, seed: int) -> np.ndarray:
+    """Harmonic bursts of 120-180 Hz, 4 per second, with a pause in the middle: syllables for the analysis."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * SAMPLE_RATE)) / SAMPLE_RATE
+    f0 = 120 + 60 * rng.random()
+    voice = sum(np.sin(2 * np.pi * k * f0 * t) / k for k in range(1, 6))
+    envelope = (np.sin(2 * np.pi * 4 * t) > 0.2) & ((t < seconds * 0.4) | (t > seconds * 0.6))
+    return 0.3 * voice * envelope + 1e-4 * rng.standard_normal(t.size)
+
+
+def character_motion(seconds: float, fps: float = 30.0):
+    skeleton = load_character_skeleton()
+    t = np.arange(round(seconds * fps)) / fps
+    q = skeleton.angles_array({
+        "left_shoulder_x": -1.2 + 0.2 * np.sin(2 * np.pi * 0.7 * t),
+        "left_elbow": 1.0 + 0.5 * np.sin(2 * np.pi * 1.3 * t) ** 2,
+        "right_elbow": 0.6 + 0.3 * np.sin(2 * np.pi * 0.9 * t),
+        "abdomen_y": 0.05 * np.sin(2 * np.pi * 0.3 * t),
+    }, len(t))
+    return skeleton.motion(q, 1.0 / fps)
+
+
+def make_pair(folder: Path, name: str, seconds: float = 3.0, bvh_seconds: float | None = None,
+              wav_dir: str = "", bvh_dir: str = "", seed: int = 0) -> tuple[Path, Path]:
+    wav = folder / wav_dir / f"{name}.wav"
+    bvh = folder / bvh_dir / f"{name}.bvh"
+    wav.parent.mkdir(parents=True, exist_ok=True)
+    bvh.parent.mkdir(parents=True, exist_ok=True)
+    sf.write(wav, speech_like(seconds, seed), SAMPLE_RATE, subtype="PCM_16")
+    write_bvh(character_motion(seconds if bvh_seconds is None else bvh_seconds), bvh)
+    return wav, bvh
+
+
+def sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture
+def corpus_dir(tmp_path: Path) -> Path:
+    root = tmp_path / "corpus"
+    for i, name in enumerate(("alpha", "bravo", "charlie")):
+        make_pair(root, name, seed=i)
+    return root
+
+
+def test_build_writes_manifest_hashes_and_grid_arrays(corpus_dir: Path, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    report = build_corpus(corpus_dir, cache, BuildSettings(test_fraction=0.34))
+    assert sorted(report.built) == ["alpha", "bravo", "charlie"] and report.reused == ()
+    manifest = json.loads((cache / "corpus.json").read_text())
+    assert manifest["synthetic"] is False
+    assert manifest["settings"]["steps_per_second"] == 3.0
+    assert {"numpy", "scipy", "analysis_code_sha256"} <= set(manifest["versions"])
+    entry = next(e for e in manifest["sequences"] if e["name"] == "alpha")
+    assert entry["wav"]["sha256"] == sha(corpus_dir / "alpha.wav")
+    assert entry["bvh"]["sha256"] == sha(corpus_dir / "alpha.bvh")
+    assert entry["skeleton"]["name"] == "gesture_humanoid"  # detected from the joint names
+    assert entry["npz_sha256"] == sha(cache / entry["npz"])
+    assert sorted(manifest["splits"]["train"] + manifest["splits"]["test"]) == ["alpha", "bravo", "charlie"]
+    assert len(manifest["splits"]["test"]) == 1
+
+    corpus = load_corpus(cache)
+    assert len(corpus.train) == 2 and len(corpus.test) == 1
+    for sequence in corpus.sequences:
+        assert sequence.x.shape == (9, 3) and sequence.y.shape == (9, 5)  # 3 s at 3 steps/s
+        np.testing.assert_allclose(sequence.times_s, np.arange(9) / 3)
+        assert np.isfinite(sequence.x).all() and np.isfinite(sequence.y).all()
+        np.testing.assert_array_equal(sequence.y, sequence.y_printed)
+        # harmonic bursts at 120-180 Hz: measured F0 in that range; silence in the middle at the floor
+        assert 110 < np.median(sequence.x[:, 0]) < 190
+        assert sequence.speech_fraction[4] == 0.0
+        assert sequence.x[4, 2] == pytest.approx(sequence.info["audio"]["silence_floor_db"])
+    xs, ys = corpus.xy("train")
+    assert len(xs) == 2 and xs[0].shape[1] == 3 and ys[0].shape[1] == 5
+    magnitude = load_corpus(cache, reading="magnitude")
+    np.testing.assert_array_equal(magnitude.sequences[0].y, magnitude.sequences[0].y_magnitude)
+    # mean of speeds >= speed of the mean (triangle inequality): V magnitude >= V printed everywhere
+    assert np.all(magnitude.sequences[0].y_magnitude[:, 1] >= magnitude.sequences[0].y_printed[:, 1] - 1e-9)
+
+
+def test_rebuild_reuses_unchanged_and_rebuilds_changed(corpus_dir: Path, tmp_path: Path) -> None:
+    cache = tmp_path / "cache"
+    build_corpus(corpus_dir, cache)
+    npz = cache / "sequences" / "alpha.npz"
+    stamp = npz.stat().st_mtime_ns
+    again = build_corpus(corpus_dir, cache)
+    assert again.built == () and sorted(again.reused) == ["alpha", "bravo", "charlie"]
+    assert npz.stat().st_mtime_ns == stamp
+    make_pair(corpus_dir, "bravo", seed=7)  # new content
+    changed = build_corpus(corpus_dir, cache)
+    assert changed.built == ("bravo",)
+    # settings are part of the key
+    assert len(build_corpus(corpus_dir, cache, BuildSettings(steps_per_second=4)).built) == 3
+    assert load_corpus(cache).sequences[0].x.shape == (12, 3)
+    # a tampered npz is detected and rebuilt
+    (cache / "sequences" / "alpha.npz").write_bytes(b"junk")
+    with pytest.raises(CorpusError, match=r"alpha\.npz: sha256 differs"):
+        load_corpus(cache)
+    assert build_corpus(corpus_dir, cache, BuildSettings(steps_per_second=4)).built == ("alpha",)
+
+
+def test_wav_and_bvh_subfolders_and_missing_partner(tmp_path: Path) -> None:
+    root = tmp_path / "genea"
+    make_pair(root, "trn_001", wav_dir="wav", bvh_dir="bvh")
+    assert [p.name for p in discover_pairs(root).pairs] == ["trn_001"]
+    sf.write(root / "wav" / "trn_002.wav", speech_like(1.0, 0), SAMPLE_RATE)
+    with pytest.raises(MissingPartnerError, match=r"trn_002\.wav: no matching trn_002\.bvh"):
+        discover_pairs(root)
+
+
+def build_problems(root: Path, tmp_path: Path, settings: BuildSettings | None = None) -> list[str]:
+    with pytest.raises(CorpusBuildError) as info:
+        build_corpus(root, tmp_path / "cache", settings)
+    return info.value.problems
+
+
+def test_duration_mismatch_names_both_files_and_the_amount(tmp_path: Path) -> None:
+    root = tmp_path / "c"
+    make_pair(root, "short", seconds=3.0, bvh_seconds=2.0)
+    (problem,) = build_problems(root, tmp_path)
+    assert "short.wav lasts 3.000 s" in problem and "short.bvh lasts 2.000 s" in problem
+    assert "WAV is 1.000 s longer" in problem and "tolerance of 0.5 s" in problem
+
+
+def test_frame_rate_in_milliseconds_is_named(tmp_path: Path) -> None:
+    root = tmp_path / "c"
+    _, bvh = make_pair(root, "ms")
+    bvh.write_text(bvh.read_text().replace("Frame Time: 0.033333333", "Frame Time: 33.333333"))
+    (problem,) = build_problems(root, tmp_path)
+    assert "ms.bvh: frame rate 0.03 fps (Frame Time 33.3333 s)" in problem and "milliseconds" in problem
+
+
+def test_missing_required_joint_names_skeleton_joint_and_file(tmp_path: Path) -> None:
+    root = tmp_path / "c"
+    _, bvh = make_pair(root, "armless")
+    bvh.write_text(bvh.read_text().replace("JOINT left_elbow", "JOINT l_elbow"))
+    (problem,) = build_problems(root, tmp_path, BuildSettings(skeleton="gesture_humanoid"))
+    assert "armless.bvh" in problem and "left_elbow -> 'left_elbow'" in problem and "gesture_humanoid" in problem
+
+
+def test_unreadable_audio_and_errors_are_all_reported_by_the_cli(tmp_path: Path, capsys) -> None:
+    root = tmp_path / "c"
+    wav, _ = make_pair(root, "text")
+    wav.write_text("this is not audio\n")
+    make_pair(root, "short", seconds=3.0, bvh_seconds=1.0)
+    make_pair(root, "fine")
+    assert corpus_cli(["build", str(root), "-o", str(tmp_path / "cache"), "--jobs", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "2 problem(s)" in err
+    assert f"{wav}: not a readable audio file" in err
+    assert "short.bvh lasts 1.000 s" in err
+
+
+def test_manifest_pairs_offsets_splits_and_synthetic_flag(tmp_path: Path) -> None:
+    root = tmp_path / "m"
+    make_pair(root, "one", seconds=3.0, bvh_seconds=2.0, wav_dir="audio", bvh_dir="mocap")
+    make_pair(root, "two", wav_dir="audio", bvh_dir="mocap", seed=3)
+    (root / "manifest.yaml").write_text(
+        "synthetic: true\n"
+        "skeleton: gesture_humanoid\n"
+        "pairs:\n"
+        "  - {name: first, wav: audio/one.wav, bvh: mocap/one.bvh, audio_offset_s: 1.0, split: test, speaker: s1}\n"
+        "  - {wav: audio/two.wav, bvh: mocap/two.bvh, split: train}\n")
+    build_corpus(root, tmp_path / "cache")
+    corpus = load_corpus(tmp_path / "cache")
+    assert corpus.synthetic and "SYNTHETIC" in corpus.manifest["note"]
+    assert [s.name for s in corpus.test] == ["first"] and [s.name for s in corpus.train] == ["two"]
+    first = corpus.test[0]
+    assert first.speaker == "s1" and first.n_steps == 6  # the 2 s BVH starts 1 s into the 3 s WAV
+    # motion step k covers audio [1 + k/3, 1 + (k+1)/3): audio 1.2-1.8 s is silent in speech_like(3.0), so
+    # step 1 (audio 1.33-1.67 s) is silence and steps 0 and 2 are partly speech
+    assert first.speech_fraction[1] == 0.0
+    assert first.speech_fraction[0] > 0.1 and first.speech_fraction[2] > 0.1
+    (root / "manifest.yaml").write_text("pairs:\n  - {wav: audio/one.wav, bvh: mocap/nope.bvh}\n")
+    with pytest.raises(MissingPartnerError, match=r"nope\.bvh: listed in .*manifest\.yaml: pairs\[0\] but not found"):
+        discover_pairs(root)
+
+
+def test_split_assignment_is_deterministic_and_by_sequence() -> None:
+    names = [f"seq{i:02d}" for i in range(19)]
+    splits = assign_splits(names, {}, 7 / 19)
+    assert sum(s == "test" for s in splits.values()) == 7
+    assert assign_splits(list(reversed(names)), {}, 7 / 19) == splits
+    given = assign_splits(names, {"seq00": "train", "seq01": "test"}, 0.5)
+    assert given["seq00"] == "train" and given["seq01"] == "test"
+    assert sum(s == "test" for s in assign_splits(["a", "b"], {}, 0.1).values()) == 1
+
+
+def test_real_genea_motion_with_real_speech(tmp_path: Path, speech_dir: Path, mocap_dir: Path) -> None:
+    """A GENEA 2023 BVH cut to the length of a CMU ARCTIC utterance ingests with the GENEA map."""
+    root = tmp_path / "real"
+    root.mkdir()
+    (root / "a.wav").write_bytes((speech_dir / "arctic_a0007.wav").read_bytes())
+    motion = read_bvh(mocap_dir / "genea2023_sample1.bvh")
+    motion.frames = motion.frames[:118]  # 3.93 s at 30 fps; the recording lasts 3.96 s
+    write_bvh(motion, root / "a.bvh")
+    build_corpus(root, tmp_path / "cache")
+    (sequence,) = load_corpus(tmp_path / "cache").sequences
+    assert sequence.info["skeleton"]["name"] == "genea2023"
+    assert sequence.n_steps == 11 and np.isfinite(sequence.y).all()
+    assert sequence.speech_fraction.max() > 0.5
