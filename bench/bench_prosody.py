@@ -26,6 +26,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
+
 from prosody_audio.evaluation import praat_tracks  # noqa: E402
 from prosody_audio.stream import ProsodyConfig, ProsodyStream, analyze  # noqa: E402
 

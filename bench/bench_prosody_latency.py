@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from prosody_audio.audio_io import load_audio
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.stream import ProsodyStream
@@ -76,11 +77,11 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig) 
 def node_latency(files: list[Path], overrides: dict[str, float]) -> None:
     import rclpy
     from builtin_interfaces.msg import Time
-    from prosody_audio.audio_io import encode_pcm
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from gesture_interfaces.msg import AudioInfo, AudioStamped, SyllableProsody
+    from prosody_audio.audio_io import encode_pcm
 
     env = os.environ.copy()
     env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))

@@ -28,6 +28,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+
 from gesture_model.bvh import read_bvh
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
 from gesture_model.motion_parameters import segment_parameters

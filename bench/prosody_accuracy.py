@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import soundfile as sf
+
 from prosody_audio.evaluation import (
     ESPEAK_SENTENCES,
     ESPEAK_SYLLABLES,

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from gesture_model.bvh import BvhFormatError, BvhMotion, format_bvh, parse_bvh, read_bvh, write_bvh
 
 SAMPLES = {

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+
 from gesture_model.bvh import format_bvh, parse_bvh
 from gesture_model.character_skeleton import (
     CharacterSkeletonError,
@@ -17,7 +19,6 @@ from gesture_model.character_skeleton import (
 from gesture_model.kinematics import forward_kinematics
 from gesture_model.segmentation import motion_energy_of
 from gesture_model.skeleton import detect_skeleton_map, load_skeleton_map
-from scipy.spatial.transform import Rotation
 
 # BVH joint -> URDF link whose frame origin is that joint
 LINK_OF_JOINT = {

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+
 from gesture_model.bvh import read_bvh, write_bvh
 from gesture_model.character_skeleton import load_character_skeleton
 from gesture_model.corpus import (

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hmmlearn.hmm import GaussianHMM
+from scipy.optimize import minimize
+
 from gesture_model.models.entropic import (
     EntropicGaussianHMM,
     entropic_map,
@@ -11,8 +14,6 @@ from gesture_model.models.entropic import (
     entropy,
     stationarity_residual,
 )
-from hmmlearn.hmm import GaussianHMM
-from scipy.optimize import minimize
 
 EVIDENCE_CASES = [
     [50.0, 30.0, 15.0, 4.0, 1.0],

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+
 from gesture_model.bvh import BvhMotion, read_bvh
 from gesture_model.kinematics import (
     angular_velocity,
@@ -16,7 +18,6 @@ from gesture_model.kinematics import (
     report_angular_velocities,
 )
 from gesture_model.skeleton import load_skeleton_map
-from scipy.spatial.transform import Rotation
 
 ZXY6 = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 ZXY3 = ("Zrotation", "Xrotation", "Yrotation")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
 from gesture_model.bvh import BvhMotion, read_bvh
 from gesture_model.skeleton import (
     DEFAULT_WEIGHTS,

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from gesture_model.model_io import (
     FORMAT_VERSION,
     METADATA_KEY,

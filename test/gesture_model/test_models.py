@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from gesture_model.models import (
     ContinuousCRF,
     DiscreteCRF,

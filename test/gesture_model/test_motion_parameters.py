@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from gesture_model.bvh import read_bvh
 from gesture_model.motion_parameters import (
     DEFAULT_LOG_FLOOR,

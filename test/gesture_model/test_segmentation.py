@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from gesture_model.bvh import read_bvh
 from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
 from gesture_model.skeleton import detect_skeleton_map

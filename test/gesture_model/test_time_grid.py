@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from gesture_model.motion_parameters import MotionParameters
 from gesture_model.segmentation import Segment
 from gesture_model.time_grid import SyllableTable, common_grid, motion_on_grid, prosody_on_grid

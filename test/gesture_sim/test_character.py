@@ -10,6 +10,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+
 from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose, urdf_dir
 from gesture_sim.joint_limits import load_joint_limits
 

@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from gesture_sim.follower import TrajectoryCommand, TrajectoryError, TrajectoryFollower, validate_trajectory
-from gesture_sim.joint_limits import JointLimits
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from gesture_sim.follower import TrajectoryCommand, TrajectoryError, TrajectoryFollower, validate_trajectory
+from gesture_sim.joint_limits import JointLimits
 
 LIMITS = JointLimits(
     names=("shoulder", "elbow", "neck"),

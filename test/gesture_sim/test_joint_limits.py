@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from gesture_sim.character import default_limits_path, default_urdf_path
 from gesture_sim.joint_limits import JointLimits, load_joint_limits
 

@@ -10,6 +10,7 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 import soundfile
+
 from gesture_sim.character import load_rest_pose
 from gesture_sim.model import HumanoidModel
 from gesture_sim.renderer import Renderer, VideoWriter

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gesture_model.motion_parameters import compute_motion_parameters
 from scipy.spatial.transform import Rotation
 
+from gesture_model.motion_parameters import compute_motion_parameters
 from motion_planner.segment_library import REPORT_PARENTS, SegmentLibrary, Take
 
 UPPER_BODY = ("pelvis", "abdomen", "neck", "left_shoulder", "left_elbow", "left_wrist",

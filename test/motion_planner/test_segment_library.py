@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+
 from gesture_model.bvh import read_bvh
 from gesture_model.motion_parameters import motion_parameters_of
 from gesture_model.skeleton import load_skeleton_map
-from scipy.spatial.transform import Rotation
-
 from motion_planner.segment_library import (
     LibraryFormatError,
     SegmentLibrary,

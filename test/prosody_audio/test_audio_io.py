@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+
 from prosody_audio.audio_io import (
     CLIP_LEVEL,
     PCM_FORMATS,

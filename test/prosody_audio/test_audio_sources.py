@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from prosody_audio.audio_io import PCM_FORMATS, AudioFormatError, encode_pcm, load_audio
 from prosody_audio.audio_sources import (
     FileSource,

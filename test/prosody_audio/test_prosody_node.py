@@ -17,8 +17,6 @@ import pytest
 import rclpy
 import soundfile
 from builtin_interfaces.msg import Time
-from prosody_audio.audio_io import encode_pcm, load_audio
-from prosody_audio.prosody_node import ProsodyNode
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -31,6 +29,8 @@ from std_srvs.srv import Trigger
 
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
 from prosody_audio import prosody_node
+from prosody_audio.audio_io import encode_pcm, load_audio
+from prosody_audio.prosody_node import ProsodyNode
 
 pytestmark = pytest.mark.ros
 

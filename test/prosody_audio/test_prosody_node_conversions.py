@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from builtin_interfaces.msg import Time
+
 from prosody_audio.normalization import NormalizedProsody
 from prosody_audio.prosody_pipeline import StampedSyllable
 from prosody_audio.ros_conversions import ns_to_time, syllable_message, time_to_ns

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from prosody_audio.audio_io import load_audio
 from prosody_audio.audio_sources import FileSource
 from prosody_audio.prosody_pipeline import AudioTimeline, PipelineOutput, ProsodyPipeline, VoiceActivityTracker

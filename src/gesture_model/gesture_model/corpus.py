@@ -69,9 +69,6 @@ from typing import Any, Literal
 
 import numpy as np
 import yaml
-from prosody_audio.audio_io import AudioFormatError, load_audio
-from prosody_audio.config import ProsodyConfig
-from prosody_audio.stream import analyze
 
 from gesture_model.bvh import BvhMotion, read_bvh
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
@@ -85,6 +82,9 @@ from gesture_model.time_grid import (
     motion_on_grid,
     prosody_on_grid,
 )
+from prosody_audio.audio_io import AudioFormatError, load_audio
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.stream import analyze
 
 CACHE_FORMAT = "gesture-corpus/1"
 MANIFEST_NAME = "manifest.yaml"
