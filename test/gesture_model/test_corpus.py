@@ -221,10 +221,10 @@ def test_real_genea_motion_with_real_speech(tmp_path: Path, speech_dir: Path, mo
     root.mkdir()
     (root / "a.wav").write_bytes((speech_dir / "arctic_a0007.wav").read_bytes())
     motion = read_bvh(mocap_dir / "genea2023_sample1.bvh")
-    motion.frames = motion.frames[:118]  # 3.93 s at 30 fps; the recording lasts 3.96 s
+    motion.frames = motion.frames[:120]  # 4.0 s at 30 fps, like the utterance (Frame Time 0.03333: 3.9996 s)
     write_bvh(motion, root / "a.bvh")
     build_corpus(root, tmp_path / "cache")
     (sequence,) = load_corpus(tmp_path / "cache").sequences
     assert sequence.info["skeleton"]["name"] == "genea2023"
-    assert sequence.n_steps == 11 and np.isfinite(sequence.y).all()
+    assert sequence.n_steps == 12 and np.isfinite(sequence.y).all()
     assert sequence.speech_fraction.max() > 0.5

@@ -27,6 +27,9 @@ def test_common_grid_keeps_whole_steps_both_signals_cover() -> None:
     np.testing.assert_allclose(late.audio_starts_s, np.array([2, 3, 4, 5]) / 3 - 0.5)
     # 4 steps per second, audio shorter: floor(1.1 * 4) = 4 steps
     assert common_grid(3.0, 1.1, steps_per_second=4).n_steps == 4
+    # 120 frames of GENEA's rounded Frame Time 0.03333 s: 3.9996 s, whole steps with half a frame of slack
+    assert common_grid(120 * 0.03333, 4.0).n_steps == 11
+    assert common_grid(120 * 0.03333, 4.0, slack_s=0.5 * 0.03333).n_steps == 12
 
 
 def test_prosody_overlap_weighted_mean_and_silence_fill() -> None:

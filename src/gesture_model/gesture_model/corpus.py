@@ -397,7 +397,8 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
     z = motion_energy(omega, resolved.weights)
     segments = GesturePhaseSegmenter(**settings.segmenter).segment(z, motion.frame_time)
     hands = hand_positions(motion, resolved, pose)
-    grid = common_grid(motion.n_frames * motion.frame_time, audio_s, pair.audio_offset_s, settings.steps_per_second)
+    grid = common_grid(motion.n_frames * motion.frame_time, audio_s, pair.audio_offset_s, settings.steps_per_second,
+                       slack_s=0.5 * motion.frame_time)
     prosody = prosody_on_grid(syllables, grid, silence_floor_db)
     readings: dict[str, np.ndarray] = {}
     per_segment: dict[str, np.ndarray] = {}

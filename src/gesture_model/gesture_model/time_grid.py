@@ -9,7 +9,7 @@ Clock and steps (:class:`TimeGrid`). Times are on the *motion clock*: BVH frame 
 is ``t_audio = t_motion + audio_offset_s`` (``audio_offset_s`` = audio time of BVH frame 0; 0 for the
 usual corpus where both start together). Step k covers ``[k / r, (k + 1) / r)`` s, r = steps per second,
 and only whole steps that both signals cover are kept: k = ceil(max(0, -offset) r) ..
-floor(min(motion end, audio end - offset) r) - 1 (with 0.1 ms of slack for rounded frame times).
+floor(min(motion end, audio end - offset) r) - 1 (with a small slack for rounded frame times).
 The grid is aligned with :func:`gesture_model.motion_parameters.parameters_on_grid`, which is reused for y_t.
 
 How a step's x_t = (F0, dF0/dt, I) is formed (:func:`prosody_on_grid`), with w_s the overlap in seconds
@@ -51,9 +51,8 @@ from gesture_model.segmentation import Segment
 #: the report's grid (section 6.2)
 DEFAULT_STEPS_PER_SECOND = 3.0
 _EPS = 1e-9
-#: slack in seconds when deciding whether a step is whole: BVH "Frame Time" is printed to ~8 digits, so
-#: n_frames * frame_time can fall short of the true duration by far less than this
-_DURATION_SLACK_S = 1e-4
+#: default slack in seconds when deciding whether a step is whole (see :func:`common_grid`)
+DEFAULT_SLACK_S = 1e-4
 
 
 @dataclass(frozen=True)
@@ -86,16 +85,24 @@ def common_grid(
     audio_duration_s: float,
     audio_offset_s: float = 0.0,
     steps_per_second: float = DEFAULT_STEPS_PER_SECOND,
+    slack_s: float = DEFAULT_SLACK_S,
 ) -> TimeGrid:
-    """The whole steps covered by both the motion [0, motion end) and the audio (see module docstring)."""
+    """The whole steps covered by both the motion [0, motion end) and the audio (see module docstring).
+
+    A step counts as covered when it is short of coverage by at most ``slack_s``: BVH files print
+    "Frame Time" to a few digits (GENEA: 0.03333), so 120 frames "last" 3.9996 s; the corpus passes half a
+    frame.
+    """
     if not (steps_per_second > 0 and math.isfinite(steps_per_second)):
         raise ValueError(f"steps_per_second must be a positive number, got {steps_per_second}")
     if not (motion_duration_s >= 0 and audio_duration_s >= 0):
         raise ValueError(f"durations must be >= 0, got motion {motion_duration_s} s, audio {audio_duration_s} s")
     start = max(0.0, -audio_offset_s)
     end = min(motion_duration_s, audio_duration_s - audio_offset_s)
-    first = math.ceil((start - _DURATION_SLACK_S) * steps_per_second)
-    last = math.floor((end + _DURATION_SLACK_S) * steps_per_second)
+    if not slack_s >= 0:
+        raise ValueError(f"slack_s must be >= 0, got {slack_s}")
+    first = math.ceil((start - slack_s) * steps_per_second)
+    last = math.floor((end + slack_s) * steps_per_second)
     return TimeGrid(float(steps_per_second), first, max(last - first, 0), float(audio_offset_s))
 
 
