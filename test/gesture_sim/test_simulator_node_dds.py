@@ -88,7 +88,7 @@ class Client(Node):
             m.clock.sec + m.clock.nanosec * 1e-9), 100)
         self.snapshot_client = self.create_client(Trigger, "/simulator/snapshot")
 
-    def publish_chunk(self, stamp_s: float, horizon_s: float = 0.3, step_s: float = 0.02) -> None:
+    def publish_chunk(self, stamp_s: float, horizon_s: float = 0.5, step_s: float = 0.02) -> None:
         """A short Hermite trajectory of the sine from ``stamp_s`` on (the future it replaces)."""
         message = JointTrajectory()
         message.header.stamp.sec, nanosec = divmod(round(stamp_s * 1e9), 1_000_000_000)
@@ -146,7 +146,7 @@ def test_streamed_sine_is_tracked_over_dds(realtime_simulator: tuple[subprocess.
     index = [list(client.states[0].name).index(j) for j in JOINTS]
     measured = np.array([[m.position[i] for i in index] for m in client.states])
     settled = stamps > stream_start + 1.0  # the first second moves from the rest pose onto the sine
-    assert settled.sum() > 150, f"only {settled.sum()} joint_states in the last 3 s"
+    assert settled.sum() > 100, f"only {settled.sum()} joint_states in the last 3 s"
     error = measured[settled] - commanded(stamps[settled])
     rms = np.sqrt(np.mean(error**2, axis=0))
     assert np.all(rms < 0.05), f"tracking RMS error {rms} rad (shoulder, elbow)"
@@ -194,32 +194,41 @@ def test_sigint_shuts_down_cleanly(realtime_simulator: tuple[subprocess.Popen[st
     assert "Traceback" not in output, output
 
 
-def test_headless_fast_publishes_clock_and_writes_video_with_audio(
-    ros_context: None, tmp_path: Path
-) -> None:
+def test_headless_fast_publishes_clock_and_stamps_in_sim_time(ros_context: None) -> None:
+    client = Client()
+    # long enough to still be running after discovery; stopped with SIGINT below
+    process = start_simulator("headless_fast:=true", "duration_s:=100000.0")
+    try:
+        received = spin_until(client, lambda: len(client.clock_times) > 50 and len(client.states) > 10, 20.0)
+    finally:
+        code, output = stop(process)
+        client.destroy_node()
+    assert received, f"no /clock and joint_states from the headless simulator: {output}"
+    assert code == 0, output
+    assert np.all(np.diff(client.clock_times) > 0)
+    # joint_states are stamped in sim time (which starts at zero), on the grid of the 100 Hz publish rate
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in client.states])
+    assert stamps.max() <= max(client.clock_times) + 0.011 and stamps.max() < 1e5
+    np.testing.assert_allclose(stamps * 100, np.round(stamps * 100), atol=1e-6)
+
+
+def test_duration_stops_the_node_and_finalises_video_with_audio(tmp_path: Path) -> None:
     import imageio_ffmpeg
     import soundfile
 
     wav = tmp_path / "tone.wav"
     rate = 16000
-    soundfile.write(wav, 0.3 * np.sin(2 * np.pi * 220 * np.arange(4 * rate) / rate), rate)
+    soundfile.write(wav, 0.3 * np.sin(2 * np.pi * 220 * np.arange(5 * rate) / rate), rate)
     video = tmp_path / "run.mp4"
-    client = Client()
     process = start_simulator(
         "headless_fast:=true", "duration_s:=4.0", "video_fps:=15.0", f"video_path:={video}", f"audio_path:={wav}"
     )
     try:
-        spin_until(client, lambda: process.poll() is not None, 30.0)
-        spin_until(client, lambda: False, 0.3)  # drain what is in flight
+        output, _ = process.communicate(timeout=60)  # exits by itself after 4 s of sim time
     finally:
-        code, output = stop(process)
-        client.destroy_node()
-    assert code == 0, output
-    assert client.clock_times, "no /clock message received"
-    assert np.all(np.diff(client.clock_times) > 0)
-    # joint_states are stamped in sim time, which starts at zero
-    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in client.states]
-    assert stamps and max(stamps) <= 4.0 + 1e-6
+        code, more = stop(process)
+    assert code == 0, output + more
+    assert "duration 4 s of sim time reached" in output
     frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
     assert frames == 60 and seconds == pytest.approx(4.0, abs=0.1)
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)

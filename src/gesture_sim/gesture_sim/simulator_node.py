@@ -113,7 +113,6 @@ class SimulatorNode(Node):
         self._renderer: Renderer | None = None
         self._video: VideoWriter | None = None
         self.frame_period_s = 1.0 / float(p["video_fps"])
-        self._next_frame_s = 0.0
         if p["video_path"]:
             self._renderer = Renderer(self.sim.humanoid.model, *self.size)
             self._video = VideoWriter(
@@ -189,6 +188,11 @@ class SimulatorNode(Node):
             self._step()
 
     def _step(self) -> None:
+        # video frame k shows the state at sim time k / video_fps, so a run of duration_s has
+        # duration_s * video_fps frames
+        if self._video is not None and self._renderer is not None:
+            if self.sim.time + 1e-9 >= self._video.frames_written * self.frame_period_s:
+                self._video.append(self._renderer.render(self.sim.humanoid.data))
         self.sim.step_control()
         now = self.sim.time
         if self.clock_publisher is not None:
@@ -197,9 +201,6 @@ class SimulatorNode(Node):
             self._publish_joint_state(now)
             while self._next_publish_s <= now + 1e-9:
                 self._next_publish_s += self.publish_period_s
-        if self._video is not None and self._renderer is not None and now + 1e-9 >= self._next_frame_s:
-            self._video.append(self._renderer.render(self.sim.humanoid.data))
-            self._next_frame_s += self.frame_period_s
         if self.duration_s > 0 and now + 1e-9 >= self.duration_s:
             self.finished = True
             wall = time.monotonic() - self._wall_start
