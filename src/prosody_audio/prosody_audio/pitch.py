@@ -15,7 +15,8 @@ Per frame (Boersma 1993, section 3 and Praat's Sound_to_Pitch.cpp):
      octave_jump_cost*|log2(F1/F2)| (eq. 27), both scaled by 0.01 s / time step as Praat does.
 
 Everything is vectorised over batches of frames with numpy FFTs.  `viterbi_path` decides a whole signal at
-once (offline), `FixedLagViterbi` decides each frame a fixed number of frames after it arrived (online).
+once (offline), `OnlineViterbi` decides each frame as soon as all surviving paths agree on it, or at the
+latest a fixed number of frames after it arrived (online).
 """
 
 from __future__ import annotations
@@ -371,21 +372,25 @@ def viterbi_path(delta: np.ndarray, freq: np.ndarray, config: ProsodyConfig) -> 
     return np.where(f0 > 0, f0, np.nan)
 
 
-class FixedLagViterbi:
-    """Online Viterbi: frame t is decided when frame t + lag has arrived, by backtracking from the best
-    current state (fixed-lag decision; with lag >= a few frames it almost always equals the full path)."""
+class OnlineViterbi:
+    """Online Viterbi with partial traceback: a frame is decided as soon as the best paths into *every*
+    current state pass through the same state at that frame (from then on no future frame can change it,
+    so the decision equals the offline path), and at the latest `max_lag_frames` after it arrived, from
+    the best current state (fixed-lag fallback).  Clear speech coalesces within a few frames; ambiguous
+    stretches (octave competition) wait longer instead of committing early to a wrong octave."""
 
-    def __init__(self, config: ProsodyConfig, lag_frames: int) -> None:
+    def __init__(self, config: ProsodyConfig, max_lag_frames: int) -> None:
         self.config = config
-        self.lag_frames = int(lag_frames)
+        self.max_lag_frames = int(max_lag_frames)
         self._costs = PathCosts(config)
         self.reset()
 
     def reset(self) -> None:
         self._score: list[float] = []
         self._log_prev: list[float] = []
-        self._back: deque[list[int]] = deque()
+        self._back: deque[list[int]] = deque()  # back pointers of the undecided frames (oldest first)
         self._freqs: deque[list[float]] = deque()
+        self._first_state: int | None = None  # decided state of the frame before the oldest undecided one
 
     def push(self, delta: np.ndarray, freq: np.ndarray) -> np.ndarray:
         """Add frames (n, K); return F0 (NaN unvoiced) of the frames decided by them, oldest first."""
@@ -393,13 +398,11 @@ class FixedLagViterbi:
         deltas, logs = state_lists(delta, freq)
         freq_rows = freq.tolist()
         for t in range(len(deltas)):
-            f0 = self.push_states(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
-            if f0 is not None:
-                decided.append(f0)
+            decided += self.push_states(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
         return np.asarray(decided, dtype=np.float64)
 
-    def push_states(self, deltas: list[float], logs: list[float], freqs: list[float]) -> float | None:
-        """Add one frame's states; return the F0 (NaN unvoiced) of the frame decided by it, if any."""
+    def push_states(self, deltas: list[float], logs: list[float], freqs: list[float]) -> list[float]:
+        """Add one frame's states; return the F0s (NaN unvoiced) of the frames this decided, oldest first."""
         if not self._score:
             self._score = deltas
             self._back.append([0] * len(deltas))
@@ -410,32 +413,53 @@ class FixedLagViterbi:
             self._back.append(back)
         self._log_prev = logs
         self._freqs.append(freqs)
-        if len(self._freqs) > self.lag_frames:
-            return self._decide_oldest()
-        return None
+        return self._decide()
 
-    def _best_states(self) -> list[int]:
-        """Best path through the undecided frames, oldest first."""
+    def _decide(self) -> list[float]:
+        n = len(self._back)
+        # trace all current states back; find the newest frame where their paths have merged
+        states = set(range(len(self._score)))
+        merged_at = -1
+        merged_state = -1
+        for t in range(n - 1, -1, -1):
+            if len(states) == 1:
+                merged_at, merged_state = t, next(iter(states))
+                break
+            if t == 0:
+                break
+            back_t = self._back[t]
+            states = {back_t[s] for s in states}
+        if merged_at < 0 and n > self.max_lag_frames:
+            # fallback: decide the frames older than the lag from the best current state
+            merged_at = n - 1 - self.max_lag_frames
+            state = max(range(len(self._score)), key=self._score.__getitem__)
+            for t in range(n - 1, merged_at, -1):
+                state = self._back[t][state]
+            merged_state = state
+        if merged_at < 0:
+            return []
+        path = [merged_state]
+        for t in range(merged_at, 0, -1):
+            path.append(self._back[t][path[-1]])
+        path.reverse()
+        out = []
+        for state in path:
+            f = self._freqs.popleft()[state]
+            self._back.popleft()
+            out.append(f if f > 0 else math.nan)
+        return out
+
+    def flush(self) -> np.ndarray:
+        """Decide all remaining frames along the best path (end of stream)."""
+        if not self._score or not self._freqs:
+            return np.zeros(0)
         state = max(range(len(self._score)), key=self._score.__getitem__)
         states = [state]
         for t in range(len(self._back) - 1, 0, -1):
             state = self._back[t][state]
             states.append(state)
         states.reverse()
-        return states
-
-    def _decide_oldest(self) -> float:
-        state = self._best_states()[0]
-        f = self._freqs[0][state]
-        self._back.popleft()
-        self._freqs.popleft()
-        return f if f > 0 else math.nan
-
-    def flush(self) -> np.ndarray:
-        """Decide all remaining frames along the best path (end of stream)."""
-        if not self._score or not self._freqs:
-            return np.zeros(0)
-        out = [fr[s] for fr, s in zip(self._freqs, self._best_states(), strict=True)]
+        out = [fr[s] for fr, s in zip(self._freqs, states, strict=True)]
         self._back.clear()
         self._freqs.clear()
         return np.array([f if f > 0 else math.nan for f in out], dtype=np.float64)

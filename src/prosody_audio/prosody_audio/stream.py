@@ -4,14 +4,15 @@ Frame grid: frame k is centred on audio time t_k = k * time_step_s (k = 0, 1, ..
 signal), so offline and online tracks share one clock.  Pitch windows reaching outside the signal see zeros;
 intensity windows are clipped to the signal (as Praat).
 
-Online, a frame is final once every sample under its windows has been pushed (intensity: 3.2/floor = 43 ms
-after its centre at 75 Hz) and the pitch path has been decided `pitch_path_lag_s` later.  Syllables are
-emitted by the progressive segmenter as soon as their end is known (syllables.py).
+Online, a frame is final once every sample under its windows has been pushed (pitch: 20 ms after its
+centre at 75 Hz; intensity: 26 ms with the default truncated window) and its pitch has been decided by the
+path (usually within a few frames, at most `pitch_path_max_lag_s` later).  Syllables are emitted by the
+progressive segmenter as soon as their end is known (syllables.py).
 
 Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
 the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
 threshold is relative to the running maximum (offline: the global maximum), and the pitch path is decided
-with a fixed lag instead of over the whole signal.
+online (partial traceback with a maximum lag) instead of over the whole signal.
 
 Non-finite samples (NaN, +/-inf) are replaced by 0 and counted in `nonfinite_samples`; they never reach the
 analysis.  Input must be one-dimensional (mono); anything else raises ValueError.
@@ -27,7 +28,7 @@ import numpy as np
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.features import syllable_features
 from prosody_audio.intensity import GaussianIntensity
-from prosody_audio.pitch import AutocorrelationPitch, FixedLagViterbi, frame_states, local_scores, viterbi_path
+from prosody_audio.pitch import AutocorrelationPitch, OnlineViterbi, frame_states, local_scores, viterbi_path
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
 
 __all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze"]
@@ -187,15 +188,15 @@ class ProsodyStream:
         self._pitch = AutocorrelationPitch(self.sample_rate, self.config)
         self._intensity = GaussianIntensity(self.sample_rate, self.config)
         self._pad = max(self._pitch.reach, self._intensity.reach) + 1
-        lag = max(0, round(self.config.pitch_path_lag_s / self.config.time_step_s))
-        self._viterbi = FixedLagViterbi(self.config, lag)
+        lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
+        self._viterbi = OnlineViterbi(self.config, lag)
         self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
         self.reset()
 
     @property
     def latency_s(self) -> float:
-        """Audio time from a frame's centre until it is final: window reach (+ path lag for the pitch)."""
-        pitch = (self._pitch.reach + 1) / self.sample_rate + self._viterbi.lag_frames * self.config.time_step_s
+        """Longest audio time from a frame's centre until it is final: window reach (+ maximum path lag)."""
+        pitch = (self._pitch.reach + 1) / self.sample_rate + self._viterbi.max_lag_frames * self.config.time_step_s
         return max(pitch, (self._intensity.reach + 1) / self.sample_rate)
 
     def reset(self) -> None:
@@ -268,9 +269,7 @@ class ProsodyStream:
             frame = self._buffer[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
             local_mean = float(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period].mean())
             freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, self._running_peak)
-            f0 = self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
-            if f0 is not None:
-                self._decided_f0.append(f0)
+            self._decided_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
             frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)

@@ -1,0 +1,145 @@
+"""`prosody-extract`: syllables and their prosody (Levine 2009, chapter 4) from a WAV/FLAC file.
+
+    prosody-extract speech.wav                     # CSV on stdout
+    prosody-extract speech.wav -o syllables.csv    # or .json (with the settings and per-frame tracks)
+    prosody-extract speech.wav --plot speech.png   # waveform, F0, intensity, syllables on one time axis
+    prosody-extract speech.wav --online            # the progressive (streaming) analysis, 10 ms chunks
+
+Each syllable row: start/end/peak times (s), mean F0 (Hz), mean dF0/dt (Hz/s), mean intensity (dB),
+voiced fraction, and z-scores from a SpeakerNormalizer run over the file (calibrated flag included).
+Exit status 0 on success, 2 on bad arguments or unreadable audio (the message names the file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from prosody_audio.audio_io import AudioFormatError, load_audio
+from prosody_audio.normalization import NormalizedProsody, SpeakerNormalizer
+from prosody_audio.stream import FrameBlock, ProsodyConfig, ProsodyStream, Syllable, analyze
+
+CSV_FIELDS = (
+    "index", "start_s", "end_s", "peak_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db",
+    "voiced_fraction", "decided_at_s", "normalized_f0", "normalized_df0_dt", "normalized_intensity",
+    "normalization_calibrated",
+)
+
+
+def run_online(samples: np.ndarray, sample_rate: int, config: ProsodyConfig, chunk_s: float = 0.01
+               ) -> tuple[list[Syllable], FrameBlock]:
+    """Feed the signal to a ProsodyStream in chunks, as a live source would."""
+    stream = ProsodyStream(sample_rate, config)
+    chunk = max(1, round(chunk_s * sample_rate))
+    syllables: list[Syllable] = []
+    blocks: list[FrameBlock] = []
+    for i in range(0, samples.size, chunk):
+        new, block = stream.push(samples[i : i + chunk])
+        syllables += new
+        blocks.append(block)
+    new, block = stream.finish()
+    return syllables + new, FrameBlock.concatenate([*blocks, block])
+
+
+def _number(value: float) -> float | None:
+    """JSON has no NaN: unvoiced features become null."""
+    return None if not math.isfinite(value) else round(float(value), 6)
+
+
+def syllable_rows(syllables: Sequence[Syllable], normalized: Sequence[NormalizedProsody]) -> list[dict[str, object]]:
+    rows: list[dict[str, object]] = []
+    for i, (syl, norm) in enumerate(zip(syllables, normalized, strict=True)):
+        row: dict[str, object] = {"index": i}
+        row.update({k: _number(v) for k, v in dataclasses.asdict(syl).items()})
+        row.update(normalized_f0=_number(norm.f0), normalized_df0_dt=_number(norm.df0_dt),
+                   normalized_intensity=_number(norm.intensity), normalization_calibrated=norm.calibrated)
+        rows.append(row)
+    return rows
+
+
+def to_csv(rows: list[dict[str, object]]) -> str:
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if row[k] is None else row[k]) for k in CSV_FIELDS})
+    return out.getvalue()
+
+
+def to_json(path: Path, sample_rate: int, duration_s: float, config: ProsodyConfig, online: bool,
+            rows: list[dict[str, object]], frames: FrameBlock) -> str:
+    document = {
+        "file": str(path),
+        "sample_rate": sample_rate,
+        "duration_s": round(duration_s, 6),
+        "mode": "online" if online else "offline",
+        "config": dataclasses.asdict(config),
+        "syllables": rows,
+        "frames": {
+            "times_s": [round(float(t), 6) for t in frames.times_s],
+            "f0_hz": [_number(f) for f in frames.f0_hz],
+            "intensity_db": [_number(v) for v in frames.intensity_db],
+        },
+    }
+    return json.dumps(document, indent=1)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="prosody-extract", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("audio", type=Path, help="WAV/FLAC file (any rate 8-48 kHz; stereo is mixed to mono)")
+    parser.add_argument("-o", "--output", type=Path, help="output file, .csv or .json (default: CSV on stdout)")
+    parser.add_argument("--plot", type=Path, help="write a PNG of waveform, F0, intensity and syllables")
+    parser.add_argument("--online", action="store_true", help="use the streaming analysis (10 ms chunks)")
+    parser.add_argument("--pitch-floor", type=float, default=ProsodyConfig.pitch_floor_hz, help="Hz (default 75)")
+    parser.add_argument("--pitch-ceiling", type=float, default=ProsodyConfig.pitch_ceiling_hz,
+                        help="Hz (default 600)")
+    parser.add_argument("--calibration-syllables", type=int, default=20,
+                        help="syllables before the speaker normalisation counts as calibrated (default 20)")
+    args = parser.parse_args(argv)
+    if args.output is not None and args.output.suffix.lower() not in (".csv", ".json"):
+        parser.error(f"--output: expected a .csv or .json file name, got {str(args.output)!r}")
+    try:
+        config = ProsodyConfig(pitch_floor_hz=args.pitch_floor, pitch_ceiling_hz=args.pitch_ceiling)
+        config.validate()
+        normalizer = SpeakerNormalizer(calibration_syllables=args.calibration_syllables)
+        samples, sample_rate = load_audio(args.audio)
+        config.check_sample_rate(sample_rate)
+    except (AudioFormatError, ValueError) as error:
+        print(f"prosody-extract: {error}", file=sys.stderr)
+        return 2
+    if args.online:
+        syllables, frames = run_online(samples, sample_rate, config)
+    else:
+        analysis = analyze(samples, sample_rate, config)
+        syllables, frames = analysis.syllables, analysis.frames
+    rows = syllable_rows(syllables, [normalizer.update(s) for s in syllables])
+    duration = samples.size / sample_rate
+    if args.output is None:
+        sys.stdout.write(to_csv(rows))
+    elif args.output.suffix.lower() == ".json":
+        args.output.write_text(to_json(args.audio, sample_rate, duration, config, args.online, rows, frames))
+    else:
+        args.output.write_text(to_csv(rows))
+    if args.plot is not None:
+        from prosody_audio.plotting import plot_prosody  # matplotlib only when a plot is asked for
+
+        mode = "online" if args.online else "offline"
+        plot_prosody(samples, sample_rate, frames, syllables, args.plot,
+                     title=f"{args.audio.name}: {len(syllables)} syllables ({mode})")
+    print(f"prosody-extract: {args.audio}: {len(syllables)} syllables in {duration:.2f} s"
+          + (f" -> {args.output}" if args.output else ""), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
