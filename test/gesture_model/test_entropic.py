@@ -8,12 +8,12 @@ from hmmlearn.hmm import GaussianHMM
 from scipy.optimize import minimize
 
 from gesture_model.models.entropic import (
-    EntropicGaussianHMM,
     entropic_map,
     entropic_map_rows,
     entropy,
     stationarity_residual,
 )
+from gesture_model.models.hmm_backends import EntropicGaussianHMM, FastGaussianHMM, full_gaussian_log_density
 
 EVIDENCE_CASES = [
     [50.0, 30.0, 15.0, 4.0, 1.0],
@@ -129,3 +129,16 @@ def test_entropic_hmm_learns_sparser_transitions() -> None:
     row_entropy = lambda a: np.mean([entropy(r) for r in a])  # noqa: E731
     assert row_entropy(entropic.transmat_) < row_entropy(plain.transmat_)
     np.testing.assert_allclose(entropic.transmat_.sum(axis=1), 1.0)
+
+
+def test_batched_full_density_matches_hmmlearn() -> None:
+    rng = np.random.default_rng(5)
+    data = rng.normal(size=(40, 4))
+    reference = GaussianHMM(n_components=3, covariance_type="full", random_state=0, n_iter=3).fit(data)
+    factors = rng.normal(size=(3, 4, 4))
+    reference.covars_ = factors @ factors.transpose(0, 2, 1) + np.eye(4)
+    ours = full_gaussian_log_density(data, reference.means_, reference.covars_)
+    np.testing.assert_allclose(ours, reference._compute_log_likelihood(data), rtol=1e-10, atol=1e-10)
+    fast = FastGaussianHMM(n_components=3, covariance_type="full", random_state=0, n_iter=3).fit(data)
+    slow = GaussianHMM(n_components=3, covariance_type="full", random_state=0, n_iter=3).fit(data)
+    np.testing.assert_allclose(fast.transmat_, slow.transmat_, atol=1e-8)

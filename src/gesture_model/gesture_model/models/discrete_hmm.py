@@ -31,7 +31,8 @@ from sklearn.utils import check_random_state
 from gesture_model.models.base import N_OUTPUT, FloatArray, LatentStateModel, check_training_pairs
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
 from gesture_model.models.context import check_context
-from gesture_model.models.entropic import EntropicTransitionsMixin, make_categorical_hmm
+from gesture_model.models.entropic import EntropicTransitionsMixin
+from gesture_model.models.hmm_backends import make_categorical_hmm
 
 
 class ProductCategoricalHMM(BaseHMM):

@@ -19,8 +19,9 @@ the largest entry moves to the W_0 branch).
 The prior favours low-entropy (sparse) estimates: entries with little evidence are driven
 towards zero, which is how entropic training "trims" transitions between hidden states.
 
-:class:`EntropicGaussianHMM` and :class:`EntropicCategoricalHMM` are hmmlearn HMMs whose
-M-step re-estimates each transition row with :func:`entropic_map`.
+:class:`EntropicTransitionsMixin` makes an hmmlearn HMM re-estimate each transition row with
+:func:`entropic_map_rows` in its M-step (the HMM classes are in
+:mod:`gesture_model.models.hmm_backends`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from hmmlearn.hmm import CategoricalHMM, GaussianHMM
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 from scipy.special import lambertw
@@ -238,81 +238,3 @@ class EntropicTransitionsMixin:
             unvisited = trans.sum(axis=1) <= 0
             rows[unvisited] = self.transmat_[unvisited]  # no evidence: keep the previous row
             self.transmat_ = rows
-
-
-class EntropicGaussianHMM(EntropicTransitionsMixin, GaussianHMM):
-    """hmmlearn ``GaussianHMM`` trained with the entropic prior on the transition rows (section 6.3)."""
-
-
-class EntropicCategoricalHMM(EntropicTransitionsMixin, CategoricalHMM):
-    """hmmlearn ``CategoricalHMM`` trained with the entropic prior on the transition rows (section 6.3)."""
-
-
-def make_gaussian_hmm(
-    n_states: int,
-    covariance_type: str,
-    *,
-    entropic_prior: bool,
-    entropic_weight: float,
-    n_iter: int,
-    tol: float,
-    min_covar: float,
-    random_state: int | None,
-    n_features: int,
-    covariance_pseudo_count: float,
-) -> GaussianHMM:
-    """A hmmlearn GaussianHMM, with the entropic transition M-step when ``entropic_prior``.
-
-    Covariances get a conjugate prior worth ``covariance_pseudo_count`` observations of unit
-    variance (the data are standardised): ``Sigma_i = (tau I + S_i) / (tau + n_i)``, which keeps
-    states that own few (or duplicated, start-padded) observations positive definite.
-    """
-    cls = EntropicGaussianHMM if entropic_prior else GaussianHMM
-    tau = float(covariance_pseudo_count)
-    if covariance_type == "full":
-        covars_prior: float | NDArray[np.float64] = tau * np.broadcast_to(
-            np.eye(n_features), (n_states, n_features, n_features)
-        ).copy()
-        covars_weight = n_features + tau
-    elif covariance_type == "diag":
-        covars_prior = np.full((n_states, n_features), tau)
-        covars_weight = 1.0 + tau
-    else:
-        raise ValueError(f"covariance_type must be 'diag' or 'full', got {covariance_type!r}")
-    hmm = cls(
-        n_components=n_states,
-        covariance_type=covariance_type,
-        covars_prior=covars_prior,
-        covars_weight=covars_weight,
-        min_covar=min_covar,
-        n_iter=n_iter,
-        tol=tol,
-        random_state=random_state,
-        implementation="scaling",  # same result as "log", several times faster
-    )
-    hmm.entropic_weight = entropic_weight
-    return hmm
-
-
-def make_categorical_hmm(
-    n_states: int,
-    n_symbols: int,
-    *,
-    entropic_prior: bool,
-    entropic_weight: float,
-    n_iter: int,
-    tol: float,
-    random_state: int | None,
-) -> CategoricalHMM:
-    """A hmmlearn CategoricalHMM, with the entropic transition M-step when ``entropic_prior``."""
-    cls = EntropicCategoricalHMM if entropic_prior else CategoricalHMM
-    hmm = cls(
-        n_components=n_states,
-        n_features=n_symbols,
-        n_iter=n_iter,
-        tol=tol,
-        random_state=random_state,
-        implementation="scaling",
-    )
-    hmm.entropic_weight = entropic_weight
-    return hmm

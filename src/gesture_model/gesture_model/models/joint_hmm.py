@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from gesture_model.models.base import N_OUTPUT, GaussianInputModel, check_training_pairs
 from gesture_model.models.context import check_context
-from gesture_model.models.entropic import make_gaussian_hmm
+from gesture_model.models.hmm_backends import make_gaussian_hmm
 
 
 class JointGaussianHMM(GaussianInputModel):
