@@ -194,6 +194,15 @@ def test_bad_trajectories_are_rejected_with_a_message_naming_the_problem(
     assert f.sample(1.0)[0][LIMITS.index("elbow")] == pytest.approx(1.0)
 
 
+def test_a_trajectory_that_ended_before_now_is_rejected() -> None:
+    f = follower()
+    with pytest.raises(TrajectoryError, match=r"ends at 2 s, 8 s before now \(10 s\)"):
+        f.set_trajectory(TrajectoryCommand(["elbow"], [1.0], [[1.0]], start_time=1.0), now=10.0)
+    # a start in the past that still reaches into the future is fine: it joins at its start time
+    f.set_trajectory(TrajectoryCommand(["elbow"], [1.0, 3.0], [[1.0], [2.0]], start_time=9.0), now=10.0)
+    assert f.sample(11.0)[0][LIMITS.index("elbow")] == pytest.approx(1.5)
+
+
 def test_bad_constructor_arguments() -> None:
     with pytest.raises(ValueError, match="expected 3 values"):
         TrajectoryFollower(LIMITS, np.zeros(2))

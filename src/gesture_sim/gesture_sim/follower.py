@@ -15,7 +15,8 @@ Accelerations in a trajectory are checked (length, finite) but not used.
 
 Bad input raises :class:`TrajectoryError` with one line naming the point, the joint and the value:
 no joints, no points, duplicate or unknown joints, mismatched lengths, NaN or infinite values,
-negative or non-increasing ``time_from_start``, velocities given for some points only. Positions
+negative or non-increasing ``time_from_start``, velocities given for some points only, a start time
+so far in the past that the whole trajectory has ended before now. Positions
 outside the limits are clamped into them (policy ``"clamp"``, default, a warning names each joint) or
 rejected (``"reject"``); the same for velocities beyond the velocity limit. Samples are always
 clamped into the position and velocity limits, so a Hermite overshoot never leaves them either.
@@ -228,6 +229,12 @@ class TrajectoryFollower:
         """Validates and merges ``command``; returns it checked (with clamp warnings). Raises TrajectoryError."""
         trajectory = validate_trajectory(command, self.limits, self.policy, self.tolerance)
         start = now if trajectory.start_time is None else trajectory.start_time
+        end = start + float(trajectory.times_from_start[-1])
+        if end < now:  # as joint_trajectory_controller: a stamp on another clock would make the joints jump
+            raise TrajectoryError(
+                f"trajectory ends at {end:.6g} s, {now - end:.6g} s before now ({now:.6g} s); "
+                "stamp it with the simulator's clock or leave the stamp zero"
+            )
         for i, name in enumerate(trajectory.joint_names):
             j = self.limits.index(name)
             velocities = (

@@ -111,6 +111,7 @@ class SimulatorNode(Node):
         self._next_publish_s = 0.0
 
         self._renderer: Renderer | None = None
+        self._snapshots_taken = 0
         self._video: VideoWriter | None = None
         self.frame_period_s = 1.0 / float(p["video_fps"])
         if p["video_path"]:
@@ -234,7 +235,8 @@ class SimulatorNode(Node):
         try:
             if self._renderer is None:
                 self._renderer = Renderer(self.sim.humanoid.model, *self.size)
-            path = self.snapshot_dir / f"snapshot_{self.sim.time:010.3f}.png"
+            self._snapshots_taken += 1
+            path = self.snapshot_dir / f"snapshot_{self._snapshots_taken:04d}_t{self.sim.time:09.3f}.png"
             response.message = str(self._renderer.snapshot(self.sim.humanoid.data, path).resolve())
             response.success = True
         except (OSError, RuntimeError) as error:  # unwritable folder, no OpenGL context
