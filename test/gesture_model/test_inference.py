@@ -203,3 +203,16 @@ def test_reset_starts_a_new_stream(three_state_model: RemappedGaussianHMM) -> No
     decoder.step([-2.0, 0.0, 0.0])
     decoder.reset()
     np.testing.assert_allclose(decoder.step([2.0, -1.0, 1.0]).state_probs, first)
+
+
+def test_step_without_input_uses_the_transition_model_only(three_state_model: RemappedGaussianHMM) -> None:
+    decoder = OnlineDecoder(three_state_model, mode="alpha")
+    first = decoder.step([2.0, -1.0, 1.0]).state_probs.copy()
+    result = decoder.step_without_input()
+    np.testing.assert_allclose(result.state_probs, first @ three_state_model.transmat_)
+    for _ in range(300):
+        result = decoder.step_without_input()
+    np.testing.assert_allclose(result.state_probs, three_state_model.startprob_, atol=1e-8)
+    gamma = OnlineDecoder(three_state_model, mode="gamma")
+    selected = gamma.step([2.0, -1.0, 1.0]).state
+    np.testing.assert_allclose(gamma.step_without_input().state_probs, three_state_model.transmat_[selected])

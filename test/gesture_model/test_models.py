@@ -116,6 +116,12 @@ def test_crf_predictions_are_output_centroids(data: dict) -> None:
     assert np.all(distances.min(axis=1) < 1e-12)
 
 
+def test_crf_is_offline_only(data: dict) -> None:
+    model = ContinuousCRF(n_output_clusters=4, max_iterations=5).fit(data["x_train"][:2], data["y_train"][:2])
+    with pytest.raises(ValueError, match="supports only mode='viterbi'"):
+        model.predict(data["x_test"][0], mode="alpha")
+
+
 def test_product_emission_em_does_not_decrease_likelihood() -> None:
     rng = np.random.default_rng(0)
     states = np.repeat(rng.integers(0, 3, size=80), 4)

@@ -175,7 +175,18 @@ class OnlineDecoder:
             raise ValueError(f"OnlineDecoder.step: expected 3 finite prosody values (F0, dF0/dt, I), got {x_t!r}")
         context = self._context.push(self.model.normalise_input(x[None, :])[0])
         log_b = self._score(context)
-        b = np.exp(log_b - log_b.max())
+        return self._update(np.exp(log_b - log_b.max()))
+
+    def step_without_input(self) -> DecoderStep:
+        """Advance one step with no observation (a missing step): transition model only.
+
+        ``alpha_t = alpha_{t-1} A`` and ``gamma_t = A[selected]``; the input context window is
+        left as it was. Before the first step this selects from the state prior.
+        """
+        return self._update(np.ones(self.n_states))
+
+    def _update(self, b: FloatArray) -> DecoderStep:
+        """Filter update with emission likelihoods ``b`` (any positive scale)."""
         # forward probabilities alpha_t (kept normalised: the scaled forward algorithm)
         if self.forward_probs is None:
             alpha = self._startprob * b

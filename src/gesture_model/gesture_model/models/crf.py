@@ -112,8 +112,17 @@ class _CRFBase(GestureModel):
         x = self._check_predict_input(X)
         return np.array([int(label) for label in self._tagger.tag(self._sequence_features(x))], dtype=np.int64)
 
-    def predict(self, X: ArrayLike) -> FloatArray:
-        """Motion parameters (T, 5): the centroid of each predicted output cluster."""
+    def predict(self, X: ArrayLike, mode: str = "viterbi", output: str = "state_mean") -> FloatArray:
+        """Motion parameters (T, 5): the centroid of each predicted output cluster.
+
+        Same signature as the HMMs' ``predict``; a CRF decodes offline only (``mode="viterbi"``)
+        and emits the predicted cluster's centroid (``output="state_mean"``).
+        """
+        if mode != "viterbi" or output != "state_mean":
+            raise ValueError(
+                f"{type(self).__name__} supports only mode='viterbi', output='state_mean' (offline decoding); "
+                f"got mode={mode!r}, output={output!r}"
+            )
         return np.asarray(self.output_centroids_[self.predict_labels(X)], dtype=float)
 
 
