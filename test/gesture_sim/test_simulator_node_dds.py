@@ -233,3 +233,15 @@ def test_duration_stops_the_node_and_finalises_video_with_audio(tmp_path: Path) 
     assert frames == 60 and seconds == pytest.approx(4.0, abs=0.1)
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)
     assert "Audio: aac" in probe.stderr
+
+
+@pytest.mark.parametrize(
+    ("parameter", "named"),
+    [("publish_rate_hz:=-1.0", "'publish_rate_hz'"), ("limit_policy:=ignore", "'limit_policy'"),
+     ("urdf_path:=/no/such.urdf", "'urdf_path'"), ("publish_rate_hz:=200.0", "'control_rate_hz'")],
+)
+def test_bad_parameter_is_named_and_the_node_exits(parameter: str, named: str) -> None:
+    process = start_simulator(parameter)
+    output, _ = process.communicate(timeout=30)
+    assert process.returncode == 2
+    assert named in output and "Traceback" not in output

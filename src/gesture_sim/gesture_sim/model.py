@@ -16,7 +16,7 @@ hinges whose subtree inertia is tiny (the wrists) stable at the 2 ms time step.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -195,10 +195,3 @@ class HumanoidModel:
     def efforts(self) -> np.ndarray:
         """Actuator torque on each joint (N m), after the effort clamp, gravity compensation included."""
         return np.array(self.data.qfrc_actuator[self.dof_address])
-
-    def joint_vector(self, values: Mapping[str, float] | Sequence[float]) -> np.ndarray:
-        if isinstance(values, Mapping):
-            vector = np.zeros(len(self.limits))
-            vector[self.limits.indices(list(values))] = list(values.values())
-            return vector
-        return np.asarray(values, dtype=float)
