@@ -16,7 +16,7 @@ import numpy as np
 from prosody_audio.stream import FrameBlock, ProsodyConfig, ProsodyStream, Syllable
 
 VOWELS = frozenset({"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw"})
-HTS_TIME_UNIT_S = 1e-7  # HTS labels count in units of 100 ns
+HTS_UNITS_PER_S = 10_000_000  # HTS labels count in units of 100 ns
 _CURRENT_PHONE = re.compile(r"-([^+]+)\+")
 
 
@@ -39,7 +39,7 @@ def read_hts_labels(path: str | Path) -> list[Phone]:
         match = _CURRENT_PHONE.search(parts[2])
         if match is None:
             raise ValueError(f"{path}:{line_no}: no current phone (between '-' and '+') in {parts[2][:40]!r}")
-        phones.append(Phone(int(parts[0]) * HTS_TIME_UNIT_S, int(parts[1]) * HTS_TIME_UNIT_S, match.group(1)))
+        phones.append(Phone(int(parts[0]) / HTS_UNITS_PER_S, int(parts[1]) / HTS_UNITS_PER_S, match.group(1)))
     return phones
 
 

@@ -116,8 +116,10 @@ class AutocorrelationPitch:
             local_mean = (csum[centres + 1 + self.period] - csum[centres + 1 - self.period]) / (2 * self.period)
         return frames, local_mean
 
-    def candidates(self, frames: np.ndarray, local_mean: np.ndarray, global_peak: float) -> PitchCandidates:
-        """Boersma steps 1-3 for a batch of raw frames (n, window_length)."""
+    def candidates(self, frames: np.ndarray, local_mean: np.ndarray, global_peak: float | np.ndarray
+                   ) -> PitchCandidates:
+        """Boersma steps 1-3 for a batch of raw frames (n, window_length); global_peak: one value or one per
+        frame (online: the running peak)."""
         n = frames.shape[0]
         slots = self.n_slots
         # window into a zero-padded FFT buffer in one pass
@@ -125,10 +127,8 @@ class AutocorrelationPitch:
         windowed = padded[:, : self.window_length]
         np.multiply(frames - local_mean[:, None].astype(np.float32), self.window32, out=windowed)
         local_peak = np.abs(windowed[:, self._peak_slice]).max(axis=1) if n else np.zeros(0)
-        if global_peak > 0:
-            relative_peak = np.minimum(local_peak / global_peak, 1.0)
-        else:
-            relative_peak = np.zeros(n)
+        peak = np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))
+        relative_peak = np.where(peak > 0, np.minimum(local_peak / np.where(peak > 0, peak, 1.0), 1.0), 0.0)
         freq = np.zeros((n, slots))
         strength = np.zeros((n, slots))
         if n == 0:

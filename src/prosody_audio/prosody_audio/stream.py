@@ -209,7 +209,8 @@ class ProsodyStream:
         self._n_pushed = 0
         self._next_pitch = 0  # next frame whose pitch candidates are computed
         self._next_level = 0  # next frame whose intensity is computed
-        self._running_peak = 0.0
+        self._running_peak = 0.0  # max |x| of the samples before absolute index _peak_upto
+        self._peak_upto = 0
         self._decided_f0: list[float] = []  # pitch decided, waiting for intensity (or the reverse)
         self._levels: list[float] = []
         self._final_frames = 0  # frames finalised so far
@@ -227,7 +228,6 @@ class ProsodyStream:
         x, n_bad = _as_mono(samples)
         self.nonfinite_samples += n_bad
         if x.size:
-            self._running_peak = max(self._running_peak, float(np.max(np.abs(x))))
             self._buffer = np.concatenate((self._buffer, x))
             self._n_pushed += x.size
         n_pitch = self._ready(self._pitch.reach) - self._next_pitch
@@ -268,14 +268,31 @@ class ProsodyStream:
             c = self._centre(self._next_pitch)
             frame = self._buffer[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
             local_mean = float(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period].mean())
-            freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, self._running_peak)
+            peak = float(self._running_peaks(np.array([c]))[0])
+            freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, peak)
             self._decided_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
             frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
-            cands = self._pitch.candidates(frames, local_mean, self._running_peak)
+            cands = self._pitch.candidates(frames, local_mean, self._running_peaks(centres - self._buffer_start))
             self._decided_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
         self._next_pitch += max(0, count)
+
+    def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
+        """Online global peak of each frame: max |x| over all samples up to the end of its pitch window (so
+        the result does not depend on how the signal was chunked).  centres: increasing buffer indices."""
+        ends = centres + self._pitch.reach + 1  # exclusive buffer index of each frame's last sample
+        start = self._peak_upto - self._buffer_start
+        stop = int(ends[-1])
+        if stop > start:
+            prefix = np.maximum.accumulate(np.abs(self._buffer[start:stop]))
+            peaks = np.maximum(self._running_peak, prefix[np.maximum(ends - 1 - start, 0)])
+            peaks[ends <= start] = self._running_peak
+            self._running_peak = max(self._running_peak, float(prefix[-1]))
+            self._peak_upto = stop + self._buffer_start
+        else:
+            peaks = np.full(centres.size, self._running_peak)
+        return peaks
 
     def _analyse_levels(self, count: int) -> None:
         valid_lo = -self._buffer_start if self._buffer_start < 0 else 0  # before 0 there is only padding

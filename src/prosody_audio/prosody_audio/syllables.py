@@ -75,9 +75,9 @@ def segment_offline(intensity_db: np.ndarray, voiced: np.ndarray, config: Prosod
         if end - start < _min_frames(config):
             continue
         seg = intensity[start:end]
-        # peaks of the curve: strict local maxima (the stretch's first frame counts, as online)
+        # peaks of the curve: local maxima (the stretch's first frame counts, as online)
         is_max = np.zeros(seg.size, dtype=bool)
-        is_max[1:-1] = (seg[1:-1] > seg[:-2]) & (seg[1:-1] > seg[2:])
+        is_max[1:-1] = (seg[1:-1] >= seg[:-2]) & (seg[1:-1] > seg[2:])  # a plateau counts at its end
         is_max[0] = True
         maxima = np.nonzero(is_max)[0]
         # keep a peak if no higher peak lies within +/- radius (ties: the earlier one)
@@ -161,7 +161,7 @@ class ProgressiveSegmenter:
             return
         # frame k-1 is a local maximum if it rose from k-2 and frame k is lower
         m = k - 1
-        if self._prev2_db < self._prev_db > intensity_db and m > self._peak:
+        if self._prev2_db <= self._prev_db > intensity_db and m > self._peak:
             self._on_local_max(m, self._prev_db)
         if k > self._peak and intensity_db < self._trough_db:
             self._trough, self._trough_db = k, intensity_db

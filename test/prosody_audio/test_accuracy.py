@@ -1,0 +1,99 @@
+"""Accuracy floors of issue 3 against Praat (parselmouth) and against the timed phones of arctic_a0009.
+
+Real speech comes from the shared data folder (skipped without it); synthetic speech of several voices is
+made with espeak-ng (skipped, with the reason, when espeak-ng is not installed).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from prosody_audio.evaluation import (
+    ESPEAK_SENTENCES,
+    ESPEAK_SYLLABLES,
+    ESPEAK_VOICES,
+    boundaries,
+    compare_pitch,
+    detection_score,
+    fraction_within,
+    praat_tracks,
+    read_hts_labels,
+    stream_in_chunks,
+    synthesize_espeak,
+    vowel_intervals,
+)
+from prosody_audio.stream import ProsodyConfig, analyze
+
+CONFIG = ProsodyConfig()
+
+
+def check_against_praat(path: Path) -> None:
+    x, fs = sf.read(path, dtype="float64")
+    offline = analyze(x, fs, CONFIG)
+    p_times, p_f0, _, _ = praat_tracks(x, fs, CONFIG)
+    agree = compare_pitch(p_times, p_f0, offline.frames.times_s, offline.frames.f0_hz)
+    assert agree.n_both_voiced > 100, "the file should contain voiced speech"
+    assert agree.median_abs_semitones <= 0.5
+    assert agree.gross_error_fraction <= 0.02
+    assert agree.voicing_agreement >= 0.90
+    online_syl, online_frames = stream_in_chunks(x, fs, CONFIG)
+    online_agree = compare_pitch(p_times, p_f0, online_frames.times_s, online_frames.f0_hz)
+    assert online_agree.voicing_agreement >= 0.90 and online_agree.gross_error_fraction <= 0.02
+    on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
+    off = boundaries(np.array([s.start_s for s in offline.syllables]), np.array([s.end_s for s in offline.syllables]))
+    assert fraction_within(on, off, 0.03) >= 0.95
+    assert fraction_within(off, on, 0.03) >= 0.95
+
+
+@pytest.mark.parametrize("name", ["arctic_a0007.wav", "arctic_a0009.wav"])
+def test_real_speech_matches_praat_and_online_matches_offline(speech_dir: Path, name: str) -> None:
+    check_against_praat(speech_dir / name)
+
+
+@pytest.fixture(scope="module")
+def espeak_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    if shutil.which("espeak-ng") is None:
+        pytest.skip("espeak-ng is not installed (apt-get install espeak-ng): no synthetic voices to test")
+    return tmp_path_factory.mktemp("espeak")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("voice", ESPEAK_VOICES)
+def test_espeak_voices_match_praat_and_have_the_right_syllable_count(espeak_dir: Path, voice: str) -> None:
+    for k, text in enumerate(ESPEAK_SENTENCES):
+        path = synthesize_espeak(text, voice, espeak_dir / f"{voice}_{k}.wav")
+        check_against_praat(path)
+        if not voice.startswith("de"):  # the German voice reads English text with German syllabification
+            x, fs = sf.read(path, dtype="float64")
+            assert abs(len(analyze(x, fs, CONFIG).syllables) - ESPEAK_SYLLABLES[k]) <= 1
+
+
+def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> None:
+    x, fs = sf.read(speech_dir / "arctic_a0009.wav", dtype="float64")
+    vowels = vowel_intervals(read_hts_labels(speech_dir / "arctic_a0009_phone.lab"))
+    assert len(vowels) == 13
+    for syllables in (analyze(x, fs, CONFIG).syllables, stream_in_chunks(x, fs, CONFIG)[0]):
+        score = detection_score(vowels, np.array([s.peak_s for s in syllables]), 0.1)
+        assert score.recall >= 0.85
+        assert score.precision >= 0.85
+
+
+def test_matching_helpers_by_hand(tmp_path: Path) -> None:
+    from prosody_audio.evaluation import match_events
+
+    assert match_events(np.array([0.1, 0.5, 0.9]), np.array([0.12, 0.55, 0.56, 2.0]), 0.1) == 2  # one-to-one
+    assert match_events(np.array([[0.2, 0.4]]), np.array([0.45]), 0.1) == 1  # 50 ms after the interval
+    assert match_events(np.array([[0.2, 0.4]]), np.array([0.55]), 0.1) == 0
+    assert fraction_within(np.array([0.1, 0.2, 0.9]), np.array([0.11, 0.5]), 0.03) == pytest.approx(1 / 3)
+    lab = tmp_path / "x.lab"
+    lab.write_text("0 1000000 x^x-sil+hh=iy@x\n1000000 2500000 x^sil-iy+t=er@1\n")
+    phones = read_hts_labels(lab)
+    assert [(p.name, p.start_s, p.end_s) for p in phones] == [("sil", 0.0, 0.1), ("iy", 0.1, 0.25)]
+    lab.write_text("0 10\n")
+    with pytest.raises(ValueError, match=r"x\.lab:1"):
+        read_hts_labels(lab)

@@ -1,0 +1,93 @@
+"""Pitch by autocorrelation (Boersma 1993) on hand-computable signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.pitch import AutocorrelationPitch, OnlineViterbi, local_scores, viterbi_path
+from prosody_audio.stream import analyze
+
+
+def tone(f0: float, fs: int, seconds: float = 0.5, amplitude: float = 0.5, harmonics: int = 1) -> np.ndarray:
+    t = np.arange(round(seconds * fs)) / fs
+    return amplitude * sum(np.sin(2 * np.pi * f0 * h * t) / h for h in range(1, harmonics + 1))
+
+
+@pytest.mark.parametrize(("f0", "fs"), [(100.0, 16000), (220.0, 16000), (150.0, 8000), (440.0, 48000),
+                                        (90.0, 44100), (310.0, 22050)])
+def test_pure_sine_gives_its_frequency(f0: float, fs: int) -> None:
+    frames = analyze(tone(f0, fs), fs).frames
+    inner = frames.f0_hz[5:-5]  # edge frames see the zero padding
+    assert np.all(np.isfinite(inner)), "every inner frame of a steady tone is voiced"
+    assert np.max(np.abs(inner / f0 - 1)) < 1e-3
+
+
+def test_harmonic_rich_tone_is_not_an_octave_off() -> None:
+    fs = 16000
+    frames = analyze(tone(120.0, fs, harmonics=8), fs).frames
+    assert np.nanmedian(frames.f0_hz) == pytest.approx(120.0, rel=2e-3)
+
+
+def test_silence_is_unvoiced() -> None:
+    frames = analyze(np.zeros(8000), 16000).frames
+    assert len(frames) == 50
+    assert not frames.voiced.any()
+    assert np.all(np.isnan(frames.f0_hz))
+
+
+def test_white_noise_is_mostly_unvoiced() -> None:
+    rng = np.random.default_rng(0)
+    frames = analyze(0.3 * rng.standard_normal(16000), 16000).frames
+    assert frames.voiced.mean() < 0.1
+
+
+def test_tone_above_ceiling_is_unvoiced_or_subharmonic_free() -> None:
+    fs = 16000
+    frames = analyze(tone(700.0, fs), fs, ProsodyConfig(pitch_ceiling_hz=500.0)).frames
+    # no candidate at 700 Hz exists, and 350 Hz (a lag of two periods) is no real maximum of a sine
+    assert np.all(np.isnan(frames.f0_hz) | (np.abs(frames.f0_hz - 350.0) < 5.0))
+
+
+def test_single_frame_path_equals_batch_path() -> None:
+    fs = 16000
+    rng = np.random.default_rng(1)
+    x = tone(180.0, fs, 0.3, harmonics=5) + 0.05 * rng.standard_normal(round(0.3 * fs))
+    pitch = AutocorrelationPitch(fs, ProsodyConfig())
+    centres = np.arange(400, x.size - 400, 160)
+    frames, local_mean = pitch.frame_samples(x, centres)
+    batch = pitch.candidates(frames, local_mean, 0.8)
+    for j, c in enumerate(centres):
+        seg = x[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
+        mean = float(x[c + 1 - pitch.period : c + 1 + pitch.period].mean())
+        freqs, strengths, rel = pitch.candidate_lists(seg, mean, 0.8)
+        n = len(freqs)
+        assert np.count_nonzero(batch.frequency_hz[j]) == n
+        np.testing.assert_allclose(batch.frequency_hz[j, :n], freqs, rtol=1e-5)
+        np.testing.assert_allclose(batch.strength[j, :n], strengths, rtol=1e-4, atol=1e-5)
+        assert batch.relative_peak[j] == pytest.approx(rel, rel=1e-5)
+
+
+def test_viterbi_prefers_continuity_over_a_slightly_stronger_octave_jump() -> None:
+    config = ProsodyConfig()
+    # three frames, two voiced candidates each: 200 Hz (strength 0.8) and 100 Hz (0.82 in the middle frame)
+    delta = np.array([[0.45, 0.80, 0.70], [0.45, 0.80, 0.82], [0.45, 0.80, 0.70]])
+    freq = np.array([[0.0, 200.0, 100.0], [0.0, 200.0, 100.0], [0.0, 200.0, 100.0]])
+    np.testing.assert_allclose(viterbi_path(delta, freq, config), [200.0, 200.0, 200.0])
+
+
+def test_online_viterbi_matches_offline_path_on_a_tone() -> None:
+    fs = 16000
+    config = ProsodyConfig()
+    x = np.concatenate((np.zeros(2000), tone(150.0, fs, 0.4), np.zeros(2000)))
+    pitch = AutocorrelationPitch(fs, config)
+    padded = np.concatenate((np.zeros(1000), x, np.zeros(1000)))
+    centres = np.arange(0, x.size, 160) + 1000
+    frames, local_mean = pitch.frame_samples(padded, centres)
+    delta, freq = local_scores(pitch.candidates(frames, local_mean, float(np.abs(x).max())), config)
+    offline = viterbi_path(delta, freq, config)
+    online = OnlineViterbi(config, max_lag_frames=10)
+    decided = np.concatenate((online.push(delta, freq), online.flush()))
+    np.testing.assert_array_equal(np.isnan(decided), np.isnan(offline))
+    np.testing.assert_allclose(decided[~np.isnan(decided)], offline[~np.isnan(offline)])

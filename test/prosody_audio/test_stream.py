@@ -1,0 +1,138 @@
+"""ProsodyStream / analyze: the API the node builds on (chunking, bad samples, reset, validation)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.evaluation import stream_in_chunks
+from prosody_audio.stream import FrameBlock, ProsodyStream, Syllable, analyze
+
+
+def speechlike(fs: int = 16000, seconds: float = 1.6) -> np.ndarray:
+    """Four voiced bursts with a gliding F0 and a little noise."""
+    t = np.arange(round(seconds * fs)) / fs
+    f0 = 120 + 30 * np.sin(2 * np.pi * 0.7 * t)
+    phase = 2 * np.pi * np.cumsum(f0) / fs
+    env = np.clip(np.sin(2 * np.pi * 2.5 * t), 0, None) ** 2
+    rng = np.random.default_rng(7)
+    return 0.4 * env * sum(np.sin(h * phase) / h for h in range(1, 7)) + 0.002 * rng.standard_normal(t.size)
+
+
+def run(stream: ProsodyStream, x: np.ndarray, chunk: int) -> tuple[list[Syllable], FrameBlock]:
+    syllables: list[Syllable] = []
+    blocks = []
+    for i in range(0, x.size, chunk):
+        s, b = stream.push(x[i : i + chunk])
+        syllables += s
+        blocks.append(b)
+    s, b = stream.finish()
+    return syllables + s, FrameBlock.concatenate([*blocks, b])
+
+
+@pytest.mark.parametrize("chunk", [1, 37, 160, 1000, 100000])
+def test_results_do_not_depend_on_the_chunk_size(chunk: int) -> None:
+    x = speechlike()
+    ref_syl, ref_frames = run(ProsodyStream(16000), x, 160)
+    syl, frames = run(ProsodyStream(16000), x, chunk)
+    np.testing.assert_array_equal(frames.times_s, ref_frames.times_s)
+    np.testing.assert_array_equal(frames.voiced, ref_frames.voiced)
+    np.testing.assert_allclose(frames.f0_hz, ref_frames.f0_hz, rtol=1e-6, equal_nan=True)
+    np.testing.assert_allclose(frames.intensity_db, ref_frames.intensity_db, atol=1e-6)
+    assert [(s.start_s, s.end_s, s.peak_s) for s in syl] == [(s.start_s, s.end_s, s.peak_s) for s in ref_syl]
+
+
+def test_frames_cover_the_signal_on_the_10_ms_grid_and_match_offline() -> None:
+    x = speechlike()
+    syl, frames = stream_in_chunks(x, 16000)
+    offline = analyze(x, 16000)
+    assert len(frames) == len(offline.frames) == 160
+    np.testing.assert_allclose(frames.times_s, np.arange(160) * 0.01)
+    assert np.mean(frames.voiced == offline.frames.voiced) > 0.97
+    assert len(syl) == len(offline.syllables) == 4
+
+
+def test_syllables_are_emitted_after_their_end_and_in_order() -> None:
+    syl, _ = stream_in_chunks(speechlike(), 16000)
+    for s in syl:
+        assert s.start_s < s.peak_s < s.end_s <= s.decided_at_s
+    assert all(a.end_s <= b.start_s for a, b in itertools.pairwise(syl))
+    # all but the last (closed by finish) come out within 0.2 s of audio after their end
+    assert all(s.decided_at_s - s.end_s < 0.2 for s in syl[:-1])
+
+
+def test_empty_pushes_and_empty_stream() -> None:
+    stream = ProsodyStream(16000)
+    syl, block = stream.push(np.zeros(0))
+    assert syl == [] and len(block) == 0
+    syl, block = stream.finish()
+    assert syl == [] and len(block) == 0
+
+
+def test_nan_and_inf_samples_are_zeroed_and_counted() -> None:
+    x = speechlike()
+    bad = x.copy()
+    bad[1000:1100] = np.nan
+    bad[5000] = np.inf
+    stream = ProsodyStream(16000)
+    syl, frames = run(stream, bad, 160)
+    assert stream.nonfinite_samples == 101
+    assert np.all(np.isfinite(frames.intensity_db))
+    assert all(math.isfinite(s.mean_intensity_db) for s in syl)
+    cleaned = np.where(np.isfinite(bad), bad, 0.0)
+    assert len(syl) == len(run(ProsodyStream(16000), cleaned, 160)[0])
+    assert analyze(bad, 16000).nonfinite_samples == 101
+
+
+def test_stereo_input_is_rejected_with_its_shape() -> None:
+    with pytest.raises(ValueError, match=r"1-D mono array, got shape \(100, 2\)"):
+        ProsodyStream(16000).push(np.zeros((100, 2)))
+
+
+def test_push_after_finish_needs_reset() -> None:
+    stream = ProsodyStream(16000)
+    x = speechlike()
+    first, _ = run(stream, x, 800)
+    with pytest.raises(RuntimeError, match="reset"):
+        stream.push(x[:10])
+    stream.reset()
+    again, _ = run(stream, x, 800)
+    assert [s.start_s for s in again] == [s.start_s for s in first]  # times restart from 0
+
+
+@pytest.mark.parametrize("fs", [8000, 11025, 22050, 44100, 48000])
+def test_sample_rates_from_8_to_48_khz(fs: int) -> None:
+    syl, frames = stream_in_chunks(speechlike(fs), fs, chunk=fs // 100)
+    assert len(syl) == 4
+    assert np.nanmedian(frames.f0_hz) == pytest.approx(np.nanmedian(analyze(speechlike(fs), fs).frames.f0_hz),
+                                                       rel=0.02)
+
+
+def test_clipped_and_dc_shifted_speech_still_segments() -> None:
+    x = np.clip(3 * speechlike(), -1, 1) + 0.2
+    assert len(analyze(x, 16000).syllables) == 4
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("pitch_floor_hz", 0.0, "pitch_floor_hz: expected > 0 Hz, got 0.0"),
+    ("pitch_ceiling_hz", 50.0, "pitch_ceiling_hz: expected > pitch_floor_hz"),
+    ("voicing_threshold", 1.5, "voicing_threshold: expected in \\(0, 1\\), got 1.5"),
+    ("max_candidates", 1, "max_candidates: expected an integer between 2 and 50, got 1"),
+    ("time_step_s", math.nan, "time_step_s: expected a finite number, got nan"),
+    ("intensity_window_fraction", 0.1, "intensity_window_fraction: expected in \\[0.3, 1\\], got 0.1"),
+])
+def test_config_validation_names_field_expected_and_got(field: str, value: float, message: str) -> None:
+    config = ProsodyConfig(**{field: value})
+    with pytest.raises(ValueError, match=message):
+        config.validate()
+    with pytest.raises(ValueError, match=field):
+        ProsodyStream(16000, config)
+
+
+def test_sample_rate_too_low_for_the_ceiling() -> None:
+    with pytest.raises(ValueError, match="pitch_ceiling_hz: expected < sample_rate / 4"):
+        analyze(np.zeros(100), 2000)

@@ -1,0 +1,96 @@
+"""Syllable segmentation (section 4.2) on synthetic intensity curves and voiced bursts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.stream import analyze
+from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
+
+
+def bursts(centres_s: list[float], fs: int = 16000, seconds: float = 1.5, width_s: float = 0.12,
+           f0: float = 140.0) -> np.ndarray:
+    """Harmonic tone bursts with smooth (Hann) envelopes, separated by silence."""
+    t = np.arange(round(seconds * fs)) / fs
+    env = np.zeros_like(t)
+    for c in centres_s:
+        inside = np.abs(t - c) < width_s / 2
+        env[inside] += 0.5 + 0.5 * np.cos(2 * np.pi * (t[inside] - c) / width_s)
+    carrier = sum(np.sin(2 * np.pi * f0 * h * t) / h for h in range(1, 6))
+    return 0.3 * env * carrier
+
+
+def online_spans(intensity: np.ndarray, voiced: np.ndarray, config: ProsodyConfig) -> list[SyllableSpan]:
+    spans: list[SyllableSpan] = []
+    seg = ProgressiveSegmenter(config, spans.append)
+    for level, v in zip(intensity.tolist(), voiced.tolist(), strict=True):
+        seg.push_frame(level, v)
+    seg.finish()
+    return spans
+
+
+def test_three_bursts_give_three_syllables_with_peaks_at_the_burst_centres() -> None:
+    result = analyze(bursts([0.3, 0.7, 1.1]), 16000)
+    assert len(result.syllables) == 3
+    np.testing.assert_allclose([s.peak_s for s in result.syllables], [0.3, 0.7, 1.1], atol=0.015)
+    for syl, centre in zip(result.syllables, [0.3, 0.7, 1.1], strict=True):
+        assert syl.start_s < centre < syl.end_s
+        assert syl.voiced_fraction > 0.9
+        assert abs(syl.mean_f0_hz - 140.0) < 1.0
+
+
+def test_silence_and_noise_give_no_syllables() -> None:
+    assert analyze(np.zeros(16000), 16000).syllables == []
+    rng = np.random.default_rng(0)
+    assert len(analyze(0.2 * rng.standard_normal(16000), 16000).syllables) <= 1
+
+
+def test_a_dip_inside_a_voiced_stretch_splits_it_at_the_lowest_trough() -> None:
+    config = ProsodyConfig()
+    t = np.arange(60)
+    level = 70 - 8 * np.exp(-0.5 * ((t - 30) / 3.0) ** 2)  # flat, with a 8 dB dip at frame 30
+    level[:5] = level[55:] = -300  # silence around
+    voiced = level > 0
+    level[15] += 1.0  # peaks to either side
+    level[45] += 1.0
+    spans = segment_offline(level, voiced, config)
+    assert [(s.start, s.end) for s in spans] == [(5, 30), (30, 55)]
+    assert [s.peak for s in spans] == [15, 45]
+    assert [(s.start, s.end, s.peak) for s in online_spans(level, voiced, config)] == \
+        [(s.start, s.end, s.peak) for s in spans]
+
+
+def test_shallow_ripple_does_not_split_a_syllable() -> None:
+    config = ProsodyConfig(min_peak_prominence_db=2.0)
+    t = np.arange(40)
+    level = 70 + 0.8 * np.sin(2 * np.pi * t / 12)  # ripples of 1.6 dB peak to trough
+    voiced = np.ones(40, dtype=bool)
+    assert len(segment_offline(level, voiced, config)) == 1
+    assert len(online_spans(level, voiced, config)) == 1
+
+
+def test_unvoiced_gap_is_a_boundary_and_short_blips_are_dropped() -> None:
+    config = ProsodyConfig(min_syllable_s=0.03)
+    level = np.full(50, 70.0)
+    voiced = np.ones(50, dtype=bool)
+    voiced[20:25] = False  # unvoiced consonant
+    voiced[40:48] = False
+    voiced[48:] = True  # 2-frame voiced blip at the end: shorter than 30 ms
+    spans = segment_offline(level, voiced, config)
+    assert [(s.start, s.end) for s in spans] == [(0, 20), (25, 40)]
+    assert [(s.start, s.end) for s in online_spans(level, voiced, config)] == [(0, 20), (25, 40)]
+
+
+def test_online_decides_a_trough_without_waiting_for_the_next_peak() -> None:
+    config = ProsodyConfig(peak_window_s=0.05, min_peak_prominence_db=2.0)
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 60, 10), np.linspace(60, 80, 20)))
+    decided_at: list[int] = []
+    frame = [0]
+    seg = ProgressiveSegmenter(config, lambda span: decided_at.append(frame[0]))
+    for k, v in enumerate(level.tolist()):
+        frame[0] = k
+        seg.push_frame(v, True)
+    assert len(decided_at) == 1
+    # trough at frame 19 (60 dB); 2 dB above it is reached at frame 22, long before the peak at frame 39
+    assert decided_at[0] <= 23
