@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from gesture_sim.character import load_rest_pose
-from gesture_sim.renderer import CameraView, Renderer
+from gesture_sim.renderer import Renderer
 from gesture_sim.simulation import Simulation
 
 # rad, on top of the rest pose: right hand raised in a beat gesture, left forearm forward, head turned
@@ -25,8 +25,7 @@ def main() -> None:
     output = Path(sys.argv[1]) if len(sys.argv) > 1 else default
     humanoid = Simulation().humanoid
     humanoid.reset(humanoid.pose_vector({**load_rest_pose(), **POSE}))
-    view = CameraView(lookat=(0.0, 0.0, 1.2), distance=2.0, azimuth=155.0, elevation=-8.0)
-    with Renderer(humanoid.model, 640, 480, view) as renderer:
+    with Renderer(humanoid.model, 640, 480) as renderer:  # the simulator's default camera
         print(f"wrote {renderer.snapshot(humanoid.data, output)}")
 
 

@@ -25,9 +25,9 @@ import numpy as np
 class CameraView:
     """A fixed orbit camera: the point looked at (world, m), distance (m) and angles (deg)."""
 
-    lookat: tuple[float, float, float] = (0.0, 0.0, 1.22)
-    distance: float = 2.1
-    azimuth: float = 160.0  # camera in front of the character (which faces +x), a little to its left
+    lookat: tuple[float, float, float] = (0.0, 0.0, 1.2)  # chest height: head to mid-thigh in view
+    distance: float = 2.0
+    azimuth: float = 155.0  # camera in front of the character (which faces +x), a little to its left
     elevation: float = -8.0
 
 
