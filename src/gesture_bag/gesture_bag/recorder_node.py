@@ -38,19 +38,19 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosbags.interfaces import Qos
 
 from gesture_bag.bag_io import DEFAULT_TOPICS, STORAGES, BagError, BagWriter, MessageTypes, adapt_qos
-from gesture_bag.ros_conversions import message_class, qos_record, rclpy_qos
-
-_STRING_ARRAY = ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY)
-
-
-class NodeParameterError(ValueError):
-    """A parameter value the node cannot start with; the message names the parameter."""
+from gesture_bag.ros_conversions import (
+    NodeParameterError,
+    declare_string_list,
+    message_class,
+    qos_record,
+    rclpy_qos,
+)
 
 
 def default_output_name(now: float | None = None) -> str:
@@ -90,11 +90,9 @@ class BagRecorder(Node):
             "overwrite": self.declare_parameter("overwrite", False).value,
             "storage": self.declare_parameter("storage", "mcap").value,
             "pipeline_topics": self.declare_parameter("pipeline_topics", True).value,
-            "topics": list(self.declare_parameter("topics", [], _STRING_ARRAY).value or []),
+            "topics": declare_string_list(self, "topics", []),
             "all_topics": self.declare_parameter("all_topics", False).value,
-            "exclude_topics": list(
-                self.declare_parameter("exclude_topics", ["/rosout", "/parameter_events"], _STRING_ARRAY).value or []
-            ),
+            "exclude_topics": declare_string_list(self, "exclude_topics", ["/rosout", "/parameter_events"]),
             "discovery_period_s": float(self.declare_parameter(
                 "discovery_period_s", 1.0, ParameterDescriptor(dynamic_typing=True)).value),
             "qos_depth": self.declare_parameter("qos_depth", 1000).value,

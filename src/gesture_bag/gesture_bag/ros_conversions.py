@@ -1,4 +1,5 @@
-"""rclpy <-> bag conversions shared by the recorder and player nodes (QoS profiles, message classes).
+"""rclpy helpers shared by the recorder and player nodes: QoS profiles <-> bag records, message
+classes by type name, list parameters.
 
 rclpy's QoS enums carry rmw's numeric values, which are also the values rosbags (and rosbag2)
 use, so policies convert by value; durations convert through nanoseconds (rmw's "infinite",
@@ -11,12 +12,28 @@ import importlib
 from typing import Any
 
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from gesture_bag.bag_io import AdaptedQos, BagError
 
 _NS_PER_S = 1_000_000_000
+
+
+class NodeParameterError(ValueError):
+    """A parameter value the node cannot start with; the message names the parameter."""
+
+
+def declare_string_list(node: Node, name: str, default: list[str]) -> list[str]:
+    """A string-list parameter (declared by type, so an empty default works); "" entries are dropped."""
+    try:
+        value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY).value
+    except InvalidParameterTypeException as error:
+        raise NodeParameterError(f"parameter '{name}': expected a list of strings; {error}") from error
+    return [v for v in (default if value is None else list(value)) if v.strip()]
 
 
 def _time(duration: Duration) -> QosTime:
