@@ -91,12 +91,7 @@ def main() -> int:
     model = fitted["Continuous Remapped HMM"]
     step_ok = True
     for mode in ("alpha", "gamma", "alpha_gamma"):
-        decoder = OnlineDecoder(model, mode=mode)
-        durations = np.empty(args.steps)
-        for t, x_t in enumerate(x_stream[0]):
-            start_ns = time.perf_counter_ns()
-            decoder.step(x_t)
-            durations[t] = (time.perf_counter_ns() - start_ns) / 1e3
+        durations = _time_steps(OnlineDecoder(model, mode=mode), x_stream[0])
         p50, p99 = np.percentile(durations, [50, 99])
         ok = p99 <= STEP_P99_FLOOR_US
         step_ok &= ok
@@ -104,6 +99,10 @@ def main() -> int:
             f"  mode={mode:<12s} p50 {p50:6.1f} us   p99 {p99:6.1f} us   max {durations.max():7.1f} us   "
             f"floor p99 <= {STEP_P99_FLOOR_US:.0f} us: {'PASS' if ok else 'FAIL'}"
         )
+    for other in ("Continuous Joint HMM", "Discrete Remapped HMM"):
+        durations = _time_steps(OnlineDecoder(fitted[other], mode="alpha"), x_stream[0])
+        p50, p99 = np.percentile(durations, [50, 99])
+        print(f"  {other} ({_size(fitted[other])}), mode=alpha: p50 {p50:6.1f} us   p99 {p99:6.1f} us")
     decoder = OnlineDecoder(model, mode="alpha")
     decoder.step(x_stream[0][0])
     horizon_us = np.empty(1000)
@@ -114,6 +113,16 @@ def main() -> int:
     print(f"  predict_horizon(9 steps = 3 s): p50 {np.percentile(horizon_us, 50):6.1f} us   "
           f"p99 {np.percentile(horizon_us, 99):6.1f} us")
     return 0 if train_ok and step_ok else 1
+
+
+def _time_steps(decoder: OnlineDecoder, stream: np.ndarray) -> np.ndarray:
+    """Wall time of each OnlineDecoder.step in microseconds."""
+    durations = np.empty(stream.shape[0])
+    for t, x_t in enumerate(stream):
+        start_ns = time.perf_counter_ns()
+        decoder.step(x_t)
+        durations[t] = (time.perf_counter_ns() - start_ns) / 1e3
+    return durations
 
 
 def _tiny(cls: type[GestureModel]) -> dict:

@@ -106,6 +106,12 @@ def test_crf_model_bytes_are_stored_as_uint8(data: tuple, tmp_path: Path) -> Non
         assert archive["crf_model_"].size > 100
 
 
+def test_unfitted_model_cannot_be_saved(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError, match="not fitted"):
+        save_model(RemappedGaussianHMM(), tmp_path / "empty.npz")
+    assert not (tmp_path / "empty.npz").exists()
+
+
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ModelFileError, match=r"nothere\.npz: no such file"):
         load_model(tmp_path / "nothere.npz")

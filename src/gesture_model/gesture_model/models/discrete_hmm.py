@@ -32,7 +32,7 @@ from gesture_model.models.base import N_OUTPUT, FloatArray, LatentStateModel, ch
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
 from gesture_model.models.context import check_context
 from gesture_model.models.entropic import EntropicTransitionsMixin
-from gesture_model.models.hmm_backends import make_categorical_hmm
+from gesture_model.models.hmm_backends import make_categorical_hmm, quiet_convergence_warnings
 
 
 class ProductCategoricalHMM(BaseHMM):
@@ -277,7 +277,8 @@ class DiscreteRemappedHMM(_DiscreteHMMBase):
             tol=self.tol,
             random_state=self.random_state,
         )
-        hmm.fit(output_symbols[:, None], lengths)
+        with quiet_convergence_warnings():
+            hmm.fit(output_symbols[:, None], lengths)
         posteriors = hmm.predict_proba(output_symbols[:, None], lengths)
         self._finish(hmm.transmat_, hmm.emissionprob_, posteriors, input_symbols)
         self.n_iter_ = int(hmm.monitor_.iter)
@@ -326,7 +327,8 @@ class DiscreteJointHMM(_DiscreteHMMBase):
         )
         hmm.entropic_weight = self.entropic_weight
         symbols = np.column_stack([output_symbols, input_symbols])
-        hmm.fit(symbols, lengths)
+        with quiet_convergence_warnings():
+            hmm.fit(symbols, lengths)
         posteriors = hmm.predict_proba(symbols, lengths)
         self._finish(hmm.transmat_, hmm.output_emission_, posteriors, input_symbols)
         self.n_iter_ = int(hmm.monitor_.iter)

@@ -7,9 +7,14 @@
 * :class:`EntropicGaussianHMM`, :class:`EntropicCategoricalHMM`: the M-step of the transition
   rows under Brand's entropic prior (:mod:`gesture_model.models.entropic`, section 6.3).
 * :func:`make_gaussian_hmm`, :func:`make_categorical_hmm`: the configured instances.
+* :func:`quiet_convergence_warnings`: drops hmmlearn's likelihood-dip warning during MAP EM.
 """
 
 from __future__ import annotations
+
+import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 from hmmlearn.hmm import CategoricalHMM, GaussianHMM
@@ -18,6 +23,27 @@ from numpy.typing import NDArray
 from gesture_model.models.entropic import EntropicTransitionsMixin
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+class _DropNonConvergence(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Model is not converging")
+
+
+@contextmanager
+def quiet_convergence_warnings() -> Iterator[None]:
+    """Silence hmmlearn's "Model is not converging" while our EM runs.
+
+    hmmlearn monitors the data likelihood, but with the covariance prior and the entropic prior
+    EM maximises the posterior, whose likelihood part may dip; the warning would be noise.
+    """
+    log = logging.getLogger("hmmlearn.base")
+    flt = _DropNonConvergence()
+    log.addFilter(flt)
+    try:
+        yield
+    finally:
+        log.removeFilter(flt)
 
 
 def full_gaussian_log_density(

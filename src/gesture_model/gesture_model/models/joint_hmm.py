@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 
 from gesture_model.models.base import N_OUTPUT, GaussianInputModel, check_training_pairs
 from gesture_model.models.context import check_context
-from gesture_model.models.hmm_backends import make_gaussian_hmm
+from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
 
 
 class JointGaussianHMM(GaussianInputModel):
@@ -73,7 +73,8 @@ class JointGaussianHMM(GaussianInputModel):
             n_features=joint.shape[1],
             covariance_pseudo_count=self.covariance_pseudo_count,
         )
-        hmm.fit(joint, lengths)
+        with quiet_convergence_warnings():
+            hmm.fit(joint, lengths)
         posteriors = hmm.predict_proba(joint, lengths)
         self.transmat_ = np.array(hmm.transmat_)
         self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)

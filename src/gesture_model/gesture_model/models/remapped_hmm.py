@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from gesture_model.models.base import GaussianInputModel, check_training_pairs, weighted_gaussians
 from gesture_model.models.context import check_context
-from gesture_model.models.hmm_backends import make_gaussian_hmm
+from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
 
 
 class RemappedGaussianHMM(GaussianInputModel):
@@ -89,7 +89,8 @@ class RemappedGaussianHMM(GaussianInputModel):
             n_features=outputs.shape[1],
             covariance_pseudo_count=self.covariance_pseudo_count,
         )
-        hmm.fit(outputs, lengths)
+        with quiet_convergence_warnings():
+            hmm.fit(outputs, lengths)
         posteriors = hmm.predict_proba(outputs, lengths)
         self.transmat_ = np.array(hmm.transmat_)
         self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
