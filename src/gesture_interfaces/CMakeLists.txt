@@ -5,6 +5,8 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SyllableProsody.msg"
@@ -14,7 +16,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AudioDataStamped.msg"
   "msg/AudioInfo.msg"
   "msg/AudioStamped.msg"
-  DEPENDENCIES builtin_interfaces std_msgs
+  "msg/JointTolerance.msg"
+  "msg/JointComponentTolerance.msg"
+  "action/FollowJointTrajectory.action"
+  DEPENDENCIES builtin_interfaces std_msgs trajectory_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)
