@@ -33,16 +33,21 @@ from prosody_audio.stream import ProsodyConfig, ProsodyStream, analyze  # noqa: 
 DEFAULT_SPEECH = Path(__file__).resolve().parents[2] / "shared" / "data" / "speech"
 
 
-def timed(fn: object, repeats: int) -> tuple[float, float]:
-    """(median, best) wall time of fn() over repeats, after one warm-up call."""
+def timed(fn: object, repeats: int) -> tuple[float, float, float]:
+    """(median wall, best wall, median process CPU) time of fn() over repeats, after one warm-up call.
+
+    CPU time is what one core spent on us; wall time also counts the time the OS gave to other processes.
+    """
     assert callable(fn)
     fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), float(np.min(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.min(wall)), float(np.median(cpu))
 
 
 def main() -> int:
@@ -57,22 +62,27 @@ def main() -> int:
     config = ProsodyConfig()
     print(f"one core: OMP/OPENBLAS/MKL threads = {os.environ['OMP_NUM_THREADS']}; load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (other processes share the machine)")
-    total_audio = total_ours = total_ours_best = total_praat = 0.0
+    total_audio = total_ours = total_ours_best = total_ours_cpu = total_praat = total_praat_cpu = 0.0
     for path in files:
         x, fs = sf.read(path, dtype="float64")
         duration = x.size / fs
-        ours_med, ours_best = timed(lambda x=x, fs=fs: analyze(x, fs, config), args.repeats)
-        praat_med, _ = timed(lambda x=x, fs=fs: praat_tracks(x, fs, config), max(5, args.repeats // 3))
+        ours_med, ours_best, ours_cpu = timed(lambda x=x, fs=fs: analyze(x, fs, config), args.repeats)
+        praat_med, _, praat_cpu = timed(lambda x=x, fs=fs: praat_tracks(x, fs, config), max(5, args.repeats // 3))
         total_audio += duration
         total_ours += ours_med
         total_ours_best += ours_best
+        total_ours_cpu += ours_cpu
         total_praat += praat_med
-        print(f"{path.name}: {duration:.2f} s audio; analyze median {ours_med * 1e3:.2f} ms "
-              f"({duration / ours_med:.0f}x real time, best {duration / ours_best:.0f}x); "
+        total_praat_cpu += praat_cpu
+        print(f"{path.name}: {duration:.2f} s audio; analyze wall median {ours_med * 1e3:.2f} ms "
+              f"({duration / ours_med:.0f}x real time, best {duration / ours_best:.0f}x, "
+              f"CPU {duration / ours_cpu:.0f}x); "
               f"parselmouth pitch+intensity {praat_med * 1e3:.2f} ms ({duration / praat_med:.0f}x)")
-    print(f"OFFLINE all files: {total_audio / total_ours:.0f}x real time (median runs; best runs "
-          f"{total_audio / total_ours_best:.0f}x; floor >= 500x); parselmouth {total_audio / total_praat:.0f}x; "
-          f"ours / Praat time ratio {total_ours / total_praat:.2f}")
+    print(f"OFFLINE all files: {total_audio / total_ours:.0f}x real time (wall, median runs; best runs "
+          f"{total_audio / total_ours_best:.0f}x; CPU time {total_audio / total_ours_cpu:.0f}x; floor >= 500x)")
+    print(f"PRAAT (parselmouth To Pitch (ac) + To Intensity, same settings): {total_audio / total_praat:.0f}x wall, "
+          f"{total_audio / total_praat_cpu:.0f}x CPU; time ratio ours / Praat: wall {total_ours / total_praat:.2f}, "
+          f"CPU {total_ours_cpu / total_praat_cpu:.2f}")
 
     wall: list[float] = []
     cpu: list[float] = []

@@ -33,3 +33,19 @@ def test_unvoiced_and_single_voiced_frame_give_nan_where_undefined() -> None:
     assert none.voiced_fraction == 0.0
     one = syllable_features(np.array([NAN, 150.0, NAN]), np.array([50.0, 60.0, 50.0]), 0.01)
     assert one.mean_f0_hz == 150.0 and math.isnan(one.mean_df0_dt_hz_per_s)
+
+
+def test_span_features_equal_one_by_one() -> None:
+    from prosody_audio.features import span_features
+
+    rng = np.random.default_rng(5)
+    f0 = 100 + 50 * rng.random(200)
+    f0[rng.random(200) < 0.3] = NAN
+    level = 60 + 10 * rng.random(200)
+    starts, ends = np.array([0, 10, 37, 150, 199]), np.array([10, 37, 80, 151, 200])
+    for feats, a, b in zip(span_features(f0, level, starts, ends, 0.01), starts, ends, strict=True):
+        ref = syllable_features(f0[a:b], level[a:b], 0.01)
+        np.testing.assert_allclose(
+            [feats.mean_f0_hz, feats.mean_df0_dt_hz_per_s, feats.mean_intensity_db, feats.voiced_fraction],
+            [ref.mean_f0_hz, ref.mean_df0_dt_hz_per_s, ref.mean_intensity_db, ref.voiced_fraction],
+            equal_nan=True, rtol=1e-9)

@@ -85,7 +85,7 @@ class GaussianIntensity:
         seg = samples[centre - h : centre + h + 1]
         power = float(np.dot(seg * seg, self.window))
         if self.subtract_mean:
-            mean = float(seg.mean())
+            mean = float(np.add.reduce(seg)) / seg.size
             power += -2.0 * mean * float(np.dot(seg, self.window)) + mean * mean * self.window_sum
         level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)

@@ -32,6 +32,7 @@ from prosody_audio.config import ProsodyConfig
 
 PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accurate"
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
+SINC_TABLE_STEPS = 1024  # phase resolution of the tabulated sinc weights
 SINC_DEPTH = 8  # half-width (in lags) of the windowed-sinc interpolation of r_x
 
 
@@ -78,11 +79,8 @@ class AutocorrelationPitch:
         self.window_r32 = self.window_r.astype(np.float32)
         offsets = np.arange(-SINC_DEPTH + 1, SINC_DEPTH + 1)
         self._sinc_offsets = offsets
-        self._sinc_sign = np.where(offsets % 2 == 0, 1.0, -1.0)  # sin(pi (phase - o)) = (-1)^o sin(pi phase)
-        a = np.pi / (SINC_DEPTH + 0.5)
-        self._sinc_a = a
-        self._win_cos = np.cos(a * offsets)
-        self._win_sin = np.sin(a * offsets)
+        d = np.arange(SINC_TABLE_STEPS + 1)[:, None] / SINC_TABLE_STEPS - offsets[None, :]
+        self._sinc_table = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
         # samples needed on each side of a frame centre (window and local mean)
         self.reach = max(self.half_window, self.period)
         peak_lo = max(0, self.half_window - self.half_period)
@@ -228,32 +226,25 @@ class AutocorrelationPitch:
         return freqs, strengths, relative_peak
 
     def _sinc_interpolate(self, r: np.ndarray, rows: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Windowed-sinc interpolation of r_x (symmetric in the lag) at fractional lags x (Praat's
-        NUM_interpolate_sinc: sinc(d) * (1 + cos(pi d / (depth + 1/2))) / 2 over 2 * depth lags)."""
+        """Windowed-sinc interpolation of r_x (symmetric in the lag) at fractional lags x, as Praat's
+        NUM_interpolate_sinc: sinc(d) * (1 + cos(pi d / (depth + 1/2))) / 2 over 2 * depth lags.
+
+        The weights depend only on the fractional part of x; they come from a table with 1/1024-sample
+        steps (the value at a maximum changes by ~1e-7 from that rounding)."""
         base = np.floor(x).astype(np.int64)
-        phase = np.maximum(x - base, 1e-9)  # d = phase - offset is never 0
-        idx = base[:, None] + self._sinc_offsets[None, :]
-        d = phase[:, None] - self._sinc_offsets[None, :]
-        sinc = (np.sin(np.pi * phase)[:, None] * self._sinc_sign) / (np.pi * d)
-        # cos(a (phase - o)) = cos(a phase) cos(a o) + sin(a phase) sin(a o)
-        ap = self._sinc_a * phase
-        window = 0.5 + 0.5 * (np.cos(ap)[:, None] * self._win_cos + np.sin(ap)[:, None] * self._win_sin)
-        idx_c = np.abs(idx)
-        weights = sinc * window
-        weights[idx_c > self.max_lag_r] = 0.0
-        values = r[rows[:, None], np.minimum(idx_c, self.max_lag_r)]
+        weights = self._sinc_table[np.rint((x - base) * SINC_TABLE_STEPS).astype(np.int64)]
+        idx = np.abs(base[:, None] + self._sinc_offsets[None, :])
+        weights = np.where(idx > self.max_lag_r, 0.0, weights)  # Praat stops at the end of r
+        values = r[rows[:, None], np.minimum(idx, self.max_lag_r)]
         return np.einsum("ij,ij->i", values, weights)
 
     def _refine(self, r: np.ndarray, rows: np.ndarray, lag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Improve the parabolic maximum: a parabola through three sinc-interpolated points around it
-        (Praat maximises the sinc interpolation with Brent's method; one parabola step is within 1e-3 lag)."""
-        h = 0.25
-        xs = np.concatenate((lag - h, lag, lag + h))
-        ys = self._sinc_interpolate(r, np.tile(rows, 3), xs).reshape(3, -1)
-        dr = 0.5 * (ys[2] - ys[0])
-        d2r = 2.0 * ys[1] - ys[0] - ys[2]
-        d2r[d2r <= 0] = np.inf  # no curvature: keep the parabolic estimate
-        return lag + h * np.clip(dr / d2r, -1.0, 1.0), ys[1] + 0.5 * dr * dr / d2r
+        """Strength at the parabolic maximum by sinc interpolation (Praat's first pass, NUM_interpolate_sinc).
+
+        Praat then maximises the sinc interpolation with Brent's method (depth 700); that moves the lag by
+        hundredths of a sample, i.e. F0 by < 0.01 semitone, and is skipped here for speed.
+        """
+        return lag, self._sinc_interpolate(r, rows, lag)
 
 
 def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -294,8 +285,16 @@ class PathCosts:
              ) -> tuple[list[float], list[int]]:
         """New scores of the current states and the best previous state of each."""
         kp, kc = len(score), len(delta_cur)
-        if kc == 1 and kp == 1:  # silence: nothing to choose
-            return [score[0] + delta_cur[0]], [0]
+        if kp == 1:  # previous frame unvoiced only: every state comes from it
+            s0 = score[0]
+            return [s0 + delta_cur[0]] + [s0 - self.vuv + d for d in delta_cur[1:]], [0] * kc
+        if kc == 1:  # current frame unvoiced only
+            best, arg = score[0], 0
+            for i in range(1, kp):
+                value = score[i] - self.vuv
+                if value > best:
+                    best, arg = value, i
+            return [best + delta_cur[0]], [arg]
         if kp * kc <= self.SMALL:
             jump, vuv = self.jump, self.vuv
             new_score: list[float] = []

@@ -21,12 +21,13 @@ analysis.  Input must be one-dimensional (mono); anything else raises ValueError
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from prosody_audio.config import ProsodyConfig
-from prosody_audio.features import syllable_features
+from prosody_audio.features import SyllableFeatures, span_features, syllable_features
 from prosody_audio.intensity import GaussianIntensity
 from prosody_audio.pitch import AutocorrelationPitch, OnlineViterbi, frame_states, local_scores, viterbi_path
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
@@ -83,6 +84,9 @@ class FrameBlock:
         return int(self.times_s.size)
 
 
+_EMPTY_BLOCK = FrameBlock.empty()  # returned by pushes that finalise no frame (its arrays are never written)
+
+
 @dataclass(frozen=True)
 class ProsodyAnalysis:
     """Result of `analyze`: frame tracks and syllables of a whole signal."""
@@ -117,11 +121,12 @@ def _frame_count(n_samples: int, time_step_s: float, sample_rate: int) -> int:
     return math.floor((n_samples - 1) / sample_rate / time_step_s + 1e-9) + 1
 
 
-def _make_syllable(span: SyllableSpan, first_frame: int, f0: np.ndarray, intensity: np.ndarray,
-                   config: ProsodyConfig, decided_at_s: float) -> Syllable:
+def _make_syllable(span: SyllableSpan, first_frame: int, f0: Sequence[float], intensity: Sequence[float],
+                   config: ProsodyConfig, decided_at_s: float, feats: SyllableFeatures | None = None) -> Syllable:
     """Syllable from a span of absolute frame indices; f0/intensity start at absolute frame first_frame."""
-    a, b = span.start - first_frame, span.end - first_frame
-    feats = syllable_features(f0[a:b], intensity[a:b], config.time_step_s)
+    if feats is None:
+        a, b = span.start - first_frame, span.end - first_frame
+        feats = syllable_features(f0[a:b], intensity[a:b], config.time_step_s)
     step = config.time_step_s
     return Syllable(
         start_s=(span.start - 0.5) * step,
@@ -167,7 +172,9 @@ def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None 
     times = np.arange(n_frames) * config.time_step_s
     decided = n / sample_rate
     spans = segment_offline(intensity_db, voiced, config)
-    syllables = [_make_syllable(s, 0, f0, intensity_db, config, decided) for s in spans]
+    feats = span_features(f0, intensity_db, np.array([s.start for s in spans], dtype=np.int64),
+                          np.array([s.end for s in spans], dtype=np.int64), config.time_step_s)
+    syllables = [_make_syllable(s, 0, [], [], config, decided, f) for s, f in zip(spans, feats, strict=True)]
     return ProsodyAnalysis(FrameBlock(times, f0, intensity_db, voiced), syllables, int(sample_rate), n_bad, config)
 
 
@@ -267,8 +274,9 @@ class ProsodyStream:
             pitch = self._pitch
             c = self._centre(self._next_pitch)
             frame = self._buffer[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
-            local_mean = float(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period].mean())
-            peak = float(self._running_peaks(np.array([c]))[0])
+            local_mean = float(np.add.reduce(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period])) / (
+                2 * pitch.period)
+            peak = self._running_peak_one(c)
             freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, peak)
             self._decided_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
         elif count > 1:
@@ -277,6 +285,15 @@ class ProsodyStream:
             cands = self._pitch.candidates(frames, local_mean, self._running_peaks(centres - self._buffer_start))
             self._decided_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
         self._next_pitch += max(0, count)
+
+    def _running_peak_one(self, centre: int) -> float:
+        """`_running_peaks` for one frame."""
+        start = self._peak_upto - self._buffer_start
+        stop = centre + self._pitch.reach + 1
+        if stop > start:
+            self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
+            self._peak_upto = stop + self._buffer_start
+        return self._running_peak
 
     def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
         """Online global peak of each frame: max |x| over all samples up to the end of its pitch window (so
@@ -309,6 +326,8 @@ class ProsodyStream:
     def _finalise(self, final: bool) -> FrameBlock:
         """Pair decided pitch with intensity, feed the segmenter, return the newly final frames."""
         n = min(len(self._decided_f0), len(self._levels))
+        if n == 0 and not final:
+            return _EMPTY_BLOCK
         decided = self._decided_f0[:n]
         levels = self._levels[:n]
         del self._decided_f0[:n]
@@ -335,11 +354,8 @@ class ProsodyStream:
             self._buffer_start = keep_from
 
     def _on_span(self, span: SyllableSpan) -> None:
-        f0 = np.asarray(self._hist_f0, dtype=np.float64)
-        db = np.asarray(self._hist_db, dtype=np.float64)
-        self._out_syllables.append(
-            _make_syllable(span, self._hist_first, f0, db, self.config, self._n_pushed / self.sample_rate)
-        )
+        self._out_syllables.append(_make_syllable(span, self._hist_first, self._hist_f0, self._hist_db,
+                                                  self.config, self._n_pushed / self.sample_rate))
 
     def _forget_history(self) -> None:
         """Frames before the open syllable (or all, outside speech) are never needed again."""
