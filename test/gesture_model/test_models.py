@@ -170,3 +170,11 @@ def test_malformed_training_data_is_named(data: dict) -> None:
 def test_unfitted_model_says_so() -> None:
     with pytest.raises(NotFittedError, match="not fitted"):
         RemappedGaussianHMM().predict(np.zeros((4, 3)))
+
+
+def test_unvisited_state_gets_a_usable_transition_row() -> None:
+    model = RemappedGaussianHMM(n_states=3)
+    model._set_transitions(np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+    np.testing.assert_allclose(model.transmat_.sum(axis=1), 1.0)
+    np.testing.assert_allclose(model.transmat_[1], 1.0 / 3.0)
+    np.testing.assert_allclose(model.transmat_[0], [0.5, 0.5, 0.0])

@@ -213,6 +213,13 @@ class LatentStateModel(GestureModel):
         """A fast callable: one normalised context vector (3 c_x,) -> log P(x_t | q_t) (N,)."""
         raise NotImplementedError
 
+    def _set_transitions(self, transmat: FloatArray) -> None:
+        """transmat_ from EM; a state EM never visited (all-zero row) gets a uniform row."""
+        transmat = np.array(transmat, dtype=float)
+        empty = ~(transmat.sum(axis=1) > 0)
+        transmat[empty] = 1.0 / transmat.shape[1]
+        self.transmat_ = transmat / transmat.sum(axis=1, keepdims=True)
+
     def _set_state_prior(self, posteriors: FloatArray, entropic_weight: float | None = None) -> None:
         """startprob_ = P(Q_i) over all training steps (section 5.4), not P(q_0).
 

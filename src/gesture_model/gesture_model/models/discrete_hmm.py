@@ -203,7 +203,7 @@ class _DiscreteHMMBase(LatentStateModel):
     def _finish(self, transmat: FloatArray, output_emission: FloatArray, posteriors: FloatArray,
                 input_symbols: NDArray[np.int64]) -> None:
         """Remapped (smoothed) input emissions, state prior and output moments."""
-        self.transmat_ = np.array(transmat)
+        self._set_transitions(transmat)
         self.output_emission_ = np.array(output_emission)
         counts = np.zeros((self.n_states, self.n_input_clusters))
         np.add.at(counts.T, input_symbols, posteriors)

@@ -14,7 +14,8 @@ whose solution is ``theta_i = -(omega_i / z) / W(-(omega_i / z) exp(1 + lambda /
 ``W`` the Lambert W function (branch -1). Brand solves for ``lambda`` and ``theta`` by a
 fixed-point iteration; :func:`entropic_map` does the same and falls back to a bracketed
 root search on ``lambda`` when the iteration does not settle (small total evidence, where
-the largest entry moves to the W_0 branch).
+the largest entry moves to the W_0 branch). :func:`entropic_map_rows`, used in every EM
+M-step, solves all rows at once by Newton's method on lambda (same solution, tested equal).
 
 The prior favours low-entropy (sparse) estimates: entries with little evidence are driven
 towards zero, which is how entropic training "trims" transitions between hidden states.

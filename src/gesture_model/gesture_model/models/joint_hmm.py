@@ -76,7 +76,7 @@ class JointGaussianHMM(GaussianInputModel):
         with quiet_convergence_warnings():
             hmm.fit(joint, lengths)
         posteriors = hmm.predict_proba(joint, lengths)
-        self.transmat_ = np.array(hmm.transmat_)
+        self._set_transitions(hmm.transmat_)
         self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
         covars = np.array(hmm.covars_)
         means = np.array(hmm.means_)

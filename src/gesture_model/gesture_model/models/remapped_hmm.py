@@ -92,7 +92,7 @@ class RemappedGaussianHMM(GaussianInputModel):
         with quiet_convergence_warnings():
             hmm.fit(outputs, lengths)
         posteriors = hmm.predict_proba(outputs, lengths)
-        self.transmat_ = np.array(hmm.transmat_)
+        self._set_transitions(hmm.transmat_)
         self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
         variances = np.diagonal(hmm.covars_, axis1=1, axis2=2)
         self.output_means_ = self.denormalise_output(hmm.means_)
