@@ -29,6 +29,7 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.skeleton import SkeletonMapError
+from gesture_model.synthetic.speech import SpeechSynthesisError
 from gesture_model.time_grid import DEFAULT_STEPS_PER_SECOND
 
 
@@ -116,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for problem in error.problems:
             print(f"  {problem}", file=sys.stderr)
         return 2
-    except (CorpusError, SkeletonMapError, ValueError, FileNotFoundError) as error:
+    except (CorpusError, SkeletonMapError, ValueError, FileNotFoundError, SpeechSynthesisError) as error:
         print(f"gesture-corpus: {error}", file=sys.stderr)
         return 2
 

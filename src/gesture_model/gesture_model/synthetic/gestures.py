@@ -1,0 +1,210 @@
+"""Beat gestures of the SYNTHETIC corpus as joint trajectories of the character (report sections 1.2, 2.2).
+
+A beat (McNeill's "formless flicks meant to emphasize key phrases", report section 1.2) is a short
+down-stroke of the hand timed so that the stroke ends on its syllable. Consecutive beats of one hand form a
+gesture unit with the phases of section 2.2 (McNeill, Kita):
+
+    rest -> preparation -> [pre-stroke pose -> stroke -> post-stroke hold] x beats -> retraction -> rest
+
+:func:`schedule_hand` turns the beats of one hand into such units (dropping beats that come too soon after
+the previous one, closing a unit and retracting when the next beat is far away); :func:`render_keyframes`
+interpolates the key poses with minimum-jerk profiles (10 s^3 - 15 s^4 + 6 s^5, whose peak speed is
+1.875 x the mean). Stroke amplitudes are capped, and preparations, recoils and retractions lengthened (or
+the beat dropped), so that no hinge exceeds 85 % of its URDF velocity limit.
+
+Joint vectors of one arm are in the *left-arm convention*, columns :data:`ARM_JOINTS`; the right arm
+mirrors them with :data:`MIRROR` (the URDF mirrors hinges about x and z, not those about y or the elbow).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+ARM_JOINTS: tuple[str, ...] = ("shoulder_x", "shoulder_y", "shoulder_z", "elbow", "wrist_x", "wrist_y", "wrist_z")
+#: right-arm angle = MIRROR * left-convention angle
+MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+#: hands in front of the lower chest (space height 0) and of the upper chest (1), left convention, rad
+READY_LOW = np.array([-1.30, 0.25, -0.35, 1.15, 0.0, 0.0, 0.0])
+READY_HIGH = np.array([-1.15, 0.30, -0.55, 1.45, 0.0, 0.0, 0.0])
+#: pre-stroke raise per unit amplitude (elbow flexes, upper arm lifts back, wrist extends: about 14 cm of
+#: wrist travel at amplitude 1); the stroke goes from +1 to -STROKE_UNDERSHOOT times this vector
+RAISE = np.array([0.0, 0.0, 0.10, 0.45, 0.0, 0.0, -0.30])
+STROKE_UNDERSHOOT = 0.35
+MIN_JERK_PEAK = 1.875
+VELOCITY_SHARE = 0.85
+
+
+@dataclass(frozen=True)
+class Beat:
+    """One beat: the stroke ends at ``apex_s`` (the stressed syllable's intensity peak)."""
+
+    apex_s: float
+    amplitude: float
+    stroke_s: float
+    hold_s: float
+    #: "left", "right" or "both"
+    hands: str
+    #: discourse state index whose style produced it
+    state: int
+    #: space height of its state (0 low .. 1 high)
+    space_height: float
+    #: head nod amplitude, rad
+    nod_rad: float
+    #: "speech" (timed to this file's speech) or "independent" (from the independent process)
+    source: str
+
+
+@dataclass(frozen=True)
+class UnitTiming:
+    """Durations of the non-stroke phases (seconds)."""
+
+    preparation_s: float = 0.5
+    retraction_s: float = 0.65
+    #: a hand stays in gesture space if the next stroke starts within this time after the hold
+    max_gap_in_unit_s: float = 1.4
+    #: minimum time from a hold's end to the next stroke's start (the recoil to the pre-stroke pose)
+    min_recoil_s: float = 0.12
+    min_hold_s: float = 0.06
+
+
+@dataclass(frozen=True)
+class Phase:
+    """A labelled span of one hand's motion (for the ground-truth record)."""
+
+    hand: str
+    phase: str
+    start_s: float
+    end_s: float
+
+
+def cap_amplitude(amplitude: float, stroke_s: float, velocity_limits: np.ndarray) -> float:
+    """Largest amplitude <= ``amplitude`` whose stroke keeps every hinge under 85 % of its velocity limit."""
+    travel = (1.0 + STROKE_UNDERSHOOT) * np.abs(RAISE)
+    moving = travel > 0
+    cap = float(np.min(VELOCITY_SHARE * velocity_limits[moving] * stroke_s / (MIN_JERK_PEAK * travel[moving])))
+    return min(amplitude, cap)
+
+
+def ready_pose(space_height: float) -> np.ndarray:
+    return READY_LOW + float(np.clip(space_height, 0.0, 1.0)) * (READY_HIGH - READY_LOW)
+
+
+def min_duration(start: np.ndarray, end: np.ndarray, velocity_limits: np.ndarray) -> float:
+    """Shortest minimum-jerk move from ``start`` to ``end`` that keeps every hinge under 85 % of its limit."""
+    return float(np.max(MIN_JERK_PEAK * np.abs(end - start) / (VELOCITY_SHARE * velocity_limits)))
+
+
+def schedule_hand(
+    beats: Sequence[Beat], rest: np.ndarray, hand: str, rng: np.random.Generator, velocity_limits: np.ndarray,
+    timing: UnitTiming | None = None,
+) -> tuple[list[tuple[float, np.ndarray]], list[Phase], list[Beat]]:
+    """Key poses (time, left-convention pose), labelled phases and the beats kept, for one hand.
+
+    ``beats`` must be sorted by apex; ``velocity_limits`` are the arm's (left-convention order). A beat is
+    dropped when the hand cannot reach its pre-stroke pose in time without exceeding 85 % of a velocity
+    limit: after the previous stroke's shortest hold, or (first beat of a unit) after the previous retraction
+    and a preparation. Preparation and retraction take at least ``preparation_s`` / ``retraction_s``.
+    """
+    timing = timing or UnitTiming()
+    keys: list[tuple[float, np.ndarray]] = []
+    phases: list[Phase] = []
+    kept: list[Beat] = []
+    unit: list[Beat] = []
+    offset = np.zeros(7)
+    free_at = -np.inf  # when the hand is back at rest
+
+    def retraction_s(pose: np.ndarray) -> float:
+        return max(timing.retraction_s, min_duration(pose, rest, velocity_limits))
+
+    def close_unit() -> None:
+        nonlocal free_at
+        last = unit[-1]
+        hold_end = last.apex_s + last.hold_s
+        hold_pose = keys[-1][1] + 0.05 * (rest - keys[-1][1])
+        phases.append(Phase(hand, "post_stroke_hold", last.apex_s, hold_end))
+        keys.append((hold_end, hold_pose))
+        back = retraction_s(hold_pose)
+        keys.append((hold_end + back, rest.copy()))
+        phases.append(Phase(hand, "retraction", hold_end, hold_end + back))
+        free_at = hold_end + back
+        unit.clear()
+
+    for beat in beats:
+        stroke_start = beat.apex_s - beat.stroke_s
+        if unit:
+            last = unit[-1]
+            hold_end = last.apex_s + last.hold_s
+            far = stroke_start - hold_end > timing.max_gap_in_unit_s
+            if far and stroke_start - timing.preparation_s > hold_end + retraction_s(keys[-1][1]):
+                close_unit()
+        if not unit:
+            unit_offset = np.zeros(7)
+            unit_offset[[1, 2]] = rng.normal(0.0, [0.10, 0.08])  # each unit in a slightly different place
+            pre_stroke = ready_pose(beat.space_height) + unit_offset + beat.amplitude * RAISE
+            prep_start = stroke_start - max(timing.preparation_s, min_duration(rest, pre_stroke, velocity_limits))
+            if prep_start <= free_at:
+                continue  # still retracting
+            offset = unit_offset
+            keys.append((prep_start, rest.copy()))
+            phases.append(Phase(hand, "preparation", prep_start, stroke_start))
+        else:
+            last = unit[-1]
+            pre_stroke = ready_pose(beat.space_height) + offset + beat.amplitude * RAISE
+            recoil = max(timing.min_recoil_s, min_duration(keys[-1][1], pre_stroke, velocity_limits))
+            if stroke_start - recoil < last.apex_s + timing.min_hold_s:
+                continue  # too soon after the previous stroke
+            # shorten the previous hold so that the recoil to this beat's pre-stroke pose fits
+            hold_end = last.apex_s + min(last.hold_s, stroke_start - recoil - last.apex_s)
+            phases.append(Phase(hand, "post_stroke_hold", last.apex_s, hold_end))
+            keys.append((hold_end, keys[-1][1].copy()))
+            phases.append(Phase(hand, "preparation", hold_end, stroke_start))
+        centre = ready_pose(beat.space_height) + offset
+        keys.append((stroke_start, centre + beat.amplitude * RAISE))
+        keys.append((beat.apex_s, centre - STROKE_UNDERSHOOT * beat.amplitude * RAISE))
+        phases.append(Phase(hand, "stroke", stroke_start, beat.apex_s))
+        unit.append(beat)
+        kept.append(beat)
+    if unit:
+        close_unit()
+    return keys, phases, kept
+
+
+def render_keyframes(keys: Sequence[tuple[float, np.ndarray]], rest: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """(F, 7) poses at ``times``: minimum-jerk between consecutive keys, ``rest`` before the first / after the
+    last key's pose."""
+    out = np.tile(rest, (times.size, 1))
+    if not keys:
+        return out
+    key_times = np.array([t for t, _ in keys])
+    poses = np.stack([p for _, p in keys])
+    if np.any(np.diff(key_times) <= 0):
+        bad = int(np.flatnonzero(np.diff(key_times) <= 0)[0])
+        raise ValueError(f"key times must increase, got {key_times[bad]:.4f} then {key_times[bad + 1]:.4f} s")
+    index = np.searchsorted(key_times, times, side="right") - 1
+    inside = (index >= 0) & (index < len(keys) - 1)
+    k = index[inside]
+    tau = (times[inside] - key_times[k]) / (key_times[k + 1] - key_times[k])
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    out[inside] = poses[k] + s[:, None] * (poses[k + 1] - poses[k])
+    out[index >= len(keys) - 1] = poses[-1]
+    return out
+
+
+def nod_track(beats: Sequence[Beat], times: np.ndarray, width_s: float = 0.1) -> np.ndarray:
+    """(F,) neck pitch (rad, positive = down): a Gaussian dip centred 30 ms before each kept beat's apex."""
+    track = np.zeros(times.size)
+    for beat in beats:
+        track += beat.nod_rad * beat.amplitude * np.exp(-0.5 * ((times - beat.apex_s + 0.03) / width_s) ** 2)
+    return track
+
+
+def idle_track(n_frames: int, frame_time: float, amplitude_rad: float, rng: np.random.Generator,
+               smoothing_s: float = 0.4) -> np.ndarray:
+    """(F,) slow random sway: white noise smoothed over ``smoothing_s`` and scaled to ``amplitude_rad`` RMS."""
+    noise = gaussian_filter1d(rng.standard_normal(n_frames + 64), smoothing_s / frame_time, mode="wrap")[32:-32]
+    rms = float(np.sqrt(np.mean(noise**2))) or 1.0
+    return amplitude_rad * noise / rms
