@@ -1,0 +1,25 @@
+# Parameters of the gesture_model node (src/gesture_model/gesture_model/model_node.py).
+# Start: gesture_model_node --ros-args --params-file config/gesture_model.yaml [-p model_path:=model.npz]
+# Topics: subscribes "syllables" (SyllableProsody), publishes "horizon" (MotionHorizon); graph.yaml remaps them.
+# Every value is checked at start; a bad one stops the node with a message naming the parameter (exit 2);
+# an unusable model file stops it with a message naming the file (exit 1).
+gesture_model:
+  ros__parameters:
+    # Model file (npz from gesture-train). Empty: the default model, see gesture_model.default_model
+    # (build it once with: python -m gesture_model.default_model).
+    model_path: ""
+    # Online state selection of section 5.5: alpha (forward), gamma (direct) or alpha_gamma (hybrid).
+    inference_mode: alpha
+    # Steps predicted per horizon (9 steps = 3 s at 3 steps/s).
+    horizon_steps: 9
+    # Grid of the model (section 6.2); must equal the model file's settings.steps_per_second.
+    steps_per_second: 3.0
+    # A grid step is final this long after its end (unless speech already passed it). Must cover a
+    # syllable's length plus the prosody node's publishing delay; syllables arriving later are dropped.
+    lateness_s: 0.8
+    # No syllable for this long: in_silence, and the horizon assumes the silence continues.
+    silence_timeout_s: 1.0
+    # Intensity (dB) of silent time; .nan: the model file's settings.silence_floor_db.
+    silence_floor_db: .nan
+    # At most one warning per kind of dropped message per this many seconds.
+    warn_interval_s: 5.0

@@ -1,0 +1,74 @@
+"""Conversions between the model node's values and ROS messages (gesture_interfaces, builtin_interfaces).
+
+* ``SyllableProsody`` -> :class:`gesture_model.online_grid.Syllable`, times in seconds on the grid clock:
+  ROS time minus the node's *epoch* (a whole second of ROS time, in integer nanoseconds, so step
+  boundaries stay exact multiples of the step length and float seconds stay small).
+* :class:`gesture_model.online_synthesis.HorizonPrediction` -> ``MotionHorizon`` (sections 5.5 and 7.1):
+  ``first_step_stamp`` = epoch + first_step / r, ``step_period`` = 1 / r, one ``MotionParameters`` per
+  step for the mean and one for the standard deviation, mapped by name from y = (T, V, D, A, C)
+  (:attr:`gesture_model.motion_parameters.MotionParameters.ARRAY_ORDER`).
+"""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Duration, Time
+
+from gesture_interfaces.msg import MotionHorizon, SyllableProsody
+from gesture_interfaces.msg import MotionParameters as MotionParametersMsg
+from gesture_model.motion_parameters import MotionParameters
+from gesture_model.online_grid import Syllable
+from gesture_model.online_synthesis import HorizonPrediction
+
+NS_PER_S = 1_000_000_000
+_UINT32 = 1 << 32
+
+
+def time_to_ns(stamp: Time) -> int:
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_time(stamp_ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time (negative times clamp to 0)."""
+    stamp_ns = max(0, int(stamp_ns))
+    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
+
+
+def seconds_to_duration(seconds: float) -> Duration:
+    total = round(seconds * NS_PER_S)
+    return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
+
+
+def syllable_from_message(message: SyllableProsody, epoch_ns: int) -> Syllable:
+    """A syllable on the grid clock (seconds since ``epoch_ns``); values are checked later by the grid."""
+    return Syllable(
+        start_s=(time_to_ns(message.start) - epoch_ns) / NS_PER_S,
+        end_s=(time_to_ns(message.end) - epoch_ns) / NS_PER_S,
+        mean_f0_hz=float(message.mean_f0_hz),
+        mean_df0_dt_hz_per_s=float(message.mean_df0_dt_hz_per_s),
+        mean_intensity_db=float(message.mean_intensity_db),
+        voiced_fraction=float(message.voiced_fraction),
+        seq=int(message.seq),
+    )
+
+
+def parameters_message(values: object) -> MotionParametersMsg:
+    """One (5,) row in the order (T, V, D, A, C) -> MotionParameters, field by field."""
+    row = [float(v) for v in values]  # type: ignore[attr-defined]
+    return MotionParametersMsg(**dict(zip(MotionParameters.ARRAY_ORDER, row, strict=True)))
+
+
+def horizon_message(
+    prediction: HorizonPrediction, epoch_ns: int, stamp_ns: int, model_name: str, inference_mode: str
+) -> MotionHorizon:
+    message = MotionHorizon()
+    message.header.stamp = ns_to_time(stamp_ns)
+    message.first_step_stamp = ns_to_time(
+        epoch_ns + round(prediction.first_step * prediction.step_s * NS_PER_S))
+    message.step_period = seconds_to_duration(prediction.step_s)
+    message.mean = [parameters_message(row) for row in prediction.means]
+    message.stddev = [parameters_message(row) for row in prediction.stddevs]
+    message.model_name = model_name
+    message.inference_mode = inference_mode
+    message.last_syllable_seq = max(prediction.last_syllable_seq, 0) % _UINT32
+    message.in_silence = bool(prediction.in_silence)
+    return message

@@ -1,0 +1,263 @@
+"""ROS 2 node ``gesture_model``: syllable prosody in, predicted motion-parameter horizons out (Levine 2009,
+sections 5.5 and 7.1).
+
+The work is done by :class:`gesture_model.online_synthesis.OnlineSynthesizer` (online grid + online
+decoder + horizon); this class wires parameters, the subscription, the publisher and the step timer to it.
+Parameters: ``config/gesture_model.yaml``.
+
+Topics (relative names, remapped by ``config/graph.yaml``):
+
+- input ``syllables``: ``gesture_interfaces/SyllableProsody``, reliable, depth 100.
+- output ``horizon``: ``gesture_interfaces/MotionHorizon``, reliable, depth 10 — published once per grid
+  step (a timer on the node clock, so ``use_sim_time`` works) and after every accepted syllable.
+
+Clock: syllable stamps and the node clock must be the same ROS time (the prosody node stamps with its own
+node clock; run both with or both without ``use_sim_time``). The grid's epoch is the whole second of ROS
+time at the first clock reading (under sim time: at the first /clock message).
+
+Bad messages never stop the node: invalid, late and out-of-order syllables are dropped with a warning
+naming the field and value, at most once per ``warn_interval_s`` per kind (with a count of the ones not
+shown). Bad parameters or model files stop it at start with one error line (exit status 2 for a
+parameter, 1 for the model file).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from gesture_interfaces.msg import MotionHorizon, SyllableProsody
+from gesture_model.default_model import DefaultModelMissing, default_model_path
+from gesture_model.horizon_conversions import NS_PER_S, horizon_message, syllable_from_message
+from gesture_model.inference import ONLINE_MODES
+from gesture_model.model_io import ModelFileError, load_model, read_metadata
+from gesture_model.models import LatentStateModel
+from gesture_model.online_grid import OnlineGrid, Verdict
+from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer
+from gesture_model.train_cli import PROSODY_FEATURES
+
+PARAMETER_DEFAULTS: dict[str, Any] = {
+    "model_path": "",  # empty: the default model (gesture_model.default_model)
+    "inference_mode": "alpha",
+    "horizon_steps": 9,
+    "steps_per_second": 3.0,
+    "lateness_s": 0.8,
+    "silence_timeout_s": 1.0,
+    "silence_floor_db": math.nan,  # NaN: the model file's settings.silence_floor_db
+    "warn_interval_s": 5.0,
+}
+
+
+class NodeParameterError(ValueError):
+    """A parameter value the node cannot start with; the message names the parameter."""
+
+
+class WarningThrottle:
+    """At most one warning per key per interval (monotonic time); counts the ones held back."""
+
+    def __init__(self, interval_s: float) -> None:
+        self.interval_s = interval_s
+        self._last: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+
+    def admit(self, key: str) -> int | None:
+        """None to stay quiet, else how many were held back since the last one shown."""
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) < self.interval_s:
+            self._held[key] = self._held.get(key, 0) + 1
+            return None
+        self._last[key] = now
+        return self._held.pop(key, 0)
+
+
+class GestureModelNode(Node):
+    """Syllables in, MotionHorizon out. See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("gesture_model", **kwargs)
+        self.params = self._read_parameters()
+        self.model_path = self._model_path()
+        metadata = read_metadata(self.model_path)
+        model = load_model(self.model_path)
+        if not isinstance(model, LatentStateModel):
+            raise ModelFileError(self.model_path, f"holds a {metadata.model_class}, which has no hidden states; "
+                                 "the node's online inference (section 5.5) needs an HMM-family model")
+        settings = metadata.settings
+        self._check_against_model(settings)
+        floor = self.params["silence_floor_db"]
+        if math.isnan(floor):
+            if "silence_floor_db" not in settings:
+                raise NodeParameterError(f"parameter 'silence_floor_db': the model file {self.model_path} records "
+                                         "no settings.silence_floor_db; set the parameter (dB)")
+            floor = float(settings["silence_floor_db"])
+        self.silence_floor_db = floor
+        self.initial_f0_hz = float(model.input_mean_[0])
+        self.model = model
+        self.model_name = f"{self.model_path.stem}:{metadata.model_class}"
+        self.synthesizer: OnlineSynthesizer | None = None
+        self.epoch_ns: int | None = None
+        self.horizons_published = 0
+        self.syllables_received = 0
+        self.syllables_dropped = 0
+        self._throttle = WarningThrottle(self.params["warn_interval_s"])
+
+        self.horizon_pub = self.create_publisher(
+            MotionHorizon, "horizon", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(SyllableProsody, "syllables", self._on_syllable,
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_timer(1.0 / self.params["steps_per_second"], self._on_tick)
+        self.get_logger().info(
+            f"model {self.model_path} ({metadata.model_class}, {model.n_states} states, c_x={model.input_context}), "
+            f"mode {self.params['inference_mode']}, horizon {self.params['horizon_steps']} steps at "
+            f"{self.params['steps_per_second']:g}/s, silence floor {floor:.1f} dB")
+
+    # ------------------------------------------------------------------------------------------ setup
+    def _read_parameters(self) -> dict[str, Any]:
+        values: dict[str, Any] = {}
+        for name, default in PARAMETER_DEFAULTS.items():
+            try:
+                values[name] = self.declare_parameter(name, default).value
+            except (InvalidParameterTypeException, ParameterUninitializedException) as error:
+                kind = {str: "a string", int: "an integer", float: "a floating-point number"}[type(default)]
+                raise NodeParameterError(f"parameter '{name}': expected {kind} ({error})") from None
+
+        def need(ok: bool, name: str, expected: str) -> None:
+            if not ok:
+                raise NodeParameterError(f"parameter '{name}': expected {expected}, got {values[name]!r}")
+
+        need(values["inference_mode"] in ONLINE_MODES, "inference_mode", f"one of {ONLINE_MODES}")
+        need(1 <= values["horizon_steps"] <= 1000, "horizon_steps", "an integer in 1..1000")
+        need(math.isfinite(values["steps_per_second"]) and values["steps_per_second"] > 0, "steps_per_second",
+             "a positive number")
+        need(math.isfinite(values["lateness_s"]) and 0 <= values["lateness_s"] <= 10, "lateness_s",
+             "seconds in [0, 10]")
+        need(math.isfinite(values["silence_timeout_s"]) and values["silence_timeout_s"] > 0, "silence_timeout_s",
+             "seconds > 0")
+        floor = values["silence_floor_db"]
+        need(math.isnan(floor) or 0 <= floor <= 130, "silence_floor_db", "NaN (from the model) or dB in [0, 130]")
+        need(values["warn_interval_s"] >= 0, "warn_interval_s", "seconds >= 0")
+        return values
+
+    def _model_path(self) -> Path:
+        if self.params["model_path"]:
+            return Path(self.params["model_path"]).expanduser()
+        try:
+            return default_model_path()
+        except DefaultModelMissing as error:
+            raise ModelFileError("(default model)", str(error)) from None
+
+    def _check_against_model(self, settings: dict[str, Any]) -> None:
+        rate = self.params["steps_per_second"]
+        trained = settings.get("steps_per_second")
+        if trained is None:
+            self.get_logger().warning(f"model file {self.model_path} does not record steps_per_second; "
+                                      f"assuming it matches the parameter ({rate:g})")
+        elif abs(float(trained) - rate) > 1e-9:
+            raise NodeParameterError(f"parameter 'steps_per_second': {rate:g} differs from the {float(trained):g} "
+                                     f"steps per second the model {self.model_path} was trained on")
+        features = settings.get("prosody_features", PROSODY_FEATURES)
+        if features != PROSODY_FEATURES:
+            raise ModelFileError(self.model_path, f"settings.prosody_features is {features!r}; this node feeds "
+                                 f"{PROSODY_FEATURES!r} prosody (see gesture_model.online_grid)")
+
+    def _start(self, now_ns: int) -> OnlineSynthesizer:
+        """Grid and decoder at the first clock reading; the epoch is that whole second of ROS time."""
+        self.epoch_ns = now_ns - now_ns % NS_PER_S
+        rate = self.params["steps_per_second"]
+        now_s = (now_ns - self.epoch_ns) / NS_PER_S
+        grid = OnlineGrid(self.silence_floor_db, self.initial_f0_hz, rate, self.params["lateness_s"],
+                          first_step=math.floor(now_s * rate))
+        return OnlineSynthesizer(self.model, grid, self.params["inference_mode"], self.params["horizon_steps"],
+                                 self.params["silence_timeout_s"])
+
+    # ------------------------------------------------------------------------------------------ callbacks
+    def _now(self) -> tuple[int, OnlineSynthesizer | None]:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns <= 0:
+            return now_ns, None  # sim time before the first /clock message
+        if self.synthesizer is None:
+            self.synthesizer = self._start(now_ns)
+        return now_ns, self.synthesizer
+
+    def _on_tick(self) -> None:
+        now_ns, synthesizer = self._now()
+        if synthesizer is None:
+            return
+        restarts = synthesizer.restarts
+        synthesizer.tick(self._grid_s(now_ns))
+        if synthesizer.restarts != restarts:
+            self.get_logger().info("clock jumped: online state restarted at the current step")
+        self._publish(synthesizer.horizon(self._grid_s(now_ns)), now_ns)
+
+    def _on_syllable(self, message: SyllableProsody) -> None:
+        self.syllables_received += 1
+        now_ns, synthesizer = self._now()
+        if synthesizer is None:
+            self._warn("no_clock", f"syllable seq {message.seq} dropped: the node clock has not started")
+            return
+        now_s = self._grid_s(now_ns)
+        verdict = synthesizer.add_syllable(syllable_from_message(message, self.epoch_ns), now_s)
+        if not verdict.accepted:
+            self.syllables_dropped += 1
+            self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))
+            return
+        self._publish(synthesizer.horizon(now_s), now_ns)
+
+    # ------------------------------------------------------------------------------------------ helpers
+    def _grid_s(self, now_ns: int) -> float:
+        assert self.epoch_ns is not None
+        return (now_ns - self.epoch_ns) / NS_PER_S
+
+    def _publish(self, prediction: HorizonPrediction, now_ns: int) -> None:
+        assert self.epoch_ns is not None
+        self.horizon_pub.publish(horizon_message(prediction, self.epoch_ns, now_ns, self.model_name,
+                                                 self.params["inference_mode"]))
+        self.horizons_published += 1
+
+    def _describe(self, message: SyllableProsody, verdict: Verdict) -> str:
+        text = f"syllable seq {message.seq} dropped ({verdict.status}): {verdict.message}"
+        if verdict.field in ("start_s", "end_s"):
+            text += f" [times in s since ROS time {self.epoch_ns / NS_PER_S:.0f} s]"
+        return text
+
+    def _warn(self, key: str, text: str) -> None:
+        held = self._throttle.admit(key)
+        if held is not None:
+            self.get_logger().warning(text + (f" ({held} similar not shown)" if held else ""))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node: GestureModelNode | None = None
+    exit_code = 0
+    try:
+        node = GestureModelNode()
+        rclpy.spin(node)
+    except NodeParameterError as error:
+        rclpy.logging.get_logger("gesture_model").error(str(error))
+        exit_code = 2
+    except ModelFileError as error:
+        rclpy.logging.get_logger("gesture_model").error(str(error))
+        exit_code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    if exit_code:
+        sys.exit(exit_code)
+
+
+if __name__ == "__main__":
+    main()

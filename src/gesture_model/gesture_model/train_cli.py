@@ -1,0 +1,221 @@
+"""``gesture-train``: train one gesture model on a corpus and write it as a model file (Levine 2009, ch. 5).
+
+Usage::
+
+    gesture-train CORPUS -o model.npz [--model remapped] [--states 48] [--context 3] [--seed 0]
+                         [--reading printed|magnitude]
+
+``CORPUS`` is a corpus cache (a directory with ``corpus.json``, from ``gesture-corpus build``) or a corpus
+directory of WAV+BVH pairs, which is built into ``CORPUS/corpus_cache`` first (unchanged pairs are
+reused; see :mod:`gesture_model.corpus`). The model is fitted on the training split and saved with
+:func:`gesture_model.model_io.save_model`: npz arrays plus JSON metadata holding the feature
+normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and these ``settings``::
+
+    steps_per_second   the grid the model was trained on (the node refuses another)
+    prosody_features   "raw": x in Hz, Hz/s, dB as time_grid makes it (the model standardises it itself)
+    silence_floor_db   median silence floor of the training recordings (the online grid fills silence with it)
+    reading            which reading of the section-3.3 parameters y is
+    model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
+
+At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
+(Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode).
+
+Model choices (report sizes: 48 states for continuous HMMs, 32 states and 32/64 clusters for discrete ones;
+``--states`` overrides the number of hidden states of the HMMs and is ignored by the CRFs):
+
+=====================  ==========================================  =======
+--model                class                                        section
+=====================  ==========================================  =======
+remapped               RemappedGaussianHMM                          5.2
+joint                  JointGaussianHMM                             5.2
+discrete-remapped      DiscreteRemappedHMM                          5.2
+discrete-joint         DiscreteJointHMM                             5.2
+crf-discrete           DiscreteCRF                                  5.3
+crf-continuous         ContinuousCRF                                5.3
+entropic-remapped      RemappedGaussianHMM(entropic_prior=True)     5.4
+entropic-joint         JointGaussianHMM(entropic_prior=True)        5.4
+=====================  ==========================================  =======
+
+Exit status: 0 on success, 2 when the corpus, the options or the output path are bad (message on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gesture_model.corpus import CACHE_MANIFEST_NAME, Corpus, CorpusError, build_corpus, load_corpus
+from gesture_model.metrics import SeriesScores, evaluate_sequences
+from gesture_model.model_io import save_model
+from gesture_model.models import (
+    OUTPUT_FEATURES,
+    ContinuousCRF,
+    DiscreteCRF,
+    DiscreteJointHMM,
+    DiscreteRemappedHMM,
+    GestureModel,
+    JointGaussianHMM,
+    LatentStateModel,
+    RemappedGaussianHMM,
+)
+from gesture_model.skeleton import SkeletonMapError
+
+MODEL_CHOICES = (
+    "remapped",
+    "joint",
+    "discrete-remapped",
+    "discrete-joint",
+    "crf-discrete",
+    "crf-continuous",
+    "entropic-remapped",
+    "entropic-joint",
+)
+#: x as the corpus and the online grid produce it (see gesture_model.online_grid)
+PROSODY_FEATURES = "raw"
+
+
+def make_model(choice: str, states: int | None = None, context: int = 3, seed: int = 0) -> GestureModel:
+    """An unfitted model for a ``--model`` choice; ``states`` None keeps the report's size."""
+    size: dict[str, Any] = {} if states is None else {"n_states": states}
+    common: dict[str, Any] = {"input_context": context, "random_state": seed}
+    if choice == "remapped":
+        return RemappedGaussianHMM(**size, **common)
+    if choice == "joint":
+        return JointGaussianHMM(**size, **common)
+    if choice == "discrete-remapped":
+        return DiscreteRemappedHMM(**size, **common)
+    if choice == "discrete-joint":
+        return DiscreteJointHMM(**size, **common)
+    if choice == "crf-discrete":
+        return DiscreteCRF(**common)
+    if choice == "crf-continuous":
+        return ContinuousCRF(**common)
+    if choice == "entropic-remapped":
+        return RemappedGaussianHMM(**size, **common, entropic_prior=True)
+    if choice == "entropic-joint":
+        return JointGaussianHMM(**size, **common, entropic_prior=True)
+    raise ValueError(f"unknown model {choice!r}; choose one of {MODEL_CHOICES}")
+
+
+def resolve_corpus(path: Path, reading: str = "printed") -> Corpus:
+    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``)."""
+    if not path.exists():
+        raise CorpusError(f"{path}: no such corpus cache or directory")
+    if (path / CACHE_MANIFEST_NAME).is_file():
+        return load_corpus(path, reading)
+    if not path.is_dir():
+        raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
+    report = build_corpus(path, progress=lambda message: print(f"gesture-train: {message}", flush=True))
+    return load_corpus(report.cache_dir, reading)
+
+
+def corpus_hash(corpus: Corpus) -> str:
+    """sha256 over each sequence's name, split and array-file hash, and the y reading: the training data."""
+    content = sorted((str(s.info.get("name", s.name)), s.split, str(s.info.get("npz_sha256", ""))) for s in
+                     corpus.sequences)
+    return hashlib.sha256(json.dumps({"reading": corpus.reading, "sequences": content}).encode()).hexdigest()
+
+
+def silence_floor_db(corpus: Corpus) -> float:
+    """Median silence floor (dB) of the training recordings, as time_grid filled their silent steps."""
+    floors = [float(s.info["audio"]["silence_floor_db"]) for s in corpus.train
+              if isinstance(s.info.get("audio"), dict) and "silence_floor_db" in s.info["audio"]]
+    if not floors:
+        raise CorpusError(f"{corpus.cache_dir}: corpus.json records no silence_floor_db for the training "
+                          "sequences; rebuild the cache with this version of gesture-corpus")
+    return float(statistics.median(floors))
+
+
+def train(corpus: Corpus, choice: str, states: int | None = None, context: int = 3,
+          seed: int = 0) -> tuple[GestureModel, dict[str, Any]]:
+    """Fit a model on the training split; returns it and the settings to store in its file."""
+    if not corpus.train:
+        raise CorpusError(f"{corpus.cache_dir}: the corpus has no training sequences")
+    model = make_model(choice, states, context, seed)
+    X, Y = corpus.xy("train")
+    start = time.perf_counter()
+    model.fit(X, Y)
+    fit_seconds = time.perf_counter() - start
+    settings = {
+        "steps_per_second": corpus.steps_per_second,
+        "prosody_features": PROSODY_FEATURES,
+        "silence_floor_db": silence_floor_db(corpus),
+        "reading": corpus.reading,
+        "model": choice,
+        "corpus_synthetic": corpus.synthetic,
+        "n_train_steps": int(sum(x.shape[0] for x in X)),
+        "fit_seconds": round(fit_seconds, 3),
+    }
+    return model, settings
+
+
+def evaluate(model: GestureModel, corpus: Corpus) -> dict[tuple[str, str], SeriesScores]:
+    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t."""
+    modes = ["viterbi", "alpha"] if isinstance(model, LatentStateModel) else ["viterbi"]
+    scores = {}
+    for split in ("train", "test"):
+        X, Y = corpus.xy(split)
+        if not X:
+            continue
+        for mode in modes:
+            synthesized = [model.predict(x, mode=mode) for x in X]
+            scores[(split, mode)] = evaluate_sequences(Y, synthesized)
+    return scores
+
+
+def format_scores(scores: dict[tuple[str, str], SeriesScores]) -> str:
+    """A plain table: one row per split, mode and metric, one column per parameter."""
+    header = f"{'split':<6} {'mode':<8} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
+    lines = [header]
+    for (split, mode), score in scores.items():
+        for metric, values in (("CrossCorr", score.cross_corr), ("Err", score.err)):
+            lines.append(f"{split:<6} {mode:<8} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
+    return "\n".join(lines)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gesture-train", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("corpus", type=Path, help="corpus cache (with corpus.json) or corpus directory")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="model file to write (.npz)")
+    parser.add_argument("--model", choices=MODEL_CHOICES, default="remapped")
+    parser.add_argument("--states", type=int, default=None,
+                        help="hidden states of an HMM (default: 48 continuous, 32 discrete)")
+    parser.add_argument("--context", type=int, default=3, help="input context c_x in steps, 1..5 (default 3)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--reading", choices=("printed", "magnitude"), default="printed",
+                        help="reading of the section-3.3 parameters used as y (default printed)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.states is not None and args.states < 1:
+        print(f"gesture-train: --states must be >= 1, got {args.states}", file=sys.stderr)
+        return 2
+    try:
+        corpus = resolve_corpus(args.corpus, args.reading)
+        print(f"gesture-train: {len(corpus.train)} training and {len(corpus.test)} test sequences from "
+              f"{corpus.cache_dir}{' (SYNTHETIC corpus)' if corpus.synthetic else ''}", flush=True)
+        model, settings = train(corpus, args.model, args.states, args.context, args.seed)
+        path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
+    except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
+        print(f"gesture-train: {error}", file=sys.stderr)
+        return 2
+    print(f"gesture-train: {type(model).__name__} fitted on {settings['n_train_steps']} steps in "
+          f"{settings['fit_seconds']:.1f} s, written to {path} ({path.stat().st_size / 1024:.0f} KiB)")
+    print(format_scores(evaluate(model, corpus)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
