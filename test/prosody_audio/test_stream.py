@@ -136,3 +136,20 @@ def test_config_validation_names_field_expected_and_got(field: str, value: float
 def test_sample_rate_too_low_for_the_ceiling() -> None:
     with pytest.raises(ValueError, match="pitch_ceiling_hz: expected < sample_rate / 4"):
         analyze(np.zeros(100), 2000)
+
+
+def test_integer_pcm_is_rejected_with_a_hint() -> None:
+    with pytest.raises(ValueError, match="floating-point samples in \\[-1, 1\\], got dtype int16"):
+        ProsodyStream(16000).push(np.zeros(160, dtype=np.int16))
+
+
+def test_memory_stays_bounded_on_a_long_stream() -> None:
+    x = speechlike()
+    stream = ProsodyStream(16000)
+    n_syllables = 0
+    for _ in range(25):  # 40 s of audio in 20 ms chunks
+        for i in range(0, x.size, 320):
+            n_syllables += len(stream.push(x[i : i + 320])[0])
+        assert stream.buffered_samples < 16000 // 2  # under half a second of audio
+    assert n_syllables >= 25 * 4 - 1
+    assert stream.window_latency_s <= stream.latency_s <= 0.2

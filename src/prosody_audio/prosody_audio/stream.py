@@ -99,7 +99,11 @@ class ProsodyAnalysis:
 
 
 def _as_mono(samples: np.ndarray) -> tuple[np.ndarray, int]:
-    x = np.asarray(samples, dtype=np.float64)
+    raw = np.asarray(samples)
+    if raw.dtype.kind not in "fb" and raw.size:  # integer PCM would be analysed 90 dB too loud
+        raise ValueError(f"samples: expected floating-point samples in [-1, 1], got dtype {raw.dtype} "
+                         "(scale integer PCM to [-1, 1] first, e.g. audio_io.decode_pcm)")
+    x = raw.astype(np.float64, copy=False)
     if x.ndim != 1:
         raise ValueError(f"samples: expected a 1-D mono array, got shape {x.shape}")
     bad = ~np.isfinite(x)
@@ -202,9 +206,20 @@ class ProsodyStream:
 
     @property
     def latency_s(self) -> float:
-        """Longest audio time from a frame's centre until it is final: window reach (+ maximum path lag)."""
+        """Longest audio time from a frame's centre until it is final: window reach + maximum path lag
+        (the pitch path usually decides within a few frames; see window_latency_s for the lower bound)."""
         pitch = (self._pitch.reach + 1) / self.sample_rate + self._viterbi.max_lag_frames * self.config.time_step_s
         return max(pitch, (self._intensity.reach + 1) / self.sample_rate)
+
+    @property
+    def window_latency_s(self) -> float:
+        """Shortest audio time from a frame's centre until it can be final: its analysis windows' reach."""
+        return (max(self._pitch.reach, self._intensity.reach) + 1) / self.sample_rate
+
+    @property
+    def buffered_samples(self) -> int:
+        """Samples held for analysis windows (bounded: a few hundred ms of audio, whatever the stream length)."""
+        return int(self._buffer.size)
 
     def reset(self) -> None:
         """Forget everything: the next sample pushed is audio time 0."""
