@@ -13,12 +13,14 @@ of the vowel midpoint).  Floors from issue 3 are printed beside the numbers.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import soundfile as sf
+from scipy.signal import resample_poly
 
 from prosody_audio.evaluation import (
     ESPEAK_SENTENCES,
@@ -96,6 +98,19 @@ def main() -> int:
     print(f"online boundaries within 30 ms of offline: {on_off_all:.3f} (floor >= 0.95); "
           f"offline within 30 ms of online: {off_on_all:.3f}")
 
+    print()
+    for path in sorted(args.speech_dir.glob("*.wav")):
+        x, fs = sf.read(path, dtype="float64")
+        for rate in (8000, 11025, 22050, 44100, 48000):
+            g = math.gcd(rate, fs)
+            y = resample_poly(x, rate // g, fs // g)
+            analysis = analyze(y, rate, config)
+            p_t, p_f0, _, _ = praat_tracks(y, rate, config)
+            a = compare_pitch(p_t, p_f0, analysis.frames.times_s, analysis.frames.f0_hz)
+            print(f"{path.name} resampled to {rate:5d} Hz: V/UV {a.voicing_agreement:.3f}, median |dF0| "
+                  f"{a.median_abs_semitones:.4f} st, > 20 % off {a.gross_error_fraction:.4f}, "
+                  f"{len(analysis.syllables)} syllables")
+    print()
     wav = args.speech_dir / "arctic_a0009.wav"
     lab = args.speech_dir / "arctic_a0009_phone.lab"
     if wav.exists() and lab.exists():

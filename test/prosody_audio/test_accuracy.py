@@ -55,6 +55,19 @@ def test_real_speech_matches_praat_and_online_matches_offline(speech_dir: Path, 
     check_against_praat(speech_dir / name)
 
 
+@pytest.mark.parametrize("rate", [8000, 48000])
+def test_other_sample_rates_match_praat(speech_dir: Path, rate: int) -> None:
+    from scipy.signal import resample_poly
+
+    x, fs = sf.read(speech_dir / "arctic_a0007.wav", dtype="float64")
+    y = resample_poly(x, rate // 1000, fs // 1000)
+    p_times, p_f0, _, _ = praat_tracks(y, rate, CONFIG)
+    frames = analyze(y, rate, CONFIG).frames
+    agree = compare_pitch(p_times, p_f0, frames.times_s, frames.f0_hz)
+    assert agree.voicing_agreement >= 0.90
+    assert agree.median_abs_semitones <= 0.5 and agree.gross_error_fraction <= 0.02
+
+
 @pytest.fixture(scope="module")
 def espeak_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     if shutil.which("espeak-ng") is None:
