@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -44,7 +45,7 @@ def synthetic_take(rng: np.random.Generator, name: str, n_frames: int, frame_tim
     edges_arr = np.array(edges)
     params = np.stack([
         compute_motion_parameters(hands[a : min(b + 1, n_frames)], frame_time).as_array()
-        for a, b in zip(edges_arr[:-1], edges_arr[1:], strict=True)
+        for a, b in itertools.pairwise(edges_arr)
     ])
     return Take(name, frame_time, joint_names, local, hands, edges_arr, params, np.ones(k))
 

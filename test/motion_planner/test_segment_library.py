@@ -68,14 +68,14 @@ def test_bad_library_files_fail_with_the_file_and_the_problem(genea_library: Seg
                                                               tmp_path: Path) -> None:
     text = tmp_path / "not_npz.npz"
     text.write_text("hello")
-    with pytest.raises(LibraryFormatError, match="not_npz.npz"):
+    with pytest.raises(LibraryFormatError, match=r"not_npz\.npz"):
         SegmentLibrary.load(text)
     with pytest.raises(LibraryFormatError, match="no such library file"):
         SegmentLibrary.load(tmp_path / "missing.npz")
     good = genea_library.save(tmp_path / "good.npz")
     truncated = tmp_path / "truncated.npz"
     truncated.write_bytes(good.read_bytes()[:2000])
-    with pytest.raises(LibraryFormatError, match="truncated.npz"):
+    with pytest.raises(LibraryFormatError, match=r"truncated\.npz"):
         SegmentLibrary.load(truncated)
     with np.load(good) as data:
         contents = {k: data[k] for k in data.files}

@@ -12,7 +12,9 @@ rotation composed down the skeleton from the pelvis), which keeps the "feel" of 
 when the current pose differs from the segment's start; :func:`world_to_local` converts the result back to
 parent-relative rotations for output.
 
-Quaternions are scipy's scalar-last ``(x, y, z, w)``; arrays are ``(..., K, 4)`` for K joints.
+Quaternions are scipy's scalar-last ``(x, y, z, w)``; arrays are ``(..., K, 4)`` for K joints. The
+quaternion algebra is written out in numpy (scipy's Rotation objects cost ~40 us each to build, too much
+at 100 points/s); the tests check it against ``scipy.spatial.transform.Slerp``.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def rotation_angle(quaternions: np.ndarray) -> np.ndarray:
@@ -32,48 +33,85 @@ def rotation_angle(quaternions: np.ndarray) -> np.ndarray:
 
 def blend_step(previous: np.ndarray, desired: np.ndarray, desired_previous: np.ndarray) -> np.ndarray:
     """One frame of section 7.4 for K joints: returns ``r_t`` (K, 4) from ``r_{t-1}``, ``d_t``, ``d_{t-1}``."""
-    r_prev = Rotation.from_quat(previous)
-    d_now = Rotation.from_quat(desired)
-    d_prev = Rotation.from_quat(desired_previous)
-    step_angle = (d_now * d_prev.inv()).magnitude()  # angle(Δd_t): the animation's own rotation this frame
-    remaining = d_now * r_prev.inv()  # rotation still separating the stream from the desired pose
-    remaining_angle = remaining.magnitude()
+    step_angle = rotation_angle(quat_multiply(desired, quat_conjugate(desired_previous)))  # angle(Δd_t)
+    remaining = quat_multiply(desired, quat_conjugate(previous))  # d_t r̄_{t-1}: still to turn
+    remaining_angle = rotation_angle(remaining)
     with np.errstate(divide="ignore", invalid="ignore"):
         fraction = np.where(remaining_angle > 1e-12, step_angle / remaining_angle, 1.0)
     fraction = np.clip(fraction, 0.0, 1.0)
-    # slerp(r, d; f) = (d r̄)^f r: scale the remaining rotation vector by f
-    blended = Rotation.from_rotvec(remaining.as_rotvec() * fraction[:, None]) * r_prev
-    return np.asarray(blended.as_quat())
+    # slerp(r, d; f) = (d r̄)^f r
+    return quat_multiply(quat_power(remaining, fraction), previous)
+
+
+def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
+    """``q^f`` for unit quaternions (..., 4) along the shortest arc: same axis, angle scaled by ``f``."""
+    q = np.asarray(q, dtype=float)
+    q = np.where(q[..., 3:4] < 0, -q, q)  # shortest arc
+    half = np.arctan2(np.linalg.norm(q[..., :3], axis=-1), q[..., 3])
+    sin_half = np.sin(half)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        axis = np.where(sin_half[..., None] > 1e-12, q[..., :3] / sin_half[..., None], 0.0)
+    new_half = half * np.asarray(exponent, dtype=float)
+    out = np.concatenate([axis * np.sin(new_half)[..., None], np.cos(new_half)[..., None]], axis=-1)
+    return np.asarray(out)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of scalar-last quaternions (..., 4): the rotation ``a * b`` (b applied first)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
+    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
+    return out
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """Inverse of unit quaternions (..., 4)."""
+    return np.asarray(q, dtype=float) * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def _depth_levels(parents: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Joints grouped by depth below the root(s): [(joints, their parents), ...] from depth 1 down."""
+    depth: list[int] = []
+    for parent in parents:
+        depth.append(0 if parent < 0 else depth[parent] + 1)
+    depth_array, parent_array = np.array(depth), np.array(parents)
+    return [(np.flatnonzero(depth_array == d), parent_array[depth_array == d]) for d in range(1, max(depth) + 1)]
 
 
 def local_to_world(local: np.ndarray, parents: Sequence[int]) -> np.ndarray:
     """World rotations (..., K, 4) from parent-relative ones; ``parents[k] < k`` or -1 for a root."""
-    local = np.asarray(local, dtype=float)
-    world = np.empty_like(local)
-    flat_local = local.reshape(-1, local.shape[-2], 4)
-    flat_world = world.reshape(-1, local.shape[-2], 4)
-    for k, parent in enumerate(parents):
-        if parent < 0:
-            flat_world[:, k] = flat_local[:, k]
-        else:
-            parent_rotation = Rotation.from_quat(flat_world[:, parent])
-            flat_world[:, k] = (parent_rotation * Rotation.from_quat(flat_local[:, k])).as_quat()
+    world = np.array(local, dtype=float)  # roots: world = local
+    for joints, joint_parents in _depth_levels(list(parents)):  # one product per depth level
+        world[..., joints, :] = quat_multiply(world[..., joint_parents, :], world[..., joints, :])
     return world
 
 
 def world_to_local(world: np.ndarray, parents: Sequence[int]) -> np.ndarray:
     """Parent-relative rotations (..., K, 4) from world ones: ``local_k = world_parent^-1 world_k``."""
     world = np.asarray(world, dtype=float)
-    local = np.empty_like(world)
-    flat_world = world.reshape(-1, world.shape[-2], 4)
-    flat_local = local.reshape(-1, world.shape[-2], 4)
-    for k, parent in enumerate(parents):
-        if parent < 0:
-            flat_local[:, k] = flat_world[:, k]
-        else:
-            flat_local[:, k] = (Rotation.from_quat(flat_world[:, parent]).inv()
-                                * Rotation.from_quat(flat_world[:, k])).as_quat()
+    parent_index = np.asarray(parents, dtype=int)
+    parent_world = world[..., np.maximum(parent_index, 0), :]
+    local = quat_multiply(quat_conjugate(parent_world), world)
+    roots = parent_index < 0
+    local[..., roots, :] = world[..., roots, :]
     return local
+
+
+def limit_steps(previous: np.ndarray, new: np.ndarray, max_angle: float | np.ndarray) -> np.ndarray:
+    """Rotations (K, 4) moved from ``previous`` toward ``new`` by at most ``max_angle`` each (on the geodesic)."""
+    step = quat_multiply(new, quat_conjugate(previous))
+    angle = rotation_angle(step)
+    limit = np.broadcast_to(np.asarray(max_angle, dtype=float), angle.shape)
+    if np.all(angle <= limit):
+        return np.asarray(new, dtype=float)
+    fraction = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)
+    return quat_multiply(quat_power(step, fraction), previous)
 
 
 class VelocityBlender:

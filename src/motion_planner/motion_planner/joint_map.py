@@ -19,9 +19,9 @@ joint drives it and how to read one angle from that joint's rotation::
 
 Reading an angle, with ``R`` the report joint's rotation expressed in robot axes (``R = A R_bvh A^T``):
 
-* ``euler: SEQ, index: k`` -- angle k of the *intrinsic* Euler decomposition of R in the order SEQ
-  (upper-case, scipy convention), which is exact for a chain of three hinges about those axes in that
-  order from parent to child (the character's ``<joint>_x -> _y -> _z`` chains);
+* ``euler: SEQ, index: k`` -- angle k of the *intrinsic* Tait-Bryan decomposition of R in the order
+  SEQ (upper-case, scipy convention, three different axes), which is exact for a chain of three hinges
+  about those axes in that order from parent to child (the character's ``<joint>_x -> _y -> _z`` chains);
 * ``axis: [ax, ay, az]`` -- the twist of R about that hinge axis (swing-twist decomposition), the
   closest single-hinge rotation, used for elbows;
 * then ``angle = sign * angle + offset``.
@@ -44,6 +44,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from motion_planner.blending import quat_conjugate, quat_multiply
 from motion_planner.limits import JointLimitArrays
 from motion_planner.segment_library import REPORT_PARENTS
 
@@ -81,6 +82,24 @@ class JointMap:
         if limits.names != self.joint_names:
             raise JointMapError(f"{source}: limits cover {list(limits.names)}, joints are {list(self.joint_names)}")
         self._axes_rot = Rotation.from_matrix(self.axes)
+        self._axes_quat = np.asarray(self._axes_rot.as_quat())
+        # precomputed index tables so one call maps a whole pose with a handful of numpy operations
+        self._sources = tuple(dict.fromkeys(r.source for r in self.rules))
+        self._column_cache: dict[tuple[str, ...], np.ndarray] = {}
+        groups: dict[str, tuple[list[int], list[int], list[int]]] = {}
+        for j, rule in enumerate(self.rules):
+            if rule.euler is not None:
+                entry = groups.setdefault(rule.euler, ([], [], []))
+                entry[0].append(j)
+                entry[1].append(self._sources.index(rule.source))
+                entry[2].append(rule.index)
+        self._euler_groups = {seq: tuple(np.array(v, dtype=int) for v in entry) for seq, entry in groups.items()}
+        twist = [j for j, r in enumerate(self.rules) if r.axis is not None]
+        self._twist_rules = np.array(twist, dtype=int)
+        self._twist_sources = np.array([self._sources.index(self.rules[j].source) for j in twist], dtype=int)
+        self._twist_axes = np.array([self.rules[j].axis for j in twist]).reshape(-1, 3)
+        self._signs = np.array([r.sign for r in self.rules])
+        self._offsets = np.array([r.offset for r in self.rules])
 
     # ---- reading -----------------------------------------------------------------------------------
     @classmethod
@@ -140,27 +159,26 @@ class JointMap:
         local = np.asarray(local_rotations, dtype=float)
         batch = local.shape[:-2]
         flat = local.reshape(-1, local.shape[-2], 4)
+        columns = self._columns(tuple(joint_names))
+        # every source joint at once, expressed in robot axes: A q A^-1
+        quat = quat_multiply(quat_multiply(self._axes_quat, flat[:, columns]), quat_conjugate(self._axes_quat))
         out = np.empty((flat.shape[0], len(self.rules)))
-        cache: dict[tuple[str, str | None], np.ndarray] = {}
-        robot_rot: dict[str, Rotation] = {}
-        for j, rule in enumerate(self.rules):
-            if rule.source not in robot_rot:
-                k = list(joint_names).index(rule.source)
-                robot_rot[rule.source] = self._axes_rot * Rotation.from_quat(flat[:, k]) * self._axes_rot.inv()
-            rotation = robot_rot[rule.source]
-            if rule.euler is not None:
-                key = (rule.source, rule.euler)
-                if key not in cache:
-                    cache[key] = rotation.as_euler(rule.euler)
-                angle = cache[key][:, rule.index]
-            else:
-                assert rule.axis is not None
-                quat = rotation.as_quat()
-                along = quat[:, :3] @ rule.axis
-                angle = 2.0 * np.arctan2(along, quat[:, 3])
-                angle = (angle + np.pi) % (2 * np.pi) - np.pi
-            out[:, j] = rule.sign * angle + rule.offset
+        for sequence, (rule_idx, source_idx, angle_idx) in self._euler_groups.items():
+            angles = intrinsic_euler(quat[:, source_idx], sequence)
+            out[:, rule_idx] = angles[:, np.arange(len(rule_idx)), angle_idx]
+        if len(self._twist_rules):
+            q = quat[:, self._twist_sources]
+            along = np.einsum("nsk,sk->ns", q[..., :3], self._twist_axes)
+            angle = 2.0 * np.arctan2(along, q[..., 3])
+            out[:, self._twist_rules] = (angle + np.pi) % (2 * np.pi) - np.pi
+        out = out * self._signs + self._offsets
         return out.reshape(*batch, len(self.rules))
+
+    def _columns(self, joint_names: tuple[str, ...]) -> np.ndarray:
+        if joint_names not in self._column_cache:
+            self.check_library_joints(joint_names)
+            self._column_cache[joint_names] = np.array([joint_names.index(s) for s in self._sources])
+        return self._column_cache[joint_names]
 
     def to_rotations(self, joint_positions: np.ndarray, joint_names: Sequence[str],
                      base_local: np.ndarray) -> np.ndarray:
@@ -186,6 +204,32 @@ class JointMap:
                     rotation = rotation * Rotation.from_rotvec(a * r.axis)
             result[k] = (self._axes_rot.inv() * rotation * self._axes_rot).as_quat()
         return result
+
+
+def intrinsic_euler(quaternions: np.ndarray, sequence: str) -> np.ndarray:
+    """(N, 3) intrinsic Tait-Bryan angles (three different axes, e.g. "XYZ") of quaternions (N, 4).
+
+    ``R = R_i(a) R_j(b) R_k(c)``: ``b = asin(s R[i,k])``, ``a = atan2(-s R[j,k], R[k,k])``,
+    ``c = atan2(-s R[i,j], R[i,i])`` with ``s = +1`` for cyclic sequences (XYZ, YZX, ZXY), else -1;
+    identical to scipy's ``as_euler(sequence)`` away from gimbal lock (checked in the tests).
+    """
+    x, y, z, w = np.moveaxis(np.asarray(quaternions, dtype=float), -1, 0)
+    m = np.empty((*x.shape, 3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    i, j, k = ("XYZ".index(c) for c in sequence)
+    s = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    b = np.arcsin(np.clip(s * m[..., i, k], -1.0, 1.0))
+    a = np.arctan2(-s * m[..., j, k], m[..., k, k])
+    c = np.arctan2(-s * m[..., i, j], m[..., i, i])
+    return np.stack([a, b, c], axis=-1)
 
 
 def _axes_matrix(raw: Any, source: str) -> np.ndarray:
@@ -221,8 +265,9 @@ def _rule(joint: str, entry: Any, source: str) -> JointRule:
     index = 0
     axis_vec = None
     if euler is not None:
-        if not isinstance(euler, str) or len(euler) != 3 or set(euler) - set("XYZ") or len(set(euler)) < 2:
-            raise JointMapError(f"{where}.euler: expected an intrinsic sequence such as 'XYZ', got {euler!r}")
+        if not isinstance(euler, str) or len(euler) != 3 or set(euler) != set("XYZ"):
+            raise JointMapError(f"{where}.euler: expected an intrinsic sequence of the three axes such as 'XYZ', "
+                                f"got {euler!r}")
         raw_index = entry.get("index")
         if raw_index not in (0, 1, 2):
             raise JointMapError(f"{where}.index: expected 0, 1 or 2, got {raw_index!r}")

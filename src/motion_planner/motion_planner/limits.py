@@ -161,12 +161,14 @@ class LimitsFilter:
     def reset(self, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
         self.__init__(self.limits, positions, velocities)  # type: ignore[misc]
 
-    def _bounded_velocity(self, desired: np.ndarray, dt: float) -> np.ndarray:
+    def _bounded_velocity(self, desired: np.ndarray, dt: float, max_speed: np.ndarray | float | None = None,
+                          ) -> np.ndarray:
         lim = self.limits
         q, v = self.positions, self.velocities
         acc_step = lim.acceleration * dt
-        upper_bound = np.minimum(lim.velocity, braking_speed(lim.upper - q, lim.acceleration, dt))
-        lower_bound = -np.minimum(lim.velocity, braking_speed(q - lim.lower, lim.acceleration, dt))
+        speed = lim.velocity if max_speed is None else np.minimum(lim.velocity, max_speed)
+        upper_bound = np.minimum(speed, braking_speed(lim.upper - q, lim.acceleration, dt))
+        lower_bound = -np.minimum(speed, braking_speed(q - lim.lower, lim.acceleration, dt))
         upper_bound = np.minimum(upper_bound, v + acc_step)
         lower_bound = np.maximum(lower_bound, v - acc_step)
         chosen = np.clip(desired, lower_bound, upper_bound)
@@ -184,8 +186,13 @@ class LimitsFilter:
         self.positions, self.velocities = q_new, v_new
         return q_new.copy(), v_new.copy()
 
-    def step(self, target: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Next sent (positions, velocities) ``dt`` seconds after the last one, tracking ``target``."""
+    def step(self, target: np.ndarray, dt: float, max_speed: np.ndarray | float | None = None,
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """Next sent (positions, velocities) ``dt`` seconds after the last one, tracking ``target``.
+
+        ``max_speed`` (scalar or per joint, rad/s) tightens the velocity limit for this step only (the
+        planner's speed governor); if the joint is faster than that, it slows at the acceleration limit.
+        """
         if not (dt > 0 and math.isfinite(dt)):
             raise LimitsError(f"step period must be a positive number of seconds, got {dt}")
         lim = self.limits
@@ -198,7 +205,7 @@ class LimitsFilter:
         self._last_target = target
         error = target - self.positions - feed_forward * dt
         correction = np.sign(error) * np.minimum(np.abs(error) / dt, braking_speed(np.abs(error), lim.acceleration, dt))
-        return self._advance(self._bounded_velocity(feed_forward + correction, dt), dt)
+        return self._advance(self._bounded_velocity(feed_forward + correction, dt, max_speed), dt)
 
     def stop_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Decelerate every joint toward zero velocity at (at most) its acceleration limit."""

@@ -27,7 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from motion_planner.blending import blend_step, local_to_world, world_to_local
+from motion_planner.blending import (
+    blend_step,
+    limit_steps,
+    local_to_world,
+    quat_conjugate,
+    quat_multiply,
+    rotation_angle,
+    world_to_local,
+)
 from motion_planner.joint_map import JointMap
 from motion_planner.limits import JointLimitArrays, LimitsFilter
 from motion_planner.segment_library import SegmentLibrary
@@ -56,6 +64,23 @@ class PlannerConfig:
     k_best: int = 8
     temperature: float = 1.0
     seed: int | None = None
+    #: orientations blended (section 7.4): "pelvis" = world rotations expressed in the pelvis frame, the
+    #: world of a fixed-base robot (the character's pelvis is fixed, so pelvis motion of the source would
+    #: otherwise drive every joint); "world" = the report's world space including the pelvis
+    blend_space: str = "pelvis"
+    #: world-space blending turns each joint's *world* orientation at the animation's speed; along a chain
+    #: these add up, so a joint's parent-relative speed can reach the sum of its ancestors' (measured on
+    #: GENEA joins: 2.5-3x the fastest source joint). Each joint's parent-relative step is therefore
+    #: capped at ``local_speed_cap`` x the desired animation's fastest parent-relative step of the same
+    #: frame. None = the report's blend unchanged.
+    local_speed_cap: float | None = 1.0
+    #: speed governor in joint space: every joint's streamed speed is kept below ``joint_speed_cap`` x
+    #: the fastest hinge speed of the desired animation over the last ``governor_window_s`` (floored at
+    #: ``governor_floor_rad_s``), so joins and catch-ups never move faster than the source motion does
+    #: (issue 6's check: <= 1.5x at joins). None disables it.
+    joint_speed_cap: float | None = 1.0
+    governor_window_s: float = 0.15
+    governor_floor_rad_s: float = 0.1
     #: safety margins on the robot's velocity/acceleration limits, in (0, 1]
     velocity_scale: float = 1.0
     acceleration_scale: float = 1.0
@@ -65,10 +90,18 @@ class PlannerConfig:
             raise ValueError(f"point_period must be in (0, 0.1] s, got {self.point_period}")
         if self.idle_mode not in ("low_energy", "rest"):
             raise ValueError(f"idle_mode must be 'low_energy' or 'rest', got {self.idle_mode!r}")
+        if self.blend_space not in ("pelvis", "world"):
+            raise ValueError(f"blend_space must be 'pelvis' or 'world', got {self.blend_space!r}")
         if not 0 < self.idle_quantile < 1:
             raise ValueError(f"idle_quantile must be in (0, 1), got {self.idle_quantile}")
         if self.selection_lead_s < 0 or self.horizon_timeout_s < 0 or self.idle_speed_rad_s <= 0:
             raise ValueError("selection_lead_s and horizon_timeout_s must be >= 0, idle_speed_rad_s > 0")
+        for name in ("local_speed_cap", "joint_speed_cap"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ValueError(f"{name} must be positive or None, got {value}")
+        if not (self.governor_window_s > 0 and self.governor_floor_rad_s > 0):
+            raise ValueError("governor_window_s and governor_floor_rad_s must be positive")
 
 
 @dataclass
@@ -173,6 +206,9 @@ class AnimationStream:
         self.filter = LimitsFilter(self.limits, q0)
         # rotations of joints the robot does not have (pelvis, legs) follow the library's mean pose
         self._neutral_local = _mean_rotations(library.local_rotations)
+        self._root = int(np.flatnonzero(library.joint_parents < 0)[0])
+        if self.config.blend_space == "pelvis":
+            self._neutral_local[self._root] = [0.0, 0.0, 0.0, 1.0]
         self._rest_world = self._world_from_joints(joint_map.rest_pose)
         self._world = self._world_from_joints(self.filter.positions)
         self._desired_previous: np.ndarray | None = None
@@ -183,6 +219,8 @@ class AnimationStream:
                                                               self.filter.velocities.copy())
         self.stopped = False
         self._stopping = False
+        window = max(1, round(self.config.governor_window_s / self.config.point_period))
+        self._desired_speeds: deque[float] = deque(maxlen=window)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -237,9 +275,21 @@ class AnimationStream:
             self.stopped = self.filter.at_rest
         else:
             target = self._target_at(t)
-            q, v = self.filter.step(target, dt)
+            q, v = self.filter.step(target, dt, self._speed_bound())
         self._time = t
         self._points.append((t, q, v))
+
+    def _speed_bound(self) -> float | None:
+        if self.config.joint_speed_cap is None:
+            return None
+        recent = max(self._desired_speeds) if self._desired_speeds else 0.0
+        return max(self.config.joint_speed_cap * recent, self.config.governor_floor_rad_s)
+
+    def _desired_world(self, index: int, offset: float) -> np.ndarray:
+        world = self.library.world_at(index, offset)
+        if self.config.blend_space == "pelvis":
+            world = (Rotation.from_quat(world[self._root]).inv() * Rotation.from_quat(world)).as_quat()
+        return np.asarray(world)
 
     def _target_at(self, t: float) -> np.ndarray:
         lib = self.library
@@ -249,15 +299,31 @@ class AnimationStream:
             step = self.config.idle_speed_rad_s * self.config.point_period
             self._world = _turn_toward(self._world, desired, step)
             self._desired_previous = None
+            self._desired_speeds.append(self.config.idle_speed_rad_s)
         else:
             offset = t - segment.start_time
-            desired = lib.world_at(segment.index, offset)
+            desired = self._desired_world(segment.index, offset)
             if started or self._desired_previous is None:
-                previous = lib.world_at(segment.index, offset - self.config.point_period)
+                previous = self._desired_world(segment.index, offset - self.config.point_period)
             else:
                 previous = self._desired_previous
-            self._world = blend_step(self._world, desired, previous)
+            blended = blend_step(self._world, desired, previous)
+            cap = self.config.local_speed_cap
+            if cap is not None:
+                parents = lib.joint_parents
+                desired_local_step = rotation_angle(quat_multiply(
+                    world_to_local(desired, parents), quat_conjugate(world_to_local(previous, parents))))
+                blended_local = limit_steps(world_to_local(self._world, parents), world_to_local(blended, parents),
+                                            cap * float(desired_local_step.max()))
+                blended = local_to_world(blended_local, parents)
+            self._world = blended
             self._desired_previous = desired
+            if self.config.joint_speed_cap is not None:
+                names = lib.joint_names
+                desired_q = self.joint_map.to_joint_positions(world_to_local(desired, lib.joint_parents), names)
+                previous_q = self.joint_map.to_joint_positions(world_to_local(previous, lib.joint_parents), names)
+                speed = float(np.max(np.abs(desired_q - previous_q))) / self.config.point_period
+                self._desired_speeds.append(speed)
         local = world_to_local(self._world, lib.joint_parents)
         return np.asarray(self.joint_map.to_joint_positions(local, lib.joint_names))
 
