@@ -1,0 +1,247 @@
+"""Record and replay over real DDS: the recorder and player run as their own processes.
+
+Recording: this test publishes SyllableProsody and JointState messages (and a latched topic
+published *before* the recorder starts), stops the recorder with SIGINT or SIGTERM and reads the
+bag back with rosbags' reader. Replay: a bag written here with known 50 ms spacing is played at
+rate 1 and at rate 4 with /clock; the arrival intervals and the clock are checked with tolerances
+wide enough for a loaded 2-core machine (a wrong rate is off by 100 % or more).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from gesture_bag.bag_io import BagReader, BagWriter, make_qos  # noqa: E402
+from gesture_interfaces.msg import SyllableProsody  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SYLLABLE = "gesture_interfaces/msg/SyllableProsody"
+N_MESSAGES = 12
+INTERVAL_S = 0.05
+
+
+def start(module: str, *parameters: str) -> subprocess.Popen[str]:
+    arguments = [sys.executable, "-m", f"gesture_bag.{module}", "--ros-args"]
+    for parameter in parameters:
+        arguments += ["-p", parameter]
+    return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def stop(process: subprocess.Popen[str], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> tuple[int, str]:
+    if process.poll() is None:
+        process.send_signal(sig)
+    try:
+        output, _ = process.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return process.returncode, output
+
+
+def wait_exit(process: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
+    """Let a process end by itself (killed after ``timeout_s``); returns (exit code, output)."""
+    try:
+        output, _ = process.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return process.returncode, output
+
+
+def spin_until(node: Node, condition: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.01)
+        if condition():
+            return True
+    return False
+
+
+@pytest.fixture(scope="module")
+def node() -> Iterator[Node]:
+    rclpy.init()
+    test_node = Node("bag_test_client")
+    yield test_node
+    test_node.destroy_node()
+    rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize(("storage", "stop_signal"), [("mcap", signal.SIGINT), ("sqlite3", signal.SIGTERM)])
+def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storage: str, stop_signal: int) -> None:
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    latched_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    syllables = node.create_publisher(SyllableProsody, "/speech/syllables", reliable)
+    joints = node.create_publisher(JointState, "/joint_states", reliable)
+    latched = node.create_publisher(String, "/test/latched", latched_qos)
+    latched.publish(String(data="published before the recorder started"))
+    bag = tmp_path / "run"
+    recorder = start("recorder_node", f"output:={bag}", f"storage:={storage}", "discovery_period_s:=0.2",
+                     "topics:=['/test/latched']")
+    try:
+        matched = spin_until(node, lambda: syllables.get_subscription_count() >= 1
+                             and joints.get_subscription_count() >= 1 and latched.get_subscription_count() >= 1, 15.0)
+        assert matched, "recorder did not subscribe within 15 s"
+        for k in range(N_MESSAGES):
+            syllables.publish(SyllableProsody(seq=k, mean_f0_hz=100.0 + k))
+            joints.publish(JointState(name=["left_elbow"], position=[0.1 * k]))
+            spin_until(node, lambda: False, 0.01)
+        spin_until(node, lambda: False, 0.5)  # let the last messages arrive
+    finally:
+        code, output = stop(recorder, stop_signal)
+        for publisher in (syllables, joints, latched):
+            node.destroy_publisher(publisher)
+    assert code == 0, output
+    assert "Traceback" not in output, output
+    assert f"/speech/syllables: {N_MESSAGES}" in output  # per-topic counts at the end
+
+    with Reader(bag) as reader:  # rosbags' own reader: the file is finalised and valid
+        topics = {c.topic: c for c in reader.connections}
+        assert {t: (c.msgtype, c.msgcount) for t, c in topics.items()} == {
+            "/speech/syllables": (SYLLABLE, N_MESSAGES),
+            "/joint_states": ("sensor_msgs/msg/JointState", N_MESSAGES),
+            "/test/latched": ("std_msgs/msg/String", 1),
+        }
+        assert "float32 mean_f0_hz" in topics["/speech/syllables"].msgdef.data
+        assert "MSG: std_msgs/Header" in topics["/joint_states"].msgdef.data
+        stamps = [timestamp for _, timestamp, _ in reader.messages()]
+        assert stamps == sorted(stamps)
+        seqs = [deserialize_message(data, SyllableProsody).seq
+                for connection, _, data in reader.messages() if connection.topic == "/speech/syllables"]
+        assert seqs == list(range(N_MESSAGES))
+        positions = [deserialize_message(data, JointState).position[0]
+                     for connection, _, data in reader.messages() if connection.topic == "/joint_states"]
+        assert positions == pytest.approx([0.1 * k for k in range(N_MESSAGES)])
+    with BagReader(bag) as reader:
+        latched_offer = reader.topics["/test/latched"].offered_qos_profiles[0]
+        assert latched_offer.durability.name == "TRANSIENT_LOCAL"
+        assert reader.topics["/speech/syllables"].offered_qos_profiles[0].reliability.name == "RELIABLE"
+        assert abs(reader.start_time_ns * 1e-9 - time.time()) < 60  # receive time on the node (wall) clock
+
+
+def test_recorder_refuses_to_overwrite_an_existing_bag(tmp_path: Path) -> None:
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "metadata.yaml").write_text("kept")
+    code, output = wait_exit(start("recorder_node", f"output:={tmp_path / 'run'}"))
+    assert code == 2
+    assert f"{tmp_path / 'run'} already exists" in output and "overwrite" in output
+    assert (tmp_path / "run" / "metadata.yaml").read_text() == "kept"
+
+
+def test_player_reports_a_missing_or_corrupt_bag_by_path(tmp_path: Path) -> None:
+    code, output = wait_exit(start("player_node", f"bag:={tmp_path / 'absent'}"))
+    assert code == 2 and f"{tmp_path / 'absent'}: no such file" in output, output
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: 9}\n")
+    code, output = wait_exit(start("player_node", f"bag:={tmp_path / 'broken'}"))
+    assert code == 2 and str(tmp_path / "broken") in output and "cannot be read" in output, output
+
+
+@pytest.fixture(scope="module")
+def spaced_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """N_MESSAGES syllables 50 ms apart from t = 1000 s, plus one latched string."""
+    path = tmp_path_factory.mktemp("bags") / "spaced"
+    with BagWriter(path) as bag:
+        bag.add_topic("/speech/syllables", SYLLABLE, [make_qos("reliable", "volatile", 100)])
+        bag.add_topic("/test/latched", "std_msgs/msg/String", [make_qos("reliable", "transient_local", 1)])
+        bag.write("/test/latched", 1000 * 10**9, serialize_message(String(data="latched")))
+        for k in range(N_MESSAGES):
+            stamp_ns = 1000 * 10**9 + round(k * INTERVAL_S * 1e9)
+            bag.write("/speech/syllables", stamp_ns, serialize_message(SyllableProsody(seq=k)))
+    return path
+
+
+def _replay(node: Node, bag: Path, topic: str, *parameters: str) -> tuple[list[tuple[float, bytes]], list[float],
+                                                                           str]:
+    """Play ``bag``; returns (arrival monotonic s, bytes) on ``topic``, /clock values (s), player output."""
+    arrivals: list[tuple[float, bytes]] = []
+    clock: list[float] = []
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    subscription = node.create_subscription(SyllableProsody, topic, lambda data: arrivals.append(
+        (time.monotonic(), data)), reliable, raw=True)
+    clock_subscription = node.create_subscription(Clock, "/clock", lambda m: clock.append(
+        m.clock.sec + m.clock.nanosec * 1e-9), reliable)
+    player = start("player_node", f"bag:={bag}", "wait_for_subscribers:=1", "start_delay_s:=0.2",
+                   "topics:=['/speech/syllables']", *parameters)
+    try:
+        spin_until(node, lambda: len(arrivals) >= N_MESSAGES or player.poll() is not None, 20.0)
+        spin_until(node, lambda: False, 0.2)
+    finally:
+        code, output = wait_exit(player)  # exit_when_done: it ends by itself after the last message
+        node.destroy_subscription(subscription)
+        node.destroy_subscription(clock_subscription)
+    assert code == 0, output
+    return arrivals, clock, output
+
+
+def test_replay_at_rate_one_keeps_the_recorded_intervals(node: Node, spaced_bag: Path) -> None:
+    arrivals, clock, output = _replay(node, spaced_bag, "/speech/syllables", "rate:=1.0")
+    assert len(arrivals) == N_MESSAGES, output
+    with BagReader(spaced_bag) as bag:
+        recorded = [m.data for m in bag.messages(["/speech/syllables"])]
+    seqs = [deserialize_message(data, SyllableProsody).seq for _, data in arrivals]
+    assert seqs == list(range(N_MESSAGES))
+    # the same bytes, in order (DDS pads a payload to a multiple of 4 bytes on the way)
+    assert [data[: len(r)] for (_, data), r in zip(arrivals, recorded, strict=True)] == recorded
+    assert all(set(data[len(r):]) <= {0} and len(data) - len(r) < 4 for (_, data), r in zip(arrivals, recorded,
+                                                                                          strict=True))
+    intervals = np.diff([t for t, _ in arrivals])
+    span = arrivals[-1][0] - arrivals[0][0]
+    assert span == pytest.approx((N_MESSAGES - 1) * INTERVAL_S, rel=0.25)
+    assert np.median(intervals) == pytest.approx(INTERVAL_S, rel=0.3)
+    assert clock == []  # publish_clock is off by default
+    assert "timing error over 12 messages" in output
+
+
+def test_replay_at_rate_four_with_clock_and_remap(node: Node, spaced_bag: Path) -> None:
+    arrivals, clock, output = _replay(node, spaced_bag, "/replayed/syllables", "rate:=4.0", "publish_clock:=true",
+                                      "remap:=['/speech/syllables:=/replayed/syllables']")
+    assert len(arrivals) == N_MESSAGES, output
+    span = arrivals[-1][0] - arrivals[0][0]
+    assert span == pytest.approx((N_MESSAGES - 1) * INTERVAL_S / 4, rel=0.35, abs=0.01)
+    # /clock runs on the bag's time axis, never backwards, and covers the replayed messages
+    assert clock, output
+    assert np.all(np.diff(clock) >= 0)
+    assert clock[0] == pytest.approx(1000.0, abs=1e-6)
+    assert clock[-1] == pytest.approx(1000.0 + (N_MESSAGES - 1) * INTERVAL_S, abs=1e-6)
+
+
+def test_replay_restores_transient_local_for_late_subscribers(node: Node, spaced_bag: Path) -> None:
+    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/test/latched']",
+                   "exit_when_done:=false", "start_delay_s:=0.0", "wait_for_subscribers:=0")
+    latched: list[str] = []
+    try:
+        # the player publishes right after creating its publishers (start_delay_s 0): once the publisher
+        # is in the graph and a moment has passed, the message is out and this subscriber joins late
+        assert spin_until(node, lambda: bool(node.get_publishers_info_by_topic("/test/latched")), 15.0)
+        spin_until(node, lambda: False, 1.0)
+        offers = node.get_publishers_info_by_topic("/test/latched")
+        assert [o.qos_profile.durability for o in offers] == [DurabilityPolicy.TRANSIENT_LOCAL]
+        late = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        subscription = node.create_subscription(String, "/test/latched", lambda m: latched.append(m.data), late)
+        spin_until(node, lambda: bool(latched), 5.0)
+        node.destroy_subscription(subscription)
+    finally:
+        code, output = stop(player)
+    assert latched == ["latched"], output
+    assert code == 0, output
