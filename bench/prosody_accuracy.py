@@ -40,10 +40,15 @@ from prosody_audio.evaluation import (
 from prosody_audio.stream import ProsodyConfig, analyze
 
 DEFAULT_SPEECH = Path(__file__).resolve().parents[2] / "shared" / "data" / "speech"
+# dictionary syllable counts of the CMU ARCTIC prompts:
+# a0007 "And you always want to see it in the superlative degree." (16)
+# a0009 "He turned sharply, and faced Gregson across the table." (13, as its vowel labels)
+ARCTIC_SYLLABLES = {"arctic_a0007.wav": 16, "arctic_a0009.wav": 13}
 
 
 def speech_files(speech_dir: Path, tmp: Path) -> list[tuple[str, Path, int | None]]:
-    files: list[tuple[str, Path, int | None]] = [(p.name, p, None) for p in sorted(speech_dir.glob("*.wav"))]
+    files: list[tuple[str, Path, int | None]] = [(p.name, p, ARCTIC_SYLLABLES.get(p.name))
+                                                 for p in sorted(speech_dir.glob("*.wav"))]
     for voice in ESPEAK_VOICES:
         for k, text in enumerate(ESPEAK_SENTENCES):
             try:

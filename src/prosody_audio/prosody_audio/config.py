@@ -59,7 +59,7 @@ class ProsodyConfig:
     peak_window_s: float = 0.07
     min_peak_prominence_db: float = 2.0
     silence_threshold_db: float = 30.0
-    min_syllable_s: float = 0.03
+    min_syllable_s: float = 0.04
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, with the expected range and the value got."""
