@@ -85,3 +85,19 @@ def test_world_and_local_rotations_round_trip() -> None:
     # a child's world rotation is its parent's world rotation composed with its local one
     expected = Rotation.from_quat(world[:, 3]) * Rotation.from_quat(local[:, 4])
     assert np.all(angle_between(world[:, 4], expected.as_quat()) < 1e-9)
+
+
+def test_numpy_slerp_matches_scipy_slerp() -> None:
+    from scipy.spatial.transform import Slerp
+
+    from motion_planner.blending import quat_multiply, quat_power
+
+    rng = np.random.default_rng(5)
+    a = Rotation.random(20, random_state=5)
+    b = Rotation.random(20, random_state=6)
+    fraction = rng.uniform(0, 1, 20)
+    ours = quat_multiply(quat_power((b * a.inv()).as_quat(), fraction), a.as_quat())
+    for k in range(20):
+        pair = Rotation.from_quat(np.stack([a[k].as_quat(), b[k].as_quat()]))
+        expected = Slerp([0.0, 1.0], pair)([fraction[k]])
+        assert angle_between(ours[k : k + 1], expected.as_quat())[0] < 1e-9

@@ -90,3 +90,11 @@ def test_bad_joint_maps_name_the_file_and_the_field(tmp_path: Path) -> None:
         assert filename in str(info.value) or expected in str(info.value)
     with pytest.raises(JointMapError, match="available"):
         load_joint_map("no_such_robot")
+
+
+def test_numpy_euler_decomposition_matches_scipy() -> None:
+    from motion_planner.joint_map import intrinsic_euler
+
+    rotations = Rotation.random(200, random_state=7)
+    for sequence in ("XYZ", "ZXY", "ZYX", "YXZ", "XZY", "YZX"):
+        assert np.allclose(intrinsic_euler(rotations.as_quat(), sequence), rotations.as_euler(sequence), atol=1e-9)
