@@ -91,3 +91,25 @@ def test_online_viterbi_matches_offline_path_on_a_tone() -> None:
     decided = np.concatenate((online.push(delta, freq), online.flush()))
     np.testing.assert_array_equal(np.isnan(decided), np.isnan(offline))
     np.testing.assert_allclose(decided[~np.isnan(decided)], offline[~np.isnan(offline)])
+
+
+def test_skipping_quiet_frames_leaves_the_path_unchanged() -> None:
+    fs = 16000
+    config = ProsodyConfig()
+    rng = np.random.default_rng(2)
+    # loud voiced part, then a faint periodic hum (about 1 % of the peak: it has candidates, but can never
+    # beat the unvoiced state by the path costs), then a softer voiced part
+    hum = tone(100.0, fs, 0.5, amplitude=0.008) + 0.001 * rng.standard_normal(8000)
+    x = np.concatenate((tone(130.0, fs, 0.4, harmonics=6), hum, tone(200.0, fs, 0.3, amplitude=0.2, harmonics=3)))
+    pitch = AutocorrelationPitch(fs, config)
+    assert 0.02 < pitch.always_unvoiced_below < 0.03
+    padded = np.concatenate((np.zeros(1000), x, np.zeros(1000)))
+    frames, local_mean = pitch.frame_samples(padded, np.arange(0, x.size, 160) + 1000)
+    peak = float(np.abs(x).max())
+    skipped = pitch.candidates(frames, local_mean, peak)
+    pitch.always_unvoiced_below = 0.0
+    full = pitch.candidates(frames, local_mean, peak)
+    assert np.count_nonzero(full.frequency_hz) > np.count_nonzero(skipped.frequency_hz)  # some work was saved
+    path_skipped = viterbi_path(*local_scores(skipped, config), config)
+    path_full = viterbi_path(*local_scores(full, config), config)
+    np.testing.assert_array_equal(path_skipped, path_full)

@@ -88,6 +88,12 @@ class AutocorrelationPitch:
         self._peak_slice = slice(peak_lo, peak_hi)
         self.n_slots = config.max_candidates - 1
         self._three = np.array([-1, 0, 1])
+        # A frame whose unvoiced strength (eq. 23) beats the best possible voiced one (strength <= 1) by more
+        # than two voiced/unvoiced transitions is unvoiced on every optimal path: its candidates cannot
+        # matter, so they are not computed (silence costs no FFT; the path is exactly the same).
+        v, s = config.voicing_threshold, config.silence_threshold
+        vuv = config.voiced_unvoiced_cost * 0.01 / config.time_step_s
+        self.always_unvoiced_below = max(0.0, (1.0 + v - 2.0 * vuv) * s / (1.0 + v)) if s > 0 else 0.0
         self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
         self.inverse_window_r32 = (1.0 / self.window_r).astype(np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
@@ -120,17 +126,22 @@ class AutocorrelationPitch:
         frame (online: the running peak)."""
         n = frames.shape[0]
         slots = self.n_slots
-        # window into a zero-padded FFT buffer in one pass
-        padded = np.zeros((n, self.nfft), dtype=np.float32)
-        windowed = padded[:, : self.window_length]
-        np.multiply(frames - local_mean[:, None].astype(np.float32), self.window32, out=windowed)
-        local_peak = np.abs(windowed[:, self._peak_slice]).max(axis=1) if n else np.zeros(0)
+        mean32 = local_mean[:, None].astype(np.float32)
+        centre_part = (frames[:, self._peak_slice] - mean32) * self.window32[self._peak_slice]
+        local_peak = np.abs(centre_part).max(axis=1) if n else np.zeros(0)
         peak = np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))
         relative_peak = np.where(peak > 0, np.minimum(local_peak / np.where(peak > 0, peak, 1.0), 1.0), 0.0)
         freq = np.zeros((n, slots))
         strength = np.zeros((n, slots))
-        if n == 0:
+        # frames too quiet to ever be on a voiced path need no autocorrelation (see always_unvoiced_below)
+        busy = np.nonzero(relative_peak >= self.always_unvoiced_below)[0]
+        if busy.size == 0:
             return PitchCandidates(freq, strength, relative_peak)
+        if busy.size < n:
+            frames, mean32, local_peak = frames[busy], mean32[busy], local_peak[busy]
+        # window into a zero-padded FFT buffer in one pass
+        padded = np.zeros((busy.size, self.nfft), dtype=np.float32)
+        np.multiply(frames - mean32, self.window32, out=padded[:, : self.window_length])
         # single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6 at twice the speed
         spectrum = scipy.fft.rfft(padded, axis=1, overwrite_x=True)
         power = spectrum.real**2 + spectrum.imag**2
@@ -159,7 +170,7 @@ class AutocorrelationPitch:
         first_strength = np.where(first_strength > 1.0, 1.0 / first_strength, first_strength)
         # keep the strongest (slots) maxima per frame, with high frequencies favoured (octave cost)
         score = first_strength - self.config.octave_cost * np.log2(lag * self._floor_lag_ratio)
-        if n == 1:
+        if busy.size == 1:
             order = np.argsort(-score, kind="stable")
         else:
             order = np.lexsort((-score, rows))
@@ -173,8 +184,8 @@ class AutocorrelationPitch:
         ok = (f < self.config.pitch_ceiling_hz) & (f > 0)
         rows, f, refined_strength = rows[ok], f[ok], refined_strength[ok]
         rank = np.arange(rows.size) - np.searchsorted(rows, rows, side="left")  # voiced slots stay a prefix
-        freq[rows, rank] = f
-        strength[rows, rank] = refined_strength
+        freq[busy[rows], rank] = f
+        strength[busy[rows], rank] = refined_strength
         return PitchCandidates(freq, strength, relative_peak)
 
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
@@ -187,6 +198,8 @@ class AutocorrelationPitch:
         windowed *= self.window32
         local_peak = float(np.abs(windowed[self._peak_slice]).max())
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
+        if relative_peak < self.always_unvoiced_below:
+            return [], [], relative_peak
         spectrum = scipy.fft.rfft(buf)
         ac = scipy.fft.dct(spectrum.real**2 + spectrum.imag**2, type=1)[: self.max_lag_r + 1]
         energy = float(ac[0])
