@@ -1,0 +1,233 @@
+"""The gesture_model node over DDS: horizons per step and per syllable, bad messages survived, silence decay,
+parameter and model-file errors at start."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from gesture_interfaces.msg import MotionHorizon, SyllableProsody
+from gesture_model.model_io import save_model
+from gesture_model.model_node import GestureModelNode, NodeParameterError
+from gesture_model.models import RemappedGaussianHMM
+from gesture_model.models.synthetic_hmm import GroundTruthHMM
+from gesture_model.motion_parameters import MotionParameters
+from gesture_model.online_grid import OnlineGrid
+from gesture_model.online_synthesis import OnlineSynthesizer
+
+pytestmark = pytest.mark.ros
+
+NS = 1_000_000_000
+FLOOR_DB = 40.0
+STEP_NS = NS / 3
+
+
+@pytest.fixture(scope="module")
+def small_model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RemappedGaussianHMM]:
+    xs, ys, _ = GroundTruthHMM.random(4, seed=0).sample(3, 200, seed=1)
+    model = RemappedGaussianHMM(n_states=4, input_context=2, n_iter=10).fit(xs, ys)
+    path = save_model(model, tmp_path_factory.mktemp("model") / "small.npz",
+                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor_db": FLOOR_DB})
+    return path, model
+
+
+def start_node(*params: str) -> subprocess.Popen[str]:
+    command = [sys.executable, "-m", "gesture_model.model_node", "--ros-args"]
+    for param in params:
+        command += ["-p", param]
+    return subprocess.Popen(command, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def to_time(ns: int) -> Time:
+    return Time(sec=ns // NS, nanosec=ns % NS)
+
+
+def stamp_ns(stamp: Time) -> int:
+    return stamp.sec * NS + stamp.nanosec
+
+
+def as_array(rows: list[MotionParameters]) -> np.ndarray:
+    return np.array([[getattr(r, name) for name in MotionParameters.ARRAY_ORDER] for r in rows])
+
+
+@pytest.fixture
+def context() -> Iterator[Context]:
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+class Peer:
+    """Publishes syllables and records horizons (arrival wall time too)."""
+
+    def __init__(self, context: Context) -> None:
+        self.node = Node("model_node_test_peer", context=context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.horizons: list[tuple[float, MotionHorizon]] = []
+        self.node.create_subscription(MotionHorizon, "horizon", lambda m: self.horizons.append((time.monotonic(), m)),
+                                      qos)
+        self.publisher = self.node.create_publisher(SyllableProsody, "syllables", qos)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def spin_until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not condition():
+            self.executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def syllable(self, seq: int, start_ns: int, end_ns: int, f0: float = 150.0, intensity: float = 70.0,
+                 slope: float = 20.0) -> None:
+        message = SyllableProsody()
+        message.header.stamp = to_time(end_ns)
+        message.seq = seq
+        message.start, message.end, message.peak = to_time(start_ns), to_time(end_ns), to_time((start_ns + end_ns) // 2)
+        message.mean_f0_hz, message.mean_df0_dt_hz_per_s = f0, slope
+        message.mean_intensity_db, message.voiced_fraction = intensity, 1.0
+        self.publisher.publish(message)
+
+
+@pytest.mark.slow
+def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
+    context: Context, small_model: tuple[Path, RemappedGaussianHMM]
+) -> None:
+    path, model = small_model
+    node = start_node(f"model_path:={path}", "horizon_steps:=6", "lateness_s:=0.6", "silence_timeout_s:=1.0",
+                      "warn_interval_s:=0.0")
+    peer = Peer(context)
+    try:
+        assert peer.spin_until(lambda: len(peer.horizons) >= 2, 15.0), "no horizon from the node"
+        assert peer.spin_until(lambda: peer.node.count_subscribers("syllables") > 0, 5.0)
+        peer.horizons.clear()
+
+        good, bad = [], []
+        rng = np.random.default_rng(0)
+        end = peer.now_ns()
+        for seq in range(16):
+            start = end
+            end = start + int(0.25 * NS)
+            peer.spin_until(lambda end=end: peer.now_ns() >= end, 1.0)
+            peer.syllable(seq, start, end, f0=float(rng.uniform(120, 200)), intensity=float(rng.uniform(60, 75)))
+            good.append(seq)
+            if seq == 4:  # NaN intensity
+                peer.syllable(100, end, end + NS // 10, intensity=math.nan)
+                bad.append(100)
+            if seq == 6:  # absurd pitch
+                peer.syllable(101, end, end + NS // 10, f0=5000.0)
+                bad.append(101)
+            if seq == 8:  # older than the previous syllable
+                peer.syllable(102, end - 4 * NS, end - 4 * NS + NS // 10)
+                bad.append(102)
+            if seq == 10:  # out of order: overlaps the previous syllable
+                peer.syllable(103, start, end)
+                bad.append(103)
+            if seq == 12:  # ends before it starts
+                peer.syllable(104, end + NS // 10, end)
+                bad.append(104)
+        speech_end = end
+        peer.spin_until(lambda: any(m.last_syllable_seq == good[-1] for _, m in peer.horizons), 2.0)
+        speaking = list(peer.horizons)
+
+        seen = {m.last_syllable_seq for _, m in speaking}
+        assert set(good) <= seen, f"no horizon right after syllables {sorted(set(good) - seen)}"
+        assert not seen & set(bad)
+        # a horizon per syllable plus one per step: 16 syllables and 4 s at 3 steps/s
+        assert len(speaking) >= 16 + 9
+        for _, m in speaking:
+            assert len(m.mean) == len(m.stddev) == 6
+            mean, std = as_array(list(m.mean)), as_array(list(m.stddev))
+            assert np.all(np.isfinite(mean)) and np.all(std >= 0) and np.all(np.isfinite(std))
+            assert m.step_period.sec == 0 and abs(m.step_period.nanosec - STEP_NS) <= 1
+            assert m.model_name == "small:RemappedGaussianHMM" and m.inference_mode == "alpha"
+            # steps sit on the 1/3 s grid counted from a whole second
+            assert (stamp_ns(m.first_step_stamp) % NS) / STEP_NS == pytest.approx(
+                round((stamp_ns(m.first_step_stamp) % NS) / STEP_NS), abs=1e-5)
+            # the first step is the open one: it began within the allowance plus one step
+            assert 0 <= stamp_ns(m.header.stamp) - stamp_ns(m.first_step_stamp) <= 0.6 * NS + STEP_NS + 0.05 * NS
+        assert not any(m.in_silence for _, m in speaking[3:])
+        starts = [stamp_ns(m.first_step_stamp) for _, m in speaking]
+        assert starts == sorted(starts)
+
+        # silence: horizons keep coming, flagged, and move toward the model's resting state
+        peer.horizons.clear()
+        peer.spin_for(3.0)
+        silent = list(peer.horizons)
+        assert 7 <= len(silent) <= 11, len(silent)  # 3 per second
+        flagged = [m for _, m in silent if m.in_silence]
+        assert len(flagged) >= 4 and all(m.last_syllable_seq == good[-1] for m in flagged)
+        grid = OnlineGrid(FLOOR_DB, float(model.input_mean_[0]))
+        rest = OnlineSynthesizer(model, grid).resting_output()
+        last_speaking = as_array(list(speaking[-1][1].mean)).mean(axis=0)
+        last_silent = as_array(list(flagged[-1].mean)).mean(axis=0)
+        assert np.linalg.norm(last_silent - rest) < 0.5 * np.linalg.norm(last_speaking - rest)
+        assert np.linalg.norm(last_silent - rest) < 0.05
+        assert peer.now_ns() - speech_end > 2.5 * NS
+
+        # late: after the last syllable, but in steps the clock has already closed
+        peer.horizons.clear()
+        peer.syllable(105, speech_end + NS // 2, speech_end + NS)
+        peer.spin_for(1.0)
+        assert peer.horizons and all(m.last_syllable_seq == good[-1] and m.in_silence for _, m in peer.horizons)
+
+        assert node.poll() is None, "the node died"
+    finally:
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=10)
+    assert node.returncode == 0, output
+    assert "Traceback" not in output
+    for text in ("mean_intensity_db=nan", "mean_f0_hz=5000.0", "(late)", "(out_of_order)", "negative duration"):
+        assert text in output, f"no warning with {text!r}:\n{output}"
+
+
+@pytest.mark.parametrize(
+    ("param", "value"),
+    [("inference_mode", "viterbi"), ("horizon_steps", 0), ("steps_per_second", 4.0), ("lateness_s", -1.0),
+     ("horizon_steps", 2.5), ("silence_floor_db", 500.0)],
+)
+def test_bad_parameter_is_named(context: Context, small_model: tuple[Path, RemappedGaussianHMM], param: str,
+                                value: object) -> None:
+    path, _ = small_model
+    overrides = [Parameter("model_path", value=str(path)), Parameter(param, value=value)]
+    with pytest.raises(NodeParameterError, match=f"parameter '{param}'"):
+        GestureModelNode(context=context, parameter_overrides=overrides)
+
+
+def test_bad_parameter_stops_the_process_with_status_2(small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    path, _ = small_model
+    node = start_node(f"model_path:={path}", "inference_mode:=viterbi")
+    output, _ = node.communicate(timeout=20)
+    assert node.returncode == 2, output
+    assert "parameter 'inference_mode'" in output and "Traceback" not in output
+
+
+def test_corrupt_model_file_stops_the_node_naming_the_file(tmp_path: Path) -> None:
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(b"PK\x03\x04 not really a zip archive")
+    node = start_node(f"model_path:={broken}")
+    output, _ = node.communicate(timeout=20)
+    assert node.returncode == 1, output
+    assert f"model file {broken}" in output and "Traceback" not in output
