@@ -153,3 +153,17 @@ def test_memory_stays_bounded_on_a_long_stream() -> None:
         assert stream.buffered_samples < 16000 // 2  # under half a second of audio
     assert n_syllables >= 25 * 4 - 1
     assert stream.window_latency_s <= stream.latency_s <= 0.2
+
+
+def test_a_loud_bang_does_not_silence_a_live_stream_for_good() -> None:
+    fs = 16000
+    rng = np.random.default_rng(9)
+    bang = np.zeros(fs // 2)
+    bang[:400] = rng.uniform(-1, 1, 400)  # a door slam, ~40 dB above the speech that follows
+    quiet_speech = 0.02 * speechlike(fs)
+    gap = np.zeros(25 * fs)
+    x = np.concatenate((bang, gap, quiet_speech))
+    remembered, _ = stream_in_chunks(x, fs, ProsodyConfig(running_peak_decay_db_per_s=0.0), chunk=1600)
+    forgetting, _ = stream_in_chunks(x, fs, ProsodyConfig(), chunk=1600)
+    assert len(remembered) == 0  # never forgetting the bang, the speech stays below the silence thresholds
+    assert len(forgetting) == 4

@@ -41,6 +41,10 @@ class ProsodyConfig:
             to separate two syllables.
         silence_threshold_db: frames below (running maximum intensity - this) are silence: boundary.
         min_syllable_s: voiced stretches shorter than this are not syllables.
+    Online references:
+        running_peak_decay_db_per_s: the running peak amplitude (pitch silence threshold) and the running
+            maximum intensity (syllable silence threshold) fall by this much per second, so that a single
+            loud event does not make later speech "silent" on a long live stream; 0 = never forget.
     """
 
     pitch_floor_hz: float = 75.0
@@ -60,6 +64,7 @@ class ProsodyConfig:
     min_peak_prominence_db: float = 2.0
     silence_threshold_db: float = 30.0
     min_syllable_s: float = 0.04
+    running_peak_decay_db_per_s: float = 1.0
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad field, with the expected range and the value got."""
@@ -90,6 +95,7 @@ class ProsodyConfig:
         need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
         need(self.silence_threshold_db > 0, "silence_threshold_db", "> 0 dB")
         need(0 <= self.min_syllable_s <= 1.0, "min_syllable_s", "in [0, 1] s")
+        need(0 <= self.running_peak_decay_db_per_s <= 20.0, "running_peak_decay_db_per_s", "in [0, 20] dB/s")
 
     def check_sample_rate(self, sample_rate: int) -> None:
         """Raise ValueError if the sample rate cannot carry this configuration."""

@@ -11,8 +11,9 @@ progressive segmenter as soon as their end is known (syllables.py).
 
 Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
 the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
-threshold is relative to the running maximum (offline: the global maximum), and the pitch path is decided
-online (partial traceback with a maximum lag) instead of over the whole signal.
+threshold is relative to the running maximum intensity (offline: the global maximum), both slowly
+forgetting (running_peak_decay_db_per_s, so one loud bang does not silence a live stream for good), and the
+pitch path is decided online (partial traceback with a maximum lag) instead of over the whole signal.
 
 Non-finite samples (NaN, +/-inf) are replaced by 0 and counted in `nonfinite_samples`; they never reach the
 analysis.  Input must be one-dimensional (mono); anything else raises ValueError.
@@ -202,6 +203,7 @@ class ProsodyStream:
         lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
         self._viterbi = OnlineViterbi(self.config, lag)
         self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
+        self._peak_decay = 10.0 ** (-self.config.running_peak_decay_db_per_s * self.config.time_step_s / 20.0)
         self.reset()
 
     @property
@@ -231,7 +233,7 @@ class ProsodyStream:
         self._n_pushed = 0
         self._next_pitch = 0  # next frame whose pitch candidates are computed
         self._next_level = 0  # next frame whose intensity is computed
-        self._running_peak = 0.0  # max |x| of the samples before absolute index _peak_upto
+        self._running_peak = 0.0  # decayed max |x| of the samples before absolute index _peak_upto
         self._peak_upto = 0
         self._decided_f0: list[float] = []  # pitch decided, waiting for intensity (or the reverse)
         self._levels: list[float] = []
@@ -302,29 +304,20 @@ class ProsodyStream:
         self._next_pitch += max(0, count)
 
     def _running_peak_one(self, centre: int) -> float:
-        """`_running_peaks` for one frame."""
+        """Online "global" peak for the frame centred at buffer index `centre`: the running maximum of |x|
+        over the samples up to the end of its pitch window (so the result does not depend on how the signal
+        was chunked), decaying by running_peak_decay_db_per_s between frames."""
         start = self._peak_upto - self._buffer_start
         stop = centre + self._pitch.reach + 1
+        self._running_peak *= self._peak_decay
         if stop > start:
             self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
             self._peak_upto = stop + self._buffer_start
         return self._running_peak
 
     def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
-        """Online global peak of each frame: max |x| over all samples up to the end of its pitch window (so
-        the result does not depend on how the signal was chunked).  centres: increasing buffer indices."""
-        ends = centres + self._pitch.reach + 1  # exclusive buffer index of each frame's last sample
-        start = self._peak_upto - self._buffer_start
-        stop = int(ends[-1])
-        if stop > start:
-            prefix = np.maximum.accumulate(np.abs(self._buffer[start:stop]))
-            peaks = np.maximum(self._running_peak, prefix[np.maximum(ends - 1 - start, 0)])
-            peaks[ends <= start] = self._running_peak
-            self._running_peak = max(self._running_peak, float(prefix[-1]))
-            self._peak_upto = stop + self._buffer_start
-        else:
-            peaks = np.full(centres.size, self._running_peak)
-        return peaks
+        """`_running_peak_one` for increasing frame centres."""
+        return np.array([self._running_peak_one(c) for c in centres.tolist()])
 
     def _analyse_levels(self, count: int) -> None:
         valid_lo = -self._buffer_start if self._buffer_start < 0 else 0  # before 0 there is only padding

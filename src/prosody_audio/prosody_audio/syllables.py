@@ -16,7 +16,8 @@ syllable ends at the lowest point between the two.  The decision needs one frame
 or is taken earlier, as soon as the curve has risen min_peak_prominence_db above the trough at least
 peak_window_s after the peak (the coming maximum then necessarily satisfies both conditions).
 
-The maximum intensity is the global maximum offline and the running maximum online.  Stretches shorter than
+The maximum intensity is the global maximum offline and the running maximum online (falling by
+running_peak_decay_db_per_s, so that a single loud event does not silence a long live stream).  Stretches shorter than
 min_syllable_s are dropped (they are unvoiced blips, not syllables).  Syllables are half-open frame ranges
 [start, end); a trough frame starts the following syllable.
 """
@@ -120,10 +121,11 @@ class ProgressiveSegmenter:
         self.emit = emit
         self.radius = _window_frames(config)
         self.min_frames = _min_frames(config)
+        self._reference_decay_db = config.running_peak_decay_db_per_s * config.time_step_s
         self.reset()
 
     def reset(self) -> None:
-        self.reference_db = -np.inf  # running maximum intensity
+        self.reference_db = -np.inf  # running maximum intensity (slowly decaying)
         self._in_run = False
         self._index = -1
         self._start = 0
@@ -144,8 +146,7 @@ class ProgressiveSegmenter:
         """Add the next frame (frames are indexed from 0 in push order)."""
         self._index += 1
         k = self._index
-        if intensity_db > self.reference_db:
-            self.reference_db = intensity_db
+        self.reference_db = max(intensity_db, self.reference_db - self._reference_decay_db)
         active = bool(voiced) and intensity_db > self.reference_db - self.config.silence_threshold_db
         if not active:
             if self._in_run:
