@@ -1,0 +1,141 @@
+"""gesture-train: a corpus directory or cache in, a loadable model file with its metadata out, scores printed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from gesture_model.bvh import write_bvh
+from gesture_model.character_skeleton import load_character_skeleton
+from gesture_model.corpus import load_corpus
+from gesture_model.model_io import load_model, read_metadata
+from gesture_model.models import (
+    ContinuousCRF,
+    DiscreteCRF,
+    DiscreteJointHMM,
+    DiscreteRemappedHMM,
+    JointGaussianHMM,
+    RemappedGaussianHMM,
+)
+from gesture_model.train_cli import MODEL_CHOICES, corpus_hash, main, make_model
+
+SAMPLE_RATE = 16000
+
+
+def write_pair(folder: Path, name: str, seconds: float, seed: int) -> None:
+    """Harmonic bursts (syllables for the analysis) and an arm swinging at the same rhythm."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * SAMPLE_RATE)) / SAMPLE_RATE
+    f0 = 120 + 60 * rng.random()
+    rate = 2.5 + rng.random()
+    voice = sum(np.sin(2 * np.pi * k * f0 * t) / k for k in range(1, 6))
+    envelope = (np.sin(2 * np.pi * rate * t) > 0.2) & ((t % 4.0) < 3.0)
+    sf.write(folder / f"{name}.wav", 0.3 * voice * envelope + 1e-4 * rng.standard_normal(t.size), SAMPLE_RATE,
+             subtype="PCM_16")
+    skeleton = load_character_skeleton()
+    frames = np.arange(round(seconds * 30)) / 30
+    q = skeleton.angles_array({
+        "left_shoulder_x": -1.2 + 0.3 * np.sin(2 * np.pi * rate / 2 * frames),
+        "left_elbow": 1.0 + 0.5 * np.sin(2 * np.pi * rate * frames) ** 2 * ((frames % 4.0) < 3.0),
+        "right_elbow": 0.6 + 0.3 * np.sin(2 * np.pi * 0.9 * frames),
+    }, len(frames))
+    write_bvh(skeleton.motion(q, 1 / 30), folder / f"{name}.bvh")
+
+
+@pytest.fixture(scope="module")
+def corpus_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("corpus")
+    for i, name in enumerate(("alpha", "bravo", "charlie")):
+        write_pair(root, name, 12.0, seed=i)
+    return root
+
+
+def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "model.npz"
+    assert main([str(corpus_dir), "-o", str(out), "--states", "3", "--context", "2", "--seed", "1"]) == 0
+    printed = capsys.readouterr().out
+    # scores table: both splits, offline and online alpha, both metrics, every parameter
+    for split in ("train", "test"):
+        for mode in ("viterbi", "alpha"):
+            rows = [line.split() for line in printed.splitlines()
+                    if line.startswith(f"{split} ") and f" {mode} " in line]
+            assert [row[2] for row in rows] == ["CrossCorr", "Err"], printed
+            assert all(len(row) == 8 and all(np.isfinite(float(v)) for v in row[3:]) for row in rows)
+
+    model = load_model(out)
+    assert isinstance(model, RemappedGaussianHMM) and model.n_states == 3 and model.input_context == 2
+    metadata = read_metadata(out)
+    cache = corpus_dir / "corpus_cache"
+    corpus = load_corpus(cache)
+    assert metadata.corpus_hash == corpus_hash(corpus)
+    assert metadata.hyper_parameters["random_state"] == 1
+    settings = metadata.settings
+    assert settings["steps_per_second"] == 3.0 and settings["prosody_features"] == "raw"
+    assert settings["model"] == "remapped" and settings["reading"] == "printed"
+    floors = [s["audio"]["silence_floor_db"] for s in json.loads((cache / "corpus.json").read_text())["sequences"]
+              if s["split"] == "train"]
+    assert settings["silence_floor_db"] == pytest.approx(float(np.median(floors)))
+    assert settings["n_train_steps"] == sum(s.n_steps for s in corpus.train)
+
+    # the cache itself is a valid CORPUS; the same data and seed give the same model
+    again = tmp_path / "again.npz"
+    assert main([str(cache), "-o", str(again), "--states", "3", "--context", "2", "--seed", "1"]) == 0
+    assert read_metadata(again).corpus_hash == metadata.corpus_hash
+    np.testing.assert_allclose(load_model(again).transmat_, model.transmat_)  # type: ignore[attr-defined]
+
+    # another reading of y is other training data
+    assert main([str(cache), "-o", str(again), "--states", "3", "--reading", "magnitude"]) == 0
+    assert read_metadata(again).corpus_hash != metadata.corpus_hash
+
+
+@pytest.mark.filterwarnings("ignore:Number of distinct clusters")  # tiny corpus: fewer distinct y than clusters
+def test_crf_is_scored_offline_only(corpus_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "crf.npz"
+    assert main([str(corpus_dir), "-o", str(out), "--model", "crf-continuous", "--context", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert " viterbi " in printed and " alpha " not in printed
+    assert isinstance(load_model(out), ContinuousCRF)
+
+
+def test_missing_corpus_is_an_error_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "nowhere"
+    assert main([str(missing), "-o", str(tmp_path / "m.npz")]) == 2
+    assert str(missing) in capsys.readouterr().err
+
+
+def test_directory_without_pairs_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path), "-o", str(tmp_path / "m.npz")]) == 2
+    assert "no WAV+BVH pairs" in capsys.readouterr().err
+
+
+def test_bad_states_is_rejected(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path), "-o", str(tmp_path / "m.npz"), "--states", "0"]) == 2
+    assert "--states" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("choice", "cls", "entropic"),
+    [("remapped", RemappedGaussianHMM, False), ("joint", JointGaussianHMM, False),
+     ("discrete-remapped", DiscreteRemappedHMM, False), ("discrete-joint", DiscreteJointHMM, False),
+     ("crf-discrete", DiscreteCRF, None), ("crf-continuous", ContinuousCRF, None),
+     ("entropic-remapped", RemappedGaussianHMM, True), ("entropic-joint", JointGaussianHMM, True)],
+)
+def test_every_model_choice_builds_its_class_with_the_options(choice: str, cls: type, entropic: bool | None) -> None:
+    model = make_model(choice, states=7, context=4, seed=3)
+    assert type(model) is cls
+    params = model.get_params()
+    assert params["input_context"] == 4 and params["random_state"] == 3
+    if entropic is not None:
+        assert params["n_states"] == 7 and params["entropic_prior"] is entropic
+    assert choice in MODEL_CHOICES
+
+
+def test_report_sizes_are_the_defaults() -> None:
+    assert make_model("remapped").get_params()["n_states"] == 48
+    assert make_model("discrete-remapped").get_params()["n_states"] == 32
+    assert make_model("remapped").get_params()["input_context"] == 3
