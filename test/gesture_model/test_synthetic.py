@@ -139,3 +139,15 @@ def test_derangement_moves_every_file() -> None:
     for n in range(2, 9):
         perm = derangement(n, np.random.default_rng(n))
         assert sorted(perm.tolist()) == list(range(n)) and np.all(perm != np.arange(n))
+
+
+def test_cli_synth_and_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from gesture_model.corpus_cli import main
+
+    out = tmp_path / "cli"
+    assert main(["synth", str(out), "--seed", "3", "--train-minutes", "0.25", "--test-minutes", "0.25",
+                 "--file-seconds", "15", "--jobs", "1", "--build"]) == 0
+    printed = capsys.readouterr().out
+    assert "SYNTHETIC corpus, 2 pairs" in printed and "train: 1 sequences, 45 steps" in printed
+    assert main(["synth", str(tmp_path / "bad"), "--coupling", "-0.1"]) == 2
+    assert "coupling must be in [0, 1], got -0.1" in capsys.readouterr().err
