@@ -1,18 +1,17 @@
 """F0 by the autocorrelation method of Boersma (1993), as Praat's "To Pitch (ac)" (Levine 2009, section 4.1).
 
-Per frame (Boersma 1993, section 3 and Praat's Sound_to_Pitch.cpp):
+Per frame (Boersma 1993; Praat's Sound_to_Pitch.cpp and Pitch_pathFinder):
   1. take a window of 3 periods of the pitch floor around the frame centre, subtract the local mean (over
      one longest period to each side), multiply by a Hanning window;
   2. autocorrelation r_a(tau) through the power spectrum (FFT), normalised to r_a(0), and divided by the
-     window's own normalised autocorrelation r_w(tau): r_x(tau) = r_a(tau) / r_w(tau)  (eq. 9 of the paper);
-  3. local maxima of r_x above half the voicing threshold are candidates; their lag is refined by parabolic
-     and then windowed-sinc interpolation, their strength R is the interpolated r_x (values above 1, caused
-     by short windows, are reflected: R -> 1/R);
-  4. the unvoiced candidate has strength  v + max(0, 2 - (local_peak/global_peak) / (s / (1 + v)))  with v the
-     voicing threshold and s the silence threshold (eq. 23); voiced candidates get R - octave_cost*log2(ceiling/F)
-     (eq. 24);
+     window's own normalised autocorrelation r_w(tau):  r_x(tau) = r_a(tau) / r_w(tau)  (Boersma's key step);
+  3. local maxima of r_x above half the voicing threshold are candidates: lag by parabolic interpolation,
+     strength R by windowed-sinc interpolation of r_x there (values above 1, caused by short windows, are
+     reflected: R -> 1/R); the strongest max_candidates - 1, with an octave-cost bonus for high F, are kept;
+  4. local scores: the unvoiced candidate gets  v + max(0, 2 - (local_peak/global_peak) / (s / (1 + v)))
+     (v voicing threshold, s silence threshold), a voiced one  R - octave_cost * log2(ceiling / F);
   5. a Viterbi path through the candidates with transition costs voiced_unvoiced_cost and
-     octave_jump_cost*|log2(F1/F2)| (eq. 27), both scaled by 0.01 s / time step as Praat does.
+     octave_jump_cost * |log2(F1 / F2)|, both scaled by 0.01 s / time step as Praat does.
 
 Everything is vectorised over batches of frames with numpy FFTs.  `viterbi_path` decides a whole signal at
 once (offline), `OnlineViterbi` decides each frame as soon as all surviving paths agree on it, or at the
@@ -49,7 +48,7 @@ class PitchCandidates:
 
 
 class AutocorrelationPitch:
-    """Candidate extraction for one sample rate (Boersma 1993 steps 1-3); window geometry as in Praat."""
+    """Candidate extraction for one sample rate (steps 1-3 above); window geometry as in Praat."""
 
     def __init__(self, sample_rate: int, config: ProsodyConfig) -> None:
         self.sample_rate = int(sample_rate)
@@ -88,7 +87,7 @@ class AutocorrelationPitch:
         self._peak_slice = slice(peak_lo, peak_hi)
         self.n_slots = config.max_candidates - 1
         self._three = np.array([-1, 0, 1])
-        # A frame whose unvoiced strength (eq. 23) beats the best possible voiced one (strength <= 1) by more
+        # A frame whose unvoiced score (step 4) beats the best possible voiced one (strength <= 1) by more
         # than two voiced/unvoiced transitions is unvoiced on every optimal path: its candidates cannot
         # matter, so they are not computed (silence costs no FFT; the path is exactly the same).
         v, s = config.voicing_threshold, config.silence_threshold
@@ -122,7 +121,7 @@ class AutocorrelationPitch:
 
     def candidates(self, frames: np.ndarray, local_mean: np.ndarray, global_peak: float | np.ndarray
                    ) -> PitchCandidates:
-        """Boersma steps 1-3 for a batch of raw frames (n, window_length); global_peak: one value or one per
+        """Steps 1-3 for a batch of raw frames (n, window_length); global_peak: one value or one per
         frame (online: the running peak)."""
         n = frames.shape[0]
         slots = self.n_slots
@@ -261,7 +260,7 @@ class AutocorrelationPitch:
 
 
 def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Per-state local strengths (eqs. 23-24) and state frequencies; state 0 is unvoiced.
+    """Per-state local scores (step 4 of the module docstring) and state frequencies; state 0 is unvoiced.
 
     Returns (delta, freq) of shape (n, 1 + slots); empty voiced slots get -inf.
     """
@@ -281,7 +280,7 @@ def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndar
 
 
 class PathCosts:
-    """One Viterbi step of Praat's Pitch_pathFinder (eq. 27), for lists of states (state 0 = unvoiced).
+    """One Viterbi step of Praat's Pitch_pathFinder (step 5), for lists of states (state 0 = unvoiced).
 
     Most frames have only a few candidates, where plain Python beats numpy's per-call overhead; larger
     frames use numpy.  Both give the same result.
