@@ -167,3 +167,9 @@ def test_a_loud_bang_does_not_silence_a_live_stream_for_good() -> None:
     forgetting, _ = stream_in_chunks(x, fs, ProsodyConfig(), chunk=1600)
     assert len(remembered) == 0  # never forgetting the bang, the speech stays below the silence thresholds
     assert len(forgetting) == 4
+
+
+def test_speech_from_the_first_sample_starts_at_time_zero() -> None:
+    x = speechlike()[4000:]  # starts inside a burst
+    for syl in (analyze(x, 16000).syllables, stream_in_chunks(x, 16000)[0]):
+        assert syl[0].start_s == 0.0

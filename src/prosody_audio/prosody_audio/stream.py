@@ -134,7 +134,7 @@ def _make_syllable(span: SyllableSpan, first_frame: int, f0: Sequence[float], in
         feats = syllable_features(f0[a:b], intensity[a:b], config.time_step_s)
     step = config.time_step_s
     return Syllable(
-        start_s=(span.start - 0.5) * step,
+        start_s=max(0.0, (span.start - 0.5) * step),  # a syllable can start in the very first frame
         end_s=(span.end - 0.5) * step,
         peak_s=span.peak * step,
         mean_f0_hz=feats.mean_f0_hz,
