@@ -170,6 +170,6 @@ def test_a_loud_bang_does_not_silence_a_live_stream_for_good() -> None:
 
 
 def test_speech_from_the_first_sample_starts_at_time_zero() -> None:
-    x = speechlike()[4000:]  # starts inside a burst
+    x = speechlike()[1600:]  # starts in the middle of the first burst
     for syl in (analyze(x, 16000).syllables, stream_in_chunks(x, 16000)[0]):
         assert syl[0].start_s == 0.0
