@@ -1,0 +1,384 @@
+"""ROS 2 node ``motion_planner``: predicted motion-parameter horizons in, a safe joint-trajectory stream out.
+
+Levine (2009), chapter 7: segments of a motion library are selected against the latest horizon
+(section 7.2) and blended (section 7.4) by :class:`motion_planner.planner.AnimationStream`; this node
+wires it to ROS and adds the robot-side safety of issue 6 (:mod:`motion_planner.watchdog`,
+:mod:`motion_planner.trajectory_stream`). Parameters: ``config/motion_planner.yaml`` (every one is
+documented there; a bad value stops the node at start with a message naming it, exit status 2).
+
+Topics (relative names; ``config/graph.yaml`` remaps them):
+
+- in ``horizon`` (gesture_interfaces/MotionHorizon, reliable, depth 10): the latest one is kept. Bad
+  horizons (empty, NaN, negative step period, mean/stddev of different lengths, stamps more than
+  ``horizon_max_age_s`` in the past or ``horizon_max_lead_s`` in the future) are dropped with a warning
+  naming the field, at most once per ``warn_interval_s`` per field.
+- in ``estop`` (std_msgs/Bool, reliable, transient local): ``true`` stops at once (every joint
+  decelerates at its acceleration limit), holds while true; ``false`` releases -- motion resumes with
+  the next horizon received after the release.
+- in ``joint_states`` (sensor_msgs/JointState, best effort): the robot's pose at start (the stream
+  starts from it, at rest); joints it lacks, or all of them after ``initial_state_timeout_s`` without a
+  message, start from the joint map's rest pose.
+- out ``joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, depth 10) when
+  ``output_mode`` is ``topic``: every ``1 / stream_rate_hz`` seconds, the planned points from now to
+  ``lookahead_s`` ahead (``header.stamp`` = time of the first point, ROS time; positions and
+  velocities). Receivers must *replace the future* from the stamp on (the simulator does; so does
+  ros2_control's joint_trajectory_controller on ``/<controller>/joint_trajectory`` -- remap to it).
+- action client ``follow_joint_trajectory`` (gesture_interfaces/action/FollowJointTrajectory) when
+  ``output_mode`` is ``action``: the same chunk is sent as a new goal every period, each goal
+  replacing the previous one (the server's replace-the-future policy; the simulator's server and
+  joint_trajectory_controller both preempt). control_msgs has no pip wheel here, so the action is this
+  project's field-compatible copy: against a real controller, swap the import for
+  ``control_msgs.action.FollowJointTrajectory`` (same fields).
+- out ``~/timing`` (std_msgs/Float64MultiArray) when ``publish_timing``: per stream period
+  [callback start (CLOCK_MONOTONIC s), callback duration (s), horizon latency (s, NaN if none)] for
+  ``bench/bench_planner_node.py``.
+
+Safety on every point sent: the limits filter inside the stream, then
+:func:`motion_planner.limits.check_trajectory` against the URDF limits (position, velocity,
+acceleration by finite differences continuing across messages); a failing point is never sent.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration, Time
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionClient
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from gesture_interfaces.action import FollowJointTrajectory
+from gesture_interfaces.msg import MotionHorizon
+from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
+from motion_planner.limits import JointLimitArrays, LimitsError
+from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.segment_library import PARAMETER_NAMES, LibraryFormatError, SegmentLibrary
+from motion_planner.selection import HorizonError
+from motion_planner.trajectory_stream import (
+    Chunk,
+    HorizonLimits,
+    HorizonRejected,
+    SafeStream,
+    ThrottledWarnings,
+    validate_horizon,
+)
+from motion_planner.watchdog import SafetySupervisor
+
+NS_PER_S = 1_000_000_000
+# name -> default; the same names, documented, are in config/motion_planner.yaml
+PARAMETERS: dict[str, str | float | int | bool] = {
+    "library_path": "",  # .npz motion library; empty: library_bvh_dir, else the synthetic default
+    "library_bvh_dir": "",  # build the library from every *.bvh here at start
+    "library_skeleton": "",  # skeleton map of those BVH files (name or YAML); empty: detect per file
+    "joint_map": "character",  # "character", "arm6" or a joint-map YAML path
+    "urdf_path": "",  # target robot URDF for the limits; empty: the joint map's limits
+    "limits_path": "",  # acceleration-limit YAML beside urdf_path
+    "output_mode": "topic",  # "topic" or "action"
+    "stream_rate_hz": 100.0,
+    "lookahead_s": 0.1,
+    "watchdog_timeout_s": 0.5,
+    "watchdog_hold_s": 2.0,
+    "rest_speed_rad_s": 0.3,
+    "initial_state_timeout_s": 1.0,
+    "horizon_max_age_s": 2.0,
+    "horizon_max_lead_s": 2.0,
+    "idle_mode": "low_energy",
+    "smoothness_weight": 1.0,
+    "parameter_weight": 1.0,
+    "stochastic": False,
+    "seed": 0,
+    "velocity_scale": 1.0,
+    "acceleration_scale": 1.0,
+    "warn_interval_s": 5.0,
+    "publish_timing": False,
+}
+
+
+class NodeParameterError(ValueError):
+    """A parameter value is unusable (the message names it)."""
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_parameters(p: dict[str, Any]) -> None:
+    """NodeParameterError naming the first bad parameter."""
+    if not _is_number(p["stream_rate_hz"]) or not 50.0 <= p["stream_rate_hz"] <= 1000.0:
+        raise NodeParameterError(f"parameter 'stream_rate_hz' must be in [50, 1000] Hz, got {p['stream_rate_hz']!r}")
+    positive = ("lookahead_s", "watchdog_timeout_s", "watchdog_hold_s", "rest_speed_rad_s", "horizon_max_age_s",
+                "horizon_max_lead_s", "warn_interval_s")
+    for name in positive:
+        if not _is_number(p[name]) or not p[name] > 0:
+            raise NodeParameterError(f"parameter {name!r} must be a positive number, got {p[name]!r}")
+    if not _is_number(p["initial_state_timeout_s"]) or p["initial_state_timeout_s"] < 0:
+        raise NodeParameterError(
+            f"parameter 'initial_state_timeout_s' must be >= 0, got {p['initial_state_timeout_s']!r}")
+    if p["lookahead_s"] < 1.0 / p["stream_rate_hz"]:
+        raise NodeParameterError(f"parameter 'lookahead_s' ({p['lookahead_s']}) must be at least one stream period "
+                                 f"({1.0 / p['stream_rate_hz']:.4g} s)")
+    if p["output_mode"] not in ("topic", "action"):
+        raise NodeParameterError(f"parameter 'output_mode' must be 'topic' or 'action', got {p['output_mode']!r}")
+    if p["idle_mode"] not in ("low_energy", "rest"):
+        raise NodeParameterError(f"parameter 'idle_mode' must be 'low_energy' or 'rest', got {p['idle_mode']!r}")
+    for name in ("velocity_scale", "acceleration_scale"):
+        if not _is_number(p[name]) or not 0 < p[name] <= 1:
+            raise NodeParameterError(f"parameter {name!r} must be in (0, 1], got {p[name]!r}")
+    for name in ("smoothness_weight", "parameter_weight"):
+        if not _is_number(p[name]) or p[name] < 0:
+            raise NodeParameterError(f"parameter {name!r} must be >= 0, got {p[name]!r}")
+    for name in ("library_path", "urdf_path", "limits_path"):
+        if p[name] and not Path(p[name]).is_file():
+            raise NodeParameterError(f"parameter {name!r}: file {p[name]!r} does not exist")
+    if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
+        raise NodeParameterError(f"parameter 'library_bvh_dir': folder {p['library_bvh_dir']!r} does not exist")
+    if p["limits_path"] and not p["urdf_path"]:
+        raise NodeParameterError("parameter 'limits_path' is set but 'urdf_path' is empty (they describe one robot)")
+
+
+def load_library(p: dict[str, Any]) -> SegmentLibrary:
+    if p["library_path"]:
+        return SegmentLibrary.load(p["library_path"])
+    if p["library_bvh_dir"]:
+        from motion_planner.segment_library import build_library_from_bvh
+
+        files = sorted(Path(p["library_bvh_dir"]).glob("*.bvh"))
+        if not files:
+            raise NodeParameterError(f"parameter 'library_bvh_dir': no *.bvh files in {p['library_bvh_dir']!r}")
+        return build_library_from_bvh(files, skeleton=p["library_skeleton"] or None)
+    from motion_planner.default_library import load_default_library
+
+    return load_default_library()
+
+
+def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
+    if not p["urdf_path"]:
+        return joint_map.limits
+    from gesture_sim.joint_limits import load_joint_limits
+
+    table = load_joint_limits(p["urdf_path"], p["limits_path"] or None)
+    return JointLimitArrays.from_joint_limits(table, joint_map.joint_names)
+
+
+def _time_msg(stamp_ns: int) -> Time:
+    stamp_ns = max(0, int(stamp_ns))
+    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
+
+
+def _duration_msg(seconds: float) -> Duration:
+    total = max(0, round(seconds * NS_PER_S))
+    return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
+
+
+def trajectory_message(chunk: Chunk, joint_names: tuple[str, ...], epoch_ns: int) -> JointTrajectory:
+    """A chunk as JointTrajectory: stamp = first point (ROS time), time_from_start relative to it."""
+    message = JointTrajectory()
+    first = float(chunk.times[0])
+    message.header.stamp = _time_msg(epoch_ns + round(first * NS_PER_S))
+    message.joint_names = list(joint_names)
+    for t, q, v in zip(chunk.times, chunk.positions, chunk.velocities, strict=True):
+        point = JointTrajectoryPoint()
+        point.time_from_start = _duration_msg(float(t) - first)
+        point.positions = q.tolist()
+        point.velocities = v.tolist()
+        message.points.append(point)
+    return message
+
+
+class MotionPlannerNode(Node):
+    """Thin wiring of parameters, topics, the action client and the stream timer (see module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__("motion_planner")
+        for name, default in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=isinstance(default, float)))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        check_parameters(p)
+        self.params = p
+        started = time.perf_counter()
+        self.library = load_library(p)
+        self.joint_map = load_joint_map(p["joint_map"])
+        self.joint_map.check_library_joints(self.library.joint_names)
+        self.limits = load_limits(p, self.joint_map)
+        self.period_s = 1.0 / float(p["stream_rate_hz"])
+        self.config = PlannerConfig(
+            point_period=self.period_s, idle_mode=p["idle_mode"], smoothness_weight=float(p["smoothness_weight"]),
+            parameter_weight=float(p["parameter_weight"]), stochastic=bool(p["stochastic"]), seed=int(p["seed"]),
+            velocity_scale=float(p["velocity_scale"]), acceleration_scale=float(p["acceleration_scale"]))
+        self.points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
+        self.horizon_limits = HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"]))
+        self.supervisor = SafetySupervisor(float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]))
+        self.warnings = ThrottledWarnings(float(p["warn_interval_s"]), self.get_logger().warning)
+        self.safe: SafeStream | None = None
+        self.epoch_ns: int | None = None
+        self._latest_horizon: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self._initial_state: dict[str, float] = {}
+        self._created_mono = time.monotonic()
+        self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
+        self.sent_messages = 0
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(MotionHorizon, "horizon", self.on_horizon, reliable)
+        self.create_subscription(Bool, "estop", self.on_estop, latched)
+        self._state_subscription = self.create_subscription(JointState, "joint_states", self.on_joint_states,
+                                                            qos_profile_sensor_data)
+        self.publisher = self.create_publisher(JointTrajectory, "joint_trajectory", reliable)
+        self.action_client: ActionClient | None = None
+        if p["output_mode"] == "action":
+            self.action_client = ActionClient(self, FollowJointTrajectory, "follow_joint_trajectory")
+        self.timing_publisher = (self.create_publisher(Float64MultiArray, "~/timing", 100)
+                                 if p["publish_timing"] else None)
+        self.create_timer(self.period_s, self.on_timer)
+        self.get_logger().info(
+            f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load); joint map "
+            f"{self.joint_map.name} ({len(self.joint_map.joint_names)} joints); streaming {self.points_per_chunk} "
+            f"points every {self.period_s * 1e3:g} ms to "
+            + ("topic joint_trajectory" if self.action_client is None else "action follow_joint_trajectory"))
+
+    # ---- clock -------------------------------------------------------------------------------------
+    def _now(self) -> float | None:
+        """Seconds since the stream's epoch (None before the clock runs, e.g. no /clock yet)."""
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns == 0:
+            return None
+        if self.epoch_ns is None:
+            self.epoch_ns = now_ns
+        return (now_ns - self.epoch_ns) / NS_PER_S
+
+    # ---- inputs ------------------------------------------------------------------------------------
+    def on_horizon(self, message: MotionHorizon) -> None:
+        now = self._now()
+        if now is None or self.epoch_ns is None:
+            return
+        assert self.epoch_ns is not None
+        try:
+            means = np.array([[getattr(m, f) for f in PARAMETER_NAMES] for m in message.mean], dtype=float)
+            stddevs = np.array([[getattr(s, f) for f in PARAMETER_NAMES] for s in message.stddev], dtype=float)
+            stamp = message.first_step_stamp
+            first = (stamp.sec * NS_PER_S + stamp.nanosec - self.epoch_ns) / NS_PER_S
+            period = message.step_period.sec + message.step_period.nanosec * 1e-9
+            if message.step_period.sec < 0:
+                raise HorizonRejected("step_period", f"must be a positive duration, got {period} s")
+            means, stddevs = validate_horizon(means.reshape(-1, len(PARAMETER_NAMES)),
+                                              stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period, now,
+                                              self.horizon_limits)
+            self._latest_horizon = (means, stddevs, first, period)
+            if self.safe is not None:
+                self.safe.stream.update_horizon(means, stddevs, first, period)
+        except (HorizonRejected, HorizonError) as error:
+            key = error.field if isinstance(error, HorizonRejected) else "horizon"
+            self.warnings.warn(key, f"dropped horizon: {error}", now)
+            return
+        self.supervisor.on_horizon(now)
+        if self.safe is not None:
+            self._pending_latency = (time.monotonic(), self.safe.planned_until)
+
+    def on_estop(self, message: Bool) -> None:
+        now = self._now()
+        if now is None:
+            return
+        self.supervisor.on_estop(bool(message.data), now)
+        self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
+        if self.safe is not None:
+            self._stream_once(now)  # at once, not at the next tick
+
+    def on_joint_states(self, message: JointState) -> None:
+        for name, position in zip(message.name, message.position, strict=False):
+            if math.isfinite(position):
+                self._initial_state[name] = float(position)
+        if self.safe is None and all(n in self._initial_state for n in self.joint_map.joint_names):
+            self._start_stream()
+
+    # ---- streaming ---------------------------------------------------------------------------------
+    def _make_stream(self, start_time: float, positions: np.ndarray) -> AnimationStream:
+        stream = AnimationStream(self.library, self.joint_map, self.limits, self.config, start_time, positions)
+        if self._latest_horizon is not None:
+            stream.update_horizon(*self._latest_horizon)
+        return stream
+
+    def _start_stream(self) -> None:
+        now = self._now()
+        if now is None:
+            return
+        rest = self.joint_map.rest_pose
+        q0 = np.array([self._initial_state.get(n, rest[j]) for j, n in enumerate(self.joint_map.joint_names)])
+        source = "joint_states" if self._initial_state else "the rest pose (no joint_states)"
+        self.safe = SafeStream(self._make_stream, self.limits, rest, self.period_s, self.points_per_chunk,
+                               float(self.params["rest_speed_rad_s"]), now, q0)
+        self.destroy_subscription(self._state_subscription)
+        self.get_logger().info(f"stream starts from {source}")
+
+    def on_timer(self) -> None:
+        start = time.monotonic()
+        if self.safe is None:
+            if start - self._created_mono >= float(self.params["initial_state_timeout_s"]):
+                self._start_stream()
+            return
+        now = self._now()
+        if now is None:
+            return
+        latency = self._stream_once(now)
+        self.safe.prepare(now)
+        if self.timing_publisher is not None:
+            self.timing_publisher.publish(Float64MultiArray(data=[start, time.monotonic() - start, latency]))
+
+    def _stream_once(self, now: float) -> float:
+        """Send the chunk for ``now``; returns the horizon latency it completed (NaN if none)."""
+        assert self.safe is not None and self.epoch_ns is not None
+        self.safe.set_mode(self.supervisor.update(now), now)
+        rejected = self.safe.rejected_points
+        chunk = self.safe.next_chunk(now)
+        if self.safe.rejected_points > rejected:
+            self.warnings.warn("limits", "points withheld (they would violate a limit): "
+                               + "; ".join(self.safe.last_problems[:3]), now)
+        if chunk is None:
+            return math.nan
+        message = trajectory_message(chunk, self.joint_map.joint_names, self.epoch_ns)
+        if self.action_client is None:
+            self.publisher.publish(message)
+        elif self.action_client.server_is_ready():
+            self.action_client.send_goal_async(FollowJointTrajectory.Goal(trajectory=message))
+        else:
+            self.warnings.warn("action", "action server follow_joint_trajectory is not available; not sending", now)
+            return math.nan
+        self.sent_messages += 1
+        latency = math.nan
+        if self._pending_latency is not None and chunk.times[-1] > self._pending_latency[1] + 1e-9:
+            latency = time.monotonic() - self._pending_latency[0]
+            self._pending_latency = None
+        return latency
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node: MotionPlannerNode | None = None
+    try:
+        node = MotionPlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (NodeParameterError, JointMapError, LimitsError, LibraryFormatError, FileNotFoundError) as error:
+        print(f"motion_planner: {error}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,303 @@
+"""What the planner node streams, ROS-free: horizon checks, the safe point stream, and a trajectory merger.
+
+* :func:`validate_horizon` -- a received horizon (the MotionHorizon fields as numbers) is accepted or
+  rejected with a :class:`HorizonRejected` naming the message field (``mean``, ``stddev``,
+  ``step_period``, ``first_step_stamp``); the node logs it, throttled by :class:`ThrottledWarnings`.
+* :class:`SafeStream` -- the points the node sends each stream period: the report's animation
+  (:class:`motion_planner.planner.AnimationStream`, chapter 7) while the
+  :class:`motion_planner.watchdog.SafetySupervisor` says ``RUNNING``; its stop ramp (every joint to
+  zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; a rest ramp (limits filter toward
+  the rest pose at ``rest_speed_rad_s``) in REST. EVERY chunk is checked with
+  :func:`motion_planner.limits.check_trajectory` against the URDF position, velocity and acceleration
+  limits, continuing from the last point already sent (velocities and accelerations are finite
+  differences across chunks); a point that fails is never returned.
+* :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
+  executes from a series of chunks (the simulator, joint_trajectory_controller); used by the safety
+  check above and by tests that verify what was received.
+
+Times are seconds on one clock (the node uses ROS time minus its start time).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from motion_planner.limits import JointLimitArrays, LimitsFilter, check_trajectory
+from motion_planner.planner import AnimationStream
+from motion_planner.segment_library import PARAMETER_NAMES
+from motion_planner.watchdog import SafetyMode
+
+
+# ---- horizons --------------------------------------------------------------------------------------
+class HorizonRejected(ValueError):
+    """A horizon that must not be used; ``field`` names the MotionHorizon field at fault."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"horizon.{field}: {reason}")
+        self.field = field
+
+
+@dataclass(frozen=True)
+class HorizonLimits:
+    """How far a horizon's stamps may lie from now: its end may be at most ``max_age_s`` in the past,
+    its first step at most ``max_lead_s`` in the future."""
+
+    max_age_s: float = 2.0
+    max_lead_s: float = 2.0
+
+
+def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: float, step_period: float,
+                     now: float, limits: HorizonLimits = HorizonLimits()) -> tuple[np.ndarray, np.ndarray]:
+    """(means, stddevs) as float (H, 5) arrays in :data:`PARAMETER_NAMES` order, or :class:`HorizonRejected`."""
+    dims = len(PARAMETER_NAMES)
+    mean = np.asarray(means, dtype=float)
+    stddev = np.asarray(stddevs, dtype=float)
+    if mean.size == 0:
+        raise HorizonRejected("mean", "empty (no predicted steps)")
+    if mean.ndim != 2 or mean.shape[1] != dims:
+        raise HorizonRejected("mean", f"expected (steps, {dims}) values, got shape {mean.shape}")
+    if stddev.shape != mean.shape:
+        got = stddev.shape[0] if stddev.ndim else 0
+        raise HorizonRejected("stddev", f"expected {mean.shape[0]} steps like mean, got {got}")
+    bad = np.argwhere(~np.isfinite(mean))
+    if bad.size:
+        k, d = (int(i) for i in bad[0])
+        raise HorizonRejected("mean", f"step {k} {PARAMETER_NAMES[d]} is {mean[k, d]}")
+    bad = np.argwhere(~np.isfinite(stddev) | (stddev < 0))
+    if bad.size:
+        k, d = (int(i) for i in bad[0])
+        raise HorizonRejected("stddev", f"step {k} {PARAMETER_NAMES[d]} is {stddev[k, d]} (must be finite, >= 0)")
+    if not (math.isfinite(step_period) and step_period > 0):
+        raise HorizonRejected("step_period", f"must be a positive duration, got {step_period} s")
+    if not math.isfinite(first_step_time):
+        raise HorizonRejected("first_step_stamp", f"is {first_step_time}")
+    end = first_step_time + mean.shape[0] * step_period
+    if end < now - limits.max_age_s:
+        raise HorizonRejected("first_step_stamp", f"horizon ended {now - end:.3f} s ago (more than "
+                                                  f"{limits.max_age_s:g} s): stamp on another clock?")
+    if first_step_time > now + limits.max_lead_s:
+        raise HorizonRejected("first_step_stamp", f"first step {first_step_time - now:.3f} s in the future "
+                                                  f"(more than {limits.max_lead_s:g} s): stamp on another clock?")
+    return mean, stddev
+
+
+class ThrottledWarnings:
+    """At most one message per key every ``interval_s`` (counts the ones held back)."""
+
+    def __init__(self, interval_s: float, emit: Callable[[str], None]) -> None:
+        self.interval_s = interval_s
+        self.emit = emit
+        self._last: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+
+    def warn(self, key: str, text: str, now: float) -> bool:
+        last = self._last.get(key)
+        if last is not None and now - last < self.interval_s:
+            self._held[key] = self._held.get(key, 0) + 1
+            return False
+        held = self._held.pop(key, 0)
+        self._last[key] = now
+        self.emit(text + (f" ({held} more like it since the last warning)" if held else ""))
+        return True
+
+
+# ---- what a receiver executes -----------------------------------------------------------------------
+class ExecutedTrajectory:
+    """Points (t, q) as executed under replace-the-future semantics: a chunk starting at ``t0`` drops
+    every earlier-merged point at or after ``t0``. Keeps the last ``keep_s`` seconds (all if None)."""
+
+    def __init__(self, keep_s: float | None = None) -> None:
+        self.keep_s = keep_s
+        self._times: deque[float] = deque()
+        self._positions: deque[np.ndarray] = deque()
+
+    def __len__(self) -> int:
+        return len(self._times)
+
+    def before(self, t: float) -> tuple[float, np.ndarray] | None:
+        """The last merged point strictly before ``t`` (None if there is none)."""
+        for time_s, q in zip(reversed(self._times), reversed(self._positions), strict=True):
+            if time_s < t - 1e-9:
+                return time_s, q
+        return None
+
+    def merge(self, times: np.ndarray, positions: np.ndarray) -> None:
+        if len(times) == 0:
+            return
+        while self._times and self._times[-1] >= times[0] - 1e-9:
+            self._times.pop()
+            self._positions.pop()
+        self._times.extend(float(t) for t in times)
+        self._positions.extend(np.asarray(positions, dtype=float))
+        if self.keep_s is not None:
+            while len(self._times) > 2 and self._times[0] < self._times[-1] - self.keep_s:
+                self._times.popleft()
+                self._positions.popleft()
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array(self._times), np.array(self._positions)
+
+
+# ---- the safe stream ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Chunk:
+    """Points to send: times (n,), positions and velocities (n, J). ``mode`` produced them."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    mode: SafetyMode
+
+
+class SafeStream:
+    """The node's stream (see the module docstring).
+
+    ``make_stream(start_time, positions)`` builds an :class:`AnimationStream` starting at rest at
+    ``positions``; it is called at construction and when motion resumes after a rest ramp (the robot
+    is then somewhere else than where the animation stopped). ``points_per_chunk`` points
+    ``point_period`` apart are sent per call; ``rest_pose`` and ``rest_speed_rad_s`` shape the rest ramp.
+    """
+
+    def __init__(self, make_stream: Callable[[float, np.ndarray], AnimationStream], limits: JointLimitArrays,
+                 rest_pose: np.ndarray, point_period: float, points_per_chunk: int, rest_speed_rad_s: float,
+                 start_time: float, initial_positions: np.ndarray) -> None:
+        if points_per_chunk < 1:
+            raise ValueError(f"points_per_chunk must be >= 1, got {points_per_chunk}")
+        self.make_stream = make_stream
+        self.limits = limits
+        self.rest_pose = np.clip(np.asarray(rest_pose, dtype=float), limits.lower, limits.upper)
+        self.point_period = float(point_period)
+        self.points_per_chunk = int(points_per_chunk)
+        self.rest_speed_rad_s = float(rest_speed_rad_s)
+        q0 = np.clip(np.asarray(initial_positions, dtype=float), limits.lower, limits.upper)
+        self.stream = make_stream(start_time, q0)
+        self._frontier = start_time
+        self.mode = SafetyMode.RUNNING
+        # the rest ramp (REST mode, and the stop of a ramp interrupted by a resume or an e-stop)
+        self._ramp: LimitsFilter | None = None
+        self._ramp_points: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
+        self._ramp_time = start_time
+        self._ramp_stopping = False
+        # the last verified point before each chunk: (time, positions, velocities)
+        self._sent: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
+        self._sent.append((start_time, q0, np.zeros_like(q0)))
+        self.rejected_points = 0
+        self.last_problems: list[str] = []
+
+    # ---- mode changes ------------------------------------------------------------------------------
+    def set_mode(self, mode: SafetyMode, now: float) -> None:
+        """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
+        previous, self.mode = self.mode, mode
+        if mode is previous:
+            return
+        if self._ramp is not None:
+            # on a ramp: anything but REST brakes the ramp first (RUNNING then restarts the animation)
+            self._rewind_ramp(now)
+            self._ramp_stopping = mode is not SafetyMode.REST
+            return
+        if mode is SafetyMode.RUNNING:
+            self.stream.resume(now)
+        elif not self.stream.stopping:
+            self.stream.stop(now)  # HOLD, ESTOP, RELEASED and REST all start with the stop ramp
+
+    @property
+    def planned_until(self) -> float:
+        """Time of the last point planned so far (a new horizon can only change points after it)."""
+        return self._ramp_time if self._ramp is not None else self._frontier
+
+    # ---- producing points --------------------------------------------------------------------------
+    def next_chunk(self, now: float) -> Chunk | None:
+        """The verified points at or after ``now`` (None when no point passes the limits check)."""
+        n = self.points_per_chunk
+        self._maybe_switch(now)
+        if self._ramp is not None:
+            times, positions, velocities = self._ramp_next(now, n)
+        else:
+            times, positions, velocities = self.stream.next_points(now, n)
+            self._frontier = max(self._frontier, float(times[-1]))
+        return self._verified(times, positions, velocities)
+
+    def prepare(self, now: float, extra: int = 2) -> None:
+        """Plan ahead (after a chunk was sent) so the next call at about ``now + point_period`` is cheap."""
+        if self._ramp is None:
+            times, _, _ = self.stream.next_points(now, self.points_per_chunk + extra)
+            self._frontier = max(self._frontier, float(times[-1]))
+
+    def _maybe_switch(self, now: float) -> None:
+        if self._ramp is None:
+            if self.mode is SafetyMode.REST and self.stream.stopped:
+                # held at zero velocity: ramp to the rest pose from the last point sent before now
+                t, q, _ = self._last_sent_before(now)
+                self._ramp = LimitsFilter(self.stream.limits, q)  # the planner's (scaled) limits
+                self._ramp_points.clear()
+                self._ramp_time = t
+                self._ramp_stopping = False
+            return
+        if self.mode is SafetyMode.RUNNING and self._ramp_stopping and self._ramp.at_rest:
+            # the ramp has braked: the animation restarts from here, at rest
+            t, q, _ = self._last_sent_before(now)
+            self.stream = self.make_stream(t, q)
+            self._frontier = t
+            self._ramp = None
+            self._ramp_points.clear()
+
+    def _ramp_next(self, now: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        assert self._ramp is not None
+        dt = self.point_period
+        while self._ramp_points and self._ramp_points[0][0] < now - 1e-9:
+            self._ramp_points.popleft()
+        while len(self._ramp_points) < n:
+            t = self._ramp_time + dt
+            if self._ramp_stopping:
+                q, v = self._ramp.stop_step(dt)
+            else:
+                q, v = self._ramp.step(self.rest_pose, dt, self.rest_speed_rad_s)
+            self._ramp_time = t
+            if t >= now - 1e-9:
+                self._ramp_points.append((t, q, v))
+        chosen = list(self._ramp_points)[:n]
+        return (np.array([p[0] for p in chosen]), np.stack([p[1] for p in chosen]),
+                np.stack([p[2] for p in chosen]))
+
+    def _rewind_ramp(self, now: float) -> None:
+        """Forget ramp points at or after ``now``; the ramp continues from the last point before it."""
+        assert self._ramp is not None
+        t, q, v = self._last_sent_before(now)
+        self._ramp.reset(q, v)
+        self._ramp_points.clear()
+        self._ramp_time = t
+
+    def _last_sent_before(self, t: float) -> tuple[float, np.ndarray, np.ndarray]:
+        for point in reversed(self._sent):
+            if point[0] < t - 1e-9:
+                return point
+        return self._sent[0]
+
+    # ---- the check on every point ------------------------------------------------------------------
+    def _verified(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> Chunk | None:
+        t_prev, q_prev, v_prev = self._last_sent_before(float(times[0]))
+        rows = np.vstack([q_prev[None, :], positions])
+        problems = check_trajectory(self.limits, rows, self.point_period, v_prev)
+        keep = len(times)
+        if problems:
+            # the longest prefix that passes; the rest is never sent
+            keep = 0
+            while keep < len(times) and not check_trajectory(self.limits, rows[: keep + 2], self.point_period,
+                                                             v_prev):
+                keep += 1
+            self.rejected_points += len(times) - keep
+            self.last_problems = problems
+        if keep == 0:
+            return None
+        while self._sent and self._sent[-1][0] >= times[0] - 1e-9:
+            self._sent.pop()
+        if not self._sent:
+            self._sent.append((t_prev, q_prev, v_prev))
+        for k in range(keep):
+            self._sent.append((float(times[k]), positions[k].copy(), velocities[k].copy()))
+        return Chunk(times[:keep].copy(), positions[:keep].copy(), velocities[:keep].copy(), self.mode)
