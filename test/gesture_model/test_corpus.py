@@ -228,3 +228,20 @@ def test_real_genea_motion_with_real_speech(tmp_path: Path, speech_dir: Path, mo
     assert sequence.info["skeleton"]["name"] == "genea2023"
     assert sequence.n_steps == 12 and np.isfinite(sequence.y).all()
     assert sequence.speech_fraction.max() > 0.5
+
+
+def test_cli_skeleton_path_and_steps_per_second(corpus_dir: Path, tmp_path: Path, capsys) -> None:
+    from gesture_model.skeleton import load_skeleton_map
+
+    custom = tmp_path / "my_character.yaml"
+    source = Path(load_skeleton_map("gesture_humanoid").source).read_text()
+    custom.write_text(source.replace("name: gesture_humanoid", "name: my_character"))
+    cache = tmp_path / "cache"
+    assert corpus_cli(["build", str(corpus_dir), "-o", str(cache), "--skeleton", str(custom),
+                       "--steps-per-second", "2", "--test-fraction", "0", "--jobs", "2"]) == 0
+    assert "3 built, 0 reused" in capsys.readouterr().out
+    corpus = load_corpus(cache)
+    assert corpus.test == [] and all(s.info["skeleton"]["name"] == "my_character" for s in corpus.sequences)
+    assert corpus.sequences[0].n_steps == 6  # 3 s at 2 steps per second
+    assert corpus_cli(["build", str(corpus_dir), "-o", str(cache), "--skeleton", "nonexistent"]) == 2
+    assert "no shipped skeleton map named 'nonexistent'" in capsys.readouterr().err

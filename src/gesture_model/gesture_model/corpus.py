@@ -513,6 +513,12 @@ def build_corpus(
         settings.duration_tolerance_s)
     previous = _previous_entries(cache / CACHE_MANIFEST_NAME)
 
+    file_names: dict[str, str] = {}
+    for pair in source.pairs:
+        other = file_names.setdefault(_file_name(pair.name), pair.name)
+        if other != pair.name:
+            raise CorpusError(f"{pair.wav}: sequence names {other!r} and {pair.name!r} map to the same cache file "
+                              f"{_file_name(pair.name)}; rename one (manifest 'name')")
     entries: dict[str, dict[str, Any]] = {}
     todo: list[_Job] = []
     for pair in source.pairs:
