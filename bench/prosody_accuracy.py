@@ -32,12 +32,11 @@ from prosody_audio.evaluation import (
     fraction_within,
     praat_tracks,
     read_hts_labels,
-    stream_in_chunks,
     synthesize_espeak,
     vowel_centres,
     vowel_intervals,
 )
-from prosody_audio.stream import ProsodyConfig, analyze
+from prosody_audio.stream import ProsodyConfig, analyze, analyze_online
 
 DEFAULT_SPEECH = Path(__file__).resolve().parents[2] / "shared" / "data" / "speech"
 # dictionary syllable counts of the CMU ARCTIC prompts:
@@ -78,7 +77,7 @@ def main() -> int:
             agree = compare_pitch(p_t, p_f0, offline.frames.times_s, offline.frames.f0_hz)
             mine_db = np.interp(i_t, offline.frames.times_s, offline.frames.intensity_db)
             int_diff = float(np.median(np.abs(mine_db - i_db)))
-            online_syl, _ = stream_in_chunks(x, fs, config, chunk=160)
+            online_syl, _ = analyze_online(x, fs, config, chunk=160)
             b_on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
             b_off = boundaries(np.array([s.start_s for s in offline.syllables]),
                                np.array([s.end_s for s in offline.syllables]))
@@ -122,7 +121,7 @@ def main() -> int:
         x, fs = sf.read(wav, dtype="float64")
         phones = read_hts_labels(lab)
         for label, syllables in (("offline", analyze(x, fs, config).syllables),
-                                 ("online", stream_in_chunks(x, fs, config)[0])):
+                                 ("online", analyze_online(x, fs, config)[0])):
             peaks = np.array([s.peak_s for s in syllables])
             by_interval = detection_score(vowel_intervals(phones), peaks, 0.1)
             by_centre = detection_score(vowel_centres(phones), peaks, 0.1)

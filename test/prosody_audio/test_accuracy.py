@@ -23,11 +23,10 @@ from prosody_audio.evaluation import (
     fraction_within,
     praat_tracks,
     read_hts_labels,
-    stream_in_chunks,
     synthesize_espeak,
     vowel_intervals,
 )
-from prosody_audio.stream import ProsodyConfig, analyze
+from prosody_audio.stream import ProsodyConfig, analyze, analyze_online
 
 CONFIG = ProsodyConfig()
 
@@ -41,7 +40,7 @@ def check_against_praat(path: Path) -> None:
     assert agree.median_abs_semitones <= 0.5
     assert agree.gross_error_fraction <= 0.02
     assert agree.voicing_agreement >= 0.90
-    online_syl, online_frames = stream_in_chunks(x, fs, CONFIG)
+    online_syl, online_frames = analyze_online(x, fs, CONFIG)
     online_agree = compare_pitch(p_times, p_f0, online_frames.times_s, online_frames.f0_hz)
     assert online_agree.voicing_agreement >= 0.90 and online_agree.gross_error_fraction <= 0.02
     on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
@@ -90,7 +89,7 @@ def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> N
     x, fs = sf.read(speech_dir / "arctic_a0009.wav", dtype="float64")
     vowels = vowel_intervals(read_hts_labels(speech_dir / "arctic_a0009_phone.lab"))
     assert len(vowels) == 13
-    for syllables in (analyze(x, fs, CONFIG).syllables, stream_in_chunks(x, fs, CONFIG)[0]):
+    for syllables in (analyze(x, fs, CONFIG).syllables, analyze_online(x, fs, CONFIG)[0]):
         score = detection_score(vowels, np.array([s.peak_s for s in syllables]), 0.1)
         assert score.recall >= 0.85
         assert score.precision >= 0.85

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from prosody_audio.config import ProsodyConfig
-from prosody_audio.evaluation import stream_in_chunks
-from prosody_audio.stream import FrameBlock, ProsodyStream, Syllable, analyze
+from prosody_audio.stream import FrameBlock, ProsodyStream, Syllable, analyze, analyze_online
 
 
 def speechlike(fs: int = 16000, seconds: float = 1.6) -> np.ndarray:
@@ -48,7 +47,7 @@ def test_results_do_not_depend_on_the_chunk_size(chunk: int) -> None:
 
 def test_frames_cover_the_signal_on_the_10_ms_grid_and_match_offline() -> None:
     x = speechlike()
-    syl, frames = stream_in_chunks(x, 16000)
+    syl, frames = analyze_online(x, 16000)
     offline = analyze(x, 16000)
     assert len(frames) == len(offline.frames) == 160
     np.testing.assert_allclose(frames.times_s, np.arange(160) * 0.01)
@@ -57,7 +56,7 @@ def test_frames_cover_the_signal_on_the_10_ms_grid_and_match_offline() -> None:
 
 
 def test_syllables_are_emitted_after_their_end_and_in_order() -> None:
-    syl, _ = stream_in_chunks(speechlike(), 16000)
+    syl, _ = analyze_online(speechlike(), 16000)
     for s in syl:
         assert s.start_s < s.peak_s < s.end_s <= s.decided_at_s
     assert all(a.end_s <= b.start_s for a, b in itertools.pairwise(syl))
@@ -106,7 +105,7 @@ def test_push_after_finish_needs_reset() -> None:
 
 @pytest.mark.parametrize("fs", [8000, 11025, 22050, 44100, 48000])
 def test_sample_rates_from_8_to_48_khz(fs: int) -> None:
-    syl, frames = stream_in_chunks(speechlike(fs), fs, chunk=fs // 100)
+    syl, frames = analyze_online(speechlike(fs), fs, chunk=fs // 100)
     assert len(syl) == 4
     assert np.nanmedian(frames.f0_hz) == pytest.approx(np.nanmedian(analyze(speechlike(fs), fs).frames.f0_hz),
                                                        rel=0.02)
@@ -163,13 +162,13 @@ def test_a_loud_bang_does_not_silence_a_live_stream_for_good() -> None:
     quiet_speech = 0.02 * speechlike(fs)
     gap = np.zeros(25 * fs)
     x = np.concatenate((bang, gap, quiet_speech))
-    remembered, _ = stream_in_chunks(x, fs, ProsodyConfig(running_peak_decay_db_per_s=0.0), chunk=1600)
-    forgetting, _ = stream_in_chunks(x, fs, ProsodyConfig(), chunk=1600)
+    remembered, _ = analyze_online(x, fs, ProsodyConfig(running_peak_decay_db_per_s=0.0), chunk=1600)
+    forgetting, _ = analyze_online(x, fs, ProsodyConfig(), chunk=1600)
     assert len(remembered) == 0  # never forgetting the bang, the speech stays below the silence thresholds
     assert len(forgetting) == 4
 
 
 def test_speech_from_the_first_sample_starts_at_time_zero() -> None:
     x = speechlike()[1600:]  # starts in the middle of the first burst
-    for syl in (analyze(x, 16000).syllables, stream_in_chunks(x, 16000)[0]):
+    for syl in (analyze(x, 16000).syllables, analyze_online(x, 16000)[0]):
         assert syl[0].start_s == 0.0

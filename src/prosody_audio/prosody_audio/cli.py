@@ -22,32 +22,15 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from prosody_audio.audio_io import AudioFormatError, load_audio
 from prosody_audio.normalization import NormalizedProsody, SpeakerNormalizer
-from prosody_audio.stream import FrameBlock, ProsodyConfig, ProsodyStream, Syllable, analyze
+from prosody_audio.stream import FrameBlock, ProsodyConfig, Syllable, analyze, analyze_online
 
 CSV_FIELDS = (
     "index", "start_s", "end_s", "peak_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db",
     "voiced_fraction", "decided_at_s", "normalized_f0", "normalized_df0_dt", "normalized_intensity",
     "normalization_calibrated",
 )
-
-
-def run_online(samples: np.ndarray, sample_rate: int, config: ProsodyConfig, chunk_s: float = 0.01
-               ) -> tuple[list[Syllable], FrameBlock]:
-    """Feed the signal to a ProsodyStream in chunks, as a live source would."""
-    stream = ProsodyStream(sample_rate, config)
-    chunk = max(1, round(chunk_s * sample_rate))
-    syllables: list[Syllable] = []
-    blocks: list[FrameBlock] = []
-    for i in range(0, samples.size, chunk):
-        new, block = stream.push(samples[i : i + chunk])
-        syllables += new
-        blocks.append(block)
-    new, block = stream.finish()
-    return syllables + new, FrameBlock.concatenate([*blocks, block])
 
 
 def _number(value: float) -> float | None:
@@ -118,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"prosody-extract: {error}", file=sys.stderr)
         return 2
     if args.online:
-        syllables, frames = run_online(samples, sample_rate, config)
+        syllables, frames = analyze_online(samples, sample_rate, config, chunk=round(config.time_step_s * sample_rate))
     else:
         analysis = analyze(samples, sample_rate, config)
         syllables, frames = analysis.syllables, analysis.frames

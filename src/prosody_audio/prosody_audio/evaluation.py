@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prosody_audio.stream import FrameBlock, ProsodyConfig, ProsodyStream, Syllable
+from prosody_audio.stream import ProsodyConfig
 
 VOWELS = frozenset({"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw"})
 HTS_UNITS_PER_S = 10_000_000  # HTS labels count in units of 100 ns
@@ -150,20 +150,6 @@ def compare_pitch(ref_times: np.ndarray, ref_f0: np.ndarray, times: np.ndarray, 
     else:
         median_st, gross = math.nan, math.nan
     return PitchAgreement(int(ref.size), int(both.sum()), float(np.mean(ref_v == mine_v)), median_st, gross)
-
-
-def stream_in_chunks(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None,
-                     chunk: int = 160) -> tuple[list[Syllable], FrameBlock]:
-    """Run a ProsodyStream over a signal in fixed chunks (online analysis); all syllables and frames."""
-    stream = ProsodyStream(sample_rate, config)
-    syllables: list[Syllable] = []
-    blocks: list[FrameBlock] = []
-    for i in range(0, len(samples), chunk):
-        syl, block = stream.push(samples[i : i + chunk])
-        syllables += syl
-        blocks.append(block)
-    syl, block = stream.finish()
-    return syllables + syl, FrameBlock.concatenate([*blocks, block])
 
 
 def praat_tracks(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None

@@ -33,7 +33,7 @@ from prosody_audio.intensity import GaussianIntensity
 from prosody_audio.pitch import AutocorrelationPitch, OnlineViterbi, frame_states, local_scores, viterbi_path
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
 
-__all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze"]
+__all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze", "analyze_online"]
 
 OFFLINE_BATCH_FRAMES = 2000  # bounds the memory of the frame matrices for long files
 
@@ -374,3 +374,19 @@ class ProsodyStream:
             del self._hist_f0[:drop]
             del self._hist_db[:drop]
             self._hist_first = keep_from
+
+
+def analyze_online(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None,
+                   chunk: int = 160) -> tuple[list[Syllable], FrameBlock]:
+    """Run a ProsodyStream over a whole signal in fixed chunks (as a live source would deliver it):
+    all syllables and frames, for comparing the online analysis with `analyze`."""
+    stream = ProsodyStream(sample_rate, config)
+    syllables: list[Syllable] = []
+    blocks: list[FrameBlock] = []
+    x = np.asarray(samples)
+    for i in range(0, x.size, max(1, chunk)):
+        new, block = stream.push(x[i : i + chunk])
+        syllables += new
+        blocks.append(block)
+    new, block = stream.finish()
+    return syllables + new, FrameBlock.concatenate([*blocks, block])
