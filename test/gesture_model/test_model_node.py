@@ -23,9 +23,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
-from gesture_model.model_io import save_model
+from gesture_model.model_io import ModelFileError, save_model
 from gesture_model.model_node import GestureModelNode, NodeParameterError
-from gesture_model.models import RemappedGaussianHMM
+from gesture_model.models import ContinuousCRF, RemappedGaussianHMM
 from gesture_model.models.synthetic_hmm import GroundTruthHMM
 from gesture_model.motion_parameters import MotionParameters
 from gesture_model.online_grid import OnlineGrid
@@ -231,3 +231,31 @@ def test_corrupt_model_file_stops_the_node_naming_the_file(tmp_path: Path) -> No
     output, _ = node.communicate(timeout=20)
     assert node.returncode == 1, output
     assert f"model file {broken}" in output and "Traceback" not in output
+
+
+def test_empty_model_path_uses_the_default_model(context: Context, small_model: tuple[Path, RemappedGaussianHMM],
+                                                 tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path, _ = small_model
+    (tmp_path / "default.npz").write_bytes(path.read_bytes())
+    monkeypatch.setenv("GESTURE_MODEL_CACHE", str(tmp_path))
+    node = GestureModelNode(context=context)
+    try:
+        assert node.model_path == tmp_path / "default.npz" and node.model_name == "default:RemappedGaussianHMM"
+        assert node.silence_floor_db == FLOOR_DB
+    finally:
+        node.destroy_node()
+
+
+def test_missing_default_model_says_how_to_build_it(context: Context, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("GESTURE_MODEL_CACHE", str(tmp_path))
+    with pytest.raises(ModelFileError, match=r"python -m gesture_model\.default_model"):
+        GestureModelNode(context=context)
+
+
+def test_model_without_hidden_states_is_refused(context: Context, tmp_path: Path) -> None:
+    xs, ys, _ = GroundTruthHMM.random(3, seed=0).sample(2, 60, seed=1)
+    crf = save_model(ContinuousCRF(n_output_clusters=3, input_context=1, max_iterations=5).fit(xs, ys),
+                     tmp_path / "crf.npz", settings={"steps_per_second": 3.0, "silence_floor_db": FLOOR_DB})
+    with pytest.raises(ModelFileError, match="no hidden states"):
+        GestureModelNode(context=context, parameter_overrides=[Parameter("model_path", value=str(crf))])

@@ -10,9 +10,12 @@ determined by code and seeds:
 
 Where it is looked for (:func:`find_default_model`), first hit wins:
 
-* ``gesture_model/data/models/default.npz`` inside the installed package (if the lead commits it);
-* ``$GESTURE_MODEL_CACHE/default.npz``, else ``$GESTURE_ROOT/.cache/models/default.npz`` (``.cache/`` is
-  gitignored; ``scripts/env.sh`` sets GESTURE_ROOT), else ``~/.cache/gesture/models/default.npz``.
+* ``$GESTURE_MODEL_CACHE/default.npz`` when that variable is set (an explicit choice);
+* ``gesture_model/data/models/default.npz`` inside the installed package (if it is committed);
+* ``$GESTURE_ROOT/.cache/models/default.npz`` (``.cache/`` is gitignored; ``scripts/env.sh`` sets
+  GESTURE_ROOT), else ``~/.cache/gesture/models/default.npz``.
+
+A build writes to the first of these cache directories (never into the package).
 
 Build it with ``python -m gesture_model.default_model`` (prints the path; ``--force`` rebuilds).
 """
@@ -55,7 +58,9 @@ def cache_dir() -> Path:
 
 
 def find_default_model() -> Path | None:
-    for path in (packaged_model_path(), cache_dir() / DEFAULT_MODEL_FILE):
+    built = cache_dir() / DEFAULT_MODEL_FILE
+    candidates = [built] if os.environ.get("GESTURE_MODEL_CACHE") else [packaged_model_path(), built]
+    for path in candidates:
         if path.is_file():
             return path
     return None
@@ -66,8 +71,8 @@ def default_model_path() -> Path:
     path = find_default_model()
     if path is None:
         raise DefaultModelMissing(
-            f"no default model: neither {packaged_model_path()} nor {cache_dir() / DEFAULT_MODEL_FILE} exists; "
-            "build it with 'python -m gesture_model.default_model' or pass a model file")
+            f"no default model at {cache_dir() / DEFAULT_MODEL_FILE} (nor in the package); build it with "
+            "'python -m gesture_model.default_model' (about 30 s) or pass a model file")
     return path
 
 
