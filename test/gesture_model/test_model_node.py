@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.model_io import ModelFileError, save_model
@@ -259,3 +260,36 @@ def test_model_without_hidden_states_is_refused(context: Context, tmp_path: Path
                      tmp_path / "crf.npz", settings={"steps_per_second": 3.0, "silence_floor_db": FLOOR_DB})
     with pytest.raises(ModelFileError, match="no hidden states"):
         GestureModelNode(context=context, parameter_overrides=[Parameter("model_path", value=str(crf))])
+
+
+def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    path, _ = small_model
+    node = start_node(f"model_path:={path}", "use_sim_time:=true", "horizon_steps:=3")
+    peer = Peer(context)
+    clock_pub = peer.node.create_publisher(Clock, "/clock", 10)
+    sim_ns = 100 * NS
+    try:
+        def advance(sim_seconds: float) -> None:
+            nonlocal sim_ns
+            for _ in range(round(sim_seconds / 0.05)):  # sim time runs 5x faster than wall time
+                sim_ns += NS // 20
+                clock_pub.publish(Clock(clock=to_time(sim_ns)))
+                peer.spin_for(0.01)
+
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: (advance(0.5), bool(peer.horizons))[1], 15.0), "no horizon under sim time"
+        peer.horizons.clear()
+        first_sim = sim_ns
+        advance(6.0)
+        peer.syllable(7, sim_ns - NS // 4, sim_ns)
+        advance(0.3)
+        peer.spin_for(0.3)
+        stamps = [stamp_ns(m.header.stamp) for _, m in peer.horizons]
+        # stamps are sim time, and there is a horizon per sim step (3 per sim second) plus the syllable's
+        assert all(first_sim <= s <= sim_ns for s in stamps)
+        assert 17 <= len(stamps) <= 22, len(stamps)
+        assert any(m.last_syllable_seq == 7 for _, m in peer.horizons)
+    finally:
+        node.send_signal(signal.SIGINT)
+        output, _ = node.communicate(timeout=10)
+    assert node.returncode == 0 and "Traceback" not in output, output
