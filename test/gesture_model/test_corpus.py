@@ -101,6 +101,11 @@ def test_build_writes_manifest_hashes_and_grid_arrays(corpus_dir: Path, tmp_path
         assert sequence.x[4, 2] == pytest.approx(sequence.info["audio"]["silence_floor_db"])
     xs, ys = corpus.xy("train")
     assert len(xs) == 2 and xs[0].shape[1] == 3 and ys[0].shape[1] == 5
+    normalized = load_corpus(cache, features="speaker_normalized")
+    for sequence in normalized.sequences:
+        np.testing.assert_array_equal(sequence.x, sequence.x_speaker_normalized)
+        assert np.isfinite(sequence.x).all()
+        assert sequence.x[4, 2] == sequence.x[:, 2].min()  # the silent step is the quietest
     magnitude = load_corpus(cache, reading="magnitude")
     np.testing.assert_array_equal(magnitude.sequences[0].y, magnitude.sequences[0].y_magnitude)
     # mean of speeds >= speed of the mean (triangle inequality): V magnitude >= V printed everywhere
@@ -245,3 +250,20 @@ def test_cli_skeleton_path_and_steps_per_second(corpus_dir: Path, tmp_path: Path
     assert corpus.sequences[0].n_steps == 6  # 3 s at 2 steps per second
     assert corpus_cli(["build", str(corpus_dir), "-o", str(cache), "--skeleton", "nonexistent"]) == 2
     assert "no shipped skeleton map named 'nonexistent'" in capsys.readouterr().err
+
+
+def test_speaker_normalized_table_matches_the_prosody_nodes_z_scores() -> None:
+    from gesture_model.corpus import speaker_normalized_table
+    from prosody_audio.stream import Syllable
+
+    def syllable(start: float, f0: float, intensity: float) -> Syllable:
+        return Syllable(start, start + 0.2, start + 0.1, f0, 0.0, intensity, 1.0, start + 0.3)
+
+    rows = [syllable(0.0, 100.0, 60.0), syllable(0.3, 200.0, 70.0), syllable(0.6, float("nan"), 65.0)]
+    table, floor = speaker_normalized_table(rows, silence_floor_db=40.0)
+    # second syllable against the statistics of the first two: semitones 12 log2(100), 12 log2(200) -> +-6 st
+    assert table.mean_f0_hz[1] == pytest.approx(1.0)
+    assert np.isnan(table.mean_f0_hz[2])  # unvoiced stays undefined (the grid carries F0)
+    # intensity mean 65 dB, population std sqrt(50/3) dB after all three syllables
+    assert table.mean_intensity_db[2] == pytest.approx(0.0)
+    assert floor == pytest.approx((40.0 - 65.0) / np.sqrt(50 / 3))

@@ -28,7 +28,9 @@ testing, from two unrelated conversations):
    z and gesture-phase segments (section 2.2, one :class:`GesturePhaseSegmenter` reference per file), and
    the five parameters of section 3.3 in both readings, ``printed`` and ``magnitude``
    (:mod:`gesture_model.motion_parameters`);
-3. both on the grid of :mod:`gesture_model.time_grid` (3 steps per second by default);
+3. both on the grid of :mod:`gesture_model.time_grid` (3 steps per second by default); x twice: raw
+   (Hz, Hz/s, dB) and per-speaker normalised (:func:`speaker_normalized_table`, the z-scores the prosody
+   node publishes online);
 4. one ``sequences/<name>.npz`` per pair (plain arrays, loaded with ``allow_pickle=False``) and a
    ``corpus.json`` manifest: source files with sha256 hashes, settings, library versions and a hash of
    the analysis code, each sequence's split, and whether the corpus is SYNTHETIC.
@@ -84,9 +86,10 @@ from gesture_model.time_grid import (
 )
 from prosody_audio.audio_io import AudioFormatError, load_audio
 from prosody_audio.config import ProsodyConfig
-from prosody_audio.stream import analyze
+from prosody_audio.normalization import MIN_STD, SpeakerNormalizer
+from prosody_audio.stream import Syllable, analyze
 
-CACHE_FORMAT = "gesture-corpus/1"
+CACHE_FORMAT = "gesture-corpus/2"
 MANIFEST_NAME = "manifest.yaml"
 CACHE_MANIFEST_NAME = "corpus.json"
 DEFAULT_CACHE_NAME = "corpus_cache"
@@ -97,6 +100,8 @@ SYNTHETIC_NOTE = ("SYNTHETIC corpus: speech from espeak-ng and motion from the s
                   "gesture_model.synthetic (docs/synthetic_corpus.md), not recordings of people")
 
 Split = Literal["train", "test"]
+Features = Literal["raw", "speaker_normalized"]
+FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 
 
 class CorpusError(ValueError):
@@ -371,6 +376,21 @@ def _resolve_skeleton(ref: str | None, motion: BvhMotion) -> SkeletonMap:
     return load_skeleton_map(ref) if ref is not None else detect_skeleton_map(motion)
 
 
+def speaker_normalized_table(syllables: list[Syllable], silence_floor_db: float) -> tuple[SyllableTable, float]:
+    """Syllables as z-scores of :class:`prosody_audio.normalization.SpeakerNormalizer` (section 4.1's per-speaker
+    normalisation: F0 in semitones, dF0/dt and I in their units, each against the running speaker mean and
+    spread, exactly as the prosody node publishes them), and the silence floor in the same units (against
+    the intensity statistics at the end of the recording). One recording is taken as one speaker."""
+    normalizer = SpeakerNormalizer()
+    rows = [normalizer.update(s) for s in syllables]
+    stat = normalizer.intensity_db_
+    floor = (silence_floor_db - stat.mean) / max(stat.std, MIN_STD["intensity_db"]) if stat.count else 0.0
+    raw = SyllableTable.from_syllables(syllables)
+    table = SyllableTable(raw.start_s, raw.end_s, np.array([r.f0 for r in rows]), np.array([r.df0_dt for r in rows]),
+                          np.array([r.intensity for r in rows]), raw.voiced_fraction)
+    return table, float(floor)
+
+
 def ingest_pair(job: _Job) -> dict[str, Any]:
     """Analyse one pair and write its npz; returns the facts for the manifest. Raises CorpusError subclasses,
     AudioFormatError, BvhFormatError or SkeletonMapError naming the file."""
@@ -400,6 +420,8 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
     grid = common_grid(motion.n_frames * motion.frame_time, audio_s, pair.audio_offset_s, settings.steps_per_second,
                        slack_s=0.5 * motion.frame_time)
     prosody = prosody_on_grid(syllables, grid, silence_floor_db)
+    normalized_table, normalized_floor = speaker_normalized_table(analysis.syllables, silence_floor_db)
+    normalized = prosody_on_grid(normalized_table, grid, normalized_floor)
     readings: dict[str, np.ndarray] = {}
     per_segment: dict[str, np.ndarray] = {}
     for reading in ("printed", "magnitude"):
@@ -409,7 +431,8 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
 
     arrays = {
         "times_s": grid.starts_s,
-        "x": prosody.x,
+        "x_raw": prosody.x,
+        "x_speaker_normalized": normalized.x,
         "y_printed": readings["printed"],
         "y_magnitude": readings["magnitude"],
         "speech_fraction": prosody.speech_fraction,
@@ -587,7 +610,8 @@ def build_corpus(
         "settings": settings_json,
         "duration_tolerance_s": tolerance,
         "versions": versions,
-        "x_columns": ["f0_hz", "df0_dt_hz_per_s", "intensity_db"],
+        "x_columns": {"raw": ["f0_hz", "df0_dt_hz_per_s", "intensity_db"],
+                      "speaker_normalized": ["z_f0_semitones", "z_df0_dt", "z_intensity"]},
         "y_columns": ["T", "V", "D", "A", "C"],
         "split_rule": "manifest 'split' where given, else the first round(test_fraction * n) names in sha256 order "
                       "are test",
@@ -631,8 +655,12 @@ class CorpusSequence:
     split: Split
     #: (T,) step start times, seconds on the motion clock
     times_s: np.ndarray
-    #: (T, 3) x_t = (F0 Hz, dF0/dt Hz/s, I dB), section 5.1
+    #: (T, 3) x_t = (F0, dF0/dt, I) of section 5.1 in the features chosen at load time
     x: np.ndarray
+    #: (T, 3) in Hz, Hz/s, dB
+    x_raw: np.ndarray
+    #: (T, 3) per-speaker z-scores (F0 in semitones), see :func:`speaker_normalized_table`
+    x_speaker_normalized: np.ndarray
     #: (T, 5) y_t = (T, V, D, A, C) in the reading chosen at load time, section 5.1
     y: np.ndarray
     y_printed: np.ndarray
@@ -661,6 +689,7 @@ class Corpus:
     manifest: Mapping[str, Any]
     reading: Reading
     cache_dir: Path
+    features: Features = "raw"
 
     @property
     def synthetic(self) -> bool:
@@ -684,13 +713,18 @@ class Corpus:
         return [s.x for s in chosen], [s.y for s in chosen]
 
 
-def load_corpus(cache_dir: str | Path, reading: Reading = "printed", verify: bool = True) -> Corpus:
-    """Load a cache written by :func:`build_corpus`; ``reading`` picks y (section 3.3, printed or magnitude).
+def load_corpus(cache_dir: str | Path, reading: Reading = "printed", features: Features = "raw",
+                verify: bool = True) -> Corpus:
+    """Load a cache written by :func:`build_corpus`; ``reading`` picks y (section 3.3, printed or magnitude),
+    ``features`` picks x: ``raw`` (Hz, Hz/s, dB) or ``speaker_normalized`` (z-scores, as the prosody node's
+    ``normalized_*`` fields).
 
     With ``verify`` each npz is checked against its sha256 in ``corpus.json``.
     """
     if reading not in ("printed", "magnitude"):
         raise ValueError(f"reading must be 'printed' or 'magnitude', got {reading!r}")
+    if features not in FEATURES:
+        raise ValueError(f"features must be one of {FEATURES}, got {features!r}")
     cache = Path(cache_dir)
     path = cache / CACHE_MANIFEST_NAME
     if not path.is_file():
@@ -714,11 +748,12 @@ def load_corpus(cache_dir: str | Path, reading: Reading = "printed", verify: boo
         syllables = SyllableTable(*(arrays[f"syllable_{k}"] for k in (
             "start_s", "end_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db", "voiced_fraction")))
         sequences.append(CorpusSequence(
-            name=entry["name"], split=entry["split"], times_s=arrays["times_s"], x=arrays["x"],
+            name=entry["name"], split=entry["split"], times_s=arrays["times_s"], x=arrays[f"x_{features}"],
+            x_raw=arrays["x_raw"], x_speaker_normalized=arrays["x_speaker_normalized"],
             y=arrays[f"y_{reading}"], y_printed=arrays["y_printed"], y_magnitude=arrays["y_magnitude"],
             speech_fraction=arrays["speech_fraction"], voiced_fraction=arrays["voiced_fraction"],
             syllables=syllables,
             segments_s=np.stack([arrays["segment_start_s"], arrays["segment_end_s"]], axis=1).reshape(-1, 2),
             speaker=entry.get("speaker"), synthetic=bool(manifest.get("synthetic", False)), info=entry,
         ))
-    return Corpus(tuple(sequences), manifest, reading, cache)
+    return Corpus(tuple(sequences), manifest, reading, cache, features)
