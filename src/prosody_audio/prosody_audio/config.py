@@ -32,8 +32,8 @@ class ProsodyConfig:
     Intensity (section 4.1, Praat "To Intensity"):
         intensity_floor_hz: sets the Gaussian window (effective duration 3.2 / floor, physical 6.4 / floor).
         subtract_mean: subtract the window mean (DC) before squaring, as Praat does by default.
-        intensity_window_fraction: part of the window's half-length used (1 = Praat's full window; 0.6 drops
-            tails holding 0.4 % of the weight and cuts the online look-ahead from 43 to 26 ms at 75 Hz).
+        intensity_window_fraction: part of the window's half-length used (1 = Praat's full window; 0.7 drops
+            tails holding 0.06 % of the weight and cuts the online look-ahead from 43 to 30 ms at 75 Hz).
     Syllables (section 4.2):
         peak_window_s: a syllable peak is the highest intensity within +/- this radius (also the minimum
             distance between two syllable peaks).
@@ -59,7 +59,7 @@ class ProsodyConfig:
     pitch_path_max_lag_s: float = 0.1
     intensity_floor_hz: float = 75.0
     subtract_mean: bool = True
-    intensity_window_fraction: float = 0.6
+    intensity_window_fraction: float = 0.7
     peak_window_s: float = 0.07
     min_peak_prominence_db: float = 2.0
     silence_threshold_db: float = 30.0

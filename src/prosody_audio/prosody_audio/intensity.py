@@ -9,9 +9,10 @@ Per frame, the (unweighted) mean of the samples under the window is subtracted f
 and frames with a power below 1e-30 get -300 dB, as in Praat.  At the ends of the signal the window is
 clipped to the available samples (Praat does the same).
 
-`intensity_window_fraction` < 1 keeps only the central part |x| <= fraction of the window: at 0.6 the
-dropped tails hold 0.4 % of the window's weight (edge weight 2 % of the centre) and the online look-ahead
-shrinks from 43 to 26 ms at 75 Hz; bench/prosody_accuracy.py prints the resulting difference to Praat.
+`intensity_window_fraction` < 1 keeps only the central part |x| <= fraction of the window: at the default
+0.7 the dropped tails hold 0.06 % of the window's weight (edge weight 0.4 % of the centre) and the online
+look-ahead shrinks from 43 to 30 ms at 75 Hz, no longer than the pitch's (20 ms window + usually one frame
+of path decision); bench/prosody_accuracy.py prints the resulting difference to Praat.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class GaussianIntensity:
         self.sample_rate = int(sample_rate)
         self.subtract_mean = config.subtract_mean
         half_duration = 3.2 / config.intensity_floor_hz
-        # optionally drop the far tails (weights below 2 % of the centre at 0.6): less look-ahead online
+        # optionally drop the far tails (weights below 0.4 % of the centre at 0.7): less look-ahead online
         self.half_window = math.floor(config.intensity_window_fraction * half_duration * sample_rate)
         i = np.arange(-self.half_window, self.half_window + 1, dtype=np.float64)
         x = i / (half_duration * sample_rate)

@@ -292,6 +292,10 @@ class PathCosts:
         correction = 0.01 / config.time_step_s  # Praat scales the costs to a 10 ms time step
         self.jump = config.octave_jump_cost * correction
         self.vuv = config.voiced_unvoiced_cost * correction
+        # no transition costs more: candidates lie below the ceiling and (with interpolation) well above half
+        # the floor
+        octaves = math.log2(2.0 * config.pitch_ceiling_hz / config.pitch_floor_hz)
+        self.max_transition = max(self.vuv, self.jump * octaves)
 
     def step(self, score: list[float], log_prev: list[float], delta_cur: list[float], log_cur: list[float]
              ) -> tuple[list[float], list[int]]:
@@ -384,7 +388,7 @@ def viterbi_path(delta: np.ndarray, freq: np.ndarray, config: ProsodyConfig) -> 
 
 
 class OnlineViterbi:
-    """Online Viterbi with partial traceback: a frame is decided as soon as the best paths into *every*
+    """Online Viterbi with partial traceback: a frame is decided as soon as the best paths into every live
     current state pass through the same state at that frame (from then on no future frame can change it,
     so the decision equals the offline path), and at the latest `max_lag_frames` after it arrived, from
     the best current state (fixed-lag fallback).  Clear speech coalesces within a few frames; ambiguous
@@ -428,8 +432,11 @@ class OnlineViterbi:
 
     def _decide(self) -> list[float]:
         n = len(self._back)
-        # trace all current states back; find the newest frame where their paths have merged
-        states = set(range(len(self._score)))
+        # trace the live current states back; find the newest frame where their paths have merged.  A state
+        # more than the largest possible transition cost below the best one can never be on the optimal
+        # path (the best state reaches any next state at most that much dearer), so it is not live.
+        floor = max(self._score) - self._costs.max_transition
+        states = {i for i, v in enumerate(self._score) if v >= floor}
         merged_at = -1
         merged_state = -1
         for t in range(n - 1, -1, -1):

@@ -5,7 +5,7 @@ signal), so offline and online tracks share one clock.  Pitch windows reaching o
 intensity windows are clipped to the signal (as Praat).
 
 Online, a frame is final once every sample under its windows has been pushed (pitch: 20 ms after its
-centre at 75 Hz; intensity: 26 ms with the default truncated window) and its pitch has been decided by the
+centre at 75 Hz; intensity: 30 ms with the default truncated window) and its pitch has been decided by the
 path (usually within a few frames, at most `pitch_path_max_lag_s` later).  Syllables are emitted by the
 progressive segmenter as soon as their end is known (syllables.py).
 
