@@ -207,7 +207,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
 @pytest.mark.parametrize(
     ("param", "value"),
     [("inference_mode", "viterbi"), ("horizon_steps", 0), ("steps_per_second", 4.0), ("lateness_s", -1.0),
-     ("horizon_steps", 2.5), ("silence_floor_db", 500.0)],
+     ("horizon_steps", 2.5), ("silence_floor_db", 500.0), ("lateness_s", "soon")],
 )
 def test_bad_parameter_is_named(context: Context, small_model: tuple[Path, RemappedGaussianHMM], param: str,
                                 value: object) -> None:
@@ -293,3 +293,14 @@ def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[P
         node.send_signal(signal.SIGINT)
         output, _ = node.communicate(timeout=10)
     assert node.returncode == 0 and "Traceback" not in output, output
+
+
+def test_float_parameters_accept_integers(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    path, _ = small_model
+    overrides = [Parameter("model_path", value=str(path)), Parameter("lateness_s", value=1),
+                 Parameter("silence_floor_db", value=45)]
+    node = GestureModelNode(context=context, parameter_overrides=overrides)
+    try:
+        assert node.params["lateness_s"] == 1.0 and node.silence_floor_db == 45.0
+    finally:
+        node.destroy_node()

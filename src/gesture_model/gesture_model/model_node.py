@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -107,7 +108,7 @@ class GestureModelNode(Node):
         self.epoch_ns: int | None = None
         self.horizons_published = 0
         self.syllables_received = 0
-        self.syllables_dropped = 0
+        self.syllables_dropped = 0  # invalid, late or out of order
         self._throttle = WarningThrottle(self.params["warn_interval_s"])
 
         self.horizon_pub = self.create_publisher(
@@ -124,11 +125,18 @@ class GestureModelNode(Node):
     def _read_parameters(self) -> dict[str, Any]:
         values: dict[str, Any] = {}
         for name, default in PARAMETER_DEFAULTS.items():
+            kind = {str: "a string", int: "an integer", float: "a number"}[type(default)]
+            # float parameters also take integers ("-p lateness_s:=1")
+            descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
             try:
-                values[name] = self.declare_parameter(name, default).value
+                value = self.declare_parameter(name, default, descriptor).value
             except (InvalidParameterTypeException, ParameterUninitializedException) as error:
-                kind = {str: "a string", int: "an integer", float: "a floating-point number"}[type(default)]
                 raise NodeParameterError(f"parameter '{name}': expected {kind} ({error})") from None
+            if isinstance(default, float):
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise NodeParameterError(f"parameter '{name}': expected {kind}, got {value!r}")
+                value = float(value)
+            values[name] = value
 
         def need(ok: bool, name: str, expected: str) -> None:
             if not ok:
@@ -229,6 +237,10 @@ class GestureModelNode(Node):
             text += f" [times in s since ROS time {self.epoch_ns / NS_PER_S:.0f} s]"
         return text
 
+    def summary(self) -> str:
+        return (f"{self.horizons_published} horizons published; {self.syllables_received} syllables received, "
+                f"{self.syllables_dropped} dropped")
+
     def _warn(self, key: str, text: str) -> None:
         held = self._throttle.admit(key)
         if held is not None:
@@ -252,6 +264,7 @@ def main(args: list[str] | None = None) -> None:
         pass
     finally:
         if node is not None:
+            node.get_logger().info(node.summary())
             node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()
