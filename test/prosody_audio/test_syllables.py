@@ -57,8 +57,8 @@ def test_a_dip_inside_a_voiced_stretch_splits_it_at_the_lowest_trough() -> None:
     spans = segment_offline(level, voiced, config)
     assert [(s.start, s.end) for s in spans] == [(5, 30), (30, 55)]
     assert [s.peak for s in spans] == [15, 45]
-    assert [(s.start, s.end, s.peak) for s in online_spans(level, voiced, config)] == \
-        [(s.start, s.end, s.peak) for s in spans]
+    assert [(s.start_at_trough, s.end_at_trough) for s in spans] == [(False, True), (True, False)]
+    assert online_spans(level, voiced, config) == spans
 
 
 def test_shallow_ripple_does_not_split_a_syllable() -> None:

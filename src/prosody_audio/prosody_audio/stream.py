@@ -42,9 +42,10 @@ OFFLINE_BATCH_FRAMES = 2000  # bounds the memory of the frame matrices for long 
 class Syllable:
     """One syllable; times in seconds of audio time from the stream start (sections 4.1-4.2).
 
-    start_s/end_s are the boundaries (frame edges: half a time step around the frame centres), peak_s the
-    intensity peak.  mean_f0_hz is NaN without voiced frames, mean_df0_dt_hz_per_s with fewer than two
-    adjacent voiced frames.  decided_at_s: audio time of the last sample pushed when the syllable was emitted.
+    start_s/end_s are the boundaries (at an intensity trough: the trough frame's time; at a voiced/unvoiced
+    or silence transition: half a time step before the first frame that changed), peak_s the intensity
+    peak.  mean_f0_hz is NaN without voiced frames, mean_df0_dt_hz_per_s with fewer than two adjacent
+    voiced frames.  decided_at_s: audio time of the last sample pushed when the syllable was emitted.
     """
 
     start_s: float
@@ -134,8 +135,8 @@ def _make_syllable(span: SyllableSpan, first_frame: int, f0: Sequence[float], in
         feats = syllable_features(f0[a:b], intensity[a:b], config.time_step_s)
     step = config.time_step_s
     return Syllable(
-        start_s=max(0.0, (span.start - 0.5) * step),  # a syllable can start in the very first frame
-        end_s=(span.end - 0.5) * step,
+        start_s=max(0.0, (span.start - (0.0 if span.start_at_trough else 0.5)) * step),  # never before 0
+        end_s=(span.end - (0.0 if span.end_at_trough else 0.5)) * step,
         peak_s=span.peak * step,
         mean_f0_hz=feats.mean_f0_hz,
         mean_df0_dt_hz_per_s=feats.mean_df0_dt_hz_per_s,

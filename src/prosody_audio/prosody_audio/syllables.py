@@ -19,7 +19,8 @@ peak_window_s after the peak (the coming maximum then necessarily satisfies both
 The maximum intensity is the global maximum offline and the running maximum online (falling by
 running_peak_decay_db_per_s, so that a single loud event does not silence a long live stream).  Stretches shorter than
 min_syllable_s are dropped (they are unvoiced blips, not syllables).  Syllables are half-open frame ranges
-[start, end); a trough frame starts the following syllable.
+[start, end); a trough frame starts the following syllable, and the boundary time is the trough frame's
+time (transitions of activity lie half a frame before the first frame that changed).
 """
 
 from __future__ import annotations
@@ -35,11 +36,17 @@ from prosody_audio.config import ProsodyConfig
 
 @dataclass(frozen=True)
 class SyllableSpan:
-    """Frame indices of one syllable: frames [start, end), peak frame."""
+    """Frame indices of one syllable: frames [start, end), peak frame.
+
+    A boundary at an intensity trough lies on the trough frame itself (start_at_trough / end_at_trough);
+    a boundary at a voiced/unvoiced or silence transition lies between two frames.
+    """
 
     start: int
     end: int
     peak: int
+    start_at_trough: bool = False
+    end_at_trough: bool = False
 
 
 def active_frames(intensity_db: np.ndarray, voiced: np.ndarray, reference_db: float, config: ProsodyConfig
@@ -90,8 +97,9 @@ def segment_offline(intensity_db: np.ndarray, voiced: np.ndarray, config: Prosod
         for a, b in itertools.pairwise(peaks):
             bounds.append(start + a + int(np.argmin(seg[a:b + 1])))
         bounds.append(end)
+        last = len(peaks) - 1
         for i, p in enumerate(peaks):
-            spans.append(SyllableSpan(bounds[i], bounds[i + 1], start + p))
+            spans.append(SyllableSpan(bounds[i], bounds[i + 1], start + p, i > 0, i < last))
     return spans
 
 
@@ -136,6 +144,7 @@ class ProgressiveSegmenter:
         self._prev_db = -np.inf  # intensity of frame index-1 and index-2 (local maximum test)
         self._prev2_db = -np.inf
         self._run_start = 0
+        self._start_at_trough = False
 
     @property
     def open_start(self) -> int | None:
@@ -156,6 +165,7 @@ class ProgressiveSegmenter:
         if not self._in_run:
             self._in_run = True
             self._run_start = self._start = k
+            self._start_at_trough = False
             self._peak, self._peak_db = k, intensity_db
             self._trough, self._trough_db = -1, np.inf
             self._prev2_db, self._prev_db = -np.inf, intensity_db
@@ -169,7 +179,8 @@ class ProgressiveSegmenter:
         elif self._trough >= 0 and k - self._peak >= self.radius and self._rises_past_trough(intensity_db):
             # early decision: the curve has already risen a full prominence above the trough, so the next
             # local maximum (>= this level, > radius after the peak) will close the syllable at this trough
-            self.emit(SyllableSpan(self._start, self._trough, self._peak))
+            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+            self._start_at_trough = True
             self._start = self._trough
             self._peak, self._peak_db = k, intensity_db
             self._trough, self._trough_db = -1, np.inf
@@ -183,7 +194,8 @@ class ProgressiveSegmenter:
         far = m - self._peak >= self.radius
         deep = self._trough >= 0 and min(self._peak_db, m_db) - self._trough_db >= self.config.min_peak_prominence_db
         if far and deep:
-            self.emit(SyllableSpan(self._start, self._trough, self._peak))
+            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+            self._start_at_trough = True
             self._start = self._trough
             self._peak, self._peak_db = m, m_db
             self._trough, self._trough_db = -1, np.inf
@@ -195,7 +207,7 @@ class ProgressiveSegmenter:
     def _close_run(self, end: int) -> None:
         self._in_run = False
         if end - self._run_start >= self.min_frames and end > self._start:
-            self.emit(SyllableSpan(self._start, end, self._peak))
+            self.emit(SyllableSpan(self._start, end, self._peak, self._start_at_trough, False))
 
     def finish(self) -> None:
         """End of stream: close the open stretch."""
