@@ -20,9 +20,9 @@ def test_distance_is_zero_on_the_diagonal_symmetric_and_positive(make_library) -
     n = dist.library.n_segments
     d = np.stack([dist.distance_row(i) for i in range(n)])
     assert np.allclose(np.diag(d), 0.0)
-    assert np.allclose(d, d.T, atol=1e-9)
+    assert np.allclose(d, d.T, atol=1e-5)
     assert np.all(d[~np.eye(n, dtype=bool)] > 0)
-    assert dist.distance(2, 5) == pytest.approx(d[2, 5], abs=1e-9)
+    assert dist.distance(2, 5) == pytest.approx(d[2, 5], abs=1e-5)  # pose products in float32
 
 
 def test_successor_rows_match_the_definition_and_natural_successors_are_free(make_library) -> None:  # type: ignore[no-untyped-def]
@@ -36,7 +36,7 @@ def test_successor_rows_match_the_definition_and_natural_successors_are_free(mak
             prec, foll = lib.preceding[j], lib.following[i]
             expected = (dist.distance(i, prec) if prec >= 0 else dist.median_distance) + (
                 dist.distance(foll, j) if foll >= 0 else dist.median_distance)
-            assert row[j] == pytest.approx(expected, abs=1e-9)
+            assert row[j] == pytest.approx(expected, abs=1e-5)
         if lib.following[i] >= 0:
             assert row[lib.following[i]] == pytest.approx(0.0, abs=1e-9)
 

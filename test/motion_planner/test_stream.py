@@ -144,3 +144,15 @@ def test_bad_horizon_raises_and_the_stream_continues(make_library) -> None:  # t
         stream.update_horizon(np.full((9, 5), np.nan), np.zeros((9, 5)), 0.0, 1 / 3)
     times, _, _ = stream.next_points(0.05, 5)
     assert times[0] == pytest.approx(0.05)
+
+
+def test_a_six_dof_arm_follows_the_stream_within_its_own_limits(make_library) -> None:  # type: ignore[no-untyped-def]
+    arm = load_joint_map("arm6")
+    lib = make_library(11, amplitude=1.0)
+    stream = AnimationStream(lib, arm, config=PlannerConfig(seed=1))
+    stream.update_horizon(lib.parameters[:12], np.ones((12, 5)), 0.0, 1 / 3)
+    start = stream.filter.positions.copy()
+    _, q, _ = stream.next_points(0.0, 300)
+    assert stream.joint_names == arm.joint_names
+    assert check_trajectory(arm.limits, np.vstack([start, q]), 0.01) == []
+    assert np.ptp(q, axis=0).max() > 0.05

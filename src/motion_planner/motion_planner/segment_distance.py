@@ -118,9 +118,16 @@ class SegmentDistance:
         self.summary = summarize(library)
         s = self.summary
         self._length = s.length_s.astype(float)
-        self._pose = s.start_pose.astype(float)
-        self._pose_sq = np.einsum("ij,ij->i", self._pose, self._pose)
+        # float32, row-major, one matrix-vector product per row: the product reads the whole (N, 9K)
+        # matrix and is memory-bound (measured 0.3 ms for 10,000 x 135 against 4 ms for a float64
+        # matrix-matrix product with a transposed operand); the rounding (~1e-3 rad) is far below pose
+        # differences
+        self._pose = np.ascontiguousarray(s.start_pose, dtype=np.float32)
+        self._pose_sq = np.einsum("ij,ij->i", self._pose, self._pose).astype(float)
         self._dyn = np.stack([s.log_velocity, s.log_max_displacement, s.log_mean_displacement], axis=1)  # (N,3,6)
+        # summaries as (18, N) and their squared norms as (3, N): contiguous along N for the row products
+        self._dyn_t = np.ascontiguousarray(self._dyn.reshape(len(self._dyn), 18).T)
+        self._dyn_sq_t = np.ascontiguousarray(np.einsum("nvk,nvk->vn", self._dyn, self._dyn))
         n = library.n_segments
         rng = np.random.default_rng(seed)
         a = rng.integers(0, n, n_calibration_pairs)
@@ -138,7 +145,7 @@ class SegmentDistance:
 
     def _terms(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         length = np.abs(self._length[a] - self._length[b])
-        pose = np.linalg.norm(self._pose[a] - self._pose[b], axis=-1)
+        pose = np.linalg.norm(self._pose[a].astype(float) - self._pose[b], axis=-1)
         dyn = np.linalg.norm(self._dyn[a] - self._dyn[b], axis=-1).sum(axis=-1)
         return length, pose, dyn
 
@@ -151,22 +158,41 @@ class SegmentDistance:
         """D(i, j) for one pair."""
         return float(self._combine(*self._terms(np.array([i]), np.array([j])))[0])
 
-    def distance_row(self, i: int) -> np.ndarray:
-        """(N,) D(i, j) for every j, vectorised (pose distance via |a|^2 + |b|^2 - 2 a.b)."""
-        length = np.abs(self._length - self._length[i])
-        pose_sq = self._pose_sq + self._pose_sq[i] - 2.0 * (self._pose @ self._pose[i])
+    def distance_rows(self, rows: list[int]) -> np.ndarray:
+        """(len(rows), N) D(i, j) for the given i and every j, in one pass over the library.
+
+        Euclidean distances use ``|a - b|^2 = |a|^2 + |b|^2 - 2 a.b`` so the library is read by two
+        matrix products (pose features, and the three 6-D summaries via a block-diagonal matrix).
+        """
+        idx = np.asarray(rows, dtype=int)
+        m = len(idx)
+        length = np.abs(self._length[None, :] - self._length[idx, None])
+        gram = np.stack([self._pose @ self._pose[i] for i in idx]).astype(float)
+        pose_sq = self._pose_sq[None, :] + self._pose_sq[idx, None] - 2.0 * gram
         pose = np.sqrt(np.maximum(pose_sq, 0.0))
-        dyn = np.linalg.norm(self._dyn - self._dyn[i], axis=-1).sum(axis=-1)
-        row = self._combine(length, pose, dyn)
-        row[i] = 0.0
-        return row
+        # block-diagonal (18, 3m): column (r, v) holds summary vector v of row r in its 6 entries
+        blocks = np.zeros((18, 3 * m))
+        for r, i in enumerate(idx):
+            for v in range(3):
+                blocks[6 * v : 6 * v + 6, 3 * r + v] = self._dyn[i, v]
+        dots = (blocks.T @ self._dyn_t).reshape(m, 3, -1)  # (m, 3, N)
+        dyn_sq = self._dyn_sq_t[None, :, :] + self._dyn_sq_t[:, idx].T[:, :, None] - 2.0 * dots
+        dyn = np.sqrt(np.maximum(dyn_sq, 0.0)).sum(axis=1)
+        out = self._combine(length, pose, dyn)
+        out[np.arange(m), idx] = 0.0
+        return out
+
+    def distance_row(self, i: int) -> np.ndarray:
+        """(N,) D(i, j) for every j."""
+        return self.distance_rows([i])[0]
 
     def successor_row(self, i: int) -> np.ndarray:
         """(N,) S_ij = D(i, preceding(j)) + D(following(i), j) for every j (section 7.2)."""
-        d_i = self.distance_row(i)
-        first = np.where(self._prec >= 0, d_i[np.maximum(self._prec, 0)], self.median_distance)
         f = int(self._foll[i])
-        second = self.distance_row(f) if f >= 0 else np.full(len(d_i), self.median_distance)
+        rows = self.distance_rows([i, f] if f >= 0 else [i])
+        d_i = rows[0]
+        first = np.where(self._prec >= 0, d_i[np.maximum(self._prec, 0)], self.median_distance)
+        second = rows[1] if f >= 0 else np.full(len(d_i), self.median_distance)
         return np.asarray(first + second)
 
     def successor_matrix(self, max_segments: int = 4000) -> np.ndarray:
@@ -175,7 +201,8 @@ class SegmentDistance:
         if n > max_segments:
             raise ValueError(f"successor_matrix: {n} segments would need {4 * n * n / 1e6:.0f} MB; "
                              f"use successor_row(i) (or raise max_segments)")
-        dist = np.stack([self.distance_row(i) for i in range(n)]).astype(np.float32)
+        dist = np.vstack([self.distance_rows(list(range(a, min(a + 256, n)))) for a in range(0, n, 256)])
+        dist = dist.astype(np.float32)
         prec_col = np.where(self._prec >= 0, 0, 1).astype(bool)
         first = np.where(prec_col[None, :], np.float32(self.median_distance), dist[:, np.maximum(self._prec, 0)])
         foll_row = np.where(self._foll >= 0, 0, 1).astype(bool)

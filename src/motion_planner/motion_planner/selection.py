@@ -100,11 +100,12 @@ def interpolated_prefix(prefix: np.ndarray, values: np.ndarray, positions: np.nd
     """P at real-valued step positions (M,) -> (M, D): piecewise-linear, constant y held outside the horizon."""
     n_steps = values.shape[0]
     inside = np.clip(positions, 0.0, n_steps)
-    k = np.minimum(np.floor(inside).astype(int), n_steps - 1)
-    frac = (inside - k)[:, None]
-    result = prefix[k] + frac * values[k]
-    result = result + np.minimum(positions, 0.0)[:, None] * values[0]  # before step 0: y_0 held
-    result = result + np.maximum(positions - n_steps, 0.0)[:, None] * values[-1]  # after the end: y_{H-1}
+    k = np.minimum(inside.astype(int), n_steps - 1)
+    result = prefix[k] + (inside - k)[:, None] * values[k]
+    if positions.min() < 0.0:  # before step 0: y_0 held
+        result += np.minimum(positions, 0.0)[:, None] * values[0]
+    if positions.max() > n_steps:  # after the last step: y_{H-1} held
+        result += np.maximum(positions - n_steps, 0.0)[:, None] * values[-1]
     return np.asarray(result)
 
 
@@ -125,11 +126,10 @@ def parameter_cost(
     lengths = np.maximum(np.asarray(segment_lengths_steps, dtype=float), 1e-6)
     p_start = interpolated_prefix(prefix, values, np.array([start_step]))[0]
     p_end = interpolated_prefix(prefix, values, start_step + lengths)
-    average = (p_end - p_start) / lengths[:, None]
-    diff = np.asarray(segment_parameters) - average
+    diff = np.asarray(segment_parameters, dtype=float) - (p_end - p_start) / lengths[:, None]
     if parameter_scale is not None:
-        diff = diff / parameter_scale
-    return np.asarray(np.mean(diff * diff, axis=1))
+        diff /= parameter_scale
+    return np.asarray(np.einsum("nd,nd->n", diff, diff) / diff.shape[1])
 
 
 @dataclass(frozen=True)
@@ -185,6 +185,8 @@ class SegmentSelector:
         self.parameter_scale = np.where(std > 1e-9, std, 1.0)
         self._params = library.parameters.astype(float)
         self._durations = library.duration_s.astype(float)
+        self._lengths_period = 0.0
+        self._lengths_steps = self._durations
         # median of S over random pairs, from the distance's own median (S is a sum of two D terms)
         self.successor_scale = 2.0 * self.distance.median_distance
 
@@ -192,7 +194,10 @@ class SegmentSelector:
                                                                                           np.ndarray]:
         """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``."""
         start_step = horizon.step_of(start_time)
-        lengths = self._durations / horizon.step_period
+        if self._lengths_period != horizon.step_period:
+            self._lengths_steps = self._durations / horizon.step_period
+            self._lengths_period = horizon.step_period
+        lengths = self._lengths_steps
         param = parameter_cost(self._params, lengths, horizon.means, start_step, self.parameter_scale)
         if current is None or self.smoothness_weight == 0:
             succ = np.zeros_like(param)
