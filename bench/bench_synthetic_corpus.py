@@ -35,13 +35,14 @@ BUDGET_S = 180.0
 
 
 def correlations(cache: Path) -> dict[str, list[float]]:
-    """r(I, y_k) over all steps, per reading."""
+    """r(I, y_k) over all steps, per reading (raw I in dB) and for per-speaker z-scored I (magnitude)."""
     out = {}
-    for reading in ("printed", "magnitude"):
-        corpus = load_corpus(cache, reading=reading)
+    for label, reading, features in (("printed", "printed", "raw"), ("magnitude", "magnitude", "raw"),
+                                     ("magnitude, z(I)", "magnitude", "speaker_normalized")):
+        corpus = load_corpus(cache, reading=reading, features=features)
         x = np.concatenate([s.x for s in corpus.sequences])
         y = np.concatenate([s.y for s in corpus.sequences])
-        out[reading] = [float(np.corrcoef(x[:, 2], y[:, k])[0, 1]) for k in range(5)]
+        out[label] = [float(np.corrcoef(x[:, 2], y[:, k])[0, 1]) for k in range(5)]
     return out
 
 
@@ -62,7 +63,7 @@ def run(out: Path, config: SynthesisConfig, jobs: int, label: str) -> float:
           f"{len(result.files)} files, {result.total_seconds / 60:.2f} min; generate {generate_s:.1f} s, "
           f"build {build_s:.1f} s, cached rebuild {cached_s:.2f} s ({len(again.reused)} reused)")
     for reading, values in r.items():
-        print(f"    r(I, T V D A C) {reading:9s}: " + " ".join(f"{v:+.3f}" for v in values))
+        print(f"    r(I, T V D A C) {reading:15s}: " + " ".join(f"{v:+.3f}" for v in values))
     return generate_s
 
 
