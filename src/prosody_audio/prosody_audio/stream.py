@@ -46,6 +46,9 @@ class Syllable:
     or silence transition: half a time step before the first frame that changed), peak_s the intensity
     peak.  mean_f0_hz is NaN without voiced frames, mean_df0_dt_hz_per_s with fewer than two adjacent
     voiced frames.  decided_at_s: audio time of the last sample pushed when the syllable was emitted.
+    Since section 4.2 puts a boundary at every voiced/unvoiced transition and syllables are the voiced
+    stretches between them, voiced_fraction is 1 for every syllable this package emits (unvoiced
+    consonants and pauses lie between syllables).
     """
 
     start_s: float
