@@ -45,8 +45,9 @@ def test_gesture_unit_phases_and_too_close_beats() -> None:
     assert [b.apex_s for b in kept] == [2.0, 3.0, 8.0]
     names = [p.phase for p in phases]
     # beats 2.0 and 3.0 share one unit; 8.0 is 4.7 s after the hold: retract and start a new unit
-    assert names == ["preparation", "stroke", "post_stroke_hold", "preparation", "stroke", "post_stroke_hold",
-                     "retraction", "preparation", "stroke", "post_stroke_hold", "retraction"]
+    assert names == ["preparation", "pre_stroke_hold", "stroke", "post_stroke_hold", "preparation", "stroke",
+                     "post_stroke_hold", "retraction", "preparation", "pre_stroke_hold", "stroke", "post_stroke_hold",
+                     "retraction"]
     strokes = [p for p in phases if p.phase == "stroke"]
     np.testing.assert_allclose([(p.start_s, p.end_s) for p in strokes], [(1.8, 2.0), (2.8, 3.0), (7.8, 8.0)])
     # the stroke travels (1 + undershoot) * amplitude * RAISE

@@ -4,7 +4,9 @@ A beat (McNeill's "formless flicks meant to emphasize key phrases", report secti
 down-stroke of the hand timed so that the stroke ends on its syllable. Consecutive beats of one hand form a
 gesture unit with the phases of section 2.2 (McNeill, Kita):
 
-    rest -> preparation -> [pre-stroke pose -> stroke -> post-stroke hold] x beats -> retraction -> rest
+    rest -> preparation -> pre-stroke hold -> stroke -> post-stroke hold
+         -> [recoil (preparation) to the next pre-stroke pose -> stroke -> post-stroke hold] x more beats
+         -> retraction -> rest
 
 :func:`schedule_hand` turns the beats of one hand into such units (dropping beats that come too soon after
 the previous one, closing a unit and retracting when the next beat is far away); :func:`render_keyframes`
@@ -69,6 +71,8 @@ class UnitTiming:
     #: minimum time from a hold's end to the next stroke's start (the recoil to the pre-stroke pose)
     min_recoil_s: float = 0.12
     min_hold_s: float = 0.06
+    #: range of the pause between the end of a unit's preparation and its first stroke
+    pre_stroke_hold_s: tuple[float, float] = (0.04, 0.15)
 
 
 @dataclass(frozen=True)
@@ -145,12 +149,16 @@ def schedule_hand(
             unit_offset = np.zeros(7)
             unit_offset[[1, 2]] = rng.normal(0.0, [0.10, 0.08])  # each unit in a slightly different place
             pre_stroke = ready_pose(beat.space_height) + unit_offset + beat.amplitude * RAISE
-            prep_start = stroke_start - max(timing.preparation_s, min_duration(rest, pre_stroke, velocity_limits))
+            pre_hold = float(rng.uniform(*timing.pre_stroke_hold_s))
+            prep_end = stroke_start - pre_hold
+            prep_start = prep_end - max(timing.preparation_s, min_duration(rest, pre_stroke, velocity_limits))
             if prep_start <= free_at:
                 continue  # still retracting
             offset = unit_offset
             keys.append((prep_start, rest.copy()))
-            phases.append(Phase(hand, "preparation", prep_start, stroke_start))
+            keys.append((prep_end, pre_stroke))
+            phases.append(Phase(hand, "preparation", prep_start, prep_end))
+            phases.append(Phase(hand, "pre_stroke_hold", prep_end, stroke_start))
         else:
             last = unit[-1]
             pre_stroke = ready_pose(beat.space_height) + offset + beat.amplitude * RAISE
