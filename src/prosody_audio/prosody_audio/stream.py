@@ -35,7 +35,7 @@ from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_
 
 __all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze", "analyze_online"]
 
-OFFLINE_BATCH_FRAMES = 2000  # bounds the memory of the frame matrices for long files
+OFFLINE_BATCH_FRAMES = 512  # frames per batch: bounds memory and keeps the frame matrices in cache
 
 
 @dataclass(frozen=True)
