@@ -43,11 +43,12 @@ def test_white_noise_is_mostly_unvoiced() -> None:
     assert frames.voiced.mean() < 0.1
 
 
-def test_tone_above_ceiling_is_unvoiced_or_subharmonic_free() -> None:
+def test_tone_above_the_ceiling_is_reported_at_its_subharmonic_below_it_as_praat_does() -> None:
     fs = 16000
     frames = analyze(tone(700.0, fs), fs, ProsodyConfig(pitch_ceiling_hz=500.0)).frames
-    # no candidate at 700 Hz exists, and 350 Hz (a lag of two periods) is no real maximum of a sine
-    assert np.all(np.isnan(frames.f0_hz) | (np.abs(frames.f0_hz - 350.0) < 5.0))
+    # 700 Hz itself is no candidate; the autocorrelation peak at two periods (350 Hz) is (Praat: 350 Hz too)
+    inner = frames.f0_hz[5:-5]
+    assert np.all(np.abs(inner - 350.0) < 1.0)
 
 
 def test_single_frame_path_equals_batch_path() -> None:
