@@ -44,7 +44,7 @@ def bench_model() -> tuple[Path, LatentStateModel, float]:
     xs, ys, _ = GroundTruthHMM.random(48, seed=0).sample(12, 180, seed=1)
     model = RemappedGaussianHMM(n_states=48, input_context=3).fit(xs, ys)
     path = Path(tempfile.mkdtemp(prefix="bench_model_node_")) / "bench48.npz"
-    save_model(model, path, settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor_db": 40.0})
+    save_model(model, path, settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": 40.0})
     return path, model, 40.0
 
 
@@ -164,7 +164,7 @@ def main() -> int:
         path, model, floor = bench_model()
     else:
         path, model = args.model, load_model(args.model)
-        floor = float(read_metadata(path).settings["silence_floor_db"])
+        floor = float(read_metadata(path).settings["silence_floor"])
         assert isinstance(model, LatentStateModel), "the node needs an HMM-family model"
     print(f"model: {path} ({type(model).__name__}, {model.n_states} states, c_x={model.input_context})")
     in_process(model, floor, args.steps, args.horizon_steps)

@@ -19,7 +19,8 @@ gesture_model:
     lateness_s: 0.8
     # No syllable for this long: in_silence, and the horizon assumes the silence continues.
     silence_timeout_s: 1.0
-    # Intensity (dB) of silent time; .nan: the model file's settings.silence_floor_db.
-    silence_floor_db: .nan
+    # Intensity of silent time, in the model's prosody units (dB for raw features, z for speaker-normalised);
+    # .nan: the model file's settings.silence_floor.
+    silence_floor: .nan
     # At most one warning per kind of dropped message per this many seconds.
     warn_interval_s: 5.0

@@ -44,7 +44,7 @@ def small_model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Remappe
     xs, ys, _ = GroundTruthHMM.random(4, seed=0).sample(3, 200, seed=1)
     model = RemappedGaussianHMM(n_states=4, input_context=2, n_iter=10).fit(xs, ys)
     path = save_model(model, tmp_path_factory.mktemp("model") / "small.npz",
-                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor_db": FLOOR_DB})
+                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB})
     return path, model
 
 
@@ -207,7 +207,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
 @pytest.mark.parametrize(
     ("param", "value"),
     [("inference_mode", "viterbi"), ("horizon_steps", 0), ("steps_per_second", 4.0), ("lateness_s", -1.0),
-     ("horizon_steps", 2.5), ("silence_floor_db", 500.0), ("lateness_s", "soon")],
+     ("horizon_steps", 2.5), ("silence_floor", 500.0), ("lateness_s", "soon")],
 )
 def test_bad_parameter_is_named(context: Context, small_model: tuple[Path, RemappedGaussianHMM], param: str,
                                 value: object) -> None:
@@ -242,7 +242,7 @@ def test_empty_model_path_uses_the_default_model(context: Context, small_model: 
     node = GestureModelNode(context=context)
     try:
         assert node.model_path == tmp_path / "default.npz" and node.model_name == "default:RemappedGaussianHMM"
-        assert node.silence_floor_db == FLOOR_DB
+        assert node.silence_floor == FLOOR_DB
     finally:
         node.destroy_node()
 
@@ -257,7 +257,7 @@ def test_missing_default_model_says_how_to_build_it(context: Context, tmp_path: 
 def test_model_without_hidden_states_is_refused(context: Context, tmp_path: Path) -> None:
     xs, ys, _ = GroundTruthHMM.random(3, seed=0).sample(2, 60, seed=1)
     crf = save_model(ContinuousCRF(n_output_clusters=3, input_context=1, max_iterations=5).fit(xs, ys),
-                     tmp_path / "crf.npz", settings={"steps_per_second": 3.0, "silence_floor_db": FLOOR_DB})
+                     tmp_path / "crf.npz", settings={"steps_per_second": 3.0, "silence_floor": FLOOR_DB})
     with pytest.raises(ModelFileError, match="no hidden states"):
         GestureModelNode(context=context, parameter_overrides=[Parameter("model_path", value=str(crf))])
 
@@ -298,9 +298,9 @@ def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[P
 def test_float_parameters_accept_integers(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model
     overrides = [Parameter("model_path", value=str(path)), Parameter("lateness_s", value=1),
-                 Parameter("silence_floor_db", value=45)]
+                 Parameter("silence_floor", value=45)]
     node = GestureModelNode(context=context, parameter_overrides=overrides)
     try:
-        assert node.params["lateness_s"] == 1.0 and node.silence_floor_db == 45.0
+        assert node.params["lateness_s"] == 1.0 and node.silence_floor == 45.0
     finally:
         node.destroy_node()

@@ -9,7 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gesture_model.online_grid import OnlineGrid, Syllable, check_syllable, stream_syllables
+from gesture_model.online_grid import (
+    SPEAKER_NORMALIZED_RANGES,
+    OnlineGrid,
+    Syllable,
+    check_syllable,
+    stream_syllables,
+)
 from gesture_model.time_grid import ProsodyGrid, SyllableTable, common_grid, prosody_on_grid
 
 FLOOR_DB = 42.0
@@ -174,9 +180,22 @@ def test_syllable_far_ahead_of_the_clock_is_rejected_and_does_not_block_later_on
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"silence_floor_db": math.nan}, {"steps_per_second": 0.0}, {"lateness_s": -1.0}, {"initial_f0_hz": math.inf}],
+    [{"silence_floor": math.nan}, {"steps_per_second": 0.0}, {"lateness_s": -1.0}, {"initial_f0_hz": math.inf}],
 )
 def test_bad_grid_settings_raise(kwargs: dict[str, float]) -> None:
-    settings_ = {"silence_floor_db": FLOOR_DB, "initial_f0_hz": 120.0} | kwargs
+    settings_ = {"silence_floor": FLOOR_DB, "initial_f0_hz": 120.0} | kwargs
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         OnlineGrid(**settings_)
+
+
+def test_speaker_normalized_syllables_are_checked_as_z_scores() -> None:
+    z = Syllable(1.0, 1.2, -2.5, 0.4, -1.0, 1.0)  # every raw range would reject these values
+    assert check_syllable(z, SPEAKER_NORMALIZED_RANGES) is None
+    assert check_syllable(z).field == "mean_intensity_db"  # type: ignore[union-attr]
+    absurd = check_syllable(Syllable(1.0, 1.2, 40.0, 0.4, -1.0, 1.0), SPEAKER_NORMALIZED_RANGES)
+    assert absurd is not None and absurd.field == "mean_f0_hz" and "z" in absurd.message
+    grid = OnlineGrid(-3.0, 0.0, lateness_s=0.5, first_step=3, ranges=SPEAKER_NORMALIZED_RANGES)
+    assert grid.add(z, now_s=1.2).accepted
+    (step,) = grid.advance(1.9)
+    # step 3 = [1, 4/3): 0.2 s of the syllable, the rest at the z-score silence floor
+    np.testing.assert_allclose(step.x, [-2.5, 0.4, (0.2 * -1.0 + (1 / 3 - 0.2) * -3.0) * 3])

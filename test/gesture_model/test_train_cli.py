@@ -79,7 +79,7 @@ def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp
     assert settings["model"] == "remapped" and settings["reading"] == "printed"
     floors = [s["audio"]["silence_floor_db"] for s in json.loads((cache / "corpus.json").read_text())["sequences"]
               if s["split"] == "train"]
-    assert settings["silence_floor_db"] == pytest.approx(float(np.median(floors)))
+    assert settings["silence_floor"] == pytest.approx(float(np.median(floors)))
     assert settings["n_train_steps"] == sum(s.n_steps for s in corpus.train)
 
     # the cache itself is a valid CORPUS; the same data and seed give the same model
@@ -91,6 +91,22 @@ def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp
     # another reading of y is other training data
     assert main([str(cache), "-o", str(again), "--states", "3", "--reading", "magnitude"]) == 0
     assert read_metadata(again).corpus_hash != metadata.corpus_hash
+
+
+def test_speaker_normalized_features_are_recorded_with_their_silence_floor(corpus_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "z.npz"
+    assert main([str(corpus_dir), "-o", str(out), "--states", "3", "--features", "speaker_normalized"]) == 0
+    settings = read_metadata(out).settings
+    assert settings["prosody_features"] == "speaker_normalized"
+    corpus = load_corpus(corpus_dir / "corpus_cache", features="speaker_normalized")
+    floors = [s.x_speaker_normalized[s.speech_fraction == 0, 2] for s in corpus.train]
+    assert all(np.ptp(f) < 1e-9 for f in floors)  # silent steps sit exactly at the floor
+    assert settings["silence_floor"] == pytest.approx(float(np.median([f[0] for f in floors])))
+    assert settings["silence_floor"] < 0  # z-score units: silence is quieter than the speaker's mean
+    raw = load_corpus(corpus_dir / "corpus_cache")
+    assert read_metadata(out).corpus_hash == corpus_hash(corpus) != corpus_hash(raw)
+    model = load_model(out)
+    np.testing.assert_allclose(model.input_mean_, np.concatenate([s.x for s in corpus.train]).mean(axis=0))
 
 
 @pytest.mark.filterwarnings("ignore:Number of distinct clusters")  # tiny corpus: fewer distinct y than clusters

@@ -31,7 +31,7 @@ from importlib import resources
 from pathlib import Path
 
 from gesture_model import corpus_cli
-from gesture_model.corpus import CACHE_MANIFEST_NAME, CorpusError, default_cache_dir
+from gesture_model.corpus import MANIFEST_NAME, CorpusError
 from gesture_model.model_io import save_model
 from gesture_model.train_cli import corpus_hash, resolve_corpus, train
 
@@ -80,12 +80,12 @@ def build_default_model(output: Path | None = None, corpus_dir: Path | None = No
     """Generate the synthetic corpus (reused if already built) and train the default model on it."""
     output = output or cache_dir() / DEFAULT_MODEL_FILE
     corpus_dir = corpus_dir or output.parent / "synthetic_corpus_seed0"
-    cache = default_cache_dir(corpus_dir)
-    if not (cache / CACHE_MANIFEST_NAME).is_file():
-        status = corpus_cli.main(["synth", str(corpus_dir), *SYNTH_ARGS, "--build"])
+    if not (corpus_dir / MANIFEST_NAME).is_file():
+        status = corpus_cli.main(["synth", str(corpus_dir), *SYNTH_ARGS])
         if status != 0:
             raise CorpusError(f"gesture-corpus synth {corpus_dir} failed with status {status}")
-    corpus = resolve_corpus(cache)
+    # builds DIR/corpus_cache, or brings a cache of an older format or code up to date (reusing what is valid)
+    corpus = resolve_corpus(corpus_dir)
     model, settings = train(corpus, MODEL_CHOICE, STATES, CONTEXT, SEED)
     settings["generated_by"] = "python -m gesture_model.default_model"
     return save_model(model, output, corpus_hash=corpus_hash(corpus), settings=settings)

@@ -1,6 +1,7 @@
 """Conversions between the model node's values and ROS messages (gesture_interfaces, builtin_interfaces).
 
-* ``SyllableProsody`` -> :class:`gesture_model.online_grid.Syllable`, times in seconds on the grid clock:
+* ``SyllableProsody`` -> :class:`gesture_model.online_grid.Syllable` (raw or speaker-normalised features,
+  whichever the model was trained on), times in seconds on the grid clock:
   ROS time minus the node's *epoch* (a whole second of ROS time, in integer nanoseconds, so step
   boundaries stay exact multiples of the step length and float seconds stay small).
 * :class:`gesture_model.online_synthesis.HorizonPrediction` -> ``MotionHorizon`` (sections 5.5 and 7.1):
@@ -38,14 +39,25 @@ def seconds_to_duration(seconds: float) -> Duration:
     return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
 
 
-def syllable_from_message(message: SyllableProsody, epoch_ns: int) -> Syllable:
-    """A syllable on the grid clock (seconds since ``epoch_ns``); values are checked later by the grid."""
+def syllable_from_message(message: SyllableProsody, epoch_ns: int, features: str = "raw") -> Syllable:
+    """A syllable on the grid clock (seconds since ``epoch_ns``); values are checked later by the grid.
+
+    ``features``: "raw" takes the ``mean_*`` fields (Hz, Hz/s, dB), "speaker_normalized" the
+    ``normalized_*`` z-scores (the :class:`Syllable` field names stay those of the raw features).
+    """
+    if features == "raw":
+        values = (message.mean_f0_hz, message.mean_df0_dt_hz_per_s, message.mean_intensity_db)
+    elif features == "speaker_normalized":
+        values = (message.normalized_f0, message.normalized_df0_dt, message.normalized_intensity)
+    else:
+        raise ValueError(f"features must be 'raw' or 'speaker_normalized', got {features!r}")
+    f0, slope, intensity = (float(v) for v in values)
     return Syllable(
         start_s=(time_to_ns(message.start) - epoch_ns) / NS_PER_S,
         end_s=(time_to_ns(message.end) - epoch_ns) / NS_PER_S,
-        mean_f0_hz=float(message.mean_f0_hz),
-        mean_df0_dt_hz_per_s=float(message.mean_df0_dt_hz_per_s),
-        mean_intensity_db=float(message.mean_intensity_db),
+        mean_f0_hz=f0,
+        mean_df0_dt_hz_per_s=slope,
+        mean_intensity_db=intensity,
         voiced_fraction=float(message.voiced_fraction),
         seq=int(message.seq),
     )

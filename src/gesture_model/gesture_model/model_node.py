@@ -42,7 +42,7 @@ from gesture_model.horizon_conversions import NS_PER_S, horizon_message, syllabl
 from gesture_model.inference import ONLINE_MODES
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
-from gesture_model.online_grid import OnlineGrid, Verdict
+from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid, Verdict
 from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer
 from gesture_model.train_cli import PROSODY_FEATURES
 
@@ -53,7 +53,7 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "steps_per_second": 3.0,
     "lateness_s": 0.8,
     "silence_timeout_s": 1.0,
-    "silence_floor_db": math.nan,  # NaN: the model file's settings.silence_floor_db
+    "silence_floor": math.nan,  # NaN: the model file's settings.silence_floor (units of its prosody_features)
     "warn_interval_s": 5.0,
 }
 
@@ -94,13 +94,17 @@ class GestureModelNode(Node):
                                  "the node's online inference (section 5.5) needs an HMM-family model")
         settings = metadata.settings
         self._check_against_model(settings)
-        floor = self.params["silence_floor_db"]
+        ranges = FEATURE_RANGES[self.prosody_features]
+        floor = self.params["silence_floor"]
         if math.isnan(floor):
-            if "silence_floor_db" not in settings:
-                raise NodeParameterError(f"parameter 'silence_floor_db': the model file {self.model_path} records "
-                                         "no settings.silence_floor_db; set the parameter (dB)")
-            floor = float(settings["silence_floor_db"])
-        self.silence_floor_db = floor
+            if "silence_floor" not in settings:
+                raise NodeParameterError(f"parameter 'silence_floor': the model file {self.model_path} records "
+                                         f"no settings.silence_floor; set the parameter ({ranges.units[2]})")
+            floor = float(settings["silence_floor"])
+        elif not ranges.intensity[0] <= floor <= ranges.intensity[1]:
+            raise NodeParameterError(f"parameter 'silence_floor': {floor!r} is outside {list(ranges.intensity)} "
+                                     f"{ranges.units[2]}, the {self.prosody_features} intensity of this model")
+        self.silence_floor = floor
         self.initial_f0_hz = float(model.input_mean_[0])
         self.model = model
         self.model_name = f"{self.model_path.stem}:{metadata.model_class}"
@@ -119,7 +123,7 @@ class GestureModelNode(Node):
         self.get_logger().info(
             f"model {self.model_path} ({metadata.model_class}, {model.n_states} states, c_x={model.input_context}), "
             f"mode {self.params['inference_mode']}, horizon {self.params['horizon_steps']} steps at "
-            f"{self.params['steps_per_second']:g}/s, silence floor {floor:.1f} dB")
+            f"{self.params['steps_per_second']:g}/s, {self.prosody_features} prosody, silence floor {floor:.2f}")
 
     # ------------------------------------------------------------------------------------------ setup
     def _read_parameters(self) -> dict[str, Any]:
@@ -150,8 +154,7 @@ class GestureModelNode(Node):
              "seconds in [0, 10]")
         need(math.isfinite(values["silence_timeout_s"]) and values["silence_timeout_s"] > 0, "silence_timeout_s",
              "seconds > 0")
-        floor = values["silence_floor_db"]
-        need(math.isnan(floor) or 0 <= floor <= 130, "silence_floor_db", "NaN (from the model) or dB in [0, 130]")
+        need(not math.isinf(values["silence_floor"]), "silence_floor", "NaN (from the model) or a finite number")
         need(values["warn_interval_s"] >= 0, "warn_interval_s", "seconds >= 0")
         return values
 
@@ -172,18 +175,23 @@ class GestureModelNode(Node):
         elif abs(float(trained) - rate) > 1e-9:
             raise NodeParameterError(f"parameter 'steps_per_second': {rate:g} differs from the {float(trained):g} "
                                      f"steps per second the model {self.model_path} was trained on")
-        features = settings.get("prosody_features", PROSODY_FEATURES)
-        if features != PROSODY_FEATURES:
+        features = settings.get("prosody_features")
+        if features is None:
+            features = "raw"  # files written before the corpus had normalised features: raw x
+            self.get_logger().warning(f"model file {self.model_path} does not record prosody_features; "
+                                      "assuming raw (Hz, Hz/s, dB)")
+        if features not in PROSODY_FEATURES:
             raise ModelFileError(self.model_path, f"settings.prosody_features is {features!r}; this node feeds "
-                                 f"{PROSODY_FEATURES!r} prosody (see gesture_model.online_grid)")
+                                 f"one of {PROSODY_FEATURES} (see gesture_model.online_grid)")
+        self.prosody_features = str(features)
 
     def _start(self, now_ns: int) -> OnlineSynthesizer:
         """Grid and decoder at the first clock reading; the epoch is that whole second of ROS time."""
         self.epoch_ns = now_ns - now_ns % NS_PER_S
         rate = self.params["steps_per_second"]
         now_s = (now_ns - self.epoch_ns) / NS_PER_S
-        grid = OnlineGrid(self.silence_floor_db, self.initial_f0_hz, rate, self.params["lateness_s"],
-                          first_step=math.floor(now_s * rate))
+        grid = OnlineGrid(self.silence_floor, self.initial_f0_hz, rate, self.params["lateness_s"],
+                          first_step=math.floor(now_s * rate), ranges=FEATURE_RANGES[self.prosody_features])
         return OnlineSynthesizer(self.model, grid, self.params["inference_mode"], self.params["horizon_steps"],
                                  self.params["silence_timeout_s"])
 
@@ -213,7 +221,7 @@ class GestureModelNode(Node):
             self._warn("no_clock", f"syllable seq {message.seq} dropped: the node clock has not started")
             return
         now_s = self._grid_s(now_ns)
-        verdict = synthesizer.add_syllable(syllable_from_message(message, self.epoch_ns), now_s)
+        verdict = synthesizer.add_syllable(syllable_from_message(message, self.epoch_ns, self.prosody_features), now_s)
         if not verdict.accepted:
             self.syllables_dropped += 1
             self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))

@@ -25,11 +25,12 @@ should cover a syllable's length plus the segmenter's publishing delay.
 
 What is dropped (:class:`Verdict` says why, naming the field and value):
 
-* invalid: times not finite, ``end < start``, duration above :data:`MAX_SYLLABLE_S`; intensity not
-  finite or outside [0, 130] dB; F0 infinite or outside [30, 1000] Hz; |dF0/dt| infinite or above
-  10 000 Hz/s; voiced fraction outside [0, 1]; a syllable ending more than ``max_future_s`` after now
-  (a clock mismatch between publisher and node). NaN F0 and dF0/dt are *valid*: the SyllableProsody
-  message defines them as "no voiced frame" (unvoiced syllables still count for I).
+* invalid: times not finite, ``end < start``, duration above :data:`MAX_SYLLABLE_S`; voiced fraction
+  outside [0, 1]; a syllable ending more than ``max_future_s`` after now (a clock mismatch between
+  publisher and node); features outside :class:`FeatureRanges` — raw: intensity not finite or outside
+  [0, 130] dB, F0 infinite or outside [30, 1000] Hz, |dF0/dt| infinite or above 10 000 Hz/s; speaker
+  z-scores: beyond +-25. NaN F0 and dF0/dt are *valid*: the SyllableProsody message defines them as
+  "no voiced frame" (unvoiced syllables still count for I).
 * out of order: it starts before the end of the previous accepted syllable (duplicates included).
 * late: it ends at or before the start of the first step not yet emitted (nothing left to add to).
   A syllable that straddles that boundary is accepted and only its part inside open steps counts
@@ -39,10 +40,13 @@ Online vs offline differ in one place: offline, steps before the first voiced st
 F0 (a look-ahead); online they take ``initial_f0_hz`` (the node passes the model's training mean F0).
 From the first voiced step on the two agree exactly.
 
-Units. The grid emits *raw* x (Hz, Hz/s, dB), the units of the corpus of :mod:`gesture_model.corpus`;
-the models standardise x themselves with the training mean and scale stored in the model file's
-``feature_normalisation`` (:mod:`gesture_model.model_io`), and ``gesture-train`` writes
-``settings.prosody_features = "raw"`` and ``settings.silence_floor_db`` so the node can check and fill.
+Units. The grid is unit-agnostic except for the plausibility ranges: it emits x in the units of the
+syllables it is given, either *raw* (Hz, Hz/s, dB; the message's ``mean_*`` fields) or per-speaker
+*z-scores* (the ``normalized_*`` fields), the two feature sets a corpus of :mod:`gesture_model.corpus`
+holds. Which one a model was trained on is ``settings.prosody_features`` ("raw" or "speaker_normalized")
+in its file, written by ``gesture-train`` with ``settings.silence_floor`` (the silence fill in the
+same units); the models then standardise x themselves with the training mean and scale stored in the
+file's ``feature_normalisation`` (:mod:`gesture_model.model_io`).
 
 Partial steps (:meth:`OnlineGrid.partial_steps`): the open steps up to the newest syllable's end, with x
 over the *observed* part of the last one (speech so far, silence floor only for observed gaps), so a
@@ -63,11 +67,26 @@ from gesture_model.time_grid import DEFAULT_STEPS_PER_SECOND
 
 FloatArray = NDArray[np.float64]
 
-#: plausible ranges; outside them a value is a bug or a corrupt message, not speech
-F0_RANGE_HZ = (30.0, 1000.0)
-INTENSITY_RANGE_DB = (0.0, 130.0)
-MAX_ABS_DF0_DT_HZ_PER_S = 10_000.0
 MAX_SYLLABLE_S = 5.0
+
+
+@dataclass(frozen=True)
+class FeatureRanges:
+    """Plausible values of one kind of prosody features; outside them a value is a bug or a corrupt message."""
+
+    name: str
+    units: tuple[str, str, str]
+    f0: tuple[float, float]
+    max_abs_df0_dt: float
+    intensity: tuple[float, float]
+
+
+#: x in Hz, Hz/s, dB (the SyllableProsody mean_* fields)
+RAW_RANGES = FeatureRanges("raw", ("Hz", "Hz/s", "dB"), (30.0, 1000.0), 10_000.0, (0.0, 130.0))
+#: per-speaker z-scores (the normalized_* fields): |z| beyond 25 spreads is no voice
+SPEAKER_NORMALIZED_RANGES = FeatureRanges("speaker_normalized", ("z", "z", "z"), (-25.0, 25.0), 25.0,
+                                          (-25.0, 25.0))
+FEATURE_RANGES = {ranges.name: ranges for ranges in (RAW_RANGES, SPEAKER_NORMALIZED_RANGES)}
 # same tolerance as time_grid for "this step has a voiced / sloped syllable"
 _EPS = 1e-9
 # time comparisons: syllable boundaries are stamped in integer nanoseconds
@@ -120,7 +139,7 @@ class GridStep:
     observed_s: float
 
 
-def check_syllable(syllable: Syllable) -> Verdict | None:
+def check_syllable(syllable: Syllable, ranges: FeatureRanges = RAW_RANGES) -> Verdict | None:
     """The first invalid field of a syllable as an "invalid" verdict, or None if it is plausible."""
     def bad(field: str, value: float, why: str) -> Verdict:
         return Verdict("invalid", f"{field}={value!r}: {why}", field, float(value))
@@ -134,18 +153,19 @@ def check_syllable(syllable: Syllable) -> Verdict | None:
         return bad("end_s", syllable.end_s, f"before start_s={syllable.start_s!r} (negative duration)")
     if duration > MAX_SYLLABLE_S:
         return bad("end_s", syllable.end_s, f"duration {duration:.3f} s exceeds {MAX_SYLLABLE_S:g} s")
+    f0_units, slope_units, intensity_units = ranges.units
     intensity = float(syllable.mean_intensity_db)
-    low, high = INTENSITY_RANGE_DB
+    low, high = ranges.intensity
     if not (math.isfinite(intensity) and low <= intensity <= high):
-        return bad("mean_intensity_db", intensity, f"expected a finite value in [{low:g}, {high:g}] dB")
+        return bad("mean_intensity_db", intensity, f"expected a finite value in [{low:g}, {high:g}] {intensity_units}")
     f0 = float(syllable.mean_f0_hz)
-    low, high = F0_RANGE_HZ
+    low, high = ranges.f0
     if not math.isnan(f0) and not low <= f0 <= high:
-        return bad("mean_f0_hz", f0, f"expected NaN (unvoiced) or a value in [{low:g}, {high:g}] Hz")
+        return bad("mean_f0_hz", f0, f"expected NaN (unvoiced) or a value in [{low:g}, {high:g}] {f0_units}")
     slope = float(syllable.mean_df0_dt_hz_per_s)
-    if not math.isnan(slope) and not abs(slope) <= MAX_ABS_DF0_DT_HZ_PER_S:
+    if not math.isnan(slope) and not abs(slope) <= ranges.max_abs_df0_dt:
         return bad("mean_df0_dt_hz_per_s", slope,
-                   f"expected NaN or |value| <= {MAX_ABS_DF0_DT_HZ_PER_S:g} Hz/s")
+                   f"expected NaN or |value| <= {ranges.max_abs_df0_dt:g} {slope_units}")
     voiced = float(syllable.voiced_fraction)
     if not 0.0 <= voiced <= 1.0:
         return bad("voiced_fraction", voiced, "expected a value in [0, 1]")
@@ -161,14 +181,15 @@ class OnlineGrid:
 
     def __init__(
         self,
-        silence_floor_db: float,
+        silence_floor: float,
         initial_f0_hz: float,
         steps_per_second: float = DEFAULT_STEPS_PER_SECOND,
         lateness_s: float = 0.8,
         first_step: int = 0,
         max_future_s: float = MAX_SYLLABLE_S,
+        ranges: FeatureRanges = RAW_RANGES,
     ) -> None:
-        for name, value in (("silence_floor_db", silence_floor_db), ("initial_f0_hz", initial_f0_hz)):
+        for name, value in (("silence_floor", silence_floor), ("initial_f0_hz", initial_f0_hz)):
             if not math.isfinite(value):
                 raise ValueError(f"OnlineGrid: {name} must be finite, got {value!r}")
         if not (math.isfinite(steps_per_second) and steps_per_second > 0):
@@ -177,11 +198,12 @@ class OnlineGrid:
             raise ValueError(f"OnlineGrid: lateness_s must be >= 0 seconds, got {lateness_s!r}")
         if not (math.isfinite(max_future_s) and max_future_s >= 0):
             raise ValueError(f"OnlineGrid: max_future_s must be >= 0 seconds, got {max_future_s!r}")
-        self.silence_floor_db = float(silence_floor_db)
+        self.silence_floor = float(silence_floor)
         self.initial_f0_hz = float(initial_f0_hz)
         self.steps_per_second = float(steps_per_second)
         self.lateness_s = float(lateness_s)
         self.max_future_s = float(max_future_s)
+        self.ranges = ranges
         self.next_step = int(first_step)
         self._pending: list[Syllable] = []
         self._carried_f0 = self.initial_f0_hz
@@ -209,7 +231,7 @@ class OnlineGrid:
     # ------------------------------------------------------------------------------------------ input
     def add(self, syllable: Syllable, now_s: float = math.inf) -> Verdict:
         """Validate and keep a syllable; the verdict says whether and why it was dropped."""
-        invalid = check_syllable(syllable)
+        invalid = check_syllable(syllable, self.ranges)
         if invalid is not None:
             return invalid
         if syllable.end_s > now_s + self.max_future_s:
@@ -305,7 +327,7 @@ class OnlineGrid:
             if math.isfinite(syllable.mean_df0_dt_hz_per_s):
                 slope_weight += w
                 slope_sum += w * syllable.mean_df0_dt_hz_per_s
-        intensity = (intensity_sum + (observed_s - covered) * self.silence_floor_db) / observed_s
+        intensity = (intensity_sum + (observed_s - covered) * self.silence_floor) / observed_s
         carried = self._carried_f0 if carried_f0 is None else carried_f0
         f0 = f0_sum / f0_weight if f0_weight > _EPS else carried
         slope = slope_sum / slope_weight if slope_weight > _EPS else 0.0

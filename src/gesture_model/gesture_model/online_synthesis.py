@@ -138,7 +138,7 @@ class OnlineSynthesizer:
 
     def silence_x(self) -> FloatArray:
         """x_t of a silent step: F0 carried, no pitch movement, intensity at the silence floor."""
-        return np.array([self.grid.carried_f0_hz, 0.0, self.grid.silence_floor_db])
+        return np.array([self.grid.carried_f0_hz, 0.0, self.grid.silence_floor])
 
     def horizon(self, now_s: float) -> HorizonPrediction:
         """The prediction for the ``horizon_steps`` steps from the first open step on."""
@@ -176,7 +176,7 @@ class OnlineSynthesizer:
     def resting_output(self, n_steps: int = 200) -> FloatArray:
         """The model's resting state: mean y after ``n_steps`` of silence from the state prior (5,)."""
         decoder = OnlineDecoder(self.model, mode=self.mode)
-        x = np.array([self.grid.initial_f0_hz, 0.0, self.grid.silence_floor_db])
+        x = np.array([self.grid.initial_f0_hz, 0.0, self.grid.silence_floor])
         for _ in range(n_steps):
             result = decoder.step(x)
         return mixture_moments(result.state_probs, self._output_means, self._output_variances)[0]

@@ -3,7 +3,7 @@
 Usage::
 
     gesture-train CORPUS -o model.npz [--model remapped] [--states 48] [--context 3] [--seed 0]
-                         [--reading printed|magnitude]
+                         [--reading printed|magnitude] [--features raw|speaker_normalized]
 
 ``CORPUS`` is a corpus cache (a directory with ``corpus.json``, from ``gesture-corpus build``) or a corpus
 directory of WAV+BVH pairs, which is built into ``CORPUS/corpus_cache`` first (unchanged pairs are
@@ -12,8 +12,10 @@ reused; see :mod:`gesture_model.corpus`). The model is fitted on the training sp
 normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and these ``settings``::
 
     steps_per_second   the grid the model was trained on (the node refuses another)
-    prosody_features   "raw": x in Hz, Hz/s, dB as time_grid makes it (the model standardises it itself)
-    silence_floor_db   median silence floor of the training recordings (the online grid fills silence with it)
+    prosody_features   which x: "raw" (Hz, Hz/s, dB) or "speaker_normalized" (per-speaker z-scores, the
+                       prosody node's normalized_* fields); the model standardises it itself
+    silence_floor   median silence floor of the training recordings in those units (the online grid
+                       fills silence with it; read from the fully silent steps, where x's I is the floor)
     reading            which reading of the section-3.3 parameters y is
     model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
 
@@ -53,7 +55,14 @@ from typing import Any
 
 import numpy as np
 
-from gesture_model.corpus import CACHE_MANIFEST_NAME, Corpus, CorpusError, build_corpus, load_corpus
+from gesture_model.corpus import (
+    CACHE_MANIFEST_NAME,
+    Corpus,
+    CorpusError,
+    Features,
+    build_corpus,
+    load_corpus,
+)
 from gesture_model.metrics import SeriesScores, evaluate_sequences
 from gesture_model.model_io import save_model
 from gesture_model.models import (
@@ -67,6 +76,7 @@ from gesture_model.models import (
     LatentStateModel,
     RemappedGaussianHMM,
 )
+from gesture_model.motion_parameters import Reading
 from gesture_model.skeleton import SkeletonMapError
 
 MODEL_CHOICES = (
@@ -79,8 +89,8 @@ MODEL_CHOICES = (
     "entropic-remapped",
     "entropic-joint",
 )
-#: x as the corpus and the online grid produce it (see gesture_model.online_grid)
-PROSODY_FEATURES = "raw"
+#: the x a model can be trained on (gesture_model.corpus.FEATURES; see gesture_model.online_grid)
+PROSODY_FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 
 
 def make_model(choice: str, states: int | None = None, context: int = 3, seed: int = 0) -> GestureModel:
@@ -106,32 +116,36 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
     raise ValueError(f"unknown model {choice!r}; choose one of {MODEL_CHOICES}")
 
 
-def resolve_corpus(path: Path, reading: str = "printed") -> Corpus:
-    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``)."""
+def resolve_corpus(path: Path, reading: Reading = "printed", features: Features = "raw", jobs: int = 2) -> Corpus:
+    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
     if (path / CACHE_MANIFEST_NAME).is_file():
-        return load_corpus(path, reading)
+        return load_corpus(path, reading, features)
     if not path.is_dir():
         raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
-    report = build_corpus(path, progress=lambda message: print(f"gesture-train: {message}", flush=True))
-    return load_corpus(report.cache_dir, reading)
+    report = build_corpus(path, jobs=jobs, progress=lambda message: print(f"gesture-train: {message}", flush=True))
+    return load_corpus(report.cache_dir, reading, features)
 
 
 def corpus_hash(corpus: Corpus) -> str:
     """sha256 over each sequence's name, split and array-file hash, and the y reading: the training data."""
     content = sorted((str(s.info.get("name", s.name)), s.split, str(s.info.get("npz_sha256", ""))) for s in
                      corpus.sequences)
-    return hashlib.sha256(json.dumps({"reading": corpus.reading, "sequences": content}).encode()).hexdigest()
+    return hashlib.sha256(json.dumps({"reading": corpus.reading, "features": corpus.features,
+                                      "sequences": content}).encode()).hexdigest()
 
 
-def silence_floor_db(corpus: Corpus) -> float:
-    """Median silence floor (dB) of the training recordings, as time_grid filled their silent steps."""
-    floors = [float(s.info["audio"]["silence_floor_db"]) for s in corpus.train
-              if isinstance(s.info.get("audio"), dict) and "silence_floor_db" in s.info["audio"]]
+def silence_floor(corpus: Corpus) -> float:
+    """Median silence floor of the training recordings in the units of the corpus's x.
+
+    time_grid fills the silent part of a step at the recording's floor, so a step no syllable touches has
+    I = floor exactly; recordings without such a step do not count.
+    """
+    floors = [float(s.x[s.speech_fraction == 0, 2][0]) for s in corpus.train if np.any(s.speech_fraction == 0)]
     if not floors:
-        raise CorpusError(f"{corpus.cache_dir}: corpus.json records no silence_floor_db for the training "
-                          "sequences; rebuild the cache with this version of gesture-corpus")
+        raise CorpusError(f"{corpus.cache_dir}: no training sequence has a silent step, so the silence floor "
+                          "of its features is unknown")
     return float(statistics.median(floors))
 
 
@@ -147,8 +161,8 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
     fit_seconds = time.perf_counter() - start
     settings = {
         "steps_per_second": corpus.steps_per_second,
-        "prosody_features": PROSODY_FEATURES,
-        "silence_floor_db": silence_floor_db(corpus),
+        "prosody_features": corpus.features,
+        "silence_floor": silence_floor(corpus),
         "reading": corpus.reading,
         "model": choice,
         "corpus_synthetic": corpus.synthetic,
@@ -194,6 +208,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--reading", choices=("printed", "magnitude"), default="printed",
                         help="reading of the section-3.3 parameters used as y (default printed)")
+    parser.add_argument("--features", choices=PROSODY_FEATURES, default="raw",
+                        help="prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default raw)")
     return parser
 
 
@@ -203,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gesture-train: --states must be >= 1, got {args.states}", file=sys.stderr)
         return 2
     try:
-        corpus = resolve_corpus(args.corpus, args.reading)
+        corpus = resolve_corpus(args.corpus, args.reading, args.features)
         print(f"gesture-train: {len(corpus.train)} training and {len(corpus.test)} test sequences from "
               f"{corpus.cache_dir}{' (SYNTHETIC corpus)' if corpus.synthetic else ''}", flush=True)
         model, settings = train(corpus, args.model, args.states, args.context, args.seed)

@@ -1,0 +1,71 @@
+"""Message conversions of the model node: SyllableProsody in (raw or speaker z-scores), MotionHorizon out."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+
+from gesture_interfaces.msg import SyllableProsody
+from gesture_model.horizon_conversions import (
+    horizon_message,
+    ns_to_time,
+    seconds_to_duration,
+    syllable_from_message,
+    time_to_ns,
+)
+from gesture_model.online_synthesis import HorizonPrediction
+
+NS = 1_000_000_000
+EPOCH_NS = 1_797_000_000 * NS
+
+
+def message() -> SyllableProsody:
+    m = SyllableProsody()
+    m.seq = 41
+    m.start = Time(sec=1_797_000_010, nanosec=250_000_000)
+    m.end = Time(sec=1_797_000_010, nanosec=500_000_000)
+    m.mean_f0_hz, m.mean_df0_dt_hz_per_s, m.mean_intensity_db, m.voiced_fraction = 180.0, -40.0, 66.0, 0.75
+    m.normalized_f0, m.normalized_df0_dt, m.normalized_intensity = 1.5, -0.25, math.nan
+    return m
+
+
+def test_raw_syllable_on_the_grid_clock() -> None:
+    syllable = syllable_from_message(message(), EPOCH_NS)
+    assert (syllable.start_s, syllable.end_s) == (10.25, 10.5)
+    assert (syllable.mean_f0_hz, syllable.mean_df0_dt_hz_per_s, syllable.mean_intensity_db) == (180.0, -40.0, 66.0)
+    assert syllable.voiced_fraction == 0.75 and syllable.seq == 41
+
+
+def test_speaker_normalized_syllable_takes_the_z_scores() -> None:
+    syllable = syllable_from_message(message(), EPOCH_NS, "speaker_normalized")
+    assert (syllable.mean_f0_hz, syllable.mean_df0_dt_hz_per_s) == (1.5, -0.25)
+    assert math.isnan(syllable.mean_intensity_db)  # passed through: the grid rejects it, naming the field
+    with pytest.raises(ValueError, match="features"):
+        syllable_from_message(message(), EPOCH_NS, "cepstra")
+
+
+def test_horizon_message_maps_parameters_by_name_and_stamps_steps() -> None:
+    means = np.array([[0.5, -1.0, -2.0, 1.5, 0.25], [0.6, -1.1, -2.1, 1.6, 0.35]])  # (T, V, D, A, C)
+    prediction = HorizonPrediction(first_step=31, first_step_start_s=31 / 3, step_s=1 / 3, means=means,
+                                   stddevs=means * 0 + 0.1, n_observed=1, last_syllable_seq=-1, in_silence=True)
+    m = horizon_message(prediction, EPOCH_NS, EPOCH_NS + 11 * NS, "default:RemappedGaussianHMM", "gamma")
+    first = m.mean[0]
+    assert (first.temporal_extent_s, first.log_velocity, first.log_displacement) == (0.5, -1.0, -2.0)
+    assert (first.log_acceleration, first.log_curvature) == (1.5, 0.25)
+    assert m.mean[1].log_curvature == pytest.approx(0.35)
+    assert len(m.stddev) == 2 and m.stddev[1].log_velocity == pytest.approx(0.1)
+    assert time_to_ns(m.first_step_stamp) == EPOCH_NS + round(31 / 3 * NS)
+    assert time_to_ns(m.header.stamp) == EPOCH_NS + 11 * NS
+    assert (m.step_period.sec, m.step_period.nanosec) == (0, 333_333_333)
+    assert m.last_syllable_seq == 0 and m.in_silence  # no syllable yet
+    assert (m.model_name, m.inference_mode) == ("default:RemappedGaussianHMM", "gamma")
+
+
+def test_time_conversions() -> None:
+    assert time_to_ns(ns_to_time(EPOCH_NS + 7)) == EPOCH_NS + 7
+    assert time_to_ns(ns_to_time(-5)) == 0
+    duration = seconds_to_duration(2.5)
+    assert (duration.sec, duration.nanosec) == (2, 500_000_000)
