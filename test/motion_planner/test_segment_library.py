@@ -110,3 +110,13 @@ def test_subset_keeps_links_only_inside_the_subset(make_library) -> None:  # typ
     sub = lib.subset([0, 1, 3])
     assert sub.following.tolist() == [1, -1, -1 if lib.following[3] not in (0, 1, 3) else 0]
     assert sub.preceding.tolist()[:2] == [-1, 0]
+
+
+def test_command_line_builds_a_library_file(genea_paths: list[Path], tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    from motion_planner.segment_library import main
+
+    out = tmp_path / "lib.npz"
+    assert main([str(genea_paths[0]), "-o", str(out), "--skeleton", "genea2023"]) == 0
+    assert SegmentLibrary.load(out).n_segments >= 20
+    assert "segments from 1 takes" in capsys.readouterr().out

@@ -17,6 +17,18 @@ local rotations -> robot joint angles (:mod:`motion_planner.joint_map`) -> limit
 (:mod:`motion_planner.limits`). Points are committed once planned: :meth:`AnimationStream.next_points`
 returns the planned points at or after ``now`` and plans further ones as needed, so overlapping
 look-ahead windows always agree. A new horizon affects the first segment selected after it arrives.
+
+Two additions to the report's blend, both measured on GENEA joins (see ``PlannerConfig``):
+
+* world-space blending moves each joint's world orientation at the desired animation's speed; along a
+  chain those speeds add up in the parent-relative rotations a robot executes (2.5-3x the fastest source
+  joint at some joins). ``local_speed_cap`` caps each joint's parent-relative step at the desired
+  animation's fastest parent-relative step of the frame, and ``joint_speed_cap`` (a governor passed to
+  the limits filter as a per-step velocity bound) keeps every hinge below the fastest hinge speed of the
+  desired animation over the last ``governor_window_s``; with both, streamed joint speeds at joins stay
+  within 1.0x the source speeds (tests assert <= 1.5x);
+* ``blend_space="pelvis"`` blends world orientations expressed in the pelvis frame: the character's
+  pelvis is fixed, so the source's pelvis sway would otherwise drive every joint.
 """
 
 from __future__ import annotations
@@ -211,7 +223,8 @@ class AnimationStream:
             self._neutral_local[self._root] = [0.0, 0.0, 0.0, 1.0]
         self._rest_world = self._world_from_joints(joint_map.rest_pose)
         self._world = self._world_from_joints(self.filter.positions)
-        self._desired_previous: np.ndarray | None = None
+        self._local = world_to_local(self._world, library.joint_parents)
+        self._desired_previous: tuple[np.ndarray, np.ndarray] | None = None
         self._time = float(start_time)  # time of the last planned point
         self._points: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
         # the last point dropped from the queue (or the start state): where a rewind restarts
@@ -250,6 +263,7 @@ class AnimationStream:
         self._stopping = False
         self.stopped = False
         self._world = self._world_from_joints(self.filter.positions)
+        self._local = world_to_local(self._world, self.library.joint_parents)
         self._desired_previous = None
         self.planner.current = None
         self.planner.next = None
@@ -288,44 +302,45 @@ class AnimationStream:
     def _desired_world(self, index: int, offset: float) -> np.ndarray:
         world = self.library.world_at(index, offset)
         if self.config.blend_space == "pelvis":
-            world = (Rotation.from_quat(world[self._root]).inv() * Rotation.from_quat(world)).as_quat()
+            world = quat_multiply(quat_conjugate(world[self._root])[None, :], world)
         return np.asarray(world)
 
     def _target_at(self, t: float) -> np.ndarray:
+        """Robot joint targets at ``t``: desired frame -> 7.4 blend (+ local cap) -> joint map."""
         lib = self.library
+        parents = lib.joint_parents
         segment, started = self.planner.segment_at(t)
         if segment is None:  # resting: turn toward the rest pose at idle speed
-            desired = self._rest_world
             step = self.config.idle_speed_rad_s * self.config.point_period
-            self._world = _turn_toward(self._world, desired, step)
+            self._world = _turn_toward(self._world, self._rest_world, step)
+            self._local = world_to_local(self._world, parents)
             self._desired_previous = None
             self._desired_speeds.append(self.config.idle_speed_rad_s)
+            return np.asarray(self.joint_map.to_joint_positions(self._local, lib.joint_names))
+        offset = t - segment.start_time
+        desired = self._desired_world(segment.index, offset)
+        desired_local = world_to_local(desired, parents)
+        if started or self._desired_previous is None:
+            previous = self._desired_world(segment.index, offset - self.config.point_period)
+            previous_local = world_to_local(previous, parents)
         else:
-            offset = t - segment.start_time
-            desired = self._desired_world(segment.index, offset)
-            if started or self._desired_previous is None:
-                previous = self._desired_world(segment.index, offset - self.config.point_period)
-            else:
-                previous = self._desired_previous
-            blended = blend_step(self._world, desired, previous)
-            cap = self.config.local_speed_cap
-            if cap is not None:
-                parents = lib.joint_parents
-                desired_local_step = rotation_angle(quat_multiply(
-                    world_to_local(desired, parents), quat_conjugate(world_to_local(previous, parents))))
-                blended_local = limit_steps(world_to_local(self._world, parents), world_to_local(blended, parents),
-                                            cap * float(desired_local_step.max()))
-                blended = local_to_world(blended_local, parents)
-            self._world = blended
-            self._desired_previous = desired
-            if self.config.joint_speed_cap is not None:
-                names = lib.joint_names
-                desired_q = self.joint_map.to_joint_positions(world_to_local(desired, lib.joint_parents), names)
-                previous_q = self.joint_map.to_joint_positions(world_to_local(previous, lib.joint_parents), names)
-                speed = float(np.max(np.abs(desired_q - previous_q))) / self.config.point_period
-                self._desired_speeds.append(speed)
-        local = world_to_local(self._world, lib.joint_parents)
-        return np.asarray(self.joint_map.to_joint_positions(local, lib.joint_names))
+            previous, previous_local = self._desired_previous
+        blended = blend_step(self._world, desired, previous)
+        blended_local = world_to_local(blended, parents)
+        cap = self.config.local_speed_cap
+        if cap is not None:
+            desired_step = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local)))
+            limited = limit_steps(self._local, blended_local, cap * float(desired_step.max()))
+            if limited is not blended_local:
+                blended_local = limited
+                blended = local_to_world(limited, parents)
+        self._world, self._local = blended, blended_local
+        self._desired_previous = (desired, desired_local)
+        # one mapping call for the output and, for the speed governor, the desired frame and its predecessor
+        q = self.joint_map.to_joint_positions(np.stack([blended_local, desired_local, previous_local]),
+                                              lib.joint_names)
+        self._desired_speeds.append(float(np.max(np.abs(q[1] - q[2]))) / self.config.point_period)
+        return np.asarray(q[0])
 
     def _drop_before(self, now: float) -> None:
         while self._points and self._points[0][0] < now - 1e-9:

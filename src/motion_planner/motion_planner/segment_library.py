@@ -468,3 +468,26 @@ def build_library_from_bvh(
         raise LibraryFormatError(f"BVH sources have different frame times {sorted(frame_times)}; resample first")
     return SegmentLibrary.from_takes(takes, up_axis, forward_axis,
                                      metadata={"sources": [t.name for t in takes], "reading": reading})
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m motion_planner.segment_library BVH... -o library.npz [--skeleton NAME|YAML]``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m motion_planner.segment_library",
+                                     description="Build a motion-planner segment library (report 7.2) from BVH files.")
+    parser.add_argument("bvh", nargs="+", type=Path, help="BVH files (one take each)")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="library file to write (.npz)")
+    parser.add_argument("--skeleton", default=None, help="skeleton map name or YAML (default: detect per file)")
+    parser.add_argument("--reading", choices=("printed", "magnitude"), default="printed",
+                        help="section-3.3 reading of V, A, C (see gesture_model.motion_parameters)")
+    args = parser.parse_args(argv)
+    library = build_library_from_bvh(args.bvh, skeleton=args.skeleton, reading=args.reading)
+    library.save(args.output)
+    print(f"{args.output}: {library.n_segments} segments from {len(library.take_names)} takes, "
+          f"{library.local_rotations.shape[0]} frames, joints {', '.join(library.joint_names)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
