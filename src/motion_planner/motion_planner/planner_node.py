@@ -215,7 +215,8 @@ class MotionPlannerNode(Node):
         self.config = PlannerConfig(
             point_period=self.period_s, idle_mode=p["idle_mode"], smoothness_weight=float(p["smoothness_weight"]),
             parameter_weight=float(p["parameter_weight"]), stochastic=bool(p["stochastic"]), seed=int(p["seed"]),
-            velocity_scale=float(p["velocity_scale"]), acceleration_scale=float(p["acceleration_scale"]))
+            velocity_scale=float(p["velocity_scale"]), acceleration_scale=float(p["acceleration_scale"]),
+            idle_speed_rad_s=float(p["rest_speed_rad_s"]))
         self.points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
         self.horizon_limits = HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"]))
         self.supervisor = SafetySupervisor(float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]))
@@ -224,6 +225,7 @@ class MotionPlannerNode(Node):
         self.epoch_ns: int | None = None
         self._latest_horizon: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._initial_state: dict[str, float] = {}
+        self._have_state = False
         self._created_mono = time.monotonic()
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
         self.sent_messages = 0
@@ -277,7 +279,7 @@ class MotionPlannerNode(Node):
                                               self.horizon_limits)
             self._latest_horizon = (means, stddevs, first, period)
             if self.safe is not None:
-                self.safe.stream.update_horizon(means, stddevs, first, period)
+                self.safe.update_horizon(means, stddevs, first, period)
         except (HorizonRejected, HorizonError) as error:
             key = error.field if isinstance(error, HorizonRejected) else "horizon"
             self.warnings.warn(key, f"dropped horizon: {error}", now)
@@ -299,37 +301,33 @@ class MotionPlannerNode(Node):
         for name, position in zip(message.name, message.position, strict=False):
             if math.isfinite(position):
                 self._initial_state[name] = float(position)
-        if self.safe is None and all(n in self._initial_state for n in self.joint_map.joint_names):
-            self._start_stream()
+        if all(n in self._initial_state for n in self.joint_map.joint_names):
+            self._have_state = True  # the next timer tick starts the stream from here
 
     # ---- streaming ---------------------------------------------------------------------------------
     def _make_stream(self, start_time: float, positions: np.ndarray) -> AnimationStream:
-        stream = AnimationStream(self.library, self.joint_map, self.limits, self.config, start_time, positions)
-        if self._latest_horizon is not None:
-            stream.update_horizon(*self._latest_horizon)
-        return stream
+        return AnimationStream(self.library, self.joint_map, self.limits, self.config, start_time, positions)
 
-    def _start_stream(self) -> None:
-        now = self._now()
-        if now is None:
-            return
+    def _start_stream(self, now: float) -> None:
         rest = self.joint_map.rest_pose
         q0 = np.array([self._initial_state.get(n, rest[j]) for j, n in enumerate(self.joint_map.joint_names)])
         source = "joint_states" if self._initial_state else "the rest pose (no joint_states)"
-        self.safe = SafeStream(self._make_stream, self.limits, rest, self.period_s, self.points_per_chunk,
-                               float(self.params["rest_speed_rad_s"]), now, q0)
+        self.safe = SafeStream(self._make_stream, self.limits, self.period_s, self.points_per_chunk, now, q0)
+        if self._latest_horizon is not None:
+            self.safe.update_horizon(*self._latest_horizon)
         self.destroy_subscription(self._state_subscription)
         self.get_logger().info(f"stream starts from {source}")
 
     def on_timer(self) -> None:
         start = time.monotonic()
-        if self.safe is None:
-            if start - self._created_mono >= float(self.params["initial_state_timeout_s"]):
-                self._start_stream()
-            return
         now = self._now()
         if now is None:
             return
+        if self.safe is None:
+            if not (self._have_state or start - self._created_mono >= float(self.params["initial_state_timeout_s"])):
+                return
+            self._start_stream(now)  # the first points follow at once, so the stream has no gap
+        assert self.safe is not None
         latency = self._stream_once(now)
         self.safe.prepare(now)
         if self.timing_publisher is not None:
@@ -339,6 +337,10 @@ class MotionPlannerNode(Node):
         """Send the chunk for ``now``; returns the horizon latency it completed (NaN if none)."""
         assert self.safe is not None and self.epoch_ns is not None
         self.safe.set_mode(self.supervisor.update(now), now)
+        if self.safe.recover_if_stalled(now, lambda: self._now() or now):
+            self.warnings.warn("stall", "stream period missed by more than lookahead_s: the robot held the last "
+                               "point; restarting from it at rest", now)
+            now = self._now() or now  # building the new stream took time
         rejected = self.safe.rejected_points
         chunk = self.safe.next_chunk(now)
         if self.safe.rejected_points > rejected:

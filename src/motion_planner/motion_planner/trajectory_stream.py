@@ -6,8 +6,8 @@
 * :class:`SafeStream` -- the points the node sends each stream period: the report's animation
   (:class:`motion_planner.planner.AnimationStream`, chapter 7) while the
   :class:`motion_planner.watchdog.SafetySupervisor` says ``RUNNING``; its stop ramp (every joint to
-  zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; a rest ramp (limits filter toward
-  the rest pose at ``rest_speed_rad_s``) in REST. EVERY chunk is checked with
+  zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; from that standstill, the
+  stream's rest behaviour (toward the rest pose at the planner's idle speed) in REST. EVERY chunk is checked with
   :func:`motion_planner.limits.check_trajectory` against the URDF position, velocity and acceleration
   limits, continuing from the last point already sent (velocities and accelerations are finite
   differences across chunks); a point that fails is never returned.
@@ -23,13 +23,14 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from motion_planner.limits import JointLimitArrays, LimitsFilter, check_trajectory
+from motion_planner.limits import JointLimitArrays, check_trajectory
 from motion_planner.planner import AnimationStream
 from motion_planner.segment_library import PARAMETER_NAMES
+from motion_planner.selection import Horizon
 from motion_planner.watchdog import SafetyMode
 
 
@@ -158,119 +159,117 @@ class SafeStream:
     """The node's stream (see the module docstring).
 
     ``make_stream(start_time, positions)`` builds an :class:`AnimationStream` starting at rest at
-    ``positions``; it is called at construction and when motion resumes after a rest ramp (the robot
-    is then somewhere else than where the animation stopped). ``points_per_chunk`` points
-    ``point_period`` apart are sent per call; ``rest_pose`` and ``rest_speed_rad_s`` shape the rest ramp.
+    ``positions`` (at construction, and after a stall, see :meth:`recover_if_stalled`). REST uses the
+    stream's own rest behaviour (its planner switched to ``idle_mode="rest"`` with no horizon: every
+    joint turns toward the rest pose at the config's ``idle_speed_rad_s``, through the limits filter),
+    so leaving it needs no new stream. ``points_per_chunk`` points ``point_period`` apart per call.
     """
 
     def __init__(self, make_stream: Callable[[float, np.ndarray], AnimationStream], limits: JointLimitArrays,
-                 rest_pose: np.ndarray, point_period: float, points_per_chunk: int, rest_speed_rad_s: float,
-                 start_time: float, initial_positions: np.ndarray) -> None:
+                 point_period: float, points_per_chunk: int, start_time: float,
+                 initial_positions: np.ndarray) -> None:
         if points_per_chunk < 1:
             raise ValueError(f"points_per_chunk must be >= 1, got {points_per_chunk}")
         self.make_stream = make_stream
         self.limits = limits
-        self.rest_pose = np.clip(np.asarray(rest_pose, dtype=float), limits.lower, limits.upper)
         self.point_period = float(point_period)
         self.points_per_chunk = int(points_per_chunk)
-        self.rest_speed_rad_s = float(rest_speed_rad_s)
         q0 = np.clip(np.asarray(initial_positions, dtype=float), limits.lower, limits.upper)
         self.stream = make_stream(start_time, q0)
         self._frontier = start_time
         self.mode = SafetyMode.RUNNING
-        # the rest ramp (REST mode, and the stop of a ramp interrupted by a resume or an e-stop)
-        self._ramp: LimitsFilter | None = None
-        self._ramp_points: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
-        self._ramp_time = start_time
-        self._ramp_stopping = False
-        # the last verified point before each chunk: (time, positions, velocities)
+        self._resting = False  # the stream is in its rest behaviour (REST)
+        self._horizon: Horizon | None = None  # the latest horizon (held back from the stream while resting)
+        # the verified points sent: (time, positions, velocities), the start state first
         self._sent: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
         self._sent.append((start_time, q0, np.zeros_like(q0)))
         self.rejected_points = 0
+        self.stalls = 0
+        self.chunks_sent = 0
         self.last_problems: list[str] = []
 
-    # ---- mode changes ------------------------------------------------------------------------------
+    # ---- inputs ------------------------------------------------------------------------------------
+    def update_horizon(self, means: np.ndarray, stddevs: np.ndarray, first_step_time: float,
+                       step_period: float) -> None:
+        """The latest horizon (the stream sees it at once unless resting; then on resume)."""
+        self._horizon = Horizon(means, stddevs, first_step_time, step_period)
+        if not self._resting:
+            self.stream.planner.update_horizon(self._horizon)
+
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
         previous, self.mode = self.mode, mode
         if mode is previous:
             return
-        if self._ramp is not None:
-            # on a ramp: anything but REST brakes the ramp first (RUNNING then restarts the animation)
-            self._rewind_ramp(now)
-            self._ramp_stopping = mode is not SafetyMode.REST
-            return
         if mode is SafetyMode.RUNNING:
+            self._leave_rest()
             self.stream.resume(now)
-        elif not self.stream.stopping:
-            self.stream.stop(now)  # HOLD, ESTOP, RELEASED and REST all start with the stop ramp
+        elif mode is SafetyMode.REST:
+            if not self.stream.stopping:
+                self.stream.stop(now)  # rest starts from zero velocity (see _maybe_rest)
+        elif self._resting or not self.stream.stopping:
+            self._leave_rest()
+            self.stream.stop(now)  # HOLD, ESTOP, RELEASED: every joint to zero velocity at its acceleration limit
+
+    def _leave_rest(self) -> None:
+        if self._resting:
+            self._resting = False
+            self.stream.planner.config = self.stream.config
+            if self._horizon is not None:
+                self.stream.planner.update_horizon(self._horizon)
+
+    def _maybe_rest(self, now: float) -> None:
+        if self.mode is SafetyMode.REST and not self._resting and self.stream.stopped:
+            # held at zero velocity: from here the stream's rest behaviour takes the robot to the rest pose
+            self._resting = True
+            self.stream.planner.config = replace(self.stream.config, idle_mode="rest")
+            self.stream.planner.horizon = None
+            self.stream.resume(now)
 
     @property
     def planned_until(self) -> float:
         """Time of the last point planned so far (a new horizon can only change points after it)."""
-        return self._ramp_time if self._ramp is not None else self._frontier
+        return self._frontier
 
     # ---- producing points --------------------------------------------------------------------------
+    def stalled(self, now: float) -> bool:
+        """Every point sent lies before ``now``: the caller missed the look-ahead, the receiver holds."""
+        return self.chunks_sent > 0 and self._sent[-1][0] < now - 1e-9
+
+    def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
+        """After a stall the receiver is holding the last point sent, at rest: restart the stream there
+        (instead of jumping to where its plan went on meanwhile). ``clock`` is read again after the new
+        stream is built (that takes time): it holds still until then and moves on from there.
+        Returns whether it restarted."""
+        if not self.stalled(now):
+            return False
+        _, q_last, _ = self._sent[-1]
+        start = now - self.point_period
+        self.stream = self.make_stream(start, q_last)
+        self._resting = False
+        if self._horizon is not None:
+            self.stream.planner.update_horizon(self._horizon)
+        self.stream.stop(start)
+        later = max(clock(), now)
+        self.stream.next_points(later, 1)  # standing still until ``later``
+        if self.mode is SafetyMode.RUNNING:
+            self.stream.resume(later)
+        self._frontier = later
+        self._sent.append((start, q_last, np.zeros_like(q_last)))
+        self.stalls += 1
+        return True
+
     def next_chunk(self, now: float) -> Chunk | None:
         """The verified points at or after ``now`` (None when no point passes the limits check)."""
-        n = self.points_per_chunk
-        self._maybe_switch(now)
-        if self._ramp is not None:
-            times, positions, velocities = self._ramp_next(now, n)
-        else:
-            times, positions, velocities = self.stream.next_points(now, n)
-            self._frontier = max(self._frontier, float(times[-1]))
+        self._maybe_rest(now)
+        times, positions, velocities = self.stream.next_points(now, self.points_per_chunk)
+        self._frontier = max(self._frontier, float(times[-1]))
         return self._verified(times, positions, velocities)
 
     def prepare(self, now: float, extra: int = 2) -> None:
         """Plan ahead (after a chunk was sent) so the next call at about ``now + point_period`` is cheap."""
-        if self._ramp is None:
-            times, _, _ = self.stream.next_points(now, self.points_per_chunk + extra)
-            self._frontier = max(self._frontier, float(times[-1]))
-
-    def _maybe_switch(self, now: float) -> None:
-        if self._ramp is None:
-            if self.mode is SafetyMode.REST and self.stream.stopped:
-                # held at zero velocity: ramp to the rest pose from the last point sent before now
-                t, q, _ = self._last_sent_before(now)
-                self._ramp = LimitsFilter(self.stream.limits, q)  # the planner's (scaled) limits
-                self._ramp_points.clear()
-                self._ramp_time = t
-                self._ramp_stopping = False
-            return
-        if self.mode is SafetyMode.RUNNING and self._ramp_stopping and self._ramp.at_rest:
-            # the ramp has braked: the animation restarts from here, at rest
-            t, q, _ = self._last_sent_before(now)
-            self.stream = self.make_stream(t, q)
-            self._frontier = t
-            self._ramp = None
-            self._ramp_points.clear()
-
-    def _ramp_next(self, now: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        assert self._ramp is not None
-        dt = self.point_period
-        while self._ramp_points and self._ramp_points[0][0] < now - 1e-9:
-            self._ramp_points.popleft()
-        while len(self._ramp_points) < n:
-            t = self._ramp_time + dt
-            if self._ramp_stopping:
-                q, v = self._ramp.stop_step(dt)
-            else:
-                q, v = self._ramp.step(self.rest_pose, dt, self.rest_speed_rad_s)
-            self._ramp_time = t
-            if t >= now - 1e-9:
-                self._ramp_points.append((t, q, v))
-        chosen = list(self._ramp_points)[:n]
-        return (np.array([p[0] for p in chosen]), np.stack([p[1] for p in chosen]),
-                np.stack([p[2] for p in chosen]))
-
-    def _rewind_ramp(self, now: float) -> None:
-        """Forget ramp points at or after ``now``; the ramp continues from the last point before it."""
-        assert self._ramp is not None
-        t, q, v = self._last_sent_before(now)
-        self._ramp.reset(q, v)
-        self._ramp_points.clear()
-        self._ramp_time = t
+        times, _, _ = self.stream.next_points(now, self.points_per_chunk + extra)
+        self._frontier = max(self._frontier, float(times[-1]))
 
     def _last_sent_before(self, t: float) -> tuple[float, np.ndarray, np.ndarray]:
         for point in reversed(self._sent):
@@ -298,6 +297,9 @@ class SafeStream:
             self._sent.pop()
         if not self._sent:
             self._sent.append((t_prev, q_prev, v_prev))
+        self.chunks_sent += 1
         for k in range(keep):
             self._sent.append((float(times[k]), positions[k].copy(), velocities[k].copy()))
-        return Chunk(times[:keep].copy(), positions[:keep].copy(), velocities[:keep].copy(), self.mode)
+        # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
+        sent_velocities = np.clip(velocities[:keep], -self.limits.velocity, self.limits.velocity)
+        return Chunk(times[:keep].copy(), positions[:keep].copy(), sent_velocities, self.mode)

@@ -1,0 +1,61 @@
+# Parameters of the motion_planner node (src/motion_planner/motion_planner/planner_node.py, PARAMETERS).
+# Start: motion_planner_node --ros-args --params-file config/motion_planner.yaml
+# Topics: subscribes "horizon" (MotionHorizon), "estop" (std_msgs/Bool, reliable + transient local),
+# "joint_states" (start pose); publishes "joint_trajectory" (JointTrajectory, reliable) or sends goals to the
+# action "follow_joint_trajectory". graph.yaml remaps horizon -> /gesture/horizon, joint_trajectory -> /joint_trajectory.
+# Every value is checked at start; a bad one stops the node with a message naming it (exit status 2).
+motion_planner:
+  ros__parameters:
+    # --- motion library (report sections 7.2-7.3) ---
+    # .npz written by motion_planner.segment_library.SegmentLibrary.save. Empty: library_bvh_dir, else the
+    # SYNTHETIC default library (motion_planner.default_library: 4 min of the corpus generator's character
+    # motion, seed 0, built in a few seconds on first start and cached in $GESTURE_ROOT/.cache/motion_planner).
+    library_path: ""
+    # Build the library at start from every *.bvh in this folder (another person's or an artist's motion,
+    # section 8.1), with this skeleton map (name such as genea2023 / gesture_humanoid, or a YAML; empty: detect).
+    library_bvh_dir: ""
+    library_skeleton: ""
+    # --- target robot ---
+    # Joint map: "character" (the MuJoCo humanoid), "arm6" (generic 6-DoF arm) or a joint-map YAML path.
+    joint_map: "character"
+    # URDF (and acceleration-limit YAML) whose limits every streamed point must respect.
+    # Empty: the joint map's own limits (character: urdf/gesture_humanoid.urdf + _limits.yaml).
+    urdf_path: ""
+    limits_path: ""
+    # Safety margins: the planner uses velocity/acceleration limits x these factors, in (0, 1];
+    # the check before sending always uses the full URDF limits.
+    velocity_scale: 1.0
+    acceleration_scale: 1.0
+    # --- output ---
+    # "topic": JointTrajectory on joint_trajectory (the simulator, or remap to a joint_trajectory_controller's
+    # /<controller>/joint_trajectory). "action": a FollowJointTrajectory goal per period to follow_joint_trajectory,
+    # each replacing the previous one (gesture_interfaces copy of control_msgs' action, same fields).
+    output_mode: "topic"
+    # Messages per second (>= 50); each carries the points from now to lookahead_s ahead, 1/stream_rate_hz apart.
+    stream_rate_hz: 100.0
+    lookahead_s: 0.1
+    # --- safety ---
+    # No valid horizon for this long (after the first one): decelerate within the acceleration limits and hold.
+    watchdog_timeout_s: 0.5
+    # Held this long without a horizon: ramp to the rest pose at rest_speed_rad_s (within the limits).
+    watchdog_hold_s: 2.0
+    rest_speed_rad_s: 0.3
+    # Wait this long for joint_states (the robot's current pose) before starting from the rest pose.
+    initial_state_timeout_s: 1.0
+    # Horizons whose last step ended more than max_age_s ago, or whose first step is more than max_lead_s
+    # ahead, are dropped (stamps on another clock).
+    horizon_max_age_s: 2.0
+    horizon_max_lead_s: 2.0
+    # --- selection (section 7.2) and idle behaviour ---
+    # Before the first horizon (and when it has run out): "low_energy" calm segments, or "rest" (rest pose).
+    idle_mode: "low_energy"
+    smoothness_weight: 1.0
+    parameter_weight: 1.0
+    # Section 8.1's stochastic selection among the best candidates, seeded.
+    stochastic: false
+    seed: 0
+    # --- diagnostics ---
+    # At most one warning per kind (per horizon field, limits, action) per this many seconds.
+    warn_interval_s: 5.0
+    # Publish ~/timing (callback start, duration, horizon latency) for bench/bench_planner_node.py.
+    publish_timing: false

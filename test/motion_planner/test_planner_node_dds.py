@@ -1,0 +1,247 @@
+"""Real DDS run: the planner node and the MuJoCo simulator node as processes, this test as the speech side.
+
+The test publishes horizons, records every /joint_trajectory message and /joint_states, and checks what
+a user relies on: the executed stream (messages merged with replace-the-future semantics) never exceeds
+a URDF limit, velocities and accelerations included (finite differences across messages); the
+simulated humanoid follows it; the watchdog brings the robot to rest when horizons stop; the e-stop
+stops it within the acceleration limits and holds until released.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
+from motion_planner.joint_map import load_joint_map  # noqa: E402
+from motion_planner.limits import JointLimitArrays, check_trajectory  # noqa: E402
+from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
+from motion_planner.trajectory_stream import ExecutedTrajectory  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+DT = 0.01
+WATCHDOG_TIMEOUT_S, WATCHDOG_HOLD_S, REST_SPEED = 0.4, 0.6, 1.0
+# longer than the default 0.1 s: on a loaded 2-core machine the node process can be starved for more
+# than 0.1 s, and a receiver that runs out of points holds (what is tested here is the stream's content)
+LOOKAHEAD_S = 0.3
+
+
+EPOCH_NS = time.time_ns()  # test times are seconds since this (float seconds since 1970 lose the 10 ms grid)
+
+
+def _stamp_s(stamp: object) -> float:
+    return (stamp.sec * 1_000_000_000 + stamp.nanosec - EPOCH_NS) * 1e-9  # type: ignore[attr-defined]
+
+
+class SpeechSide(Node):
+    """Publishes horizons and the e-stop; records trajectories and joint states."""
+
+    def __init__(self, library: SegmentLibrary) -> None:
+        super().__init__("planner_test_client")
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.horizon_publisher = self.create_publisher(MotionHorizon, "/gesture/horizon", reliable)
+        self.estop_publisher = self.create_publisher(Bool, "/motion_planner/estop_in", latched)
+        self.trajectories: list[JointTrajectory] = []
+        self.states: list[JointState] = []
+        self.create_subscription(JointTrajectory, "/joint_trajectory", self.trajectories.append,
+                                 QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE))
+        self.create_subscription(JointState, "/joint_states", self.states.append, 200)
+        # a lively prediction: the library's 80th percentile of every parameter
+        self.means = np.quantile(library.parameters, 0.8, axis=0)
+        self.publish_horizons = True
+        self.last_horizon_sent = 0.0
+        self.create_timer(1.0 / 3.0, self.on_horizon_timer)
+
+    def now_s(self) -> float:
+        return (self.get_clock().now().nanoseconds - EPOCH_NS) * 1e-9
+
+    def on_horizon_timer(self) -> None:
+        if not self.publish_horizons:
+            return
+        message = MotionHorizon()
+        now_ns = self.get_clock().now().nanoseconds
+        message.header.stamp.sec, message.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        message.first_step_stamp = message.header.stamp
+        message.step_period.nanosec = 333_333_333
+        row = MotionParameters(**{name: float(v) for name, v in zip(PARAMETER_NAMES, self.means, strict=True)})
+        spread = MotionParameters(**{name: 0.1 for name in PARAMETER_NAMES})
+        message.mean = [row] * 9
+        message.stddev = [spread] * 9
+        message.model_name = "test"
+        self.horizon_publisher.publish(message)
+        self.last_horizon_sent = (now_ns - EPOCH_NS) * 1e-9
+
+    def estop(self, active: bool) -> None:
+        self.estop_publisher.publish(Bool(data=active))
+
+    def executed(self, since: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        merged = ExecutedTrajectory()
+        for message in self.trajectories:
+            t0 = _stamp_s(message.header.stamp)
+            times = np.array([t0 + p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points])
+            merged.merge(times, np.array([p.positions for p in message.points]))
+        times, positions = merged.arrays()
+        keep = times >= since
+        return times[keep], positions[keep]
+
+    def spin_for(self, seconds: float, until: Callable[[], bool] | None = None) -> bool:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.005)
+            if until is not None and until():
+                return True
+        return until is None
+
+
+def _start(module: str, *arguments: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", module, "--ros-args", *arguments], env=os.environ.copy(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(process: subprocess.Popen[str]) -> str:
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        output, _ = process.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return output
+
+
+@pytest.fixture(scope="module")
+def running(genea_library: SegmentLibrary, tmp_path_factory: pytest.TempPathFactory,
+            repo_root: Path) -> Iterator[tuple[SpeechSide, subprocess.Popen[str]]]:
+    library_path = genea_library.save(tmp_path_factory.mktemp("library") / "genea.npz")
+    rclpy.init()
+    simulator = _start("gesture_sim.simulator_node", "-r", "joint_trajectory:=/joint_trajectory",
+                       "-r", "joint_states:=/joint_states")
+    planner = _start("motion_planner.planner_node", "--params-file", str(repo_root / "config" / "motion_planner.yaml"),
+                     "-p", f"library_path:={library_path}", "-p", f"watchdog_timeout_s:={WATCHDOG_TIMEOUT_S}",
+                     "-p", f"watchdog_hold_s:={WATCHDOG_HOLD_S}", "-p", f"rest_speed_rad_s:={REST_SPEED}",
+                     "-p", "initial_state_timeout_s:=5.0", "-p", f"lookahead_s:={LOOKAHEAD_S}",
+                     "-r", "horizon:=/gesture/horizon", "-r", "joint_trajectory:=/joint_trajectory",
+                     "-r", "joint_states:=/joint_states", "-r", "estop:=/motion_planner/estop_in")
+    client = SpeechSide(genea_library)
+    try:
+        started = client.spin_for(30.0, lambda: len(client.trajectories) > 20)
+        assert started, "no trajectory from the planner:\n" + _stop(planner) + _stop(simulator)
+        yield client, planner
+    finally:
+        client.destroy_node()
+        for process in (planner, simulator):
+            output = _stop(process)
+            print(output)  # shown when a test fails
+            assert "Traceback" not in output, output
+        rclpy.try_shutdown()
+
+
+Running = tuple[SpeechSide, subprocess.Popen[str]]
+
+
+@pytest.fixture(scope="module")
+def limits() -> JointLimitArrays:
+    return load_joint_map("character").limits
+
+
+def _check_executed(times: np.ndarray, positions: np.ndarray, limits: JointLimitArrays) -> None:
+    gaps = np.flatnonzero(np.abs(np.diff(times) - DT) > 1e-6)
+    assert gaps.size == 0, f"gaps or overlaps in the executed points at {times[gaps][:5]} s: {np.diff(times)[gaps][:5]}"
+    first_velocity = (positions[1] - positions[0]) / DT
+    problems = check_trajectory(limits, positions, DT, first_velocity, tolerance=1e-6)
+    assert not problems, problems[:5]
+
+
+def test_stream_follows_limits_and_the_humanoid_tracks_it(running: Running, limits: JointLimitArrays) -> None:
+    client, planner = running
+    start = client.now_s()
+    count_before = len(client.trajectories)
+    client.spin_for(4.0)
+    assert planner.poll() is None
+    rate = (len(client.trajectories) - count_before) / 4.0
+    # 100 Hz nominal; on a loaded 2-core machine the node falls behind, so only the floor of issue 6 (50 Hz)
+    assert rate >= 50, f"{rate:.1f} trajectory messages/s, expected about 100"
+    times, positions = client.executed(since=start)
+    _check_executed(times, positions, limits)
+    speed = np.abs(np.diff(positions, axis=0)).max() / DT
+    assert speed > 0.2, f"the humanoid barely moves (peak joint speed {speed:.3f} rad/s) while horizons arrive"
+    # the simulator's measured joints follow the stream (same ROS clock)
+    names = client.trajectories[-1].joint_names
+    stamps, measured = [], []
+    for state in client.states:
+        t = _stamp_s(state.header.stamp)
+        if times[0] + 0.5 <= t <= times[-1]:
+            stamps.append(t)
+            measured.append([state.position[list(state.name).index(n)] for n in names])
+    assert len(stamps) > 200, f"only {len(stamps)} joint_states while streaming"
+    planned = np.stack([np.interp(stamps, times, positions[:, j]) for j in range(positions.shape[1])], axis=1)
+    error = np.abs(np.array(measured) - planned)
+    rms = np.sqrt(np.mean(error**2))
+    assert rms < 0.03 and error.max() < 0.15, f"tracking error RMS {rms:.4f} rad, max {error.max():.4f} rad"
+
+
+def test_watchdog_holds_then_rests_when_horizons_stop(running: Running, limits: JointLimitArrays) -> None:
+    client, _ = running
+    client.spin_for(1.0)
+    client.publish_horizons = False
+    stopped_at = client.last_horizon_sent
+    rest = load_joint_map("character").rest_pose
+    client.spin_for(8.0, lambda: len(client.trajectories) > 0 and np.abs(
+        np.array(client.trajectories[-1].points[-1].positions) - rest).max() < 1e-3)
+    times, positions = client.executed(since=stopped_at - 0.5)
+    _check_executed(times, positions, limits)
+    speed = np.abs(np.diff(positions, axis=0)).max(axis=1) / DT
+    # hold: velocity zero from shortly after the timeout (stop ramp <= v/a = 3/15 s) until the ramp starts
+    hold_end = stopped_at + WATCHDOG_TIMEOUT_S + WATCHDOG_HOLD_S
+    hold = (times[1:] > stopped_at + WATCHDOG_TIMEOUT_S + 0.25) & (times[1:] < hold_end - 0.05)
+    assert hold.sum() > 10 and speed[hold].max() < 1e-9, f"not holding: peak speed {speed[hold].max():.4f} rad/s"
+    # then the ramp to the rest pose (within the limits: checked above), ending there at rest
+    ramp = times[1:] > hold_end
+    assert speed[ramp].max() > 0.05, "no ramp to the rest pose after the hold"
+    assert np.abs(positions[-1] - rest).max() < 1e-3, "did not reach the rest pose"
+    client.publish_horizons = True
+    resumed_at = client.now_s()
+    client.spin_for(2.5)
+    times, positions = client.executed(since=resumed_at)
+    assert np.abs(np.diff(positions, axis=0)).max() / DT > 0.1, "motion did not resume with the horizons"
+    _check_executed(*client.executed(since=stopped_at - 0.5), limits)
+
+
+def test_estop_stops_within_acceleration_limits_and_holds(running: Running, limits: JointLimitArrays) -> None:
+    client, _ = running
+    client.spin_for(1.5)
+    pressed = client.now_s()
+    client.estop(True)
+    client.spin_for(2.0)  # horizons keep arriving: they must not restart the motion
+    released = client.now_s()
+    client.estop(False)
+    client.spin_for(2.0)
+    times, positions = client.executed(since=pressed - 0.5)
+    _check_executed(times, positions, limits)
+    velocity = np.diff(positions, axis=0) / DT
+    t = times[1:]
+    v_at_press = np.abs(velocity[np.searchsorted(t, pressed)])
+    braking_s = float(np.max(v_at_press / limits.acceleration))
+    still = (t > pressed + braking_s + 0.1) & (t < released)  # 0.1 s: DDS delivery + one period
+    assert still.sum() > 100 and np.abs(velocity[still]).max() < 1e-9, \
+        f"moving during the e-stop (braking {braking_s:.3f} s): {np.abs(velocity[still]).max():.4f} rad/s"
+    after = t > released + 0.5
+    assert np.abs(velocity[after]).max() > 0.05, "motion did not resume after release + fresh horizon"
