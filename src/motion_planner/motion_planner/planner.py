@@ -143,7 +143,15 @@ class SegmentPlanner:
         self.horizon: Horizon | None = None
         self.current: ScheduledSegment | None = None
         self.next: ScheduledSegment | None = None
+        #: segments played so far, oldest first (the last ``HISTORY_LENGTH`` of them: a node runs for hours)
         self.history: list[ScheduledSegment] = []
+
+    HISTORY_LENGTH = 1000
+
+    def _remember(self, segment: ScheduledSegment) -> None:
+        self.history.append(segment)
+        if len(self.history) > 2 * self.HISTORY_LENGTH:
+            del self.history[: -self.HISTORY_LENGTH]
 
     def update_horizon(self, horizon: Horizon) -> None:
         self.horizon = horizon
@@ -178,7 +186,7 @@ class SegmentPlanner:
         if self.current is None:
             self.current = self._choose(None, time_s)
             if self.current is not None:
-                self.history.append(self.current)
+                self._remember(self.current)
             return self.current, self.current is not None
         end = self.current.end_time(lib)
         if self.next is None and time_s >= end - self.config.selection_lead_s:
@@ -188,7 +196,7 @@ class SegmentPlanner:
                 self.current = None  # rest mode with no horizon: the timeline stops here
                 return None, False
             self.current, self.next = self.next, None
-            self.history.append(self.current)
+            self._remember(self.current)
             started = True
             end = self.current.end_time(lib)
             if time_s >= end - self.config.selection_lead_s:
