@@ -156,3 +156,14 @@ def test_selection_from_ground_truth_parameters_tracks_a_held_out_take(genea_lib
     # measured: planner 0.53 0.65 0.62 0.68 0.73 vs random about 0 (35-segment library, 94 steps)
     assert np.all(planned >= 0.4)
     assert np.all(planned - control >= 0.3)
+
+
+def test_precomputed_and_on_demand_successor_costs_agree(make_library) -> None:  # type: ignore[no-untyped-def]
+    lib = make_library(6)
+    horizon = Horizon(lib.parameters[:9], np.ones((9, 5)), 0.0, 1 / 3)
+    small = SegmentSelector(lib)  # precomputes S
+    large = SegmentSelector(lib, precompute_max_segments=0)  # rows on demand, as for 10,000 segments
+    assert small.successor_matrix_ is not None and large.successor_matrix_ is None
+    for current in (0, 5, lib.n_segments - 1):
+        assert np.allclose(small.costs(current, horizon, 0.4)[0], large.costs(current, horizon, 0.4)[0], atol=1e-5)
+        assert small.select(current, horizon, 0.4).index == large.select(current, horizon, 0.4).index

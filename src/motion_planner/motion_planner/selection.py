@@ -160,12 +160,14 @@ class SegmentSelector:
         seed of the sampler (numpy Generator).
     repeat_penalty:
         added to the cost of playing the current segment again right after itself.
+    precompute_max_segments:
+        libraries up to this size precompute the full successor matrix ``successor_matrix_``.
     """
 
     def __init__(self, library: SegmentLibrary, distance: SegmentDistance | None = None,
                  smoothness_weight: float = 1.0, parameter_weight: float = 1.0, stochastic: bool = False,
                  k_best: int = 8, temperature: float = 1.0, seed: int | None = None,
-                 repeat_penalty: float = 1.0) -> None:
+                 repeat_penalty: float = 1.0, precompute_max_segments: int = 2000) -> None:
         if smoothness_weight < 0 or parameter_weight < 0:
             raise ValueError(f"weights must be >= 0, got {smoothness_weight}, {parameter_weight}")
         if k_best < 1:
@@ -189,6 +191,9 @@ class SegmentSelector:
         self._lengths_steps = self._durations
         # median of S over random pairs, from the distance's own median (S is a sum of two D terms)
         self.successor_scale = 2.0 * self.distance.median_distance
+        # small libraries keep the whole S (float32, N^2); large ones compute the current row in O(N)
+        self.successor_matrix_ = (self.distance.successor_matrix() if library.n_segments <= precompute_max_segments
+                                  else None)
 
     def costs(self, current: int | None, horizon: Horizon, start_time: float) -> tuple[np.ndarray, np.ndarray,
                                                                                           np.ndarray]:
@@ -202,7 +207,9 @@ class SegmentSelector:
         if current is None or self.smoothness_weight == 0:
             succ = np.zeros_like(param)
         else:
-            succ = self.distance.successor_row(int(current)) / self.successor_scale
+            row = (self.successor_matrix_[int(current)].astype(float) if self.successor_matrix_ is not None
+                   else self.distance.successor_row(int(current)))
+            succ = row / self.successor_scale
         total = self.smoothness_weight * succ + self.parameter_weight * param
         if current is not None and len(total) > 1:
             total[int(current)] += self.repeat_penalty  # the same gesture twice in a row looks mechanical
