@@ -1,0 +1,373 @@
+"""``gesture-eval``: train every model of chapter 5 on a corpus and write Tables 6.1-6.3 of Levine (2009).
+
+Usage::
+
+    gesture-eval CORPUS [-o output/eval/results] [--shuffled-corpus PATH] [--reading printed|magnitude]
+                        [--features raw|speaker_normalized] [--no-compare-readings] [--quick] [--jobs 2] [--seed 0]
+
+``CORPUS`` is a corpus cache (with ``corpus.json``) or a corpus directory of WAV+BVH pairs (its cache is
+built first, see :mod:`gesture_model.corpus`). Every model is trained on the training split and
+synthesises the test split; the scores are those of section 6.1 (:mod:`gesture_model.evaluation`, with
+Err in centimetre-based units). Written to the output directory:
+
+* ``table_6_1.{md,csv}``, ``table_6_2.{md,csv}``, ``table_6_3.{md,csv}`` in the report's layout, and
+  ``comparison_6_{1,2,3}.md`` with the report's own numbers beside ours (``ours / report``);
+* ``controls.{md,csv}``: the constant-mean predictor and the models on shuffled speech-motion pairs;
+* ``readings.{md,csv}``: the printed and the magnitude reading of the section-3.3 parameters compared;
+* ``floors.json``, ``results.json`` (every score, timing and setting), ``summary.md`` (all of it);
+* ``plots/*.png``: synthesised against ground-truth series of the best model and of the remapped HMM with
+  online alpha_t, and CrossCorr bars of models and controls.
+
+Controls. ``--shuffled-corpus`` names the shuffled-pair corpus (for the synthetic corpus:
+``gesture-corpus synth OUT --shuffle-pairs``); without it, the pairs of CORPUS itself are shuffled
+(:func:`gesture_model.evaluation.shuffled_pairs`: each sequence's prosody with another sequence's motion).
+
+``--quick``: c_x in {1, 3}, small models (12 continuous states, 8 discrete states, 8/16 clusters), the
+shuffled control for the two continuous HMMs only. Numbers from a quick run are not comparable with the
+report's.
+
+Exit status: 0 when the tables were written (whether or not the floors are met; see ``floors.json``), 2 when
+the corpus or the options are bad.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from gesture_model.corpus import FEATURES, Corpus, CorpusError
+from gesture_model.eval_plots import plot_cross_corr_bars, plot_series
+from gesture_model.evaluation import (
+    CONSTANT_MEAN,
+    CONTROL_CONTEXT,
+    ERR_UNITS_NOTE,
+    FLOOR_PARAMETERS,
+    MODEL_SPECS,
+    NEAR_ZERO_SUM,
+    QUICK_SIZES,
+    REPORT_SIZES,
+    SPECS_BY_KEY,
+    Dataset,
+    FitResult,
+    FloorCheck,
+    best_model,
+    check_floors,
+    controls_table,
+    plan_tasks,
+    readings_table,
+    run_tasks,
+    shuffled_pairs,
+    table_6_1,
+    table_6_2,
+    table_6_3,
+)
+from gesture_model.report_tables import (
+    PARAMETERS,
+    REPORT_CITATION,
+    REPORT_TABLE_6_1,
+    REPORT_TABLE_6_2,
+    REPORT_TABLE_6_3,
+    ResultTable,
+    comparison_markdown,
+    to_csv,
+    to_markdown,
+)
+from gesture_model.skeleton import SkeletonMapError
+from gesture_model.train_cli import resolve_corpus
+
+READINGS = ("printed", "magnitude")
+FULL_CONTEXTS = (1, 2, 3, 4, 5)
+QUICK_CONTEXTS = (1, 3)
+DEFAULT_OUTPUT = Path("output/eval/results")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gesture-eval", description=__doc__.split("\n\n")[0])
+    parser.add_argument("corpus", type=Path, help="corpus cache (corpus.json) or corpus directory")
+    parser.add_argument("-o", "--output", type=Path, default=DEFAULT_OUTPUT, help=f"default {DEFAULT_OUTPUT}")
+    parser.add_argument("--shuffled-corpus", type=Path, default=None,
+                        help="shuffled-pair control corpus (default: shuffle the pairs of CORPUS)")
+    parser.add_argument("--reading", choices=READINGS, default="printed",
+                        help="reading of the section-3.3 parameters for Tables 6.1-6.3 (default printed)")
+    parser.add_argument("--features", choices=FEATURES, default="raw",
+                        help="prosody x: raw (Hz, Hz/s, dB) or speaker_normalized (per-speaker z-scores)")
+    parser.add_argument("--no-compare-readings", action="store_true",
+                        help="skip the comparison with the other reading")
+    parser.add_argument("--quick", action="store_true", help="small models and c_x in {1, 3} (smoke runs)")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--seed", type=int, default=0, help="model initialisation and pair shuffling seed")
+    return parser
+
+
+def corpus_dataset(corpus: Corpus, name: str) -> Dataset:
+    """The train and test splits of a loaded corpus as a :class:`Dataset`."""
+    if not corpus.train or not corpus.test:
+        raise CorpusError(f"{corpus.cache_dir}: the corpus needs a train and a test split, got "
+                          f"{len(corpus.train)} train and {len(corpus.test)} test sequences")
+    return Dataset(
+        name=name,
+        train_x=tuple(np.asarray(s.x, dtype=float) for s in corpus.train),
+        train_y=tuple(np.asarray(s.y, dtype=float) for s in corpus.train),
+        test_x=tuple(np.asarray(s.x, dtype=float) for s in corpus.test),
+        test_y=tuple(np.asarray(s.y, dtype=float) for s in corpus.test),
+        test_names=tuple(s.name for s in corpus.test),
+    )
+
+
+def generator_settings(corpus: Corpus) -> dict[str, Any] | None:
+    """The synthetic generator's settings from the source manifest, if the corpus was generated and it exists."""
+    source = corpus.manifest.get("source_manifest")
+    if not source or not Path(source).is_file():
+        return None
+    try:
+        data = yaml.safe_load(Path(source).read_text(encoding="utf-8"))
+    except (yaml.YAMLError, OSError, UnicodeDecodeError):
+        return None
+    block = data.get("generator") if isinstance(data, dict) else None
+    return dict(block) if isinstance(block, dict) else None
+
+
+def _write_table(table: ResultTable, out: Path, stem: str) -> str:
+    markdown = to_markdown(table)
+    (out / f"{stem}.md").write_text(markdown, encoding="utf-8")
+    (out / f"{stem}.csv").write_text(to_csv(table), encoding="utf-8")
+    return markdown
+
+
+def _scores_json(result: FitResult) -> dict[str, Any]:
+    return {
+        "dataset": result.task.dataset, "model": result.task.model, "context": result.task.context,
+        "fit_seconds": result.fit_seconds,
+        "modes": {mode: {
+            "cross_corr": scores.cross_corr.tolist(), "cross_corr_dtw": scores.cross_corr_dtw.tolist(),
+            "err": scores.err.tolist(), "err_dtw": scores.err_dtw.tolist(),
+            "near_zero_steps": result.near_zero[mode].tolist(), "predict_seconds": result.predict_seconds[mode],
+        } for mode, scores in result.scores.items()},
+    }
+
+
+def _floors_text(floors: FloorCheck | None, applies: bool) -> str:
+    if floors is None:
+        return "Floors: not checked (no remapped HMM alpha_t fit on both the corpus and its shuffled control).\n"
+    head = "" if applies else " (reported for reference: the floors are defined for the synthetic corpus " \
+                              "at its default coupling 0.8)"
+    lines = [f"Floors of issue 5{head}: continuous remapped HMM, online alpha_t, CrossCorr without DTW "
+             f">= {floors.min_cross_corr} on each of V, D, A, C and >= {floors.min_margin} above the shuffled "
+             f"control.", "", "| | " + " | ".join(FLOOR_PARAMETERS) + " |", "|---|" + "---|" * len(FLOOR_PARAMETERS)]
+    lines.append("| remapped HMM, α_t | " + " | ".join(f"{floors.model[p]:.3f}" for p in FLOOR_PARAMETERS) + " |")
+    lines.append("| shuffled control, α_t | " + " | ".join(f"{floors.control[p]:.3f}" for p in FLOOR_PARAMETERS)
+                 + " |")
+    lines.append("| margin | " + " | ".join(f"{floors.model[p] - floors.control[p]:.3f}" for p in FLOOR_PARAMETERS)
+                 + " |")
+    lines += ["", "**Floors met.**" if floors.passed else "**Floors NOT met:** " + "; ".join(floors.failures) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def _reading_verdict(results: Mapping[tuple[str, str, int], FitResult], readings: Sequence[tuple[str, str, str]]
+                     ) -> str:
+    """Which reading prosody predicts better: remapped HMM (alpha_t and Viterbi), mean CrossCorr over V, D, A, C
+    and its margin over the shuffled control."""
+    columns = [PARAMETERS.index(p) for p in FLOOR_PARAMETERS]
+    lines = []
+    best: tuple[float, str] | None = None
+    for reading, dataset, shuffled in readings:
+        model = results.get((dataset, "remapped", CONTROL_CONTEXT))
+        control = results.get((shuffled, "remapped", CONTROL_CONTEXT))
+        if model is None or control is None:
+            continue
+        parts = []
+        for mode in ("viterbi", "alpha"):
+            ours = float(np.mean(model.scores[mode].cross_corr[columns]))
+            chance = float(np.mean(control.scores[mode].cross_corr[columns]))
+            parts.append(f"{mode}: {ours:.3f} (shuffled {chance:.3f}, margin {ours - chance:.3f})")
+            if mode == "alpha" and (best is None or ours - chance > best[0]):
+                best = (ours - chance, reading)
+        lines.append(f"- {reading}: mean CrossCorr over V, D, A, C of the continuous remapped HMM, " + "; ".join(parts))
+    if best is not None and len(lines) > 1:
+        lines.append(f"- Prosody predicts the **{best[1]}** reading better (larger margin over its shuffled control "
+                     f"with online α_t).")
+    return "\n".join(lines) + "\n"
+
+
+def _near_zero_text(results: Mapping[tuple[str, str, int], FitResult]) -> str:
+    worst = np.zeros(len(PARAMETERS), dtype=np.int64)
+    where = ["-"] * len(PARAMETERS)
+    for result in results.values():
+        for mode, counts in result.near_zero.items():
+            for p in range(len(PARAMETERS)):
+                if counts[p] > worst[p]:
+                    worst[p] = counts[p]
+                    where[p] = f"{result.task.dataset} {result.task.model} c_x={result.task.context} {mode}"
+    cells = ", ".join(f"{PARAMETERS[p]} {worst[p]}" + (f" ({where[p]})" if worst[p] else "")
+                      for p in range(len(PARAMETERS)))
+    return (f"Steps with |g + s| < {NEAR_ZERO_SUM} in centimetre-based units (Err's denominator near zero), "
+            f"largest count over every fit and mode: {cells}.\n")
+
+
+def _plots(results: Mapping[tuple[str, str, int], FitResult], dataset: Dataset, key: str, shuffled: str | None,
+           steps_per_second: float, out: Path) -> list[Path]:
+    written = []
+    constant = results.get((key, CONSTANT_MEAN, 0))
+    baseline = constant.predictions["constant"][0] if constant is not None else None
+    chosen: list[tuple[FitResult, str, str]] = []
+    best = best_model(results, key)
+    if best is not None:
+        chosen.append((best[0], best[1], "best"))
+    remapped = results.get((key, "remapped", CONTROL_CONTEXT))
+    if remapped is not None and "alpha" in remapped.predictions:
+        chosen.append((remapped, "alpha", "remapped_alpha"))
+    for result, mode, stem in chosen:
+        label = SPECS_BY_KEY[result.task.model].label
+        name = dataset.test_names[0] if dataset.test_names else "test sequence 0"
+        written.append(plot_series(
+            dataset.test_y[0], result.predictions[mode][0], out / f"series_{stem}.png",
+            f"{label}, {mode}, c_x={result.task.context}: test sequence {name} ({dataset.name})",
+            steps_per_second, baseline, cross_corr=result.scores[mode].cross_corr.tolist()))
+    bars: dict[str, list[float]] = {}
+    for spec in MODEL_SPECS:
+        result = results.get((key, spec.key, CONTROL_CONTEXT))
+        if result is not None:
+            bars[f"{spec.label}, Viterbi"] = result.scores["viterbi"].cross_corr.tolist()
+    if remapped is not None and "alpha" in remapped.scores:
+        bars["Continuous Remapped HMM, α_t"] = remapped.scores["alpha"].cross_corr.tolist()
+    control = results.get((shuffled, "remapped", CONTROL_CONTEXT)) if shuffled is not None else None
+    if control is not None:
+        bars["shuffled control: Remapped HMM, α_t"] = control.scores["alpha"].cross_corr.tolist()
+    if bars:
+        written.append(plot_cross_corr_bars(bars, out / "cross_corr_bars.png",
+                                            f"CrossCorr without DTW on the test split ({dataset.name})"))
+    return written
+
+
+def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    start = time.perf_counter()
+    out: Path = args.output
+    out.mkdir(parents=True, exist_ok=True)
+    readings = [args.reading] + ([] if args.no_compare_readings else [r for r in READINGS if r != args.reading])
+    datasets: dict[str, Dataset] = {}
+    reading_sets: list[tuple[str, str, str]] = []
+    corpus_info: dict[str, Any] = {}
+    primary_corpus: Corpus | None = None
+    for reading in readings:
+        corpus = resolve_corpus(args.corpus, reading, args.features)
+        primary_corpus = primary_corpus or corpus
+        key, control = f"corpus/{reading}", f"shuffled/{reading}"
+        datasets[key] = corpus_dataset(corpus, f"{args.corpus} ({reading})")
+        if args.shuffled_corpus is not None:
+            shuffled_corpus = resolve_corpus(args.shuffled_corpus, reading, args.features)
+            datasets[control] = corpus_dataset(shuffled_corpus, f"{args.shuffled_corpus} ({reading})")
+            corpus_info["shuffled_generator"] = generator_settings(shuffled_corpus)
+        else:
+            datasets[control] = shuffled_pairs(datasets[key], args.seed)
+        reading_sets.append((reading, key, control))
+    assert primary_corpus is not None
+    generator = generator_settings(primary_corpus)
+    corpus_info.update({"path": str(args.corpus), "cache": str(primary_corpus.cache_dir),
+                        "synthetic": primary_corpus.synthetic, "generator": generator,
+                        "shuffled": str(args.shuffled_corpus) if args.shuffled_corpus else
+                        "pairs of CORPUS shuffled (evaluation.shuffled_pairs)",
+                        "steps_per_second": primary_corpus.steps_per_second})
+    primary, primary_control = reading_sets[0][1], reading_sets[0][2]
+    sizes = QUICK_SIZES if args.quick else REPORT_SIZES
+    contexts = QUICK_CONTEXTS if args.quick else FULL_CONTEXTS
+    tasks = plan_tasks(primary, primary_control, contexts,
+                       secondary=[(d, c) for _, d, c in reading_sets[1:]],
+                       shuffled_models=("remapped", "joint") if args.quick else None)
+    data = datasets[primary]
+    print(f"gesture-eval: {len(tasks)} fits on {data.n_train_steps} training / {data.n_test_steps} test steps "
+          f"({'SYNTHETIC' if primary_corpus.synthetic else 'recorded'} corpus), {args.jobs} process(es)", flush=True)
+
+    def progress(result: FitResult) -> None:
+        t = result.task
+        cc = result.scores[t.modes[0]].cross_corr
+        print(f"  {t.dataset:18s} {t.model:18s} c_x={t.context} fit {result.fit_seconds:5.1f} s  "
+              f"CrossCorr({t.modes[0]}) " + " ".join(f"{v:+.2f}" for v in cc), flush=True)
+
+    fit_start = time.perf_counter()
+    results = run_tasks(tasks, datasets, sizes, args.seed, args.jobs, progress=progress)
+    fit_wall = time.perf_counter() - fit_start
+
+    tables = {
+        "table_6_1": table_6_1(results, primary, contexts),
+        "table_6_2": table_6_2(results, primary),
+        "table_6_3": table_6_3(results, primary),
+        "controls": controls_table(results, primary, primary_control),
+        "readings": readings_table(results, reading_sets),
+    }
+    sections = [_write_table(table, out, stem) for stem, table in tables.items()]
+    comparisons = []
+    for stem, reference in (("6_1", REPORT_TABLE_6_1), ("6_2", REPORT_TABLE_6_2), ("6_3", REPORT_TABLE_6_3)):
+        text = comparison_markdown(tables[f"table_{stem}"], reference)
+        (out / f"comparison_{stem}.md").write_text(text, encoding="utf-8")
+        comparisons.append(text)
+    floors = check_floors(results, primary, primary_control)
+    applies = bool(primary_corpus.synthetic and generator is not None and generator.get("coupling") == 0.8
+                   and not generator.get("shuffle_pairs", False) and not args.quick)
+    plots = _plots(results, data, primary, primary_control, primary_corpus.steps_per_second, out / "plots")
+    total = time.perf_counter() - start
+    fit_cpu = sum(r.fit_seconds for r in results.values())
+
+    command = "gesture-eval " + " ".join(shlex.quote(a) for a in argv)
+    kind = ("SYNTHETIC: the numbers say how well the models recover the generator's coupling, not how people "
+            "gesture" if primary_corpus.synthetic else "recorded")
+    header = [
+        "# gesture-eval results", "",
+        f"Command: `{command}`", "",
+        f"Corpus: `{args.corpus}` ({kind}); "
+        f"{data.n_train_steps} training and {data.n_test_steps} test steps at {primary_corpus.steps_per_second:g} "
+        f"steps/s; reading of Tables 6.1-6.3: {args.reading}; prosody features: {args.features}; "
+        f"shuffled control: {corpus_info['shuffled']}; "
+        f"models: {'QUICK sizes (not comparable with the report)' if args.quick else 'report sizes'}.",
+        "", f"Generator settings: {json.dumps(generator)}" if generator else "",
+        "", f"Runtime: {total:.1f} s wall in total, {fit_wall:.1f} s wall for {len(tasks)} fits on {args.jobs} "
+        f"process(es) ({fit_cpu:.1f} s of fitting summed over the fits).", "",
+        ERR_UNITS_NOTE, "", _near_zero_text(results), "",
+    ]
+    summary = "\n".join([*header, _floors_text(floors, applies), "## Readings", "",
+                         _reading_verdict(results, reading_sets), "## Tables", "", *sections,
+                         f"## Beside the report ({REPORT_CITATION})", "", *comparisons,
+                         "## Plots", "", *(f"- `{p}`" for p in plots), ""])
+    (out / "summary.md").write_text(summary, encoding="utf-8")
+    (out / "floors.json").write_text(json.dumps(None if floors is None else {
+        "applies_to_this_corpus": applies, "passed": floors.passed, "failures": floors.failures,
+        "remapped_alpha_cross_corr": floors.model, "shuffled_control_alpha_cross_corr": floors.control,
+        "min_cross_corr": floors.min_cross_corr, "min_margin": floors.min_margin}, indent=2), encoding="utf-8")
+    (out / "results.json").write_text(json.dumps({
+        "command": command, "corpus": corpus_info, "reading": args.reading, "features": args.features,
+        "quick": args.quick,
+        "sizes": vars(sizes), "contexts": list(contexts), "seed": args.seed, "jobs": args.jobs,
+        "err_units": ERR_UNITS_NOTE, "runtime_seconds": total, "fit_wall_seconds": fit_wall,
+        "fits": [_scores_json(r) for r in results.values()],
+    }, indent=1), encoding="utf-8")
+    print(_floors_text(floors, applies))
+    print(_reading_verdict(results, reading_sets))
+    print(_near_zero_text(results))
+    print(f"gesture-eval: wrote {out}/summary.md, tables (md, csv), comparisons, results.json and {len(plots)} "
+          f"plot(s) in {total:.1f} s")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    args = _parser().parse_args(arguments)
+    if args.jobs < 1:
+        print(f"gesture-eval: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    try:
+        return run(args, arguments)
+    except (CorpusError, SkeletonMapError, ValueError, FileNotFoundError) as error:
+        print(f"gesture-eval: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,560 @@
+"""The evaluation of Levine (2009), chapter 6: train every model, synthesise the test split, score, tabulate.
+
+What one evaluation run does (the ``gesture-eval`` command, :mod:`gesture_model.eval_cli`):
+
+1. **Fits** (:class:`FitTask`): each model of chapter 5 is trained on the training split of a
+   :class:`Dataset` and synthesises every test sequence in the requested inference modes (Viterbi and the
+   online selections alpha_t, gamma_t, alpha_t x gamma_t of section 5.5). :func:`plan_tasks` lists the fits
+   behind Tables 6.1 (c_x = 1..5 for the remapped HMM, the joint HMM and the discrete CRF), 6.2 (the eight
+   models at c_x = 3) and 6.3 (the online heuristics of the two continuous HMMs), the controls and the
+   comparison of the two readings of the section-3.3 parameters. :func:`run_tasks` spreads them over
+   worker processes.
+2. **Scores** (:func:`score`): CrossCorr and Err with and without DTW limited to +-3 steps (section 6.1,
+   :func:`gesture_model.metrics.evaluate_sequences`), per parameter T, V, D, A, C.
+3. **Tables** (:func:`table_6_1`, :func:`table_6_2`, :func:`table_6_3`, :func:`controls_table`,
+   :func:`readings_table`) in the layout of :mod:`gesture_model.report_tables`, and the floors of issue 5
+   (:func:`check_floors`).
+
+Units of Err (a decision of this project, stated in every caption). The report's
+``Err = (g - s)^T (g - s) / (g + s)^T (g + s)`` is not translation invariant: it explodes where g + s
+crosses zero. This project's V, D, A, C are natural logs of SI quantities (m, m/s, m/s^2, m^2/s^3), which
+cross zero; the report's motion capture, like BVH in general, is in centimetres. Both series are therefore
+scored in centimetre-based units, ``log(x[cm units]) = log(x[SI]) + k ln(100)`` with k = 1 for V, D, A and
+k = 2 for C (|v x a| is m^2/s^3 = 10^-4 cm^2/s^3), T in seconds unchanged (:func:`to_centimetre_units`).
+CrossCorr is invariant to the shift; DTW aligns on the same shifted Err. :func:`near_zero_steps` counts the
+steps where ``|g + s|`` is still small after the conversion, so a reader can see that Err is not dominated
+by them.
+
+Controls (issue 5), reported beside the models with and without DTW:
+
+* **shuffled pairs**: the models trained and tested on a corpus whose speech and motion come from different
+  utterances — the ``--shuffle-pairs`` synthetic corpus, or for any corpus :func:`shuffled_pairs`, which
+  pairs each sequence's prosody with another sequence's motion. What a model scores here is chance (and
+  the DTW lift of chance).
+* **constant mean**: :class:`ConstantMeanPredictor` predicts the training-set mean of y at every step
+  (CrossCorr 0 by definition; its Err is the bias-free baseline).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator
+from threadpoolctl import threadpool_limits
+
+from gesture_model.metrics import DEFAULT_BAND, SeriesScores, evaluate_sequences
+from gesture_model.models import (
+    OUTPUT_FEATURES,
+    ContinuousCRF,
+    DiscreteCRF,
+    DiscreteJointHMM,
+    DiscreteRemappedHMM,
+    GestureModel,
+    JointGaussianHMM,
+    RemappedGaussianHMM,
+)
+from gesture_model.models.base import check_sequence, check_training_pairs
+from gesture_model.report_tables import (
+    CAPTION_6_1,
+    CAPTION_6_2,
+    CAPTION_6_3,
+    METRIC_GROUPS,
+    PARAMETERS,
+    ResultTable,
+    TableRow,
+)
+
+FloatArray = NDArray[np.float64]
+
+# ------------------------------------------------------------------------------------------- Err units
+#: k per parameter (T, V, D, A, C) in log(x[cm units]) = log(x[SI]) + k ln(100)
+CENTIMETRE_POWERS: FloatArray = np.array([0.0, 1.0, 1.0, 1.0, 2.0])
+CENTIMETRE_SHIFT: FloatArray = CENTIMETRE_POWERS * math.log(100.0)
+#: |g + s| below this (in centimetre-based units) counts as "near zero" for Err's denominator
+NEAR_ZERO_SUM = 0.1
+ERR_UNITS_NOTE = ("Err (both columns) is computed on V, D, A, C in centimetre-based log units, "
+                  "log(x[cm]) = log(x[SI]) + k ln 100 with k = 1 for V, D, A and k = 2 for C, T in seconds "
+                  "(the report's mocap is in cm; its Err is not translation invariant). CrossCorr is unaffected.")
+
+
+def to_centimetre_units(y: ArrayLike) -> FloatArray:
+    """Motion parameters (T, 5) from natural logs of SI units to natural logs of centimetre-based units.
+
+    ``V = log(m/s) -> log(cm/s)``, ``D = log(m) -> log(cm)``, ``A = log(m/s^2) -> log(cm/s^2)`` add ln 100;
+    ``C = log(m^2/s^3) -> log(cm^2/s^3)`` adds 2 ln 100; ``T`` (seconds) is unchanged.
+    """
+    array = np.asarray(y, dtype=float)
+    if array.ndim != 2 or array.shape[1] != len(OUTPUT_FEATURES):
+        raise ValueError(f"motion parameters must have shape (T, {len(OUTPUT_FEATURES)}) with columns "
+                         f"{OUTPUT_FEATURES}, got {array.shape}")
+    return np.asarray(array + CENTIMETRE_SHIFT, dtype=float)
+
+
+def score(ground_truth: Sequence[ArrayLike], synthesized: Sequence[ArrayLike],
+          band: int = DEFAULT_BAND) -> SeriesScores:
+    """The four scores of Tables 6.1-6.3 per parameter over all test sequences, in centimetre-based units.
+
+    DTW (limited to ``band`` steps) runs within each sequence; the metrics are taken over all steps.
+    """
+    return evaluate_sequences([to_centimetre_units(g) for g in ground_truth],
+                              [to_centimetre_units(s) for s in synthesized], band)
+
+
+def near_zero_steps(ground_truth: Sequence[ArrayLike], synthesized: Sequence[ArrayLike],
+                    threshold: float = NEAR_ZERO_SUM) -> NDArray[np.int64]:
+    """Per parameter (5,), the number of steps with ``|g_t + s_t| < threshold`` in centimetre-based units."""
+    counts = np.zeros(len(OUTPUT_FEATURES), dtype=np.int64)
+    for g, s in zip(ground_truth, synthesized, strict=True):
+        total = to_centimetre_units(g) + to_centimetre_units(s)
+        counts += (np.abs(total) < threshold).sum(axis=0)
+    return counts
+
+
+def scores_matrix(scores: SeriesScores) -> FloatArray:
+    """(4, 5) array in the order of :data:`gesture_model.report_tables.METRIC_GROUPS`."""
+    return np.stack([scores.cross_corr, scores.cross_corr_dtw, scores.err, scores.err_dtw]).astype(float)
+
+
+# ------------------------------------------------------------------------------------------- data
+@dataclass(frozen=True)
+class Dataset:
+    """Training and test sequences: prosody x (T, 3) and motion parameters y (T, 5) per sequence."""
+
+    name: str
+    train_x: tuple[FloatArray, ...]
+    train_y: tuple[FloatArray, ...]
+    test_x: tuple[FloatArray, ...]
+    test_y: tuple[FloatArray, ...]
+    test_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for split, xs, ys in (("train", self.train_x, self.train_y), ("test", self.test_x, self.test_y)):
+            if not xs:
+                raise ValueError(f"dataset {self.name!r}: the {split} split has no sequences")
+            check_training_pairs(list(xs), list(ys))
+
+    @property
+    def n_train_steps(self) -> int:
+        return sum(x.shape[0] for x in self.train_x)
+
+    @property
+    def n_test_steps(self) -> int:
+        return sum(x.shape[0] for x in self.test_x)
+
+
+def shuffled_pairs(dataset: Dataset, seed: int = 0) -> Dataset:
+    """The shuffled-pair control of any corpus: each sequence's prosody with another sequence's motion.
+
+    All sequences (train and test) are put in a seeded random order and sequence ``order[i]`` gets the motion
+    of ``order[i + 1]`` (cyclically), so no sequence keeps its own motion; it keeps its split. Each new pair is
+    cut to the shorter of the two lengths. A test prosody may get a training sequence's motion: that motion was
+    recorded with other speech, so it carries no coupling to this prosody either. Needs >= 2 sequences.
+    """
+    xs = [*dataset.train_x, *dataset.test_x]
+    ys = [*dataset.train_y, *dataset.test_y]
+    n = len(xs)
+    if n < 2:
+        raise ValueError(f"dataset {dataset.name!r}: shuffling pairs needs at least 2 sequences, got {n}")
+    order = np.random.default_rng(seed).permutation(n)
+    partner = np.empty(n, dtype=np.int64)
+    partner[order] = np.roll(order, -1)
+    pairs = []
+    for k in range(n):
+        length = min(xs[k].shape[0], ys[partner[k]].shape[0])
+        pairs.append((xs[k][:length], ys[partner[k]][:length]))
+    n_train = len(dataset.train_x)
+    names = dataset.test_names or tuple(f"test_{k}" for k in range(len(dataset.test_x)))
+    return Dataset(
+        name=f"{dataset.name} (shuffled pairs)",
+        train_x=tuple(x for x, _ in pairs[:n_train]), train_y=tuple(y for _, y in pairs[:n_train]),
+        test_x=tuple(x for x, _ in pairs[n_train:]), test_y=tuple(y for _, y in pairs[n_train:]),
+        test_names=tuple(f"{name} (motion of another sequence)" for name in names),
+    )
+
+
+class ConstantMeanPredictor(BaseEstimator):
+    """Control: predicts the training-set mean of y (``mean_``, (5,)) at every step, whatever the speech."""
+
+    def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> ConstantMeanPredictor:
+        _, ys = check_training_pairs(X, Y)
+        self.mean_ = np.concatenate(ys).mean(axis=0)
+        return self
+
+    def predict(self, X: ArrayLike) -> FloatArray:
+        if not hasattr(self, "mean_"):
+            raise RuntimeError("ConstantMeanPredictor is not fitted: call fit() first")
+        x = check_sequence(X, "X", ("F0", "dF0_dt", "intensity"))
+        return np.asarray(np.broadcast_to(self.mean_, (x.shape[0], self.mean_.shape[0])).copy(), dtype=float)
+
+
+# ------------------------------------------------------------------------------------------- models
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model of chapter 5 as the tables name it; ``online``: it has the online modes of section 5.5."""
+
+    key: str
+    label: str
+    online: bool
+
+
+#: the eight models of Table 6.2, in the report's row order
+MODEL_SPECS: tuple[ModelSpec, ...] = (
+    ModelSpec("discrete-joint", "Discrete Joint HMM", True),
+    ModelSpec("discrete-remapped", "Discrete Remapped HMM", True),
+    ModelSpec("crf-discrete", "CRF with Discrete Features", False),
+    ModelSpec("joint", "Continuous Joint HMM", True),
+    ModelSpec("entropic-joint", "Cont. Entropic Joint HMM", True),
+    ModelSpec("remapped", "Continuous Remapped HMM", True),
+    ModelSpec("entropic-remapped", "Cont. Entropic Remapped HMM", True),
+    ModelSpec("crf-continuous", "CRF with Continuous Features", False),
+)
+SPECS_BY_KEY: dict[str, ModelSpec] = {spec.key: spec for spec in MODEL_SPECS}
+#: Table 6.1's row groups
+TABLE_6_1_MODELS: tuple[tuple[str, str], ...] = (("remapped", "Remapped"), ("joint", "Joint"),
+                                                 ("crf-discrete", "Discrete CRF"))
+#: Table 6.3's models and selection heuristics (mode, row group as the report prints it)
+TABLE_6_3_MODELS: tuple[str, ...] = ("joint", "remapped")
+TABLE_6_3_MODES: tuple[tuple[str, str], ...] = (("viterbi", "Viterbi"), ("alpha", "α_t"), ("gamma", "γ_t"),
+                                                ("alpha_gamma", "α_t × γ_t"))
+ONLINE_MODES: tuple[str, ...] = ("alpha", "gamma", "alpha_gamma")
+CONSTANT_MEAN = "constant-mean"
+CONTROL_CONTEXT = 3
+
+
+@dataclass(frozen=True)
+class ModelSizes:
+    """Model sizes: the report's (section 6.2/6.3) by default; ``None`` iterations keep the model's default."""
+
+    continuous_states: int = 48
+    discrete_states: int = 32
+    output_clusters: int = 32
+    input_clusters: int = 64
+    hmm_iterations: int | None = None
+    crf_iterations: int | None = None
+
+
+REPORT_SIZES = ModelSizes()
+#: ``--quick``: small models for smoke runs and tests (numbers not comparable with the report's)
+QUICK_SIZES = ModelSizes(continuous_states=12, discrete_states=8, output_clusters=8, input_clusters=16,
+                         hmm_iterations=15, crf_iterations=40)
+
+
+def make_model(key: str, context: int, sizes: ModelSizes = REPORT_SIZES, seed: int = 0) -> GestureModel:
+    """An unfitted model of :data:`MODEL_SPECS` with input window ``context`` (c_x) and the given sizes."""
+    common: dict[str, Any] = {"input_context": context, "random_state": seed}
+    hmm_iter = {} if sizes.hmm_iterations is None else {"n_iter": sizes.hmm_iterations}
+    crf_iter = {} if sizes.crf_iterations is None else {"max_iterations": sizes.crf_iterations}
+    discrete = {"n_states": sizes.discrete_states, "n_output_clusters": sizes.output_clusters,
+                "n_input_clusters": sizes.input_clusters, **hmm_iter, **common}
+    continuous = {"n_states": sizes.continuous_states, **hmm_iter, **common}
+    if key == "remapped":
+        return RemappedGaussianHMM(**continuous)
+    if key == "entropic-remapped":
+        return RemappedGaussianHMM(**continuous, entropic_prior=True)
+    if key == "joint":
+        return JointGaussianHMM(**continuous)
+    if key == "entropic-joint":
+        return JointGaussianHMM(**continuous, entropic_prior=True)
+    if key == "discrete-remapped":
+        return DiscreteRemappedHMM(**discrete)
+    if key == "discrete-joint":
+        return DiscreteJointHMM(**discrete)
+    if key == "crf-discrete":
+        return DiscreteCRF(n_output_clusters=sizes.output_clusters, n_input_clusters=sizes.input_clusters,
+                           **crf_iter, **common)
+    if key == "crf-continuous":
+        return ContinuousCRF(n_output_clusters=sizes.output_clusters, **crf_iter, **common)
+    raise ValueError(f"unknown model {key!r}; expected one of {[s.key for s in MODEL_SPECS]}")
+
+
+# ------------------------------------------------------------------------------------------- fits
+@dataclass(frozen=True)
+class FitTask:
+    """Train ``model`` with window ``context`` on dataset ``dataset`` and synthesise its test split in ``modes``."""
+
+    dataset: str
+    model: str
+    context: int
+    modes: tuple[str, ...]
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.dataset, self.model, self.context)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Scores (centimetre-based units), synthesised test sequences and timings of one :class:`FitTask`."""
+
+    task: FitTask
+    scores: Mapping[str, SeriesScores]
+    predictions: Mapping[str, tuple[FloatArray, ...]]
+    near_zero: Mapping[str, NDArray[np.int64]]
+    fit_seconds: float
+    predict_seconds: Mapping[str, float]
+
+
+def run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes = REPORT_SIZES, seed: int = 0,
+             band: int = DEFAULT_BAND) -> FitResult:
+    """Fit one model and score each mode on the test split (the constant-mean control has mode "constant")."""
+    start = time.perf_counter()
+    model: GestureModel | ConstantMeanPredictor
+    if task.model == CONSTANT_MEAN:
+        model = ConstantMeanPredictor().fit(list(dataset.train_x), list(dataset.train_y))
+    else:
+        model = make_model(task.model, task.context, sizes, seed).fit(list(dataset.train_x), list(dataset.train_y))
+    fit_seconds = time.perf_counter() - start
+    scores, predictions, near_zero, predict_seconds = {}, {}, {}, {}
+    for mode in task.modes:
+        start = time.perf_counter()
+        if task.model == CONSTANT_MEAN:
+            synthesized = tuple(model.predict(x) for x in dataset.test_x)
+        else:
+            synthesized = tuple(model.predict(x, mode=mode) for x in dataset.test_x)  # type: ignore[call-arg]
+        predict_seconds[mode] = time.perf_counter() - start
+        predictions[mode] = synthesized
+        scores[mode] = score(dataset.test_y, synthesized, band)
+        near_zero[mode] = near_zero_steps(dataset.test_y, synthesized)
+    return FitResult(task, scores, predictions, near_zero, fit_seconds, predict_seconds)
+
+
+def plan_tasks(primary: str, shuffled: str | None, contexts: Sequence[int] = (1, 2, 3, 4, 5),
+               secondary: Sequence[tuple[str, str | None]] = (), shuffled_models: Sequence[str] | None = None,
+               ) -> list[FitTask]:
+    """The fits behind Tables 6.1-6.3, the controls and the reading comparison.
+
+    ``primary`` names the dataset of the tables and ``shuffled`` its shuffled-pair control; ``secondary``
+    lists (dataset, shuffled control) pairs of other readings, on which the two continuous HMMs and the
+    constant mean are fitted at c_x = 3. ``shuffled_models`` (default: all eight) are fitted on the shuffled
+    control at c_x = 3. HMMs at c_x = 3 are decoded in every mode, elsewhere by Viterbi only.
+    """
+    if CONTROL_CONTEXT not in contexts:
+        raise ValueError(f"contexts must include c_x = {CONTROL_CONTEXT} (Tables 6.2 and 6.3), got {tuple(contexts)}")
+
+    def modes(key: str, context: int) -> tuple[str, ...]:
+        online = SPECS_BY_KEY[key].online and context == CONTROL_CONTEXT
+        return ("viterbi", *ONLINE_MODES) if online else ("viterbi",)
+
+    tasks = [FitTask(primary, key, c, modes(key, c)) for key, _ in TABLE_6_1_MODELS for c in contexts]
+    tasks += [FitTask(primary, spec.key, CONTROL_CONTEXT, modes(spec.key, CONTROL_CONTEXT))
+              for spec in MODEL_SPECS if spec.key not in dict(TABLE_6_1_MODELS)]
+    tasks.append(FitTask(primary, CONSTANT_MEAN, 0, ("constant",)))
+    if shuffled is not None:
+        chosen = [spec.key for spec in MODEL_SPECS] if shuffled_models is None else list(shuffled_models)
+        tasks += [FitTask(shuffled, key, CONTROL_CONTEXT, modes(key, CONTROL_CONTEXT)) for key in chosen]
+    for dataset, control in secondary:
+        for name in (dataset, control):
+            if name is None:
+                continue
+            tasks += [FitTask(name, key, CONTROL_CONTEXT, modes(key, CONTROL_CONTEXT)) for key in TABLE_6_3_MODELS]
+        tasks.append(FitTask(dataset, CONSTANT_MEAN, 0, ("constant",)))
+    return tasks
+
+
+_WORKER_DATA: dict[str, Dataset] = {}
+
+
+def _init_worker(datasets: Mapping[str, Dataset]) -> None:
+    _WORKER_DATA.clear()
+    _WORKER_DATA.update(datasets)
+    # one BLAS thread per worker: the processes already share the cores
+    threadpool_limits(1)
+
+
+def _run_in_worker(task: FitTask, sizes: ModelSizes, seed: int, band: int) -> FitResult:
+    return run_task(task, _WORKER_DATA[task.dataset], sizes, seed, band)
+
+
+# rough relative cost of one fit, to start the longest first (measured on the 12-minute synthetic corpus)
+_COST = {"entropic-joint": 14.0, "entropic-remapped": 9.0, "joint": 5.0, "discrete-remapped": 3.6,
+         "discrete-joint": 3.2, "crf-discrete": 3.3, "crf-continuous": 2.7, "remapped": 1.3, CONSTANT_MEAN: 0.0}
+
+
+def run_tasks(tasks: Sequence[FitTask], datasets: Mapping[str, Dataset], sizes: ModelSizes = REPORT_SIZES,
+              seed: int = 0, jobs: int = 2, band: int = DEFAULT_BAND,
+              progress: Callable[[FitResult], None] | None = None) -> dict[tuple[str, str, int], FitResult]:
+    """Run every task (in ``jobs`` processes when > 1), longest first; results keyed by :attr:`FitTask.key`."""
+    missing = sorted({t.dataset for t in tasks} - set(datasets))
+    if missing:
+        raise ValueError(f"tasks name datasets {missing} that were not given (have {sorted(datasets)})")
+    ordered = sorted(tasks, key=lambda t: -_COST.get(t.model, 1.0) * (1.0 + 0.2 * t.context))
+    results: dict[tuple[str, str, int], FitResult] = {}
+    if jobs <= 1:
+        for task in ordered:
+            result = run_task(task, datasets[task.dataset], sizes, seed, band)
+            results[task.key] = result
+            if progress is not None:
+                progress(result)
+        return results
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=(dict(datasets),)) as pool:
+        futures = [pool.submit(_run_in_worker, task, sizes, seed, band) for task in ordered]
+        for future in futures:
+            result = future.result()
+            results[result.task.key] = result
+            if progress is not None:
+                progress(result)
+    return results
+
+
+# ------------------------------------------------------------------------------------------- tables
+Results = Mapping[tuple[str, str, int], FitResult]
+
+
+def _row(results: Results, key: tuple[str, str, int], mode: str, group: str, label: str) -> TableRow | None:
+    result = results.get(key)
+    if result is None or mode not in result.scores:
+        return None
+    return TableRow(group, label, scores_matrix(result.scores[mode]))
+
+
+def _table(name: str, caption: str, group_header: str, label_header: str,
+           rows: Sequence[TableRow | None]) -> ResultTable:
+    return ResultTable(name, f"{caption} {ERR_UNITS_NOTE}", group_header, label_header,
+                       tuple(r for r in rows if r is not None))
+
+
+def table_6_1(results: Results, dataset: str, contexts: Sequence[int] = (1, 2, 3, 4, 5)) -> ResultTable:
+    """Offline (Viterbi) synthesis of the remapped HMM, the joint HMM and the discrete CRF for each c_x."""
+    rows = [_row(results, (dataset, key, c), "viterbi", label, str(c))
+            for key, label in TABLE_6_1_MODELS for c in contexts]
+    return _table("Table 6.1", CAPTION_6_1, "Model", "c_x", rows)
+
+
+def table_6_2(results: Results, dataset: str) -> ResultTable:
+    """Offline (Viterbi) synthesis of the eight models at c_x = 3, in the report's row order."""
+    rows = [_row(results, (dataset, spec.key, CONTROL_CONTEXT), "viterbi", "", spec.label) for spec in MODEL_SPECS]
+    return _table("Table 6.2", CAPTION_6_2, "", "Model", rows)
+
+
+def table_6_3(results: Results, dataset: str) -> ResultTable:
+    """Viterbi and the online selections alpha_t, gamma_t, alpha_t x gamma_t of the continuous HMMs."""
+    rows = [_row(results, (dataset, key, CONTROL_CONTEXT), mode, group, SPECS_BY_KEY[key].label)
+            for mode, group in TABLE_6_3_MODES for key in TABLE_6_3_MODELS]
+    return _table("Table 6.3", CAPTION_6_3, "Selection", "Model", rows)
+
+
+def _mode_label(mode: str) -> str:
+    return dict(TABLE_6_3_MODES).get(mode, mode)
+
+
+def controls_table(results: Results, dataset: str, shuffled: str | None) -> ResultTable:
+    """The constant-mean predictor and every model fitted on the shuffled-pair control, each in every mode."""
+    rows: list[TableRow | None] = [
+        _row(results, (dataset, CONSTANT_MEAN, 0), "constant", "Constant mean", "training-set mean of y")]
+    if shuffled is not None:
+        for spec in MODEL_SPECS:
+            result = results.get((shuffled, spec.key, CONTROL_CONTEXT))
+            if result is None:
+                continue
+            rows += [_row(results, result.task.key, mode, "Shuffled pairs", f"{spec.label}, {_mode_label(mode)}")
+                     for mode in result.task.modes]
+    return _table("Controls", "Controls at c_x = 3: the constant-mean predictor on the test split, and the models "
+                  "trained and tested on shuffled speech-motion pairs (no coupling).", "Control", "Model", rows)
+
+
+def readings_table(results: Results, datasets: Sequence[tuple[str, str, str | None]]) -> ResultTable:
+    """Reading comparison: (reading, dataset, shuffled control) -> the continuous HMMs in every mode and controls."""
+    rows: list[TableRow | None] = []
+    for reading, dataset, shuffled in datasets:
+        for key in ("remapped", "joint"):
+            result = results.get((dataset, key, CONTROL_CONTEXT))
+            if result is None:
+                continue
+            rows += [_row(results, result.task.key, mode, reading, f"{SPECS_BY_KEY[key].label}, {_mode_label(mode)}")
+                     for mode in result.task.modes]
+            if shuffled is not None:
+                rows.append(_row(results, (shuffled, key, CONTROL_CONTEXT), "alpha", reading,
+                                 f"shuffled control: {SPECS_BY_KEY[key].label}, α_t"))
+        rows.append(_row(results, (dataset, CONSTANT_MEAN, 0), "constant", reading, "constant mean"))
+    return _table("Readings", "The two readings of the section-3.3 parameters (printed: norm of the mean vector; "
+                  "magnitude: mean of the norms), c_x = 3.", "Reading", "Model", rows)
+
+
+# ------------------------------------------------------------------------------------------- floors
+FLOOR_PARAMETERS: tuple[str, ...] = ("V", "D", "A", "C")
+FLOOR_MIN_CROSS_CORR = 0.3
+FLOOR_MIN_MARGIN = 0.25
+
+
+@dataclass(frozen=True)
+class FloorCheck:
+    """Issue 5's floors: continuous remapped HMM, online alpha_t, CrossCorr without DTW, per parameter."""
+
+    model: dict[str, float]
+    control: dict[str, float]
+    min_cross_corr: float = FLOOR_MIN_CROSS_CORR
+    min_margin: float = FLOOR_MIN_MARGIN
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures
+
+
+def check_floors(results: Results, dataset: str, shuffled: str | None) -> FloorCheck | None:
+    """CrossCorr (no DTW) >= 0.3 on V, D, A, C and >= 0.25 above the shuffled control; None without both fits."""
+    model = results.get((dataset, "remapped", CONTROL_CONTEXT))
+    control = results.get((shuffled, "remapped", CONTROL_CONTEXT)) if shuffled is not None else None
+    if model is None or control is None or "alpha" not in model.scores or "alpha" not in control.scores:
+        return None
+    ours = {p: float(model.scores["alpha"].cross_corr[PARAMETERS.index(p)]) for p in FLOOR_PARAMETERS}
+    chance = {p: float(control.scores["alpha"].cross_corr[PARAMETERS.index(p)]) for p in FLOOR_PARAMETERS}
+    failures = []
+    for p in FLOOR_PARAMETERS:
+        if not ours[p] >= FLOOR_MIN_CROSS_CORR:
+            failures.append(f"{p}: CrossCorr {ours[p]:.3f} < {FLOOR_MIN_CROSS_CORR}")
+        if not ours[p] - chance[p] >= FLOOR_MIN_MARGIN:
+            failures.append(f"{p}: margin over the shuffled control {ours[p] - chance[p]:.3f} < {FLOOR_MIN_MARGIN}")
+    return FloorCheck(ours, chance, failures=failures)
+
+
+def best_model(results: Results, dataset: str) -> tuple[FitResult, str] | None:
+    """The (fit, mode) at c_x = 3 on ``dataset`` with the highest mean CrossCorr (no DTW) over V, D, A, C."""
+    columns = [PARAMETERS.index(p) for p in FLOOR_PARAMETERS]
+    best: tuple[float, FitResult, str] | None = None
+    for (name, model, context), result in results.items():
+        if name != dataset or model == CONSTANT_MEAN or context != CONTROL_CONTEXT:
+            continue
+        for mode, scores in result.scores.items():
+            value = float(np.mean(scores.cross_corr[columns]))
+            if best is None or value > best[0]:
+                best = (value, result, mode)
+    return None if best is None else (best[1], best[2])
+
+
+__all__ = [
+    "CENTIMETRE_POWERS",
+    "ERR_UNITS_NOTE",
+    "METRIC_GROUPS",
+    "MODEL_SPECS",
+    "QUICK_SIZES",
+    "REPORT_SIZES",
+    "ConstantMeanPredictor",
+    "Dataset",
+    "FitResult",
+    "FitTask",
+    "FloorCheck",
+    "ModelSizes",
+    "best_model",
+    "check_floors",
+    "controls_table",
+    "make_model",
+    "near_zero_steps",
+    "plan_tasks",
+    "readings_table",
+    "run_task",
+    "run_tasks",
+    "score",
+    "shuffled_pairs",
+    "table_6_1",
+    "table_6_2",
+    "table_6_3",
+    "to_centimetre_units",
+]

@@ -1,0 +1,214 @@
+"""The chapter-6 evaluation: Err units, controls, the fit plan, tables and floors (gesture_model.evaluation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gesture_model.evaluation import (
+    CONSTANT_MEAN,
+    QUICK_SIZES,
+    ConstantMeanPredictor,
+    Dataset,
+    FitTask,
+    ModelSizes,
+    check_floors,
+    controls_table,
+    make_model,
+    near_zero_steps,
+    plan_tasks,
+    run_task,
+    run_tasks,
+    score,
+    shuffled_pairs,
+    table_6_1,
+    table_6_2,
+    table_6_3,
+    to_centimetre_units,
+)
+from gesture_model.models import ContinuousCRF, DiscreteCRF, DiscreteJointHMM, JointGaussianHMM, RemappedGaussianHMM
+from gesture_model.models.synthetic_hmm import GroundTruthHMM
+
+# small enough for a test suite: these tests check the plumbing, not the models
+TINY = ModelSizes(continuous_states=5, discrete_states=4, output_clusters=5, input_clusters=6, hmm_iterations=8,
+                  crf_iterations=15)
+
+
+def _dataset(coupling: float = 1.0, n_train: int = 4, n_test: int = 2, steps: int = 90, seed: int = 0) -> Dataset:
+    truth = GroundTruthHMM.random(5, coupling=coupling, seed=seed)
+    xs, ys, _ = truth.sample(n_train + n_test, steps, seed=seed + 1)
+    return Dataset("ground-truth HMM", tuple(xs[:n_train]), tuple(ys[:n_train]), tuple(xs[n_train:]),
+                   tuple(ys[n_train:]), tuple(f"seq{k}" for k in range(n_test)))
+
+
+# ----------------------------------------------------------------------------------------- Err units
+def test_centimetre_units_are_logs_of_the_same_quantities_in_cm() -> None:
+    duration_s, speed, displacement, acceleration, curvature = 0.8, 0.37, 0.12, 2.5, 0.04  # SI
+    si = np.log([[1.0, speed, displacement, acceleration, curvature]])
+    si[0, 0] = duration_s  # T is in seconds, not a log
+    cm = to_centimetre_units(si)
+    expected = [duration_s, math.log(speed * 100), math.log(displacement * 100), math.log(acceleration * 100),
+                math.log(curvature * 100**2)]  # |v x a| in m^2/s^3 -> cm^2/s^3
+    np.testing.assert_allclose(cm[0], expected, rtol=1e-12)
+
+
+def test_centimetre_units_reject_wrong_shape() -> None:
+    with pytest.raises(ValueError, match=r"\(T, 5\)"):
+        to_centimetre_units(np.zeros((4, 3)))
+
+
+def test_score_err_is_the_reports_formula_on_centimetre_units() -> None:
+    rng = np.random.default_rng(0)
+    g = np.column_stack([rng.uniform(0.2, 1.5, 30), rng.normal(-1.5, 0.3, (30, 4))])
+    s = g + rng.normal(0, 0.2, g.shape)
+    scores = score([g], [s])
+    gc, sc = to_centimetre_units(g), to_centimetre_units(s)
+    np.testing.assert_allclose(scores.err, np.mean((gc - sc) ** 2 / (gc + sc) ** 2, axis=0), rtol=1e-10)
+    # CrossCorr does not depend on the unit shift
+    np.testing.assert_allclose(scores.cross_corr, [np.corrcoef(g[:, p], s[:, p])[0, 1] for p in range(5)], rtol=1e-10)
+    perfect = score([g], [g])
+    np.testing.assert_allclose(perfect.cross_corr, 1.0)
+    np.testing.assert_allclose(perfect.err_dtw, 0.0, atol=1e-15)
+
+
+def test_near_zero_steps_counts_small_denominators_per_parameter() -> None:
+    shift = to_centimetre_units(np.zeros((1, 5)))[0]
+    g = np.zeros((4, 5))
+    s = np.zeros((4, 5))
+    g[:2, 1] = -shift[1] + 0.01  # V: g + s = 0.02 + 2 * 0 in cm units once s is at -shift too
+    s[:2, 1] = -shift[1] + 0.01
+    counts = near_zero_steps([g], [s], threshold=0.1)
+    assert counts.tolist() == [4, 2, 0, 0, 0]  # T: 0 + 0 in seconds is near zero too
+
+
+# ----------------------------------------------------------------------------------------- controls
+def test_shuffled_pairs_never_keeps_a_sequences_own_motion() -> None:
+    data = _dataset(n_train=5, n_test=3)
+    shuffled = shuffled_pairs(data, seed=3)
+    assert len(shuffled.train_x) == 5 and len(shuffled.test_x) == 3
+    originals = [*data.train_y, *data.test_y]
+    for k, (x, y) in enumerate(zip([*shuffled.train_x, *shuffled.test_x], [*shuffled.train_y, *shuffled.test_y],
+                                   strict=True)):
+        np.testing.assert_array_equal(x, [*data.train_x, *data.test_x][k][: x.shape[0]])  # prosody stays
+        sources = [j for j, o in enumerate(originals) if np.array_equal(o[: y.shape[0]], y)]
+        assert sources and k not in sources
+    again = shuffled_pairs(data, seed=3)
+    np.testing.assert_array_equal(again.test_y[0], shuffled.test_y[0])
+
+
+def test_shuffled_pairs_cuts_to_the_shorter_sequence() -> None:
+    truth = GroundTruthHMM.random(4, seed=1)
+    xs, ys, _ = truth.sample(1, 50, seed=2)
+    xs2, ys2, _ = truth.sample(1, 30, seed=3)
+    data = Dataset("d", (xs[0],), (ys[0],), (xs2[0],), (ys2[0],))
+    shuffled = shuffled_pairs(data)
+    assert shuffled.train_x[0].shape[0] == 30 and shuffled.test_x[0].shape[0] == 30
+
+
+def test_shuffled_pairs_needs_two_sequences() -> None:
+    data = _dataset(n_train=1, n_test=1)
+    single = Dataset("one", data.train_x, data.train_y, data.train_x, data.train_y)
+    assert len(shuffled_pairs(single).train_x) == 1  # two entries (train + test), even if identical arrays
+    with pytest.raises(ValueError, match="no sequences"):
+        Dataset("empty", (), (), data.test_x, data.test_y)
+
+
+def test_constant_mean_predicts_the_training_mean() -> None:
+    data = _dataset()
+    model = ConstantMeanPredictor().fit(list(data.train_x), list(data.train_y))
+    predicted = model.predict(data.test_x[0])
+    np.testing.assert_allclose(predicted, np.broadcast_to(np.concatenate(data.train_y).mean(axis=0), predicted.shape))
+    scores = score(list(data.test_y), [model.predict(x) for x in data.test_x])
+    np.testing.assert_allclose(scores.cross_corr, 0.0, atol=1e-12)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        ConstantMeanPredictor().predict(data.test_x[0])
+
+
+# ----------------------------------------------------------------------------------------- models and plan
+def test_make_model_uses_the_report_sizes_and_the_window() -> None:
+    remapped = make_model("remapped", 4)
+    assert isinstance(remapped, RemappedGaussianHMM) and remapped.n_states == 48 and remapped.input_context == 4
+    joint = make_model("entropic-joint", 3)
+    assert isinstance(joint, JointGaussianHMM) and joint.entropic_prior
+    discrete = make_model("discrete-joint", 3)
+    assert isinstance(discrete, DiscreteJointHMM)
+    assert (discrete.n_states, discrete.n_output_clusters, discrete.n_input_clusters) == (32, 32, 64)
+    crf = make_model("crf-discrete", 2, QUICK_SIZES)
+    assert isinstance(crf, DiscreteCRF) and crf.n_input_clusters == 16 and crf.input_context == 2
+    assert isinstance(make_model("crf-continuous", 3), ContinuousCRF)
+    with pytest.raises(ValueError, match="unknown model"):
+        make_model("lstm", 3)
+
+
+def test_plan_covers_the_three_tables_and_the_controls() -> None:
+    tasks = plan_tasks("corpus", "shuffled", secondary=[("other", "other-shuffled")])
+    keys = {t.key for t in tasks}
+    for model in ("remapped", "joint", "crf-discrete"):
+        assert {("corpus", model, c) for c in range(1, 6)} <= keys
+    assert {t.model for t in tasks if t.dataset == "corpus" and t.context == 3} >= {
+        "discrete-joint", "discrete-remapped", "entropic-joint", "entropic-remapped", "crf-continuous"}
+    assert ("corpus", CONSTANT_MEAN, 0) in keys and ("other", CONSTANT_MEAN, 0) in keys
+    assert len({t.model for t in tasks if t.dataset == "shuffled"}) == 8
+    by_key = {t.key: t for t in tasks}
+    assert by_key[("corpus", "remapped", 3)].modes == ("viterbi", "alpha", "gamma", "alpha_gamma")
+    assert by_key[("corpus", "remapped", 5)].modes == ("viterbi",)
+    assert by_key[("corpus", "crf-discrete", 3)].modes == ("viterbi",)  # CRFs decode offline only
+    assert len(keys) == len(tasks)
+    with pytest.raises(ValueError, match="c_x = 3"):
+        plan_tasks("corpus", None, contexts=(1, 2))
+
+
+# ----------------------------------------------------------------------------------------- runs
+def test_coupled_data_beats_its_shuffled_control() -> None:
+    data = _dataset(coupling=1.0, n_train=5, n_test=3, steps=100)
+    control = shuffled_pairs(data)
+    task = FitTask("d", "remapped", 1, ("viterbi", "alpha"))
+    model = run_task(task, data, TINY)
+    chance = run_task(task, control, TINY)
+    for mode in ("viterbi", "alpha"):
+        assert np.all(model.scores[mode].cross_corr > chance.scores[mode].cross_corr + 0.2), mode
+        assert np.all(model.scores[mode].cross_corr > 0.4), mode
+    assert len(model.predictions["alpha"]) == 3 and model.predictions["alpha"][0].shape == (100, 5)
+
+
+@pytest.mark.slow
+def test_two_processes_give_the_same_results_as_one() -> None:
+    data = _dataset(steps=60)
+    tasks = [FitTask("d", "remapped", 1, ("viterbi", "alpha")), FitTask("d", "crf-discrete", 1, ("viterbi",)),
+             FitTask("d", CONSTANT_MEAN, 0, ("constant",))]
+    serial = run_tasks(tasks, {"d": data}, TINY, jobs=1)
+    parallel = run_tasks(tasks, {"d": data}, TINY, jobs=2)
+    assert set(serial) == set(parallel) == {t.key for t in tasks}
+    for key, result in serial.items():
+        for mode, scores in result.scores.items():
+            np.testing.assert_allclose(parallel[key].scores[mode].cross_corr, scores.cross_corr)
+            np.testing.assert_allclose(parallel[key].scores[mode].err_dtw, scores.err_dtw)
+    with pytest.raises(ValueError, match="not given"):
+        run_tasks(tasks, {"other": data}, TINY, jobs=1)
+
+
+@pytest.mark.slow
+def test_tables_floors_and_controls_from_results() -> None:
+    data = _dataset(coupling=1.0, n_train=3, n_test=2, steps=60)
+    control = shuffled_pairs(data)
+    tasks = plan_tasks("d", "s", contexts=(1, 3), shuffled_models=("remapped",))
+    results = run_tasks(tasks, {"d": data, "s": control}, TINY, jobs=1)
+    t61, t62, t63 = table_6_1(results, "d", (1, 3)), table_6_2(results, "d"), table_6_3(results, "d")
+    assert [r.key for r in t61.rows] == [("Remapped", "1"), ("Remapped", "3"), ("Joint", "1"), ("Joint", "3"),
+                                         ("Discrete CRF", "1"), ("Discrete CRF", "3")]
+    assert len(t62.rows) == 8 and len(t63.rows) == 8
+    assert "centimetre" in t62.caption
+    np.testing.assert_array_equal(t61.rows[1].values, t62.row("", "Continuous Remapped HMM").values)  # type: ignore[union-attr]
+    controls = controls_table(results, "d", "s")
+    assert controls.rows[0].key == ("Constant mean", "training-set mean of y")
+    assert [r.label for r in controls.rows[1:]] == [f"Continuous Remapped HMM, {m}" for m in
+                                                    ("Viterbi", "α_t", "γ_t", "α_t × γ_t")]
+    floors = check_floors(results, "d", "s")
+    assert floors is not None
+    alpha = results[("d", "remapped", 3)].scores["alpha"].cross_corr
+    assert floors.model["V"] == pytest.approx(alpha[1]) and floors.model["C"] == pytest.approx(alpha[4])
+    expected_pass = all(floors.model[p] >= 0.3 and floors.model[p] - floors.control[p] >= 0.25 for p in "VDAC")
+    assert floors.passed == expected_pass
+    assert check_floors(results, "d", None) is None
