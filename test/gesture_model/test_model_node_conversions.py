@@ -11,6 +11,7 @@ from builtin_interfaces.msg import Time
 from gesture_interfaces.msg import SyllableProsody
 from gesture_model.horizon_conversions import (
     horizon_message,
+    message_field,
     ns_to_time,
     seconds_to_duration,
     syllable_from_message,
@@ -69,3 +70,11 @@ def test_time_conversions() -> None:
     assert time_to_ns(ns_to_time(-5)) == 0
     duration = seconds_to_duration(2.5)
     assert (duration.sec, duration.nanosec) == (2, 500_000_000)
+
+
+def test_warnings_name_the_message_field_the_value_came_from() -> None:
+    assert message_field("mean_f0_hz", "raw") == "mean_f0_hz"
+    assert message_field("mean_f0_hz", "speaker_normalized") == "normalized_f0"
+    assert message_field("mean_intensity_db", "speaker_normalized") == "normalized_intensity"
+    assert message_field("end_s", "raw") == "end"
+    assert message_field("voiced_fraction", "speaker_normalized") == "voiced_fraction"

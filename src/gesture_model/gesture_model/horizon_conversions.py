@@ -39,19 +39,33 @@ def seconds_to_duration(seconds: float) -> Duration:
     return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
 
 
+#: SyllableProsody field behind each Syllable feature, per kind of features
+_MESSAGE_FIELDS = {
+    "raw": {"mean_f0_hz": "mean_f0_hz", "mean_df0_dt_hz_per_s": "mean_df0_dt_hz_per_s",
+            "mean_intensity_db": "mean_intensity_db"},
+    "speaker_normalized": {"mean_f0_hz": "normalized_f0", "mean_df0_dt_hz_per_s": "normalized_df0_dt",
+                           "mean_intensity_db": "normalized_intensity"},
+}
+
+
+def message_field(syllable_field: str, features: str) -> str:
+    """The SyllableProsody field a :class:`Syllable` field was read from (times: ``start``/``end``)."""
+    if syllable_field in ("start_s", "end_s"):
+        return syllable_field.removesuffix("_s")
+    return _MESSAGE_FIELDS[features].get(syllable_field, syllable_field)
+
+
 def syllable_from_message(message: SyllableProsody, epoch_ns: int, features: str = "raw") -> Syllable:
     """A syllable on the grid clock (seconds since ``epoch_ns``); values are checked later by the grid.
 
     ``features``: "raw" takes the ``mean_*`` fields (Hz, Hz/s, dB), "speaker_normalized" the
     ``normalized_*`` z-scores (the :class:`Syllable` field names stay those of the raw features).
     """
-    if features == "raw":
-        values = (message.mean_f0_hz, message.mean_df0_dt_hz_per_s, message.mean_intensity_db)
-    elif features == "speaker_normalized":
-        values = (message.normalized_f0, message.normalized_df0_dt, message.normalized_intensity)
-    else:
-        raise ValueError(f"features must be 'raw' or 'speaker_normalized', got {features!r}")
-    f0, slope, intensity = (float(v) for v in values)
+    if features not in _MESSAGE_FIELDS:
+        raise ValueError(f"features must be one of {tuple(_MESSAGE_FIELDS)}, got {features!r}")
+    fields = _MESSAGE_FIELDS[features]
+    f0, slope, intensity = (float(getattr(message, fields[name])) for name in (
+        "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db"))
     return Syllable(
         start_s=(time_to_ns(message.start) - epoch_ns) / NS_PER_S,
         end_s=(time_to_ns(message.end) - epoch_ns) / NS_PER_S,

@@ -38,7 +38,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
-from gesture_model.horizon_conversions import NS_PER_S, horizon_message, syllable_from_message
+from gesture_model.horizon_conversions import NS_PER_S, horizon_message, message_field, syllable_from_message
 from gesture_model.inference import ONLINE_MODES
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
@@ -93,7 +93,8 @@ class GestureModelNode(Node):
             raise ModelFileError(self.model_path, f"holds a {metadata.model_class}, which has no hidden states; "
                                  "the node's online inference (section 5.5) needs an HMM-family model")
         settings = metadata.settings
-        self._check_against_model(settings)
+        self._check_steps_per_second(settings)
+        self.prosody_features = self._prosody_features(settings)
         ranges = FEATURE_RANGES[self.prosody_features]
         floor = self.params["silence_floor"]
         if math.isnan(floor):
@@ -166,7 +167,7 @@ class GestureModelNode(Node):
         except DefaultModelMissing as error:
             raise ModelFileError("(default model)", str(error)) from None
 
-    def _check_against_model(self, settings: dict[str, Any]) -> None:
+    def _check_steps_per_second(self, settings: dict[str, Any]) -> None:
         rate = self.params["steps_per_second"]
         trained = settings.get("steps_per_second")
         if trained is None:
@@ -175,6 +176,9 @@ class GestureModelNode(Node):
         elif abs(float(trained) - rate) > 1e-9:
             raise NodeParameterError(f"parameter 'steps_per_second': {rate:g} differs from the {float(trained):g} "
                                      f"steps per second the model {self.model_path} was trained on")
+
+    def _prosody_features(self, settings: dict[str, Any]) -> str:
+        """Which SyllableProsody fields the model was trained on: "raw" or "speaker_normalized"."""
         features = settings.get("prosody_features")
         if features is None:
             features = "raw"  # files written before the corpus had normalised features: raw x
@@ -183,7 +187,7 @@ class GestureModelNode(Node):
         if features not in PROSODY_FEATURES:
             raise ModelFileError(self.model_path, f"settings.prosody_features is {features!r}; this node feeds "
                                  f"one of {PROSODY_FEATURES} (see gesture_model.online_grid)")
-        self.prosody_features = str(features)
+        return str(features)
 
     def _start(self, now_ns: int) -> OnlineSynthesizer:
         """Grid and decoder at the first clock reading; the epoch is that whole second of ROS time."""
@@ -240,7 +244,12 @@ class GestureModelNode(Node):
         self.horizons_published += 1
 
     def _describe(self, message: SyllableProsody, verdict: Verdict) -> str:
-        text = f"syllable seq {message.seq} dropped ({verdict.status}): {verdict.message}"
+        """The warning for a dropped syllable, naming the message field it came from."""
+        detail = verdict.message
+        field = message_field(verdict.field, self.prosody_features)
+        if field != verdict.field and detail.startswith(f"{verdict.field}="):
+            detail = field + detail[len(verdict.field):]
+        text = f"syllable seq {message.seq} dropped ({verdict.status}): {detail}"
         if verdict.field in ("start_s", "end_s"):
             text += f" [times in s since ROS time {self.epoch_ns / NS_PER_S:.0f} s]"
         return text
