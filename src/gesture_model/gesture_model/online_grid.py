@@ -255,13 +255,8 @@ class OnlineGrid:
         return Verdict("accepted")
 
     # ------------------------------------------------------------------------------------------ output
-    def is_complete(self, index: int, now_s: float) -> bool:
-        """No syllable can still add to step ``index`` (module docstring)."""
-        end = self.step_start_s(index + 1)
-        return self.latest_end_s >= end or now_s >= end + self.lateness_s
-
     def due_steps(self, now_s: float) -> int:
-        """How many steps :meth:`advance` would emit now."""
+        """How many steps :meth:`advance` would emit now: those complete by speech or by the clock."""
         end_by_clock = math.floor((now_s - self.lateness_s) * self.steps_per_second + _EPS)
         # exact comparisons for speech: a syllable touching the next step must not close it
         end_by_speech = self.next_step
@@ -346,8 +341,8 @@ def stream_syllables(
 ) -> tuple[list[GridStep], list[Verdict]]:
     """Feed syllables as a live stream would (each at its end time), then run the clock to ``end_s``.
 
-    Returns every emitted step and each syllable's verdict; used by tests, benchmarks and evaluation of
-    online synthesis on a recorded corpus.
+    Returns every emitted step and each syllable's verdict: a recorded syllable list replayed exactly as
+    the node would receive it (the equivalence with :func:`gesture_model.time_grid.prosody_on_grid`).
     """
     steps: list[GridStep] = []
     verdicts = []
