@@ -86,8 +86,12 @@ def node() -> Iterator[Node]:
     rclpy.try_shutdown()
 
 
-@pytest.mark.parametrize(("storage", "stop_signal"), [("mcap", signal.SIGINT), ("sqlite3", signal.SIGTERM)])
-def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storage: str, stop_signal: int) -> None:
+@pytest.mark.parametrize(("storage", "stop_signal", "selection"), [
+    ("mcap", signal.SIGINT, "topics:=['/test/latched']"),  # the pipeline's topics plus one named
+    ("sqlite3", signal.SIGTERM, "all_topics:=true"),  # whatever appears in the graph
+])
+def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storage: str, stop_signal: int,
+                                              selection: str) -> None:
     reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     latched_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -96,8 +100,7 @@ def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storag
     latched = node.create_publisher(String, "/test/latched", latched_qos)
     latched.publish(String(data="published before the recorder started"))
     bag = tmp_path / "run"
-    recorder = start("recorder_node", f"output:={bag}", f"storage:={storage}", "discovery_period_s:=0.2",
-                     "topics:=['/test/latched']")
+    recorder = start("recorder_node", f"output:={bag}", f"storage:={storage}", "discovery_period_s:=0.2", selection)
     try:
         matched = spin_until(node, lambda: syllables.get_subscription_count() >= 1
                              and joints.get_subscription_count() >= 1 and latched.get_subscription_count() >= 1, 15.0)

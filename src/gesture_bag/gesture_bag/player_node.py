@@ -28,7 +28,8 @@ Parameters:
   at most ``wait_timeout_s`` (float, 10.0) — then start anyway with a warning.
 - ``exit_when_done`` (bool, true): exit after the last message (else stay up, e.g. for latched topics).
 
-QoS: each topic is offered with the reliability and durability every recorded publisher offered
+Topics whose message package is not installed are skipped with a warning (an error if named in
+``topics``). QoS: each topic is offered with the reliability and durability every recorded publisher offered
 (reliable / transient-local only if all were; ``bag_io.adapt_qos``), KEEP_LAST depth >= 10.
 
 Timing: a monotonic clock; each message's lateness (published - due) is recorded and its p50/p99/max
@@ -77,11 +78,18 @@ class BagPlayer(Node):
         self.reader = BagReader(self.params["bag"])  # BagError names the path
         self.replayed_topics = self._select_topics()
         self._publishers_by_topic: dict[str, Any] = {}
-        for topic in self.replayed_topics:
+        for topic in list(self.replayed_topics):
             info = self.reader.topics[topic]
+            try:
+                cls = message_class(info.msgtype)
+            except BagError as error:
+                if topic in self.params["topics"]:
+                    raise  # asked for by name: cannot do what was asked
+                self.get_logger().warning(f"not replaying {topic}: {error}")
+                self.replayed_topics.remove(topic)
+                continue
             qos = rclpy_qos(adapt_qos(info.offered_qos_profiles))
-            self._publishers_by_topic[topic] = self.create_publisher(
-                message_class(info.msgtype), self.remaps.get(topic, topic), qos)
+            self._publishers_by_topic[topic] = self.create_publisher(cls, self.remaps.get(topic, topic), qos)
         self.clock_publisher = None
         if self.params["publish_clock"]:
             self.clock_publisher = self.create_publisher(
