@@ -28,17 +28,22 @@ from pathlib import Path
 
 import numpy as np
 
-from gesture_model.corpus import build_corpus, load_corpus
+from gesture_model.corpus import Features, build_corpus, load_corpus
+from gesture_model.motion_parameters import Reading
 from gesture_model.synthetic.generator import SynthesisConfig, generate_corpus
 
 BUDGET_S = 180.0
+#: (label, y reading, x features) of the correlations printed
+CASES: tuple[tuple[str, Reading, Features], ...] = (
+    ("printed", "printed", "raw"), ("magnitude", "magnitude", "raw"),
+    ("magnitude, z(I)", "magnitude", "speaker_normalized"),
+)
 
 
 def correlations(cache: Path) -> dict[str, list[float]]:
     """r(I, y_k) over all steps, per reading (raw I in dB) and for per-speaker z-scored I (magnitude)."""
     out = {}
-    for label, reading, features in (("printed", "printed", "raw"), ("magnitude", "magnitude", "raw"),
-                                     ("magnitude, z(I)", "magnitude", "speaker_normalized")):
+    for label, reading, features in CASES:
         corpus = load_corpus(cache, reading=reading, features=features)
         x = np.concatenate([s.x for s in corpus.sequences])
         y = np.concatenate([s.y for s in corpus.sequences])

@@ -276,7 +276,8 @@ class BuildSettings:
     skeleton: str | None = None
     motion_grid_method: GridMethod = "centre"
     segmenter: Mapping[str, float] = field(default_factory=dict)
-    prosody: Mapping[str, float | int | bool] = field(default_factory=dict)
+    #: ProsodyConfig fields to override (checked by ProsodyConfig.validate)
+    prosody: Mapping[str, Any] = field(default_factory=dict)
 
     def validate(self) -> None:
         if not (self.steps_per_second > 0 and math.isfinite(self.steps_per_second)):
@@ -429,7 +430,7 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
         readings[reading] = motion_on_grid(segments, params, grid, settings.motion_grid_method)
         per_segment[reading] = np.array([p.as_array() for p in params]).reshape(-1, 5)
 
-    arrays = {
+    arrays: dict[str, Any] = {
         "times_s": grid.starts_s,
         "x_raw": prosody.x,
         "x_speaker_normalized": normalized.x,
