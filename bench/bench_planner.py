@@ -26,7 +26,7 @@ from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_distance import SegmentDistance
 from motion_planner.segment_library import SegmentLibrary, build_library_from_bvh
-from motion_planner.selection import Horizon, SegmentSelector
+from motion_planner.selection import Horizon, SegmentSelector, single_threaded_blas
 
 SHARED = Path(os.environ.get("GESTURE_SHARED_DIR", Path(__file__).resolve().parents[2] / "shared"))
 
@@ -98,7 +98,8 @@ def main() -> int:
     for _ in range(200):
         i = int(rng.integers(big.n_segments))
         start = time.perf_counter()
-        distance.successor_row(i)
+        with single_threaded_blas():
+            distance.successor_row(i)
         samples.append((time.perf_counter() - start) * 1e3)
     print(f"successor row S[i, :] ({big.n_segments} entries): {percentiles(samples)}")
 

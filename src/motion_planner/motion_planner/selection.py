@@ -36,13 +36,42 @@ Cost: O(N) numpy per decision (``np.argpartition`` for the k best).
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cache
+from typing import Any
 
 import numpy as np
 
 from motion_planner.segment_distance import SegmentDistance
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
+
+
+@cache
+def _blas_controller() -> Any:
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+        return None
+    return ThreadpoolController()
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """Run the O(N) row products on one BLAS thread.
+
+    Multi-threaded OpenBLAS on matrix-vector products this small spins its threads; on a loaded
+    machine (load 12 on 2 cores) a 10,000-segment decision took 62 ms with 2 BLAS threads and 3.5 ms
+    with one. The limit costs about 7 us (threadpoolctl, built once).
+    """
+    controller = _blas_controller()
+    if controller is None:
+        yield
+        return
+    with controller.limit(limits=1, user_api="blas"):
+        yield
 
 
 class HorizonError(ValueError):
@@ -225,7 +254,8 @@ class SegmentSelector:
 
     def select(self, current: int | None, horizon: Horizon, start_time: float) -> Selection:
         """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock)."""
-        total, param, succ = self.costs(current, horizon, start_time)
+        with single_threaded_blas():
+            total, param, succ = self.costs(current, horizon, start_time)
         n = len(total)
         if not self.stochastic or n == 1:
             best = int(np.argmin(total))
