@@ -304,3 +304,34 @@ def test_float_parameters_accept_integers(context: Context, small_model: tuple[P
         assert node.params["lateness_s"] == 1.0 and node.silence_floor == 45.0
     finally:
         node.destroy_node()
+
+
+@pytest.mark.slow
+def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
+    context: Context, small_model: tuple[Path, RemappedGaussianHMM], speech_dir: Path, repo_root: Path
+) -> None:
+    """The real producer: prosody_audio's node on a recorded sentence, in real time, default allowance."""
+    path, _ = small_model
+    model_node = start_node(f"model_path:={path}", "warn_interval_s:=0.0")
+    peer = Peer(context)
+    syllables: list[SyllableProsody] = []
+    peer.node.create_subscription(SyllableProsody, "syllables", syllables.append,
+                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    prosody = subprocess.Popen(
+        [sys.executable, "-m", "prosody_audio.prosody_node", "--ros-args", "--params-file",
+         str(repo_root / "config" / "prosody_audio.yaml"), "-p", f"file.path:={speech_dir / 'arctic_a0009.wav'}",
+         "-p", "file.wait_for_subscribers:=2", "-p", "exit_when_done:=true"],
+        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert peer.spin_until(lambda: prosody.poll() is not None, 30.0), "the prosody node did not finish"
+        assert prosody.returncode == 0, prosody.communicate()[0]
+        peer.spin_for(1.0)
+        assert len(syllables) >= 5
+        seen = {m.last_syllable_seq for _, m in peer.horizons}
+        assert {s.seq for s in syllables} <= seen
+    finally:
+        model_node.send_signal(signal.SIGINT)
+        output, _ = model_node.communicate(timeout=10)
+        if prosody.poll() is None:
+            prosody.kill()
+    assert "dropped (" not in output and " syllables received, 0 dropped" in output, output
