@@ -18,9 +18,15 @@ import pytest
 from builtin_interfaces.msg import Duration, Time
 from rclpy.serialization import serialize_message
 
-from gesture_bag.bag_io import BagReader, BagWriter, make_qos
+from gesture_bag.bag_io import BagReader, BagWriter, MessageTypes, make_qos
 from gesture_bag.evaluate_cli import main
-from gesture_bag.evaluation import EvaluationError, evaluate_bag
+from gesture_bag.evaluation import (
+    GROUND_TRUTH_TOPIC,
+    EvaluationError,
+    evaluate_bag,
+    ground_truth_messages,
+    read_ground_truth,
+)
 from gesture_interfaces.msg import AudioStamped, MotionHorizon, MotionParameters, SyllableProsody
 from gesture_model.metrics import evaluate_series
 from gesture_model.model_io import load_model, read_metadata, save_model
@@ -194,3 +200,18 @@ def test_audio_bag_is_analysed_like_the_prosody_node(tmp_path: Path, model_path:
     # speech raises the step intensity above the silence floor on most steps of the utterance
     assert np.mean(result.x[:, 2] > 30.0 + 3.0) > 0.5
     assert all(np.all(np.isfinite(v)) for v in result.scores.values())
+
+
+def test_ground_truth_helper_writes_the_convention(tmp_path: Path, truth: tuple[np.ndarray, np.ndarray]) -> None:
+    _, y = truth
+    types = MessageTypes()
+    with BagWriter(tmp_path / "bag", types=types) as bag:
+        bag.add_topic(GROUND_TRUTH_TOPIC, "gesture_interfaces/msg/MotionHorizon")
+        for timestamp, data in ground_truth_messages(y, ORIGIN_NS, STEP_NS, types):
+            bag.write(GROUND_TRUTH_TOPIC, timestamp, data)
+    with BagReader(tmp_path / "bag") as reader:
+        read = read_ground_truth(reader, types, STEP_NS)
+    assert read.origin_ns == ORIGIN_NS and read.steps.tolist() == list(range(N_STEPS))
+    np.testing.assert_allclose(read.values, y, rtol=1e-6)
+    with pytest.raises(EvaluationError, match="finite"):
+        ground_truth_messages(np.full((2, 5), np.nan), ORIGIN_NS, STEP_NS, types)

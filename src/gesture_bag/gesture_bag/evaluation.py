@@ -214,6 +214,39 @@ def read_ground_truth(reader: BagReader, types: MessageTypes, step_ns: int,
                        np.array([by_start[s][0] for s in starts]))
 
 
+def ground_truth_messages(values: FloatArray, origin_ns: int, step_ns: int,
+                          types: MessageTypes | None = None) -> list[tuple[int, bytes]]:
+    """The convention's MotionHorizon messages for y (K, 5) on consecutive steps from ``origin_ns``.
+
+    Returns (bag timestamp = step start, CDR bytes) per step, ready for
+    ``BagWriter.write(GROUND_TRUTH_TOPIC, ...)``; serialised with the rosbags typestore (no ROS needed).
+    """
+    types = types if types is not None else MessageTypes()
+    store = types.typestore
+    y = np.asarray(values, dtype=float)
+    if y.ndim != 2 or y.shape[1] != len(OUTPUT_FEATURES) or not np.all(np.isfinite(y)):
+        raise EvaluationError(f"ground truth must be a finite (K, 5) array of (T, V, D, A, C), got shape {y.shape}")
+    time_type = store.types["builtin_interfaces/msg/Time"]
+    duration_type = store.types["builtin_interfaces/msg/Duration"]
+    header_type, parameters_type = store.types["std_msgs/msg/Header"], store.types[PARAMETERS_TYPE]
+    horizon_type = store.types[HORIZON_TYPE]
+
+    def stamp(ns: int) -> Any:
+        return time_type(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+    messages = []
+    for k, row in enumerate(y):
+        start_ns = int(origin_ns) + k * int(step_ns)
+        mean = parameters_type(**{name: float(v) for name, v in zip(MotionParameters.ARRAY_ORDER, row, strict=True)})
+        horizon = horizon_type(header=header_type(stamp=stamp(start_ns), frame_id="ground_truth"),
+                               first_step_stamp=stamp(start_ns),
+                               step_period=duration_type(sec=step_ns // NS_PER_S, nanosec=step_ns % NS_PER_S),
+                               mean=[mean], stddev=[], model_name="ground_truth", inference_mode="",
+                               last_syllable_seq=0, in_silence=False)
+        messages.append((start_ns, bytes(store.serialize_cdr(horizon, HORIZON_TYPE))))
+    return messages
+
+
 def read_syllables(reader: BagReader, types: MessageTypes, topic: str = SYLLABLES_TOPIC) -> list[TimedSyllable]:
     """SyllableProsody messages in bag order, each known at its bag time."""
     syllables = []
