@@ -1,0 +1,92 @@
+"""How much of the chapter-6 scores the SYNTHETIC corpus can support: discourse-state oracles and fit times.
+
+Run:  .venv/bin/python bench/bench_eval.py [CORPUS_DIR] [--fits]
+
+``CORPUS_DIR`` is a generated synthetic corpus (``gesture-corpus synth OUT --build``; default
+``output/eval/synthetic_seed0``): it needs ``corpus_cache/`` and the generator's ground truth ``truth/*.json``.
+For both readings of section 3.3 it prints CrossCorr (no DTW, test split, T V D A C) of two oracle predictors
+that are told what no model sees, fitted on the training split:
+
+* **state oracle**: y_t = training mean of y over the steps with the same hidden discourse state of the
+  speech phrase sounding at step t (calm / emphatic / resting, or silence between phrases);
+* **speech/silence oracle**: the same with only two labels, a phrase sounds or not.
+
+A model that maps prosody to a discourse state cannot be expected to beat the state oracle by much (it can
+only add the timing of the beats to stressed syllables), so the oracle says whether a floor such as issue 5's
+CrossCorr >= 0.3 is within reach of this generator at all. With ``--fits`` it also times one fit of each of
+the eight models at the report's sizes (c_x = 3) on the training split, one process. The corpus is SYNTHETIC:
+these numbers describe the generator, not people.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gesture_model.corpus import CorpusSequence, load_corpus
+from gesture_model.evaluation import MODEL_SPECS, make_model
+from gesture_model.metrics import cross_correlation
+from gesture_model.motion_parameters import Reading
+
+SILENCE = "silence"
+
+
+def discourse_labels(sequence: CorpusSequence, truth_dir: Path, two_labels: bool = False) -> np.ndarray:
+    """Per step, the discourse state of the speech phrase sounding at the step's centre (or "silence")."""
+    truth = json.loads((truth_dir / f"{sequence.name}.json").read_text(encoding="utf-8"))
+    step = 1.0 / 3.0 if sequence.times_s.size < 2 else float(np.median(np.diff(sequence.times_s)))
+    centres = sequence.times_s + step / 2
+    labels = np.full(centres.shape, SILENCE, dtype=object)
+    for phrase in truth["speech_phrases"]:
+        inside = (centres >= phrase["start_s"]) & (centres < phrase["end_s"])
+        labels[inside] = "speech" if two_labels else phrase["state"]
+    return labels
+
+
+def oracle_cross_corr(root: Path, reading: Reading, two_labels: bool) -> np.ndarray:
+    corpus = load_corpus(root / "corpus_cache", reading)
+    truth = root / "truth"
+    train_y = np.concatenate([s.y for s in corpus.train])
+    train_labels = np.concatenate([discourse_labels(s, truth, two_labels) for s in corpus.train])
+    overall = train_y.mean(axis=0)
+    means = {label: train_y[train_labels == label].mean(axis=0) for label in set(train_labels)}
+    test_y = np.concatenate([s.y for s in corpus.test])
+    predicted = np.concatenate([[means.get(label, overall) for label in discourse_labels(s, truth, two_labels)]
+                                for s in corpus.test])
+    return np.asarray(cross_correlation(test_y, predicted))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("corpus", type=Path, nargs="?", default=Path("output/eval/synthetic_seed0"))
+    parser.add_argument("--fits", action="store_true", help="also time one fit per model at the report's sizes")
+    args = parser.parse_args()
+    root: Path = args.corpus
+    if not (root / "truth").is_dir() or not (root / "corpus_cache").is_dir():
+        parser.error(f"{root}: expected a generated synthetic corpus with truth/ and corpus_cache/")
+    print(f"SYNTHETIC corpus {root}: oracle CrossCorr on the test split (no DTW), columns T V D A C")
+    for reading in ("printed", "magnitude"):
+        for two_labels, name in ((False, "state oracle"), (True, "speech/silence oracle")):
+            values = oracle_cross_corr(root, reading, two_labels)
+            print(f"  {reading:9s} {name:22s} " + " ".join(f"{v:+.3f}" for v in values))
+    if args.fits:
+        corpus = load_corpus(root / "corpus_cache")
+        xs, ys = corpus.xy("train")
+        print(f"fit time, one process, c_x = 3, report sizes, {sum(x.shape[0] for x in xs)} training steps:")
+        total = 0.0
+        for spec in MODEL_SPECS:
+            start = time.perf_counter()
+            make_model(spec.key, 3).fit(xs, ys)
+            elapsed = time.perf_counter() - start
+            total += elapsed
+            print(f"  {spec.label:30s} {elapsed:6.1f} s")
+        print(f"  {'all eight':30s} {total:6.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
