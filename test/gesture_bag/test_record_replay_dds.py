@@ -248,3 +248,27 @@ def test_replay_restores_transient_local_for_late_subscribers(node: Node, spaced
         code, output = stop(player)
     assert latched == ["latched"], output
     assert code == 0, output
+
+
+def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> None:
+    from std_srvs.srv import Trigger
+
+    arrivals: list[int] = []
+    subscription = node.create_subscription(SyllableProsody, "/speech/syllables", lambda m: arrivals.append(m.seq),
+                                            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    resume = node.create_client(Trigger, "/bag_player/resume")
+    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "start_paused:=true",
+                   "start_delay_s:=0.0", "rate:=0.0")
+    try:
+        assert resume.wait_for_service(timeout_sec=15.0), "no ~/resume service"
+        spin_until(node, lambda: False, 1.0)
+        assert arrivals == []  # paused: nothing published yet
+        future = resume.call_async(Trigger.Request())
+        assert spin_until(node, future.done, 5.0) and future.result().success
+        spin_until(node, lambda: len(arrivals) >= N_MESSAGES, 10.0)
+    finally:
+        code, output = wait_exit(player)
+        node.destroy_subscription(subscription)
+        node.destroy_client(resume)
+    assert arrivals == list(range(N_MESSAGES)), output
+    assert code == 0, output

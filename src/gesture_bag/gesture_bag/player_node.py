@@ -123,7 +123,7 @@ class BagPlayer(Node):
     # ----- parameters -------------------------------------------------------------------------
     def _read_parameters(self) -> dict[str, Any]:
         def number(name: str, default: float) -> float:
-            value = self.declare_parameter(name, default, _NUMBER).value
+            value: Any = self.declare_parameter(name, default, _NUMBER).value
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
                 raise NodeParameterError(f"parameter '{name}': expected a number, got {value!r}")
             return float(value)

@@ -30,7 +30,7 @@ class NodeParameterError(ValueError):
 def declare_string_list(node: Node, name: str, default: list[str]) -> list[str]:
     """A string-list parameter (declared by type, so an empty default works); "" entries are dropped."""
     try:
-        value = node.declare_parameter(name, Parameter.Type.STRING_ARRAY).value
+        value: Any = node.declare_parameter(name, Parameter.Type.STRING_ARRAY).value
     except InvalidParameterTypeException as error:
         raise NodeParameterError(f"parameter '{name}': expected a list of strings; {error}") from error
     return [v for v in (default if value is None else list(value)) if v.strip()]
