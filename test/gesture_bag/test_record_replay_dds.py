@@ -272,3 +272,26 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
         node.destroy_client(resume)
     assert arrivals == list(range(N_MESSAGES)), output
     assert code == 0, output
+
+
+def test_loop_repeats_the_bag_and_clock_keeps_increasing(node: Node, spaced_bag: Path) -> None:
+    seqs: list[int] = []
+    clock: list[float] = []
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    subscription = node.create_subscription(SyllableProsody, "/speech/syllables", lambda m: seqs.append(m.seq),
+                                            reliable)
+    clock_subscription = node.create_subscription(Clock, "/clock", lambda m: clock.append(
+        m.clock.sec + m.clock.nanosec * 1e-9), reliable)
+    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "loop:=true",
+                   "rate:=4.0", "publish_clock:=true", "wait_for_subscribers:=1", "start_delay_s:=0.0")
+    try:
+        spin_until(node, lambda: len(seqs) >= 2 * N_MESSAGES + 1, 15.0)
+    finally:
+        code, output = stop(player)
+        node.destroy_subscription(subscription)
+        node.destroy_subscription(clock_subscription)
+    assert code == 0, output
+    assert seqs[: 2 * N_MESSAGES + 1] == [*range(N_MESSAGES), *range(N_MESSAGES), 0]
+    assert np.all(np.diff(clock) >= 0)
+    # the second pass is shifted by the bag's duration plus one mean interval
+    assert clock[-1] > 1000.0 + 2 * (N_MESSAGES - 1) * INTERVAL_S
