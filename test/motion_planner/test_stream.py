@@ -16,18 +16,21 @@ from motion_planner.selection import HorizonError
 CHARACTER = load_joint_map("character")
 
 
-def source_speed_around(lib: SegmentLibrary, history, t0: float, t1: float) -> float:  # type: ignore[no-untyped-def]
-    """Largest hinge speed (rad/s) of the source animations the planner played during [t0, t1]."""
-    source_q = CHARACTER.to_joint_positions(lib.local_rotations, lib.joint_names)
+def source_speed_around(stream: AnimationStream, t0: float, t1: float) -> float:
+    """Largest hinge speed (rad/s) of the source animations the planner played during [t0, t1].
+
+    The source frames are mapped to the robot exactly as the stream maps them, without blending
+    (``AnimationStream.source_joint_positions``), and differenced at the library's frame rate.
+    """
+    lib, history = stream.library, stream.planner.history
     best = 0.0
     for seg in history:
         if seg.end_time(lib) < t0 or seg.start_time > t1:
             continue
         first = int(max(0, np.floor((t0 - seg.start_time) / lib.frame_time) - 1))
         last = int(min(lib.frame_count[seg.index] - 1, np.ceil((t1 - seg.start_time) / lib.frame_time) + 1))
-        start = int(lib.frame_start[seg.index])
         if last > first:
-            frames = source_q[start + first : start + last + 1]
+            frames = stream.source_joint_positions(seg.index)[first : last + 1]
             best = max(best, float(np.abs(np.diff(frames, axis=0)).max()) / lib.frame_time)
     return best
 
@@ -70,7 +73,7 @@ def test_streamed_points_respect_limits_and_joins_never_outrun_the_source(make_l
     assert joins, "the run should cross segment joins"
     for join in joins:
         window = (times >= join - 0.1) & (times <= join + 0.3)
-        source = source_speed_around(lib, stream.planner.history, join - 0.4, join + 0.4)
+        source = source_speed_around(stream, join - 0.4, join + 0.4)
         assert speeds[window].max() <= 1.5 * source + 1e-6, f"join at {join:.2f} s"
 
 
@@ -83,8 +86,7 @@ def test_the_real_library_streams_within_limits_and_join_speeds(genea_library: S
     for seg in stream.planner.history[1:]:
         if 0.3 < seg.start_time < times[-1] - 0.3:
             window = (times >= seg.start_time - 0.1) & (times <= seg.start_time + 0.3)
-            source = source_speed_around(genea_library, stream.planner.history, seg.start_time - 0.4,
-                                         seg.start_time + 0.4)
+            source = source_speed_around(stream, seg.start_time - 0.4, seg.start_time + 0.4)
             ratios.append(speeds[window].max() / source)
     assert len(ratios) >= 5 and max(ratios) <= 1.5
     assert np.abs(positions[-1] - positions[0]).max() > 0.05  # it gestures

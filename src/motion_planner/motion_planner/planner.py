@@ -27,8 +27,11 @@ Two additions to the report's blend, both measured on GENEA joins (see ``Planner
   the limits filter as a per-step velocity bound) keeps every hinge below the fastest hinge speed of the
   desired animation over the last ``governor_window_s``; with both, streamed joint speeds at joins stay
   within 1.0x the source speeds (tests assert <= 1.5x);
-* ``blend_space="pelvis"`` blends world orientations expressed in the pelvis frame: the character's
-  pelvis is fixed, so the source's pelvis sway would otherwise drive every joint.
+* ``blend_space="heading"`` (default) blends world orientations with each frame's pelvis *yaw* removed
+  (speakers turn; the character's pelvis is fixed and cannot) and hands the robot the pelvis-free view:
+  joints attached to the pelvis (the abdomen) carry their world tilt, so a speaker's pelvis tilt plus
+  spine bend gives the character the same torso orientation instead of an exaggerated lean.
+  ``"pelvis"`` removes the whole pelvis rotation; ``"world"`` keeps it (floating-base characters).
 """
 
 from __future__ import annotations
@@ -76,10 +79,10 @@ class PlannerConfig:
     k_best: int = 8
     temperature: float = 1.0
     seed: int | None = None
-    #: orientations blended (section 7.4): "pelvis" = world rotations expressed in the pelvis frame, the
-    #: world of a fixed-base robot (the character's pelvis is fixed, so pelvis motion of the source would
-    #: otherwise drive every joint); "world" = the report's world space including the pelvis
-    blend_space: str = "pelvis"
+    #: orientations blended (section 7.4): "heading" = world rotations without the pelvis yaw of each
+    #: frame, the robot sees them from a fixed pelvis; "pelvis" = expressed in the pelvis frame;
+    #: "world" = the report's world space including the pelvis (see the module docstring)
+    blend_space: str = "heading"
     #: world-space blending turns each joint's *world* orientation at the animation's speed; along a chain
     #: these add up, so a joint's parent-relative speed can reach the sum of its ancestors' (measured on
     #: GENEA joins: 2.5-3x the fastest source joint). Each joint's parent-relative step is therefore
@@ -102,8 +105,8 @@ class PlannerConfig:
             raise ValueError(f"point_period must be in (0, 0.1] s, got {self.point_period}")
         if self.idle_mode not in ("low_energy", "rest"):
             raise ValueError(f"idle_mode must be 'low_energy' or 'rest', got {self.idle_mode!r}")
-        if self.blend_space not in ("pelvis", "world"):
-            raise ValueError(f"blend_space must be 'pelvis' or 'world', got {self.blend_space!r}")
+        if self.blend_space not in ("heading", "pelvis", "world"):
+            raise ValueError(f"blend_space must be 'heading', 'pelvis' or 'world', got {self.blend_space!r}")
         if not 0 < self.idle_quantile < 1:
             raise ValueError(f"idle_quantile must be in (0, 1), got {self.idle_quantile}")
         if self.selection_lead_s < 0 or self.horizon_timeout_s < 0 or self.idle_speed_rad_s <= 0:
@@ -227,11 +230,13 @@ class AnimationStream:
         # rotations of joints the robot does not have (pelvis, legs) follow the library's mean pose
         self._neutral_local = _mean_rotations(library.local_rotations)
         self._root = int(np.flatnonzero(library.joint_parents < 0)[0])
-        if self.config.blend_space == "pelvis":
+        if self.config.blend_space in ("heading", "pelvis"):
             self._neutral_local[self._root] = [0.0, 0.0, 0.0, 1.0]
+        self._up = np.eye(3)["xyz".index(library.up_axis)]
+        self._forward = np.eye(3)["xyz".index(library.forward_axis)]
         self._rest_world = self._world_from_joints(joint_map.rest_pose)
         self._world = self._world_from_joints(self.filter.positions)
-        self._local = world_to_local(self._world, library.joint_parents)
+        self._local = self._robot_local(self._world)
         self._desired_previous: tuple[np.ndarray, np.ndarray] | None = None
         self._time = float(start_time)  # time of the last planned point
         self._points: deque[tuple[float, np.ndarray, np.ndarray]] = deque()
@@ -249,7 +254,7 @@ class AnimationStream:
 
     def _world_from_joints(self, positions: np.ndarray) -> np.ndarray:
         local = self.joint_map.to_rotations(positions, self.library.joint_names, self._neutral_local)
-        return local_to_world(local, self.library.joint_parents)
+        return local_to_world(local, self.library.joint_parents)  # root: neutral (identity unless "world")
 
     # ---- inputs ------------------------------------------------------------------------------------
     def update_horizon(self, horizon_means: np.ndarray, horizon_stddevs: np.ndarray, first_step_time: float,
@@ -271,7 +276,7 @@ class AnimationStream:
         self._stopping = False
         self.stopped = False
         self._world = self._world_from_joints(self.filter.positions)
-        self._local = world_to_local(self._world, self.library.joint_parents)
+        self._local = self._robot_local(self._world)
         self._desired_previous = None
         self.planner.current = None
         self.planner.next = None
@@ -311,37 +316,59 @@ class AnimationStream:
         world = self.library.world_at(index, offset)
         if self.config.blend_space == "pelvis":
             world = quat_multiply(quat_conjugate(world[self._root])[None, :], world)
+        elif self.config.blend_space == "heading":
+            yaw = yaw_quaternion(world[self._root], self._up, self._forward)
+            world = quat_multiply(quat_conjugate(yaw)[None, :], world)
         return np.asarray(world)
+
+    def _robot_local(self, world: np.ndarray) -> np.ndarray:
+        """Parent-relative rotations as the robot sees them: from a fixed pelvis unless blending in "world"."""
+        if self.config.blend_space == "heading":
+            world = world.copy()
+            world[self._root] = [0.0, 0.0, 0.0, 1.0]
+        return world_to_local(world, self.library.joint_parents)
+
+    def _world_from_robot_local(self, local: np.ndarray, root_world: np.ndarray) -> np.ndarray:
+        world = local_to_world(local, self.library.joint_parents)
+        if self.config.blend_space == "heading":  # robot-view joints are world orientations; keep the tilt
+            world[self._root] = root_world
+        return world
+
+    def source_joint_positions(self, index: int) -> np.ndarray:
+        """(frames, J) robot joint angles of library segment ``index`` as this stream maps it (no blending)."""
+        lib = self.library
+        frames = [self._robot_local(self._desired_world(index, f * lib.frame_time))
+                  for f in range(int(lib.frame_count[index]))]
+        return np.asarray(self.joint_map.to_joint_positions(np.stack(frames), lib.joint_names))
 
     def _target_at(self, t: float) -> np.ndarray:
         """Robot joint targets at ``t``: desired frame -> 7.4 blend (+ local cap) -> joint map."""
         lib = self.library
-        parents = lib.joint_parents
         segment, started = self.planner.segment_at(t)
         if segment is None:  # resting: turn toward the rest pose at idle speed
             step = self.config.idle_speed_rad_s * self.config.point_period
             self._world = _turn_toward(self._world, self._rest_world, step)
-            self._local = world_to_local(self._world, parents)
+            self._local = self._robot_local(self._world)
             self._desired_previous = None
             self._desired_speeds.append(self.config.idle_speed_rad_s)
             return np.asarray(self.joint_map.to_joint_positions(self._local, lib.joint_names))
         offset = t - segment.start_time
         desired = self._desired_world(segment.index, offset)
-        desired_local = world_to_local(desired, parents)
+        desired_local = self._robot_local(desired)
         if started or self._desired_previous is None:
             previous = self._desired_world(segment.index, offset - self.config.point_period)
-            previous_local = world_to_local(previous, parents)
+            previous_local = self._robot_local(previous)
         else:
             previous, previous_local = self._desired_previous
         blended = blend_step(self._world, desired, previous)
-        blended_local = world_to_local(blended, parents)
+        blended_local = self._robot_local(blended)
         cap = self.config.local_speed_cap
         if cap is not None:
             desired_step = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local)))
             limited = limit_steps(self._local, blended_local, cap * float(desired_step.max()))
             if limited is not blended_local:
                 blended_local = limited
-                blended = local_to_world(limited, parents)
+                blended = self._world_from_robot_local(limited, blended[self._root])
         self._world, self._local = blended, blended_local
         self._desired_previous = (desired, desired_local)
         # one mapping call for the output and, for the speed governor, the desired frame and its predecessor
@@ -372,6 +399,21 @@ class AnimationStream:
         chosen = list(self._points)[:n]
         times = np.array([p[0] for p in chosen])
         return times, np.stack([p[1] for p in chosen]), np.stack([p[2] for p in chosen])
+
+
+def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """(4,) rotation about ``up`` that turns ``forward`` to the heading of orientation ``root``."""
+    x, y, z, w = root
+    v = forward
+    # rotate ``forward`` by ``root``: v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    u = np.array([x, y, z])
+    t = 2.0 * np.cross(u, v)
+    facing = v + w * t + np.cross(u, t)
+    facing = facing - np.dot(facing, up) * up
+    if np.linalg.norm(facing) < 1e-9:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    yaw = np.arctan2(np.dot(up, np.cross(forward, facing)), np.dot(forward, facing))
+    return np.concatenate([up * np.sin(yaw / 2), [np.cos(yaw / 2)]])
 
 
 def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:
