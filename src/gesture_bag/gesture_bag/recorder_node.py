@@ -64,6 +64,8 @@ class BagRecorder(Node):
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__("bag_recorder", **node_kwargs)
         self.params = self._read_parameters()
+        self.wanted_topics = self._named_topics()
+        self.excluded_topics = {self.resolve_topic_name(t) for t in self.params["exclude_topics"]}
         self.types = MessageTypes()
         self.writer = BagWriter(self.params["output"], self.params["storage"],
                                 overwrite=self.params["overwrite"], types=self.types)
@@ -109,15 +111,14 @@ class BagRecorder(Node):
         p["output"] = str(Path(p["output"]).expanduser())
         return p
 
-    @property
-    def wanted_topics(self) -> set[str]:
-        """Fully qualified names of the topics asked for by name."""
+    def _named_topics(self) -> set[str]:
+        """Fully qualified names of the topics asked for by name (relative ones in the node's namespace)."""
         names = list(DEFAULT_TOPICS) if self.params["pipeline_topics"] else []
-        names += [t for t in self.params["topics"] if t.strip()]
+        names += self.params["topics"]
         return {self.resolve_topic_name(t) for t in names}
 
     def _wanted(self, topic: str) -> bool:
-        if topic in self.params["exclude_topics"]:
+        if topic in self.excluded_topics:
             return False
         return self.params["all_topics"] or topic in self.wanted_topics
 
