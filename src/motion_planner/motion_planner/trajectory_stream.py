@@ -233,8 +233,9 @@ class SafeStream:
 
     # ---- producing points --------------------------------------------------------------------------
     def stalled(self, now: float) -> bool:
-        """Every point sent lies before ``now``: the caller missed the look-ahead, the receiver holds."""
-        return self.chunks_sent > 0 and self._sent[-1][0] < now - 1e-9
+        """The next point due (the first at or after ``now``) would not follow the last point sent by one
+        period: the caller missed the look-ahead (or started late) and the receiver is holding."""
+        return self._sent[-1][0] < now - self.point_period - 1e-9
 
     def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
         """After a stall the receiver is holding the last point sent, at rest: restart the stream there

@@ -105,6 +105,6 @@ class SafetySupervisor:
         if self.mode is SafetyMode.REST:
             return SafetyMode.REST
         hold_start = self._hold_since if self._hold_since is not None else now
-        if now - hold_start >= self.hold_s:
+        if now - hold_start >= self.hold_s - 1e-9:  # 1 ns: float sums of stamps
             return SafetyMode.REST
         return holding

@@ -1,0 +1,268 @@
+"""The node's stream function (SafeStream + SafetySupervisor), ROS-free: every point it produces respects
+the limits, whatever the horizons, libraries, e-stops, watchdog trips and stalls; bad horizons are named."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from motion_planner.joint_map import load_joint_map
+from motion_planner.limits import JointLimitArrays, check_trajectory
+from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.segment_library import SegmentLibrary
+from motion_planner.trajectory_stream import (
+    ExecutedTrajectory,
+    HorizonLimits,
+    HorizonRejected,
+    SafeStream,
+    ThrottledWarnings,
+    validate_horizon,
+)
+from motion_planner.watchdog import SafetyMode, SafetySupervisor
+
+DT = 0.01
+CHARACTER = load_joint_map("character")
+LIBRARIES: dict[int, SegmentLibrary] = {}
+
+
+@pytest.fixture(autouse=True)
+def _libraries(make_library: Callable[..., SegmentLibrary]) -> None:
+    """Three small synthetic libraries (conftest's generator), built once for the module."""
+    for seed in range(3):
+        if seed not in LIBRARIES:
+            LIBRARIES[seed] = make_library(seed, n_takes=2, frames_per_take=240, amplitude=0.9)
+
+
+def make_safe_stream(library: SegmentLibrary, start: float = 0.0, points: int = 11,
+                     initial: np.ndarray | None = None) -> SafeStream:
+    config = PlannerConfig(point_period=DT, idle_speed_rad_s=0.5)
+
+    def make(start_time: float, positions: np.ndarray) -> AnimationStream:
+        return AnimationStream(library, CHARACTER, None, config, start_time, positions)
+
+    q0 = CHARACTER.rest_pose if initial is None else initial
+    return SafeStream(make, CHARACTER.limits, DT, points, start, q0)
+
+
+class Run:
+    """Drives a SafeStream like the node's timer does, recording what a receiver would execute."""
+
+    def __init__(self, safe: SafeStream, supervisor: SafetySupervisor) -> None:
+        self.safe = safe
+        self.supervisor = supervisor
+        self.executed = ExecutedTrajectory()
+        self.modes: list[SafetyMode] = []
+
+    def tick(self, now: float) -> None:
+        self.safe.set_mode(self.supervisor.update(now), now)
+        self.safe.recover_if_stalled(now, lambda: now)
+        chunk = self.safe.next_chunk(now)
+        if chunk is not None:
+            self.executed.merge(chunk.times, chunk.positions)
+        self.safe.prepare(now)
+        self.modes.append(self.supervisor.mode)
+
+    def check(self, limits: JointLimitArrays, initial: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        times, positions = self.executed.arrays()
+        assert np.all(np.diff(times) > 0)
+        # a receiver interpolates across a gap (after a stall); the points on each side are dt apart
+        pieces = np.split(np.arange(len(times)), np.flatnonzero(np.diff(times) > DT * 1.5) + 1)
+        previous, velocity = initial, np.zeros_like(initial)
+        for piece in pieces:
+            rows = np.vstack([previous, positions[piece]])
+            problems = check_trajectory(limits, rows, DT, velocity)
+            assert not problems, problems[:3]
+            previous, velocity = positions[piece[-1]], np.zeros_like(initial)  # held after a stall
+        return times, positions
+
+
+horizon_rows = st.lists(
+    st.tuples(st.floats(0.05, 3.0), *[st.floats(-6.0, 4.0)] * 4), min_size=1, max_size=12)
+events = st.lists(st.tuples(st.sampled_from(["horizon", "estop", "release", "gap", "stall"]),
+                            st.integers(1, 120)), min_size=3, max_size=10)
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate],
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2), rows=horizon_rows, period=st.floats(0.1, 1.0), plan=events,
+       spread=st.floats(0.0, 2.0))
+def test_every_point_respects_the_limits(seed: int, rows: list[tuple[float, ...]], period: float,
+                                         plan: list[tuple[str, int]], spread: float) -> None:
+    """Random horizons (in and far outside the library's range), e-stops, releases, horizon gaps (the
+    watchdog trips: hold, rest) and stalls longer than the look-ahead: the executed stream never
+    exceeds a position, velocity or acceleration limit (finite differences across chunks)."""
+    library = LIBRARIES[seed]
+    safe = make_safe_stream(library)
+    run = Run(safe, SafetySupervisor(0.3, 0.4))
+    means = np.array(rows, dtype=float)
+    stddevs = np.full_like(means, spread)
+    now = 0.0
+    for kind, ticks in plan:
+        if kind == "estop":
+            run.supervisor.on_estop(True, now)
+        elif kind == "release":
+            run.supervisor.on_estop(False, now)
+        elif kind == "stall":
+            now += 0.05 + ticks * DT  # the node's process did not run
+        for k in range(ticks):
+            now += DT
+            if kind == "horizon" and k % 33 == 0:
+                safe.update_horizon(means, stddevs, now, period)
+                run.supervisor.on_horizon(now)
+            run.tick(now)
+    assert safe.rejected_points == 0, safe.last_problems
+    run.check(CHARACTER.limits, CHARACTER.rest_pose)
+
+
+def test_estop_decelerates_at_the_acceleration_limit_and_holds() -> None:
+    library = LIBRARIES[0]
+    safe = make_safe_stream(library)
+    supervisor = SafetySupervisor(5.0, 5.0)
+    run = Run(safe, supervisor)
+    means = np.tile(np.quantile(library.parameters, 0.9, axis=0), (9, 1))
+    now = 0.0
+    for k in range(150):
+        now = (k + 1) * DT
+        if k % 33 == 0:
+            safe.update_horizon(means, np.full_like(means, 0.1), now, 1 / 3)
+            supervisor.on_horizon(now)
+        run.tick(now)
+    pressed = now
+    supervisor.on_estop(True, pressed)
+    run.tick(pressed)  # the node streams at once on an e-stop message, not at the next period
+    for k in range(100):
+        now = pressed + (k + 1) * DT
+        supervisor.on_horizon(now)  # horizons keep coming: no effect while pressed
+        run.tick(now)
+    times, positions = run.check(CHARACTER.limits, CHARACTER.rest_pose)
+    velocity = np.diff(positions, axis=0) / DT
+    t = times[1:]
+    before = np.abs(velocity[np.searchsorted(t, pressed) - 1])
+    assert before.max() > 0.3, "the test needs motion to stop"
+    braking = float(np.max(before / CHARACTER.limits.acceleration))
+    # from the press on, every joint's speed falls by a_max * dt per step (not slower) until zero
+    after = t >= pressed - 1e-9  # the point due at the press is already a braking one
+    speeds = np.abs(velocity[after])
+    expected = np.maximum(before - CHARACTER.limits.acceleration * DT * np.arange(1, speeds.shape[0] + 1)[:, None],
+                          0.0)
+    assert np.all(speeds <= expected + 1e-6), "slower deceleration than the acceleration limit allows"
+    stopped = t > pressed + braking + 2 * DT
+    assert stopped.sum() > 50 and np.abs(velocity[stopped]).max() == 0.0
+
+
+def test_watchdog_rest_reaches_the_rest_pose_and_resumes_smoothly() -> None:
+    library = LIBRARIES[1]
+    initial = np.clip(CHARACTER.rest_pose + 0.3, CHARACTER.limits.lower, CHARACTER.limits.upper)
+    safe = make_safe_stream(library, initial=initial)
+    supervisor = SafetySupervisor(0.3, 0.5)
+    run = Run(safe, supervisor)
+    means = np.tile(np.median(library.parameters, axis=0), (9, 1))
+    safe.update_horizon(means, np.zeros_like(means), 0.0, 1 / 3)
+    supervisor.on_horizon(0.0)
+    now = 0.0
+    for k in range(800):
+        now = (k + 1) * DT
+        run.tick(now)
+    assert run.modes[-1] is SafetyMode.REST
+    _, positions = run.executed.arrays()
+    assert np.abs(positions[-1] - CHARACTER.rest_pose).max() < 1e-3
+    for k in range(200):
+        now += DT
+        if k % 20 == 0:
+            safe.update_horizon(means, np.zeros_like(means), now, 1 / 3)
+            supervisor.on_horizon(now)
+        run.tick(now)
+    _, positions = run.check(CHARACTER.limits, initial)
+    assert run.modes[-1] is SafetyMode.RUNNING
+    assert np.abs(np.diff(positions[-100:], axis=0)).max() / DT > 0.05, "no motion after the resume"
+
+
+def test_stall_restarts_from_the_last_point_sent_at_rest() -> None:
+    safe = make_safe_stream(LIBRARIES[2])
+    supervisor = SafetySupervisor(5.0, 5.0)
+    run = Run(safe, supervisor)
+    for k in range(100):
+        run.tick((k + 1) * DT)
+    _, before = run.executed.arrays()
+    last = before[-1].copy()
+    run.tick(1.0 + 0.5)  # 0.5 s without a tick: everything sent lies in the past
+    assert safe.stalls == 1
+    times, positions = run.executed.arrays()
+    first_new = positions[np.searchsorted(times, 1.5 - 1e-9)]
+    # one step from rest: within a_max dt^2 of where the receiver stopped
+    assert np.all(np.abs(first_new - last) <= CHARACTER.limits.acceleration * DT**2 + 1e-12)
+
+
+class _JumpingStream(AnimationStream):
+    """A faulty planner: from t = 0.5 s on its points jump by 0.2 rad on one joint."""
+
+    def next_points(self, now: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        times, positions, velocities = super().next_points(now, n)
+        positions = positions.copy()
+        positions[times >= 0.5, 0] += 0.2
+        return times, positions, velocities
+
+
+def test_a_point_that_would_violate_a_limit_is_never_sent() -> None:
+    config = PlannerConfig(point_period=DT)
+    safe = SafeStream(lambda t, q: _JumpingStream(LIBRARIES[0], CHARACTER, None, config, t, q), CHARACTER.limits, DT,
+                      11, 0.0, CHARACTER.rest_pose)
+    sent_times = []
+    for k in range(60):
+        chunk = safe.next_chunk((k + 1) * DT)
+        if chunk is not None:
+            sent_times.extend(chunk.times.tolist())
+    assert max(sent_times) < 0.5 - 1e-9, "a point of the jump was sent"
+    assert safe.rejected_points > 0 and any("velocity" in p for p in safe.last_problems)
+
+
+# ---- horizons --------------------------------------------------------------------------------------
+GOOD = np.tile([0.6, -0.5, -2.0, 1.0, -1.0], (9, 1))
+
+
+@pytest.mark.parametrize("change, field", [
+    (dict(means=np.zeros((0, 5))), "mean"),
+    (dict(means=np.where(np.eye(9, 5) > 0, np.nan, GOOD)), "mean"),
+    (dict(stddevs=np.ones((8, 5))), "stddev"),
+    (dict(stddevs=-np.ones((9, 5))), "stddev"),
+    (dict(step_period=-1 / 3), "step_period"),
+    (dict(step_period=0.0), "step_period"),
+    (dict(first_step_time=-100.0), "first_step_stamp"),
+    (dict(first_step_time=100.0), "first_step_stamp"),
+    (dict(first_step_time=math.inf), "first_step_stamp"),
+])
+def test_bad_horizons_are_rejected_naming_the_field(change: dict[str, object], field: str) -> None:
+    arguments: dict[str, object] = dict(means=GOOD, stddevs=np.ones((9, 5)), first_step_time=0.0,
+                                        step_period=1 / 3, now=0.0, limits=HorizonLimits(2.0, 2.0))
+    arguments.update(change)
+    with pytest.raises(HorizonRejected, match=f"horizon.{field}") as error:
+        validate_horizon(**arguments)  # type: ignore[arg-type]
+    assert error.value.field == field
+
+
+def test_good_horizon_passes_and_warnings_are_throttled_per_field() -> None:
+    means, stddevs = validate_horizon(GOOD, np.ones((9, 5)), -1.0, 1 / 3, now=0.0)
+    assert means.shape == stddevs.shape == (9, 5)
+    shown: list[str] = []
+    warnings = ThrottledWarnings(5.0, shown.append)
+    assert warnings.warn("mean", "bad mean", 0.0)
+    assert not warnings.warn("mean", "bad mean", 1.0)
+    assert warnings.warn("stddev", "bad stddev", 1.0)  # another field is not held back
+    assert warnings.warn("mean", "bad mean", 5.0)
+    assert shown == ["bad mean", "bad stddev", "bad mean (1 more like it since the last warning)"]
+
+
+def test_executed_trajectory_replaces_the_future() -> None:
+    merged = ExecutedTrajectory()
+    merged.merge(np.array([0.0, 0.1, 0.2, 0.3]), np.arange(4.0)[:, None])
+    merged.merge(np.array([0.2, 0.3, 0.4]), np.array([[9.0], [9.0], [9.0]]))
+    times, positions = merged.arrays()
+    assert times.tolist() == [0.0, 0.1, 0.2, 0.3, 0.4]
+    assert positions[:, 0].tolist() == [0.0, 1.0, 9.0, 9.0, 9.0]
+    assert merged.before(0.2) == (0.1, pytest.approx(np.array([1.0])))

@@ -1,0 +1,82 @@
+"""The watchdog / e-stop state machine of the planner node, with an injected clock (no ROS, no sleeping)."""
+
+from __future__ import annotations
+
+import pytest
+
+from motion_planner.watchdog import SafetyMode, SafetySupervisor
+
+TIMEOUT, HOLD = 0.5, 2.0
+
+
+@pytest.fixture
+def supervisor() -> SafetySupervisor:
+    return SafetySupervisor(TIMEOUT, HOLD)
+
+
+def test_idle_motion_before_the_first_horizon_is_not_a_watchdog_trip(supervisor: SafetySupervisor) -> None:
+    assert supervisor.update(0.0) is SafetyMode.RUNNING
+    assert supervisor.update(100.0) is SafetyMode.RUNNING
+
+
+def test_horizons_stopping_hold_then_rest_then_resume(supervisor: SafetySupervisor) -> None:
+    supervisor.on_horizon(1.0)
+    assert supervisor.update(1.0 + TIMEOUT) is SafetyMode.RUNNING
+    hold_from = 1.0 + TIMEOUT + 0.01
+    assert supervisor.update(hold_from) is SafetyMode.HOLD
+    assert supervisor.update(hold_from + HOLD - 0.01) is SafetyMode.HOLD
+    assert supervisor.update(hold_from + HOLD) is SafetyMode.REST
+    assert supervisor.update(hold_from + 60.0) is SafetyMode.REST  # stays at rest
+    supervisor.on_horizon(hold_from + 61.0)
+    assert supervisor.mode is SafetyMode.RUNNING
+    # the hold timer restarts from the next trip, not the old one
+    assert supervisor.update(hold_from + 61.0 + TIMEOUT + 0.01) is SafetyMode.HOLD
+
+
+def test_horizon_during_hold_resumes_before_rest(supervisor: SafetySupervisor) -> None:
+    supervisor.on_horizon(0.0)
+    assert supervisor.update(0.6) is SafetyMode.HOLD
+    supervisor.on_horizon(1.0)
+    assert supervisor.update(1.1) is SafetyMode.RUNNING
+
+
+def test_estop_wins_and_release_needs_a_fresh_horizon(supervisor: SafetySupervisor) -> None:
+    supervisor.on_horizon(0.0)
+    supervisor.on_estop(True, 0.1)
+    assert supervisor.mode is SafetyMode.ESTOP and supervisor.estop_active
+    for t in (0.2, 0.5, 1.0):  # horizons keep arriving: still stopped
+        supervisor.on_horizon(t)
+        assert supervisor.mode is SafetyMode.ESTOP
+    supervisor.on_estop(True, 1.1)  # repeated true: still latched
+    assert supervisor.mode is SafetyMode.ESTOP
+    supervisor.on_estop(False, 1.2)
+    assert supervisor.mode is SafetyMode.RELEASED  # the horizon of t=1.0 is older than the release
+    assert supervisor.update(1.3) is SafetyMode.RELEASED
+    supervisor.on_horizon(1.4)
+    assert supervisor.mode is SafetyMode.RUNNING
+
+
+def test_release_without_horizons_rests_after_the_hold_time(supervisor: SafetySupervisor) -> None:
+    supervisor.on_estop(True, 0.0)
+    supervisor.on_estop(False, 1.0)
+    assert supervisor.update(1.0 + HOLD - 0.01) is SafetyMode.RELEASED
+    assert supervisor.update(1.0 + HOLD) is SafetyMode.REST
+    supervisor.on_horizon(5.0)
+    assert supervisor.mode is SafetyMode.RUNNING
+
+
+def test_estop_from_rest_and_false_without_true_changes_nothing(supervisor: SafetySupervisor) -> None:
+    supervisor.on_estop(False, 0.0)
+    assert supervisor.mode is SafetyMode.RUNNING  # a release that was never pressed
+    supervisor.on_horizon(0.0)
+    supervisor.update(1.0)
+    assert supervisor.update(1.0 + HOLD) is SafetyMode.REST
+    supervisor.on_estop(True, 4.0)
+    assert supervisor.mode is SafetyMode.ESTOP
+    assert not SafetyMode.ESTOP.moving and SafetyMode.RUNNING.moving
+
+
+@pytest.mark.parametrize("timeout, hold", [(0.0, 1.0), (0.5, -1.0), (float("nan"), 1.0), (0.5, float("inf"))])
+def test_bad_timings_are_named(timeout: float, hold: float) -> None:
+    with pytest.raises(ValueError, match=r"timeout_s|hold_s"):
+        SafetySupervisor(timeout, hold)
