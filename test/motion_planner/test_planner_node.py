@@ -1,0 +1,150 @@
+"""The planner node's wiring: parameter checks, the trajectory message, bad horizons over DDS, exit codes."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
+from motion_planner.planner_node import PARAMETERS, NodeParameterError, check_parameters, trajectory_message  # noqa: E402
+from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
+from motion_planner.trajectory_stream import Chunk  # noqa: E402
+from motion_planner.watchdog import SafetyMode  # noqa: E402
+
+
+@pytest.mark.parametrize("name, value, text", [
+    ("stream_rate_hz", 20.0, "stream_rate_hz"),
+    ("lookahead_s", 0.001, "lookahead_s"),
+    ("output_mode", "service", "output_mode"),
+    ("watchdog_timeout_s", 0.0, "watchdog_timeout_s"),
+    ("velocity_scale", 1.5, "velocity_scale"),
+    ("library_path", "/nonexistent/library.npz", "library_path"),
+    ("limits_path", __file__, "urdf_path"),
+    ("idle_mode", "dance", "idle_mode"),
+])
+def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
+    values = dict(PARAMETERS)
+    values[name] = value
+    with pytest.raises(NodeParameterError, match=text):
+        check_parameters(values)
+
+
+def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
+    import yaml
+
+    check_parameters(dict(PARAMETERS))
+    documented = yaml.safe_load((repo_root / "config" / "motion_planner.yaml").read_text())
+    assert documented["motion_planner"]["ros__parameters"] == PARAMETERS
+
+
+def test_trajectory_message_stamps_the_first_point_and_keeps_the_values() -> None:
+    times = np.array([2.0, 2.01, 2.02])
+    positions = np.arange(6.0).reshape(3, 2)
+    chunk = Chunk(times, positions, positions * 0.5, SafetyMode.RUNNING)
+    epoch_ns = 1_700_000_000 * 1_000_000_000 + 5
+    message = trajectory_message(chunk, ("a", "b"), epoch_ns)
+    assert message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec == epoch_ns + 2_000_000_000
+    assert [p.time_from_start.nanosec for p in message.points] == [0, 10_000_000, 20_000_000]
+    assert message.points[2].positions.tolist() == [4.0, 5.0]
+    assert message.points[1].velocities.tolist() == [1.0, 1.5]
+    assert message.joint_names == ["a", "b"]
+
+
+# ---- the running node --------------------------------------------------------------------------------
+def _horizon(stamp_ns: int, means: np.ndarray, stddevs: np.ndarray, period_s: float = 1 / 3) -> MotionHorizon:
+    message = MotionHorizon()
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    message.first_step_stamp = message.header.stamp
+    sec, nanosec = divmod(round(period_s * 1e9), 1_000_000_000)
+    message.step_period.sec, message.step_period.nanosec = int(sec), int(nanosec)
+    message.mean = [MotionParameters(**dict(zip(PARAMETER_NAMES, map(float, row), strict=True))) for row in means]
+    message.stddev = [MotionParameters(**dict(zip(PARAMETER_NAMES, map(float, row), strict=True))) for row in stddevs]
+    return message
+
+
+def _stop(process: subprocess.Popen[str]) -> tuple[int, str]:
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        output, _ = process.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return process.returncode, output
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library: SegmentLibrary,
+                                                                  tmp_path: Path) -> None:
+    library_path = genea_library.save(tmp_path / "genea.npz")
+    planner = subprocess.Popen(
+        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
+         "-p", "initial_state_timeout_s:=0.0", "-p", "warn_interval_s:=60.0"],
+        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = Node("bad_horizon_sender")
+    received: list[JointTrajectory] = []
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointTrajectory, "joint_trajectory", received.append, reliable)
+    publisher = node.create_publisher(MotionHorizon, "horizon", reliable)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not received and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        assert received, "no stream from the planner"
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        good = np.tile(np.median(genea_library.parameters, axis=0), (9, 1))
+        now_ns = node.get_clock().now().nanoseconds
+        nan = good.copy()
+        nan[3, 1] = math.nan
+        bad = [
+            _horizon(now_ns, good[:0], good[:0]),  # empty
+            _horizon(now_ns, nan, np.ones_like(good)),  # NaN
+            _horizon(now_ns, good, np.ones((8, 5))),  # mean/stddev lengths differ
+            _horizon(now_ns - 600 * 1_000_000_000, good, np.ones_like(good)),  # stamp 10 min in the past
+            _horizon(now_ns, good, np.ones_like(good), period_s=-0.5),  # negative step period
+        ]
+        for message in bad * 3:  # repeated: one warning per field
+            publisher.publish(message)
+        count = len(received)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        assert len(received) - count > 50, "the stream stopped after bad horizons"
+        assert planner.poll() is None, "the planner died on bad horizons"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        code, output = _stop(planner)
+    assert code == 0 and "Traceback" not in output, output
+    warnings = [line for line in output.splitlines() if "dropped horizon" in line]
+    for field in ("horizon.mean: empty", "horizon.stddev", "horizon.first_step_stamp", "horizon.step_period"):
+        assert any(field in line for line in warnings), f"no warning naming {field!r}:\n{output}"
+    # throttled per field: the NaN mean (same field as the empty one) and the repeats are counted, not shown
+    assert len([w for w in warnings if "horizon.mean" in w]) == 1, output
+    assert len([w for w in warnings if "horizon.stddev" in w]) == 1, output
+
+
+@pytest.mark.ros
+def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", "stream_rate_hz:=10.0"],
+        env=os.environ.copy(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "stream_rate_hz" in result.stderr and "Traceback" not in result.stderr
