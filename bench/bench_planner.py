@@ -73,6 +73,7 @@ def main() -> int:
     args = parser.parse_args()
 
     lib, origin = base_library()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (timings grow with load)")
     print(f"base library: {lib.n_segments} segments from {origin}")
     t0 = time.perf_counter()
     big = replicate(lib, args.segments)
