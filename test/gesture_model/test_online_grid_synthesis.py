@@ -131,9 +131,11 @@ def test_clock_going_back_or_far_forward_restarts_the_stream(model: RemappedGaus
     restarts = synth.restarts  # one already: the stream began 100 s after the grid
     assert synth.decoder.steps > 0
     synth.tick(2.0)  # simulation restarted
-    assert synth.restarts == restarts + 1 and synth.grid.next_step == 6 and synth.decoder.steps == 0
+    # the stream restarts the allowance (0.8 s) back: a syllable that just ended still counts
+    assert synth.restarts == restarts + 1 and synth.grid.next_step == 3 and synth.decoder.steps == 0
+    assert synth.add_syllable(Syllable(1.1, 1.9, 150.0, 0.0, 70.0, 1.0, seq=1), 2.0).status == "accepted"
     synth.tick(500.0)  # 500 s of catch-up is more than max_catch_up_s
-    assert synth.restarts == restarts + 2 and synth.grid.next_step == 1500
+    assert synth.restarts == restarts + 2 and synth.grid.next_step == math.floor((500.0 - 0.8) * 3)
     # and it keeps working
     assert synth.add_syllable(Syllable(500.1, 500.3, 150.0, 0.0, 70.0, 1.0, seq=1), 500.3).accepted
 

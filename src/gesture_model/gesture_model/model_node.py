@@ -43,7 +43,7 @@ from gesture_model.inference import ONLINE_MODES
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
 from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid, Verdict
-from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer
+from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer, first_open_step
 from gesture_model.train_cli import PROSODY_FEATURES
 
 PARAMETER_DEFAULTS: dict[str, Any] = {
@@ -194,8 +194,10 @@ class GestureModelNode(Node):
         self.epoch_ns = now_ns - now_ns % NS_PER_S
         rate = self.params["steps_per_second"]
         now_s = (now_ns - self.epoch_ns) / NS_PER_S
-        grid = OnlineGrid(self.silence_floor, self.initial_f0_hz, rate, self.params["lateness_s"],
-                          first_step=math.floor(now_s * rate), ranges=FEATURE_RANGES[self.prosody_features])
+        lateness = self.params["lateness_s"]
+        first = first_open_step(now_s, lateness, rate)
+        grid = OnlineGrid(self.silence_floor, self.initial_f0_hz, rate, lateness, first,
+                          ranges=FEATURE_RANGES[self.prosody_features])
         return OnlineSynthesizer(self.model, grid, self.params["inference_mode"], self.params["horizon_steps"],
                                  self.params["silence_timeout_s"])
 

@@ -58,6 +58,12 @@ class HorizonPrediction:
     in_silence: bool
 
 
+def first_open_step(now_s: float, lateness_s: float, steps_per_second: float) -> int:
+    """Where a stream that starts at ``now_s`` begins: the step ``lateness_s`` back, so a syllable whose
+    message arrives within the allowance still counts (it ended before its message was sent)."""
+    return math.floor((now_s - lateness_s) * steps_per_second)
+
+
 def mixture_moments(state_probs: FloatArray, means: FloatArray, variances: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Mean and per-parameter variance of the output mixture ``sum_i p(i) N(mu_i, sigma_i^2)``."""
     mean = state_probs @ means
@@ -116,9 +122,8 @@ class OnlineSynthesizer:
         return self._decode(self.grid.advance(now_s))
 
     def restart(self, now_s: float) -> None:
-        """Forget the stream and continue with the step that ``now_s`` falls in."""
-        first = math.floor(now_s * self.grid.steps_per_second)
-        self.grid.restart(first)
+        """Forget the stream; continue with the oldest step a syllable arriving now may still add to."""
+        self.grid.restart(first_open_step(now_s, self.grid.lateness_s, self.grid.steps_per_second))
         self.decoder.reset()
         self.started_s = self.grid.open_from_s
         self.last_now_s = now_s
