@@ -70,11 +70,13 @@ def test_quick_run_writes_tables_controls_floors_and_plots(tiny_cache: Path, tmp
 
 
 @pytest.mark.slow
-def test_shuffled_corpus_option_and_single_reading(tiny_cache: Path, tmp_path: Path) -> None:
+def test_shuffled_corpus_option_and_single_reading(tiny_cache: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "eval"
     code = main([str(tiny_cache), "-o", str(out), "--quick", "--jobs", "1", "--shuffled-corpus", str(tiny_cache),
                  "--reading", "magnitude", "--no-compare-readings"])
     assert code == 0
+    assert "without --shuffle-pairs" in capsys.readouterr().err  # the corpus given is not a shuffled one
     results = json.loads((out / "results.json").read_text(encoding="utf-8"))
     assert results["corpus"]["shuffled"] == str(tiny_cache) and results["reading"] == "magnitude"
     assert {fit["dataset"] for fit in results["fits"]} == {"corpus/magnitude", "shuffled/magnitude"}

@@ -265,7 +265,11 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         if args.shuffled_corpus is not None:
             shuffled_corpus = resolve_corpus(args.shuffled_corpus, reading, args.features)
             datasets[control] = corpus_dataset(shuffled_corpus, f"{args.shuffled_corpus} ({reading})")
-            corpus_info["shuffled_generator"] = generator_settings(shuffled_corpus)
+            shuffled_generator = generator_settings(shuffled_corpus)
+            corpus_info["shuffled_generator"] = shuffled_generator
+            if shuffled_generator is not None and not shuffled_generator.get("shuffle_pairs", False):
+                print(f"gesture-eval: warning: {args.shuffled_corpus} was generated without --shuffle-pairs; "
+                      f"it is not a shuffled-pair control", file=sys.stderr)
         else:
             datasets[control] = shuffled_pairs(datasets[key], args.seed)
         reading_sets.append((reading, key, control))
