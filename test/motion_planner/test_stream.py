@@ -158,3 +158,16 @@ def test_a_six_dof_arm_follows_the_stream_within_its_own_limits(make_library) ->
     assert stream.joint_names == arm.joint_names
     assert check_trajectory(arm.limits, np.vstack([start, q]), 0.01) == []
     assert np.ptp(q, axis=0).max() > 0.05
+
+
+def test_speech_interrupts_idle_motion_at_once(make_library) -> None:  # type: ignore[no-untyped-def]
+    lib = make_library(13)
+    stream = AnimationStream(lib, CHARACTER, config=PlannerConfig(idle_mode="low_energy", seed=0))
+    times, _, _ = stream.next_points(0.0, 150)  # 1.5 s of idle motion, planned ahead
+    planned_until = float(times[-1])
+    assert all(seg.idle for seg in stream.planner.history)
+    stream.update_horizon(np.tile(lib.parameters[2], (9, 1)), np.zeros((9, 5)), planned_until, 1 / 3)
+    stream.next_points(planned_until, 50)
+    speech = [seg for seg in stream.planner.history if not seg.idle]
+    # the first speech-driven segment starts one selection lead after the horizon reached the planner
+    assert speech and speech[0].start_time <= planned_until + stream.config.selection_lead_s + 1e-9

@@ -124,9 +124,14 @@ class ScheduledSegment:
     index: int
     start_time: float
     selection: Selection | None = None
+    #: chosen without a horizon (idle behaviour): cut short when speech arrives
+    idle: bool = False
+    #: when set, the segment ends here instead of at its natural end
+    cut_time: float | None = None
 
     def end_time(self, library: SegmentLibrary) -> float:
-        return self.start_time + float(library.duration_s[self.index])
+        natural = self.start_time + float(library.duration_s[self.index])
+        return natural if self.cut_time is None else min(natural, self.cut_time)
 
 
 class SegmentPlanner:
@@ -156,8 +161,19 @@ class SegmentPlanner:
         if len(self.history) > 2 * self.HISTORY_LENGTH:
             del self.history[: -self.HISTORY_LENGTH]
 
-    def update_horizon(self, horizon: Horizon) -> None:
+    def update_horizon(self, horizon: Horizon, now: float | None = None) -> None:
+        """Use ``horizon`` from the next selection on. If the segment playing at ``now`` is an idle one,
+        it is cut ``selection_lead_s`` after ``now`` so the speech-driven gesture starts without waiting
+        for the idle motion to finish (gesturing segments always play to their end, as in the report)."""
         self.horizon = horizon
+        if now is None or self.current is None or not self.current.idle:
+            return
+        if self.active_horizon(now) is None:
+            return
+        cut = max(now + self.config.selection_lead_s, self.current.start_time + self.config.selection_lead_s)
+        if cut < self.current.end_time(self.library):
+            self.current.cut_time = cut
+            self.next = None  # chosen against the idle horizon: choose again with the new one
 
     def active_horizon(self, time_s: float) -> Horizon | None:
         """The latest horizon, or None when absent / ended more than ``horizon_timeout_s`` before ``time_s``."""
@@ -175,12 +191,13 @@ class SegmentPlanner:
 
     def _choose(self, after: int | None, start_time: float) -> ScheduledSegment | None:
         horizon = self.active_horizon(start_time)
+        idle = horizon is None
         if horizon is None:
             if self.config.idle_mode == "rest":
                 return None
             horizon = self._idle_horizon(start_time)
         selection = self.selector.select(after, horizon, start_time)
-        return ScheduledSegment(selection.index, start_time, selection)
+        return ScheduledSegment(selection.index, start_time, selection, idle=idle)
 
     def segment_at(self, time_s: float) -> tuple[ScheduledSegment | None, bool]:
         """(segment playing at ``time_s`` or None when resting, whether it started since the last call)."""
@@ -260,7 +277,8 @@ class AnimationStream:
     def update_horizon(self, horizon_means: np.ndarray, horizon_stddevs: np.ndarray, first_step_time: float,
                        step_period: float) -> None:
         """Latest prediction (H, 5) means and stddevs in order (T, V, D, A, C); raises HorizonError if bad."""
-        self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period))
+        self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period),
+                                    now=self._time)
 
     def stop(self, now: float) -> None:
         """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.
