@@ -33,6 +33,14 @@ nodes:
     remappings:
       joint_trajectory: /joint_trajectory
       joint_states: /joint_states
+  bag_recorder:
+    package: gesture_bag
+    executable: bag_recorder
+    params_file: config/bag_recorder.yaml
+  bag_player:
+    package: gesture_bag
+    executable: bag_player
+    params_file: config/bag_player.yaml
 
 # Launch arguments: name -> default, type, and the node parameters it sets ("*" = every node).
 arguments:
@@ -51,8 +59,77 @@ arguments:
     type: float
     description: Simulated seconds after which the simulator stops (0 runs until shut down).
     sets: {simulator: duration_s}
+  audio_path:
+    default: ""
+    type: str
+    description: WAV the simulator muxes into the MP4 (needs video_path).
+    sets: {simulator: audio_path}
+  audio_source:
+    default: "file"
+    type: str
+    description: Where the prosody node hears speech - file, mic or topic.
+    sets: {prosody_audio: source}
+  audio_file:
+    default: ""
+    type: str
+    description: WAV/FLAC the prosody node reads (audio_source file), paced in real time.
+    sets: {prosody_audio: file.path}
+  audio_start_delay_s:
+    default: "0.0"
+    type: float
+    description: Node-clock seconds the prosody node waits before the first sample of the file.
+    sets: {prosody_audio: file.start_delay_s}
+  audio_wait_for_subscribers:
+    default: "0"
+    type: int
+    description: The prosody node starts the file once this many subscribers are on the syllables topic.
+    sets: {prosody_audio: file.wait_for_subscribers}
+  exit_when_done:
+    default: "false"
+    type: bool
+    description: The prosody node exits after the file's last syllable, the bag player after its last message.
+    sets: {prosody_audio: exit_when_done, bag_player: exit_when_done}
+  model_path:
+    default: ""
+    type: str
+    description: Gesture model file (.npz); empty for the default model (gesture_model.default_model).
+    sets: {gesture_model: model_path}
+  bag_output:
+    default: ""
+    type: str
+    description: Bag directory the recorder writes (MCAP); empty for rosbag2_<date> in the working directory.
+    sets: {bag_recorder: output}
+  record_all_topics:
+    default: "false"
+    type: bool
+    description: The recorder records every topic (e.g. the planner's ~/timing), not only the pipeline's.
+    sets: {bag_recorder: all_topics}
+  planner_timing:
+    default: "false"
+    type: bool
+    description: The planner publishes ~/timing (callback start, duration, horizon latency) for the benchmarks.
+    sets: {motion_planner: publish_timing}
+  bag:
+    default: ""
+    type: str
+    description: Bag the player replays (replay graph).
+    sets: {bag_player: bag}
+  replay_rate:
+    default: "1.0"
+    type: float
+    description: Replay speed of the bag player (1 = recorded timing, 0 = as fast as possible).
+    sets: {bag_player: rate}
+  publish_clock:
+    default: "false"
+    type: bool
+    description: The bag player publishes /clock with the bag's time (with use_sim_time:=true).
+    sets: {bag_player: publish_clock}
 
 graphs:
   # Nodes are added to a graph once their executable exists (see the README's status table).
   sim: [simulator]
-  pipeline: [simulator]
+  pipeline: [prosody_audio, gesture_model, motion_planner, simulator]
+  # the pipeline and a recorder of every pipeline topic (scripts/demo.sh)
+  demo: [prosody_audio, gesture_model, motion_planner, simulator, bag_recorder]
+  # a recorded bag's syllables through model, planner and simulator, recorded again (demo.sh --bag)
+  replay: [bag_player, gesture_model, motion_planner, simulator, bag_recorder]

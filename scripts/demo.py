@@ -1,0 +1,512 @@
+"""The one-command demo: speech in, a gesturing character out (run it through ``bash scripts/demo.sh``).
+
+    bash scripts/demo.sh [--wav FILE | --mic | --bag BAG] [-o output/demo]
+
+Runs the ``demo`` graph of config/graph.yaml (prosody_audio -> gesture_model -> motion_planner -> simulator,
+plus bag_recorder) in real time on
+
+- the project's own utterance (default; ``scripts/make_utterance.py``, espeak-ng, cached in .cache/demo/),
+- ``--wav FILE``: any recording (mono-mixed, 1.5 s of silence appended so the last gesture is seen),
+- ``--mic``: the default microphone, live, printing syllable-end -> horizon latency as it goes (Ctrl-C or
+  ``--seconds`` to stop),
+- ``--bag BAG``: a recorded run's /speech/syllables replayed (``replay`` graph: bag_player with /clock; the
+  model, planner and recorder on the bag's time, see docs/demo.md for the simulator).
+
+and writes to the output folder: ``demo.mp4`` (the character, with the speech on its audio track),
+``bag/`` (rosbag2 MCAP of every pipeline topic), ``plot.png`` (prosody, predicted parameters and executed
+joint speed on one time axis, read from the bag), ``summary.json`` and ``nodes.log``.
+
+Real time, not sim time: the file source is paced by the wall clock like a microphone, every node runs on
+the system clock, and the simulator renders frame k at sim time k/fps from its start. The speech is muxed
+into the MP4 afterwards at its measured offset: the simulator's start (its "simulating" log line, stamped
+right after it fixes sim time 0) and the audio's start (the syllable stamps against the same analysis
+replayed offline, :func:`run_analysis.audio_origin_ns`) are both ROS times, so the offset is exact to the
+millisecond instead of depending on which process started first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "launch"))
+sys.path.insert(0, str(REPO / "scripts"))
+import run_analysis  # noqa: E402
+from run_graph import find_executable, plan  # noqa: E402
+
+from graph_spec import GraphSpec, load_graph  # noqa: E402
+
+CACHE = REPO / ".cache" / "demo"
+TAIL_S = 1.5
+# the video starts this long before the speech
+VIDEO_LEAD_S = 0.5
+GRACE_S = 10.0
+# "[INFO] [1797124315.256091574] [simulator]: simulating ..." (rcutils' default console format)
+_LOG_STAMP = re.compile(r"\[(?:INFO|WARN|ERROR|DEBUG)\] \[(\d+)\.(\d{9})\] \[(\w+)\]: (.*)")
+_SHOWN = ("WARN", "ERROR", "Traceback", "Error", "end of file", "closed,", "wrote ", "replay done", "library:",
+          "model /", "recording to", "microphone")
+
+
+class DemoError(RuntimeError):
+    """The demo cannot run or finish; the message says what to do."""
+
+
+# ----- inputs -----------------------------------------------------------------------------------------
+
+
+def default_utterance(phrases: int) -> Path:
+    """The project's utterance (espeak-ng, deterministic), made once and cached."""
+    path = CACHE / f"utterance_{phrases}phrases.wav"
+    if not path.is_file():
+        import soundfile as sf
+        from make_utterance import make_utterance
+
+        samples, rate = make_utterance(phrases, tail_s=TAIL_S)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.wav")
+        sf.write(tmp, samples, rate, subtype="PCM_16")
+        tmp.replace(path)
+    return path
+
+
+def prepare_wav(source: Path, output: Path) -> float:
+    """A mono 16-bit copy of ``source`` with TAIL_S of silence appended; returns its duration (s)."""
+    import soundfile as sf
+
+    try:
+        samples, rate = sf.read(source, dtype="float64", always_2d=True)
+    except (OSError, RuntimeError, sf.LibsndfileError) as error:
+        raise DemoError(f"--wav {source}: cannot read it as audio ({error})") from error
+    if samples.size == 0:
+        raise DemoError(f"--wav {source}: the file holds no samples")
+    mono = samples.mean(axis=1)
+    mono = np.concatenate([mono, np.zeros(round(TAIL_S * rate))])
+    output.parent.mkdir(parents=True, exist_ok=True)
+    sf.write(output, np.clip(mono, -1.0, 1.0), rate, subtype="PCM_16")
+    return mono.size / rate
+
+
+def ensure_assets() -> Path:
+    """The default model and motion library exist (built and cached under .cache/ when missing)."""
+    from gesture_model.default_model import build_default_model, find_default_model
+
+    model = find_default_model()
+    if model is None:
+        print("[demo] building the default model (synthetic corpus + remapped HMM, about a minute) ...",
+              flush=True)
+        model = build_default_model()
+    from motion_planner.default_library import default_library_path, load_default_library
+
+    if not default_library_path().is_file():
+        print("[demo] building the default motion library (synthetic character motion) ...", flush=True)
+        load_default_library()
+    return model
+
+
+# ----- the graph as processes -------------------------------------------------------------------------
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen[bytes] | None = None
+    reader: threading.Thread | None = None
+
+
+@dataclass
+class GraphRun:
+    """The nodes of a graph as child processes (each in its own session), their output in one log file."""
+
+    spec: GraphSpec
+    graph: str
+    values: dict[str, str]
+    log: TextIO
+    extra_args: dict[str, list[str]] = field(default_factory=dict)
+    nodes: dict[str, NodeProcess] = field(default_factory=dict)
+    #: first ROS time (ns) a node logged a line containing a key phrase: (node, phrase) -> ns
+    marks: dict[tuple[str, str], int] = field(default_factory=dict)
+    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"),)
+    on_line: Any = None
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def __post_init__(self) -> None:
+        for command in plan(self.spec, self.graph, self.values):
+            name = str(command["name"])
+            argv = [str(find_executable(self.spec.nodes[name])), *command["ros_args"], *self.extra_args.get(name, [])]
+            self.nodes[name] = NodeProcess(name, argv)
+
+    def start(self, name: str) -> None:
+        node = self.nodes[name]
+        node.proc = subprocess.Popen(node.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     start_new_session=True, cwd=REPO)
+        node.reader = threading.Thread(target=self._pump, args=(node,), daemon=True)
+        node.reader.start()
+        self.log.write(f"[demo] started {name} (pid {node.proc.pid}): {' '.join(node.argv)}\n")
+
+    def _pump(self, node: NodeProcess) -> None:
+        assert node.proc is not None and node.proc.stdout is not None
+        for raw in iter(node.proc.stdout.readline, b""):
+            line = raw.decode(errors="replace").rstrip("\n")
+            match = _LOG_STAMP.search(line)
+            if match:
+                for watched_node, phrase in self.watch:
+                    if match.group(3) == watched_node and match.group(4).startswith(phrase):
+                        stamp = int(match.group(1)) * 1_000_000_000 + int(match.group(2))
+                        self.marks.setdefault((watched_node, phrase), stamp)
+            with self._lock:
+                self.log.write(f"[{node.name}] {line}\n")
+                self.log.flush()
+            if self.on_line is not None:
+                self.on_line(node.name, line)
+
+    def wait_for_mark(self, key: tuple[str, str], timeout_s: float) -> int:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if key in self.marks:
+                return self.marks[key]
+            for node in self.nodes.values():
+                if node.proc is not None and node.proc.poll() is not None:
+                    raise DemoError(f"node {node.name} exited with code {node.proc.returncode} while starting; "
+                                    f"see {self.log.name}")
+            time.sleep(0.05)
+        raise DemoError(f"node {key[0]} did not log '{key[1]}' within {timeout_s:.0f} s; see {self.log.name}")
+
+    def exited(self, name: str) -> int | None:
+        proc = self.nodes[name].proc
+        return None if proc is None else proc.poll()
+
+    def failed(self) -> list[str]:
+        return [n for n, node in self.nodes.items() if node.proc is not None and node.proc.poll() not in (None, 0)]
+
+    def stop(self) -> dict[str, int]:
+        """SIGINT every running node, then SIGTERM after GRACE_S, SIGKILL after 5 s more; exit codes."""
+        running = [n for n in self.nodes.values() if n.proc is not None and n.proc.poll() is None]
+        for node in running:
+            assert node.proc is not None
+            os.killpg(node.proc.pid, signal.SIGINT)
+        for sig, grace in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 5.0)):
+            deadline = time.monotonic() + grace
+            for node in running:
+                assert node.proc is not None
+                try:
+                    node.proc.wait(timeout=max(0.05, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    self.log.write(f"[demo] {node.name} did not stop; sending {sig.name}\n")
+                    print(f"[demo] {node.name} did not stop within {grace:.0f} s; sending {sig.name}", flush=True)
+                    os.killpg(node.proc.pid, sig)
+        for node in self.nodes.values():
+            if node.proc is not None:
+                node.proc.wait()
+            if node.reader is not None:
+                node.reader.join(timeout=2.0)
+        return {n: node.proc.returncode for n, node in self.nodes.items() if node.proc is not None}
+
+
+def _console_filter(name: str, line: str) -> None:
+    if any(key in line for key in _SHOWN):
+        print(f"[{name}] {line[:300]}", flush=True)
+
+
+# ----- live latency (microphone mode) -----------------------------------------------------------------
+
+
+def start_latency_monitor() -> tuple[Any, threading.Thread]:
+    """An rclpy node printing, per syllable, the time from its end to the first horizon that includes it."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+
+    from gesture_interfaces.msg import MotionHorizon, SyllableProsody
+
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = Node("demo_latency_monitor", context=context)
+    ends: dict[int, int] = {}
+    reported = {"seq": -1}
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+    def on_syllable(message: SyllableProsody) -> None:
+        ends[int(message.seq)] = message.end.sec * 1_000_000_000 + message.end.nanosec
+
+    def on_horizon(message: MotionHorizon) -> None:
+        stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        for seq in range(reported["seq"] + 1, int(message.last_syllable_seq) + 1):
+            if seq in ends:
+                print(f"[latency] syllable {seq}: end -> horizon {(stamp - ends.pop(seq)) / 1e6:6.1f} ms", flush=True)
+        reported["seq"] = max(reported["seq"], int(message.last_syllable_seq))
+
+    node.create_subscription(SyllableProsody, "/speech/syllables", on_syllable, qos)
+    node.create_subscription(MotionHorizon, "/gesture/horizon", on_horizon, qos)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+
+    def spin() -> None:
+        try:
+            while context.ok():
+                executor.spin_once(timeout_sec=0.1)
+        except Exception:  # the context shut down under us at exit
+            pass
+
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    return context, thread
+
+
+# ----- after the run ----------------------------------------------------------------------------------
+
+
+def offline_syllable_starts(wav: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The prosody node's analysis replayed on the file in its chunks: (seq, start in audio seconds)."""
+    import yaml
+
+    from prosody_audio.audio_io import read_audio
+    from prosody_audio.audio_sources import FileSource
+    from prosody_audio.config import ProsodyConfig
+    from prosody_audio.prosody_pipeline import ProsodyPipeline
+
+    params = yaml.safe_load((REPO / "config" / "prosody_audio.yaml").read_text())["prosody_audio"]["ros__parameters"]
+    known = set(ProsodyConfig.__dataclass_fields__)
+    config = ProsodyConfig(**{k: v for k, v in (params.get("prosody") or {}).items() if k in known})
+    loaded = read_audio(wav)
+    pipeline = ProsodyPipeline(loaded.sample_rate, config,
+                               calibration_syllables=int(params.get("calibration_syllables", 20)),
+                               vad_hangover_s=float(params.get("vad_hangover_s", 0.3)))
+    pipeline.timeline.add_anchor(0.0, 0)
+    chunk_ms = float((params.get("file") or {}).get("chunk_ms", 10.0))
+    source = FileSource(loaded.samples, loaded.sample_rate, chunk_ms * 1e-3, False)
+    seqs: list[int] = []
+    starts: list[float] = []
+    while (chunk := source.next_chunk()) is not None:
+        for s in pipeline.push(chunk.samples).syllables:
+            seqs.append(s.seq)
+            starts.append(s.syllable.start_s)
+    for s in pipeline.finish().syllables:
+        seqs.append(s.seq)
+        starts.append(s.syllable.start_s)
+    return np.array(seqs, dtype=np.int64), np.array(starts, dtype=float)
+
+
+def write_aligned_audio(speech: Path, lead_s: float, duration_s: float, output: Path) -> Path:
+    """``speech`` starting ``lead_s`` into a track of exactly ``duration_s`` (silence around it), 16-bit WAV."""
+    import soundfile as sf
+
+    samples, rate = sf.read(speech, dtype="float64", always_2d=True)
+    mono = samples.mean(axis=1)
+    track = np.zeros(max(1, round(duration_s * rate)))
+    first = round(lead_s * rate)
+    src_from = max(0, -first)
+    dst_from = max(0, first)
+    n = max(0, min(mono.size - src_from, track.size - dst_from))
+    track[dst_from:dst_from + n] = mono[src_from:src_from + n]
+    sf.write(output, track, rate, subtype="PCM_16")
+    return output
+
+
+def render_video(run: run_analysis.RunData, output: Path, start_ns: int, end_ns: int, fps: float, width: int,
+                 height: int, audio: Path | None) -> int:
+    """Render the executed motion (recorded /joint_states, interpolated at each frame's ROS time) to an MP4.
+
+    Frame k shows the simulated character at ROS time ``start_ns + k / fps``; rendering after the run keeps
+    the live simulator free of OpenGL work (it must keep real time) and puts video and speech on one clock.
+    """
+    from gesture_sim.renderer import Renderer, VideoWriter
+    from gesture_sim.simulation import Simulation
+
+    js = run.joint_states
+    humanoid = Simulation().humanoid
+    missing = [n for n in humanoid.joint_names if n not in js.names]
+    if js.stamp_ns.size < 2 or missing:
+        raise DemoError(f"cannot render {output}: {js.stamp_ns.size} joint states recorded"
+                        + (f", joints {missing} missing" if missing else ""))
+    columns = [js.names.index(n) for n in humanoid.joint_names]
+    order = np.argsort(js.stamp_ns, kind="stable")
+    stamps = js.stamp_ns[order].astype(float)
+    positions = js.positions[order][:, columns]
+    frame_times = start_ns + np.arange(0, max(1, int((end_ns - start_ns) * fps / 1e9))) * (1e9 / fps)
+    with Renderer(humanoid.model, width, height) as renderer, \
+            VideoWriter(output, fps, width, height, audio_path=audio) as video:
+        for t in frame_times:
+            pose = np.array([np.interp(t, stamps, positions[:, j]) for j in range(len(columns))])
+            humanoid.reset(pose)
+            video.append(renderer.render(humanoid.data))
+        return video.frames_written
+
+
+def summarise(run: run_analysis.RunData, extra: dict[str, Any]) -> dict[str, Any]:
+    latency = run_analysis.syllable_to_horizon_latency_s(run)
+    js = run.joint_states
+    behind = (js.receive_ns - js.stamp_ns) / 1e9 if js.stamp_ns.size else np.zeros(0)
+    summary = {
+        "message_counts": run.counts,
+        "syllables": int(run.syllables.seq.size),
+        "horizons": int(run.horizons.stamp_ns.size),
+        "syllable_end_to_horizon_ms": {
+            "n": int(latency.size),
+            "p50": float(np.percentile(latency, 50) * 1e3) if latency.size else None,
+            "p99": float(np.percentile(latency, 99) * 1e3) if latency.size else None,
+        },
+        "joint_states_receive_minus_stamp_ms_max": float(behind.max() * 1e3) if behind.size else None,
+    }
+    summary.update(extra)
+    return summary
+
+
+# ----- main -------------------------------------------------------------------------------------------
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="scripts/demo.sh", description=__doc__.split("\n")[0])
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--wav", type=Path, help="a recording (WAV/FLAC) instead of the project's utterance")
+    source.add_argument("--mic", action="store_true", help="live from the default microphone (Ctrl-C stops)")
+    source.add_argument("--bag", type=Path, help="replay a recorded run's /speech/syllables")
+    parser.add_argument("-o", "--output", type=Path, default=REPO / "output" / "demo", help="output folder")
+    parser.add_argument("--phrases", type=int, default=4, help="phrases of the project's utterance (1-4)")
+    parser.add_argument("--seconds", type=float, default=0.0, help="--mic: stop after this long (0: Ctrl-C)")
+    parser.add_argument("--width", type=int, default=480)
+    parser.add_argument("--height", type=int, default=360)
+    parser.add_argument("--fps", type=float, default=25.0)
+    parser.add_argument("--model", type=Path, help="gesture model .npz (default: the default model)")
+    return parser.parse_args(argv)
+
+
+def run_demo(args: argparse.Namespace) -> dict[str, Any]:
+    out: Path = args.output.resolve()
+    if out.exists() and any(out.iterdir()):
+        if not (out / "summary.json").is_file() and not (out / "nodes.log").is_file():
+            raise DemoError(f"output folder {out} exists and is not a previous demo's output; choose another -o")
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # one machine unless told otherwise
+    started = time.monotonic()
+    model = args.model.resolve() if args.model else ensure_assets()
+    speech: Path | None = None
+    if args.mic:
+        graph, mode = "demo", "mic"
+    elif args.bag:
+        graph, mode = "replay", "bag"
+    else:
+        graph, mode = "demo", "file"
+        speech = out / "speech.wav"
+        if args.wav:
+            prepare_wav(args.wav, speech)
+        else:
+            shutil.copyfile(default_utterance(args.phrases), speech)
+    values = {
+        "bag_output": str(out / "bag"),
+        "model_path": str(model),
+        "exit_when_done": "true",
+    }
+    extra: dict[str, list[str]] = {"simulator": ["-p", f"snapshot_dir:={out / 'snapshots'}"]}
+    if mode == "file":
+        assert speech is not None
+        # the file starts once the model and the recorder listen
+        values.update(audio_source="file", audio_file=str(speech), audio_wait_for_subscribers="2")
+    elif mode == "mic":
+        values.update(audio_source="mic")
+    else:
+        values.update(bag=str(args.bag.resolve()), use_sim_time="true", publish_clock="true")
+        extra["bag_player"] = ["-p", "topics:=['/speech/syllables']", "-p", "wait_for_subscribers:=2"]
+    spec = load_graph()
+    log_path = out / "nodes.log"
+    with log_path.open("w") as log:
+        graph_run = GraphRun(spec, graph, values, log, extra, on_line=_console_filter)
+        first = "prosody_audio" if mode != "bag" else "bag_player"
+        print(f"[demo] {mode} mode, graph '{graph}': {', '.join(graph_run.nodes)}; logs in {log_path}", flush=True)
+        for name in graph_run.nodes:
+            if name != first:
+                graph_run.start(name)
+        monitor = None
+        interrupted = False
+        try:
+            graph_run.wait_for_mark(("simulator", "simulating"), timeout_s=90.0)
+            graph_run.start(first)
+            if mode == "mic":
+                monitor = start_latency_monitor()
+                print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
+            deadline = time.monotonic() + args.seconds if args.seconds > 0 else float("inf")
+            while graph_run.exited(first) is None and not graph_run.failed() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if mode == "bag" and not graph_run.failed():
+                time.sleep(TAIL_S)  # the motion answering the last syllables
+        except KeyboardInterrupt:
+            interrupted = True
+            print("\n[demo] stopping", flush=True)
+        finally:
+            codes = graph_run.stop()
+            if monitor is not None:
+                monitor[0].try_shutdown()
+    failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if graph_run.exited(first) not in (0, None) or (failed and not interrupted):
+        raise DemoError(f"nodes failed {failed} (exit codes); see {log_path}")
+    print(f"[demo] graph stopped after {time.monotonic() - started:.1f} s; writing outputs", flush=True)
+
+    run = run_analysis.load_run(out / "bag")
+    extra_summary: dict[str, Any] = {"mode": mode, "model": str(model), "bag": str(out / "bag")}
+    audio_origin = None
+    video = out / "demo.mp4"
+    js = run.joint_states
+    if js.stamp_ns.size < 2:
+        raise DemoError(f"the bag {out / 'bag'} holds {js.stamp_ns.size} /joint_states; see {log_path}")
+    start_ns, end_ns = int(js.stamp_ns.min()), int(js.stamp_ns.max())
+    track = None
+    if speech is not None and run.syllables.seq.size:
+        seqs, starts = offline_syllable_starts(speech)
+        audio_origin, deviation = run_analysis.audio_origin_ns(run.syllables.seq, run.syllables.start_ns, seqs, starts)
+        start_ns = max(start_ns, audio_origin - round(VIDEO_LEAD_S * 1e9))
+        track = write_aligned_audio(speech, (audio_origin - start_ns) / 1e9, (end_ns - start_ns) / 1e9,
+                                    out / "audio_track.wav")
+        extra_summary.update(audio_offset_in_video_s=(audio_origin - start_ns) / 1e9,
+                             audio_origin_deviation_ms=deviation * 1e3, speech=str(speech))
+    frames = render_video(run, video, start_ns, end_ns, args.fps, args.width, args.height, track)
+    if track is not None:
+        track.unlink()
+    extra_summary.update(video_frames=frames, video_start_ros_ns=start_ns)
+    extra_summary["video"] = str(video)
+    from plot_run import plot_run
+
+    zero_ns = audio_origin if audio_origin is not None else run.start_ns
+    plot = plot_run(run, out / "plot.png", speech if audio_origin is not None else None, audio_origin,
+                    x_range=((start_ns - zero_ns) / 1e9, (end_ns - zero_ns) / 1e9))
+    extra_summary["plot"] = str(plot)
+    summary = summarise(run, extra_summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        summary = run_demo(args)
+    except DemoError as error:
+        print(f"[demo] error: {error}", file=sys.stderr)
+        return 1
+    lat = summary["syllable_end_to_horizon_ms"]
+    print(f"[demo] {summary['syllables']} syllables, {summary['horizons']} horizons; syllable end -> horizon "
+          + (f"p50 {lat['p50']:.0f} ms, p99 {lat['p99']:.0f} ms" if lat["n"] else "(no syllables)"))
+    if "audio_offset_in_video_s" in summary:
+        print(f"[demo] speech starts {summary['audio_offset_in_video_s']:.3f} s into the video")
+    print(f"[demo] video: {summary['video']}\n[demo] bag:   {summary['bag']}\n[demo] plot:  {summary['plot']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
