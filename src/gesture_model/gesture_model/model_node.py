@@ -5,6 +5,21 @@ The work is done by :class:`gesture_model.online_synthesis.OnlineSynthesizer` (o
 decoder + horizon); this class wires parameters, the subscription, the publisher and the step timer to it.
 Parameters: ``config/gesture_model.yaml``.
 
+Parameters (defaults in ``PARAMETER_DEFAULTS``):
+
+==================  ========  ==========================================================================
+name                default   meaning
+==================  ========  ==========================================================================
+model_path          ""        npz model file; empty: the default model (:mod:`gesture_model.default_model`)
+inference_mode      alpha     online selection of section 5.5: alpha, gamma or alpha_gamma
+horizon_steps       9         predicted steps per horizon (9 = 3 s)
+steps_per_second    3.0       the grid; must equal the model's settings.steps_per_second
+lateness_s          0.8       a step is final this long after its end unless speech already passed it
+silence_timeout_s   1.0       no syllable for this long: in_silence, horizon assumes silence continues
+silence_floor       NaN       intensity of silent time in the model's feature units; NaN: from the model
+warn_interval_s     5.0       at most one warning per kind of dropped syllable per interval
+==================  ========  ==========================================================================
+
 Topics (relative names, remapped by ``config/graph.yaml``):
 
 - input ``syllables``: ``gesture_interfaces/SyllableProsody``, reliable, depth 100.
