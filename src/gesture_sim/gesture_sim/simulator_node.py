@@ -5,6 +5,17 @@ Topics: subscribes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, reliab
 time and, with ``headless_fast``, ``/clock`` (rosgraph_msgs/Clock). Service ``~/snapshot``
 (std_srvs/Trigger) writes a PNG to ``snapshot_dir`` and returns its path in ``message``.
 
+Action server ``follow_joint_trajectory`` (gesture_interfaces/action/FollowJointTrajectory, the
+field-compatible copy of control_msgs' action, which has no pip wheel): a goal's trajectory is checked
+and merged exactly like a ``joint_trajectory`` message (replace-the-future from its stamp; zero = now).
+A newer goal preempts the active one (that one ends *aborted* -- rclpy allows no other end for an
+executing goal -- with error_code INVALID_GOAL and "preempted by a newer goal", the code
+joint_trajectory_controller uses); a cancel request holds the current pose. Feedback
+(desired / actual / error of the goal's joints) at ``publish_rate_hz``; the result is SUCCESSFUL once
+the trajectory's last point time has passed, else INVALID_JOINTS (unknown or repeated joint names),
+OLD_HEADER_TIMESTAMP (ended before now) or INVALID_GOAL (any other check of the follower), with the
+reason in ``error_string``. Path and goal tolerances are not evaluated.
+
 Clocks: in real-time mode sim time runs at ``realtime_factor`` x the node clock from the node's start
 (sim time s <-> node-clock stamp t0 + s / realtime_factor); ``joint_states`` carry the node-clock
 stamp of their sim time, and a trajectory stamp (node clock) starts it at the matching sim time. With
@@ -24,15 +35,19 @@ from pathlib import Path
 import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from gesture_interfaces.action import FollowJointTrajectory
 from gesture_sim.character import default_limits_path, default_urdf_path
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.renderer import Renderer, VideoWriter
@@ -82,6 +97,27 @@ def trajectory_command(message: JointTrajectory, start_time: float | None) -> Tr
     )
 
 
+def goal_error_code(joint_names: list[str], known: tuple[str, ...], end_time: float, now: float) -> int:
+    """The FollowJointTrajectory result code of a goal the follower rejected (or SUCCESSFUL if none applies)."""
+    result = FollowJointTrajectory.Result
+    if len(set(joint_names)) != len(joint_names) or any(n not in known for n in joint_names) or not joint_names:
+        return result.INVALID_JOINTS
+    if end_time < now:
+        return result.OLD_HEADER_TIMESTAMP
+    return result.INVALID_GOAL
+
+
+class _ActiveGoal:
+    """The goal the simulator is executing: its handle, end (sim time), joints and completion future."""
+
+    def __init__(self, handle: ServerGoalHandle, end_time: float, joint_names: list[str], indices: list[int]) -> None:
+        self.handle = handle
+        self.end_time = end_time
+        self.joint_names = joint_names
+        self.indices = indices
+        self.done: Future = Future()
+
+
 class SimulatorNode(Node):
     """Thin wiring of parameters, topics, timers and the snapshot service around :class:`Simulation`."""
 
@@ -125,6 +161,11 @@ class SimulatorNode(Node):
         self.joint_state_publisher = self.create_publisher(JointState, "joint_states", 10)
         self.clock_publisher = self.create_publisher(Clock, "/clock", 10) if self.headless_fast else None
         self.create_service(Trigger, "~/snapshot", self.on_snapshot)
+        self._active_goal: _ActiveGoal | None = None
+        self.action_server = ActionServer(
+            self, FollowJointTrajectory, "follow_joint_trajectory", self.execute_goal,
+            goal_callback=lambda _request: GoalResponse.ACCEPT,
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT, result_timeout=1)
         self._wall_start = time.monotonic()
         self._ros_start_s = self._ros_now_s()
         self.create_timer(0.001 if self.headless_fast else self.sim.control_period_s / self.realtime_factor,
@@ -175,6 +216,71 @@ class SimulatorNode(Node):
         if accepted.warnings:
             self.get_logger().warning("trajectory clamped: " + "; ".join(accepted.warnings))
 
+    async def execute_goal(self, handle: ServerGoalHandle) -> FollowJointTrajectory.Result:
+        """Merge the goal's trajectory like a topic message; wait (without blocking the loop) until it ends."""
+        message: JointTrajectory = handle.request.trajectory
+        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        start = self._sim_time_of_stamp(stamp) if stamp != 0.0 else None
+        command = trajectory_command(message, start)
+        result = FollowJointTrajectory.Result()
+        try:
+            self.sim.submit(command)
+        except TrajectoryError as error:
+            last = command.times_from_start[-1] if command.times_from_start else 0.0
+            end = (self.sim.time if start is None else start) + last
+            result.error_code = goal_error_code(list(command.joint_names), self.sim.joint_names, end, self.sim.time)
+            result.error_string = str(error)
+            handle.abort()
+            return result
+        names = list(message.joint_names)
+        begin = self.sim.time if start is None else start
+        active = _ActiveGoal(handle, begin + float(command.times_from_start[-1]), names,
+                             [self.sim.joint_names.index(n) for n in names])
+        if self._active_goal is not None:
+            self._active_goal.done.set_result("preempted")
+        self._active_goal = active
+        outcome = await active.done
+        if self._active_goal is active:
+            self._active_goal = None
+        if outcome == "succeeded":
+            handle.succeed()
+            result.error_code = FollowJointTrajectory.Result.SUCCESSFUL
+        elif outcome == "preempted":
+            if handle.is_cancel_requested:
+                handle.canceled()
+            else:
+                handle.abort()  # an executing goal can only be aborted (rclpy's goal state machine)
+            result.error_code = FollowJointTrajectory.Result.INVALID_GOAL
+            result.error_string = "preempted by a newer goal"
+        else:
+            handle.canceled()
+            result.error_code = FollowJointTrajectory.Result.SUCCESSFUL
+            result.error_string = "canceled: holding the current pose"
+        return result
+
+    def _update_goal(self, sim_time: float) -> None:
+        """Feedback, end and cancel of the active goal (called at the joint_states rate)."""
+        goal = self._active_goal
+        if goal is None or goal.done.done():
+            return
+        if goal.handle.is_cancel_requested:
+            self.sim.follower.hold(self.sim.joint_state()[0], sim_time)
+            goal.done.set_result("canceled")
+            return
+        desired_q, desired_v = self.sim.follower.sample(sim_time)
+        actual_q, actual_v, _ = self.sim.joint_state()
+        idx = goal.indices
+        feedback = FollowJointTrajectory.Feedback()
+        feedback.header.stamp = _seconds_to_time_msg(self._stamp_s(sim_time))
+        feedback.joint_names = goal.joint_names
+        feedback.desired = JointTrajectoryPoint(positions=desired_q[idx].tolist(), velocities=desired_v[idx].tolist())
+        feedback.actual = JointTrajectoryPoint(positions=actual_q[idx].tolist(), velocities=actual_v[idx].tolist())
+        feedback.error = JointTrajectoryPoint(positions=(desired_q[idx] - actual_q[idx]).tolist(),
+                                              velocities=(desired_v[idx] - actual_v[idx]).tolist())
+        goal.handle.publish_feedback(feedback)
+        if sim_time + 1e-9 >= goal.end_time:
+            goal.done.set_result("succeeded")
+
     def on_timer(self) -> None:
         if self.finished or not self.context.ok():
             return
@@ -200,6 +306,7 @@ class SimulatorNode(Node):
             self.clock_publisher.publish(Clock(clock=_seconds_to_time_msg(now)))
         if now + 1e-9 >= self._next_publish_s:
             self._publish_joint_state(now)
+            self._update_goal(now)
             while self._next_publish_s <= now + 1e-9:
                 self._next_publish_s += self.publish_period_s
         if self.duration_s > 0 and now + 1e-9 >= self.duration_s:
@@ -279,6 +386,7 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.close()
+            node.action_server.destroy()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -372,6 +372,9 @@ def main(args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except TypeError as error:  # Ctrl-C inside a pybind11 call (action client) surfaces as a TypeError
+        if not isinstance(error.__cause__, KeyboardInterrupt):
+            raise
     except (NodeParameterError, JointMapError, LimitsError, LibraryFormatError, FileNotFoundError) as error:
         print(f"motion_planner: {error}", file=sys.stderr)
         return 2

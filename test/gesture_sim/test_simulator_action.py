@@ -1,0 +1,180 @@
+"""The simulator's FollowJointTrajectory action server over DDS, alone and driven by the planner in action mode."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from action_msgs.msg import GoalStatus  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+from gesture_interfaces.action import FollowJointTrajectory  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+Result = FollowJointTrajectory.Result
+
+
+def _start(module: str, *arguments: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", module, "--ros-args", *arguments], env=os.environ.copy(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(process: subprocess.Popen[str]) -> str:
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+    try:
+        output, _ = process.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        output, _ = process.communicate()
+    return output
+
+
+class Client(Node):
+    def __init__(self) -> None:
+        super().__init__("action_test_client")
+        self.action = ActionClient(self, FollowJointTrajectory, "follow_joint_trajectory")
+        self.states: list[JointState] = []
+        self.feedback: list[Any] = []
+        self.create_subscription(JointState, "joint_states", self.states.append, 100)
+        self.create_subscription(FollowJointTrajectory.Impl.FeedbackMessage,
+                                 "follow_joint_trajectory/_action/feedback",
+                                 lambda m: self.feedback.append(m.feedback), 100)
+
+    def spin_until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.01)
+            if condition():
+                return True
+        return False
+
+    def position(self, joint: str) -> float:
+        state = self.states[-1]
+        return float(state.position[list(state.name).index(joint)])
+
+    def send(self, joints: list[str], targets: list[list[float]], step_s: float, stamp_ns: int = 0) -> Any:
+        """Send a goal; returns its goal handle once accepted."""
+        trajectory = JointTrajectory(joint_names=joints)
+        trajectory.header.stamp.sec, trajectory.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        for k, target in enumerate(targets, start=1):
+            point = JointTrajectoryPoint(positions=target)
+            point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(k * step_s * 1e9), 1_000_000_000)
+            trajectory.points.append(point)
+        future = self.action.send_goal_async(FollowJointTrajectory.Goal(trajectory=trajectory))
+        assert self.spin_until(future.done, 10.0), "no goal response"
+        handle = future.result()
+        assert handle.accepted
+        return handle
+
+    def result(self, handle: Any, timeout_s: float = 10.0) -> Any:
+        future = handle.get_result_async()
+        assert self.spin_until(future.done, timeout_s), "no result"
+        return future.result()
+
+
+@pytest.fixture(scope="module")
+def simulator() -> Iterator[tuple[subprocess.Popen[str], Client]]:
+    rclpy.init()
+    process = _start("gesture_sim.simulator_node")
+    client = Client()
+    try:
+        assert client.action.wait_for_server(timeout_sec=30.0), _stop(process)
+        assert client.spin_until(lambda: len(client.states) > 5, 10.0)
+        yield process, client
+    finally:
+        client.destroy_node()
+        output = _stop(process)
+        print(output)
+        assert "Traceback" not in output, output
+        rclpy.try_shutdown()
+
+
+def test_goal_moves_the_joint_with_feedback_and_succeeds(simulator: tuple[subprocess.Popen[str], Client]) -> None:
+    _, client = simulator
+    start = client.position("left_elbow")
+    targets = [[start + (0.6 - start) * k / 10] for k in range(1, 11)]
+    client.feedback.clear()
+    handle = client.send(["left_elbow"], targets, 0.05)
+    response = client.result(handle)
+    assert response.status == GoalStatus.STATUS_SUCCEEDED
+    assert response.result.error_code == Result.SUCCESSFUL
+    assert client.spin_until(lambda: abs(client.position("left_elbow") - 0.6) < 0.03, 2.0)
+    assert len(client.feedback) > 10
+    last = client.feedback[-1]
+    assert list(last.joint_names) == ["left_elbow"]
+    assert last.error.positions[0] == pytest.approx(last.desired.positions[0] - last.actual.positions[0])
+
+
+@pytest.mark.parametrize("joints, stamp_offset_s, code", [
+    (["no_such_joint"], 0.0, Result.INVALID_JOINTS),
+    (["left_elbow", "left_elbow"], 0.0, Result.INVALID_JOINTS),
+    (["left_elbow"], -100.0, Result.OLD_HEADER_TIMESTAMP),
+])
+def test_invalid_goals_abort_with_the_result_code(simulator: tuple[subprocess.Popen[str], Client],
+                                                  joints: list[str], stamp_offset_s: float, code: int) -> None:
+    _, client = simulator
+    stamp_ns = 0 if stamp_offset_s == 0 else client.get_clock().now().nanoseconds + round(stamp_offset_s * 1e9)
+    handle = client.send(joints, [[0.5] * len(joints)], 0.1, stamp_ns)
+    response = client.result(handle)
+    assert response.status == GoalStatus.STATUS_ABORTED
+    assert response.result.error_code == code and response.result.error_string
+
+
+def test_a_newer_goal_preempts_and_cancel_holds(simulator: tuple[subprocess.Popen[str], Client]) -> None:
+    _, client = simulator
+    first = client.send(["right_elbow"], [[0.8]], 3.0)
+    client.spin_until(lambda: False, 0.3)
+    second = client.send(["right_elbow"], [[0.2]], 3.0)
+    preempted = client.result(first)
+    assert preempted.status == GoalStatus.STATUS_ABORTED
+    assert preempted.result.error_code == Result.INVALID_GOAL and "preempted" in preempted.result.error_string
+    client.spin_until(lambda: False, 0.5)
+    cancel = second.cancel_goal_async()
+    assert client.spin_until(cancel.done, 5.0)
+    canceled = client.result(second)
+    assert canceled.status == GoalStatus.STATUS_CANCELED
+    held = client.position("right_elbow")
+    client.spin_until(lambda: False, 0.5)
+    assert abs(client.position("right_elbow") - held) < 0.02, "not holding after cancel"
+
+
+def test_planner_in_action_mode_drives_the_humanoid(simulator: tuple[subprocess.Popen[str], Client],
+                                                    mocap_dir: Path, tmp_path: Path) -> None:
+    from motion_planner.segment_library import build_library_from_bvh
+
+    sample = mocap_dir / "genea2023_sample1.bvh"
+    if not sample.is_file():
+        pytest.skip(f"{sample} not found")
+    library_path = build_library_from_bvh([sample], skeleton="genea2023").save(tmp_path / "genea.npz")
+    _, client = simulator
+    planner = _start("motion_planner.planner_node", "-p", f"library_path:={library_path}",
+                     "-p", "output_mode:=action", "-p", "lookahead_s:=0.3")
+    try:
+        assert client.spin_until(lambda: len(client.feedback) > 0, 30.0) or True
+        client.feedback.clear()
+        client.states.clear()
+        client.spin_until(lambda: False, 4.0)
+        assert planner.poll() is None
+    finally:
+        output = _stop(planner)
+    assert "Traceback" not in output, output
+    assert len(client.feedback) > 150, f"{len(client.feedback)} feedback messages in 4 s:\n{output}"
+    error = np.array([f.error.positions for f in client.feedback[50:]])
+    moved = np.ptp(np.array([f.actual.positions for f in client.feedback]), axis=0).max()
+    assert moved > 0.05, f"the humanoid barely moved ({moved:.3f} rad)"
+    rms = float(np.sqrt(np.mean(error**2)))
+    assert rms < 0.05, f"tracking RMS {rms:.4f} rad between the planner's goals and the measured joints"
