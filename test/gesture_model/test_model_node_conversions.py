@@ -1,11 +1,13 @@
-"""Message conversions of the model node: SyllableProsody in (raw or speaker z-scores), MotionHorizon out."""
+"""Message conversions of the model node (SyllableProsody in, raw or z-scores; MotionHorizon out) and its config."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from builtin_interfaces.msg import Time
 
 from gesture_interfaces.msg import SyllableProsody
@@ -17,6 +19,7 @@ from gesture_model.horizon_conversions import (
     syllable_from_message,
     time_to_ns,
 )
+from gesture_model.model_node import PARAMETER_DEFAULTS
 from gesture_model.online_synthesis import HorizonPrediction
 
 NS = 1_000_000_000
@@ -78,3 +81,14 @@ def test_warnings_name_the_message_field_the_value_came_from() -> None:
     assert message_field("mean_intensity_db", "speaker_normalized") == "normalized_intensity"
     assert message_field("end_s", "raw") == "end"
     assert message_field("voiced_fraction", "speaker_normalized") == "voiced_fraction"
+
+
+def test_config_file_lists_every_parameter_with_its_default(repo_root: Path) -> None:
+    config = yaml.safe_load((repo_root / "config" / "gesture_model.yaml").read_text())
+    values = config["gesture_model"]["ros__parameters"]
+    assert set(values) == set(PARAMETER_DEFAULTS)
+    for name, default in PARAMETER_DEFAULTS.items():
+        if isinstance(default, float) and math.isnan(default):
+            assert math.isnan(values[name]), name
+        else:
+            assert values[name] == default and type(values[name]) is type(default), name
