@@ -130,3 +130,17 @@ def test_reads_the_character_limits_from_gesture_sim() -> None:
     assert limits.acceleration[0] == table.acceleration[table.index("left_elbow")]
     with pytest.raises(LimitsError, match="no_such_joint"):
         JointLimitArrays.from_joint_limits(table, ["no_such_joint"])
+
+
+def test_check_trajectory_names_each_kind_of_violation() -> None:
+    limits = JointLimitArrays(("a", "b"), [-1.0, -1.0], [1.0, 1.0], [2.0, 2.0], [100.0, 100.0])
+    dt = 0.01
+    ok = np.zeros((5, 2))
+    assert check_trajectory(limits, ok, dt) == []
+    too_far = ok.copy()
+    too_far[3, 1] = 1.001
+    assert any(p.startswith("b: position") for p in check_trajectory(limits, too_far, dt))
+    too_fast = np.cumsum(np.full((5, 2), 0.03), axis=0)  # 3 rad/s
+    assert any(p.startswith("a: velocity 3") for p in check_trajectory(limits, too_fast, dt))
+    jerk = np.array([[0.0, 0.0], [0.0, 0.0], [0.015, 0.0]])  # 0 -> 1.5 rad/s in one step = 150 rad/s^2
+    assert check_trajectory(limits, jerk, dt) == ["a: acceleration 150 beyond 100 at point 2"]

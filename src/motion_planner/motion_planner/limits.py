@@ -232,28 +232,32 @@ def check_trajectory(limits: JointLimitArrays, positions: np.ndarray, dt: float,
     """Violations of the limits by a sampled trajectory (rows = points ``dt`` apart); empty list when none.
 
     ``positions[0]`` is the state before the first streamed point; velocities are backward differences.
-    Used by tests and by the node's self-check.
+    Used by tests and by the node on every chunk, so the no-violation path is a few whole-array checks.
     """
     q = np.asarray(positions, dtype=float)
-    problems: list[str] = []
     scale = 1.0 + tolerance
-    for j, name in enumerate(limits.names):
-        lo, hi = limits.lower[j], limits.upper[j]
-        bad = np.flatnonzero((q[:, j] < lo - tolerance) | (q[:, j] > hi + tolerance))
-        if bad.size:
-            problems.append(f"{name}: position {q[bad[0], j]:.6g} outside [{lo:.6g}, {hi:.6g}] at point {bad[0]}")
     v = np.diff(q, axis=0) / dt
     v0 = np.zeros(q.shape[1]) if initial_velocity is None else np.asarray(initial_velocity, dtype=float)
     a = np.diff(np.vstack([v0, v]), axis=0) / dt
+    bad_q = (q < limits.lower - tolerance) | (q > limits.upper + tolerance)
+    bad_v = np.abs(v) > limits.velocity * scale + tolerance
+    bad_a = np.abs(a) > limits.acceleration * scale + tolerance / dt
+    if not (bad_q.any() or bad_v.any() or bad_a.any()):
+        return []
+    problems: list[str] = []
     for j, name in enumerate(limits.names):
-        bad = np.flatnonzero(np.abs(v[:, j]) > limits.velocity[j] * scale + tolerance)
-        if bad.size:
-            problems.append(
-                f"{name}: velocity {v[bad[0], j]:.6g} beyond {limits.velocity[j]:.6g} at point {bad[0] + 1}"
-            )
-        bad = np.flatnonzero(np.abs(a[:, j]) > limits.acceleration[j] * scale + tolerance / dt)
-        if bad.size:
-            problems.append(
-                f"{name}: acceleration {a[bad[0], j]:.6g} beyond {limits.acceleration[j]:.6g} at point {bad[0] + 1}"
-            )
+        rows = np.flatnonzero(bad_q[:, j])
+        if rows.size:
+            r = rows[0]
+            problems.append(f"{name}: position {q[r, j]:.6g} outside [{limits.lower[j]:.6g}, "
+                            f"{limits.upper[j]:.6g}] at point {r}")
+    for j, name in enumerate(limits.names):
+        rows = np.flatnonzero(bad_v[:, j])
+        if rows.size:
+            r = rows[0]
+            problems.append(f"{name}: velocity {v[r, j]:.6g} beyond {limits.velocity[j]:.6g} at point {r + 1}")
+        rows = np.flatnonzero(bad_a[:, j])
+        if rows.size:
+            r = rows[0]
+            problems.append(f"{name}: acceleration {a[r, j]:.6g} beyond {limits.acceleration[j]:.6g} at point {r + 1}")
     return problems
