@@ -186,9 +186,6 @@ class SegmentPlanner:
         steps = 8
         return Horizon(np.tile(self.idle_parameters, (steps, 1)), np.zeros((steps, 5)), time_s, 1.0 / 3.0)
 
-    def gesturing(self, time_s: float) -> bool:
-        return self.active_horizon(time_s) is not None or self.config.idle_mode == "low_energy"
-
     def _choose(self, after: int | None, start_time: float) -> ScheduledSegment | None:
         horizon = self.active_horizon(start_time)
         idle = horizon is None
