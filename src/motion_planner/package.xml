@@ -14,11 +14,13 @@
   <depend>trajectory_msgs</depend>
   <depend>gesture_interfaces</depend>
   <depend>gesture_model</depend>
+  <depend>gesture_sim</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
