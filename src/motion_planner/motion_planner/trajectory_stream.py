@@ -180,9 +180,11 @@ class SafeStream:
         self.mode = SafetyMode.RUNNING
         self._resting = False  # the stream is in its rest behaviour (REST)
         self._horizon: Horizon | None = None  # the latest horizon (held back from the stream while resting)
-        # the verified points sent: (time, positions, velocities), the start state first
-        self._sent: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
-        self._sent.append((start_time, q0, np.zeros_like(q0)))
+        # verified points (time, positions, velocities) in time order, the start state first: the ones
+        # sent and the next period's, checked ahead (see prepare)
+        self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
+        self._chain.append((start_time, q0, np.zeros_like(q0)))
+        self._last_sent_time = start_time
         self.rejected_points = 0
         self.stalls = 0
         self.chunks_sent = 0
@@ -235,7 +237,7 @@ class SafeStream:
     def stalled(self, now: float) -> bool:
         """The next point due (the first at or after ``now``) would not follow the last point sent by one
         period: the caller missed the look-ahead (or started late) and the receiver is holding."""
-        return self._sent[-1][0] < now - self.point_period - 1e-9
+        return self._last_sent_time < now - self.point_period - 1e-9
 
     def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
         """After a stall the receiver is holding the last point sent, at rest: restart the stream there
@@ -244,7 +246,9 @@ class SafeStream:
         Returns whether it restarted."""
         if not self.stalled(now):
             return False
-        _, q_last, _ = self._sent[-1]
+        while len(self._chain) > 1 and self._chain[-1][0] > self._last_sent_time + 1e-9:
+            self._chain.pop()  # verified ahead but never sent
+        q_last = self._chain[-1][1]
         start = now - self.point_period
         self.stream = self.make_stream(start, q_last)
         self._resting = False
@@ -256,7 +260,8 @@ class SafeStream:
         if self.mode is SafetyMode.RUNNING:
             self.stream.resume(later)
         self._frontier = later
-        self._sent.append((start, q_last, np.zeros_like(q_last)))
+        self._chain.append((start, q_last, np.zeros_like(q_last)))
+        self._last_sent_time = start
         self.stalls += 1
         return True
 
@@ -265,42 +270,58 @@ class SafeStream:
         self._maybe_rest(now)
         times, positions, velocities = self.stream.next_points(now, self.points_per_chunk)
         self._frontier = max(self._frontier, float(times[-1]))
-        return self._verified(times, positions, velocities)
-
-    def prepare(self, now: float, extra: int = 2) -> None:
-        """Plan ahead (after a chunk was sent) so the next call at about ``now + point_period`` is cheap."""
-        times, _, _ = self.stream.next_points(now, self.points_per_chunk + extra)
-        self._frontier = max(self._frontier, float(times[-1]))
-
-    def _last_sent_before(self, t: float) -> tuple[float, np.ndarray, np.ndarray]:
-        for point in reversed(self._sent):
-            if point[0] < t - 1e-9:
-                return point
-        return self._sent[0]
-
-    # ---- the check on every point ------------------------------------------------------------------
-    def _verified(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> Chunk | None:
-        t_prev, q_prev, v_prev = self._last_sent_before(float(times[0]))
-        rows = np.vstack([q_prev[None, :], positions])
-        problems = check_trajectory(self.limits, rows, self.point_period, v_prev)
-        keep = len(times)
-        if problems:
-            # the longest prefix that passes; the rest is never sent
-            keep = 0
-            while keep < len(times) and not check_trajectory(self.limits, rows[: keep + 2], self.point_period,
-                                                             v_prev):
-                keep += 1
-            self.rejected_points += len(times) - keep
-            self.last_problems = problems
+        keep = self._extend_chain(times, positions, velocities, count=True)
         if keep == 0:
             return None
-        while self._sent and self._sent[-1][0] >= times[0] - 1e-9:
-            self._sent.pop()
-        if not self._sent:
-            self._sent.append((t_prev, q_prev, v_prev))
+        self._last_sent_time = float(times[keep - 1])
         self.chunks_sent += 1
-        for k in range(keep):
-            self._sent.append((float(times[k]), positions[k].copy(), velocities[k].copy()))
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
         sent_velocities = np.clip(velocities[:keep], -self.limits.velocity, self.limits.velocity)
         return Chunk(times[:keep].copy(), positions[:keep].copy(), sent_velocities, self.mode)
+
+    def prepare(self, now: float, extra: int = 2) -> None:
+        """After a chunk was sent: plan and verify the next period's points now, so the next call (at
+        about ``now + point_period``) only looks them up before sending."""
+        times, positions, velocities = self.stream.next_points(now, self.points_per_chunk + extra)
+        self._frontier = max(self._frontier, float(times[-1]))
+        self._extend_chain(times, positions, velocities, count=False)
+
+    # ---- the check on every point ------------------------------------------------------------------
+    def _extend_chain(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray,
+                      count: bool) -> int:
+        """How many leading points of a planned run are verified: points already in the chain with the
+        same values are; the others are checked with :func:`check_trajectory` against the chain point
+        before them (it replaces chain points at and after their time: replace-the-future)."""
+        chain = self._chain
+        j = len(chain) - 1
+        while j > 0 and chain[j][0] > times[0] + 1e-9:
+            j -= 1
+        known = 0
+        if abs(chain[j][0] - times[0]) <= 1e-9:
+            while (known < len(times) and j + known < len(chain) and abs(chain[j + known][0] - times[known]) <= 1e-9
+                   and np.array_equal(chain[j + known][1], positions[known])):
+                known += 1
+            cut = j + known
+        else:
+            cut = j + 1
+        if known == len(times):
+            return known
+        cut = max(cut, 1)  # the start state stays
+        _, q_prev, v_prev = chain[cut - 1]
+        rows = np.vstack([q_prev[None, :], positions[known:]])
+        problems = check_trajectory(self.limits, rows, self.point_period, v_prev)
+        fresh = len(rows) - 1
+        if problems:
+            # the longest prefix that passes; the rest is never sent
+            fresh = 0
+            while fresh < len(rows) - 1 and not check_trajectory(self.limits, rows[: fresh + 2], self.point_period,
+                                                                 v_prev):
+                fresh += 1
+            if count:
+                self.rejected_points += len(rows) - 1 - fresh
+                self.last_problems = problems
+        while len(chain) > cut:
+            chain.pop()
+        for k in range(known, known + fresh):
+            chain.append((float(times[k]), positions[k].copy(), velocities[k].copy()))
+        return known + fresh
