@@ -71,4 +71,12 @@ if [ "$(cat install/.src.hash 2>/dev/null)" != "$src_hash" ] || [ ! -f install/s
     > log/colcon-build.out 2>&1 || { mkdir -p log; cat log/colcon-build.out >&2; log "colcon build failed"; exit 1; }
   echo "$src_hash" > install/.src.hash
 fi
+# 4. the default gesture model (remapped HMM trained on the SYNTHETIC corpus, seed 0), which the
+#    pipeline uses when no model_path is given; deterministic, about 30-100 s, built once per checkout.
+#    Rebuild after changing the generator or the models: python -m gesture_model.default_model --force
+if [ ! -f "$ROOT/.cache/models/default.npz" ] && [ -z "${GESTURE_SKIP_DEFAULT_MODEL:-}" ]; then
+  log "building the default model (synthetic corpus, seed 0)"
+  ( set +u; . "$ROOT/scripts/env.sh"; python -m gesture_model.default_model ) > log/default-model.out 2>&1 \
+    || { cat log/default-model.out >&2; log "default model build failed"; exit 1; }
+fi
 log "ready: source $ROOT/scripts/env.sh"
