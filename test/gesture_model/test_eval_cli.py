@@ -41,9 +41,13 @@ def test_quick_run_writes_tables_controls_floors_and_plots(tiny_cache: Path, tmp
     assert table_6_1[0] == ["Model", "c_x", *column_names()]
     assert [(r[0], r[1]) for r in table_6_1[1:]] == [(m, c) for m in ("Remapped", "Joint", "Discrete CRF")
                                                      for c in ("1", "3")]
-    assert len(_csv(out / "table_6_2.csv")) == 1 + 8
+    table_6_2 = _csv(out / "table_6_2.csv")
+    assert [r[1] for r in table_6_2[9:]] == ["shuffled pairs: Continuous Joint HMM, Viterbi",
+                                             "shuffled pairs: Continuous Remapped HMM, Viterbi", "constant mean"]
+    assert {r[0] for r in table_6_2[1:9]} == {""} and {r[0] for r in table_6_2[9:]} == {"Control"}
     table_6_3 = _csv(out / "table_6_3.csv")
-    assert {r[0] for r in table_6_3[1:]} == {"Viterbi", "α_t", "γ_t", "α_t × γ_t"}
+    assert [r[0] for r in table_6_3[1:]] == [g for g in ("Viterbi", "α_t", "γ_t", "α_t × γ_t") for _ in "jr"] + [
+        "Control"] * 3
     for row in table_6_1[1:] + table_6_3[1:]:
         assert all(math.isfinite(float(v)) for v in row[2:])
     controls = _csv(out / "controls.csv")

@@ -74,13 +74,13 @@ def test_score_err_is_the_reports_formula_on_centimetre_units() -> None:
 
 
 def test_near_zero_steps_counts_small_denominators_per_parameter() -> None:
-    shift = to_centimetre_units(np.zeros((1, 5)))[0]
+    shift = to_centimetre_units(np.zeros((1, 5)))[0]  # where 1 SI unit lands: (0, ln 100, ln 100, ln 100, 2 ln 100)
     g = np.zeros((4, 5))
-    s = np.zeros((4, 5))
-    g[:2, 1] = -shift[1] + 0.01  # V: g + s = 0.02 + 2 * 0 in cm units once s is at -shift too
-    s[:2, 1] = -shift[1] + 0.01
+    g[:2, 1] = -shift[1] + 0.01  # V of 1.01 cm/s: log(cm/s) = 0.01
+    s = g.copy()
     counts = near_zero_steps([g], [s], threshold=0.1)
-    assert counts.tolist() == [4, 2, 0, 0, 0]  # T: 0 + 0 in seconds is near zero too
+    # T: 0 s + 0 s; V: 0.01 + 0.01 on two steps; D, A, C of 1 SI unit are far from 0 in cm units
+    assert counts.tolist() == [4, 2, 0, 0, 0]
 
 
 # ----------------------------------------------------------------------------------------- controls
@@ -107,10 +107,11 @@ def test_shuffled_pairs_cuts_to_the_shorter_sequence() -> None:
     assert shuffled.train_x[0].shape[0] == 30 and shuffled.test_x[0].shape[0] == 30
 
 
-def test_shuffled_pairs_needs_two_sequences() -> None:
+def test_shuffled_pairs_of_one_train_and_one_test_sequence_swaps_their_motion() -> None:
     data = _dataset(n_train=1, n_test=1)
-    single = Dataset("one", data.train_x, data.train_y, data.train_x, data.train_y)
-    assert len(shuffled_pairs(single).train_x) == 1  # two entries (train + test), even if identical arrays
+    shuffled = shuffled_pairs(data)
+    np.testing.assert_array_equal(shuffled.train_y[0], data.test_y[0])
+    np.testing.assert_array_equal(shuffled.test_y[0], data.train_y[0])
     with pytest.raises(ValueError, match="no sequences"):
         Dataset("empty", (), (), data.test_x, data.test_y)
 
@@ -199,6 +200,13 @@ def test_tables_floors_and_controls_from_results() -> None:
     assert [r.key for r in t61.rows] == [("Remapped", "1"), ("Remapped", "3"), ("Joint", "1"), ("Joint", "3"),
                                          ("Discrete CRF", "1"), ("Discrete CRF", "3")]
     assert len(t62.rows) == 8 and len(t63.rows) == 8
+    t62_controls = table_6_2(results, "d", "s")
+    assert [r.key for r in t62_controls.rows[8:]] == [
+        ("Control", "shuffled pairs: Continuous Remapped HMM, Viterbi"), ("Control", "constant mean")]
+    t63_controls = table_6_3(results, "d", "s")
+    assert t63_controls.rows[8].key == ("Control", "shuffled pairs: Continuous Remapped HMM, α_t")
+    np.testing.assert_array_equal(t63_controls.rows[8].values[0],
+                                  results[("s", "remapped", 3)].scores["alpha"].cross_corr)
     assert "centimetre" in t62.caption
     np.testing.assert_array_equal(t61.rows[1].values, t62.row("", "Continuous Remapped HMM").values)  # type: ignore[union-attr]
     controls = controls_table(results, "d", "s")

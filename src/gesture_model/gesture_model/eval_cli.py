@@ -302,8 +302,8 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
 
     tables = {
         "table_6_1": table_6_1(results, primary, contexts),
-        "table_6_2": table_6_2(results, primary),
-        "table_6_3": table_6_3(results, primary),
+        "table_6_2": table_6_2(results, primary, primary_control),
+        "table_6_3": table_6_3(results, primary, primary_control),
         "controls": controls_table(results, primary, primary_control),
         "readings": readings_table(results, reading_sets),
     }

@@ -159,9 +159,7 @@ def shuffled_pairs(dataset: Dataset, seed: int = 0) -> Dataset:
     """
     xs = [*dataset.train_x, *dataset.test_x]
     ys = [*dataset.train_y, *dataset.test_y]
-    n = len(xs)
-    if n < 2:
-        raise ValueError(f"dataset {dataset.name!r}: shuffling pairs needs at least 2 sequences, got {n}")
+    n = len(xs)  # >= 2: a Dataset has at least one sequence per split
     order = np.random.default_rng(seed).permutation(n)
     partner = np.empty(n, dtype=np.int64)
     partner[order] = np.roll(order, -1)
@@ -427,17 +425,40 @@ def table_6_1(results: Results, dataset: str, contexts: Sequence[int] = (1, 2, 3
     return _table("Table 6.1", CAPTION_6_1, "Model", "c_x", rows)
 
 
-def table_6_2(results: Results, dataset: str) -> ResultTable:
-    """Offline (Viterbi) synthesis of the eight models at c_x = 3, in the report's row order."""
+CONTROL_GROUP = "Control"
+_CONTROL_CAPTION = (" Rows 'Control': the same model trained and tested on shuffled speech-motion pairs, and "
+                    "the constant training-set mean of y.")
+
+
+def _control_rows(results: Results, dataset: str, shuffled: str | None, mode: str,
+                  models: Sequence[str]) -> list[TableRow | None]:
+    if shuffled is None:
+        return []
+    rows = [_row(results, (shuffled, key, CONTROL_CONTEXT), mode, CONTROL_GROUP,
+                 f"shuffled pairs: {SPECS_BY_KEY[key].label}, {_mode_label(mode)}") for key in models]
+    rows.append(_row(results, (dataset, CONSTANT_MEAN, 0), "constant", CONTROL_GROUP, "constant mean"))
+    return rows
+
+
+def table_6_2(results: Results, dataset: str, shuffled: str | None = None) -> ResultTable:
+    """Offline (Viterbi) synthesis of the eight models at c_x = 3, in the report's row order.
+
+    With ``shuffled`` the controls follow: every model fitted on the shuffled pairs, and the constant mean.
+    """
     rows = [_row(results, (dataset, spec.key, CONTROL_CONTEXT), "viterbi", "", spec.label) for spec in MODEL_SPECS]
-    return _table("Table 6.2", CAPTION_6_2, "", "Model", rows)
+    rows += _control_rows(results, dataset, shuffled, "viterbi", [spec.key for spec in MODEL_SPECS])
+    return _table("Table 6.2", CAPTION_6_2 + (_CONTROL_CAPTION if shuffled else ""), "", "Model", rows)
 
 
-def table_6_3(results: Results, dataset: str) -> ResultTable:
-    """Viterbi and the online selections alpha_t, gamma_t, alpha_t x gamma_t of the continuous HMMs."""
+def table_6_3(results: Results, dataset: str, shuffled: str | None = None) -> ResultTable:
+    """Viterbi and the online selections alpha_t, gamma_t, alpha_t x gamma_t of the continuous HMMs.
+
+    With ``shuffled`` the controls follow: the two models on the shuffled pairs with alpha_t, and the constant mean.
+    """
     rows = [_row(results, (dataset, key, CONTROL_CONTEXT), mode, group, SPECS_BY_KEY[key].label)
             for mode, group in TABLE_6_3_MODES for key in TABLE_6_3_MODELS]
-    return _table("Table 6.3", CAPTION_6_3, "Selection", "Model", rows)
+    rows += _control_rows(results, dataset, shuffled, "alpha", TABLE_6_3_MODELS)
+    return _table("Table 6.3", CAPTION_6_3 + (_CONTROL_CAPTION if shuffled else ""), "Selection", "Model", rows)
 
 
 def _mode_label(mode: str) -> str:
