@@ -5,7 +5,8 @@ Usage:  python bench/prosody_accuracy.py [--speech-dir DIR] [--out-dir output/pr
 Prints, per file (shared real speech + espeak-ng speech of several voices, generated on the fly):
   frames both voiced, V/UV agreement, median |F0 deviation| in semitones, fraction of frames off by > 20 %,
   median |intensity difference| in dB, online-vs-offline boundary agreement within 30 ms (both directions),
-  number of syllables found and (espeak sentences) the dictionary syllable count of the text;
+  number of syllables found and the dictionary syllable count of the text, and the online (streaming)
+  pitch track's V/UV agreement and > 20 % errors against Praat;
 and the syllable nuclei recall/precision on arctic_a0009 within 100 ms (of the vowel interval, and, stricter,
 of the vowel midpoint).  Floors from issue 3 are printed beside the numbers.
 """
@@ -68,7 +69,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp_name:
         files = speech_files(args.speech_dir, Path(tmp_name))
         print(f"{'file':24s} {'both_v':>6s} {'V/UV':>6s} {'med_st':>7s} {'>20%':>6s} {'int_dB':>6s} "
-              f"{'on→off':>6s} {'off→on':>6s} {'n_syl':>5s} {'dict':>5s}")
+              f"{'on→off':>6s} {'off→on':>6s} {'n_syl':>5s} {'dict':>5s} {'onV/UV':>6s} {'on>20%':>6s}")
         for name, path, expected in files:
             x, fs = sf.read(path, dtype="float64", always_2d=True)
             x = x.mean(axis=1)
@@ -77,17 +78,19 @@ def main() -> int:
             agree = compare_pitch(p_t, p_f0, offline.frames.times_s, offline.frames.f0_hz)
             mine_db = np.interp(i_t, offline.frames.times_s, offline.frames.intensity_db)
             int_diff = float(np.median(np.abs(mine_db - i_db)))
-            online_syl, _ = analyze_online(x, fs, config, chunk=160)
+            online_syl, online_frames = analyze_online(x, fs, config, chunk=160)
+            online_agree = compare_pitch(p_t, p_f0, online_frames.times_s, online_frames.f0_hz)
             b_on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
             b_off = boundaries(np.array([s.start_s for s in offline.syllables]),
                                np.array([s.end_s for s in offline.syllables]))
             on_off = fraction_within(b_on, b_off, 0.03)
             off_on = fraction_within(b_off, b_on, 0.03)
-            rows.append((agree, on_off, off_on, b_on.size, b_off.size))
+            rows.append((agree, on_off, off_on, b_on.size, b_off.size, online_agree))
             print(f"{name:24s} {agree.n_both_voiced:6d} {agree.voicing_agreement:6.3f} "
                   f"{agree.median_abs_semitones:7.4f} {agree.gross_error_fraction:6.3f} {int_diff:6.3f} "
                   f"{on_off:6.3f} {off_on:6.3f} "
-                  f"{len(offline.syllables):5d} {expected or '':>5}")
+                  f"{len(offline.syllables):5d} {expected or '':>5} {online_agree.voicing_agreement:6.3f} "
+                  f"{online_agree.gross_error_fraction:6.3f}")
     both = sum(r[0].n_both_voiced for r in rows)
     vuv = sum(r[0].voicing_agreement * r[0].n_frames for r in rows) / sum(r[0].n_frames for r in rows)
     worst_st = max(r[0].median_abs_semitones for r in rows)
@@ -99,6 +102,8 @@ def main() -> int:
     print(f"all files: {both} frames both voiced; V/UV agreement {vuv:.3f} (floor >= 0.90)")
     print(f"worst file: median |dF0| {worst_st:.4f} st (floor <= 0.5), frames off by > 20 % {worst_gross:.4f} "
           "(floor <= 0.02)")
+    print(f"online pitch vs Praat: worst V/UV agreement {min(r[5].voicing_agreement for r in rows):.3f}, worst "
+          f"> 20 % off {max(r[5].gross_error_fraction for r in rows):.4f}")
     print(f"online boundaries within 30 ms of offline: {on_off_all:.3f} (floor >= 0.95); "
           f"offline within 30 ms of online: {off_on_all:.3f}")
 
