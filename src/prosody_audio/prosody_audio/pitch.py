@@ -80,6 +80,8 @@ class AutocorrelationPitch:
         self._sinc_offsets = offsets
         d = np.arange(SINC_TABLE_STEPS + 1)[:, None] / SINC_TABLE_STEPS - offsets[None, :]
         self._sinc_table = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
+        self._sinc_rows = self._sinc_table.tolist()
+        self._sinc_offset_list = offsets.tolist()
         # samples needed on each side of a frame centre (window and local mean)
         self.reach = max(self.half_window, self.period)
         peak_lo = max(0, self.half_window - self.half_period)
@@ -213,9 +215,10 @@ class AutocorrelationPitch:
         if found.size == 0:
             return [], [], relative_peak
         octave_cost = self.config.octave_cost
+        values = r.tolist()  # Python floats: a handful of candidates is cheaper without numpy calls
         scored = []
         for i in (found + lo).tolist():
-            y0, y1, y2 = float(r[i - 1]), float(r[i]), float(r[i + 1])
+            y0, y1, y2 = values[i - 1], values[i], values[i + 1]
             dr = 0.5 * (y2 - y0)
             d2r = 2.0 * y1 - y0 - y2
             if d2r <= 0:
@@ -226,11 +229,18 @@ class AutocorrelationPitch:
                 first = 1.0 / first
             scored.append((first - octave_cost * math.log2(lag * self._floor_lag_ratio), lag))
         scored.sort(key=lambda item: -item[0])
-        lags = np.array([lag for _, lag in scored[: self.n_slots]])
-        refined_lag, refined_strength = self._refine(r[None, :], np.zeros(lags.size, dtype=np.int64), lags)
         freqs: list[float] = []
         strengths: list[float] = []
-        for lag, strength in zip(refined_lag.tolist(), refined_strength.tolist(), strict=True):
+        top = self.max_lag_r
+        for _, lag in scored[: self.n_slots]:
+            # _sinc_interpolate for one lag, with the same weight table
+            base = math.floor(lag)
+            weights = self._sinc_rows[round((lag - base) * SINC_TABLE_STEPS)]
+            strength = 0.0
+            for w, o in zip(weights, self._sinc_offset_list, strict=True):
+                j = abs(base + o)
+                if j <= top:
+                    strength += w * values[j]
             f = self.sample_rate / lag
             if 0 < f < self.config.pitch_ceiling_hz:
                 freqs.append(f)

@@ -111,11 +111,10 @@ def _as_mono(samples: np.ndarray) -> tuple[np.ndarray, int]:
     x = raw.astype(np.float64, copy=False)
     if x.ndim != 1:
         raise ValueError(f"samples: expected a 1-D mono array, got shape {x.shape}")
-    bad = ~np.isfinite(x)
-    n_bad = int(bad.sum())
-    if n_bad:
-        x = np.where(bad, 0.0, x)
-    return x, n_bad
+    finite = np.isfinite(x)
+    if finite.all():
+        return x, 0
+    return np.where(finite, x, 0.0), int(x.size - np.count_nonzero(finite))
 
 
 def _frame_centres(first: int, count: int, time_step_s: float, sample_rate: int) -> np.ndarray:
