@@ -148,3 +148,44 @@ def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
         env=os.environ.copy(), capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "stream_rate_hz" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: SegmentLibrary, tmp_path: Path) -> None:
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.limits import check_trajectory
+    from motion_planner.trajectory_stream import ExecutedTrajectory
+
+    arm = load_joint_map("arm6")
+    library_path = genea_library.save(tmp_path / "genea.npz")
+    planner = subprocess.Popen(
+        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
+         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=0.3"],
+        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = Node("arm6_listener")
+    received: list[JointTrajectory] = []
+    node.create_subscription(JointTrajectory, "joint_trajectory", received.append,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(received) < 200 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.01)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        code, output = _stop(planner)
+    assert code == 0 and "Traceback" not in output, output
+    assert len(received) >= 200, output
+    assert all(tuple(m.joint_names) == arm.joint_names for m in received)
+    merged = ExecutedTrajectory()
+    for message in received:
+        t0 = (message.header.stamp.sec - received[0].header.stamp.sec) + message.header.stamp.nanosec * 1e-9
+        merged.merge(np.array([t0 + p.time_from_start.nanosec * 1e-9 for p in message.points]),
+                     np.array([p.positions for p in message.points]))
+    times, positions = merged.arrays()
+    gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
+    assert gaps.size == 0, f"gaps at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
+    assert not check_trajectory(arm.limits, np.vstack([arm.rest_pose, positions]), 0.01, tolerance=1e-6)
+    assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"

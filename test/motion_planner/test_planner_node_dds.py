@@ -195,6 +195,7 @@ def test_stream_follows_limits_and_the_humanoid_tracks_it(running: Running, limi
     planned = np.stack([np.interp(stamps, times, positions[:, j]) for j in range(positions.shape[1])], axis=1)
     error = np.abs(np.array(measured) - planned)
     rms = np.sqrt(np.mean(error**2))
+    print(f"tracking RMS {rms:.4f} rad, p99 {np.percentile(error, 99):.4f}, max {error.max():.4f}")
     assert rms < 0.03 and error.max() < 0.15, f"tracking error RMS {rms:.4f} rad, max {error.max():.4f} rad"
 
 

@@ -364,6 +364,14 @@ class MotionPlannerNode(Node):
         return latency
 
 
+    def summary(self) -> str:
+        safe = self.safe
+        if safe is None:
+            return f"motion_planner: sent {self.sent_messages} trajectories (the stream never started)"
+        return (f"motion_planner: sent {self.sent_messages} trajectories; {safe.rejected_points} points withheld by "
+                f"the limits check; {safe.stalls} stalls longer than the look-ahead")
+
+
 def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     node: MotionPlannerNode | None = None
@@ -380,6 +388,7 @@ def main(args: list[str] | None = None) -> int:
         return 2
     finally:
         if node is not None:
+            print(node.summary(), file=sys.stderr)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
