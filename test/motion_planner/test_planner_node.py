@@ -189,3 +189,18 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
     assert gaps.size == 0, f"gaps at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
     assert not check_trajectory(arm.limits, np.vstack([arm.rest_pose, positions]), 0.01, tolerance=1e-6)
     assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
+
+
+def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from motion_planner import default_library
+
+    monkeypatch.setenv("GESTURE_ROOT", str(tmp_path))  # the cache goes under it (the URDF is found beside the code)
+    first = default_library.load_default_library(seed=3, minutes=1.0)
+    path = default_library.default_library_path(seed=3, minutes=1.0)
+    assert path.is_file() and path.is_relative_to(tmp_path)
+    assert first.metadata["synthetic"] is True and first.n_segments > 10
+    again = default_library.load_default_library(seed=3, minutes=1.0)  # from the cache
+    np.testing.assert_array_equal(again.parameters, first.parameters)
+    rebuilt = default_library.build_synthetic_library(seed=3, minutes=1.0)  # same seed: same library
+    np.testing.assert_allclose(rebuilt.parameters, first.parameters)
+    assert {"left_shoulder", "right_elbow", "neck"} <= set(first.joint_names)
