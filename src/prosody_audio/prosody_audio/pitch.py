@@ -20,6 +20,7 @@ latest a fixed number of frames after it arrived (online).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -33,6 +34,17 @@ PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accu
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
 SINC_TABLE_STEPS = 1024  # phase resolution of the tabulated sinc weights
 SINC_DEPTH = 8  # half-width (in lags) of the windowed-sinc interpolation of r_x
+
+
+@functools.cache
+def _sinc_weights() -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
+    """Lag offsets and the raised-cosine windowed sinc weights for fractional phases 0, 1/N, ..., 1 (shared
+    by all instances: building it costs about a millisecond)."""
+    offsets = np.arange(-SINC_DEPTH + 1, SINC_DEPTH + 1)
+    d = np.arange(SINC_TABLE_STEPS + 1)[:, None] / SINC_TABLE_STEPS - offsets[None, :]
+    table = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
+    table.setflags(write=False)
+    return offsets, table, table.tolist()
 
 
 @dataclass(frozen=True)
@@ -76,12 +88,8 @@ class AutocorrelationPitch:
         self.window_r = window_r / window_r[0]
         self.window32 = self.window.astype(np.float32)
         self.window_r32 = self.window_r.astype(np.float32)
-        offsets = np.arange(-SINC_DEPTH + 1, SINC_DEPTH + 1)
-        self._sinc_offsets = offsets
-        d = np.arange(SINC_TABLE_STEPS + 1)[:, None] / SINC_TABLE_STEPS - offsets[None, :]
-        self._sinc_table = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
-        self._sinc_rows = self._sinc_table.tolist()
-        self._sinc_offset_list = offsets.tolist()
+        self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
+        self._sinc_offset_list = self._sinc_offsets.tolist()
         # samples needed on each side of a frame centre (window and local mean)
         self.reach = max(self.half_window, self.period)
         peak_lo = max(0, self.half_window - self.half_period)
