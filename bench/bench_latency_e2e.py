@@ -96,6 +96,7 @@ def segment_choices(run: run_analysis.RunData, lookahead_s: float = 0.1, period_
     """
     from motion_planner.default_library import load_default_library
     from motion_planner.planner import PlannerConfig, SegmentPlanner
+    from motion_planner.segment_library import PARAMETER_NAMES
     from motion_planner.selection import Horizon
 
     planner = SegmentPlanner(load_default_library(), PlannerConfig(point_period=period_s, idle_mode="low_energy"))
@@ -111,7 +112,9 @@ def segment_choices(run: run_analysis.RunData, lookahead_s: float = 0.1, period_
     for t_ns in range(epoch, end, round(period_s * 1e9)):
         while nxt < order.size and h.receive_ns[order[nxt]] + lookahead_s * 1e9 <= t_ns:
             i = order[nxt]
-            means, stddevs = h.means[i], np.zeros_like(h.means[i])
+            # the recorded means are in run_analysis.PARAMETER_FIELDS order; the planner's is PARAMETER_NAMES
+            means = h.means[i][:, [run_analysis.PARAMETER_FIELDS.index(n) for n in PARAMETER_NAMES]]
+            stddevs = np.zeros_like(means)
             if np.all(np.isfinite(means)):
                 planner.update_horizon(Horizon(means, stddevs, (h.first_step_ns[i] - epoch) / 1e9,
                                                float(h.step_period_s[i])))

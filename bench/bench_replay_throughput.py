@@ -1,0 +1,231 @@
+"""Offline throughput of the node graph on replay: how much faster than real time a recorded run goes through
+model and planner over DDS, with /clock, and still produces the same output.
+
+    source scripts/env.sh && python bench/bench_replay_throughput.py [--bag BAG] [--rates 1 5 10 20 30]
+
+What runs, per rate R: ``bag_player`` (the bag's /speech/syllables at R x the recorded timing, publishing
+/clock every 10 ms of bag time, i.e. at 100 R Hz), ``gesture_model`` and ``motion_planner`` and
+``bag_recorder`` on ``use_sim_time`` (the graph's ``replay`` nodes without the simulator; rendering off).
+The simulator is not in it: in real-time mode it paces itself by the wall clock, and in ``headless_fast``
+mode it *is* the clock, so it cannot follow a bag's /clock (its own speed: 75x real time, README).
+
+"Keeps up" at R means the replayed output matches the rate-1 replay's: every syllable accepted by the model
+(none dropped as late), horizons per second of bag time within 5 % of rate 1 (the 3 steps/s grid + one per
+syllable), and the planner's trajectory messages within 5 % of its 100 per bag second. The throughput is the
+largest R that keeps up; wall time is the player's start-up log line to its
+"replay done" line, minus its start delay.
+
+Without ``--bag``, the bench first records one: the demo graph in real time on the project's utterance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "scripts"))
+sys.path.insert(0, str(REPO / "bench"))
+import demo  # noqa: E402
+import run_analysis  # noqa: E402
+
+from graph_spec import load_graph  # noqa: E402
+
+NODES = ("bag_player", "gesture_model", "motion_planner", "bag_recorder")
+_MODEL_SUMMARY = re.compile(r"(\d+) horizons published; (\d+) syllables received, (\d+) dropped")
+_REPLAY_DONE = "replay done"
+# the player waits this long after its start-up line before the first message (discovery)
+START_DELAY_S = 3.0
+
+
+def replay(bag: Path, rate: float, out: Path) -> dict[str, float]:
+    """One replay at ``rate``; counts per bag second and the wall time of the replay."""
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    spec = load_graph()
+    spec.graphs["replay_bench"] = NODES
+    values = {"bag": str(bag), "replay_rate": str(rate), "publish_clock": "true", "use_sim_time": "true",
+              "exit_when_done": "true", "bag_output": str(out / "bag")}
+    extra = {"bag_player": ["-p", "topics:=['/speech/syllables']", "-p", f"clock_rate_hz:={100.0 * rate}",
+                            "-p", f"start_delay_s:={START_DELAY_S}"],
+             "gesture_model": ["-p", "warn_interval_s:=0.0"]}
+    lines: list[tuple[float, str, str]] = []
+    with (out / "nodes.log").open("w") as log:
+        graph = demo.GraphRun(spec, "replay_bench", values, log, extra,
+                              on_line=lambda name, line: lines.append((time.monotonic(), name, line)))
+        for name in NODES:
+            if name != "bag_player":
+                graph.start(name)
+        # the model logs its start-up line once the model file is loaded: then the replay may begin
+        deadline = time.monotonic() + 60.0
+        while not any(n == "gesture_model" and "model /" in line for _, n, line in lines):
+            if time.monotonic() > deadline or graph.failed():
+                raise RuntimeError(f"gesture_model did not start; see {out / 'nodes.log'}")
+            time.sleep(0.05)
+        graph.start("bag_player")
+        while graph.exited("bag_player") is None and not graph.failed():
+            time.sleep(0.05)
+        time.sleep(1.0)  # the last horizons and trajectories reach the recorder
+        graph.stop()
+    summary = [m for _, n, line in lines if n == "gesture_model" and (m := _MODEL_SUMMARY.search(line))]
+    run = run_analysis.load_run(out / "bag")
+    with run_analysis.BagReader(bag) as reader:
+        syllables = reader.topics["/speech/syllables"].message_count
+    first = min((t for t, n, line in lines if n == "bag_player" and "bag " in line), default=float("nan"))
+    done = max((t for t, n, line in lines if n == "bag_player" and _REPLAY_DONE in line), default=float("nan"))
+    span_s = (run.syllables.end_ns.max() - run.syllables.start_ns.min()) / 1e9 if run.syllables.seq.size else 0.0
+    dropped = int(summary[-1].group(3)) if summary else -1
+    # counts inside the span of replayed speech (bag time), per second
+    lo, hi = run.syllables.start_ns.min(), run.syllables.end_ns.max()
+    horizons = int(np.sum((run.horizons.stamp_ns >= lo) & (run.horizons.stamp_ns <= hi)))
+    trajectories = int(np.sum((run.trajectories.stamp_ns >= lo) & (run.trajectories.stamp_ns <= hi)))
+    return {"rate": rate, "syllables_in_bag": syllables, "syllables_recorded": int(run.syllables.seq.size),
+            "dropped_by_model": dropped, "span_s": span_s, "horizons_per_s": horizons / max(span_s, 1e-9),
+            "trajectories_per_s": trajectories / max(span_s, 1e-9), "wall_s": done - first - START_DELAY_S}
+
+
+def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:
+    """The graph's computation without DDS: the nodes' ROS-free cores in one loop on the bag's time.
+
+    Every 10 ms of bag time: syllables whose recorded arrival has passed go into the model's
+    OnlineSynthesizer (as the model node does, with a horizon after each accepted one), the grid ticks at
+    3 steps/s with a horizon each, the planner's AnimationStream gives the next 11 points (the node's chunk),
+    the simulator's Simulation takes them as a trajectory and steps one control period. With ``submit_every``
+    = k the planner's chunk goes to the simulator every k periods only (k = 10: the chunk's 0.1 s look-ahead
+    is used to its end; the planned points are the same). Returns sim seconds, wall seconds and the wall time
+    spent in each stage.
+    """
+    from gesture_bag.bag_io import MessageTypes
+    from gesture_model.default_model import default_model_path
+    from gesture_model.horizon_conversions import syllable_from_message
+    from gesture_model.model_io import load_model, read_metadata
+    from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid
+    from gesture_model.online_synthesis import OnlineSynthesizer
+    from gesture_sim.follower import TrajectoryCommand
+    from gesture_sim.simulation import Simulation
+    from motion_planner.default_library import load_default_library
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.planner import AnimationStream, PlannerConfig
+
+    types = MessageTypes()
+    with run_analysis.BagReader(bag) as reader:
+        messages = [(m.timestamp_ns, types.typestore.deserialize_cdr(m.data, m.msgtype))
+                    for m in reader.messages(["/speech/syllables"])]
+    if not messages:
+        raise RuntimeError(f"{bag}: no /speech/syllables")
+    model_path = default_model_path()
+    model = load_model(model_path)
+    settings = read_metadata(model_path).settings
+    first_ns = min(r for r, _ in messages)
+    epoch_ns = first_ns - first_ns % 1_000_000_000 - 1_000_000_000
+    start_s = (first_ns - epoch_ns) / 1e9 - 1.0
+    end_s = (max(r for r, _ in messages) - epoch_ns) / 1e9 + 1.5
+    rate = 3.0
+    features = str(settings.get("prosody_features", "raw"))
+    grid = OnlineGrid(float(settings["silence_floor"]), float(model.input_mean_[0]), rate, 0.8,
+                      first_step=int(np.floor((start_s - 0.8) * rate)), ranges=FEATURE_RANGES[features])
+    synth = OnlineSynthesizer(model, grid, "alpha", 9, 1.0)
+    joint_map = load_joint_map("character")
+    sim = Simulation()
+    stream = AnimationStream(load_default_library(), joint_map, joint_map.limits, PlannerConfig(point_period=0.01),
+                             start_s, np.asarray(sim.joint_state()[0])[[sim.joint_names.index(n)
+                                                                        for n in joint_map.joint_names]])
+    names = list(joint_map.joint_names)
+    spent = {"model": 0.0, "planner": 0.0, "simulator": 0.0}
+    pending = sorted(messages, key=lambda item: item[0])
+    next_tick = start_s
+    t0 = time.perf_counter()
+    steps = 0
+    t = start_s
+    while t < end_s:
+        a = time.perf_counter()
+        horizon = None
+        while pending and (pending[0][0] - epoch_ns) / 1e9 <= t:
+            _, message = pending.pop(0)
+            if synth.add_syllable(syllable_from_message(message, epoch_ns, features), t).accepted:
+                horizon = synth.horizon(t)
+        if t >= next_tick:
+            synth.tick(t)
+            horizon = synth.horizon(t)
+            next_tick += 1.0 / rate
+        b = time.perf_counter()
+        if horizon is not None:
+            stream.update_horizon(horizon.means, horizon.stddevs, horizon.first_step_start_s, horizon.step_s)
+        if steps % submit_every == 0:
+            times, positions, velocities = stream.next_points(t, 11)
+        c = time.perf_counter()
+        if steps % submit_every == 0:
+            sim_offset = sim.time - t  # the simulation starts at 0, the stream at start_s
+            sim.submit(TrajectoryCommand(joint_names=names, times_from_start=(times - times[0]).tolist(),
+                                         positions=positions.tolist(), velocities=velocities.tolist(),
+                                         accelerations=[], start_time=float(times[0]) + sim_offset))
+        sim.step_control()
+        d = time.perf_counter()
+        spent["model"] += b - a
+        spent["planner"] += c - b
+        spent["simulator"] += d - c
+        steps += 1
+        t = start_s + steps * 0.01
+    wall = time.perf_counter() - t0
+    return {"sim_s": end_s - start_s, "wall_s": wall, **spent}
+
+
+def record_source_bag(out: Path) -> Path:
+    from bench_latency_e2e import run_graph_on
+
+    return run_graph_on(demo.default_utterance(4), out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--bag", type=Path, help="a bag with /speech/syllables (default: record one)")
+    parser.add_argument("--rates", type=float, nargs="+", default=[1.0, 5.0, 10.0, 20.0, 30.0])
+    parser.add_argument("-o", "--output", type=Path, default=REPO / "output" / "bench_throughput")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared with other work)")
+    demo.ensure_assets()
+    bag = args.bag or record_source_bag(args.output / "source")
+    results = []
+    for rate in sorted(args.rates):
+        r = replay(bag, rate, args.output / f"rate_{rate:g}")
+        results.append(r)
+        print(f"rate {rate:5g}x: {r['syllables_recorded']}/{r['syllables_in_bag']} syllables, "
+              f"{r['dropped_by_model']} dropped by the model; {r['horizons_per_s']:.2f} horizons/s, "
+              f"{r['trajectories_per_s']:.1f} trajectory msgs/s of bag time; replay {r['span_s']:.1f} s of speech "
+              f"in {r['wall_s']:.2f} s wall", flush=True)
+    speeds = {}
+    for every in (1, 10):
+        chain = in_process_chain(bag, every)
+        speeds[every] = chain["sim_s"] / chain["wall_s"]
+        print(f"in-process chain (model + planner + simulator cores, no DDS, no rendering; a chunk to the simulator "
+              f"every {every * 10} ms): {chain['sim_s']:.1f} s of bag time in {chain['wall_s']:.2f} s wall = "
+              f"{speeds[every]:.1f}x real time (model {chain['model']:.2f} s, planner {chain['planner']:.2f} s, "
+              f"simulator {chain['simulator']:.2f} s)", flush=True)
+    base = results[0]
+    kept = []
+    for r in results:
+        ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]
+              and abs(r["horizons_per_s"] - base["horizons_per_s"]) <= 0.05 * base["horizons_per_s"]
+              and r["trajectories_per_s"] >= 0.95 * base["trajectories_per_s"])
+        print(f"  {r['rate']:5g}x: {'keeps up' if ok else 'falls behind'}")
+        if ok:
+            kept.append(r["rate"])
+    best = max(kept) if kept else 0.0
+    print(f"DDS graph throughput: keeps up at {best:g}x real time (floor >= 20x: {'OK' if best >= 20 else 'NOT MET'})")
+    for every, speed in speeds.items():
+        print(f"in-process chain, chunk every {every * 10} ms: {speed:.1f}x real time "
+              f"(floor >= 20x: {'OK' if speed >= 20 else 'NOT MET'})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
