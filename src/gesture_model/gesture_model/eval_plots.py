@@ -62,7 +62,7 @@ def plot_cross_corr_bars(values: Mapping[str, Sequence[float]], path: str | Path
         raise ValueError("plot_cross_corr_bars: no rows to plot")
     width = 0.8 / len(names)
     positions = np.arange(len(parameters))
-    figure, axis = plt.subplots(figsize=(11, 4.5))
+    figure, axis = plt.subplots(figsize=(11, 5.5))
     for k, name in enumerate(names):
         row = np.asarray(values[name], dtype=float)
         if row.shape != (len(parameters),):
@@ -72,7 +72,8 @@ def plot_cross_corr_bars(values: Mapping[str, Sequence[float]], path: str | Path
     axis.set_xticks(positions, list(parameters))
     axis.set_ylabel("CrossCorr")
     axis.set_title(title, fontsize=10)
-    axis.legend(fontsize=7, ncol=2)
+    # below the axes, so no bar is hidden
+    axis.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.08))
     figure.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
