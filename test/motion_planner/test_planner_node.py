@@ -187,7 +187,9 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
     times, positions = merged.arrays()
     gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
     assert gaps.size == 0, f"gaps at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
-    assert not check_trajectory(arm.limits, np.vstack([arm.rest_pose, positions]), 0.01, tolerance=1e-6)
+    # the first messages may go out before this subscriber is matched: start from the first one received
+    first_velocity = (positions[1] - positions[0]) / 0.01
+    assert not check_trajectory(arm.limits, positions, 0.01, first_velocity, tolerance=1e-6)
     assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
 
 
