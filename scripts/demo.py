@@ -52,6 +52,8 @@ from graph_spec import GraphSpec, load_graph  # noqa: E402
 
 CACHE = REPO / ".cache" / "demo"
 TAIL_S = 1.5
+# --bag: the player starts (paused) and its resume service is found within this time, else the demo stops
+REPLAY_START_MARGIN_S = 6.0
 # the video starts this long before the speech
 VIDEO_LEAD_S = 0.5
 GRACE_S = 10.0
@@ -140,7 +142,7 @@ class GraphRun:
     nodes: dict[str, NodeProcess] = field(default_factory=dict)
     #: first ROS time (ns) a node logged a line containing a key phrase: (node, phrase) -> ns
     marks: dict[tuple[str, str], int] = field(default_factory=dict)
-    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"),)
+    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"), ("gesture_model", "model "))
     on_line: Any = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -268,6 +270,76 @@ def start_latency_monitor() -> tuple[Any, threading.Thread]:
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
     return context, thread
+
+
+# ----- bag replay -------------------------------------------------------------------------------------
+
+
+def restamped_syllables(source: Path, output: Path, first_at_ns: int) -> int:
+    """Copy ``source``'s /speech/syllables to a new bag, every time shifted so the first arrives at ``first_at_ns``.
+
+    The shift applies to the bag's receive times and to the stamps inside the messages (header, start, end,
+    peak), so a replay at recorded timing on the wall clock is the original run moved to the present.
+    Returns the shift (ns). BagError if the bag cannot be read or has no syllables.
+    """
+    import dataclasses
+
+    from gesture_bag.bag_io import BagError, BagReader, BagWriter, MessageTypes
+
+    types = MessageTypes()
+    with BagReader(source) as reader:
+        info = reader.topics.get(run_analysis.SYLLABLES_TOPIC)
+        if info is None or info.message_count == 0:
+            raise BagError(f"bag {source}: no {run_analysis.SYLLABLES_TOPIC} messages to replay "
+                           f"(it has {sorted(reader.topics)})")
+        messages = list(reader.messages([run_analysis.SYLLABLES_TOPIC]))
+    shift = first_at_ns - min(m.timestamp_ns for m in messages)
+    time_type = types.typestore.types["builtin_interfaces/msg/Time"]
+
+    def moved(stamp: Any) -> Any:
+        total = stamp.sec * 1_000_000_000 + stamp.nanosec + shift
+        return time_type(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
+
+    with BagWriter(output, "mcap", overwrite=True, types=types) as writer:
+        writer.add_topic(run_analysis.SYLLABLES_TOPIC, info.msgtype, info.offered_qos_profiles)
+        for message in messages:
+            decoded = types.typestore.deserialize_cdr(message.data, info.msgtype)
+            decoded = dataclasses.replace(
+                decoded, header=dataclasses.replace(decoded.header, stamp=moved(decoded.header.stamp)),
+                start=moved(decoded.start), end=moved(decoded.end), peak=moved(decoded.peak))
+            writer.write(run_analysis.SYLLABLES_TOPIC, message.timestamp_ns + shift,
+                         bytes(types.typestore.serialize_cdr(decoded, info.msgtype)))
+    return shift
+
+
+def resume_player_at(wall_ns: int, timeout_s: float = 20.0) -> None:
+    """Call the bag player's ~/resume (std_srvs/Trigger) when the system clock reaches ``wall_ns``."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+    from std_srvs.srv import Trigger
+
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("demo_replay_starter", context=context)
+        client = node.create_client(Trigger, "/bag_player/resume")
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise DemoError(f"the bag player's /bag_player/resume service did not appear within {timeout_s:.0f} s")
+        wait_s = (wall_ns - time.time_ns()) / 1e9
+        if wait_s < 0:
+            raise DemoError(f"the graph took {-wait_s:.1f} s longer to start than the replay allows; run again")
+        time.sleep(wait_s)
+        future = client.call_async(Trigger.Request())
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin_until_future_complete(future, timeout_sec=5.0)
+        if not future.done() or not future.result().success:
+            raise DemoError("the bag player did not resume")
+    finally:
+        context.try_shutdown()
 
 
 # ----- after the run ----------------------------------------------------------------------------------
@@ -423,8 +495,14 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     elif mode == "mic":
         values.update(audio_source="mic")
     else:
-        values.update(bag=str(args.bag.resolve()), use_sim_time="true", publish_clock="true")
-        extra["bag_player"] = ["-p", "topics:=['/speech/syllables']", "-p", "wait_for_subscribers:=2"]
+        # the recorded syllables, moved to the present and replayed at their recorded timing on the wall clock
+        # (see docs/demo.md: the real-time simulator cannot follow a bag's /clock)
+        replay_input = out / "replay_input"
+        values.update(bag=str(replay_input))
+        extra["bag_player"] = ["-p", "start_paused:=true", "-p", "start_delay_s:=0.0"]
+        if (args.bag.parent / "speech.wav").is_file():  # a demo's output folder: its speech goes on the video
+            speech = out / "speech.wav"
+            shutil.copyfile(args.bag.parent / "speech.wav", speech)
     spec = load_graph()
     log_path = out / "nodes.log"
     with log_path.open("w") as log:
@@ -438,7 +516,16 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         interrupted = False
         try:
             graph_run.wait_for_mark(("simulator", "simulating"), timeout_s=90.0)
+            if mode == "bag":
+                graph_run.wait_for_mark(("gesture_model", "model "), timeout_s=90.0)
+                play_at = time.time_ns() + round(REPLAY_START_MARGIN_S * 1e9)
+                try:
+                    restamped_syllables(args.bag, out / "replay_input", play_at)
+                except Exception as error:  # BagError, or a bag whose syllables do not decode
+                    raise DemoError(f"--bag {args.bag}: {error}") from error
             graph_run.start(first)
+            if mode == "bag":
+                resume_player_at(play_at)
             if mode == "mic":
                 monitor = start_latency_monitor()
                 print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
