@@ -322,5 +322,6 @@ def audio_origin_ns(online_seq: np.ndarray, online_start_ns: np.ndarray, offline
              for seq, ns in zip(online_seq, online_start_ns, strict=True) if int(seq) in offline]
     if not diffs:
         raise ValueError("audio origin: no syllable seq of the bag is among the offline analysis' syllables")
-    origin = int(np.median(diffs))
-    return origin, float(np.max(np.abs(np.array(diffs) - origin)) / NS_PER_S)
+    relative = np.array(diffs, dtype=np.int64) - diffs[0]  # float64 cannot hold ROS times to the nanosecond
+    origin = diffs[0] + round(float(np.median(relative)))
+    return origin, float(np.max(np.abs(np.array(diffs, dtype=np.int64) - origin))) / NS_PER_S
