@@ -96,3 +96,26 @@ def test_demo_character_gestures_while_speaking_and_the_plot_exists(demo_output:
     assert np.percentile(during, 90) > 2 * np.percentile(before, 90)
     plot = demo_output / "plot.png"
     assert plot.is_file() and plot.stat().st_size > 20_000
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_demo_replays_its_own_bag_with_the_same_syllables_and_speech(demo_output: Path, tmp_path: Path) -> None:
+    from run_analysis import load_run
+
+    out = tmp_path / "replay"
+    result = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "demo.py"), "--bag", str(demo_output / "bag"), "-o", str(out),
+         "--width", "160", "--height", "120", "--fps", "15"],
+        capture_output=True, text=True, timeout=110, cwd=REPO,
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    original, replayed = load_run(demo_output / "bag").syllables, load_run(out / "bag").syllables
+    assert replayed.seq.tolist() == original.seq.tolist()
+    # same features, same spacing in time, only moved
+    assert replayed.mean_intensity_db.tolist() == original.mean_intensity_db.tolist()
+    assert np.diff(replayed.end_ns).tolist() == np.diff(original.end_ns).tolist()
+    kinds, _ = _streams(out / "demo.mp4")
+    assert sorted(kinds) == ["Audio", "Video"]  # the demo folder's speech.wav, aligned again
+    assert json.loads((out / "summary.json").read_text())["audio_origin_deviation_ms"] < 1.0
+    assert load_run(out / "bag").horizons.stamp_ns.size > 0
