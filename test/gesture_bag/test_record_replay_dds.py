@@ -295,3 +295,29 @@ def test_loop_repeats_the_bag_and_clock_keeps_increasing(node: Node, spaced_bag:
     assert np.all(np.diff(clock) >= 0)
     # the second pass is shifted by the bag's duration plus one mean interval
     assert clock[-1] > 1000.0 + 2 * (N_MESSAGES - 1) * INTERVAL_S
+
+
+def test_recording_a_fast_replay_under_sim_time_keeps_bag_time(node: Node, spaced_bag: Path, tmp_path: Path) -> None:
+    """player (rate 4, /clock) -> recorder with use_sim_time: the new bag is on the original time axis."""
+    rerecorded = tmp_path / "rerecorded"
+    recorder = start("recorder_node", f"output:={rerecorded}", "use_sim_time:=true", "discovery_period_s:=0.2",
+                     "pipeline_topics:=false", "topics:=['/speech/syllables']")
+    try:
+        # the recorder is up before the player: it must discover the player's publisher on its timer while
+        # no /clock exists yet (the player publishes /clock only once its subscribers are there)
+        assert spin_until(node, lambda: "bag_recorder" in node.get_node_names(), 15.0)
+        code, output = wait_exit(start("player_node", f"bag:={spaced_bag}", "rate:=4.0", "publish_clock:=true",
+                                       "wait_for_subscribers:=1", "topics:=['/speech/syllables']"))
+        assert code == 0, output
+        spin_until(node, lambda: False, 0.5)
+    finally:
+        recorder_code, recorder_output = stop(recorder)
+    assert recorder_code == 0, recorder_output
+    with BagReader(spaced_bag) as original, BagReader(rerecorded) as copy:
+        before = [(m.timestamp_ns, m.data) for m in original.messages(["/speech/syllables"])]
+        after = [(m.timestamp_ns, m.data) for m in copy.messages(["/speech/syllables"])]
+    assert [data[: len(b)] for (_, data), (_, b) in zip(after, before, strict=True)] == [b for _, b in before]
+    error_ms = (np.array([t for t, _ in after]) - np.array([t for t, _ in before])) * 1e-6
+    # /clock goes out just before each message; a clock tick can at worst trail by one tick (40 ms of bag time)
+    assert np.all(np.abs(error_ms) < 45.0), error_ms
+    assert np.median(np.abs(error_ms)) < 5.0, error_ms

@@ -39,6 +39,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosbags.interfaces import Qos
@@ -83,7 +84,10 @@ class BagRecorder(Node):
         except BaseException:
             self.writer.close()  # the bag stays valid whatever stopped the start
             raise
-        self.create_timer(self.params["discovery_period_s"], self.discover)
+        # discovery runs on the steady clock: under use_sim_time a node-clock timer would wait for /clock,
+        # which a bag player only publishes once its subscribers (this recorder among them) are there
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.params["discovery_period_s"], self.discover, clock=steady)
 
     # ----- parameters -------------------------------------------------------------------------
     def _read_parameters(self) -> dict[str, Any]:
