@@ -1,12 +1,15 @@
 """ROS 2 launch file: the 'replay' graph of config/graph.yaml (a bag through model, planner, simulator).
 
-    ros2 launch launch/replay.launch.py bag:=recorded_bag use_sim_time:=true publish_clock:=true \
-        bag_output:=replayed_bag
+    ros2 launch launch/replay.launch.py bag:=recorded_bag bag_output:=replayed_bag exit_when_done:=true
 
 In the pip environment (no ros2 launch) the same graph runs with:
 
-    python scripts/run_graph.py replay bag:=recorded_bag use_sim_time:=true publish_clock:=true \
-        bag_output:=replayed_bag --until bag_player
+    python scripts/run_graph.py replay bag:=recorded_bag bag_output:=replayed_bag --until bag_player
+
+The bag's message stamps must be on the present wall clock (a bag recorded now, or one moved to the
+present as `bash scripts/demo.sh --bag BAG` does). `publish_clock:=true use_sim_time:=true` puts model,
+planner and recorder on the bag's time instead, but the real-time simulator paces itself by the wall
+clock and cannot follow it (docs/demo.md).
 """
 
 import os

@@ -9,19 +9,21 @@ plus bag_recorder) in real time on
 - ``--wav FILE``: any recording (mono-mixed, 1.5 s of silence appended so the last gesture is seen),
 - ``--mic``: the default microphone, live, printing syllable-end -> horizon latency as it goes (Ctrl-C or
   ``--seconds`` to stop),
-- ``--bag BAG``: a recorded run's /speech/syllables replayed (``replay`` graph: bag_player with /clock; the
-  model, planner and recorder on the bag's time, see docs/demo.md for the simulator).
+- ``--bag BAG``: a recorded run's /speech/syllables replayed by ``bag_player`` at their recorded timing
+  (``replay`` graph), moved to the present (see :func:`restamped_syllables` and docs/demo.md); when BAG is a
+  demo's ``bag/``, that demo's ``speech.wav`` goes on the new video too,
 
 and writes to the output folder: ``demo.mp4`` (the character, with the speech on its audio track),
 ``bag/`` (rosbag2 MCAP of every pipeline topic), ``plot.png`` (prosody, predicted parameters and executed
 joint speed on one time axis, read from the bag), ``summary.json`` and ``nodes.log``.
 
-Real time, not sim time: the file source is paced by the wall clock like a microphone, every node runs on
-the system clock, and the simulator renders frame k at sim time k/fps from its start. The speech is muxed
-into the MP4 afterwards at its measured offset: the simulator's start (its "simulating" log line, stamped
-right after it fixes sim time 0) and the audio's start (the syllable stamps against the same analysis
-replayed offline, :func:`run_analysis.audio_origin_ns`) are both ROS times, so the offset is exact to the
-millisecond instead of depending on which process started first.
+Real time, not sim time: the file source is paced by the wall clock like a microphone and every node runs
+on the system clock. The live simulator does not render (OpenGL on a loaded 2-core machine made it fall
+seconds behind real time); the video is rendered after the run from the recorded /joint_states (the
+executed motion, interpolated at each frame's ROS time), and the speech is placed on the same ROS time
+axis: the audio's origin is recovered from the syllable stamps against the prosody analysis replayed
+offline on the same file (:func:`run_analysis.audio_origin_ns`, exact to the nanosecond because the node
+maps audio time to ROS time through a single anchor). Video and sound cannot drift apart, whatever the load.
 """
 
 from __future__ import annotations
