@@ -26,8 +26,9 @@ publisher offers reliable, transient-local only if every publisher offers it (so
 messages published before the recorder started are recorded too). The publishers' offered
 profiles are stored per topic (``offered_qos_profiles``) for the player.
 
-Timestamps are the node clock at reception (with ``use_sim_time`` the /clock time; before the
-first /clock message that is 0).
+Timestamps are the node clock at reception (with ``use_sim_time`` the /clock time). Under sim time,
+messages that arrive before the first /clock are held and written with the first clock reading (a 0
+stamp would make the bag start at the epoch); graph discovery runs on the steady clock either way.
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ class BagRecorder(Node):
         self._offers: dict[str, list[Qos]] = {}
         self._skipped: set[str] = set()  # topics that cannot be recorded (warned once)
         self._warned_qos: set[str] = set()
+        self._held: list[tuple[str, bytes]] = []  # received before the (sim) clock started
         self.writer.open()  # BagError (exists, cannot create) stops the node before anything runs
         self.get_logger().info(
             f"recording to {self.writer.path} ({self.params['storage']}): "
@@ -162,11 +164,25 @@ class BagRecorder(Node):
         qos = rclpy_qos(adapt_qos(offers, self.params["qos_depth"]))
 
         def on_message(data: bytes, topic: str = topic) -> None:
-            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+            self.record(topic, data, self.get_clock().now().nanoseconds)
 
         self._recorded[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.get_logger().info(f"recording {topic} [{msgtype}] "
                                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()}")
+
+    def record(self, topic: str, data: bytes, now_ns: int) -> None:
+        """Write one message at ``now_ns``; under sim time before the first /clock, hold it until there is one.
+
+        A 0 timestamp would put the bag's start at the epoch and make a replay wait decades for the
+        second message, so held messages are written with the first valid clock reading, in order.
+        """
+        if now_ns <= 0:
+            self._held.append((topic, data))
+            return
+        for held_topic, held_data in self._held:
+            self.writer.write(held_topic, now_ns, held_data)
+        self._held.clear()
+        self.writer.write(topic, now_ns, data)
 
     def _check_new_offers(self, topic: str) -> None:
         """A publisher that joins later with weaker QoS than the subscription asked for is not heard."""
@@ -189,6 +205,11 @@ class BagRecorder(Node):
         """Finalise the bag (safe to call twice) and log the message count per topic."""
         if not self.writer.is_open:
             return dict(self.writer.counts)
+        if self._held:  # the clock never started: keep the messages, at time 0
+            self.get_logger().warning(f"{len(self._held)} messages received before any /clock are stored at time 0")
+            for topic, data in self._held:
+                self.writer.write(topic, 0, data)
+            self._held.clear()
         self.writer.close()
         counts = dict(self.writer.counts)
         summary = ", ".join(f"{topic}: {count}" for topic, count in sorted(counts.items())) or "no topics"
