@@ -265,15 +265,12 @@ class MotionPlannerNode(Node):
         now = self._now()
         if now is None or self.epoch_ns is None:
             return
-        assert self.epoch_ns is not None
         try:
             means = np.array([[getattr(m, f) for f in PARAMETER_NAMES] for m in message.mean], dtype=float)
             stddevs = np.array([[getattr(s, f) for f in PARAMETER_NAMES] for s in message.stddev], dtype=float)
             stamp = message.first_step_stamp
             first = (stamp.sec * NS_PER_S + stamp.nanosec - self.epoch_ns) / NS_PER_S
             period = message.step_period.sec + message.step_period.nanosec * 1e-9
-            if message.step_period.sec < 0:
-                raise HorizonRejected("step_period", f"must be a positive duration, got {period} s")
             means, stddevs = validate_horizon(means.reshape(-1, len(PARAMETER_NAMES)),
                                               stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period, now,
                                               self.horizon_limits)
