@@ -410,7 +410,13 @@ class OnlineViterbi:
     current state pass through the same state at that frame (from then on no future frame can change it,
     so the decision equals the offline path), and at the latest `max_lag_frames` after it arrived, from
     the best current state (fixed-lag fallback).  Clear speech coalesces within a few frames; ambiguous
-    stretches (octave competition) wait longer instead of committing early to a wrong octave."""
+    stretches (octave competition) wait longer instead of committing early to a wrong octave.
+
+    Voicing is often settled before the frequency: when no live path passes through the unvoiced state of
+    an undecided frame, that frame will be decided voiced whatever octave wins (`voiced_pending`, the
+    leading undecided frames known to be voiced; an unvoiced consensus is a single state, i.e. a decision).
+    `provisional_f0` gives the undecided frames' F0 along the best current path (what the fixed-lag
+    fallback would decide now)."""
 
     def __init__(self, config: ProsodyConfig, max_lag_frames: int) -> None:
         self.config = config
@@ -424,6 +430,7 @@ class OnlineViterbi:
         self._back: deque[list[int]] = deque()  # back pointers of the undecided frames (oldest first)
         self._freqs: deque[list[float]] = deque()
         self._first_state: int | None = None  # decided state of the frame before the oldest undecided one
+        self.voiced_pending = 0  # leading undecided frames on which every live path is voiced
 
     def push(self, delta: np.ndarray, freq: np.ndarray) -> np.ndarray:
         """Add frames (n, K); return F0 (NaN unvoiced) of the frames decided by them, oldest first."""
@@ -457,10 +464,12 @@ class OnlineViterbi:
         states = {i for i, v in enumerate(self._score) if v >= floor}
         merged_at = -1
         merged_state = -1
+        voiced = [False] * n  # undecided frames whose live paths all avoid the unvoiced state (0)
         for t in range(n - 1, -1, -1):
             if len(states) == 1:
                 merged_at, merged_state = t, next(iter(states))
                 break
+            voiced[t] = 0 not in states
             if t == 0:
                 break
             back_t = self._back[t]
@@ -472,6 +481,12 @@ class OnlineViterbi:
             for t in range(n - 1, merged_at, -1):
                 state = self._back[t][state]
             merged_state = state
+        known = 0
+        for t in range(merged_at + 1, n):
+            if not voiced[t]:
+                break
+            known += 1
+        self.voiced_pending = known
         if merged_at < 0:
             return []
         path = [merged_state]
@@ -484,6 +499,18 @@ class OnlineViterbi:
             self._back.popleft()
             out.append(f if f > 0 else math.nan)
         return out
+
+    def provisional_f0(self) -> list[float]:
+        """F0 (NaN unvoiced) of the undecided frames, oldest first, along the path into the best current
+        state: final for frames the paths have merged on, provisional for the others."""
+        if not self._back:
+            return []
+        state = max(range(len(self._score)), key=self._score.__getitem__)
+        out = [0.0] * len(self._back)
+        for t in range(len(self._back) - 1, -1, -1):
+            out[t] = self._freqs[t][state]
+            state = self._back[t][state]
+        return [f if f > 0 else math.nan for f in out]
 
     def flush(self) -> np.ndarray:
         """Decide all remaining frames along the best path (end of stream)."""
@@ -498,4 +525,5 @@ class OnlineViterbi:
         out = [fr[s] for fr, s in zip(self._freqs, states, strict=True)]
         self._back.clear()
         self._freqs.clear()
+        self.voiced_pending = 0
         return np.array([f if f > 0 else math.nan for f in out], dtype=np.float64)

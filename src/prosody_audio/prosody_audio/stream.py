@@ -6,8 +6,14 @@ intensity windows are clipped to the signal (as Praat).
 
 Online, a frame is final once every sample under its windows has been pushed (pitch: 20 ms after its
 centre at 75 Hz; intensity: 30 ms with the default truncated window) and its pitch has been decided by the
-path (usually within a few frames, at most `pitch_path_max_lag_s` later).  Syllables are emitted by the
-progressive segmenter as soon as their end is known (syllables.py).
+path (usually within a few frames, at most `pitch_path_max_lag_s` later).  The progressive segmenter
+(syllables.py) does not wait for the pitch decision: it needs a frame's intensity and voicing only, and
+takes the voicing of an undecided frame as soon as it is settled (no surviving path unvoiced there) or,
+at the latest `segment_voicing_lag_s` after the frame, from the best current path.  A syllable is emitted
+as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
+and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
+(provisional; on CMU ARCTIC and espeak speech it equalled the decided value in every syllable, see
+bench/bench_prosody_latency.py).  Mean intensity uses final values (intensity needs no decision).
 
 Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
 the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
@@ -205,6 +211,7 @@ class ProsodyStream:
         self._pad = max(self._pitch.reach, self._intensity.reach) + 1
         lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
         self._viterbi = OnlineViterbi(self.config, lag)
+        self._voicing_lag = max(0, round(self.config.segment_voicing_lag_s / self.config.time_step_s))
         self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
         self._peak_decay = 10.0 ** (-self.config.running_peak_decay_db_per_s * self.config.time_step_s / 20.0)
         self.reset()
@@ -238,12 +245,11 @@ class ProsodyStream:
         self._next_level = 0  # next frame whose intensity is computed
         self._running_peak = 0.0  # decayed max |x| of the samples before absolute index _peak_upto
         self._peak_upto = 0
-        self._decided_f0: list[float] = []  # pitch decided, waiting for intensity (or the reverse)
-        self._levels: list[float] = []
-        self._final_frames = 0  # frames finalised so far
-        self._hist_first = 0  # absolute frame index of _hist_f0[0]
-        self._hist_f0: list[float] = []
-        self._hist_db: list[float] = []
+        self._final_frames = 0  # frames finalised (pitch decided and intensity known) so far
+        self._segmented = 0  # frames fed to the segmenter (intensity and voicing known) so far
+        self._hist_first = 0  # absolute frame index of _hist_f0[0] and _hist_db[0]
+        self._hist_f0: list[float] = []  # decided pitch of frames _hist_first, _hist_first + 1, ...
+        self._hist_db: list[float] = []  # intensity of frames _hist_first, _hist_first + 1, ...
         self._out_syllables: list[Syllable] = []
         self._finished = False
         self.nonfinite_samples = 0
@@ -271,7 +277,7 @@ class ProsodyStream:
         total = _frame_count(self._n_pushed, self.config.time_step_s, self.sample_rate)
         self._buffer = np.concatenate((self._buffer, np.zeros(self._pad)))
         self._analyse_pitch(total - self._next_pitch)
-        self._decided_f0.extend(self._viterbi.flush().tolist())
+        self._hist_f0.extend(self._viterbi.flush().tolist())
         self._analyse_levels(total - self._next_level)
         self._finished = True
         return self._collect(self._finalise(final=True))
@@ -298,12 +304,12 @@ class ProsodyStream:
                 2 * pitch.period)
             peak = self._running_peak_one(c)
             freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, peak)
-            self._decided_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
+            self._hist_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
             frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
             cands = self._pitch.candidates(frames, local_mean, self._running_peaks(centres - self._buffer_start))
-            self._decided_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
+            self._hist_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
         self._next_pitch += max(0, count)
 
     def _running_peak_one(self, centre: int) -> float:
@@ -326,35 +332,53 @@ class ProsodyStream:
         valid_lo = -self._buffer_start if self._buffer_start < 0 else 0  # before 0 there is only padding
         valid_hi = self._n_pushed - self._buffer_start
         if count == 1:
-            self._levels.append(self._intensity.frame_db(self._buffer, self._centre(self._next_level),
+            self._hist_db.append(self._intensity.frame_db(self._buffer, self._centre(self._next_level),
                                                          valid_lo, valid_hi))
         elif count > 1:
             centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
             levels = self._intensity.frames_db(self._buffer, centres - self._buffer_start, valid_lo, valid_hi)
-            self._levels.extend(levels.tolist())
+            self._hist_db.extend(levels.tolist())
         self._next_level += max(0, count)
 
     def _finalise(self, final: bool) -> FrameBlock:
-        """Pair decided pitch with intensity, feed the segmenter, return the newly final frames."""
-        n = min(len(self._decided_f0), len(self._levels))
-        if n == 0 and not final:
-            return _EMPTY_BLOCK
-        decided = self._decided_f0[:n]
-        levels = self._levels[:n]
-        del self._decided_f0[:n]
-        del self._levels[:n]
-        first = self._final_frames
-        self._hist_f0.extend(decided)
-        self._hist_db.extend(levels)
-        for f0, level in zip(decided, levels, strict=True):
-            self._final_frames += 1
-            self._segmenter.push_frame(level, f0 == f0)  # NaN != NaN: unvoiced
+        """Feed the segmenter every frame whose intensity and voicing are known, return the newly final
+        frames (pitch decided and intensity known).
+
+        The segmenter needs only voicing, which the pitch path often settles before the frequency
+        (OnlineViterbi.voiced_pending): such frames are fed as voiced before their F0 is decided.
+        """
+        hist_first = self._hist_first
+        n_f0 = hist_first + len(self._hist_f0)
+        n_db = hist_first + len(self._hist_db)
+        known_voiced = 0 if final else self._viterbi.voiced_pending
+        voicing_known = n_f0 + known_voiced
+        provisional: list[float] = []
+        if not final and n_db > voicing_known and self._next_pitch - self._voicing_lag > voicing_known:
+            # frames older than segment_voicing_lag_s take their voicing from the best current path
+            provisional = self._viterbi.provisional_f0()
+            voicing_known = self._next_pitch - self._voicing_lag
+        segment_upto = min(n_db, voicing_known)
+        for k in range(self._segmented, segment_upto):
+            i = k - hist_first
+            if k < n_f0:
+                f0 = self._hist_f0[i]
+            else:  # undecided: known voiced, or the best current path's voicing
+                f0 = 1.0 if k - n_f0 < known_voiced else provisional[k - n_f0]
+            self._segmented = k + 1
+            self._segmenter.push_frame(self._hist_db[i], f0 == f0)  # NaN != NaN: unvoiced
         if final:
             self._segmenter.finish()
+        first = self._final_frames
+        upto = min(n_f0, n_db)
+        if upto == first and not final:
+            self._forget_history()
+            return _EMPTY_BLOCK
+        self._final_frames = upto
+        f0_arr = np.array(self._hist_f0[first - hist_first : upto - hist_first], dtype=np.float64)
+        levels = np.array(self._hist_db[first - hist_first : upto - hist_first], dtype=np.float64)
         self._forget_history()
-        f0_arr = np.array(decided, dtype=np.float64)
-        times = np.arange(first, first + n) * self.config.time_step_s
-        return FrameBlock(times, f0_arr, np.array(levels, dtype=np.float64), np.isfinite(f0_arr))
+        times = np.arange(first, upto) * self.config.time_step_s
+        return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
 
     def _trim_buffer(self) -> None:
         oldest = min(self._next_pitch, self._next_level)
@@ -365,13 +389,19 @@ class ProsodyStream:
             self._buffer_start = keep_from
 
     def _on_span(self, span: SyllableSpan) -> None:
-        self._out_syllables.append(_make_syllable(span, self._hist_first, self._hist_f0, self._hist_db,
+        """A syllable is emitted as soon as its closing boundary is decided.  Its last frames may still have
+        an undecided pitch (known voiced): their F0 enters the features as provisional values, along the
+        path into the currently best state (OnlineViterbi.provisional_f0)."""
+        f0 = self._hist_f0
+        if span.end > self._hist_first + len(f0):
+            f0 = f0 + self._viterbi.provisional_f0()
+        self._out_syllables.append(_make_syllable(span, self._hist_first, f0, self._hist_db,
                                                   self.config, self._n_pushed / self.sample_rate))
 
     def _forget_history(self) -> None:
-        """Frames before the open syllable (or all, outside speech) are never needed again."""
+        """Frames before the open syllable (or all, outside speech) are never needed again, once final."""
         open_start = self._segmenter.open_start
-        keep_from = self._final_frames if open_start is None else open_start
+        keep_from = self._final_frames if open_start is None else min(open_start, self._final_frames)
         drop = keep_from - self._hist_first
         if drop > 0:
             del self._hist_f0[:drop]
