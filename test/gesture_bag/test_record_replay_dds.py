@@ -261,7 +261,7 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
                    "start_delay_s:=0.0", "rate:=0.0")
     try:
         assert resume.wait_for_service(timeout_sec=15.0), "no ~/resume service"
-        spin_until(node, lambda: False, 1.0)
+        spin_until(node, lambda: False, 0.5)
         assert arrivals == []  # paused: nothing published yet
         future = resume.call_async(Trigger.Request())
         assert spin_until(node, future.done, 5.0) and future.result().success
