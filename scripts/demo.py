@@ -229,7 +229,7 @@ def _console_filter(name: str, line: str) -> None:
 # ----- live latency (microphone mode) -----------------------------------------------------------------
 
 
-def start_latency_monitor() -> tuple[Any, threading.Thread]:
+def start_latency_monitor() -> tuple[Any, Any, threading.Thread]:
     """An rclpy node printing, per syllable, the time from its end to the first horizon that includes it."""
     import rclpy
     from rclpy.context import Context
@@ -271,7 +271,14 @@ def start_latency_monitor() -> tuple[Any, threading.Thread]:
 
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
-    return context, thread
+    return context, executor, thread
+
+
+def stop_latency_monitor(monitor: tuple[Any, Any, threading.Thread]) -> None:
+    context, executor, thread = monitor
+    context.try_shutdown()
+    thread.join(timeout=2.0)
+    executor.shutdown(timeout_sec=1.0)
 
 
 # ----- bag replay -------------------------------------------------------------------------------------
@@ -459,6 +466,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--height", type=int, default=360)
     parser.add_argument("--fps", type=float, default=25.0)
     parser.add_argument("--model", type=Path, help="gesture model .npz (default: the default model)")
+    parser.add_argument("--live-latency", action="store_true",
+                        help="print syllable end -> horizon latency as it goes (always on with --mic)")
     return parser.parse_args(argv)
 
 
@@ -493,7 +502,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     if mode == "file":
         assert speech is not None
         # the file starts once the model and the recorder listen
-        values.update(audio_source="file", audio_file=str(speech), audio_wait_for_subscribers="2")
+        listeners = 3 if args.live_latency else 2  # + the latency monitor
+        values.update(audio_source="file", audio_file=str(speech), audio_wait_for_subscribers=str(listeners))
     elif mode == "mic":
         values.update(audio_source="mic")
     else:
@@ -525,11 +535,12 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                     restamped_syllables(args.bag, out / "replay_input", play_at)
                 except Exception as error:  # BagError, or a bag whose syllables do not decode
                     raise DemoError(f"--bag {args.bag}: {error}") from error
+            if mode == "mic" or args.live_latency:
+                monitor = start_latency_monitor()
             graph_run.start(first)
             if mode == "bag":
                 resume_player_at(play_at)
             if mode == "mic":
-                monitor = start_latency_monitor()
                 print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
             deadline = time.monotonic() + args.seconds if args.seconds > 0 else float("inf")
             while graph_run.exited(first) is None and not graph_run.failed() and time.monotonic() < deadline:
@@ -542,7 +553,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         finally:
             codes = graph_run.stop()
             if monitor is not None:
-                monitor[0].try_shutdown()
+                stop_latency_monitor(monitor)
     failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if graph_run.exited(first) not in (0, None) or (failed and not interrupted):
         raise DemoError(f"nodes failed {failed} (exit codes); see {log_path}")

@@ -74,6 +74,11 @@ def test_demo_bag_holds_every_pipeline_topic_at_plausible_rates(demo_output: Pat
             "trajectory_msgs/msg/JointTrajectory", "sensor_msgs/msg/JointState"}
     assert list((demo_output / "bag").glob("*.mcap"))
     assert counts["/speech/syllables"] >= 5  # one phrase of about ten words
+    from run_analysis import load_run
+
+    # the file starts only once model and recorder listen: no syllable is missing from the bag
+    seq = load_run(demo_output / "bag").syllables.seq.tolist()
+    assert seq == list(range(len(seq)))
     # horizons at least on the 3 steps/s grid while the model ran; streams at ~100 Hz
     assert counts["/gesture/horizon"] >= 2 * duration_s * 0.5
     assert counts["/joint_states"] >= 50 * duration_s
