@@ -142,7 +142,7 @@ def angular_velocity(rotations: Rotation, frame_time: float) -> np.ndarray:
 
 
 def joint_angular_velocities(
-    pose: Pose, joints: Sequence[int], relative_to: Sequence[int] | None = None
+    pose: Pose, joints: Sequence[int] | np.ndarray, relative_to: Sequence[int] | np.ndarray | None = None
 ) -> np.ndarray:
     """(F, K, 3) angular velocities (rad/s) of the rotations of ``joints`` relative to ``relative_to``.
 

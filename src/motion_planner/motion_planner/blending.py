@@ -84,7 +84,7 @@ def _depth_levels(parents: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]
     return [(np.flatnonzero(depth_array == d), parent_array[depth_array == d]) for d in range(1, max(depth) + 1)]
 
 
-def local_to_world(local: np.ndarray, parents: Sequence[int]) -> np.ndarray:
+def local_to_world(local: np.ndarray, parents: Sequence[int] | np.ndarray) -> np.ndarray:
     """World rotations (..., K, 4) from parent-relative ones; ``parents[k] < k`` or -1 for a root."""
     world = np.array(local, dtype=float)  # roots: world = local
     for joints, joint_parents in _depth_levels(list(parents)):  # one product per depth level
@@ -92,7 +92,7 @@ def local_to_world(local: np.ndarray, parents: Sequence[int]) -> np.ndarray:
     return world
 
 
-def world_to_local(world: np.ndarray, parents: Sequence[int]) -> np.ndarray:
+def world_to_local(world: np.ndarray, parents: Sequence[int] | np.ndarray) -> np.ndarray:
     """Parent-relative rotations (..., K, 4) from world ones: ``local_k = world_parent^-1 world_k``."""
     world = np.asarray(world, dtype=float)
     parent_index = np.asarray(parents, dtype=int)

@@ -169,7 +169,10 @@ class GestureModel(BaseEstimator):
     def _after_restore(self) -> None:
         """Rebuild caches derived from the fitted arrays."""
 
-    def predict(self, X: ArrayLike) -> FloatArray:  # pragma: no cover - abstract
+    # same keywords as the concrete models, so callers can pass mode= to any of them
+    def predict(  # pragma: no cover - abstract
+        self, X: ArrayLike, mode: str = "viterbi", output: str = "state_mean"
+    ) -> FloatArray:
         raise NotImplementedError
 
 
