@@ -1,1 +1,5 @@
-"""Gesture data (BVH+WAV corpora, gesture-phase segmentation, the five motion parameters) and the HMM/CRF models of Levine (2009), chapters 2, 3, 5 and 6, with a node that predicts motion-parameter horizons."""
+"""Gesture data and models (Levine 2009, chapters 2, 3, 5 and 6).
+
+BVH+WAV corpora, gesture-phase segmentation, the five motion parameters, the HMM/CRF models, online
+inference, and the node that predicts motion-parameter horizons.
+"""
