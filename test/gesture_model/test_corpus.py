@@ -88,7 +88,7 @@ def test_build_writes_manifest_hashes_and_grid_arrays(corpus_dir: Path, tmp_path
     assert sorted(manifest["splits"]["train"] + manifest["splits"]["test"]) == ["alpha", "bravo", "charlie"]
     assert len(manifest["splits"]["test"]) == 1
 
-    corpus = load_corpus(cache)
+    corpus = load_corpus(cache, reading="printed", features="raw")
     assert len(corpus.train) == 2 and len(corpus.test) == 1
     for sequence in corpus.sequences:
         assert sequence.x.shape == (9, 3) and sequence.y.shape == (9, 5)  # 3 s at 3 steps/s
@@ -102,6 +102,9 @@ def test_build_writes_manifest_hashes_and_grid_arrays(corpus_dir: Path, tmp_path
     xs, ys = corpus.xy("train")
     assert len(xs) == 2 and xs[0].shape[1] == 3 and ys[0].shape[1] == 5
     normalized = load_corpus(cache, features="speaker_normalized")
+    # the project's defaults: magnitude reading, speaker-normalised prosody
+    default = load_corpus(cache)
+    assert (default.reading, default.features) == ("magnitude", "speaker_normalized")
     for sequence in normalized.sequences:
         np.testing.assert_array_equal(sequence.x, sequence.x_speaker_normalized)
         assert np.isfinite(sequence.x).all()

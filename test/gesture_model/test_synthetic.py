@@ -97,7 +97,7 @@ def test_beats_end_on_stressed_syllables_with_gesture_phases(tiny_corpus: Path) 
 
 def intensity_velocity_correlation(directory: Path, cache: Path) -> float:
     build_corpus(directory, cache)
-    sequences = load_corpus(cache, reading="magnitude").sequences
+    sequences = load_corpus(cache, reading="magnitude", features="raw").sequences
     x = np.concatenate([s.x for s in sequences])
     y = np.concatenate([s.y for s in sequences])
     return float(np.corrcoef(x[:, 2], y[:, 1])[0, 1])

@@ -57,7 +57,8 @@ def corpus_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp_path: Path,
                                                            capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "model.npz"
-    assert main([str(corpus_dir), "-o", str(out), "--states", "3", "--context", "2", "--seed", "1"]) == 0
+    raw_printed = ["--reading", "printed", "--features", "raw"]
+    assert main([str(corpus_dir), "-o", str(out), "--states", "3", "--context", "2", "--seed", "1", *raw_printed]) == 0
     printed = capsys.readouterr().out
     # scores table: both splits, offline and online alpha, both metrics, every parameter
     for split in ("train", "test"):
@@ -71,7 +72,7 @@ def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp
     assert isinstance(model, RemappedGaussianHMM) and model.n_states == 3 and model.input_context == 2
     metadata = read_metadata(out)
     cache = corpus_dir / "corpus_cache"
-    corpus = load_corpus(cache)
+    corpus = load_corpus(cache, reading="printed", features="raw")
     assert metadata.corpus_hash == corpus_hash(corpus)
     assert metadata.hyper_parameters["random_state"] == 1
     settings = metadata.settings
@@ -84,12 +85,12 @@ def test_trains_from_a_corpus_directory_and_from_its_cache(corpus_dir: Path, tmp
 
     # the cache itself is a valid CORPUS; the same data and seed give the same model
     again = tmp_path / "again.npz"
-    assert main([str(cache), "-o", str(again), "--states", "3", "--context", "2", "--seed", "1"]) == 0
+    assert main([str(cache), "-o", str(again), "--states", "3", "--context", "2", "--seed", "1", *raw_printed]) == 0
     assert read_metadata(again).corpus_hash == metadata.corpus_hash
     np.testing.assert_allclose(load_model(again).transmat_, model.transmat_)  # type: ignore[attr-defined]
 
     # another reading of y is other training data
-    assert main([str(cache), "-o", str(again), "--states", "3", "--reading", "magnitude"]) == 0
+    assert main([str(cache), "-o", str(again), "--states", "3", "--reading", "magnitude", "--features", "raw"]) == 0
     assert read_metadata(again).corpus_hash != metadata.corpus_hash
 
 
@@ -103,7 +104,7 @@ def test_speaker_normalized_features_are_recorded_with_their_silence_floor(corpu
     assert all(np.ptp(f) < 1e-9 for f in floors)  # silent steps sit exactly at the floor
     assert settings["silence_floor"] == pytest.approx(float(np.median([f[0] for f in floors])))
     assert settings["silence_floor"] < 0  # z-score units: silence is quieter than the speaker's mean
-    raw = load_corpus(corpus_dir / "corpus_cache")
+    raw = load_corpus(corpus_dir / "corpus_cache", features="raw")
     assert read_metadata(out).corpus_hash == corpus_hash(corpus) != corpus_hash(raw)
     model = load_model(out)
     np.testing.assert_allclose(model.input_mean_, np.concatenate([s.x for s in corpus.train]).mean(axis=0))

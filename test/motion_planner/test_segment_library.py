@@ -25,7 +25,7 @@ def test_genea_library_has_the_frames_parameters_and_links_of_each_segment(genea
                                                                            genea_paths: list[Path]) -> None:
     lib = genea_library
     motion = read_bvh(genea_paths[0])
-    segments, params = motion_parameters_of(motion, load_skeleton_map("genea2023"))
+    segments, params = motion_parameters_of(motion, load_skeleton_map("genea2023"), reading="magnitude")
     assert lib.n_segments == len(segments) >= 20
     # the parameters are gesture_model's section-3.3 values of the same segments
     assert np.allclose(lib.parameters, np.stack([p.as_array() for p in params]))

@@ -102,6 +102,12 @@ SYNTHETIC_NOTE = ("SYNTHETIC corpus: speech from espeak-ng and motion from the s
 Split = Literal["train", "test"]
 Features = Literal["raw", "speaker_normalized"]
 FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
+# The project's defaults for y and x, chosen by measurement (docs/evaluation.md: on the synthetic corpus
+# prosody predicts the mean-of-magnitudes reading better than the printed one, and per-speaker z-scores
+# remove the voices' F0 offsets). Training, evaluation, the default model and the planner's motion
+# library all use these, so predicted horizons and library segments are in the same units.
+DEFAULT_READING: Reading = "magnitude"
+DEFAULT_FEATURES: Features = "speaker_normalized"
 
 
 class CorpusError(ValueError):
@@ -714,7 +720,7 @@ class Corpus:
         return [s.x for s in chosen], [s.y for s in chosen]
 
 
-def load_corpus(cache_dir: str | Path, reading: Reading = "printed", features: Features = "raw",
+def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
                 verify: bool = True) -> Corpus:
     """Load a cache written by :func:`build_corpus`; ``reading`` picks y (section 3.3, printed or magnitude),
     ``features`` picks x: ``raw`` (Hz, Hz/s, dB) or ``speaker_normalized`` (z-scores, as the prosody node's

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gesture_model.corpus import FEATURES, Corpus, CorpusError
+from gesture_model.corpus import DEFAULT_FEATURES, DEFAULT_READING, FEATURES, Corpus, CorpusError
 from gesture_model.eval_plots import plot_cross_corr_bars, plot_series
 from gesture_model.evaluation import (
     CONSTANT_MEAN,
@@ -96,9 +96,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("-o", "--output", type=Path, default=DEFAULT_OUTPUT, help=f"default {DEFAULT_OUTPUT}")
     parser.add_argument("--shuffled-corpus", type=Path, default=None,
                         help="shuffled-pair control corpus (default: shuffle the pairs of CORPUS)")
-    parser.add_argument("--reading", choices=READINGS, default="printed",
-                        help="reading of the section-3.3 parameters for Tables 6.1-6.3 (default printed)")
-    parser.add_argument("--features", choices=FEATURES, default="raw",
+    parser.add_argument("--reading", choices=READINGS, default=DEFAULT_READING,
+                        help=f"reading of the section-3.3 parameters for Tables 6.1-6.3 (default {DEFAULT_READING})")
+    parser.add_argument("--features", choices=FEATURES, default=DEFAULT_FEATURES,
                         help="prosody x: raw (Hz, Hz/s, dB) or speaker_normalized (per-speaker z-scores)")
     parser.add_argument("--no-compare-readings", action="store_true",
                         help="skip the comparison with the other reading")

@@ -57,6 +57,8 @@ import numpy as np
 
 from gesture_model.corpus import (
     CACHE_MANIFEST_NAME,
+    DEFAULT_FEATURES,
+    DEFAULT_READING,
     Corpus,
     CorpusError,
     Features,
@@ -116,7 +118,8 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
     raise ValueError(f"unknown model {choice!r}; choose one of {MODEL_CHOICES}")
 
 
-def resolve_corpus(path: Path, reading: Reading = "printed", features: Features = "raw", jobs: int = 2) -> Corpus:
+def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
+                   jobs: int = 2) -> Corpus:
     """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
@@ -206,10 +209,10 @@ def _parser() -> argparse.ArgumentParser:
                         help="hidden states of an HMM (default: 48 continuous, 32 discrete)")
     parser.add_argument("--context", type=int, default=3, help="input context c_x in steps, 1..5 (default 3)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--reading", choices=("printed", "magnitude"), default="printed",
-                        help="reading of the section-3.3 parameters used as y (default printed)")
-    parser.add_argument("--features", choices=PROSODY_FEATURES, default="raw",
-                        help="prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default raw)")
+    parser.add_argument("--reading", choices=("printed", "magnitude"), default=DEFAULT_READING,
+                        help=f"reading of the section-3.3 parameters used as y (default {DEFAULT_READING})")
+    parser.add_argument("--features", choices=PROSODY_FEATURES, default=DEFAULT_FEATURES,
+                        help=f"prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default {DEFAULT_FEATURES})")
     return parser
 
 

@@ -23,6 +23,8 @@ from motion_planner.segment_library import LibraryFormatError, SegmentLibrary, b
 
 DEFAULT_SEED = 0
 DEFAULT_MINUTES = 4.0
+# the reading the default model predicts (gesture_model.corpus.DEFAULT_READING)
+LIBRARY_READING = "magnitude"
 FILE_SECONDS = 60.0
 
 
@@ -54,7 +56,7 @@ def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_M
         phrases = independent_timeline(spec.duration_s, config.lead_in_s, np.random.default_rng([seed, 7, index]))
         text, _ = synthesize_motion(phrases, spec, config, urdf)
         motions.append(parse_bvh(text, f"{spec.name}.bvh"))
-    library = build_library_from_bvh(motions, skeleton=SKELETON_MAP_NAME)
+    library = build_library_from_bvh(motions, skeleton=SKELETON_MAP_NAME, reading=LIBRARY_READING)
     library.metadata.update({"synthetic": True, "seed": seed, "minutes": minutes,
                              "generated_by": "motion_planner.default_library"})
     return library
@@ -65,7 +67,10 @@ def load_default_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINU
     path = default_library_path(seed, minutes)
     if path.is_file():
         try:
-            return SegmentLibrary.load(path)
+            cached = SegmentLibrary.load(path)
+            # a cache built with another section-3.3 reading would mismatch the model's horizons
+            if cached.metadata.get("reading") == LIBRARY_READING:
+                return cached
         except LibraryFormatError:
             pass  # an older or damaged cache: rebuild it
     library = build_synthetic_library(seed, minutes)

@@ -36,12 +36,15 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from motion_planner.blending import local_to_world
+
+if TYPE_CHECKING:
+    from gesture_model.motion_parameters import Reading
 
 FORMAT_VERSION = 1
 
@@ -413,7 +416,7 @@ def build_library_from_bvh(
     sources: Sequence[str | Path | Any],
     skeleton: Any | None = None,
     segmenter: Any | None = None,
-    reading: str = "printed",
+    reading: Reading = "magnitude",  # gesture_model.corpus.DEFAULT_READING: the model predicts this reading
     up_axis: str = "y",
     forward_axis: str = "z",
 ) -> SegmentLibrary:
@@ -479,7 +482,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("bvh", nargs="+", type=Path, help="BVH files (one take each)")
     parser.add_argument("-o", "--output", type=Path, required=True, help="library file to write (.npz)")
     parser.add_argument("--skeleton", default=None, help="skeleton map name or YAML (default: detect per file)")
-    parser.add_argument("--reading", choices=("printed", "magnitude"), default="printed",
+    parser.add_argument("--reading", choices=("printed", "magnitude"), default="magnitude",
                         help="section-3.3 reading of V, A, C (see gesture_model.motion_parameters)")
     args = parser.parse_args(argv)
     library = build_library_from_bvh(args.bvh, skeleton=args.skeleton, reading=args.reading)
