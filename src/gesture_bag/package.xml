@@ -16,6 +16,8 @@
   <depend>rosgraph_msgs</depend>
   <depend>gesture_interfaces</depend>
   <depend>gesture_model</depend>
+  <depend>prosody_audio</depend>
+  <depend>std_srvs</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
