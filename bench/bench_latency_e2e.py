@@ -76,7 +76,7 @@ def run_graph_on(speech: Path, out: Path) -> Path:
             if name != "prosody_audio":
                 graph.start(name)
         try:
-            graph.wait_for_mark(("simulator", "simulating"), timeout_s=90.0)
+            graph.wait_until_recording()
             graph.start("prosody_audio")
             while graph.exited("prosody_audio") is None and not graph.failed():
                 time.sleep(0.1)

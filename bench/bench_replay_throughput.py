@@ -87,7 +87,9 @@ def replay(bag: Path, rate: float, out: Path) -> dict[str, float]:
     lo, hi = run.syllables.start_ns.min(), run.syllables.end_ns.max()
     horizons = int(np.sum((run.horizons.stamp_ns >= lo) & (run.horizons.stamp_ns <= hi)))
     trajectories = int(np.sum((run.trajectories.stamp_ns >= lo) & (run.trajectories.stamp_ns <= hi)))
-    return {"rate": rate, "syllables_in_bag": syllables, "syllables_recorded": int(run.syllables.seq.size),
+    steps, prediction = run_analysis.current_step_prediction(run.horizons)
+    return {"prediction": dict(zip(steps.tolist(), prediction.tolist(), strict=True)),
+            "rate": rate, "syllables_in_bag": syllables, "syllables_recorded": int(run.syllables.seq.size),
             "dropped_by_model": dropped, "span_s": span_s, "horizons_per_s": horizons / max(span_s, 1e-9),
             "trajectories_per_s": trajectories / max(span_s, 1e-9), "wall_s": done - first - START_DELAY_S}
 
@@ -211,6 +213,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{speeds[every]:.1f}x real time (model {chain['model']:.2f} s, planner {chain['planner']:.2f} s, "
               f"simulator {chain['simulator']:.2f} s)", flush=True)
     base = results[0]
+    for r in results[1:]:
+        shared = sorted(set(r["prediction"]) & set(base["prediction"]))
+        if shared:
+            diff = max(float(np.max(np.abs(np.subtract(r["prediction"][k], base["prediction"][k])))) for k in shared)
+            print(f"  {r['rate']:5g}x: the model's step predictions vs rate 1 on {len(shared)} common steps: "
+                  f"max |difference| {diff:.3g}")
     kept = []
     for r in results:
         ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]

@@ -144,7 +144,9 @@ class GraphRun:
     nodes: dict[str, NodeProcess] = field(default_factory=dict)
     #: first ROS time (ns) a node logged a line containing a key phrase: (node, phrase) -> ns
     marks: dict[tuple[str, str], int] = field(default_factory=dict)
-    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"), ("gesture_model", "model "))
+    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"), ("gesture_model", "model "),
+                                          *(("bag_recorder", f"recording {topic} ") for topic in
+                                            ("/gesture/horizon", "/joint_trajectory", "/joint_states")))
     on_line: Any = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -189,6 +191,14 @@ class GraphRun:
                                     f"see {self.log.name}")
             time.sleep(0.05)
         raise DemoError(f"node {key[0]} did not log '{key[1]}' within {timeout_s:.0f} s; see {self.log.name}")
+
+    def wait_until_recording(self, timeout_s: float = 90.0) -> None:
+        """Simulator up and the recorder subscribed to what model, planner and simulator publish (their
+        first messages come before the speech, and a late subscription would miss them)."""
+        self.wait_for_mark(("simulator", "simulating"), timeout_s)
+        if "bag_recorder" in self.nodes:
+            for topic in ("/gesture/horizon", "/joint_trajectory", "/joint_states"):
+                self.wait_for_mark(("bag_recorder", f"recording {topic} "), timeout_s)
 
     def exited(self, name: str) -> int | None:
         proc = self.nodes[name].proc
@@ -527,7 +537,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         monitor = None
         interrupted = False
         try:
-            graph_run.wait_for_mark(("simulator", "simulating"), timeout_s=90.0)
+            graph_run.wait_until_recording()
             if mode == "bag":
                 graph_run.wait_for_mark(("gesture_model", "model "), timeout_s=90.0)
                 play_at = time.time_ns() + round(REPLAY_START_MARGIN_S * 1e9)

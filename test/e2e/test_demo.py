@@ -77,8 +77,12 @@ def test_demo_bag_holds_every_pipeline_topic_at_plausible_rates(demo_output: Pat
     from run_analysis import load_run
 
     # the file starts only once model and recorder listen: no syllable is missing from the bag
-    seq = load_run(demo_output / "bag").syllables.seq.tolist()
+    run = load_run(demo_output / "bag")
+    seq = run.syllables.seq.tolist()
     assert seq == list(range(len(seq)))
+    # ...and the speech starts once the recorder hears model and planner: their streams are there before it
+    assert run.horizons.stamp_ns.min() < run.syllables.start_ns.min()
+    assert run.trajectories.stamp_ns.min() < run.syllables.start_ns.min()
     # horizons at least on the 3 steps/s grid while the model ran; streams at ~100 Hz
     assert counts["/gesture/horizon"] >= 2 * duration_s * 0.5
     assert counts["/joint_states"] >= 50 * duration_s
