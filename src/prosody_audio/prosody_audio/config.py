@@ -44,6 +44,11 @@ class ProsodyConfig:
             distance between two syllable peaks).
         min_peak_prominence_db: a trough must lie this far below the lower of its two neighbouring peaks
             to separate two syllables.
+        deep_trough_db, deep_trough_rise_db: online segmenter only: after a trough at least deep_trough_db
+            below the current peak, a rise of deep_trough_rise_db (instead of min_peak_prominence_db) past
+            the trough closes the syllable there (the coming peak is then nearly always prominent enough;
+            decides most troughs one frame after them instead of two).  deep_trough_rise_db =
+            min_peak_prominence_db switches this off.
         silence_threshold_db: frames below (running maximum intensity - this) are silence: boundary.
         min_syllable_s: voiced stretches shorter than this are not syllables.
     Online references:
@@ -68,6 +73,8 @@ class ProsodyConfig:
     intensity_window_fraction: float = 0.7
     peak_window_s: float = 0.07
     min_peak_prominence_db: float = 2.0
+    deep_trough_db: float = 6.0
+    deep_trough_rise_db: float = 0.5
     silence_threshold_db: float = 30.0
     min_syllable_s: float = 0.04
     running_peak_decay_db_per_s: float = 1.0
@@ -100,6 +107,9 @@ class ProsodyConfig:
         need(0.3 <= self.intensity_window_fraction <= 1.0, "intensity_window_fraction", "in [0.3, 1]")
         need(0 < self.peak_window_s <= 1.0, "peak_window_s", "in (0, 1] s")
         need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
+        need(self.deep_trough_db >= 0, "deep_trough_db", ">= 0 dB")
+        need(0 <= self.deep_trough_rise_db <= self.min_peak_prominence_db, "deep_trough_rise_db",
+             f"in [0, min_peak_prominence_db ({self.min_peak_prominence_db} dB)]")
         need(self.silence_threshold_db > 0, "silence_threshold_db", "> 0 dB")
         need(0 <= self.min_syllable_s <= 1.0, "min_syllable_s", "in [0, 1] s")
         need(0 <= self.running_peak_decay_db_per_s <= 20.0, "running_peak_decay_db_per_s", "in [0, 20] dB/s")

@@ -21,6 +21,7 @@ latest a fixed number of frames after it arrived (online).
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -314,6 +315,56 @@ class PathCosts:
         # the floor
         octaves = math.log2(2.0 * config.pitch_ceiling_hz / config.pitch_floor_hz)
         self.max_transition = max(self.vuv, self.jump * octaves)
+        # log2 F of any candidate lies in [log_lo, log_hi] (the span of max_transition)
+        self.log_lo = math.log2(0.5 * config.pitch_floor_hz)
+        self.log_hi = math.log2(config.pitch_ceiling_hz)
+
+    def live_states(self, score: list[float], log_f: list[float]) -> set[int]:
+        """States of the newest frame that can still be on the best path: those that are the best
+        predecessor of at least one possible next state (unvoiced, or voiced at any F in the candidate
+        range).  The others can never be chosen by a back pointer, so the path cannot pass through them.
+
+        A state more than max_transition below the best one is never live (the best state reaches any next
+        state at most that much dearer).  All voiced-to-voiced costs are tents of one slope
+        (jump * |log2 F1 - log2 F2|), so a voiced state s is the best predecessor of some voiced next state
+        iff it is at F = F_s, where its advantage over every other tent is largest.  The unvoiced state (cost
+        vuv to any voiced next state) is iff v_0 - vuv reaches the minimum over the range of the upper
+        envelope of the voiced tents; that minimum is bounded below by the envelope at the range ends and,
+        between neighbouring tents, by the lower of the two where they cross.  Ties count as live.
+        """
+        n = len(score)
+        if n == 1:
+            return {0}
+        vuv, jump = self.vuv, self.jump
+        v0 = score[0]
+        best_voiced = max(score[1:])
+        floor = max(v0, best_voiced) - self.max_transition
+        voiced = [s for s in range(1, n) if score[s] >= floor]
+        live: set[int] = set()
+        if v0 >= best_voiced - vuv:
+            live.add(0)  # best predecessor of an unvoiced next state
+        elif v0 >= floor:
+            tents = sorted([(log_f[s], score[s]) for s in voiced])
+            lower = max(v - jump * (lf - self.log_lo) for lf, v in tents)  # envelope at the range ends
+            lower = min(lower, max(v - jump * (self.log_hi - lf) for lf, v in tents))
+            for (la, va), (lb, vb) in itertools.pairwise(tents):
+                gap = jump * (lb - la)
+                lower = min(lower, max(0.5 * (va + vb - gap), va - gap, vb - gap))
+            if v0 - vuv >= lower:
+                live.add(0)
+        from_unvoiced = v0 - vuv  # any voiced next state reached from the unvoiced state
+        for s in voiced:
+            vs = score[s]
+            if vs < from_unvoiced:
+                continue
+            ls = log_f[s]
+            for b in voiced:
+                vb = score[b]
+                if vb > vs and vs < vb - jump * abs(log_f[b] - ls):
+                    break
+            else:
+                live.add(s)
+        return live
 
     def step(self, score: list[float], log_prev: list[float], delta_cur: list[float], log_cur: list[float]
              ) -> tuple[list[float], list[int]]:
@@ -412,6 +463,9 @@ class OnlineViterbi:
     the best current state (fixed-lag fallback).  Clear speech coalesces within a few frames; ambiguous
     stretches (octave competition) wait longer instead of committing early to a wrong octave.
 
+    Live states (`PathCosts.live_states`) are those that are the best predecessor of some possible next
+    state; without the fixed-lag fallback the online path equals the offline one exactly.
+
     Voicing is often settled before the frequency: when no live path passes through the unvoiced state of
     an undecided frame, that frame will be decided voiced whatever octave wins (`voiced_pending`, the
     leading undecided frames known to be voiced; an unvoiced consensus is a single state, i.e. a decision).
@@ -457,11 +511,8 @@ class OnlineViterbi:
 
     def _decide(self) -> list[float]:
         n = len(self._back)
-        # trace the live current states back; find the newest frame where their paths have merged.  A state
-        # more than the largest possible transition cost below the best one can never be on the optimal
-        # path (the best state reaches any next state at most that much dearer), so it is not live.
-        floor = max(self._score) - self._costs.max_transition
-        states = {i for i, v in enumerate(self._score) if v >= floor}
+        # trace the live current states back; find the newest frame where their paths have merged
+        states = self._costs.live_states(self._score, self._log_prev)
         merged_at = -1
         merged_state = -1
         voiced = [False] * n  # undecided frames whose live paths all avoid the unvoiced state (0)

@@ -247,6 +247,7 @@ class ProsodyStream:
         self._peak_upto = 0
         self._final_frames = 0  # frames finalised (pitch decided and intensity known) so far
         self._segmented = 0  # frames fed to the segmenter (intensity and voicing known) so far
+        self._segment_voicing: list[bool] = []  # voicing chosen for frames _segmented, _segmented + 1, ...
         self._hist_first = 0  # absolute frame index of _hist_f0[0] and _hist_db[0]
         self._hist_f0: list[float] = []  # decided pitch of frames _hist_first, _hist_first + 1, ...
         self._hist_db: list[float] = []  # intensity of frames _hist_first, _hist_first + 1, ...
@@ -350,22 +351,19 @@ class ProsodyStream:
         hist_first = self._hist_first
         n_f0 = hist_first + len(self._hist_f0)
         n_db = hist_first + len(self._hist_db)
-        known_voiced = 0 if final else self._viterbi.voiced_pending
-        voicing_known = n_f0 + known_voiced
-        provisional: list[float] = []
-        if not final and n_db > voicing_known and self._next_pitch - self._voicing_lag > voicing_known:
-            # frames older than segment_voicing_lag_s take their voicing from the best current path
-            provisional = self._viterbi.provisional_f0()
-            voicing_known = self._next_pitch - self._voicing_lag
-        segment_upto = min(n_db, voicing_known)
+        self._choose_segment_voicing(n_f0, final)
+        voiced = self._segment_voicing
+        segment_upto = min(n_db, self._segmented + len(voiced))
+        fed = 0
         for k in range(self._segmented, segment_upto):
-            i = k - hist_first
-            if k < n_f0:
-                f0 = self._hist_f0[i]
-            else:  # undecided: known voiced, or the best current path's voicing
-                f0 = 1.0 if k - n_f0 < known_voiced else provisional[k - n_f0]
-            self._segmented = k + 1
-            self._segmenter.push_frame(self._hist_db[i], f0 == f0)  # NaN != NaN: unvoiced
+            self._segmenter.push_frame(self._hist_db[k - hist_first], voiced[fed])
+            fed += 1
+        if fed:
+            del voiced[:fed]
+            self._segmented = segment_upto
+        if voiced and not voiced[0]:
+            # the next frame is unvoiced, so inactive whatever its intensity: close the syllable now
+            self._segmenter.end_before(self._segmented)
         if final:
             self._segmenter.finish()
         first = self._final_frames
@@ -379,6 +377,25 @@ class ProsodyStream:
         self._forget_history()
         times = np.arange(first, upto) * self.config.time_step_s
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
+
+    def _choose_segment_voicing(self, n_f0: int, final: bool) -> None:
+        """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live
+        path unvoiced there), or, segment_voicing_lag_s after the frame, the best current path's."""
+        first = self._segmented + len(self._segment_voicing)
+        known_voiced = 0 if final else self._viterbi.voiced_pending
+        upto = max(n_f0 + known_voiced, n_f0 if final else self._next_pitch - self._voicing_lag)
+        if upto <= first:
+            return
+        provisional = self._viterbi.provisional_f0() if upto > n_f0 + known_voiced else []
+        hist_first = self._hist_first
+        for k in range(first, upto):
+            if k < n_f0:
+                f0 = self._hist_f0[k - hist_first]
+            elif k - n_f0 < known_voiced:
+                f0 = 1.0
+            else:
+                f0 = provisional[k - n_f0]
+            self._segment_voicing.append(f0 == f0)  # NaN != NaN: unvoiced
 
     def _trim_buffer(self) -> None:
         oldest = min(self._next_pitch, self._next_level)

@@ -14,7 +14,12 @@ peak is the highest maximum within peak_window_s; scanning continues to the next
 least peak_window_s after the current peak (and the trough between them is prominent), the current peak's
 syllable ends at the lowest point between the two.  The decision needs one frame after that local maximum,
 or is taken earlier, as soon as the curve has risen min_peak_prominence_db above the trough at least
-peak_window_s after the peak (the coming maximum then necessarily satisfies both conditions).
+peak_window_s after the peak (the coming maximum then necessarily satisfies both conditions).  After a deep
+trough (at least deep_trough_db below the peak) a rise of deep_trough_rise_db suffices for this early
+decision: a heuristic (the coming maximum is then prominent in nearly every case, measured in
+bench/prosody_accuracy.py as online-vs-offline boundary agreement) that saves a frame of look-ahead.
+`end_before` closes a syllable at a voiced-to-unvoiced transition as soon as the voicing of the next frame
+is known, before its intensity is.
 
 The maximum intensity is the global maximum offline and the running maximum online (falling by
 running_peak_decay_db_per_s, so that a single loud event does not silence a long live stream).  Stretches shorter than
@@ -188,7 +193,11 @@ class ProgressiveSegmenter:
 
     def _rises_past_trough(self, intensity_db: float) -> bool:
         prominence = self.config.min_peak_prominence_db
-        return min(self._peak_db, intensity_db) - self._trough_db >= prominence
+        depth = self._peak_db - self._trough_db
+        rise = intensity_db - self._trough_db
+        if depth >= max(prominence, self.config.deep_trough_db):
+            return rise >= self.config.deep_trough_rise_db
+        return min(depth, rise) >= prominence
 
     def _on_local_max(self, m: int, m_db: float) -> None:
         far = m - self._peak >= self.radius
@@ -203,6 +212,14 @@ class ProgressiveSegmenter:
             # higher maximum within the window (or across a shallow trough): it is the peak
             self._peak, self._peak_db = m, m_db
             self._trough, self._trough_db = -1, np.inf
+
+    def end_before(self, frame: int) -> None:
+        """The next frame is known to be inactive (unvoiced) before its intensity is: close the open stretch
+        at it now.  Pushing that frame later then only updates the running reference, so the syllables are
+        the same as without this call, only emitted a little earlier."""
+        if self._in_run and frame == self._index + 1:
+            self._close_run(frame)
+            self._prev2_db, self._prev_db = -np.inf, -np.inf
 
     def _close_run(self, end: int) -> None:
         self._in_run = False
