@@ -8,7 +8,9 @@ one ends, so the parameter cost uses ``t'`` = that end time on the horizon's clo
 Idle behaviour, when there is no horizon or the latest one has ended more than ``horizon_timeout_s``
 ago: ``idle_mode="low_energy"`` keeps selecting segments against a constant *rest horizon* (the
 library's ``idle_quantile`` of every log parameter, i.e. small, slow motions, with the median length),
-``idle_mode="rest"`` stops selecting and the stream turns toward the rest pose at ``idle_speed_rad_s``.
+``idle_mode="rest"`` stops selecting and the stream moves toward the rest pose, each robot joint at
+(at most) ``idle_speed_rad_s``. :meth:`AnimationStream.rest` does the same on demand (a supervisor's REST
+mode) until :meth:`AnimationStream.resume`, whatever the horizon.
 
 :class:`AnimationStream` (the ROS-free object the planner node calls) runs, for every output point
 ``point_period`` apart: desired world rotations of the scheduled segment (heading-normalised, see
@@ -36,6 +38,7 @@ Two additions to the report's blend, both measured on GENEA joins (see ``Planner
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -71,7 +74,9 @@ class PlannerConfig:
     idle_mode: str = "low_energy"
     #: quantile of the library's parameters used as the idle horizon
     idle_quantile: float = 0.1
-    #: angular speed toward the rest pose in idle_mode "rest" (and toward it after resume)
+    #: speed toward the rest pose, per robot joint (rad/s, or m/s for a prismatic joint): in idle_mode
+    #: "rest" and in :meth:`AnimationStream.rest` without an explicit speed, every streamed joint moves
+    #: toward its rest angle at no more than this (less while accelerating/braking at its limits)
     idle_speed_rad_s: float = 0.5
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
@@ -226,11 +231,17 @@ class AnimationStream:
 
     ``library`` gives the motion, ``joint_map`` the robot joints, ``limits`` (default: the map's) the
     limits enforced on every point. Times are seconds on the caller's clock (ROS time in the node).
+    ``selector`` reuses a prebuilt :class:`SegmentSelector` of the same library (building one computes
+    the segment summaries and distance calibration: 0.2-0.3 s for the default library).
+
+    Control: :meth:`stop` (ramp to zero velocity, hold), :meth:`rest` (to the rest pose at a per-joint
+    speed), :meth:`resume` (play the animation again), :meth:`restart` (forget the plan, continue from a
+    given state: recovery after the caller stalled).
     """
 
     def __init__(self, library: SegmentLibrary, joint_map: JointMap, limits: JointLimitArrays | None = None,
                  config: PlannerConfig | None = None, start_time: float = 0.0,
-                 initial_positions: np.ndarray | None = None) -> None:
+                 initial_positions: np.ndarray | None = None, selector: SegmentSelector | None = None) -> None:
         self.config = config or PlannerConfig()
         self.library = library
         self.joint_map = joint_map
@@ -238,7 +249,7 @@ class AnimationStream:
         base = limits if limits is not None else joint_map.limits
         self.limits = base.subset(joint_map.joint_names).scaled(self.config.velocity_scale,
                                                                   self.config.acceleration_scale)
-        self.planner = SegmentPlanner(library, self.config)
+        self.planner = SegmentPlanner(library, self.config, selector)
         q0 = joint_map.rest_pose if initial_positions is None else np.asarray(initial_positions, dtype=float)
         self.filter = LimitsFilter(self.limits, q0)
         # rotations of joints the robot does not have (pelvis, legs) follow the library's mean pose
@@ -248,7 +259,6 @@ class AnimationStream:
             self._neutral_local[self._root] = [0.0, 0.0, 0.0, 1.0]
         self._up = np.eye(3)["xyz".index(library.up_axis)]
         self._forward = np.eye(3)["xyz".index(library.forward_axis)]
-        self._rest_world = self._world_from_joints(joint_map.rest_pose)
         self._world = self._world_from_joints(self.filter.positions)
         self._local = self._robot_local(self._world)
         self._desired_previous: tuple[np.ndarray, np.ndarray] | None = None
@@ -259,6 +269,10 @@ class AnimationStream:
                                                               self.filter.velocities.copy())
         self.stopped = False
         self._stopping = False
+        #: per-joint speed toward the rest pose while :meth:`rest` is in force (None: animation plays)
+        self._rest_speed: float | None = None
+        self._rest_positions = np.clip(joint_map.rest_pose, self.limits.lower, self.limits.upper)
+        self._world_stale = False  # _world/_local lag the joints (after resting in joint space)
         window = max(1, round(self.config.governor_window_s / self.config.point_period))
         self._desired_speeds: deque[float] = deque(maxlen=window)
 
@@ -284,15 +298,62 @@ class AnimationStream:
         """
         self._rewind(now)
         self._stopping = True
+        self._desired_speeds.clear()
 
     def resume(self, now: float) -> None:
-        """Leave the stopped state at ``now``: blending restarts from the pose where the stream is."""
+        """Leave the stopped or resting state at ``now``: the animation plays again (segments selected with
+        the latest horizon), blending from the pose where the stream is. The speed governor starts afresh:
+        bounds measured before the stop do not apply after it."""
         self._rewind(now)
         self._stopping = False
         self.stopped = False
+        self._rest_speed = None
+        self._restart_blend()
+
+    def rest(self, now: float, speed_rad_s: float | None = None) -> None:
+        """From ``now`` on, move every joint toward the joint map's rest pose at no more than ``speed_rad_s``
+        (default: the config's ``idle_speed_rad_s``) and stay there, ignoring horizons, until :meth:`resume`.
+
+        The move is in joint space: each streamed joint's velocity is bounded by ``speed_rad_s`` (and by
+        its velocity/acceleration limits, so it starts and ends at the acceleration limit, never faster).
+        Meant to start from a standstill (after :meth:`stop`); from motion it decelerates at the limits.
+        """
+        speed = self.config.idle_speed_rad_s if speed_rad_s is None else float(speed_rad_s)
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"rest speed must be a positive number of rad/s, got {speed_rad_s}")
+        self._rewind(now)
+        self._stopping = False
+        self.stopped = False
+        self._rest_speed = speed
+        self._restart_blend()
+
+    @property
+    def resting(self) -> bool:
+        """True between :meth:`rest` and :meth:`resume` (the rest behaviour is in force)."""
+        return self._rest_speed is not None
+
+    def restart(self, now: float, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
+        """Forget every planned point and continue from ``positions``/``velocities`` (default zero) at
+        ``now``: the new plan's first point is ``point_period`` after ``now``. Playing (not stopped, not
+        resting), the latest horizon kept. What a rebuilt stream would do, without recomputing the library
+        summaries: used to recover after the caller missed its look-ahead."""
+        q = np.asarray(positions, dtype=float)
+        self.filter.reset(q, velocities)
+        self._points.clear()
+        self._time = float(now)
+        self._anchor = (self._time, self.filter.positions.copy(), self.filter.velocities.copy())
+        self._stopping = False
+        self.stopped = False
+        self._rest_speed = None
+        self._restart_blend()
+
+    def _restart_blend(self) -> None:
+        """Blending continues from the pose the joints are at, with a fresh segment and governor."""
         self._world = self._world_from_joints(self.filter.positions)
         self._local = self._robot_local(self._world)
+        self._world_stale = False
         self._desired_previous = None
+        self._desired_speeds.clear()
         self.planner.current = None
         self.planner.next = None
 
@@ -315,11 +376,26 @@ class AnimationStream:
         if self._stopping:
             q, v = self.filter.stop_step(dt)
             self.stopped = self.filter.at_rest
+        elif self._rest_speed is not None:
+            q, v = self._rest_step(self._rest_speed, dt)
         else:
             target = self._target_at(t)
-            q, v = self.filter.step(target, dt, self._speed_bound())
+            if target is None:
+                q, v = self._rest_step(self.config.idle_speed_rad_s, dt)
+            else:
+                q, v = self.filter.step(target, dt, self._speed_bound())
         self._time = t
         self._points.append((t, q, v))
+
+    def _rest_step(self, speed: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One point toward the rest pose: a target moving at ``speed`` per joint, and the same speed as
+        the filter's bound (the catch-up correction never makes a joint faster)."""
+        q = self.filter.positions
+        target = q + np.clip(self._rest_positions - q, -speed * dt, speed * dt)
+        self._world_stale = True
+        self._desired_previous = None
+        self._desired_speeds.clear()
+        return self.filter.step(target, dt, speed)
 
     def _speed_bound(self) -> float | None:
         if self.config.joint_speed_cap is None:
@@ -356,17 +432,17 @@ class AnimationStream:
                   for f in range(int(lib.frame_count[index]))]
         return np.asarray(self.joint_map.to_joint_positions(np.stack(frames), lib.joint_names))
 
-    def _target_at(self, t: float) -> np.ndarray:
-        """Robot joint targets at ``t``: desired frame -> 7.4 blend (+ local cap) -> joint map."""
+    def _target_at(self, t: float) -> np.ndarray | None:
+        """Robot joint targets at ``t``: desired frame -> 7.4 blend (+ local cap) -> joint map (None: no
+        segment plays, i.e. resting in idle_mode "rest")."""
         lib = self.library
         segment, started = self.planner.segment_at(t)
-        if segment is None:  # resting: turn toward the rest pose at idle speed
-            step = self.config.idle_speed_rad_s * self.config.point_period
-            self._world = _turn_toward(self._world, self._rest_world, step)
+        if segment is None:
+            return None  # idle_mode "rest" with no horizon: the caller moves toward the rest pose
+        if self._world_stale:  # speech after a rest in joint space: blend from where the joints are
+            self._world = self._world_from_joints(self.filter.positions)
             self._local = self._robot_local(self._world)
-            self._desired_previous = None
-            self._desired_speeds.append(self.config.idle_speed_rad_s)
-            return np.asarray(self.joint_map.to_joint_positions(self._local, lib.joint_names))
+            self._world_stale = False
         offset = t - segment.start_time
         desired = self._desired_world(segment.index, offset)
         desired_local = self._robot_local(desired)
@@ -434,14 +510,4 @@ def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.
 def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:
     """(K, 4) mean rotation of each joint over all frames (scipy's chordal mean)."""
     return np.stack([Rotation.from_quat(quaternions[:, k]).mean().as_quat() for k in range(quaternions.shape[1])])
-
-
-def _turn_toward(current: np.ndarray, target: np.ndarray, max_angle: float) -> np.ndarray:
-    """Rotate each joint toward ``target`` by at most ``max_angle`` (a slerp with a fixed step)."""
-    r = Rotation.from_quat(current)
-    remaining = Rotation.from_quat(target) * r.inv()
-    angle = remaining.magnitude()
-    fraction = np.where(angle > max_angle, max_angle / np.maximum(angle, 1e-12), 1.0)
-    return np.asarray((Rotation.from_rotvec(remaining.as_rotvec() * fraction[:, None]) * r).as_quat())
-
 

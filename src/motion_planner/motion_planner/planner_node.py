@@ -309,7 +309,8 @@ class MotionPlannerNode(Node):
         rest = self.joint_map.rest_pose
         q0 = np.array([self._initial_state.get(n, rest[j]) for j, n in enumerate(self.joint_map.joint_names)])
         source = "joint_states" if self._initial_state else "the rest pose (no joint_states)"
-        self.safe = SafeStream(self._make_stream, self.limits, self.period_s, self.points_per_chunk, now, q0)
+        self.safe = SafeStream(self._make_stream, self.limits, self.period_s, self.points_per_chunk, now, q0,
+                               rest_speed_rad_s=float(self.params["rest_speed_rad_s"]))
         if self._latest_horizon is not None:
             self.safe.update_horizon(*self._latest_horizon)
         self.destroy_subscription(self._state_subscription)

@@ -7,8 +7,9 @@
   (:class:`motion_planner.planner.AnimationStream`, chapter 7) while the
   :class:`motion_planner.watchdog.SafetySupervisor` says ``RUNNING``; its stop ramp (every joint to
   zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; from that standstill, the
-  stream's rest behaviour (toward the rest pose at the planner's idle speed) in REST. EVERY chunk is checked with
-  :func:`motion_planner.limits.check_trajectory` against the URDF position, velocity and acceleration
+  stream's rest behaviour (toward the rest pose, each joint at ``rest_speed_rad_s``) in REST. EVERY
+  chunk is checked with :func:`motion_planner.limits.check_trajectory` against the URDF position,
+  velocity and acceleration
   limits, continuing from the last point already sent (velocities and accelerations are finite
   differences across chunks); a point that fails is never returned.
 * :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
@@ -23,14 +24,13 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from motion_planner.limits import JointLimitArrays, check_trajectory
 from motion_planner.planner import AnimationStream
 from motion_planner.segment_library import PARAMETER_NAMES
-from motion_planner.selection import Horizon
 from motion_planner.watchdog import SafetyMode
 
 
@@ -158,28 +158,31 @@ class Chunk:
 class SafeStream:
     """The node's stream (see the module docstring).
 
-    ``make_stream(start_time, positions)`` builds an :class:`AnimationStream` starting at rest at
-    ``positions`` (at construction, and after a stall, see :meth:`recover_if_stalled`). REST uses the
-    stream's own rest behaviour (its planner switched to ``idle_mode="rest"`` with no horizon: every
-    joint turns toward the rest pose at the config's ``idle_speed_rad_s``, through the limits filter),
-    so leaving it needs no new stream. ``points_per_chunk`` points ``point_period`` apart per call.
+    ``make_stream(start_time, positions)`` builds the :class:`AnimationStream` starting at rest at
+    ``positions`` (once, at construction); after a stall :meth:`recover_if_stalled` restarts that same
+    stream (:meth:`AnimationStream.restart`, no rebuild). REST uses the stream's own rest behaviour
+    (:meth:`AnimationStream.rest`: every joint toward the rest pose at ``rest_speed_rad_s`` per joint,
+    default the config's ``idle_speed_rad_s``, through the limits filter), entered from the standstill
+    of the stop ramp; leaving it is :meth:`AnimationStream.resume`. ``points_per_chunk`` points
+    ``point_period`` apart per call.
     """
 
     def __init__(self, make_stream: Callable[[float, np.ndarray], AnimationStream], limits: JointLimitArrays,
                  point_period: float, points_per_chunk: int, start_time: float,
-                 initial_positions: np.ndarray) -> None:
+                 initial_positions: np.ndarray, rest_speed_rad_s: float | None = None) -> None:
         if points_per_chunk < 1:
             raise ValueError(f"points_per_chunk must be >= 1, got {points_per_chunk}")
+        if rest_speed_rad_s is not None and not (math.isfinite(rest_speed_rad_s) and rest_speed_rad_s > 0):
+            raise ValueError(f"rest_speed_rad_s must be a positive number, got {rest_speed_rad_s}")
         self.make_stream = make_stream
         self.limits = limits
         self.point_period = float(point_period)
         self.points_per_chunk = int(points_per_chunk)
+        self.rest_speed_rad_s = rest_speed_rad_s
         q0 = np.clip(np.asarray(initial_positions, dtype=float), limits.lower, limits.upper)
         self.stream = make_stream(start_time, q0)
         self._frontier = start_time
         self.mode = SafetyMode.RUNNING
-        self._resting = False  # the stream is in its rest behaviour (REST)
-        self._horizon: Horizon | None = None  # the latest horizon (held back from the stream while resting)
         # verified points (time, positions, velocities) in time order, the start state first: the ones
         # sent and the next period's, checked ahead (see prepare)
         self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
@@ -193,10 +196,8 @@ class SafeStream:
     # ---- inputs ------------------------------------------------------------------------------------
     def update_horizon(self, means: np.ndarray, stddevs: np.ndarray, first_step_time: float,
                        step_period: float) -> None:
-        """The latest horizon (the stream sees it at once unless resting; then on resume)."""
-        self._horizon = Horizon(means, stddevs, first_step_time, step_period)
-        if not self._resting:
-            self.stream.planner.update_horizon(self._horizon)
+        """The latest horizon (used from the next segment selection on; ignored while resting)."""
+        self.stream.update_horizon(means, stddevs, first_step_time, step_period)
 
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
@@ -204,29 +205,17 @@ class SafeStream:
         if mode is previous:
             return
         if mode is SafetyMode.RUNNING:
-            self._leave_rest()
             self.stream.resume(now)
         elif mode is SafetyMode.REST:
             if not self.stream.stopping:
                 self.stream.stop(now)  # rest starts from zero velocity (see _maybe_rest)
-        elif self._resting or not self.stream.stopping:
-            self._leave_rest()
+        elif self.stream.resting or not self.stream.stopping:
             self.stream.stop(now)  # HOLD, ESTOP, RELEASED: every joint to zero velocity at its acceleration limit
 
-    def _leave_rest(self) -> None:
-        if self._resting:
-            self._resting = False
-            self.stream.planner.config = self.stream.config
-            if self._horizon is not None:
-                self.stream.planner.update_horizon(self._horizon)
-
     def _maybe_rest(self, now: float) -> None:
-        if self.mode is SafetyMode.REST and not self._resting and self.stream.stopped:
+        if self.mode is SafetyMode.REST and not self.stream.resting and self.stream.stopped:
             # held at zero velocity: from here the stream's rest behaviour takes the robot to the rest pose
-            self._resting = True
-            self.stream.planner.config = replace(self.stream.config, idle_mode="rest")
-            self.stream.planner.horizon = None
-            self.stream.resume(now)
+            self.stream.rest(now, self.rest_speed_rad_s)
 
     @property
     def planned_until(self) -> float:
@@ -241,19 +230,16 @@ class SafeStream:
 
     def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
         """After a stall the receiver is holding the last point sent, at rest: restart the stream there
-        (instead of jumping to where its plan went on meanwhile). ``clock`` is read again after the new
-        stream is built (that takes time): it holds still until then and moves on from there.
-        Returns whether it restarted."""
+        (instead of jumping to where its plan went on meanwhile). ``clock`` is read again after the
+        restart: the stream holds still until then and moves on from there (the restart itself takes
+        well under a millisecond, :meth:`AnimationStream.restart`). Returns whether it restarted."""
         if not self.stalled(now):
             return False
         while len(self._chain) > 1 and self._chain[-1][0] > self._last_sent_time + 1e-9:
             self._chain.pop()  # verified ahead but never sent
         q_last = self._chain[-1][1]
         start = now - self.point_period
-        self.stream = self.make_stream(start, q_last)
-        self._resting = False
-        if self._horizon is not None:
-            self.stream.planner.update_horizon(self._horizon)
+        self.stream.restart(start, q_last)
         self.stream.stop(start)
         later = max(clock(), now)
         self.stream.next_points(later, 1)  # standing still until ``later``
