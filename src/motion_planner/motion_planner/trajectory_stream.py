@@ -9,9 +9,8 @@
   zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; from that standstill, the
   stream's rest behaviour (toward the rest pose, each joint at ``rest_speed_rad_s``) in REST. EVERY
   chunk is checked with :func:`motion_planner.limits.check_trajectory` against the URDF position,
-  velocity and acceleration
-  limits, continuing from the last point already sent (velocities and accelerations are finite
-  differences across chunks); a point that fails is never returned.
+  velocity and acceleration limits, continuing from the last point already sent (velocities and
+  accelerations are finite differences across chunks); a point that fails is never returned.
 * :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
   executes from a series of chunks (the simulator, joint_trajectory_controller); used by the safety
   check above and by tests that verify what was received.
