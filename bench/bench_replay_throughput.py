@@ -213,12 +213,15 @@ def main(argv: list[str] | None = None) -> int:
               f"{speeds[every]:.1f}x real time (model {chain['model']:.2f} s, planner {chain['planner']:.2f} s, "
               f"simulator {chain['simulator']:.2f} s)", flush=True)
     base = results[0]
+    model_kept = [base["rate"]]
     for r in results[1:]:
         shared = sorted(set(r["prediction"]) & set(base["prediction"]))
         if shared:
             diff = max(float(np.max(np.abs(np.subtract(r["prediction"][k], base["prediction"][k])))) for k in shared)
             print(f"  {r['rate']:5g}x: the model's step predictions vs rate 1 on {len(shared)} common steps: "
                   f"max |difference| {diff:.3g}")
+            if diff == 0 and r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]:
+                model_kept.append(r["rate"])
     kept = []
     for r in results:
         ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]
@@ -228,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         if ok:
             kept.append(r["rate"])
     best = max(kept) if kept else 0.0
+    print(f"DDS model stage (gesture_model node): identical step predictions up to {max(model_kept):g}x real time")
     print(f"DDS graph throughput: keeps up at {best:g}x real time (floor >= 20x: {'OK' if best >= 20 else 'NOT MET'})")
     for every, speed in speeds.items():
         print(f"in-process chain, chunk every {every * 10} ms: {speed:.1f}x real time "

@@ -565,7 +565,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             if monitor is not None:
                 stop_latency_monitor(monitor)
     failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
-    if graph_run.exited(first) not in (0, None) or (failed and not interrupted):
+    stopped_by_us = (0, -signal.SIGINT) if interrupted or mode == "mic" else (0,)
+    if graph_run.exited(first) not in stopped_by_us or (failed and not interrupted):
         raise DemoError(f"nodes failed {failed} (exit codes); see {log_path}")
     print(f"[demo] graph stopped after {time.monotonic() - started:.1f} s; writing outputs", flush=True)
 
