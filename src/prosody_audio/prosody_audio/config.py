@@ -29,11 +29,14 @@ class ProsodyConfig:
         voiced_unvoiced_cost: path cost of a voiced/unvoiced transition.
         pitch_path_max_lag_s: online only: a frame's pitch is decided as soon as all surviving Viterbi paths
             agree on it, and at the latest this long after it (fixed-lag fallback).
-        segment_voicing_lag_s: online segmenter only: the voicing of a frame whose pitch is not yet decided
-            is taken, this long after the frame, from the best current Viterbi path (earlier if no surviving
-            path is unvoiced there: then it is exact).  Shorter = syllables closed sooner at voiced/unvoiced
-            transitions, but occasionally on a voicing the path later revises (the published frames always
-            carry the decided voicing).  >= pitch_path_max_lag_s = decided voicing only.
+        segment_voicing_lag_s, segment_unvoicing_lag_s: online segmenter only: the voicing of a frame whose
+            pitch is not yet decided is taken from the best current Viterbi path this long after the frame
+            (segment_unvoicing_lag_s when the frame before it is voiced, segment_voicing_lag_s otherwise),
+            or earlier if no surviving path is unvoiced there (then it is exact).  The end of a voiced
+            stretch closes a syllable, so its lag is the one the message waits for; onsets can wait longer
+            for a surer decision.  Shorter = syllables closed sooner, occasionally on a voicing the path
+            later revises (published frames always carry the decided voicing).  >= pitch_path_max_lag_s =
+            decided voicing only.
     Intensity (section 4.1, Praat "To Intensity"):
         intensity_floor_hz: sets the Gaussian window (effective duration 3.2 / floor, physical 6.4 / floor).
         subtract_mean: subtract the window mean (DC) before squaring, as Praat does by default.
@@ -68,6 +71,7 @@ class ProsodyConfig:
     voiced_unvoiced_cost: float = 0.14
     pitch_path_max_lag_s: float = 0.1
     segment_voicing_lag_s: float = 0.02
+    segment_unvoicing_lag_s: float = 0.01
     intensity_floor_hz: float = 75.0
     subtract_mean: bool = True
     intensity_window_fraction: float = 0.7
@@ -103,6 +107,7 @@ class ProsodyConfig:
         need(self.voiced_unvoiced_cost >= 0, "voiced_unvoiced_cost", ">= 0")
         need(0 <= self.pitch_path_max_lag_s <= 2.0, "pitch_path_max_lag_s", "between 0 and 2 s")
         need(0 <= self.segment_voicing_lag_s <= 2.0, "segment_voicing_lag_s", "between 0 and 2 s")
+        need(0 <= self.segment_unvoicing_lag_s <= 2.0, "segment_unvoicing_lag_s", "between 0 and 2 s")
         need(self.intensity_floor_hz > 0, "intensity_floor_hz", "> 0 Hz")
         need(0.3 <= self.intensity_window_fraction <= 1.0, "intensity_window_fraction", "in [0.3, 1]")
         need(0 < self.peak_window_s <= 1.0, "peak_window_s", "in (0, 1] s")

@@ -212,6 +212,7 @@ class ProsodyStream:
         lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
         self._viterbi = OnlineViterbi(self.config, lag)
         self._voicing_lag = max(0, round(self.config.segment_voicing_lag_s / self.config.time_step_s))
+        self._unvoicing_lag = max(0, round(self.config.segment_unvoicing_lag_s / self.config.time_step_s))
         self._segmenter = ProgressiveSegmenter(self.config, self._on_span)
         self._peak_decay = 10.0 ** (-self.config.running_peak_decay_db_per_s * self.config.time_step_s / 20.0)
         self.reset()
@@ -248,6 +249,7 @@ class ProsodyStream:
         self._final_frames = 0  # frames finalised (pitch decided and intensity known) so far
         self._segmented = 0  # frames fed to the segmenter (intensity and voicing known) so far
         self._segment_voicing: list[bool] = []  # voicing chosen for frames _segmented, _segmented + 1, ...
+        self._voiced_before = False  # voicing chosen for the frame before the first unchosen one
         self._hist_first = 0  # absolute frame index of _hist_f0[0] and _hist_db[0]
         self._hist_f0: list[float] = []  # decided pitch of frames _hist_first, _hist_first + 1, ...
         self._hist_db: list[float] = []  # intensity of frames _hist_first, _hist_first + 1, ...
@@ -380,22 +382,28 @@ class ProsodyStream:
 
     def _choose_segment_voicing(self, n_f0: int, final: bool) -> None:
         """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live
-        path unvoiced there), or, segment_voicing_lag_s after the frame, the best current path's."""
+        path unvoiced there), or the best current path's, segment_voicing_lag_s after the frame
+        (segment_unvoicing_lag_s after it when the frame before is voiced: the end of a voiced stretch
+        closes a syllable, so it is the one decision the message waits for)."""
         first = self._segmented + len(self._segment_voicing)
-        known_voiced = 0 if final else self._viterbi.voiced_pending
-        upto = max(n_f0 + known_voiced, n_f0 if final else self._next_pitch - self._voicing_lag)
-        if upto <= first:
-            return
-        provisional = self._viterbi.provisional_f0() if upto > n_f0 + known_voiced else []
-        hist_first = self._hist_first
-        for k in range(first, upto):
+        newest = self._next_pitch - 1  # newest frame with pitch candidates
+        known = n_f0 + (0 if final else self._viterbi.voiced_pending)
+        provisional: list[float] | None = None
+        voiced_before = self._voiced_before
+        for k in range(first, n_f0 if final else newest + 1):
             if k < n_f0:
-                f0 = self._hist_f0[k - hist_first]
-            elif k - n_f0 < known_voiced:
+                f0 = self._hist_f0[k - self._hist_first]
+            elif k < known:
                 f0 = 1.0
-            else:
+            elif newest - k >= (self._unvoicing_lag if voiced_before else self._voicing_lag):
+                if provisional is None:
+                    provisional = self._viterbi.provisional_f0()
                 f0 = provisional[k - n_f0]
-            self._segment_voicing.append(f0 == f0)  # NaN != NaN: unvoiced
+            else:
+                break
+            voiced_before = f0 == f0  # NaN != NaN: unvoiced
+            self._segment_voicing.append(voiced_before)
+        self._voiced_before = voiced_before
 
     def _trim_buffer(self) -> None:
         oldest = min(self._next_pitch, self._next_level)
