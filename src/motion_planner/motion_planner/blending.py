@@ -56,18 +56,21 @@ def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
     return np.asarray(out)
 
 
+# Hamilton product as one gather per operand: component i of a * b is sum_k sign[i, k] a[A[i, k]] b[B[i, k]],
+# terms in the order of the written-out formula (x = aw bx + ax bw + ay bz - az by, ...), so the sum
+# (sequential over 4 terms) is bit-identical to it; 5 numpy calls instead of ~30 (it runs ~12x per point)
+_PRODUCT_A = np.array([[3, 0, 1, 2]] * 4)
+_PRODUCT_B = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
+_PRODUCT_SIGN = np.array([[1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [1, -1, -1, -1]], dtype=float)
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of scalar-last quaternions (..., 4): the rotation ``a * b`` (b applied first)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
-    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
-    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
-    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
-    return out
+    terms = a[..., _PRODUCT_A] * b[..., _PRODUCT_B]
+    terms *= _PRODUCT_SIGN
+    return np.asarray(terms.sum(axis=-1))
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:

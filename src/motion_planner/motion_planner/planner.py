@@ -38,6 +38,7 @@ Two additions to the report's blend, both measured on GENEA joins (see ``Planner
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -487,24 +488,33 @@ class AnimationStream:
         while len(self._points) < n or self._points[-1][0] < now:
             self._plan_one()
             self._drop_before(now)
-        chosen = list(self._points)[:n]
+        chosen = list(itertools.islice(self._points, n))
         times = np.array([p[0] for p in chosen])
         return times, np.stack([p[1] for p in chosen]), np.stack([p[2] for p in chosen])
 
 
 def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
-    """(4,) rotation about ``up`` that turns ``forward`` to the heading of orientation ``root``."""
-    x, y, z, w = root
-    v = forward
-    # rotate ``forward`` by ``root``: v' = v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
-    u = np.array([x, y, z])
-    t = 2.0 * np.cross(u, v)
-    facing = v + w * t + np.cross(u, t)
-    facing = facing - np.dot(facing, up) * up
-    if np.linalg.norm(facing) < 1e-9:
+    """(4,) rotation about ``up`` that turns ``forward`` to the heading of orientation ``root``.
+
+    Computed on Python floats: called once per streamed point, where numpy's per-call overhead on
+    3-vectors (np.cross) cost ~0.15 ms.
+    """
+    x, y, z, w = (float(c) for c in root)
+    ux, uy, uz = (float(c) for c in up)
+    fx, fy, fz = (float(c) for c in forward)
+    # rotate ``forward`` by ``root``: v' = v + w t + u x t with t = 2 u x v, u = (x, y, z)
+    tx, ty, tz = 2.0 * (y * fz - z * fy), 2.0 * (z * fx - x * fz), 2.0 * (x * fy - y * fx)
+    hx = fx + w * tx + (y * tz - z * ty)
+    hy = fy + w * ty + (z * tx - x * tz)
+    hz = fz + w * tz + (x * ty - y * tx)
+    along_up = hx * ux + hy * uy + hz * uz
+    hx, hy, hz = hx - along_up * ux, hy - along_up * uy, hz - along_up * uz
+    if math.sqrt(hx * hx + hy * hy + hz * hz) < 1e-9:
         return np.array([0.0, 0.0, 0.0, 1.0])
-    yaw = np.arctan2(np.dot(up, np.cross(forward, facing)), np.dot(forward, facing))
-    return np.concatenate([up * np.sin(yaw / 2), [np.cos(yaw / 2)]])
+    cross_x, cross_y, cross_z = fy * hz - fz * hy, fz * hx - fx * hz, fx * hy - fy * hx
+    yaw = math.atan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz)
+    half_sin = math.sin(yaw / 2)
+    return np.array([ux * half_sin, uy * half_sin, uz * half_sin, math.cos(yaw / 2)])
 
 
 def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:

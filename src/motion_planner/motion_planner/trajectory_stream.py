@@ -283,9 +283,13 @@ class SafeStream:
             j -= 1
         known = 0
         if abs(chain[j][0] - times[0]) <= 1e-9:
-            while (known < len(times) and j + known < len(chain) and abs(chain[j + known][0] - times[known]) <= 1e-9
-                   and np.array_equal(chain[j + known][1], positions[known])):
-                known += 1
+            # one vectorised comparison of the overlap (it is most of every call: the points of the last
+            # prepare are looked up again before they are sent)
+            overlap = min(len(times), len(chain) - j)
+            entries = [chain[j + k] for k in range(overlap)]
+            same = ((np.abs(np.array([e[0] for e in entries]) - times[:overlap]) <= 1e-9)
+                    & np.all(np.stack([e[1] for e in entries]) == positions[:overlap], axis=1))
+            known = overlap if same.all() else int(np.argmin(same))
             cut = j + known
         else:
             cut = j + 1
