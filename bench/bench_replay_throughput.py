@@ -27,6 +27,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,7 +46,7 @@ _REPLAY_DONE = "replay done"
 START_DELAY_S = 3.0
 
 
-def replay(bag: Path, rate: float, out: Path) -> dict[str, float]:
+def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = None) -> dict[str, Any]:
     """One replay at ``rate``; counts per bag second and the wall time of the replay."""
     if out.exists():
         shutil.rmtree(out)
@@ -56,7 +57,7 @@ def replay(bag: Path, rate: float, out: Path) -> dict[str, float]:
               "exit_when_done": "true", "bag_output": str(out / "bag")}
     extra = {"bag_player": ["-p", "topics:=['/speech/syllables']", "-p", f"clock_rate_hz:={100.0 * rate}",
                             "-p", f"start_delay_s:={START_DELAY_S}"],
-             "gesture_model": ["-p", "warn_interval_s:=0.0"]}
+             "gesture_model": ["-p", "warn_interval_s:=0.0"], "motion_planner": planner_args or []}
     lines: list[tuple[float, str, str]] = []
     with (out / "nodes.log").open("w") as log:
         graph = demo.GraphRun(spec, "replay_bench", values, log, extra,
@@ -191,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bag", type=Path, help="a bag with /speech/syllables (default: record one)")
     parser.add_argument("--rates", type=float, nargs="+", default=[1.0, 5.0, 10.0, 20.0, 30.0])
     parser.add_argument("-o", "--output", type=Path, default=REPO / "output" / "bench_throughput")
+    parser.add_argument("--planner-rate-hz", type=float, default=100.0,
+                        help="the planner's stream_rate_hz (points per second of bag time; node minimum 50)")
+    parser.add_argument("--lookahead-s", type=float, default=0.1, help="the planner's lookahead_s")
+    parser.add_argument("--skip-in-process", action="store_true")
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared with other work)")
@@ -198,14 +203,15 @@ def main(argv: list[str] | None = None) -> int:
     bag = args.bag or record_source_bag(args.output / "source")
     results = []
     for rate in sorted(args.rates):
-        r = replay(bag, rate, args.output / f"rate_{rate:g}")
+        planner_args = ["-p", f"stream_rate_hz:={args.planner_rate_hz}", "-p", f"lookahead_s:={args.lookahead_s}"]
+        r = replay(bag, rate, args.output / f"rate_{rate:g}", planner_args)
         results.append(r)
         print(f"rate {rate:5g}x: {r['syllables_recorded']}/{r['syllables_in_bag']} syllables, "
               f"{r['dropped_by_model']} dropped by the model; {r['horizons_per_s']:.2f} horizons/s, "
               f"{r['trajectories_per_s']:.1f} trajectory msgs/s of bag time; replay {r['span_s']:.1f} s of speech "
               f"in {r['wall_s']:.2f} s wall", flush=True)
     speeds = {}
-    for every in (1, 10):
+    for every in () if args.skip_in_process else (1, 10):
         chain = in_process_chain(bag, every)
         speeds[every] = chain["sim_s"] / chain["wall_s"]
         print(f"in-process chain (model + planner + simulator cores, no DDS, no rendering; a chunk to the simulator "
