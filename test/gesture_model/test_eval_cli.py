@@ -59,14 +59,29 @@ def test_quick_run_writes_tables_controls_floors_and_plots(tiny_cache: Path, tmp
     comparison = (out / "comparison_6_2.md").read_text(encoding="utf-8")
     assert "| Continuous Remapped HMM |" in comparison and " / 0.33 |" in comparison  # the report's V beside ours
     summary = (out / "summary.md").read_text(encoding="utf-8")
-    assert "SYNTHETIC" in summary and "centimetre" in summary and "QUICK" in summary
+    assert "SYNTHETIC" in summary and "millimetre" in summary and "QUICK" in summary
     assert "pairs of CORPUS shuffled" in summary
 
     floors = json.loads((out / "floors.json").read_text(encoding="utf-8"))
+    assert floors["checked"] is True
     assert floors["applies_to_this_corpus"] is False  # quick sizes and a 1.5-minute corpus
-    assert set(floors["remapped_alpha_cross_corr"]) == {"V", "D", "A", "C"}
     results = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    alpha = next(f for f in results["fits"] if (f["dataset"], f["model"], f["context"]) == ("corpus/magnitude",
+                                                                                              "remapped", 3))
+    control = next(f for f in results["fits"] if (f["dataset"], f["model"]) == ("shuffled/magnitude", "remapped"))
+    cross_corr = alpha["modes"]["alpha"]["cross_corr"]
+    chance = control["modes"]["alpha"]["cross_corr"]
+    assert [(f["parameter"], f["check"]) for f in floors["floors"]] == [(p, c) for p in "VDAC"
+                                                                        for c in ("cross_corr", "margin")]
+    for floor in floors["floors"]:  # each floor is the measured value against its threshold
+        k = "TVDAC".index(floor["parameter"])
+        expected = cross_corr[k] if floor["check"] == "cross_corr" else cross_corr[k] - chance[k]
+        assert floor["value"] == pytest.approx(expected)
+        assert floor["threshold"] == (0.3 if floor["check"] == "cross_corr" else 0.25)
+        assert floor["passed"] == (expected >= floor["threshold"])
+    assert floors["passed"] == all(f["passed"] for f in floors["floors"])
     assert results["quick"] is True and results["corpus"]["synthetic"] is True
+    assert results["err_units"] == "mm"
     assert results["corpus"]["generator"]["coupling"] == 0.8
     for name in ("series_best.png", "series_remapped_alpha.png", "cross_corr_bars.png"):
         data = (out / "plots" / name).read_bytes()
@@ -74,16 +89,23 @@ def test_quick_run_writes_tables_controls_floors_and_plots(tiny_cache: Path, tmp
 
 
 @pytest.mark.slow
-def test_shuffled_corpus_option_and_single_reading(tiny_cache: Path, tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_shuffled_corpus_option_single_reading_and_required_floors(tiny_cache: Path, tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    # the corpus as its own "shuffled control": the same fits twice, so every margin is 0 and the floors fail
     out = tmp_path / "eval"
     code = main([str(tiny_cache), "-o", str(out), "--quick", "--jobs", "1", "--shuffled-corpus", str(tiny_cache),
-                 "--reading", "magnitude", "--no-compare-readings"])
-    assert code == 0
-    assert "without --shuffle-pairs" in capsys.readouterr().err  # the corpus given is not a shuffled one
+                 "--reading", "printed", "--no-compare-readings", "--err-units", "cm", "--require-floors"])
+    err = capsys.readouterr().err
+    assert code == 1 and "--require-floors" in err
+    assert "without --shuffle-pairs" in err  # the corpus given is not a shuffled one
+    floors = json.loads((out / "floors.json").read_text(encoding="utf-8"))
+    margins = [f for f in floors["floors"] if f["check"] == "margin"]
+    assert floors["passed"] is False and [f["value"] for f in margins] == [0.0] * 4
+    assert not any(f["passed"] for f in margins)
     results = json.loads((out / "results.json").read_text(encoding="utf-8"))
-    assert results["corpus"]["shuffled"] == str(tiny_cache) and results["reading"] == "magnitude"
-    assert {fit["dataset"] for fit in results["fits"]} == {"corpus/magnitude", "shuffled/magnitude"}
+    assert results["corpus"]["shuffled"] == str(tiny_cache) and results["reading"] == "printed"
+    assert results["err_units"] == "cm" and "centimetre" in (out / "table_6_2.md").read_text(encoding="utf-8")
+    assert {fit["dataset"] for fit in results["fits"]} == {"corpus/printed", "shuffled/printed"}
 
 
 def test_missing_corpus_exits_2_naming_the_path(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,13 +12,17 @@ from gesture_model.evaluation import (
     QUICK_SIZES,
     ConstantMeanPredictor,
     Dataset,
+    FitResult,
     FitTask,
+    FloorCheck,
     ModelSizes,
     check_floors,
     controls_table,
+    err_units_note,
     make_model,
     near_zero_steps,
     plan_tasks,
+    results_err_units,
     run_task,
     run_tasks,
     score,
@@ -26,8 +30,9 @@ from gesture_model.evaluation import (
     table_6_1,
     table_6_2,
     table_6_3,
-    to_centimetre_units,
+    to_err_units,
 )
+from gesture_model.metrics import SeriesScores
 from gesture_model.models import ContinuousCRF, DiscreteCRF, DiscreteJointHMM, JointGaussianHMM, RemappedGaussianHMM
 from gesture_model.models.synthetic_hmm import GroundTruthHMM
 
@@ -44,43 +49,50 @@ def _dataset(coupling: float = 1.0, n_train: int = 4, n_test: int = 2, steps: in
 
 
 # ----------------------------------------------------------------------------------------- Err units
-def test_centimetre_units_are_logs_of_the_same_quantities_in_cm() -> None:
+def test_err_units_are_logs_of_the_same_quantities_in_mm_or_cm() -> None:
     duration_s, speed, displacement, acceleration, curvature = 0.8, 0.37, 0.12, 2.5, 0.04  # SI
     si = np.log([[1.0, speed, displacement, acceleration, curvature]])
     si[0, 0] = duration_s  # T is in seconds, not a log
-    cm = to_centimetre_units(si)
-    expected = [duration_s, math.log(speed * 100), math.log(displacement * 100), math.log(acceleration * 100),
-                math.log(curvature * 100**2)]  # |v x a| in m^2/s^3 -> cm^2/s^3
-    np.testing.assert_allclose(cm[0], expected, rtol=1e-12)
+    for units, per_metre in (("mm", 1000), ("cm", 100)):
+        expected = [duration_s, math.log(speed * per_metre), math.log(displacement * per_metre),
+                    math.log(acceleration * per_metre), math.log(curvature * per_metre**2)]  # |v x a|: m^2/s^3
+        np.testing.assert_allclose(to_err_units(si, units)[0], expected, rtol=1e-12)
+    np.testing.assert_array_equal(to_err_units(si), to_err_units(si, "mm"))  # millimetres by default
 
 
-def test_centimetre_units_reject_wrong_shape() -> None:
+def test_err_units_reject_wrong_shape_and_unknown_units() -> None:
     with pytest.raises(ValueError, match=r"\(T, 5\)"):
-        to_centimetre_units(np.zeros((4, 3)))
+        to_err_units(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="'inch'"):
+        to_err_units(np.zeros((4, 5)), "inch")
+    with pytest.raises(ValueError, match="Err units"):
+        err_units_note("m")
 
 
-def test_score_err_is_the_reports_formula_on_centimetre_units() -> None:
+def test_score_err_is_the_reports_formula_on_millimetre_units() -> None:
     rng = np.random.default_rng(0)
     g = np.column_stack([rng.uniform(0.2, 1.5, 30), rng.normal(-1.5, 0.3, (30, 4))])
     s = g + rng.normal(0, 0.2, g.shape)
     scores = score([g], [s])
-    gc, sc = to_centimetre_units(g), to_centimetre_units(s)
-    np.testing.assert_allclose(scores.err, np.mean((gc - sc) ** 2 / (gc + sc) ** 2, axis=0), rtol=1e-10)
-    # CrossCorr does not depend on the unit shift
+    gm, sm = to_err_units(g, "mm"), to_err_units(s, "mm")
+    np.testing.assert_allclose(scores.err, np.mean((gm - sm) ** 2 / (gm + sm) ** 2, axis=0), rtol=1e-10)
+    # CrossCorr does not depend on the unit shift; Err is smaller the further the shift moves g + s from 0
+    in_cm = score([g], [s], units="cm")
+    np.testing.assert_allclose(in_cm.cross_corr, scores.cross_corr, rtol=1e-12)
     np.testing.assert_allclose(scores.cross_corr, [np.corrcoef(g[:, p], s[:, p])[0, 1] for p in range(5)], rtol=1e-10)
+    assert in_cm.err[0] == pytest.approx(scores.err[0]) and np.all(scores.err[1:] < in_cm.err[1:])
     perfect = score([g], [g])
     np.testing.assert_allclose(perfect.cross_corr, 1.0)
     np.testing.assert_allclose(perfect.err_dtw, 0.0, atol=1e-15)
 
 
 def test_near_zero_steps_counts_small_denominators_per_parameter() -> None:
-    shift = to_centimetre_units(np.zeros((1, 5)))[0]  # where 1 SI unit lands: (0, ln 100, ln 100, ln 100, 2 ln 100)
     g = np.zeros((4, 5))
-    g[:2, 1] = -shift[1] + 0.01  # V of 1.01 cm/s: log(cm/s) = 0.01
+    g[:2, 2] = math.log(0.01 * 1.01)  # D of 1.01 cm: log(cm) = 0.01, log(mm) = 2.3
     s = g.copy()
-    counts = near_zero_steps([g], [s], threshold=0.1)
-    # T: 0 s + 0 s; V: 0.01 + 0.01 on two steps; D, A, C of 1 SI unit are far from 0 in cm units
-    assert counts.tolist() == [4, 2, 0, 0, 0]
+    # T: 0 s + 0 s on every step; D near 0 in cm on two steps, not in mm; V, A, C of 1 SI unit are far from 0
+    assert near_zero_steps([g], [s], threshold=0.1, units="cm").tolist() == [4, 0, 2, 0, 0]
+    assert near_zero_steps([g], [s], threshold=0.1).tolist() == [4, 0, 0, 0, 0]
 
 
 # ----------------------------------------------------------------------------------------- controls
@@ -207,7 +219,7 @@ def test_tables_floors_and_controls_from_results() -> None:
     assert t63_controls.rows[8].key == ("Control", "shuffled pairs: Continuous Remapped HMM, α_t")
     np.testing.assert_array_equal(t63_controls.rows[8].values[0],
                                   results[("s", "remapped", 3)].scores["alpha"].cross_corr)
-    assert "centimetre" in t62.caption
+    assert "millimetre" in t62.caption
     np.testing.assert_array_equal(t61.rows[1].values, t62.row("", "Continuous Remapped HMM").values)  # type: ignore[union-attr]
     controls = controls_table(results, "d", "s")
     assert controls.rows[0].key == ("Constant mean", "training-set mean of y")
@@ -220,3 +232,55 @@ def test_tables_floors_and_controls_from_results() -> None:
     expected_pass = all(floors.model[p] >= 0.3 and floors.model[p] - floors.control[p] >= 0.25 for p in "VDAC")
     assert floors.passed == expected_pass
     assert check_floors(results, "d", None) is None
+
+
+# ----------------------------------------------------------------------------------------- floors (no fitting)
+def _fit(dataset: str, alpha_cross_corr: list[float], err_units: str = "mm") -> FitResult:
+    """A remapped-HMM c_x = 3 result whose alpha_t CrossCorr (T, V, D, A, C) is given."""
+    cc = np.array(alpha_cross_corr, dtype=float)
+    scores = SeriesScores(cc, cc, np.zeros(5), np.zeros(5))
+    return FitResult(FitTask(dataset, "remapped", 3, ("viterbi", "alpha")), {"viterbi": scores, "alpha": scores},
+                     {}, {}, 0.0, {}, err_units)
+
+
+def _results(model: list[float], control: list[float]) -> dict[tuple[str, str, int], FitResult]:
+    return {("d", "remapped", 3): _fit("d", model), ("s", "remapped", 3): _fit("s", control)}
+
+
+def test_floors_pass_only_when_every_parameter_clears_both_thresholds() -> None:
+    # C exactly at the 0.3 floor passes; margins 0.30, 0.26, 0.26, 0.26
+    floors = check_floors(_results([0.0, 0.40, 0.31, 0.36, 0.30], [0.0, 0.10, 0.05, 0.10, 0.04]), "d", "s")
+    assert floors is not None and floors.passed and floors.failures == []
+    assert [(f.parameter, f.check) for f in floors.floors] == [(p, c) for p in "VDAC" for c in ("cross_corr", "margin")]
+    assert floors.floors[1].value == pytest.approx(0.30) and floors.floors[1].threshold == 0.25
+    assert floors.model["D"] == pytest.approx(0.31)  # T (column 0) plays no part
+
+
+@pytest.mark.parametrize(("model", "control", "failing"), [
+    ([0.0, 0.29, 0.40, 0.40, 0.40], [0.0] * 5, [("V", "cross_corr")]),  # just under 0.3
+    ([0.0, 0.40, 0.40, 0.40, 0.40], [0.0, 0.0, 0.0, 0.16, 0.0], [("A", "margin")]),  # a high control
+    ([0.0, 0.40, 0.40, 0.40, 0.20], [0.0, 0.0, 0.0, 0.0, 0.0], [("C", "cross_corr"), ("C", "margin")]),
+    ([0.0, 0.40, 0.40, math.nan, 0.40], [0.0] * 5, [("A", "cross_corr"), ("A", "margin")]),  # NaN never passes
+])
+def test_floors_fail_naming_the_parameter_and_the_floor(model: list[float], control: list[float],
+                                                         failing: list[tuple[str, str]]) -> None:
+    floors = check_floors(_results(model, control), "d", "s")
+    assert floors is not None and not floors.passed
+    assert [(f.parameter, f.check) for f in floors.floors if not f.passed] == failing
+    assert len(floors.failures) == len(failing) and floors.failures[0].startswith(failing[0][0] + ":")
+
+
+def test_floors_need_the_model_and_its_control_with_alpha() -> None:
+    results = _results([0.0, 0.4, 0.4, 0.4, 0.4], [0.0] * 5)
+    assert check_floors(results, "d", None) is None
+    assert check_floors({("d", "remapped", 3): results[("d", "remapped", 3)]}, "d", "s") is None
+    with pytest.raises(ValueError, match=r"CrossCorr for \('V', 'D', 'A', 'C'\)"):
+        FloorCheck({"V": 0.4}, {"V": 0.0})
+
+
+def test_tables_state_the_err_units_their_results_were_scored_in() -> None:
+    assert results_err_units({("d", "remapped", 3): _fit("d", [0.0] * 5, "cm")}) == "cm"
+    assert "centimetre" in table_6_3({("d", "remapped", 3): _fit("d", [0.0] * 5, "cm")}, "d").caption
+    mixed = {("d", "remapped", 3): _fit("d", [0.0] * 5, "cm"), ("s", "remapped", 3): _fit("s", [0.0] * 5)}
+    with pytest.raises(ValueError, match="different Err units"):
+        table_6_2(mixed, "d")

@@ -2,19 +2,21 @@
 
 Usage::
 
-    gesture-eval CORPUS [-o output/eval/results] [--shuffled-corpus PATH] [--reading printed|magnitude]
-                        [--features raw|speaker_normalized] [--no-compare-readings] [--quick] [--jobs 2] [--seed 0]
+    gesture-eval CORPUS [-o output/eval/results] [--shuffled-corpus PATH] [--reading magnitude|printed]
+                        [--features speaker_normalized|raw] [--no-compare-readings] [--err-units mm|cm]
+                        [--require-floors] [--quick] [--jobs 2] [--seed 0]
 
 ``CORPUS`` is a corpus cache (with ``corpus.json``) or a corpus directory of WAV+BVH pairs (its cache is
 built first, see :mod:`gesture_model.corpus`). Every model is trained on the training split and
 synthesises the test split; the scores are those of section 6.1 (:mod:`gesture_model.evaluation`, with
-Err in centimetre-based units). Written to the output directory:
+Err in millimetre-based units by default, see there why). Written to the output directory:
 
 * ``table_6_1.{md,csv}``, ``table_6_2.{md,csv}``, ``table_6_3.{md,csv}`` in the report's layout, and
   ``comparison_6_{1,2,3}.md`` with the report's own numbers beside ours (``ours / report``);
 * ``controls.{md,csv}``: the constant-mean predictor and the models on shuffled speech-motion pairs;
 * ``readings.{md,csv}``: the printed and the magnitude reading of the section-3.3 parameters compared;
-* ``floors.json``, ``results.json`` (every score, timing and setting), ``summary.md`` (all of it);
+* ``floors.json`` (every floor of issue 5 with its value, threshold and pass/fail, and the overall verdict),
+  ``results.json`` (every score, timing and setting), ``summary.md`` (all of it);
 * ``plots/*.png``: synthesised against ground-truth series of the best model and of the remapped HMM with
   online alpha_t, and CrossCorr bars of models and controls.
 
@@ -27,7 +29,8 @@ shuffled control for the two continuous HMMs only. Numbers from a quick run are 
 report's.
 
 Exit status: 0 when the tables were written (whether or not the floors are met; see ``floors.json``), 2 when
-the corpus or the options are bad.
+the corpus or the options are bad. With ``--require-floors``: 1 when the floors were not met (or could not be
+checked), so a script or CI job can use the exit status as the check.
 """
 
 from __future__ import annotations
@@ -49,7 +52,8 @@ from gesture_model.eval_plots import plot_cross_corr_bars, plot_series
 from gesture_model.evaluation import (
     CONSTANT_MEAN,
     CONTROL_CONTEXT,
-    ERR_UNITS_NOTE,
+    DEFAULT_ERR_UNITS,
+    ERR_UNITS_PER_METRE,
     FLOOR_PARAMETERS,
     MODEL_SPECS,
     NEAR_ZERO_SUM,
@@ -62,6 +66,7 @@ from gesture_model.evaluation import (
     best_model,
     check_floors,
     controls_table,
+    err_units_note,
     plan_tasks,
     readings_table,
     run_tasks,
@@ -102,6 +107,11 @@ def _parser() -> argparse.ArgumentParser:
                         help="prosody x: raw (Hz, Hz/s, dB) or speaker_normalized (per-speaker z-scores)")
     parser.add_argument("--no-compare-readings", action="store_true",
                         help="skip the comparison with the other reading")
+    parser.add_argument("--err-units", choices=sorted(ERR_UNITS_PER_METRE), default=DEFAULT_ERR_UNITS,
+                        help=f"length unit Err is computed in (default {DEFAULT_ERR_UNITS}; CrossCorr does not depend "
+                             f"on it)")
+    parser.add_argument("--require-floors", action="store_true",
+                        help="exit with status 1 when the floors of issue 5 are not met (default: 0 once written)")
     parser.add_argument("--quick", action="store_true", help="small models and c_x in {1, 3} (smoke runs)")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="model initialisation and pair shuffling seed")
@@ -172,6 +182,22 @@ def _floors_text(floors: FloorCheck | None, applies: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _floors_json(floors: FloorCheck | None, applies: bool) -> dict[str, Any]:
+    """``floors.json``: each floor of issue 5 with its measured value, threshold and pass/fail."""
+    model = "continuous remapped HMM, c_x = 3, online alpha_t; CrossCorr without DTW on the test split"
+    if floors is None:
+        return {"checked": False, "passed": False, "applies_to_this_corpus": applies, "model": model,
+                "reason": "no remapped HMM alpha_t fit on both the corpus and its shuffled control", "floors": []}
+    return {
+        "checked": True, "passed": floors.passed, "applies_to_this_corpus": applies, "model": model,
+        "floors": [{"parameter": f.parameter, "check": f.check, "value": f.value, "threshold": f.threshold,
+                    "passed": f.passed} for f in floors.floors],
+        "failures": floors.failures,
+        "remapped_alpha_cross_corr": floors.model, "shuffled_control_alpha_cross_corr": floors.control,
+        "min_cross_corr": floors.min_cross_corr, "min_margin": floors.min_margin,
+    }
+
+
 def _reading_verdict(results: Mapping[tuple[str, str, int], FitResult], readings: Sequence[tuple[str, str, str]]
                      ) -> str:
     """Which reading prosody predicts better: remapped HMM (alpha_t and Viterbi), mean CrossCorr over V, D, A, C
@@ -198,7 +224,7 @@ def _reading_verdict(results: Mapping[tuple[str, str, int], FitResult], readings
     return "\n".join(lines) + "\n"
 
 
-def _near_zero_text(results: Mapping[tuple[str, str, int], FitResult]) -> str:
+def _near_zero_text(results: Mapping[tuple[str, str, int], FitResult], units: str) -> str:
     worst = np.zeros(len(PARAMETERS), dtype=np.int64)
     where = ["-"] * len(PARAMETERS)
     for result in results.values():
@@ -209,7 +235,7 @@ def _near_zero_text(results: Mapping[tuple[str, str, int], FitResult]) -> str:
                     where[p] = f"{result.task.dataset} {result.task.model} c_x={result.task.context} {mode}"
     cells = ", ".join(f"{PARAMETERS[p]} {worst[p]}" + (f" ({where[p]})" if worst[p] else "")
                       for p in range(len(PARAMETERS)))
-    return (f"Steps with |g + s| < {NEAR_ZERO_SUM} in centimetre-based units (Err's denominator near zero), "
+    return (f"Steps with |g + s| < {NEAR_ZERO_SUM} in {units}-based units (Err's denominator near zero), "
             f"largest count over every fit and mode: {cells}.\n")
 
 
@@ -297,7 +323,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
               f"CrossCorr({t.modes[0]}) " + " ".join(f"{v:+.2f}" for v in cc), flush=True)
 
     fit_start = time.perf_counter()
-    results = run_tasks(tasks, datasets, sizes, args.seed, args.jobs, progress=progress)
+    results = run_tasks(tasks, datasets, sizes, args.seed, args.jobs, progress=progress, err_units=args.err_units)
     fit_wall = time.perf_counter() - fit_start
 
     tables = {
@@ -334,29 +360,30 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "", f"Generator settings: {json.dumps(generator)}" if generator else "",
         "", f"Runtime: {total:.1f} s wall in total, {fit_wall:.1f} s wall for {len(tasks)} fits on {args.jobs} "
         f"process(es) ({fit_cpu:.1f} s of fitting summed over the fits).", "",
-        ERR_UNITS_NOTE, "", _near_zero_text(results), "",
+        err_units_note(args.err_units), "", _near_zero_text(results, args.err_units), "",
     ]
     summary = "\n".join([*header, _floors_text(floors, applies), "## Readings", "",
                          _reading_verdict(results, reading_sets), "## Tables", "", *sections,
                          f"## Beside the report ({REPORT_CITATION})", "", *comparisons,
                          "## Plots", "", *(f"- `{p}`" for p in plots), ""])
     (out / "summary.md").write_text(summary, encoding="utf-8")
-    (out / "floors.json").write_text(json.dumps(None if floors is None else {
-        "applies_to_this_corpus": applies, "passed": floors.passed, "failures": floors.failures,
-        "remapped_alpha_cross_corr": floors.model, "shuffled_control_alpha_cross_corr": floors.control,
-        "min_cross_corr": floors.min_cross_corr, "min_margin": floors.min_margin}, indent=2), encoding="utf-8")
+    (out / "floors.json").write_text(json.dumps(_floors_json(floors, applies), indent=2), encoding="utf-8")
     (out / "results.json").write_text(json.dumps({
         "command": command, "corpus": corpus_info, "reading": args.reading, "features": args.features,
         "quick": args.quick,
         "sizes": vars(sizes), "contexts": list(contexts), "seed": args.seed, "jobs": args.jobs,
-        "err_units": ERR_UNITS_NOTE, "runtime_seconds": total, "fit_wall_seconds": fit_wall,
+        "err_units": args.err_units, "err_units_note": err_units_note(args.err_units),
+        "runtime_seconds": total, "fit_wall_seconds": fit_wall,
         "fits": [_scores_json(r) for r in results.values()],
     }, indent=1), encoding="utf-8")
     print(_floors_text(floors, applies))
     print(_reading_verdict(results, reading_sets))
-    print(_near_zero_text(results))
+    print(_near_zero_text(results, args.err_units))
     print(f"gesture-eval: wrote {out}/summary.md, tables (md, csv), comparisons, results.json and {len(plots)} "
           f"plot(s) in {total:.1f} s")
+    if args.require_floors and (floors is None or not floors.passed):
+        print("gesture-eval: --require-floors: the floors of issue 5 are not met (floors.json)", file=sys.stderr)
+        return 1
     return 0
 
 

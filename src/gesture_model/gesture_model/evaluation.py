@@ -15,15 +15,23 @@ What one evaluation run does (the ``gesture-eval`` command, :mod:`gesture_model.
    :func:`readings_table`) in the layout of :mod:`gesture_model.report_tables`, and the floors of issue 5
    (:func:`check_floors`).
 
-Units of Err (a decision of this project, stated in every caption). The report's
-``Err = (g - s)^T (g - s) / (g + s)^T (g + s)`` is not translation invariant: it explodes where g + s
-crosses zero. This project's V, D, A, C are natural logs of SI quantities (m, m/s, m/s^2, m^2/s^3), which
-cross zero; the report's motion capture, like BVH in general, is in centimetres. Both series are therefore
-scored in centimetre-based units, ``log(x[cm units]) = log(x[SI]) + k ln(100)`` with k = 1 for V, D, A and
-k = 2 for C (|v x a| is m^2/s^3 = 10^-4 cm^2/s^3), T in seconds unchanged (:func:`to_centimetre_units`).
-CrossCorr is invariant to the shift; DTW aligns on the same shifted Err. :func:`near_zero_steps` counts the
-steps where ``|g + s|`` is still small after the conversion, so a reader can see that Err is not dominated
-by them.
+Units of Err (a decision of this project, stated in every caption). The report's per-parameter
+``Err_t = (g_t - s_t)^2 / (g_t + s_t)^2`` is not translation invariant: it explodes where g + s crosses
+zero, and the report does not state its units. This project's V, D, A, C are natural logs of SI quantities
+(m, m/s, m/s^2, m^2/s^3), which cross zero everywhere. Both series are therefore scored in millimetre-based
+units, ``log(x[mm units]) = log(x[SI]) + k ln(1000)`` with k = 1 for V, D and A and k = 2 for C
+(|v x a| is m^2/s^3 = 10^6 mm^2/s^3), T in seconds unchanged (:func:`to_err_units`). Why millimetres and
+not the centimetres of BVH: Err is only meaningful where the sums stay away from zero, and in centimetres
+they do not on D: a hand at rest (tremor only) moves under 1 cm in a step, log(cm) < 0 while most steps
+are positive, and on the synthetic corpus single steps with ``|g + s|`` near 0 lifted a fit's mean Err on D
+by orders of magnitude. In millimetres the corpus's ground truth stays well above zero on V, D, A and C
+(docs/evaluation.md has the counts of both). The price: the shift adds 2 k ln 10 to every ``g + s`` and
+nothing to ``g - s``, so wherever g + s is already positive in centimetres (nearly every step here) Err is
+smaller in millimetres on V, D, A and C; Err values are only comparable between runs scored in the same
+units (``gesture-eval --err-units cm`` reproduces the centimetre scoring). CrossCorr is invariant to the
+shift. The DTW alignment uses Err as its cost (section 6.1), so the "with DTW" columns depend on the units
+a little. :func:`near_zero_steps` counts the steps where ``|g + s|`` is still small after the conversion, so
+a reader can check that Err is not dominated by them.
 
 Controls (issue 5), reported beside the models with and without DTW:
 
@@ -41,7 +49,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -74,45 +82,65 @@ from gesture_model.report_tables import (
 FloatArray = NDArray[np.float64]
 
 # ------------------------------------------------------------------------------------------- Err units
-#: k per parameter (T, V, D, A, C) in log(x[cm units]) = log(x[SI]) + k ln(100)
-CENTIMETRE_POWERS: FloatArray = np.array([0.0, 1.0, 1.0, 1.0, 2.0])
-CENTIMETRE_SHIFT: FloatArray = CENTIMETRE_POWERS * math.log(100.0)
-#: |g + s| below this (in centimetre-based units) counts as "near zero" for Err's denominator
+#: k per parameter (T, V, D, A, C): the power of length in its unit (m/s, m, m/s^2 -> 1; m^2/s^3 -> 2; s -> 0)
+LENGTH_POWERS: FloatArray = np.array([0.0, 1.0, 1.0, 1.0, 2.0])
+#: units of length per metre of the Err units on offer: log(x[units]) = log(x[SI]) + k ln(units per metre)
+ERR_UNITS_PER_METRE: dict[str, float] = {"mm": 1000.0, "cm": 100.0}
+#: millimetres keep g + s away from zero on every parameter (module docstring)
+DEFAULT_ERR_UNITS = "mm"
+_UNIT_NAMES = {"mm": "millimetre", "cm": "centimetre"}
+#: |g + s| below this (in the Err units) counts as "near zero" for Err's denominator
 NEAR_ZERO_SUM = 0.1
-ERR_UNITS_NOTE = ("Err (both columns) is computed on V, D, A, C in centimetre-based log units, "
-                  "log(x[cm]) = log(x[SI]) + k ln 100 with k = 1 for V, D, A and k = 2 for C, T in seconds "
-                  "(the report's mocap is in cm; its Err is not translation invariant). CrossCorr is unaffected.")
 
 
-def to_centimetre_units(y: ArrayLike) -> FloatArray:
-    """Motion parameters (T, 5) from natural logs of SI units to natural logs of centimetre-based units.
+def _check_units(units: str) -> float:
+    if units not in ERR_UNITS_PER_METRE:
+        raise ValueError(f"Err units must be one of {sorted(ERR_UNITS_PER_METRE)}, got {units!r}")
+    return ERR_UNITS_PER_METRE[units]
 
-    ``V = log(m/s) -> log(cm/s)``, ``D = log(m) -> log(cm)``, ``A = log(m/s^2) -> log(cm/s^2)`` add ln 100;
-    ``C = log(m^2/s^3) -> log(cm^2/s^3)`` adds 2 ln 100; ``T`` (seconds) is unchanged.
+
+def err_units_note(units: str = DEFAULT_ERR_UNITS) -> str:
+    """The sentence every table caption and summary carries about the units Err was computed in."""
+    per_metre = _check_units(units)
+    return (f"Err (both columns) is computed on V, D, A, C in {_UNIT_NAMES[units]}-based log units, "
+            f"log(x[{units}]) = log(x[SI]) + k ln {per_metre:g} with k = 1 for V, D, A and k = 2 for C, "
+            f"T in seconds (the report does not state its units; Err is not translation invariant, so its "
+            f"values depend on this choice). CrossCorr is unaffected.")
+
+
+ERR_UNITS_NOTE = err_units_note()
+
+
+def to_err_units(y: ArrayLike, units: str = DEFAULT_ERR_UNITS) -> FloatArray:
+    """Motion parameters (T, 5) from natural logs of SI units to natural logs of ``units``-based units.
+
+    With millimetres: ``V = log(m/s) -> log(mm/s)``, ``D = log(m) -> log(mm)``, ``A = log(m/s^2) -> log(mm/s^2)``
+    add ln 1000; ``C = log(m^2/s^3) -> log(mm^2/s^3)`` adds 2 ln 1000; ``T`` (seconds) is unchanged.
     """
+    shift = LENGTH_POWERS * math.log(_check_units(units))
     array = np.asarray(y, dtype=float)
     if array.ndim != 2 or array.shape[1] != len(OUTPUT_FEATURES):
         raise ValueError(f"motion parameters must have shape (T, {len(OUTPUT_FEATURES)}) with columns "
                          f"{OUTPUT_FEATURES}, got {array.shape}")
-    return np.asarray(array + CENTIMETRE_SHIFT, dtype=float)
+    return np.asarray(array + shift, dtype=float)
 
 
 def score(ground_truth: Sequence[ArrayLike], synthesized: Sequence[ArrayLike],
-          band: int = DEFAULT_BAND) -> SeriesScores:
-    """The four scores of Tables 6.1-6.3 per parameter over all test sequences, in centimetre-based units.
+          band: int = DEFAULT_BAND, units: str = DEFAULT_ERR_UNITS) -> SeriesScores:
+    """The four scores of Tables 6.1-6.3 per parameter over all test sequences, Err in ``units``-based units.
 
     DTW (limited to ``band`` steps) runs within each sequence; the metrics are taken over all steps.
     """
-    return evaluate_sequences([to_centimetre_units(g) for g in ground_truth],
-                              [to_centimetre_units(s) for s in synthesized], band)
+    return evaluate_sequences([to_err_units(g, units) for g in ground_truth],
+                              [to_err_units(s, units) for s in synthesized], band)
 
 
 def near_zero_steps(ground_truth: Sequence[ArrayLike], synthesized: Sequence[ArrayLike],
-                    threshold: float = NEAR_ZERO_SUM) -> NDArray[np.int64]:
-    """Per parameter (5,), the number of steps with ``|g_t + s_t| < threshold`` in centimetre-based units."""
+                    threshold: float = NEAR_ZERO_SUM, units: str = DEFAULT_ERR_UNITS) -> NDArray[np.int64]:
+    """Per parameter (5,), the number of steps with ``|g_t + s_t| < threshold`` in ``units``-based units."""
     counts = np.zeros(len(OUTPUT_FEATURES), dtype=np.int64)
     for g, s in zip(ground_truth, synthesized, strict=True):
-        total = to_centimetre_units(g) + to_centimetre_units(s)
+        total = to_err_units(g, units) + to_err_units(s, units)
         counts += (np.abs(total) < threshold).sum(axis=0)
     return counts
 
@@ -289,7 +317,7 @@ class FitTask:
 
 @dataclass(frozen=True)
 class FitResult:
-    """Scores (centimetre-based units), synthesised test sequences and timings of one :class:`FitTask`."""
+    """Scores (Err in ``err_units``), synthesised test sequences and timings of one :class:`FitTask`."""
 
     task: FitTask
     scores: Mapping[str, SeriesScores]
@@ -297,11 +325,13 @@ class FitResult:
     near_zero: Mapping[str, NDArray[np.int64]]
     fit_seconds: float
     predict_seconds: Mapping[str, float]
+    err_units: str = DEFAULT_ERR_UNITS
 
 
 def run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes = REPORT_SIZES, seed: int = 0,
-             band: int = DEFAULT_BAND) -> FitResult:
+             band: int = DEFAULT_BAND, err_units: str = DEFAULT_ERR_UNITS) -> FitResult:
     """Fit one model and score each mode on the test split (the constant-mean control has mode "constant")."""
+    _check_units(err_units)
     start = time.perf_counter()
     model: GestureModel | ConstantMeanPredictor
     if task.model == CONSTANT_MEAN:
@@ -318,9 +348,9 @@ def run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes = REPORT_SIZES, 
             synthesized = tuple(model.predict(x, mode=mode) for x in dataset.test_x)  # type: ignore[call-arg]
         predict_seconds[mode] = time.perf_counter() - start
         predictions[mode] = synthesized
-        scores[mode] = score(dataset.test_y, synthesized, band)
-        near_zero[mode] = near_zero_steps(dataset.test_y, synthesized)
-    return FitResult(task, scores, predictions, near_zero, fit_seconds, predict_seconds)
+        scores[mode] = score(dataset.test_y, synthesized, band, err_units)
+        near_zero[mode] = near_zero_steps(dataset.test_y, synthesized, units=err_units)
+    return FitResult(task, scores, predictions, near_zero, fit_seconds, predict_seconds, err_units)
 
 
 def plan_tasks(primary: str, shuffled: str | None, contexts: Sequence[int] = (1, 2, 3, 4, 5),
@@ -366,8 +396,8 @@ def _init_worker(datasets: Mapping[str, Dataset]) -> None:
     threadpool_limits(1)
 
 
-def _run_in_worker(task: FitTask, sizes: ModelSizes, seed: int, band: int) -> FitResult:
-    return run_task(task, _WORKER_DATA[task.dataset], sizes, seed, band)
+def _run_in_worker(task: FitTask, sizes: ModelSizes, seed: int, band: int, err_units: str) -> FitResult:
+    return run_task(task, _WORKER_DATA[task.dataset], sizes, seed, band, err_units)
 
 
 # rough relative cost of one fit, to start the longest first (measured on the 12-minute synthetic corpus)
@@ -377,8 +407,10 @@ _COST = {"entropic-joint": 14.0, "entropic-remapped": 9.0, "joint": 5.0, "discre
 
 def run_tasks(tasks: Sequence[FitTask], datasets: Mapping[str, Dataset], sizes: ModelSizes = REPORT_SIZES,
               seed: int = 0, jobs: int = 2, band: int = DEFAULT_BAND,
-              progress: Callable[[FitResult], None] | None = None) -> dict[tuple[str, str, int], FitResult]:
+              progress: Callable[[FitResult], None] | None = None,
+              err_units: str = DEFAULT_ERR_UNITS) -> dict[tuple[str, str, int], FitResult]:
     """Run every task (in ``jobs`` processes when > 1), longest first; results keyed by :attr:`FitTask.key`."""
+    _check_units(err_units)
     missing = sorted({t.dataset for t in tasks} - set(datasets))
     if missing:
         raise ValueError(f"tasks name datasets {missing} that were not given (have {sorted(datasets)})")
@@ -386,13 +418,13 @@ def run_tasks(tasks: Sequence[FitTask], datasets: Mapping[str, Dataset], sizes: 
     results: dict[tuple[str, str, int], FitResult] = {}
     if jobs <= 1:
         for task in ordered:
-            result = run_task(task, datasets[task.dataset], sizes, seed, band)
+            result = run_task(task, datasets[task.dataset], sizes, seed, band, err_units)
             results[task.key] = result
             if progress is not None:
                 progress(result)
         return results
     with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=(dict(datasets),)) as pool:
-        futures = [pool.submit(_run_in_worker, task, sizes, seed, band) for task in ordered]
+        futures = [pool.submit(_run_in_worker, task, sizes, seed, band, err_units) for task in ordered]
         for future in futures:
             result = future.result()
             results[result.task.key] = result
@@ -412,17 +444,25 @@ def _row(results: Results, key: tuple[str, str, int], mode: str, group: str, lab
     return TableRow(group, label, scores_matrix(result.scores[mode]))
 
 
-def _table(name: str, caption: str, group_header: str, label_header: str,
+def results_err_units(results: Results) -> str:
+    """The units Err was computed in for ``results`` (one run scores every fit in the same units)."""
+    units = {result.err_units for result in results.values()}
+    if len(units) > 1:
+        raise ValueError(f"results mix fits scored in different Err units {sorted(units)}; tabulate them apart")
+    return units.pop() if units else DEFAULT_ERR_UNITS
+
+
+def _table(results: Results, name: str, caption: str, group_header: str, label_header: str,
            rows: Sequence[TableRow | None]) -> ResultTable:
-    return ResultTable(name, f"{caption} {ERR_UNITS_NOTE}", group_header, label_header,
-                       tuple(r for r in rows if r is not None))
+    return ResultTable(name, f"{caption} {err_units_note(results_err_units(results))}", group_header,
+                       label_header, tuple(r for r in rows if r is not None))
 
 
 def table_6_1(results: Results, dataset: str, contexts: Sequence[int] = (1, 2, 3, 4, 5)) -> ResultTable:
     """Offline (Viterbi) synthesis of the remapped HMM, the joint HMM and the discrete CRF for each c_x."""
     rows = [_row(results, (dataset, key, c), "viterbi", label, str(c))
             for key, label in TABLE_6_1_MODELS for c in contexts]
-    return _table("Table 6.1", CAPTION_6_1, "Model", "c_x", rows)
+    return _table(results, "Table 6.1", CAPTION_6_1, "Model", "c_x", rows)
 
 
 CONTROL_GROUP = "Control"
@@ -447,7 +487,7 @@ def table_6_2(results: Results, dataset: str, shuffled: str | None = None) -> Re
     """
     rows = [_row(results, (dataset, spec.key, CONTROL_CONTEXT), "viterbi", "", spec.label) for spec in MODEL_SPECS]
     rows += _control_rows(results, dataset, shuffled, "viterbi", [spec.key for spec in MODEL_SPECS])
-    return _table("Table 6.2", CAPTION_6_2 + (_CONTROL_CAPTION if shuffled else ""), "", "Model", rows)
+    return _table(results, "Table 6.2", CAPTION_6_2 + (_CONTROL_CAPTION if shuffled else ""), "", "Model", rows)
 
 
 def table_6_3(results: Results, dataset: str, shuffled: str | None = None) -> ResultTable:
@@ -458,7 +498,8 @@ def table_6_3(results: Results, dataset: str, shuffled: str | None = None) -> Re
     rows = [_row(results, (dataset, key, CONTROL_CONTEXT), mode, group, SPECS_BY_KEY[key].label)
             for mode, group in TABLE_6_3_MODES for key in TABLE_6_3_MODELS]
     rows += _control_rows(results, dataset, shuffled, "alpha", TABLE_6_3_MODELS)
-    return _table("Table 6.3", CAPTION_6_3 + (_CONTROL_CAPTION if shuffled else ""), "Selection", "Model", rows)
+    return _table(results, "Table 6.3", CAPTION_6_3 + (_CONTROL_CAPTION if shuffled else ""), "Selection", "Model",
+                  rows)
 
 
 def _mode_label(mode: str) -> str:
@@ -476,8 +517,8 @@ def controls_table(results: Results, dataset: str, shuffled: str | None) -> Resu
                 continue
             rows += [_row(results, result.task.key, mode, "Shuffled pairs", f"{spec.label}, {_mode_label(mode)}")
                      for mode in result.task.modes]
-    return _table("Controls", "Controls at c_x = 3: the constant-mean predictor on the test split, and the models "
-                  "trained and tested on shuffled speech-motion pairs (no coupling).", "Control", "Model", rows)
+    return _table(results, "Controls", "Controls at c_x = 3: the constant-mean predictor on the test split, and the "
+                  "models trained and tested on shuffled speech-motion pairs (no coupling).", "Control", "Model", rows)
 
 
 def readings_table(results: Results, datasets: Sequence[tuple[str, str, str | None]]) -> ResultTable:
@@ -494,8 +535,8 @@ def readings_table(results: Results, datasets: Sequence[tuple[str, str, str | No
                 rows.append(_row(results, (shuffled, key, CONTROL_CONTEXT), "alpha", reading,
                                  f"shuffled control: {SPECS_BY_KEY[key].label}, α_t"))
         rows.append(_row(results, (dataset, CONSTANT_MEAN, 0), "constant", reading, "constant mean"))
-    return _table("Readings", "The two readings of the section-3.3 parameters (printed: norm of the mean vector; "
-                  "magnitude: mean of the norms), c_x = 3.", "Reading", "Model", rows)
+    return _table(results, "Readings", "The two readings of the section-3.3 parameters (printed: norm of the mean "
+                  "vector; magnitude: mean of the norms), c_x = 3.", "Reading", "Model", rows)
 
 
 # ------------------------------------------------------------------------------------------- floors
@@ -505,18 +546,56 @@ FLOOR_MIN_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
+class Floor:
+    """One floor of issue 5 for one parameter: ``value >= threshold`` (``check``: "cross_corr" or "margin")."""
+
+    parameter: str
+    check: str
+    value: float
+    threshold: float
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.value >= self.threshold)  # NaN fails
+
+    def describe(self) -> str:
+        what = "CrossCorr" if self.check == "cross_corr" else "margin over the shuffled control"
+        return f"{self.parameter}: {what} {self.value:.3f} {'>=' if self.passed else '<'} {self.threshold}"
+
+
+@dataclass(frozen=True)
 class FloorCheck:
-    """Issue 5's floors: continuous remapped HMM, online alpha_t, CrossCorr without DTW, per parameter."""
+    """Issue 5's floors: continuous remapped HMM, online alpha_t, CrossCorr without DTW, per parameter.
+
+    ``model`` and ``control`` map V, D, A, C to the CrossCorr of the model on the corpus and on its shuffled
+    control; each parameter has two floors: CrossCorr >= ``min_cross_corr`` and the margin model - control
+    >= ``min_margin``.
+    """
 
     model: dict[str, float]
     control: dict[str, float]
     min_cross_corr: float = FLOOR_MIN_CROSS_CORR
     min_margin: float = FLOOR_MIN_MARGIN
-    failures: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        for name, values in (("model", self.model), ("control", self.control)):
+            if set(values) != set(FLOOR_PARAMETERS):
+                raise ValueError(f"FloorCheck.{name} must give CrossCorr for {FLOOR_PARAMETERS}, got {sorted(values)}")
+
+    @property
+    def floors(self) -> list[Floor]:
+        """Every floor, per parameter: CrossCorr, then the margin over the shuffled control."""
+        return [floor for p in FLOOR_PARAMETERS for floor in (
+            Floor(p, "cross_corr", self.model[p], self.min_cross_corr),
+            Floor(p, "margin", self.model[p] - self.control[p], self.min_margin))]
+
+    @property
+    def failures(self) -> list[str]:
+        return [floor.describe() for floor in self.floors if not floor.passed]
 
     @property
     def passed(self) -> bool:
-        return not self.failures
+        return all(floor.passed for floor in self.floors)
 
 
 def check_floors(results: Results, dataset: str, shuffled: str | None) -> FloorCheck | None:
@@ -527,13 +606,7 @@ def check_floors(results: Results, dataset: str, shuffled: str | None) -> FloorC
         return None
     ours = {p: float(model.scores["alpha"].cross_corr[PARAMETERS.index(p)]) for p in FLOOR_PARAMETERS}
     chance = {p: float(control.scores["alpha"].cross_corr[PARAMETERS.index(p)]) for p in FLOOR_PARAMETERS}
-    failures = []
-    for p in FLOOR_PARAMETERS:
-        if not ours[p] >= FLOOR_MIN_CROSS_CORR:
-            failures.append(f"{p}: CrossCorr {ours[p]:.3f} < {FLOOR_MIN_CROSS_CORR}")
-        if not ours[p] - chance[p] >= FLOOR_MIN_MARGIN:
-            failures.append(f"{p}: margin over the shuffled control {ours[p] - chance[p]:.3f} < {FLOOR_MIN_MARGIN}")
-    return FloorCheck(ours, chance, failures=failures)
+    return FloorCheck(ours, chance)
 
 
 def best_model(results: Results, dataset: str) -> tuple[FitResult, str] | None:
@@ -551,8 +624,10 @@ def best_model(results: Results, dataset: str) -> tuple[FitResult, str] | None:
 
 
 __all__ = [
-    "CENTIMETRE_POWERS",
+    "DEFAULT_ERR_UNITS",
     "ERR_UNITS_NOTE",
+    "ERR_UNITS_PER_METRE",
+    "LENGTH_POWERS",
     "METRIC_GROUPS",
     "MODEL_SPECS",
     "QUICK_SIZES",
@@ -561,15 +636,18 @@ __all__ = [
     "Dataset",
     "FitResult",
     "FitTask",
+    "Floor",
     "FloorCheck",
     "ModelSizes",
     "best_model",
     "check_floors",
     "controls_table",
+    "err_units_note",
     "make_model",
     "near_zero_steps",
     "plan_tasks",
     "readings_table",
+    "results_err_units",
     "run_task",
     "run_tasks",
     "score",
@@ -577,5 +655,5 @@ __all__ = [
     "table_6_1",
     "table_6_2",
     "table_6_3",
-    "to_centimetre_units",
+    "to_err_units",
 ]
