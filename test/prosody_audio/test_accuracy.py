@@ -95,6 +95,19 @@ def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> N
         assert score.precision >= 0.85
 
 
+def test_real_speech_syllables_come_out_within_50_ms_of_their_closing_boundary(speech_dir: Path) -> None:
+    # issue 3's latency floor in audio time (10 ms chunks, as the node receives them); processing time
+    # (about 0.1 ms per push) is measured by bench/bench_prosody_latency.py, not asserted here
+    lookahead = []
+    for name in ("arctic_a0007.wav", "arctic_a0009.wav"):
+        x, fs = sf.read(speech_dir / name, dtype="float64")
+        syllables, _ = analyze_online(x, fs, CONFIG, chunk=round(0.01 * fs))
+        online = [s for s in syllables if s.decided_at_s < x.size / fs]  # not those closed by finish()
+        assert len(online) >= 10
+        lookahead += [s.decided_at_s - s.end_s for s in online]
+    assert float(np.percentile(lookahead, 99)) <= 0.045
+
+
 def test_matching_helpers_by_hand(tmp_path: Path) -> None:
     from prosody_audio.evaluation import match_events
 

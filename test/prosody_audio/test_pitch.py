@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -114,3 +116,53 @@ def test_skipping_quiet_frames_leaves_the_path_unchanged() -> None:
     path_skipped = viterbi_path(*local_scores(skipped, config), config)
     path_full = viterbi_path(*local_scores(full, config), config)
     np.testing.assert_array_equal(path_skipped, path_full)
+
+
+def _mixed_signal_scores(config: ProsodyConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Local scores of a signal with voicing changes, an octave-ambiguous stretch and noise."""
+    fs = 16000
+    rng = np.random.default_rng(5)
+    t = np.arange(round(0.3 * fs)) / fs
+    glide = 0.4 * np.sin(2 * np.pi * np.cumsum(110 + 60 * t) / fs)
+    # strong second harmonic: F0 and 2 F0 compete
+    octave = 0.2 * np.sin(2 * np.pi * 140 * t) + 0.35 * np.sin(2 * np.pi * 280 * t)
+    # noisy tone: the path hesitates between candidates for a few frames while all of them are voiced
+    noisy = 0.4 * np.sin(2 * np.pi * 150 * t) + 0.1 * rng.standard_normal(t.size)
+    x = np.concatenate((np.zeros(1500), glide, 0.05 * rng.standard_normal(1200), octave, noisy,
+                        0.002 * rng.standard_normal(1600), tone(180.0, fs, 0.25, harmonics=4), np.zeros(1500)))
+    pitch = AutocorrelationPitch(fs, config)
+    padded = np.concatenate((np.zeros(1000), x, np.zeros(1000)))
+    frames, local_mean = pitch.frame_samples(padded, np.arange(0, x.size, 160) + 1000)
+    return local_scores(pitch.candidates(frames, local_mean, float(np.abs(x).max())), config)
+
+
+def test_online_path_without_the_lag_fallback_equals_the_offline_path_exactly() -> None:
+    # the live-state test only drops states that can never be on the best path, so with a lag longer than
+    # the signal the online decisions must be the offline path, frame for frame
+    config = ProsodyConfig()
+    delta, freq = _mixed_signal_scores(config)
+    offline = viterbi_path(delta, freq, config)
+    online = OnlineViterbi(config, max_lag_frames=10_000)
+    decided = np.concatenate((online.push(delta, freq), online.flush()))
+    assert np.count_nonzero(np.isnan(offline)) > 20 and np.count_nonzero(~np.isnan(offline)) > 40
+    np.testing.assert_array_equal(np.isnan(decided), np.isnan(offline))
+    np.testing.assert_allclose(decided[~np.isnan(decided)], offline[~np.isnan(offline)])
+
+
+def test_frames_known_voiced_before_their_decision_are_decided_voiced() -> None:
+    config = ProsodyConfig()
+    delta, freq = _mixed_signal_scores(config)
+    online = OnlineViterbi(config, max_lag_frames=10)
+    decided: list[float] = []
+    known_voiced: set[int] = set()
+    pending_before_decision = 0
+    for row in range(delta.shape[0]):
+        decided += online.push(delta[row : row + 1], freq[row : row + 1]).tolist()
+        provisional = online.provisional_f0()
+        assert len(decided) + len(provisional) == row + 1  # every frame pushed is decided or pending
+        known_voiced.update(range(len(decided), len(decided) + online.voiced_pending))
+        assert all(math.isfinite(f) for f in provisional[: online.voiced_pending])
+        pending_before_decision = max(pending_before_decision, online.voiced_pending)
+    decided += online.flush().tolist()
+    assert pending_before_decision >= 1  # the test exercised frames known voiced before being decided
+    assert all(math.isfinite(decided[k]) for k in known_voiced)

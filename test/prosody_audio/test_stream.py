@@ -64,6 +64,24 @@ def test_syllables_are_emitted_after_their_end_and_in_order() -> None:
     assert all(s.decided_at_s - s.end_s < 0.2 for s in syl[:-1])
 
 
+def test_syllables_come_out_without_waiting_for_the_pitch_path_and_keep_the_decided_mean_f0() -> None:
+    syllables, frames = analyze_online(speechlike(), 16000)
+    assert len(syllables) == 4
+    assert all(s.decided_at_s < 1.6 for s in syllables)  # all closed online: the signal ends in silence
+    for syllable in syllables:
+        # bursts start and end at voiced/unvoiced transitions, half a frame before the first changed frame
+        first = math.floor(syllable.start_s / 0.01 + 0.5 + 1e-6)
+        end = math.floor(syllable.end_s / 0.01 + 0.5 + 1e-6)
+        f0 = frames.f0_hz[first:end]
+        assert np.all(np.isfinite(f0))
+        # features computed at emission (provisional F0 for frames still undecided) = the decided track's
+        assert syllable.mean_f0_hz == pytest.approx(float(np.mean(f0)), rel=1e-9)
+        assert syllable.decided_at_s - syllable.end_s <= 0.035 + 1e-9
+    # most close 25 ms after the boundary: as soon as the next frame's pitch window (20 ms) shows it unvoiced,
+    # before that frame's intensity window (30 ms) is complete and before its pitch path is decided
+    assert float(np.median([s.decided_at_s - s.end_s for s in syllables])) <= 0.025 + 1e-9
+
+
 def test_empty_pushes_and_empty_stream() -> None:
     stream = ProsodyStream(16000)
     syl, block = stream.push(np.zeros(0))
@@ -123,6 +141,8 @@ def test_clipped_and_dc_shifted_speech_still_segments() -> None:
     ("max_candidates", 1, "max_candidates: expected an integer between 2 and 50, got 1"),
     ("time_step_s", math.nan, "time_step_s: expected a finite number, got nan"),
     ("intensity_window_fraction", 0.1, "intensity_window_fraction: expected in \\[0.3, 1\\], got 0.1"),
+    ("segment_unvoicing_lag_s", -0.01, "segment_unvoicing_lag_s: expected between 0 and 2 s, got -0.01"),
+    ("deep_trough_rise_db", 3.0, "deep_trough_rise_db: expected in \\[0, min_peak_prominence_db"),
 ])
 def test_config_validation_names_field_expected_and_got(field: str, value: float, message: str) -> None:
     config = ProsodyConfig(**{field: value})

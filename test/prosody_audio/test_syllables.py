@@ -94,3 +94,47 @@ def test_online_decides_a_trough_without_waiting_for_the_next_peak() -> None:
     assert len(decided_at) == 1
     # trough at frame 19 (60 dB); 2 dB above it is reached at frame 22, long before the peak at frame 39
     assert decided_at[0] <= 23
+
+
+def _decision_frames(level: np.ndarray, voiced: np.ndarray, config: ProsodyConfig,
+                     unvoiced_known_early: bool = False) -> list[tuple[int, SyllableSpan]]:
+    """(index of the last frame pushed when emitted, span) for each syllable; with unvoiced_known_early,
+    end_before announces each unvoiced frame before it is pushed, as the stream does when voicing comes
+    before intensity."""
+    out: list[tuple[int, SyllableSpan]] = []
+    frame = [-1]
+    seg = ProgressiveSegmenter(config, lambda span: out.append((frame[0], span)))
+    for k, (v, is_voiced) in enumerate(zip(level.tolist(), voiced.tolist(), strict=True)):
+        if unvoiced_known_early and not is_voiced:
+            seg.end_before(k)
+        frame[0] = k
+        seg.push_frame(v, is_voiced)
+    seg.finish()
+    return out
+
+
+def test_end_before_emits_the_same_syllables_one_frame_sooner() -> None:
+    config = ProsodyConfig()
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 62, 10), np.full(5, 40.0),
+                            np.linspace(60, 72, 8), np.linspace(72, 61, 8), np.full(5, 40.0)))
+    voiced = level > 50
+    late = _decision_frames(level, voiced, config)
+    early = _decision_frames(level, voiced, config, unvoiced_known_early=True)
+    assert [span for _, span in early] == [span for _, span in late] and len(late) == 2
+    # announced before frame 20 (the first unvoiced one) is pushed: the last frame pushed is 19
+    assert [k for k, _ in early] == [19, 40]
+    assert [k for k, _ in late] == [20, 41]
+
+
+def test_after_a_deep_trough_a_small_rise_closes_the_syllable() -> None:
+    # a 12 dB deep trough at frame 19, then a slow rise of 0.6 dB per frame to the next peak
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 63, 10), 63 + 0.6 * np.arange(1, 21)))
+    voiced = np.ones(level.size, dtype=bool)
+    small = _decision_frames(level, voiced, ProsodyConfig(deep_trough_db=6.0, deep_trough_rise_db=0.5))
+    full = _decision_frames(level, voiced, ProsodyConfig(deep_trough_db=6.0, deep_trough_rise_db=2.0))
+    assert small[0][1].end == full[0][1].end == 19 and len(small) == len(full) == 2
+    assert small[0][0] == 20  # 0.6 dB above the trough, one frame after it
+    assert full[0][0] == 23  # 2 dB above it needs four frames
+    # a shallow trough (below deep_trough_db) still needs the full prominence
+    shallow = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 71, 10), 71 + 0.6 * np.arange(1, 21)))
+    assert _decision_frames(shallow, voiced, ProsodyConfig())[0][0] >= 23

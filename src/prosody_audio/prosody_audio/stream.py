@@ -9,7 +9,9 @@ centre at 75 Hz; intensity: 30 ms with the default truncated window) and its pit
 path (usually within a few frames, at most `pitch_path_max_lag_s` later).  The progressive segmenter
 (syllables.py) does not wait for the pitch decision: it needs a frame's intensity and voicing only, and
 takes the voicing of an undecided frame as soon as it is settled (no surviving path unvoiced there) or,
-at the latest `segment_voicing_lag_s` after the frame, from the best current path.  A syllable is emitted
+at the latest `segment_unvoicing_lag_s` (after a voiced frame) or `segment_voicing_lag_s` (after an unvoiced
+one) after the frame, from the best current path; a syllable ending at a voiced-to-unvoiced transition is
+closed as soon as that voicing is known, before the unvoiced frame's intensity.  A syllable is emitted
 as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
 and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
 (provisional; on CMU ARCTIC and espeak speech it equalled the decided value in every syllable, see
