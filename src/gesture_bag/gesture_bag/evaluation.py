@@ -176,7 +176,8 @@ def read_ground_truth(reader: BagReader, types: MessageTypes, step_ns: int,
     by_start: dict[int, tuple[FloatArray, int]] = {}  # step start ns -> (y, bag time)
     origin: int | None = None
     for message in reader.messages([topic]):
-        decoded = types.typestore.deserialize_cdr(message.data, msgtype)
+        # rosbags returns the generated dataclass typed as object
+        decoded: Any = types.typestore.deserialize_cdr(message.data, msgtype)
         if msgtype == HORIZON_TYPE:
             period = _ns(decoded.step_period)
             if abs(period - step_ns) > _STEP_TOLERANCE_NS:
@@ -251,7 +252,7 @@ def read_syllables(reader: BagReader, types: MessageTypes, topic: str = SYLLABLE
     """SyllableProsody messages in bag order, each known at its bag time."""
     syllables = []
     for message in reader.messages([topic]):
-        m = types.typestore.deserialize_cdr(message.data, SYLLABLE_TYPE)
+        m: Any = types.typestore.deserialize_cdr(message.data, SYLLABLE_TYPE)
         syllables.append(TimedSyllable(message.timestamp_ns, _ns(m.start), _ns(m.end), float(m.mean_f0_hz),
                                        float(m.mean_df0_dt_hz_per_s), float(m.mean_intensity_db),
                                        float(m.voiced_fraction), int(m.seq)))
@@ -277,7 +278,7 @@ def syllables_from_audio(reader: BagReader, types: MessageTypes, topic: str = AU
                                            float(s.voiced_fraction), stamped.seq))
 
     for message in reader.messages([topic]):
-        m = types.typestore.deserialize_cdr(message.data, AUDIO_TYPE)
+        m: Any = types.typestore.deserialize_cdr(message.data, AUDIO_TYPE)
         last_ns = message.timestamp_ns
         try:
             decoded = buffer.decode(bytes(m.audio.data), m.info.sample_format, int(m.info.channels),

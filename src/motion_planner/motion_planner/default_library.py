@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from motion_planner.segment_library import LibraryFormatError, SegmentLibrary, b
 DEFAULT_SEED = 0
 DEFAULT_MINUTES = 4.0
 # the reading the default model predicts (gesture_model.corpus.DEFAULT_READING)
-LIBRARY_READING = "magnitude"
+LIBRARY_READING: Literal["printed", "magnitude"] = "magnitude"
 FILE_SECONDS = 60.0
 
 
