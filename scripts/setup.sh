@@ -74,9 +74,15 @@ fi
 # 4. the default gesture model (remapped HMM trained on the SYNTHETIC corpus, seed 0), which the
 #    pipeline uses when no model_path is given; deterministic, about 30-100 s, built once per checkout.
 #    Rebuild after changing the generator or the models: python -m gesture_model.default_model --force
-if [ ! -f "$ROOT/.cache/models/default.npz" ] && [ -z "${GESTURE_SKIP_DEFAULT_MODEL:-}" ]; then
+#    It is rebuilt when the code it comes from (gesture_model, prosody_audio) has changed.
+model_hash="$(find src/gesture_model/gesture_model src/prosody_audio/prosody_audio -name '*.py' | LC_ALL=C sort \
+  | xargs sha256sum | sha256sum | cut -c1-16)"
+model_stamp="$ROOT/.cache/models/default.source-hash"
+if [ -z "${GESTURE_SKIP_DEFAULT_MODEL:-}" ] && { [ ! -f "$ROOT/.cache/models/default.npz" ] \
+     || [ "$(cat "$model_stamp" 2>/dev/null)" != "$model_hash" ]; }; then
   log "building the default model (synthetic corpus, seed 0)"
-  ( set +u; . "$ROOT/scripts/env.sh"; python -m gesture_model.default_model ) > log/default-model.out 2>&1 \
+  ( set +u; . "$ROOT/scripts/env.sh"; python -m gesture_model.default_model --force ) > log/default-model.out 2>&1 \
     || { cat log/default-model.out >&2; log "default model build failed"; exit 1; }
+  echo "$model_hash" > "$model_stamp"
 fi
 log "ready: source $ROOT/scripts/env.sh"
