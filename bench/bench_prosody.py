@@ -110,7 +110,9 @@ def main() -> int:
     if lat.size:
         print(f"LATENCY syllable end boundary -> emitted (audio time, {lat.size} syllables): median "
               f"{np.median(lat):.0f} ms, p95 {np.percentile(lat, 95):.0f} ms, max {lat.max():.0f} ms "
-              f"(frame finalisation alone: {ProsodyStream(16000, config).latency_s * 1e3:.0f} ms)")
+              f"(per-frame output waits for the pitch path, at most "
+              f"{ProsodyStream(16000, config).latency_s * 1e3:.0f} ms; syllables do not: "
+              "bench/bench_prosody_latency.py)")
     return 0
 
 
