@@ -95,6 +95,19 @@ def main() -> int:
             samples.append((time.perf_counter() - start) * 1e3)
         print(f"selection ({label}), {big.n_segments} segments, {args.decisions} decisions: {percentiles(samples)}")
 
+    # could a cheap prefilter on the parameter cost alone (then successor costs of the survivors) keep the
+    # greedy argmin? Successor costs are only known to be >= 0, so every segment whose weighted parameter
+    # cost is below the chosen total could still win: that many successor costs an exact prefilter needs
+    selector = SegmentSelector(big, distance, seed=0)
+    fractions = []
+    for k in range(200):
+        total, param, _ = selector.costs(int(rng.integers(big.n_segments)), horizons[k % len(horizons)],
+                                         float(rng.uniform(0, 1)))
+        fractions.append(float(np.mean(selector.parameter_weight * param < total.min())))
+    share = np.array(fractions) * 100
+    print(f"exact parameter-first prefilter: segments still to score (parameter cost < chosen total), 200 "
+          f"decisions: p50 {np.median(share):.0f}%, p90 {np.percentile(share, 90):.0f}%, max {share.max():.0f}%")
+
     samples = []
     for _ in range(200):
         i = int(rng.integers(big.n_segments))

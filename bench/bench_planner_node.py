@@ -12,7 +12,9 @@ like the gesture_model node, and measures for ``--seconds``:
 Floors (issue 6): jitter p99 <= 5 ms, horizon latency p99 <= 50 ms. Prints the numbers and whether
 each floor holds. Usage::
 
-    python bench/bench_planner_node.py [--seconds 20] [--library PATH.npz] [--rate 100]
+    python bench/bench_planner_node.py [--seconds 20] [--library PATH.npz] [--rate 100] [--profile OUT.prof]
+
+``--profile`` runs the node under cProfile (slower: its timings then say where time goes, not how much).
 
 Without ``--library`` the node uses its default (the synthetic library, built on first use).
 """
@@ -77,11 +79,13 @@ def main() -> int:
     parser.add_argument("--library", default="", help="library .npz (default: the node's default library)")
     parser.add_argument("--rate", type=float, default=100.0)
     parser.add_argument("--warmup", type=float, default=3.0, help="seconds ignored after the stream starts")
+    parser.add_argument("--profile", default="", help="run the node under cProfile, writing its stats here")
     args = parser.parse_args()
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    command = [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", "publish_timing:=true",
-               "-p", f"stream_rate_hz:={args.rate}", "-p", "initial_state_timeout_s:=0.0",
+    profiler = ["-m", "cProfile", "-o", args.profile] if args.profile else []
+    command = [sys.executable, *profiler, "-m", "motion_planner.planner_node", "--ros-args",
+               "-p", "publish_timing:=true", "-p", f"stream_rate_hz:={args.rate}", "-p", "initial_state_timeout_s:=0.0",
                "-r", "horizon:=/bench/horizon", "-r", "joint_trajectory:=/bench/joint_trajectory"]
     if args.library:
         command += ["-p", f"library_path:={args.library}"]
