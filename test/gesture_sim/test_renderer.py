@@ -59,3 +59,21 @@ def test_video_writer_bad_input(tmp_path: Path) -> None:
         VideoWriter(tmp_path / "a.mp4", 10, 64, 48, audio_path=tmp_path / "missing.wav")
     with VideoWriter(tmp_path / "b.mp4", 10, 64, 48) as video, pytest.raises(ValueError, match="64x48"):
         video.append(np.zeros((10, 10, 3), np.uint8))
+
+
+def test_video_longer_than_its_audio_ends_with_the_audio_and_stays_valid(
+    humanoid: HumanoidModel, tmp_path: Path
+) -> None:
+    """ffmpeg's -shortest closes the pipe at the audio's end: frames after it are dropped, no OSError."""
+    wav = tmp_path / "short.wav"
+    soundfile.write(wav, 0.2 * np.sin(2 * np.pi * 440 * np.arange(8000) / 16000), 16000)  # 0.5 s
+    video_path = tmp_path / "long.mp4"
+    with Renderer(humanoid.model) as renderer, VideoWriter(video_path, 10, 320, 240, audio_path=wav) as video:
+        frame = renderer.render(humanoid.data)
+        taken = [video.append(frame) for _ in range(80)]  # 8 s of video for 0.5 s of audio
+    assert video.audio_ended and taken[0] and not taken[-1]
+    assert video.frames_written == taken.count(True) < 80
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video_path))
+    assert seconds == pytest.approx(0.5, abs=0.15) and frames >= 4
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video_path)], capture_output=True, text=True)
+    assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr

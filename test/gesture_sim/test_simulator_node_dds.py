@@ -235,6 +235,32 @@ def test_duration_stops_the_node_and_finalises_video_with_audio(tmp_path: Path) 
     assert "Audio: aac" in probe.stderr
 
 
+def test_audio_shorter_than_the_run_ends_the_video_without_stopping_the_node(tmp_path: Path) -> None:
+    """ffmpeg -shortest closes the pipe at the audio's end: one log line, the simulation runs on, MP4 valid."""
+    import imageio_ffmpeg
+    import soundfile
+
+    wav = tmp_path / "short.wav"
+    rate = 16000
+    soundfile.write(wav, 0.3 * np.sin(2 * np.pi * 220 * np.arange(rate) / rate), rate)  # 1 s
+    video = tmp_path / "run.mp4"
+    process = start_simulator(
+        "headless_fast:=true", "duration_s:=4.0", "video_fps:=15.0", f"video_path:={video}", f"audio_path:={wav}"
+    )
+    try:
+        output, _ = process.communicate(timeout=60)
+    finally:
+        code, more = stop(process)
+    assert code == 0, output + more
+    assert "Traceback" not in output and "Broken pipe" not in output, output
+    assert output.count("audio track ended") == 1, output
+    assert "duration 4 s of sim time reached" in output  # it kept simulating after the video ended
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
+    assert seconds == pytest.approx(1.0, abs=0.15) and frames >= 10
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)
+    assert "Video: h264" in probe.stderr and "Audio: aac" in probe.stderr
+
+
 @pytest.mark.parametrize(
     ("parameter", "named"),
     [("publish_rate_hz:=-1.0", "'publish_rate_hz'"), ("limit_policy:=ignore", "'limit_policy'"),

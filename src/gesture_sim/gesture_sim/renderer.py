@@ -9,6 +9,7 @@ collision geoms (group 0) would overlap them.
 from __future__ import annotations
 
 import os
+from collections.abc import Generator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -83,8 +84,11 @@ class VideoWriter:
     """H.264 MP4 writer (imageio-ffmpeg's bundled ffmpeg) with an optional audio track.
 
     With ``audio_path`` (any file ffmpeg reads, e.g. WAV) the audio is muxed as AAC and the file
-    ends with the shorter of the two streams. Frames are ``(height, width, 3)`` uint8; sizes that
-    are not multiples of 16 are padded by ffmpeg's macro-block rule, so use even sizes.
+    ends with the shorter of the two streams (ffmpeg ``-shortest``). When the audio is the shorter
+    one, ffmpeg finalises the MP4 at the audio's end and closes its input pipe: :meth:`append` then
+    returns False, :attr:`audio_ended` becomes true and later frames are dropped (the file stays
+    valid, with its audio). Frames are ``(height, width, 3)`` uint8; sizes that are not multiples of
+    16 are padded by ffmpeg's macro-block rule, so use even sizes.
     """
 
     def __init__(
@@ -97,8 +101,10 @@ class VideoWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.size = (width, height)
-        self.frames_written = 0
-        self._writer = imageio_ffmpeg.write_frames(
+        self.frames_written = 0  # frames handed to ffmpeg (the last few before an audio end may be cut)
+        self.has_audio = audio_path is not None
+        self.audio_ended = False
+        self._writer: Generator[None, np.ndarray | None, None] | None = imageio_ffmpeg.write_frames(
             str(self.path), self.size, fps=fps, codec="libx264", quality=7, macro_block_size=8,
             audio_path=None if audio_path is None else str(audio_path),
             audio_codec=None if audio_path is None else "aac",
@@ -106,11 +112,30 @@ class VideoWriter:
         )
         self._writer.send(None)  # start ffmpeg
 
-    def append(self, frame: np.ndarray) -> None:
+    def append(self, frame: np.ndarray) -> bool:
+        """Sends one frame to ffmpeg; False (frame dropped) once the audio track has ended the file.
+
+        OSError if ffmpeg failed for any other reason (the video has no audio, or the file was
+        never started).
+        """
         if frame.shape != (self.size[1], self.size[0], 3):
             raise ValueError(f"frame shape {frame.shape} does not match video size {self.size[0]}x{self.size[1]}")
-        self._writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
+        if self.audio_ended:
+            return False
+        if self._writer is None:
+            raise OSError(f"video {self.path} is closed")
+        try:
+            self._writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
+        except (OSError, StopIteration):
+            # -shortest: ffmpeg ended the file at the audio's end and closed the pipe; the generator has
+            # finished (and waited for ffmpeg), so the MP4 is complete
+            self._writer = None
+            if not (self.has_audio and self.frames_written > 0):
+                raise
+            self.audio_ended = True
+            return False
         self.frames_written += 1
+        return True
 
     def close(self) -> None:
         """Finalises the MP4 (flushes ffmpeg); safe to call twice."""

@@ -149,6 +149,7 @@ class SimulatorNode(Node):
         self._renderer: Renderer | None = None
         self._snapshots_taken = 0
         self._video: VideoWriter | None = None
+        self._video_stopped = False  # ffmpeg ended the file (audio track over) or failed: no more frames
         self.frame_period_s = 1.0 / float(p["video_fps"])
         if p["video_path"]:
             self._renderer = Renderer(self.sim.humanoid.model, *self.size)
@@ -297,9 +298,9 @@ class SimulatorNode(Node):
     def _step(self) -> None:
         # video frame k shows the state at sim time k / video_fps, so a run of duration_s has
         # duration_s * video_fps frames
-        if self._video is not None and self._renderer is not None:
+        if self._video is not None and self._renderer is not None and not self._video_stopped:
             if self.sim.time + 1e-9 >= self._video.frames_written * self.frame_period_s:
-                self._video.append(self._renderer.render(self.sim.humanoid.data))
+                self._append_frame()
         self.sim.step_control()
         now = self.sim.time
         if self.clock_publisher is not None:
@@ -316,6 +317,22 @@ class SimulatorNode(Node):
                 f"duration {self.duration_s:g} s of sim time reached after {wall:.3f} s wall "
                 f"({now / wall:.1f}x real time)"
             )
+
+    def _append_frame(self) -> None:
+        """One video frame; when ffmpeg has stopped (audio ended, or failed) video stops, the simulation goes on."""
+        assert self._video is not None and self._renderer is not None
+        try:
+            taken = self._video.append(self._renderer.render(self.sim.humanoid.data))
+        except OSError as error:  # ffmpeg died (disk full, killed): lose the video, not the node
+            self.get_logger().error(f"video {self._video.path} stopped at sim time {self.sim.time:.3f} s: "
+                                    f"{str(error).splitlines()[0]}")
+            self._video_stopped = True
+            return
+        if not taken:
+            self._video_stopped = True
+            self.get_logger().info(
+                f"audio track ended: video {self._video.path} ends at sim time {self.sim.time:.3f} s "
+                f"({self._video.frames_written} frames); simulation continues")
 
     def _stamp_s(self, sim_time: float) -> float:
         if self.headless_fast:
