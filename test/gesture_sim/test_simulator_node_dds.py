@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from builtin_interfaces.msg import Duration  # noqa: E402
+from builtin_interfaces.msg import Duration, Time  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -233,6 +233,60 @@ def test_duration_stops_the_node_and_finalises_video_with_audio(tmp_path: Path) 
     assert frames == 60 and seconds == pytest.approx(4.0, abs=0.1)
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(video)], capture_output=True, text=True)
     assert "Audio: aac" in probe.stderr
+
+
+def test_real_time_mode_follows_an_external_clock(ros_context: None) -> None:
+    """use_sim_time: no stepping before the first /clock, then stamps and trajectories follow it (here at 2x)."""
+    client = Client()
+    clock_publisher = client.create_publisher(Clock, "/clock", 10)
+    process = start_simulator("use_sim_time:=true", "publish_rate_hz:=50.0")
+    clock_origin, clock_rate = 1000.0, 2.0  # far from both 0 and the system clock's epoch seconds
+
+    def publish_clock(seconds: float) -> None:
+        clock_publisher.publish(Clock(clock=Time(sec=int(seconds), nanosec=round((seconds % 1) * 1e9))))
+
+    try:
+        matched = spin_until(client, lambda: client.trajectory_publisher.get_subscription_count() >= 1
+                             or process.poll() is not None, 20.0)
+        assert matched and process.poll() is None, "simulator did not start"
+        spin_until(client, lambda: False, 0.5)
+        assert client.states == [], "the simulator stepped before any /clock"
+
+        wall_start = time.monotonic()
+        received: list[tuple[float, JointState]] = []  # (wall time of reception, message)
+        client.create_subscription(JointState, "joint_states", lambda m: received.append((time.monotonic(), m)), 100)
+        trajectory_stamp = None
+        while (clock := clock_origin + clock_rate * (time.monotonic() - wall_start)) < clock_origin + 6.0:
+            publish_clock(clock)
+            if trajectory_stamp is None and clock > clock_origin + 1.0:
+                trajectory_stamp = clock + 1.0  # start 1 s of /clock from now, reach the target 1 s later
+                message = JointTrajectory()
+                message.header.stamp = Time(sec=int(trajectory_stamp), nanosec=round((trajectory_stamp % 1) * 1e9))
+                message.joint_names = ["left_elbow"]
+                message.points = [JointTrajectoryPoint(positions=[1.2], velocities=[0.0],
+                                                       time_from_start=Duration(sec=1))]
+                client.trajectory_publisher.publish(message)
+            rclpy.spin_once(client, timeout_sec=0.005)
+        assert process.poll() is None, "simulator exited"
+    finally:
+        code, output = stop(process)
+        client.destroy_node()
+    assert code == 0, output
+    assert trajectory_stamp is not None and len(received) > 100, output
+    walls = np.array([w for w, _ in received])
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in received])
+    elbow = np.array([m.position[list(m.name).index("left_elbow")] for _, m in received])
+    # stamps live on the external clock and advance with it: 2 clock seconds per wall second
+    assert stamps.min() >= clock_origin and stamps.max() <= clock_origin + 6.1
+    expected = clock_origin + clock_rate * (walls - wall_start)
+    assert np.median(np.abs(stamps - expected)) < 0.1, np.c_[stamps, expected][::20]
+    assert np.polyfit(walls, stamps, 1)[0] == pytest.approx(clock_rate, rel=0.1)
+    # the trajectory ran on the external clock: still before its stamp, at the target a while after its end
+    before = stamps < trajectory_stamp - 0.1
+    after = stamps > trajectory_stamp + 1.5
+    assert before.sum() > 10 and after.sum() > 10
+    assert np.all(np.abs(elbow[before] - elbow[0]) < 0.02)
+    assert np.all(np.abs(elbow[after] - 1.2) < 0.05), elbow[after]
 
 
 def test_audio_shorter_than_the_run_ends_the_video_without_stopping_the_node(tmp_path: Path) -> None:

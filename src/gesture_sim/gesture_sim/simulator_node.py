@@ -16,9 +16,13 @@ the trajectory's last point time has passed, else INVALID_JOINTS (unknown or rep
 OLD_HEADER_TIMESTAMP (ended before now) or INVALID_GOAL (any other check of the follower), with the
 reason in ``error_string``. Path and goal tolerances are not evaluated.
 
-Clocks: in real-time mode sim time runs at ``realtime_factor`` x the node clock from the node's start
-(sim time s <-> node-clock stamp t0 + s / realtime_factor); ``joint_states`` carry the node-clock
-stamp of their sim time, and a trajectory stamp (node clock) starts it at the matching sim time. With
+Clocks: in real-time mode sim time runs at ``realtime_factor`` x the node clock (the ROS clock: system
+time, or ``/clock`` with ``use_sim_time``) from its first valid reading t0 (sim time s <-> node-clock
+stamp t0 + s / realtime_factor); ``joint_states`` carry the node-clock stamp of their sim time, and a
+trajectory stamp (node clock) starts it at the matching sim time. Under ``use_sim_time`` the node
+waits for the first ``/clock`` before it simulates (the clock reads 0 until then), then follows it:
+an external clock at 2x runs the simulation at 2x, a paused clock pauses it; a stamped trajectory
+that arrives before the first /clock starts at sim time 0. With
 ``headless_fast`` the simulation steps as fast as it can, publishes its sim time on ``/clock`` and
 stamps everything, and reads trajectory stamps, in sim time. A zero stamp means "now" in both modes.
 
@@ -37,6 +41,8 @@ from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -168,9 +174,15 @@ class SimulatorNode(Node):
             goal_callback=lambda _request: GoalResponse.ACCEPT,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT, result_timeout=1)
         self._wall_start = time.monotonic()
-        self._ros_start_s = self._ros_now_s()
+        # t0, the node-clock time of sim time 0: set at the first valid clock reading (under use_sim_time
+        # the node clock is 0 until the first /clock arrives, and t0 = 0 would put every stamp in 1970)
+        self._ros_start_s: float | None = None
+        self._origin_once()
+        # the timer runs on the steady clock and the step target is read from the node clock each time:
+        # a sim-time timer would wait for a /clock that, headless, only this node publishes
+        steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.001 if self.headless_fast else self.sim.control_period_s / self.realtime_factor,
-                          self.on_timer)
+                          self.on_timer, clock=steady)
         mode = "headless, as fast as possible" if self.headless_fast else f"real time x{self.realtime_factor:g}"
         self.get_logger().info(
             f"simulating {urdf_path.name} ({len(self.sim.joint_names)} joints, {mode}); "
@@ -203,6 +215,16 @@ class SimulatorNode(Node):
 
     def _ros_now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _origin_once(self) -> float | None:
+        """t0 (node-clock s of sim time 0), fixed at the first non-zero node-clock reading; None before."""
+        if self._ros_start_s is None and not self.headless_fast:
+            now = self._ros_now_s()
+            if now > 0.0:
+                self._ros_start_s = now
+                if self.get_parameter("use_sim_time").value:
+                    self.get_logger().info(f"first /clock {now:.3f} s: simulation starts")
+        return self._ros_start_s
 
     def on_trajectory(self, message: JointTrajectory) -> None:
         stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
@@ -290,7 +312,10 @@ class SimulatorNode(Node):
             while not self.finished and time.monotonic() < deadline:
                 self._step()
             return
-        target = (time.monotonic() - self._wall_start) * self.realtime_factor
+        origin = self._origin_once()
+        if origin is None:
+            return  # use_sim_time and no /clock yet
+        target = (self._ros_now_s() - origin) * self.realtime_factor
         target = min(target, self.sim.time + MAX_CATCH_UP_S)
         while not self.finished and self.sim.time + 0.5 * self.sim.control_period_s < target:
             self._step()
@@ -337,13 +362,17 @@ class SimulatorNode(Node):
     def _stamp_s(self, sim_time: float) -> float:
         if self.headless_fast:
             return sim_time
-        return self._ros_start_s + sim_time / self.realtime_factor
+        origin = self._origin_once()
+        return (0.0 if origin is None else origin) + sim_time / self.realtime_factor
 
     def _sim_time_of_stamp(self, stamp_s: float) -> float:
         """Inverse of ``_stamp_s``: the sim time a node-clock (or, headless, sim-clock) stamp refers to."""
         if self.headless_fast:
             return stamp_s
-        return (stamp_s - self._ros_start_s) * self.realtime_factor
+        origin = self._origin_once()
+        if origin is None:  # no clock yet: the simulation has not started, so the trajectory starts with it
+            return 0.0
+        return (stamp_s - origin) * self.realtime_factor
 
     def _publish_joint_state(self, sim_time: float) -> None:
         positions, velocities, efforts = self.sim.joint_state()
