@@ -217,6 +217,8 @@ def test_watchdog_holds_then_rests_when_horizons_stop(running: Running, limits: 
     # then the ramp to the rest pose (within the limits: checked above), ending there at rest
     ramp = times[1:] > hold_end
     assert speed[ramp].max() > 0.05, "no ramp to the rest pose after the hold"
+    # rest_speed_rad_s bounds every joint (not a whole-body orientation speed)
+    assert speed[ramp].max() <= REST_SPEED + 1e-6, f"rest ramp at {speed[ramp].max():.4f} rad/s > {REST_SPEED}"
     assert np.abs(positions[-1] - rest).max() < 1e-3, "did not reach the rest pose"
     client.publish_horizons = True
     resumed_at = client.now_s()
