@@ -108,6 +108,14 @@ def test_real_speech_syllables_come_out_within_50_ms_of_their_closing_boundary(s
     assert float(np.percentile(lookahead, 99)) <= 0.045
 
 
+@pytest.mark.parametrize("chunk", [37, 1000])
+def test_real_speech_syllables_do_not_depend_on_the_chunk_size(speech_dir: Path, chunk: int) -> None:
+    # the segmenter's provisional voicing is chosen frame by frame, not per push
+    x, fs = sf.read(speech_dir / "arctic_a0007.wav", dtype="float64")
+    reference = [(s.start_s, s.end_s, s.peak_s) for s in analyze_online(x, fs, CONFIG, chunk=160)[0]]
+    assert [(s.start_s, s.end_s, s.peak_s) for s in analyze_online(x, fs, CONFIG, chunk=chunk)[0]] == reference
+
+
 def test_matching_helpers_by_hand(tmp_path: Path) -> None:
     from prosody_audio.evaluation import match_events
 

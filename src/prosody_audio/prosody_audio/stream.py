@@ -38,7 +38,14 @@ import numpy as np
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.features import SyllableFeatures, span_features, syllable_features
 from prosody_audio.intensity import GaussianIntensity
-from prosody_audio.pitch import AutocorrelationPitch, OnlineViterbi, frame_states, local_scores, viterbi_path
+from prosody_audio.pitch import (
+    AutocorrelationPitch,
+    OnlineViterbi,
+    frame_states,
+    local_scores,
+    state_lists,
+    viterbi_path,
+)
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
 
 __all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze", "analyze_online"]
@@ -310,12 +317,19 @@ class ProsodyStream:
             peak = self._running_peak_one(c)
             freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, peak)
             self._hist_f0 += self._viterbi.push_states(*frame_states(freqs, strengths, relative_peak, self.config))
+            self._next_pitch += 1
+            self._choose_segment_voicing(final=False)
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
             frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
             cands = self._pitch.candidates(frames, local_mean, self._running_peaks(centres - self._buffer_start))
-            self._hist_f0.extend(self._viterbi.push(*local_scores(cands, self.config)).tolist())
-        self._next_pitch += max(0, count)
+            delta, freq = local_scores(cands, self.config)
+            deltas, logs = state_lists(delta, freq)
+            freq_rows = freq.tolist()
+            for t in range(count):  # frame by frame, so the segmenter's voicing does not depend on chunking
+                self._hist_f0 += self._viterbi.push_states(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
+                self._next_pitch += 1
+                self._choose_segment_voicing(final=False)
 
     def _running_peak_one(self, centre: int) -> float:
         """Online "global" peak for the frame centred at buffer index `centre`: the running maximum of |x|
@@ -355,7 +369,8 @@ class ProsodyStream:
         hist_first = self._hist_first
         n_f0 = hist_first + len(self._hist_f0)
         n_db = hist_first + len(self._hist_db)
-        self._choose_segment_voicing(n_f0, final)
+        if final:
+            self._choose_segment_voicing(final=True)
         voiced = self._segment_voicing
         segment_upto = min(n_db, self._segmented + len(voiced))
         fed = 0
@@ -382,11 +397,13 @@ class ProsodyStream:
         times = np.arange(first, upto) * self.config.time_step_s
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
 
-    def _choose_segment_voicing(self, n_f0: int, final: bool) -> None:
+    def _choose_segment_voicing(self, final: bool) -> None:
         """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live
         path unvoiced there), or the best current path's, segment_voicing_lag_s after the frame
         (segment_unvoicing_lag_s after it when the frame before is voiced: the end of a voiced stretch
-        closes a syllable, so it is the one decision the message waits for)."""
+        closes a syllable, so it is the one decision the message waits for).  Called after every frame
+        given to the pitch path, so that the choice does not depend on how the audio was chunked."""
+        n_f0 = self._hist_first + len(self._hist_f0)
         first = self._segmented + len(self._segment_voicing)
         newest = self._next_pitch - 1  # newest frame with pitch candidates
         known = n_f0 + (0 if final else self._viterbi.voiced_pending)
