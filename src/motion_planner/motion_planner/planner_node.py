@@ -40,6 +40,7 @@ acceleration by finite differences continuing across messages); a failing point 
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -375,6 +376,9 @@ def main(args: list[str] | None = None) -> int:
     node: MotionPlannerNode | None = None
     try:
         node = MotionPlannerNode()
+        # the ~60k objects made at start (library, scipy, ROS types) leave the collector's scans: a full
+        # collection over them took 16-32 ms, a stream tick's worth of jitter several times over
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
