@@ -13,6 +13,8 @@ from motion_planner.limits import check_trajectory
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import SegmentSelector
+from motion_planner.trajectory_stream import ExecutedTrajectory, SafeStream
+from motion_planner.watchdog import SafetyMode
 
 CHARACTER = load_joint_map("character")
 DT = 0.01
@@ -124,3 +126,26 @@ def test_resume_after_a_stop_is_not_bound_by_the_old_governor(library: SegmentLi
     fresh.update_horizon(*_horizon(library))
     resumed, fresh_points = _play(stream, 2.5, 1.0), _play(fresh, 2.5, 1.0)
     assert np.array_equal(resumed[1], fresh_points[1])
+
+
+def test_rest_after_an_estop_during_rest_still_reaches_the_rest_pose(library: SegmentLibrary) -> None:
+    """REST -> ESTOP -> RELEASED -> REST (the supervisor's path when the e-stop is pressed while resting
+    and no speech follows): the second REST must not stay held where the e-stop stopped the robot."""
+    config = PlannerConfig(point_period=DT, seed=0)
+    safe = SafeStream(lambda t, q: AnimationStream(library, CHARACTER, None, config, t, q), CHARACTER.limits, DT,
+                      11, 0.0, _far_from_rest(), rest_speed_rad_s=0.4)
+    schedule = [(0.0, SafetyMode.REST), (0.8, SafetyMode.ESTOP), (1.5, SafetyMode.RELEASED), (2.0, SafetyMode.REST)]
+    executed = ExecutedTrajectory()
+    for k in range(900):
+        now = (k + 1) * DT
+        mode = [m for start, m in schedule if now >= start][-1]
+        safe.set_mode(mode, now)
+        chunk = safe.next_chunk(now)
+        if chunk is not None:
+            executed.merge(chunk.times, chunk.positions)
+        safe.prepare(now)
+    times, positions = executed.arrays()
+    held = (times > 1.2) & (times < 2.0)
+    assert np.abs(np.diff(positions[held], axis=0)).max() == 0.0, "not held after the e-stop"
+    assert np.abs(positions[-1] - CHARACTER.rest_pose).max() < 1e-6, "the second REST did not reach the rest pose"
+    assert np.abs(np.diff(positions, axis=0)).max() / DT <= 0.4 + 1e-9

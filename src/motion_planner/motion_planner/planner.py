@@ -295,10 +295,12 @@ class AnimationStream:
     def stop(self, now: float) -> None:
         """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.
 
-        Used for the e-stop and the watchdog. Points planned for times >= ``now`` are re-planned.
+        Used for the e-stop and the watchdog. Points planned for times >= ``now`` are re-planned. Ends a
+        :meth:`rest` too (the stream then holds until :meth:`resume` or a new :meth:`rest`).
         """
         self._rewind(now)
         self._stopping = True
+        self._rest_speed = None
         self._desired_speeds.clear()
 
     def resume(self, now: float) -> None:
@@ -330,7 +332,7 @@ class AnimationStream:
 
     @property
     def resting(self) -> bool:
-        """True between :meth:`rest` and :meth:`resume` (the rest behaviour is in force)."""
+        """True from :meth:`rest` until :meth:`resume`, :meth:`stop` or :meth:`restart` (rest in force)."""
         return self._rest_speed is not None
 
     def restart(self, now: float, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
