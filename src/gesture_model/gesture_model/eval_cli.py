@@ -260,9 +260,9 @@ def _plots(results: Mapping[tuple[str, str, int], FitResult], dataset: Dataset, 
             steps_per_second, baseline, cross_corr=result.scores[mode].cross_corr.tolist()))
     bars: dict[str, list[float]] = {}
     for spec in MODEL_SPECS:
-        result = results.get((key, spec.key, CONTROL_CONTEXT))
-        if result is not None:
-            bars[f"{spec.label}, Viterbi"] = result.scores["viterbi"].cross_corr.tolist()
+        fitted = results.get((key, spec.key, CONTROL_CONTEXT))
+        if fitted is not None:
+            bars[f"{spec.label}, Viterbi"] = fitted.scores["viterbi"].cross_corr.tolist()
     if remapped is not None and "alpha" in remapped.scores:
         bars["Continuous Remapped HMM, α_t"] = remapped.scores["alpha"].cross_corr.tolist()
     control = results.get((shuffled, "remapped", CONTROL_CONTEXT)) if shuffled is not None else None

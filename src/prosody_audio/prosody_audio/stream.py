@@ -321,8 +321,8 @@ class ProsodyStream:
             self._choose_segment_voicing(final=False)
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
-            frames, local_mean = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
-            cands = self._pitch.candidates(frames, local_mean, self._running_peaks(centres - self._buffer_start))
+            frames, local_means = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
+            cands = self._pitch.candidates(frames, local_means, self._running_peaks(centres - self._buffer_start))
             delta, freq = local_scores(cands, self.config)
             deltas, logs = state_lists(delta, freq)
             freq_rows = freq.tolist()
