@@ -76,6 +76,10 @@ def test_markdown_layout_has_22_columns_and_groups_once() -> None:
     assert body[0].startswith("| Remapped | 1 | -0.05 | -0.04 |")
     assert body[1].startswith("|  | 2 |")  # group printed only where it changes, as in the report
     assert body[2].startswith("| Joint | 1 |")
+    cells = [c.strip() for c in body[0].split("|")[3:-1]]
+    assert cells[:2] == ["-0.05", "-0.04"] and cells[10:12] == ["0.050", "0.060"]  # Err with 3 decimals
+    assert to_markdown(ResultTable("t", "", "", "", (TableRow("", "r", np.full((4, 5), -1e-4)),))).count(
+        "-0.0") == 0  # no negative zero
 
 
 def test_csv_keeps_full_precision_and_flat_column_names() -> None:
@@ -93,6 +97,7 @@ def test_comparison_puts_measured_beside_reference() -> None:
     text = comparison_markdown(measured, REPORT_TABLE_6_1)
     remapped = next(line for line in text.splitlines() if line.startswith("| Remapped | 3 |"))
     assert "| 0.12 / -0.02 | 0.12 / 0.33 |" in remapped
+    assert "| 0.123 / 0.11 | 0.123 / 0.44 |" in remapped  # Err: ours with 3 decimals, the report's as printed
     other = next(line for line in text.splitlines() if "| 9 |" in line)
     assert "0.00 / -" in other  # a row the report does not have
     only_report = next(line for line in text.splitlines() if line.startswith("| Discrete CRF | 1 |"))

@@ -72,11 +72,19 @@ class ResultTable:
         return None
 
 
+#: Markdown digits of the Err groups: in millimetre-based units Err is mostly below 0.05, so two digits hide it
+ERR_DIGITS = 3
+
+
 def _format(value: float, digits: int = 2) -> str:
     if not math.isfinite(value):
         return "n/a"
     text = f"{value:.{digits}f}"
-    return "0.00" if text == "-0.00" and digits == 2 else text
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def _group_digits(group: int, digits: int, err_digits: int) -> int:
+    return err_digits if METRIC_GROUPS[group].startswith("Err") else digits
 
 
 def column_names() -> list[str]:
@@ -97,14 +105,18 @@ def _markdown_lines(header: Sequence[str], body: Iterable[Sequence[str]]) -> lis
     return lines
 
 
-def to_markdown(table: ResultTable, digits: int = 2) -> str:
-    """The table as GitHub Markdown, group shown only where it changes (as the report prints it)."""
+def to_markdown(table: ResultTable, digits: int = 2, err_digits: int = ERR_DIGITS) -> str:
+    """The table as GitHub Markdown, group shown only where it changes (as the report prints it).
+
+    CrossCorr columns with ``digits`` decimals (the report's 2), Err columns with ``err_digits``.
+    """
     body = []
     previous = None
     for row in table.rows:
         shown = row.group if row.group != previous else ""
         previous = row.group
-        body.append([shown, row.label, *(_format(v, digits) for v in row.values.ravel())])
+        body.append([shown, row.label, *(_format(float(row.values[g, p]), _group_digits(g, digits, err_digits))
+                                         for g in range(len(METRIC_GROUPS)) for p in range(len(PARAMETERS)))])
     lines = [f"**{table.name}.** {table.caption}", "", *_markdown_lines(_header(table), body)]
     return "\n".join(lines) + "\n"
 
@@ -119,10 +131,12 @@ def to_csv(table: ResultTable) -> str:
     return buffer.getvalue()
 
 
-def comparison_markdown(measured: ResultTable, reference: ResultTable, digits: int = 2) -> str:
+def comparison_markdown(measured: ResultTable, reference: ResultTable, digits: int = 2,
+                        err_digits: int = ERR_DIGITS) -> str:
     """Measured and reference side by side, every cell ``ours / report``; rows of either table, measured first.
 
-    Rows are matched on (group, label); a row only one table has shows ``-`` for the other.
+    Rows are matched on (group, label); a row only one table has shows ``-`` for the other. Ours with ``digits``
+    decimals (``err_digits`` in the Err columns), the report's as printed (2).
     """
     keys = [row.key for row in measured.rows]
     keys += [row.key for row in reference.rows if row.key not in keys]
@@ -133,8 +147,9 @@ def comparison_markdown(measured: ResultTable, reference: ResultTable, digits: i
         cells = []
         for g in range(len(METRIC_GROUPS)):
             for p in range(len(PARAMETERS)):
-                left = _format(float(ours.values[g, p]), digits) if ours is not None else "-"
-                right = _format(float(theirs.values[g, p]), digits) if theirs is not None else "-"
+                left = (_format(float(ours.values[g, p]), _group_digits(g, digits, err_digits))
+                        if ours is not None else "-")
+                right = _format(float(theirs.values[g, p]), 2) if theirs is not None else "-"
                 cells.append(f"{left} / {right}")
         body.append([group if group != previous else "", label, *cells])
         previous = group
