@@ -1,11 +1,18 @@
-"""BagRecorder in-process (rclpy, no second process): parameters, held messages under sim time, closing."""
+"""BagRecorder in-process (parameters, held messages under sim time, closing) and as a process (stop, kill)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
+from mcap.exceptions import EndOfFile
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
@@ -13,7 +20,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from gesture_bag.bag_io import BagReader  # noqa: E402
-from gesture_bag.recorder_node import BagRecorder  # noqa: E402
+from gesture_bag.recorder_node import FLUSH_PERIOD_S, BagRecorder  # noqa: E402
 from gesture_bag.ros_conversions import NodeParameterError  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -63,3 +70,100 @@ def test_default_output_name_and_relative_topics(tmp_path: Path, monkeypatch: py
         node.close()
         node.destroy_node()
     assert (tmp_path / node.writer.path / "metadata.yaml").is_file()
+
+
+# ----- stopping and killing the recorder process (its own process, over DDS) --------------------------
+
+# runs the recorder's main() with a discovery poll that, once 300 messages are recorded, blocks for a minute
+# (a graph query stuck on a busy domain): the executor is then busy in a callback when the stop signal comes
+_SLOW_DISCOVERY = """
+import sys, time
+from gesture_bag import recorder_node
+original = recorder_node.BagRecorder.discover
+def slow_discover(self):
+    if sum(self.writer.counts.values()) >= 300:
+        print("discovery blocked", flush=True)
+        time.sleep(60)
+    original(self)
+recorder_node.BagRecorder.discover = slow_discover
+sys.exit(recorder_node.main())
+"""
+
+
+def _start_recorder(bag: Path, *, slow_discovery: bool = False) -> subprocess.Popen[str]:
+    code = _SLOW_DISCOVERY if slow_discovery else "import sys; from gesture_bag import recorder_node; " \
+        "sys.exit(recorder_node.main())"
+    arguments = [sys.executable, "-c", code, "--ros-args", "-p", f"output:={bag}", "-p", "pipeline_topics:=false",
+                 "-p", "topics:=['/test/fast']", "-p", "discovery_period_s:=0.2"]
+    return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def _publish_until(publisher: Any, node: Any, condition: Callable[[], bool], timeout_s: float) -> bool:
+    """Publish on ``publisher`` at about 1 kHz until ``condition()`` (False after ``timeout_s``)."""
+    deadline = time.monotonic() + timeout_s
+    count = 0
+    while time.monotonic() < deadline:
+        publisher.publish(String(data=f"message {count:06d} " + "x" * 150))
+        count += 1
+        rclpy.spin_once(node, timeout_sec=0.001)
+        if condition():
+            return True
+    return False
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_busy_recorder_quickly_with_a_readable_bag(tmp_path: Path) -> None:
+    """High-rate topic, and the executor blocked in a callback: SIGTERM still closes the bag and exits."""
+    node = rclpy.create_node("recorder_stop_test")
+    publisher = node.create_publisher(String, "/test/fast", 100)
+    bag = tmp_path / "busy"
+    process = _start_recorder(bag, slow_discovery=True)
+    try:
+        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 20.0), \
+            "recorder did not subscribe"
+        _publish_until(publisher, node, lambda: False, 2.0)  # recording until discovery blocks
+        process.send_signal(signal.SIGTERM)
+        sent = time.monotonic()
+        _publish_until(publisher, node, lambda: process.poll() is not None, 15.0)  # keep the topic busy
+        exit_s = time.monotonic() - sent
+    finally:
+        if process.poll() is None:
+            process.kill()
+        output, _ = process.communicate()
+        node.destroy_node()
+    assert "discovery blocked" in output, output
+    assert process.returncode == 0 and exit_s < 10.0, f"exit {process.returncode} after {exit_s:.1f} s: {output}"
+    assert "Traceback" not in output, output
+    with BagReader(bag) as reader:
+        messages = list(reader.messages())
+    assert len(messages) >= 300 and {m.topic for m in messages} == {"/test/fast"}
+
+
+@pytest.mark.slow
+def test_a_killed_recorder_leaves_its_flushed_messages_readable(tmp_path: Path) -> None:
+    """SIGKILL: no summary, no metadata.yaml, but every chunk flushed before is complete and readable."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    node = rclpy.create_node("recorder_kill_test")
+    publisher = node.create_publisher(String, "/test/fast", 100)
+    bag = tmp_path / "killed"
+    process = _start_recorder(bag)
+    try:
+        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 20.0)
+        _publish_until(publisher, node, lambda: False, 1.0 + 2 * FLUSH_PERIOD_S)  # ~0.5 MB: less than a chunk
+    finally:
+        process.kill()
+        process.communicate()
+        node.destroy_node()
+    recovered = []
+    with (bag / "killed.mcap").open("rb") as file:
+        try:
+            for record in StreamReader(file, skip_magic=False, emit_chunks=False).records:
+                if isinstance(record, Message):
+                    recovered.append(record)
+        except EndOfFile:  # the file ends where the recorder died (no footer)
+            pass
+    assert len(recovered) > 200
+    assert bytes(recovered[0].data).find(b"message ") >= 0
