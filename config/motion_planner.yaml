@@ -37,7 +37,8 @@ motion_planner:
     # --- safety ---
     # No valid horizon for this long (after the first one): decelerate within the acceleration limits and hold.
     watchdog_timeout_s: 0.5
-    # Held this long without a horizon: ramp to the rest pose at rest_speed_rad_s (within the limits).
+    # Held this long without a horizon: ramp to the rest pose, every joint at most rest_speed_rad_s
+    # (per joint, in joint space; acceleration within the URDF limits).
     watchdog_hold_s: 2.0
     rest_speed_rad_s: 0.3
     # Wait this long for joint_states (the robot's current pose) before starting from the rest pose.
