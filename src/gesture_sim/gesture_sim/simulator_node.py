@@ -26,6 +26,10 @@ that arrives before the first /clock starts at sim time 0. With
 ``headless_fast`` the simulation steps as fast as it can, publishes its sim time on ``/clock`` and
 stamps everything, and reads trajectory stamps, in sim time. A zero stamp means "now" in both modes.
 
+Video: with ``video_path`` frame k shows sim time k / ``video_fps``; with ``audio_path`` the MP4 ends
+with the shorter stream, so when the audio ends first the video stops there (one log line) and the
+simulation goes on; an ffmpeg failure likewise ends the video, not the node.
+
 The algorithms live in ROS-free modules (``simulation``, ``follower``, ``model``, ``renderer``).
 """
 
@@ -71,7 +75,7 @@ PARAMETERS: dict[str, str | float | int | bool] = {
     "realtime_factor": 1.0,  # sim seconds per node-clock second (ignored when headless_fast)
     "limit_policy": "clamp",  # trajectory positions outside the limits: "clamp" or "reject"
     "video_path": "",  # MP4 to write; empty: no video
-    "audio_path": "",  # WAV (any ffmpeg input) muxed into the MP4
+    "audio_path": "",  # WAV (any ffmpeg input) muxed into the MP4; the MP4 ends where the audio ends
     "video_fps": 30.0,
     "width": 320,
     "height": 240,
