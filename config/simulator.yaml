@@ -10,7 +10,8 @@ simulator:
     realtime_factor: 1.0     # sim seconds per node-clock second (real-time mode only)
     limit_policy: "clamp"    # trajectory positions/velocities outside the limits: "clamp" or "reject"
     video_path: ""           # MP4 file to write (sim-time frames); empty: no video
-    audio_path: ""           # WAV muxed into the MP4 as AAC (needs video_path)
+    audio_path: ""           # WAV muxed into the MP4 as AAC (needs video_path); the video ends with the
+                             # shorter of the two streams, the simulation itself goes on
     video_fps: 30.0
     width: 320               # render size (even numbers for H.264)
     height: 240
