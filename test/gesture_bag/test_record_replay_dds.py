@@ -9,12 +9,9 @@ wide enough for a loaded 2-core machine (a wrong rate is off by 100 % or more).
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -31,50 +28,14 @@ from std_msgs.msg import String  # noqa: E402
 
 from gesture_bag.bag_io import BagReader, BagWriter, make_qos  # noqa: E402
 from gesture_interfaces.msg import SyllableProsody  # noqa: E402
+from ros_test_utils import spin_until, start_node, stop_node, wait_exit  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SYLLABLE = "gesture_interfaces/msg/SyllableProsody"
 N_MESSAGES = 12
 INTERVAL_S = 0.05
-
-
-def start(module: str, *parameters: str) -> subprocess.Popen[str]:
-    arguments = [sys.executable, "-m", f"gesture_bag.{module}", "--ros-args"]
-    for parameter in parameters:
-        arguments += ["-p", parameter]
-    return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
-
-
-def stop(process: subprocess.Popen[str], sig: int = signal.SIGINT, timeout_s: float = 10.0) -> tuple[int, str]:
-    if process.poll() is None:
-        process.send_signal(sig)
-    try:
-        output, _ = process.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        output, _ = process.communicate()
-    return process.returncode, output
-
-
-def wait_exit(process: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
-    """Let a process end by itself (killed after ``timeout_s``); returns (exit code, output)."""
-    try:
-        output, _ = process.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        output, _ = process.communicate()
-    return process.returncode, output
-
-
-def spin_until(node: Node, condition: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.01)
-        if condition():
-            return True
-    return False
+RECORDER, PLAYER = "gesture_bag.recorder_node", "gesture_bag.player_node"
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +61,7 @@ def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storag
     latched = node.create_publisher(String, "/test/latched", latched_qos)
     latched.publish(String(data="published before the recorder started"))
     bag = tmp_path / "run"
-    recorder = start("recorder_node", f"output:={bag}", f"storage:={storage}", "discovery_period_s:=0.2", selection)
+    recorder = start_node(RECORDER, f"output:={bag}", f"storage:={storage}", "discovery_period_s:=0.2", selection)
     try:
         matched = spin_until(node, lambda: syllables.get_subscription_count() >= 1
                              and joints.get_subscription_count() >= 1 and latched.get_subscription_count() >= 1, 15.0)
@@ -111,7 +72,7 @@ def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storag
             spin_until(node, lambda: False, 0.01)
         spin_until(node, lambda: False, 0.5)  # let the last messages arrive
     finally:
-        code, output = stop(recorder, stop_signal)
+        code, output = stop_node(recorder, stop_signal)
         for publisher in (syllables, joints, latched):
             node.destroy_publisher(publisher)
     assert code == 0, output
@@ -145,18 +106,18 @@ def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storag
 def test_recorder_refuses_to_overwrite_an_existing_bag(tmp_path: Path) -> None:
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "metadata.yaml").write_text("kept")
-    code, output = wait_exit(start("recorder_node", f"output:={tmp_path / 'run'}"))
+    code, output = wait_exit(start_node(RECORDER, f"output:={tmp_path / 'run'}"))
     assert code == 2
     assert f"{tmp_path / 'run'} already exists" in output and "overwrite" in output
     assert (tmp_path / "run" / "metadata.yaml").read_text() == "kept"
 
 
 def test_player_reports_a_missing_or_corrupt_bag_by_path(tmp_path: Path) -> None:
-    code, output = wait_exit(start("player_node", f"bag:={tmp_path / 'absent'}"))
+    code, output = wait_exit(start_node(PLAYER, f"bag:={tmp_path / 'absent'}"))
     assert code == 2 and f"{tmp_path / 'absent'}: no such file" in output, output
     (tmp_path / "broken").mkdir()
     (tmp_path / "broken" / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: 9}\n")
-    code, output = wait_exit(start("player_node", f"bag:={tmp_path / 'broken'}"))
+    code, output = wait_exit(start_node(PLAYER, f"bag:={tmp_path / 'broken'}"))
     assert code == 2 and str(tmp_path / "broken") in output and "cannot be read" in output, output
 
 
@@ -184,8 +145,8 @@ def _replay(node: Node, bag: Path, topic: str, *parameters: str) -> tuple[list[t
         (time.monotonic(), data)), reliable, raw=True)
     clock_subscription = node.create_subscription(Clock, "/clock", lambda m: clock.append(
         m.clock.sec + m.clock.nanosec * 1e-9), reliable)
-    player = start("player_node", f"bag:={bag}", "wait_for_subscribers:=1", "start_delay_s:=0.2",
-                   "topics:=['/speech/syllables']", *parameters)
+    player = start_node(PLAYER, f"bag:={bag}", "wait_for_subscribers:=1", "start_delay_s:=0.2",
+                        "topics:=['/speech/syllables']", *parameters)
     try:
         spin_until(node, lambda: len(arrivals) >= N_MESSAGES or player.poll() is not None, 20.0)
         spin_until(node, lambda: False, 0.2)
@@ -230,8 +191,8 @@ def test_replay_at_rate_four_with_clock_and_remap(node: Node, spaced_bag: Path) 
 
 
 def test_replay_restores_transient_local_for_late_subscribers(node: Node, spaced_bag: Path) -> None:
-    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/test/latched']",
-                   "exit_when_done:=false", "start_delay_s:=0.0", "wait_for_subscribers:=0")
+    player = start_node(PLAYER, f"bag:={spaced_bag}", "topics:=['/test/latched']",
+                        "exit_when_done:=false", "start_delay_s:=0.0", "wait_for_subscribers:=0")
     latched: list[str] = []
     try:
         # the player publishes right after creating its publishers (start_delay_s 0): once the publisher
@@ -245,7 +206,7 @@ def test_replay_restores_transient_local_for_late_subscribers(node: Node, spaced
         spin_until(node, lambda: bool(latched), 5.0)
         node.destroy_subscription(subscription)
     finally:
-        code, output = stop(player)
+        code, output = stop_node(player)
     assert latched == ["latched"], output
     assert code == 0, output
 
@@ -257,8 +218,8 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
     subscription = node.create_subscription(SyllableProsody, "/speech/syllables", lambda m: arrivals.append(m.seq),
                                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     resume = node.create_client(Trigger, "/bag_player/resume")
-    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "start_paused:=true",
-                   "start_delay_s:=0.0", "rate:=0.0")
+    player = start_node(PLAYER, f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "start_paused:=true",
+                        "start_delay_s:=0.0", "rate:=0.0")
     try:
         assert resume.wait_for_service(timeout_sec=15.0), "no ~/resume service"
         spin_until(node, lambda: False, 0.5)
@@ -282,12 +243,12 @@ def test_loop_repeats_the_bag_and_clock_keeps_increasing(node: Node, spaced_bag:
                                             reliable)
     clock_subscription = node.create_subscription(Clock, "/clock", lambda m: clock.append(
         m.clock.sec + m.clock.nanosec * 1e-9), reliable)
-    player = start("player_node", f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "loop:=true",
-                   "rate:=4.0", "publish_clock:=true", "wait_for_subscribers:=1", "start_delay_s:=0.0")
+    player = start_node(PLAYER, f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "loop:=true",
+                        "rate:=4.0", "publish_clock:=true", "wait_for_subscribers:=1", "start_delay_s:=0.0")
     try:
         spin_until(node, lambda: len(seqs) >= 2 * N_MESSAGES + 1, 15.0)
     finally:
-        code, output = stop(player)
+        code, output = stop_node(player)
         node.destroy_subscription(subscription)
         node.destroy_subscription(clock_subscription)
     assert code == 0, output
@@ -300,18 +261,18 @@ def test_loop_repeats_the_bag_and_clock_keeps_increasing(node: Node, spaced_bag:
 def test_recording_a_fast_replay_under_sim_time_keeps_bag_time(node: Node, spaced_bag: Path, tmp_path: Path) -> None:
     """player (rate 4, /clock) -> recorder with use_sim_time: the new bag is on the original time axis."""
     rerecorded = tmp_path / "rerecorded"
-    recorder = start("recorder_node", f"output:={rerecorded}", "use_sim_time:=true", "discovery_period_s:=0.2",
-                     "pipeline_topics:=false", "topics:=['/speech/syllables']")
+    recorder = start_node(RECORDER, f"output:={rerecorded}", "use_sim_time:=true", "discovery_period_s:=0.2",
+                          "pipeline_topics:=false", "topics:=['/speech/syllables']")
     try:
         # the recorder is up before the player: it must discover the player's publisher on its timer while
         # no /clock exists yet (the player publishes /clock only once its subscribers are there)
         assert spin_until(node, lambda: "bag_recorder" in node.get_node_names(), 15.0)
-        code, output = wait_exit(start("player_node", f"bag:={spaced_bag}", "rate:=4.0", "publish_clock:=true",
-                                       "wait_for_subscribers:=1", "topics:=['/speech/syllables']"))
+        code, output = wait_exit(start_node(PLAYER, f"bag:={spaced_bag}", "rate:=4.0", "publish_clock:=true",
+                                            "wait_for_subscribers:=1", "topics:=['/speech/syllables']"))
         assert code == 0, output
         spin_until(node, lambda: False, 0.5)
     finally:
-        recorder_code, recorder_output = stop(recorder)
+        recorder_code, recorder_output = stop_node(recorder)
     assert recorder_code == 0, recorder_output
     with BagReader(spaced_bag) as original, BagReader(rerecorded) as copy:
         before = [(m.timestamp_ns, m.data) for m in original.messages(["/speech/syllables"])]

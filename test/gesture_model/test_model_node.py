@@ -4,10 +4,7 @@ parameter and model-file errors at start."""
 from __future__ import annotations
 
 import math
-import os
-import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -23,6 +20,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+import ros_test_utils
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.model_io import ModelFileError, save_model
 from gesture_model.model_node import GestureModelNode, NodeParameterError
@@ -49,11 +47,7 @@ def small_model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Remappe
 
 
 def start_node(*params: str) -> subprocess.Popen[str]:
-    command = [sys.executable, "-m", "gesture_model.model_node", "--ros-args"]
-    for param in params:
-        command += ["-p", param]
-    return subprocess.Popen(command, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    return ros_test_utils.start_node("gesture_model.model_node", *params)
 
 
 def to_time(ns: int) -> Time:
@@ -93,10 +87,7 @@ class Peer:
         return self.node.get_clock().now().nanoseconds
 
     def spin_until(self, condition: Callable[[], bool], timeout_s: float) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and not condition():
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
+        return ros_test_utils.spin_until(self.executor, condition, timeout_s)
 
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
@@ -196,9 +187,8 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
 
         assert node.poll() is None, "the node died"
     finally:
-        node.send_signal(signal.SIGINT)
-        output, _ = node.communicate(timeout=10)
-    assert node.returncode == 0, output
+        code, output = ros_test_utils.stop_node(node)
+    assert code == 0, output
     assert "Traceback" not in output
     for text in ("mean_intensity_db=nan", "mean_f0_hz=5000.0", "(late)", "(out_of_order)", "negative duration"):
         assert text in output, f"no warning with {text!r}:\n{output}"
@@ -220,8 +210,8 @@ def test_bad_parameter_is_named(context: Context, small_model: tuple[Path, Remap
 def test_bad_parameter_stops_the_process_with_status_2(small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model
     node = start_node(f"model_path:={path}", "inference_mode:=viterbi")
-    output, _ = node.communicate(timeout=20)
-    assert node.returncode == 2, output
+    code, output = ros_test_utils.wait_exit(node)
+    assert code == 2, output
     assert "parameter 'inference_mode'" in output and "Traceback" not in output
 
 
@@ -229,8 +219,8 @@ def test_corrupt_model_file_stops_the_node_naming_the_file(tmp_path: Path) -> No
     broken = tmp_path / "broken.npz"
     broken.write_bytes(b"PK\x03\x04 not really a zip archive")
     node = start_node(f"model_path:={broken}")
-    output, _ = node.communicate(timeout=20)
-    assert node.returncode == 1, output
+    code, output = ros_test_utils.wait_exit(node)
+    assert code == 1, output
     assert f"model file {broken}" in output and "Traceback" not in output
 
 
@@ -290,9 +280,8 @@ def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[P
         assert 14 <= len(stamps) <= 22, len(stamps)  # 19 steps + 1 syllable, a few ticks may merge under load
         assert any(m.last_syllable_seq == 7 for _, m in peer.horizons)
     finally:
-        node.send_signal(signal.SIGINT)
-        output, _ = node.communicate(timeout=10)
-    assert node.returncode == 0 and "Traceback" not in output, output
+        code, output = ros_test_utils.stop_node(node)
+    assert code == 0 and "Traceback" not in output, output
 
 
 def test_float_parameters_accept_integers(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
@@ -317,11 +306,9 @@ def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
     syllables: list[SyllableProsody] = []
     peer.node.create_subscription(SyllableProsody, "syllables", syllables.append,
                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    prosody = subprocess.Popen(
-        [sys.executable, "-m", "prosody_audio.prosody_node", "--ros-args", "--params-file",
-         str(repo_root / "config" / "prosody_audio.yaml"), "-p", f"file.path:={speech_dir / 'arctic_a0009.wav'}",
-         "-p", "file.wait_for_subscribers:=2", "-p", "exit_when_done:=true"],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    prosody = ros_test_utils.start_node(
+        "prosody_audio.prosody_node", f"file.path:={speech_dir / 'arctic_a0009.wav'}", "file.wait_for_subscribers:=2",
+        "exit_when_done:=true", ros_args=["--params-file", str(repo_root / "config" / "prosody_audio.yaml")])
     try:
         assert peer.spin_until(lambda: prosody.poll() is not None, 30.0), "the prosody node did not finish"
         assert prosody.returncode == 0, prosody.communicate()[0]
@@ -330,8 +317,7 @@ def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
         seen = {m.last_syllable_seq for _, m in peer.horizons}
         assert {s.seq for s in syllables} <= seen
     finally:
-        model_node.send_signal(signal.SIGINT)
-        output, _ = model_node.communicate(timeout=10)
+        _, output = ros_test_utils.stop_node(model_node)
         if prosody.poll() is None:
             prosody.kill()
     assert "dropped (" not in output and " syllables received, 0 dropped" in output, output

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -31,6 +28,7 @@ from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, Sy
 from prosody_audio import prosody_node
 from prosody_audio.audio_io import encode_pcm, load_audio
 from prosody_audio.prosody_node import ProsodyNode
+from ros_test_utils import spin_until, start_node, wait_exit
 
 pytestmark = pytest.mark.ros
 
@@ -71,15 +69,6 @@ class Listener:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched.durability = rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL
         self.node.create_subscription(Bool, f"{prefix}voice_activity", lambda m: self.voice.append(m.data), latched)
-
-
-def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.01)
-    return condition()
 
 
 def make_node(context: Context, **params: Any) -> ProsodyNode:
@@ -295,11 +284,9 @@ def test_ros4hri_topic_names(context: Context, tmp_path: Path) -> None:
     node.destroy_node()
 
 
-def run_node(*ros_args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "prosody_audio.prosody_node", "--ros-args", *ros_args],
-        capture_output=True, text=True, timeout=30, env=os.environ.copy(),
-    )
+def run_node(*ros_args: str) -> tuple[int, str]:
+    """Run the node to its exit; returns (exit code, stdout and stderr together)."""
+    return wait_exit(start_node("prosody_audio.prosody_node", ros_args=ros_args), timeout_s=30.0)
 
 
 @pytest.mark.slow
@@ -316,15 +303,15 @@ def run_node(*ros_args: str) -> subprocess.CompletedProcess[str]:
     ],
 )
 def test_bad_parameters_exit_with_a_message(args: list[str], code: int, message: str) -> None:
-    result = run_node(*args)
-    assert result.returncode == code, result.stderr
-    assert message in result.stderr + result.stdout
-    assert "Traceback" not in result.stderr
+    returncode, output = run_node(*args)
+    assert returncode == code, output
+    assert message in output
+    assert "Traceback" not in output
 
 
 @pytest.mark.slow
 def test_no_microphone_exits_cleanly() -> None:
-    result = run_node("-p", "source:=mic")
+    returncode, output = run_node("-p", "source:=mic")
     try:
         import sounddevice
 
@@ -333,9 +320,9 @@ def test_no_microphone_exits_cleanly() -> None:
         has_input = False
     if has_input:
         pytest.skip("this machine has a microphone")
-    assert result.returncode == 1
-    assert "Traceback" not in result.stderr
-    assert "PortAudio" in result.stderr or "no audio input device" in result.stderr
+    assert returncode == 1, output
+    assert "Traceback" not in output
+    assert "PortAudio" in output or "no audio input device" in output
 
 
 class ReplayMicrophone:
