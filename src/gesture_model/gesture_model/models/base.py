@@ -26,6 +26,7 @@ from sklearn.base import BaseEstimator
 
 from gesture_model.models.context import check_context, stack_context
 from gesture_model.models.entropic import entropic_map
+from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
 
 INPUT_FEATURES: tuple[str, ...] = ("F0", "dF0_dt", "intensity")
 OUTPUT_FEATURES: tuple[str, ...] = ("T", "V", "D", "A", "C")
@@ -122,6 +123,13 @@ class GestureModel(BaseEstimator):
         self.input_mean_, self.input_scale_ = standardisation(xs)
         self.output_mean_, self.output_scale_ = standardisation(ys)
 
+    def _start_fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> tuple[list[FloatArray], list[FloatArray]]:
+        """First step of every ``fit``: check the context and the training pairs, fit the normalisation."""
+        check_context(self.input_context)
+        xs, ys = check_training_pairs(X, Y)
+        self._fit_normalisation(xs, ys)
+        return xs, ys
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "output_scale_"):
             raise NotFittedError(f"{type(self).__name__} is not fitted: call fit() or load a model file")
@@ -197,6 +205,11 @@ class LatentStateModel(GestureModel):
     )
 
     n_states: int
+    n_iter: int
+    tol: float
+    random_state: int | None
+    entropic_prior: bool
+    entropic_weight: float
 
     def expected_array_shapes(self) -> dict[str, tuple[int, ...]]:
         n = int(self.n_states)
@@ -222,6 +235,24 @@ class LatentStateModel(GestureModel):
         empty = ~(transmat.sum(axis=1) > 0)
         transmat[empty] = 1.0 / transmat.shape[1]
         self.transmat_ = transmat / transmat.sum(axis=1, keepdims=True)
+
+    def _check_enough_steps(self, n_steps: int) -> None:
+        if n_steps < self.n_states:
+            raise ValueError(f"{n_steps} training steps are fewer than n_states={self.n_states}")
+
+    def _fit_state_hmm(self, hmm: Any, observations: NDArray[Any], lengths: Sequence[int]) -> FloatArray:
+        """EM on ``observations`` with an hmmlearn model; sets ``transmat_``, ``startprob_``, ``n_iter_``.
+
+        Returns the state posteriors gamma_t(i) of the training steps (T, N), from which the
+        remapped models estimate their input observation model (section 5.2).
+        """
+        with quiet_convergence_warnings():
+            hmm.fit(observations, lengths)
+        posteriors: FloatArray = hmm.predict_proba(observations, lengths)
+        self._set_transitions(hmm.transmat_)
+        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
+        self.n_iter_ = int(hmm.monitor_.iter)
+        return posteriors
 
     def _set_state_prior(self, posteriors: FloatArray, entropic_weight: float | None = None) -> None:
         """startprob_ = P(Q_i) over all training steps (section 5.4), not P(q_0).
@@ -315,6 +346,29 @@ class GaussianInputModel(LatentStateModel):
 
     _fitted_array_names = (*LatentStateModel._fitted_array_names, "input_means_", "input_covars_")
     _input_density: GaussianLogDensity | None = None
+    covariance_type: str
+    min_covar: float
+    covariance_pseudo_count: float
+
+    def _fit_gaussian_hmm(self, observations: FloatArray, lengths: Sequence[int]) -> tuple[Any, FloatArray]:
+        """A Gaussian HMM with this model's hyper-parameters, trained by EM on ``observations`` (T, D).
+
+        Returns the fitted hmmlearn model and the state posteriors (T, N) (see :meth:`_fit_state_hmm`).
+        """
+        self._check_enough_steps(observations.shape[0])
+        hmm = make_gaussian_hmm(
+            self.n_states,
+            self.covariance_type,
+            entropic_prior=self.entropic_prior,
+            entropic_weight=self.entropic_weight,
+            n_iter=self.n_iter,
+            tol=self.tol,
+            min_covar=self.min_covar,
+            random_state=self.random_state,
+            n_features=observations.shape[1],
+            covariance_pseudo_count=self.covariance_pseudo_count,
+        )
+        return hmm, self._fit_state_hmm(hmm, observations, lengths)
 
     def expected_array_shapes(self) -> dict[str, tuple[int, ...]]:
         n, d = int(self.n_states), self.context_dim

@@ -28,7 +28,7 @@ import numpy as np
 import pycrfsuite
 from numpy.typing import ArrayLike, NDArray
 
-from gesture_model.models.base import N_INPUT, N_OUTPUT, FloatArray, GestureModel, check_training_pairs
+from gesture_model.models.base import N_INPUT, N_OUTPUT, FloatArray, GestureModel
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
 from gesture_model.models.context import check_context, stack_context
 
@@ -42,12 +42,23 @@ class _CRFBase(GestureModel):
         "output_cluster_variances_",
         "crf_model_",
     )
-    n_output_clusters: int
-    l1_penalty: float
-    l2_penalty: float
-    max_iterations: int
-    random_state: int | None
     _tagger: Any = None
+
+    def __init__(
+        self,
+        n_output_clusters: int = 32,
+        input_context: int = 3,
+        l1_penalty: float = 0.0,
+        l2_penalty: float = 1.0,
+        max_iterations: int = 100,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_output_clusters = n_output_clusters
+        self.input_context = input_context
+        self.l1_penalty = l1_penalty
+        self.l2_penalty = l2_penalty
+        self.max_iterations = max_iterations
+        self.random_state = random_state
 
     def expected_array_shapes(self) -> dict[str, tuple[int, ...]]:
         k_out = int(self.n_output_clusters)
@@ -66,9 +77,7 @@ class _CRFBase(GestureModel):
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> _CRFBase:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
-        check_context(self.input_context)
-        xs, ys = check_training_pairs(X, Y)
-        self._fit_normalisation(xs, ys)
+        xs, ys = self._start_fit(X, Y)
         outputs = np.concatenate([self.normalise_output(y) for y in ys])
         _, labels = fit_kmeans(outputs, self.n_output_clusters, self.random_state)
         self.output_centroids_, self.output_cluster_variances_ = cluster_moments(
@@ -141,13 +150,8 @@ class DiscreteCRF(_CRFBase):
         max_iterations: int = 100,
         random_state: int | None = 0,
     ) -> None:
-        self.n_output_clusters = n_output_clusters
         self.n_input_clusters = n_input_clusters
-        self.input_context = input_context
-        self.l1_penalty = l1_penalty
-        self.l2_penalty = l2_penalty
-        self.max_iterations = max_iterations
-        self.random_state = random_state
+        super().__init__(n_output_clusters, input_context, l1_penalty, l2_penalty, max_iterations, random_state)
 
     def expected_array_shapes(self) -> dict[str, tuple[int, ...]]:
         return {**super().expected_array_shapes(), "input_centroids_": (int(self.n_input_clusters), N_INPUT)}
@@ -163,23 +167,10 @@ class DiscreteCRF(_CRFBase):
 
 
 class ContinuousCRF(_CRFBase):
-    """CRF with continuous features x_p and x_p x_q of the stacked context (section 5.3)."""
+    """CRF with continuous features x_p and x_p x_q of the stacked context (section 5.3).
 
-    def __init__(
-        self,
-        n_output_clusters: int = 32,
-        input_context: int = 3,
-        l1_penalty: float = 0.0,
-        l2_penalty: float = 1.0,
-        max_iterations: int = 100,
-        random_state: int | None = 0,
-    ) -> None:
-        self.n_output_clusters = n_output_clusters
-        self.input_context = input_context
-        self.l1_penalty = l1_penalty
-        self.l2_penalty = l2_penalty
-        self.max_iterations = max_iterations
-        self.random_state = random_state
+    Hyper-parameters: those of the shared base (no input codebook).
+    """
 
     def _sequence_features(self, x: FloatArray) -> list[ItemFeatures]:
         contexts = self.input_contexts(x)

@@ -28,11 +28,10 @@ from hmmlearn.utils import normalize
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils import check_random_state
 
-from gesture_model.models.base import N_OUTPUT, FloatArray, LatentStateModel, check_training_pairs
+from gesture_model.models.base import N_OUTPUT, FloatArray, LatentStateModel
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
-from gesture_model.models.context import check_context
 from gesture_model.models.entropic import EntropicTransitionsMixin
-from gesture_model.models.hmm_backends import make_categorical_hmm, quiet_convergence_warnings
+from gesture_model.models.hmm_backends import make_categorical_hmm
 
 
 class ProductCategoricalHMM(BaseHMM):
@@ -154,7 +153,7 @@ class EntropicProductCategoricalHMM(EntropicTransitionsMixin, ProductCategorical
 
 
 class _DiscreteHMMBase(LatentStateModel):
-    """Shared fitting stages and the discrete input observation model."""
+    """Shared hyper-parameters, fitting stages and the discrete input observation model."""
 
     _fitted_array_names = (
         *LatentStateModel._fitted_array_names,
@@ -164,12 +163,29 @@ class _DiscreteHMMBase(LatentStateModel):
         "output_emission_",
         "input_emission_",
     )
-    n_output_clusters: int
-    n_input_clusters: int
-    input_pseudo_count: float
-    random_state: int | None
-    entropic_prior: bool
-    entropic_weight: float
+    def __init__(
+        self,
+        n_states: int = 32,
+        n_output_clusters: int = 32,
+        n_input_clusters: int = 64,
+        input_context: int = 3,
+        n_iter: int = 60,
+        tol: float = 1e-2,
+        input_pseudo_count: float = 0.1,
+        entropic_prior: bool = False,
+        entropic_weight: float = 1.0,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_states = n_states
+        self.n_output_clusters = n_output_clusters
+        self.n_input_clusters = n_input_clusters
+        self.input_context = input_context
+        self.n_iter = n_iter
+        self.tol = tol
+        self.input_pseudo_count = input_pseudo_count
+        self.entropic_prior = entropic_prior
+        self.entropic_weight = entropic_weight
+        self.random_state = random_state
 
     def expected_array_shapes(self) -> dict[str, tuple[int, ...]]:
         n, k_out, k_in = int(self.n_states), int(self.n_output_clusters), int(self.n_input_clusters)
@@ -186,13 +202,10 @@ class _DiscreteHMMBase(LatentStateModel):
         self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]
     ) -> tuple[NDArray[np.int64], NDArray[np.int64], list[int]]:
         """Fit normalisation and both codebooks; return output and input symbols and lengths."""
-        check_context(self.input_context)
-        xs, ys = check_training_pairs(X, Y)
-        self._fit_normalisation(xs, ys)
+        xs, ys = self._start_fit(X, Y)
         outputs = np.concatenate([self.normalise_output(y) for y in ys])
         contexts = np.concatenate([self.input_contexts(x) for x in xs])
-        if outputs.shape[0] < self.n_states:
-            raise ValueError(f"{outputs.shape[0]} training steps are fewer than n_states={self.n_states}")
+        self._check_enough_steps(outputs.shape[0])
         _, output_symbols = fit_kmeans(outputs, self.n_output_clusters, self.random_state)
         self.input_centroids_, input_symbols = fit_kmeans(contexts, self.n_input_clusters, self.random_state)
         self.output_centroids_, self.output_cluster_variances_ = cluster_moments(
@@ -200,16 +213,13 @@ class _DiscreteHMMBase(LatentStateModel):
         )
         return output_symbols, input_symbols, [y.shape[0] for y in ys]
 
-    def _finish(self, transmat: FloatArray, output_emission: FloatArray, posteriors: FloatArray,
-                input_symbols: NDArray[np.int64]) -> None:
-        """Remapped (smoothed) input emissions, state prior and output moments."""
-        self._set_transitions(transmat)
+    def _finish(self, output_emission: FloatArray, posteriors: FloatArray, input_symbols: NDArray[np.int64]) -> None:
+        """Remapped (smoothed) input emissions and output moments (after :meth:`_fit_state_hmm`)."""
         self.output_emission_ = np.array(output_emission)
         counts = np.zeros((self.n_states, self.n_input_clusters))
         np.add.at(counts.T, input_symbols, posteriors)
         counts += self.input_pseudo_count
         self.input_emission_ = counts / counts.sum(axis=1, keepdims=True)
-        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
         self._derive_output_moments()
         self._after_restore()
 
@@ -241,30 +251,6 @@ class _DiscreteHMMBase(LatentStateModel):
 class DiscreteRemappedHMM(_DiscreteHMMBase):
     """Discrete remapped HMM: categorical HMM on output clusters, input emissions remapped (5.2)."""
 
-    def __init__(
-        self,
-        n_states: int = 32,
-        n_output_clusters: int = 32,
-        n_input_clusters: int = 64,
-        input_context: int = 3,
-        n_iter: int = 60,
-        tol: float = 1e-2,
-        input_pseudo_count: float = 0.1,
-        entropic_prior: bool = False,
-        entropic_weight: float = 1.0,
-        random_state: int | None = 0,
-    ) -> None:
-        self.n_states = n_states
-        self.n_output_clusters = n_output_clusters
-        self.n_input_clusters = n_input_clusters
-        self.input_context = input_context
-        self.n_iter = n_iter
-        self.tol = tol
-        self.input_pseudo_count = input_pseudo_count
-        self.entropic_prior = entropic_prior
-        self.entropic_weight = entropic_weight
-        self.random_state = random_state
-
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> DiscreteRemappedHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
         output_symbols, input_symbols, lengths = self._quantise(X, Y)
@@ -277,40 +263,13 @@ class DiscreteRemappedHMM(_DiscreteHMMBase):
             tol=self.tol,
             random_state=self.random_state,
         )
-        with quiet_convergence_warnings():
-            hmm.fit(output_symbols[:, None], lengths)
-        posteriors = hmm.predict_proba(output_symbols[:, None], lengths)
-        self._finish(hmm.transmat_, hmm.emissionprob_, posteriors, input_symbols)
-        self.n_iter_ = int(hmm.monitor_.iter)
+        posteriors = self._fit_state_hmm(hmm, output_symbols[:, None], lengths)
+        self._finish(hmm.emissionprob_, posteriors, input_symbols)
         return self
 
 
 class DiscreteJointHMM(_DiscreteHMMBase):
     """Discrete jointly-trained HMM with the product emission ``B_out[q, o^y] B_in[q, o^x]`` (5.2)."""
-
-    def __init__(
-        self,
-        n_states: int = 32,
-        n_output_clusters: int = 32,
-        n_input_clusters: int = 64,
-        input_context: int = 3,
-        n_iter: int = 60,
-        tol: float = 1e-2,
-        input_pseudo_count: float = 0.1,
-        entropic_prior: bool = False,
-        entropic_weight: float = 1.0,
-        random_state: int | None = 0,
-    ) -> None:
-        self.n_states = n_states
-        self.n_output_clusters = n_output_clusters
-        self.n_input_clusters = n_input_clusters
-        self.input_context = input_context
-        self.n_iter = n_iter
-        self.tol = tol
-        self.input_pseudo_count = input_pseudo_count
-        self.entropic_prior = entropic_prior
-        self.entropic_weight = entropic_weight
-        self.random_state = random_state
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> DiscreteJointHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
@@ -327,9 +286,6 @@ class DiscreteJointHMM(_DiscreteHMMBase):
         )
         hmm.entropic_weight = self.entropic_weight
         symbols = np.column_stack([output_symbols, input_symbols])
-        with quiet_convergence_warnings():
-            hmm.fit(symbols, lengths)
-        posteriors = hmm.predict_proba(symbols, lengths)
-        self._finish(hmm.transmat_, hmm.output_emission_, posteriors, input_symbols)
-        self.n_iter_ = int(hmm.monitor_.iter)
+        posteriors = self._fit_state_hmm(hmm, symbols, lengths)
+        self._finish(hmm.output_emission_, posteriors, input_symbols)
         return self

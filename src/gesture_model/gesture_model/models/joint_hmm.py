@@ -18,9 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gesture_model.models.base import N_OUTPUT, GaussianInputModel, check_training_pairs
-from gesture_model.models.context import check_context
-from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
+from gesture_model.models.base import N_OUTPUT, GaussianInputModel
 
 
 class JointGaussianHMM(GaussianInputModel):
@@ -52,32 +50,11 @@ class JointGaussianHMM(GaussianInputModel):
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> JointGaussianHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
-        check_context(self.input_context)
-        xs, ys = check_training_pairs(X, Y)
-        self._fit_normalisation(xs, ys)
+        xs, ys = self._start_fit(X, Y)
         joint = np.concatenate(
             [np.hstack([self.normalise_output(y), self.input_contexts(x)]) for x, y in zip(xs, ys, strict=True)]
         )
-        lengths = [y.shape[0] for y in ys]
-        if joint.shape[0] < self.n_states:
-            raise ValueError(f"{joint.shape[0]} training steps are fewer than n_states={self.n_states}")
-        hmm = make_gaussian_hmm(
-            self.n_states,
-            self.covariance_type,
-            entropic_prior=self.entropic_prior,
-            entropic_weight=self.entropic_weight,
-            n_iter=self.n_iter,
-            tol=self.tol,
-            min_covar=self.min_covar,
-            random_state=self.random_state,
-            n_features=joint.shape[1],
-            covariance_pseudo_count=self.covariance_pseudo_count,
-        )
-        with quiet_convergence_warnings():
-            hmm.fit(joint, lengths)
-        posteriors = hmm.predict_proba(joint, lengths)
-        self._set_transitions(hmm.transmat_)
-        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
+        hmm, _ = self._fit_gaussian_hmm(joint, [y.shape[0] for y in ys])
         covars = np.array(hmm.covars_)
         means = np.array(hmm.means_)
         self.output_means_ = self.denormalise_output(means[:, :N_OUTPUT])
@@ -85,5 +62,4 @@ class JointGaussianHMM(GaussianInputModel):
         self.input_means_ = means[:, N_OUTPUT:]
         self.input_covars_ = covars[:, N_OUTPUT:, N_OUTPUT:]
         self._input_density = None
-        self.n_iter_ = int(hmm.monitor_.iter)
         return self

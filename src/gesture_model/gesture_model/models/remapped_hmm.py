@@ -25,9 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gesture_model.models.base import GaussianInputModel, check_training_pairs, weighted_gaussians
-from gesture_model.models.context import check_context
-from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
+from gesture_model.models.base import GaussianInputModel, weighted_gaussians
 
 
 class RemappedGaussianHMM(GaussianInputModel):
@@ -69,31 +67,10 @@ class RemappedGaussianHMM(GaussianInputModel):
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> RemappedGaussianHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
-        check_context(self.input_context)
-        xs, ys = check_training_pairs(X, Y)
-        self._fit_normalisation(xs, ys)
+        xs, ys = self._start_fit(X, Y)
         outputs = np.concatenate([self.normalise_output(y) for y in ys])
         contexts = np.concatenate([self.input_contexts(x) for x in xs])
-        lengths = [y.shape[0] for y in ys]
-        if outputs.shape[0] < self.n_states:
-            raise ValueError(f"{outputs.shape[0]} training steps are fewer than n_states={self.n_states}")
-        hmm = make_gaussian_hmm(
-            self.n_states,
-            self.covariance_type,
-            entropic_prior=self.entropic_prior,
-            entropic_weight=self.entropic_weight,
-            n_iter=self.n_iter,
-            tol=self.tol,
-            min_covar=self.min_covar,
-            random_state=self.random_state,
-            n_features=outputs.shape[1],
-            covariance_pseudo_count=self.covariance_pseudo_count,
-        )
-        with quiet_convergence_warnings():
-            hmm.fit(outputs, lengths)
-        posteriors = hmm.predict_proba(outputs, lengths)
-        self._set_transitions(hmm.transmat_)
-        self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)
+        hmm, posteriors = self._fit_gaussian_hmm(outputs, [y.shape[0] for y in ys])
         variances = np.diagonal(hmm.covars_, axis1=1, axis2=2)
         self.output_means_ = self.denormalise_output(hmm.means_)
         self.output_variances_ = variances * self.output_scale_**2
@@ -102,5 +79,4 @@ class RemappedGaussianHMM(GaussianInputModel):
             contexts, posteriors, self.input_pseudo_count, self.input_min_variance
         )
         self._input_density = None
-        self.n_iter_ = int(hmm.monitor_.iter)
         return self
