@@ -24,16 +24,14 @@ import soundfile as sf
 from scipy.signal import resample_poly
 
 from prosody_audio.evaluation import (
-    ESPEAK_SENTENCES,
-    ESPEAK_SYLLABLES,
     ESPEAK_VOICES,
-    boundaries,
     compare_pitch,
     detection_score,
+    espeak_speech,
     fraction_within,
     praat_tracks,
     read_hts_labels,
-    synthesize_espeak,
+    syllable_boundaries,
     vowel_centres,
     vowel_intervals,
 )
@@ -50,13 +48,12 @@ def speech_files(speech_dir: Path, tmp: Path) -> list[tuple[str, Path, int | Non
     files: list[tuple[str, Path, int | None]] = [(p.name, p, ARCTIC_SYLLABLES.get(p.name))
                                                  for p in sorted(speech_dir.glob("*.wav"))]
     for voice in ESPEAK_VOICES:
-        for k, text in enumerate(ESPEAK_SENTENCES):
-            try:
-                path = synthesize_espeak(text, voice, tmp / f"espeak_{voice}_{k}.wav")
-            except FileNotFoundError as err:
-                print(f"# skipping espeak-ng speech: {err}")
-                return files
-            files.append((f"espeak {voice} #{k}", path, ESPEAK_SYLLABLES[k]))
+        try:
+            spoken = espeak_speech(voice, tmp)
+        except FileNotFoundError as err:
+            print(f"# skipping espeak-ng speech: {err}")
+            return files
+        files += [(f"espeak {voice} #{k}", path, syllables) for k, (path, syllables) in enumerate(spoken)]
     return files
 
 
@@ -80,9 +77,7 @@ def main() -> int:
             int_diff = float(np.median(np.abs(mine_db - i_db)))
             online_syl, online_frames = analyze_online(x, fs, config, chunk=160)
             online_agree = compare_pitch(p_t, p_f0, online_frames.times_s, online_frames.f0_hz)
-            b_on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
-            b_off = boundaries(np.array([s.start_s for s in offline.syllables]),
-                               np.array([s.end_s for s in offline.syllables]))
+            b_on, b_off = syllable_boundaries(online_syl), syllable_boundaries(offline.syllables)
             on_off = fraction_within(b_on, b_off, 0.03)
             off_on = fraction_within(b_off, b_on, 0.03)
             rows.append((agree, on_off, off_on, b_on.size, b_off.size, online_agree))

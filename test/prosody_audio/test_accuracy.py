@@ -14,16 +14,14 @@ import pytest
 import soundfile as sf
 
 from prosody_audio.evaluation import (
-    ESPEAK_SENTENCES,
-    ESPEAK_SYLLABLES,
     ESPEAK_VOICES,
-    boundaries,
     compare_pitch,
     detection_score,
+    espeak_speech,
     fraction_within,
     praat_tracks,
     read_hts_labels,
-    synthesize_espeak,
+    syllable_boundaries,
     vowel_intervals,
 )
 from prosody_audio.stream import ProsodyConfig, analyze, analyze_online
@@ -43,8 +41,7 @@ def check_against_praat(path: Path) -> None:
     online_syl, online_frames = analyze_online(x, fs, CONFIG)
     online_agree = compare_pitch(p_times, p_f0, online_frames.times_s, online_frames.f0_hz)
     assert online_agree.voicing_agreement >= 0.90 and online_agree.gross_error_fraction <= 0.02
-    on = boundaries(np.array([s.start_s for s in online_syl]), np.array([s.end_s for s in online_syl]))
-    off = boundaries(np.array([s.start_s for s in offline.syllables]), np.array([s.end_s for s in offline.syllables]))
+    on, off = syllable_boundaries(online_syl), syllable_boundaries(offline.syllables)
     assert fraction_within(on, off, 0.03) >= 0.95
     assert fraction_within(off, on, 0.03) >= 0.95
 
@@ -77,12 +74,11 @@ def espeak_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.slow
 @pytest.mark.parametrize("voice", ESPEAK_VOICES)
 def test_espeak_voices_match_praat_and_have_the_right_syllable_count(espeak_dir: Path, voice: str) -> None:
-    for k, text in enumerate(ESPEAK_SENTENCES):
-        path = synthesize_espeak(text, voice, espeak_dir / f"{voice}_{k}.wav")
+    for path, dictionary_syllables in espeak_speech(voice, espeak_dir):
         check_against_praat(path)
         if not voice.startswith("de"):  # the German voice reads English text with German syllabification
             x, fs = sf.read(path, dtype="float64")
-            assert abs(len(analyze(x, fs, CONFIG).syllables) - ESPEAK_SYLLABLES[k]) <= 1
+            assert abs(len(analyze(x, fs, CONFIG).syllables) - dictionary_syllables) <= 1
 
 
 def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> None:

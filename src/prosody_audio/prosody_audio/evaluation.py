@@ -8,12 +8,13 @@ import math
 import re
 import shutil
 import subprocess
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from prosody_audio.stream import ProsodyConfig
+from prosody_audio.stream import ProsodyConfig, Syllable
 
 VOWELS = frozenset({"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw"})
 HTS_UNITS_PER_S = 10_000_000  # HTS labels count in units of 100 ns
@@ -118,6 +119,11 @@ def boundaries(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.unique(np.round(both, 6))
 
 
+def syllable_boundaries(syllables: Sequence[Syllable]) -> np.ndarray:
+    """:func:`boundaries` of analysed syllables (offline ``analyze`` or online ``analyze_online``)."""
+    return boundaries(np.array([s.start_s for s in syllables]), np.array([s.end_s for s in syllables]))
+
+
 @dataclass(frozen=True)
 class PitchAgreement:
     """Frame-wise comparison of an F0 track with a reference (e.g. Praat) on the reference's frames."""
@@ -188,3 +194,13 @@ def synthesize_espeak(text: str, voice: str, path: str | Path) -> Path:
     path = Path(path)
     subprocess.run([exe, "-v", voice, "-w", str(path), text], check=True, capture_output=True, timeout=60)
     return path
+
+
+def espeak_speech(voice: str, out_dir: str | Path) -> list[tuple[Path, int]]:
+    """Every sentence of ``ESPEAK_SENTENCES`` spoken by ``voice`` into ``out_dir``.
+
+    Returns (WAV path, dictionary syllable count) per sentence; FileNotFoundError without espeak-ng.
+    """
+    out_dir = Path(out_dir)
+    return [(synthesize_espeak(text, voice, out_dir / f"espeak_{voice}_{k}.wav"), ESPEAK_SYLLABLES[k])
+            for k, text in enumerate(ESPEAK_SENTENCES)]
