@@ -7,7 +7,9 @@ never see each other's topics (ROS_DOMAIN_ID is derived from the process id, 1..
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -41,3 +43,15 @@ def speech_dir(shared_dir: Path) -> Path:
 @pytest.fixture(scope="session")
 def mocap_dir(shared_dir: Path) -> Path:
     return shared_dir / "data" / "mocap"
+
+
+@pytest.fixture
+def rclpy_context() -> Iterator[Any]:
+    """An rclpy context of its own for one test (nodes and executors take it as ``context=``), shut down after."""
+    import rclpy  # only the ROS tests need it
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)

@@ -6,12 +6,11 @@ from __future__ import annotations
 import math
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -62,14 +61,6 @@ def as_array(rows: list[MotionParameters]) -> np.ndarray:
     return np.array([[getattr(r, name) for name in MotionParameters.ARRAY_ORDER] for r in rows])
 
 
-@pytest.fixture
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 class Peer:
     """Publishes syllables and records horizons (arrival wall time too)."""
 
@@ -105,12 +96,12 @@ class Peer:
 
 @pytest.mark.slow
 def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
-    context: Context, small_model: tuple[Path, RemappedGaussianHMM]
+    rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM]
 ) -> None:
     path, model = small_model
     node = start_node(f"model_path:={path}", "horizon_steps:=6", "lateness_s:=0.6", "silence_timeout_s:=1.0",
                       "warn_interval_s:=0.0")
-    peer = Peer(context)
+    peer = Peer(rclpy_context)
     try:
         assert peer.spin_until(lambda: len(peer.horizons) >= 2, 15.0), "no horizon from the node"
         assert peer.spin_until(lambda: peer.node.count_subscribers("syllables") > 0, 5.0)
@@ -199,12 +190,12 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
     [("inference_mode", "viterbi"), ("horizon_steps", 0), ("steps_per_second", 4.0), ("lateness_s", -1.0),
      ("horizon_steps", 2.5), ("silence_floor", 500.0), ("lateness_s", "soon")],
 )
-def test_bad_parameter_is_named(context: Context, small_model: tuple[Path, RemappedGaussianHMM], param: str,
+def test_bad_parameter_is_named(rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM], param: str,
                                 value: object) -> None:
     path, _ = small_model
     overrides = [Parameter("model_path", value=str(path)), Parameter(param, value=value)]
     with pytest.raises(NodeParameterError, match=f"parameter '{param}'"):
-        GestureModelNode(context=context, parameter_overrides=overrides)
+        GestureModelNode(context=rclpy_context, parameter_overrides=overrides)
 
 
 def test_bad_parameter_stops_the_process_with_status_2(small_model: tuple[Path, RemappedGaussianHMM]) -> None:
@@ -224,12 +215,12 @@ def test_corrupt_model_file_stops_the_node_naming_the_file(tmp_path: Path) -> No
     assert f"model file {broken}" in output and "Traceback" not in output
 
 
-def test_empty_model_path_uses_the_default_model(context: Context, small_model: tuple[Path, RemappedGaussianHMM],
+def test_empty_model_path_uses_the_default_model(rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM],
                                                  tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path, _ = small_model
     (tmp_path / "default.npz").write_bytes(path.read_bytes())
     monkeypatch.setenv("GESTURE_MODEL_CACHE", str(tmp_path))
-    node = GestureModelNode(context=context)
+    node = GestureModelNode(context=rclpy_context)
     try:
         assert node.model_path == tmp_path / "default.npz" and node.model_name == "default:RemappedGaussianHMM"
         assert node.silence_floor == FLOOR_DB
@@ -237,25 +228,26 @@ def test_empty_model_path_uses_the_default_model(context: Context, small_model: 
         node.destroy_node()
 
 
-def test_missing_default_model_says_how_to_build_it(context: Context, tmp_path: Path,
+def test_missing_default_model_says_how_to_build_it(rclpy_context: Context, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("GESTURE_MODEL_CACHE", str(tmp_path))
     with pytest.raises(ModelFileError, match=r"python -m gesture_model\.default_model"):
-        GestureModelNode(context=context)
+        GestureModelNode(context=rclpy_context)
 
 
-def test_model_without_hidden_states_is_refused(context: Context, tmp_path: Path) -> None:
+def test_model_without_hidden_states_is_refused(rclpy_context: Context, tmp_path: Path) -> None:
     xs, ys, _ = GroundTruthHMM.random(3, seed=0).sample(2, 60, seed=1)
     crf = save_model(ContinuousCRF(n_output_clusters=3, input_context=1, max_iterations=5).fit(xs, ys),
                      tmp_path / "crf.npz", settings={"steps_per_second": 3.0, "silence_floor": FLOOR_DB})
     with pytest.raises(ModelFileError, match="no hidden states"):
-        GestureModelNode(context=context, parameter_overrides=[Parameter("model_path", value=str(crf))])
+        GestureModelNode(context=rclpy_context, parameter_overrides=[Parameter("model_path", value=str(crf))])
 
 
-def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+def test_sim_time_drives_steps_and_stamps(rclpy_context: Context,
+                                          small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model
     node = start_node(f"model_path:={path}", "use_sim_time:=true", "horizon_steps:=3")
-    peer = Peer(context)
+    peer = Peer(rclpy_context)
     clock_pub = peer.node.create_publisher(Clock, "/clock", 10)
     sim_ns = 100 * NS
     try:
@@ -284,11 +276,12 @@ def test_sim_time_drives_steps_and_stamps(context: Context, small_model: tuple[P
     assert code == 0 and "Traceback" not in output, output
 
 
-def test_float_parameters_accept_integers(context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+def test_float_parameters_accept_integers(rclpy_context: Context,
+                                          small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model
     overrides = [Parameter("model_path", value=str(path)), Parameter("lateness_s", value=1),
                  Parameter("silence_floor", value=45)]
-    node = GestureModelNode(context=context, parameter_overrides=overrides)
+    node = GestureModelNode(context=rclpy_context, parameter_overrides=overrides)
     try:
         assert node.params["lateness_s"] == 1.0 and node.silence_floor == 45.0
     finally:
@@ -297,12 +290,12 @@ def test_float_parameters_accept_integers(context: Context, small_model: tuple[P
 
 @pytest.mark.slow
 def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
-    context: Context, small_model: tuple[Path, RemappedGaussianHMM], speech_dir: Path, repo_root: Path
+    rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM], speech_dir: Path, repo_root: Path
 ) -> None:
     """The real producer: prosody_audio's node on a recorded sentence, in real time, default allowance."""
     path, _ = small_model
     model_node = start_node(f"model_path:={path}", "warn_interval_s:=0.0")
-    peer = Peer(context)
+    peer = Peer(rclpy_context)
     syllables: list[SyllableProsody] = []
     peer.node.create_subscription(SyllableProsody, "syllables", syllables.append,
                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))

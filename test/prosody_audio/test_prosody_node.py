@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -45,14 +45,6 @@ def stamp_s(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-@pytest.fixture
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 class Listener:
     """A node that records everything the prosody node publishes."""
 
@@ -77,14 +69,14 @@ def make_node(context: Context, **params: Any) -> ProsodyNode:
 
 
 @pytest.mark.slow
-def test_file_as_fast_as_possible(context: Context, speech_dir: Path) -> None:
+def test_file_as_fast_as_possible(rclpy_context: Context, speech_dir: Path) -> None:
     wav = speech_dir / "arctic_a0009.wav"
-    listener = Listener(context)
+    listener = Listener(rclpy_context)
     node = make_node(
-        context, **{"file.path": str(wav), "file.realtime": False, "file.wait_for_subscribers": 1,
+        rclpy_context, **{"file.path": str(wav), "file.realtime": False, "file.wait_for_subscribers": 1,
                     "calibration_syllables": 5, "publish_frames": True}
     )
-    executor = SingleThreadedExecutor(context=context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     executor.add_node(listener.node)
     start_s = node.get_clock().now().nanoseconds / NS
@@ -124,10 +116,10 @@ def test_file_as_fast_as_possible(context: Context, speech_dir: Path) -> None:
 
 
 @pytest.mark.slow
-def test_real_time_file_follows_sim_time(context: Context, speech_dir: Path) -> None:
+def test_real_time_file_follows_sim_time(rclpy_context: Context, speech_dir: Path) -> None:
     """use_sim_time: audio time runs on /clock, so 3.1 s of audio take 3.1 s of *simulated* time."""
-    listener = Listener(context)
-    clock_node = Node("fake_clock", context=context)
+    listener = Listener(rclpy_context)
+    clock_node = Node("fake_clock", context=rclpy_context)
     clock_pub = clock_node.create_publisher(Clock, "/clock", 10)
     sim_ns = [1000 * NS]
 
@@ -137,11 +129,11 @@ def test_real_time_file_follows_sim_time(context: Context, speech_dir: Path) -> 
 
     clock_node.create_timer(0.005, tick)
     node = make_node(
-        context, use_sim_time=True,
+        rclpy_context, use_sim_time=True,
         **{"file.path": str(speech_dir / "arctic_a0009.wav"), "file.realtime": True, "file.wait_for_subscribers": 1,
            "file.start_delay_s": 1.0}
     )
-    executor = SingleThreadedExecutor(context=context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, clock_node):
         executor.add_node(n)
     wall_start = time.monotonic()
@@ -170,14 +162,14 @@ def audio_messages(samples: np.ndarray, rate: int, chunk_s: float, base_ns: int,
 
 
 @pytest.mark.slow
-def test_topic_input_survives_bad_messages(context: Context, speech_dir: Path) -> None:
+def test_topic_input_survives_bad_messages(rclpy_context: Context, speech_dir: Path) -> None:
     samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
-    listener = Listener(context)
-    talker = Node("audio_talker", context=context)
+    listener = Listener(rclpy_context)
+    talker = Node("audio_talker", context=rclpy_context)
     audio_pub = talker.create_publisher(AudioStamped, "audio", QoSProfile(depth=1000))
     reset_client = talker.create_client(Trigger, "/prosody_audio/reset_speaker")
-    node = make_node(context, source="topic", calibration_syllables=5)
-    executor = SingleThreadedExecutor(context=context)
+    node = make_node(rclpy_context, source="topic", calibration_syllables=5)
+    executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
     assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
@@ -223,19 +215,19 @@ def test_topic_input_survives_bad_messages(context: Context, speech_dir: Path) -
 
 
 @pytest.mark.slow
-def test_audio_data_stamped_with_separate_info(context: Context, speech_dir: Path) -> None:
+def test_audio_data_stamped_with_separate_info(rclpy_context: Context, speech_dir: Path) -> None:
     samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
-    listener = Listener(context)
-    talker = Node("audio_talker", context=context)
+    listener = Listener(rclpy_context)
+    talker = Node("audio_talker", context=rclpy_context)
     qos = QoSProfile(depth=1000)
     data_pub = talker.create_publisher(AudioDataStamped, "mic/audio", qos)
     info_pub = talker.create_publisher(AudioInfo, "mic/audio_info", qos)
     node = make_node(
-        context, source="topic",
+        rclpy_context, source="topic",
         **{"topic.audio_msg_type": "AudioDataStamped", "topic.audio_topic": "mic/audio",
            "topic.audio_info_topic": "mic/audio_info"}
     )
-    executor = SingleThreadedExecutor(context=context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
     assert spin_until(executor, lambda: info_pub.get_subscription_count() >= 1, 5.0)
@@ -252,14 +244,14 @@ def test_audio_data_stamped_with_separate_info(context: Context, speech_dir: Pat
 
 
 @pytest.mark.slow
-def test_best_effort_audio_topic(context: Context, speech_dir: Path) -> None:
+def test_best_effort_audio_topic(rclpy_context: Context, speech_dir: Path) -> None:
     samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
-    listener = Listener(context)
-    talker = Node("audio_talker", context=context)
+    listener = Listener(rclpy_context)
+    talker = Node("audio_talker", context=rclpy_context)
     sensor_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
     audio_pub = talker.create_publisher(AudioStamped, "audio", sensor_qos)
-    node = make_node(context, source="topic", **{"topic.reliability": "best_effort"})
-    executor = SingleThreadedExecutor(context=context)
+    node = make_node(rclpy_context, source="topic", **{"topic.reliability": "best_effort"})
+    executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
     assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
@@ -270,11 +262,11 @@ def test_best_effort_audio_topic(context: Context, speech_dir: Path) -> None:
     node.destroy_node()
 
 
-def test_ros4hri_topic_names(context: Context, tmp_path: Path) -> None:
+def test_ros4hri_topic_names(rclpy_context: Context, tmp_path: Path) -> None:
     wav = tmp_path / "silence.wav"
     soundfile.write(wav, np.zeros(1600), 16000)
     node = make_node(
-        context, topic_style="ros4hri", voice_id="voice_7", publish_frames=True, **{"file.path": str(wav)}
+        rclpy_context, topic_style="ros4hri", voice_id="voice_7", publish_frames=True, **{"file.path": str(wav)}
     )
     names = {name for name, _ in node.get_topic_names_and_types()}
     assert {
@@ -344,7 +336,7 @@ class ReplayMicrophone:
 
 @pytest.mark.slow
 def test_microphone_input_with_an_overrun(
-    context: Context, speech_dir: Path, monkeypatch: pytest.MonkeyPatch
+    rclpy_context: Context, speech_dir: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     samples, rate = load_audio(speech_dir / "arctic_a0009.wav")
     backend = ReplayMicrophone()
@@ -352,9 +344,9 @@ def test_microphone_input_with_an_overrun(
     monkeypatch.setattr(
         prosody_node, "MicrophoneSource", lambda **kwargs: real_source(**kwargs, backend=backend)
     )
-    listener = Listener(context)
-    node = make_node(context, source="mic", **{"mic.device": "test", "mic.sample_rate": rate})
-    executor = SingleThreadedExecutor(context=context)
+    listener = Listener(rclpy_context)
+    node = make_node(rclpy_context, source="mic", **{"mic.device": "test", "mic.sample_rate": rate})
+    executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     executor.add_node(listener.node)
     assert spin_until(executor, lambda: node.syllable_pub.get_subscription_count() >= 1, 5.0)
