@@ -342,13 +342,38 @@ def weighted_gaussians(
 
 
 class GaussianInputModel(LatentStateModel):
-    """Continuous HMMs: P(x_t | q_t) = N(x_t; input_means_[q], input_covars_[q]) on normalised contexts."""
+    """Continuous HMMs: P(x_t | q_t) = N(x_t; input_means_[q], input_covars_[q]) on normalised contexts.
+
+    The hyper-parameters of the Gaussian HMM every continuous model trains by EM are set here
+    (the jointly-trained HMM uses them as they are; the remapped HMM adds its input model's).
+    """
 
     _fitted_array_names = (*LatentStateModel._fitted_array_names, "input_means_", "input_covars_")
     _input_density: GaussianLogDensity | None = None
-    covariance_type: str
-    min_covar: float
-    covariance_pseudo_count: float
+
+    def __init__(
+        self,
+        n_states: int = 48,
+        input_context: int = 3,
+        covariance_type: str = "full",
+        n_iter: int = 40,
+        tol: float = 1e-2,
+        min_covar: float = 1e-3,
+        covariance_pseudo_count: float = 1.0,
+        entropic_prior: bool = False,
+        entropic_weight: float = 1.0,
+        random_state: int | None = 0,
+    ) -> None:
+        self.n_states = n_states
+        self.input_context = input_context
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.tol = tol
+        self.min_covar = min_covar
+        self.covariance_pseudo_count = covariance_pseudo_count
+        self.entropic_prior = entropic_prior
+        self.entropic_weight = entropic_weight
+        self.random_state = random_state
 
     def _fit_gaussian_hmm(self, observations: FloatArray, lengths: Sequence[int]) -> tuple[Any, FloatArray]:
         """A Gaussian HMM with this model's hyper-parameters, trained by EM on ``observations`` (T, D).

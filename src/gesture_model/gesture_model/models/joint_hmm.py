@@ -22,31 +22,10 @@ from gesture_model.models.base import N_OUTPUT, GaussianInputModel
 
 
 class JointGaussianHMM(GaussianInputModel):
-    """Continuous jointly-trained HMM; ``entropic_prior=True`` gives the entropic variant (section 6.3)."""
+    """Continuous jointly-trained HMM; ``entropic_prior=True`` gives the entropic variant (section 6.3).
 
-    def __init__(
-        self,
-        n_states: int = 48,
-        input_context: int = 3,
-        covariance_type: str = "full",
-        n_iter: int = 40,
-        tol: float = 1e-2,
-        min_covar: float = 1e-3,
-        covariance_pseudo_count: float = 1.0,
-        entropic_prior: bool = False,
-        entropic_weight: float = 1.0,
-        random_state: int | None = 0,
-    ) -> None:
-        self.n_states = n_states
-        self.input_context = input_context
-        self.covariance_type = covariance_type
-        self.n_iter = n_iter
-        self.tol = tol
-        self.min_covar = min_covar
-        self.covariance_pseudo_count = covariance_pseudo_count
-        self.entropic_prior = entropic_prior
-        self.entropic_weight = entropic_weight
-        self.random_state = random_state
+    Hyper-parameters: those of :class:`GaussianInputModel` (full covariances by default).
+    """
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> JointGaussianHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""

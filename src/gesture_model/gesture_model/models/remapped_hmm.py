@@ -52,18 +52,10 @@ class RemappedGaussianHMM(GaussianInputModel):
         entropic_weight: float = 1.0,
         random_state: int | None = 0,
     ) -> None:
-        self.n_states = n_states
-        self.input_context = input_context
-        self.covariance_type = covariance_type
-        self.n_iter = n_iter
-        self.tol = tol
-        self.min_covar = min_covar
-        self.covariance_pseudo_count = covariance_pseudo_count
         self.input_pseudo_count = input_pseudo_count
         self.input_min_variance = input_min_variance
-        self.entropic_prior = entropic_prior
-        self.entropic_weight = entropic_weight
-        self.random_state = random_state
+        super().__init__(n_states, input_context, covariance_type, n_iter, tol, min_covar, covariance_pseudo_count,
+                         entropic_prior, entropic_weight, random_state)
 
     def fit(self, X: Sequence[ArrayLike], Y: Sequence[ArrayLike]) -> RemappedGaussianHMM:
         """Train on lists of prosody (T_k, 3) and motion-parameter (T_k, 5) sequences."""
