@@ -21,6 +21,7 @@ Without ``--bag``, the bench first records one: the demo graph in real time on t
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import shutil
@@ -41,12 +42,14 @@ from graph_spec import load_graph  # noqa: E402
 
 NODES = ("bag_player", "gesture_model", "motion_planner", "bag_recorder")
 _MODEL_SUMMARY = re.compile(r"(\d+) horizons published; (\d+) syllables received, (\d+) dropped")
+_PLANNER_SUMMARY = re.compile(r"sent (\d+) trajectories; (\d+) points withheld by the limits check; (\d+) stalls")
 _REPLAY_DONE = "replay done"
 # the player waits this long after its start-up line before the first message (discovery)
 START_DELAY_S = 3.0
 
 
-def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = None) -> dict[str, Any]:
+def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = None,
+           clock_hz_max: float = math.inf) -> dict[str, Any]:
     """One replay at ``rate``; counts per bag second and the wall time of the replay."""
     if out.exists():
         shutil.rmtree(out)
@@ -55,7 +58,10 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
     spec.graphs["replay_bench"] = NODES
     values = {"bag": str(bag), "replay_rate": str(rate), "publish_clock": "true", "use_sim_time": "true",
               "exit_when_done": "true", "bag_output": str(out / "bag")}
-    extra = {"bag_player": ["-p", "topics:=['/speech/syllables']", "-p", f"clock_rate_hz:={100.0 * rate}",
+    clock_hz = min(100.0 * rate, clock_hz_max)
+    recorder = ["-p", "topics:=['/motion_planner/timing']"] if "publish_timing:=true" in (planner_args or []) else []
+    extra = {"bag_recorder": recorder,
+             "bag_player": ["-p", "topics:=['/speech/syllables']", "-p", f"clock_rate_hz:={clock_hz}",
                             "-p", f"start_delay_s:={START_DELAY_S}"],
              "gesture_model": ["-p", "warn_interval_s:=0.0"], "motion_planner": planner_args or []}
     lines: list[tuple[float, str, str]] = []
@@ -84,15 +90,29 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
     done = max((t for t, n, line in lines if n == "bag_player" and _REPLAY_DONE in line), default=float("nan"))
     span_s = (run.syllables.end_ns.max() - run.syllables.start_ns.min()) / 1e9 if run.syllables.seq.size else 0.0
     dropped = int(summary[-1].group(3)) if summary else -1
+    planner = [m for _, n, line in lines if n == "motion_planner" and (m := _PLANNER_SUMMARY.search(line))]
+    withheld, stalls = (int(planner[-1].group(2)), int(planner[-1].group(3))) if planner else (-1, -1)
     # counts inside the span of replayed speech (bag time), per second
     lo, hi = run.syllables.start_ns.min(), run.syllables.end_ns.max()
     horizons = int(np.sum((run.horizons.stamp_ns >= lo) & (run.horizons.stamp_ns <= hi)))
     trajectories = int(np.sum((run.trajectories.stamp_ns >= lo) & (run.trajectories.stamp_ns <= hi)))
+    # distinct planned points (their ROS times, to the ms): a point re-sent in a later chunk counts once
+    point_ms = np.unique(np.round(run.trajectories.point_ns / 1e6).astype(np.int64))
+    points = int(np.sum((point_ms >= lo / 1e6) & (point_ms <= hi / 1e6)))
+    # the largest hole between successive points in bag time (a receiver following /clock would hold)
+    inside = point_ms[(point_ms >= lo / 1e6) & (point_ms <= hi / 1e6)]
+    max_gap_s = float(np.max(np.diff(inside))) / 1e3 if inside.size > 1 else float("nan")
     steps, prediction = run_analysis.current_step_prediction(run.horizons)
+    ticks = run.planner_timing
+    if ticks.size:
+        busy = ticks[:, 1].sum() / max(ticks[-1, 0] - ticks[0, 0], 1e-9)
+        print(f"  planner ticks at {rate:g}x: {len(ticks)} in {ticks[-1, 0] - ticks[0, 0]:.2f} s wall, duration "
+              f"p50 {np.median(ticks[:, 1]) * 1e3:.1f} ms, max {ticks[:, 1].max() * 1e3:.1f} ms, busy {busy:.0%}")
     return {"prediction": dict(zip(steps.tolist(), prediction.tolist(), strict=True)),
             "rate": rate, "syllables_in_bag": syllables, "syllables_recorded": int(run.syllables.seq.size),
             "dropped_by_model": dropped, "span_s": span_s, "horizons_per_s": horizons / max(span_s, 1e-9),
-            "trajectories_per_s": trajectories / max(span_s, 1e-9), "wall_s": done - first - START_DELAY_S}
+            "trajectories_per_s": trajectories / max(span_s, 1e-9), "points_per_s": points / max(span_s, 1e-9),
+            "max_gap_s": max_gap_s, "withheld": withheld, "stalls": stalls, "wall_s": done - first - START_DELAY_S}
 
 
 def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:
@@ -195,6 +215,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner-rate-hz", type=float, default=100.0,
                         help="the planner's stream_rate_hz (points per second of bag time; node minimum 50)")
     parser.add_argument("--lookahead-s", type=float, default=0.1, help="the planner's lookahead_s")
+    parser.add_argument("--clock-hz-max", type=float, default=200.0,
+                        help="cap on the player's /clock messages per wall second (else one per 10 ms of bag time)")
+    parser.add_argument("--planner-timing", action="store_true",
+                        help="record the planner's ~/timing and print its ticks (count, duration, busy share)")
     parser.add_argument("--skip-in-process", action="store_true")
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -204,12 +228,16 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for rate in sorted(args.rates):
         planner_args = ["-p", f"stream_rate_hz:={args.planner_rate_hz}", "-p", f"lookahead_s:={args.lookahead_s}"]
-        r = replay(bag, rate, args.output / f"rate_{rate:g}", planner_args)
+        if args.planner_timing:
+            planner_args += ["-p", "publish_timing:=true"]
+        r = replay(bag, rate, args.output / f"rate_{rate:g}", planner_args, args.clock_hz_max)
         results.append(r)
         print(f"rate {rate:5g}x: {r['syllables_recorded']}/{r['syllables_in_bag']} syllables, "
               f"{r['dropped_by_model']} dropped by the model; {r['horizons_per_s']:.2f} horizons/s, "
-              f"{r['trajectories_per_s']:.1f} trajectory msgs/s of bag time; replay {r['span_s']:.1f} s of speech "
-              f"in {r['wall_s']:.2f} s wall", flush=True)
+              f"{r['trajectories_per_s']:.1f} trajectory msgs and {r['points_per_s']:.1f} distinct planned points "
+              f"per s of bag time (largest gap {r['max_gap_s'] * 1e3:.0f} ms), planner: {r['stalls']} stalls, "
+              f"{r['withheld']} points withheld; replay {r['span_s']:.1f} s of speech in {r['wall_s']:.2f} s wall "
+              f"= {r['span_s'] / max(r['wall_s'], 1e-9):.1f}x", flush=True)
     speeds = {}
     for every in () if args.skip_in_process else (1, 10):
         chain = in_process_chain(bag, every)
@@ -232,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]
               and abs(r["horizons_per_s"] - base["horizons_per_s"]) <= 0.05 * base["horizons_per_s"]
-              and r["trajectories_per_s"] >= 0.95 * base["trajectories_per_s"])
+              and r["points_per_s"] >= 0.99 * base["points_per_s"] and r["max_gap_s"] <= base["max_gap_s"] + 1e-3
+              and r["stalls"] == base["stalls"] and r["withheld"] == 0)
         print(f"  {r['rate']:5g}x: {'keeps up' if ok else 'falls behind'}")
         if ok:
             kept.append(r["rate"])

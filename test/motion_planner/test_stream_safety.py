@@ -16,6 +16,7 @@ from motion_planner.limits import JointLimitArrays, check_trajectory
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.trajectory_stream import (
+    ClockRate,
     ExecutedTrajectory,
     HorizonLimits,
     HorizonRejected,
@@ -52,19 +53,25 @@ def make_safe_stream(library: SegmentLibrary, start: float = 0.0, points: int = 
 class Run:
     """Drives a SafeStream like the node's timer does, recording what a receiver would execute."""
 
-    def __init__(self, safe: SafeStream, supervisor: SafetySupervisor) -> None:
+    def __init__(self, safe: SafeStream, supervisor: SafetySupervisor, sim_lookahead_s: float | None = None) -> None:
         self.safe = safe
         self.supervisor = supervisor
+        # set: the node under use_sim_time (catch_up_chunk with this sim-time look-ahead, no prepare)
+        self.sim_lookahead_s = sim_lookahead_s
         self.executed = ExecutedTrajectory()
         self.modes: list[SafetyMode] = []
 
     def tick(self, now: float) -> None:
         self.safe.set_mode(self.supervisor.update(now), now)
         self.safe.recover_if_stalled(now, lambda: now)
-        chunk = self.safe.next_chunk(now)
+        if self.sim_lookahead_s is None:
+            chunk = self.safe.next_chunk(now)
+        else:
+            chunk = self.safe.catch_up_chunk(now, self.sim_lookahead_s)
         if chunk is not None:
             self.executed.merge(chunk.times, chunk.positions)
-        self.safe.prepare(now)
+        if self.sim_lookahead_s is None:
+            self.safe.prepare(now)
         self.modes.append(self.supervisor.mode)
 
     def check(self, limits: JointLimitArrays, initial: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -91,15 +98,17 @@ events = st.lists(st.tuples(st.sampled_from(["horizon", "estop", "release", "gap
 @settings(max_examples=12, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate],
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2), rows=horizon_rows, period=st.floats(0.1, 1.0), plan=events,
-       spread=st.floats(0.0, 2.0))
+       spread=st.floats(0.0, 2.0), sim_lookahead=st.sampled_from([None, 0.1, 0.5]))
 def test_every_point_respects_the_limits(seed: int, rows: list[tuple[float, ...]], period: float,
-                                         plan: list[tuple[str, int]], spread: float) -> None:
+                                         plan: list[tuple[str, int]], spread: float,
+                                         sim_lookahead: float | None) -> None:
     """Random horizons (in and far outside the library's range), e-stops, releases, horizon gaps (the
     watchdog trips: hold, rest) and stalls longer than the look-ahead: the executed stream never
-    exceeds a position, velocity or acceleration limit (finite differences across chunks)."""
+    exceeds a position, velocity or acceleration limit (finite differences across chunks), streamed
+    per period as on the ROS clock or in sim-time catch-up chunks."""
     library = LIBRARIES[seed]
     safe = make_safe_stream(library)
-    run = Run(safe, SafetySupervisor(0.3, 0.4))
+    run = Run(safe, SafetySupervisor(0.3, 0.4), sim_lookahead)
     means = np.array(rows, dtype=float)
     stddevs = np.full_like(means, spread)
     now = 0.0
@@ -197,6 +206,80 @@ def test_stall_restarts_from_the_last_point_sent_at_rest() -> None:
     first_new = positions[np.searchsorted(times, 1.5 - 1e-9)]
     # one step from rest: within a_max dt^2 of where the receiver stopped
     assert np.all(np.abs(first_new - last) <= CHARACTER.limits.acceleration * DT**2 + 1e-12)
+
+
+# ---- sim time (use_sim_time under a fast /clock) ----------------------------------------------------
+def _drive(run: Run, ticks: list[float], means: np.ndarray, press: float | None = None) -> None:
+    run.safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    run.supervisor.on_horizon(0.0)
+    for now in ticks:
+        if press is not None and now >= press and not run.supervisor.estop_active:
+            run.supervisor.on_estop(True, now)
+        run.supervisor.on_horizon(now)
+        run.tick(now)
+
+
+def test_sim_time_chunks_keep_one_point_per_period_and_the_real_time_plan() -> None:
+    """20x /clock: a tick every 0.2 s of sim time sends every point not sent yet (those the clock has passed
+    too) up to the sim-time look-ahead: one point per 10 ms, the same points as streaming at 1x."""
+    library = LIBRARIES[0]
+    means = np.tile(np.quantile(library.parameters, 0.8, axis=0), (60, 1))
+    real = Run(make_safe_stream(library), SafetySupervisor(5.0, 5.0))
+    _drive(real, [(k + 1) * DT for k in range(400)], means)
+    fast = Run(make_safe_stream(library), SafetySupervisor(5.0, 5.0), sim_lookahead_s=2.0)
+    _drive(fast, [0.2 * k for k in range(20)], means)
+    times, positions = fast.check(CHARACTER.limits, CHARACTER.rest_pose)
+    assert np.allclose(np.diff(times), DT) and times[0] == pytest.approx(DT) and times[-1] >= 3.8 + 2.0 - 1e-9
+    assert fast.safe.stalls == 0 and fast.safe.chunks_sent == 20
+    real_times, real_positions = real.executed.arrays()
+    common = min(len(real_times), len(times))
+    assert np.allclose(real_times[:common], times[:common])
+    assert np.abs(real_positions[:common] - positions[:common]).max() < 1e-12
+    assert np.abs(np.diff(positions, axis=0)).max() / DT > 0.1, "the test needs motion"
+
+
+def test_sim_time_estop_replaces_the_future_already_sent() -> None:
+    """Points sent up to 2 s of sim time ahead still give way to the stop ramp from the press on."""
+    library = LIBRARIES[0]
+    means = np.tile(np.quantile(library.parameters, 0.9, axis=0), (60, 1))
+    run = Run(make_safe_stream(library), SafetySupervisor(5.0, 5.0), sim_lookahead_s=2.0)
+    press = 1.5
+    _drive(run, [0.25 * k for k in range(16)], means, press=press)
+    times, positions = run.check(CHARACTER.limits, CHARACTER.rest_pose)
+    velocity = np.diff(positions, axis=0) / DT
+    t = times[1:]
+    before = np.abs(velocity[np.searchsorted(t, press) - 1])
+    assert before.max() > 0.3, "the test needs motion to stop"
+    after = t >= press - 1e-9
+    speeds = np.abs(velocity[after])
+    expected = np.maximum(before - CHARACTER.limits.acceleration * DT * np.arange(1, speeds.shape[0] + 1)[:, None],
+                          0.0)
+    assert np.all(speeds <= expected + 1e-6)
+    assert np.abs(velocity[t > press + 1.0]).max() == 0.0 and times[-1] > press + 2.0
+
+
+def test_sim_time_stall_is_a_gap_longer_than_the_sim_lookahead() -> None:
+    run = Run(make_safe_stream(LIBRARIES[2]), SafetySupervisor(5.0, 5.0), sim_lookahead_s=2.0)
+    for now in (0.0, 0.2, 1.9, 3.9):  # 1.7 and 2.0 s apart: within the 2 s look-ahead
+        run.tick(now)
+    assert run.safe.stalls == 0
+    run.tick(9.0)  # 5.1 s: everything sent lies in the past
+    assert run.safe.stalls == 1
+    run.check(CHARACTER.limits, CHARACTER.rest_pose)
+
+
+def test_clock_rate_rises_at_once_decays_slowly_and_never_drops_below_one() -> None:
+    rate = ClockRate(decay=0.9)
+    assert rate.update(0.0, 0.0) == 1.0
+    assert rate.update(0.0, 100.0) == 1.0  # the same wall time: no reading
+    rate.update(0.01, 200.0)
+    assert rate.rate == 1.0  # a jump of the clock (10 000x), not its rate
+    rate.update(0.0, 0.0)
+    assert rate.update(0.01, 0.2) == pytest.approx(20.0)  # 20x: the next look-ahead covers it at once
+    assert rate.update(0.02, 0.2) == pytest.approx(18.0)  # no /clock in this tick: a slow decay
+    for k in range(3, 200):
+        rate.update(k * 0.01, 0.2)  # paused clock
+    assert rate.rate == 1.0
 
 
 class _JumpingStream(AnimationStream):

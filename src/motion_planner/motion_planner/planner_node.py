@@ -52,6 +52,7 @@ import rclpy
 from builtin_interfaces.msg import Duration, Time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -68,6 +69,7 @@ from motion_planner.segment_library import PARAMETER_NAMES, LibraryFormatError, 
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import (
     Chunk,
+    ClockRate,
     HorizonLimits,
     HorizonRejected,
     SafeStream,
@@ -244,11 +246,21 @@ class MotionPlannerNode(Node):
             self.action_client = ActionClient(self, FollowJointTrajectory, "follow_joint_trajectory")
         self.timing_publisher = (self.create_publisher(Float64MultiArray, "~/timing", 100)
                                  if p["publish_timing"] else None)
-        self.create_timer(self.period_s, self.on_timer)
+        # Under use_sim_time the stream is paced by the wall (steady) clock and plans by sim time: a timer on
+        # a fast /clock would fire once per sim period (2000 callbacks per wall second at 20x), each sending
+        # a chunk the next one mostly repeats. Each steady tick sends the points not sent yet up to
+        # now + the look-ahead in sim time (lookahead_s x the clock's rate), so the work follows sim seconds
+        # x points per sim second; at 1x it is one period's points per tick, as with the ROS-clock timer.
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_rate = ClockRate()
+        self.create_timer(self.period_s, self.on_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME) if self.sim_time else None)
         self.get_logger().info(
             f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load); joint map "
-            f"{self.joint_map.name} ({len(self.joint_map.joint_names)} joints); streaming {self.points_per_chunk} "
-            f"points every {self.period_s * 1e3:g} ms to "
+            f"{self.joint_map.name} ({len(self.joint_map.joint_names)} joints); "
+            + (f"streaming {self.points_per_chunk} points every {self.period_s * 1e3:g} ms to " if not self.sim_time
+               else f"use_sim_time: one point per {self.period_s * 1e3:g} ms of sim time, sent every "
+                    f"{self.period_s * 1e3:g} ms of steady time up to lookahead_s x the /clock rate ahead, to ")
             + ("topic joint_trajectory" if self.action_client is None else "action follow_joint_trajectory"))
 
     # ---- clock -------------------------------------------------------------------------------------
@@ -274,7 +286,7 @@ class MotionPlannerNode(Node):
             period = message.step_period.sec + message.step_period.nanosec * 1e-9
             means, stddevs = validate_horizon(means.reshape(-1, len(PARAMETER_NAMES)),
                                               stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period, now,
-                                              self.horizon_limits)
+                                              self._horizon_limits_now())
             self._latest_horizon = (means, stddevs, first, period)
             if self.safe is not None:
                 self.safe.update_horizon(means, stddevs, first, period)
@@ -327,8 +339,11 @@ class MotionPlannerNode(Node):
                 return
             self._start_stream(now)  # the first points follow at once, so the stream has no gap
         assert self.safe is not None
+        if self.sim_time:
+            self.clock_rate.update(start, now)
         latency = self._stream_once(now)
-        self.safe.prepare(now)
+        if not self.sim_time:
+            self.safe.prepare(now)
         if self.timing_publisher is not None:
             self.timing_publisher.publish(Float64MultiArray(data=[start, time.monotonic() - start, latency]))
 
@@ -341,7 +356,10 @@ class MotionPlannerNode(Node):
                                "point; restarting from it at rest", now)
             now = self._now() or now  # building the new stream took time
         rejected = self.safe.rejected_points
-        chunk = self.safe.next_chunk(now)
+        if self.sim_time:
+            chunk = self.safe.catch_up_chunk(now, self.sim_lookahead_s())
+        else:
+            chunk = self.safe.next_chunk(now)
         if self.safe.rejected_points > rejected:
             self.warnings.warn("limits", "points withheld (they would violate a limit): "
                                + "; ".join(self.safe.last_problems[:3]), now)
@@ -362,6 +380,20 @@ class MotionPlannerNode(Node):
             self._pending_latency = None
         return latency
 
+
+    def _horizon_limits_now(self) -> HorizonLimits:
+        """The age/lead tolerances are wall-clock delays (queues, a busy executor): under a fast /clock
+        they span that many more seconds of sim time."""
+        if not self.sim_time:
+            return self.horizon_limits
+        rate = self.clock_rate.rate
+        return HorizonLimits(self.horizon_limits.max_age_s * rate, self.horizon_limits.max_lead_s * rate)
+
+    def sim_lookahead_s(self) -> float:
+        """The look-ahead in sim time: ``lookahead_s`` of wall time at the clock's current rate (at most
+        400 points: the stream's verified-point chain must still hold a sent point before ``now``)."""
+        lookahead = float(self.params["lookahead_s"])
+        return min(lookahead * self.clock_rate.rate, max(lookahead, 400 * self.period_s))
 
     def summary(self) -> str:
         safe = self.safe

@@ -143,6 +143,33 @@ class ExecutedTrajectory:
         return np.array(self._times), np.array(self._positions)
 
 
+class ClockRate:
+    """Sim seconds per wall second of a ``/clock``, from successive (wall, sim) readings: a peak hold that
+    rises to a faster reading at once and decays by ``decay`` per reading otherwise.
+
+    The node scales its look-ahead by it under ``use_sim_time``: ``lookahead_s`` is a wall-clock margin
+    (how long the node may be late before the receiver runs out of points), which is
+    ``lookahead_s * rate`` seconds of sim time. Rising at once: a look-ahead shorter than the clock's next
+    step is a stall. Never below 1 (a slow or paused clock keeps the plain look-ahead). A reading faster
+    than ``max_rate`` is a clock jump (a replay starting, a seek), not a rate: it is ignored."""
+
+    def __init__(self, decay: float = 0.98, max_rate: float = 100.0) -> None:
+        if not 0.0 <= decay <= 1.0:
+            raise ValueError(f"decay must be in [0, 1], got {decay}")
+        self.decay = decay
+        self.max_rate = max_rate
+        self.rate = 1.0
+        self._last: tuple[float, float] | None = None
+
+    def update(self, wall_s: float, sim_s: float) -> float:
+        if self._last is not None and wall_s > self._last[0]:
+            measured = (sim_s - self._last[1]) / (wall_s - self._last[0])
+            if measured <= self.max_rate:
+                self.rate = max(1.0, measured, self.rate * self.decay)
+        self._last = (wall_s, sim_s)
+        return self.rate
+
+
 # ---- the safe stream ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Chunk:
@@ -187,6 +214,9 @@ class SafeStream:
         self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
         self._chain.append((start_time, q0, np.zeros_like(q0)))
         self._last_sent_time = start_time
+        # sim-time streaming (catch_up_chunk): the plan changed at this time (stop, resume, rest,
+        # restart), so the next chunk must replace the future from here rather than append
+        self._replan_at: float | None = None
         self.rejected_points = 0
         self.stalls = 0
         self.chunks_sent = 0
@@ -203,6 +233,7 @@ class SafeStream:
         previous, self.mode = self.mode, mode
         if mode is previous:
             return
+        self._replan_at = now
         if mode is SafetyMode.RUNNING:
             self.stream.resume(now)
         elif mode is SafetyMode.REST:
@@ -215,6 +246,7 @@ class SafeStream:
         if self.mode is SafetyMode.REST and not self.stream.resting and self.stream.stopped:
             # held at zero velocity: from here the stream's rest behaviour takes the robot to the rest pose
             self.stream.rest(now, self.rest_speed_rad_s)
+            self._replan_at = now
 
     @property
     def planned_until(self) -> float:
@@ -247,6 +279,7 @@ class SafeStream:
         self._frontier = later
         self._chain.append((start, q_last, np.zeros_like(q_last)))
         self._last_sent_time = start
+        self._replan_at = later
         self.stalls += 1
         return True
 
@@ -263,6 +296,41 @@ class SafeStream:
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
         sent_velocities = np.clip(velocities[:keep], -self.limits.velocity, self.limits.velocity)
         return Chunk(times[:keep].copy(), positions[:keep].copy(), sent_velocities, self.mode)
+
+    def catch_up_chunk(self, now: float, lookahead_s: float) -> Chunk | None:
+        """Sim-time streaming: every point not sent yet up to ``now + lookahead_s`` (None if none is due).
+
+        Under a fast ``/clock`` one call covers many point periods: the chunk starts right after the last
+        point sent -- points the clock has already passed included, so the output keeps one point per
+        ``point_period`` of sim time however rarely this is called -- and receivers keep what they have
+        (replace-the-future from the chunk's first point changes nothing already sent). After the plan
+        changed (a mode change: stop ramp, resume, rest; a stall restart) the chunk starts at the change
+        instead and replaces the future from there. Every point passes the same limits check as in
+        :meth:`next_chunk`.
+        """
+        self._maybe_rest(now)
+        if self._replan_at is not None:
+            start = min(self._replan_at, now)
+        else:
+            start = self._last_sent_time + self.point_period - 1e-9
+        end = now + lookahead_s
+        if start > end:
+            return None
+        # the stream keeps its points from ``now`` on (sent ones included): a stop or rest at ``now``
+        # re-plans them, which it could not if they had been dropped up to the last point sent
+        first = min(start, now)
+        count = math.floor((end - first) / self.point_period + 1e-6) + 1
+        times, positions, velocities = self.stream.next_points(first, count)
+        self._frontier = max(self._frontier, float(times[-1]))
+        keep = self._extend_chain(times, positions, velocities, count=True)
+        fresh = int(np.searchsorted(times[:keep], start - 1e-9))
+        if fresh >= keep:
+            return None
+        self._replan_at = None
+        self._last_sent_time = float(times[keep - 1])
+        self.chunks_sent += 1
+        sent_velocities = np.clip(velocities[fresh:keep], -self.limits.velocity, self.limits.velocity)
+        return Chunk(times[fresh:keep].copy(), positions[fresh:keep].copy(), sent_velocities, self.mode)
 
     def prepare(self, now: float, extra: int = 2) -> None:
         """After a chunk was sent: plan and verify the next period's points now, so the next call (at
