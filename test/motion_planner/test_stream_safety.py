@@ -269,16 +269,17 @@ def test_sim_time_stall_is_a_gap_longer_than_the_sim_lookahead() -> None:
 
 
 def test_clock_rate_rises_at_once_decays_slowly_and_never_drops_below_one() -> None:
-    rate = ClockRate(decay=0.9)
+    rate = ClockRate(decay=0.9, window_s=0.05)
     assert rate.update(0.0, 0.0) == 1.0
-    assert rate.update(0.0, 100.0) == 1.0  # the same wall time: no reading
-    rate.update(0.01, 200.0)
-    assert rate.rate == 1.0  # a jump of the clock (10 000x), not its rate
-    rate.update(0.0, 0.0)
-    assert rate.update(0.01, 0.2) == pytest.approx(20.0)  # 20x: the next look-ahead covers it at once
-    assert rate.update(0.02, 0.2) == pytest.approx(18.0)  # no /clock in this tick: a slow decay
-    for k in range(3, 200):
-        rate.update(k * 0.01, 0.2)  # paused clock
+    assert rate.update(0.01, 100.0) == 1.0  # a jump of the clock (10 000x), not its rate
+    rate.update(0.05, 200.0)
+    assert rate.rate == 1.0 and not rate.measured  # another jump
+    assert rate.update(0.06, 200.2) == pytest.approx(20.0)  # the first reading, 10 ms: 20x at once
+    assert rate.update(0.08, 200.6) == pytest.approx(20.0)  # later ones over >= 50 ms (no reading yet)
+    assert rate.update(0.12, 201.4) == pytest.approx(20.0)
+    assert rate.update(0.18, 201.4) == pytest.approx(18.0)  # no /clock meanwhile: a slow decay
+    for k in range(4, 200):
+        rate.update(k * 0.06, 201.4)  # paused clock
     assert rate.rate == 1.0
 
 

@@ -56,6 +56,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -220,6 +221,10 @@ class MotionPlannerNode(Node):
             parameter_weight=float(p["parameter_weight"]), stochastic=bool(p["stochastic"]), seed=int(p["seed"]),
             velocity_scale=float(p["velocity_scale"]), acceleration_scale=float(p["acceleration_scale"]),
             idle_speed_rad_s=float(p["rest_speed_rad_s"]))
+        # built now, not when the stream starts (40-170 ms of library summaries): under use_sim_time the
+        # stream starts when the replay's /clock does, and a fast clock would run past it meanwhile
+        self._prebuilt: AnimationStream | None = AnimationStream(
+            self.library, self.joint_map, self.limits, self.config, 0.0, self.joint_map.rest_pose)
         self.points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
         self.horizon_limits = HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"]))
         self.supervisor = SafetySupervisor(float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]))
@@ -253,6 +258,10 @@ class MotionPlannerNode(Node):
         # x points per sim second; at 1x it is one period's points per tick, as with the ROS-clock timer.
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_rate = ClockRate()
+        if self.sim_time:
+            # the rate from /clock itself: known before the stream's first look-ahead (ticks come too late)
+            self.create_subscription(ClockMessage, "/clock", self.on_clock,
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.create_timer(self.period_s, self.on_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME) if self.sim_time else None)
         self.get_logger().info(
@@ -307,6 +316,9 @@ class MotionPlannerNode(Node):
         if self.safe is not None:
             self._stream_once(now)  # at once, not at the next tick
 
+    def on_clock(self, message: ClockMessage) -> None:
+        self.clock_rate.update(time.monotonic(), message.clock.sec + message.clock.nanosec * 1e-9)
+
     def on_joint_states(self, message: JointState) -> None:
         for name, position in zip(message.name, message.position, strict=False):
             if math.isfinite(position):
@@ -316,7 +328,11 @@ class MotionPlannerNode(Node):
 
     # ---- streaming ---------------------------------------------------------------------------------
     def _make_stream(self, start_time: float, positions: np.ndarray) -> AnimationStream:
-        return AnimationStream(self.library, self.joint_map, self.limits, self.config, start_time, positions)
+        stream, self._prebuilt = self._prebuilt, None
+        if stream is None:
+            return AnimationStream(self.library, self.joint_map, self.limits, self.config, start_time, positions)
+        stream.restart(start_time, positions)  # what a stream built here would be (AnimationStream.restart)
+        return stream
 
     def _start_stream(self, now: float) -> None:
         rest = self.joint_map.rest_pose
@@ -339,8 +355,6 @@ class MotionPlannerNode(Node):
                 return
             self._start_stream(now)  # the first points follow at once, so the stream has no gap
         assert self.safe is not None
-        if self.sim_time:
-            self.clock_rate.update(start, now)
         latency = self._stream_once(now)
         if not self.sim_time:
             self.safe.prepare(now)

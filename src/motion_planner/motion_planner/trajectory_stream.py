@@ -151,21 +151,31 @@ class ClockRate:
     (how long the node may be late before the receiver runs out of points), which is
     ``lookahead_s * rate`` seconds of sim time. Rising at once: a look-ahead shorter than the clock's next
     step is a stall. Never below 1 (a slow or paused clock keeps the plain look-ahead). A reading faster
-    than ``max_rate`` is a clock jump (a replay starting, a seek), not a rate: it is ignored."""
+    than ``max_rate`` is a clock jump (a replay starting, a seek), not a rate: it is ignored. Readings are
+    taken over at least ``window_s`` of wall time: /clock messages queued while the node was busy arrive
+    in a burst, which over one short tick would look like a much faster clock. The first reading needs no
+    window (the node is idle then, and the stream's first look-ahead depends on it)."""
 
-    def __init__(self, decay: float = 0.98, max_rate: float = 100.0) -> None:
+    def __init__(self, decay: float = 0.98, max_rate: float = 100.0, window_s: float = 0.05) -> None:
         if not 0.0 <= decay <= 1.0:
             raise ValueError(f"decay must be in [0, 1], got {decay}")
         self.decay = decay
         self.max_rate = max_rate
+        self.window_s = window_s
         self.rate = 1.0
+        self.measured = False
         self._last: tuple[float, float] | None = None
 
     def update(self, wall_s: float, sim_s: float) -> float:
-        if self._last is not None and wall_s > self._last[0]:
-            measured = (sim_s - self._last[1]) / (wall_s - self._last[0])
-            if measured <= self.max_rate:
-                self.rate = max(1.0, measured, self.rate * self.decay)
+        if self._last is None or sim_s < self._last[1]:
+            self._last = (wall_s, sim_s)  # the first reading, or the clock went back: start again
+            return self.rate
+        if wall_s - self._last[0] < (self.window_s if self.measured else 1e-6):
+            return self.rate
+        measured = (sim_s - self._last[1]) / (wall_s - self._last[0])
+        if measured <= self.max_rate:
+            self.rate = max(1.0, measured, self.rate * self.decay)
+            self.measured = True
         self._last = (wall_s, sim_s)
         return self.rate
 
