@@ -2,18 +2,33 @@
 model and planner over DDS, with /clock, and still produces the same output.
 
     source scripts/env.sh && python bench/bench_replay_throughput.py [--bag BAG] [--rates 1 5 10 20 30]
+        [--planner-rate-hz 100] [--clock-hz-max 200] [--planner-timing]
 
 What runs, per rate R: ``bag_player`` (the bag's /speech/syllables at R x the recorded timing, publishing
-/clock every 10 ms of bag time, i.e. at 100 R Hz), ``gesture_model`` and ``motion_planner`` and
-``bag_recorder`` on ``use_sim_time`` (the graph's ``replay`` nodes without the simulator; rendering off).
-The simulator is not in it: in real-time mode it paces itself by the wall clock, and in ``headless_fast``
-mode it *is* the clock, so it cannot follow a bag's /clock (its own speed: 75x real time, README).
+/clock every 10 ms of bag time, at most ``--clock-hz-max`` messages per wall second: one per 10 ms of bag
+time up to 2x, coarser above -- every node on use_sim_time takes each /clock message as a Python callback),
+``gesture_model`` and ``motion_planner`` and ``bag_recorder`` on ``use_sim_time`` (the graph's ``replay``
+nodes without the simulator; rendering off). The simulator is not in it: in real-time mode it paces itself
+by the wall clock, and in ``headless_fast`` mode it *is* the clock, so it cannot follow a bag's /clock (its
+own speed: 75x real time, README). Under use_sim_time the planner plans by sim time: a steady-clock tick
+every ``1 / stream_rate_hz`` s of wall time sends every point not yet sent up to ``lookahead_s`` x the
+/clock rate ahead (``planner_node``), so its work is points per bag second x bag seconds, not /clock ticks.
 
-"Keeps up" at R means the replayed output matches the rate-1 replay's: every syllable accepted by the model
-(none dropped as late), horizons per second of bag time within 5 % of rate 1 (the 3 steps/s grid + one per
-syllable), and the planner's trajectory messages within 5 % of its 100 per bag second. The throughput is the
-largest R that keeps up; wall time is the player's start-up log line to its
-"replay done" line, minus its start delay.
+"Keeps up" at R means the replayed output matches the rate-1 replay's, inside the span of replayed speech
+(first syllable start to last syllable end, bag time):
+
+- every syllable recorded and accepted by the model (none dropped as late);
+- horizons per bag second within 5 % of rate 1 (the 3 steps/s grid + one per syllable);
+- distinct planned trajectory points per bag second (point times, to the ms, over all messages: a point
+  sent twice counts once) at least 99 % of rate 1's, i.e. one point per ``1 / stream_rate_hz`` s of bag
+  time; no larger hole between successive points than at rate 1 (a receiver following /clock would hold);
+- no more planner stalls (the clock ran past the last point sent: restart at rest) than at rate 1 and no
+  point withheld by the limits check (the planner's exit summary).
+
+Messages per bag second are printed but not compared: under a fast clock one message carries many
+points. The throughput is the largest R that keeps up; wall time is the player's start-up log line to its
+"replay done" line, minus its start delay. A rate-1 run that itself misses syllables (the recorder's
+start-up) makes the comparison void: the bench says so instead of reporting a throughput.
 
 Without ``--bag``, the bench first records one: the demo graph in real time on the project's utterance.
 """
@@ -257,6 +272,11 @@ def main(argv: list[str] | None = None) -> int:
             if diff == 0 and r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]:
                 model_kept.append(r["rate"])
     kept = []
+    if base["rate"] != 1.0 or base["syllables_recorded"] != base["syllables_in_bag"] or base["dropped_by_model"]:
+        print(f"  the {base['rate']:g}x reference run is incomplete ({base['syllables_recorded']}/"
+              f"{base['syllables_in_bag']} syllables recorded, {base['dropped_by_model']} dropped): no throughput "
+              "from this run (rerun; the reference must be rate 1)")
+        results = []
     for r in results:
         ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]
               and abs(r["horizons_per_s"] - base["horizons_per_s"]) <= 0.05 * base["horizons_per_s"]
@@ -266,6 +286,9 @@ def main(argv: list[str] | None = None) -> int:
         if ok:
             kept.append(r["rate"])
     best = max(kept) if kept else 0.0
+    if results and best < max(r["rate"] for r in results):
+        failed = min(r["rate"] for r in results if r["rate"] not in kept)
+        print(f"  (first rate that falls behind: {failed:g}x)")
     print(f"DDS model stage (gesture_model node): identical step predictions up to {max(model_kept):g}x real time")
     print(f"DDS graph throughput: keeps up at {best:g}x real time (floor >= 20x: {'OK' if best >= 20 else 'NOT MET'})")
     for every, speed in speeds.items():

@@ -258,6 +258,8 @@ class MotionPlannerNode(Node):
         # x points per sim second; at 1x it is one period's points per tick, as with the ROS-clock timer.
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.clock_rate = ClockRate()
+        self._first_clock_ns: int | None = None
+        self._first_clock_mono = math.inf
         if self.sim_time:
             # the rate from /clock itself: known before the stream's first look-ahead (ticks come too late)
             self.create_subscription(ClockMessage, "/clock", self.on_clock,
@@ -317,6 +319,9 @@ class MotionPlannerNode(Node):
             self._stream_once(now)  # at once, not at the next tick
 
     def on_clock(self, message: ClockMessage) -> None:
+        if self._first_clock_ns is None:
+            self._first_clock_ns = message.clock.sec * NS_PER_S + message.clock.nanosec
+            self._first_clock_mono = time.monotonic()
         self.clock_rate.update(time.monotonic(), message.clock.sec + message.clock.nanosec * 1e-9)
 
     def on_joint_states(self, message: JointState) -> None:
@@ -338,7 +343,12 @@ class MotionPlannerNode(Node):
         rest = self.joint_map.rest_pose
         q0 = np.array([self._initial_state.get(n, rest[j]) for j, n in enumerate(self.joint_map.joint_names)])
         source = "joint_states" if self._initial_state else "the rest pose (no joint_states)"
-        self.safe = SafeStream(self._make_stream, self.limits, self.period_s, self.points_per_chunk, now, q0,
+        start = now
+        if self.sim_time and self._first_clock_ns is not None and self.epoch_ns is not None:
+            # from the clock's start (a replay's first /clock), not from the first tick after it, which a
+            # fast clock has already left behind: the first chunk catches up (at most one look-ahead back)
+            start = min(now, max((self._first_clock_ns - self.epoch_ns) / NS_PER_S, now - self.sim_lookahead_s()))
+        self.safe = SafeStream(self._make_stream, self.limits, self.period_s, self.points_per_chunk, start, q0,
                                rest_speed_rad_s=float(self.params["rest_speed_rad_s"]))
         if self._latest_horizon is not None:
             self.safe.update_horizon(*self._latest_horizon)
@@ -353,6 +363,8 @@ class MotionPlannerNode(Node):
         if self.safe is None:
             if not (self._have_state or start - self._created_mono >= float(self.params["initial_state_timeout_s"])):
                 return
+            if self.sim_time and not (self.clock_rate.measured or start - self._first_clock_mono >= 0.5):
+                return  # the first look-ahead needs the clock's rate (two /clock messages; a stopped clock: 0.5 s)
             self._start_stream(now)  # the first points follow at once, so the stream has no gap
         assert self.safe is not None
         latency = self._stream_once(now)

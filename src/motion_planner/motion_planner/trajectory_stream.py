@@ -266,8 +266,9 @@ class SafeStream:
     # ---- producing points --------------------------------------------------------------------------
     def stalled(self, now: float) -> bool:
         """The next point due (the first at or after ``now``) would not follow the last point sent by one
-        period: the caller missed the look-ahead (or started late) and the receiver is holding."""
-        return self._last_sent_time < now - self.point_period - 1e-9
+        period: the caller missed the look-ahead (or started late) and the receiver is holding. Never
+        before the first chunk: a stream started in the past (sim time) catches up, nobody holds yet."""
+        return self.chunks_sent > 0 and self._last_sent_time < now - self.point_period - 1e-9
 
     def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
         """After a stall the receiver is holding the last point sent, at rest: restart the stream there
