@@ -206,3 +206,67 @@ def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypa
     rebuilt = default_library.build_synthetic_library(seed=3, minutes=1.0)  # same seed: same library
     np.testing.assert_allclose(rebuilt.parameters, first.parameters)
     assert {"left_shoulder", "right_elbow", "neck"} <= set(first.joint_names)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: SegmentLibrary, tmp_path: Path) -> None:
+    """use_sim_time under a 10x /clock (a fast replay): every 10 ms of sim time gets its point, without a
+    hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick)."""
+    from rosgraph_msgs.msg import Clock
+
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.limits import check_trajectory
+    from motion_planner.trajectory_stream import ExecutedTrajectory
+
+    arm = load_joint_map("arm6")
+    library_path = genea_library.save(tmp_path / "genea.npz")
+    planner = subprocess.Popen(
+        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
+         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=0.3",
+         "-p", "use_sim_time:=true"],
+        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = Node("sim_clock_source")
+    received: list[JointTrajectory] = []
+    node.create_subscription(JointTrajectory, "joint_trajectory", received.append,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    rate, sim_start = 10.0, 1000.0
+
+    def publish(sim_s: float) -> None:
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = int(sim_s), round((sim_s % 1.0) * 1e9) % 1_000_000_000
+        clock.publish(message)
+
+    try:
+        deadline = time.monotonic() + 30.0
+        while clock.get_subscription_count() < 2 and time.monotonic() < deadline:  # the node and its time source
+            rclpy.spin_once(node, timeout_sec=0.01)
+        time.sleep(1.0)  # the node's start-up (library) before the clock runs
+        wall_start = time.monotonic()
+        while time.monotonic() < wall_start + 2.0:
+            publish(sim_start + (time.monotonic() - wall_start) * rate)
+            rclpy.spin_once(node, timeout_sec=0.005)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        code, output = _stop(planner)
+    assert code == 0 and "Traceback" not in output, output
+    assert "use_sim_time" in output
+    merged = ExecutedTrajectory()
+    for message in received:
+        t0 = message.header.stamp.sec - sim_start + message.header.stamp.nanosec * 1e-9
+        merged.merge(np.array([t0 + p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points]),
+                     np.array([p.positions for p in message.points]))
+    times, positions = merged.arrays()
+    assert times.size and times[-1] > 15.0, f"sim time covered: {times[-1] if times.size else None}\n{output}"
+    gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
+    assert gaps.size == 0, f"holes at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
+    assert len(received) < 0.25 * times.size, "one message per sim period: the node ticks on the fast clock"
+    first_velocity = (positions[1] - positions[0]) / 0.01
+    assert not check_trajectory(arm.limits, positions, 0.01, first_velocity, tolerance=1e-6)
+    assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
