@@ -290,7 +290,9 @@ def main(argv: list[str] | None = None) -> int:
         failed = min(r["rate"] for r in results if r["rate"] not in kept)
         print(f"  (first rate that falls behind: {failed:g}x)")
     print(f"DDS model stage (gesture_model node): identical step predictions up to {max(model_kept):g}x real time")
-    print(f"DDS graph throughput: keeps up at {best:g}x real time (floor >= 20x: {'OK' if best >= 20 else 'NOT MET'})")
+    print(f"DDS graph throughput (planner {args.planner_rate_hz:g} points per bag second, lookahead_s "
+          f"{args.lookahead_s:g}; /clock <= {args.clock_hz_max:g} Hz wall; no simulator, rendering off): keeps up at "
+          f"{best:g}x real time of the rates tried (floor >= 20x: {'OK' if best >= 20 else 'NOT MET'})")
     for every, speed in speeds.items():
         print(f"in-process chain, chunk every {every * 10} ms: {speed:.1f}x real time "
               f"(floor >= 20x: {'OK' if speed >= 20 else 'NOT MET'})")

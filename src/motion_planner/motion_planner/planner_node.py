@@ -23,6 +23,12 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
   ``lookahead_s`` ahead (``header.stamp`` = time of the first point, ROS time; positions and
   velocities). Receivers must *replace the future* from the stamp on (the simulator does; so does
   ros2_control's joint_trajectory_controller on ``/<controller>/joint_trajectory`` -- remap to it).
+  Under ``use_sim_time`` (a replay's ``/clock``, possibly many times real time) the points are one per
+  ``1 / stream_rate_hz`` s of sim time, planned by sim time: a steady-clock timer every
+  ``1 / stream_rate_hz`` s of wall time sends every point not sent yet (the ones the clock has passed
+  too) up to ``lookahead_s`` x the clock's rate ahead (:class:`motion_planner.trajectory_stream.ClockRate`,
+  :meth:`SafeStream.catch_up_chunk`); a stop, rest or stall restart replaces the future from its time.
+  The watchdog, e-stop and horizon age/lead checks run on sim time (the tolerances scaled by the rate).
 - action client ``follow_joint_trajectory`` (gesture_interfaces/action/FollowJointTrajectory) when
   ``output_mode`` is ``action``: the same chunk is sent as a new goal every period, each goal
   replacing the previous one (the server's replace-the-future policy; the simulator's server and
