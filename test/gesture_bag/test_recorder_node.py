@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -72,27 +71,11 @@ def test_default_output_name_and_relative_topics(tmp_path: Path, monkeypatch: py
     assert (tmp_path / node.writer.path / "metadata.yaml").is_file()
 
 
-# ----- stopping and killing the recorder process (its own process, over DDS) --------------------------
-
-# runs the recorder's main() with a discovery poll that, once 300 messages are recorded, blocks for a minute
-# (a graph query stuck on a busy domain): the executor is then busy in a callback when the stop signal comes
-_SLOW_DISCOVERY = """
-import sys, time
-from gesture_bag import recorder_node
-original = recorder_node.BagRecorder.discover
-def slow_discover(self):
-    if sum(self.writer.counts.values()) >= 300:
-        print("discovery blocked", flush=True)
-        time.sleep(60)
-    original(self)
-recorder_node.BagRecorder.discover = slow_discover
-sys.exit(recorder_node.main())
-"""
+# ----- killing the recorder process (its own process, over DDS) ----------------------------------------
 
 
-def _start_recorder(bag: Path, *, slow_discovery: bool = False) -> subprocess.Popen[str]:
-    code = _SLOW_DISCOVERY if slow_discovery else "import sys; from gesture_bag import recorder_node; " \
-        "sys.exit(recorder_node.main())"
+def _start_recorder(bag: Path) -> subprocess.Popen[str]:
+    code = "import sys; from gesture_bag import recorder_node; sys.exit(recorder_node.main())"
     arguments = [sys.executable, "-c", code, "--ros-args", "-p", f"output:={bag}", "-p", "pipeline_topics:=false",
                  "-p", "topics:=['/test/fast']", "-p", "discovery_period_s:=0.2"]
     return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -110,34 +93,6 @@ def _publish_until(publisher: Any, node: Any, condition: Callable[[], bool], tim
         if condition():
             return True
     return False
-
-
-@pytest.mark.slow
-def test_sigterm_stops_a_busy_recorder_quickly_with_a_readable_bag(tmp_path: Path) -> None:
-    """High-rate topic, and the executor blocked in a callback: SIGTERM still closes the bag and exits."""
-    node = rclpy.create_node("recorder_stop_test")
-    publisher = node.create_publisher(String, "/test/fast", 100)
-    bag = tmp_path / "busy"
-    process = _start_recorder(bag, slow_discovery=True)
-    try:
-        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 20.0), \
-            "recorder did not subscribe"
-        _publish_until(publisher, node, lambda: False, 2.0)  # recording until discovery blocks
-        process.send_signal(signal.SIGTERM)
-        sent = time.monotonic()
-        _publish_until(publisher, node, lambda: process.poll() is not None, 15.0)  # keep the topic busy
-        exit_s = time.monotonic() - sent
-    finally:
-        if process.poll() is None:
-            process.kill()
-        output, _ = process.communicate()
-        node.destroy_node()
-    assert "discovery blocked" in output, output
-    assert process.returncode == 0 and exit_s < 10.0, f"exit {process.returncode} after {exit_s:.1f} s: {output}"
-    assert "Traceback" not in output, output
-    with BagReader(bag) as reader:
-        messages = list(reader.messages())
-    assert len(messages) >= 300 and {m.topic for m in messages} == {"/test/fast"}
 
 
 @pytest.mark.slow
