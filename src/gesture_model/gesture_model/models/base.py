@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
@@ -102,7 +103,7 @@ def shape_of(arrays: dict[str, FloatArray]) -> dict[str, tuple[int, ...]]:
     return {name: tuple(value.shape) for name, value in arrays.items()}
 
 
-class GestureModel(BaseEstimator):
+class GestureModel(BaseEstimator, metaclass=ABCMeta):
     """Base of every speech-to-motion-parameter model.
 
     Subclasses list their fitted arrays in ``_fitted_array_names`` and give their expected
@@ -178,10 +179,9 @@ class GestureModel(BaseEstimator):
         """Rebuild caches derived from the fitted arrays."""
 
     # same keywords as the concrete models, so callers can pass mode= to any of them
-    def predict(  # pragma: no cover - abstract
-        self, X: ArrayLike, mode: str = "viterbi", output: str = "state_mean"
-    ) -> FloatArray:
-        raise NotImplementedError
+    @abstractmethod
+    def predict(self, X: ArrayLike, mode: str = "viterbi", output: str = "state_mean") -> FloatArray:
+        """Synthesised motion parameters (T, 5) for one prosody sequence (T, 3)."""
 
 
 class LatentStateModel(GestureModel):
@@ -221,13 +221,13 @@ class LatentStateModel(GestureModel):
             "output_variances_": (n, N_OUTPUT),
         }
 
-    def input_log_likelihood(self, contexts: FloatArray) -> FloatArray:  # pragma: no cover - abstract
+    @abstractmethod
+    def input_log_likelihood(self, contexts: FloatArray) -> FloatArray:
         """log P(x_t | q_t) for normalised context vectors (T, 3 c_x) -> (T, N)."""
-        raise NotImplementedError
 
-    def input_step_scorer(self) -> Callable[[FloatArray], FloatArray]:  # pragma: no cover - abstract
+    @abstractmethod
+    def input_step_scorer(self) -> Callable[[FloatArray], FloatArray]:
         """A fast callable: one normalised context vector (3 c_x,) -> log P(x_t | q_t) (N,)."""
-        raise NotImplementedError
 
     def _set_transitions(self, transmat: FloatArray) -> None:
         """transmat_ from EM; a state EM never visited (all-zero row) gets a uniform row."""

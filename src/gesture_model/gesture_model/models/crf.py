@@ -20,6 +20,7 @@ saves into the same npz as the other models, and are opened in memory for taggin
 from __future__ import annotations
 
 import tempfile
+from abc import abstractmethod
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, ClassVar
@@ -69,8 +70,9 @@ class _CRFBase(GestureModel):
             "crf_model_": (-1,),
         }
 
-    def _sequence_features(self, x: FloatArray) -> list[ItemFeatures]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def _sequence_features(self, x: FloatArray) -> list[ItemFeatures]:
+        """crfsuite item features of each step of one prosody sequence."""
 
     def _fit_input_codebook(self, xs: list[FloatArray]) -> None:
         """Hook for input quantisation (discrete CRF)."""

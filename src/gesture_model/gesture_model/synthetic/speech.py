@@ -1,7 +1,8 @@
 """Speech for the SYNTHETIC corpus: espeak-ng reading SSML (``espeak-ng -m``), as mono float samples.
 
 espeak-ng is deterministic: the same SSML and voice give the same samples. It writes 16-bit mono WAV at
-22050 Hz to stdout; the header's length field is a streaming placeholder, which libsndfile ignores.
+22050 Hz to stdout; when streaming it cannot know the length, so the header's length field is
+not the real one, and libsndfile reads to the end of the data instead.
 espeak-ng silently falls back to its default voice for an unknown variant, so :func:`check_voices`
 verifies every requested voice against ``espeak-ng --voices`` first.
 """
