@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -13,6 +12,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+
+from ros_test_utils import stop_node
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
@@ -76,17 +77,6 @@ def _horizon(stamp_ns: int, means: np.ndarray, stddevs: np.ndarray, period_s: fl
     return message
 
 
-def _stop(process: subprocess.Popen[str]) -> tuple[int, str]:
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-    try:
-        output, _ = process.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        output, _ = process.communicate()
-    return process.returncode, output
-
-
 @pytest.mark.ros
 @pytest.mark.slow
 def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library: SegmentLibrary,
@@ -131,7 +121,7 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        code, output = _stop(planner)
+        code, output = stop_node(planner)
     assert code == 0 and "Traceback" not in output, output
     warnings = [line for line in output.splitlines() if "dropped horizon" in line]
     for field in ("horizon.mean: empty", "horizon.stddev", "horizon.first_step_stamp", "horizon.step_period"):
@@ -175,7 +165,7 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        code, output = _stop(planner)
+        code, output = stop_node(planner)
     assert code == 0 and "Traceback" not in output, output
     assert len(received) >= 200, output
     assert all(tuple(m.joint_names) == arm.joint_names for m in received)
@@ -254,7 +244,7 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        code, output = _stop(planner)
+        code, output = stop_node(planner)
     assert code == 0 and "Traceback" not in output, output
     assert "use_sim_time" in output
     merged = ExecutedTrajectory()

@@ -74,19 +74,7 @@ REPORT_POINTS: tuple[str, ...] = ("left_hand", "right_hand", "head")
 
 #: Joints and points every skeleton map must provide (legs and head are optional).
 REQUIRED_JOINTS: frozenset[str] = frozenset(
-    {
-        "pelvis",
-        "abdomen",
-        "neck",
-        "left_shoulder",
-        "left_elbow",
-        "left_wrist",
-        "right_shoulder",
-        "right_elbow",
-        "right_wrist",
-        "left_hand",
-        "right_hand",
-    }
+    {*(joint for joint in REPORT_JOINTS if not joint.endswith(("_hip", "_knee", "_foot"))), "left_hand", "right_hand"}
 )
 
 #: Perceptual weights u_j of section 2.2 used when a YAML entry gives none. The report gives no numbers,
