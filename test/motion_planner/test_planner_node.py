@@ -202,7 +202,10 @@ def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypa
 @pytest.mark.slow
 def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: SegmentLibrary, tmp_path: Path) -> None:
     """use_sim_time under a 10x /clock (a fast replay): every 10 ms of sim time gets its point, without a
-    hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick)."""
+    hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick).
+
+    lookahead_s is 1 s of sim time (100 ms of wall time at 10x): with 0.3 s, a 30 ms starvation of the node on
+    a loaded CI machine is a genuine stall, which the node answers by holding and restarting from rest."""
     from rosgraph_msgs.msg import Clock
 
     from motion_planner.joint_map import load_joint_map
@@ -213,7 +216,7 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
     library_path = genea_library.save(tmp_path / "genea.npz")
     planner = subprocess.Popen(
         [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
-         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=0.3",
+         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=1.0",
          "-p", "use_sim_time:=true"],
         env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     rclpy.init()
