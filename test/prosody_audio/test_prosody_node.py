@@ -36,6 +36,17 @@ VOWELS = {"aa", "ae", "ah", "ao", "aw", "ax", "ay", "eh", "er", "ey", "ih", "iy"
 NS = 1_000_000_000
 
 
+def spin_until_quiet(executor: SingleThreadedExecutor, count: Callable[[], int], quiet_s: float,
+                     timeout_s: float) -> None:
+    """Spin until ``count()`` has not changed for ``quiet_s`` (or ``timeout_s`` passed): the output has drained."""
+    deadline = time.monotonic() + timeout_s
+    last, changed_at = count(), time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - changed_at < quiet_s:
+        executor.spin_once(timeout_sec=0.01)
+        if count() != last:
+            last, changed_at = count(), time.monotonic()
+
+
 def vowel_count(label_path: Path) -> int:
     phones = [line.split()[2].split("-")[1].split("+")[0] for line in label_path.read_text().splitlines() if line]
     return sum(phone in VOWELS for phone in phones)
@@ -80,13 +91,13 @@ def test_file_as_fast_as_possible(rclpy_context: Context, speech_dir: Path) -> N
     executor.add_node(node)
     executor.add_node(listener.node)
     start_s = node.get_clock().now().nanoseconds / NS
-    assert spin_until(executor, lambda: node.done, 20.0)
+    assert spin_until(executor, lambda: node.done, 60.0)
     duration_s = load_audio(wav)[0].size / 16000
     frames = round(duration_s * 100)
     spin_until(
         executor,
         lambda: min(len(listener.pitch), len(listener.intensity)) >= frames and listener.voice[-1:] == [False],
-        5.0,
+        20.0,
     )
 
     syllables = listener.syllables
@@ -117,7 +128,11 @@ def test_file_as_fast_as_possible(rclpy_context: Context, speech_dir: Path) -> N
 
 @pytest.mark.slow
 def test_real_time_file_follows_sim_time(rclpy_context: Context, speech_dir: Path) -> None:
-    """use_sim_time: audio time runs on /clock, so 3.1 s of audio take 3.1 s of *simulated* time."""
+    """use_sim_time: audio time runs on /clock, so 3.1 s of audio take 3.1 s of *simulated* time.
+
+    Checked in sim time, not wall time: a loaded machine slows the fake clock's timer, but each tick still
+    adds 50 ms, so a node on /clock finishes after start delay + audio of sim time whatever the wall took,
+    while a node on the wall clock would need 3.1 wall seconds, i.e. about 30 s of this 10x sim time."""
     listener = Listener(rclpy_context)
     clock_node = Node("fake_clock", context=rclpy_context)
     clock_pub = clock_node.create_publisher(Clock, "/clock", 10)
@@ -136,14 +151,18 @@ def test_real_time_file_follows_sim_time(rclpy_context: Context, speech_dir: Pat
     executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, clock_node):
         executor.add_node(n)
-    wall_start = time.monotonic()
-    assert spin_until(executor, lambda: node.done, 20.0)
-    wall_s = time.monotonic() - wall_start
-    spin_until(executor, lambda: False, 0.3)
-    assert listener.syllables
+    assert spin_until(executor, lambda: node.done, 60.0)
+    done_ns = sim_ns[0]
+    audio_s = load_audio(speech_dir / "arctic_a0009.wav")[0].size / 16000
+    assert spin_until(executor, lambda: bool(listener.syllables), 5.0)
+    spin_until(executor, lambda: False, 0.3)  # the last syllables in flight (checked below if they arrive)
     # t=0 of the audio is 1 s of sim time (start delay) after the first /clock message
     assert all(1001.0 <= stamp_s(m.start) <= 1010.0 for m in listener.syllables)
-    assert wall_s < 3.0  # faster than the wall clock because sim time runs 10x
+    # the file starts after the start delay on /clock and ends once its audio has passed on /clock
+    # (+ 1 s: the ticks handled between the node's last timer call and this check)
+    origin_ns = node._file_origin_ns
+    assert origin_ns is not None and origin_ns - 1000 * NS >= 1.0 * NS
+    assert audio_s <= (done_ns - origin_ns) / NS <= audio_s + 1.0, ((done_ns - origin_ns) / NS, audio_s)
     node.destroy_node()
 
 
@@ -172,7 +191,7 @@ def test_topic_input_survives_bad_messages(rclpy_context: Context, speech_dir: P
     executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
-    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
+    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 20.0)
 
     base_ns = 500 * NS
     good = audio_messages(samples, rate, 0.1, base_ns)
@@ -187,8 +206,9 @@ def test_topic_input_survives_bad_messages(rclpy_context: Context, speech_dir: P
     for message in sequence:
         audio_pub.publish(message)
         executor.spin_once(timeout_sec=0.001)
-    half = len(listener.syllables)
-    spin_until(executor, lambda: len(listener.syllables) > half, 2.0)
+    # the analysis may lag the publishing on a loaded machine: the first pass is complete once it is quiet
+    spin_until(executor, lambda: len(listener.syllables) >= 6, 20.0)
+    spin_until_quiet(executor, lambda: len(listener.syllables), quiet_s=1.0, timeout_s=20.0)
     first_pass = len(listener.syllables)
     assert first_pass >= 6, first_pass
     assert node._dropped_messages == 3  # wrong format string, odd byte count, unsupported rate
@@ -200,16 +220,16 @@ def test_topic_input_survives_bad_messages(rclpy_context: Context, speech_dir: P
     for message in audio_messages(low, 8000, 0.1, base_ns, start_s=10.0):
         audio_pub.publish(message)
         executor.spin_once(timeout_sec=0.001)
-    spin_until(executor, lambda: len(listener.syllables) >= first_pass + 6, 5.0)
+    spin_until(executor, lambda: len(listener.syllables) >= first_pass + 6, 20.0)
     seqs = [m.seq for m in listener.syllables]
     assert seqs == list(range(len(seqs)))
     assert len(seqs) >= first_pass + 6
     assert any(stamp_s(m.start) >= 510.0 for m in listener.syllables)
 
     # still serving: the service answers
-    assert reset_client.wait_for_service(timeout_sec=2.0)
+    assert reset_client.wait_for_service(timeout_sec=10.0)
     future = reset_client.call_async(Trigger.Request())
-    assert spin_until(executor, future.done, 5.0)
+    assert spin_until(executor, future.done, 10.0)
     assert future.result() is not None and future.result().success
     node.destroy_node()
 
@@ -230,16 +250,17 @@ def test_audio_data_stamped_with_separate_info(rclpy_context: Context, speech_di
     executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
-    assert spin_until(executor, lambda: info_pub.get_subscription_count() >= 1, 5.0)
+    assert spin_until(executor, lambda: info_pub.get_subscription_count() >= 1
+                      and data_pub.get_subscription_count() >= 1, 20.0)
     info_pub.publish(AudioInfo(channels=2, sample_rate=rate, sample_format="S32LE", bitrate=0, coding_format="raw"))
-    assert spin_until(executor, lambda: node._audio_info is not None, 2.0)
+    assert spin_until(executor, lambda: node._audio_info is not None, 10.0)
     for message in audio_messages(samples, rate, 0.05, 0, fmt="S16LE"):
         stereo = AudioDataStamped(header=message.header)
         t = np.frombuffer(bytes(message.audio.data), "<i2") / 32768.0
         stereo.audio.data = encode_pcm(t, "S32LE", channels=2)
         data_pub.publish(stereo)
         executor.spin_once(timeout_sec=0.001)
-    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 5.0)
+    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 20.0)
     node.destroy_node()
 
 
@@ -254,11 +275,11 @@ def test_best_effort_audio_topic(rclpy_context: Context, speech_dir: Path) -> No
     executor = SingleThreadedExecutor(context=rclpy_context)
     for n in (node, listener.node, talker):
         executor.add_node(n)
-    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 5.0)
+    assert spin_until(executor, lambda: audio_pub.get_subscription_count() >= 1, 20.0)
     for message in audio_messages(samples, rate, 0.1, 0):
         audio_pub.publish(message)
         spin_until(executor, lambda: False, 0.005)
-    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 5.0)
+    assert spin_until(executor, lambda: len(listener.syllables) >= 6, 20.0)
     node.destroy_node()
 
 
@@ -349,7 +370,7 @@ def test_microphone_input_with_an_overrun(
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     executor.add_node(listener.node)
-    assert spin_until(executor, lambda: node.syllable_pub.get_subscription_count() >= 1, 5.0)
+    assert spin_until(executor, lambda: node.syllable_pub.get_subscription_count() >= 1, 20.0)
     assert backend.callback is not None
     block = rate // 100
     blocks = [samples[i : i + block].astype(np.float32)[:, None] for i in range(0, samples.size - block, block)]
@@ -360,7 +381,7 @@ def test_microphone_input_with_an_overrun(
         adc_time = 10.0 + (k + (2 if k >= 150 else 0)) * 0.01
         backend.callback(data, block, SimpleNamespace(inputBufferAdcTime=adc_time),
                          SimpleNamespace(input_overflow=overflow))
-    assert spin_until(executor, lambda: len(listener.syllables) >= 8, 10.0)
+    assert spin_until(executor, lambda: len(listener.syllables) >= 8, 30.0)
     spin_until(executor, lambda: False, 0.3)
     assert node.microphone.overflow_count == 1 and node.microphone.gap_samples == 2 * block
     seqs = [m.seq for m in listener.syllables]
