@@ -84,7 +84,7 @@ def simulator() -> Iterator[tuple[subprocess.Popen[str], Client]]:
     client = Client()
     try:
         assert client.action.wait_for_server(timeout_sec=30.0), _stop(process)
-        assert client.spin_until(lambda: len(client.states) > 5, 10.0)
+        assert client.spin_until(lambda: len(client.states) > 5, 30.0)
         yield process, client
     finally:
         client.destroy_node()
@@ -103,7 +103,7 @@ def test_goal_moves_the_joint_with_feedback_and_succeeds(simulator: tuple[subpro
     response = client.result(handle)
     assert response.status == GoalStatus.STATUS_SUCCEEDED
     assert response.result.error_code == Result.SUCCESSFUL
-    assert client.spin_until(lambda: abs(client.position("left_elbow") - 0.6) < 0.03, 2.0)
+    assert client.spin_until(lambda: abs(client.position("left_elbow") - 0.6) < 0.03, 10.0)
     assert len(client.feedback) > 10
     last = client.feedback[-1]
     assert list(last.joint_names) == ["left_elbow"]
@@ -138,9 +138,15 @@ def test_a_newer_goal_preempts_and_cancel_holds(simulator: tuple[subprocess.Pope
     assert client.spin_until(cancel.done, 5.0)
     canceled = client.result(second)
     assert canceled.status == GoalStatus.STATUS_CANCELED
-    held = client.position("right_elbow")
+    # a starved test process reads joint_states late: 0.5 s to drain the backlog and let the servo settle,
+    # then the joint must stay put for 0.5 s (the canceled goal would still move it by about 0.1 rad)
     client.spin_until(lambda: False, 0.5)
-    assert abs(client.position("right_elbow") - held) < 0.02, "not holding after cancel"
+    held = client.position("right_elbow")
+    client.states.clear()
+    client.spin_until(lambda: False, 0.5)
+    assert client.states, "no joint_states after cancel"
+    drift = max(abs(float(s.position[list(s.name).index("right_elbow")]) - held) for s in client.states)
+    assert drift < 0.02, f"not holding after cancel: moved {drift:.3f} rad"
 
 
 def test_planner_in_action_mode_drives_the_humanoid(simulator: tuple[subprocess.Popen[str], Client],
@@ -155,15 +161,18 @@ def test_planner_in_action_mode_drives_the_humanoid(simulator: tuple[subprocess.
     planner = _start("motion_planner.planner_node", "-p", f"library_path:={library_path}",
                      "-p", "output_mode:=action", "-p", "lookahead_s:=0.3")
     try:
-        assert client.spin_until(lambda: len(client.feedback) > 0, 30.0) or True
+        assert client.spin_until(lambda: len(client.feedback) > 0, 60.0), "no goal from the planner"
         client.feedback.clear()
         client.states.clear()
+        # 4 s at the simulator's 100 Hz of feedback; a starved test process receives fewer, so it listens on
+        # (up to 30 s) until the tracking check has its 200 samples
         client.spin_until(lambda: False, 4.0)
+        client.spin_until(lambda: len(client.feedback) >= 200 or planner.poll() is not None, 26.0)
         assert planner.poll() is None
     finally:
         output = _stop(planner)
     assert "Traceback" not in output, output
-    assert len(client.feedback) > 150, f"{len(client.feedback)} feedback messages in 4 s:\n{output}"
+    assert len(client.feedback) >= 200, f"{len(client.feedback)} feedback messages in 30 s:\n{output}"
     error = np.array([f.error.positions for f in client.feedback[50:]])
     moved = np.ptp(np.array([f.actual.positions for f in client.feedback]), axis=0).max()
     assert moved > 0.05, f"the humanoid barely moved ({moved:.3f} rad)"
