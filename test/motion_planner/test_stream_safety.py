@@ -208,6 +208,23 @@ def test_stall_restarts_from_the_last_point_sent_at_rest() -> None:
     assert np.all(np.abs(first_new - last) <= CHARACTER.limits.acceleration * DT**2 + 1e-12)
 
 
+def test_a_late_first_tick_starts_from_the_initial_pose_instead_of_rejecting_everything() -> None:
+    """A node whose first timer tick comes long after the stream was built (a slow start-up): nothing was
+    sent, the receiver is at the initial pose, so the first chunk starts there and moves within the limits
+    (before the fix every chunk was rejected, the animation having moved on from the initial pose)."""
+    safe = make_safe_stream(LIBRARIES[2])
+    run = Run(safe, SafetySupervisor(5.0, 5.0))
+    means = np.tile(np.quantile(LIBRARIES[2].parameters, 0.9, axis=0), (9, 1))
+    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    for k in range(200):
+        run.supervisor.on_horizon(0.5 + k * DT)
+        run.tick(0.5 + k * DT)  # first tick 0.5 s after the start
+    assert safe.rejected_points == 0, safe.last_problems
+    times, positions = run.check(CHARACTER.limits, CHARACTER.rest_pose)
+    assert times[0] == pytest.approx(0.5) and len(times) >= 199
+    assert np.ptp(positions, axis=0).max() > 0.05, "the character does not move"
+
+
 # ---- sim time (use_sim_time under a fast /clock) ----------------------------------------------------
 def _drive(run: Run, ticks: list[float], means: np.ndarray, press: float | None = None) -> None:
     run.safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)

@@ -277,6 +277,11 @@ class SafeStream:
         well under a millisecond, :meth:`AnimationStream.restart`). Returns whether it restarted."""
         if not self.stalled(now):
             return False
+        self._restart_at_last_sent(now, clock)
+        self.stalls += 1
+        return True
+
+    def _restart_at_last_sent(self, now: float, clock: Callable[[], float]) -> None:
         while len(self._chain) > 1 and self._chain[-1][0] > self._last_sent_time + 1e-9:
             self._chain.pop()  # verified ahead but never sent
         q_last = self._chain[-1][1]
@@ -291,11 +296,14 @@ class SafeStream:
         self._chain.append((start, q_last, np.zeros_like(q_last)))
         self._last_sent_time = start
         self._replan_at = later
-        self.stalls += 1
-        return True
 
     def next_chunk(self, now: float) -> Chunk | None:
         """The verified points at or after ``now`` (None when no point passes the limits check)."""
+        if self.chunks_sent == 0 and self._last_sent_time < now - self.point_period - 1e-9:
+            # the first call came late (a slow start-up): nothing was sent, so the receiver is still at the
+            # start positions; the animation starts from them now, not from where its plan went meanwhile
+            # (whose first point would be more than one period's motion away: every point rejected)
+            self._restart_at_last_sent(now, lambda: now)
         self._maybe_rest(now)
         times, positions, velocities = self.stream.next_points(now, self.points_per_chunk)
         self._frontier = max(self._frontier, float(times[-1]))
