@@ -118,16 +118,19 @@ class SegmentDistance:
         self.summary = summarize(library)
         s = self.summary
         self._length = s.length_s.astype(float)
-        # float32, row-major, one matrix-vector product per row: the product reads the whole (N, 9K)
-        # matrix and is memory-bound (measured 0.3 ms for 10,000 x 135 against 4 ms for a float64
-        # matrix-matrix product with a transposed operand); the rounding (~1e-3 rad) is far below pose
-        # differences
-        self._pose = np.ascontiguousarray(s.start_pose, dtype=np.float32)
-        self._pose_sq = np.einsum("ij,ij->i", self._pose, self._pose).astype(float)
+        self._pose = np.asarray(s.start_pose, dtype=float)
         self._dyn = np.stack([s.log_velocity, s.log_max_displacement, s.log_mean_displacement], axis=1)  # (N,3,6)
-        # summaries as (18, N) and their squared norms as (3, N): contiguous along N for the row products
-        self._dyn_t = np.ascontiguousarray(self._dyn.reshape(len(self._dyn), 18).T)
-        self._dyn_sq_t = np.ascontiguousarray(np.einsum("nvk,nvk->vn", self._dyn, self._dyn))
+        # The row path (distance_rows) reads the whole library once per row: float32, features along rows
+        # and segments contiguous along columns, so every operation streams (N,) vectors and the two row
+        # products are (rows x F) @ (F x N) matrix products. The pose product is memory-bound (10,000 x 135
+        # float32, 5.4 MB: 0.34 ms for two rows on this machine); the float32 rounding (~1e-3 rad of pose
+        # angle) is far below the pose differences that decide a successor.
+        self._length32 = self._length.astype(np.float32)
+        self._pose_t = np.ascontiguousarray(self._pose.T, dtype=np.float32)  # (9K, N)
+        self._pose_sq = np.einsum("ij,ij->i", self._pose, self._pose).astype(np.float32)  # (N,)
+        self._dyn32 = self._dyn.astype(np.float32)
+        self._dyn_t = np.ascontiguousarray(self._dyn32.reshape(len(self._dyn), 18).T)  # (18, N)
+        self._dyn_sq_t = np.ascontiguousarray(np.einsum("nvk,nvk->vn", self._dyn32, self._dyn32))  # (3, N)
         n = library.n_segments
         rng = np.random.default_rng(seed)
         a = rng.integers(0, n, n_calibration_pairs)
@@ -142,10 +145,12 @@ class SegmentDistance:
             self.median_distance = 1.0
         self._prec = library.preceding
         self._foll = library.following
+        self._prec_index = np.maximum(self._prec, 0)
+        self._no_prec = self._prec < 0
 
     def _terms(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         length = np.abs(self._length[a] - self._length[b])
-        pose = np.linalg.norm(self._pose[a].astype(float) - self._pose[b], axis=-1)
+        pose = np.linalg.norm(self._pose[a] - self._pose[b], axis=-1)
         dyn = np.linalg.norm(self._dyn[a] - self._dyn[b], axis=-1).sum(axis=-1)
         return length, pose, dyn
 
@@ -159,26 +164,35 @@ class SegmentDistance:
         return float(self._combine(*self._terms(np.array([i]), np.array([j])))[0])
 
     def distance_rows(self, rows: list[int]) -> np.ndarray:
-        """(len(rows), N) D(i, j) for the given i and every j, in one pass over the library.
+        """(len(rows), N) D(i, j) for the given i and every j, in one pass over the library (float32).
 
         Euclidean distances use ``|a - b|^2 = |a|^2 + |b|^2 - 2 a.b`` so the library is read by two
         matrix products (pose features, and the three 6-D summaries via a block-diagonal matrix).
+        :meth:`distance` is the direct (float64) evaluation of the same D.
         """
-        idx = np.asarray(rows, dtype=int)
+        idx = np.asarray(rows, dtype=np.intp)
         m = len(idx)
-        length = np.abs(self._length[None, :] - self._length[idx, None])
-        gram = np.stack([self._pose @ self._pose[i] for i in idx]).astype(float)
-        pose_sq = self._pose_sq[None, :] + self._pose_sq[idx, None] - 2.0 * gram
-        pose = np.sqrt(np.maximum(pose_sq, 0.0))
-        # block-diagonal (18, 3m): column (r, v) holds summary vector v of row r in its 6 entries
-        blocks = np.zeros((18, 3 * m))
-        for r, i in enumerate(idx):
-            for v in range(3):
-                blocks[6 * v : 6 * v + 6, 3 * r + v] = self._dyn[i, v]
-        dots = (blocks.T @ self._dyn_t).reshape(m, 3, -1)  # (m, 3, N)
-        dyn_sq = self._dyn_sq_t[None, :, :] + self._dyn_sq_t[:, idx].T[:, :, None] - 2.0 * dots
-        dyn = np.sqrt(np.maximum(dyn_sq, 0.0)).sum(axis=1)
-        out = self._combine(length, pose, dyn)
+        n = self._length32.shape[0]
+        length = np.abs(self._length32[None, :] - self._length32[idx, None])
+        pose_sq = self._pose_t[:, idx].T @ self._pose_t  # (m, N) gram, then |a|^2 + |b|^2 - 2 a.b in place
+        pose_sq *= -2.0
+        pose_sq += self._pose_sq[None, :]
+        pose_sq += self._pose_sq[idx, None]
+        pose = np.sqrt(np.maximum(pose_sq, 0.0, out=pose_sq), out=pose_sq)
+        # block-diagonal (3m, 18): row (r, v) holds summary vector v of row r in its 6 entries
+        blocks = np.zeros((m, 3, 3, 6), dtype=np.float32)
+        for v in range(3):
+            blocks[:, v, v, :] = self._dyn32[idx, v]
+        dyn_sq = (blocks.reshape(3 * m, 18) @ self._dyn_t).reshape(m, 3, n)
+        dyn_sq *= -2.0
+        dyn_sq += self._dyn_sq_t[None, :, :]
+        dyn_sq += self._dyn_sq_t[:, idx].T[:, :, None]
+        dyn = np.sqrt(np.maximum(dyn_sq, 0.0, out=dyn_sq), out=dyn_sq).sum(axis=1)
+        w, med = self.weights, self.part_medians
+        out = length
+        out *= np.float32(w.length / med[0])
+        out += np.float32(w.pose / med[1]) * pose
+        out += np.float32(w.summary / med[2]) * dyn
         out[np.arange(m), idx] = 0.0
         return out
 
@@ -191,9 +205,13 @@ class SegmentDistance:
         f = int(self._foll[i])
         rows = self.distance_rows([i, f] if f >= 0 else [i])
         d_i = rows[0]
-        first = np.where(self._prec >= 0, d_i[np.maximum(self._prec, 0)], self.median_distance)
-        second = rows[1] if f >= 0 else np.full(len(d_i), self.median_distance)
-        return np.asarray(first + second)
+        first = d_i[self._prec_index]
+        first[self._no_prec] = self.median_distance
+        if f >= 0:
+            first += rows[1]
+        else:
+            first += np.float32(self.median_distance)
+        return first
 
     def successor_matrix(self, max_segments: int = 4000) -> np.ndarray:
         """The full (N, N) S, float32, for libraries up to ``max_segments`` (else use successor_row)."""

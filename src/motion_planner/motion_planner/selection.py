@@ -125,17 +125,19 @@ def prefix_sums(values: np.ndarray) -> np.ndarray:
     return np.vstack([np.zeros((1, values.shape[1])), np.cumsum(values, axis=0)])
 
 
-def interpolated_prefix(prefix: np.ndarray, values: np.ndarray, positions: np.ndarray) -> np.ndarray:
+def prefix_lines(values: np.ndarray) -> np.ndarray:
+    """(H, D) offsets c_k of P on step k's interval: ``P(e) = c_k + e y_k`` with ``c_k = P[k] - k y_k``.
+
+    Using k = 0 for e < 0 and k = H - 1 for e > H holds the first and last prediction constant there.
+    """
+    return np.asarray(prefix_sums(values)[:-1] - np.arange(values.shape[0])[:, None] * values)
+
+
+def prefix_at(values: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """P at real-valued step positions (M,) -> (M, D): piecewise-linear, constant y held outside the horizon."""
-    n_steps = values.shape[0]
-    inside = np.clip(positions, 0.0, n_steps)
-    k = np.minimum(inside.astype(int), n_steps - 1)
-    result = prefix[k] + (inside - k)[:, None] * values[k]
-    if positions.min() < 0.0:  # before step 0: y_0 held
-        result += np.minimum(positions, 0.0)[:, None] * values[0]
-    if positions.max() > n_steps:  # after the last step: y_{H-1} held
-        result += np.maximum(positions - n_steps, 0.0)[:, None] * values[-1]
-    return np.asarray(result)
+    values = np.asarray(values, dtype=float)
+    k = np.clip(np.floor(positions), 0, values.shape[0] - 1).astype(np.intp)
+    return np.asarray(prefix_lines(values)[k] + positions[:, None] * values[k])
 
 
 def parameter_cost(
@@ -149,16 +151,33 @@ def parameter_cost(
 
     ``segment_parameters`` (N, D), ``segment_lengths_steps`` (N,) in horizon steps (fractional allowed),
     ``start_step`` = t' (fractional allowed), ``parameter_scale`` (D,) divides each dimension.
+    float32 parameters and lengths are computed in float32 (the selector's 10,000-segment path: every
+    operation here reads or writes the N x D arrays, so their width is the cost); anything else in float64.
     """
+    params = np.asarray(segment_parameters)
+    dtype = np.float32 if params.dtype == np.float32 else np.float64
     values = np.asarray(horizon_means, dtype=float)
-    prefix = prefix_sums(values)
-    lengths = np.maximum(np.asarray(segment_lengths_steps, dtype=float), 1e-6)
-    p_start = interpolated_prefix(prefix, values, np.array([start_step]))[0]
-    p_end = interpolated_prefix(prefix, values, start_step + lengths)
-    diff = np.asarray(segment_parameters, dtype=float) - (p_end - p_start) / lengths[:, None]
-    if parameter_scale is not None:
-        diff /= parameter_scale
-    return np.asarray(np.einsum("nd,nd->n", diff, diff) / diff.shape[1])
+    if parameter_scale is not None:  # C is linear in y, so scaling y and Y_s alike is scaling the difference
+        scale = np.asarray(parameter_scale, dtype=float)
+        values = values / scale
+        params = params / scale.astype(dtype)
+    n_steps, dims = values.shape
+    # one row per parameter, segments along it (no copy when the caller keeps Y transposed, as the
+    # selector does): every operation below then streams contiguous (N,) rows
+    params_t = np.ascontiguousarray(params.T, dtype=dtype)
+    # (P(e) - P(t')) / l with P(e) = c_k + e y_k (prefix_lines): one gather of [c_k - P(t'), y_k] per segment
+    p_start = prefix_at(values, np.array([float(start_step)]))[0]
+    table_t = np.ascontiguousarray(np.concatenate([prefix_lines(values) - p_start, values], axis=1).T, dtype=dtype)
+    lengths = np.maximum(np.asarray(segment_lengths_steps, dtype=dtype), dtype(1e-6))
+    ends = lengths + dtype(start_step)
+    k = np.clip(np.floor(ends), 0, n_steps - 1).astype(np.intp)
+    gathered = np.take(table_t, k, axis=1)  # (2D, N)
+    diff = gathered[:dims]
+    diff += ends * gathered[dims:]
+    diff /= lengths
+    np.subtract(params_t, diff, out=diff)
+    diff *= diff
+    return np.asarray(diff.sum(axis=0) / dims)
 
 
 @dataclass(frozen=True)
@@ -214,7 +233,9 @@ class SegmentSelector:
         self.rng = np.random.default_rng(seed)
         std = library.parameters.std(axis=0)
         self.parameter_scale = np.where(std > 1e-9, std, 1.0)
-        self._params = library.parameters.astype(float)
+        # Y_s / sigma in float32: the horizon is scaled by the same sigma per decision (parameter_cost)
+        # kept as (D, N): parameter_cost works on one row per parameter
+        self._scaled_params_t = np.ascontiguousarray((library.parameters / self.parameter_scale).T, dtype=np.float32)
         self._durations = library.duration_s.astype(float)
         self._lengths_period = 0.0
         self._lengths_steps = self._durations
@@ -229,14 +250,14 @@ class SegmentSelector:
         """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
-            self._lengths_steps = self._durations / horizon.step_period
+            self._lengths_steps = (self._durations / horizon.step_period).astype(np.float32)
             self._lengths_period = horizon.step_period
         lengths = self._lengths_steps
-        param = parameter_cost(self._params, lengths, horizon.means, start_step, self.parameter_scale)
+        param = parameter_cost(self._scaled_params_t.T, lengths, horizon.means / self.parameter_scale, start_step)
         if current is None or self.smoothness_weight == 0:
             succ = np.zeros_like(param)
         else:
-            row = (self.successor_matrix_[int(current)].astype(float) if self.successor_matrix_ is not None
+            row = (self.successor_matrix_[int(current)] if self.successor_matrix_ is not None
                    else self.distance.successor_row(int(current)))
             succ = row / self.successor_scale
         total = self.smoothness_weight * succ + self.parameter_weight * param
