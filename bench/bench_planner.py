@@ -8,7 +8,7 @@ neighbours. Selection cost depends only on the number of segments, not on their 
 what a real 10,000-segment library would cost. Without the shared data the script uses a synthetic
 library (smooth random motion) instead and says so.
 
-Run:  python bench/bench_planner.py [--segments 10000] [--decisions 500]
+Run:  python bench/bench_planner.py [--segments 10000] [--decisions 2000]
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def percentiles(samples_ms: list[float]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--segments", type=int, default=10_000)
-    parser.add_argument("--decisions", type=int, default=500)
+    parser.add_argument("--decisions", type=int, default=2000)
     args = parser.parse_args()
 
     lib, origin = base_library()
@@ -87,13 +87,17 @@ def main() -> int:
     for label, stochastic in (("greedy", False), ("stochastic k=8", True)):
         selector = SegmentSelector(big, distance, stochastic=stochastic, seed=0)
         selector.select(0, horizons[0], 0.1)  # warm-up
-        samples = []
+        samples, cpu = [], []
         for k in range(args.decisions):
             current = int(rng.integers(big.n_segments))
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.thread_time()
             selector.select(current, horizons[k % len(horizons)], float(rng.uniform(0, 1)))
             samples.append((time.perf_counter() - start) * 1e3)
-        print(f"selection ({label}), {big.n_segments} segments, {args.decisions} decisions: {percentiles(samples)}")
+            cpu.append((time.thread_time() - start_cpu) * 1e3)
+        # wall time is what the node waits; CPU time of this thread is the decision's own cost (on a shared
+        # machine the wall-time tail also holds other processes' time slices)
+        print(f"selection ({label}), {big.n_segments} segments, {args.decisions} decisions: wall "
+              f"{percentiles(samples)}; CPU {percentiles(cpu)}")
 
     # could a cheap prefilter on the parameter cost alone (then successor costs of the survivors) keep the
     # greedy argmin? Successor costs are only known to be >= 0, so every segment whose weighted parameter

@@ -69,6 +69,24 @@ def test_parameter_cost_averages_the_prediction_over_the_segment_span() -> None:
     assert cost[0] == pytest.approx(np.mean((params[0] - avg) ** 2))
 
 
+def test_parameter_cost_before_the_horizon_and_in_float32() -> None:
+    rng = np.random.default_rng(1)
+    means = rng.normal(size=(9, 5))
+    params = rng.normal(size=(50, 5))
+    lengths = rng.uniform(0.2, 12.0, size=50)
+    scale = rng.uniform(0.5, 2.0, size=5)
+    # starting 1.5 steps before the first step: y_0 is held there
+    cost = parameter_cost(params[:1], np.array([2.0]), means, -1.5)
+    avg = (1.5 * means[0] + 0.5 * means[0]) / 2.0
+    assert cost[0] == pytest.approx(np.mean((params[0] - avg) ** 2))
+    # the selector's path: float32 Y / sigma, kept transposed, and the horizon scaled alike
+    reference = parameter_cost(params, lengths, means, 0.7, scale)
+    scaled_t = np.ascontiguousarray((params / scale).T, dtype=np.float32)
+    fast = parameter_cost(scaled_t.T, lengths.astype(np.float32), means / scale, 0.7)
+    assert fast.dtype == np.float32
+    assert np.allclose(fast, reference, rtol=1e-4, atol=1e-5)
+
+
 def test_greedy_selection_finds_the_segment_that_matches_the_horizon(make_library) -> None:  # type: ignore[no-untyped-def]
     lib = make_library(3)
     selector = SegmentSelector(lib, smoothness_weight=0.0)
