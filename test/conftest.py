@@ -21,6 +21,17 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+try:
+    from hypothesis import settings as _hypothesis_settings
+except ImportError:  # pragma: no cover - hypothesis is pinned in requirements.txt
+    _hypothesis_settings = None
+if _hypothesis_settings is not None:
+    # The test command runs the same property examples every time (a red CI run must mean a regression, not
+    # a newly drawn example); HYPOTHESIS_PROFILE=explore draws fresh random examples, to hunt for bugs.
+    _hypothesis_settings.register_profile("repeatable", derandomize=True, database=None, print_blob=True)
+    _hypothesis_settings.register_profile("explore", derandomize=False, print_blob=True)
+    _hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+
 
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
