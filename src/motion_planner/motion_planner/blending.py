@@ -19,6 +19,7 @@ at 100 points/s); the tests check it against ``scipy.spatial.transform.Slerp``.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,7 +34,17 @@ def rotation_angle(quaternions: np.ndarray) -> np.ndarray:
 
 def blend_step(previous: np.ndarray, desired: np.ndarray, desired_previous: np.ndarray) -> np.ndarray:
     """One frame of section 7.4 for K joints: returns ``r_t`` (K, 4) from ``r_{t-1}``, ``d_t``, ``d_{t-1}``."""
-    step_angle = rotation_angle(quat_multiply(desired, quat_conjugate(desired_previous)))  # angle(Δd_t)
+    return blend_toward(previous, desired, desired_step_angle(desired, desired_previous))
+
+
+def desired_step_angle(desired: np.ndarray, desired_previous: np.ndarray) -> np.ndarray:
+    """``angle(Δd_t)`` of section 7.4, ``Δd_t = d_t d̄_{t-1}``, for (..., K, 4) rotations: it depends on the
+    desired animation only, so a block of frames can compute it in one call before the blend recursion."""
+    return rotation_angle(quat_multiply(desired, quat_conjugate(desired_previous)))
+
+
+def blend_toward(previous: np.ndarray, desired: np.ndarray, step_angle: np.ndarray) -> np.ndarray:
+    """Section 7.4's ``r_t`` (K, 4) from ``r_{t-1}``, ``d_t`` and ``angle(Δd_t)`` (K,) (see :func:`blend_step`)."""
     remaining = quat_multiply(desired, quat_conjugate(previous))  # d_t r̄_{t-1}: still to turn
     remaining_angle = rotation_angle(remaining)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -78,8 +89,10 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
     return np.asarray(q, dtype=float) * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
-def _depth_levels(parents: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Joints grouped by depth below the root(s): [(joints, their parents), ...] from depth 1 down."""
+@functools.lru_cache(maxsize=16)
+def _depth_levels(parents: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Joints grouped by depth below the root(s): [(joints, their parents), ...] from depth 1 down (cached:
+    one skeleton, converted at every streamed point the local step cap limits)."""
     depth: list[int] = []
     for parent in parents:
         depth.append(0 if parent < 0 else depth[parent] + 1)
@@ -90,7 +103,7 @@ def _depth_levels(parents: Sequence[int]) -> list[tuple[np.ndarray, np.ndarray]]
 def local_to_world(local: np.ndarray, parents: Sequence[int] | np.ndarray) -> np.ndarray:
     """World rotations (..., K, 4) from parent-relative ones; ``parents[k] < k`` or -1 for a root."""
     world = np.array(local, dtype=float)  # roots: world = local
-    for joints, joint_parents in _depth_levels(list(parents)):  # one product per depth level
+    for joints, joint_parents in _depth_levels(tuple(int(p) for p in parents)):  # one product per depth level
         world[..., joints, :] = quat_multiply(world[..., joint_parents, :], world[..., joints, :])
     return world
 

@@ -48,6 +48,8 @@ from scipy.spatial.transform import Rotation
 
 from motion_planner.blending import (
     blend_step,
+    blend_toward,
+    desired_step_angle,
     limit_steps,
     local_to_world,
     quat_conjugate,
@@ -276,6 +278,8 @@ class AnimationStream:
         self._world_stale = False  # _world/_local lag the joints (after resting in joint space)
         window = max(1, round(self.config.governor_window_s / self.config.point_period))
         self._desired_speeds: deque[float] = deque(maxlen=window)
+        #: plan runs of points as blocks (:meth:`_plan_block`); False: point by point (the reference path)
+        self.vectorised = True
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -407,19 +411,25 @@ class AnimationStream:
         return max(self.config.joint_speed_cap * recent, self.config.governor_floor_rad_s)
 
     def _desired_world(self, index: int, offset: float) -> np.ndarray:
-        world = self.library.world_at(index, offset)
+        """(K, 4) desired world rotations of segment ``index`` at ``offset`` s into it, in the blend space."""
+        return self._in_blend_space(self.library.world_at(index, offset)[None])[0]
+
+    def _in_blend_space(self, world: np.ndarray) -> np.ndarray:
+        """(N, K, 4) library world rotations of N frames as blended: without each frame's pelvis yaw
+        ("heading"), in its pelvis frame ("pelvis") or unchanged ("world")."""
         if self.config.blend_space == "pelvis":
-            world = quat_multiply(quat_conjugate(world[self._root])[None, :], world)
+            world = quat_multiply(quat_conjugate(world[:, self._root])[:, None, :], world)
         elif self.config.blend_space == "heading":
-            yaw = yaw_quaternion(world[self._root], self._up, self._forward)
-            world = quat_multiply(quat_conjugate(yaw)[None, :], world)
+            yaw = np.stack([yaw_quaternion(root, self._up, self._forward) for root in world[:, self._root]])
+            world = quat_multiply(quat_conjugate(yaw)[:, None, :], world)
         return np.asarray(world)
 
     def _robot_local(self, world: np.ndarray) -> np.ndarray:
-        """Parent-relative rotations as the robot sees them: from a fixed pelvis unless blending in "world"."""
+        """Parent-relative rotations (..., K, 4) as the robot sees them: from a fixed pelvis unless blending in
+        "world"."""
         if self.config.blend_space == "heading":
             world = world.copy()
-            world[self._root] = [0.0, 0.0, 0.0, 1.0]
+            world[..., self._root, :] = [0.0, 0.0, 0.0, 1.0]
         return world_to_local(world, self.library.joint_parents)
 
     def _world_from_robot_local(self, local: np.ndarray, root_world: np.ndarray) -> np.ndarray:
@@ -471,6 +481,104 @@ class AnimationStream:
         self._desired_speeds.append(float(np.max(np.abs(q[1] - q[2]))) / self.config.point_period)
         return np.asarray(q[0])
 
+    def _points_due(self, now: float, n: int) -> int:
+        """How many points the point-by-point loop of :meth:`next_points` would plan (points before ``now``
+        are planned and dropped), computed on the same float sums of the times."""
+        kept = len(self._points)
+        last = self._points[-1][0] if self._points else -math.inf
+        t = self._time
+        count = 0
+        while kept < n or last < now:
+            t = t + self.config.point_period
+            count += 1
+            if t >= now - 1e-9:
+                kept += 1
+            last = t
+        return count
+
+    def _plan_points(self, count: int) -> None:
+        """Plan ``count`` points, the same as ``count`` calls of :meth:`_plan_one`: runs of animation points
+        go through :meth:`_plan_block` (the desired animation's side vectorised over the run)."""
+        dt = self.config.point_period
+        while count > 0:
+            if self._stopping or self._rest_speed is not None:
+                self._plan_one()
+                count -= 1
+                continue
+            times: list[float] = []
+            frames: list[tuple[int, float, bool]] = []  # (segment, offset into it, started at this point)
+            t = self._time
+            resting_at: float | None = None
+            while len(times) < count:
+                t = t + dt
+                segment, started = self.planner.segment_at(t)
+                if segment is None:
+                    resting_at = t
+                    break
+                times.append(t)
+                frames.append((segment.index, t - segment.start_time, started))
+            if times:
+                self._plan_block(times, frames)
+            count -= len(times)
+            if resting_at is not None:  # what _plan_one does when no segment plays (idle_mode "rest")
+                q, v = self._rest_step(self.config.idle_speed_rad_s, dt)
+                self._time = resting_at
+                self._points.append((resting_at, q, v))
+                count -= 1
+
+    def _plan_block(self, times: list[float], frames: list[tuple[int, float, bool]]) -> None:
+        """Animation points at ``times`` (consecutive, one period apart): :meth:`_target_at` and the limits
+        filter for each, with every step that depends on the desired animation only (its frames, their
+        robot-view rotations, ``angle(Δd_t)``, the local cap's bound, the joint mapping and the governor's
+        speeds) done once over the block; only the 7.4 blend recursion and the filter run per point. Gives
+        the same floats as the point-by-point path (tests compare them)."""
+        lib = self.library
+        dt = self.config.point_period
+        if self._world_stale:
+            self._world = self._world_from_joints(self.filter.positions)
+            self._local = self._robot_local(self._world)
+            self._world_stale = False
+        desired = self._in_blend_space(np.stack([lib.world_at(index, offset) for index, offset, _ in frames]))
+        desired_local = self._robot_local(desired)
+        previous = np.empty_like(desired)
+        previous_local = np.empty_like(desired)
+        for i, (index, offset, started) in enumerate(frames):
+            if started or (i == 0 and self._desired_previous is None):
+                previous[i] = self._desired_world(index, offset - dt)
+                previous_local[i] = self._robot_local(previous[i])
+            elif i == 0:
+                assert self._desired_previous is not None
+                previous[i], previous_local[i] = self._desired_previous
+            else:
+                previous[i], previous_local[i] = desired[i - 1], desired_local[i - 1]
+        step_angles = desired_step_angle(desired, previous)
+        cap = self.config.local_speed_cap
+        if cap is not None:
+            local_steps = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local))).max(axis=-1)
+        world, local = self._world, self._local
+        blended_locals = np.empty_like(desired)
+        for i in range(len(times)):
+            blended = blend_toward(world, desired[i], step_angles[i])
+            blended_local = self._robot_local(blended)
+            if cap is not None:
+                limited = limit_steps(local, blended_local, cap * float(local_steps[i]))
+                if limited is not blended_local:
+                    blended_local = limited
+                    blended = self._world_from_robot_local(limited, blended[self._root])
+            world, local = blended, blended_local
+            blended_locals[i] = blended_local
+        self._world, self._local = world, local
+        self._desired_previous = (desired[-1], desired_local[-1])
+        n = len(times)
+        q = self.joint_map.to_joint_positions(np.concatenate([blended_locals, desired_local, previous_local]),
+                                              lib.joint_names)
+        desired_speeds = np.max(np.abs(q[n:2 * n] - q[2 * n:]), axis=1)
+        for i, t in enumerate(times):
+            self._desired_speeds.append(float(desired_speeds[i]) / dt)
+            position, velocity = self.filter.step(q[i], dt, self._speed_bound())
+            self._time = t
+            self._points.append((t, position, velocity))
+
     def _drop_before(self, now: float) -> None:
         while self._points and self._points[0][0] < now - 1e-9:
             self._anchor = self._points.popleft()
@@ -487,8 +595,12 @@ class AnimationStream:
         self._drop_before(now)
         if not self._points and now - self._time > 1.0:
             self._time = now - dt  # a long stall: continue from here; the filter still bounds every step
-        while len(self._points) < n or self._points[-1][0] < now:
-            self._plan_one()
+        if not self.vectorised:
+            while len(self._points) < n or self._points[-1][0] < now:
+                self._plan_one()
+                self._drop_before(now)
+        else:
+            self._plan_points(self._points_due(now, n))
             self._drop_before(now)
         chosen = list(itertools.islice(self._points, n))
         times = np.array([p[0] for p in chosen])
