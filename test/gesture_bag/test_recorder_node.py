@@ -1,8 +1,10 @@
-"""BagRecorder in-process (parameters, held messages under sim time, closing) and as a process (stop, kill)."""
+"""bag_recorder: the frame channel and the writing side (ROS-free), BagRecorder in-process (parameters,
+frames), and the recorder as a process (stopped while its ROS process is stuck; killed)."""
 
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -12,20 +14,92 @@ from typing import Any
 
 import pytest
 from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
+
+from gesture_bag.bag_io import BagReader, BagWriter, make_qos
+from gesture_bag.recording import (
+    MESSAGE,
+    OPEN,
+    TOPIC,
+    ChannelError,
+    FrameDecoder,
+    RecordingSession,
+    encode,
+    encode_message,
+    encode_open,
+    encode_topic,
+    open_settings,
+    qos_from_json,
+    qos_to_json,
+)
+
+STRING = "std_msgs/msg/String"
+CDR_HELLO = b"\x00\x01\x00\x00\x06\x00\x00\x00hello\x00"  # std_msgs/String "hello", little-endian CDR
+
+
+# ----- ROS-free: frames and the writing side -----------------------------------------------------------
+
+def test_frames_decode_whatever_way_the_pipe_splits_the_bytes() -> None:
+    offers = [make_qos("reliable", "transient_local", 1), make_qos("best_effort", "volatile", 10)]
+    stream = (encode_open("/tmp/bag", "mcap", True) + encode_topic("/chatter", STRING, offers)
+              + encode_message("/chatter", 5_000_000_000, CDR_HELLO) + encode_message("/chatter", 0, b""))
+    for chunk in (1, 7, len(stream)):
+        decoder = FrameDecoder()
+        frames = [f for start in range(0, len(stream), chunk) for f in decoder.feed(stream[start:start + chunk])]
+        assert [(f.kind, f.name, f.stamp_ns) for f in frames] == [
+            (OPEN, "", 0), (TOPIC, "/chatter", 0), (MESSAGE, "/chatter", 5_000_000_000), (MESSAGE, "/chatter", 0)]
+        assert frames[2].payload == CDR_HELLO and decoder.pending_bytes == 0
+        assert open_settings(frames[0]) == ("/tmp/bag", "mcap", True)
+    assert [qos_from_json(qos_to_json(q)) for q in offers] == offers
+
+
+def test_a_corrupt_channel_is_named() -> None:
+    with pytest.raises(ChannelError, match="frame kind 9"):
+        FrameDecoder().feed(encode(9, "/x", 0, b""))
+    with pytest.raises(ChannelError, match="QoS record"):
+        qos_from_json([1, 2])
+
+
+def test_messages_before_the_sim_clock_are_held_and_stamped_with_its_first_reading(tmp_path: Path) -> None:
+    errors: list[str] = []
+    with BagWriter(tmp_path / "bag") as writer:
+        session = RecordingSession(writer, on_error=errors.append)
+        for frame in FrameDecoder().feed(encode_topic("/x", STRING, [make_qos()])
+                                         + encode_message("/x", 0, CDR_HELLO)  # sim time, no /clock yet
+                                         + encode_message("/x", 5_000_000_000, CDR_HELLO)
+                                         + encode_message("/x", 5_100_000_000, CDR_HELLO)):
+            session.handle(frame)
+        assert session.close() == {"/x": 3}
+    assert errors == []
+    with BagReader(tmp_path / "bag") as bag:
+        assert [m.timestamp_ns for m in bag.messages()] == [5_000_000_000, 5_000_000_000, 5_100_000_000]
+        assert bag.start_time_ns == 5_000_000_000
+
+
+def test_a_topic_the_bag_refuses_is_reported_once_and_its_messages_dropped(tmp_path: Path) -> None:
+    errors: list[str] = []
+    with BagWriter(tmp_path / "bag") as writer:
+        session = RecordingSession(writer, on_error=errors.append)
+        session.add_topic("/x", STRING, [])
+        session.add_topic("/y", "missing_msgs/msg/Nothing", [])  # no definition for the bag
+        session.write("/x", 1, CDR_HELLO)
+        session.write("/y", 2, CDR_HELLO)
+        assert session.close() == {"/x": 1}
+    assert len(errors) == 1 and "not recording /y" in errors[0] and "missing_msgs/msg/Nothing" in errors[0]
+
+
+# ----- BagRecorder in-process (no bag: it only queues frames) ------------------------------------------
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from gesture_bag.bag_io import BagReader  # noqa: E402
 from gesture_bag.recorder_node import FLUSH_PERIOD_S, BagRecorder  # noqa: E402
 from gesture_bag.ros_conversions import NodeParameterError  # noqa: E402
 
-pytestmark = pytest.mark.ros
 
-
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope="module")
 def ros_context() -> Iterator[None]:
     rclpy.init()
     yield
@@ -36,22 +110,8 @@ def recorder(**parameters: object) -> BagRecorder:
     return BagRecorder(parameter_overrides=[Parameter(name, value=value) for name, value in parameters.items()])
 
 
-def test_messages_before_the_sim_clock_are_held_and_stamped_with_its_first_reading(tmp_path: Path) -> None:
-    node = recorder(output=str(tmp_path / "bag"), pipeline_topics=False, topics=["/x"])
-    try:
-        node.writer.add_topic("/x", "std_msgs/msg/String")
-        node.record("/x", serialize_message(String(data="early")), 0)  # sim time, no /clock yet
-        node.record("/x", serialize_message(String(data="first clocked")), 5_000_000_000)
-        node.record("/x", serialize_message(String(data="later")), 5_100_000_000)
-        assert node.close() == {"/x": 3}
-    finally:
-        node.destroy_node()
-    with BagReader(tmp_path / "bag") as bag:
-        assert [m.timestamp_ns for m in bag.messages()] == [5_000_000_000, 5_000_000_000, 5_100_000_000]
-        assert bag.start_time_ns == 5_000_000_000
-
-
-def test_bad_parameters_are_named(tmp_path: Path) -> None:
+@pytest.mark.ros
+def test_bad_parameters_are_named(ros_context: None, tmp_path: Path) -> None:
     with pytest.raises(NodeParameterError, match="'storage'"):
         recorder(output=str(tmp_path / "a"), storage="rosbag1")
     with pytest.raises(NodeParameterError, match="'discovery_period_s'"):
@@ -59,27 +119,85 @@ def test_bad_parameters_are_named(tmp_path: Path) -> None:
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
-def test_default_output_name_and_relative_topics(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.ros
+def test_frames_start_with_the_bag_settings_and_messages_stop_at_closing(
+        ros_context: None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     node = BagRecorder(namespace="/robot", parameter_overrides=[Parameter("topics", value=["speech/raw", "/abs"])])
     try:
-        assert Path(node.writer.path).name.startswith("rosbag2_")
         assert {"/robot/speech/raw", "/abs", "/speech/syllables"} <= node.wanted_topics
+        node.record("/abs", serialize_message(String(data="kept")), 7)
+        node.closing = True
+        node.record("/abs", serialize_message(String(data="dropped")), 8)
+        stream = b""
+        while not node.frames.empty():
+            stream += node.frames.get_nowait()
     finally:
-        node.close()
         node.destroy_node()
-    assert (tmp_path / node.writer.path / "metadata.yaml").is_file()
+    frames = FrameDecoder().feed(stream)
+    output, storage, overwrite = open_settings(frames[0])
+    assert Path(output) == tmp_path / Path(output).name and Path(output).name.startswith("rosbag2_")
+    assert (storage, overwrite) == ("mcap", False)
+    assert [(f.kind, f.name, f.stamp_ns) for f in frames[1:]] == [(MESSAGE, "/abs", 7)]
+    assert not Path(output).exists()  # the bag belongs to the bag process
 
 
-# ----- killing the recorder process (its own process, over DDS) ----------------------------------------
+# ----- the recorder as a process (its own processes, over DDS) -----------------------------------------
+
+# the recorder's main(); in its ROS process (``ROS_PROCESS``), once 200 messages are received, the discovery
+# poll gets stuck for a minute in a C call that keeps the GIL (libc sleep through ctypes.PyDLL), as rclpy's
+# graph queries and entity creation keep it: no Python thread of that process runs, signal handlers included.
+# The patch is also applied in the first process, which is the ROS process of a one-process recorder.
+_STUCK_PATCH = """
+import ctypes, sys
+from gesture_bag import recorder_node
+received = [0]
+record, discover = recorder_node.BagRecorder.record, recorder_node.BagRecorder.discover
+def counting_record(self, *args):
+    received[0] += 1
+    record(self, *args)
+def stuck_discover(self):
+    if received[0] >= 200:
+        print("discovery stuck", flush=True)
+        ctypes.PyDLL(None).sleep(60)
+    discover(self)
+recorder_node.BagRecorder.record, recorder_node.BagRecorder.discover = counting_record, stuck_discover
+"""
+_STUCK_RECORDER = _STUCK_PATCH + f"""
+recorder_node.ROS_PROCESS = ["-c", {_STUCK_PATCH + "sys.exit(recorder_node.main())"!r}]
+sys.exit(recorder_node.main())
+"""
 
 
-def _start_recorder(bag: Path) -> subprocess.Popen[str]:
-    code = "import sys; from gesture_bag import recorder_node; sys.exit(recorder_node.main())"
+def _start_recorder(bag: Path, code: str) -> subprocess.Popen[str]:
     arguments = [sys.executable, "-c", code, "--ros-args", "-p", f"output:={bag}", "-p", "pipeline_topics:=false",
                  "-p", "topics:=['/test/fast']", "-p", "discovery_period_s:=0.2"]
+    # its own process group, so that whatever it leaves behind can be killed after the test
     return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+                            text=True, start_new_session=True)
+
+
+def _kill_group(process: subprocess.Popen[str]) -> str:
+    """Kill the recorder's process group (the ROS process too); its output."""
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    output, _ = process.communicate()
+    return output
+
+
+def _group_members(group: int) -> list[int]:
+    """Live (not zombie) processes of process group ``group``, from /proc."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue  # ended meanwhile
+        if fields[0] != "Z" and int(fields[2]) == group:
+            members.append(int(stat.parent.name))
+    return members
 
 
 def _publish_until(publisher: Any, node: Any, condition: Callable[[], bool], timeout_s: float) -> bool:
@@ -95,8 +213,38 @@ def _publish_until(publisher: Any, node: Any, condition: Callable[[], bool], tim
     return False
 
 
+@pytest.mark.ros
 @pytest.mark.slow
-def test_a_killed_recorder_leaves_its_flushed_messages_readable(tmp_path: Path) -> None:
+def test_sigterm_finishes_the_bag_while_the_ros_side_is_stuck_holding_the_gil(
+        ros_context: None, tmp_path: Path) -> None:
+    """A recorder whose callback is stuck in a GIL-holding C call still closes its bag and exits 0."""
+    node = rclpy.create_node("recorder_stuck_test")
+    publisher = node.create_publisher(String, "/test/fast", 100)
+    bag = tmp_path / "stuck"
+    process = _start_recorder(bag, _STUCK_RECORDER)
+    output = ""
+    try:
+        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0), \
+            "recorder did not subscribe"
+        _publish_until(publisher, node, lambda: False, 2.0)  # 200+ messages: discovery gets stuck
+        process.send_signal(signal.SIGTERM)
+        exited = _publish_until(publisher, node, lambda: process.poll() is not None, 30.0)  # keep the topic busy
+    finally:
+        output = _kill_group(process)
+        node.destroy_node()
+    assert "discovery stuck" in output, output
+    assert exited and process.returncode == 0, f"exit {process.returncode}: {output}"
+    assert "Traceback" not in output, output
+    with (bag / "stuck.mcap").open("rb") as file:
+        assert make_reader(file).get_summary() is not None  # the footer and summary are written
+    with BagReader(bag) as reader:
+        messages = list(reader.messages())
+    assert len(messages) >= 200 and {m.topic for m in messages} == {"/test/fast"}
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_killed_recorder_leaves_its_flushed_messages_readable(ros_context: None, tmp_path: Path) -> None:
     """SIGKILL: no summary, no metadata.yaml, but every chunk flushed before is complete and readable."""
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
@@ -104,14 +252,17 @@ def test_a_killed_recorder_leaves_its_flushed_messages_readable(tmp_path: Path) 
     node = rclpy.create_node("recorder_kill_test")
     publisher = node.create_publisher(String, "/test/fast", 100)
     bag = tmp_path / "killed"
-    process = _start_recorder(bag)
+    process = _start_recorder(bag, "import sys; from gesture_bag import recorder_node; sys.exit(recorder_node.main())")
     try:
-        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 20.0)
+        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0)
         _publish_until(publisher, node, lambda: False, 1.0 + 2 * FLUSH_PERIOD_S)  # ~0.5 MB: less than a chunk
+        process.kill()  # the bag process only: its ROS process dies with it
+        process.wait()
+        ros_process_gone = _publish_until(publisher, node, lambda: not _group_members(process.pid), 10.0)
     finally:
-        process.kill()
-        process.communicate()
+        _kill_group(process)
         node.destroy_node()
+    assert ros_process_gone, "the ROS process outlived the killed recorder"
     recovered = []
     with (bag / "killed.mcap").open("rb") as file:
         try:

@@ -349,6 +349,24 @@ class BagWriter:
         writer.write(connection, int(timestamp_ns), data)
         self.counts[topic] += 1
 
+    def flush(self) -> None:
+        """Put everything written so far into the file, so a killed writer leaves it readable.
+
+        MCAP: close the pending chunk (rosbags starts a new one) and flush the file buffer; sqlite3:
+        commit. The file then lacks its summary (MCAP) and the bag its metadata.yaml, but the
+        ``mcap`` library's ``StreamReader`` (or ``mcap recover``) reads every flushed message. Uses
+        the storage objects of rosbags' Writer (it has no public flush); without them it does nothing.
+        """
+        storage = getattr(self._writer, "storage", None)
+        if storage is None:
+            return
+        if hasattr(storage, "close_chunk") and hasattr(storage, "bio") and hasattr(storage, "chunk"):
+            if storage.chunk.bio.tell() > 0:
+                storage.close_chunk()
+            storage.bio.flush()
+        elif hasattr(storage, "conn"):
+            storage.conn.commit()
+
     def close(self) -> None:
         """Finish the storage file and write metadata.yaml; closing twice is harmless."""
         writer, self._writer = self._writer, None

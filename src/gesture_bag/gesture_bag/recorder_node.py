@@ -1,8 +1,5 @@
 """ROS 2 node ``bag_recorder``: records topics to a rosbag2 bag (MCAP or sqlite3) without ``ros2 bag``.
 
-The bag is written by :class:`gesture_bag.bag_io.BagWriter`; this class only discovers topics,
-subscribes and hands the serialized bytes over. Parameters: ``config/bag_recorder.yaml``.
-
 Start: ``bag_recorder --ros-args -p output:=output/run1`` (Ctrl-C or SIGTERM to stop; the bag is
 finalised either way and per-topic counts are logged).
 
@@ -30,32 +27,39 @@ Timestamps are the node clock at reception (with ``use_sim_time`` the /clock tim
 messages that arrive before the first /clock are held and written with the first clock reading (a 0
 stamp would make the bag start at the epoch); graph discovery runs on the steady clock either way.
 
-Stopping (the recorder once hung for 10 min ignoring SIGINT and SIGTERM, leaving a 0-byte MCAP):
+Two processes, so that stopping never depends on ROS. rclpy keeps the GIL in every call except its
+wait-set and clock waits (graph queries, entity creation, take, publish, shutdown): a call stuck
+there (a DDS lock, a busy domain) stops every Python thread of its process, signal handlers
+included, so a recorder that wrote the bag in its ROS process could ignore SIGINT/SIGTERM for
+minutes and, killed, leave a bag without its summary. Hence:
 
-- The executor spins in a worker thread; its callbacks only queue what they receive. The main
-  thread owns the bag (it opened it, and sqlite3 connections are bound to their thread): it writes
-  the queue, flushes, and watches a stop flag that ``main``'s own SIGINT/SIGTERM handlers set
-  (rclpy's are off). It holds no ROS call, so it sees the flag within 0.1 s however busy or blocked
-  the callbacks are; it then writes what is queued, closes the bag, shuts rclpy down and joins the
-  worker for at most ``STOP_TIMEOUT_S``; a worker still stuck in a callback is left behind and the
-  process exits (``os._exit``) with the bag closed. A second signal exits at once
-  (``os._exit``), and a ``faulthandler`` watchdog armed at the stop request dumps every thread's
-  stack and exits if the shutdown itself hangs for ``2 x STOP_TIMEOUT_S`` (so a hang names its cause).
+- The process the user starts (``main``) owns the bag and never initialises ROS: it starts the *ROS
+  process* (this module again, told by ``CHANNEL_ENV`` where to write), reads its frames from a pipe
+  (:mod:`gesture_bag.recording`: bag settings, topics, serialized messages) and writes them with a
+  :class:`~gesture_bag.recording.RecordingSession`, flushing the file every ``FLUSH_PERIOD_S``.
+  SIGINT/SIGTERM set a flag its loop sees within 0.1 s; it then sends SIGTERM to the ROS process,
+  writes what still comes for at most ``STOP_TIMEOUT_S`` (until the pipe's end), closes the bag,
+  kills the ROS process if it is still there and exits 0. A second signal skips that wait. A stop
+  before the ROS process sent the bag settings leaves no bag (nothing was recorded) and exits 0.
+- The ROS process (:class:`BagRecorder`, :func:`run_ros_process`) spins its executor in a worker
+  thread whose callbacks only queue frames; its main thread sends them down the pipe. It ignores
+  SIGINT (a terminal's Ctrl-C reaches the whole process group; the bag process decides), stops on
+  SIGTERM, and dies with the bag process (``PR_SET_PDEATHSIG``).
 - A killed recorder (SIGKILL, power loss) keeps what it flushed: every ``FLUSH_PERIOD_S`` the open
-  MCAP chunk is closed and written to the file (rosbags' writer otherwise keeps up to 1 MiB in
-  memory and writes only on close), sqlite3 commits. The MCAP then lacks its summary and the bag its
-  metadata.yaml, so rosbags cannot open it, but the chunks are complete records: the ``mcap``
-  library's ``StreamReader`` (or ``mcap recover`` / ``ros2 bag reindex``) reads every flushed
-  message. rosbags' Writer has no public flush, so :meth:`BagRecorder.flush` uses its storage
-  objects (checked with ``hasattr``; without them it does nothing).
+  MCAP chunk is closed and written to the file (:meth:`gesture_bag.bag_io.BagWriter.flush`), sqlite3
+  commits. The MCAP then lacks its summary and the bag its metadata.yaml, so rosbags cannot open it,
+  but the ``mcap`` library's ``StreamReader`` (or ``mcap recover`` / ``ros2 bag reindex``) reads every
+  flushed message.
 """
 
 from __future__ import annotations
 
-import faulthandler
+import ctypes
 import os
 import queue
+import select
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -72,6 +76,16 @@ from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos
 
 from gesture_bag.bag_io import DEFAULT_TOPICS, STORAGES, BagError, BagWriter, MessageTypes, adapt_qos
+from gesture_bag.recording import (
+    OPEN,
+    ChannelError,
+    FrameDecoder,
+    RecordingSession,
+    encode_message,
+    encode_open,
+    encode_topic,
+    open_settings,
+)
 from gesture_bag.ros_conversions import (
     NodeParameterError,
     declare_string_list,
@@ -80,10 +94,15 @@ from gesture_bag.ros_conversions import (
     rclpy_qos,
 )
 
-#: how often buffered messages go to the file (what a SIGKILL can lose at most)
+#: how often written messages go to the file (what a SIGKILL can lose at most)
 FLUSH_PERIOD_S = 1.0
-#: how long the executor thread may take to stop after the bag is closed
+#: how long the ROS process may take, after the stop, to send what it has and exit
 STOP_TIMEOUT_S = 3.0
+#: environment variable that makes this module the ROS process: "<pipe fd>:<bag process pid>"
+CHANNEL_ENV = "GESTURE_BAG_RECORDER_CHANNEL"
+#: how ``sys.executable`` runs the ROS process (its arguments follow); the module itself by default
+ROS_PROCESS = ["-m", "gesture_bag.recorder_node"]
+_READ_BYTES = 1 << 20
 
 
 def default_output_name(now: float | None = None) -> str:
@@ -92,36 +111,30 @@ def default_output_name(now: float | None = None) -> str:
 
 
 class BagRecorder(Node):
-    """Graph discovery + raw subscriptions -> BagWriter. See the module docstring."""
+    """Graph discovery + raw subscriptions -> frames in :attr:`frames` (see the module docstring).
+
+    The first frame holds the bag settings; then a ``topic`` frame precedes the first ``message``
+    frame of each topic. Callbacks only queue; whoever owns the bag writes (:func:`main`).
+    """
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__("bag_recorder", **node_kwargs)
         self.params = self._read_parameters()
         self.wanted_topics = self._named_topics()
         self.excluded_topics = {self.resolve_topic_name(t) for t in self.params["exclude_topics"]}
-        self.types = MessageTypes()
-        self.writer = BagWriter(self.params["output"], self.params["storage"],
-                                overwrite=self.params["overwrite"], types=self.types)
+        self.types = MessageTypes()  # to skip types the bag cannot describe before subscribing
         self._recorded: dict[str, Any] = {}  # topic -> raw subscription
         self._offers: dict[str, list[Qos]] = {}
         self._skipped: set[str] = set()  # topics that cannot be recorded (warned once)
         self._warned_qos: set[str] = set()
-        self._held: list[tuple[str, bytes]] = []  # received before the (sim) clock started
-        # callbacks (executor thread) queue ("topic", name, (type, offers)) and ("message", name, (stamp, bytes));
-        # the thread that opened the bag writes them (write_pending)
-        self._pending: queue.SimpleQueue[tuple[str, str, Any]] = queue.SimpleQueue()
-        self._closing = False
-        self._failed_topics: set[str] = set()  # add_topic failed in the writer: their messages are dropped
-        self.writer.open()  # BagError (exists, cannot create) stops the node before anything runs
+        self.frames: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self.closing = False  # set by the owner at the stop: later messages are dropped
+        self.frames.put(encode_open(self.params["output"], self.params["storage"], self.params["overwrite"]))
         self.get_logger().info(
-            f"recording to {self.writer.path} ({self.params['storage']}): "
+            f"bag {self.params['output']} ({self.params['storage']}): "
             + ("all topics" if self.params["all_topics"] else ", ".join(sorted(self.wanted_topics)))
         )
-        try:
-            self.discover()
-        except BaseException:
-            self.writer.close()  # the bag stays valid whatever stopped the start
-            raise
+        self.discover()
         # discovery runs on the steady clock: under use_sim_time a node-clock timer would wait for /clock,
         # which a bag player only publishes once its subscribers (this recorder among them) are there
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -150,7 +163,7 @@ class BagRecorder(Node):
             raise NodeParameterError(f"parameter 'qos_depth': expected >= 1, got {p['qos_depth']!r}")
         if not p["output"].strip():
             p["output"] = default_output_name()
-        p["output"] = str(Path(p["output"]).expanduser())
+        p["output"] = str(Path(p["output"]).expanduser().absolute())  # the bag process may run elsewhere
         return p
 
     def _named_topics(self) -> set[str]:
@@ -179,7 +192,7 @@ class BagRecorder(Node):
             msgtype = infos[0].topic_type
             if len(set(type_names)) > 1:
                 self.get_logger().warning(f"{topic} has several types {type_names}; recording {msgtype}")
-            if self._closing:
+            if self.closing:
                 return
             try:
                 self._subscribe(topic, msgtype, infos)
@@ -198,7 +211,7 @@ class BagRecorder(Node):
                 f"readers may decode it wrongly")
         offers = [qos_record(info.qos_profile) for info in infos if info.topic_type == msgtype]
         self.types.definition(msgtype)  # BagError here (unknown type) skips the topic before it is queued
-        self._pending.put(("topic", topic, (msgtype, offers)))
+        self.frames.put(encode_topic(topic, msgtype, offers))
         self._offers[topic] = offers
         qos = rclpy_qos(adapt_qos(offers, self.params["qos_depth"]))
 
@@ -210,63 +223,9 @@ class BagRecorder(Node):
                                f"{qos.reliability.name.lower()}/{qos.durability.name.lower()}")
 
     def record(self, topic: str, data: bytes, now_ns: int) -> None:
-        """Queue one message received at ``now_ns`` for :meth:`write_pending` (any thread)."""
-        if not self._closing:
-            self._pending.put(("message", topic, (now_ns, data)))
-
-    def write_pending(self, timeout_s: float = 0.0) -> int:
-        """Write every queued topic and message (waiting up to ``timeout_s`` for the first); returns the count.
-
-        Call from the thread that opened the bag. Under sim time, messages stamped 0 (before the first
-        /clock) are held and written with the first valid clock reading, in order: a 0 timestamp
-        would put the bag's start at the epoch and make a replay wait decades for the second message.
-        """
-        written = 0
-        try:
-            item = self._pending.get(timeout=timeout_s) if timeout_s > 0 else self._pending.get_nowait()
-            while True:
-                kind, topic, payload = item
-                if kind == "topic":
-                    self._add_topic(topic, *payload)
-                elif topic not in self._failed_topics:
-                    self._write_message(topic, *payload)
-                    written += 1
-                item = self._pending.get_nowait()
-        except queue.Empty:
-            return written
-
-    def _add_topic(self, topic: str, msgtype: str, offers: list[Qos]) -> None:
-        try:
-            self.writer.add_topic(topic, msgtype, offers)
-        except BagError as error:
-            self._failed_topics.add(topic)
-            self.get_logger().error(f"not recording {topic}: {error}")
-
-    def _write_message(self, topic: str, now_ns: int, data: bytes) -> None:
-        if now_ns <= 0:
-            self._held.append((topic, data))
-            return
-        for held_topic, held_data in self._held:
-            self.writer.write(held_topic, now_ns, held_data)
-        self._held.clear()
-        self.writer.write(topic, now_ns, data)
-
-    def flush(self) -> None:
-        """Put everything written so far into the file, so a killed recorder leaves it readable.
-
-        MCAP: close the pending chunk (rosbags starts a new one) and flush the file buffer; sqlite3:
-        commit. Uses the storage objects of rosbags' Writer (it has no public flush); call from the
-        thread that opened the bag.
-        """
-        storage = getattr(getattr(self.writer, "_writer", None), "storage", None)
-        if storage is None:
-            return
-        if hasattr(storage, "close_chunk") and hasattr(storage, "bio") and hasattr(storage, "chunk"):
-            if storage.chunk.bio.tell() > 0:
-                storage.close_chunk()
-            storage.bio.flush()
-        elif hasattr(storage, "conn"):
-            storage.conn.commit()
+        """Queue one message received at ``now_ns`` (any thread; dropped once :attr:`closing`)."""
+        if not self.closing:
+            self.frames.put(encode_message(topic, now_ns, data))
 
     def _check_new_offers(self, topic: str) -> None:
         """A publisher that joins later with weaker QoS than the subscription asked for is not heard."""
@@ -285,41 +244,17 @@ class BagRecorder(Node):
                     f"recording subscription; its messages are not recorded")
                 return
 
-    def close(self) -> dict[str, int]:
-        """Write what is queued, finalise the bag (safe to call twice) and log the message count per topic.
 
-        Messages that arrive from here on are dropped. Call from the thread that opened the bag.
-        """
-        self._closing = True
-        if not self.writer.is_open:
-            return dict(self.writer.counts)
-        self.write_pending()
-        if self._held:  # the clock never started: keep the messages, at time 0
-            self.get_logger().warning(f"{len(self._held)} messages received before any /clock are stored at time 0")
-            for topic, data in self._held:
-                self.writer.write(topic, 0, data)
-            self._held.clear()
-        self.writer.close()
-        counts = dict(self.writer.counts)
-        summary = ", ".join(f"{topic}: {count}" for topic, count in sorted(counts.items())) or "no topics"
-        line = f"bag {self.writer.path} closed, {sum(counts.values())} messages ({summary})"
-        if self.context.ok():
-            self.get_logger().info(line)
-        else:  # after Ctrl-C the context is gone and /rosout cannot take the line
-            print(f"[bag_recorder] {line}", file=sys.stderr)
-        return counts
+# ----- the ROS process --------------------------------------------------------------------------
 
 
-def install_stop_handlers(stop: threading.Event) -> None:
-    """SIGINT/SIGTERM set ``stop``; a second one exits at once (the first one's shutdown is stuck)."""
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        if stop.is_set():
-            os._exit(128 + signum)
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+def _die_with(parent_pid: int) -> None:
+    """Have the kernel SIGKILL this process when the bag process ends (Linux; elsewhere a no-op)."""
+    if sys.platform.startswith("linux"):
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:  # it ended before the request took effect
+        os._exit(1)
 
 
 def _spin(executor: SingleThreadedExecutor, stop: threading.Event, errors: list[BaseException]) -> None:
@@ -329,22 +264,37 @@ def _spin(executor: SingleThreadedExecutor, stop: threading.Event, errors: list[
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
-    except BaseException as error:  # reported by the main thread, which also closes the bag
+    except BaseException as error:  # reported by the main thread
         if executor.context.ok():
             errors.append(error)
     finally:
         stop.set()
 
 
-def main(args: list[str] | None = None) -> int:
-    # rclpy's handlers would shut the context down from its signal thread and raise KeyboardInterrupt
-    # wherever the main thread is; ours only set a flag that the (otherwise idle) main thread acts on
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+def _send_queued(node: BagRecorder, channel_fd: int, timeout_s: float) -> None:
+    """Write every queued frame to the pipe (waiting up to ``timeout_s`` for the first) in one batch."""
+    batch: list[bytes] = []
+    try:
+        batch.append(node.frames.get(timeout=timeout_s) if timeout_s > 0 else node.frames.get_nowait())
+        while len(batch) < 10_000:
+            batch.append(node.frames.get_nowait())
+    except queue.Empty:
+        pass
+    data = memoryview(b"".join(batch))
+    while data:  # a pipe takes a large write in parts
+        data = data[os.write(channel_fd, data):]
+
+
+def run_ros_process(channel_fd: int, parent_pid: int, args: list[str] | None = None) -> int:
+    """The ROS half: BagRecorder's frames down the pipe ``channel_fd`` until SIGTERM or a closed pipe."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     stop = threading.Event()
-    install_stop_handlers(stop)
+    signal.signal(signal.SIGTERM, lambda _signum, _frame: stop.set())
+    _die_with(parent_pid)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = BagRecorder()
-    except (NodeParameterError, BagError) as error:
+    except NodeParameterError as error:
         print(f"bag_recorder: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
@@ -355,31 +305,153 @@ def main(args: list[str] | None = None) -> int:
                               daemon=True)
     worker.start()
     try:
-        next_flush = time.monotonic() + FLUSH_PERIOD_S
         while not stop.is_set():
-            node.write_pending(timeout_s=0.1)  # a signal's handler runs during this wait
-            if time.monotonic() >= next_flush:
-                node.flush()
-                next_flush = time.monotonic() + FLUSH_PERIOD_S
-    finally:
-        faulthandler.dump_traceback_later(2 * STOP_TIMEOUT_S, exit=True)  # a hung shutdown names its cause
+            _send_queued(node, channel_fd, timeout_s=0.1)  # SIGTERM's handler runs during this wait
+        node.closing = True
+        while not node.frames.empty():
+            _send_queued(node, channel_fd, timeout_s=0.0)
+    except BrokenPipeError:  # the bag process is gone: nothing to send to
         stop.set()
-        node.close()
-        rclpy.try_shutdown()  # wakes the worker out of its wait
-        worker.join(STOP_TIMEOUT_S)
-        if worker.is_alive():
-            print(f"[bag_recorder] executor still busy {STOP_TIMEOUT_S:g} s after the stop; bag closed, exiting",
-                  file=sys.stderr, flush=True)
-            sys.stdout.flush()
-            os._exit(0)  # the interpreter's exit would wait on (and tear down rclpy under) the busy callback
-        else:
-            executor.shutdown(timeout_sec=STOP_TIMEOUT_S)
-            node.destroy_node()
-        faulthandler.cancel_dump_traceback_later()
+    finally:
+        os.close(channel_fd)  # the bag process sees the pipe's end: everything is sent
+    rclpy.try_shutdown()  # wakes the worker out of its wait
+    worker.join(STOP_TIMEOUT_S)
+    if worker.is_alive():  # stuck in a callback: the interpreter's exit would wait on it
+        os._exit(0)
+    executor.shutdown(timeout_sec=STOP_TIMEOUT_S)
+    node.destroy_node()
     if errors:
         print(f"bag_recorder: {type(errors[0]).__name__}: {errors[0]}", file=sys.stderr)
         return 1
     return 0
+
+
+# ----- the bag process --------------------------------------------------------------------------
+
+
+class _Stop:
+    """SIGINT/SIGTERM counter: the first asks for a stop, a second one to stop waiting for the ROS process."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, _signum: int, _frame: FrameType | None) -> None:
+        self.count += 1
+
+
+def _log(line: str) -> None:
+    print(f"[bag_recorder] {line}", file=sys.stderr, flush=True)
+
+
+def _start_ros_process(args: list[str] | None) -> tuple[subprocess.Popen[bytes], int]:
+    """This module as the ROS process, with the ROS arguments of ``args`` (``sys.argv`` if None)."""
+    read_fd, write_fd = os.pipe()
+    arguments = (sys.argv if args is None else args)[1:]
+    environment = dict(os.environ, **{CHANNEL_ENV: f"{write_fd}:{os.getpid()}"})
+    try:
+        process = subprocess.Popen([sys.executable, *ROS_PROCESS, *arguments],
+                                   env=environment, pass_fds=(write_fd,), stdin=subprocess.DEVNULL)
+    finally:
+        os.close(write_fd)
+    return process, read_fd
+
+
+def _read(channel_fd: int, timeout_s: float) -> bytes | None:
+    """What the pipe has within ``timeout_s`` (b"" if nothing yet; None at its end)."""
+    ready, _, _ = select.select([channel_fd], [], [], timeout_s)
+    if not ready:
+        return b""
+    data = os.read(channel_fd, _READ_BYTES)
+    return data if data else None
+
+
+class _BagProcess:
+    """The bag side of :func:`main`: frames from the pipe into a RecordingSession, flushed periodically."""
+
+    def __init__(self, channel_fd: int) -> None:
+        self.channel_fd = channel_fd
+        self.decoder = FrameDecoder()
+        self.session: RecordingSession | None = None
+        self.ended = False  # the pipe reached its end (the ROS process closed it or exited)
+        self._next_flush = time.monotonic() + FLUSH_PERIOD_S
+
+    def pump(self, timeout_s: float) -> None:
+        """Read and write what arrives within ``timeout_s``; BagError (cannot open) and ChannelError propagate."""
+        data = _read(self.channel_fd, timeout_s)
+        if data is None:
+            self.ended = True
+            return
+        for frame in self.decoder.feed(data):
+            if self.session is None:
+                if frame.kind != OPEN:
+                    raise ChannelError(f"recorder channel: first frame of kind {frame.kind}: expected the "
+                                       f"bag settings")
+                output, storage, overwrite = open_settings(frame)
+                writer = BagWriter(output, storage, overwrite=overwrite)
+                writer.open()
+                self.session = RecordingSession(writer, on_error=_log)
+                _log(f"recording to {writer.path} ({storage})")
+            else:
+                self.session.handle(frame)
+        if self.session is not None and time.monotonic() >= self._next_flush:
+            self.session.writer.flush()
+            self._next_flush = time.monotonic() + FLUSH_PERIOD_S
+
+    def close(self) -> None:
+        if self.session is None:
+            return
+        counts = self.session.close()
+        summary = ", ".join(f"{topic}: {count}" for topic, count in sorted(counts.items())) or "no topics"
+        _log(f"bag {self.session.writer.path} closed, {sum(counts.values())} messages ({summary})")
+
+
+def _end(process: subprocess.Popen[bytes], timeout_s: float) -> int:
+    """The ROS process's exit code, killed (-9) if it has not exited within ``timeout_s``."""
+    try:
+        return process.wait(timeout=max(timeout_s, 0.0))
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.wait()
+
+
+def main(args: list[str] | None = None) -> int:
+    channel = os.environ.pop(CHANNEL_ENV, None)
+    if channel is not None:
+        channel_fd, parent_pid = (int(part) for part in channel.split(":"))
+        return run_ros_process(channel_fd, parent_pid, args)
+    stop = _Stop()
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    process, channel_fd = _start_ros_process(args)
+    bag = _BagProcess(channel_fd)
+    code = 0
+    stop_deadline = float("inf")
+    try:
+        while not stop.count and not bag.ended:
+            bag.pump(timeout_s=0.1)  # a signal's handler runs during this wait
+        if stop.count:  # the ROS process sends what it has queued, then closes the pipe
+            stop_deadline = time.monotonic() + STOP_TIMEOUT_S
+            if process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+            while not bag.ended and stop.count < 2 and time.monotonic() < stop_deadline:
+                bag.pump(timeout_s=min(0.1, max(stop_deadline - time.monotonic(), 0.0)))
+    except BagError as error:  # the bag cannot be created: nothing was recorded
+        _log(str(error))
+        code = 2
+    except ChannelError as error:
+        _log(f"{error}; closing the bag")
+        code = 1
+    finally:
+        bag.close()
+        os.close(channel_fd)
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+        # a ROS process that ended its pipe gets the rest of STOP_TIMEOUT_S to leave the DDS domain cleanly
+        grace_s = STOP_TIMEOUT_S if stop_deadline == float("inf") else stop_deadline - time.monotonic()
+        ros_code = _end(process, 0.0 if stop.count >= 2 else max(grace_s, 0.5))
+    if code == 0 and not stop.count and ros_code != 0:  # the ROS process ended by itself, with an error
+        code = ros_code if ros_code > 0 else 1
+    return code
 
 
 if __name__ == "__main__":
