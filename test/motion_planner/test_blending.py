@@ -7,7 +7,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from motion_planner.blending import VelocityBlender, blend_step, local_to_world, rotation_angle, world_to_local
+from motion_planner.blending import (
+    VelocityBlender,
+    blend_step,
+    local_to_world,
+    quat_conjugate,
+    quat_conjugate_multiply,
+    quat_multiply,
+    quat_multiply_conjugate,
+    rotation_angle,
+    world_to_local,
+)
 
 
 def animation(rng: np.random.Generator, n_frames: int, n_joints: int, speed: float = 2.0,
@@ -101,3 +111,17 @@ def test_numpy_slerp_matches_scipy_slerp() -> None:
         pair = Rotation.from_quat(np.stack([a[k].as_quat(), b[k].as_quat()]))
         expected = Slerp([0.0, 1.0], pair)([fraction[k]])
         assert angle_between(ours[k : k + 1], expected.as_quat())[0] < 1e-9
+
+
+def test_fused_conjugate_products_are_bit_identical_to_the_composed_ones() -> None:
+    """The planner's per-point path uses a b̄ and ā b with the conjugate folded into the sign table; the
+    streamed points must not change by a bit, zeros' signs included (exact 0/±1 components)."""
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(6, 15, 4))
+    b = rng.normal(size=(6, 15, 4))
+    a[0, :, :2] = 0.0  # exact zeros: the sign of a zero product must match too
+    b[1] = [0.0, -0.0, 1.0, 0.0]
+    for got, expected in ((quat_multiply_conjugate(a, b), quat_multiply(a, quat_conjugate(b))),
+                          (quat_conjugate_multiply(a, b), quat_multiply(quat_conjugate(a), b))):
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+    assert np.allclose(quat_multiply_conjugate(a[0], a[0])[:, :3], 0.0)  # a ā = |a|^2 (no rotation)

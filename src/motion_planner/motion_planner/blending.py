@@ -28,8 +28,14 @@ import numpy as np
 def rotation_angle(quaternions: np.ndarray) -> np.ndarray:
     """angle() of section 7.4: the axis-angle angle in [0, pi] of unit quaternions (..., 4)."""
     w = np.abs(np.asarray(quaternions)[..., 3])
-    xyz = np.linalg.norm(np.asarray(quaternions)[..., :3], axis=-1)
+    xyz = _vector_norm(np.asarray(quaternions)[..., :3])
     return np.asarray(2.0 * np.arctan2(xyz, w))
+
+
+def _vector_norm(vectors: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis: the same floats as ``np.linalg.norm(v, axis=-1)`` (which computes
+    exactly this) without its argument handling, a few microseconds per call at ~10 calls per point."""
+    return np.sqrt(np.add.reduce(vectors * vectors, axis=-1))
 
 
 def blend_step(previous: np.ndarray, desired: np.ndarray, desired_previous: np.ndarray) -> np.ndarray:
@@ -40,12 +46,12 @@ def blend_step(previous: np.ndarray, desired: np.ndarray, desired_previous: np.n
 def desired_step_angle(desired: np.ndarray, desired_previous: np.ndarray) -> np.ndarray:
     """``angle(Δd_t)`` of section 7.4, ``Δd_t = d_t d̄_{t-1}``, for (..., K, 4) rotations: it depends on the
     desired animation only, so a block of frames can compute it in one call before the blend recursion."""
-    return rotation_angle(quat_multiply(desired, quat_conjugate(desired_previous)))
+    return rotation_angle(quat_multiply_conjugate(desired, desired_previous))
 
 
 def blend_toward(previous: np.ndarray, desired: np.ndarray, step_angle: np.ndarray) -> np.ndarray:
     """Section 7.4's ``r_t`` (K, 4) from ``r_{t-1}``, ``d_t`` and ``angle(Δd_t)`` (K,) (see :func:`blend_step`)."""
-    remaining = quat_multiply(desired, quat_conjugate(previous))  # d_t r̄_{t-1}: still to turn
+    remaining = quat_multiply_conjugate(desired, previous)  # d_t r̄_{t-1}: still to turn
     remaining_angle = rotation_angle(remaining)
     with np.errstate(divide="ignore", invalid="ignore"):
         fraction = np.where(remaining_angle > 1e-12, step_angle / remaining_angle, 1.0)
@@ -58,13 +64,15 @@ def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
     """``q^f`` for unit quaternions (..., 4) along the shortest arc: same axis, angle scaled by ``f``."""
     q = np.asarray(q, dtype=float)
     q = np.where(q[..., 3:4] < 0, -q, q)  # shortest arc
-    half = np.arctan2(np.linalg.norm(q[..., :3], axis=-1), q[..., 3])
+    half = np.arctan2(_vector_norm(q[..., :3]), q[..., 3])
     sin_half = np.sin(half)
     with np.errstate(divide="ignore", invalid="ignore"):
         axis = np.where(sin_half[..., None] > 1e-12, q[..., :3] / sin_half[..., None], 0.0)
     new_half = half * np.asarray(exponent, dtype=float)
-    out = np.concatenate([axis * np.sin(new_half)[..., None], np.cos(new_half)[..., None]], axis=-1)
-    return np.asarray(out)
+    out = np.empty((*axis.shape[:-1], 4))
+    out[..., :3] = axis * np.sin(new_half)[..., None]
+    out[..., 3] = np.cos(new_half)
+    return out
 
 
 # Hamilton product as one gather per operand: component i of a * b is sum_k sign[i, k] a[A[i, k]] b[B[i, k]],
@@ -81,6 +89,27 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     b = np.asarray(b, dtype=float)
     terms = a[..., _PRODUCT_A] * b[..., _PRODUCT_B]
     terms *= _PRODUCT_SIGN
+    return np.asarray(terms.sum(axis=-1))
+
+
+# a b̄ and ā b with the conjugate's signs folded into the sign table: negating a factor negates the product
+# exactly, so these are bit-identical to quat_multiply(a, quat_conjugate(b)) and quat_multiply(quat_conjugate(a), b)
+_CONJUGATE_SIGN = np.array([-1.0, -1.0, -1.0, 1.0])
+_PRODUCT_SIGN_CONJ_B = _PRODUCT_SIGN * _CONJUGATE_SIGN[_PRODUCT_B]
+_PRODUCT_SIGN_CONJ_A = _PRODUCT_SIGN * _CONJUGATE_SIGN[_PRODUCT_A]
+
+
+def quat_multiply_conjugate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a * conj(b)`` of scalar-last quaternions (..., 4): the rotation from ``b`` to ``a``."""
+    terms = np.asarray(a, dtype=float)[..., _PRODUCT_A] * np.asarray(b, dtype=float)[..., _PRODUCT_B]
+    terms *= _PRODUCT_SIGN_CONJ_B
+    return np.asarray(terms.sum(axis=-1))
+
+
+def quat_conjugate_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``conj(a) * b`` of scalar-last quaternions (..., 4): ``b`` expressed in the frame of ``a``."""
+    terms = np.asarray(a, dtype=float)[..., _PRODUCT_A] * np.asarray(b, dtype=float)[..., _PRODUCT_B]
+    terms *= _PRODUCT_SIGN_CONJ_A
     return np.asarray(terms.sum(axis=-1))
 
 
@@ -113,7 +142,7 @@ def world_to_local(world: np.ndarray, parents: Sequence[int] | np.ndarray) -> np
     world = np.asarray(world, dtype=float)
     parent_index = np.asarray(parents, dtype=int)
     parent_world = world[..., np.maximum(parent_index, 0), :]
-    local = quat_multiply(quat_conjugate(parent_world), world)
+    local = quat_conjugate_multiply(parent_world, world)
     roots = parent_index < 0
     local[..., roots, :] = world[..., roots, :]
     return local
@@ -121,9 +150,9 @@ def world_to_local(world: np.ndarray, parents: Sequence[int] | np.ndarray) -> np
 
 def limit_steps(previous: np.ndarray, new: np.ndarray, max_angle: float | np.ndarray) -> np.ndarray:
     """Rotations (K, 4) moved from ``previous`` toward ``new`` by at most ``max_angle`` each (on the geodesic)."""
-    step = quat_multiply(new, quat_conjugate(previous))
+    step = quat_multiply_conjugate(new, previous)
     angle = rotation_angle(step)
-    limit = np.broadcast_to(np.asarray(max_angle, dtype=float), angle.shape)
+    limit = np.asarray(max_angle, dtype=float)  # scalar or (K,): broadcast in the comparisons
     if np.all(angle <= limit):
         return np.asarray(new, dtype=float)
     fraction = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)

@@ -54,6 +54,7 @@ from motion_planner.blending import (
     local_to_world,
     quat_conjugate,
     quat_multiply,
+    quat_multiply_conjugate,
     rotation_angle,
     world_to_local,
 )
@@ -554,7 +555,7 @@ class AnimationStream:
         step_angles = desired_step_angle(desired, previous)
         cap = self.config.local_speed_cap
         if cap is not None:
-            local_steps = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local))).max(axis=-1)
+            local_steps = rotation_angle(quat_multiply_conjugate(desired_local, previous_local)).max(axis=-1)
         world, local = self._world, self._local
         blended_locals = np.empty_like(desired)
         for i in range(len(times)):
