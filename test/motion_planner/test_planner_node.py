@@ -112,9 +112,11 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
         ]
         for message in bad * 3:  # repeated: one warning per field
             publisher.publish(message)
+        # 50 more messages (0.5 s at 100 Hz): a starved test process takes longer to receive them, so it
+        # listens up to 20 s (a stream stopped by the bad horizons sends none)
         count = len(received)
-        end = time.monotonic() + 1.5
-        while time.monotonic() < end:
+        end = time.monotonic() + 20.0
+        while len(received) - count <= 50 and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
         assert len(received) - count > 50, "the stream stopped after bad horizons"
         assert planner.poll() is None, "the planner died on bad horizons"
@@ -201,11 +203,14 @@ def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypa
 @pytest.mark.ros
 @pytest.mark.slow
 def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: SegmentLibrary, tmp_path: Path) -> None:
-    """use_sim_time under a 10x /clock (a fast replay): every 10 ms of sim time gets its point, without a
+    """use_sim_time under a 5x /clock (a fast replay): every 10 ms of sim time gets its point, without a
     hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick).
 
-    lookahead_s is 1 s of sim time (100 ms of wall time at 10x): with 0.3 s, a 30 ms starvation of the node on
-    a loaded CI machine is a genuine stall, which the node answers by holding and restarting from rest."""
+    lookahead_s 1 s: the node sends up to 4 s of sim time ahead (its 400-point cap), 0.8 s of wall time at
+    5x, so a shorter starvation of the node on a loaded CI machine is no stall (a longer one is a genuine
+    stall, which the node answers by holding and restarting from rest: a hole). At 10x that margin was
+    0.4 s, and a node sharing a core with two busy processes missed it in 2 of 3 runs; how fast a replay the
+    node keeps up with is bench/bench_replay_throughput.py's question."""
     from rosgraph_msgs.msg import Clock
 
     from motion_planner.joint_map import load_joint_map
@@ -225,7 +230,7 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
     node.create_subscription(JointTrajectory, "joint_trajectory", received.append,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     clock = node.create_publisher(Clock, "/clock", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    rate, sim_start = 10.0, 1000.0
+    rate, sim_start = 5.0, 1000.0
 
     def publish(sim_s: float) -> None:
         message = Clock()
@@ -234,12 +239,22 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
 
     try:
         deadline = time.monotonic() + 30.0
-        while clock.get_subscription_count() < 2 and time.monotonic() < deadline:  # the node and its time source
+        # both /clock subscriptions (the node's time source, and its clock-rate one made last in __init__)
+        while clock.get_subscription_count() < 2 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.01)
-        time.sleep(1.0)  # the node's start-up (library) before the clock runs
-        wall_start = time.monotonic()
-        while time.monotonic() < wall_start + 2.0:
-            publish(sim_start + (time.monotonic() - wall_start) * rate)
+        end = time.monotonic() + 1.0  # the node enters its executor
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        # 20 s of sim time at 5x the wall clock. A starved test process slows this clock down instead of
+        # making it jump (at most 0.1 s of sim time per message, as a player that fell behind): a jump past
+        # the look-ahead is a genuine stall, which the node answers by holding and restarting from rest.
+        sim_s, last_wall = sim_start, time.monotonic()
+        deadline = last_wall + 30.0
+        while sim_s < sim_start + 20.0 and time.monotonic() < deadline:
+            now = time.monotonic()
+            sim_s = min(sim_s + min((now - last_wall) * rate, 0.1), sim_start + 20.0)
+            last_wall = now
+            publish(sim_s)
             rclpy.spin_once(node, timeout_sec=0.005)
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
@@ -259,7 +274,8 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
     assert times.size and times[-1] > 15.0, f"sim time covered: {times[-1] if times.size else None}\n{output}"
     gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
     assert gaps.size == 0, f"holes at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
-    assert len(received) < 0.25 * times.size, "one message per sim period: the node ticks on the fast clock"
+    # a steady 100 Hz tick sends a message per 5 sim periods at 5x; a timer on the sim clock, one per period
+    assert len(received) < 0.5 * times.size, "one message per sim period: the node ticks on the fast clock"
     first_velocity = (positions[1] - positions[0]) / 0.01
     assert not check_trajectory(arm.limits, positions, 0.01, first_velocity, tolerance=1e-6)
     assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
