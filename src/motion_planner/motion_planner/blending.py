@@ -53,9 +53,11 @@ def blend_toward(previous: np.ndarray, desired: np.ndarray, step_angle: np.ndarr
     """Section 7.4's ``r_t`` (K, 4) from ``r_{t-1}``, ``d_t`` and ``angle(Δd_t)`` (K,) (see :func:`blend_step`)."""
     remaining = quat_multiply_conjugate(desired, previous)  # d_t r̄_{t-1}: still to turn
     remaining_angle = rotation_angle(remaining)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fraction = np.where(remaining_angle > 1e-12, step_angle / remaining_angle, 1.0)
-    fraction = np.clip(fraction, 0.0, 1.0)
+    # step / remaining where there is something left to turn, else 1; clamped to [0, 1] (ufuncs with
+    # ``where=`` and minimum/maximum: the floats of np.where + np.clip, several calls fewer per point)
+    fraction = np.divide(step_angle, remaining_angle, out=np.ones_like(remaining_angle),
+                         where=remaining_angle > 1e-12)
+    fraction = np.minimum(np.maximum(fraction, 0.0), 1.0)
     # slerp(r, d; f) = (d r̄)^f r
     return quat_multiply(quat_power(remaining, fraction), previous)
 
@@ -66,8 +68,8 @@ def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
     q = np.where(q[..., 3:4] < 0, -q, q)  # shortest arc
     half = np.arctan2(_vector_norm(q[..., :3]), q[..., 3])
     sin_half = np.sin(half)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        axis = np.where(sin_half[..., None] > 1e-12, q[..., :3] / sin_half[..., None], 0.0)
+    axis = np.divide(q[..., :3], sin_half[..., None], out=np.zeros_like(q[..., :3]),
+                     where=sin_half[..., None] > 1e-12)
     new_half = half * np.asarray(exponent, dtype=float)
     out = np.empty((*axis.shape[:-1], 4))
     out[..., :3] = axis * np.sin(new_half)[..., None]
