@@ -279,6 +279,10 @@ def test_recording_a_fast_replay_under_sim_time_keeps_bag_time(node: Node, space
         after = [(m.timestamp_ns, m.data) for m in copy.messages(["/speech/syllables"])]
     assert [data[: len(b)] for (_, data), (_, b) in zip(after, before, strict=True)] == [b for _, b in before]
     error_ms = (np.array([t for t, _ in after]) - np.array([t for t, _ in before])) * 1e-6
-    # /clock goes out just before each message; a clock tick can at worst trail by one tick (40 ms of bag time)
-    assert np.all(np.abs(error_ms) < 45.0), error_ms
-    assert np.median(np.abs(error_ms)) < 5.0, error_ms
+    # /clock goes out just before each message, but the recorder's executor may take a message before the
+    # /clock that preceded it: the stamp is then an earlier reading, one clock tick (40 ms of bag time) or,
+    # on a loaded machine, a message interval or two (54 ms measured beside two CPU hogs). A wrong axis is
+    # far off: wall time by years, the rate-4 replay's compressed time by 37.5 ms more per message (410 ms).
+    assert np.all(np.abs(error_ms) < 3 * INTERVAL_S * 1e3), error_ms
+    assert np.median(np.abs(error_ms)) < 45.0, error_ms
+    assert abs(np.polyfit(np.arange(error_ms.size), error_ms, 1)[0]) < 20.0, error_ms  # no drift per message
