@@ -299,13 +299,19 @@ def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
     syllables: list[SyllableProsody] = []
     peer.node.create_subscription(SyllableProsody, "syllables", syllables.append,
                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    # the model's horizons reach the peer before the speech starts (the prosody node only waits for the two
+    # syllables subscribers): otherwise the horizons answering the first syllables can go out unmatched
+    assert peer.spin_until(lambda: bool(peer.horizons), 30.0), "no horizon from the model node"
     prosody = ros_test_utils.start_node(
         "prosody_audio.prosody_node", f"file.path:={speech_dir / 'arctic_a0009.wav'}", "file.wait_for_subscribers:=2",
         "exit_when_done:=true", ros_args=["--params-file", str(repo_root / "config" / "prosody_audio.yaml")])
     try:
-        assert peer.spin_until(lambda: prosody.poll() is not None, 30.0), "the prosody node did not finish"
+        assert peer.spin_until(lambda: prosody.poll() is not None, 60.0), "the prosody node did not finish"
         assert prosody.returncode == 0, prosody.communicate()[0]
-        peer.spin_for(1.0)
+        # the horizon answering the last syllable (a starved model node answers late)
+        peer.spin_until(lambda: bool(syllables) and any(m.last_syllable_seq == syllables[-1].seq
+                                                        for _, m in peer.horizons), 10.0)
+        peer.spin_for(0.5)
         assert len(syllables) >= 5
         seen = {m.last_syllable_seq for _, m in peer.horizons}
         assert {s.seq for s in syllables} <= seen
