@@ -131,14 +131,20 @@ def realtime_simulator(ros_context: None, tmp_path_factory: pytest.TempPathFacto
 
 def test_streamed_sine_is_tracked_over_dds(realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
     process, client, _ = realtime_simulator
-    assert client.trajectory_publisher.get_subscription_count() >= 1
+    assert spin_until(client, lambda: client.trajectory_publisher.get_subscription_count() >= 1, 20.0)
     stream_start = client.now_s()
     next_chunk = stream_start
     client.states.clear()
-    while client.now_s() < stream_start + 4.0:
+
+    def settled_count() -> int:  # joint_states after the first second (the move onto the sine)
+        return sum(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > stream_start + 1.0 for m in client.states)
+
+    # 4 s at 100 Hz; a starved test process receives fewer joint_states (keep-last queue), so it streams on
+    # (up to 20 s) until the tracking check has 100 samples after the first second
+    while client.now_s() < stream_start + 4.0 or (client.now_s() < stream_start + 20.0 and settled_count() <= 100):
         if client.now_s() >= next_chunk:
             client.publish_chunk(client.now_s())
-            next_chunk += 0.1
+            next_chunk = max(next_chunk + 0.1, client.now_s() - 0.05)  # no burst of chunks after a starvation
         rclpy.spin_once(client, timeout_sec=0.005)
     assert process.poll() is None, "simulator exited while streaming"
 
@@ -146,7 +152,7 @@ def test_streamed_sine_is_tracked_over_dds(realtime_simulator: tuple[subprocess.
     index = [list(client.states[0].name).index(j) for j in JOINTS]
     measured = np.array([[m.position[i] for i in index] for m in client.states])
     settled = stamps > stream_start + 1.0  # the first second moves from the rest pose onto the sine
-    assert settled.sum() > 100, f"only {settled.sum()} joint_states in the last 3 s"
+    assert settled.sum() > 100, f"only {settled.sum()} joint_states after the first second"
     error = measured[settled] - commanded(stamps[settled])
     rms = np.sqrt(np.mean(error**2, axis=0))
     assert np.all(rms < 0.05), f"tracking RMS error {rms} rad (shoulder, elbow)"
@@ -169,7 +175,7 @@ def test_bad_trajectory_is_rejected_and_node_keeps_running(
     client.trajectory_publisher.publish(nan)
     client.trajectory_publisher.publish(JointTrajectory())
     client.states.clear()
-    assert spin_until(client, lambda: len(client.states) > 50, 5.0), "no joint_states after bad messages"
+    assert spin_until(client, lambda: len(client.states) > 50, 20.0), "no joint_states after bad messages"
     assert process.poll() is None
 
 
@@ -177,9 +183,9 @@ def test_snapshot_service_writes_png(realtime_simulator: tuple[subprocess.Popen[
     import imageio.v3 as iio
 
     _, client, snapshot_dir = realtime_simulator
-    assert client.snapshot_client.wait_for_service(timeout_sec=5.0)
+    assert client.snapshot_client.wait_for_service(timeout_sec=20.0)
     future = client.snapshot_client.call_async(Trigger.Request())
-    assert spin_until(client, future.done, 10.0)
+    assert spin_until(client, future.done, 30.0)
     response = future.result()
     assert response.success, response.message
     path = Path(response.message)
