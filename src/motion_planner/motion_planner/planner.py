@@ -38,6 +38,7 @@ Two additions to the report's blend, both measured on GENEA joins (see ``Planner
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections import deque
@@ -137,9 +138,13 @@ class ScheduledSegment:
     idle: bool = False
     #: when set, the segment ends here instead of at its natural end
     cut_time: float | None = None
+    #: the library's duration of segment ``index`` (None: looked up in the library at each call); the
+    #: planner sets it, as end_time runs at every streamed point
+    duration_s: float | None = None
 
     def end_time(self, library: SegmentLibrary) -> float:
-        natural = self.start_time + float(library.duration_s[self.index])
+        duration = float(library.duration_s[self.index]) if self.duration_s is None else self.duration_s
+        natural = self.start_time + duration
         return natural if self.cut_time is None else min(natural, self.cut_time)
 
 
@@ -157,6 +162,7 @@ class SegmentPlanner:
         rest = np.quantile(library.parameters, c.idle_quantile, axis=0)
         rest[0] = float(np.median(library.parameters[:, 0]))  # T: typical length, not the shortest
         self.idle_parameters = rest
+        self._durations = library.duration_s  # (N,) computed once, not at every end_time
         self.horizon: Horizon | None = None
         self.current: ScheduledSegment | None = None
         self.next: ScheduledSegment | None = None
@@ -203,7 +209,8 @@ class SegmentPlanner:
                 return None
             horizon = self._idle_horizon(start_time)
         selection = self.selector.select(after, horizon, start_time)
-        return ScheduledSegment(selection.index, start_time, selection, idle=idle)
+        return ScheduledSegment(selection.index, start_time, selection, idle=idle,
+                                duration_s=float(self._durations[selection.index]))
 
     def segment_at(self, time_s: float) -> tuple[ScheduledSegment | None, bool]:
         """(segment playing at ``time_s`` or None when resting, whether it started since the last call)."""
@@ -584,11 +591,14 @@ class AnimationStream:
         while self._points and self._points[0][0] < now - 1e-9:
             self._anchor = self._points.popleft()
 
-    def next_points(self, now: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def next_points(self, now: float, n: int, since: float | None = None,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ``n`` planned points at or after ``now``: (times (n,), positions (n, J), velocities (n, J)).
 
         Planned points are never changed; points before ``now`` are dropped. If ``now`` is far ahead of
         the plan (the caller stalled for over a second), planning skips ahead without moving the robot.
+        With ``since``, only those of the ``n`` points at or after ``since`` are returned (the plan is the
+        same): a sim-time caller that already sent the earlier ones needs not have them copied again.
         """
         if n < 1:
             raise ValueError(f"n must be >= 1, got {n}")
@@ -604,6 +614,11 @@ class AnimationStream:
             self._plan_points(self._points_due(now, n))
             self._drop_before(now)
         chosen = list(itertools.islice(self._points, n))
+        if since is not None:
+            del chosen[: bisect.bisect_left(chosen, since - 1e-9, key=lambda point: point[0])]
+            if not chosen:
+                empty = np.empty((0, len(self.joint_names)))
+                return np.empty(0), empty, empty.copy()
         times = np.array([p[0] for p in chosen])
         return times, np.stack([p[1] for p in chosen]), np.stack([p[2] for p in chosen])
 

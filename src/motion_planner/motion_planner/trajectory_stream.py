@@ -339,7 +339,11 @@ class SafeStream:
         # re-plans them, which it could not if they had been dropped up to the last point sent
         first = min(start, now)
         count = math.floor((end - first) / self.point_period + 1e-6) + 1
-        times, positions, velocities = self.stream.next_points(first, count)
+        # only the points from ``start`` on come back: the ones before it were sent and verified already
+        # (the plan only changes them through a mode change or restart, which sets _replan_at)
+        times, positions, velocities = self.stream.next_points(first, count, since=start)
+        if len(times) == 0:
+            return None
         self._frontier = max(self._frontier, float(times[-1]))
         keep = self._extend_chain(times, positions, velocities, count=True)
         fresh = int(np.searchsorted(times[:keep], start - 1e-9))
