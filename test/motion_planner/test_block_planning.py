@@ -100,3 +100,19 @@ def test_block_path_equals_the_point_by_point_path_on_long_catch_up_chunks() -> 
         assert sum(len(c) for c in reference) > 400
         assert len(block) == len(reference)
         assert all(np.array_equal(a, b) for a, b in zip(block, reference, strict=True))
+
+
+def test_next_points_since_returns_the_tail_of_the_same_plan() -> None:
+    """``since`` only trims what comes back: the plan (and so every later point) is the one without it."""
+    means = np.tile(np.median(LIBRARIES[1].parameters, axis=0), (9, 1))
+    streams = [AnimationStream(LIBRARIES[1], CHARACTER, None, PlannerConfig(point_period=DT), 0.0) for _ in range(2)]
+    for stream in streams:
+        stream.update_horizon(means, np.zeros_like(means), 0.0, 1 / 3)
+    full = streams[0].next_points(0.5, 120)
+    tail = streams[1].next_points(0.5, 120, since=1.0)
+    start = int(np.searchsorted(full[0], 1.0 - 1e-9))
+    assert 0 < start < 120 and len(tail[0]) == 120 - start
+    for got, expected in zip(tail, full, strict=True):
+        assert np.array_equal(got, expected[start:])
+    assert len(streams[1].next_points(0.5, 10, since=5.0)[0]) == 0  # nothing planned that late among 10
+    assert np.array_equal(streams[0].next_points(2.0, 30)[1], streams[1].next_points(2.0, 30)[1])
