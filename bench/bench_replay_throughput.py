@@ -2,7 +2,12 @@
 model and planner over DDS, with /clock, and still produces the same output.
 
     source scripts/env.sh && python bench/bench_replay_throughput.py [--bag BAG] [--rates 1 5 10 20 30]
-        [--planner-rate-hz 100] [--clock-hz-max 200] [--planner-timing]
+        [--planner-rate-hz 100] [--clock-hz-max 200] [--planner-timing] [--planner-cpu-only]
+
+First, per rate, the planner's CPU share without DDS (:func:`planner_core_share`: the node's sim-time
+chunks on the bag's horizons, process CPU time): the share of one core the planner node needs to keep up
+at R, the graph's largest consumer (at 20x on 2 cores, measured with /proc: planner ~50 % of a core, model
+~15 %, player ~15 %, recorder ~5 %). It is less sensitive to other jobs than the DDS runs below.
 
 What runs, per rate R: ``bag_player`` (the bag's /speech/syllables at R x the recorded timing, publishing
 /clock every 10 ms of bag time, at most ``--clock-hz-max`` messages per wall second: one per 10 ms of bag
@@ -141,36 +146,14 @@ def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:
     is used to its end; the planned points are the same). Returns sim seconds, wall seconds and the wall time
     spent in each stage.
     """
-    from gesture_bag.bag_io import MessageTypes
-    from gesture_model.default_model import default_model_path
-    from gesture_model.horizon_conversions import syllable_from_message
-    from gesture_model.model_io import load_model, read_metadata
-    from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid
-    from gesture_model.online_synthesis import OnlineSynthesizer
     from gesture_sim.follower import TrajectoryCommand
     from gesture_sim.simulation import Simulation
     from motion_planner.default_library import load_default_library
     from motion_planner.joint_map import load_joint_map
     from motion_planner.planner import AnimationStream, PlannerConfig
 
-    types = MessageTypes()
-    with run_analysis.BagReader(bag) as reader:
-        messages = [(m.timestamp_ns, types.typestore.deserialize_cdr(m.data, m.msgtype))
-                    for m in reader.messages(["/speech/syllables"])]
-    if not messages:
-        raise RuntimeError(f"{bag}: no /speech/syllables")
-    model_path = default_model_path()
-    model = load_model(model_path)
-    settings = read_metadata(model_path).settings
-    first_ns = min(r for r, _ in messages)
-    epoch_ns = first_ns - first_ns % 1_000_000_000 - 1_000_000_000
-    start_s = (first_ns - epoch_ns) / 1e9 - 1.0
-    end_s = (max(r for r, _ in messages) - epoch_ns) / 1e9 + 1.5
-    rate = 3.0
-    features = str(settings.get("prosody_features", "raw"))
-    grid = OnlineGrid(float(settings["silence_floor"]), float(model.input_mean_[0]), rate, 0.8,
-                      first_step=int(np.floor((start_s - 0.8) * rate)), ranges=FEATURE_RANGES[features])
-    synth = OnlineSynthesizer(model, grid, "alpha", 9, 1.0)
+    model = BagModel(bag)
+    start_s, end_s = model.start_s, model.end_s
     joint_map = load_joint_map("character")
     sim = Simulation()
     stream = AnimationStream(load_default_library(), joint_map, joint_map.limits, PlannerConfig(point_period=0.01),
@@ -178,22 +161,12 @@ def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:
                                                                         for n in joint_map.joint_names]])
     names = list(joint_map.joint_names)
     spent = {"model": 0.0, "planner": 0.0, "simulator": 0.0}
-    pending = sorted(messages, key=lambda item: item[0])
-    next_tick = start_s
     t0 = time.perf_counter()
     steps = 0
     t = start_s
     while t < end_s:
         a = time.perf_counter()
-        horizon = None
-        while pending and (pending[0][0] - epoch_ns) / 1e9 <= t:
-            _, message = pending.pop(0)
-            if synth.add_syllable(syllable_from_message(message, epoch_ns, features), t).accepted:
-                horizon = synth.horizon(t)
-        if t >= next_tick:
-            synth.tick(t)
-            horizon = synth.horizon(t)
-            next_tick += 1.0 / rate
+        horizon = model.advance(t)
         b = time.perf_counter()
         if horizon is not None:
             stream.update_horizon(horizon.means, horizon.stddevs, horizon.first_step_start_s, horizon.step_s)
@@ -216,6 +189,105 @@ def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:
     return {"sim_s": end_s - start_s, "wall_s": wall, **spent}
 
 
+class BagModel:
+    """The model node's ROS-free core on a bag's /speech/syllables: :meth:`advance` to a bag time feeds the
+    syllables that have arrived by then to the OnlineSynthesizer (a horizon after each accepted one) and
+    ticks the 3 steps/s grid (a horizon each), as the gesture_model node does; returns the latest horizon
+    made in that call (None if none). ``start_s``/``end_s``: 1 s before the first syllable to 1.5 s after
+    the last, seconds from ``epoch_ns``."""
+
+    STEP_RATE = 3.0
+
+    def __init__(self, bag: Path) -> None:
+        from gesture_bag.bag_io import MessageTypes
+        from gesture_model.default_model import default_model_path
+        from gesture_model.model_io import load_model, read_metadata
+        from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid
+        from gesture_model.online_synthesis import OnlineSynthesizer
+
+        types = MessageTypes()
+        with run_analysis.BagReader(bag) as reader:
+            messages = [(m.timestamp_ns, types.typestore.deserialize_cdr(m.data, m.msgtype))
+                        for m in reader.messages(["/speech/syllables"])]
+        if not messages:
+            raise RuntimeError(f"{bag}: no /speech/syllables")
+        model_path = default_model_path()
+        model = load_model(model_path)
+        settings = read_metadata(model_path).settings
+        first_ns = min(r for r, _ in messages)
+        self.epoch_ns = first_ns - first_ns % 1_000_000_000 - 1_000_000_000
+        self.start_s = (first_ns - self.epoch_ns) / 1e9 - 1.0
+        self.end_s = (max(r for r, _ in messages) - self.epoch_ns) / 1e9 + 1.5
+        self.features = str(settings.get("prosody_features", "raw"))
+        grid = OnlineGrid(float(settings["silence_floor"]), float(model.input_mean_[0]), self.STEP_RATE, 0.8,
+                          first_step=int(np.floor((self.start_s - 0.8) * self.STEP_RATE)),
+                          ranges=FEATURE_RANGES[self.features])
+        self.synth = OnlineSynthesizer(model, grid, "alpha", 9, 1.0)
+        self._pending = sorted(messages, key=lambda item: item[0])
+        self._next_tick = self.start_s
+
+    def advance(self, t: float) -> Any:
+        from gesture_model.horizon_conversions import syllable_from_message
+
+        horizon = None
+        while self._pending and (self._pending[0][0] - self.epoch_ns) / 1e9 <= t:
+            _, message = self._pending.pop(0)
+            if self.synth.add_syllable(syllable_from_message(message, self.epoch_ns, self.features), t).accepted:
+                horizon = self.synth.horizon(t)
+        while t >= self._next_tick:
+            self.synth.tick(t)
+            horizon = self.synth.horizon(t)
+            self._next_tick += 1.0 / self.STEP_RATE
+        return horizon
+
+
+def planner_core_share(bag: Path, rate: float, stream_rate_hz: float = 100.0, lookahead_s: float = 0.1,
+                       ) -> dict[str, float]:
+    """CPU time of the planner node's sim-time work on the bag at ``rate`` x, without DDS: a steady tick
+    every 10 ms of wall time = ``rate`` x 10 ms of bag time, each sending the catch-up chunk up to
+    ``lookahead_s`` x ``rate`` ahead (SafeStream.catch_up_chunk, as the node) and building its
+    JointTrajectory; horizons from :class:`BagModel` (not timed). Process CPU time, so other jobs on the
+    machine inflate it less than wall time. Returns CPU s per point and the share of one core the planner
+    needs to keep up at ``rate``."""
+    from motion_planner.default_library import load_default_library
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.planner import AnimationStream, PlannerConfig
+    from motion_planner.planner_node import trajectory_message
+    from motion_planner.trajectory_stream import SafeStream
+
+    model = BagModel(bag)
+    joint_map = load_joint_map("character")
+    period = 1.0 / stream_rate_hz
+    stream = AnimationStream(load_default_library(), joint_map, joint_map.limits, PlannerConfig(point_period=period),
+                             0.0, joint_map.rest_pose)
+
+    def reuse(start_time: float, positions: np.ndarray) -> AnimationStream:
+        stream.restart(start_time, positions)  # the node's prebuilt stream
+        return stream
+
+    safe = SafeStream(reuse, joint_map.limits, period, round(lookahead_s / period) + 1, model.start_s,
+                      joint_map.rest_pose)
+    sim_lookahead = min(lookahead_s * rate, max(lookahead_s, 400 * period))  # MotionPlannerNode.sim_lookahead_s
+    cpu = 0.0
+    points = 0
+    ticks = 0
+    t = model.start_s
+    while t < model.end_s:
+        horizon = model.advance(t)
+        a = time.process_time()
+        if horizon is not None:
+            safe.update_horizon(horizon.means, horizon.stddevs, horizon.first_step_start_s, horizon.step_s)
+        chunk = safe.catch_up_chunk(t, sim_lookahead)
+        if chunk is not None:
+            trajectory_message(chunk, joint_map.joint_names, model.epoch_ns)
+            points += len(chunk.times)
+        cpu += time.process_time() - a
+        ticks += 1
+        t = model.start_s + ticks * 0.01 * rate
+    bag_s = model.end_s - model.start_s
+    return {"points": points, "cpu_s": cpu, "s_per_point": cpu / max(points, 1), "core_share": cpu / (bag_s / rate)}
+
+
 def record_source_bag(out: Path) -> Path:
     from bench_latency_e2e import run_graph_on
 
@@ -235,11 +307,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner-timing", action="store_true",
                         help="record the planner's ~/timing and print its ticks (count, duration, busy share)")
     parser.add_argument("--skip-in-process", action="store_true")
+    parser.add_argument("--planner-cpu-only", action="store_true",
+                        help="only the planner's CPU share at each rate (in-process, no DDS), then exit")
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared with other work)")
     demo.ensure_assets()
     bag = args.bag or record_source_bag(args.output / "source")
+    for rate in sorted(args.rates) if not args.skip_in_process else ():
+        share = planner_core_share(bag, rate, args.planner_rate_hz, args.lookahead_s)
+        print(f"planner CPU at {rate:g}x chunks (in-process, no DDS): {share['points']} points, "
+              f"{share['s_per_point'] * 1e3:.3f} ms CPU per point = {share['core_share']:.0%} of a core to keep up "
+              f"at {rate:g}x (load average {os.getloadavg()[0]:.1f})", flush=True)
+    if args.planner_cpu_only:
+        return 0
     results = []
     for rate in sorted(args.rates):
         planner_args = ["-p", f"stream_rate_hz:={args.planner_rate_hz}", "-p", f"lookahead_s:={args.lookahead_s}"]
