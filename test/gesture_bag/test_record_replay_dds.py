@@ -70,7 +70,9 @@ def test_recorder_writes_a_valid_bag_over_dds(node: Node, tmp_path: Path, storag
             syllables.publish(SyllableProsody(seq=k, mean_f0_hz=100.0 + k))
             joints.publish(JointState(name=["left_elbow"], position=[0.1 * k]))
             spin_until(node, lambda: False, 0.01)
-        spin_until(node, lambda: False, 0.5)  # let the last messages arrive
+        # let the last messages arrive: nothing tells when the recorder has taken them, and a recorder
+        # process starved on a loaded machine takes them late (a stop before that loses them)
+        spin_until(node, lambda: False, 1.5)
     finally:
         code, output = stop_node(recorder, stop_signal)
         for publisher in (syllables, joints, latched):
