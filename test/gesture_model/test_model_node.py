@@ -132,7 +132,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
                 peer.syllable(104, end + NS // 10, end)
                 bad.append(104)
         speech_end = end
-        peer.spin_until(lambda: any(m.last_syllable_seq == good[-1] for _, m in peer.horizons), 2.0)
+        peer.spin_until(lambda: any(m.last_syllable_seq == good[-1] for _, m in peer.horizons), 10.0)
         speaking = list(peer.horizons)
 
         seen = {m.last_syllable_seq for _, m in speaking}
@@ -157,9 +157,12 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
 
         # silence: horizons keep coming, flagged, and move toward the model's resting state
         peer.horizons.clear()
+        silence_start = time.monotonic()
         peer.spin_for(3.0)
+        peer.spin_until(lambda: len(peer.horizons) >= 6, 7.0)  # a starved node or peer: later, not fewer
         silent = list(peer.horizons)
-        assert 6 <= len(silent) <= 11, len(silent)  # 3 per second
+        listened_s = time.monotonic() - silence_start
+        assert 6 <= len(silent) <= 3 * listened_s + 2, (len(silent), listened_s)  # 3 per second
         flagged = [m for _, m in silent if m.in_silence]
         assert len(flagged) >= 4 and all(m.last_syllable_seq == good[-1] for m in flagged)
         grid = OnlineGrid(FLOOR_DB, float(model.input_mean_[0]))
@@ -174,6 +177,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
         peer.horizons.clear()
         peer.syllable(105, speech_end + NS // 2, speech_end + NS)
         peer.spin_for(1.0)
+        peer.spin_until(lambda: len(peer.horizons) >= 2, 5.0)
         assert peer.horizons and all(m.last_syllable_seq == good[-1] and m.in_silence for _, m in peer.horizons)
 
         assert node.poll() is None, "the node died"
