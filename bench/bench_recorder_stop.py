@@ -1,9 +1,10 @@
 """Stop the ``bag_recorder`` process many times with SIGINT/SIGTERM at random moments; count clean stops.
 
-Each trial starts the recorder (``recorder_node.main()``, with ``faulthandler`` on SIGUSR1 so a hung
-process shows its threads' stacks), sends SIGINT or SIGTERM after a random delay (0..``--max-delay``
-seconds from the start: during imports and ``rclpy.init``, discovery, or recording) and waits up to
-``--timeout`` s. A process still alive then gets SIGUSR1 (stack dump into its log) and SIGKILL.
+Each trial starts the recorder (``recorder_node.main()`` in its own process group, with ``faulthandler``
+on SIGUSR1 in its processes so a hung one shows its threads' stacks), sends SIGINT or SIGTERM after a
+random delay (0..``--max-delay`` seconds from the start: during imports and ``rclpy.init``, discovery, or
+recording) and waits up to ``--timeout`` s. A process still alive then gets SIGUSR1 (stack dump into its
+log) and SIGKILL.
 
 Scenarios (``--scenario``, several allowed, trials cycle through them):
 
@@ -21,6 +22,8 @@ Scenarios (``--scenario``, several allowed, trials cycle through them):
 Outcome per trial: exit code, seconds from the signal to the exit, and the bag: ``complete`` (rosbags
 opens it and the MCAP has its summary), ``none`` (the signal came before the bag was opened) or
 ``damaged``. A trial is *clean* if it exits by itself within the timeout and leaves no damaged bag.
+The signal goes to the started process only (as ``ros2 launch`` and the tests send it); processes left
+in its group afterwards (a ROS process that outlived it) are killed and noted.
 
 Run: ``python bench/bench_recorder_stop.py --trials 60 --log-dir output/recorder_stop``
 (per-trial logs of stopped-late or failed trials are kept there).
@@ -42,7 +45,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -222,7 +225,13 @@ def main() -> int:
     traffic = Traffic()
     executor = SingleThreadedExecutor()
     executor.add_node(traffic)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    def spin() -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     trials: list[Trial] = []
     with tempfile.TemporaryDirectory(prefix="recorder_stop_") as tmp:
@@ -234,9 +243,10 @@ def main() -> int:
             trials.append(trial)
             print(json.dumps(asdict(trial)), flush=True)
     traffic.publishing = traffic.churn = False
+    rclpy.try_shutdown()  # ends the spin
+    spinner.join(5.0)
     executor.shutdown(timeout_sec=1.0)
     traffic.destroy_node()
-    rclpy.try_shutdown()
     if args.json:
         args.json.write_text("".join(json.dumps(asdict(t)) + "\n" for t in trials))
     print_summary(trials)
