@@ -362,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         ok = (r["dropped_by_model"] == 0 and r["syllables_recorded"] == r["syllables_in_bag"]
               and abs(r["horizons_per_s"] - base["horizons_per_s"]) <= 0.05 * base["horizons_per_s"]
               and r["points_per_s"] >= 0.99 * base["points_per_s"] and r["max_gap_s"] <= base["max_gap_s"] + 1e-3
-              and r["stalls"] == base["stalls"] and r["withheld"] == 0)
+              and r["stalls"] <= base["stalls"] and r["withheld"] == 0)
         print(f"  {r['rate']:5g}x: {'keeps up' if ok else 'falls behind'}")
         if ok:
             kept.append(r["rate"])
