@@ -100,6 +100,8 @@ FLUSH_PERIOD_S = 1.0
 STOP_TIMEOUT_S = 3.0
 #: environment variable that makes this module the ROS process: "<pipe fd>:<bag process pid>"
 CHANNEL_ENV = "GESTURE_BAG_RECORDER_CHANNEL"
+#: the ROS process sends what its callbacks queued within this time in one write
+SEND_BATCH_S = 0.01
 #: how ``sys.executable`` runs the ROS process (its arguments follow); the module itself by default
 ROS_PROCESS = ["-m", "gesture_bag.recorder_node"]
 _READ_BYTES = 1 << 20
@@ -276,6 +278,8 @@ def _send_queued(node: BagRecorder, channel_fd: int, timeout_s: float) -> None:
     batch: list[bytes] = []
     try:
         batch.append(node.frames.get(timeout=timeout_s) if timeout_s > 0 else node.frames.get_nowait())
+        if timeout_s > 0:
+            time.sleep(SEND_BATCH_S)  # one write (and one GIL hand-over) per batch, not per message
         while len(batch) < 10_000:
             batch.append(node.frames.get_nowait())
     except queue.Empty:
