@@ -144,7 +144,7 @@ def test_frames_start_with_the_bag_settings_and_messages_stop_at_closing(
 
 # ----- the recorder as a process (its own processes, over DDS) -----------------------------------------
 
-# the recorder's main(); in its ROS process (``ROS_PROCESS``), once 200 messages are received, the discovery
+# the recorder's main(); in its ROS process (``ROS_PROCESS``), once 300 messages are received, the discovery
 # poll gets stuck for a minute in a C call that keeps the GIL (libc sleep through ctypes.PyDLL), as rclpy's
 # graph queries and entity creation keep it: no Python thread of that process runs, signal handlers included.
 # The patch is also applied in the first process, which is the ROS process of a one-process recorder.
@@ -157,7 +157,7 @@ def counting_record(self, *args):
     received[0] += 1
     record(self, *args)
 def stuck_discover(self):
-    if received[0] >= 200:
+    if received[0] >= 300:
         print("discovery stuck", flush=True)
         ctypes.PyDLL(None).sleep(60)
     discover(self)
@@ -226,7 +226,7 @@ def test_sigterm_finishes_the_bag_while_the_ros_side_is_stuck_holding_the_gil(
     try:
         assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0), \
             "recorder did not subscribe"
-        _publish_until(publisher, node, lambda: False, 2.0)  # 200+ messages: discovery gets stuck
+        _publish_until(publisher, node, lambda: False, 2.0)  # 300+ messages: discovery gets stuck
         process.send_signal(signal.SIGTERM)
         exited = _publish_until(publisher, node, lambda: process.poll() is not None, 30.0)  # keep the topic busy
     finally:
@@ -239,6 +239,7 @@ def test_sigterm_finishes_the_bag_while_the_ros_side_is_stuck_holding_the_gil(
         assert make_reader(file).get_summary() is not None  # the footer and summary are written
     with BagReader(bag) as reader:
         messages = list(reader.messages())
+    # what the ROS process sent before it got stuck (its last few ms of messages may be lost with it)
     assert len(messages) >= 200 and {m.topic for m in messages} == {"/test/fast"}
 
 

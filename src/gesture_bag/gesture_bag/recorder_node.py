@@ -40,7 +40,10 @@ minutes and, killed, leave a bag without its summary. Hence:
   SIGINT/SIGTERM set a flag its loop sees within 0.1 s; it then sends SIGTERM to the ROS process,
   writes what still comes for at most ``STOP_TIMEOUT_S`` (until the pipe's end), closes the bag,
   kills the ROS process if it is still there and exits 0. A second signal skips that wait. A stop
-  before the ROS process sent the bag settings leaves no bag (nothing was recorded) and exits 0.
+  before the ROS process sent the bag settings leaves no bag (nothing was recorded) and exits 0; a
+  signal during the first second or so (Python still importing, before ``main`` runs) ends the
+  process by its default action, also before any bag exists. A ROS process stuck holding its GIL
+  takes the frames it had not yet sent (its last ``SEND_BATCH_S`` or so) with it.
 - The ROS process (:class:`BagRecorder`, :func:`run_ros_process`) spins its executor in a worker
   thread whose callbacks only queue frames; its main thread sends them down the pipe. It ignores
   SIGINT (a terminal's Ctrl-C reaches the whole process group; the bag process decides), stops on
