@@ -113,7 +113,8 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
     planner = [m for _, n, line in lines if n == "motion_planner" and (m := _PLANNER_SUMMARY.search(line))]
     withheld, stalls = (int(planner[-1].group(2)), int(planner[-1].group(3))) if planner else (-1, -1)
     # counts inside the span of replayed speech (bag time), per second
-    lo, hi = run.syllables.start_ns.min(), run.syllables.end_ns.max()
+    # (none recorded -- a starved recorder -- leaves an empty span: every count 0, the rate falls behind)
+    lo, hi = (run.syllables.start_ns.min(), run.syllables.end_ns.max()) if run.syllables.seq.size else (0, -1)
     horizons = int(np.sum((run.horizons.stamp_ns >= lo) & (run.horizons.stamp_ns <= hi)))
     trajectories = int(np.sum((run.trajectories.stamp_ns >= lo) & (run.trajectories.stamp_ns <= hi)))
     # distinct planned points (their ROS times, to the ms): a point re-sent in a later chunk counts once
