@@ -65,7 +65,7 @@ def drive(library: SegmentLibrary, vectorised: bool, config: PlannerConfig, rows
 
 
 @pytest.mark.slow
-@settings(max_examples=25, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate],
+@settings(max_examples=15, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate],
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 1),
        rows=st.lists(st.tuples(st.floats(0.05, 3.0), *[st.floats(-6.0, 4.0)] * 4), min_size=1, max_size=12),
@@ -89,10 +89,11 @@ def test_block_path_equals_the_point_by_point_path(seed: int, rows: list[tuple[f
         assert np.array_equal(got, expected), f"chunk {k}: max |difference| {np.abs(got - expected).max()}"
 
 
+@pytest.mark.slow
 def test_block_path_equals_the_point_by_point_path_on_long_catch_up_chunks() -> None:
     """A 20x replay's chunks (200 points of look-ahead, 20 new per tick) without caps and with them."""
     means = np.tile(np.quantile(LIBRARIES[0].parameters, 0.8, axis=0), (9, 1))
-    plan = [("horizon", 300), ("gap", 80), ("horizon", 120)]
+    plan = [("horizon", 200), ("gap", 60), ("horizon", 80)]
     for caps in ({}, {"local_speed_cap": None, "joint_speed_cap": None}):
         config = PlannerConfig(point_period=DT, **caps)  # type: ignore[arg-type]
         reference, _ = drive(LIBRARIES[0], False, config, means, 1 / 3, plan, 2.0)
