@@ -256,13 +256,17 @@ def test_a_killed_recorder_leaves_its_flushed_messages_readable(ros_context: Non
     process = _start_recorder(bag, "import sys; from gesture_bag import recorder_node; sys.exit(recorder_node.main())")
     try:
         assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0)
-        _publish_until(publisher, node, lambda: False, 1.0 + 2 * FLUSH_PERIOD_S)  # ~0.5 MB: less than a chunk
+        # until 60 kB (300+ messages, far less than rosbags' 1 MiB chunk) are in the file: only flushes put them there
+        mcap_file = bag / "killed.mcap"
+        flushed = _publish_until(publisher, node, lambda: mcap_file.is_file() and mcap_file.stat().st_size > 60_000,
+                                 30 * FLUSH_PERIOD_S)
         process.kill()  # the bag process only: its ROS process dies with it
         process.wait()
         ros_process_gone = _publish_until(publisher, node, lambda: not _group_members(process.pid), 10.0)
     finally:
         _kill_group(process)
         node.destroy_node()
+    assert flushed, "the recorder did not flush its messages to the file"
     assert ros_process_gone, "the ROS process outlived the killed recorder"
     recovered = []
     with (bag / "killed.mcap").open("rb") as file:
