@@ -19,6 +19,9 @@ local rotations -> robot joint angles (:mod:`motion_planner.joint_map`) -> limit
 (:mod:`motion_planner.limits`). Points are committed once planned: :meth:`AnimationStream.next_points`
 returns the planned points at or after ``now`` and plans further ones as needed, so overlapping
 look-ahead windows always agree. A new horizon affects the first segment selected after it arrives.
+A run of points is planned as a block (:meth:`AnimationStream._plan_block`): what depends on the desired
+animation only is computed once for the block, the 7.4 blend recursion and the limits filter per point;
+the floats are those of planning point by point (a sim-time replay asks for ~20 points per call at 20x).
 
 Two additions to the report's blend, both measured on GENEA joins (see ``PlannerConfig``):
 
