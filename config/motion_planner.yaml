@@ -34,8 +34,8 @@ motion_planner:
     # Messages per second (>= 50); each carries the points from now to lookahead_s ahead, 1/stream_rate_hz apart.
     # With use_sim_time (a replay's /clock, possibly R x real time): one point per 1/stream_rate_hz s of SIM time;
     # a steady-clock tick every 1/stream_rate_hz s of wall time sends the points not sent yet up to
-    # lookahead_s x R of sim time ahead (lookahead_s stays a wall-clock margin). Replays at 20x on 2 cores keep up
-    # with 50 points/s and lookahead_s 0.3 (bench/bench_replay_throughput.py).
+    # lookahead_s x R of sim time ahead (lookahead_s stays a wall-clock margin). With these values a 20x replay
+    # keeps up on 2 cores when they are not loaded by other jobs (bench/bench_replay_throughput.py, README).
     stream_rate_hz: 100.0
     lookahead_s: 0.1
     # --- safety ---
