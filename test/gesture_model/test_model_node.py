@@ -41,7 +41,8 @@ def small_model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Remappe
     xs, ys, _ = GroundTruthHMM.random(4, seed=0).sample(3, 200, seed=1)
     model = RemappedGaussianHMM(n_states=4, input_context=2, n_iter=10).fit(xs, ys)
     path = save_model(model, tmp_path_factory.mktemp("model") / "small.npz",
-                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB})
+                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB,
+                                "reading": "printed"})
     return path, model
 
 
@@ -146,6 +147,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
             assert np.all(np.isfinite(mean)) and np.all(std >= 0) and np.all(np.isfinite(std))
             assert m.step_period.sec == 0 and abs(m.step_period.nanosec - STEP_NS) <= 1
             assert m.model_name == "small:RemappedGaussianHMM" and m.inference_mode == "alpha"
+            assert m.parameter_reading == "printed"  # the model file's section-3.3 reading, for the planner's check
             # steps sit on the 1/3 s grid counted from a whole second
             assert (stamp_ns(m.first_step_stamp) % NS) / STEP_NS == pytest.approx(
                 round((stamp_ns(m.first_step_stamp) % NS) / STEP_NS), abs=1e-5)

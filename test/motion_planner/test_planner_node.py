@@ -109,7 +109,10 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
             _horizon(now_ns, good, np.ones((8, 5))),  # mean/stddev lengths differ
             _horizon(now_ns - 600 * 1_000_000_000, good, np.ones_like(good)),  # stamp 10 min in the past
             _horizon(now_ns, good, np.ones_like(good), period_s=-0.5),  # negative step period
+            _horizon(now_ns, good, np.ones_like(good)),  # the other section-3.3 reading than the library's
         ]
+        bad[-1].parameter_reading = "printed"
+        assert genea_library.metadata["reading"] == "magnitude"
         for message in bad * 3:  # repeated: one warning per field
             publisher.publish(message)
         # 50 more messages (0.5 s at 100 Hz): a starved test process takes longer to receive them, so it
@@ -126,7 +129,8 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
         code, output = stop_node(planner)
     assert code == 0 and "Traceback" not in output, output
     warnings = [line for line in output.splitlines() if "dropped horizon" in line]
-    for field in ("horizon.mean: empty", "horizon.stddev", "horizon.first_step_stamp", "horizon.step_period"):
+    for field in ("horizon.mean: empty", "horizon.stddev", "horizon.first_step_stamp", "horizon.step_period",
+                  "horizon.parameter_reading: the horizon's parameters follow the 'printed' reading"):
         assert any(field in line for line in warnings), f"no warning naming {field!r}:\n{output}"
     # throttled per field: the NaN mean (same field as the empty one) and the repeats are counted, not shown
     assert len([w for w in warnings if "horizon.mean" in w]) == 1, output

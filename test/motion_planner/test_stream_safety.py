@@ -347,6 +347,16 @@ def test_bad_horizons_are_rejected_naming_the_field(change: dict[str, object], f
     assert error.value.field == field
 
 
+def test_a_horizon_of_the_other_parameter_reading_is_rejected_naming_both() -> None:
+    from motion_planner.trajectory_stream import check_parameter_reading
+
+    with pytest.raises(HorizonRejected, match=r"'printed' reading.*'magnitude' reading") as caught:
+        check_parameter_reading("printed", "magnitude")
+    assert caught.value.field == "parameter_reading"
+    for horizon, library in (("magnitude", "magnitude"), ("", "magnitude"), ("printed", "")):
+        check_parameter_reading(horizon, library)  # same, or not stated by one side: accepted
+
+
 def test_good_horizon_passes_and_warnings_are_throttled_per_field() -> None:
     means, stddevs = validate_horizon(GOOD, np.ones((9, 5)), -1.0, 1 / 3, now=0.0)
     assert means.shape == stddevs.shape == (9, 5)

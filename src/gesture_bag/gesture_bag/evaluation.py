@@ -243,7 +243,7 @@ def ground_truth_messages(values: FloatArray, origin_ns: int, step_ns: int,
                                first_step_stamp=stamp(start_ns),
                                step_period=duration_type(sec=step_ns // NS_PER_S, nanosec=step_ns % NS_PER_S),
                                mean=[mean], stddev=[], model_name="ground_truth", inference_mode="",
-                               last_syllable_seq=0, in_silence=False)
+                               last_syllable_seq=0, in_silence=False, parameter_reading="")
         messages.append((start_ns, bytes(store.serialize_cdr(horizon, HORIZON_TYPE))))
     return messages
 

@@ -15,6 +15,12 @@ MotionParameters[] stddev
 string model_name
 string inference_mode
 
+# Which reading of the report's section-3.3 parameters the values follow: "magnitude" (mean of the
+# per-frame magnitudes, the project default) or "printed" (the formulas as printed); see
+# gesture_model/motion_parameters.py. A planner whose motion library was built with the other reading
+# rejects the horizon (the numbers would mean something else). Empty: not stated (accepted).
+string parameter_reading
+
 # seq of the newest syllable the prediction has seen; true when produced in silence decay.
 uint32 last_syllable_seq
 bool in_silence

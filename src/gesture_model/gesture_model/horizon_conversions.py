@@ -84,7 +84,8 @@ def parameters_message(values: object) -> MotionParametersMsg:
 
 
 def horizon_message(
-    prediction: HorizonPrediction, epoch_ns: int, stamp_ns: int, model_name: str, inference_mode: str
+    prediction: HorizonPrediction, epoch_ns: int, stamp_ns: int, model_name: str, inference_mode: str,
+    parameter_reading: str = "",
 ) -> MotionHorizon:
     message = MotionHorizon()
     message.header.stamp = ns_to_time(stamp_ns)
@@ -95,6 +96,7 @@ def horizon_message(
     message.stddev = [parameters_message(row) for row in prediction.stddevs]
     message.model_name = model_name
     message.inference_mode = inference_mode
+    message.parameter_reading = parameter_reading
     message.last_syllable_seq = max(prediction.last_syllable_seq, 0) % _UINT32
     message.in_silence = bool(prediction.in_silence)
     return message

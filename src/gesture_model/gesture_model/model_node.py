@@ -124,6 +124,8 @@ class GestureModelNode(Node):
         self.initial_f0_hz = float(model.input_mean_[0])
         self.model = model
         self.model_name = f"{self.model_path.stem}:{metadata.model_class}"
+        # which section-3.3 reading the model predicts (train_cli stores it); the planner checks it
+        self.parameter_reading = str(settings.get("reading", ""))
         self.synthesizer: OnlineSynthesizer | None = None
         self.epoch_ns: int | None = None
         self.horizons_published = 0
@@ -139,7 +141,8 @@ class GestureModelNode(Node):
         self.get_logger().info(
             f"model {self.model_path} ({metadata.model_class}, {model.n_states} states, c_x={model.input_context}), "
             f"mode {self.params['inference_mode']}, horizon {self.params['horizon_steps']} steps at "
-            f"{self.params['steps_per_second']:g}/s, {self.prosody_features} prosody, silence floor {floor:.2f}")
+            f"{self.params['steps_per_second']:g}/s, {self.prosody_features} prosody, silence floor {floor:.2f}, "
+            f"parameter reading {self.parameter_reading or 'not recorded'}")
 
     # ------------------------------------------------------------------------------------------ setup
     def _read_parameters(self) -> dict[str, Any]:
@@ -257,7 +260,7 @@ class GestureModelNode(Node):
     def _publish(self, prediction: HorizonPrediction, now_ns: int) -> None:
         assert self.epoch_ns is not None
         self.horizon_pub.publish(horizon_message(prediction, self.epoch_ns, now_ns, self.model_name,
-                                                 self.params["inference_mode"]))
+                                                 self.params["inference_mode"], self.parameter_reading))
         self.horizons_published += 1
 
     def _describe(self, message: SyllableProsody, verdict: Verdict) -> str:

@@ -81,6 +81,7 @@ from motion_planner.trajectory_stream import (
     HorizonRejected,
     SafeStream,
     ThrottledWarnings,
+    check_parameter_reading,
     validate_horizon,
 )
 from motion_planner.watchdog import SafetySupervisor
@@ -218,6 +219,7 @@ class MotionPlannerNode(Node):
         self.params = p
         started = time.perf_counter()
         self.library = load_library(p)
+        self.library_reading = str(self.library.metadata.get("reading", ""))
         self.joint_map = load_joint_map(p["joint_map"])
         self.joint_map.check_library_joints(self.library.joint_names)
         self.limits = load_limits(p, self.joint_map)
@@ -273,7 +275,8 @@ class MotionPlannerNode(Node):
         self.create_timer(self.period_s, self.on_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME) if self.sim_time else None)
         self.get_logger().info(
-            f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load); joint map "
+            f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load; parameter "
+            f"reading {self.library_reading or 'not recorded'}); joint map "
             f"{self.joint_map.name} ({len(self.joint_map.joint_names)} joints); "
             + (f"streaming {self.points_per_chunk} points every {self.period_s * 1e3:g} ms to " if not self.sim_time
                else f"use_sim_time: one point per {self.period_s * 1e3:g} ms of sim time, sent every "
@@ -296,6 +299,7 @@ class MotionPlannerNode(Node):
         if now is None or self.epoch_ns is None:
             return
         try:
+            check_parameter_reading(message.parameter_reading, self.library_reading)
             means = np.array([[getattr(m, f) for f in PARAMETER_NAMES] for m in message.mean], dtype=float)
             stddevs = np.array([[getattr(s, f) for f in PARAMETER_NAMES] for s in message.stddev], dtype=float)
             stamp = message.first_step_stamp

@@ -51,6 +51,21 @@ class HorizonLimits:
     max_lead_s: float = 2.0
 
 
+def check_parameter_reading(horizon_reading: str, library_reading: str) -> None:
+    """:class:`HorizonRejected` when the horizon and the motion library state different section-3.3 readings.
+
+    The two readings of the report's parameters (``magnitude``, ``printed``) give different numbers for
+    the same motion: selecting segments of one by predictions of the other would be silently wrong.
+    Either side not stating its reading (empty) is accepted.
+    """
+    if horizon_reading and library_reading and horizon_reading != library_reading:
+        raise HorizonRejected(
+            "parameter_reading",
+            f"the horizon's parameters follow the {horizon_reading!r} reading of section 3.3, the motion "
+            f"library's the {library_reading!r} reading (use a model trained with --reading {library_reading}, "
+            f"or a library built with reading {horizon_reading!r})")
+
+
 def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: float, step_period: float,
                      now: float, limits: HorizonLimits = HorizonLimits()) -> tuple[np.ndarray, np.ndarray]:
     """(means, stddevs) as float (H, 5) arrays in :data:`PARAMETER_NAMES` order, or :class:`HorizonRejected`."""
