@@ -48,6 +48,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -299,12 +300,15 @@ def main(args: list[str] | None = None) -> None:
         exit_code = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
     finally:
         if node is not None:
             node.get_logger().info(node.summary())
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+        rclpy.try_shutdown()  # also after a signal shut the context down (resets rclpy's default context)
     if exit_code:
         sys.exit(exit_code)
 

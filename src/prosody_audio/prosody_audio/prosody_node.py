@@ -48,6 +48,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float32
@@ -443,13 +444,16 @@ def main(args: list[str] | None = None) -> None:
         exit_code = 2 if isinstance(error, NodeParameterError) else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
     finally:
         if node is not None:
             if node.params.get("source") == "mic" and hasattr(node, "microphone"):
                 node.microphone.stop()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+        rclpy.try_shutdown()  # also after a signal shut the context down (resets rclpy's default context)
     if exit_code:
         sys.exit(exit_code)
 
