@@ -10,7 +10,6 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 from mcap.exceptions import EndOfFile
@@ -95,7 +94,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
-from gesture_bag.recorder_node import FLUSH_PERIOD_S, BagRecorder  # noqa: E402
+from gesture_bag.recorder_node import BagRecorder  # noqa: E402
 from gesture_bag.ros_conversions import NodeParameterError  # noqa: E402
 
 
@@ -148,8 +147,9 @@ def test_frames_start_with_the_bag_settings_and_messages_stop_at_closing(
 # poll gets stuck for a minute in a C call that keeps the GIL (libc sleep through ctypes.PyDLL), as rclpy's
 # graph queries and entity creation keep it: no Python thread of that process runs, signal handlers included.
 # The patch is also applied in the first process, which is the ROS process of a one-process recorder.
+# The stuck callback first touches the file named by STUCK_MARKER, so the test knows when it is stuck.
 _STUCK_PATCH = """
-import ctypes, sys
+import ctypes, os, pathlib, sys
 from gesture_bag import recorder_node
 received = [0]
 record, discover = recorder_node.BagRecorder.record, recorder_node.BagRecorder.discover
@@ -159,6 +159,7 @@ def counting_record(self, *args):
 def stuck_discover(self):
     if received[0] >= 300:
         print("discovery stuck", flush=True)
+        pathlib.Path(os.environ["STUCK_MARKER"]).touch()
         ctypes.PyDLL(None).sleep(60)
     discover(self)
 recorder_node.BagRecorder.record, recorder_node.BagRecorder.discover = counting_record, stuck_discover
@@ -168,13 +169,39 @@ recorder_node.ROS_PROCESS = ["-c", {_STUCK_PATCH + "sys.exit(recorder_node.main(
 sys.exit(recorder_node.main())
 """
 
+# The traffic comes from a process of its own: the test process never holds a DDS writer whose reader is
+# killed (a Fast DDS writer destroyed after its matched reader died segfaulted pytest once), and a
+# starved test process cannot slow the topic down.
+_PUBLISHER = """
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("recorder_test_traffic")
+publisher = node.create_publisher(String, "/test/fast", 100)
+count = 0
+while rclpy.ok():  # until the test kills it
+    publisher.publish(String(data=f"message {count:06d} " + "x" * 150))
+    count += 1
+    rclpy.spin_once(node, timeout_sec=0.001)
+"""
 
-def _start_recorder(bag: Path, code: str) -> subprocess.Popen[str]:
+
+def _start_recorder(bag: Path, code: str, env: dict[str, str] | None = None) -> subprocess.Popen[str]:
     arguments = [sys.executable, "-c", code, "--ros-args", "-p", f"output:={bag}", "-p", "pipeline_topics:=false",
                  "-p", "topics:=['/test/fast']", "-p", "discovery_period_s:=0.2"]
     # its own process group, so that whatever it leaves behind can be killed after the test
-    return subprocess.Popen(arguments, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    return subprocess.Popen(arguments, env={**os.environ, **(env or {})}, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+@pytest.fixture
+def traffic() -> Iterator[subprocess.Popen[str]]:
+    """About 1 kHz of 160-byte String messages on /test/fast, from another process, for the whole test."""
+    process = subprocess.Popen([sys.executable, "-c", _PUBLISHER], env=os.environ.copy(),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    yield process
+    process.kill()
+    process.wait()
 
 
 def _kill_group(process: subprocess.Popen[str]) -> str:
@@ -200,39 +227,30 @@ def _group_members(group: int) -> list[int]:
     return members
 
 
-def _publish_until(publisher: Any, node: Any, condition: Callable[[], bool], timeout_s: float) -> bool:
-    """Publish on ``publisher`` at about 1 kHz until ``condition()`` (False after ``timeout_s``)."""
+def _wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
-    count = 0
     while time.monotonic() < deadline:
-        publisher.publish(String(data=f"message {count:06d} " + "x" * 150))
-        count += 1
-        rclpy.spin_once(node, timeout_sec=0.001)
         if condition():
             return True
-    return False
+        time.sleep(0.01)
+    return condition()
 
 
 @pytest.mark.ros
 @pytest.mark.slow
 def test_sigterm_finishes_the_bag_while_the_ros_side_is_stuck_holding_the_gil(
-        ros_context: None, tmp_path: Path) -> None:
+        traffic: subprocess.Popen[str], tmp_path: Path) -> None:
     """A recorder whose callback is stuck in a GIL-holding C call still closes its bag and exits 0."""
-    node = rclpy.create_node("recorder_stuck_test")
-    publisher = node.create_publisher(String, "/test/fast", 100)
-    bag = tmp_path / "stuck"
-    process = _start_recorder(bag, _STUCK_RECORDER)
-    output = ""
+    bag, marker = tmp_path / "stuck", tmp_path / "stuck.marker"
+    process = _start_recorder(bag, _STUCK_RECORDER, {"STUCK_MARKER": str(marker)})
     try:
-        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0), \
-            "recorder did not subscribe"
-        _publish_until(publisher, node, lambda: False, 2.0)  # 300+ messages: discovery gets stuck
+        # 300 messages received, then discovery sticks (60 s generous: start-up and matching on a loaded machine)
+        stuck = _wait_until(lambda: marker.exists() or process.poll() is not None, 60.0)
         process.send_signal(signal.SIGTERM)
-        exited = _publish_until(publisher, node, lambda: process.poll() is not None, 30.0)  # keep the topic busy
+        exited = _wait_until(lambda: process.poll() is not None, 30.0)  # the topic stays busy meanwhile
     finally:
         output = _kill_group(process)
-        node.destroy_node()
-    assert "discovery stuck" in output, output
+    assert stuck and marker.exists(), f"the recorder never got stuck:\n{output}"
     assert exited and process.returncode == 0, f"exit {process.returncode}: {output}"
     assert "Traceback" not in output, output
     with (bag / "stuck.mcap").open("rb") as file:
@@ -245,28 +263,24 @@ def test_sigterm_finishes_the_bag_while_the_ros_side_is_stuck_holding_the_gil(
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_a_killed_recorder_leaves_its_flushed_messages_readable(ros_context: None, tmp_path: Path) -> None:
+def test_a_killed_recorder_leaves_its_flushed_messages_readable(traffic: subprocess.Popen[str],
+                                                                 tmp_path: Path) -> None:
     """SIGKILL: no summary, no metadata.yaml, but every chunk flushed before is complete and readable."""
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
 
-    node = rclpy.create_node("recorder_kill_test")
-    publisher = node.create_publisher(String, "/test/fast", 100)
     bag = tmp_path / "killed"
     process = _start_recorder(bag, "import sys; from gesture_bag import recorder_node; sys.exit(recorder_node.main())")
     try:
-        assert _publish_until(publisher, node, lambda: publisher.get_subscription_count() >= 1, 30.0)
         # until 60 kB (300+ messages, far less than rosbags' 1 MiB chunk) are in the file: only flushes put them there
         mcap_file = bag / "killed.mcap"
-        flushed = _publish_until(publisher, node, lambda: mcap_file.is_file() and mcap_file.stat().st_size > 60_000,
-                                 30 * FLUSH_PERIOD_S)
+        flushed = _wait_until(lambda: mcap_file.is_file() and mcap_file.stat().st_size > 60_000, 60.0)
         process.kill()  # the bag process only: its ROS process dies with it
         process.wait()
-        ros_process_gone = _publish_until(publisher, node, lambda: not _group_members(process.pid), 10.0)
+        ros_process_gone = _wait_until(lambda: not _group_members(process.pid), 10.0)
     finally:
-        _kill_group(process)
-        node.destroy_node()
-    assert flushed, "the recorder did not flush its messages to the file"
+        output = _kill_group(process)
+    assert flushed, f"the recorder did not flush its messages to the file:\n{output}"
     assert ros_process_gone, "the ROS process outlived the killed recorder"
     recovered = []
     with (bag / "killed.mcap").open("rb") as file:
