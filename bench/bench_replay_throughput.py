@@ -31,9 +31,11 @@ every ``1 / stream_rate_hz`` s of wall time sends every point not yet sent up to
   point withheld by the limits check (the planner's exit summary).
 
 Messages per bag second are printed but not compared: under a fast clock one message carries many
-points. The throughput is the largest R that keeps up; wall time is the player's start-up log line to its
-"replay done" line, minus its start delay. A rate-1 run that itself misses syllables (the recorder's
-start-up) makes the comparison void: the bench says so instead of reporting a throughput.
+points. The throughput is the largest R that keeps up; wall time is the player's "replay starts" log line
+to its "replay done" line. The player starts once the model and the recorder subscribed to the syllables
+(``replay_wait_for_subscribers`` 2: the recorder finds a new publisher by polling the graph, and without
+the wait a 20x replay was half over before a late poll). A rate-1 run that itself misses syllables makes
+the comparison void: the bench says so instead of reporting a throughput.
 
 Without ``--bag``, the bench first records one: the demo graph in real time on the project's utterance.
 """
@@ -64,7 +66,7 @@ NODES = ("bag_player", "gesture_model", "motion_planner", "bag_recorder")
 _MODEL_SUMMARY = re.compile(r"(\d+) horizons published; (\d+) syllables received, (\d+) dropped")
 _PLANNER_SUMMARY = re.compile(r"sent (\d+) trajectories; (\d+) points withheld by the limits check; (\d+) stalls")
 _REPLAY_DONE = "replay done"
-# the player waits this long after its start-up line before the first message (discovery)
+# the player waits at least this long after its start-up line before the first message (discovery)
 START_DELAY_S = 3.0
 
 
@@ -76,8 +78,10 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
     out.mkdir(parents=True)
     spec = load_graph()
     spec.graphs["replay_bench"] = NODES
+    # the player starts once the model and the recorder both subscribed to the syllables: the recorder
+    # discovers a new publisher by polling the graph, and a fast replay is over before a late poll
     values = {"bag": str(bag), "replay_rate": str(rate), "publish_clock": "true", "use_sim_time": "true",
-              "exit_when_done": "true", "bag_output": str(out / "bag")}
+              "exit_when_done": "true", "bag_output": str(out / "bag"), "replay_wait_for_subscribers": "2"}
     clock_hz = min(100.0 * rate, clock_hz_max)
     recorder = ["-p", "topics:=['/motion_planner/timing']"] if "publish_timing:=true" in (planner_args or []) else []
     extra = {"bag_recorder": recorder,
@@ -106,7 +110,7 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
     run = run_analysis.load_run(out / "bag")
     with run_analysis.BagReader(bag) as reader:
         syllables = reader.topics["/speech/syllables"].message_count
-    first = min((t for t, n, line in lines if n == "bag_player" and "bag " in line), default=float("nan"))
+    first = min((t for t, n, line in lines if n == "bag_player" and "replay starts" in line), default=float("nan"))
     done = max((t for t, n, line in lines if n == "bag_player" and _REPLAY_DONE in line), default=float("nan"))
     span_s = (run.syllables.end_ns.max() - run.syllables.start_ns.min()) / 1e9 if run.syllables.seq.size else 0.0
     dropped = int(summary[-1].group(3)) if summary else -1
@@ -133,7 +137,7 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
             "rate": rate, "syllables_in_bag": syllables, "syllables_recorded": int(run.syllables.seq.size),
             "dropped_by_model": dropped, "span_s": span_s, "horizons_per_s": horizons / max(span_s, 1e-9),
             "trajectories_per_s": trajectories / max(span_s, 1e-9), "points_per_s": points / max(span_s, 1e-9),
-            "max_gap_s": max_gap_s, "withheld": withheld, "stalls": stalls, "wall_s": done - first - START_DELAY_S}
+            "max_gap_s": max_gap_s, "withheld": withheld, "stalls": stalls, "wall_s": done - first}
 
 
 def in_process_chain(bag: Path, submit_every: int = 1) -> dict[str, float]:

@@ -124,6 +124,11 @@ arguments:
     type: bool
     description: The bag player publishes /clock with the bag's time (with use_sim_time:=true).
     sets: {bag_player: publish_clock}
+  replay_wait_for_subscribers:
+    default: "0"
+    type: int
+    description: The bag player starts once every replayed topic has this many subscribers (at most its wait_timeout_s); 2 = the model and a recorder, so a fast replay's first messages are not lost to discovery.
+    sets: {bag_player: wait_for_subscribers}
 
 graphs:
   # Nodes are added to a graph once their executable exists (see the README's status table).

@@ -235,6 +235,9 @@ class BagPlayer(Node):
             self._start_pass()
             start_ns = self._next.timestamp_ns if self._next is not None else 0
             self._schedule = ReplaySchedule(start_ns, self.params["rate"], now_s)
+            counts = ", ".join(f"{t}: {pub.get_subscription_count()}" for t, pub in self._publishers_by_topic.items())
+            self.get_logger().info(f"replay starts {now_s - self._created_s:.2f} s after start-up "
+                                   f"(subscribers {counts})")
         schedule = self._schedule
         if self._paused:
             return 0.01
