@@ -14,6 +14,7 @@ Run:  python bench/bench_planner.py [--segments 10000] [--decisions 2000]
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -84,6 +85,9 @@ def main() -> int:
     rng = np.random.default_rng(1)
     horizons = [Horizon(big.parameters[rng.integers(big.n_segments, size=9)] + rng.normal(size=(9, 5)) * 0.2,
                         np.abs(rng.normal(size=(9, 5))) * 0.5, 0.0, 1 / 3) for _ in range(32)]
+    # as motion_planner.planner_node does after its start-up: the objects made so far (library, scipy, numpy)
+    # leave the collector's scans; without it a full collection inside a decision took 13-18 ms here
+    gc.freeze()
     for label, stochastic in (("greedy", False), ("stochastic k=8", True)):
         selector = SegmentSelector(big, distance, stochastic=stochastic, seed=0)
         selector.select(0, horizons[0], 0.1)  # warm-up
