@@ -125,9 +125,9 @@ arguments:
     description: The bag player publishes /clock with the bag's time (with use_sim_time:=true).
     sets: {bag_player: publish_clock}
   replay_wait_for_subscribers:
-    default: "0"
+    default: "2"
     type: int
-    description: The bag player starts once every replayed topic has this many subscribers (at most its wait_timeout_s); 2 = the model and a recorder, so a fast replay's first messages are not lost to discovery.
+    description: The bag player starts once every replayed topic has this many subscribers (at most its wait_timeout_s, then it warns and starts); 2 = the replay graph's model and recorder, so a fast replay's first messages are not lost to the recorder's discovery.
     sets: {bag_player: wait_for_subscribers}
 
 graphs:

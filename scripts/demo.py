@@ -146,7 +146,8 @@ class GraphRun:
     marks: dict[tuple[str, str], int] = field(default_factory=dict)
     watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"), ("gesture_model", "model "),
                                           *(("bag_recorder", f"recording {topic} ") for topic in
-                                            ("/gesture/horizon", "/joint_trajectory", "/joint_states")))
+                                            ("/gesture/horizon", "/joint_trajectory", "/joint_states",
+                                             "/speech/syllables")))
     on_line: Any = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -520,7 +521,9 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         # the recorded syllables, moved to the present and replayed at their recorded timing on the wall clock
         # (see docs/demo.md: the real-time simulator cannot follow a bag's /clock)
         replay_input = out / "replay_input"
-        values.update(bag=str(replay_input))
+        # the demo starts the replay itself (paused player, resumed at the instant the syllables were moved
+        # to), after the recorder subscribed to them: the player must not wait on its own as well
+        values.update(bag=str(replay_input), replay_wait_for_subscribers="0")
         extra["bag_player"] = ["-p", "start_paused:=true", "-p", "start_delay_s:=0.0"]
         if (args.bag.parent / "speech.wav").is_file():  # a demo's output folder: its speech goes on the video
             speech = out / "speech.wav"
@@ -549,6 +552,16 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 monitor = start_latency_monitor()
             graph_run.start(first)
             if mode == "bag":
+                # the recorder finds the player's topic by polling the graph: wait for it up to the start
+                key = ("bag_recorder", f"recording {run_analysis.SYLLABLES_TOPIC} ")
+                if "bag_recorder" in graph_run.nodes:
+                    try:
+                        graph_run.wait_for_mark(key, max(0.1, (play_at - time.time_ns()) / 1e9 - 0.5))
+                    except DemoError:
+                        if graph_run.failed():
+                            raise
+                        print("[demo] warning: the recorder has not subscribed to the syllables yet; the bag may "
+                              "miss the first ones", flush=True)
                 resume_player_at(play_at)
             if mode == "mic":
                 print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
