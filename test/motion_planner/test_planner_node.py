@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ros_test_utils import stop_node
+from ros_test_utils import start_node, stop_node
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
@@ -82,10 +82,8 @@ def _horizon(stamp_ns: int, means: np.ndarray, stddevs: np.ndarray, period_s: fl
 def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library: SegmentLibrary,
                                                                   tmp_path: Path) -> None:
     library_path = genea_library.save(tmp_path / "genea.npz")
-    planner = subprocess.Popen(
-        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
-         "-p", "initial_state_timeout_s:=0.0", "-p", "warn_interval_s:=60.0"],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner = start_node("motion_planner.planner_node", f"library_path:={library_path}",
+                         "initial_state_timeout_s:=0.0", "warn_interval_s:=60.0")
     rclpy.init()
     node = Node("bad_horizon_sender")
     received: list[JointTrajectory] = []
@@ -155,10 +153,8 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
 
     arm = load_joint_map("arm6")
     library_path = genea_library.save(tmp_path / "genea.npz")
-    planner = subprocess.Popen(
-        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
-         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=0.3"],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner = start_node("motion_planner.planner_node", f"library_path:={library_path}", "joint_map:=arm6",
+                         "initial_state_timeout_s:=0.0", "lookahead_s:=0.3")
     rclpy.init()
     node = Node("arm6_listener")
     received: list[JointTrajectory] = []
@@ -223,11 +219,8 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
 
     arm = load_joint_map("arm6")
     library_path = genea_library.save(tmp_path / "genea.npz")
-    planner = subprocess.Popen(
-        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"library_path:={library_path}",
-         "-p", "joint_map:=arm6", "-p", "initial_state_timeout_s:=0.0", "-p", "lookahead_s:=1.0",
-         "-p", "use_sim_time:=true"],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    planner = start_node("motion_planner.planner_node", f"library_path:={library_path}", "joint_map:=arm6",
+                         "initial_state_timeout_s:=0.0", "lookahead_s:=1.0", "use_sim_time:=true")
     rclpy.init()
     node = Node("sim_clock_source")
     received: list[JointTrajectory] = []

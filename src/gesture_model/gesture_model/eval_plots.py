@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -19,6 +20,16 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 PARAMETER_AXES: tuple[str, ...] = ("T [s]", "V [log m/s]", "D [log m]", "A [log m/s²]", "C [log m²/s³]")
 
+
+
+def _save(figure: Any, path: str | Path) -> Path:
+    """Lay out, write (creating the folder) and close a figure; the path written."""
+    figure.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=90)
+    plt.close(figure)
+    return out
 
 def plot_series(ground_truth: FloatArray, synthesized: FloatArray, path: str | Path, title: str,
                 steps_per_second: float = 3.0, baseline: FloatArray | None = None,
@@ -46,12 +57,7 @@ def plot_series(ground_truth: FloatArray, synthesized: FloatArray, path: str | P
     axes[0].legend(loc="upper left", fontsize=8, ncol=3)
     axes[-1].set_xlabel("time [s] (3 steps per second)")
     figure.suptitle(title, fontsize=10)
-    figure.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=90)
-    plt.close(figure)
-    return out
+    return _save(figure, path)
 
 
 def plot_cross_corr_bars(values: Mapping[str, Sequence[float]], path: str | Path, title: str,
@@ -74,9 +80,4 @@ def plot_cross_corr_bars(values: Mapping[str, Sequence[float]], path: str | Path
     axis.set_title(title, fontsize=10)
     # below the axes, so no bar is hidden
     axis.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.08))
-    figure.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=90)
-    plt.close(figure)
-    return out
+    return _save(figure, path)

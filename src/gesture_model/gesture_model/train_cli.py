@@ -50,11 +50,13 @@ import statistics
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gesture_model import evaluation
 from gesture_model.corpus import (
     CACHE_MANIFEST_NAME,
     DEFAULT_FEATURES,
@@ -65,57 +67,24 @@ from gesture_model.corpus import (
     build_corpus,
     load_corpus,
 )
+from gesture_model.evaluation import MODEL_SPECS, REPORT_SIZES
 from gesture_model.metrics import SeriesScores, evaluate_sequences
 from gesture_model.model_io import save_model
-from gesture_model.models import (
-    OUTPUT_FEATURES,
-    ContinuousCRF,
-    DiscreteCRF,
-    DiscreteJointHMM,
-    DiscreteRemappedHMM,
-    GestureModel,
-    JointGaussianHMM,
-    LatentStateModel,
-    RemappedGaussianHMM,
-)
+from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
 from gesture_model.motion_parameters import Reading
 from gesture_model.skeleton import SkeletonMapError
 
-MODEL_CHOICES = (
-    "remapped",
-    "joint",
-    "discrete-remapped",
-    "discrete-joint",
-    "crf-discrete",
-    "crf-continuous",
-    "entropic-remapped",
-    "entropic-joint",
-)
+#: the ``--model`` choices: gesture_model.evaluation's model keys (the report's eight variants)
+MODEL_CHOICES: tuple[str, ...] = tuple(spec.key for spec in MODEL_SPECS)
 #: the x a model can be trained on (gesture_model.corpus.FEATURES; see gesture_model.online_grid)
 PROSODY_FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 
 
 def make_model(choice: str, states: int | None = None, context: int = 3, seed: int = 0) -> GestureModel:
-    """An unfitted model for a ``--model`` choice; ``states`` None keeps the report's size."""
-    size: dict[str, Any] = {} if states is None else {"n_states": states}
-    common: dict[str, Any] = {"input_context": context, "random_state": seed}
-    if choice == "remapped":
-        return RemappedGaussianHMM(**size, **common)
-    if choice == "joint":
-        return JointGaussianHMM(**size, **common)
-    if choice == "discrete-remapped":
-        return DiscreteRemappedHMM(**size, **common)
-    if choice == "discrete-joint":
-        return DiscreteJointHMM(**size, **common)
-    if choice == "crf-discrete":
-        return DiscreteCRF(**common)
-    if choice == "crf-continuous":
-        return ContinuousCRF(**common)
-    if choice == "entropic-remapped":
-        return RemappedGaussianHMM(**size, **common, entropic_prior=True)
-    if choice == "entropic-joint":
-        return JointGaussianHMM(**size, **common, entropic_prior=True)
-    raise ValueError(f"unknown model {choice!r}; choose one of {MODEL_CHOICES}")
+    """An unfitted model for a ``--model`` choice; ``states`` None keeps the report's size (the CRFs have none)."""
+    sizes = REPORT_SIZES if states is None else replace(REPORT_SIZES, continuous_states=states,
+                                                          discrete_states=states)
+    return evaluation.make_model(choice, context, sizes, seed)
 
 
 def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,

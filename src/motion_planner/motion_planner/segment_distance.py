@@ -155,8 +155,7 @@ class SegmentDistance:
         return length, pose, dyn
 
     def _combine(self, length: np.ndarray, pose: np.ndarray, dyn: np.ndarray) -> np.ndarray:
-        w = self.weights
-        m = getattr(self, "part_medians", (1.0, 1.0, 1.0))
+        w, m = self.weights, self.part_medians
         return np.asarray(w.length * length / m[0] + w.pose * pose / m[1] + w.summary * dyn / m[2])
 
     def distance(self, i: int, j: int) -> float:
@@ -188,11 +187,7 @@ class SegmentDistance:
         dyn_sq += self._dyn_sq_t[None, :, :]
         dyn_sq += self._dyn_sq_t[:, idx].T[:, :, None]
         dyn = np.sqrt(np.maximum(dyn_sq, 0.0, out=dyn_sq), out=dyn_sq).sum(axis=1)
-        w, med = self.weights, self.part_medians
-        out = length
-        out *= np.float32(w.length / med[0])
-        out += np.float32(w.pose / med[1]) * pose
-        out += np.float32(w.summary / med[2]) * dyn
+        out = self._combine(length, pose, dyn)
         out[np.arange(m), idx] = 0.0
         return out
 

@@ -133,13 +133,6 @@ def prefix_lines(values: np.ndarray) -> np.ndarray:
     return np.asarray(prefix_sums(values)[:-1] - np.arange(values.shape[0])[:, None] * values)
 
 
-def prefix_at(values: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """P at real-valued step positions (M,) -> (M, D): piecewise-linear, constant y held outside the horizon."""
-    values = np.asarray(values, dtype=float)
-    k = np.clip(np.floor(positions), 0, values.shape[0] - 1).astype(np.intp)
-    return np.asarray(prefix_lines(values)[k] + positions[:, None] * values[k])
-
-
 def parameter_cost(
     segment_parameters: np.ndarray,
     segment_lengths_steps: np.ndarray,
@@ -166,8 +159,10 @@ def parameter_cost(
     # selector does): every operation below then streams contiguous (N,) rows
     params_t = np.ascontiguousarray(params.T, dtype=dtype)
     # (P(e) - P(t')) / l with P(e) = c_k + e y_k (prefix_lines): one gather of [c_k - P(t'), y_k] per segment
-    p_start = prefix_at(values, np.array([float(start_step)]))[0]
-    table_t = np.ascontiguousarray(np.concatenate([prefix_lines(values) - p_start, values], axis=1).T, dtype=dtype)
+    lines = prefix_lines(values)
+    k_start = min(max(math.floor(start_step), 0), n_steps - 1)
+    p_start = lines[k_start] + start_step * values[k_start]  # P(t')
+    table_t = np.ascontiguousarray(np.concatenate([lines - p_start, values], axis=1).T, dtype=dtype)
     lengths = np.maximum(np.asarray(segment_lengths_steps, dtype=dtype), dtype(1e-6))
     ends = lengths + dtype(start_step)
     k = np.clip(np.floor(ends), 0, n_steps - 1).astype(np.intp)
