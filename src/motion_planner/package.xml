@@ -15,6 +15,7 @@
   <depend>gesture_interfaces</depend>
   <depend>gesture_model</depend>
   <depend>gesture_sim</depend>
+  <depend>gesture_motion</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

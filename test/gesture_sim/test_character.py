@@ -11,8 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
+from gesture_motion.joint_limits import load_joint_limits
 from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose, urdf_dir
-from gesture_sim.joint_limits import load_joint_limits
 
 URDF = default_urdf_path()
 

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gesture_motion.joint_limits import JointLimits
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError, TrajectoryFollower, validate_trajectory
-from gesture_sim.joint_limits import JointLimits
 
 LIMITS = JointLimits(
     names=("shoulder", "elbow", "neck"),

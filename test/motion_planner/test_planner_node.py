@@ -147,8 +147,8 @@ def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: SegmentLibrary, tmp_path: Path) -> None:
+    from gesture_motion.limits import check_trajectory
     from motion_planner.joint_map import load_joint_map
-    from motion_planner.limits import check_trajectory
     from motion_planner.trajectory_stream import ExecutedTrajectory
 
     arm = load_joint_map("arm6")
@@ -213,8 +213,8 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
     node keeps up with is bench/bench_replay_throughput.py's question."""
     from rosgraph_msgs.msg import Clock
 
+    from gesture_motion.limits import check_trajectory
     from motion_planner.joint_map import load_joint_map
-    from motion_planner.limits import check_trajectory
     from motion_planner.trajectory_stream import ExecutedTrajectory
 
     arm = load_joint_map("arm6")

@@ -27,8 +27,8 @@ from std_msgs.msg import Bool  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
+from gesture_motion.limits import JointLimitArrays, check_trajectory  # noqa: E402
 from motion_planner.joint_map import load_joint_map  # noqa: E402
-from motion_planner.limits import JointLimitArrays, check_trajectory  # noqa: E402
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
 from motion_planner.trajectory_stream import ExecutedTrajectory  # noqa: E402
 

@@ -8,8 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from gesture_motion.limits import check_trajectory
 from motion_planner.joint_map import load_joint_map
-from motion_planner.limits import check_trajectory
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import SegmentSelector

@@ -23,7 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from gesture_sim.joint_limits import JointLimits, load_joint_limits
+from gesture_motion.joint_limits import JointLimits, load_joint_limits
 
 
 @dataclass(frozen=True)

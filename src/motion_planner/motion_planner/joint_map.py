@@ -44,8 +44,8 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.limits import JointLimitArrays
 from motion_planner.blending import quat_conjugate, quat_multiply
-from motion_planner.limits import JointLimitArrays
 from motion_planner.segment_library import REPORT_PARENTS
 
 
@@ -286,7 +286,7 @@ def _rule(joint: str, entry: Any, source: str) -> JointRule:
 
 
 def _limits(raw: Any, names: list[str], source: str, base_dir: Path | None) -> JointLimitArrays:
-    from gesture_sim.joint_limits import load_joint_limits
+    from gesture_motion.joint_limits import load_joint_limits
 
     if raw == "character":
         from gesture_sim.character import default_limits_path, default_urdf_path

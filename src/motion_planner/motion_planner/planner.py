@@ -16,7 +16,7 @@ mode) until :meth:`AnimationStream.resume`, whatever the horizon.
 ``point_period`` apart: desired world rotations of the scheduled segment (heading-normalised, see
 :mod:`motion_planner.segment_library`) -> velocity-based blending (:mod:`motion_planner.blending`) ->
 local rotations -> robot joint angles (:mod:`motion_planner.joint_map`) -> limits filter
-(:mod:`motion_planner.limits`). Points are committed once planned: :meth:`AnimationStream.next_points`
+(:mod:`gesture_motion.limits`). Points are committed once planned: :meth:`AnimationStream.next_points`
 returns the planned points at or after ``now`` and plans further ones as needed, so overlapping
 look-ahead windows always agree. A new horizon affects the first segment selected after it arrives.
 A run of points is planned as a block (:meth:`AnimationStream._plan_block`): what depends on the desired
@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.limits import JointLimitArrays, LimitsFilter
 from motion_planner.blending import (
     blend_step,
     blend_toward,
@@ -63,7 +64,6 @@ from motion_planner.blending import (
     world_to_local,
 )
 from motion_planner.joint_map import JointMap
-from motion_planner.limits import JointLimitArrays, LimitsFilter
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import Horizon, SegmentSelector, Selection
 

@@ -40,7 +40,7 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
   ``bench/bench_planner_node.py``.
 
 Safety on every point sent: the limits filter inside the stream, then
-:func:`motion_planner.limits.check_trajectory` against the URDF limits (position, velocity,
+:func:`gesture_motion.limits.check_trajectory` against the URDF limits (position, velocity,
 acceleration by finite differences continuing across messages); a failing point is never sent.
 """
 
@@ -70,8 +70,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.action import FollowJointTrajectory
 from gesture_interfaces.msg import MotionHorizon
+from gesture_motion.limits import JointLimitArrays, LimitsError
 from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
-from motion_planner.limits import JointLimitArrays, LimitsError
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import PARAMETER_NAMES, LibraryFormatError, SegmentLibrary
 from motion_planner.selection import HorizonError
@@ -177,7 +177,7 @@ def load_library(p: dict[str, Any]) -> SegmentLibrary:
 def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
     if not p["urdf_path"]:
         return joint_map.limits
-    from gesture_sim.joint_limits import load_joint_limits
+    from gesture_motion.joint_limits import load_joint_limits
 
     table = load_joint_limits(p["urdf_path"], p["limits_path"] or None)
     return JointLimitArrays.from_joint_limits(table, joint_map.joint_names)

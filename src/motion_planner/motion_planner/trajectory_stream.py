@@ -8,7 +8,7 @@
   :class:`motion_planner.watchdog.SafetySupervisor` says ``RUNNING``; its stop ramp (every joint to
   zero velocity at its acceleration limit) in HOLD / ESTOP / RELEASED; from that standstill, the
   stream's rest behaviour (toward the rest pose, each joint at ``rest_speed_rad_s``) in REST. EVERY
-  chunk is checked with :func:`motion_planner.limits.check_trajectory` against the URDF position,
+  chunk is checked with :func:`gesture_motion.limits.check_trajectory` against the URDF position,
   velocity and acceleration limits, continuing from the last point already sent (velocities and
   accelerations are finite differences across chunks); a point that fails is never returned.
 * :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motion_planner.limits import JointLimitArrays, check_trajectory
+from gesture_motion.limits import JointLimitArrays, check_trajectory
 from motion_planner.planner import AnimationStream
 from motion_planner.segment_library import PARAMETER_NAMES
 from motion_planner.watchdog import SafetyMode

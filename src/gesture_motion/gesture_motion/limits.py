@@ -1,4 +1,4 @@
-"""Limits filter: every streamed point respects position, velocity and acceleration limits (issue 6).
+"""Limits filter: every setpoint respects position, velocity and acceleration limits.
 
 The report's planner (chapter 7) produces poses for a virtual character; a robot (or the MuJoCo
 humanoid) must also never be commanded beyond its joint limits. :class:`LimitsFilter` sits between the
@@ -71,7 +71,7 @@ class JointLimitArrays:
 
     @classmethod
     def from_joint_limits(cls, limits: Any, names: Sequence[str] | None = None) -> JointLimitArrays:
-        """From a :class:`gesture_sim.joint_limits.JointLimits` (or any object with a mapping of joints).
+        """From a :class:`gesture_motion.joint_limits.JointLimits` (or any object with a mapping of joints).
 
         Accepted shapes: an object whose ``joints`` (or itself) maps joint name -> entry with ``lower``,
         ``upper``, ``velocity`` and ``acceleration`` attributes or keys; or an object that already has

@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gesture_motion</name>
+  <version>0.1.0</version>
+  <description>Motion data shared by the planner and the simulator, ROS-free: URDF joint limits (position, velocity, effort, acceleration from joint_limits.yaml) and the limits filter that keeps every setpoint within them.</description>
+  <maintainer email="maintainers@gesture-robotics.org">Gesture pipeline maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
