@@ -88,3 +88,54 @@ def test_gains_scale_with_effort_and_damping_is_critical(sim: Simulation) -> Non
     humanoid = sim.humanoid
     np.testing.assert_allclose(humanoid.kp, sim.limits.effort * humanoid.config.stiffness_per_effort)
     assert np.all(humanoid.kv > 0)
+
+
+def _run_and_record(sim: Simulation, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Commanded setpoints and executed positions, one row per control period."""
+    commanded, executed = [], []
+    for _ in range(round(seconds / sim.control_period_s)):
+        sim.step_control()
+        commanded.append(sim.humanoid.commanded_positions())
+        executed.append(sim.humanoid.positions())
+    return np.array(commanded), np.array(executed)
+
+
+def test_a_jump_from_a_direct_publisher_is_followed_within_the_limits() -> None:
+    """A trajectory that jumps 2.1 rad in 10 ms (positions inside the limits): the setpoint stage moves at
+    most at the velocity limit and changes speed at most at the acceleration limit, and says so."""
+    sim = Simulation()
+    sim.advance(0.2)
+    elbow = sim.limits.index("right_elbow")
+    start = sim.humanoid.positions()[elbow]
+    sim.submit(TrajectoryCommand(["right_elbow"], [0.0, 0.01], [[start], [start + 2.1]], start_time=sim.time))
+    assert sim.limited_steps == 0
+    commanded, executed = _run_and_record(sim, 1.5)
+    dt = sim.control_period_s
+    velocity = np.diff(commanded[:, elbow]) / dt
+    acceleration = np.diff(velocity) / dt
+    assert np.max(np.abs(velocity)) <= sim.limits.velocity[elbow] * (1 + 1e-9)
+    assert np.max(np.abs(acceleration)) <= sim.limits.acceleration[elbow] * (1 + 1e-6)
+    assert sim.limited_steps > 0 and "'right_elbow'" in sim.last_limited
+    executed_velocity = np.diff(executed[:, elbow]) / dt
+    assert np.max(np.abs(executed_velocity)) <= 1.05 * sim.limits.velocity[elbow]
+    # and it gets there: the setpoint ends on the trajectory's last point
+    assert commanded[-1, elbow] == pytest.approx(start + 2.1, abs=1e-6)
+
+
+def test_a_feasible_trajectory_passes_the_setpoint_stage_unchanged() -> None:
+    sim = Simulation()
+    names = ["left_shoulder_z", "left_elbow"]
+    index = sim.limits.indices(names)
+    t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+    omega = 2 * math.pi * 1.0
+    centre = sim.humanoid.positions()[index]
+    # starts and ends at rest: 0.2 rad x (1 - cos) needs 7.9 rad/s^2, inside every arm joint's limit
+    positions = centre + 0.2 * (1 - np.cos(omega * t))[:, None]
+    velocities = 0.2 * omega * np.sin(omega * t)[:, None] * np.ones(2)
+    sim.submit(TrajectoryCommand(names, t.tolist(), positions.tolist(), velocities.tolist(), start_time=sim.time))
+    wanted = []
+    for _ in range(200):
+        wanted.append(sim.follower.sample(sim.time)[0][index])
+        sim.step_control()
+        np.testing.assert_allclose(sim.humanoid.commanded_positions()[index], wanted[-1], atol=1e-12)
+    assert sim.limited_steps == 0

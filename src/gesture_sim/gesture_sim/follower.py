@@ -16,7 +16,8 @@ Accelerations in a trajectory are checked (length, finite) but not used.
 Bad input raises :class:`TrajectoryError` with one line naming the point, the joint and the value:
 no joints, no points, duplicate or unknown joints, mismatched lengths, NaN or infinite values,
 negative or non-increasing ``time_from_start``, velocities given for some points only, a start time
-so far in the past that the whole trajectory has ended before now. Positions
+so far in the past that the whole trajectory has ended before now (a trajectory that started in the
+past but has not ended is followed from now on, as joint_trajectory_controller does). Positions
 outside the limits are clamped into them (policy ``"clamp"``, default, a warning names each joint) or
 rejected (``"reject"``); the same for velocities beyond the velocity limit. Samples are always
 clamped into the position and velocity limits, so a Hermite overshoot never leaves them either.
@@ -31,7 +32,7 @@ from typing import Literal
 
 import numpy as np
 
-from gesture_sim.joint_limits import JointLimits
+from gesture_motion.joint_limits import JointLimits
 
 LimitPolicy = Literal["clamp", "reject"]
 
@@ -230,10 +231,10 @@ class TrajectoryFollower:
         trajectory = validate_trajectory(command, self.limits, self.policy, self.tolerance)
         start = now if trajectory.start_time is None else trajectory.start_time
         end = start + float(trajectory.times_from_start[-1])
-        if end < now:  # as joint_trajectory_controller: a stamp on another clock would make the joints jump
+        if end < now:  # as joint_trajectory_controller (validate_trajectory_msg): nothing of it is left to follow
             raise TrajectoryError(
-                f"trajectory ends at {end:.6g} s, {now - end:.6g} s before now ({now:.6g} s); "
-                "stamp it with the simulator's clock or leave the stamp zero"
+                f"trajectory ends at {end:.6g} s, {now - end:.6g} s before now ({now:.6g} s): it arrived after "
+                "its last point (delivered late, or stamped on another clock; a zero stamp means now)"
             )
         for i, name in enumerate(trajectory.joint_names):
             j = self.limits.index(name)

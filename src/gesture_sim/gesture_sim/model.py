@@ -180,6 +180,18 @@ class HumanoidModel:
         self.data.ctrl[self.position_actuator] = self.limits.clip_positions(np.asarray(positions, dtype=float))
         self.data.ctrl[self.velocity_actuator] = self.limits.clip_velocities(np.asarray(velocities, dtype=float))
 
+    def step_interpolated(self, start: np.ndarray, end: np.ndarray, velocities: np.ndarray, n_steps: int) -> None:
+        """``n_steps`` physics steps with the position reference moving linearly from ``start`` to ``end``
+        (first-order hold; it reaches ``end`` on the last step) and a constant velocity reference. Both are
+        clamped into the limits."""
+        start = self.limits.clip_positions(np.asarray(start, dtype=float))
+        end = self.limits.clip_positions(np.asarray(end, dtype=float))
+        self.data.ctrl[self.velocity_actuator] = self.limits.clip_velocities(np.asarray(velocities, dtype=float))
+        step = (end - start) / n_steps
+        for k in range(1, n_steps + 1):
+            self.data.ctrl[self.position_actuator] = start + step * k
+            mujoco.mj_step(self.model, self.data)
+
     def commanded_positions(self) -> np.ndarray:
         return np.array(self.data.ctrl[self.position_actuator])
 

@@ -1,8 +1,17 @@
 """The servo loop: a trajectory follower feeding the character's PD servos at a fixed control rate.
 
-Every control period (default 10 ms, 100 Hz) the follower is sampled at the current simulation time
-and the references are held (zero-order hold) over the physics steps of that period, as a joint
-controller running at 100 Hz on a real robot would.
+Every control period (default 10 ms, 100 Hz) the follower is sampled at the current simulation time,
+the sample passes a joint-limits stage, and the servo reference moves linearly from the last setpoint
+to the new one over the physics steps of that period, as a servo drive interpolates between the updates
+of a joint controller running at 100 Hz on a real robot.
+
+The joint-limits stage is a :class:`gesture_motion.limits.LimitsFilter` at the control period (the role
+of ros2_control's ``joint_limits`` saturation in front of the hardware): whatever a publisher sends --
+a 2 rad jump, a late trajectory whose plan has moved on, a stamp on another clock -- the setpoint never
+moves faster than the URDF velocity limit nor changes speed faster than the acceleration limit, and it
+brakes before the position limits. A feasible trajectory passes unchanged; every control period in
+which the stage held the setpoint away from the trajectory is counted (:attr:`Simulation.limited_steps`,
+:attr:`Simulation.last_limited`) so the node can warn.
 """
 
 from __future__ import annotations
@@ -12,10 +21,22 @@ from pathlib import Path
 
 import numpy as np
 
+from gesture_motion.joint_limits import JointLimits, load_joint_limits
+from gesture_motion.limits import JointLimitArrays, LimitsFilter
 from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_sim.follower import LimitPolicy, TrajectoryCommand, TrajectoryFollower, ValidTrajectory
-from gesture_sim.joint_limits import load_joint_limits
 from gesture_sim.model import HumanoidModel, ServoConfig
+
+# setpoint further than this from the trajectory's sample: the limits stage is holding it back
+LIMITED_TOLERANCE_RAD = 1e-4
+
+
+def setpoint_limits(limits: JointLimits, control_period_s: float) -> JointLimitArrays:
+    """The limits the setpoint stage enforces; a joint without an acceleration limit may reach its full
+    speed within one control period (only its velocity and position limits then bind)."""
+    acceleration = np.where(np.isfinite(limits.acceleration), limits.acceleration,
+                            limits.velocity / control_period_s)
+    return JointLimitArrays(limits.names, limits.lower, limits.upper, limits.velocity, acceleration)
 
 
 class Simulation:
@@ -49,6 +70,12 @@ class Simulation:
         self.follower = TrajectoryFollower(self.limits, self.humanoid.positions(), policy)
         self.control_period_s = 1.0 / control_rate_hz
         self.substeps = substeps
+        self.limiter = LimitsFilter(setpoint_limits(self.limits, self.control_period_s), self.humanoid.positions())
+        self._setpoint = self.limiter.positions.copy()
+        #: control periods in which the limits stage held the setpoint away from the trajectory
+        self.limited_steps = 0
+        #: what the last of them was (joint, distance), for the node's warning
+        self.last_limited = ""
 
     @property
     def time(self) -> float:
@@ -63,10 +90,24 @@ class Simulation:
         return self.follower.set_trajectory(command, self.time)
 
     def step_control(self) -> None:
-        """One control period: sample the references, then run the physics steps of the period."""
-        positions, velocities = self.follower.sample(self.time)
-        self.humanoid.command(positions, velocities)
-        self.humanoid.step(self.substeps)
+        """One control period: sample the trajectory, limit the setpoint, run the physics steps of the period."""
+        wanted_q, wanted_v = self.follower.sample(self.time)
+        positions, velocities = self.limiter.step(wanted_q, self.control_period_s)
+        gap = np.abs(positions - wanted_q)
+        limited = gap > LIMITED_TOLERANCE_RAD
+        if limited.any():
+            self.limited_steps += 1
+            j = int(np.argmax(gap))
+            self.last_limited = (f"joint {self.joint_names[j]!r} held {gap[j]:.3g} rad from its trajectory at sim time "
+                                 f"{self.time:.3f} s (the trajectory asks for more than the velocity or acceleration "
+                                 "limit)")
+        # the trajectory's own velocity where it is followed exactly (the filter's is a backward difference)
+        velocities = np.where(limited, velocities, wanted_v)
+        # first-order hold: the position reference moves linearly over the period's physics steps, as a servo
+        # drive interpolates between controller updates (a stair-step reference makes the servo's executed
+        # acceleration overshoot the setpoint's by 30-50 %; interpolated, 12-18 %)
+        self.humanoid.step_interpolated(self._setpoint, positions, velocities, self.substeps)
+        self._setpoint = positions
 
     def advance(self, duration_s: float) -> None:
         """Whole control periods until at least ``duration_s`` more sim time has passed."""

@@ -30,6 +30,11 @@ Video: with ``video_path`` frame k shows sim time k / ``video_fps``; with ``audi
 with the shorter stream, so when the audio ends first the video stops there (one log line) and the
 simulation goes on; an ffmpeg failure likewise ends the video, not the node.
 
+Safety: every control period the sampled trajectory passes a joint-limits stage (``simulation``: the
+setpoint never moves faster than the URDF velocity and acceleration limits, whatever a publisher sends;
+a warning, at most every 2 s, names the joint it held back). A trajectory that started in the past is
+followed from now on; one that ended before now is rejected (both as joint_trajectory_controller does).
+
 The algorithms live in ROS-free modules (``simulation``, ``follower``, ``model``, ``renderer``).
 """
 
@@ -330,7 +335,10 @@ class SimulatorNode(Node):
         if self._video is not None and self._renderer is not None and not self._video_stopped:
             if self.sim.time + 1e-9 >= self._video.frames_written * self.frame_period_s:
                 self._append_frame()
+        limited = self.sim.limited_steps
         self.sim.step_control()
+        if self.sim.limited_steps > limited:
+            self.get_logger().warning(f"setpoint limited: {self.sim.last_limited}", throttle_duration_sec=2.0)
         now = self.sim.time
         if self.clock_publisher is not None:
             self.clock_publisher.publish(Clock(clock=_seconds_to_time_msg(now)))
