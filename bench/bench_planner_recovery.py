@@ -71,7 +71,7 @@ def main() -> int:
             assert safe.stalled(now)
             start = time.perf_counter()
             if label == "restart":
-                safe.recover_if_stalled(now, lambda: now)  # noqa: B023 - read at once
+                safe.recover_if_stalled(now)
             else:
                 rebuild_recovery(safe, now)
             samples.append((time.perf_counter() - start) * 1e3)

@@ -1,7 +1,7 @@
 # Parameters of the motion_planner node (src/motion_planner/motion_planner/planner_node.py, PARAMETERS).
 # Start: motion_planner_node --ros-args --params-file config/motion_planner.yaml
-# Topics: subscribes "horizon" (MotionHorizon), "estop" (std_msgs/Bool, reliable + transient local),
-# "joint_states" (start pose); publishes "joint_trajectory" (JointTrajectory, reliable) or sends goals to the
+# Topics: subscribes "horizon" (MotionHorizon), "estop" (std_msgs/Bool, any QoS), "deadman" (std_msgs/Bool,
+# when deadman_timeout_s > 0), "joint_states" (start pose, then the closed loop); publishes "joint_trajectory" (JointTrajectory, reliable) or sends goals to the
 # action "follow_joint_trajectory". graph.yaml remaps horizon -> /gesture/horizon, joint_trajectory -> /joint_trajectory.
 # Every value is checked at start; a bad one stops the node with a message naming it (exit status 2).
 motion_planner:
@@ -47,6 +47,22 @@ motion_planner:
     rest_speed_rad_s: 0.3
     # Wait this long for joint_states (the robot's current pose) before starting from the rest pose.
     initial_state_timeout_s: 1.0
+    # E-stop ("estop", std_msgs/Bool from any publisher QoS: true stops at the acceleration limit and holds,
+    # only an explicit false releases; motion resumes with the next horizon). At start the planner holds still
+    # until it has heard the e-stop state, at most start_held_s (a latched publisher answers at discovery);
+    # require_estop_release: true holds until an explicit false (a real arm). estop_state_path: a file that
+    # keeps a latched e-stop across planner restarts (JSON {"estop": true}); empty: not kept.
+    start_held_s: 1.0
+    require_estop_release: false
+    estop_state_path: ""
+    # Deadman: > 0 enables it; a true std_msgs/Bool on "deadman" must arrive at least this often (s), else the
+    # arm brakes at the acceleration limit and holds; heartbeats back + a fresh horizon resume the motion.
+    deadman_timeout_s: 0.0
+    # Closed loop: when the measured arm (joint_states) is further than replan_tolerance_rad from the motion it
+    # was commanded at any time in the last replan_lag_s (a servo lags its setpoint), re-plan from the
+    # measured position and velocity (a late or rejected message, a lagging controller, a pause). 0: off.
+    replan_tolerance_rad: 0.1
+    replan_lag_s: 0.1
     # Horizons whose last step ended more than max_age_s ago, or whose first step is more than max_lead_s
     # ahead, are dropped (stamps on another clock).
     horizon_max_age_s: 2.0

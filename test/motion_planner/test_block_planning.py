@@ -55,7 +55,7 @@ def drive(library: SegmentLibrary, vectorised: bool, config: PlannerConfig, rows
                 safe.update_horizon(rows, np.full_like(rows, 0.5), now, period)
                 supervisor.on_horizon(now)
             safe.set_mode(supervisor.update(now), now)
-            safe.recover_if_stalled(now, lambda now=now: now)
+            safe.recover_if_stalled(now)
             chunk = safe.next_chunk(now) if sim_lookahead is None else safe.catch_up_chunk(now, sim_lookahead)
             if chunk is not None:
                 sent.append(np.column_stack([chunk.times, chunk.positions, chunk.velocities]))

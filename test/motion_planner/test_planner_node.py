@@ -55,7 +55,7 @@ def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
 def test_trajectory_message_stamps_the_first_point_and_keeps_the_values() -> None:
     times = np.array([2.0, 2.01, 2.02])
     positions = np.arange(6.0).reshape(3, 2)
-    chunk = Chunk(times, positions, positions * 0.5, SafetyMode.RUNNING)
+    chunk = Chunk(times, positions, positions * 0.5, SafetyMode.RUNNING, len(times))
     epoch_ns = 1_700_000_000 * 1_000_000_000 + 5
     message = trajectory_message(chunk, ("a", "b"), epoch_ns)
     assert message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec == epoch_ns + 2_000_000_000

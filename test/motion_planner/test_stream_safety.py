@@ -60,16 +60,18 @@ class Run:
         self.sim_lookahead_s = sim_lookahead_s
         self.executed = ExecutedTrajectory()
         self.modes: list[SafetyMode] = []
+        self.planned_until = -math.inf  # the last chunk's last planned point (its braking tail follows)
 
     def tick(self, now: float) -> None:
         self.safe.set_mode(self.supervisor.update(now), now)
-        self.safe.recover_if_stalled(now, lambda: now)
+        self.safe.recover_if_stalled(now)
         if self.sim_lookahead_s is None:
             chunk = self.safe.next_chunk(now)
         else:
             chunk = self.safe.catch_up_chunk(now, self.sim_lookahead_s)
         if chunk is not None:
             self.executed.merge(chunk.times, chunk.positions)
+            self.planned_until = chunk.planned_until
         if self.sim_lookahead_s is None:
             self.safe.prepare(now)
         self.modes.append(self.supervisor.mode)
@@ -192,14 +194,14 @@ def test_watchdog_rest_reaches_the_rest_pose_and_resumes_smoothly() -> None:
     assert np.abs(np.diff(positions[-100:], axis=0)).max() / DT > 0.05, "no motion after the resume"
 
 
-def test_stall_restarts_from_the_last_point_sent_at_rest() -> None:
+def test_stall_restarts_from_where_the_braking_tail_brought_the_receiver() -> None:
     safe = make_safe_stream(LIBRARIES[2])
     supervisor = SafetySupervisor(5.0, 5.0)
     run = Run(safe, supervisor)
     for k in range(100):
         run.tick((k + 1) * DT)
     _, before = run.executed.arrays()
-    last = before[-1].copy()
+    last = before[-1].copy()  # the end of the last chunk's braking tail, at rest
     run.tick(1.0 + 0.5)  # 0.5 s without a tick: everything sent lies in the past
     assert safe.stalls == 1
     times, positions = run.executed.arrays()
@@ -249,7 +251,7 @@ def test_sim_time_chunks_keep_one_point_per_period_and_the_real_time_plan() -> N
     assert np.allclose(np.diff(times), DT) and times[0] == pytest.approx(DT) and times[-1] >= 3.8 + 2.0 - 1e-9
     assert fast.safe.stalls == 0 and fast.safe.chunks_sent == 20
     real_times, real_positions = real.executed.arrays()
-    common = min(len(real_times), len(times))
+    common = int(np.searchsorted(real_times, real.planned_until + 1e-9))  # the 1x run's tail is not its plan
     assert np.allclose(real_times[:common], times[:common])
     assert np.abs(real_positions[:common] - positions[:common]).max() < 1e-12
     assert np.abs(np.diff(positions, axis=0)).max() / DT > 0.1, "the test needs motion"
@@ -318,7 +320,7 @@ def test_a_point_that_would_violate_a_limit_is_never_sent() -> None:
     for k in range(60):
         chunk = safe.next_chunk((k + 1) * DT)
         if chunk is not None:
-            sent_times.extend(chunk.times.tolist())
+            sent_times.extend(chunk.times[: chunk.planned].tolist())  # the braking tail is not the plan
     assert max(sent_times) < 0.5 - 1e-9, "a point of the jump was sent"
     assert safe.rejected_points > 0 and any("velocity" in p for p in safe.last_problems)
 
@@ -377,3 +379,62 @@ def test_executed_trajectory_replaces_the_future() -> None:
     assert times.tolist() == [0.0, 0.1, 0.2, 0.3, 0.4]
     assert positions[:, 0].tolist() == [0.0, 1.0, 9.0, 9.0, 9.0]
     assert merged.before(0.2) == (0.1, pytest.approx(np.array([1.0])))
+
+
+def test_every_chunk_ends_at_rest_with_a_braking_tail_within_the_limits() -> None:
+    """If no further message came, the receiver would decelerate to rest at the acceleration limit: the
+    last point of every chunk has velocity exactly 0 (a stock joint_trajectory_controller requires it)."""
+    library = LIBRARIES[1]
+    safe = make_safe_stream(library)
+    means = np.tile(np.quantile(library.parameters, 0.9, axis=0), (30, 1))
+    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    moving_tails = 0
+    for k in range(300):
+        now = (k + 1) * DT
+        chunk = safe.next_chunk(now)
+        assert chunk is not None
+        assert np.all(chunk.velocities[-1] == 0.0)
+        rows = np.vstack([chunk.positions[chunk.planned - 1], chunk.positions[chunk.planned:]])
+        assert not check_trajectory(CHARACTER.limits, rows, DT, chunk.velocities[chunk.planned - 1])
+        moving_tails += len(chunk.times) > chunk.planned
+        safe.prepare(now)
+    assert moving_tails > 100, "the test needs a moving stream"
+
+
+def test_a_stall_shorter_than_the_tail_restarts_from_the_moving_tail_state() -> None:
+    library = LIBRARIES[1]
+    safe = make_safe_stream(library)
+    run = Run(safe, SafetySupervisor(5.0, 5.0))
+    means = np.tile(np.quantile(library.parameters, 0.95, axis=0), (30, 1))
+    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    for k in range(150):
+        run.supervisor.on_horizon((k + 1) * DT)
+        run.tick((k + 1) * DT)
+    speed_at_stall = np.abs(safe.receiver_state(1.5 + 0.12)[1]).max()
+    run.tick(1.5 + 0.13)  # the node did not run for 0.13 s: the receiver is inside the braking tail
+    assert safe.stalls == 1 and speed_at_stall > 0
+    run.check(CHARACTER.limits, CHARACTER.rest_pose)  # no jump in position, velocity or acceleration
+
+
+def test_closed_loop_deviation_tolerates_servo_lag_and_restart_follows_the_measured_state() -> None:
+    library = LIBRARIES[1]
+    safe = make_safe_stream(library)
+    run = Run(safe, SafetySupervisor(5.0, 5.0))
+    means = np.tile(np.quantile(library.parameters, 0.95, axis=0), (30, 1))
+    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    for k in range(200):
+        run.supervisor.on_horizon((k + 1) * DT)
+        run.tick((k + 1) * DT)
+    now = 2.0
+    lagging = safe.receiver_state(now - 0.05)[0]  # a servo 50 ms behind its setpoint
+    assert safe.deviation(now, lagging, lag_s=0.1)[0] < 1e-9
+    assert safe.deviation(now, lagging, lag_s=0.0)[0] > 0
+    stuck = safe.receiver_state(1.0)[0]  # an arm that stopped following a second ago
+    off, joint = safe.deviation(now, stuck, lag_s=0.1)
+    assert off > 0.05 and 0 <= joint < len(CHARACTER.joint_names)
+    safe.restart_from(now - DT, stuck, np.zeros_like(stuck))
+    chunk = safe.next_chunk(now)
+    assert chunk is not None and chunk.times[0] == pytest.approx(now)
+    rows = np.vstack([stuck, chunk.positions])
+    assert not check_trajectory(CHARACTER.limits, rows, DT, np.zeros_like(stuck))
+    assert safe.deviation(now, stuck, lag_s=0.1)[0] < 1e-9  # the plan is where the arm is

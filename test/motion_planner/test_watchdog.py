@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from motion_planner.watchdog import SafetyMode, SafetySupervisor
+from motion_planner.watchdog import SafetyMode, SafetySupervisor, read_latched_estop, write_latched_estop
 
 TIMEOUT, HOLD = 0.5, 2.0
 
@@ -80,3 +82,53 @@ def test_estop_from_rest_and_false_without_true_changes_nothing(supervisor: Safe
 def test_bad_timings_are_named(timeout: float, hold: float) -> None:
     with pytest.raises(ValueError, match=r"timeout_s|hold_s"):
         SafetySupervisor(timeout, hold)
+
+
+def test_a_starting_planner_holds_until_it_hears_the_estop_state() -> None:
+    supervisor = SafetySupervisor(0.5, 2.0, start_held_s=1.0)
+    assert supervisor.update(0.5) is SafetyMode.STARTING
+    supervisor.on_estop(True, 0.6)  # a latched e-stop arrives: it stays stopped, never moving in between
+    assert supervisor.update(5.0) is SafetyMode.ESTOP
+    quiet = SafetySupervisor(0.5, 2.0, start_held_s=1.0)
+    assert quiet.update(0.99) is SafetyMode.STARTING
+    assert quiet.update(1.0) is SafetyMode.RUNNING  # nobody publishes an e-stop: idle motion may start
+    heard = SafetySupervisor(0.5, 2.0, start_held_s=1.0)
+    heard.on_estop(False, 0.2)
+    assert heard.update(0.3) is SafetyMode.RUNNING
+
+
+def test_require_release_holds_until_an_explicit_false() -> None:
+    supervisor = SafetySupervisor(0.5, 2.0, start_held_s=1.0, require_release=True)
+    assert supervisor.update(100.0) is SafetyMode.STARTING
+    supervisor.on_estop(False, 100.0)
+    assert supervisor.update(100.1) is SafetyMode.RUNNING
+
+
+def test_a_remembered_estop_survives_a_restart_until_released(tmp_path: Path) -> None:
+    state = tmp_path / "estop.json"
+    assert read_latched_estop(state) is False  # no file: nothing latched
+    write_latched_estop(state, True)
+    supervisor = SafetySupervisor(0.5, 2.0, start_held_s=1.0, estop_latched=read_latched_estop(state))
+    assert supervisor.update(50.0) is SafetyMode.ESTOP
+    supervisor.on_estop(False, 50.0)
+    assert supervisor.update(50.1) is SafetyMode.RELEASED  # and a fresh horizon is still needed
+    state.write_text("{\"estop\": \"maybe\"}")
+    with pytest.raises(ValueError, match=r"estop\.json"):
+        read_latched_estop(state)
+
+
+def test_deadman_brakes_without_heartbeats_and_resumes_after_heartbeat_and_horizon() -> None:
+    supervisor = SafetySupervisor(5.0, 5.0, deadman_timeout_s=0.2)
+    assert supervisor.update(0.0) is SafetyMode.DEADMAN  # never pressed
+    supervisor.on_heartbeat(True, 0.1)
+    supervisor.on_horizon(0.1)
+    assert supervisor.update(0.25) is SafetyMode.RUNNING
+    assert supervisor.update(0.31) is SafetyMode.DEADMAN  # heartbeats stopped
+    supervisor.on_heartbeat(True, 0.4)
+    assert supervisor.update(0.4) is SafetyMode.RELEASED  # back, but no fresh horizon yet
+    supervisor.on_horizon(0.45)
+    assert supervisor.update(0.45) is SafetyMode.RUNNING
+    supervisor.on_heartbeat(False, 0.5)  # released on purpose
+    assert supervisor.update(0.5) is SafetyMode.DEADMAN
+    supervisor.on_estop(True, 0.6)
+    assert supervisor.update(0.6) is SafetyMode.ESTOP  # the e-stop wins

@@ -85,7 +85,7 @@ from motion_planner.trajectory_stream import (
     check_parameter_reading,
     validate_horizon,
 )
-from motion_planner.watchdog import SafetySupervisor
+from motion_planner.watchdog import SafetyMode, SafetySupervisor, read_latched_estop, write_latched_estop
 
 NS_PER_S = 1_000_000_000
 # name -> default; the same names, documented, are in config/motion_planner.yaml
@@ -114,6 +114,12 @@ PARAMETERS: dict[str, str | float | int | bool] = {
     "acceleration_scale": 1.0,
     "warn_interval_s": 5.0,
     "publish_timing": False,
+    "start_held_s": 1.0,  # hold still at start until the e-stop state is heard, at most this long
+    "require_estop_release": False,  # hold at start until an explicit e-stop false (real arms)
+    "estop_state_path": "",  # file that keeps a latched e-stop across restarts; empty: not kept
+    "deadman_timeout_s": 0.0,  # > 0: a true std_msgs/Bool on "deadman" must arrive this often, else brake
+    "replan_tolerance_rad": 0.1,  # closed loop: re-plan from joint_states when the arm is this far off; 0: off
+    "replan_lag_s": 0.1,  # a measured pose matching the plan this long ago still counts as on the plan
 }
 
 
@@ -134,6 +140,9 @@ def check_parameters(p: dict[str, Any]) -> None:
     for name in positive:
         if not _is_number(p[name]) or not p[name] > 0:
             raise NodeParameterError(f"parameter {name!r} must be a positive number, got {p[name]!r}")
+    for name in ("start_held_s", "deadman_timeout_s", "replan_tolerance_rad", "replan_lag_s"):
+        if not _is_number(p[name]) or p[name] < 0:
+            raise NodeParameterError(f"parameter {name!r} must be a number >= 0, got {p[name]!r}")
     if not _is_number(p["initial_state_timeout_s"]) or p["initial_state_timeout_s"] < 0:
         raise NodeParameterError(
             f"parameter 'initial_state_timeout_s' must be >= 0, got {p['initial_state_timeout_s']!r}")
@@ -236,13 +245,25 @@ class MotionPlannerNode(Node):
             self.library, self.joint_map, self.limits, self.config, 0.0, self.joint_map.rest_pose)
         self.points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
         self.horizon_limits = HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"]))
-        self.supervisor = SafetySupervisor(float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]))
+        self.estop_state_path = str(p["estop_state_path"])
+        try:
+            latched = read_latched_estop(self.estop_state_path) if self.estop_state_path else False
+        except ValueError as error:
+            raise NodeParameterError(f"parameter 'estop_state_path': {error}") from None
+        self.supervisor = SafetySupervisor(
+            float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
+            require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
+            estop_latched=latched)
         self.warnings = ThrottledWarnings(float(p["warn_interval_s"]), self.get_logger().warning)
         self.safe: SafeStream | None = None
         self.epoch_ns: int | None = None
         self._latest_horizon: tuple[np.ndarray, np.ndarray, float, float] | None = None
         self._initial_state: dict[str, float] = {}
         self._have_state = False
+        # closed loop: the latest measured state (stream time s, positions, velocities in joint-map order)
+        self._measured: tuple[float, np.ndarray, np.ndarray] | None = None
+        self._joint_index = {name: j for j, name in enumerate(self.joint_map.joint_names)}
+        self._last_replan = -math.inf
         self._created_mono = time.monotonic()
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
         self.sent_messages = 0
@@ -251,9 +272,15 @@ class MotionPlannerNode(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(MotionHorizon, "horizon", self.on_horizon, reliable)
+        # the e-stop works with any publisher: a best-effort volatile subscription matches every publisher,
+        # a reliable transient-local one also receives the state a latched publisher sent before we started
+        any_publisher = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                                   durability=DurabilityPolicy.VOLATILE)
         self.create_subscription(Bool, "estop", self.on_estop, latched)
-        self._state_subscription = self.create_subscription(JointState, "joint_states", self.on_joint_states,
-                                                            qos_profile_sensor_data)
+        self.create_subscription(Bool, "estop", self.on_estop, any_publisher)
+        if float(p["deadman_timeout_s"]) > 0:
+            self.create_subscription(Bool, "deadman", self.on_deadman, any_publisher)
+        self.create_subscription(JointState, "joint_states", self.on_joint_states, qos_profile_sensor_data)
         self.publisher = self.create_publisher(JointTrajectory, "joint_trajectory", reliable)
         self.action_client: ActionClient | None = None
         if p["output_mode"] == "action":
@@ -323,11 +350,20 @@ class MotionPlannerNode(Node):
     def on_estop(self, message: Bool) -> None:
         now = self._now()
         if now is None:
-            return
+            now = 0.0  # before the clock runs (sim time): the state still counts from the start
+        was_active, was_starting = self.supervisor.estop_active, self.supervisor.mode is SafetyMode.STARTING
         self.supervisor.on_estop(bool(message.data), now)
-        self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
+        if self.estop_state_path:
+            write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
+        if self.supervisor.estop_active != was_active or was_starting:
+            self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
         if self.safe is not None:
-            self._stream_once(now)  # at once, not at the next tick
+            self._stream_once(self._now() or now)  # at once, not at the next tick
+
+    def on_deadman(self, message: Bool) -> None:
+        now = self._now()
+        if now is not None:
+            self.supervisor.on_heartbeat(bool(message.data), now)
 
     def on_clock(self, message: ClockMessage) -> None:
         if self._first_clock_ns is None:
@@ -336,11 +372,37 @@ class MotionPlannerNode(Node):
         self.clock_rate.update(time.monotonic(), message.clock.sec + message.clock.nanosec * 1e-9)
 
     def on_joint_states(self, message: JointState) -> None:
-        for name, position in zip(message.name, message.position, strict=False):
-            if math.isfinite(position):
-                self._initial_state[name] = float(position)
-        if all(n in self._initial_state for n in self.joint_map.joint_names):
-            self._have_state = True  # the next timer tick starts the stream from here
+        if self.safe is None:
+            for name, position in zip(message.name, message.position, strict=False):
+                if math.isfinite(position):
+                    self._initial_state[name] = float(position)
+            if all(n in self._initial_state for n in self.joint_map.joint_names):
+                self._have_state = True  # the next timer tick starts the stream from here
+            return
+        measured = self._measured_state(message)
+        if measured is not None:
+            self._measured = measured
+
+    def _measured_state(self, message: JointState) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """(stream time, positions, velocities) of the streamed joints; None if the message lacks one or
+        holds a non-finite value (a bad message never drives a re-plan)."""
+        n = len(self.joint_map.joint_names)
+        q, v = np.full(n, np.nan), np.zeros(n)
+        velocities = message.velocity if len(message.velocity) == len(message.name) else None
+        for k, name in enumerate(message.name):
+            j = self._joint_index.get(name)
+            if j is not None and k < len(message.position):
+                q[j] = message.position[k]
+                if velocities is not None:
+                    v[j] = velocities[k]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))) or self.epoch_ns is None:
+            return None
+        stamp_ns = message.header.stamp.sec * NS_PER_S + message.header.stamp.nanosec
+        now = self._now()
+        t = (stamp_ns - self.epoch_ns) / NS_PER_S if stamp_ns else now
+        if t is None or now is None or not now - 1.0 <= t <= now + 0.05:
+            t = now  # unstamped, or stamped on another clock: take it as measured now
+        return (t, q, v) if t is not None else None
 
     # ---- streaming ---------------------------------------------------------------------------------
     def _make_stream(self, start_time: float, positions: np.ndarray) -> AnimationStream:
@@ -363,7 +425,6 @@ class MotionPlannerNode(Node):
                                rest_speed_rad_s=float(self.params["rest_speed_rad_s"]))
         if self._latest_horizon is not None:
             self.safe.update_horizon(*self._latest_horizon)
-        self.destroy_subscription(self._state_subscription)
         self.get_logger().info(f"stream starts from {source}")
 
     def on_timer(self) -> None:
@@ -388,10 +449,11 @@ class MotionPlannerNode(Node):
         """Send the chunk for ``now``; returns the horizon latency it completed (NaN if none)."""
         assert self.safe is not None and self.epoch_ns is not None
         self.safe.set_mode(self.supervisor.update(now), now)
-        if self.safe.recover_if_stalled(now, lambda: self._now() or now):
-            self.warnings.warn("stall", "stream period missed by more than lookahead_s: the robot held the last "
-                               "point; restarting from it at rest", now)
-            now = self._now() or now  # building the new stream took time
+        if self.safe.recover_if_stalled(now):
+            self.warnings.warn("stall", "stream period missed by more than lookahead_s: the robot followed the "
+                               "last message's braking tail; re-planning from there", now)
+        else:
+            self._follow_measured_state(now)
         rejected = self.safe.rejected_points
         if self.sim_time:
             chunk = self.safe.catch_up_chunk(now, self.sim_lookahead_s())
@@ -412,11 +474,31 @@ class MotionPlannerNode(Node):
             return math.nan
         self.sent_messages += 1
         latency = math.nan
-        if self._pending_latency is not None and chunk.times[-1] > self._pending_latency[1] + 1e-9:
+        if self._pending_latency is not None and chunk.planned_until > self._pending_latency[1] + 1e-9:
             latency = time.monotonic() - self._pending_latency[0]
             self._pending_latency = None
         return latency
 
+
+    def _follow_measured_state(self, now: float) -> None:
+        """Closed loop: when the measured arm is further than ``replan_tolerance_rad`` from what it was
+        commanded (a late or rejected message, a lagging controller, a pause), re-plan from the measured
+        position and velocity; at most once per ``replan_lag_s`` (the servo needs that long to answer)."""
+        assert self.safe is not None
+        tolerance, lag = float(self.params["replan_tolerance_rad"]), float(self.params["replan_lag_s"])
+        if tolerance <= 0 or self._measured is None or now - self._last_replan < max(lag, self.period_s):
+            return
+        t, q, v = self._measured
+        if not now - max(lag, 2 * self.period_s) <= t <= now + 1e-9:
+            return  # no fresh measurement: the stall check covers a receiver that went quiet
+        off, joint = self.safe.deviation(t, q, lag)
+        if off <= tolerance:
+            return
+        restart = now - self.period_s
+        self.safe.restart_from(restart, q + v * (restart - t), v)
+        self._last_replan = now
+        self.warnings.warn("replan", f"arm {off:.3f} rad off the commanded motion at "
+                           f"{self.joint_map.joint_names[joint]!r}: re-planning from the measured state", now)
 
     def _horizon_limits_now(self) -> HorizonLimits:
         """The age/lead tolerances are wall-clock delays (queues, a busy executor): under a fast /clock
@@ -437,7 +519,8 @@ class MotionPlannerNode(Node):
         if safe is None:
             return f"motion_planner: sent {self.sent_messages} trajectories (the stream never started)"
         return (f"motion_planner: sent {self.sent_messages} trajectories; {safe.rejected_points} points withheld by "
-                f"the limits check; {safe.stalls} stalls longer than the look-ahead")
+                f"the limits check; {safe.stalls} stalls longer than the look-ahead; "
+                f"{safe.replans - safe.stalls} re-plans from the measured state")
 
 
 def main(args: list[str] | None = None) -> int:

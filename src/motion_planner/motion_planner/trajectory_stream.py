@@ -11,6 +11,12 @@
   chunk is checked with :func:`gesture_motion.limits.check_trajectory` against the URDF position,
   velocity and acceleration limits, continuing from the last point already sent (velocities and
   accelerations are finite differences across chunks); a point that fails is never returned.
+  Every chunk ends with a braking tail (:func:`braking_tail`): if no further chunk comes, the receiver
+  decelerates to rest at the acceleration limits instead of stopping dead, and a stock
+  joint_trajectory_controller (whose default forbids a non-zero end velocity) accepts it. The stream
+  knows what the receiver executes (:attr:`SafeStream.receiver`): after a stall it restarts from the
+  tail's state, and the node's closed loop compares measured joint states with it
+  (:meth:`SafeStream.deviation`) and re-plans from the measured state (:meth:`SafeStream.restart_from`).
 * :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
   executes from a series of chunks (the simulator, joint_trajectory_controller); used by the safety
   check above and by tests that verify what was received.
@@ -157,6 +163,14 @@ class ExecutedTrajectory:
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self._times), np.array(self._positions)
 
+    def window(self, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
+        """The merged points with ``start <= t <= end``, plus the last one before ``start`` (the receiver
+        holds it until the next): what the receiver was commanded over that window."""
+        times = np.fromiter(self._times, float, len(self._times))
+        first = max(int(np.searchsorted(times, start - 1e-9)) - 1, 0)
+        last = int(np.searchsorted(times, end + 1e-9))
+        return times[first:last], np.array([self._positions[k] for k in range(first, max(last, first + 1))])
+
 
 class ClockRate:
     """Sim seconds per wall second of a ``/clock``, from successive (wall, sim) readings: a peak hold that
@@ -198,12 +212,44 @@ class ClockRate:
 # ---- the safe stream ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Chunk:
-    """Points to send: times (n,), positions and velocities (n, J). ``mode`` produced them."""
+    """Points to send: times (n,), positions and velocities (n, J). ``mode`` produced them.
+
+    The first ``planned`` points are the plan; the rest is the braking tail (:func:`braking_tail`): what
+    the receiver executes if no further message comes, ending at rest (last velocities exactly zero).
+    """
 
     times: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray
     mode: SafetyMode
+    planned: int
+
+    @property
+    def planned_until(self) -> float:
+        """Time of the last planned (not tail) point."""
+        return float(self.times[self.planned - 1])
+
+
+def braking_tail(time: float, positions: np.ndarray, velocities: np.ndarray, limits: JointLimitArrays,
+                 dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points ``dt`` apart after the state (``time``, ``positions``, ``velocities``) that bring every joint
+    to rest at its acceleration limit: ``|v_k| = max(|v_0| - k a_max dt, 0)``, ``q_k = q_{k-1} + v_k dt``.
+
+    Velocities are backward differences, like the stream's, so the tail continues a checked stream within
+    the acceleration limit; the last point has velocity exactly 0 for every joint (as a stock
+    joint_trajectory_controller requires of a trajectory's end). A stream planned by the limits filter can
+    always stop before a position limit at ``a_max`` (its braking bound), so the positions stay inside
+    them; they are clamped against rounding. Empty arrays when the state is at rest.
+    """
+    speed = np.minimum(np.abs(velocities), limits.velocity)
+    steps = int(np.max(np.ceil(speed / (limits.acceleration * dt) - 1e-9), initial=0))
+    if steps <= 0:
+        return np.zeros(0), np.zeros((0, len(positions))), np.zeros((0, len(positions)))
+    k = np.arange(1, steps + 1)[:, None]
+    tail_v = np.sign(velocities) * np.maximum(speed - k * limits.acceleration * dt, 0.0)
+    tail_q = np.clip(positions + np.cumsum(tail_v * dt, axis=0), limits.lower, limits.upper)
+    tail_v[-1] = 0.0
+    return time + dt * k[:, 0], tail_q, tail_v
 
 
 class SafeStream:
@@ -239,6 +285,10 @@ class SafeStream:
         self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
         self._chain.append((start_time, q0, np.zeros_like(q0)))
         self._last_sent_time = start_time
+        # what the receiver executes (replace-the-future merge of every chunk sent, braking tails included)
+        self.receiver = ExecutedTrajectory(keep_s=2.0)
+        self.receiver.merge(np.array([start_time]), q0[None, :])
+        self.replans = 0
         # sim-time streaming (catch_up_chunk): the plan changed at this time (stop, resume, rest,
         # restart), so the next chunk must replace the future from here rather than append
         self._replan_at: float | None = None
@@ -281,36 +331,64 @@ class SafeStream:
     # ---- producing points --------------------------------------------------------------------------
     def stalled(self, now: float) -> bool:
         """The next point due (the first at or after ``now``) would not follow the last point sent by one
-        period: the caller missed the look-ahead (or started late) and the receiver is holding. Never
-        before the first chunk: a stream started in the past (sim time) catches up, nobody holds yet."""
+        period: the caller missed the look-ahead (or started late) and the receiver has run into the last
+        chunk's braking tail. Never before the first chunk: a stream started in the past (sim time) catches
+        up, nobody executes anything yet."""
         return self.chunks_sent > 0 and self._last_sent_time < now - self.point_period - 1e-9
 
-    def recover_if_stalled(self, now: float, clock: Callable[[], float]) -> bool:
-        """After a stall the receiver is holding the last point sent, at rest: restart the stream there
-        (instead of jumping to where its plan went on meanwhile). ``clock`` is read again after the
-        restart: the stream holds still until then and moves on from there (the restart itself takes
-        well under a millisecond, :meth:`AnimationStream.restart`). Returns whether it restarted."""
+    def recover_if_stalled(self, now: float) -> bool:
+        """After a stall the receiver has followed the last chunk's braking tail (and holds its end): the
+        stream restarts from the state the tail has at the last grid time before ``now`` -- moving or at
+        rest -- instead of jumping to where its plan went on meanwhile. Returns whether it restarted."""
         if not self.stalled(now):
             return False
-        self._restart_at_last_sent(now, clock)
+        periods = math.floor((now - self._last_sent_time) / self.point_period + 1e-9)
+        restart = self._last_sent_time + periods * self.point_period
+        q, v = self.receiver_state(restart)
+        self.restart_from(restart, q, v)
         self.stalls += 1
         return True
 
-    def _restart_at_last_sent(self, now: float, clock: Callable[[], float]) -> None:
-        while len(self._chain) > 1 and self._chain[-1][0] > self._last_sent_time + 1e-9:
-            self._chain.pop()  # verified ahead but never sent
-        q_last = self._chain[-1][1]
-        start = now - self.point_period
-        self.stream.restart(start, q_last)
-        self.stream.stop(start)
-        later = max(clock(), now)
-        self.stream.next_points(later, 1)  # standing still until ``later``
-        if self.mode is SafetyMode.RUNNING:
-            self.stream.resume(later)
-        self._frontier = later
-        self._chain.append((start, q_last, np.zeros_like(q_last)))
-        self._last_sent_time = start
-        self._replan_at = later
+    def receiver_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position (linear between points) and velocity (backward difference over ``point_period``) the
+        receiver is commanded at ``t`` by what was sent; the last point holds after the end."""
+        times, positions = self.receiver.window(t - self.point_period, t)
+        dt = self.point_period
+        q = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
+        q_before = np.array([np.interp(t - dt, times, positions[:, j]) for j in range(positions.shape[1])])
+        return q, (q - q_before) / dt
+
+    def deviation(self, t: float, measured: np.ndarray, lag_s: float) -> tuple[float, int]:
+        """How far measured positions at ``t`` are from what the receiver was commanded: the smallest, over
+        commanded poses in ``[t - lag_s, t]`` (a servo lags its setpoint), of the largest joint difference;
+        and the joint of that largest difference."""
+        times, positions = self.receiver.window(t - lag_s, t)
+        inside = times >= t - lag_s - 1e-9
+        candidates = positions[inside] if inside.any() else positions[-1:]
+        now_q, _ = self.receiver_state(t)
+        candidates = np.vstack([candidates, now_q[None, :]])
+        per_pose = np.abs(candidates - np.asarray(measured, dtype=float)[None, :])
+        best = int(np.argmin(per_pose.max(axis=1)))
+        return float(per_pose[best].max()), int(np.argmax(per_pose[best]))
+
+    def restart_from(self, time: float, positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Forget the plan and continue from the state (``positions``, ``velocities``) at ``time``: the next
+        point is ``point_period`` later and every point after it is planned from this state within the
+        limits (the current mode applies: a stopped stream ramps down from it). Used after a stall (the
+        state the braking tail reached) and by the closed loop (the measured state)."""
+        q = np.clip(np.asarray(positions, dtype=float), self.limits.lower, self.limits.upper)
+        v = np.clip(np.asarray(velocities, dtype=float), -self.limits.velocity, self.limits.velocity)
+        chain = self._chain
+        while len(chain) > 1 and (chain[-1][0] > self._last_sent_time + 1e-9 or chain[-1][0] >= time - 1e-9):
+            chain.pop()  # verified ahead but never sent, or replaced from here on
+        self.stream.restart(time, q, v)
+        if self.mode is not SafetyMode.RUNNING:
+            self.stream.stop(time)
+        self._frontier = time
+        chain.append((time, q, v))
+        self._last_sent_time = time
+        self._replan_at = time + self.point_period
+        self.replans += 1
 
     def next_chunk(self, now: float) -> Chunk | None:
         """The verified points at or after ``now`` (None when no point passes the limits check)."""
@@ -318,18 +396,31 @@ class SafeStream:
             # the first call came late (a slow start-up): nothing was sent, so the receiver is still at the
             # start positions; the animation starts from them now, not from where its plan went meanwhile
             # (whose first point would be more than one period's motion away: every point rejected)
-            self._restart_at_last_sent(now, lambda: now)
+            _, q0, v0 = self._chain[0]
+            self.restart_from(now - self.point_period, q0, v0)
+            self.replans -= 1  # not a re-plan: the plan had never been sent
         self._maybe_rest(now)
         times, positions, velocities = self.stream.next_points(now, self.points_per_chunk)
         self._frontier = max(self._frontier, float(times[-1]))
         keep = self._extend_chain(times, positions, velocities, count=True)
         if keep == 0:
             return None
+        self._replan_at = None
+        return self._send(times, positions, velocities, 0, keep)
+
+    def _send(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray, first: int,
+              keep: int) -> Chunk:
+        """Points ``first:keep`` as a chunk with its braking tail; what the receiver will execute is updated."""
         self._last_sent_time = float(times[keep - 1])
         self.chunks_sent += 1
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
-        sent_velocities = np.clip(velocities[:keep], -self.limits.velocity, self.limits.velocity)
-        return Chunk(times[:keep].copy(), positions[:keep].copy(), sent_velocities, self.mode)
+        sent_velocities = np.clip(velocities[first:keep], -self.limits.velocity, self.limits.velocity)
+        tail_t, tail_q, tail_v = braking_tail(self._last_sent_time, positions[keep - 1], velocities[keep - 1],
+                                              self.limits, self.point_period)
+        chunk = Chunk(np.concatenate([times[first:keep], tail_t]), np.vstack([positions[first:keep], tail_q]),
+                      np.vstack([sent_velocities, tail_v]), self.mode, keep - first)
+        self.receiver.merge(chunk.times, chunk.positions)
+        return chunk
 
     def catch_up_chunk(self, now: float, lookahead_s: float) -> Chunk | None:
         """Sim-time streaming: every point not sent yet up to ``now + lookahead_s`` (None if none is due).
@@ -365,10 +456,7 @@ class SafeStream:
         if fresh >= keep:
             return None
         self._replan_at = None
-        self._last_sent_time = float(times[keep - 1])
-        self.chunks_sent += 1
-        sent_velocities = np.clip(velocities[fresh:keep], -self.limits.velocity, self.limits.velocity)
-        return Chunk(times[fresh:keep].copy(), positions[fresh:keep].copy(), sent_velocities, self.mode)
+        return self._send(times, positions, velocities, fresh, keep)
 
     def prepare(self, now: float, extra: int = 2) -> None:
         """After a chunk was sent: plan and verify the next period's points now, so the next call (at

@@ -1,4 +1,4 @@
-"""Watchdog and e-stop state machine of the planner node (issue 6, "Streaming and safety"), ROS-free.
+"""Watchdog, e-stop and deadman state machine of the planner node, ROS-free.
 
 The report's planner (Levine 2009, chapter 7) assumes a prediction is always there; a robot must also
 behave when it is not. :class:`SafetySupervisor` turns three inputs -- horizon arrivals, e-stop
@@ -16,14 +16,26 @@ the motion mode the stream must produce:
   resumes only after the release *and* a fresh horizon; without one it ramps to rest ``hold_s``
   after the release, as from HOLD.
 
+* ``STARTING`` -- the node has just started and has not heard the e-stop state yet: hold still (a
+  restarted planner must not move while an e-stop is latched somewhere). It ends when an e-stop message
+  arrives (``true``: ESTOP; ``false``: as released) or, unless ``require_release``, when ``start_held_s``
+  has passed without one (nobody publishes an e-stop). With ``require_release`` only an explicit
+  ``false`` ends it.
+* ``DEADMAN`` -- the deadman is enabled (``deadman_timeout_s`` > 0) and no ``true`` heartbeat arrived
+  within that time (or the last one was ``false``): decelerate at the acceleration limit, hold. Motion
+  resumes, as after an e-stop release, once heartbeats are back *and* a fresh horizon arrived.
+
 A horizon arriving in HOLD or REST resumes motion (``RUNNING``); the stream restarts from where the
-robot is, so the resume is smooth. The e-stop wins over everything.
+robot is, so the resume is smooth. The e-stop wins over everything, then the start hold, then the deadman.
 """
 
 from __future__ import annotations
 
 import enum
+import json
 import math
+import os
+from pathlib import Path
 
 
 class SafetyMode(enum.Enum):
@@ -32,6 +44,8 @@ class SafetyMode(enum.Enum):
     REST = "rest"
     ESTOP = "estop"
     RELEASED = "released"
+    STARTING = "starting"
+    DEADMAN = "deadman"
 
     @property
     def moving(self) -> bool:
@@ -42,17 +56,30 @@ class SafetyMode(enum.Enum):
 class SafetySupervisor:
     """Watchdog + e-stop latch (see the module docstring). Times are seconds on the caller's clock."""
 
-    def __init__(self, timeout_s: float, hold_s: float) -> None:
+    def __init__(self, timeout_s: float, hold_s: float, start_held_s: float = 0.0, require_release: bool = False,
+                 deadman_timeout_s: float = 0.0, start_time: float = 0.0, estop_latched: bool = False) -> None:
         for name, value in (("timeout_s", timeout_s), ("hold_s", hold_s)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"watchdog {name} must be a positive number of seconds, got {value}")
+        for name, value in (("start_held_s", start_held_s), ("deadman_timeout_s", deadman_timeout_s)):
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a number of seconds >= 0, got {value}")
         self.timeout_s = float(timeout_s)
         self.hold_s = float(hold_s)
+        self.start_held_s = float(start_held_s)
+        self.require_release = bool(require_release)
+        self.deadman_timeout_s = float(deadman_timeout_s)
         self.mode = SafetyMode.RUNNING
         self._last_horizon: float | None = None
-        self._estop = False
+        #: ``estop_latched``: an e-stop remembered from before a restart (released only by an explicit false)
+        self._estop = bool(estop_latched)
         self._released_at: float | None = None
         self._hold_since: float | None = None
+        self._started_at = float(start_time)
+        self._starting = (self.start_held_s > 0 or self.require_release) and not self._estop
+        self._last_heartbeat: float | None = None
+        self._deadman_released = False
+        self.update(start_time)
 
     # ---- inputs ------------------------------------------------------------------------------------
     def on_horizon(self, now: float) -> None:
@@ -61,7 +88,8 @@ class SafetySupervisor:
         self.update(now)
 
     def on_estop(self, active: bool, now: float) -> None:
-        """An e-stop message: ``True`` latches the stop, ``False`` releases it."""
+        """An e-stop message: ``True`` latches the stop, ``False`` releases it (and ends the start hold)."""
+        self._starting = False
         if active and not self._estop:
             self._estop = True
             self._released_at = None
@@ -69,6 +97,16 @@ class SafetySupervisor:
             self._estop = False
             self._released_at = now
         self.update(now)
+
+    def on_heartbeat(self, enabled: bool, now: float) -> None:
+        """A deadman message: ``True`` keeps the arm enabled for ``deadman_timeout_s``; ``False`` stops it."""
+        self._last_heartbeat = now if enabled else None
+        self.update(now)
+
+    def _deadman_tripped(self, now: float) -> bool:
+        if self.deadman_timeout_s <= 0:
+            return False
+        return self._last_heartbeat is None or now - self._last_heartbeat > self.deadman_timeout_s
 
     @property
     def estop_active(self) -> bool:
@@ -88,6 +126,16 @@ class SafetySupervisor:
     def _next_mode(self, now: float) -> SafetyMode:
         if self._estop:
             return SafetyMode.ESTOP
+        if self._starting:
+            if self.require_release or now - self._started_at < self.start_held_s:
+                return SafetyMode.STARTING
+            self._starting = False  # nobody published an e-stop state: nothing to wait for
+        if self._deadman_tripped(now):
+            self._deadman_released = True
+            return SafetyMode.DEADMAN
+        if self._deadman_released:
+            self._deadman_released = False
+            self._released_at = now  # heartbeats are back: like an e-stop release, wait for a fresh horizon
         last = self._last_horizon
         if self._released_at is not None:
             if last is not None and last >= self._released_at:
@@ -108,3 +156,29 @@ class SafetySupervisor:
         if now - hold_start >= self.hold_s - 1e-9:  # 1 ns: float sums of stamps
             return SafetyMode.REST
         return holding
+
+
+def read_latched_estop(path: str | Path) -> bool:
+    """Whether the e-stop state file at ``path`` holds a latched e-stop (a missing file: none).
+
+    The file is JSON, ``{"estop": true}`` or ``{"estop": false}``; anything else raises ValueError naming
+    the file, so a corrupt file never silently releases a stop."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    try:
+        document = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ValueError(f"e-stop state file {path}: not readable JSON ({error})") from None
+    if not isinstance(document, dict) or not isinstance(document.get("estop"), bool):
+        raise ValueError(f"e-stop state file {path}: expected {{\"estop\": true|false}}, got {document!r}")
+    return bool(document["estop"])
+
+
+def write_latched_estop(path: str | Path, active: bool) -> None:
+    """Record the e-stop state at ``path`` (atomically: a crash mid-write leaves the old state)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps({"estop": bool(active)}) + "\n")
+    os.replace(partial, path)
