@@ -438,3 +438,12 @@ def test_closed_loop_deviation_tolerates_servo_lag_and_restart_follows_the_measu
     rows = np.vstack([stuck, chunk.positions])
     assert not check_trajectory(CHARACTER.limits, rows, DT, np.zeros_like(stuck))
     assert safe.deviation(now, stuck, lag_s=0.1)[0] < 1e-9  # the plan is where the arm is
+
+
+def test_receiver_state_before_the_first_point_is_the_start_state() -> None:
+    """A joint state stamped before the stream started (a slow simulator): the receiver held the start pose."""
+    safe = make_safe_stream(LIBRARIES[0], start=5.0)
+    q, v = safe.receiver_state(4.0)
+    np.testing.assert_array_equal(q, CHARACTER.rest_pose)
+    assert np.all(v == 0.0)
+    assert safe.deviation(4.0, CHARACTER.rest_pose, 0.1)[0] == 0.0

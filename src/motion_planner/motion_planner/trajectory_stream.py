@@ -168,8 +168,8 @@ class ExecutedTrajectory:
         holds it until the next): what the receiver was commanded over that window."""
         times = np.fromiter(self._times, float, len(self._times))
         first = max(int(np.searchsorted(times, start - 1e-9)) - 1, 0)
-        last = int(np.searchsorted(times, end + 1e-9))
-        return times[first:last], np.array([self._positions[k] for k in range(first, max(last, first + 1))])
+        last = max(int(np.searchsorted(times, end + 1e-9)), first + 1)  # a window before the first point: it
+        return times[first:last], np.array([self._positions[k] for k in range(first, last)])
 
 
 class ClockRate:
