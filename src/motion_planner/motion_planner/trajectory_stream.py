@@ -163,6 +163,12 @@ class ExecutedTrajectory:
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self._times), np.array(self._positions)
 
+    def forget_before(self, t: float) -> None:
+        """Drop the points before ``t`` except the last of them (the receiver holds it until the next)."""
+        while len(self._times) > 1 and self._times[1] <= t:
+            self._times.popleft()
+            self._positions.popleft()
+
     def window(self, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
         """The merged points with ``start <= t <= end``, plus the last one before ``start`` (the receiver
         holds it until the next): what the receiver was commanded over that window."""
@@ -286,7 +292,7 @@ class SafeStream:
         self._chain.append((start_time, q0, np.zeros_like(q0)))
         self._last_sent_time = start_time
         # what the receiver executes (replace-the-future merge of every chunk sent, braking tails included)
-        self.receiver = ExecutedTrajectory(keep_s=2.0)
+        self.receiver = ExecutedTrajectory()
         self.receiver.merge(np.array([start_time]), q0[None, :])
         self.replans = 0
         # sim-time streaming (catch_up_chunk): the plan changed at this time (stop, resume, rest,
@@ -419,6 +425,9 @@ class SafeStream:
                                               self.limits, self.point_period)
         chunk = Chunk(np.concatenate([times[first:keep], tail_t]), np.vstack([positions[first:keep], tail_q]),
                       np.vstack([sent_velocities, tail_v]), self.mode, keep - first)
+        # the closed loop and the stall restart look back at most a look-ahead; keep a second (a sim-time
+        # chunk can reach 4 s ahead, so trimming from the end would lose "now")
+        self.receiver.forget_before(float(chunk.times[0]) - 1.0)
         self.receiver.merge(chunk.times, chunk.positions)
         return chunk
 
