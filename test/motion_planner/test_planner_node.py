@@ -52,6 +52,16 @@ def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
     assert documented["motion_planner"]["ros__parameters"] == PARAMETERS
 
 
+def test_the_real_arm_overlay_names_known_parameters_with_valid_values(repo_root: Path) -> None:
+    import yaml
+
+    overlay = yaml.safe_load((repo_root / "config" / "motion_planner_real_arm.yaml").read_text())
+    values = overlay["motion_planner"]["ros__parameters"]
+    assert set(values) <= set(PARAMETERS), set(values) - set(PARAMETERS)
+    assert values["require_estop_release"] is True and values["deadman_timeout_s"] > 0
+    check_parameters({**PARAMETERS, **values})
+
+
 def test_trajectory_message_stamps_the_first_point_and_keeps_the_values() -> None:
     times = np.array([2.0, 2.01, 2.02])
     positions = np.arange(6.0).reshape(3, 2)

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -245,7 +246,8 @@ class MotionPlannerNode(Node):
             self.library, self.joint_map, self.limits, self.config, 0.0, self.joint_map.rest_pose)
         self.points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
         self.horizon_limits = HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"]))
-        self.estop_state_path = str(p["estop_state_path"])
+        # "~" and $VARS expand: a real arm's config keeps the state under ~/.ros
+        self.estop_state_path = os.path.expandvars(os.path.expanduser(str(p["estop_state_path"])))
         try:
             latched = read_latched_estop(self.estop_state_path) if self.estop_state_path else False
         except ValueError as error:
