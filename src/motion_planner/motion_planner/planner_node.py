@@ -355,7 +355,7 @@ class MotionPlannerNode(Node):
             now = 0.0  # before the clock runs (sim time): the state still counts from the start
         was_active, was_starting = self.supervisor.estop_active, self.supervisor.mode is SafetyMode.STARTING
         self.supervisor.on_estop(bool(message.data), now)
-        if self.estop_state_path:
+        if self.estop_state_path and (self.supervisor.estop_active != was_active or was_starting):
             write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
         if self.supervisor.estop_active != was_active or was_starting:
             self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
