@@ -356,7 +356,10 @@ class MotionPlannerNode(Node):
         was_active, was_starting = self.supervisor.estop_active, self.supervisor.mode is SafetyMode.STARTING
         self.supervisor.on_estop(bool(message.data), now)
         if self.estop_state_path and (self.supervisor.estop_active != was_active or was_starting):
-            write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
+            try:
+                write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
+            except OSError as error:  # the stop itself holds in memory; only its survival of a restart is lost
+                self.get_logger().error(f"parameter 'estop_state_path': cannot write {self.estop_state_path}: {error}")
         if self.supervisor.estop_active != was_active or was_starting:
             self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
         if self.safe is not None:
