@@ -16,6 +16,8 @@
   <depend>gesture_model</depend>
   <depend>gesture_sim</depend>
   <depend>gesture_motion</depend>
+  <!-- jtc-check-bag reads bags through gesture_bag.bag_io -->
+  <exec_depend>gesture_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

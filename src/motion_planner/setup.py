@@ -21,6 +21,7 @@ setup(
     entry_points={
         "console_scripts": [
             "motion_planner_node = motion_planner.planner_node:main",
+            "jtc-check-bag = motion_planner.jtc_bag_check:main",
         ],
     },
 )
