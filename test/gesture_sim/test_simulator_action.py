@@ -108,6 +108,9 @@ def test_goal_moves_the_joint_with_feedback_and_succeeds(simulator: tuple[subpro
     last = client.feedback[-1]
     assert list(last.joint_names) == ["left_elbow"]
     assert last.error.positions[0] == pytest.approx(last.desired.positions[0] - last.actual.positions[0])
+    # control_msgs 6.x feedback.index: the point being approached, counting up to len(points) at the end
+    indices = [f.index for f in client.feedback]
+    assert indices == sorted(indices) and indices[-1] == len(targets) and len(set(indices)) > len(targets) // 2
 
 
 @pytest.mark.parametrize("joints, stamp_offset_s, code", [

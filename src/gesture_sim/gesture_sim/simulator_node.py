@@ -11,7 +11,9 @@ and merged exactly like a ``joint_trajectory`` message (replace-the-future from 
 A newer goal preempts the active one (that one ends *aborted* -- rclpy allows no other end for an
 executing goal -- with error_code INVALID_GOAL and "preempted by a newer goal", the code
 joint_trajectory_controller uses); a cancel request holds the current pose. Feedback
-(desired / actual / error of the goal's joints) at ``publish_rate_hz``; the result is SUCCESSFUL once
+(desired / actual / error of the goal's joints, and ``index``: the goal point being approached, as
+joint_trajectory_controller fills it; the multi-DOF fields stay empty) at ``publish_rate_hz``; the
+result is SUCCESSFUL once
 the trajectory's last point time has passed, else INVALID_JOINTS (unknown or repeated joint names),
 OLD_HEADER_TIMESTAMP (ended before now) or INVALID_GOAL (any other check of the follower), with the
 reason in ``error_string``. Path and goal tolerances are not evaluated.
@@ -40,6 +42,7 @@ The algorithms live in ROS-free modules (``simulation``, ``follower``, ``model``
 
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 import time
@@ -123,11 +126,13 @@ def goal_error_code(joint_names: list[str], known: tuple[str, ...], end_time: fl
 
 
 class _ActiveGoal:
-    """The goal the simulator is executing: its handle, end (sim time), joints and completion future."""
+    """The goal the simulator is executing: its handle, point times (sim time), joints and completion future."""
 
-    def __init__(self, handle: ServerGoalHandle, end_time: float, joint_names: list[str], indices: list[int]) -> None:
+    def __init__(self, handle: ServerGoalHandle, point_times: list[float], joint_names: list[str],
+                 indices: list[int]) -> None:
         self.handle = handle
-        self.end_time = end_time
+        self.point_times = point_times
+        self.end_time = point_times[-1]
         self.joint_names = joint_names
         self.indices = indices
         self.done: Future = Future()
@@ -266,7 +271,7 @@ class SimulatorNode(Node):
             return result
         names = list(message.joint_names)
         begin = self.sim.time if start is None else start
-        active = _ActiveGoal(handle, begin + float(command.times_from_start[-1]), names,
+        active = _ActiveGoal(handle, [begin + float(t) for t in command.times_from_start], names,
                              [self.sim.joint_names.index(n) for n in names])
         if self._active_goal is not None:
             self._active_goal.done.set_result("preempted")
@@ -309,6 +314,8 @@ class SimulatorNode(Node):
         feedback.actual = JointTrajectoryPoint(positions=actual_q[idx].tolist(), velocities=actual_v[idx].tolist())
         feedback.error = JointTrajectoryPoint(positions=(desired_q[idx] - actual_q[idx]).tolist(),
                                               velocities=(desired_v[idx] - actual_v[idx]).tolist())
+        # JTC's "next point": before the first point 0, inside segment [t_i, t_i+1) i + 1, after the last len
+        feedback.index = bisect.bisect_right(goal.point_times, sim_time + 1e-9)
         goal.handle.publish_feedback(feedback)
         if sim_time + 1e-9 >= goal.end_time:
             goal.done.set_result("succeeded")
