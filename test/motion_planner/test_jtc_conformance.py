@@ -125,6 +125,19 @@ def test_parameters_are_validated_like_jtc_parameters() -> None:
     JtcParameters(joints=("a",), command_interfaces=("position", "velocity", "acceleration"))  # a legal combination
 
 
+def test_controller_yaml_read_with_defaults_and_errors_naming_file_and_key(tmp_path: Path) -> None:
+    path = tmp_path / "controllers.yaml"
+    path.write_text("controller_manager:\n  ros__parameters:\n    arm: {type: joint_trajectory_controller/"
+                    "JointTrajectoryController}\narm:\n  ros__parameters:\n    joints: [a, b]\n"
+                    "    command_interfaces: [position]\n    allow_partial_joints_goal: true\n")
+    assert JtcParameters.from_controller_yaml(path) == JtcParameters(joints=("a", "b"), allow_partial_joints_goal=True)
+    path.write_text("arm:\n  ros__parameters:\n    joints: [a]\n")
+    with pytest.raises(ValueError, match=r"controllers.yaml: arm.ros__parameters.command_interfaces is required"):
+        JtcParameters.from_controller_yaml(path, "arm")
+    with pytest.raises(ValueError, match="declares 0 controllers"):
+        JtcParameters.from_controller_yaml(path)
+
+
 def test_goal_rejected_by_trajectory_rules_and_when_inactive_tolerance_errors_fall_back() -> None:
     assert check_goal(good(), NOW, DEFAULTS).accepted
     assert not check_goal(good(), NOW, DEFAULTS, controller_active=False).accepted

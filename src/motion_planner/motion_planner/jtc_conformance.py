@@ -42,6 +42,7 @@ JointTrajectory or anything with the same attribute names (a rosbags-decoded bag
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,16 +126,10 @@ class JtcParameters:
         params = data.get(controller, {}).get("ros__parameters") if isinstance(data.get(controller), dict) else None
         if not isinstance(params, dict):
             raise ValueError(f"{path}: no {controller}.ros__parameters")
-        defaults = cls(joints=("_",))
+        flags = {f.name: bool(params.get(f.name, f.default)) for f in dataclasses.fields(cls)
+                 if f.name.startswith("allow_")}
         try:
-            return cls(joints=tuple(params["joints"]), command_interfaces=tuple(params["command_interfaces"]),
-                       allow_partial_joints_goal=bool(params.get("allow_partial_joints_goal",
-                                                                 defaults.allow_partial_joints_goal)),
-                       allow_nonzero_velocity_at_trajectory_end=bool(params.get(
-                           "allow_nonzero_velocity_at_trajectory_end",
-                           defaults.allow_nonzero_velocity_at_trajectory_end)),
-                       allow_integration_in_goal_trajectories=bool(params.get(
-                           "allow_integration_in_goal_trajectories", defaults.allow_integration_in_goal_trajectories)))
+            return cls(joints=tuple(params["joints"]), command_interfaces=tuple(params["command_interfaces"]), **flags)
         except KeyError as error:
             raise ValueError(f"{path}: {controller}.ros__parameters.{error.args[0]} is required") from error
         except ValueError as error:
