@@ -611,6 +611,13 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     plot = plot_run(run, out / "plot.png", speech if audio_origin is not None else None, audio_origin,
                     x_range=((start_ns - zero_ns) / 1e9, (end_ns - zero_ns) / 1e9))
     extra_summary["plot"] = str(plot)
+    # every streamed message as a stock joint_trajectory_controller with the shipped parameters would see it
+    from motion_planner.jtc_bag_check import check_bag
+    from motion_planner.jtc_conformance import JtcParameters
+
+    controllers = REPO / "config" / "controllers" / "gesture_arm_controllers.yaml"
+    jtc = check_bag(out / "bag", JtcParameters.from_controller_yaml(controllers))
+    extra_summary["jtc_conformance"] = {"checked": jtc.checked, "rejected": jtc.rejected, "text": jtc.summary()}
     summary = summarise(run, extra_summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -628,6 +635,7 @@ def main(argv: list[str] | None = None) -> int:
           + (f"p50 {lat['p50']:.0f} ms, p99 {lat['p99']:.0f} ms" if lat["n"] else "(no syllables)"))
     if "audio_offset_in_video_s" in summary:
         print(f"[demo] speech starts {summary['audio_offset_in_video_s']:.3f} s into the video")
+    print("[demo] JTC conformance " + summary["jtc_conformance"]["text"].replace("\n", "\n[demo] "))
     print(f"[demo] video: {summary['video']}\n[demo] bag:   {summary['bag']}\n[demo] plot:  {summary['plot']}")
     return 0
 

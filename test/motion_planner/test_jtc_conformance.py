@@ -210,7 +210,9 @@ def test_bag_check_counts_rejected_messages_with_the_receive_time_as_now(tmp_pat
     assert (result.checked, result.rejected) == (7, 2)
     assert "message 5 at 0.060 s: nonzero_end_velocity" in result.first_reasons[0]
     assert "message 6 at 2.000 s: ends_in_past" in result.first_reasons[1]
-    assert result.summary().startswith("/joint_trajectory: checked 7 messages, rejected 2")
+    assert result.by_rule == {"nonzero_end_velocity": 1, "ends_in_past": 1}
+    assert result.summary().startswith("/joint_trajectory: checked 7 messages, rejected 2 (ends_in_past 1, "
+                                       "nonzero_end_velocity 1)")
     assert main([str(bag), "--joint-map", "character"]) == 1  # the bag's joints are not the character's
     assert "rejected 7" in capsys.readouterr().out
     clean = write_trajectory_bag(tmp_path / "clean", messages[:5])

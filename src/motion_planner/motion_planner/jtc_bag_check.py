@@ -8,8 +8,8 @@ fault benchmark; on the command line::
     jtc-check-bag output/demo/bag [--controllers config/controllers/gesture_arm_controllers.yaml]
                                   [--joint-map character] [--topic /joint_trajectory]
 
-prints ``checked N messages, rejected K`` and the first reasons; exit status 0 when none was rejected,
-1 when some were, 2 when the bag cannot be read or holds no such topic.
+prints ``checked N messages, rejected K`` with the count per broken rule, and the first reasons; exit
+status 0 when none was rejected, 1 when some were, 2 when the bag cannot be read or holds no such topic.
 """
 
 from __future__ import annotations
@@ -27,15 +27,19 @@ NS_PER_S = 1_000_000_000
 
 @dataclass
 class BagCheck:
-    """Messages checked and rejected; ``first_reasons`` of the first ``keep`` rejected messages."""
+    """Messages checked and rejected; ``by_rule``: messages breaking each rule; ``first_reasons`` of the
+    first ``keep`` rejected messages."""
 
     topic: str
     checked: int = 0
     rejected: int = 0
+    by_rule: dict[str, int] = field(default_factory=dict)
     first_reasons: list[str] = field(default_factory=list)
 
     def summary(self) -> str:
-        lines = [f"{self.topic}: checked {self.checked} messages, rejected {self.rejected}"]
+        rules = ", ".join(f"{rule} {count}" for rule, count in sorted(self.by_rule.items()))
+        lines = [f"{self.topic}: checked {self.checked} messages, rejected {self.rejected}"
+                 + (f" ({rules})" if rules else "")]
         lines += [f"  {reason}" for reason in self.first_reasons]
         return "\n".join(lines)
 
@@ -60,6 +64,8 @@ def check_bag(bag: str | Path, parameters: JtcParameters, topic: str = TRAJECTOR
             result.checked += 1
             if problems:
                 result.rejected += 1
+                for rule in {p.split(":", 1)[0] for p in problems}:
+                    result.by_rule[rule] = result.by_rule.get(rule, 0) + 1
                 if len(result.first_reasons) < keep:
                     at = (message.timestamp_ns - start_ns) / NS_PER_S
                     more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
