@@ -233,3 +233,41 @@ def test_bag_check_names_a_missing_bag_or_topic(tmp_path: Path, capsys: pytest.C
         bag.add_topic("/joint_states", "sensor_msgs/msg/JointState", [make_qos()])
     assert main([str(empty)]) == 2
     assert "no topic /joint_trajectory" in capsys.readouterr().err
+
+
+# control_msgs 6.8.0 (Kilted's 6.x line), action/FollowJointTrajectory.action and its two tolerance messages,
+# field by field (control_msgs' package name replaced by gesture_interfaces)
+CONTROL_MSGS_6 = {
+    "Goal": {"trajectory": "trajectory_msgs/JointTrajectory",
+             "multi_dof_trajectory": "trajectory_msgs/MultiDOFJointTrajectory",
+             "path_tolerance": "sequence<gesture_interfaces/JointTolerance>",
+             "component_path_tolerance": "sequence<gesture_interfaces/JointComponentTolerance>",
+             "goal_tolerance": "sequence<gesture_interfaces/JointTolerance>",
+             "component_goal_tolerance": "sequence<gesture_interfaces/JointComponentTolerance>",
+             "goal_time_tolerance": "builtin_interfaces/Duration"},
+    "Result": {"error_code": "int32", "error_string": "string"},
+    "Feedback": {"header": "std_msgs/Header", "joint_names": "sequence<string>",
+                 "desired": "trajectory_msgs/JointTrajectoryPoint", "actual": "trajectory_msgs/JointTrajectoryPoint",
+                 "error": "trajectory_msgs/JointTrajectoryPoint", "index": "int32",
+                 "multi_dof_joint_names": "sequence<string>",
+                 "multi_dof_desired": "trajectory_msgs/MultiDOFJointTrajectoryPoint",
+                 "multi_dof_actual": "trajectory_msgs/MultiDOFJointTrajectoryPoint",
+                 "multi_dof_error": "trajectory_msgs/MultiDOFJointTrajectoryPoint", "multi_dof_index": "int32"},
+}
+
+
+def test_the_action_is_control_msgs_6_field_for_field() -> None:
+    from gesture_interfaces.msg import JointComponentTolerance
+
+    for part, fields in CONTROL_MSGS_6.items():
+        assert getattr(FollowJointTrajectory, part).get_fields_and_field_types() == fields, part
+    result = FollowJointTrajectory.Result
+    assert (result.SUCCESSFUL, result.INVALID_GOAL, result.INVALID_JOINTS, result.OLD_HEADER_TIMESTAMP,
+            result.PATH_TOLERANCE_VIOLATED, result.GOAL_TOLERANCE_VIOLATED) == (0, -1, -2, -3, -4, -5)
+    assert JointTolerance.get_fields_and_field_types() == {"name": "string", "position": "double",
+                                                           "velocity": "double", "acceleration": "double"}
+    assert JointComponentTolerance.get_fields_and_field_types() == {
+        "joint_name": "string", "component": "uint16", "position": "double", "velocity": "double",
+        "acceleration": "double"}
+    c = JointComponentTolerance
+    assert (c.X_AXIS, c.Y_AXIS, c.Z_AXIS, c.TRANSLATION, c.ROTATION) == (1, 2, 3, 4, 5)
