@@ -8,6 +8,9 @@
 # and remap the planner's output: motion_planner ... -r joint_trajectory:=/gesture_trajectory_controller/joint_trajectory
 # (output_mode "action": -r follow_joint_trajectory:=/gesture_trajectory_controller/follow_joint_trajectory,
 # and control_msgs' action type, see README "what a real-arm user must configure").
+# Another robot (joint_map "arm6" or your own joint-map YAML): list that map's joints under joints and
+# constraints (arm6: shoulder_pitch, shoulder_roll, shoulder_yaw, elbow, wrist_pitch, wrist_roll, with the
+# accelerations of src/motion_planner/motion_planner/data/arm6_limits.yaml as max_deceleration_on_cancel).
 # test/motion_planner/test_controller_config.py checks these joints against the URDF and the planner's
 # joint map, and that the JTC parameters the conformance checker reads are the ones below.
 controller_manager:
