@@ -137,7 +137,8 @@ def run_demo(source: str, output: Path) -> Recording:
     if source != "default":
         command += ["--wav", str(Path(source).resolve())]
     print(f"[bench] {' '.join(command)}", flush=True)
-    subprocess.run(command, check=True, cwd=REPO)
+    if subprocess.run(command, cwd=REPO).returncode != 0:
+        raise SystemExit(f"[bench] the demo failed on {source}; see {out / 'nodes.log'}")
     return Recording(name, out / "speech.wav", out / "bag")
 
 
