@@ -37,8 +37,8 @@ import demo  # noqa: E402
 import run_analysis  # noqa: E402
 
 from gesture_bag.behaviour import BehaviourReport, Floors, MotionStream, evaluate_behaviour, joint_groups  # noqa: E402
+from gesture_motion.joint_limits import load_joint_limits  # noqa: E402
 from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose  # noqa: E402
-from gesture_sim.joint_limits import load_joint_limits  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ from gesture_bag.behaviour import (
     joint_groups,
     segment_speech,
 )
+from gesture_motion.joint_limits import load_joint_limits
 from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose
-from gesture_sim.joint_limits import load_joint_limits
 
 RATE = 16000
 PHRASES = ((0.5, 3.5), (5.0, 8.0), (9.5, 12.5))

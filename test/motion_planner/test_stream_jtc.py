@@ -53,7 +53,7 @@ def stream_messages(library: SegmentLibrary, sim_lookahead_s: float | None) -> l
         if abs(now - 1.8) < step / 2:
             supervisor.on_estop(False, now)
         safe.set_mode(supervisor.update(now), now)
-        safe.recover_if_stalled(now, lambda now=now: now)
+        safe.recover_if_stalled(now)
         chunk = safe.next_chunk(now) if sim_lookahead_s is None else safe.catch_up_chunk(now, sim_lookahead_s)
         if chunk is not None:
             message = trajectory_message(chunk, CHARACTER.joint_names, EPOCH_NS)
@@ -75,22 +75,12 @@ def _rejected(checked: list[tuple[int, list[str]]], keep: Callable[[str], bool])
 
 
 @pytest.mark.parametrize("sim_lookahead_s", [None, 0.5], ids=["ros_clock", "sim_time"])
-def test_streamed_messages_meet_jtc_joint_time_stamp_and_size_rules(library: SegmentLibrary,
-                                                                    sim_lookahead_s: float | None) -> None:
-    """All rules but the end velocity hold now: joint names, sizes, increasing times, stamps not in the past."""
-    checked = stream_messages(library, sim_lookahead_s)
-    assert len(checked) > 30
-    bad = _rejected(checked, lambda p: not p.startswith("nonzero_end_velocity"))
-    assert not bad, f"{len(bad)} problems, first: {bad[:3]}"
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="the planner's messages end at speed until its braking tail lands (last point velocity "
-                          "0); a stock JTC (allow_nonzero_velocity_at_trajectory_end: false) rejects them")
-@pytest.mark.parametrize("sim_lookahead_s", [None, 0.5], ids=["ros_clock", "sim_time"])
 def test_every_streamed_message_passes_jtc_with_default_parameters(library: SegmentLibrary,
                                                                    sim_lookahead_s: float | None) -> None:
+    """Every message, the braking tail included, is one a stock JTC accepts (last velocity 0, names, sizes,
+    increasing times, stamps not in the past)."""
     checked = stream_messages(library, sim_lookahead_s)
+    assert len(checked) > 30
     bad = _rejected(checked, lambda p: True)
     rejected = sum(1 for _, problems in checked if problems)
     assert rejected == 0, f"JTC rejects {rejected} of {len(checked)} messages; first: {bad[:3]}"
