@@ -203,3 +203,23 @@ def test_position_smoothing_damps_acceleration_noise(mocap_dir: Path) -> None:
     assert smooth_a < raw_a - 0.3
     with pytest.raises(ValueError, match="position_smoothing_s"):
         motion_parameters_of(motion, skeleton, position_smoothing_s=-1.0)
+
+
+def test_segments_without_hand_motion_are_merged_not_floored() -> None:
+    from gesture_model.motion_parameters import merge_undefined_segments
+
+    dt = 1 / 30
+    t = np.arange(60) * dt
+    moving = np.stack([np.sin(2 * np.pi * t), np.cos(3 * t), t, t ** 2, np.sin(t), np.cos(t)], axis=1)
+    positions = moving.copy()
+    positions[20:41] = positions[20]  # frames 20-40 still: segment [20, 40) has zero speed
+    segments = [Segment(0, 20, dt, 1.0), Segment(20, 40, dt, 0.0), Segment(40, 60, dt, 1.0)]
+    with_floor = segment_parameters(positions, segments, "magnitude")
+    assert with_floor[1].log_velocity == pytest.approx(np.log(1e-6))  # the sentinel the corpus must not see
+    merged, count = merge_undefined_segments(positions, segments)
+    assert count == 1 and [(s.start_frame, s.end_frame) for s in merged] == [(0, 40), (40, 60)]
+    for reading in ("printed", "magnitude"):
+        assert all(np.isfinite(p.as_array()).all() for p in segment_parameters(positions, merged, reading,
+                                                                                  log_floor=None))
+    with pytest.raises(ValueError, match="do not move in the whole recording"):
+        merge_undefined_segments(np.zeros((60, 6)), segments)

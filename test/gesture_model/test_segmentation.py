@@ -145,3 +145,34 @@ def test_defaults_on_the_real_samples_give_gesture_phase_lengths(
     assert 0.3 <= np.median(durations) <= 1.5  # a gesture phase lasts about 0.3-1.5 s
     assert np.mean((durations >= 0.3 - 1e-3) & (durations <= 1.5 + 1e-3)) >= 0.9
     assert durations.max() <= segmenter.max_length_s + 1e-9
+
+
+def test_over_long_phase_leaves_no_remainder_below_the_minimum_length() -> None:
+    """A 46-frame phase at 30 fps with a 45-frame maximum and its deepest dip on frame 45: cutting there
+    would leave a one-frame (0.033 s) phase, whose acceleration and curvature are undefined."""
+    frame_time = 1 / 30
+    active = np.linspace(20.0, 5.0, 46)
+    active[45] = 2.0  # the deepest dip, one frame before the phase ends
+    z = np.concatenate([active, np.full(30, 0.1)])
+    segmenter = GesturePhaseSegmenter(threshold=1.0, z_reference=1.0, smoothing_s=0.0)
+    segments = segmenter.segment(z, frame_time)
+    min_frames = round(segmenter.min_length_s / frame_time)
+    assert edges(segments)[-1] == len(z)
+    assert all(s.n_frames >= min_frames for s in segments), edges(segments)
+    assert all(s.n_frames <= 45 for s in segments)  # still split: 46 frames fit two parts >= 9 frames
+
+
+def test_phase_too_short_to_split_in_two_minimum_phases_stays_whole() -> None:
+    # max 0.4 s (4 frames at 10 fps), min 0.3 s (3 frames): a 5-frame phase cannot be cut into two parts >= 3
+    z = blocks((10.0, 5), (0.1, 6))
+    segmenter = GesturePhaseSegmenter(threshold=1.0, z_reference=1.0, smoothing_s=0.0, min_length_s=0.3,
+                                      max_length_s=0.4)
+    assert edges(segmenter.segment(z, DT))[:2] == [0, 5]
+
+
+def test_no_segment_too_short_for_an_acceleration_even_when_vigorous() -> None:
+    # a one-frame burst with a huge integral is not a phase of its own: it has a single velocity
+    z = blocks((0.1, 10), (500.0, 1), (0.1, 10))
+    segmenter = GesturePhaseSegmenter(threshold=1.0, z_reference=1.0, smoothing_s=0.0, min_length_s=0.3,
+                                      min_integral=1.0, max_length_s=5.0)
+    assert all(s.n_frames >= 2 for s in segmenter.segment(z, DT))

@@ -1,11 +1,13 @@
 """Speech + motion corpora: discovery of WAV+BVH pairs, ingestion onto the common grid, a safe cache.
 
 A corpus is a directory of pairs recorded together (report section 2.1: 12 minutes for training and 7 for
-testing, from two unrelated conversations):
+testing, from two unrelated conversations), found one of two ways:
 
-* GENEA / Trinity layout: ``X.wav`` and ``X.bvh`` with the same stem, either side by side in the
-  directory or in its ``wav/`` and ``bvh/`` subfolders;
-* or a ``manifest.yaml`` at the top of the directory (anything else)::
+* from its folders (:mod:`gesture_model.corpus_layouts`): GENEA 2022 and 2023 (``trn``/``val``/``tst``, in
+  2023 with ``main-agent``/``interloctr`` role folders), ``train``/``test`` split folders with ``wav/`` and
+  ``bvh/``, Trinity's ``Audio/`` + ``Motion/``, BEAT's ``<id>_<speaker>_...`` takes, or plain ``X.wav`` +
+  ``X.bvh`` (side by side or in ``wav/`` and ``bvh/``); splits and speakers come from the layout;
+* or a ``manifest.yaml`` at the top of the directory, which overrides the layout::
 
       synthetic: false            # true for generated corpora (gesture_model.synthetic); default false
       description: free text
@@ -17,17 +19,19 @@ testing, from two unrelated conversations):
           bvh: mocap/session1.bvh
           skeleton: my_skel.yaml  # optional, per pair
           audio_offset_s: 0.0     # audio time of BVH frame 0 (optional, default 0)
-          split: train            # optional: train or test
-          speaker: alice          # optional, informative (prosody is not speaker-normalised here)
+          split: train            # optional: train, val or test
+          speaker: alice          # optional: prosody is then normalised over all of alice's recordings
 
 :func:`build_corpus` (the ``gesture-corpus build`` command) ingests every pair:
 
-1. audio with :func:`prosody_audio.audio_io.load_audio`, prosody per syllable with
-   :func:`prosody_audio.stream.analyze` (x = (F0, dF0/dt, I) of section 4.1);
+1. audio with :func:`prosody_audio.audio_io.read_audio` (multi-channel files downmixed, with a warning),
+   prosody per syllable with :func:`prosody_audio.stream.analyze` (x = (F0, dF0/dt, I) of section 4.1);
 2. motion with :func:`gesture_model.bvh.read_bvh`, the skeleton map of :mod:`gesture_model.skeleton`,
    z and gesture-phase segments (section 2.2, one :class:`GesturePhaseSegmenter` reference per file), and
    the five parameters of section 3.3 in both readings, ``printed`` and ``magnitude``
-   (:mod:`gesture_model.motion_parameters`);
+   (:mod:`gesture_model.motion_parameters`); a segment with an undefined parameter (no hand motion) is
+   merged into its neighbour (:func:`gesture_model.motion_parameters.merge_undefined_segments`), never
+   floored to a sentinel, and the merges are counted in ``corpus.json`` and the build's warnings;
 3. both on the grid of :mod:`gesture_model.time_grid` (3 steps per second by default); x twice: raw
    (Hz, Hz/s, dB) and per-speaker normalised (:func:`speaker_normalized_table`, the z-scores the prosody
    node publishes online);
@@ -38,7 +42,11 @@ testing, from two unrelated conversations):
 A sequence whose cache key (hashes of its WAV, BVH and skeleton map, its offset, the settings, versions
 and code hash) is unchanged and whose npz is intact is reused, not recomputed.
 
-Splits are by sequence: a pair's ``split`` in the manifest wins; the others are ordered by the sha256 of
+Per-speaker normalisation: where a pair's speaker is known (manifest, BEAT names), :func:`load_corpus` gives
+its ``speaker_normalized`` x as z-scores against all that speaker's syllables; where it is not, against the
+recording's own running statistics (one recording taken as one speaker).
+
+Splits are by sequence: a pair's ``split`` from its layout or the manifest wins; the others are ordered by the sha256 of
 their name and the first ``round(test_fraction * n)`` (at least one when n >= 2 and the fraction is > 0)
 are test. The assignment depends only on the names, not on file order or machine.
 
@@ -51,7 +59,7 @@ cannot find (:class:`gesture_model.skeleton.MissingJointError`), unreadable audi
 problems at once in a :class:`CorpusBuildError`.
 
 :func:`load_corpus` returns a :class:`Corpus` whose ``train`` / ``test`` lists hold per-sequence arrays
-``x`` (T, 3) and ``y`` (T, 5) for the models of chapter 5.
+``x`` (T, 3) and ``y`` (T, 5) for the models of chapter 5 (and ``val``, when the layout has one).
 """
 
 from __future__ import annotations
@@ -63,7 +71,7 @@ import math
 import os
 import platform
 import re
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -74,17 +82,18 @@ import yaml
 
 from gesture_model.bvh import BvhMotion, read_bvh
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
-from gesture_model.motion_parameters import GridMethod, Reading, segment_parameters
+from gesture_model.motion_parameters import GridMethod, Reading, merge_undefined_segments, segment_parameters
 from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy
 from gesture_model.skeleton import SkeletonMap, SkeletonMapError, detect_skeleton_map, load_skeleton_map
 from gesture_model.time_grid import (
     DEFAULT_STEPS_PER_SECOND,
     SyllableTable,
+    TimeGrid,
     common_grid,
     motion_on_grid,
     prosody_on_grid,
 )
-from prosody_audio.audio_io import AudioFormatError, load_audio
+from prosody_audio.audio_io import AudioFormatError, read_audio
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.normalization import MIN_STD, SpeakerNormalizer
 from prosody_audio.stream import Syllable, analyze
@@ -93,13 +102,13 @@ CACHE_FORMAT = "gesture-corpus/2"
 MANIFEST_NAME = "manifest.yaml"
 CACHE_MANIFEST_NAME = "corpus.json"
 DEFAULT_CACHE_NAME = "corpus_cache"
-SPLITS = ("train", "test")
+SPLITS = ("train", "val", "test")
 #: the report's split: 7 test minutes of 19 (section 2.1)
 DEFAULT_TEST_FRACTION = 7 / 19
 SYNTHETIC_NOTE = ("SYNTHETIC corpus: speech from espeak-ng and motion from the stochastic model of "
                   "gesture_model.synthetic (docs/synthetic_corpus.md), not recordings of people")
 
-Split = Literal["train", "test"]
+Split = Literal["train", "val", "test"]
 Features = Literal["raw", "speaker_normalized"]
 FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 # The project's defaults for y and x, chosen by measurement (docs/evaluation.md: on the synthetic corpus
@@ -149,7 +158,10 @@ class PairSpec:
     skeleton: str | None = None
     audio_offset_s: float = 0.0
     split: Split | None = None
+    #: the person speaking and moving, when the layout or manifest names them (per-speaker normalisation)
     speaker: str | None = None
+    #: the role in a two-party recording (GENEA 2023: main-agent or interloctr), informative
+    role: str | None = None
 
 
 @dataclass(frozen=True)
@@ -163,44 +175,24 @@ class CorpusSource:
     skeleton: str | None = None
     duration_tolerance_s: float | None = None
     manifest: Path | None = None
+    #: how the pairs were found: "manifest" or a layout of gesture_model.corpus_layouts
+    layout: str = "manifest"
+    #: files left out, each with the reason (e.g. GENEA test WAVs whose motion is withheld)
+    skipped: tuple[str, ...] = ()
 
 
 def discover_pairs(root: str | Path) -> CorpusSource:
-    """The pairs of ``root``: from ``manifest.yaml`` if present, else by stem (see module docstring)."""
+    """The pairs of ``root``: from ``manifest.yaml`` if present, else from its layout
+    (:func:`gesture_model.corpus_layouts.find_layout`: GENEA 2022/2023, split folders, Trinity, BEAT, flat)."""
+    from gesture_model.corpus_layouts import find_layout  # it builds on this module's PairSpec
+
     root = Path(root)
     if not root.is_dir():
         raise CorpusError(f"{root}: not a directory")
     manifest = root / MANIFEST_NAME
     if manifest.is_file():
         return _read_manifest(manifest)
-    wavs: dict[str, Path] = {}
-    bvhs: dict[str, Path] = {}
-    for folder, wanted in ((root, None), (root / "wav", ".wav"), (root / "bvh", ".bvh")):
-        if not folder.is_dir():
-            continue
-        for path in sorted(folder.iterdir()):
-            suffix = path.suffix.lower()
-            if not path.is_file() or suffix not in (".wav", ".bvh") or (wanted is not None and suffix != wanted):
-                continue
-            found = wavs if suffix == ".wav" else bvhs
-            if path.stem in found:
-                raise CorpusError(f"{path}: a second {suffix} file for {path.stem!r} (first: {found[path.stem]})")
-            found[path.stem] = path
-    problems = []
-    for stem, path in sorted(wavs.items()):
-        if stem not in bvhs:
-            problems.append(f"{path}: no matching {stem}.bvh (looked in {root} and {root / 'bvh'})")
-    for stem, path in sorted(bvhs.items()):
-        if stem not in wavs:
-            problems.append(f"{path}: no matching {stem}.wav (looked in {root} and {root / 'wav'})")
-    if problems:
-        if len(problems) == 1:
-            raise MissingPartnerError(problems[0])
-        raise MissingPartnerError(f"{len(problems)} files without a partner:\n  " + "\n  ".join(problems))
-    if not wavs:
-        raise CorpusError(f"{root}: no WAV+BVH pairs found (expected X.wav + X.bvh, optionally in wav/ and bvh/, "
-                          f"or a {MANIFEST_NAME})")
-    return CorpusSource(root, tuple(PairSpec(stem, wavs[stem], bvhs[stem]) for stem in sorted(wavs)))
+    return find_layout(root)
 
 
 def _read_manifest(path: Path) -> CorpusSource:
@@ -402,7 +394,8 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
     """Analyse one pair and write its npz; returns the facts for the manifest. Raises CorpusError subclasses,
     AudioFormatError, BvhFormatError or SkeletonMapError naming the file."""
     pair, settings = job.pair, job.settings
-    samples, sample_rate = load_audio(pair.wav)
+    audio = read_audio(pair.wav)
+    samples, sample_rate = audio.samples, audio.sample_rate
     audio_s = samples.size / sample_rate
     motion = read_bvh(pair.bvh)
     check_frame_rate(motion, settings.min_fps, settings.max_fps)
@@ -424,6 +417,10 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
     z = motion_energy(omega, resolved.weights)
     segments = GesturePhaseSegmenter(**settings.segmenter).segment(z, motion.frame_time)
     hands = hand_positions(motion, resolved, pose)
+    try:
+        segments, n_merged = merge_undefined_segments(hands, segments)
+    except ValueError as error:
+        raise CorpusError(f"{pair.bvh}: {error}") from None
     grid = common_grid(motion.n_frames * motion.frame_time, audio_s, pair.audio_offset_s, settings.steps_per_second,
                        slack_s=0.5 * motion.frame_time)
     prosody = prosody_on_grid(syllables, grid, silence_floor_db)
@@ -432,7 +429,7 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
     readings: dict[str, np.ndarray] = {}
     per_segment: dict[str, np.ndarray] = {}
     for reading in ("printed", "magnitude"):
-        params = segment_parameters(hands, segments, reading)
+        params = segment_parameters(hands, segments, reading, log_floor=None)  # all defined after the merge
         readings[reading] = motion_on_grid(segments, params, grid, settings.motion_grid_method)
         per_segment[reading] = np.array([p.as_array() for p in params]).reshape(-1, 5)
 
@@ -459,9 +456,11 @@ def ingest_pair(job: _Job) -> dict[str, Any]:
         "n_steps": grid.n_steps,
         "first_step": grid.first_step,
         "audio": {"sample_rate": int(sample_rate), "duration_s": round(audio_s, 6),
+                  "channels": audio.source_channels, "problems": audio.quality.problems(),
                   "n_syllables": len(syllables), "silence_floor_db": round(silence_floor_db, 4)},
         "motion": {"frame_time_s": motion.frame_time, "n_frames": motion.n_frames,
-                   "duration_s": round(motion.n_frames * motion.frame_time, 6), "n_segments": len(segments)},
+                   "duration_s": round(motion.n_frames * motion.frame_time, 6), "n_segments": len(segments),
+                   "n_undefined_merged": n_merged},
         "skeleton": {"name": skeleton.name, "source": skeleton.source,
                      "sha256": _skeleton_hash(skeleton), "missing_optional": list(resolved.missing_optional)},
         "npz_sha256": sha256_of(job.out_path),
@@ -510,6 +509,10 @@ class BuildReport:
     built: tuple[str, ...]
     reused: tuple[str, ...]
     removed: tuple[str, ...]
+    #: how the pairs were found ("manifest" or a layout of gesture_model.corpus_layouts)
+    layout: str = "manifest"
+    #: :func:`corpus_warnings` and the files the layout skipped
+    warnings: tuple[str, ...] = ()
 
     @property
     def manifest_path(self) -> Path:
@@ -568,6 +571,7 @@ def build_corpus(
             "skeleton_ref": skeleton_ref,
             "audio_offset_s": pair.audio_offset_s,
             "speaker": pair.speaker,
+            "role": pair.role,
             "npz": f"sequences/{npz.name}",
             "cache_key": key,
         }
@@ -601,6 +605,9 @@ def build_corpus(
     splits = assign_splits(entries, {p.name: p.split for p in source.pairs}, settings.test_fraction)
     for name, entry in entries.items():
         entry["split"] = splits[name]
+    warnings = [*source.skipped, *corpus_warnings(list(entries.values()), settings.steps_per_second)]
+    for warning in warnings:
+        say(f"warning: {warning}")
     removed = []
     keep = {Path(e["npz"]).name for e in entries.values()}
     for stale in (cache / "sequences").glob("*.npz"):
@@ -614,22 +621,69 @@ def build_corpus(
         "description": source.description,
         "source_dir": str(source.root.resolve()),
         "source_manifest": str(source.manifest.resolve()) if source.manifest else None,
+        "layout": source.layout,
+        "skipped": list(source.skipped),
         "settings": settings_json,
         "duration_tolerance_s": tolerance,
         "versions": versions,
         "x_columns": {"raw": ["f0_hz", "df0_dt_hz_per_s", "intensity_db"],
                       "speaker_normalized": ["z_f0_semitones", "z_df0_dt", "z_intensity"]},
         "y_columns": ["T", "V", "D", "A", "C"],
-        "split_rule": "manifest 'split' where given, else the first round(test_fraction * n) names in sha256 order "
-                      "are test",
+        "split_rule": "the layout's or manifest's 'split' where given, else the first round(test_fraction * n) "
+                      "names in sha256 order are test",
         "splits": {s: [n for n in entries if splits[n] == s] for s in SPLITS},
+        "warnings": warnings,
+        "undefined_segments_merged": sum(int(e["motion"].get("n_undefined_merged", 0)) for e in entries.values()),
         "sequences": list(entries.values()),
     }
     tmp = cache / (CACHE_MANIFEST_NAME + ".tmp")
     tmp.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     os.replace(tmp, cache / CACHE_MANIFEST_NAME)
     built = tuple(j.pair.name for j in todo)
-    return BuildReport(cache, built, tuple(n for n in entries if n not in built), tuple(sorted(removed)))
+    return BuildReport(cache, built, tuple(n for n in entries if n not in built), tuple(sorted(removed)),
+                       source.layout, tuple(warnings))
+
+
+#: the report's training corpus: 12 minutes (section 2.1)
+REPORT_TRAIN_MINUTES = 12.0
+#: the report's continuous HMMs have 48 states; fewer than this many training steps per state leaves most
+#: states with a handful of steps (hmmlearn then reports degenerate solutions)
+MIN_STEPS_PER_STATE = 10
+REPORT_STATES = 48
+
+
+def corpus_warnings(entries: Sequence[Mapping[str, Any]], steps_per_second: float) -> list[str]:
+    """What a user should know before training on these built sequences (their ``corpus.json`` entries with
+    ``split``): tiny splits (with their step counts and the floor they miss, naming the files), mixed skeletons,
+    mixed sample rates, downmixed audio, audio fixed on loading, and merged undefined segments."""
+    from gesture_model.corpus_layouts import consistency_warnings
+
+    warnings = []
+    for split, floor, why in (
+            ("train", MIN_STEPS_PER_STATE * REPORT_STATES,
+             f"{MIN_STEPS_PER_STATE} steps per state of the report's {REPORT_STATES}-state HMMs"),
+            ("test", 1, "one step: gesture-eval needs a test split")):
+        members = [e for e in entries if e.get("split") == split]
+        steps = sum(int(e["n_steps"]) for e in members)
+        if steps < floor:
+            files = ", ".join(f"{Path(e['wav']['path']).name} ({e['n_steps']} steps)" for e in members[:6])
+            warnings.append(f"the {split} split has {steps} steps ({steps / steps_per_second / 60:.2f} min) in "
+                            f"{len(members)} sequence(s), below the floor of {floor} steps ({why})"
+                            + (f": {files}" if files else ""))
+    train_minutes = sum(int(e["n_steps"]) for e in entries if e.get("split") == "train") / steps_per_second / 60
+    if 0 < train_minutes < REPORT_TRAIN_MINUTES:
+        warnings.append(f"{train_minutes:.1f} training minutes, fewer than the report's {REPORT_TRAIN_MINUTES:g} "
+                        f"(section 2.1): expect weaker models than its tables")
+    warnings += consistency_warnings([(str(e["name"]), str(e["skeleton"]["name"]), int(e["audio"]["sample_rate"]),
+                                       int(e["audio"].get("channels", 1))) for e in entries])
+    for e in entries:
+        for problem in e["audio"].get("problems", []):
+            warnings.append(f"{e['wav']['path']}: {problem}")
+    merged = [(str(e["name"]), int(e["motion"].get("n_undefined_merged", 0))) for e in entries]
+    if any(n for _, n in merged):
+        warnings.append(f"{sum(n for _, n in merged)} segment(s) with an undefined motion parameter (no hand motion) "
+                        f"merged into a neighbour: " + ", ".join(f"{name} {n}" for name, n in merged if n))
+    return warnings
 
 
 def _skeleton_ref_hash(ref: str | None) -> str | None:
@@ -707,6 +761,11 @@ class Corpus:
         return [s for s in self.sequences if s.split == "train"]
 
     @property
+    def val(self) -> list[CorpusSequence]:
+        """The validation split (GENEA's ``val``, a layout's ``dev``/``validation`` folder, or the manifest's)."""
+        return [s for s in self.sequences if s.split == "val"]
+
+    @property
     def test(self) -> list[CorpusSequence]:
         return [s for s in self.sequences if s.split == "test"]
 
@@ -716,7 +775,7 @@ class Corpus:
 
     def xy(self, split: Split) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Lists of x (T, 3) and y (T, 5) arrays of one split, as the models' ``fit(X_list, Y_list)`` takes."""
-        chosen = self.train if split == "train" else self.test
+        chosen = {"train": self.train, "val": self.val, "test": self.test}[split]
         return [s.x for s in chosen], [s.y for s in chosen]
 
 
@@ -743,7 +802,7 @@ def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, featu
     if not isinstance(manifest, dict) or manifest.get("format") != CACHE_FORMAT:
         raise ManifestError(f"{path}: format {manifest.get('format') if isinstance(manifest, dict) else None!r} "
                             f"is not {CACHE_FORMAT!r}; rebuild the cache")
-    sequences = []
+    loaded: list[tuple[dict[str, Any], dict[str, np.ndarray]]] = []
     for entry in manifest["sequences"]:
         npz = cache / entry["npz"]
         if not npz.is_file():
@@ -752,8 +811,14 @@ def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, featu
             raise CorpusError(f"{npz}: sha256 differs from {path}; the cache was modified, rebuild it")
         with np.load(npz, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
+        loaded.append((entry, arrays))
+    pooled = _speaker_pooled_x(loaded, float(manifest["settings"]["steps_per_second"]))
+    sequences = []
+    for entry, arrays in loaded:
         syllables = SyllableTable(*(arrays[f"syllable_{k}"] for k in (
             "start_s", "end_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db", "voiced_fraction")))
+        if entry["name"] in pooled:
+            arrays["x_speaker_normalized"] = pooled[entry["name"]]
         sequences.append(CorpusSequence(
             name=entry["name"], split=entry["split"], times_s=arrays["times_s"], x=arrays[f"x_{features}"],
             x_raw=arrays["x_raw"], x_speaker_normalized=arrays["x_speaker_normalized"],
@@ -764,3 +829,38 @@ def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, featu
             speaker=entry.get("speaker"), synthetic=bool(manifest.get("synthetic", False)), info=entry,
         ))
     return Corpus(tuple(sequences), manifest, reading, cache, features)
+
+
+def _speaker_pooled_x(loaded: Sequence[tuple[Mapping[str, Any], Mapping[str, np.ndarray]]],
+                      steps_per_second: float) -> dict[str, np.ndarray]:
+    """Per-speaker normalised x of every sequence whose speaker is known: z-scores against the statistics of
+    all that speaker's syllables (F0 in semitones, dF0/dt, I), as a prosody node calibrated on the speaker
+    publishes them. Sequences without a speaker keep the per-recording running z-scores of the build."""
+    by_speaker: dict[str, list[tuple[Mapping[str, Any], Mapping[str, np.ndarray]]]] = {}
+    for entry, arrays in loaded:
+        if entry.get("speaker"):
+            by_speaker.setdefault(str(entry["speaker"]), []).append((entry, arrays))
+    pooled: dict[str, np.ndarray] = {}
+    for members in by_speaker.values():
+        f0 = np.concatenate([a["syllable_mean_f0_hz"] for _, a in members])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            semitones = np.where(f0 > 0, 12.0 * np.log2(f0), np.nan)
+        columns = (semitones, np.concatenate([a["syllable_mean_df0_dt_hz_per_s"] for _, a in members]),
+                   np.concatenate([a["syllable_mean_intensity_db"] for _, a in members]))
+        stats = []
+        for values, floor in zip(columns, (MIN_STD["f0_st"], MIN_STD["df0_dt"], MIN_STD["intensity_db"]), strict=True):
+            finite = values[np.isfinite(values)]
+            stats.append((float(finite.mean()), max(float(finite.std()), floor)) if finite.size else (0.0, floor))
+        (f0_mean, f0_std), (slope_mean, slope_std), (int_mean, int_std) = stats
+        for entry, arrays in members:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                st = np.where(arrays["syllable_mean_f0_hz"] > 0, 12.0 * np.log2(arrays["syllable_mean_f0_hz"]), np.nan)
+            table = SyllableTable(
+                arrays["syllable_start_s"], arrays["syllable_end_s"], (st - f0_mean) / f0_std,
+                (arrays["syllable_mean_df0_dt_hz_per_s"] - slope_mean) / slope_std,
+                (arrays["syllable_mean_intensity_db"] - int_mean) / int_std, arrays["syllable_voiced_fraction"])
+            grid = TimeGrid(steps_per_second, int(entry["first_step"]), int(entry["n_steps"]),
+                            float(entry.get("audio_offset_s", 0.0)))
+            floor_z = (float(entry["audio"]["silence_floor_db"]) - int_mean) / int_std
+            pooled[str(entry["name"])] = prosody_on_grid(table, grid, floor_z).x
+    return pooled

@@ -7,6 +7,7 @@ Usage::
     gesture-corpus synth OUT_DIR [--seed 0] [--train-minutes 12] [--test-minutes 7] [--coupling 0.8]
                                  [--shuffle-pairs] [--file-seconds 60] [--jobs 2] [--build]
     gesture-corpus info CACHE
+    gesture-corpus inspect DIR [--skeleton NAME|PATH]
 
 Exit status: 0 on success, 2 when the input is bad (every problem is printed, naming its file).
 See :mod:`gesture_model.corpus` and :mod:`gesture_model.synthetic`.
@@ -17,17 +18,21 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
 from gesture_model.corpus import (
     DEFAULT_TEST_FRACTION,
+    SPLITS,
     BuildSettings,
     CorpusBuildError,
     CorpusError,
     build_corpus,
+    discover_pairs,
     load_corpus,
 )
+from gesture_model.corpus_layouts import consistency_warnings, inspect_pairs
 from gesture_model.skeleton import SkeletonMapError
 from gesture_model.synthetic.speech import SpeechSynthesisError
 from gesture_model.time_grid import DEFAULT_STEPS_PER_SECOND
@@ -63,7 +68,48 @@ def _parser() -> argparse.ArgumentParser:
 
     info = commands.add_parser("info", help="summarise a cache")
     info.add_argument("cache", type=Path)
+
+    inspect = commands.add_parser("inspect", help="what a corpus directory holds (layout, splits, speakers, pairs, "
+                                                  "durations, skeletons, sample rates), without building it")
+    inspect.add_argument("directory", type=Path)
+    inspect.add_argument("--skeleton", default=None, help="skeleton map name or YAML path to check every pair against")
     return parser
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    source = discover_pairs(args.directory)
+    facts = inspect_pairs(source, args.skeleton)
+    print(f"{args.directory}: layout {source.layout}, {len(facts)} pairs")
+    for split in SPLITS:
+        members = [f for f in facts if f.pair.split == split]
+        if members:
+            print(f"split {split}: {len(members)} pairs, {sum(f.motion_s for f in members) / 60:.2f} min of motion")
+    unassigned = [f for f in facts if f.pair.split is None]
+    if unassigned:
+        print(f"no split from the layout: {len(unassigned)} pairs, {sum(f.motion_s for f in unassigned) / 60:.2f} min "
+              f"(the build assigns test by name hash, --test-fraction)")
+    speakers = Counter(f.pair.speaker for f in facts if f.pair.speaker)
+    print("speakers: " + (", ".join(f"{name} ({n} pairs)" for name, n in sorted(speakers.items())) if speakers else
+                          "none named (prosody is normalised per recording)")
+          + (f"; {sum(1 for f in facts if not f.pair.speaker)} pairs without a speaker" if speakers and
+             any(not f.pair.speaker for f in facts) else ""))
+    roles = Counter(f.pair.role for f in facts if f.pair.role)
+    if roles:
+        print("roles: " + ", ".join(f"{role} ({n} pairs)" for role, n in sorted(roles.items())))
+    print("skeletons: " + ", ".join(f"{name} ({n} pairs)" for name, n in Counter(f.skeleton for f in facts).items()))
+    print("sample rates: " + ", ".join(f"{rate} Hz ({n} pairs)" for rate, n in
+                                       sorted(Counter(f.sample_rate for f in facts).items())))
+    print("pairs:")
+    for f in facts:
+        print(f"  {f.pair.name}: split {f.pair.split or '-'}, speaker {f.pair.speaker or '-'}"
+              + (f", role {f.pair.role}" if f.pair.role else "")
+              + f"; audio {f.audio_s:.2f} s, {f.sample_rate} Hz, {f.channels} ch; motion {f.motion_s:.2f} s at "
+              f"{f.fps:.4g} fps; skeleton {f.skeleton}")
+    warnings = [*source.skipped, *consistency_warnings([(f.pair.name, f.skeleton, f.sample_rate, f.channels)
+                                                        for f in facts])]
+    for warning in warnings:
+        print(f"warning: {warning}")
+    return 0
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -71,7 +117,7 @@ def _build(args: argparse.Namespace) -> int:
                              duration_tolerance_s=args.duration_tolerance, skeleton=args.skeleton)
     start = time.perf_counter()
     report = build_corpus(args.directory, args.output, settings, jobs=args.jobs, progress=print)
-    print(f"{report.manifest_path}: {len(report.built)} built, {len(report.reused)} reused"
+    print(f"{report.manifest_path}: layout {report.layout}, {len(report.built)} built, {len(report.reused)} reused"
           + (f", {len(report.removed)} stale removed" if report.removed else "")
           + f" in {time.perf_counter() - start:.1f} s")
     return _info(report.cache_dir)
@@ -97,7 +143,9 @@ def _info(cache: Path) -> int:
     corpus = load_corpus(cache)
     kind = "SYNTHETIC" if corpus.synthetic else "recorded"
     rate = corpus.steps_per_second
-    for split, sequences in (("train", corpus.train), ("test", corpus.test)):
+    for split, sequences in (("train", corpus.train), ("val", corpus.val), ("test", corpus.test)):
+        if split == "val" and not sequences:
+            continue
         steps = sum(s.n_steps for s in sequences)
         print(f"{split}: {len(sequences)} sequences, {steps} steps ({steps / rate / 60:.2f} min at {rate:g} steps/s)")
     print(f"{kind} corpus, cache {cache}")
@@ -111,6 +159,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _build(args)
         if args.command == "synth":
             return _synth(args)
+        if args.command == "inspect":
+            return _inspect(args)
         return _info(args.cache)
     except CorpusBuildError as error:
         print(f"gesture-corpus: {len(error.problems)} problem(s):", file=sys.stderr)

@@ -23,7 +23,10 @@ How each is read here:
   to (v_n - v_2) / (t_n - t_3). ``reading="magnitude"`` takes the mean of the norms (mean speed, mean
   acceleration magnitude, mean |v x a|), the "average speed" the text around the formulas speaks of.
 * log(0) is guarded: every log is taken of max(x, ``log_floor``), default 1e-6 (SI units: m, m/s, m/s^2,
-  m^2/s^3), far below anything a moving hand produces; still segments read log(1e-6) = -13.8.
+  m^2/s^3), far below anything a moving hand produces; still segments read log(1e-6) = -13.8. Such a
+  sentinel is an artefact in training data (it sits far below every real value and costs an HMM a state);
+  with ``log_floor=None`` an undefined parameter is NaN instead, and :func:`merge_undefined_segments` (used by
+  the corpus build) merges a segment with an undefined parameter into its neighbour.
 
 :meth:`MotionParameters.as_array` orders them as the report's output vector of section 5.1,
 y_t = (T, V, D, A, C) — note V before D. :func:`parameters_on_grid` puts per-segment parameters on the
@@ -95,7 +98,9 @@ def _cross_per_point(v: np.ndarray, a: np.ndarray) -> np.ndarray:
     return np.cross(v.reshape(-1, m, 3), a.reshape(-1, m, 3)).reshape(-1, 3 * m)
 
 
-def _log(value: float, floor: float) -> float:
+def _log(value: float, floor: float | None) -> float:
+    if floor is None:
+        return math.log(value) if value > 0 else math.nan
     return math.log(max(value, floor))
 
 
@@ -103,9 +108,9 @@ def compute_motion_parameters(
     positions: np.ndarray,
     times: np.ndarray | float,
     reading: Reading = "printed",
-    log_floor: float = DEFAULT_LOG_FLOOR,
+    log_floor: float | None = DEFAULT_LOG_FLOOR,
 ) -> MotionParameters:
-    """The section-3.3 parameters of one segment.
+    """The section-3.3 parameters of one segment (``log_floor`` None: NaN where a quantity is 0 or undefined).
 
     ``positions``: (n, 3m) positions of m points (m = 2 hands: 6 columns), metres.
     ``times``: (n,) sample times in seconds, or the constant frame time.
@@ -113,7 +118,7 @@ def compute_motion_parameters(
     """
     if reading not in ("printed", "magnitude"):
         raise ValueError(f"reading must be 'printed' or 'magnitude', got {reading!r}")
-    if not log_floor > 0:
+    if log_floor is not None and not log_floor > 0:
         raise ValueError(f"log_floor must be positive, got {log_floor}")
     p = np.asarray(positions, dtype=float)
     if p.ndim != 2 or p.shape[1] == 0 or p.shape[1] % 3 != 0 or p.shape[0] == 0:
@@ -160,7 +165,7 @@ def segment_parameters(
     positions: np.ndarray,
     segments: Sequence[Segment],
     reading: Reading = "printed",
-    log_floor: float = DEFAULT_LOG_FLOOR,
+    log_floor: float | None = DEFAULT_LOG_FLOOR,
 ) -> list[MotionParameters]:
     """Parameters of each segment from (F, 6) hand positions.
 
@@ -176,6 +181,43 @@ def segment_parameters(
         stop = min(seg.end_frame + 1, len(p))
         result.append(compute_motion_parameters(p[seg.start_frame : stop], seg.frame_time, reading, log_floor))
     return result
+
+
+def merge_undefined_segments(positions: np.ndarray, segments: Sequence[Segment]) -> tuple[list[Segment], int]:
+    """Segments whose section-3.3 parameters are all defined in both readings, and how many merges that took.
+
+    A segment with an undefined parameter (a zero displacement, speed, acceleration or v x a: hands that do
+    not move, or too few frames) joins its shorter neighbour, and the joined segment is checked again. Raises
+    ValueError when one segment is left and it is still undefined (no hand motion in the whole recording).
+    """
+    merged = list(segments)
+    count = 0
+
+    def undefined(seg: Segment) -> bool:
+        return any(not np.all(np.isfinite(p.as_array()))
+                   for reading in ("printed", "magnitude")
+                   for p in segment_parameters(positions, [seg], reading, log_floor=None))
+
+    k = 0
+    while k < len(merged):
+        if not undefined(merged[k]):
+            k += 1
+            continue
+        if len(merged) == 1:
+            raise ValueError("the hands do not move in the whole recording: no motion parameter is defined")
+        if k == 0:
+            other = 1
+        elif k == len(merged) - 1:
+            other = k - 1
+        else:
+            other = k - 1 if merged[k - 1].n_frames <= merged[k + 1].n_frames else k + 1
+        first, second = sorted((k, other))
+        a, b = merged[first], merged[second]
+        merged[first:second + 1] = [Segment(a.start_frame, b.end_frame, a.frame_time,
+                                            a.energy_integral + b.energy_integral)]
+        count += 1
+        k = max(first - 1, 0)  # the joined segment (and its predecessor's neighbourhood) is checked again
+    return merged, count
 
 
 def parameters_on_grid(

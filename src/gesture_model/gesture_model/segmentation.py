@@ -23,7 +23,9 @@ upper bound is placed on segment length."
    merges the short piece into the segment that follows it. The last piece of the recording, if too
    short, is merged into the previous segment.
 3. Segments longer than ``max_length_s`` are split into the fewest parts no longer than it, each cut at
-   the deepest dip of smoothed z among the positions that still allow that number of parts.
+   the deepest dip of smoothed z among the positions that still allow that number of parts and leave
+   every part (the remainder too) at least ``min_length_s`` long; a segment that cannot be cut so stays
+   whole. No segment is shorter than :data:`MIN_SEGMENT_FRAMES`, whatever its integral.
 
 Segments tile the recording: ``start_frame`` is inclusive, ``end_frame`` exclusive, and each segment's
 ``end_frame`` is the next one's ``start_frame``.
@@ -50,6 +52,11 @@ from scipy.ndimage import gaussian_filter1d
 from gesture_model.bvh import BvhMotion
 from gesture_model.kinematics import report_angular_velocities
 from gesture_model.skeleton import ResolvedSkeleton, SkeletonMap
+
+#: fewest frames of a segment: with the next segment's first frame that is 3 positions, 2 velocities and an
+#: acceleration, so V, A and C of section 3.3 are defined; a recording's last segment, which has no next
+#: frame, needs one frame more
+MIN_SEGMENT_FRAMES = 2
 
 
 @dataclass(frozen=True)
@@ -203,6 +210,8 @@ class GesturePhaseSegmenter:
         min_frames = self.min_length_s / frame_time
 
         def worth_keeping(start: int, end: int) -> bool:
+            if end - start < MIN_SEGMENT_FRAMES + (end == n):
+                return False  # too few frames for an acceleration, however vigorous
             return bool(end - start >= min_frames - 1e-9 or cumulative[end] - cumulative[start] >= self.min_integral)
 
         starts = [0]
@@ -214,9 +223,10 @@ class GesturePhaseSegmenter:
         edges = [*starts, n]
 
         max_frames = max(math.floor(self.max_length_s / frame_time + 1e-9), 1)
+        shortest = max(math.ceil(min_frames - 1e-9), MIN_SEGMENT_FRAMES + 1)
         split = [0]
         for start, end in itertools.pairwise(edges):
-            split.extend(_split_at_dips(smoothed, start, end, max_frames, math.ceil(min_frames - 1e-9)))
+            split.extend(_split_at_dips(smoothed, start, end, max(max_frames, shortest), shortest))
         return np.array(split, dtype=int)
 
     def segment(self, z: np.ndarray, frame_time: float) -> list[Segment]:
@@ -233,14 +243,18 @@ def _split_at_dips(smoothed: np.ndarray, start: int, end: int, max_frames: int, 
     """Ends of the parts of [start, end) split into the fewest parts of at most ``max_frames``.
 
     Left to right, each cut goes to the deepest dip of ``smoothed`` among the positions that keep the
-    part <= ``max_frames``, leave a remainder that the remaining number of parts can still cover, and
-    (when possible) make the part at least ``min_frames`` long.
+    part <= ``max_frames``, leave a remainder that the remaining number of parts can still cover, and make
+    both the part and the remainder at least ``min_frames`` long. Where no cut can do all that (a segment
+    shorter than two minimum phases), the segment stays whole, longer than ``max_frames``: a remainder below
+    the minimum phase length would be an artefact (a one-frame phase has no acceleration).
     """
     ends = []
     while end - start > max_frames:
         parts = math.ceil((end - start) / max_frames)
-        hi = start + max_frames
-        lo = min(hi, max(start + min(min_frames, max_frames), end - (parts - 1) * max_frames, start + 1))
+        hi = min(start + max_frames, end - min_frames)
+        lo = max(start + min_frames, end - (parts - 1) * max_frames, start + 1)
+        if lo > hi:
+            break
         cut = lo + int(np.argmin(smoothed[lo : hi + 1]))
         ends.append(cut)
         start = cut
