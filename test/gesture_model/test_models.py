@@ -178,3 +178,24 @@ def test_unvisited_state_gets_a_usable_transition_row() -> None:
     np.testing.assert_allclose(model.transmat_.sum(axis=1), 1.0)
     np.testing.assert_allclose(model.transmat_[1], 1.0 / 3.0)
     np.testing.assert_allclose(model.transmat_[0], [0.5, 0.5, 0.0])
+
+
+def test_em_falls_back_to_log_space_when_the_scaled_pass_underflows() -> None:
+    from hmmlearn.hmm import GaussianHMM
+
+    from gesture_model.models.hmm_backends import em_progress, fit_in_log_space_if_needed
+
+    rng = np.random.default_rng(0)
+    data = np.concatenate([rng.normal(0, 1, 100), rng.normal(5, 1, 100)])
+    data[40] = 10000.0  # one step far from both states: the scaled forward pass underflows on it
+    hmm = GaussianHMM(2, n_iter=5, init_params="", implementation="scaling")
+    hmm.startprob_ = np.array([0.0, 1.0])
+    hmm.transmat_ = np.array([[0.4, 0.6], [0.6, 0.4]])
+    hmm.means_ = np.array([[0.0], [5.0]])
+    hmm.covars_ = np.array([[1.0], [1.0]])
+    reported: list[tuple[int, float]] = []
+    with em_progress(lambda iteration, log_likelihood: reported.append((iteration, log_likelihood))):
+        assert fit_in_log_space_if_needed(hmm, data[:, None], [data.size]) == "log"
+    assert np.isfinite(hmm.means_).all() and hmm.implementation == "log"
+    assert [i for i, _ in reported] == list(range(1, len(reported) + 1)) and len(reported) >= 1
+    assert all(np.isfinite(value) for _, value in reported)

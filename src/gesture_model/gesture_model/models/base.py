@@ -27,7 +27,7 @@ from sklearn.base import BaseEstimator
 
 from gesture_model.models.context import check_context, stack_context
 from gesture_model.models.entropic import entropic_map
-from gesture_model.models.hmm_backends import make_gaussian_hmm, quiet_convergence_warnings
+from gesture_model.models.hmm_backends import fit_in_log_space_if_needed, make_gaussian_hmm
 
 INPUT_FEATURES: tuple[str, ...] = ("F0", "dF0_dt", "intensity")
 OUTPUT_FEATURES: tuple[str, ...] = ("T", "V", "D", "A", "C")
@@ -246,8 +246,7 @@ class LatentStateModel(GestureModel):
         Returns the state posteriors gamma_t(i) of the training steps (T, N), from which the
         remapped models estimate their input observation model (section 5.2).
         """
-        with quiet_convergence_warnings():
-            hmm.fit(observations, lengths)
+        self.em_implementation_ = fit_in_log_space_if_needed(hmm, observations, lengths)
         posteriors: FloatArray = hmm.predict_proba(observations, lengths)
         self._set_transitions(hmm.transmat_)
         self._set_state_prior(posteriors, self.entropic_weight if self.entropic_prior else None)

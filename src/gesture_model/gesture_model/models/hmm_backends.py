@@ -8,15 +8,20 @@
   rows under Brand's entropic prior (:mod:`gesture_model.models.entropic`, section 6.3).
 * :func:`make_gaussian_hmm`, :func:`make_categorical_hmm`: the configured instances.
 * :func:`quiet_convergence_warnings`: drops hmmlearn's likelihood-dip warning during MAP EM.
+* :func:`fit_in_log_space_if_needed`: EM with hmmlearn's fast scaled forward-backward, redone in log space
+  (``implementation='log'``) when the scaled pass underflows (a step far from every state's Gaussian).
+* :func:`em_progress`: a callback told each EM iteration and its log-likelihood (progress bars).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
+from hmmlearn.base import ConvergenceMonitor
 from hmmlearn.hmm import CategoricalHMM, GaussianHMM
 from numpy.typing import NDArray
 
@@ -44,6 +49,53 @@ def quiet_convergence_warnings() -> Iterator[None]:
         yield
     finally:
         log.removeFilter(flt)
+
+
+#: callbacks (iteration, log-likelihood) of :func:`em_progress`, innermost last
+_EM_CALLBACKS: list[Callable[[int, float], None]] = []
+
+
+@contextmanager
+def em_progress(callback: Callable[[int, float], None]) -> Iterator[None]:
+    """Within the block, every EM iteration of :func:`fit_in_log_space_if_needed` calls ``callback(iteration,
+    log_likelihood)`` (hmmlearn's monitor value: the data log-likelihood, or the log posterior under a prior)."""
+    _EM_CALLBACKS.append(callback)
+    try:
+        yield
+    finally:
+        _EM_CALLBACKS.remove(callback)
+
+
+class _ReportingMonitor(ConvergenceMonitor):
+    def report(self, log_prob: float) -> None:
+        super().report(log_prob)
+        for callback in _EM_CALLBACKS:
+            callback(int(self.iter), float(log_prob))
+
+
+def _is_underflow(error: ValueError) -> bool:
+    return "underflow" in str(error)
+
+
+def fit_in_log_space_if_needed(hmm: Any, observations: NDArray[Any], lengths: Sequence[int]) -> str:
+    """``hmm.fit`` with the scaled forward-backward; refitted from the start in log space when that underflows.
+
+    Scaling is several times faster and gives the same result wherever it works; it fails when one step is
+    so unlikely under every state that the scaled forward variables reach zero (an outlier step, e.g. a
+    parameter floored to a sentinel value). Returns the implementation that succeeded.
+    """
+    hmm.monitor_ = _ReportingMonitor(hmm.monitor_.tol, hmm.monitor_.n_iter, hmm.monitor_.verbose)
+    try:
+        with quiet_convergence_warnings():
+            hmm.fit(observations, lengths)
+        return str(hmm.implementation)
+    except ValueError as error:
+        if not _is_underflow(error) or hmm.implementation == "log":
+            raise
+    hmm.implementation = "log"
+    with quiet_convergence_warnings():
+        hmm.fit(observations, lengths)  # init_params makes this a fresh start from the same random_state
+    return "log"
 
 
 def full_gaussian_log_density(
