@@ -44,3 +44,37 @@ def make_pair(folder: Path, name: str, seconds: float = 3.0, bvh_seconds: float 
     sf.write(wav, speech_like(seconds, seed), SAMPLE_RATE, subtype="PCM_16")
     write_bvh(character_motion(seconds if bvh_seconds is None else bvh_seconds), bvh)
     return wav, bvh
+
+
+def overlong_phase_motion(seconds: float, seed: int, fps: float = 30.0):
+    """Arm bursts of 43 frames every 3 s, slowing down to their end, with a faint sway between them.
+
+    With the segmenter's threshold fixed between sway and burst (``z_reference=0.5``) each burst is one
+    gesture phase of 46 frames, one frame over the 45-frame maximum at 30 fps, whose deepest dip of z is its
+    last frame: cutting there leaves the one-frame remainder of an over-long phase."""
+    rng = np.random.default_rng(seed)
+    skeleton = load_character_skeleton()
+    active, period = 43, 90
+    frames = np.arange(round(seconds * fps))
+    phase = frames % period
+    on = phase < active
+    tau = np.where(on, phase, 0)
+    amplitude = (0.4 + 0.3 * rng.random(frames.size // period + 1)[frames // period]) * (1 - 0.5 * tau / active) * on
+    w = 2 * np.pi * 2 / active  # two whole swings per burst: the arms are back at rest when it ends
+    q = skeleton.angles_array({
+        "left_elbow": 1.0 + amplitude * np.sin(w * tau) + 0.003 * np.sin(0.5 * frames / fps),
+        "right_elbow": 0.8 + amplitude * (1 - np.cos(w * tau)),
+        "left_shoulder_x": -1.2 + 0.5 * amplitude * (1 - np.cos(w * tau)),
+        "right_shoulder_x": -1.2 + 0.5 * amplitude * np.sin(w * tau),
+    }, frames.size)
+    return skeleton.motion(q, 1.0 / fps)
+
+
+#: segmenter settings under which :func:`overlong_phase_motion` has its over-long phases
+OVERLONG_SEGMENTER = {"z_reference": 0.5}
+
+
+def make_overlong_pair(folder: Path, name: str, seconds: float, seed: int) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    sf.write(folder / f"{name}.wav", speech_like(seconds, seed), SAMPLE_RATE, subtype="PCM_16")
+    write_bvh(overlong_phase_motion(seconds, seed), folder / f"{name}.bvh")

@@ -4,7 +4,7 @@ Usage::
 
     gesture-eval CORPUS [-o output/eval/results] [--shuffled-corpus PATH] [--reading magnitude|printed]
                         [--features speaker_normalized|raw] [--no-compare-readings] [--err-units mm|cm]
-                        [--require-floors] [--quick] [--jobs 2] [--seed 0]
+                        [--require-floors] [--quick] [--jobs 2] [--seed 0] [--fresh] [--quiet]
 
 ``CORPUS`` is a corpus cache (with ``corpus.json``) or a corpus directory of WAV+BVH pairs (its cache is
 built first, see :mod:`gesture_model.corpus`). Every model is trained on the training split and
@@ -28,9 +28,18 @@ Controls. ``--shuffled-corpus`` names the shuffled-pair corpus (for the syntheti
 shuffled control for the two continuous HMMs only. Numbers from a quick run are not comparable with the
 report's.
 
+Fits are isolated and kept: each finished fit is stored in ``OUTPUT/fits/`` (JSON scores and an npz of the
+synthesised test sequences, :class:`gesture_model.evaluation.FitStore`) as soon as it is done, and a later run
+with the same corpus, options and seed loads it instead of refitting (``--fresh`` refits everything). A fit
+that fails is named with its model, modes, c_x, dataset, the stage (training, with the training steps that
+stand out, or the test sequence being synthesised) and the cause, in ``failures.md``, ``summary.md``,
+``results.json`` and under each table, whose cells for it read ``failed``; the other fits' tables are
+written as usual. Progress: a bar per fit with k/N and ETA on a terminal (``--quiet``: none).
+
 Exit status: 0 when the tables were written (whether or not the floors are met; see ``floors.json``), 2 when
 the corpus or the options are bad. With ``--require-floors``: 1 when the floors were not met (or could not be
-checked), so a script or CI job can use the exit status as the check.
+checked), so a script or CI job can use the exit status as the check. 3 when the tables were written but a
+fit failed (``failures.md`` names it).
 """
 
 from __future__ import annotations
@@ -62,6 +71,7 @@ from gesture_model.evaluation import (
     SPECS_BY_KEY,
     Dataset,
     FitResult,
+    FitStore,
     FloorCheck,
     best_model,
     check_floors,
@@ -75,6 +85,7 @@ from gesture_model.evaluation import (
     table_6_2,
     table_6_3,
 )
+from gesture_model.progress import progress_bar, say
 from gesture_model.report_tables import (
     PARAMETERS,
     REPORT_CITATION,
@@ -115,21 +126,25 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", help="small models and c_x in {1, 3} (smoke runs)")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="model initialisation and pair shuffling seed")
+    parser.add_argument("--fresh", action="store_true", help="refit everything (default: reuse OUTPUT/fits)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no per-fit lines")
     return parser
 
 
 def corpus_dataset(corpus: Corpus, name: str) -> Dataset:
     """The train and test splits of a loaded corpus as a :class:`Dataset`."""
-    if not corpus.train or not corpus.test:
-        raise CorpusError(f"{corpus.cache_dir}: the corpus needs a train and a test split, got "
-                          f"{len(corpus.train)} train and {len(corpus.test)} test sequences")
+    test = corpus.test or corpus.val  # GENEA-style corpora may withhold the test motion: score on val then
+    if not corpus.train or not test:
+        raise CorpusError(f"{corpus.cache_dir}: the corpus needs a train and a test (or val) split, got "
+                          f"{len(corpus.train)} train, {len(corpus.val)} val and {len(corpus.test)} test sequences")
     return Dataset(
         name=name,
         train_x=tuple(np.asarray(s.x, dtype=float) for s in corpus.train),
         train_y=tuple(np.asarray(s.y, dtype=float) for s in corpus.train),
-        test_x=tuple(np.asarray(s.x, dtype=float) for s in corpus.test),
-        test_y=tuple(np.asarray(s.y, dtype=float) for s in corpus.test),
-        test_names=tuple(s.name for s in corpus.test),
+        test_x=tuple(np.asarray(s.x, dtype=float) for s in test),
+        test_y=tuple(np.asarray(s.y, dtype=float) for s in test),
+        test_names=tuple(s.name for s in test),
+        train_names=tuple(s.name for s in corpus.train),
     )
 
 
@@ -156,7 +171,7 @@ def _write_table(table: ResultTable, out: Path, stem: str) -> str:
 def _scores_json(result: FitResult) -> dict[str, Any]:
     return {
         "dataset": result.task.dataset, "model": result.task.model, "context": result.task.context,
-        "fit_seconds": result.fit_seconds,
+        "fit_seconds": result.fit_seconds, "failure": result.failure, "resumed": result.resumed,
         "modes": {mode: {
             "cross_corr": scores.cross_corr.tolist(), "cross_corr_dtw": scores.cross_corr_dtw.tolist(),
             "err": scores.err.tolist(), "err_dtw": scores.err_dtw.tolist(),
@@ -208,7 +223,7 @@ def _reading_verdict(results: Mapping[tuple[str, str, int], FitResult], readings
     for reading, dataset, shuffled in readings:
         model = results.get((dataset, "remapped", CONTROL_CONTEXT))
         control = results.get((shuffled, "remapped", CONTROL_CONTEXT))
-        if model is None or control is None:
+        if model is None or control is None or model.failed or control.failed:
             continue
         parts = []
         for mode in ("viterbi", "alpha"):
@@ -243,7 +258,7 @@ def _plots(results: Mapping[tuple[str, str, int], FitResult], dataset: Dataset, 
            steps_per_second: float, out: Path) -> list[Path]:
     written = []
     constant = results.get((key, CONSTANT_MEAN, 0))
-    baseline = constant.predictions["constant"][0] if constant is not None else None
+    baseline = constant.predictions["constant"][0] if constant is not None and not constant.failed else None
     chosen: list[tuple[FitResult, str, str]] = []
     best = best_model(results, key)
     if best is not None:
@@ -261,12 +276,12 @@ def _plots(results: Mapping[tuple[str, str, int], FitResult], dataset: Dataset, 
     bars: dict[str, list[float]] = {}
     for spec in MODEL_SPECS:
         fitted = results.get((key, spec.key, CONTROL_CONTEXT))
-        if fitted is not None:
+        if fitted is not None and "viterbi" in fitted.scores:
             bars[f"{spec.label}, Viterbi"] = fitted.scores["viterbi"].cross_corr.tolist()
     if remapped is not None and "alpha" in remapped.scores:
         bars["Continuous Remapped HMM, α_t"] = remapped.scores["alpha"].cross_corr.tolist()
     control = results.get((shuffled, "remapped", CONTROL_CONTEXT)) if shuffled is not None else None
-    if control is not None:
+    if control is not None and "alpha" in control.scores:
         bars["shuffled control: Remapped HMM, α_t"] = control.scores["alpha"].cross_corr.tolist()
     if bars:
         written.append(plot_cross_corr_bars(bars, out / "cross_corr_bars.png",
@@ -316,15 +331,30 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     print(f"gesture-eval: {len(tasks)} fits on {data.n_train_steps} training / {data.n_test_steps} test steps "
           f"({'SYNTHETIC' if primary_corpus.synthetic else 'recorded'} corpus), {args.jobs} process(es)", flush=True)
 
+    bar = progress_bar(len(tasks), "gesture-eval fits", args.quiet, unit="fit")
+
     def progress(result: FitResult) -> None:
         t = result.task
+        bar.update(1)
+        if result.failed:
+            print(f"gesture-eval: FAILED {result.failure}", file=sys.stderr, flush=True)
+            return
         cc = result.scores[t.modes[0]].cross_corr
-        print(f"  {t.dataset:18s} {t.model:18s} c_x={t.context} fit {result.fit_seconds:5.1f} s  "
-              f"CrossCorr({t.modes[0]}) " + " ".join(f"{v:+.2f}" for v in cc), flush=True)
+        say(bar, f"  {t.dataset:18s} {t.model:18s} c_x={t.context} "
+                 + ("resumed     " if result.resumed else f"fit {result.fit_seconds:5.1f} s  ")
+                 + f"CrossCorr({t.modes[0]}) " + " ".join(f"{v:+.2f}" for v in cc), args.quiet)
 
     fit_start = time.perf_counter()
-    results = run_tasks(tasks, datasets, sizes, args.seed, args.jobs, progress=progress, err_units=args.err_units)
+    store = FitStore(out / "fits")
+    if args.fresh:
+        for stale in store.directory.glob("*"):
+            stale.unlink()
+    with bar:
+        results = run_tasks(tasks, datasets, sizes, args.seed, args.jobs, progress=progress,
+                            err_units=args.err_units, store=store)
     fit_wall = time.perf_counter() - fit_start
+    failures = [r for r in results.values() if r.failed]
+    resumed = sum(r.resumed for r in results.values())
 
     tables = {
         "table_6_1": table_6_1(results, primary, contexts),
@@ -362,7 +392,9 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         f"process(es) ({fit_cpu:.1f} s of fitting summed over the fits).", "",
         err_units_note(args.err_units), "", _near_zero_text(results, args.err_units), "",
     ]
-    summary = "\n".join([*header, _floors_text(floors, applies), "## Readings", "",
+    failures_text = _failures_text(failures, resumed, len(tasks))
+    (out / "failures.md").write_text(failures_text, encoding="utf-8")
+    summary = "\n".join([*header, failures_text, _floors_text(floors, applies), "## Readings", "",
                          _reading_verdict(results, reading_sets), "## Tables", "", *sections,
                          f"## Beside the report ({REPORT_CITATION})", "", *comparisons,
                          "## Plots", "", *(f"- `{p}`" for p in plots), ""])
@@ -375,6 +407,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "err_units": args.err_units, "err_units_note": err_units_note(args.err_units),
         "runtime_seconds": total, "fit_wall_seconds": fit_wall,
         "fits": [_scores_json(r) for r in results.values()],
+        "failures": [r.failure for r in failures], "resumed_fits": resumed,
     }, indent=1), encoding="utf-8")
     print(_floors_text(floors, applies))
     print(_reading_verdict(results, reading_sets))
@@ -384,7 +417,20 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     if args.require_floors and (floors is None or not floors.passed):
         print("gesture-eval: --require-floors: the floors of issue 5 are not met (floors.json)", file=sys.stderr)
         return 1
+    if failures:
+        print(f"gesture-eval: {len(failures)} of {len(tasks)} fits failed (their cells read 'failed'; causes in "
+              f"{out}/failures.md); a rerun refits only those", file=sys.stderr)
+        return 3
     return 0
+
+
+def _failures_text(failures: Sequence[FitResult], resumed: int, total: int) -> str:
+    head = f"## Fits\n\n{total} fits: {total - len(failures)} finished ({resumed} resumed from a previous run), " \
+           f"{len(failures)} failed.\n"
+    if not failures:
+        return head
+    return head + "\nFailed fits (their table cells read 'failed'):\n\n" + "".join(
+        f"- {result.failure}\n" for result in failures)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -45,11 +45,16 @@ Controls (issue 5), reported beside the models with and without DTW:
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -161,6 +166,7 @@ class Dataset:
     test_x: tuple[FloatArray, ...]
     test_y: tuple[FloatArray, ...]
     test_names: tuple[str, ...] = ()
+    train_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for split, xs, ys in (("train", self.train_x, self.train_y), ("test", self.test_x, self.test_y)):
@@ -175,6 +181,16 @@ class Dataset:
     @property
     def n_test_steps(self) -> int:
         return sum(x.shape[0] for x in self.test_x)
+
+    def fingerprint(self) -> str:
+        """sha256 of every array (and its shape) of both splits: what a stored fit was computed from."""
+        digest = hashlib.sha256()
+        for arrays in (self.train_x, self.train_y, self.test_x, self.test_y):
+            for array in arrays:
+                contiguous = np.ascontiguousarray(array, dtype=np.float64)
+                digest.update(str(contiguous.shape).encode())
+                digest.update(contiguous.tobytes())
+        return digest.hexdigest()
 
 
 def shuffled_pairs(dataset: Dataset, seed: int = 0) -> Dataset:
@@ -326,12 +342,66 @@ class FitResult:
     fit_seconds: float
     predict_seconds: Mapping[str, float]
     err_units: str = DEFAULT_ERR_UNITS
+    #: why the fit failed (model, modes, c_x, dataset, the stage with its file or step, and the cause); its
+    #: scores are then empty and the tables mark its cells failed
+    failure: str | None = None
+    #: loaded from a :class:`FitStore` instead of fitted in this run
+    resumed: bool = False
+
+    @property
+    def failed(self) -> bool:
+        return self.failure is not None
+
+
+def _failed(task: FitTask, err_units: str, failure: str) -> FitResult:
+    return FitResult(task, {}, {}, {}, 0.0, {}, err_units, failure)
+
+
+def suspect_steps(xs: Sequence[ArrayLike], ys: Sequence[ArrayLike], names: Sequence[str] = (), limit: int = 3,
+                  min_sd: float = 6.0) -> list[str]:
+    """The training steps most unlike the rest (a column more than ``min_sd`` standard deviations from its
+    mean), worst first, each named by its sequence and step: where an EM failure usually comes from."""
+    columns = ("F0", "dF0/dt", "I", *OUTPUT_FEATURES)
+    joined = [np.hstack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)]) for x, y in zip(xs, ys, strict=True)]
+    if not joined:
+        return []
+    every = np.concatenate(joined)
+    mean, sd = every.mean(axis=0), np.maximum(every.std(axis=0), 1e-12)
+    found = []
+    for k, block in enumerate(joined):
+        z = np.abs(block - mean) / sd
+        for step, column in zip(*np.nonzero(z > min_sd), strict=True):
+            found.append((float(z[step, column]), k, int(step), int(column), float(block[step, column])))
+    found.sort(reverse=True)
+    return [f"{names[k] if k < len(names) else f'training sequence {k}'} step {step}: {columns[column]} = "
+            f"{value:.3g}, {sd_away:.1f} sd from the mean" for sd_away, k, step, column, value in found[:limit]]
 
 
 def run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes = REPORT_SIZES, seed: int = 0,
              band: int = DEFAULT_BAND, err_units: str = DEFAULT_ERR_UNITS) -> FitResult:
-    """Fit one model and score each mode on the test split (the constant-mean control has mode "constant")."""
+    """Fit one model and score each mode on the test split (the constant-mean control has mode "constant").
+
+    Never raises for a failing fit: the result then carries ``failure``, naming the model, modes, c_x and
+    dataset, the stage (training, or the test sequence and mode being synthesised), the training steps that
+    stand out when training failed (:func:`suspect_steps`), and the exception.
+    """
     _check_units(err_units)
+    stage = ["training on the training split"]
+    try:
+        return _run_task(task, dataset, sizes, seed, band, err_units, stage)
+    except Exception as error:  # one failing fit must not lose the others
+        where = stage[0]
+        if where.startswith("training"):
+            suspects = suspect_steps(dataset.train_x, dataset.train_y, dataset.train_names)
+            if suspects:
+                where += " (steps that stand out: " + "; ".join(suspects) + ")"
+        return _failed(task, err_units, f"{task.model}, c_x = {task.context}, modes {'/'.join(task.modes)}, "
+                                        f"dataset {task.dataset}: failed while {where}: "
+                                        f"{type(error).__name__}: {error}")
+
+
+def _run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes, seed: int, band: int, err_units: str,
+              stage: list[str]) -> FitResult:
     start = time.perf_counter()
     model: GestureModel | ConstantMeanPredictor
     if task.model == CONSTANT_MEAN:
@@ -340,12 +410,18 @@ def run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes = REPORT_SIZES, 
         model = make_model(task.model, task.context, sizes, seed).fit(list(dataset.train_x), list(dataset.train_y))
     fit_seconds = time.perf_counter() - start
     scores, predictions, near_zero, predict_seconds = {}, {}, {}, {}
+    names = dataset.test_names or tuple(f"test sequence {k}" for k in range(len(dataset.test_x)))
     for mode in task.modes:
         start = time.perf_counter()
-        if task.model == CONSTANT_MEAN:
-            synthesized = tuple(model.predict(x) for x in dataset.test_x)
-        else:
-            synthesized = tuple(model.predict(x, mode=mode) for x in dataset.test_x)  # type: ignore[call-arg]
+        synthesized_list = []
+        for name, x in zip(names, dataset.test_x, strict=True):
+            stage[0] = f"synthesising test sequence {name} in mode {mode}"
+            if task.model == CONSTANT_MEAN:
+                synthesized_list.append(model.predict(x))
+            else:
+                synthesized_list.append(model.predict(x, mode=mode))  # type: ignore[call-arg]
+        synthesized = tuple(synthesized_list)
+        stage[0] = f"scoring mode {mode}"
         predict_seconds[mode] = time.perf_counter() - start
         predictions[mode] = synthesized
         scores[mode] = score(dataset.test_y, synthesized, band, err_units)
@@ -386,6 +462,72 @@ def plan_tasks(primary: str, shuffled: str | None, contexts: Sequence[int] = (1,
     return tasks
 
 
+class FitStore:
+    """Finished fits on disk, one ``<key>.json`` (scores, timings, fingerprint) and ``<key>.npz`` (synthesised
+    test sequences) each, so an interrupted or partly failed evaluation resumes without refitting them.
+
+    A stored fit is reused only when its fingerprint matches: task (dataset name, model, c_x, modes), model
+    sizes, seed, DTW band, Err units and the sha256 of the dataset's arrays. Failed fits are not stored.
+    """
+
+    FORMAT = "gesture-eval-fit/1"
+
+    def __init__(self, directory: str | Path) -> None:
+        self.directory = Path(directory)
+
+    @staticmethod
+    def fingerprint(task: FitTask, dataset_hash: str, sizes: ModelSizes, seed: int, band: int, err_units: str) -> str:
+        material = {"task": [task.dataset, task.model, task.context, list(task.modes)], "sizes": asdict(sizes),
+                    "seed": seed, "band": band, "err_units": err_units, "dataset": dataset_hash}
+        return hashlib.sha256(json.dumps(material, sort_keys=True).encode()).hexdigest()
+
+    def _paths(self, task: FitTask) -> tuple[Path, Path]:
+        stem = re.sub(r"[^A-Za-z0-9._-]+", "_", f"{task.dataset}__{task.model}__c{task.context}")
+        return self.directory / f"{stem}.json", self.directory / f"{stem}.npz"
+
+    def save(self, result: FitResult, fingerprint: str) -> None:
+        if result.failed:
+            return
+        self.directory.mkdir(parents=True, exist_ok=True)
+        meta, arrays = self._paths(result.task)
+        predictions = {f"{mode}__{k}": np.asarray(y) for mode, ys in result.predictions.items()
+                       for k, y in enumerate(ys)}
+        tmp = arrays.with_suffix(".tmp.npz")
+        np.savez_compressed(tmp, **predictions)  # type: ignore[arg-type]
+        os.replace(tmp, arrays)
+        data = {
+            "format": self.FORMAT, "fingerprint": fingerprint, "err_units": result.err_units,
+            "fit_seconds": result.fit_seconds, "predict_seconds": dict(result.predict_seconds),
+            "n_test": {mode: len(ys) for mode, ys in result.predictions.items()},
+            "scores": {mode: {field: getattr(scores, field).tolist() for field in _SCORE_FIELDS}
+                       for mode, scores in result.scores.items()},
+            "near_zero": {mode: counts.tolist() for mode, counts in result.near_zero.items()},
+        }
+        tmp_meta = meta.with_suffix(".json.tmp")
+        tmp_meta.write_text(json.dumps(data), encoding="utf-8")
+        os.replace(tmp_meta, meta)
+
+    def load(self, task: FitTask, fingerprint: str) -> FitResult | None:
+        """The stored fit of ``task`` if it has this fingerprint and both files are intact, else None."""
+        meta, arrays = self._paths(task)
+        try:
+            data = json.loads(meta.read_text(encoding="utf-8"))
+            if data.get("format") != self.FORMAT or data.get("fingerprint") != fingerprint:
+                return None
+            with np.load(arrays, allow_pickle=False) as stored:
+                predictions = {mode: tuple(np.asarray(stored[f"{mode}__{k}"], dtype=float) for k in range(n))
+                               for mode, n in data["n_test"].items()}
+            scores = {mode: SeriesScores(*(np.asarray(values[field], dtype=float) for field in _SCORE_FIELDS))
+                      for mode, values in data["scores"].items()}
+            near_zero = {mode: np.asarray(counts, dtype=np.int64) for mode, counts in data["near_zero"].items()}
+        except (OSError, ValueError, KeyError, TypeError):
+            return None  # missing, partly written or damaged: refit
+        return FitResult(task, scores, predictions, near_zero, float(data["fit_seconds"]),
+                         {k: float(v) for k, v in data["predict_seconds"].items()}, str(data["err_units"]),
+                         resumed=True)
+
+
+_SCORE_FIELDS = ("cross_corr", "cross_corr_dtw", "err", "err_dtw")
 _WORKER_DATA: dict[str, Dataset] = {}
 
 
@@ -408,28 +550,52 @@ _COST = {"entropic-joint": 14.0, "entropic-remapped": 9.0, "joint": 5.0, "discre
 def run_tasks(tasks: Sequence[FitTask], datasets: Mapping[str, Dataset], sizes: ModelSizes = REPORT_SIZES,
               seed: int = 0, jobs: int = 2, band: int = DEFAULT_BAND,
               progress: Callable[[FitResult], None] | None = None,
-              err_units: str = DEFAULT_ERR_UNITS) -> dict[tuple[str, str, int], FitResult]:
-    """Run every task (in ``jobs`` processes when > 1), longest first; results keyed by :attr:`FitTask.key`."""
+              err_units: str = DEFAULT_ERR_UNITS, store: FitStore | None = None,
+              ) -> dict[tuple[str, str, int], FitResult]:
+    """Run every task (in ``jobs`` processes when > 1), longest first; results keyed by :attr:`FitTask.key`.
+
+    Each fit is isolated: a failing one is a result with ``failure`` set (:func:`run_task`), a worker process
+    that dies fails its fit and the remaining ones go on. With ``store`` each finished fit is saved as soon as
+    it is done, and fits already in the store with the same fingerprint are loaded instead of refitted.
+    """
     _check_units(err_units)
     missing = sorted({t.dataset for t in tasks} - set(datasets))
     if missing:
         raise ValueError(f"tasks name datasets {missing} that were not given (have {sorted(datasets)})")
     ordered = sorted(tasks, key=lambda t: -_COST.get(t.model, 1.0) * (1.0 + 0.2 * t.context))
+    hashes = {name: datasets[name].fingerprint() for name in {t.dataset for t in tasks}} if store else {}
+    fingerprints = {t.key: FitStore.fingerprint(t, hashes[t.dataset], sizes, seed, band, err_units)
+                    for t in ordered} if store else {}
     results: dict[tuple[str, str, int], FitResult] = {}
-    if jobs <= 1:
-        for task in ordered:
-            result = run_task(task, datasets[task.dataset], sizes, seed, band, err_units)
-            results[task.key] = result
-            if progress is not None:
-                progress(result)
+
+    def finish(result: FitResult) -> None:
+        results[result.task.key] = result
+        if store is not None and not result.resumed:
+            store.save(result, fingerprints[result.task.key])
+        if progress is not None:
+            progress(result)
+
+    todo = []
+    for task in ordered:
+        stored = store.load(task, fingerprints[task.key]) if store is not None else None
+        if stored is not None:
+            finish(stored)
+        else:
+            todo.append(task)
+    if jobs <= 1 or len(todo) <= 1:
+        for task in todo:
+            finish(run_task(task, datasets[task.dataset], sizes, seed, band, err_units))
         return results
     with ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker, initargs=(dict(datasets),)) as pool:
-        futures = [pool.submit(_run_in_worker, task, sizes, seed, band, err_units) for task in ordered]
-        for future in futures:
-            result = future.result()
-            results[result.task.key] = result
-            if progress is not None:
-                progress(result)
+        futures = [(task, pool.submit(_run_in_worker, task, sizes, seed, band, err_units)) for task in todo]
+        for task, future in futures:
+            try:
+                result = future.result()
+            except Exception as error:  # e.g. a worker killed by the OS; the others go on
+                result = _failed(task, err_units, f"{task.model}, c_x = {task.context}, modes {'/'.join(task.modes)}, "
+                                                  f"dataset {task.dataset}: the worker process failed "
+                                                  f"({type(error).__name__}: {error})")
+            finish(result)
     return results
 
 
@@ -439,6 +605,8 @@ Results = Mapping[tuple[str, str, int], FitResult]
 
 def _row(results: Results, key: tuple[str, str, int], mode: str, group: str, label: str) -> TableRow | None:
     result = results.get(key)
+    if result is not None and result.failed and mode in result.task.modes:
+        return TableRow(group, label, np.full((len(METRIC_GROUPS), len(PARAMETERS)), np.nan), result.failure)
     if result is None or mode not in result.scores:
         return None
     return TableRow(group, label, scores_matrix(result.scores[mode]))
@@ -635,6 +803,7 @@ __all__ = [
     "ConstantMeanPredictor",
     "Dataset",
     "FitResult",
+    "FitStore",
     "FitTask",
     "Floor",
     "FloorCheck",
@@ -652,6 +821,7 @@ __all__ = [
     "run_tasks",
     "score",
     "shuffled_pairs",
+    "suspect_steps",
     "table_6_1",
     "table_6_2",
     "table_6_3",

@@ -5,7 +5,8 @@ per selection heuristic and model) and 20 numeric columns: four metric groups of
 CrossCorr, CrossCorr with DTW, Err, Err with DTW — each over the five motion parameters
 T, V, D, A, C of section 3.3 (the report's column order).
 
-* :class:`ResultTable` holds such a table; :func:`to_markdown` and :func:`to_csv` write it,
+* :class:`ResultTable` holds such a table; :func:`to_markdown` and :func:`to_csv` write it (a row whose fit
+  failed shows ``failed`` in every cell, and the Markdown lists the cause under the table),
   :func:`comparison_markdown` writes measured and reference values side by side ("ours / report").
 * :data:`REPORT_TABLE_6_1`, :data:`REPORT_TABLE_6_2`, :data:`REPORT_TABLE_6_3` are the report's numbers,
   transcribed from Levine, S. (2009), *Modeling Body Language from Speech in Natural Conversation*,
@@ -42,6 +43,8 @@ class TableRow:
     group: str
     label: str
     values: FloatArray
+    #: why the fit behind this row failed (its values are then NaN and printed ``failed``)
+    failure: str | None = None
 
     def __post_init__(self) -> None:
         values = np.asarray(self.values, dtype=float)
@@ -115,10 +118,20 @@ def to_markdown(table: ResultTable, digits: int = 2, err_digits: int = ERR_DIGIT
     for row in table.rows:
         shown = row.group if row.group != previous else ""
         previous = row.group
-        body.append([shown, row.label, *(_format(float(row.values[g, p]), _group_digits(g, digits, err_digits))
+        body.append([shown, row.label, *(_cell(row, g, p, _group_digits(g, digits, err_digits))
                                          for g in range(len(METRIC_GROUPS)) for p in range(len(PARAMETERS)))])
     lines = [f"**{table.name}.** {table.caption}", "", *_markdown_lines(_header(table), body)]
+    failed = [row for row in table.rows if row.failure]
+    if failed:
+        lines += ["", *(f"- **failed**: {row.group} {row.label}: {row.failure}".replace("  ", " ") for row in failed)]
     return "\n".join(lines) + "\n"
+
+
+FAILED_CELL = "failed"
+
+
+def _cell(row: TableRow, group: int, parameter: int, digits: int) -> str:
+    return FAILED_CELL if row.failure else _format(float(row.values[group, parameter]), digits)
 
 
 def to_csv(table: ResultTable) -> str:
@@ -127,7 +140,8 @@ def to_csv(table: ResultTable) -> str:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow([table.group_header, table.label_header, *column_names()])
     for row in table.rows:
-        writer.writerow([row.group, row.label, *(repr(float(v)) for v in row.values.ravel())])
+        writer.writerow([row.group, row.label, *((FAILED_CELL,) * row.values.size if row.failure else
+                                                 (repr(float(v)) for v in row.values.ravel()))])
     return buffer.getvalue()
 
 
@@ -147,8 +161,7 @@ def comparison_markdown(measured: ResultTable, reference: ResultTable, digits: i
         cells = []
         for g in range(len(METRIC_GROUPS)):
             for p in range(len(PARAMETERS)):
-                left = (_format(float(ours.values[g, p]), _group_digits(g, digits, err_digits))
-                        if ours is not None else "-")
+                left = _cell(ours, g, p, _group_digits(g, digits, err_digits)) if ours is not None else "-"
                 right = _format(float(theirs.values[g, p]), 2) if theirs is not None else "-"
                 cells.append(f"{left} / {right}")
         body.append([group if group != previous else "", label, *cells])
