@@ -235,3 +235,33 @@ def test_speaker_normalized_table_matches_the_prosody_nodes_z_scores() -> None:
     # intensity mean 65 dB, population std sqrt(50/3) dB after all three syllables
     assert table.mean_intensity_db[2] == pytest.approx(0.0)
     assert floor == pytest.approx((40.0 - 65.0) / np.sqrt(50 / 3))
+
+
+def test_build_warns_about_tiny_splits_and_downmixed_audio(tmp_path: Path, capsys) -> None:
+    root = tmp_path / "c"
+    wav, _ = make_pair(root, "stereo")
+    mono = sf.read(wav)[0]
+    sf.write(wav, np.stack([mono, 0.5 * mono], axis=1), SAMPLE_RATE, subtype="PCM_16")
+    assert corpus_cli(["build", str(root), "-o", str(tmp_path / "cache"), "--jobs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert ("warning: the train split has 9 steps (0.05 min) in 1 sequence(s), below the floor of 480 steps "
+            "(10 steps per state of the report's 48-state HMMs): stereo.wav (9 steps)") in out
+    assert "warning: the test split has 0 steps" in out and "gesture-eval needs a test split" in out
+    assert "1 WAV(s) with more than one channel are downmixed to mono" in out and "'stereo'" in out
+    manifest = json.loads((tmp_path / "cache" / "corpus.json").read_text())
+    assert any("downmixed" in w for w in manifest["warnings"])
+    assert manifest["sequences"][0]["audio"]["channels"] == 2
+
+
+def test_mixed_skeletons_are_named(tmp_path: Path, mocap_dir: Path) -> None:
+    from gesture_model.corpus_layouts import consistency_warnings, inspect_pairs
+
+    root = tmp_path / "c"
+    make_pair(root, "character")
+    genea = read_bvh(mocap_dir / "genea2023_sample1.bvh")
+    genea.frames = genea.frames[:90]
+    write_bvh(genea, root / "genea.bvh")
+    sf.write(root / "genea.wav", speech_like(3.0, 1), SAMPLE_RATE)
+    facts = inspect_pairs(discover_pairs(root))
+    (warning,) = consistency_warnings([(f.pair.name, f.skeleton, f.sample_rate, f.channels) for f in facts])
+    assert warning.startswith("mixed skeletons: ") and "genea2023" in warning and "gesture_humanoid" in warning

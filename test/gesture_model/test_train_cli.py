@@ -156,3 +156,32 @@ def test_report_sizes_are_the_defaults() -> None:
     assert make_model("remapped").get_params()["n_states"] == 48
     assert make_model("discrete-remapped").get_params()["n_states"] == 32
     assert make_model("remapped").get_params()["input_context"] == 3
+
+
+def test_printed_err_is_in_the_units_gesture_eval_scores(corpus_dir: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    from gesture_model.evaluation import score
+
+    out = tmp_path / "model.npz"
+    assert main([str(corpus_dir), "-o", str(out), "--states", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "millimetre-based log units" in printed
+    (row,) = [cells for cells in map(str.split, printed.splitlines()) if cells[:3] == ["test", "viterbi", "Err"]]
+    corpus = load_corpus(corpus_dir / "corpus_cache")
+    model = load_model(out)
+    X, Y = corpus.xy("test")
+    expected = score(Y, [model.predict(x, mode="viterbi") for x in X]).err
+    np.testing.assert_allclose([float(v) for v in row[3:]], expected, atol=5e-4)
+
+
+def test_a_training_split_smaller_than_the_model_names_its_files(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "tiny"
+    root.mkdir()
+    write_pair(root, "only", 5.0, seed=0)
+    assert main([str(root), "-o", str(tmp_path / "m.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "the training split has 15 steps" in err and "only.wav (15 steps)" in err
+    assert "fewer than the model's 48 states" in err and "--states" in err
+    assert main([str(root), "-o", str(tmp_path / "m.npz"), "--states", "3"]) == 0
+    assert "below 10 steps per state for 3 states (30 steps)" in capsys.readouterr().err

@@ -20,7 +20,9 @@ normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and t
     model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
 
 At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
-(Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode).
+(Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode), Err in the
+millimetre-based log units ``gesture-eval`` uses. A training split with fewer steps than the model has states
+is an error, one with fewer than 10 steps per state a warning; both name the files and their step counts.
 
 Model choices (report sizes: 48 states for continuous HMMs, 32 states and 32/64 clusters for discrete ones;
 ``--states`` overrides the number of hidden states of the HMMs and is ignored by the CRFs):
@@ -61,6 +63,7 @@ from gesture_model.corpus import (
     CACHE_MANIFEST_NAME,
     DEFAULT_FEATURES,
     DEFAULT_READING,
+    MIN_STEPS_PER_STATE,
     Corpus,
     CorpusError,
     Features,
@@ -68,7 +71,7 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.evaluation import MODEL_SPECS, REPORT_SIZES
-from gesture_model.metrics import SeriesScores, evaluate_sequences
+from gesture_model.metrics import SeriesScores
 from gesture_model.model_io import save_model
 from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
 from gesture_model.motion_parameters import Reading
@@ -121,6 +124,24 @@ def silence_floor(corpus: Corpus) -> float:
     return float(statistics.median(floors))
 
 
+def check_training_size(corpus: Corpus, n_states: int | None) -> None:
+    """CorpusError when the training split has fewer steps than the model has states, a warning on stderr when
+    it has fewer than :data:`gesture_model.corpus.MIN_STEPS_PER_STATE` per state; both name the files."""
+    steps = sum(s.n_steps for s in corpus.train)
+    files = ", ".join(f"{Path(str(s.info['wav']['path'])).name} ({s.n_steps} steps)" for s in corpus.train[:6])
+    files += " ..." if len(corpus.train) > 6 else ""
+    minutes = steps / corpus.steps_per_second / 60
+    if n_states is not None and steps < n_states:
+        raise CorpusError(f"{corpus.cache_dir}: the training split has {steps} steps ({minutes:.2f} min) in "
+                          f"{len(corpus.train)} sequence(s) ({files}), fewer than the model's {n_states} states: "
+                          f"an HMM needs at least one step per state; pass "
+                          f"--states {max(steps // MIN_STEPS_PER_STATE, 1)} or add recordings")
+    if n_states is not None and steps < MIN_STEPS_PER_STATE * n_states:
+        print(f"gesture-train: warning: the training split has {steps} steps ({minutes:.2f} min; {files}), below "
+              f"{MIN_STEPS_PER_STATE} steps per state for {n_states} states ({MIN_STEPS_PER_STATE * n_states} "
+              f"steps): expect degenerate states and weak predictions", file=sys.stderr)
+
+
 def train(corpus: Corpus, choice: str, states: int | None = None, context: int = 3,
           seed: int = 0) -> tuple[GestureModel, dict[str, Any]]:
     """Fit a model on the training split; returns it and the settings to store in its file."""
@@ -128,6 +149,7 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
         raise CorpusError(f"{corpus.cache_dir}: the corpus has no training sequences")
     model = make_model(choice, states, context, seed)
     X, Y = corpus.xy("train")
+    check_training_size(corpus, getattr(model, "n_states", None))
     start = time.perf_counter()
     model.fit(X, Y)
     fit_seconds = time.perf_counter() - start
@@ -145,7 +167,8 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
 
 
 def evaluate(model: GestureModel, corpus: Corpus) -> dict[tuple[str, str], SeriesScores]:
-    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t."""
+    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t; Err in the units
+    of ``gesture-eval`` (:func:`gesture_model.evaluation.score`, millimetre-based logs)."""
     modes = ["viterbi", "alpha"] if isinstance(model, LatentStateModel) else ["viterbi"]
     scores = {}
     for split in ("train", "test"):
@@ -154,14 +177,14 @@ def evaluate(model: GestureModel, corpus: Corpus) -> dict[tuple[str, str], Serie
             continue
         for mode in modes:
             synthesized = [model.predict(x, mode=mode) for x in X]
-            scores[(split, mode)] = evaluate_sequences(Y, synthesized)
+            scores[(split, mode)] = evaluation.score(Y, synthesized)
     return scores
 
 
 def format_scores(scores: dict[tuple[str, str], SeriesScores]) -> str:
     """A plain table: one row per split, mode and metric, one column per parameter."""
     header = f"{'split':<6} {'mode':<8} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
-    lines = [header]
+    lines = [evaluation.err_units_note(), header]
     for (split, mode), score in scores.items():
         for metric, values in (("CrossCorr", score.cross_corr), ("Err", score.err)):
             lines.append(f"{split:<6} {mode:<8} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
