@@ -83,6 +83,7 @@ import yaml
 from gesture_model.bvh import BvhMotion, read_bvh
 from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
 from gesture_model.motion_parameters import GridMethod, Reading, merge_undefined_segments, segment_parameters
+from gesture_model.progress import progress_bar
 from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy
 from gesture_model.skeleton import SkeletonMap, SkeletonMapError, detect_skeleton_map, load_skeleton_map
 from gesture_model.time_grid import (
@@ -529,8 +530,13 @@ def build_corpus(
     settings: BuildSettings | None = None,
     jobs: int = 1,
     progress: Callable[[str], None] | None = None,
+    show_bar: bool = False,
 ) -> BuildReport:
-    """Ingest the corpus in ``root`` into ``cache_dir`` (default ``root/corpus_cache``); see module docstring."""
+    """Ingest the corpus in ``root`` into ``cache_dir`` (default ``root/corpus_cache``); see module docstring.
+
+    ``progress`` receives a line per built pair (with k/N) and each warning; ``show_bar`` adds a tqdm bar
+    (k/N, ETA) on a terminal's stderr.
+    """
     settings = settings or BuildSettings()
     settings.validate()
     source = discover_pairs(root)
@@ -586,19 +592,29 @@ def build_corpus(
 
     problems: list[str] = []
     say(f"{len(todo)} of {len(entries)} sequences to build, {len(entries) - len(todo)} reused from {cache}")
-    results: Iterable[tuple[str, dict[str, Any] | str]]
-    if jobs > 1 and len(todo) > 1:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
-            results = list(pool.map(_ingest_or_message, todo))
-    else:
-        results = map(_ingest_or_message, todo)
-    for name, result in results:
+    bar = progress_bar(len(todo), "gesture-corpus build", quiet=not show_bar, unit="pair")
+
+    def finish(k: int, name: str, result: dict[str, Any] | str) -> None:
+        bar.update(1)
         if isinstance(result, str):
             problems.append(result)
-            continue
+            return
         entries[name].update(result)
         entries[name]["reused"] = False
-        say(f"built {name}: {result['n_steps']} steps")
+        message = f"built {name}: {result['n_steps']} steps ({k}/{len(todo)})"
+        if bar.disable:
+            say(message)
+        else:
+            bar.write(message)
+
+    with bar:
+        if jobs > 1 and len(todo) > 1:
+            with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
+                for k, (name, result) in enumerate(pool.map(_ingest_or_message, todo), 1):
+                    finish(k, name, result)
+        else:
+            for k, job in enumerate(todo, 1):
+                finish(k, *_ingest_or_message(job))
     if problems:
         raise CorpusBuildError(problems)
 

@@ -3,7 +3,7 @@
 Usage::
 
     gesture-corpus build DIR [-o CACHE] [--skeleton NAME|PATH] [--steps-per-second 3] [--test-fraction F]
-                             [--duration-tolerance S] [--jobs N]
+                             [--duration-tolerance S] [--jobs N] [--quiet]
     gesture-corpus synth OUT_DIR [--seed 0] [--train-minutes 12] [--test-minutes 7] [--coupling 0.8]
                                  [--shuffle-pairs] [--file-seconds 60] [--jobs 2] [--build]
     gesture-corpus info CACHE
@@ -52,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="share of sequences without a manifest split that go to test (default 7/19)")
     build.add_argument("--duration-tolerance", type=float, default=0.5, help="seconds (default 0.5)")
     build.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    build.add_argument("--quiet", action="store_true", help="no progress bar or per-pair lines (warnings stay)")
 
     synth = commands.add_parser("synth", help="generate the SYNTHETIC co-speech corpus (espeak-ng + character BVH)")
     synth.add_argument("output", type=Path)
@@ -116,7 +117,12 @@ def _build(args: argparse.Namespace) -> int:
     settings = BuildSettings(steps_per_second=args.steps_per_second, test_fraction=args.test_fraction,
                              duration_tolerance_s=args.duration_tolerance, skeleton=args.skeleton)
     start = time.perf_counter()
-    report = build_corpus(args.directory, args.output, settings, jobs=args.jobs, progress=print)
+    def progress(message: str) -> None:
+        if not args.quiet or message.startswith("warning:"):
+            print(message, flush=True)
+
+    report = build_corpus(args.directory, args.output, settings, jobs=args.jobs, progress=progress,
+                          show_bar=not args.quiet)
     print(f"{report.manifest_path}: layout {report.layout}, {len(report.built)} built, {len(report.reused)} reused"
           + (f", {len(report.removed)} stale removed" if report.removed else "")
           + f" in {time.perf_counter() - start:.1f} s")

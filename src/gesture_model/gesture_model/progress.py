@@ -1,7 +1,8 @@
 """Progress bars of the command-line tools (tqdm): k/N, rate and ETA on stderr, silent when asked or piped.
 
-:func:`progress_bar` is on only when ``quiet`` is false and stderr is a terminal, so logs, CI output and
-tests see the tools' ordinary lines, never bar redraws. :func:`say` prints a line without breaking a bar.
+:func:`progress_bar` is on only when ``quiet`` is false, there is something to count and stderr is a
+terminal, so logs, CI output and tests see the tools' ordinary lines, never bar redraws. :func:`say`
+prints a line without breaking a bar.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from tqdm import tqdm
 
 def progress_bar(total: int | None, description: str, quiet: bool = False, unit: str = "it", **options: Any) -> tqdm:
     """A tqdm bar over ``total`` steps on stderr; disabled under ``quiet`` or when stderr is not a terminal."""
-    enabled = not quiet and sys.stderr.isatty()
+    enabled = not quiet and total != 0 and sys.stderr.isatty()
     return tqdm(total=total, desc=description, unit=unit, disable=not enabled, file=sys.stderr, leave=False,
                 dynamic_ncols=True, **options)
 

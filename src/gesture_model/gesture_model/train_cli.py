@@ -3,7 +3,7 @@
 Usage::
 
     gesture-train CORPUS -o model.npz [--model remapped] [--states 48] [--context 3] [--seed 0]
-                         [--reading printed|magnitude] [--features raw|speaker_normalized]
+                         [--reading printed|magnitude] [--features raw|speaker_normalized] [--quiet]
 
 ``CORPUS`` is a corpus cache (a directory with ``corpus.json``, from ``gesture-corpus build``) or a corpus
 directory of WAV+BVH pairs, which is built into ``CORPUS/corpus_cache`` first (unchanged pairs are
@@ -74,7 +74,9 @@ from gesture_model.evaluation import MODEL_SPECS, REPORT_SIZES
 from gesture_model.metrics import SeriesScores
 from gesture_model.model_io import save_model
 from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
+from gesture_model.models.hmm_backends import em_progress
 from gesture_model.motion_parameters import Reading
+from gesture_model.progress import progress_bar
 from gesture_model.skeleton import SkeletonMapError
 
 #: the ``--model`` choices: gesture_model.evaluation's model keys (the report's eight variants)
@@ -91,7 +93,7 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
 
 
 def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
-                   jobs: int = 2) -> Corpus:
+                   jobs: int = 2, quiet: bool = False) -> Corpus:
     """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
@@ -99,7 +101,11 @@ def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Fea
         return load_corpus(path, reading, features)
     if not path.is_dir():
         raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
-    report = build_corpus(path, jobs=jobs, progress=lambda message: print(f"gesture-train: {message}", flush=True))
+    def say(message: str) -> None:
+        if not quiet or message.startswith("warning:"):
+            print(f"gesture-train: {message}", flush=True)
+
+    report = build_corpus(path, jobs=jobs, progress=say, show_bar=not quiet)
     return load_corpus(report.cache_dir, reading, features)
 
 
@@ -143,15 +149,23 @@ def check_training_size(corpus: Corpus, n_states: int | None) -> None:
 
 
 def train(corpus: Corpus, choice: str, states: int | None = None, context: int = 3,
-          seed: int = 0) -> tuple[GestureModel, dict[str, Any]]:
-    """Fit a model on the training split; returns it and the settings to store in its file."""
+          seed: int = 0, quiet: bool = True) -> tuple[GestureModel, dict[str, Any]]:
+    """Fit a model on the training split; returns it and the settings to store in its file. Unless ``quiet``,
+    a terminal shows a bar per EM iteration with its log-likelihood."""
     if not corpus.train:
         raise CorpusError(f"{corpus.cache_dir}: the corpus has no training sequences")
     model = make_model(choice, states, context, seed)
     X, Y = corpus.xy("train")
     check_training_size(corpus, getattr(model, "n_states", None))
     start = time.perf_counter()
-    model.fit(X, Y)
+    bar = progress_bar(getattr(model, "n_iter", None), f"gesture-train {choice} EM", quiet, unit="iter")
+
+    def iteration(k: int, log_likelihood: float) -> None:
+        bar.update(1)
+        bar.set_postfix_str(f"log-likelihood {log_likelihood:.1f}")
+
+    with bar, em_progress(iteration):
+        model.fit(X, Y)
     fit_seconds = time.perf_counter() - start
     settings = {
         "steps_per_second": corpus.steps_per_second,
@@ -205,6 +219,7 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"reading of the section-3.3 parameters used as y (default {DEFAULT_READING})")
     parser.add_argument("--features", choices=PROSODY_FEATURES, default=DEFAULT_FEATURES,
                         help=f"prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default {DEFAULT_FEATURES})")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
     return parser
 
 
@@ -214,10 +229,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gesture-train: --states must be >= 1, got {args.states}", file=sys.stderr)
         return 2
     try:
-        corpus = resolve_corpus(args.corpus, args.reading, args.features)
+        corpus = resolve_corpus(args.corpus, args.reading, args.features, quiet=args.quiet)
         print(f"gesture-train: {len(corpus.train)} training and {len(corpus.test)} test sequences from "
               f"{corpus.cache_dir}{' (SYNTHETIC corpus)' if corpus.synthetic else ''}", flush=True)
-        model, settings = train(corpus, args.model, args.states, args.context, args.seed)
+        model, settings = train(corpus, args.model, args.states, args.context, args.seed, args.quiet)
         path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
     except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
         print(f"gesture-train: {error}", file=sys.stderr)
