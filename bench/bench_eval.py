@@ -1,6 +1,6 @@
 """How much of the chapter-6 scores the SYNTHETIC corpus can support: discourse-state oracles and fit times.
 
-Run:  .venv/bin/python bench/bench_eval.py [CORPUS_DIR] [--fits]
+Run:  .venv/bin/python bench/bench_eval.py [CORPUS_DIR] [--fits] [--online]
 
 ``CORPUS_DIR`` is a generated synthetic corpus (``gesture-corpus synth OUT --build``; default
 ``output/eval/synthetic_seed0``): it needs ``corpus_cache/`` and the generator's ground truth ``truth/*.json``.
@@ -14,8 +14,15 @@ that are told what no model sees, fitted on the training split:
 A model that maps prosody to a discourse state cannot be expected to beat the state oracle by much (it can
 only add the timing of the beats to stressed syllables), so the oracle says whether a floor such as issue 5's
 CrossCorr >= 0.3 is within reach of this generator at all. With ``--fits`` it also times one fit of each of
-the eight models at the report's sizes (c_x = 3) on the training split, one process. The corpus is SYNTHETIC:
-these numbers describe the generator, not people.
+the eight models at the report's sizes (c_x = 3) on the training split, one process.
+
+With ``--online`` it measures the two readings of the default model's online predictions (continuous remapped
+HMM, 48 states, c_x = 3, online alpha_t): the selected state's output mean (the report's choice) and the
+alpha-weighted expectation over states (``output="posterior_mean"``). First on a validation split (every
+fourth training sequence in name order held out, the model fitted on the rest), which chooses between them;
+then fitted on the whole training split and scored on the test split, beside the shuffled-pair control of the
+same corpus (:func:`gesture_model.evaluation.shuffled_pairs`) and as a fraction of the state oracle. The corpus
+is SYNTHETIC: these numbers describe the generator, not people.
 """
 
 from __future__ import annotations
@@ -28,7 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from gesture_model.corpus import CorpusSequence, load_corpus
-from gesture_model.evaluation import MODEL_SPECS, make_model
+from gesture_model.eval_cli import corpus_dataset
+from gesture_model.evaluation import FLOOR_PARAMETERS, MODEL_SPECS, Dataset, make_model, shuffled_pairs
+from gesture_model.inference import OUTPUTS
 from gesture_model.metrics import cross_correlation
 from gesture_model.motion_parameters import Reading
 
@@ -60,10 +69,52 @@ def oracle_cross_corr(root: Path, reading: Reading, two_labels: bool) -> np.ndar
     return np.asarray(cross_correlation(test_y, predicted))
 
 
+def _alpha_cross_corr(train: Dataset | tuple[list[np.ndarray], list[np.ndarray]], test_x: list[np.ndarray],
+                      test_y: list[np.ndarray], seed: int) -> dict[str, np.ndarray]:
+    xs, ys = (list(train.train_x), list(train.train_y)) if isinstance(train, Dataset) else train
+    model = make_model("remapped", 3, seed=seed).fit(xs, ys)
+    truth = np.concatenate(test_y)
+    return {output: np.asarray(cross_correlation(truth, np.concatenate(
+        [model.predict(x, mode="alpha", output=output) for x in test_x]))) for output in OUTPUTS}
+
+
+def online_outputs(root: Path, seed: int = 0) -> None:
+    corpus = load_corpus(root / "corpus_cache")
+    columns = ["TVDAC".index(p) for p in FLOOR_PARAMETERS]
+    held = corpus.train[::4]
+    rest = [s for s in corpus.train if s not in held]
+    start = time.perf_counter()
+    validation = _alpha_cross_corr(([s.x for s in rest], [s.y for s in rest]), [s.x for s in held],
+                                   [s.y for s in held], seed)
+    means = {output: float(np.mean(values[columns])) for output, values in validation.items()}
+    chosen = max(means, key=lambda output: means[output])
+    print(f"validation split ({len(rest)} sequences fitted, {len(held)} held out), remapped HMM alpha_t, "
+          f"CrossCorr T V D A C (mean over V D A C):")
+    for output, values in validation.items():
+        print(f"  {output:15s} " + " ".join(f"{v:+.3f}" for v in values) + f"  ({means[output]:+.3f})")
+    print(f"  chosen: {chosen}")
+    dataset = corpus_dataset(corpus, str(root))
+    test = _alpha_cross_corr(dataset, list(dataset.test_x), list(dataset.test_y), seed)
+    control_data = shuffled_pairs(dataset, seed)
+    control = _alpha_cross_corr(control_data, list(control_data.test_x), list(control_data.test_y), seed)
+    oracle = oracle_cross_corr(root, "magnitude", two_labels=False)
+    print("test split, fitted on the whole training split, CrossCorr T V D A C; fraction of the state oracle on "
+          "V D A C:")
+    print(f"  {'state oracle':28s} " + " ".join(f"{v:+.3f}" for v in oracle))
+    for output, values in test.items():
+        fractions = " ".join(f"{values[k] / oracle[k]:.0%}" for k in columns)
+        print(f"  {output:28s} " + " ".join(f"{v:+.3f}" for v in values) + f"  ({fractions})")
+    for output, values in control.items():
+        print(f"  {'shuffled control, ' + output:28s} " + " ".join(f"{v:+.3f}" for v in values))
+    print(f"  ({time.perf_counter() - start:.0f} s for three fits)")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("corpus", type=Path, nargs="?", default=Path("output/eval/synthetic_seed0"))
     parser.add_argument("--fits", action="store_true", help="also time one fit per model at the report's sizes")
+    parser.add_argument("--online", action="store_true",
+                        help="the default model's two online readings: validation choice, test split, control")
     args = parser.parse_args()
     root: Path = args.corpus
     if not (root / "truth").is_dir() or not (root / "corpus_cache").is_dir():
@@ -73,6 +124,8 @@ def main() -> int:
         for two_labels, name in ((False, "state oracle"), (True, "speech/silence oracle")):
             values = oracle_cross_corr(root, reading, two_labels)
             print(f"  {reading:9s} {name:22s} " + " ".join(f"{v:+.3f}" for v in values))
+    if args.online:
+        online_outputs(root)
     if args.fits:
         corpus = load_corpus(root / "corpus_cache")
         xs, ys = corpus.xy("train")

@@ -57,9 +57,19 @@ def test_every_model_and_mode_fits_then_a_forced_failure_is_named_and_the_rerun_
     assert set(at_3) == {spec.key for spec in evaluation.MODEL_SPECS}
     for spec in evaluation.MODEL_SPECS:
         modes = at_3[spec.key]["modes"]
-        assert set(modes) == ({"viterbi", "alpha", "gamma", "alpha_gamma"} if spec.online else {"viterbi"})
+        online = {"alpha", "gamma", "alpha_gamma"}
+        assert set(modes) == ({"viterbi", *online, *(m + "_weighted" for m in online)} if spec.online
+                              else {"viterbi"})
         assert all(math.isfinite(v) for mode in modes.values() for v in mode["cross_corr"])
     assert len(list((out / "fits").glob("*.json"))) == len(results["fits"])
+    # both readings of each online prediction, side by side
+    outputs = {(row[0], row[1]): row[2:] for row in _csv(out / "online_outputs.csv")[1:]}
+    for label in ("α_t, selected state's mean (report)", "α_t, weighted mean over states"):
+        values = outputs[("Continuous Remapped HMM", label)]
+        assert all(math.isfinite(float(v)) for v in values)
+    weighted = at_3["remapped"]["modes"]["alpha_weighted"]["cross_corr"]
+    assert [float(v) for v in outputs[("Continuous Remapped HMM", "α_t, weighted mean over states")][:5]] == \
+        pytest.approx(weighted)
 
     # one fit fails: the joint HMM at c_x = 3 on the corpus (not its shuffled control)
     real_make_model = evaluation.make_model

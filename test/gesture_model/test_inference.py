@@ -216,3 +216,29 @@ def test_step_without_input_uses_the_transition_model_only(three_state_model: Re
     gamma = OnlineDecoder(three_state_model, mode="gamma")
     selected = gamma.step([2.0, -1.0, 1.0]).state
     np.testing.assert_allclose(gamma.step_without_input().state_probs, three_state_model.transmat_[selected])
+
+
+def test_horizon_read_as_the_most_probable_states_output() -> None:
+    transmat = np.array([[0.9, 0.1], [0.2, 0.8]])
+    means = np.array([[0.0] * 5, [10.0] * 5])
+    variances = np.array([[1.0] * 5, [4.0] * 5])
+    horizon = horizon_moments(np.array([0.3, 0.7]), transmat, means, variances, 3, output="state_mean")
+    # p_1 = (0.41, 0.59): state 1; p_2 = (0.487, 0.513): state 1; p_3 = (0.5409, 0.4591): state 0
+    np.testing.assert_allclose(horizon.means[:, 0], [10.0, 10.0, 0.0])
+    np.testing.assert_allclose(horizon.variances[:, 0], [4.0, 4.0, 1.0])
+    mixture = horizon_moments(np.array([0.3, 0.7]), transmat, means, variances, 3)
+    np.testing.assert_allclose(mixture.means[0], 5.9)  # the default: the expectation over states
+    with pytest.raises(ValueError, match="output must be one of"):
+        horizon_moments(np.array([0.3, 0.7]), transmat, means, variances, 3, output="median")
+
+
+def test_decoder_horizon_defaults_to_the_expectation_over_states(three_state_model: RemappedGaussianHMM) -> None:
+    from gesture_model.inference import DEFAULT_ONLINE_OUTPUT
+
+    decoder = OnlineDecoder(three_state_model, mode="alpha")
+    decoder.step([2.0, -1.0, 1.0])
+    p = decoder.state_probs @ three_state_model.transmat_
+    assert DEFAULT_ONLINE_OUTPUT == "posterior_mean"
+    np.testing.assert_allclose(decoder.predict_horizon(1).means[0], p @ three_state_model.output_means_)
+    np.testing.assert_allclose(decoder.predict_horizon(1, output="state_mean").means[0],
+                               three_state_model.output_means_[np.argmax(p)])

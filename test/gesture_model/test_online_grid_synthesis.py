@@ -145,3 +145,21 @@ def test_bad_settings_raise(model: RemappedGaussianHMM, kwargs: dict[str, object
     grid = OnlineGrid(FLOOR_DB, 150.0)
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         OnlineSynthesizer(model, grid, **kwargs)  # type: ignore[arg-type]
+
+
+def test_horizon_output_selected_state_or_expectation_over_states(model: RemappedGaussianHMM) -> None:
+    grid_args = (FLOOR_DB, float(model.input_mean_[0]))
+    weighted = OnlineSynthesizer(model, OnlineGrid(*grid_args, lateness_s=0.8), "alpha", 6)
+    report = OnlineSynthesizer(model, OnlineGrid(*grid_args, lateness_s=0.8), "alpha", 6, output="state_mean")
+    for s in speech(12):
+        weighted.add_syllable(s, s.end_s)
+        report.add_syllable(s, s.end_s)
+    now = weighted.grid.latest_end_s + 0.05
+    mixture, selected = weighted.horizon(now), report.horizon(now)
+    states = {tuple(row) for row in np.round(model.output_means_, 9)}
+    # the report's reading gives one state's mean at every step; the default a mixture of them
+    assert all(tuple(row) in states for row in np.round(selected.means, 9))
+    assert not all(tuple(row) in states for row in np.round(mixture.means, 9))
+    np.testing.assert_array_equal(mixture.n_observed, selected.n_observed)
+    with pytest.raises(ValueError, match="output must be one of"):
+        OnlineSynthesizer(model, OnlineGrid(*grid_args), output="mode")

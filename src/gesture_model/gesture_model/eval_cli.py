@@ -15,6 +15,8 @@ Err in millimetre-based units by default, see there why). Written to the output 
   ``comparison_6_{1,2,3}.md`` with the report's own numbers beside ours (``ours / report``);
 * ``controls.{md,csv}``: the constant-mean predictor and the models on shuffled speech-motion pairs;
 * ``readings.{md,csv}``: the printed and the magnitude reading of the section-3.3 parameters compared;
+* ``online_outputs.{md,csv}``: each online prediction read as the selected state's mean (the report's) and as
+  the expectation over states (the horizon's default), side by side;
 * ``floors.json`` (every floor of issue 5 with its value, threshold and pass/fail, and the overall verdict),
   ``results.json`` (every score, timing and setting), ``summary.md`` (all of it);
 * ``plots/*.png``: synthesised against ground-truth series of the best model and of the remapped HMM with
@@ -77,6 +79,7 @@ from gesture_model.evaluation import (
     check_floors,
     controls_table,
     err_units_note,
+    online_outputs_table,
     plan_tasks,
     readings_table,
     run_tasks,
@@ -362,6 +365,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
         "table_6_3": table_6_3(results, primary, primary_control),
         "controls": controls_table(results, primary, primary_control),
         "readings": readings_table(results, reading_sets),
+        "online_outputs": online_outputs_table(results, primary, primary_control),
     }
     sections = [_write_table(table, out, stem) for stem, table in tables.items()]
     comparisons = []

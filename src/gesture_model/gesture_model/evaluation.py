@@ -266,6 +266,13 @@ TABLE_6_3_MODELS: tuple[str, ...] = ("joint", "remapped")
 TABLE_6_3_MODES: tuple[tuple[str, str], ...] = (("viterbi", "Viterbi"), ("alpha", "α_t"), ("gamma", "γ_t"),
                                                 ("alpha_gamma", "α_t × γ_t"))
 ONLINE_MODES: tuple[str, ...] = ("alpha", "gamma", "alpha_gamma")
+#: suffix of the scores of an online mode read as the α-weighted (selection-weighted) expectation over states
+WEIGHTED_SUFFIX = "_weighted"
+
+
+def weighted_mode(mode: str) -> str:
+    """The score key of online ``mode`` with ``output="posterior_mean"`` (the selected state's mean is ``mode``)."""
+    return mode + WEIGHTED_SUFFIX
 CONSTANT_MEAN = "constant-mean"
 CONTROL_CONTEXT = 3
 
@@ -411,21 +418,23 @@ def _run_task(task: FitTask, dataset: Dataset, sizes: ModelSizes, seed: int, ban
     fit_seconds = time.perf_counter() - start
     scores, predictions, near_zero, predict_seconds = {}, {}, {}, {}
     names = dataset.test_names or tuple(f"test sequence {k}" for k in range(len(dataset.test_x)))
-    for mode in task.modes:
+    readings = [(mode, mode, "state_mean") for mode in task.modes]
+    readings += [(weighted_mode(mode), mode, "posterior_mean") for mode in task.modes if mode in ONLINE_MODES]
+    for key, mode, output in readings:
         start = time.perf_counter()
         synthesized_list = []
         for name, x in zip(names, dataset.test_x, strict=True):
-            stage[0] = f"synthesising test sequence {name} in mode {mode}"
+            stage[0] = f"synthesising test sequence {name} in mode {key}"
             if task.model == CONSTANT_MEAN:
                 synthesized_list.append(model.predict(x))
             else:
-                synthesized_list.append(model.predict(x, mode=mode))  # type: ignore[call-arg]
+                synthesized_list.append(model.predict(x, mode=mode, output=output))  # type: ignore[call-arg]
         synthesized = tuple(synthesized_list)
-        stage[0] = f"scoring mode {mode}"
-        predict_seconds[mode] = time.perf_counter() - start
-        predictions[mode] = synthesized
-        scores[mode] = score(dataset.test_y, synthesized, band, err_units)
-        near_zero[mode] = near_zero_steps(dataset.test_y, synthesized, units=err_units)
+        stage[0] = f"scoring mode {key}"
+        predict_seconds[key] = time.perf_counter() - start
+        predictions[key] = synthesized
+        scores[key] = score(dataset.test_y, synthesized, band, err_units)
+        near_zero[key] = near_zero_steps(dataset.test_y, synthesized, units=err_units)
     return FitResult(task, scores, predictions, near_zero, fit_seconds, predict_seconds, err_units)
 
 
@@ -605,7 +614,7 @@ Results = Mapping[tuple[str, str, int], FitResult]
 
 def _row(results: Results, key: tuple[str, str, int], mode: str, group: str, label: str) -> TableRow | None:
     result = results.get(key)
-    if result is not None and result.failed and mode in result.task.modes:
+    if result is not None and result.failed and mode.removesuffix(WEIGHTED_SUFFIX) in result.task.modes:
         return TableRow(group, label, np.full((len(METRIC_GROUPS), len(PARAMETERS)), np.nan), result.failure)
     if result is None or mode not in result.scores:
         return None
@@ -705,6 +714,28 @@ def readings_table(results: Results, datasets: Sequence[tuple[str, str, str | No
         rows.append(_row(results, (dataset, CONSTANT_MEAN, 0), "constant", reading, "constant mean"))
     return _table(results, "Readings", "The two readings of the section-3.3 parameters (printed: norm of the mean "
                   "vector; magnitude: mean of the norms), c_x = 3.", "Reading", "Model", rows)
+
+
+def online_outputs_table(results: Results, dataset: str, shuffled: str | None) -> ResultTable:
+    """The two readings of an online prediction side by side, c_x = 3: the selected state's output mean (the
+    report's choice) and the selection-weighted expectation over states (``output="posterior_mean"``), for
+    the two continuous HMMs in each online mode, and on the shuffled control with α_t."""
+    rows: list[TableRow | None] = []
+    for key in TABLE_6_3_MODELS:
+        for mode, label in TABLE_6_3_MODES[1:]:
+            rows.append(_row(results, (dataset, key, CONTROL_CONTEXT), mode, SPECS_BY_KEY[key].label,
+                             f"{label}, selected state's mean (report)"))
+            rows.append(_row(results, (dataset, key, CONTROL_CONTEXT), weighted_mode(mode), SPECS_BY_KEY[key].label,
+                             f"{label}, weighted mean over states"))
+        if shuffled is not None:
+            for mode, label in (("alpha", "selected state's mean (report)"), (weighted_mode("alpha"),
+                                                                              "weighted mean over states")):
+                rows.append(_row(results, (shuffled, key, CONTROL_CONTEXT), mode, CONTROL_GROUP,
+                                 f"shuffled pairs: {SPECS_BY_KEY[key].label}, α_t, {label}"))
+    return _table(results, "Online outputs", "Online predictions of the continuous HMMs at c_x = 3 read two ways: "
+                  "the mean of the selected state's output (the report's choice) and the expectation of the "
+                  "output under the selection distribution (α_t, γ_t or α_t × γ_t; the horizon's default, "
+                  "gesture_model.inference.DEFAULT_ONLINE_OUTPUT).", "Model", "Selection, output", rows)
 
 
 # ------------------------------------------------------------------------------------------- floors
@@ -814,6 +845,7 @@ __all__ = [
     "err_units_note",
     "make_model",
     "near_zero_steps",
+    "online_outputs_table",
     "plan_tasks",
     "readings_table",
     "results_err_units",
@@ -826,4 +858,5 @@ __all__ = [
     "table_6_2",
     "table_6_3",
     "to_err_units",
+    "weighted_mode",
 ]

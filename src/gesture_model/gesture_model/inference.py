@@ -10,11 +10,17 @@
     ∝ A_{selected, i} P(x_t | q_t = i)``;
   - ``"alpha_gamma"``: the hybrid ``eta alpha_t × gamma_t`` (pointwise product, normalised).
 
-  Output ``y_t`` is the mean of the selected state's output distribution (``"state_mean"``)
-  or the mean under the selection distribution (``"posterior_mean"``, a smoother estimate).
+  Output ``y_t`` is the mean of the selected state's output distribution (``"state_mean"``, the
+  report's choice) or the mean under the selection distribution (``"posterior_mean"``: the
+  α-weighted expectation over states, a smoother estimate).
 * :meth:`OnlineDecoder.predict_horizon` — the next n steps from the transition model: the
-  state distribution is propagated by ``A^k`` and each step's output mean and per-parameter
-  variance are the moments of the resulting mixture of state outputs.
+  state distribution is propagated by ``A^k``; with ``"posterior_mean"`` each step's output mean and
+  per-parameter variance are the moments of the resulting mixture of state outputs, with
+  ``"state_mean"`` those of the most probable state at that step.
+
+:data:`DEFAULT_ONLINE_OUTPUT` is ``"posterior_mean"``: on a validation split of the synthetic corpus it
+predicted V, D, A and C better than the selected state's mean, for both continuous HMMs
+(docs/evaluation.md, "Online output"); the report's choice stays available everywhere.
 
 Numerics: emission log-likelihoods are shifted by their maximum before exponentiation and the
 state distributions are renormalised every step (scaled forward algorithm), so long streams
@@ -43,6 +49,8 @@ FloatArray = NDArray[np.float64]
 MODES = ("viterbi", "alpha", "gamma", "alpha_gamma")
 ONLINE_MODES = ("alpha", "gamma", "alpha_gamma")
 OUTPUTS = ("state_mean", "posterior_mean")
+#: how online predictions are read by default (module docstring; a model file may state its own)
+DEFAULT_ONLINE_OUTPUT = "posterior_mean"
 
 
 class StateSpaceModel(Protocol):
@@ -117,12 +125,16 @@ class Horizon:
 
 
 def horizon_moments(
-    state_probs: FloatArray, transmat: FloatArray, output_means: FloatArray, output_variances: FloatArray, n: int
+    state_probs: FloatArray, transmat: FloatArray, output_means: FloatArray, output_variances: FloatArray, n: int,
+    output: str = "posterior_mean",
 ) -> Horizon:
-    """Propagate a state distribution by A^k, k = 1..n, and take the output mixture moments.
+    """Propagate a state distribution by A^k, k = 1..n, and take each step's output moments.
 
-    ``mean_k = sum_i p_k(i) mu_i``; ``var_k = sum_i p_k(i) (sigma_i^2 + mu_i^2) - mean_k^2``.
+    ``"posterior_mean"``: the mixture's, ``mean_k = sum_i p_k(i) mu_i``,
+    ``var_k = sum_i p_k(i) (sigma_i^2 + mu_i^2) - mean_k^2``; ``"state_mean"``: those of the most probable
+    state ``argmax_i p_k(i)`` (the report's reading of a prediction as one state's output).
     """
+    _check_output(output)
     if n < 0:
         raise ValueError(f"horizon length must be >= 0, got {n}")
     probs = np.empty((n, transmat.shape[0]))
@@ -130,6 +142,9 @@ def horizon_moments(
     for k in range(n):
         p = p @ transmat
         probs[k] = p
+    if output == "state_mean":
+        states = np.argmax(probs, axis=1) if n else np.zeros(0, dtype=np.int64)
+        return Horizon(means=output_means[states], variances=output_variances[states], state_probs=probs)
     means = probs @ output_means
     second = probs @ (output_variances + output_means**2)
     variances = np.maximum(second - means**2, 0.0)
@@ -227,14 +242,16 @@ class OnlineDecoder:
             y = select @ self._output_means
         return DecoderStep(state_probs=select, state=state, output=y, forward_probs=alpha)
 
-    def predict_horizon(self, n: int) -> Horizon:
+    def predict_horizon(self, n: int, output: str | None = None) -> Horizon:
         """Means and variances of y for the next n steps (t+1..t+n) from the transition model.
 
         Starts from the current selection distribution (alpha_t, gamma_t or the hybrid); before
-        the first step it starts from the state prior.
+        the first step it starts from the state prior. ``output`` (default: :data:`DEFAULT_ONLINE_OUTPUT`)
+        reads each step as the mixture of state outputs or as its most probable state's output.
         """
         start = self._startprob if self.state_probs is None else self.state_probs
-        return horizon_moments(start, self._transmat, self._output_means, self._output_variances, int(n))
+        return horizon_moments(start, self._transmat, self._output_means, self._output_variances, int(n),
+                               DEFAULT_ONLINE_OUTPUT if output is None else output)
 
 
 def decode_states(

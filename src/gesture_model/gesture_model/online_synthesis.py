@@ -16,6 +16,11 @@ The horizon (:class:`HorizonPrediction`) always starts at the first step not yet
 * the rest: the state distribution propagated by the transition matrix, ``p_{t+k} = p_t A^k``, with
   mixture means and variances (:func:`gesture_model.inference.horizon_moments`).
 
+That is ``output="posterior_mean"``, the default (:data:`gesture_model.inference.DEFAULT_ONLINE_OUTPUT`); with
+``output="state_mean"`` (the report's choice) each step is read as one state's output instead: the selected
+state's for observed steps, the most probable propagated state's for the rest. A model file written by
+``gesture-train`` states the reading it was validated with in its ``online_output`` setting.
+
 Silence. Steps with no syllable are filled at the silence floor by the grid and reach the decoder like
 any other once complete. After ``silence_timeout_s`` without a syllable the synthesiser is *in silence*:
 the predicted steps assume the silence continues (silence x is fed to the decoder copy instead of
@@ -35,7 +40,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from gesture_model.inference import ONLINE_MODES, OnlineDecoder, StateSpaceModel, horizon_moments
+from gesture_model.inference import (
+    DEFAULT_ONLINE_OUTPUT,
+    ONLINE_MODES,
+    OUTPUTS,
+    OnlineDecoder,
+    StateSpaceModel,
+    horizon_moments,
+)
 from gesture_model.online_grid import GridStep, OnlineGrid, Syllable, Verdict
 
 FloatArray = NDArray[np.float64]
@@ -82,7 +94,10 @@ class OnlineSynthesizer:
         horizon_steps: int = 9,
         silence_timeout_s: float = 1.0,
         max_catch_up_s: float = 10.0,
+        output: str = DEFAULT_ONLINE_OUTPUT,
     ) -> None:
+        if output not in OUTPUTS:
+            raise ValueError(f"output must be one of {OUTPUTS}, got {output!r}")
         if mode not in ONLINE_MODES:
             raise ValueError(f"inference mode must be one of {ONLINE_MODES}, got {mode!r}")
         if not (isinstance(horizon_steps, int) and horizon_steps >= 1):
@@ -92,6 +107,8 @@ class OnlineSynthesizer:
         self.model = model
         self.grid = grid
         self.mode = mode
+        #: how each horizon step is read: the α-weighted mixture ("posterior_mean") or the selected state
+        self.output = output
         self.horizon_steps = horizon_steps
         self.silence_timeout_s = float(silence_timeout_s)
         self.max_catch_up_s = float(max_catch_up_s)
@@ -157,15 +174,15 @@ class OnlineSynthesizer:
             inputs = [s.x for s in observed] if not silent else [self.silence_x()] * n
             for k, x in enumerate(inputs):
                 result = decoder.step(x)
-                means[k], variances[k] = mixture_moments(result.state_probs, self._output_means,
-                                                         self._output_variances)
+                means[k], variances[k] = self._moments(result.state_probs, result.state)
             start = decoder.state_probs
         else:
             start = self.decoder.state_probs
         done = len(observed) if not silent else n
         if done < n:
             p = np.asarray(self.model.startprob_, dtype=float) if start is None else start
-            rest = horizon_moments(p, self._transmat, self._output_means, self._output_variances, n - done)
+            rest = horizon_moments(p, self._transmat, self._output_means, self._output_variances, n - done,
+                                   self.output)
             means[done:], variances[done:] = rest.means, rest.variances
         return HorizonPrediction(
             first_step=self.grid.next_step,
@@ -177,6 +194,11 @@ class OnlineSynthesizer:
             last_syllable_seq=self.grid.last_seq,
             in_silence=silent,
         )
+
+    def _moments(self, state_probs: FloatArray, state: int) -> tuple[FloatArray, FloatArray]:
+        if self.output == "state_mean":
+            return self._output_means[state], self._output_variances[state]
+        return mixture_moments(state_probs, self._output_means, self._output_variances)
 
     def resting_output(self, n_steps: int = 200) -> FloatArray:
         """The model's resting state: mean y after ``n_steps`` of silence from the state prior (5,)."""

@@ -4,6 +4,7 @@ Usage::
 
     gesture-train CORPUS -o model.npz [--model remapped] [--states 48] [--context 3] [--seed 0]
                          [--reading printed|magnitude] [--features raw|speaker_normalized] [--quiet]
+                         [--online-output posterior_mean|state_mean]
 
 ``CORPUS`` is a corpus cache (a directory with ``corpus.json``, from ``gesture-corpus build``) or a corpus
 directory of WAV+BVH pairs, which is built into ``CORPUS/corpus_cache`` first (unchanged pairs are
@@ -17,6 +18,9 @@ normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and t
     silence_floor   median silence floor of the training recordings in those units (the online grid
                        fills silence with it; read from the fully silent steps, where x's I is the floor)
     reading            which reading of the section-3.3 parameters y is
+    online_output      how online predictions and horizons are read: "posterior_mean" (the expectation
+                       over states under alpha_t, the default, chosen on a validation split:
+                       docs/evaluation.md) or "state_mean" (the selected state's mean, the report's)
     model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
 
 At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
@@ -71,6 +75,7 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.evaluation import MODEL_SPECS, REPORT_SIZES
+from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
 from gesture_model.metrics import SeriesScores
 from gesture_model.model_io import save_model
 from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
@@ -149,7 +154,8 @@ def check_training_size(corpus: Corpus, n_states: int | None) -> None:
 
 
 def train(corpus: Corpus, choice: str, states: int | None = None, context: int = 3,
-          seed: int = 0, quiet: bool = True) -> tuple[GestureModel, dict[str, Any]]:
+          seed: int = 0, quiet: bool = True, online_output: str = DEFAULT_ONLINE_OUTPUT,
+          ) -> tuple[GestureModel, dict[str, Any]]:
     """Fit a model on the training split; returns it and the settings to store in its file. Unless ``quiet``,
     a terminal shows a bar per EM iteration with its log-likelihood."""
     if not corpus.train:
@@ -173,6 +179,7 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
         "silence_floor": silence_floor(corpus),
         "reading": corpus.reading,
         "model": choice,
+        "online_output": online_output,
         "corpus_synthetic": corpus.synthetic,
         "n_train_steps": int(sum(x.shape[0] for x in X)),
         "fit_seconds": round(fit_seconds, 3),
@@ -181,27 +188,30 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
 
 
 def evaluate(model: GestureModel, corpus: Corpus) -> dict[tuple[str, str], SeriesScores]:
-    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t; Err in the units
-    of ``gesture-eval`` (:func:`gesture_model.evaluation.score`, millimetre-based logs)."""
-    modes = ["viterbi", "alpha"] if isinstance(model, LatentStateModel) else ["viterbi"]
+    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t read as the selected
+    state's mean (``alpha``) and as the expectation over states (``alpha_weighted``); Err in the units of
+    ``gesture-eval`` (:func:`gesture_model.evaluation.score`, millimetre-based logs)."""
+    readings = [("viterbi", "viterbi", "state_mean")]
+    if isinstance(model, LatentStateModel):
+        readings += [("alpha", "alpha", "state_mean"), (evaluation.weighted_mode("alpha"), "alpha", "posterior_mean")]
     scores = {}
     for split in ("train", "test"):
         X, Y = corpus.xy(split)
         if not X:
             continue
-        for mode in modes:
-            synthesized = [model.predict(x, mode=mode) for x in X]
-            scores[(split, mode)] = evaluation.score(Y, synthesized)
+        for key, mode, output in readings:
+            synthesized = [model.predict(x, mode=mode, output=output) for x in X]
+            scores[(split, key)] = evaluation.score(Y, synthesized)
     return scores
 
 
 def format_scores(scores: dict[tuple[str, str], SeriesScores]) -> str:
     """A plain table: one row per split, mode and metric, one column per parameter."""
-    header = f"{'split':<6} {'mode':<8} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
+    header = f"{'split':<6} {'mode':<14} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
     lines = [evaluation.err_units_note(), header]
     for (split, mode), score in scores.items():
         for metric, values in (("CrossCorr", score.cross_corr), ("Err", score.err)):
-            lines.append(f"{split:<6} {mode:<8} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
+            lines.append(f"{split:<6} {mode:<14} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
     return "\n".join(lines)
 
 
@@ -219,6 +229,9 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"reading of the section-3.3 parameters used as y (default {DEFAULT_READING})")
     parser.add_argument("--features", choices=PROSODY_FEATURES, default=DEFAULT_FEATURES,
                         help=f"prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default {DEFAULT_FEATURES})")
+    parser.add_argument("--online-output", choices=OUTPUTS, default=DEFAULT_ONLINE_OUTPUT,
+                        help="how online predictions are read, stored in the model file (default "
+                             f"{DEFAULT_ONLINE_OUTPUT}: the expectation over states; state_mean: the report's)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
     return parser
 
@@ -232,7 +245,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         corpus = resolve_corpus(args.corpus, args.reading, args.features, quiet=args.quiet)
         print(f"gesture-train: {len(corpus.train)} training and {len(corpus.test)} test sequences from "
               f"{corpus.cache_dir}{' (SYNTHETIC corpus)' if corpus.synthetic else ''}", flush=True)
-        model, settings = train(corpus, args.model, args.states, args.context, args.seed, args.quiet)
+        model, settings = train(corpus, args.model, args.states, args.context, args.seed, args.quiet,
+                                args.online_output)
         path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
     except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
         print(f"gesture-train: {error}", file=sys.stderr)
