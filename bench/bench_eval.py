@@ -16,6 +16,9 @@ only add the timing of the beats to stressed syllables), so the oracle says whet
 CrossCorr >= 0.3 is within reach of this generator at all. With ``--fits`` it also times one fit of each of
 the eight models at the report's sizes (c_x = 3) on the training split, one process.
 
+With ``--normalisation`` it compares the default model's x as per-speaker z-scores over all of a named
+speaker's recordings and as each recording's running z-scores (validation split, then test split).
+
 With ``--online`` it measures the two readings of the default model's online predictions (continuous remapped
 HMM, 48 states, c_x = 3, online alpha_t): the selected state's output mean (the report's choice) and the
 alpha-weighted expectation over states (``output="posterior_mean"``). First on a validation split (every
@@ -109,12 +112,39 @@ def online_outputs(root: Path, seed: int = 0) -> None:
     print(f"  ({time.perf_counter() - start:.0f} s for three fits)")
 
 
+def normalisations(root: Path, seed: int = 0) -> None:
+    """Per-speaker z-scores over all the speaker's recordings against each recording's running z-scores, as
+    the x of the default model (alpha_t, expectation over states): validation split, then the test split."""
+    corpus = load_corpus(root / "corpus_cache")
+    if not any(s.speaker for s in corpus.sequences):
+        print("no speakers named: nothing to compare")
+        return
+    columns = ["TVDAC".index(p) for p in FLOOR_PARAMETERS]
+    held = corpus.train[::4]
+    rest = [s for s in corpus.train if s not in held]
+    oracle = oracle_cross_corr(root, "magnitude", two_labels=False)
+    print("x normalisation, remapped HMM alpha_t read as the expectation over states, CrossCorr T V D A C:")
+    for name in ("speaker_normalized", "recording_normalized"):
+        def x(sequence: CorpusSequence, name: str = name) -> np.ndarray:
+            return sequence.x_speaker_normalized if name == "speaker_normalized" else sequence.x_recording_normalized
+
+        val = _alpha_cross_corr(([x(s) for s in rest], [s.y for s in rest]), [x(s) for s in held],
+                                [s.y for s in held], seed)["posterior_mean"]
+        test = _alpha_cross_corr(([x(s) for s in corpus.train], [s.y for s in corpus.train]),
+                                 [x(s) for s in corpus.test], [s.y for s in corpus.test], seed)["posterior_mean"]
+        print(f"  {name:21s} validation " + " ".join(f"{v:+.3f}" for v in val)
+              + f" ({float(np.mean(val[columns])):+.3f}); test " + " ".join(f"{v:+.3f}" for v in test)
+              + " (" + " ".join(f"{test[k] / oracle[k]:.0%}" for k in columns) + " of the oracle)")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("corpus", type=Path, nargs="?", default=Path("output/eval/synthetic_seed0"))
     parser.add_argument("--fits", action="store_true", help="also time one fit per model at the report's sizes")
     parser.add_argument("--online", action="store_true",
                         help="the default model's two online readings: validation choice, test split, control")
+    parser.add_argument("--normalisation", action="store_true",
+                        help="per-speaker against per-recording z-scores as the default model's x")
     args = parser.parse_args()
     root: Path = args.corpus
     if not (root / "truth").is_dir() or not (root / "corpus_cache").is_dir():
@@ -126,6 +156,8 @@ def main() -> int:
             print(f"  {reading:9s} {name:22s} " + " ".join(f"{v:+.3f}" for v in values))
     if args.online:
         online_outputs(root)
+    if args.normalisation:
+        normalisations(root)
     if args.fits:
         corpus = load_corpus(root / "corpus_cache")
         xs, ys = corpus.xy("train")

@@ -123,6 +123,10 @@ def test_known_speaker_is_normalised_over_all_their_recordings(tmp_path: Path) -
     raw_f0 = [float(np.median(s.x_raw[s.voiced_fraction > 0.5, 0])) for s in scott]
     z_f0 = [float(np.median(s.x_speaker_normalized[s.voiced_fraction > 0.5, 0])) for s in scott]
     assert (raw_f0[0] < raw_f0[1]) == (z_f0[0] < z_f0[1]) and abs(z_f0[0] - z_f0[1]) > 0.5
+    per_recording = [float(np.median(s.x_recording_normalized[s.voiced_fraction > 0.5, 0])) for s in scott]
+    assert abs(per_recording[0] - per_recording[1]) < abs(z_f0[0] - z_f0[1])
+    (lawrence,) = [s for s in corpus.sequences if s.speaker == "4_lawrence"]
+    assert not np.array_equal(lawrence.x_speaker_normalized, lawrence.x_recording_normalized)
 
 
 def test_two_folders_for_one_split_and_unpaired_files_are_errors(tmp_path: Path) -> None:

@@ -736,7 +736,8 @@ class CorpusSequence:
     x: np.ndarray
     #: (T, 3) in Hz, Hz/s, dB
     x_raw: np.ndarray
-    #: (T, 3) per-speaker z-scores (F0 in semitones), see :func:`speaker_normalized_table`
+    #: (T, 3) per-speaker z-scores (F0 in semitones): against all the speaker's syllables where the speaker
+    #: is known, else :attr:`x_recording_normalized`
     x_speaker_normalized: np.ndarray
     #: (T, 5) y_t = (T, V, D, A, C) in the reading chosen at load time, section 5.1
     y: np.ndarray
@@ -752,6 +753,8 @@ class CorpusSequence:
     synthetic: bool
     #: the sequence's entry of corpus.json (sources, hashes, sizes)
     info: Mapping[str, Any]
+    #: (T, 3) z-scores against the recording's own running statistics (:func:`speaker_normalized_table`)
+    x_recording_normalized: np.ndarray | None = None
 
     @property
     def n_steps(self) -> int:
@@ -833,6 +836,7 @@ def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, featu
     for entry, arrays in loaded:
         syllables = SyllableTable(*(arrays[f"syllable_{k}"] for k in (
             "start_s", "end_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db", "voiced_fraction")))
+        arrays["x_recording_normalized"] = arrays["x_speaker_normalized"]
         if entry["name"] in pooled:
             arrays["x_speaker_normalized"] = pooled[entry["name"]]
         sequences.append(CorpusSequence(
@@ -843,6 +847,7 @@ def load_corpus(cache_dir: str | Path, reading: Reading = DEFAULT_READING, featu
             syllables=syllables,
             segments_s=np.stack([arrays["segment_start_s"], arrays["segment_end_s"]], axis=1).reshape(-1, 2),
             speaker=entry.get("speaker"), synthetic=bool(manifest.get("synthetic", False)), info=entry,
+            x_recording_normalized=arrays["x_recording_normalized"],
         ))
     return Corpus(tuple(sequences), manifest, reading, cache, features)
 
