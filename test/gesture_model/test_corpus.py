@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+from corpus_files import SAMPLE_RATE, make_pair, speech_like
 
 from gesture_model.bvh import read_bvh, write_bvh
-from gesture_model.character_skeleton import load_character_skeleton
 from gesture_model.corpus import (
     BuildSettings,
     CorpusBuildError,
@@ -23,41 +23,6 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.corpus_cli import main as corpus_cli
-
-SAMPLE_RATE = 16000
-
-
-def speech_like(seconds: float, seed: int) -> np.ndarray:
-    """Harmonic bursts of 120-180 Hz, 4 per second, with a pause in the middle: syllables for the analysis."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(int(seconds * SAMPLE_RATE)) / SAMPLE_RATE
-    f0 = 120 + 60 * rng.random()
-    voice = sum(np.sin(2 * np.pi * k * f0 * t) / k for k in range(1, 6))
-    envelope = (np.sin(2 * np.pi * 4 * t) > 0.2) & ((t < seconds * 0.4) | (t > seconds * 0.6))
-    return 0.3 * voice * envelope + 1e-4 * rng.standard_normal(t.size)
-
-
-def character_motion(seconds: float, fps: float = 30.0):
-    skeleton = load_character_skeleton()
-    t = np.arange(round(seconds * fps)) / fps
-    q = skeleton.angles_array({
-        "left_shoulder_x": -1.2 + 0.2 * np.sin(2 * np.pi * 0.7 * t),
-        "left_elbow": 1.0 + 0.5 * np.sin(2 * np.pi * 1.3 * t) ** 2,
-        "right_elbow": 0.6 + 0.3 * np.sin(2 * np.pi * 0.9 * t),
-        "abdomen_y": 0.05 * np.sin(2 * np.pi * 0.3 * t),
-    }, len(t))
-    return skeleton.motion(q, 1.0 / fps)
-
-
-def make_pair(folder: Path, name: str, seconds: float = 3.0, bvh_seconds: float | None = None,
-              wav_dir: str = "", bvh_dir: str = "", seed: int = 0) -> tuple[Path, Path]:
-    wav = folder / wav_dir / f"{name}.wav"
-    bvh = folder / bvh_dir / f"{name}.bvh"
-    wav.parent.mkdir(parents=True, exist_ok=True)
-    bvh.parent.mkdir(parents=True, exist_ok=True)
-    sf.write(wav, speech_like(seconds, seed), SAMPLE_RATE, subtype="PCM_16")
-    write_bvh(character_motion(seconds if bvh_seconds is None else bvh_seconds), bvh)
-    return wav, bvh
 
 
 def sha(path: Path) -> str:
@@ -270,3 +235,33 @@ def test_speaker_normalized_table_matches_the_prosody_nodes_z_scores() -> None:
     # intensity mean 65 dB, population std sqrt(50/3) dB after all three syllables
     assert table.mean_intensity_db[2] == pytest.approx(0.0)
     assert floor == pytest.approx((40.0 - 65.0) / np.sqrt(50 / 3))
+
+
+def test_build_warns_about_tiny_splits_and_downmixed_audio(tmp_path: Path, capsys) -> None:
+    root = tmp_path / "c"
+    wav, _ = make_pair(root, "stereo")
+    mono = sf.read(wav)[0]
+    sf.write(wav, np.stack([mono, 0.5 * mono], axis=1), SAMPLE_RATE, subtype="PCM_16")
+    assert corpus_cli(["build", str(root), "-o", str(tmp_path / "cache"), "--jobs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert ("warning: the train split has 9 steps (0.05 min) in 1 sequence(s), below the floor of 480 steps "
+            "(10 steps per state of the report's 48-state HMMs): stereo.wav (9 steps)") in out
+    assert "warning: the test split has 0 steps" in out and "gesture-eval needs a test split" in out
+    assert "1 WAV(s) with more than one channel are downmixed to mono" in out and "'stereo'" in out
+    manifest = json.loads((tmp_path / "cache" / "corpus.json").read_text())
+    assert any("downmixed" in w for w in manifest["warnings"])
+    assert manifest["sequences"][0]["audio"]["channels"] == 2
+
+
+def test_mixed_skeletons_are_named(tmp_path: Path, mocap_dir: Path) -> None:
+    from gesture_model.corpus_layouts import consistency_warnings, inspect_pairs
+
+    root = tmp_path / "c"
+    make_pair(root, "character")
+    genea = read_bvh(mocap_dir / "genea2023_sample1.bvh")
+    genea.frames = genea.frames[:90]
+    write_bvh(genea, root / "genea.bvh")
+    sf.write(root / "genea.wav", speech_like(3.0, 1), SAMPLE_RATE)
+    facts = inspect_pairs(discover_pairs(root))
+    (warning,) = consistency_warnings([(f.pair.name, f.skeleton, f.sample_rate, f.channels) for f in facts])
+    assert warning.startswith("mixed skeletons: ") and "genea2023" in warning and "gesture_humanoid" in warning

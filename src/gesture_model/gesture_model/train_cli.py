@@ -3,7 +3,8 @@
 Usage::
 
     gesture-train CORPUS -o model.npz [--model remapped] [--states 48] [--context 3] [--seed 0]
-                         [--reading printed|magnitude] [--features raw|speaker_normalized]
+                         [--reading printed|magnitude] [--features raw|speaker_normalized] [--quiet]
+                         [--online-output posterior_mean|state_mean]
 
 ``CORPUS`` is a corpus cache (a directory with ``corpus.json``, from ``gesture-corpus build``) or a corpus
 directory of WAV+BVH pairs, which is built into ``CORPUS/corpus_cache`` first (unchanged pairs are
@@ -17,10 +18,15 @@ normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and t
     silence_floor   median silence floor of the training recordings in those units (the online grid
                        fills silence with it; read from the fully silent steps, where x's I is the floor)
     reading            which reading of the section-3.3 parameters y is
+    online_output      how online predictions and horizons are read: "posterior_mean" (the expectation
+                       over states under alpha_t, the default, chosen on a validation split:
+                       docs/evaluation.md) or "state_mean" (the selected state's mean, the report's)
     model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
 
 At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
-(Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode).
+(Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode), Err in the
+millimetre-based log units ``gesture-eval`` uses. A training split with fewer steps than the model has states
+is an error, one with fewer than 10 steps per state a warning; both name the files and their step counts.
 
 Model choices (report sizes: 48 states for continuous HMMs, 32 states and 32/64 clusters for discrete ones;
 ``--states`` overrides the number of hidden states of the HMMs and is ignored by the CRFs):
@@ -61,6 +67,7 @@ from gesture_model.corpus import (
     CACHE_MANIFEST_NAME,
     DEFAULT_FEATURES,
     DEFAULT_READING,
+    MIN_STEPS_PER_STATE,
     Corpus,
     CorpusError,
     Features,
@@ -68,10 +75,13 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.evaluation import MODEL_SPECS, REPORT_SIZES
-from gesture_model.metrics import SeriesScores, evaluate_sequences
+from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
+from gesture_model.metrics import SeriesScores
 from gesture_model.model_io import save_model
 from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
+from gesture_model.models.hmm_backends import em_progress
 from gesture_model.motion_parameters import Reading
+from gesture_model.progress import progress_bar
 from gesture_model.skeleton import SkeletonMapError
 
 #: the ``--model`` choices: gesture_model.evaluation's model keys (the report's eight variants)
@@ -88,7 +98,7 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
 
 
 def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
-                   jobs: int = 2) -> Corpus:
+                   jobs: int = 2, quiet: bool = False) -> Corpus:
     """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
@@ -96,7 +106,11 @@ def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Fea
         return load_corpus(path, reading, features)
     if not path.is_dir():
         raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
-    report = build_corpus(path, jobs=jobs, progress=lambda message: print(f"gesture-train: {message}", flush=True))
+    def say(message: str) -> None:
+        if not quiet or message.startswith("warning:"):
+            print(f"gesture-train: {message}", flush=True)
+
+    report = build_corpus(path, jobs=jobs, progress=say, show_bar=not quiet)
     return load_corpus(report.cache_dir, reading, features)
 
 
@@ -121,15 +135,43 @@ def silence_floor(corpus: Corpus) -> float:
     return float(statistics.median(floors))
 
 
+def check_training_size(corpus: Corpus, n_states: int | None) -> None:
+    """CorpusError when the training split has fewer steps than the model has states, a warning on stderr when
+    it has fewer than :data:`gesture_model.corpus.MIN_STEPS_PER_STATE` per state; both name the files."""
+    steps = sum(s.n_steps for s in corpus.train)
+    files = ", ".join(f"{Path(str(s.info['wav']['path'])).name} ({s.n_steps} steps)" for s in corpus.train[:6])
+    files += " ..." if len(corpus.train) > 6 else ""
+    minutes = steps / corpus.steps_per_second / 60
+    if n_states is not None and steps < n_states:
+        raise CorpusError(f"{corpus.cache_dir}: the training split has {steps} steps ({minutes:.2f} min) in "
+                          f"{len(corpus.train)} sequence(s) ({files}), fewer than the model's {n_states} states: "
+                          f"an HMM needs at least one step per state; pass "
+                          f"--states {max(steps // MIN_STEPS_PER_STATE, 1)} or add recordings")
+    if n_states is not None and steps < MIN_STEPS_PER_STATE * n_states:
+        print(f"gesture-train: warning: the training split has {steps} steps ({minutes:.2f} min; {files}), below "
+              f"{MIN_STEPS_PER_STATE} steps per state for {n_states} states ({MIN_STEPS_PER_STATE * n_states} "
+              f"steps): expect degenerate states and weak predictions", file=sys.stderr)
+
+
 def train(corpus: Corpus, choice: str, states: int | None = None, context: int = 3,
-          seed: int = 0) -> tuple[GestureModel, dict[str, Any]]:
-    """Fit a model on the training split; returns it and the settings to store in its file."""
+          seed: int = 0, quiet: bool = True, online_output: str = DEFAULT_ONLINE_OUTPUT,
+          ) -> tuple[GestureModel, dict[str, Any]]:
+    """Fit a model on the training split; returns it and the settings to store in its file. Unless ``quiet``,
+    a terminal shows a bar per EM iteration with its log-likelihood."""
     if not corpus.train:
         raise CorpusError(f"{corpus.cache_dir}: the corpus has no training sequences")
     model = make_model(choice, states, context, seed)
     X, Y = corpus.xy("train")
+    check_training_size(corpus, getattr(model, "n_states", None))
     start = time.perf_counter()
-    model.fit(X, Y)
+    bar = progress_bar(getattr(model, "n_iter", None), f"gesture-train {choice} EM", quiet, unit="iter")
+
+    def iteration(k: int, log_likelihood: float) -> None:
+        bar.update(1)
+        bar.set_postfix_str(f"log-likelihood {log_likelihood:.1f}")
+
+    with bar, em_progress(iteration):
+        model.fit(X, Y)
     fit_seconds = time.perf_counter() - start
     settings = {
         "steps_per_second": corpus.steps_per_second,
@@ -137,6 +179,7 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
         "silence_floor": silence_floor(corpus),
         "reading": corpus.reading,
         "model": choice,
+        "online_output": online_output,
         "corpus_synthetic": corpus.synthetic,
         "n_train_steps": int(sum(x.shape[0] for x in X)),
         "fit_seconds": round(fit_seconds, 3),
@@ -145,26 +188,30 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
 
 
 def evaluate(model: GestureModel, corpus: Corpus) -> dict[tuple[str, str], SeriesScores]:
-    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t."""
-    modes = ["viterbi", "alpha"] if isinstance(model, LatentStateModel) else ["viterbi"]
+    """Section 6.1 scores per (split, mode): Viterbi offline and, for HMMs, online alpha_t read as the selected
+    state's mean (``alpha``) and as the expectation over states (``alpha_weighted``); Err in the units of
+    ``gesture-eval`` (:func:`gesture_model.evaluation.score`, millimetre-based logs)."""
+    readings = [("viterbi", "viterbi", "state_mean")]
+    if isinstance(model, LatentStateModel):
+        readings += [("alpha", "alpha", "state_mean"), (evaluation.weighted_mode("alpha"), "alpha", "posterior_mean")]
     scores = {}
     for split in ("train", "test"):
         X, Y = corpus.xy(split)
         if not X:
             continue
-        for mode in modes:
-            synthesized = [model.predict(x, mode=mode) for x in X]
-            scores[(split, mode)] = evaluate_sequences(Y, synthesized)
+        for key, mode, output in readings:
+            synthesized = [model.predict(x, mode=mode, output=output) for x in X]
+            scores[(split, key)] = evaluation.score(Y, synthesized)
     return scores
 
 
 def format_scores(scores: dict[tuple[str, str], SeriesScores]) -> str:
     """A plain table: one row per split, mode and metric, one column per parameter."""
-    header = f"{'split':<6} {'mode':<8} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
-    lines = [header]
+    header = f"{'split':<6} {'mode':<14} {'metric':<9} " + " ".join(f"{name:>6}" for name in OUTPUT_FEATURES)
+    lines = [evaluation.err_units_note(), header]
     for (split, mode), score in scores.items():
         for metric, values in (("CrossCorr", score.cross_corr), ("Err", score.err)):
-            lines.append(f"{split:<6} {mode:<8} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
+            lines.append(f"{split:<6} {mode:<14} {metric:<9} " + " ".join(f"{v:6.3f}" for v in np.asarray(values)))
     return "\n".join(lines)
 
 
@@ -182,6 +229,10 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"reading of the section-3.3 parameters used as y (default {DEFAULT_READING})")
     parser.add_argument("--features", choices=PROSODY_FEATURES, default=DEFAULT_FEATURES,
                         help=f"prosody x: raw Hz/Hz/s/dB or per-speaker z-scores (default {DEFAULT_FEATURES})")
+    parser.add_argument("--online-output", choices=OUTPUTS, default=DEFAULT_ONLINE_OUTPUT,
+                        help="how online predictions are read, stored in the model file (default "
+                             f"{DEFAULT_ONLINE_OUTPUT}: the expectation over states; state_mean: the report's)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
     return parser
 
 
@@ -191,10 +242,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gesture-train: --states must be >= 1, got {args.states}", file=sys.stderr)
         return 2
     try:
-        corpus = resolve_corpus(args.corpus, args.reading, args.features)
+        corpus = resolve_corpus(args.corpus, args.reading, args.features, quiet=args.quiet)
         print(f"gesture-train: {len(corpus.train)} training and {len(corpus.test)} test sequences from "
               f"{corpus.cache_dir}{' (SYNTHETIC corpus)' if corpus.synthetic else ''}", flush=True)
-        model, settings = train(corpus, args.model, args.states, args.context, args.seed)
+        model, settings = train(corpus, args.model, args.states, args.context, args.seed, args.quiet,
+                                args.online_output)
         path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
     except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
         print(f"gesture-train: {error}", file=sys.stderr)
