@@ -23,9 +23,11 @@ motion_planner:
     urdf_path: ""
     limits_path: ""
     # Safety margins: the planner uses velocity/acceleration limits x these factors, in (0, 1];
-    # the check before sending always uses the full URDF limits.
+    # the check before sending always uses the full URDF limits. 0.8 on the acceleration: a position servo
+    # overshoots a setpoint's acceleration switch by up to ~1.45x (bench/bench_fault_matrix.py measures the
+    # executed motion), so planned at 0.8x the executed acceleration stays within the URDF limit's 1.5x.
     velocity_scale: 1.0
-    acceleration_scale: 1.0
+    acceleration_scale: 0.8
     # --- output ---
     # "topic": JointTrajectory on joint_trajectory (the simulator, or remap to a joint_trajectory_controller's
     # /<controller>/joint_trajectory). "action": a FollowJointTrajectory goal per period to follow_joint_trajectory,

@@ -3,7 +3,8 @@
 Every control period (default 10 ms, 100 Hz) the follower is sampled at the current simulation time,
 the sample passes a joint-limits stage, and the servo reference moves linearly from the last setpoint
 to the new one over the physics steps of that period, as a servo drive interpolates between the updates
-of a joint controller running at 100 Hz on a real robot.
+of a joint controller running at 100 Hz on a real robot, with the setpoint's inertia torque as feed-forward
+(:meth:`gesture_sim.model.HumanoidModel.step_interpolated`).
 
 The joint-limits stage is a :class:`gesture_motion.limits.LimitsFilter` at the control period (the role
 of ros2_control's ``joint_limits`` saturation in front of the hardware): whatever a publisher sends --
@@ -72,6 +73,7 @@ class Simulation:
         self.substeps = substeps
         self.limiter = LimitsFilter(setpoint_limits(self.limits, self.control_period_s), self.humanoid.positions())
         self._setpoint = self.limiter.positions.copy()
+        self._setpoint_velocity = np.zeros_like(self._setpoint)
         #: control periods in which the limits stage held the setpoint away from the trajectory
         self.limited_steps = 0
         #: what the last of them was (joint, distance), for the node's warning
@@ -101,12 +103,15 @@ class Simulation:
             self.last_limited = (f"joint {self.joint_names[j]!r} held {gap[j]:.3g} rad from its trajectory at sim time "
                                  f"{self.time:.3f} s (the trajectory asks for more than the velocity or acceleration "
                                  "limit)")
+        # the setpoint's acceleration, within the limit by the filter's construction: the inertia feed-forward
+        accelerations = (velocities - self._setpoint_velocity) / self.control_period_s
+        self._setpoint_velocity = velocities
         # the trajectory's own velocity where it is followed exactly (the filter's is a backward difference)
         velocities = np.where(limited, velocities, wanted_v)
         # first-order hold: the position reference moves linearly over the period's physics steps, as a servo
         # drive interpolates between controller updates (a stair-step reference makes the servo's executed
         # acceleration overshoot the setpoint's by 30-50 %; interpolated, 12-18 %)
-        self.humanoid.step_interpolated(self._setpoint, positions, velocities, self.substeps)
+        self.humanoid.step_interpolated(self._setpoint, positions, velocities, self.substeps, accelerations)
         self._setpoint = positions
 
     def advance(self, duration_s: float) -> None:

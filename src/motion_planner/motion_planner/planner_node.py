@@ -112,7 +112,7 @@ PARAMETERS: dict[str, str | float | int | bool] = {
     "stochastic": False,
     "seed": 0,
     "velocity_scale": 1.0,
-    "acceleration_scale": 1.0,
+    "acceleration_scale": 0.8,
     "warn_interval_s": 5.0,
     "publish_timing": False,
     "start_held_s": 1.0,  # hold still at start until the e-stop state is heard, at most this long

@@ -284,6 +284,7 @@ class SafeStream:
         self.rest_speed_rad_s = rest_speed_rad_s
         q0 = np.clip(np.asarray(initial_positions, dtype=float), limits.lower, limits.upper)
         self.stream = make_stream(start_time, q0)
+        self._braking_limits = self.stream.limits  # the planning limits (velocity/acceleration scales applied)
         self._frontier = start_time
         self.mode = SafetyMode.RUNNING
         # verified points (time, positions, velocities) in time order, the start state first: the ones
@@ -421,8 +422,10 @@ class SafeStream:
         self.chunks_sent += 1
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
         sent_velocities = np.clip(velocities[first:keep], -self.limits.velocity, self.limits.velocity)
+        # at the planning limits (the URDF's x acceleration_scale): the margin that keeps the executed
+        # deceleration within the URDF limit after the servo's overshoot
         tail_t, tail_q, tail_v = braking_tail(self._last_sent_time, positions[keep - 1], velocities[keep - 1],
-                                              self.limits, self.point_period)
+                                              self._braking_limits, self.point_period)
         chunk = Chunk(np.concatenate([times[first:keep], tail_t]), np.vstack([positions[first:keep], tail_q]),
                       np.vstack([sent_velocities, tail_v]), self.mode, keep - first)
         # the closed loop and the stall restart look back at most a look-ahead; keep a second (a sim-time
