@@ -1,7 +1,10 @@
-"""Run mypy on every ROS-free module of the packages under src/.
+"""Run mypy on every module of the packages under src/, and on the launch helpers and scripts free of ROS.
 
-A module is ROS-free when it imports neither rclpy nor generated message packages; nodes are
-thin wiring around those modules and are left to ruff and the integration tests.
+Node modules are checked too: rclpy ships its type hints (``py.typed``) and the generated message
+packages are untyped (``ignore_missing_imports``: their classes are ``Any``). ``NOT_YET`` lists the
+package modules left out, each with the reason. Of launch/ and scripts/, the ones importing ROS are
+left to ruff and the integration tests (mypy takes the top-level launch/ folder for the ``launch``
+package, and scripts/demo.py's message handling is untyped).
 """
 
 from __future__ import annotations
@@ -11,6 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+#: modules mypy does not check yet -> why
+NOT_YET = {
+    # its audio-source code (an Optional chunk reused as a loop variable) is being rewritten on another branch
+    "src/prosody_audio/prosody_audio/prosody_node.py": "audio sources being rewritten",
+}
+
+
 ROS_IMPORT = re.compile(
     r"^\s*(from|import)\s+(rclpy|std_msgs|sensor_msgs|trajectory_msgs|builtin_interfaces|"
     r"rosgraph_msgs|std_srvs|gesture_interfaces|launch|launch_ros)\b",
@@ -18,23 +28,21 @@ ROS_IMPORT = re.compile(
 )
 
 
-def ros_free_modules(root: Path) -> list[str]:
-    modules = []
-    candidates = [*root.glob("src/*/*/**/*.py"), *root.glob("launch/*.py"), *root.glob("scripts/*.py")]
-    for path in sorted(candidates):
-        if path.name == "setup.py" or path.name.endswith(".launch.py") or ROS_IMPORT.search(path.read_text()):
-            continue
-        modules.append(str(path))
-    return modules
+def checked_modules(root: Path) -> list[str]:
+    package_modules = [path for path in root.glob("src/*/*/**/*.py")
+                       if path.name != "setup.py" and path.relative_to(root).as_posix() not in NOT_YET]
+    tools = [path for path in [*root.glob("launch/*.py"), *root.glob("scripts/*.py")]
+             if not path.name.endswith(".launch.py") and not ROS_IMPORT.search(path.read_text())]
+    return [str(path) for path in sorted(package_modules + tools)]
 
 
 def main() -> int:
     root = Path(__file__).resolve().parent.parent
-    modules = ros_free_modules(root)
+    modules = checked_modules(root)
     if not modules:
-        print("typecheck: no ROS-free modules found", file=sys.stderr)
+        print("typecheck: no modules found", file=sys.stderr)
         return 1
-    print(f"typecheck: mypy on {len(modules)} ROS-free modules")
+    print(f"typecheck: mypy on {len(modules)} modules ({len(NOT_YET)} left out: {', '.join(NOT_YET)})")
     return subprocess.call([sys.executable, "-m", "mypy", "--config-file", str(root / "pyproject.toml"),
                             *modules])
 

@@ -17,8 +17,11 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
 
 
 def start_node(module: str, *parameters: str, ros_args: Sequence[str] = ()) -> subprocess.Popen[str]:
@@ -62,3 +65,35 @@ def spin_until(spinner: Node | Executor, condition: Callable[[], bool], timeout_
         else:
             rclpy.spin_once(spinner, timeout_sec=0.01)
     return condition()
+
+
+
+def parameter_client(client_node: Node, node_name: str, timeout_s: float = 30.0) -> AsyncParameterClient:
+    """A client of ``node_name``'s parameter services (what ``ros2 param`` uses), once they are up."""
+    client = AsyncParameterClient(client_node, node_name)
+    assert client.wait_for_services(timeout_sec=timeout_s), f"no parameter services of {node_name}"
+    return client
+
+
+def set_parameter(spinner: Node | Executor, client: AsyncParameterClient, name: str, value: object,
+                  timeout_s: float = 30.0) -> SetParametersResult:
+    """``ros2 param set`` through ``client`` (its node spun by ``spinner``): the node's answer."""
+    future = client.set_parameters([Parameter(name, value=value)])
+    assert spin_until(spinner, future.done, timeout_s), f"no answer to a set of {name}"
+    return future.result().results[0]
+
+
+def check_parameter_sets(spinner: Node | Executor, client_node: Node, node_name: str,
+                         refused: Sequence[tuple[str, object, str]], accepted: tuple[str, object]) -> None:
+    """Every ``(name, value, reason part)`` of ``refused`` fails with a reason naming it; then ``accepted`` (a
+    dynamic parameter's good value) succeeds and reads back: the node kept serving through the refusals."""
+    client = parameter_client(client_node, node_name)
+    for name, value, reason in refused:
+        result = set_parameter(spinner, client, name, value)
+        assert not result.successful, f"{node_name} accepted {name}={value!r}"
+        assert reason in result.reason, (name, value, result.reason)
+    name, value = accepted
+    assert set_parameter(spinner, client, name, value).successful
+    future = client.get_parameters([name])
+    assert spin_until(spinner, future.done, 30.0), f"no answer to a get of {name}"
+    assert parameter_value_to_python(future.result().values[0]) == value

@@ -9,17 +9,16 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
-  <depend>std_msgs</depend>
-  <depend>builtin_interfaces</depend>
+  <depend>std_srvs</depend>
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>rosgraph_msgs</depend>
   <depend>gesture_interfaces</depend>
-  <depend>gesture_model</depend>
+  <depend>gesture_ros</depend>
   <depend>prosody_audio</depend>
-  <depend>std_srvs</depend>
+  <depend>gesture_model</depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

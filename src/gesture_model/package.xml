@@ -8,13 +8,17 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
-  <depend>std_msgs</depend>
-  <depend>builtin_interfaces</depend>
   <depend>gesture_interfaces</depend>
+  <depend>gesture_ros</depend>
   <depend>prosody_audio</depend>
+  <exec_depend>python3-crfsuite-pip</exec_depend>
+  <exec_depend>python3-hmmlearn-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
+  <exec_depend>python3-soundfile</exec_depend>
+  <exec_depend>python3-threadpoolctl-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -8,13 +8,16 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
-  <depend>std_msgs</depend>
   <depend>std_srvs</depend>
-  <depend>builtin_interfaces</depend>
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>rosgraph_msgs</depend>
+  <depend>gesture_interfaces</depend>
+  <depend>gesture_ros</depend>
   <depend>gesture_motion</depend>
+  <exec_depend>python3-imageio</exec_depend>
+  <exec_depend>python3-imageio-ffmpeg-pip</exec_depend>
+  <exec_depend>python3-mujoco-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -8,16 +8,20 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
-  <depend>std_msgs</depend>
+  <depend>rcl_interfaces</depend>
   <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>rosgraph_msgs</depend>
   <depend>gesture_interfaces</depend>
+  <depend>gesture_ros</depend>
+  <depend>gesture_motion</depend>
   <depend>gesture_model</depend>
   <depend>gesture_sim</depend>
-  <depend>gesture_motion</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-threadpoolctl-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -9,12 +9,15 @@
 
   <depend>rclpy</depend>
   <depend>std_msgs</depend>
-  <depend>builtin_interfaces</depend>
+  <depend>std_srvs</depend>
   <depend>gesture_interfaces</depend>
+  <depend>gesture_ros</depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-praat-parselmouth-pip</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-sounddevice-pip</exec_depend>
   <exec_depend>python3-soundfile</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

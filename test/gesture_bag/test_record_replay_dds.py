@@ -28,7 +28,7 @@ from std_msgs.msg import String  # noqa: E402
 
 from gesture_bag.bag_io import BagReader, BagWriter, make_qos  # noqa: E402
 from gesture_interfaces.msg import SyllableProsody  # noqa: E402
-from ros_test_utils import spin_until, start_node, stop_node, wait_exit  # noqa: E402
+from ros_test_utils import check_parameter_sets, spin_until, start_node, stop_node, wait_exit  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -214,6 +214,7 @@ def test_replay_restores_transient_local_for_late_subscribers(node: Node, spaced
 
 
 def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> None:
+    """... and, while paused, refuses bad parameter sets and keeps serving."""
     from std_srvs.srv import Trigger
 
     arrivals: list[int] = []
@@ -221,10 +222,16 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
                                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     resume = node.create_client(Trigger, "/bag_player/resume")
     player = start_node(PLAYER, f"bag:={spaced_bag}", "topics:=['/speech/syllables']", "start_paused:=true",
-                        "start_delay_s:=0.0", "rate:=0.0")
+                        "start_delay_s:=0.0", "rate:=0.0", "lop:=true")
     try:
         assert resume.wait_for_service(timeout_sec=15.0), "no ~/resume service"
-        spin_until(node, lambda: False, 0.5)
+        check_parameter_sets(node, node, "bag_player", refused=[
+            ("clock_rate_hz", 0.5, "out of range"),
+            ("wait_timeout_s", "soon", "parameter 'wait_timeout_s': expected a number in [0, 3600] s, got a string "
+                                       "'soon'"),
+            ("rate", 2.0, "read-only"),
+            ("lop", True, "lop"),
+        ], accepted=("clock_rate_hz", 50.0))
         assert arrivals == []  # paused: nothing published yet
         future = resume.call_async(Trigger.Request())
         assert spin_until(node, future.done, 5.0) and future.result().success
@@ -235,6 +242,7 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
         node.destroy_client(resume)
     assert arrivals == list(range(N_MESSAGES)), output
     assert code == 0, output
+    assert "unknown parameter 'lop' (value True) ignored; did you mean 'loop'?" in output
 
 
 def test_loop_repeats_the_bag_and_clock_keeps_increasing(node: Node, spaced_bag: Path) -> None:
@@ -288,3 +296,26 @@ def test_recording_a_fast_replay_under_sim_time_keeps_bag_time(node: Node, space
     assert np.all(np.abs(error_ms) < 3 * INTERVAL_S * 1e3), error_ms
     assert np.median(np.abs(error_ms)) < 45.0, error_ms
     assert abs(np.polyfit(np.arange(error_ms.size), error_ms, 1)[0]) < 20.0, error_ms  # no drift per message
+
+
+def test_recorder_parameter_sets_are_checked_and_it_keeps_recording(node: Node, tmp_path: Path) -> None:
+    syllables = node.create_publisher(SyllableProsody, "/speech/syllables",
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    bag = tmp_path / "run"
+    recorder = start_node(RECORDER, f"output:={bag}", "discovery_period_s:=0.2")
+    try:
+        check_parameter_sets(node, node, "bag_recorder", refused=[
+            ("discovery_period_s", 0.0, "out of range"),
+            ("discovery_period_s", "fast", "got a string 'fast'"),
+            ("storage", "rosbag1", "read-only"),
+            ("outptu", "elsewhere", "outptu"),
+        ], accepted=("discovery_period_s", 0.5))
+        assert spin_until(node, lambda: syllables.get_subscription_count() >= 1, 15.0), "recorder did not subscribe"
+        for k in range(N_MESSAGES):
+            syllables.publish(SyllableProsody(seq=k))
+        spin_until(node, lambda: False, 1.5)  # nothing tells when the recorder has taken them
+    finally:
+        code, output = stop_node(recorder)
+        node.destroy_publisher(syllables)
+    assert code == 0, output
+    assert f"/speech/syllables: {N_MESSAGES}" in output

@@ -95,7 +95,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from gesture_bag.recorder_node import BagRecorder  # noqa: E402
-from gesture_bag.ros_conversions import NodeParameterError  # noqa: E402
+from gesture_ros.parameters import ParameterError  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -111,9 +111,9 @@ def recorder(**parameters: object) -> BagRecorder:
 
 @pytest.mark.ros
 def test_bad_parameters_are_named(ros_context: None, tmp_path: Path) -> None:
-    with pytest.raises(NodeParameterError, match="'storage'"):
+    with pytest.raises(ParameterError, match="'storage'"):
         recorder(output=str(tmp_path / "a"), storage="rosbag1")
-    with pytest.raises(NodeParameterError, match="'discovery_period_s'"):
+    with pytest.raises(ParameterError, match="'discovery_period_s'"):
         recorder(output=str(tmp_path / "b"), discovery_period_s=0.0)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 

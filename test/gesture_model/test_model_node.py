@@ -22,12 +22,13 @@ from rosgraph_msgs.msg import Clock
 import ros_test_utils
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.model_io import ModelFileError, save_model
-from gesture_model.model_node import GestureModelNode, NodeParameterError
+from gesture_model.model_node import GestureModelNode
 from gesture_model.models import ContinuousCRF, RemappedGaussianHMM
 from gesture_model.models.synthetic_hmm import GroundTruthHMM
 from gesture_model.motion_parameters import MotionParameters
 from gesture_model.online_grid import OnlineGrid
 from gesture_model.online_synthesis import OnlineSynthesizer
+from gesture_ros.parameters import ParameterError
 
 pytestmark = pytest.mark.ros
 
@@ -200,7 +201,7 @@ def test_bad_parameter_is_named(rclpy_context: Context, small_model: tuple[Path,
                                 value: object) -> None:
     path, _ = small_model
     overrides = [Parameter("model_path", value=str(path)), Parameter(param, value=value)]
-    with pytest.raises(NodeParameterError, match=f"parameter '{param}'"):
+    with pytest.raises(ParameterError, match=f"parameter '{param}'"):
         GestureModelNode(context=rclpy_context, parameter_overrides=overrides)
 
 
@@ -305,13 +306,15 @@ def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
     syllables: list[SyllableProsody] = []
     peer.node.create_subscription(SyllableProsody, "syllables", syllables.append,
                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    # the model's horizons reach the peer before the speech starts (the prosody node only waits for the two
-    # syllables subscribers): otherwise the horizons answering the first syllables can go out unmatched
-    assert peer.spin_until(lambda: bool(peer.horizons), 30.0), "no horizon from the model node"
-    prosody = ros_test_utils.start_node(
-        "prosody_audio.prosody_node", f"file.path:={speech_dir / 'arctic_a0009.wav'}", "file.wait_for_subscribers:=2",
-        "exit_when_done:=true", ros_args=["--params-file", str(repo_root / "config" / "prosody_audio.yaml")])
+    prosody = None
     try:
+        # the model's horizons reach the peer before the speech starts (the prosody node only waits for the two
+        # syllables subscribers): otherwise the horizons answering the first syllables can go out unmatched
+        assert peer.spin_until(lambda: bool(peer.horizons), 30.0), "no horizon from the model node"
+        prosody = ros_test_utils.start_node(
+            "prosody_audio.prosody_node", f"file.path:={speech_dir / 'arctic_a0009.wav'}",
+            "file.wait_for_subscribers:=2", "exit_when_done:=true",
+            ros_args=["--params-file", str(repo_root / "config" / "prosody_audio.yaml")])
         assert peer.spin_until(lambda: prosody.poll() is not None, 60.0), "the prosody node did not finish"
         assert prosody.returncode == 0, prosody.communicate()[0]
         # the horizon answering the last syllable (a starved model node answers late)
@@ -321,8 +324,33 @@ def test_every_syllable_of_the_prosody_node_reaches_a_horizon(
         assert len(syllables) >= 5
         seen = {m.last_syllable_seq for _, m in peer.horizons}
         assert {s.seq for s in syllables} <= seen
-    finally:
+    finally:  # the model node is stopped whatever failed (an orphan would serve the next run's domain)
         _, output = ros_test_utils.stop_node(model_node)
-        if prosody.poll() is None:
+        if prosody is not None and prosody.poll() is None:
             prosody.kill()
     assert "dropped (" not in output and " syllables received, 0 dropped" in output, output
+
+
+def test_parameter_sets_are_checked_and_the_node_keeps_serving(
+        rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    path, _ = small_model
+    node = start_node(f"model_path:={path}", "horizon_steps:=6", "watchdog_timout_s:=1.0")
+    peer = Peer(rclpy_context)
+    try:
+        assert peer.spin_until(lambda: bool(peer.horizons), 30.0), "no horizon from the node"
+        ros_test_utils.check_parameter_sets(peer.executor, peer.node, "gesture_model", refused=[
+            ("horizon_steps", 0, "out of range"),
+            ("silence_timeout_s", "soon", "parameter 'silence_timeout_s': expected a number in [0.01, 60] s, got a "
+                                          "string 'soon'"),
+            ("inference_mode", "viterbi", "read-only"),
+            ("watchdog_timout_s", 2.0, "watchdog_timout_s"),
+        ], accepted=("horizon_steps", 4))
+        peer.horizons.clear()
+        assert peer.spin_until(lambda: len(peer.horizons) >= 2, 10.0), "no horizon after the sets"
+        assert all(len(m.mean) == 4 for _, m in peer.horizons)  # the new horizon length took effect
+    finally:
+        code, output = ros_test_utils.stop_node(node)
+    assert code == 0, output
+    assert "unknown parameter 'watchdog_timout_s'" in output and "Traceback" not in output
+    assert "Failed to publish log message" not in output  # the summary after Ctrl-C is not logged to /rosout
+

@@ -19,7 +19,7 @@ from gesture_model.horizon_conversions import (
     syllable_from_message,
     time_to_ns,
 )
-from gesture_model.model_node import PARAMETER_DEFAULTS
+from gesture_model.model_node import PARAMETERS
 from gesture_model.online_synthesis import HorizonPrediction
 
 NS = 1_000_000_000
@@ -86,8 +86,8 @@ def test_warnings_name_the_message_field_the_value_came_from() -> None:
 def test_config_file_lists_every_parameter_with_its_default(repo_root: Path) -> None:
     config = yaml.safe_load((repo_root / "config" / "gesture_model.yaml").read_text())
     values = config["gesture_model"]["ros__parameters"]
-    assert set(values) == set(PARAMETER_DEFAULTS)
-    for name, default in PARAMETER_DEFAULTS.items():
+    assert set(values) == set(PARAMETERS.defaults())
+    for name, default in PARAMETERS.defaults().items():
         if isinstance(default, float) and math.isnan(default):
             assert math.isnan(values[name]), name
         else:

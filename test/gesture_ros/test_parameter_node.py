@@ -9,7 +9,6 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.context import Context  # noqa: E402
-from rclpy.exceptions import ParameterNotDeclaredException  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable  # noqa: E402
@@ -102,8 +101,10 @@ def test_sets_are_checked_refused_with_a_reason_and_applied_when_good(context: C
             assert not result.successful and reason in result.reason, (name, value, result.reason)
         assert node.get_parameter("publish_rate_hz").value == 50.0 and node.params["publish_rate_hz"] == 50.0
         assert node.changes == []
-        with pytest.raises(ParameterNotDeclaredException):
-            node.set_parameters([Parameter("watchdog_timout_s", value=1.0)])
+        unknown = node.set_parameters([Parameter("watchdog_timout_s", value=1.0)])[0]
+        assert not unknown.successful and not node.has_parameter("watchdog_timout_s")
+        assert unknown.reason == "parameter 'watchdog_timout_s': probe has no such parameter; did you mean " \
+                                 "'watchdog_timeout_s'?"
 
         assert node.set_parameters([Parameter("publish_rate_hz", value=25)])[0].successful
         assert node.set_parameters([Parameter("limit_policy", value="reject")])[0].successful

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import ros_test_utils
+
 rclpy = pytest.importorskip("rclpy")
 from builtin_interfaces.msg import Duration, Time  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -193,11 +195,38 @@ def test_snapshot_service_writes_png(realtime_simulator: tuple[subprocess.Popen[
     assert iio.imread(path).shape == (240, 320, 3)
 
 
+def test_parameter_sets_are_checked_and_the_node_keeps_serving(
+        realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
+    process, client, _ = realtime_simulator
+    try:
+        ros_test_utils.check_parameter_sets(client, client, "simulator", refused=[
+            ("publish_rate_hz", -5.0, "out of range"),
+            ("publish_rate_hz", "fast", "parameter 'publish_rate_hz': expected a number in [0.1, 10000] Hz, got a "
+                                        "string 'fast'"),
+            ("publish_rate_hz", 200.0, "exceeds 'control_rate_hz' (100 Hz)"),
+            ("limit_policy", "banana", "parameter 'limit_policy': expected one of clamp | reject, got 'banana'"),
+            ("control_rate_hz", 50.0, "read-only"),
+            ("watchdog_timout_s", 1.0, "watchdog_timout_s"),
+        ], accepted=("publish_rate_hz", 50.0))
+        set_at = client.now_s()  # real-time mode: joint_states carry node-clock stamps
+
+        def stamps_after_the_set() -> list[float]:
+            stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in client.states]
+            return [stamp for stamp in stamps if stamp > set_at + 0.1]  # queued ones from before come first
+
+        assert spin_until(client, lambda: len(stamps_after_the_set()) > 20, 20.0), "no joint_states after the sets"
+        assert np.median(np.diff(stamps_after_the_set())) == pytest.approx(0.02, abs=1e-4)  # the new rate
+    finally:
+        parameters = ros_test_utils.parameter_client(client, "simulator")
+        assert ros_test_utils.set_parameter(client, parameters, "publish_rate_hz", 100.0).successful
+    assert process.poll() is None
+
+
 def test_sigint_shuts_down_cleanly(realtime_simulator: tuple[subprocess.Popen[str], Client, Path]) -> None:
     process, _, _ = realtime_simulator
     code, output = stop(process)
     assert code == 0, output
-    assert "Traceback" not in output, output
+    assert "Traceback" not in output and "Failed to publish log message" not in output, output
 
 
 def test_headless_fast_publishes_clock_and_stamps_in_sim_time(ros_context: None) -> None:

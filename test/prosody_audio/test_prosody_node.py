@@ -28,7 +28,7 @@ from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, Sy
 from prosody_audio import prosody_node
 from prosody_audio.audio_io import encode_pcm, load_audio
 from prosody_audio.prosody_node import ProsodyNode
-from ros_test_utils import spin_until, start_node, wait_exit
+from ros_test_utils import check_parameter_sets, spin_until, start_node, stop_node, wait_exit
 
 pytestmark = pytest.mark.ros
 
@@ -306,11 +306,11 @@ def run_node(*ros_args: str) -> tuple[int, str]:
 @pytest.mark.parametrize(
     ("args", "code", "message"),
     [
-        (["-p", "source:=radio"], 2, "parameter 'source': expected file | mic | topic, got 'radio'"),
+        (["-p", "source:=radio"], 2, "parameter 'source': expected one of file | mic | topic, got 'radio'"),
         (["-p", "source:=file"], 2, "parameter 'file.path': expected the path of a WAV/FLAC file"),
         (["-p", "file.path:=/nonexistent.wav"], 1, "/nonexistent.wav: no such file"),
         (["-p", "source:=mic", "-p", "mic.sample_rate:=-16000"], 2,
-         "parameter 'mic.sample_rate': expected 8000..48000"),
+         "parameter 'mic.sample_rate': expected an integer in [8000, 48000] Hz, got -16000"),
         (["-p", "source:=file", "-p", "file.path:=x.wav", "-p", "prosody.pitch_floor_hz:=-1.0"], 2,
          "parameter 'prosody.pitch_floor_hz': expected > 0 Hz"),
     ],
@@ -389,3 +389,29 @@ def test_microphone_input_with_an_overrun(
     # audio t=0 maps to the node clock at the first read minus the audio read then: before capture ended
     assert all(captured_at - 5.0 <= stamp_s(m.start) <= captured_at + 1.0 for m in listener.syllables)
     node.destroy_node()
+
+
+def test_parameter_sets_are_checked_and_the_node_keeps_serving(rclpy_context: Context) -> None:
+    peer = Node("prosody_parameter_client", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(peer)
+    reset = peer.create_client(Trigger, "/prosody_audio/reset_speaker")
+    node = start_node("prosody_audio.prosody_node", "source:=topic", "file.pth:=speech.wav")
+    try:
+        check_parameter_sets(executor, peer, "prosody_audio", refused=[
+            ("file.start_delay_s", -1.0, "out of range"),
+            ("file.start_delay_s", "soon", "got a string 'soon'"),
+            ("file.wait_for_subscribers", 2.5, "Wrong parameter type"),  # rclpy's static typing of an integer
+            ("source", "radio", "read-only"),
+            ("file.pth", "speech.wav", "file.pth"),
+        ], accepted=("file.start_delay_s", 0.5))
+        assert reset.wait_for_service(timeout_sec=20.0)
+        future = reset.call_async(Trigger.Request())
+        assert spin_until(executor, future.done, 10.0), "~/reset_speaker not answered after the sets"
+        assert future.result().message == "no audio yet: nothing to reset"
+    finally:
+        code, output = stop_node(node)
+        executor.shutdown()
+        peer.destroy_node()
+    assert code == 0, output
+    assert "unknown parameter 'file.pth' (value 'speech.wav') ignored; did you mean 'file.path'?" in output

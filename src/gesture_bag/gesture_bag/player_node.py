@@ -6,27 +6,15 @@ Parameters: ``config/bag_player.yaml``.
 
 Start: ``bag_player --ros-args -p bag:=output/run1 -p rate:=4.0 -p publish_clock:=true``
 
-Parameters:
-
-- ``bag`` (string, required): bag directory (or a bare .mcap / .db3 file).
-- ``rate`` (float, 1.0): 1 = recorded timing, 4 = four times faster, 0 = as fast as possible.
-- ``publish_clock`` (bool, false): publish rosgraph_msgs/Clock on /clock with the replayed bag time,
-  so nodes started with ``use_sim_time:=true`` run on the bag's time axis at any rate. Needed
-  whenever ``rate != 1`` (otherwise downstream wall-clock time and message times disagree). The
-  clock is published before every message (never behind a message already out) and at
-  ``clock_rate_hz`` in between; the bag's own /clock topic is then not replayed.
-- ``clock_rate_hz`` (float, 100.0): /clock rate between messages (rate > 0 only).
-- ``topics`` (string list, ``[]`` = all): replay only these recorded topics.
-- ``remap`` (string list, ``[]``): ``"from:=to"`` publishes recorded topic ``from`` on ``to``.
-- ``loop`` (bool, false): start again after the last message; replayed time keeps increasing
-  (each pass is shifted by the bag's duration plus one mean message interval).
-- ``start_paused`` (bool, false): wait for ``~/resume`` (std_srvs/Trigger) before the first message;
-  ``~/pause`` and ``~/resume`` work at any time.
-- ``start_delay_s`` (float, 0.5): wall time between creating the publishers and the first message
-  (DDS discovery: subscribers that are not matched yet miss volatile messages).
-- ``wait_for_subscribers`` (int, 0): also wait until every replayed topic has this many subscribers,
-  at most ``wait_timeout_s`` (float, 10.0) — then start anyway with a warning.
-- ``exit_when_done`` (bool, true): exit after the last message (else stay up, e.g. for latched topics).
+Parameters: the table ``PARAMETERS`` (``bag_player --help`` prints it). ``publish_clock`` publishes
+rosgraph_msgs/Clock on /clock with the replayed bag time, so nodes started with ``use_sim_time:=true`` run
+on the bag's time axis at any rate (needed whenever ``rate != 1``); the clock goes out before every
+message (never behind a message already out) and at ``clock_rate_hz`` in between, and the bag's own
+/clock topic is then not replayed. ``loop`` shifts each pass by the bag's duration plus one mean
+message interval, so replayed time keeps increasing. ``~/pause`` and ``~/resume`` (std_srvs/Trigger)
+work at any time. ``start_delay_s`` covers DDS discovery (subscribers not matched yet miss volatile
+messages); ``wait_for_subscribers`` waits for that many subscribers on every replayed topic, at most
+``wait_timeout_s``, then starts anyway with a warning.
 
 Topics whose message package is not installed are skipped with a warning (an error if named in
 ``topics``). QoS: each topic is offered with the reliability and durability every recorded publisher offered
@@ -42,40 +30,70 @@ import math
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import rclpy
-from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gesture_bag.bag_io import BagError, BagMessage, BagReader, adapt_qos
 from gesture_bag.replay import ReplaySchedule, parse_remaps, timing_summary
-from gesture_bag.ros_conversions import NodeParameterError, declare_string_list, message_class, rclpy_qos
+from gesture_bag.ros_conversions import message_class, rclpy_qos
+from gesture_ros.main import run_node
+from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.stamps import ns_to_time
 
-_NUMBER = ParameterDescriptor(dynamic_typing=True)
 CLOCK_TOPIC = "/clock"
 # As fast as possible, one step publishes at most this many messages before serving the executor.
 _BATCH = 200
 
 
-def _stamp(nanoseconds: int) -> Time:
-    seconds, nanosec = divmod(int(nanoseconds), 1_000_000_000)
-    return Time(sec=seconds, nanosec=nanosec)
+def _check(p: Mapping[str, Any]) -> None:
+    if not p["bag"].strip():
+        raise ParameterError("parameter 'bag': required (the bag directory or .mcap/.db3 file to replay)")
+    try:
+        parse_remaps(p["remap"])
+    except ValueError as error:
+        raise ParameterError(f"parameter 'remap': {error}") from error
 
 
-class BagPlayer(Node):
+PARAMETERS = ParameterTable(
+    Param("bag", str, "", "bag directory (or a bare .mcap / .db3 file) to replay; required"),
+    Param("rate", float, 1.0, "1 = recorded timing, 4 = four times faster, 0 = as fast as possible", unit="x",
+          range=(0.0, 1000.0)),
+    Param("publish_clock", bool, False, "publish /clock with the replayed bag time (for use_sim_time nodes)"),
+    Param("clock_rate_hz", float, 100.0, "/clock rate between messages (rate > 0 only)", unit="Hz",
+          range=(1.0, 10000.0), read_only=False),
+    Param("topics", list, [], "replay only these recorded topics; empty: all"),
+    Param("remap", list, [], "'from:=to' publishes recorded topic 'from' on 'to'"),
+    Param("loop", bool, False, "start again after the last message; replayed time keeps increasing",
+          read_only=False),
+    Param("start_paused", bool, False, "wait for ~/resume before the first message"),
+    Param("start_delay_s", float, 0.5, "wall time between creating the publishers and the first message",
+          unit="s", range=(0.0, 3600.0)),
+    Param("wait_for_subscribers", int, 0, "also wait until every replayed topic has this many subscribers",
+          range=(0, 1000)),
+    Param("wait_timeout_s", float, 10.0, "at most this long for wait_for_subscribers, then start anyway",
+          unit="s", range=(0.0, 3600.0), read_only=False),
+    Param("exit_when_done", bool, True, "exit after the last message (else stay up, e.g. for latched topics)",
+          read_only=False),
+    checks=[_check],
+)
+
+
+class BagPlayer(ParameterNode):
     """Timed publication of a bag's serialized messages. See the module docstring."""
 
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__("bag_player", **node_kwargs)
-        self.params = self._read_parameters()
+        super().__init__("bag_player", PARAMETERS, **node_kwargs)
+        self.remaps = parse_remaps(self.params["remap"])
+        if self.params["rate"] != 1.0 and not self.params["publish_clock"]:
+            self.get_logger().warning(
+                f"rate {self.params['rate']:g} without publish_clock: downstream nodes on wall time see the bag's "
+                f"messages on a different time axis than their stamps; set publish_clock:=true and "
+                f"use_sim_time:=true downstream")
         self.reader = BagReader(self.params["bag"])  # BagError names the path
         self.replayed_topics = self._select_topics()
         self._publishers_by_topic: dict[str, Any] = {}
@@ -121,57 +139,13 @@ class BagPlayer(Node):
         if total == 0:
             self.get_logger().warning(f"bag {self.reader.path}: nothing to replay")
 
-    # ----- parameters -------------------------------------------------------------------------
-    def _read_parameters(self) -> dict[str, Any]:
-        def number(name: str, default: float) -> float:
-            value: Any = self.declare_parameter(name, default, _NUMBER).value
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise NodeParameterError(f"parameter '{name}': expected a number, got {value!r}")
-            return float(value)
-
-        p: dict[str, Any] = {
-            "bag": self.declare_parameter("bag", "").value,
-            "rate": number("rate", 1.0),
-            "publish_clock": self.declare_parameter("publish_clock", False).value,
-            "clock_rate_hz": number("clock_rate_hz", 100.0),
-            "topics": declare_string_list(self, "topics", []),
-            "remap": declare_string_list(self, "remap", []),
-            "loop": self.declare_parameter("loop", False).value,
-            "start_paused": self.declare_parameter("start_paused", False).value,
-            "start_delay_s": number("start_delay_s", 0.5),
-            "wait_for_subscribers": self.declare_parameter("wait_for_subscribers", 0).value,
-            "wait_timeout_s": number("wait_timeout_s", 10.0),
-            "exit_when_done": self.declare_parameter("exit_when_done", True).value,
-        }
-        if not p["bag"].strip():
-            raise NodeParameterError("parameter 'bag': required (the bag directory or .mcap/.db3 file to replay)")
-        if p["rate"] < 0:
-            raise NodeParameterError(f"parameter 'rate': expected >= 0 (0 = as fast as possible), got {p['rate']}")
-        if not 1.0 <= p["clock_rate_hz"] <= 10000.0:
-            raise NodeParameterError(f"parameter 'clock_rate_hz': expected 1..10000 Hz, got {p['clock_rate_hz']}")
-        for name in ("start_delay_s", "wait_timeout_s"):
-            if p[name] < 0:
-                raise NodeParameterError(f"parameter '{name}': expected >= 0 s, got {p[name]}")
-        if p["wait_for_subscribers"] < 0:
-            raise NodeParameterError(
-                f"parameter 'wait_for_subscribers': expected >= 0, got {p['wait_for_subscribers']}")
-        try:
-            self.remaps = parse_remaps([r for r in p["remap"] if r.strip()])
-        except ValueError as error:
-            raise NodeParameterError(f"parameter 'remap': {error}") from error
-        if p["rate"] != 1.0 and not p["publish_clock"]:
-            self.get_logger().warning(
-                f"rate {p['rate']:g} without publish_clock: downstream nodes on wall time see the bag's "
-                f"messages on a different time axis than their stamps; set publish_clock:=true and "
-                f"use_sim_time:=true downstream")
-        return p
-
+    # ----- topics -------------------------------------------------------------------------------
     def _select_topics(self) -> list[str]:
         recorded = sorted(self.reader.topics)
-        wanted = [t for t in self.params["topics"] if t.strip()]
+        wanted = self.params["topics"]
         missing = [t for t in wanted if t not in self.reader.topics]
         if missing:
-            raise NodeParameterError(
+            raise ParameterError(
                 f"parameter 'topics': {missing} not in bag {self.reader.path} (it has {recorded})")
         selected = wanted or recorded
         unknown_remaps = sorted(set(self.remaps) - set(recorded))
@@ -222,7 +196,7 @@ class BagPlayer(Node):
 
     def _publish_clock(self, replay_time_ns: int) -> None:
         if self.clock_publisher is not None and replay_time_ns > self._last_clock_ns:
-            self.clock_publisher.publish(Clock(clock=_stamp(replay_time_ns)))
+            self.clock_publisher.publish(Clock(clock=ns_to_time(replay_time_ns)))
             self._last_clock_ns = replay_time_ns
 
     def step(self, now_s: float) -> float:
@@ -294,26 +268,8 @@ class BagPlayer(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node: BagPlayer | None = None
-    try:
-        node = BagPlayer()
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
-    except (NodeParameterError, BagError) as error:
-        print(f"bag_player: {error}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.reader.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(BagPlayer, args, name="bag_player", description=__doc__ or "", parameters=PARAMETERS,
+                    spin=lambda node: node.run(), exit_codes={BagError: 2}, on_exit=lambda node: node.reader.close())
 
 
 if __name__ == "__main__":

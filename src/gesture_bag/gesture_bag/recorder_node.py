@@ -3,19 +3,11 @@
 Start: ``bag_recorder --ros-args -p output:=output/run1`` (Ctrl-C or SIGTERM to stop; the bag is
 finalised either way and per-topic counts are logged).
 
-Parameters:
-
-- ``output`` (string, default ``""`` = ``rosbag2_YYYY_MM_DD-HH_MM_SS`` in the working directory): the
-  bag directory. An existing path is refused (exit code 2, message naming it) unless ``overwrite``.
-- ``overwrite`` (bool, false): replace an existing *bag* directory (never any other directory).
-- ``storage`` (``mcap`` | ``sqlite3``, default ``mcap``).
-- ``pipeline_topics`` (bool, true): record the pipeline's topics (``bag_io.DEFAULT_TOPICS``:
-  /speech/syllables, /gesture/horizon, /joint_trajectory, /joint_states, /clock, /audio).
-- ``topics`` (string list, ``[]``): more topics to record (relative names resolve in the node's namespace).
-- ``all_topics`` (bool, false): record every topic that appears in the graph.
-- ``exclude_topics`` (string list, ``[/rosout, /parameter_events]``): never recorded.
-- ``discovery_period_s`` (float, 1.0): how often the graph is polled for new publishers.
-- ``qos_depth`` (int, 1000): subscription history depth (deep, so bursts are not dropped).
+Parameters: the table ``PARAMETERS`` (``bag_recorder --help`` prints it, and starts nothing). An existing
+``output`` is refused (exit code 2, message naming it) unless ``overwrite``, which replaces a *bag*
+directory, never any other directory. ``pipeline_topics`` records ``bag_io.DEFAULT_TOPICS``
+(/speech/syllables, /gesture/horizon, /joint_trajectory, /joint_states, /clock, /audio); relative names in
+``topics`` resolve in the node's namespace.
 
 Subscriptions start when a topic first has a publisher (its type is then known). Each is raw
 (serialized bytes, no deserialisation) with rosbag2's adapted QoS: reliable only if every
@@ -71,10 +63,8 @@ from types import FrameType
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos
 
@@ -89,13 +79,9 @@ from gesture_bag.recording import (
     encode_topic,
     open_settings,
 )
-from gesture_bag.ros_conversions import (
-    NodeParameterError,
-    declare_string_list,
-    message_class,
-    qos_record,
-    rclpy_qos,
-)
+from gesture_bag.ros_conversions import message_class, qos_record, rclpy_qos
+from gesture_ros.main import help_requested
+from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
 
 #: how often written messages go to the file (what a SIGKILL can lose at most)
 FLUSH_PERIOD_S = 1.0
@@ -109,13 +95,27 @@ SEND_BATCH_S = 0.01
 ROS_PROCESS = ["-m", "gesture_bag.recorder_node"]
 _READ_BYTES = 1 << 20
 
+PARAMETERS = ParameterTable(
+    Param("output", str, "", "bag directory; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
+    Param("overwrite", bool, False, "replace an existing bag directory (never any other directory)"),
+    Param("storage", str, "mcap", "storage plugin of the bag", choices=STORAGES),
+    Param("pipeline_topics", bool, True, "record the pipeline's topics (bag_io.DEFAULT_TOPICS)"),
+    Param("topics", list, [], "more topics to record"),
+    Param("all_topics", bool, False, "record every topic that appears in the graph"),
+    Param("exclude_topics", list, ["/rosout", "/parameter_events"], "topics never recorded"),
+    Param("discovery_period_s", float, 1.0, "how often the graph is polled for new publishers", unit="s",
+          range=(0.05, 60.0), read_only=False),
+    Param("qos_depth", int, 1000, "subscription history depth (deep, so bursts are not dropped)",
+          range=(1, 1_000_000)),
+)
+
 
 def default_output_name(now: float | None = None) -> str:
     """rosbag2's default bag name: ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
     return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S", time.localtime(now))
 
 
-class BagRecorder(Node):
+class BagRecorder(ParameterNode):
     """Graph discovery + raw subscriptions -> frames in :attr:`frames` (see the module docstring).
 
     The first frame holds the bag settings; then a ``topic`` frame precedes the first ``message``
@@ -123,8 +123,10 @@ class BagRecorder(Node):
     """
 
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__("bag_recorder", **node_kwargs)
-        self.params = self._read_parameters()
+        super().__init__("bag_recorder", PARAMETERS, **node_kwargs)
+        # the bag process may run elsewhere: an absolute path
+        output = Path(self.params["output"].strip() or default_output_name())
+        self.params["output"] = str(output.expanduser().absolute())
         self.wanted_topics = self._named_topics()
         self.excluded_topics = {self.resolve_topic_name(t) for t in self.params["exclude_topics"]}
         self.types = MessageTypes()  # to skip types the bag cannot describe before subscribing
@@ -142,34 +144,14 @@ class BagRecorder(Node):
         self.discover()
         # discovery runs on the steady clock: under use_sim_time a node-clock timer would wait for /clock,
         # which a bag player only publishes once its subscribers (this recorder among them) are there
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(self.params["discovery_period_s"], self.discover, clock=steady)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery = self.create_timer(self.params["discovery_period_s"], self.discover, clock=self._steady)
 
     # ----- parameters -------------------------------------------------------------------------
-    def _read_parameters(self) -> dict[str, Any]:
-        p: dict[str, Any] = {
-            "output": self.declare_parameter("output", "").value,
-            "overwrite": self.declare_parameter("overwrite", False).value,
-            "storage": self.declare_parameter("storage", "mcap").value,
-            "pipeline_topics": self.declare_parameter("pipeline_topics", True).value,
-            "topics": declare_string_list(self, "topics", []),
-            "all_topics": self.declare_parameter("all_topics", False).value,
-            "exclude_topics": declare_string_list(self, "exclude_topics", ["/rosout", "/parameter_events"]),
-            "discovery_period_s": float(self.declare_parameter(
-                "discovery_period_s", 1.0, ParameterDescriptor(dynamic_typing=True)).value),
-            "qos_depth": self.declare_parameter("qos_depth", 1000).value,
-        }
-        if p["storage"] not in STORAGES:
-            raise NodeParameterError(f"parameter 'storage': expected {' | '.join(STORAGES)}, got {p['storage']!r}")
-        if not 0.05 <= p["discovery_period_s"] <= 60.0:
-            raise NodeParameterError(
-                f"parameter 'discovery_period_s': expected 0.05..60 s, got {p['discovery_period_s']!r}")
-        if p["qos_depth"] < 1:
-            raise NodeParameterError(f"parameter 'qos_depth': expected >= 1, got {p['qos_depth']!r}")
-        if not p["output"].strip():
-            p["output"] = default_output_name()
-        p["output"] = str(Path(p["output"]).expanduser().absolute())  # the bag process may run elsewhere
-        return p
+    def on_parameters_set(self, changed: dict[str, Any]) -> None:
+        if "discovery_period_s" in changed:
+            self.destroy_timer(self._discovery)
+            self._discovery = self.create_timer(self.params["discovery_period_s"], self.discover, clock=self._steady)
 
     def _named_topics(self) -> set[str]:
         """Fully qualified names of the topics asked for by name (relative ones in the node's namespace)."""
@@ -301,7 +283,7 @@ def run_ros_process(channel_fd: int, parent_pid: int, args: list[str] | None = N
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = BagRecorder()
-    except NodeParameterError as error:
+    except ParameterError as error:
         print(f"bag_recorder: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
@@ -422,6 +404,9 @@ def _end(process: subprocess.Popen[bytes], timeout_s: float) -> int:
 
 
 def main(args: list[str] | None = None) -> int:
+    if help_requested(args):  # before anything starts: no ROS process, no bag
+        print(PARAMETERS.help_text("bag_recorder", __doc__ or ""))
+        return 0
     channel = os.environ.pop(CHANNEL_ENV, None)
     if channel is not None:
         channel_fd, parent_pid = (int(part) for part in channel.split(":"))

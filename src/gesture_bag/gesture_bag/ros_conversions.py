@@ -1,5 +1,5 @@
 """rclpy helpers shared by the recorder and player nodes: QoS profiles <-> bag records, message
-classes by type name, list parameters.
+classes by type name.
 
 rclpy's QoS enums carry rmw's numeric values, which are also the values rosbags (and rosbag2)
 use, so policies convert by value; durations convert through nanoseconds (rmw's "infinite",
@@ -12,32 +12,15 @@ import importlib
 from typing import Any
 
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
 from gesture_bag.bag_io import AdaptedQos, BagError
-
-_NS_PER_S = 1_000_000_000
-
-
-class NodeParameterError(ValueError):
-    """A parameter value the node cannot start with; the message names the parameter."""
-
-
-def declare_string_list(node: Node, name: str, default: list[str]) -> list[str]:
-    """A string-list parameter (declared by type, so an empty default works); "" entries are dropped."""
-    try:
-        value: Any = node.declare_parameter(name, Parameter.Type.STRING_ARRAY).value
-    except InvalidParameterTypeException as error:
-        raise NodeParameterError(f"parameter '{name}': expected a list of strings; {error}") from error
-    return [v for v in (default if value is None else list(value)) if v.strip()]
+from gesture_ros.stamps import NS_PER_S
 
 
 def _time(duration: Duration) -> QosTime:
-    seconds, nanoseconds = divmod(int(duration.nanoseconds), _NS_PER_S)
+    seconds, nanoseconds = divmod(int(duration.nanoseconds), NS_PER_S)
     return QosTime(seconds, nanoseconds)
 
 

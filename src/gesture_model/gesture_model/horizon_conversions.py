@@ -12,31 +12,17 @@
 
 from __future__ import annotations
 
-from builtin_interfaces.msg import Duration, Time
-
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_interfaces.msg import MotionParameters as MotionParametersMsg
 from gesture_model.motion_parameters import MotionParameters
 from gesture_model.online_grid import Syllable
 from gesture_model.online_synthesis import HorizonPrediction
+from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration, time_to_ns
 
-NS_PER_S = 1_000_000_000
+__all__ = ["NS_PER_S", "horizon_message", "message_field", "ns_to_time", "parameters_message", "seconds_to_duration",
+           "syllable_from_message", "time_to_ns"]
+
 _UINT32 = 1 << 32
-
-
-def time_to_ns(stamp: Time) -> int:
-    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
-
-
-def ns_to_time(stamp_ns: int) -> Time:
-    """Integer nanoseconds -> builtin_interfaces/Time (negative times clamp to 0)."""
-    stamp_ns = max(0, int(stamp_ns))
-    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
-
-
-def seconds_to_duration(seconds: float) -> Duration:
-    total = round(seconds * NS_PER_S)
-    return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
 
 
 #: SyllableProsody field behind each Syllable feature, per kind of features

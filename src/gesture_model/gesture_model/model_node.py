@@ -5,20 +5,8 @@ The work is done by :class:`gesture_model.online_synthesis.OnlineSynthesizer` (o
 decoder + horizon); this class wires parameters, the subscription, the publisher and the step timer to it.
 Parameters: ``config/gesture_model.yaml``.
 
-Parameters (defaults in ``PARAMETER_DEFAULTS``):
-
-==================  ========  ==========================================================================
-name                default   meaning
-==================  ========  ==========================================================================
-model_path          ""        npz model file; empty: the default model (:mod:`gesture_model.default_model`)
-inference_mode      alpha     online selection of section 5.5: alpha, gamma or alpha_gamma
-horizon_steps       9         predicted steps per horizon (9 = 3 s)
-steps_per_second    3.0       the grid; must equal the model's settings.steps_per_second
-lateness_s          0.8       a step is final this long after its end unless speech already passed it
-silence_timeout_s   1.0       no syllable for this long: in_silence, horizon assumes silence continues
-silence_floor       NaN       intensity of silent time in the model's feature units; NaN: from the model
-warn_interval_s     5.0       at most one warning per kind of dropped syllable per interval
-==================  ========  ==========================================================================
+Parameters: the table ``PARAMETERS`` (``gesture_model_node --help`` prints it); ``horizon_steps``,
+``silence_timeout_s`` and ``warn_interval_s`` can be set while the node runs.
 
 Topics (relative names, remapped by ``config/graph.yaml``):
 
@@ -33,75 +21,57 @@ time at the first clock reading (under sim time: at the first /clock message).
 Bad messages never stop the node: invalid, late and out-of-order syllables are dropped with a warning
 naming the field and value, at most once per ``warn_interval_s`` per kind (with a count of the ones not
 shown). Bad parameters or model files stop it at start with one error line (exit status 2 for a
-parameter, 1 for the model file).
+parameter, 1 for the model file); a bad value set while it runs is refused with the reason.
 """
 
 from __future__ import annotations
 
 import math
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
-from gesture_model.horizon_conversions import NS_PER_S, horizon_message, message_field, syllable_from_message
+from gesture_model.horizon_conversions import horizon_message, message_field, syllable_from_message
 from gesture_model.inference import ONLINE_MODES
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
 from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid, Verdict
 from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer, first_open_step
 from gesture_model.train_cli import PROSODY_FEATURES
+from gesture_ros.main import run_node, say
+from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.stamps import NS_PER_S
+from gesture_ros.throttle import ThrottledWarnings
 
-PARAMETER_DEFAULTS: dict[str, Any] = {
-    "model_path": "",  # empty: the default model (gesture_model.default_model)
-    "inference_mode": "alpha",
-    "horizon_steps": 9,
-    "steps_per_second": 3.0,
-    "lateness_s": 0.8,
-    "silence_timeout_s": 1.0,
-    "silence_floor": math.nan,  # NaN: the model file's settings.silence_floor (units of its prosody_features)
-    "warn_interval_s": 5.0,
-}
-
-
-class NodeParameterError(ValueError):
-    """A parameter value the node cannot start with; the message names the parameter."""
-
-
-class WarningThrottle:
-    """At most one warning per key per interval (monotonic time); counts the ones held back."""
-
-    def __init__(self, interval_s: float) -> None:
-        self.interval_s = interval_s
-        self._last: dict[str, float] = {}
-        self._held: dict[str, int] = {}
-
-    def admit(self, key: str) -> int | None:
-        """None to stay quiet, else how many were held back since the last one shown."""
-        now = time.monotonic()
-        if now - self._last.get(key, -math.inf) < self.interval_s:
-            self._held[key] = self._held.get(key, 0) + 1
-            return None
-        self._last[key] = now
-        return self._held.pop(key, 0)
+PARAMETERS = ParameterTable(
+    Param("model_path", str, "", "npz model file (gesture-train); empty: the default model, built once with "
+          "python -m gesture_model.default_model"),
+    Param("inference_mode", str, "alpha", "online state selection of section 5.5: alpha (forward), gamma (direct) "
+          "or alpha_gamma (hybrid)", choices=ONLINE_MODES),
+    Param("horizon_steps", int, 9, "steps predicted per horizon (9 = 3 s at 3 steps/s)", unit="steps",
+          range=(1, 1000), read_only=False),
+    Param("steps_per_second", float, 3.0, "the model's grid (section 6.2); must equal its "
+          "settings.steps_per_second", unit="1/s", range=(0.1, 100.0)),
+    Param("lateness_s", float, 0.8, "a grid step is final this long after its end unless speech already passed "
+          "it; syllables arriving later are dropped", unit="s", range=(0.0, 10.0)),
+    Param("silence_timeout_s", float, 1.0, "no syllable for this long: in_silence, and the horizon assumes the "
+          "silence continues", unit="s", range=(0.01, 60.0), read_only=False),
+    Param("silence_floor", float, math.nan, "intensity of silent time in the model's prosody units (dB raw, z "
+          "speaker-normalised); NaN: the model file's settings.silence_floor", allow_nan=True),
+    Param("warn_interval_s", float, 5.0, "at most one warning per kind of dropped syllable per interval",
+          unit="s", range=(0.0, 3600.0), read_only=False),
+)
 
 
-class GestureModelNode(Node):
+class GestureModelNode(ParameterNode):
     """Syllables in, MotionHorizon out. See the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("gesture_model", **kwargs)
-        self.params = self._read_parameters()
+        super().__init__("gesture_model", PARAMETERS, **kwargs)
         self.model_path = self._model_path()
         metadata = read_metadata(self.model_path)
         model = load_model(self.model_path)
@@ -115,11 +85,11 @@ class GestureModelNode(Node):
         floor = self.params["silence_floor"]
         if math.isnan(floor):
             if "silence_floor" not in settings:
-                raise NodeParameterError(f"parameter 'silence_floor': the model file {self.model_path} records "
+                raise ParameterError(f"parameter 'silence_floor': the model file {self.model_path} records "
                                          f"no settings.silence_floor; set the parameter ({ranges.units[2]})")
             floor = float(settings["silence_floor"])
         elif not ranges.intensity[0] <= floor <= ranges.intensity[1]:
-            raise NodeParameterError(f"parameter 'silence_floor': {floor!r} is outside {list(ranges.intensity)} "
+            raise ParameterError(f"parameter 'silence_floor': {floor!r} is outside {list(ranges.intensity)} "
                                      f"{ranges.units[2]}, the {self.prosody_features} intensity of this model")
         self.silence_floor = floor
         self.initial_f0_hz = float(model.input_mean_[0])
@@ -132,7 +102,7 @@ class GestureModelNode(Node):
         self.horizons_published = 0
         self.syllables_received = 0
         self.syllables_dropped = 0  # invalid, late or out of order
-        self._throttle = WarningThrottle(self.params["warn_interval_s"])
+        self.warnings = ThrottledWarnings(self.params["warn_interval_s"], self.get_logger().warning)
 
         self.horizon_pub = self.create_publisher(
             MotionHorizon, "horizon", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -146,37 +116,11 @@ class GestureModelNode(Node):
             f"parameter reading {self.parameter_reading or 'not recorded'}")
 
     # ------------------------------------------------------------------------------------------ setup
-    def _read_parameters(self) -> dict[str, Any]:
-        values: dict[str, Any] = {}
-        for name, default in PARAMETER_DEFAULTS.items():
-            kind = {str: "a string", int: "an integer", float: "a number"}[type(default)]
-            # float parameters also take integers ("-p lateness_s:=1")
-            descriptor = ParameterDescriptor(dynamic_typing=isinstance(default, float))
-            try:
-                value = self.declare_parameter(name, default, descriptor).value
-            except (InvalidParameterTypeException, ParameterUninitializedException) as error:
-                raise NodeParameterError(f"parameter '{name}': expected {kind} ({error})") from None
-            if isinstance(default, float):
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise NodeParameterError(f"parameter '{name}': expected {kind}, got {value!r}")
-                value = float(value)
-            values[name] = value
-
-        def need(ok: bool, name: str, expected: str) -> None:
-            if not ok:
-                raise NodeParameterError(f"parameter '{name}': expected {expected}, got {values[name]!r}")
-
-        need(values["inference_mode"] in ONLINE_MODES, "inference_mode", f"one of {ONLINE_MODES}")
-        need(1 <= values["horizon_steps"] <= 1000, "horizon_steps", "an integer in 1..1000")
-        need(math.isfinite(values["steps_per_second"]) and values["steps_per_second"] > 0, "steps_per_second",
-             "a positive number")
-        need(math.isfinite(values["lateness_s"]) and 0 <= values["lateness_s"] <= 10, "lateness_s",
-             "seconds in [0, 10]")
-        need(math.isfinite(values["silence_timeout_s"]) and values["silence_timeout_s"] > 0, "silence_timeout_s",
-             "seconds > 0")
-        need(not math.isinf(values["silence_floor"]), "silence_floor", "NaN (from the model) or a finite number")
-        need(values["warn_interval_s"] >= 0, "warn_interval_s", "seconds >= 0")
-        return values
+    def on_parameters_set(self, changed: dict[str, Any]) -> None:
+        self.warnings.interval_s = self.params["warn_interval_s"]
+        if self.synthesizer is not None:  # built at the first clock reading, from self.params
+            self.synthesizer.horizon_steps = self.params["horizon_steps"]
+            self.synthesizer.silence_timeout_s = self.params["silence_timeout_s"]
 
     def _model_path(self) -> Path:
         if self.params["model_path"]:
@@ -193,7 +137,7 @@ class GestureModelNode(Node):
             self.get_logger().warning(f"model file {self.model_path} does not record steps_per_second; "
                                       f"assuming it matches the parameter ({rate:g})")
         elif abs(float(trained) - rate) > 1e-9:
-            raise NodeParameterError(f"parameter 'steps_per_second': {rate:g} differs from the {float(trained):g} "
+            raise ParameterError(f"parameter 'steps_per_second': {rate:g} differs from the {float(trained):g} "
                                      f"steps per second the model {self.model_path} was trained on")
 
     def _prosody_features(self, settings: dict[str, Any]) -> str:
@@ -246,6 +190,7 @@ class GestureModelNode(Node):
             self._warn("no_clock", f"syllable seq {message.seq} dropped: the node clock has not started")
             return
         now_s = self._grid_s(now_ns)
+        assert self.epoch_ns is not None  # set with the synthesizer
         verdict = synthesizer.add_syllable(syllable_from_message(message, self.epoch_ns, self.prosody_features), now_s)
         if not verdict.accepted:
             self.syllables_dropped += 1
@@ -272,7 +217,7 @@ class GestureModelNode(Node):
             detail = field + detail[len(verdict.field):]
         text = f"syllable seq {message.seq} dropped ({verdict.status}): {detail}"
         if verdict.field in ("start_s", "end_s"):
-            text += f" [times in s since ROS time {self.epoch_ns / NS_PER_S:.0f} s]"
+            text += f" [times in s since ROS time {(self.epoch_ns or 0) / NS_PER_S:.0f} s]"
         return text
 
     def summary(self) -> str:
@@ -280,38 +225,13 @@ class GestureModelNode(Node):
                 f"{self.syllables_dropped} dropped")
 
     def _warn(self, key: str, text: str) -> None:
-        held = self._throttle.admit(key)
-        if held is not None:
-            self.get_logger().warning(text + (f" ({held} similar not shown)" if held else ""))
+        self.warnings.warn(key, text)
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node: GestureModelNode | None = None
-    exit_code = 0
-    try:
-        node = GestureModelNode()
-        rclpy.spin(node)
-    except NodeParameterError as error:
-        rclpy.logging.get_logger("gesture_model").error(str(error))
-        exit_code = 2
-    except ModelFileError as error:
-        rclpy.logging.get_logger("gesture_model").error(str(error))
-        exit_code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
-    finally:
-        if node is not None:
-            node.get_logger().info(node.summary())
-            node.destroy_node()
-        rclpy.try_shutdown()  # also after a signal shut the context down (resets rclpy's default context)
-    if exit_code:
-        sys.exit(exit_code)
+def main(args: list[str] | None = None) -> int:
+    return run_node(GestureModelNode, args, name="gesture_model", description=__doc__ or "", parameters=PARAMETERS,
+                    exit_codes={ModelFileError: 1}, on_exit=lambda node: say(node, node.summary()))
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -13,10 +13,12 @@ default, description, unit, range, choices, read-only), and derives from :class:
   ``automatically_declare_parameters_from_overrides`` (rclpy's public way to see the overrides), the
   unknown ones are undeclared again;
 - an on-set callback applies the same checks to ``ros2 param set`` / ``set_parameters``: a wrong type,
-  an out-of-range value or an unknown choice is refused with the reason (the caller sees the failure),
-  the node keeps its value and keeps serving. Rows the node reads only at start are read-only (rclpy
-  refuses to set them); ``read_only=False`` rows are re-read by the node: :attr:`ParameterNode.params`
-  holds the new value after a successful set, and :meth:`ParameterNode.on_parameters_set` is called.
+  an out-of-range value, an unknown choice or an unknown name is refused with the reason (the caller sees
+  the failure), the node keeps its value and keeps serving. (The node allows undeclared parameters so that
+  an unknown name reaches this callback: rclpy's own refusal of one does not name it.) Rows the node
+  reads only at start are read-only (rclpy refuses to set them); ``read_only=False`` rows are re-read by
+  the node: :attr:`ParameterNode.params` holds the new value after a successful set, and
+  :meth:`ParameterNode.on_parameters_set` is called.
 
 Float rows take integers too (``-p rate:=2``; YAML writes ``100`` for ``100.0``) and hold floats.
 String-list rows drop blank entries (a YAML ``[""]`` stands for an empty list, which has no type).
@@ -24,6 +26,7 @@ String-list rows drop blank entries (a YAML ``[""]`` stands for an empty list, w
 
 from __future__ import annotations
 
+import builtins
 import difflib
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -96,7 +99,7 @@ class Param:
         self.convert(self.default)  # a table whose default is invalid is a programming error: fail at import
 
     @property
-    def kinds(self) -> tuple[type, ...]:
+    def kinds(self) -> tuple[builtins.type, ...]:
         return self.type if isinstance(self.type, tuple) else (self.type,)
 
     @property
@@ -149,7 +152,7 @@ class Param:
             raise ParameterError.expected(self.name, self.expectation(), value)
         return converted
 
-    def _kind_of(self, value: Any) -> type | None:
+    def _kind_of(self, value: Any) -> builtins.type | None:
         for kind in self.kinds:
             if kind is list:
                 if isinstance(value, list | tuple) and all(isinstance(entry, str) for entry in value):
@@ -254,8 +257,8 @@ class ParameterNode(Node):
     """
 
     def __init__(self, node_name: str, parameters: ParameterTable, **node_kwargs: Any) -> None:
-        node_kwargs.setdefault("allow_undeclared_parameters", False)
-        super().__init__(node_name, automatically_declare_parameters_from_overrides=True, **node_kwargs)
+        super().__init__(node_name, allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True, **node_kwargs)
         self.parameter_table = parameters
         self.unknown_parameters: list[str] = []
         self.params: dict[str, Any] = self._declare_table()
@@ -298,7 +301,11 @@ class ParameterNode(Node):
         try:
             for parameter in parameters:
                 if parameter.name not in table:
-                    continue  # use_sim_time and the like: rclpy's own
+                    if parameter.name in BUILTIN_PARAMETERS or self.has_parameter(parameter.name):
+                        continue  # use_sim_time and the like: rclpy's own
+                    hint = table.closest(parameter.name)
+                    raise ParameterError(f"parameter '{parameter.name}': {self.get_name()} has no such parameter"
+                                         + (f"; did you mean '{hint}'?" if hint else ""))
                 if parameter.type_ == Parameter.Type.NOT_SET:
                     raise ParameterError(f"parameter '{parameter.name}': cannot be unset")
                 candidate[parameter.name] = table[parameter.name].convert(parameter.value)

@@ -17,7 +17,7 @@ class ThrottledWarnings:
     ``now`` is any monotonic clock in seconds (a node's sim time, say); :func:`time.monotonic` if omitted.
     """
 
-    def __init__(self, interval_s: float, emit: Callable[[str], None]) -> None:
+    def __init__(self, interval_s: float, emit: Callable[[str], object]) -> None:
         self.interval_s = interval_s
         self.emit = emit
         self._last: dict[str, float] = {}

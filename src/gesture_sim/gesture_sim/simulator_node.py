@@ -40,21 +40,17 @@ The algorithms live in ROS-free modules (``simulation``, ``follower``, ``model``
 
 from __future__ import annotations
 
-import math
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import rclpy
-from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
@@ -63,6 +59,10 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.action import FollowJointTrajectory
+from gesture_ros.main import run_node, say
+from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.stamps import duration_to_seconds, seconds_to_time, time_to_seconds
+from gesture_ros.throttle import ThrottledWarnings
 from gesture_sim.character import default_limits_path, default_urdf_path
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.renderer import Renderer, VideoWriter
@@ -70,41 +70,56 @@ from gesture_sim.simulation import Simulation
 
 # wall time one headless_fast timer callback may run before the executor serves subscriptions again
 HEADLESS_SLICE_S = 0.005
-# name -> default; the same names, documented, are in config/simulator.yaml
-PARAMETERS: dict[str, str | float | int | bool] = {
-    "urdf_path": "",  # empty: $GESTURE_ROOT/urdf, else the checkout's urdf/ (gesture_sim.character)
-    "limits_path": "",  # acceleration-limit YAML; empty: the character's, beside its URDF
-    "control_rate_hz": 100.0,  # servo reference updates per second of sim time
-    "publish_rate_hz": 100.0,  # joint_states per second of sim time (<= control_rate_hz)
-    "headless_fast": False,  # step as fast as possible and publish /clock
-    "realtime_factor": 1.0,  # sim seconds per node-clock second (ignored when headless_fast)
-    "limit_policy": "clamp",  # trajectory positions outside the limits: "clamp" or "reject"
-    "video_path": "",  # MP4 to write; empty: no video
-    "audio_path": "",  # WAV (any ffmpeg input) muxed into the MP4; the MP4 ends where the audio ends
-    "video_fps": 30.0,
-    "width": 320,
-    "height": 240,
-    "duration_s": 0.0,  # stop after this much sim time; 0: run until shut down
-    "snapshot_dir": "output/snapshots",  # where ~/snapshot writes PNGs (relative to the working directory)
-}
 # real-time mode never runs more than this much sim time per callback (after a stall it falls behind)
 MAX_CATCH_UP_S = 0.1
 
 
-def _seconds_to_time_msg(seconds: float) -> Time:
-    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
+def _check(p: Mapping[str, Any]) -> None:
+    """What no single row can say: rates that agree, files that exist, an MP4 H.264 can write."""
+    if p["publish_rate_hz"] > p["control_rate_hz"]:
+        raise ParameterError(f"parameter 'publish_rate_hz': {p['publish_rate_hz']:g} Hz exceeds "
+                             f"'control_rate_hz' ({p['control_rate_hz']:g} Hz)")
+    for name in ("urdf_path", "limits_path", "audio_path"):
+        if p[name] and not Path(p[name]).is_file():
+            raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
+    if p["audio_path"] and not p["video_path"]:
+        raise ParameterError("parameter 'audio_path' is set but 'video_path' is empty (audio goes into the MP4)")
+    if p["video_path"] and (p["width"] % 2 or p["height"] % 2):
+        raise ParameterError(f"parameters 'width'/'height': expected even numbers for H.264, got "
+                             f"{p['width']}x{p['height']}")
 
 
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+PARAMETERS = ParameterTable(
+    Param("urdf_path", str, "", "the character's URDF; empty: the installed character (gesture_sim.character)"),
+    Param("limits_path", str, "", "acceleration-limit YAML; empty: the character's, beside its URDF"),
+    Param("control_rate_hz", float, 100.0, "servo reference updates per second of sim time", unit="Hz",
+          range=(1.0, 10000.0)),
+    Param("publish_rate_hz", float, 100.0, "joint_states per second of sim time (<= control_rate_hz)", unit="Hz",
+          range=(0.1, 10000.0), read_only=False),
+    Param("headless_fast", bool, False, "step as fast as possible, publish /clock and stamp in sim time"),
+    Param("realtime_factor", float, 1.0, "sim seconds per node-clock second (real-time mode only)", unit="x",
+          range=(0.01, 100.0)),
+    Param("limit_policy", str, "clamp", "trajectory positions outside the limits", choices=("clamp", "reject"),
+          read_only=False),
+    Param("video_path", str, "", "MP4 to write (a frame per 1/video_fps of sim time); empty: no video"),
+    Param("audio_path", str, "", "audio muxed into the MP4 (needs video_path); the MP4 ends with the shorter "
+          "stream"),
+    Param("video_fps", float, 30.0, "video frames per second of sim time", unit="Hz", range=(1.0, 240.0)),
+    Param("width", int, 320, "render width (even for H.264)", unit="px", range=(16, 4096)),
+    Param("height", int, 240, "render height (even for H.264)", unit="px", range=(16, 4096)),
+    Param("duration_s", float, 0.0, "stop after this much sim time and finalise the MP4; 0: run until shut down",
+          unit="s", range=(0.0, 1e7), read_only=False),
+    Param("snapshot_dir", str, "output/snapshots", "where ~/snapshot writes PNGs (relative to the working "
+          "directory)", read_only=False),
+    checks=[_check],
+)
 
 
 def trajectory_command(message: JointTrajectory, start_time: float | None) -> TrajectoryCommand:
     """The ROS message as the follower's ROS-free command (no checks here: the follower validates)."""
     return TrajectoryCommand(
         joint_names=list(message.joint_names),
-        times_from_start=[p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in message.points],
+        times_from_start=[duration_to_seconds(p.time_from_start) for p in message.points],
         positions=[list(p.positions) for p in message.points],
         velocities=[list(p.velocities) for p in message.points],
         accelerations=[list(p.accelerations) for p in message.points],
@@ -133,18 +148,12 @@ class _ActiveGoal:
         self.done: Future = Future()
 
 
-class SimulatorNode(Node):
+class SimulatorNode(ParameterNode):
     """Thin wiring of parameters, topics, timers and the snapshot service around :class:`Simulation`."""
 
-    def __init__(self) -> None:
-        super().__init__("simulator")
-        for name, default in PARAMETERS.items():
-            # numbers accept ints or floats (":=50" and ":=50.0"); _check_parameters checks them
-            dynamic = isinstance(default, float)
-            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=dynamic))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        self._check_parameters(p)
-
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("simulator", PARAMETERS, **node_kwargs)
+        p = self.params
         urdf_path = Path(p["urdf_path"]) if p["urdf_path"] else default_urdf_path()
         limits_path = Path(p["limits_path"]) if p["limits_path"] else None
         if limits_path is None and urdf_path.resolve() == default_urdf_path().resolve():
@@ -160,6 +169,7 @@ class SimulatorNode(Node):
         self.size = (int(p["width"]), int(p["height"]))
         self.finished = False
         self._next_publish_s = 0.0
+        self.warnings = ThrottledWarnings(2.0, self.get_logger().warning)  # the limits stage, every control step
 
         self._renderer: Renderer | None = None
         self._snapshots_taken = 0
@@ -199,28 +209,11 @@ class SimulatorNode(Node):
             + (f"; video {p['video_path']}" if self._video else "")
         )
 
-    def _check_parameters(self, p: dict) -> None:
-        """ValueError naming the first bad parameter."""
-        positive = ("control_rate_hz", "publish_rate_hz", "realtime_factor", "video_fps", "width", "height")
-        for name in positive:
-            if not _is_number(p[name]) or not p[name] > 0:
-                raise ValueError(f"parameter {name!r} must be a positive number, got {p[name]!r}")
-        if p["publish_rate_hz"] > p["control_rate_hz"]:
-            raise ValueError(
-                f"parameter 'publish_rate_hz' ({p['publish_rate_hz']}) must not exceed "
-                f"'control_rate_hz' ({p['control_rate_hz']})"
-            )
-        if not _is_number(p["duration_s"]) or p["duration_s"] < 0:
-            raise ValueError(f"parameter 'duration_s' must be >= 0 (0 = forever), got {p['duration_s']!r}")
-        if p["limit_policy"] not in ("clamp", "reject"):
-            raise ValueError(f"parameter 'limit_policy' must be 'clamp' or 'reject', got {p['limit_policy']!r}")
-        for name in ("urdf_path", "limits_path", "audio_path"):
-            if p[name] and not Path(p[name]).is_file():
-                raise ValueError(f"parameter {name!r}: file {p[name]!r} does not exist")
-        if p["audio_path"] and not p["video_path"]:
-            raise ValueError("parameter 'audio_path' is set but 'video_path' is empty (audio goes into the MP4)")
-        if p["video_path"] and (int(p["width"]) % 2 or int(p["height"]) % 2):
-            raise ValueError(f"parameters 'width'/'height' must be even for H.264, got {p['width']}x{p['height']}")
+    def on_parameters_set(self, changed: dict[str, Any]) -> None:
+        self.publish_period_s = 1.0 / self.params["publish_rate_hz"]
+        self.sim.follower.policy = self.params["limit_policy"]
+        self.duration_s = self.params["duration_s"]
+        self.snapshot_dir = Path(self.params["snapshot_dir"])
 
     def _ros_now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -236,7 +229,7 @@ class SimulatorNode(Node):
         return self._ros_start_s
 
     def on_trajectory(self, message: JointTrajectory) -> None:
-        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        stamp = time_to_seconds(message.header.stamp)
         start: float | None = None
         if stamp != 0.0:
             start = self._sim_time_of_stamp(stamp)
@@ -251,7 +244,7 @@ class SimulatorNode(Node):
     async def execute_goal(self, handle: ServerGoalHandle) -> FollowJointTrajectory.Result:
         """Merge the goal's trajectory like a topic message; wait (without blocking the loop) until it ends."""
         message: JointTrajectory = handle.request.trajectory
-        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        stamp = time_to_seconds(message.header.stamp)
         start = self._sim_time_of_stamp(stamp) if stamp != 0.0 else None
         command = trajectory_command(message, start)
         result = FollowJointTrajectory.Result()
@@ -303,7 +296,7 @@ class SimulatorNode(Node):
         actual_q, actual_v, _ = self.sim.joint_state()
         idx = goal.indices
         feedback = FollowJointTrajectory.Feedback()
-        feedback.header.stamp = _seconds_to_time_msg(self._stamp_s(sim_time))
+        feedback.header.stamp = seconds_to_time(self._stamp_s(sim_time))
         feedback.joint_names = goal.joint_names
         feedback.desired = JointTrajectoryPoint(positions=desired_q[idx].tolist(), velocities=desired_v[idx].tolist())
         feedback.actual = JointTrajectoryPoint(positions=actual_q[idx].tolist(), velocities=actual_v[idx].tolist())
@@ -338,10 +331,10 @@ class SimulatorNode(Node):
         limited = self.sim.limited_steps
         self.sim.step_control()
         if self.sim.limited_steps > limited:
-            self.get_logger().warning(f"setpoint limited: {self.sim.last_limited}", throttle_duration_sec=2.0)
+            self.warnings.warn("limited", f"setpoint limited: {self.sim.last_limited}")
         now = self.sim.time
         if self.clock_publisher is not None:
-            self.clock_publisher.publish(Clock(clock=_seconds_to_time_msg(now)))
+            self.clock_publisher.publish(Clock(clock=seconds_to_time(now)))
         if now + 1e-9 >= self._next_publish_s:
             self._publish_joint_state(now)
             self._update_goal(now)
@@ -389,7 +382,7 @@ class SimulatorNode(Node):
     def _publish_joint_state(self, sim_time: float) -> None:
         positions, velocities, efforts = self.sim.joint_state()
         message = JointState()
-        message.header.stamp = _seconds_to_time_msg(self._stamp_s(sim_time))
+        message.header.stamp = seconds_to_time(self._stamp_s(sim_time))
         message.name = list(self.sim.joint_names)
         message.position = positions.tolist()
         message.velocity = velocities.tolist()
@@ -414,40 +407,27 @@ class SimulatorNode(Node):
         """Finalises the MP4 and frees the OpenGL context; called once on shutdown."""
         if self._video is not None:
             self._video.close()
-            text = f"wrote {self._video.frames_written} frames to {self._video.path}"
-            if self.context.ok():
-                self.get_logger().info(text)
-            else:  # after SIGINT the rosout publisher is gone
-                print(f"[simulator] {text}", file=sys.stderr)
+            say(self, f"wrote {self._video.frames_written} frames to {self._video.path}")
             self._video = None
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
 
+def _spin(node: SimulatorNode) -> None:
+    while node.context.ok() and not node.finished:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def _close(node: SimulatorNode) -> None:
+    node.close()
+    node.action_server.destroy()
+
+
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node: SimulatorNode | None = None
-    try:
-        node = SimulatorNode()
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
-    except (ValueError, FileNotFoundError) as error:  # bad parameters or character files
-        print(f"simulator: {error}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.close()
-            node.action_server.destroy()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # bad parameters and character files (URDF, limits) exit 2
+    return run_node(SimulatorNode, args, name="simulator", description=__doc__ or "", parameters=PARAMETERS,
+                    spin=_spin, exit_codes={ValueError: 2, FileNotFoundError: 2}, on_exit=_close)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gesture_motion.limits import JointLimitArrays, check_trajectory
+from gesture_ros.throttle import ThrottledWarnings  # noqa: F401 (re-exported: the planner node's import)
 from motion_planner.planner import AnimationStream
 from motion_planner.segment_library import PARAMETER_NAMES
 from motion_planner.watchdog import SafetyMode
@@ -99,26 +100,6 @@ def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: fl
         raise HorizonRejected("first_step_stamp", f"first step {first_step_time - now:.3f} s in the future "
                                                   f"(more than {limits.max_lead_s:g} s): stamp on another clock?")
     return mean, stddev
-
-
-class ThrottledWarnings:
-    """At most one message per key every ``interval_s`` (counts the ones held back)."""
-
-    def __init__(self, interval_s: float, emit: Callable[[str], None]) -> None:
-        self.interval_s = interval_s
-        self.emit = emit
-        self._last: dict[str, float] = {}
-        self._held: dict[str, int] = {}
-
-    def warn(self, key: str, text: str, now: float) -> bool:
-        last = self._last.get(key)
-        if last is not None and now - last < self.interval_s:
-            self._held[key] = self._held.get(key, 0) + 1
-            return False
-        held = self._held.pop(key, 0)
-        self._last[key] = now
-        self.emit(text + (f" ({held} more like it since the last warning)" if held else ""))
-        return True
 
 
 # ---- what a receiver executes -----------------------------------------------------------------------

@@ -36,92 +36,41 @@ restarts the analysis (``seq`` continues, speaker statistics are kept).
 
 from __future__ import annotations
 
-import math
-import re
 import sys
 import time
-from dataclasses import fields
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
-from prosody_audio.audio_io import MAX_SAMPLE_RATE, MIN_SAMPLE_RATE, AudioFormatError, read_audio
+from gesture_ros.main import run_node
+from gesture_ros.parameters import ParameterError, ParameterNode
+from prosody_audio.audio_io import AudioFormatError, read_audio
 from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
-from prosody_audio.config import ProsodyConfig
+from prosody_audio.node_parameters import PARAMETERS, name_prosody_parameter, prosody_config
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
 from prosody_audio.ros_conversions import syllable_message, time_to_ns
 
-SOURCES = ("file", "mic", "topic")
-TOPIC_STYLES = ("plain", "ros4hri")
-AUDIO_MSG_TYPES = ("AudioStamped", "AudioDataStamped")
-RELIABILITIES = ("reliable", "best_effort")
 # In fast file mode one timer callback analyses at most this much audio and wall time, so the executor
 # still serves ~/reset_speaker between batches and bursts stay within the publishers' depth of 100.
 _FAST_BATCH_AUDIO_S = 0.1
 _FAST_BATCH_WALL_S = 0.02
 
 
-class NodeParameterError(ValueError):
-    """A parameter value the node cannot start with; the message names the parameter."""
+#: the sources' code raises this name
+NodeParameterError = ParameterError
+_name_prosody_parameter = name_prosody_parameter
 
 
-def _name_prosody_parameter(message: str) -> str:
-    """ProsodyConfig's "ProsodyConfig.<field>: ..." -> the node parameter "parameter 'prosody.<field>': ..."."""
-    return re.sub(r"ProsodyConfig\.(\w+):", r"parameter 'prosody.\1':", message)
-
-
-def _parameter_defaults() -> dict[str, Any]:
-    """Every parameter and its default; ``prosody.*`` mirrors the fields of ProsodyConfig."""
-    defaults: dict[str, Any] = {
-        "source": "file",
-        "voice_id": "voice_0",
-        "topic_style": "plain",
-        "syllables_topic": "syllables",
-        "pitch_topic": "pitch",
-        "intensity_topic": "intensity",
-        "voice_activity_topic": "voice_activity",
-        "publish_frames": False,
-        "publish_voice_activity": True,
-        "calibration_syllables": 20,
-        "vad_hangover_s": 0.3,
-        "exit_when_done": False,
-        "file.path": "",
-        "file.realtime": True,
-        "file.loop": False,
-        "file.start_delay_s": 0.0,
-        "file.wait_for_subscribers": 0,
-        "file.chunk_ms": 10.0,
-        "mic.device": "",
-        "mic.sample_rate": 16000,
-        "mic.block_ms": 10.0,
-        "mic.channels": 1,
-        "topic.audio_topic": "audio",
-        "topic.audio_msg_type": "AudioStamped",
-        "topic.audio_info_topic": "audio_info",
-        "topic.depth": 100,
-        "topic.reliability": "reliable",
-    }
-    for field in fields(ProsodyConfig):
-        defaults[f"prosody.{field.name}"] = field.default
-    return defaults
-
-
-class ProsodyNode(Node):
+class ProsodyNode(ParameterNode):
     """Audio in (file | mic | topic), syllable prosody out. See the module docstring."""
 
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__("prosody_audio", **node_kwargs)
-        self.params = self._read_parameters()
+        super().__init__("prosody_audio", PARAMETERS, **node_kwargs)
         self.done = False  # the file has been read to its end and flushed
         self.pipeline: ProsodyPipeline | None = None
         self._dropped_messages = 0
@@ -139,67 +88,7 @@ class ProsodyNode(Node):
             self._start_topic()
 
     # ----- parameters -------------------------------------------------------------------------
-    def _read_parameters(self) -> dict[str, Any]:
-        values: dict[str, Any] = {}
-        for name, default in _parameter_defaults().items():
-            if isinstance(default, float):
-                # YAML writes 100 for 100.0: accept ints for float parameters, check the type ourselves.
-                value: Any = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
-                if isinstance(value, bool) or not isinstance(value, int | float):
-                    raise NodeParameterError(f"parameter '{name}': expected a number, got {value!r}")
-                values[name] = float(value)
-                continue
-            if name == "mic.device":  # a name or an index: `device: 2` in YAML is an integer
-                value = self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
-                if isinstance(value, bool) or not isinstance(value, int | str):
-                    raise NodeParameterError(f"parameter '{name}': expected a device name or index, got {value!r}")
-                values[name] = str(value)
-                continue
-            try:
-                values[name] = self.declare_parameter(name, default).value
-            except InvalidParameterTypeException as error:
-                raise NodeParameterError(
-                    f"parameter '{name}': expected {type(default).__name__} (like the default {default!r}); {error}"
-                ) from error
-        self._validate(values)
-        return values
-
-    @staticmethod
-    def _validate(p: dict[str, Any]) -> None:
-        def need(ok: bool, name: str, expected: str) -> None:
-            if not ok:
-                raise NodeParameterError(f"parameter '{name}': expected {expected}, got {p[name]!r}")
-
-        need(p["source"] in SOURCES, "source", " | ".join(SOURCES))
-        need(p["topic_style"] in TOPIC_STYLES, "topic_style", " | ".join(TOPIC_STYLES))
-        need(bool(p["voice_id"].strip()) and p["voice_id"].replace("_", "").isalnum(), "voice_id",
-             "a non-empty name of letters, digits and '_'")
-        need(p["calibration_syllables"] >= 1, "calibration_syllables", ">= 1")
-        need(math.isfinite(p["vad_hangover_s"]) and p["vad_hangover_s"] >= 0, "vad_hangover_s", ">= 0 s")
-        if p["source"] == "file":
-            need(bool(p["file.path"].strip()), "file.path", "the path of a WAV/FLAC file when source is 'file'")
-            need(math.isfinite(p["file.start_delay_s"]) and p["file.start_delay_s"] >= 0, "file.start_delay_s",
-                 ">= 0 s")
-            need(p["file.wait_for_subscribers"] >= 0, "file.wait_for_subscribers", ">= 0")
-            need(1.0 <= p["file.chunk_ms"] <= 1000.0, "file.chunk_ms", "between 1 and 1000 ms")
-        if p["source"] == "mic":
-            need(MIN_SAMPLE_RATE <= p["mic.sample_rate"] <= MAX_SAMPLE_RATE, "mic.sample_rate",
-                 f"{MIN_SAMPLE_RATE}..{MAX_SAMPLE_RATE} Hz")
-            need(1.0 <= p["mic.block_ms"] <= 1000.0, "mic.block_ms", "between 1 and 1000 ms")
-            need(1 <= p["mic.channels"] <= 32, "mic.channels", "1..32")
-        if p["source"] == "topic":
-            need(p["topic.audio_msg_type"] in AUDIO_MSG_TYPES, "topic.audio_msg_type", " | ".join(AUDIO_MSG_TYPES))
-            need(bool(p["topic.audio_topic"].strip()), "topic.audio_topic", "a topic name")
-            need(p["topic.depth"] >= 1, "topic.depth", ">= 1")
-            need(p["topic.reliability"] in RELIABILITIES, "topic.reliability", " | ".join(RELIABILITIES))
-        try:
-            ProsodyNode.prosody_config(p).validate()
-        except (ValueError, TypeError) as error:
-            raise NodeParameterError(_name_prosody_parameter(str(error))) from error
-
-    @staticmethod
-    def prosody_config(p: dict[str, Any]) -> ProsodyConfig:
-        return ProsodyConfig(**{f.name: p[f"prosody.{f.name}"] for f in fields(ProsodyConfig)})
+    prosody_config = staticmethod(prosody_config)
 
     # ----- outputs ------------------------------------------------------------------------------
     def _topic(self, plain_param: str, ros4hri_name: str) -> str:
@@ -430,34 +319,21 @@ class ProsodyNode(Node):
         self.syllable_pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node: ProsodyNode | None = None
-    exit_code = 0
-    try:
-        node = ProsodyNode()
-        while rclpy.ok() and not (node.done and node.params["exit_when_done"]):
-            rclpy.spin_once(node, timeout_sec=0.1)
-        node.wait_for_delivery()
-    except (NodeParameterError, AudioFormatError, MicrophoneError) as error:
-        rclpy.logging.get_logger("prosody_audio").error(str(error))
-        exit_code = 2 if isinstance(error, NodeParameterError) else 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
-    finally:
-        if node is not None:
-            if node.params.get("source") == "mic" and hasattr(node, "microphone"):
-                node.microphone.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()  # also after a signal shut the context down (resets rclpy's default context)
-    if exit_code:
-        sys.exit(exit_code)
+def _spin(node: ProsodyNode) -> None:
+    while node.context.ok() and not (node.done and node.params["exit_when_done"]):
+        rclpy.spin_once(node, timeout_sec=0.1)
+    node.wait_for_delivery()
+
+
+def _stop(node: ProsodyNode) -> None:
+    if node.params.get("source") == "mic" and hasattr(node, "microphone"):
+        node.microphone.stop()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ProsodyNode, args, name="prosody_audio", description=__doc__ or "", parameters=PARAMETERS,
+                    spin=_spin, exit_codes={AudioFormatError: 1, MicrophoneError: 1}, on_exit=_stop)
 
 
 if __name__ == "__main__":
-    main()
-
+    sys.exit(main())

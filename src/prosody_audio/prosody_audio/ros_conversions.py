@@ -4,22 +4,11 @@ from __future__ import annotations
 
 import math
 
-from builtin_interfaces.msg import Time
-
 from gesture_interfaces.msg import SyllableProsody
+from gesture_ros.stamps import ns_to_time, time_to_ns
 from prosody_audio.prosody_pipeline import StampedSyllable
 
-_NS = 1_000_000_000
-
-
-def ns_to_time(stamp_ns: int) -> Time:
-    """ROS time in integer nanoseconds -> builtin_interfaces/Time (negative times clamp to 0)."""
-    stamp_ns = max(0, int(stamp_ns))
-    return Time(sec=stamp_ns // _NS, nanosec=stamp_ns % _NS)
-
-
-def time_to_ns(stamp: Time) -> int:
-    return int(stamp.sec) * _NS + int(stamp.nanosec)
+__all__ = ["ns_to_time", "syllable_message", "time_to_ns"]
 
 
 def _float32(value: float) -> float:
