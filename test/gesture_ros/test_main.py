@@ -78,7 +78,8 @@ def test_ctrl_c_and_a_publish_racing_the_shutdown_are_normal_stops(capfd: pytest
     assert run(lambda: Node("probe_b"), spin=publish_after_shutdown, on_exit=last_words) == 0
     assert ended == ["probe_a", "probe_b"] and not rclpy.ok()
     err = capfd.readouterr().err
-    assert "[probe_b] 42 messages sent" in err  # the context is gone: printed, not logged to /rosout
+    # stopped by a signal: printed, not logged to /rosout (whose context is gone or about to go)
+    assert "[probe_a] 42 messages sent" in err and "[probe_b] 42 messages sent" in err
     assert "Failed to publish log message" not in err and "Traceback" not in err
 
 

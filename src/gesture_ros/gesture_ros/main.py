@@ -13,24 +13,30 @@
   ``RCLError``, a ``RuntimeError``). An exception that comes once the context is shut down is taken
   as that race and not reported; rclpy has no public name for ``RCLError``, and the context's state is
   what tells the race from a bug (a bug while the context is fine still raises).
-- The node's last words (``on_exit``) go to its logger while the context is valid and to stderr once
-  it is not: logging then would try to publish to ``/rosout`` and print "Failed to publish log message
-  to rosout: publisher's context is invalid" (see :func:`say`).
+- The node's last words (``on_exit``) go to its logger, unless a signal stopped it: then to stderr
+  (see :func:`say`). Logging would publish them to ``/rosout``, and rclpy shuts the context down from
+  a thread of its own after the signal, so a log call at that moment prints "Failed to publish log
+  message to rosout: publisher's context is invalid" (the context can still read as valid when the
+  ``KeyboardInterrupt`` arrives).
 """
 
 from __future__ import annotations
 
 import sys
+import weakref
 from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from gesture_ros.parameters import ParameterError, ParameterTable
 
 NodeT = TypeVar("NodeT", bound=Node)
+#: contexts of nodes that a signal is stopping (their context is shut down, or about to be)
+_SIGNALLED: weakref.WeakSet[Context] = weakref.WeakSet()
 
 
 def user_arguments(args: Sequence[str] | None) -> list[str]:
@@ -44,9 +50,9 @@ def help_requested(args: Sequence[str] | None) -> bool:
 
 
 def say(node: Node, text: str, error: bool = False) -> None:
-    """Log ``text`` on the node's logger, or print it to stderr once the node's context is shut down."""
+    """Log ``text`` on the node's logger, or print it to stderr once a signal stops the node."""
     logger = node.get_logger()
-    if node.context.ok():
+    if node.context.ok() and node.context not in _SIGNALLED:
         (logger.error if error else logger.info)(text)
     else:  # the node's handle is gone with the context too: name it by its logger
         print(f"[{logger.name}] {text}", file=sys.stderr, flush=True)
@@ -81,14 +87,16 @@ def run_node(make_node: Callable[[], NodeT], args: Sequence[str] | None = None, 
         else:
             spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        if node is not None:
+            _SIGNALLED.add(node.context)
     except Exception as error:
         status = next((code for kind, code in codes.items() if isinstance(error, kind)), 0)
         if status:
             last_line = f"{name}: {_one_line(error)}"
         elif rclpy.ok():
             raise
-        # else: SIGINT/SIGTERM shut the context down under a callback, whose next rclpy call failed
+        elif node is not None:  # SIGINT/SIGTERM shut the context down under a callback, whose next rclpy call failed
+            _SIGNALLED.add(node.context)
     finally:
         if node is not None:
             if on_exit is not None:
