@@ -66,7 +66,8 @@ def _value_word(value: object) -> str:
 
 
 def _number(value: float) -> str:
-    return f"{value:g}"
+    """1000000 (not 1e+06) for whole numbers, 0.05 for the others."""
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
 
 
 @dataclass(frozen=True)
