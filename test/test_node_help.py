@@ -19,6 +19,7 @@ NODES = [
     ("gesture_bag.player_node", "bag_player"),
     ("gesture_bag.recorder_node", "bag_recorder"),
     ("prosody_audio.prosody_node", "prosody_audio"),
+    ("motion_planner.planner_node", "motion_planner"),
 ]
 
 

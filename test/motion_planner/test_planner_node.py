@@ -21,7 +21,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
-from motion_planner.planner_node import PARAMETERS, NodeParameterError, check_parameters, trajectory_message  # noqa: E402
+from gesture_ros.parameters import ParameterError  # noqa: E402
+from motion_planner.planner_node import PARAMETERS, trajectory_message  # noqa: E402
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
 from motion_planner.trajectory_stream import Chunk  # noqa: E402
 from motion_planner.watchdog import SafetyMode  # noqa: E402
@@ -38,18 +39,18 @@ from motion_planner.watchdog import SafetyMode  # noqa: E402
     ("idle_mode", "dance", "idle_mode"),
 ])
 def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
-    values = dict(PARAMETERS)
+    values = PARAMETERS.defaults()
     values[name] = value
-    with pytest.raises(NodeParameterError, match=text):
-        check_parameters(values)
+    with pytest.raises(ParameterError, match=text):
+        PARAMETERS.check(values)
 
 
 def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
     import yaml
 
-    check_parameters(dict(PARAMETERS))
+    PARAMETERS.check(PARAMETERS.defaults())
     documented = yaml.safe_load((repo_root / "config" / "motion_planner.yaml").read_text())
-    assert documented["motion_planner"]["ros__parameters"] == PARAMETERS
+    assert documented["motion_planner"]["ros__parameters"] == PARAMETERS.defaults()
 
 
 def test_the_real_arm_overlay_names_known_parameters_with_valid_values(repo_root: Path) -> None:
@@ -57,9 +58,9 @@ def test_the_real_arm_overlay_names_known_parameters_with_valid_values(repo_root
 
     overlay = yaml.safe_load((repo_root / "config" / "motion_planner_real_arm.yaml").read_text())
     values = overlay["motion_planner"]["ros__parameters"]
-    assert set(values) <= set(PARAMETERS), set(values) - set(PARAMETERS)
+    assert set(values) <= set(PARAMETERS.defaults()), set(values) - set(PARAMETERS.defaults())
     assert values["require_estop_release"] is True and values["deadman_timeout_s"] > 0
-    check_parameters({**PARAMETERS, **values})
+    PARAMETERS.check({**PARAMETERS.defaults(), **values})
 
 
 def test_trajectory_message_stamps_the_first_point_and_keeps_the_values() -> None:

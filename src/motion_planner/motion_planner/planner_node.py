@@ -2,9 +2,10 @@
 
 Levine (2009), chapter 7: segments of a motion library are selected against the latest horizon
 (section 7.2) and blended (section 7.4) by :class:`motion_planner.planner.AnimationStream`; this node
-wires it to ROS and adds the robot-side safety of issue 6 (:mod:`motion_planner.watchdog`,
-:mod:`motion_planner.trajectory_stream`). Parameters: ``config/motion_planner.yaml`` (every one is
-documented there; a bad value stops the node at start with a message naming it, exit status 2).
+wires it to ROS and adds the robot-side safety (:mod:`motion_planner.watchdog`,
+:mod:`motion_planner.trajectory_stream`; the README's safety model). Parameters: the table below
+(``--help`` prints it) and ``config/motion_planner.yaml`` (every one documented there); a bad value stops
+the node at start with a line naming it (exit status 2), and ``ros2 param set`` refuses it with the reason.
 
 Topics (relative names; ``config/graph.yaml`` remaps them):
 
@@ -12,12 +13,17 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
   horizons (empty, NaN, negative step period, mean/stddev of different lengths, stamps more than
   ``horizon_max_age_s`` in the past or ``horizon_max_lead_s`` in the future) are dropped with a warning
   naming the field, at most once per ``warn_interval_s`` per field.
-- in ``estop`` (std_msgs/Bool, reliable, transient local): ``true`` stops at once (every joint
-  decelerates at its acceleration limit), holds while true; ``false`` releases -- motion resumes with
-  the next horizon received after the release.
+- in ``estop`` (std_msgs/Bool, any publisher QoS: subscribed best-effort volatile and reliable
+  transient-local): ``true`` stops at once (every joint decelerates at its acceleration limit), holds
+  while true; ``false`` releases -- motion resumes with the next horizon received after the release. A
+  starting planner holds until it has heard the state (``start_held_s``, ``require_estop_release``);
+  ``estop_state_path`` keeps a latched stop across restarts.
+- in ``deadman`` (std_msgs/Bool, any QoS) when ``deadman_timeout_s`` > 0: ``true`` at least that often,
+  else brake and hold.
 - in ``joint_states`` (sensor_msgs/JointState, best effort): the robot's pose at start (the stream
-  starts from it, at rest); joints it lacks, or all of them after ``initial_state_timeout_s`` without a
-  message, start from the joint map's rest pose.
+  starts from it, at rest; joints it lacks, or all of them after ``initial_state_timeout_s`` without a
+  message, start from the joint map's rest pose), then the closed loop: the stream re-plans from the
+  measured state when the arm is more than ``replan_tolerance_rad`` off.
 - out ``joint_trajectory`` (trajectory_msgs/JointTrajectory, reliable, depth 10) when
   ``output_mode`` is ``topic``: every ``1 / stream_rate_hz`` seconds, the planned points from now to
   ``lookahead_s`` ahead (``header.stamp`` = time of the first point, ROS time; positions and
@@ -51,18 +57,14 @@ import math
 import os
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Duration, Time
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
@@ -72,6 +74,10 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from gesture_interfaces.action import FollowJointTrajectory
 from gesture_interfaces.msg import MotionHorizon
 from gesture_motion.limits import JointLimitArrays, LimitsError
+from gesture_ros.main import run_node, say
+from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration
+from gesture_ros.throttle import ThrottledWarnings
 from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import PARAMETER_NAMES, LibraryFormatError, SegmentLibrary
@@ -82,91 +88,74 @@ from motion_planner.trajectory_stream import (
     HorizonLimits,
     HorizonRejected,
     SafeStream,
-    ThrottledWarnings,
     check_parameter_reading,
     validate_horizon,
 )
 from motion_planner.watchdog import SafetyMode, SafetySupervisor, read_latched_estop, write_latched_estop
 
-NS_PER_S = 1_000_000_000
-# name -> default; the same names, documented, are in config/motion_planner.yaml
-PARAMETERS: dict[str, str | float | int | bool] = {
-    "library_path": "",  # .npz motion library; empty: library_bvh_dir, else the synthetic default
-    "library_bvh_dir": "",  # build the library from every *.bvh here at start
-    "library_skeleton": "",  # skeleton map of those BVH files (name or YAML); empty: detect per file
-    "joint_map": "character",  # "character", "arm6" or a joint-map YAML path
-    "urdf_path": "",  # target robot URDF for the limits; empty: the joint map's limits
-    "limits_path": "",  # acceleration-limit YAML beside urdf_path
-    "output_mode": "topic",  # "topic" or "action"
-    "stream_rate_hz": 100.0,
-    "lookahead_s": 0.1,
-    "watchdog_timeout_s": 0.5,
-    "watchdog_hold_s": 2.0,
-    "rest_speed_rad_s": 0.3,
-    "initial_state_timeout_s": 1.0,
-    "horizon_max_age_s": 2.0,
-    "horizon_max_lead_s": 2.0,
-    "idle_mode": "low_energy",
-    "smoothness_weight": 1.0,
-    "parameter_weight": 1.0,
-    "stochastic": False,
-    "seed": 0,
-    "velocity_scale": 1.0,
-    "acceleration_scale": 0.8,
-    "warn_interval_s": 5.0,
-    "publish_timing": False,
-    "start_held_s": 1.0,  # hold still at start until the e-stop state is heard, at most this long
-    "require_estop_release": False,  # hold at start until an explicit e-stop false (real arms)
-    "estop_state_path": "",  # file that keeps a latched e-stop across restarts; empty: not kept
-    "deadman_timeout_s": 0.0,  # > 0: a true std_msgs/Bool on "deadman" must arrive this often, else brake
-    "replan_tolerance_rad": 0.1,  # closed loop: re-plan from joint_states when the arm is this far off; 0: off
-    "replan_lag_s": 0.1,  # a measured pose matching the plan this long ago still counts as on the plan
-}
 
-
-class NodeParameterError(ValueError):
-    """A parameter value is unusable (the message names it)."""
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def check_parameters(p: dict[str, Any]) -> None:
-    """NodeParameterError naming the first bad parameter."""
-    if not _is_number(p["stream_rate_hz"]) or not 50.0 <= p["stream_rate_hz"] <= 1000.0:
-        raise NodeParameterError(f"parameter 'stream_rate_hz' must be in [50, 1000] Hz, got {p['stream_rate_hz']!r}")
-    positive = ("lookahead_s", "watchdog_timeout_s", "watchdog_hold_s", "rest_speed_rad_s", "horizon_max_age_s",
-                "horizon_max_lead_s", "warn_interval_s")
-    for name in positive:
-        if not _is_number(p[name]) or not p[name] > 0:
-            raise NodeParameterError(f"parameter {name!r} must be a positive number, got {p[name]!r}")
-    for name in ("start_held_s", "deadman_timeout_s", "replan_tolerance_rad", "replan_lag_s"):
-        if not _is_number(p[name]) or p[name] < 0:
-            raise NodeParameterError(f"parameter {name!r} must be a number >= 0, got {p[name]!r}")
-    if not _is_number(p["initial_state_timeout_s"]) or p["initial_state_timeout_s"] < 0:
-        raise NodeParameterError(
-            f"parameter 'initial_state_timeout_s' must be >= 0, got {p['initial_state_timeout_s']!r}")
+def _check(p: Mapping[str, Any]) -> None:
+    """Checks across parameters and of files (at start and on every set)."""
     if p["lookahead_s"] < 1.0 / p["stream_rate_hz"]:
-        raise NodeParameterError(f"parameter 'lookahead_s' ({p['lookahead_s']}) must be at least one stream period "
-                                 f"({1.0 / p['stream_rate_hz']:.4g} s)")
-    if p["output_mode"] not in ("topic", "action"):
-        raise NodeParameterError(f"parameter 'output_mode' must be 'topic' or 'action', got {p['output_mode']!r}")
-    if p["idle_mode"] not in ("low_energy", "rest"):
-        raise NodeParameterError(f"parameter 'idle_mode' must be 'low_energy' or 'rest', got {p['idle_mode']!r}")
-    for name in ("velocity_scale", "acceleration_scale"):
-        if not _is_number(p[name]) or not 0 < p[name] <= 1:
-            raise NodeParameterError(f"parameter {name!r} must be in (0, 1], got {p[name]!r}")
-    for name in ("smoothness_weight", "parameter_weight"):
-        if not _is_number(p[name]) or p[name] < 0:
-            raise NodeParameterError(f"parameter {name!r} must be >= 0, got {p[name]!r}")
+        raise ParameterError(f"parameter 'lookahead_s': expected at least one stream period "
+                             f"({1.0 / p['stream_rate_hz']:.4g} s), got {p['lookahead_s']!r}")
     for name in ("library_path", "urdf_path", "limits_path"):
         if p[name] and not Path(p[name]).is_file():
-            raise NodeParameterError(f"parameter {name!r}: file {p[name]!r} does not exist")
+            raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
     if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
-        raise NodeParameterError(f"parameter 'library_bvh_dir': folder {p['library_bvh_dir']!r} does not exist")
+        raise ParameterError(f"parameter 'library_bvh_dir': folder {p['library_bvh_dir']!r} does not exist")
     if p["limits_path"] and not p["urdf_path"]:
-        raise NodeParameterError("parameter 'limits_path' is set but 'urdf_path' is empty (they describe one robot)")
+        raise ParameterError("parameter 'limits_path': set, but 'urdf_path' is empty (they describe one robot)")
+
+
+_POSITIVE = (1e-3, 1e6)
+#: every parameter, documented once more with its reasons in config/motion_planner.yaml
+PARAMETERS = ParameterTable(
+    Param("library_path", str, "", ".npz motion library; empty: library_bvh_dir, else the synthetic default"),
+    Param("library_bvh_dir", str, "", "build the library at start from every *.bvh in this folder"),
+    Param("library_skeleton", str, "", "skeleton map of those BVH files (name or YAML); empty: detect per file"),
+    Param("joint_map", str, "character", "\"character\", \"arm6\" or a joint-map YAML path"),
+    Param("urdf_path", str, "", "target robot URDF whose limits every point respects; empty: the joint map's"),
+    Param("limits_path", str, "", "acceleration-limit YAML beside urdf_path"),
+    Param("output_mode", str, "topic", "JointTrajectory on a topic, or FollowJointTrajectory goals",
+          choices=("topic", "action")),
+    Param("stream_rate_hz", float, 100.0, "messages per second (points 1/rate apart)", unit="Hz",
+          range=(50.0, 1000.0)),
+    Param("lookahead_s", float, 0.1, "plan carried by each message before its braking tail", unit="s",
+          range=_POSITIVE),
+    Param("watchdog_timeout_s", float, 0.5, "no horizon this long (after the first): brake and hold", unit="s",
+          range=_POSITIVE),
+    Param("watchdog_hold_s", float, 2.0, "held this long without a horizon: to the rest pose", unit="s",
+          range=_POSITIVE),
+    Param("rest_speed_rad_s", float, 0.3, "per-joint speed toward the rest pose", unit="rad/s", range=_POSITIVE),
+    Param("initial_state_timeout_s", float, 1.0, "wait this long for joint_states before starting from the rest "
+          "pose", unit="s", range=(0.0, 1e6)),
+    Param("horizon_max_age_s", float, 2.0, "drop horizons that ended longer ago", unit="s", range=_POSITIVE),
+    Param("horizon_max_lead_s", float, 2.0, "drop horizons that start further ahead", unit="s", range=_POSITIVE),
+    Param("idle_mode", str, "low_energy", "before the first horizon and when it ran out: calm segments or rest",
+          choices=("low_energy", "rest")),
+    Param("smoothness_weight", float, 1.0, "weight of the successor (smoothness) cost, section 7.2",
+          range=(0.0, 1e6)),
+    Param("parameter_weight", float, 1.0, "weight of the parameter cost, section 7.2", range=(0.0, 1e6)),
+    Param("stochastic", bool, False, "section 8.1's stochastic selection among the best candidates"),
+    Param("seed", int, 0, "seed of the stochastic selection", range=(0, 2**31 - 1)),
+    Param("velocity_scale", float, 1.0, "plan with the velocity limits x this", range=(0.01, 1.0)),
+    Param("acceleration_scale", float, 0.8, "plan with the acceleration limits x this", range=(0.01, 1.0)),
+    Param("warn_interval_s", float, 5.0, "at most one warning per kind per interval", unit="s", range=_POSITIVE,
+          read_only=False),
+    Param("publish_timing", bool, False, "publish ~/timing for bench/bench_planner_node.py"),
+    Param("start_held_s", float, 1.0, "hold still at start until the e-stop state is heard, at most this long",
+          unit="s", range=(0.0, 1e6)),
+    Param("require_estop_release", bool, False, "hold at start until an explicit e-stop false (real arms)"),
+    Param("estop_state_path", str, "", "file that keeps a latched e-stop across restarts; empty: not kept"),
+    Param("deadman_timeout_s", float, 0.0, "> 0: a true std_msgs/Bool on 'deadman' must arrive this often, else "
+          "brake", unit="s", range=(0.0, 1e6)),
+    Param("replan_tolerance_rad", float, 0.1, "closed loop: re-plan from joint_states when the arm is this far "
+          "off; 0: off", unit="rad", range=(0.0, 10.0)),
+    Param("replan_lag_s", float, 0.1, "a measured pose matching the plan this long ago is on the plan", unit="s",
+          range=(0.0, 10.0)),
+    checks=[_check],
+)
 
 
 def load_library(p: dict[str, Any]) -> SegmentLibrary:
@@ -177,7 +166,8 @@ def load_library(p: dict[str, Any]) -> SegmentLibrary:
 
         files = sorted(Path(p["library_bvh_dir"]).glob("*.bvh"))
         if not files:
-            raise NodeParameterError(f"parameter 'library_bvh_dir': no *.bvh files in {p['library_bvh_dir']!r}")
+            raise ParameterError(f"parameter 'library_bvh_dir': expected *.bvh files in {p['library_bvh_dir']!r}, "
+                             "found none")
         return build_library_from_bvh(files, skeleton=p["library_skeleton"] or None)
     from motion_planner.default_library import load_default_library
 
@@ -193,41 +183,27 @@ def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
     return JointLimitArrays.from_joint_limits(table, joint_map.joint_names)
 
 
-def _time_msg(stamp_ns: int) -> Time:
-    stamp_ns = max(0, int(stamp_ns))
-    return Time(sec=stamp_ns // NS_PER_S, nanosec=stamp_ns % NS_PER_S)
-
-
-def _duration_msg(seconds: float) -> Duration:
-    total = max(0, round(seconds * NS_PER_S))
-    return Duration(sec=total // NS_PER_S, nanosec=total % NS_PER_S)
-
-
 def trajectory_message(chunk: Chunk, joint_names: tuple[str, ...], epoch_ns: int) -> JointTrajectory:
     """A chunk as JointTrajectory: stamp = first point (ROS time), time_from_start relative to it."""
     message = JointTrajectory()
     first = float(chunk.times[0])
-    message.header.stamp = _time_msg(epoch_ns + round(first * NS_PER_S))
+    message.header.stamp = ns_to_time(max(0, epoch_ns + round(first * NS_PER_S)))
     message.joint_names = list(joint_names)
     for t, q, v in zip(chunk.times, chunk.positions, chunk.velocities, strict=True):
         point = JointTrajectoryPoint()
-        point.time_from_start = _duration_msg(float(t) - first)
+        point.time_from_start = seconds_to_duration(max(0.0, float(t) - first))
         point.positions = q.tolist()
         point.velocities = v.tolist()
         message.points.append(point)
     return message
 
 
-class MotionPlannerNode(Node):
+class MotionPlannerNode(ParameterNode):
     """Thin wiring of parameters, topics, the action client and the stream timer (see module docstring)."""
 
     def __init__(self) -> None:
-        super().__init__("motion_planner")
-        for name, default in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=isinstance(default, float)))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        check_parameters(p)
-        self.params = p
+        super().__init__("motion_planner", PARAMETERS)
+        p = self.params
         started = time.perf_counter()
         self.library = load_library(p)
         self.library_reading = str(self.library.metadata.get("reading", ""))
@@ -249,13 +225,13 @@ class MotionPlannerNode(Node):
         # "~" and $VARS expand: a real arm's config keeps the state under ~/.ros
         self.estop_state_path = os.path.expandvars(os.path.expanduser(str(p["estop_state_path"])))
         try:
-            latched = read_latched_estop(self.estop_state_path) if self.estop_state_path else False
+            estop_latched = read_latched_estop(self.estop_state_path) if self.estop_state_path else False
         except ValueError as error:
-            raise NodeParameterError(f"parameter 'estop_state_path': {error}") from None
+            raise ParameterError(f"parameter 'estop_state_path': {error}") from None
         self.supervisor = SafetySupervisor(
             float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
             require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
-            estop_latched=latched)
+            estop_latched=estop_latched)
         self.warnings = ThrottledWarnings(float(p["warn_interval_s"]), self.get_logger().warning)
         self.safe: SafeStream | None = None
         self.epoch_ns: int | None = None
@@ -312,6 +288,10 @@ class MotionPlannerNode(Node):
                else f"use_sim_time: one point per {self.period_s * 1e3:g} ms of sim time, sent every "
                     f"{self.period_s * 1e3:g} ms of steady time up to lookahead_s x the /clock rate ahead, to ")
             + ("topic joint_trajectory" if self.action_client is None else "action follow_joint_trajectory"))
+
+    def on_parameters_set(self, changed: dict[str, Any]) -> None:
+        if "warn_interval_s" in changed:
+            self.warnings.interval_s = float(self.params["warn_interval_s"])
 
     # ---- clock -------------------------------------------------------------------------------------
     def _now(self) -> float | None:
@@ -528,33 +508,19 @@ class MotionPlannerNode(Node):
                 f"{safe.replans - safe.stalls} re-plans from the measured state")
 
 
+def _spin(node: MotionPlannerNode) -> None:
+    # the ~60k objects made at start (library, scipy, ROS types) leave the collector's scans: a full
+    # collection over them took 16-32 ms, a stream tick's worth of jitter several times over
+    gc.freeze()
+    rclpy.spin(node)
+
+
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node: MotionPlannerNode | None = None
-    try:
-        node = MotionPlannerNode()
-        # the ~60k objects made at start (library, scipy, ROS types) leave the collector's scans: a full
-        # collection over them took 16-32 ms, a stream tick's worth of jitter several times over
-        gc.freeze()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except _rclpy.RCLError:
-        if rclpy.ok():
-            raise
-        # SIGINT/SIGTERM shut the context down in the middle of a callback (a publish failed): normal exit
-    except TypeError as error:  # Ctrl-C inside a pybind11 call (action client) surfaces as a TypeError
-        if not isinstance(error.__cause__, KeyboardInterrupt):
-            raise
-    except (NodeParameterError, JointMapError, LimitsError, LibraryFormatError, FileNotFoundError) as error:
-        print(f"motion_planner: {error}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            print(node.summary(), file=sys.stderr)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # bad parameters, joint maps, limits and library files exit 2 with one line naming them
+    return run_node(MotionPlannerNode, args, name="motion_planner", description=__doc__ or "",
+                    parameters=PARAMETERS, spin=_spin,
+                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2},
+                    on_exit=lambda node: say(node, node.summary()))
 
 
 if __name__ == "__main__":
