@@ -26,18 +26,16 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import soundfile as sf
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "scripts"))
-import demo  # noqa: E402
-import run_analysis  # noqa: E402
+from gesture_bringup import demo, run_analysis
+from gesture_bringup.graph_spec import load_graph
+from gesture_bringup.run_graph import GraphRun
 
-from graph_spec import load_graph  # noqa: E402
+REPO = Path(__file__).resolve().parent.parent
 
 FLOORS_MS = {"a": 100.0, "b": 50.0}
 
@@ -71,19 +69,16 @@ def run_graph_on(speech: Path, out: Path) -> Path:
 
         shutil.rmtree(bag)
     with (out / "nodes.log").open("w") as log:
-        graph = demo.GraphRun(load_graph(), "demo", values, log)
-        for name in graph.nodes:
-            if name != "prosody_audio":
-                graph.start(name)
+        graph = GraphRun(load_graph(), "demo", values, demo.log_sink(log, console=False))
         try:
-            graph.wait_until_recording()
-            graph.start("prosody_audio")
-            while graph.exited("prosody_audio") is None and not graph.failed():
-                time.sleep(0.1)
+            graph.start(n for n in graph.argv if n != "prosody_audio")
+            graph.wait_subscribed({**graph.inputs(), "bag_recorder": list(demo.RECORDED_BEFORE_THE_SPEECH)})
+            graph.start(["prosody_audio"])
+            reason = graph.wait_for_end()
         finally:
             graph.stop()
     if graph.exited("prosody_audio") != 0:
-        raise RuntimeError(f"prosody_audio failed; see {out / 'nodes.log'}")
+        raise RuntimeError(f"{reason}; see {out / 'nodes.log'}")
     return bag
 
 

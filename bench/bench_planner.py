@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import gc
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -36,10 +35,9 @@ def base_library() -> tuple[SegmentLibrary, str]:
     paths = [SHARED / "data" / "mocap" / f"genea2023_sample{i}.bvh" for i in (1, 2)]
     if all(p.is_file() for p in paths):
         return build_library_from_bvh(paths, skeleton="genea2023"), "GENEA 2023 samples 1+2"
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test" / "motion_planner"))
-    from conftest import synthetic_library
+    from motion_planner.default_library import load_default_library
 
-    return synthetic_library(0, n_takes=4), "synthetic (shared data absent)"
+    return load_default_library(), "the default library, synthetic character motion (shared data absent)"
 
 
 def replicate(lib: SegmentLibrary, n_segments: int, seed: int = 0) -> SegmentLibrary:

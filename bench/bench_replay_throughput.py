@@ -54,13 +54,11 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "scripts"))
-sys.path.insert(0, str(REPO / "bench"))
-import demo  # noqa: E402
-import run_analysis  # noqa: E402
+from gesture_bringup import demo, run_analysis
+from gesture_bringup.graph_spec import load_graph
+from gesture_bringup.run_graph import GraphRun
 
-from graph_spec import load_graph  # noqa: E402
+REPO = Path(__file__).resolve().parent.parent
 
 NODES = ("bag_player", "gesture_model", "motion_planner", "bag_recorder")
 _MODEL_SUMMARY = re.compile(r"(\d+) horizons published; (\d+) syllables received, (\d+) dropped")
@@ -90,22 +88,21 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
              "gesture_model": ["-p", "warn_interval_s:=0.0"], "motion_planner": planner_args or []}
     lines: list[tuple[float, str, str]] = []
     with (out / "nodes.log").open("w") as log:
-        graph = demo.GraphRun(spec, "replay_bench", values, log, extra,
-                              on_line=lambda name, line: lines.append((time.monotonic(), name, line)))
-        for name in NODES:
-            if name != "bag_player":
-                graph.start(name)
-        # the model logs its start-up line once the model file is loaded: then the replay may begin
-        deadline = time.monotonic() + 60.0
-        while not any(n == "gesture_model" and "model /" in line for _, n, line in lines):
-            if time.monotonic() > deadline or graph.failed():
-                raise RuntimeError(f"gesture_model did not start; see {out / 'nodes.log'}")
-            time.sleep(0.05)
-        graph.start("bag_player")
-        while graph.exited("bag_player") is None and not graph.failed():
-            time.sleep(0.05)
-        time.sleep(1.0)  # the last horizons and trajectories reach the recorder
-        graph.stop()
+        write = demo.log_sink(log, console=False)
+
+        def sink(name: str, line: str) -> None:
+            lines.append((time.monotonic(), name, line))
+            write(name, line)
+
+        graph = GraphRun(spec, "replay_bench", values, sink, extra)
+        try:
+            graph.start(n for n in NODES if n != "bag_player")
+            # the model subscribes once the model file is loaded: then the replay may begin
+            graph.wait_subscribed(graph.inputs(["gesture_model", "motion_planner"]), timeout_s=60.0)
+            graph.start(["bag_player"])
+            graph.wait_for_end()  # the player's exit, then the graph's shutdown delay for the last messages
+        finally:
+            graph.stop()
     summary = [m for _, n, line in lines if n == "gesture_model" and (m := _MODEL_SUMMARY.search(line))]
     run = run_analysis.load_run(out / "bag")
     with run_analysis.BagReader(bag) as reader:

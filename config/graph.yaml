@@ -1,9 +1,17 @@
 # The node graph of the pipeline: the single description that both launch paths read.
-#   - launch/*.launch.py turn it into launch_ros.actions.Node actions (ROS 2 from apt: `ros2 launch`);
-#   - scripts/run_graph.py starts the same executables as processes with --ros-args (pip environment).
-# Paths are relative to the repository root. Topic names: nodes use relative defaults
-# ("syllables", "horizon", ...); the graph remaps them onto the pipeline's global names.
+#   - launch/*.launch.py turn it into launch_ros.actions.Node actions (`ros2 launch gesture_bringup ...`);
+#   - run_graph (scripts/run_graph.py) starts the same executables as processes with --ros-args (pip environment).
+# gesture_bringup installs this file and the parameter files to share/gesture_bringup/config; params_file
+# paths are relative to the folder above this file's (the share directory, or the repository root).
+# Topic names: nodes use relative defaults ("syllables", "horizon", ...); the graph remaps them onto the
+# pipeline's global names. A node's `inputs` are the topics it subscribes to once it is ready to work (model,
+# library or simulation loaded): run_graph waits for these subscriptions in the ROS graph.
 format_version: 1
+
+# A run ends when one of its nodes exits (its natural end: exit_when_done, the simulator's duration_s):
+# the other nodes get this long to handle its last messages (the recorder, the last horizons), then all
+# stop. A node exiting with an error stops the graph at once.
+shutdown_delay_s: 1.0
 
 nodes:
   prosody_audio:
@@ -16,6 +24,7 @@ nodes:
     package: gesture_model
     executable: gesture_model_node
     params_file: config/gesture_model.yaml
+    inputs: [syllables]
     remappings:
       syllables: /speech/syllables
       horizon: /gesture/horizon
@@ -23,6 +32,7 @@ nodes:
     package: motion_planner
     executable: motion_planner_node
     params_file: config/motion_planner.yaml
+    inputs: [horizon]
     remappings:
       horizon: /gesture/horizon
       joint_trajectory: /joint_trajectory
@@ -30,6 +40,7 @@ nodes:
     package: gesture_sim
     executable: simulator_node
     params_file: config/simulator.yaml
+    inputs: [joint_trajectory]
     remappings:
       joint_trajectory: /joint_trajectory
       joint_states: /joint_states
@@ -114,6 +125,11 @@ arguments:
     type: str
     description: Bag the player replays (replay graph).
     sets: {bag_player: bag}
+  replay_topics:
+    default: "/speech/syllables"
+    type: str_list
+    description: Comma-separated topics the bag player replays; by default only the replay graph's input (the syllables; with publish_clock also a new /clock), so the recorded horizons, trajectories and joint states are not published again beside the live nodes' output. Empty replays every recorded topic.
+    sets: {bag_player: topics}
   replay_rate:
     default: "1.0"
     type: float

@@ -1,20 +1,16 @@
 """ROS 2 launch file: the 'demo' graph of config/graph.yaml (the pipeline plus a bag recorder).
 
-    ros2 launch launch/demo.launch.py audio_file:=speech.wav exit_when_done:=true bag_output:=out_bag
+    ros2 launch gesture_bringup demo.launch.py audio_file:=speech.wav exit_when_done:=true bag_output:=out_bag
 
 In the pip environment (no ros2 launch) the same graph runs with:
 
-    python scripts/run_graph.py demo audio_file:=speech.wav exit_when_done:=true bag_output:=out_bag \
+    run_graph demo audio_file:=speech.wav exit_when_done:=true bag_output:=out_bag \
         --until prosody_audio
 
 `bash scripts/demo.sh` runs this graph and renders the video and plot from the bag (docs/demo.md).
 """
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from graph_launch import graph_launch_description
+from gesture_bringup.graph_launch import graph_launch_description
 
 
 def generate_launch_description():

@@ -1,10 +1,10 @@
 """ROS 2 launch file: the 'replay' graph of config/graph.yaml (a bag through model, planner, simulator).
 
-    ros2 launch launch/replay.launch.py bag:=recorded_bag bag_output:=replayed_bag exit_when_done:=true
+    ros2 launch gesture_bringup replay.launch.py bag:=recorded_bag bag_output:=replayed_bag exit_when_done:=true
 
 In the pip environment (no ros2 launch) the same graph runs with:
 
-    python scripts/run_graph.py replay bag:=recorded_bag bag_output:=replayed_bag --until bag_player
+    run_graph replay bag:=recorded_bag bag_output:=replayed_bag --until bag_player
 
 The bag's message stamps must be on the present wall clock (a bag recorded now, or one moved to the
 present as `bash scripts/demo.sh --bag BAG` does). `publish_clock:=true use_sim_time:=true` puts model,
@@ -12,11 +12,7 @@ planner and recorder on the bag's time instead, but the real-time simulator pace
 clock and cannot follow it (docs/demo.md).
 """
 
-import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from graph_launch import graph_launch_description
+from gesture_bringup.graph_launch import graph_launch_description
 
 
 def generate_launch_description():

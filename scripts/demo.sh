@@ -10,4 +10,4 @@ cd "$root"
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
-exec python scripts/demo.py "$@"
+exec python -m gesture_bringup.demo "$@"

@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from gesture_sim.character import load_rest_pose
+from gesture_motion.character import load_rest_pose
 from gesture_sim.renderer import Renderer
 from gesture_sim.simulation import Simulation
 

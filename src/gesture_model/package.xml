@@ -12,6 +12,7 @@
   <depend>builtin_interfaces</depend>
   <depend>gesture_interfaces</depend>
   <depend>prosody_audio</depend>
+  <depend>gesture_motion</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>

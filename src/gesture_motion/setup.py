@@ -1,6 +1,11 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "gesture_motion"
+# The character stays in the repository's top-level urdf/ folder (beside its generator); it is installed
+# from there, by a path relative to this folder, to share/gesture_motion/urdf (gesture_motion.character).
+TOP = "../../"
 
 setup(
     name=package_name,
@@ -9,6 +14,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/urdf", sorted(glob(TOP + "urdf/*.urdf") + glob(TOP + "urdf/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -1,6 +1,6 @@
 """The one-command demo end to end: a short utterance through the real node graph, then its three outputs.
 
-Runs ``scripts/demo.py`` (what ``scripts/demo.sh`` executes after the setup) on the project's one-phrase
+Runs ``gesture_bringup.demo`` (what ``scripts/demo.sh`` executes after the setup) on the project's one-phrase
 utterance (about 4 s) with a small video, and checks what a user gets: an MP4 with a video and an audio
 stream, a rosbag2 MCAP with every pipeline topic at plausible rates, a plot, and a character that moves
 more while it speaks than before.
@@ -18,14 +18,13 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
 
 
 @pytest.fixture(scope="module")
 def demo_output(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("demo") / "run"
     result = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "demo.py"), "--phrases", "1", "-o", str(out),
+        [sys.executable, "-m", "gesture_bringup.demo", "--phrases", "1", "-o", str(out),
          "--width", "160", "--height", "120", "--fps", "15"],
         capture_output=True, text=True, timeout=110, cwd=REPO,
     )
@@ -74,7 +73,7 @@ def test_demo_bag_holds_every_pipeline_topic_at_plausible_rates(demo_output: Pat
             "trajectory_msgs/msg/JointTrajectory", "sensor_msgs/msg/JointState"}
     assert list((demo_output / "bag").glob("*.mcap"))
     assert counts["/speech/syllables"] >= 5  # one phrase of about ten words
-    from run_analysis import load_run
+    from gesture_bringup.run_analysis import load_run
 
     # the file starts only once model and recorder listen: no syllable is missing from the bag
     run = load_run(demo_output / "bag")
@@ -92,7 +91,7 @@ def test_demo_bag_holds_every_pipeline_topic_at_plausible_rates(demo_output: Pat
 @pytest.mark.ros
 @pytest.mark.slow
 def test_demo_character_gestures_while_speaking_and_the_plot_exists(demo_output: Path) -> None:
-    from run_analysis import joint_speed, load_run
+    from gesture_bringup.run_analysis import joint_speed, load_run
 
     run = load_run(demo_output / "bag")
     summary = json.loads((demo_output / "summary.json").read_text())
@@ -110,11 +109,11 @@ def test_demo_character_gestures_while_speaking_and_the_plot_exists(demo_output:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_demo_replays_its_own_bag_with_the_same_syllables_and_speech(demo_output: Path, tmp_path: Path) -> None:
-    from run_analysis import load_run
+    from gesture_bringup.run_analysis import load_run
 
     out = tmp_path / "replay"
     result = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "demo.py"), "--bag", str(demo_output / "bag"), "-o", str(out),
+        [sys.executable, "-m", "gesture_bringup.demo", "--bag", str(demo_output / "bag"), "-o", str(out),
          "--width", "160", "--height", "120", "--fps", "15"],
         capture_output=True, text=True, timeout=110, cwd=REPO,
     )

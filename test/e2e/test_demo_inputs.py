@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile as sf
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-import demo  # noqa: E402
+from gesture_bringup import demo
 
 
 def test_utterance_is_deterministic_speech_with_pauses_and_a_silent_tail() -> None:
     pytest.importorskip("gesture_model.synthetic.speech")
-    from make_utterance import make_utterance
-
+    from gesture_bringup.make_utterance import make_utterance
     from gesture_model.synthetic.speech import SpeechSynthesisError
 
     try:
@@ -52,9 +48,8 @@ def test_unreadable_recording_is_refused_with_its_name(tmp_path: Path) -> None:
 
 
 def test_replayed_bag_has_every_time_shifted_by_the_same_amount(tmp_path: Path) -> None:
-    from run_analysis import load_run
-
     from gesture_bag.bag_io import BagWriter, MessageTypes
+    from gesture_bringup.run_analysis import load_run
 
     types = MessageTypes()
     syllable = types.typestore.types["gesture_interfaces/msg/SyllableProsody"]

@@ -24,8 +24,6 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-sys.path.insert(0, str(REPO / "launch"))
 SUBNET = ("10.213.7.1", "10.213.7.2")  # /30: the robot and the workstation
 
 
@@ -109,9 +107,8 @@ def two_hosts() -> Iterator[TwoHosts]:
 
 def _node_argv(name: str, parameters: dict[str, bool | int | float | str]) -> list[str]:
     """The graph's command line for one node (params file, remappings) plus ``parameters``."""
-    from run_graph import find_executable
-
-    from graph_spec import load_graph, ros_arguments
+    from gesture_bringup.graph_spec import load_graph, ros_arguments
+    from gesture_bringup.run_graph import find_executable
 
     node = load_graph().nodes[name]
     return [str(find_executable(node)), *ros_arguments(node, parameters)]
@@ -121,7 +118,7 @@ def _node_argv(name: str, parameters: dict[str, bool | int | float | str]) -> li
 @pytest.mark.slow
 @pytest.mark.timeout(90)
 def test_syllables_cross_to_the_workstation_and_horizons_and_trajectories_come_back(two_hosts: TwoHosts) -> None:
-    from demo import default_utterance
+    from gesture_bringup.demo import default_utterance
 
     speech = default_utterance(1)
     robot_peer, workstation_peer = SUBNET[1], SUBNET[0]

@@ -6,15 +6,12 @@ starts on the ROS clock (the video's sync), which prediction the plot shows for 
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-import run_analysis as ra  # noqa: E402
+from gesture_bringup import run_analysis as ra
 
 S = ra.NS_PER_S
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesture_motion.character import default_limits_path, default_urdf_path
 from gesture_motion.joint_limits import JointLimits, load_joint_limits
-from gesture_sim.character import default_limits_path, default_urdf_path
 
 ROBOT = """<robot name="r">
   <link name="a"/><link name="b"/><link name="c"/>

@@ -121,8 +121,8 @@ def test_start_outside_limits_is_clamped_and_bad_limits_are_named() -> None:
 
 
 def test_reads_the_character_limits_from_gesture_sim() -> None:
+    from gesture_motion.character import default_limits_path, default_urdf_path
     from gesture_motion.joint_limits import load_joint_limits
-    from gesture_sim.character import default_limits_path, default_urdf_path
 
     table = load_joint_limits(default_urdf_path(), default_limits_path())
     limits = JointLimitArrays.from_joint_limits(table, ["left_elbow", "neck_x"])

@@ -11,23 +11,23 @@ import mujoco
 import numpy as np
 import pytest
 
+from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose, urdf_dir
 from gesture_motion.joint_limits import load_joint_limits
-from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose, urdf_dir
 
 URDF = default_urdf_path()
 
 
-def test_default_paths_find_the_checkout_urdf(repo_root: Path) -> None:
-    assert urdf_dir() == repo_root / "urdf"
+def test_default_paths_are_the_installed_character_of_the_checkout(repo_root: Path) -> None:
+    """Found through the ament index in share/gesture_motion/urdf, installed from the checkout's urdf/."""
+    assert urdf_dir().parts[-3:] == ("share", "gesture_motion", "urdf")
     assert URDF.is_file() and default_limits_path().is_file()
+    assert URDF.read_bytes() == (repo_root / "urdf" / URDF.name).read_bytes()
 
 
-def test_default_path_fails_clearly_when_gesture_root_is_wrong(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    monkeypatch.setenv("GESTURE_ROOT", str(tmp_path))
-    # falls back to the source-relative checkout folder
-    assert urdf_dir().name == "urdf" and (urdf_dir() / URDF.name).is_file()
+def test_default_path_fails_clearly_without_the_installed_character(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("AMENT_PREFIX_PATH", "/nonexistent")
+    with pytest.raises(FileNotFoundError, match=r"gesture_motion.*ament index"):
+        urdf_dir()
 
 
 def test_skeleton_of_the_report_is_covered() -> None:

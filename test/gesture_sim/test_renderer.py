@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import soundfile
 
-from gesture_sim.character import load_rest_pose
+from gesture_motion.character import load_rest_pose
 from gesture_sim.model import HumanoidModel
 from gesture_sim.renderer import Renderer, VideoWriter
 from gesture_sim.simulation import Simulation

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gesture_sim.character import load_rest_pose
+from gesture_motion.character import load_rest_pose
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.model import ServoConfig
 from gesture_sim.simulation import Simulation

@@ -1,9 +1,10 @@
-"""Both launch paths start the same graph: launch/*.launch.py (ros2 launch) and scripts/run_graph.py.
+"""Both launch paths start the same graph: launch/*.launch.py (ros2 launch) and run_graph (pip).
 
 `ros2 launch` is not installable from the registries this project builds from, so the launch files are
 executed here against recording doubles of the few launch / launch_ros classes they use; the doubles
-keep every constructor argument, and the test resolves LaunchConfiguration values the way launch does
-(argument given on the command line, else the DeclareLaunchArgument default).
+keep every constructor argument, and the test runs the launch description's OpaqueFunction with the
+launch configurations launch would hold (argument given on the command line, else the
+DeclareLaunchArgument default). The launch files are the installed ones (share/gesture_bringup/launch).
 """
 
 from __future__ import annotations
@@ -17,10 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
+from gesture_bringup import graph_spec
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "launch"))
-import graph_spec  # noqa: E402
+SHARE = Path(get_package_share_directory("gesture_bringup"))
+RUN_GRAPH = [sys.executable, "-m", "gesture_bringup.run_graph"]
 
 
 class _Recorded:
@@ -37,34 +42,63 @@ class DeclareLaunchArgument(_Recorded):
     pass
 
 
-class LaunchConfiguration(_Recorded):
+class OpaqueFunction(_Recorded):
     pass
+
+
+class RegisterEventHandler(_Recorded):
+    pass
+
+
+class TimerAction(_Recorded):
+    pass
+
+
+class EmitEvent(_Recorded):
+    pass
+
+
+class OnProcessExit(_Recorded):
+    pass
+
+
+class Shutdown(_Recorded):
+    pass
+
+
+class LaunchContext:
+    def __init__(self, launch_configurations: dict[str, str], is_shutdown: bool = False) -> None:
+        self.launch_configurations = launch_configurations
+        self.is_shutdown = is_shutdown
 
 
 class Node(_Recorded):
     pass
 
 
-class ParameterValue(_Recorded):
-    pass
+class ProcessExited:
+    def __init__(self, returncode: int) -> None:
+        self.returncode = returncode
 
 
 @pytest.fixture
 def launch_doubles(monkeypatch: pytest.MonkeyPatch) -> None:
     modules = {
-        "launch": {"LaunchDescription": LaunchDescription},
-        "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument},
-        "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
+        "launch": {"LaunchDescription": LaunchDescription, "LaunchContext": LaunchContext},
+        "launch.actions": {"DeclareLaunchArgument": DeclareLaunchArgument, "OpaqueFunction": OpaqueFunction,
+                           "RegisterEventHandler": RegisterEventHandler, "TimerAction": TimerAction,
+                           "EmitEvent": EmitEvent},
+        "launch.event_handlers": {"OnProcessExit": OnProcessExit},
+        "launch.events": {"Shutdown": Shutdown},
         "launch_ros": {},
         "launch_ros.actions": {"Node": Node},
-        "launch_ros.parameter_descriptions": {"ParameterValue": ParameterValue},
     }
     for name, attrs in modules.items():
         module = types.ModuleType(name)
         for key, value in attrs.items():
             setattr(module, key, value)
         monkeypatch.setitem(sys.modules, name, module)
-    monkeypatch.delitem(sys.modules, "graph_launch", raising=False)
+    monkeypatch.delitem(sys.modules, "gesture_bringup.graph_launch", raising=False)
 
 
 def _load_launch_file(path: Path) -> LaunchDescription:
@@ -75,25 +109,18 @@ def _load_launch_file(path: Path) -> LaunchDescription:
     return module.generate_launch_description()
 
 
-def _resolve(value: Any, arguments: dict[str, str], defaults: dict[str, str]) -> Any:
-    if isinstance(value, ParameterValue):
-        config = value.args[0]
-        assert isinstance(config, LaunchConfiguration)
-        name = config.args[0]
-        text = arguments.get(name, defaults[name])
-        value_type = value.kwargs["value_type"]
-        if value_type is bool:
-            return text.lower() == "true"
-        return value_type(text)
-    return value
+def _launched(path: Path, arguments: dict[str, str]) -> list[Any]:
+    """The actions the launch file's OpaqueFunction returns for these command-line arguments."""
+    actions = _load_launch_file(path).args[0]
+    configurations = {a.args[0]: a.kwargs["default_value"] for a in actions if isinstance(a, DeclareLaunchArgument)}
+    configurations.update(arguments)
+    [opaque] = [a for a in actions if isinstance(a, OpaqueFunction)]
+    return opaque.kwargs["function"](LaunchContext(configurations), *opaque.kwargs["args"])
 
 
 def _from_launch_file(path: Path, arguments: dict[str, str]) -> dict[str, dict[str, Any]]:
-    description = _load_launch_file(path)
-    actions = description.args[0]
-    defaults = {a.args[0]: a.kwargs["default_value"] for a in actions if isinstance(a, DeclareLaunchArgument)}
     nodes = {}
-    for action in actions:
+    for action in _launched(path, arguments):
         if not isinstance(action, Node):
             continue
         params_file, overrides = action.kwargs["parameters"]
@@ -102,13 +129,13 @@ def _from_launch_file(path: Path, arguments: dict[str, str]) -> dict[str, dict[s
             "executable": action.kwargs["executable"],
             "params_file": str(params_file),
             "remappings": [tuple(r) for r in action.kwargs["remappings"]],
-            "parameters": {k: _resolve(v, arguments, defaults) for k, v in overrides.items()},
+            "parameters": overrides,
         }
     return nodes
 
 
 def _from_run_graph(graph: str, arguments: dict[str, str]) -> dict[str, dict[str, Any]]:
-    cli = [sys.executable, str(REPO / "scripts" / "run_graph.py"), graph, "--dry-run"]
+    cli = [*RUN_GRAPH, graph, "--dry-run"]
     cli += [f"{k}:={v}" for k, v in arguments.items()]
     commands = json.loads(subprocess.run(cli, check=True, capture_output=True, text=True).stdout)
     nodes = {}
@@ -122,7 +149,7 @@ def _from_run_graph(graph: str, arguments: dict[str, str]) -> dict[str, dict[str
         for flag, value in pairs:
             if flag == "-p":
                 key, text = value.split(":=", 1)
-                parameters[key] = __import__("yaml").safe_load(text)
+                parameters[key] = yaml.safe_load(text)
         nodes[node_name[0]] = {
             "package": command["package"],
             "executable": command["executable"],
@@ -137,11 +164,12 @@ GRAPHS = sorted(graph_spec.load_graph().graphs)
 
 
 @pytest.mark.parametrize("graph", GRAPHS)
-@pytest.mark.parametrize("arguments", [{}, {"use_sim_time": "true", "video_path": "/tmp/out.mp4", "duration_s": "2.5"}])
+@pytest.mark.parametrize("arguments", [{}, {"use_sim_time": "true", "video_path": "/tmp/out.mp4", "duration_s": "2.5",
+                                        "replay_topics": "/speech/syllables, /audio"}])
 def test_launch_file_and_pip_launcher_start_the_same_graph(
     launch_doubles: None, graph: str, arguments: dict[str, str]
 ) -> None:
-    from_launch = _from_launch_file(REPO / "launch" / f"{graph}.launch.py", arguments)
+    from_launch = _from_launch_file(SHARE / "launch" / f"{graph}.launch.py", arguments)
     from_pip = _from_run_graph(graph, arguments)
     assert from_launch == from_pip
     assert set(from_launch) == set(graph_spec.load_graph().graphs[graph])
@@ -150,14 +178,13 @@ def test_launch_file_and_pip_launcher_start_the_same_graph(
 def test_every_graph_has_a_launch_file_and_existing_params_files() -> None:
     spec = graph_spec.load_graph()
     for graph in spec.graphs:
-        assert (REPO / "launch" / f"{graph}.launch.py").is_file(), graph
+        assert (SHARE / "launch" / f"{graph}.launch.py").is_file(), graph
         for node in spec.nodes_of(graph):
             assert node.params_file.is_file(), f"{node.name}: missing {node.params_file}"
 
 
 def test_params_files_configure_the_node_names_of_the_graph() -> None:
     """A params file keyed by another node name would silently not apply."""
-    yaml = pytest.importorskip("yaml")
     spec = graph_spec.load_graph()
     for graph in spec.graphs:
         for node in spec.nodes_of(graph):
@@ -169,7 +196,7 @@ def test_params_files_configure_the_node_names_of_the_graph() -> None:
 
 def test_bad_launch_argument_is_refused_with_its_name() -> None:
     result = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "--dry-run", "use_sim_time:=maybe"],
+        [*RUN_GRAPH, "sim", "--dry-run", "use_sim_time:=maybe"],
         capture_output=True, text=True,
     )
     assert result.returncode == 2
@@ -184,16 +211,88 @@ def test_malformed_graph_file_names_the_field(tmp_path: Path) -> None:
         graph_spec.load_graph(bad)
 
 
+def test_misspelt_launch_argument_stops_the_launch_file_with_the_pip_launchers_message(launch_doubles: None) -> None:
+    with pytest.raises(graph_spec.GraphSpecError) as from_launch:
+        _launched(SHARE / "launch" / "demo.launch.py", {"vidoe_path": "out.mp4"})
+    from_pip = subprocess.run([*RUN_GRAPH, "demo", "--dry-run", "vidoe_path:=out.mp4"], capture_output=True, text=True)
+    assert from_pip.returncode == 2
+    assert "unknown launch argument(s) ['vidoe_path']" in str(from_launch.value)
+    assert from_pip.stderr.strip().splitlines()[-1] == f"run_graph: {from_launch.value}"
+
+
+@pytest.mark.parametrize("graph", GRAPHS)
+def test_launch_ends_when_a_node_exits_and_fails_when_one_fails(launch_doubles: None, graph: str) -> None:
+    """Every node's exit is handled: a normal exit shuts the launch down after shutdown_delay_s, a failure
+    raises (launch logs it and exits 1), an exit caused by the shutdown itself is left alone."""
+    actions = _launched(SHARE / "launch" / f"{graph}.launch.py", {})
+    nodes = [a for a in actions if isinstance(a, Node)]
+    handlers = [a.args[0] for a in actions if isinstance(a, RegisterEventHandler)]
+    assert [h.kwargs["target_action"] for h in handlers] == nodes
+    # each handler precedes its node: an immediate exit is seen too
+    assert all(actions.index(a) < actions.index(a.args[0].kwargs["target_action"])
+               for a in actions if isinstance(a, RegisterEventHandler))
+    delay = graph_spec.load_graph().shutdown_delay_s
+    for handler, node in zip(handlers, nodes, strict=True):
+        on_exit = handler.kwargs["on_exit"]
+        [timer] = on_exit(ProcessExited(0), LaunchContext({}))
+        assert isinstance(timer, TimerAction) and timer.kwargs["period"] == delay
+        [emit] = timer.kwargs["actions"]
+        assert isinstance(emit.kwargs["event"], Shutdown)
+        assert node.kwargs["name"] in emit.kwargs["event"].kwargs["reason"]
+        with pytest.raises(RuntimeError, match=f"node {node.kwargs['name']} exited with code 3"):
+            on_exit(ProcessExited(3), LaunchContext({}))
+        assert on_exit(ProcessExited(-2), LaunchContext({}, is_shutdown=True)) is None
+
+
+def test_replay_publishes_only_the_syllables_unless_told() -> None:
+    spec = graph_spec.load_graph()
+    assert spec.parameter_overrides("replay")["bag_player"]["topics"] == ["/speech/syllables"]
+    chosen = spec.parameter_overrides("replay", {"replay_topics": "/speech/syllables,/audio"})
+    assert chosen["bag_player"]["topics"] == ["/speech/syllables", "/audio"]
+    # empty: every recorded topic (the player skips "" entries; an empty list would have no type)
+    assert spec.parameter_overrides("replay", {"replay_topics": ""})["bag_player"]["topics"] == [""]
+
+
+def test_help_lists_graphs_and_launch_arguments() -> None:
+    result = subprocess.run([*RUN_GRAPH, "--help"], capture_output=True, text=True, check=True)
+    spec = graph_spec.load_graph()
+    for graph, members in spec.graphs.items():
+        assert f"{graph:10s} {', '.join(members)}" in result.stdout
+    for arg in spec.arguments.values():
+        assert f"{arg.name} ({arg.value_type}, default {arg.default!r})" in result.stdout
+
+
+def test_graph_and_parameter_files_come_from_the_installed_share_directory() -> None:
+    spec = graph_spec.load_graph()
+    assert spec.source == SHARE / "config" / "graph.yaml"
+    for node in spec.nodes.values():
+        assert node.params_file.parent == SHARE / "config", node.name
+        assert node.params_file.read_bytes() == (REPO / "config" / node.params_file.name).read_bytes()
+
+
 @pytest.mark.ros
 @pytest.mark.slow
-def test_pip_launcher_runs_the_sim_graph_to_completion(tmp_path: Path) -> None:
-    """The pip path really starts the graph: the simulator runs its duration, writes its MP4, exits 0."""
+def test_pip_launcher_runs_the_sim_graph_until_it_ends_by_itself(tmp_path: Path) -> None:
+    """The pip path really starts the graph: the simulator is ready (subscribed to its input in the ROS
+    graph), runs its duration, writes its MP4, and its exit ends the run with code 0."""
     video = tmp_path / "sim.mp4"
     result = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "duration_s:=1.0",
-         f"video_path:={video}", "--until", "simulator"],
+        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "duration_s:=1.0", f"video_path:={video}"],
         capture_output=True, text=True, timeout=120,
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "[simulator]" in result.stdout
+    lines = result.stdout.splitlines()
+    ready = lines.index("[run_graph] ready (subscribed): simulator on /joint_trajectory")
+    assert lines.index("[run_graph] node simulator finished; stopping the graph") > ready
     assert video.is_file() and video.stat().st_size > 1000
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_pip_launcher_exits_non_zero_with_the_failing_node_as_the_last_line(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "duration_s:=-1.0"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith("run_graph: node simulator exited with code ")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.character import default_limits_path, default_urdf_path
 from gesture_motion.joint_limits import load_joint_limits
-from gesture_sim.character import default_limits_path, default_urdf_path
 from motion_planner.joint_map import JointMapError, load_joint_map
 from motion_planner.segment_library import REPORT_PARENTS
 

@@ -188,7 +188,7 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
 def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from motion_planner import default_library
 
-    monkeypatch.setenv("GESTURE_ROOT", str(tmp_path))  # the cache goes under it (the URDF is found beside the code)
+    monkeypatch.setenv("GESTURE_ROOT", str(tmp_path))  # the cache goes under it (the URDF comes from the ament index)
     first = default_library.load_default_library(seed=3, minutes=1.0)
     path = default_library.default_library_path(seed=3, minutes=1.0)
     assert path.is_file() and path.is_relative_to(tmp_path)

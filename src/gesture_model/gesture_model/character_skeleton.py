@@ -29,7 +29,6 @@ Joint limits come from the URDF ``<limit>`` tags; :meth:`CharacterSkeleton.clip_
 
 from __future__ import annotations
 
-import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,12 +37,12 @@ from pathlib import Path
 import numpy as np
 
 from gesture_model.bvh import BvhMotion
+from gesture_motion.character import default_urdf_path
 
 #: BVH position units per metre: the character's BVH files are in centimetres (like GENEA's)
 UNITS_PER_METRE = 100.0
 #: name of the shipped skeleton map (``data/skeletons/gesture_humanoid.yaml``) for this skeleton
 SKELETON_MAP_NAME = "gesture_humanoid"
-URDF_NAME = "gesture_humanoid.urdf"
 
 _ROTATION_ORDER = ("Zrotation", "Xrotation", "Yrotation")
 _ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", *_ROTATION_ORDER)
@@ -63,19 +62,6 @@ def urdf_to_bvh(vectors: np.ndarray) -> np.ndarray:
 def bvh_to_urdf(vectors: np.ndarray) -> np.ndarray:
     """Inverse of :func:`urdf_to_bvh`: (X, Y, Z) -> (Z, X, Y)."""
     return np.asarray(vectors, dtype=float)[..., [2, 0, 1]]
-
-
-def default_urdf_path() -> Path:
-    """The character URDF: ``$GESTURE_ROOT/urdf``, else the checkout's ``urdf/`` (this file is symlink-installed)."""
-    candidates = []
-    if os.environ.get("GESTURE_ROOT"):
-        candidates.append(Path(os.environ["GESTURE_ROOT"]) / "urdf" / URDF_NAME)
-    candidates.append(Path(__file__).resolve().parents[3] / "urdf" / URDF_NAME)
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise FileNotFoundError(f"{URDF_NAME} not found (tried {', '.join(map(str, candidates))}); "
-                            "set GESTURE_ROOT or pass the URDF path")
 
 
 @dataclass(frozen=True)

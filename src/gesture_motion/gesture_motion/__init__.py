@@ -1,1 +1,2 @@
-"""Motion data shared by the planner and the simulator (ROS-free): joint limits and the limits filter."""
+"""Motion data shared by the planner, the model and the simulator (ROS-free): the character's files
+(``character``, found through the ament index), joint limits and the limits filter."""

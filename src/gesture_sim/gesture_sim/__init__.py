@@ -1,8 +1,6 @@
 """MuJoCo simulation of the project's upper-body humanoid (issue 2).
 
 Modules (ROS-free unless noted):
-- ``character``: where the URDF, its acceleration limits and its rest pose live (``urdf/``).
-- ``joint_limits``: ``JointLimits`` and ``load_joint_limits(urdf, accel_yaml)`` (planners reuse it).
 - ``follower``: ``TrajectoryFollower``, joint_trajectory_controller semantics and input validation.
 - ``model``: the URDF in ``mujoco.MjSpec`` with PD servos; ``HumanoidModel`` (lookup by joint name).
 - ``simulation``: ``Simulation``, the 100 Hz servo loop joining follower and model.

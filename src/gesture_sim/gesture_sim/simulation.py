@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_motion.joint_limits import JointLimits, load_joint_limits
 from gesture_motion.limits import JointLimitArrays, LimitsFilter
-from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_sim.follower import LimitPolicy, TrajectoryCommand, TrajectoryFollower, ValidTrajectory
 from gesture_sim.model import HumanoidModel, ServoConfig
 

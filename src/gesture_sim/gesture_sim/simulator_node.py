@@ -63,7 +63,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.action import FollowJointTrajectory
-from gesture_sim.character import default_limits_path, default_urdf_path
+from gesture_motion.character import default_limits_path, default_urdf_path
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.renderer import Renderer, VideoWriter
 from gesture_sim.simulation import Simulation
@@ -72,7 +72,7 @@ from gesture_sim.simulation import Simulation
 HEADLESS_SLICE_S = 0.005
 # name -> default; the same names, documented, are in config/simulator.yaml
 PARAMETERS: dict[str, str | float | int | bool] = {
-    "urdf_path": "",  # empty: $GESTURE_ROOT/urdf, else the checkout's urdf/ (gesture_sim.character)
+    "urdf_path": "",  # empty: the installed character, share/gesture_motion/urdf (gesture_motion.character)
     "limits_path": "",  # acceleration-limit YAML; empty: the character's, beside its URDF
     "control_rate_hz": 100.0,  # servo reference updates per second of sim time
     "publish_rate_hz": 100.0,  # joint_states per second of sim time (<= control_rate_hz)

@@ -44,7 +44,7 @@ def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_M
     from gesture_model.bvh import parse_bvh
     from gesture_model.character_skeleton import SKELETON_MAP_NAME
     from gesture_model.synthetic.generator import FileSpec, SynthesisConfig, independent_timeline, synthesize_motion
-    from gesture_sim.character import default_urdf_path
+    from gesture_motion.character import default_urdf_path
 
     if not minutes > 0:
         raise LibraryFormatError(f"synthetic library: minutes must be positive, got {minutes}")

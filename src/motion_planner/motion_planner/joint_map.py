@@ -8,7 +8,7 @@ joint drives it and how to read one angle from that joint's rotation::
     description: free text
     # source (BVH) axis -> robot axis; the rotation is conjugated by this axis change
     axes: {x: y, y: z, z: x}
-    # limits: "character" (the project's humanoid via gesture_sim.character), or a URDF path relative
+    # limits: "character" (the project's humanoid via gesture_motion.character), or a URDF path relative
     # to this YAML with an optional acceleration-limits YAML, or inline per-joint limits
     limits: {urdf: arm6.urdf, acceleration: arm6_limits.yaml}
     rest_pose: {joint: angle_rad, ...}          # optional (default: the character's file, or zeros)
@@ -133,7 +133,7 @@ class JointMap:
         rest = np.zeros(len(names))
         raw_rest = data.get("rest_pose")
         if raw_rest == "character":
-            from gesture_sim.character import load_rest_pose
+            from gesture_motion.character import load_rest_pose
 
             raw_rest = load_rest_pose()
         if raw_rest is not None:
@@ -289,7 +289,7 @@ def _limits(raw: Any, names: list[str], source: str, base_dir: Path | None) -> J
     from gesture_motion.joint_limits import load_joint_limits
 
     if raw == "character":
-        from gesture_sim.character import default_limits_path, default_urdf_path
+        from gesture_motion.character import default_limits_path, default_urdf_path
 
         return JointLimitArrays.from_joint_limits(load_joint_limits(default_urdf_path(), default_limits_path()),
                                                   names)

@@ -1,33 +1,38 @@
 """Where the project's character lives: the URDF, its acceleration limits and its rest pose.
 
-The files are in the repository's ``urdf/`` folder. They are found, in order, from the
-``GESTURE_ROOT`` environment variable (set by ``scripts/env.sh``), then relative to this source file
-(the package is symlink-installed, so the path resolves into the checkout).
+The files are kept in the repository's ``urdf/`` folder and installed by this package to
+``share/gesture_motion/urdf``, where they are found through the ament index (``AMENT_PREFIX_PATH``, set by
+``install/setup.sh`` or ``scripts/env.sh``). Nodes take other character files as parameters.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
 URDF_NAME = "gesture_humanoid.urdf"
 LIMITS_NAME = "gesture_humanoid_limits.yaml"
 REST_POSE_NAME = "gesture_humanoid_rest_pose.yaml"
+#: the package that installs the character files (share/<package>/urdf)
+CHARACTER_PACKAGE = "gesture_motion"
 
 
 def urdf_dir() -> Path:
-    """The folder holding the character files; FileNotFoundError listing the places tried."""
-    candidates = []
-    if os.environ.get("GESTURE_ROOT"):
-        candidates.append(Path(os.environ["GESTURE_ROOT"]) / "urdf")
-    candidates.append(Path(__file__).resolve().parents[3] / "urdf")
-    for folder in candidates:
-        if (folder / URDF_NAME).is_file():
-            return folder
-    tried = ", ".join(str(c) for c in candidates)
-    raise FileNotFoundError(f"{URDF_NAME} not found (tried {tried}); set GESTURE_ROOT or pass the path")
+    """The installed folder holding the character files; FileNotFoundError saying what is missing."""
+    try:
+        folder = Path(get_package_share_directory(CHARACTER_PACKAGE)) / "urdf"
+    except PackageNotFoundError as error:
+        raise FileNotFoundError(
+            f"{URDF_NAME}: package {CHARACTER_PACKAGE!r} (which installs the character) is not in the ament index "
+            "(AMENT_PREFIX_PATH); build it (bash scripts/setup.sh) and source install/setup.sh or scripts/env.sh, "
+            "or pass the URDF path"
+        ) from error
+    if not (folder / URDF_NAME).is_file():
+        raise FileNotFoundError(f"{folder / URDF_NAME} not found: package {CHARACTER_PACKAGE!r} is installed "
+                                "without the character; rebuild it (bash scripts/setup.sh)")
+    return folder
 
 
 def default_urdf_path() -> Path:

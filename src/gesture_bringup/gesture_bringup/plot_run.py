@@ -1,6 +1,6 @@
 """Plot a pipeline run from its bag: prosody, predicted motion parameters and executed joint speed on one time axis.
 
-    python scripts/plot_run.py BAG -o plot.png [--wav speech.wav --audio-origin-ns NS] [--title TEXT]
+    python -m gesture_bringup.plot_run BAG -o plot.png [--wav speech.wav --audio-origin-ns NS] [--title TEXT]
 
 Three panels sharing the time axis (seconds from the start of the audio when its origin is known, else from
 the first recorded stamp):
@@ -26,8 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import soundfile as sf
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from run_analysis import NS_PER_S, RunData, current_step_prediction, joint_speed, load_run
+from gesture_bringup.run_analysis import NS_PER_S, RunData, current_step_prediction, joint_speed, load_run
 
 ARM_JOINT_PREFIXES = ("right_shoulder", "right_elbow", "left_shoulder", "left_elbow", "right_wrist", "left_wrist")
 

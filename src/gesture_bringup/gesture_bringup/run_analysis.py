@@ -1,7 +1,7 @@
 """What a recorded pipeline run says: series, latencies and the audio/video alignment, read from its bag.
 
-ROS-free (the bag is read with rosbags through :mod:`gesture_bag.bag_io`); used by ``scripts/demo.py``,
-``scripts/plot_run.py`` and ``bench/bench_latency_e2e.py``. Every time is ROS time in integer nanoseconds
+ROS-free (the bag is read with rosbags through :mod:`gesture_bag.bag_io`); used by :mod:`gesture_bringup.demo`,
+:mod:`gesture_bringup.plot_run` and ``bench/bench_latency_e2e.py``. Every time is ROS time in integer nanoseconds
 as the nodes stamped it (the recorder's receive time is kept next to it as ``receive_ns``).
 
 Latency definitions (issue 7, "Numbers"):

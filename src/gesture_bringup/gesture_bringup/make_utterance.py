@@ -1,6 +1,6 @@
 """Make the demo's utterance: espeak-ng reading SSML phrases with varied prosody and emphasis.
 
-    python scripts/make_utterance.py OUT.wav [--phrases N] [--voice en-us] [--tail-s 1.5]
+    python -m gesture_bringup.make_utterance OUT.wav [--phrases N] [--voice en-us] [--tail-s 1.5]
 
 The project ships no recording; this script makes one, deterministically (espeak-ng gives the same samples
 for the same SSML and voice). The default four phrases alternate calm and emphatic delivery (pitch, range,

@@ -2,7 +2,9 @@
 
 Both ways of starting the pipeline come from this one description, so they cannot drift apart:
 ``launch/*.launch.py`` build ``launch_ros.actions.Node`` actions from it (see graph_launch.py) and
-``scripts/run_graph.py`` starts the same executables with the same ``--ros-args``.
+``run_graph`` starts the same executables with the same ``--ros-args``. The graph file and the parameter
+files it names are found where this package installs them (``share/gesture_bringup/config``, through the
+ament index); parameter file paths in a graph file are relative to the folder above its own.
 """
 
 from __future__ import annotations
@@ -13,15 +15,30 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_GRAPH_FILE = REPO_ROOT / "config" / "graph.yaml"
+PACKAGE = "gesture_bringup"
 SUPPORTED_FORMAT = 1
-ARGUMENT_TYPES: dict[str, type] = {"bool": bool, "int": int, "float": float, "str": str}
+#: launch argument types; "str_list" is a comma-separated list of strings (a string-array parameter)
+ARGUMENT_TYPES: dict[str, type] = {"bool": bool, "int": int, "float": float, "str": str, "str_list": list}
+ParameterValue = bool | int | float | str | list[str]
 
 
 class GraphSpecError(ValueError):
     """The graph file is malformed; the message names the file and the field."""
+
+
+def share_dir() -> Path:
+    """``share/gesture_bringup`` of the install (launch/, config/); GraphSpecError when it is not installed."""
+    try:
+        return Path(get_package_share_directory(PACKAGE))
+    except PackageNotFoundError as error:
+        raise GraphSpecError(f"package {PACKAGE!r} is not in the ament index (AMENT_PREFIX_PATH); build it "
+                             "(bash scripts/setup.sh) and source install/setup.sh or scripts/env.sh") from error
+
+
+def default_graph_file() -> Path:
+    return share_dir() / "config" / "graph.yaml"
 
 
 @dataclass(frozen=True)
@@ -34,15 +51,18 @@ class ArgumentSpec:
     description: str
     sets: dict[str, str]
 
-    def convert(self, text: str) -> bool | int | float | str:
+    def convert(self, text: str) -> ParameterValue:
         """Convert a command-line string as launch_ros would for this argument's type."""
+        if self.value_type == "str_list":
+            # an empty list has no type in a parameter file: [""] is the empty string array (nodes skip "")
+            return [item.strip() for item in text.split(",") if item.strip()] or [""]
         if self.value_type == "bool":
             lowered = text.strip().lower()
             if lowered not in ("true", "false"):
                 raise GraphSpecError(f"argument {self.name}: expected true or false, got {text!r}")
             return lowered == "true"
         try:
-            converted: bool | int | float | str = ARGUMENT_TYPES[self.value_type](text)
+            converted: ParameterValue = ARGUMENT_TYPES[self.value_type](text)
             return converted
         except ValueError as exc:
             raise GraphSpecError(f"argument {self.name}: expected {self.value_type}, got {text!r}") from exc
@@ -57,6 +77,8 @@ class NodeSpec:
     executable: str
     params_file: Path
     remappings: tuple[tuple[str, str], ...] = field(default_factory=tuple)
+    #: topics (before remapping) the node subscribes to once it is ready to work
+    inputs: tuple[str, ...] = field(default_factory=tuple)
 
 
 @dataclass(frozen=True)
@@ -65,6 +87,8 @@ class GraphSpec:
     nodes: dict[str, NodeSpec]
     arguments: dict[str, ArgumentSpec]
     graphs: dict[str, tuple[str, ...]]
+    #: after a node exits normally, the others get this long to handle its last messages, then all stop
+    shutdown_delay_s: float = 1.0
 
     def nodes_of(self, graph: str) -> list[NodeSpec]:
         if graph not in self.graphs:
@@ -73,15 +97,15 @@ class GraphSpec:
 
     def parameter_overrides(
         self, graph: str, values: dict[str, str] | None = None
-    ) -> dict[str, dict[str, bool | int | float | str]]:
+    ) -> dict[str, dict[str, ParameterValue]]:
         """Per node, the parameters the launch arguments set (defaults unless given in ``values``)."""
         values = dict(values or {})
         unknown = sorted(set(values) - set(self.arguments))
         if unknown:
             raise GraphSpecError(f"unknown launch argument(s) {unknown}; known: {sorted(self.arguments)}")
-        overrides: dict[str, dict[str, bool | int | float | str]] = {}
+        overrides: dict[str, dict[str, ParameterValue]] = {}
         for node in self.nodes_of(graph):
-            node_overrides: dict[str, bool | int | float | str] = {}
+            node_overrides: dict[str, ParameterValue] = {}
             for arg in self.arguments.values():
                 param = arg.sets.get(node.name, arg.sets.get("*"))
                 if param is not None:
@@ -99,9 +123,10 @@ def _require(mapping: Any, key: str, where: str, kind: type) -> Any:
     return value
 
 
-def load_graph(path: str | os.PathLike[str] = DEFAULT_GRAPH_FILE) -> GraphSpec:
-    """Read and validate a graph file; relative paths in it are taken from the repository root."""
-    source = Path(path)
+def load_graph(path: str | os.PathLike[str] | None = None) -> GraphSpec:
+    """Read and validate a graph file (default: the installed one); its relative paths are taken from the
+    folder above the file's own (the share directory, or the repository root)."""
+    source = Path(path) if path is not None else default_graph_file()
     try:
         data = yaml.safe_load(source.read_text())
     except (OSError, yaml.YAMLError) as exc:
@@ -110,19 +135,24 @@ def load_graph(path: str | os.PathLike[str] = DEFAULT_GRAPH_FILE) -> GraphSpec:
     version = _require(data, "format_version", where, int)
     if version != SUPPORTED_FORMAT:
         raise GraphSpecError(f"{where}: format_version {version} not supported (expected {SUPPORTED_FORMAT})")
-    root = source.resolve().parent.parent
+    # not resolved: a symlink-installed graph file names the installed parameter files, not the checkout's
+    root = source.absolute().parent.parent
     nodes: dict[str, NodeSpec] = {}
     for name, entry in _require(data, "nodes", where, dict).items():
         at = f"{where}: nodes.{name}"
         remaps = entry.get("remappings") or {}
         if not isinstance(remaps, dict):
             raise GraphSpecError(f"{at}.remappings: expected a mapping from topic to topic")
+        inputs = entry.get("inputs") or []
+        if not isinstance(inputs, list) or not all(isinstance(t, str) for t in inputs):
+            raise GraphSpecError(f"{at}.inputs: expected a list of topic names")
         nodes[name] = NodeSpec(
             name=name,
             package=_require(entry, "package", at, str),
             executable=_require(entry, "executable", at, str),
             params_file=root / _require(entry, "params_file", at, str),
             remappings=tuple((str(k), str(v)) for k, v in remaps.items()),
+            inputs=tuple(inputs),
         )
     arguments: dict[str, ArgumentSpec] = {}
     for name, entry in (data.get("arguments") or {}).items():
@@ -149,21 +179,29 @@ def load_graph(path: str | os.PathLike[str] = DEFAULT_GRAPH_FILE) -> GraphSpec:
             if member not in nodes:
                 raise GraphSpecError(f"{where}: graphs.{name}: unknown node {member!r}")
         graphs[name] = tuple(members)
-    return GraphSpec(source=source, nodes=nodes, arguments=arguments, graphs=graphs)
+    delay = data.get("shutdown_delay_s", 1.0)
+    if isinstance(delay, bool) or not isinstance(delay, int | float) or delay < 0:
+        raise GraphSpecError(f"{where}: shutdown_delay_s: expected seconds >= 0, got {delay!r}")
+    return GraphSpec(source=source, nodes=nodes, arguments=arguments, graphs=graphs, shutdown_delay_s=float(delay))
 
 
-def ros_arguments(node: NodeSpec, overrides: dict[str, bool | int | float | str]) -> list[str]:
+def ros_arguments(node: NodeSpec, overrides: dict[str, ParameterValue]) -> list[str]:
     """The ``--ros-args`` a process needs to be this node of the graph (what launch_ros passes too)."""
     args = ["--ros-args", "-r", f"__node:={node.name}", "--params-file", str(node.params_file)]
     for source, target in node.remappings:
         args += ["-r", f"{source}:={target}"]
     for param, value in overrides.items():
-        if isinstance(value, bool):
-            text = "true" if value else "false"
-        elif isinstance(value, str):
-            # rcl parses -p values as YAML: quote strings so "" or "true" stay strings
-            text = "'" + value.replace("'", "''") + "'"
-        else:
-            text = repr(value)
-        args += ["-p", f"{param}:={text}"]
+        args += ["-p", f"{param}:={_yaml_value(value)}"]
     return args
+
+
+def _yaml_value(value: ParameterValue) -> str:
+    """A parameter value as rcl parses ``-p name:=value`` (YAML)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        # quoted so "" or "true" stay strings
+        return "'" + value.replace("'", "''") + "'"
+    if isinstance(value, list):
+        return "[" + ", ".join(_yaml_value(item) for item in value) + "]"
+    return repr(value)

@@ -5,7 +5,7 @@
 Runs the ``demo`` graph of config/graph.yaml (prosody_audio -> gesture_model -> motion_planner -> simulator,
 plus bag_recorder) in real time on
 
-- the project's own utterance (default; ``scripts/make_utterance.py``, espeak-ng, cached in .cache/demo/),
+- the project's own utterance (default; ``gesture_bringup.make_utterance``, espeak-ng, cached in .cache/demo/),
 - ``--wav FILE``: any recording (mono-mixed, 1.5 s of silence appended so the last gesture is seen),
 - ``--mic``: the default microphone, live, printing syllable-end -> horizon latency as it goes (Ctrl-C or
   ``--seconds`` to stop),
@@ -31,36 +31,31 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import shutil
 import signal
-import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "launch"))
-sys.path.insert(0, str(REPO / "scripts"))
-import run_analysis  # noqa: E402
-from run_graph import find_executable, plan  # noqa: E402
+from gesture_bringup import run_analysis
+from gesture_bringup.graph_spec import GraphSpecError, load_graph
+from gesture_bringup.run_graph import GraphRun, GraphRunError
 
-from graph_spec import GraphSpec, load_graph  # noqa: E402
-
-CACHE = REPO / ".cache" / "demo"
+#: the checkout (scripts/env.sh sets GESTURE_ROOT; scripts/demo.sh runs from it): .cache/ and output/ are its own
+WORKSPACE = Path(os.environ.get("GESTURE_ROOT") or Path.cwd())
+CACHE = WORKSPACE / ".cache" / "demo"
 TAIL_S = 1.5
+#: the recorder subscribes to these before the speech starts (model, planner and simulator publish them)
+RECORDED_BEFORE_THE_SPEECH = ("/gesture/horizon", "/joint_trajectory", "/joint_states")
 # --bag: the player starts (paused) and its resume service is found within this time, else the demo stops
 REPLAY_START_MARGIN_S = 6.0
 # the video starts this long before the speech
 VIDEO_LEAD_S = 0.5
 GRACE_S = 10.0
-# "[INFO] [1797124315.256091574] [simulator]: simulating ..." (rcutils' default console format)
-_LOG_STAMP = re.compile(r"\[(?:INFO|WARN|ERROR|DEBUG)\] \[(\d+)\.(\d{9})\] \[(\w+)\]: (.*)")
 _SHOWN = ("WARN", "ERROR", "Traceback", "Error", "end of file", "closed,", "wrote ", "replay done", "library:",
           "model /", "recording to", "microphone")
 
@@ -77,7 +72,8 @@ def default_utterance(phrases: int) -> Path:
     path = CACHE / f"utterance_{phrases}phrases.wav"
     if not path.is_file():
         import soundfile as sf
-        from make_utterance import make_utterance
+
+        from gesture_bringup.make_utterance import make_utterance
 
         samples, rate = make_utterance(phrases, tail_s=TAIL_S)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -121,115 +117,19 @@ def ensure_assets() -> Path:
     return model
 
 
-# ----- the graph as processes -------------------------------------------------------------------------
+# ----- the graph's output -----------------------------------------------------------------------------
 
 
-@dataclass
-class NodeProcess:
-    name: str
-    argv: list[str]
-    proc: subprocess.Popen[bytes] | None = None
-    reader: threading.Thread | None = None
+def log_sink(log: TextIO, console: bool = True) -> Any:
+    """Every node line to the log file; warnings, errors and progress lines to the console too."""
 
+    def sink(name: str, line: str) -> None:
+        log.write(f"[{name}] {line}\n")
+        log.flush()
+        if console:
+            _console_filter(name, line)
 
-@dataclass
-class GraphRun:
-    """The nodes of a graph as child processes (each in its own session), their output in one log file."""
-
-    spec: GraphSpec
-    graph: str
-    values: dict[str, str]
-    log: TextIO
-    extra_args: dict[str, list[str]] = field(default_factory=dict)
-    nodes: dict[str, NodeProcess] = field(default_factory=dict)
-    #: first ROS time (ns) a node logged a line containing a key phrase: (node, phrase) -> ns
-    marks: dict[tuple[str, str], int] = field(default_factory=dict)
-    watch: tuple[tuple[str, str], ...] = (("simulator", "simulating"), ("gesture_model", "model "),
-                                          *(("bag_recorder", f"recording {topic} ") for topic in
-                                            ("/gesture/horizon", "/joint_trajectory", "/joint_states",
-                                             "/speech/syllables")))
-    on_line: Any = None
-    _lock: threading.Lock = field(default_factory=threading.Lock)
-
-    def __post_init__(self) -> None:
-        for command in plan(self.spec, self.graph, self.values):
-            name = str(command["name"])
-            argv = [str(find_executable(self.spec.nodes[name])), *command["ros_args"], *self.extra_args.get(name, [])]
-            self.nodes[name] = NodeProcess(name, argv)
-
-    def start(self, name: str) -> None:
-        node = self.nodes[name]
-        node.proc = subprocess.Popen(node.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     start_new_session=True, cwd=REPO)
-        node.reader = threading.Thread(target=self._pump, args=(node,), daemon=True)
-        node.reader.start()
-        self.log.write(f"[demo] started {name} (pid {node.proc.pid}): {' '.join(node.argv)}\n")
-
-    def _pump(self, node: NodeProcess) -> None:
-        assert node.proc is not None and node.proc.stdout is not None
-        for raw in iter(node.proc.stdout.readline, b""):
-            line = raw.decode(errors="replace").rstrip("\n")
-            match = _LOG_STAMP.search(line)
-            if match:
-                for watched_node, phrase in self.watch:
-                    if match.group(3) == watched_node and match.group(4).startswith(phrase):
-                        stamp = int(match.group(1)) * 1_000_000_000 + int(match.group(2))
-                        self.marks.setdefault((watched_node, phrase), stamp)
-            with self._lock:
-                self.log.write(f"[{node.name}] {line}\n")
-                self.log.flush()
-            if self.on_line is not None:
-                self.on_line(node.name, line)
-
-    def wait_for_mark(self, key: tuple[str, str], timeout_s: float) -> int:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if key in self.marks:
-                return self.marks[key]
-            for node in self.nodes.values():
-                if node.proc is not None and node.proc.poll() is not None:
-                    raise DemoError(f"node {node.name} exited with code {node.proc.returncode} while starting; "
-                                    f"see {self.log.name}")
-            time.sleep(0.05)
-        raise DemoError(f"node {key[0]} did not log '{key[1]}' within {timeout_s:.0f} s; see {self.log.name}")
-
-    def wait_until_recording(self, timeout_s: float = 90.0) -> None:
-        """Simulator up and the recorder subscribed to what model, planner and simulator publish (their
-        first messages come before the speech, and a late subscription would miss them)."""
-        self.wait_for_mark(("simulator", "simulating"), timeout_s)
-        if "bag_recorder" in self.nodes:
-            for topic in ("/gesture/horizon", "/joint_trajectory", "/joint_states"):
-                self.wait_for_mark(("bag_recorder", f"recording {topic} "), timeout_s)
-
-    def exited(self, name: str) -> int | None:
-        proc = self.nodes[name].proc
-        return None if proc is None else proc.poll()
-
-    def failed(self) -> list[str]:
-        return [n for n, node in self.nodes.items() if node.proc is not None and node.proc.poll() not in (None, 0)]
-
-    def stop(self) -> dict[str, int]:
-        """SIGINT every running node, then SIGTERM after GRACE_S, SIGKILL after 5 s more; exit codes."""
-        running = [n for n in self.nodes.values() if n.proc is not None and n.proc.poll() is None]
-        for node in running:
-            assert node.proc is not None
-            os.killpg(node.proc.pid, signal.SIGINT)
-        for sig, grace in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 5.0)):
-            deadline = time.monotonic() + grace
-            for node in running:
-                assert node.proc is not None
-                try:
-                    node.proc.wait(timeout=max(0.05, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    self.log.write(f"[demo] {node.name} did not stop; sending {sig.name}\n")
-                    print(f"[demo] {node.name} did not stop within {grace:.0f} s; sending {sig.name}", flush=True)
-                    os.killpg(node.proc.pid, sig)
-        for node in self.nodes.values():
-            if node.proc is not None:
-                node.proc.wait()
-            if node.reader is not None:
-                node.reader.join(timeout=2.0)
-        return {n: node.proc.returncode for n, node in self.nodes.items() if node.proc is not None}
+    return sink
 
 
 def _console_filter(name: str, line: str) -> None:
@@ -374,7 +274,8 @@ def offline_syllable_starts(wav: Path) -> tuple[np.ndarray, np.ndarray]:
     from prosody_audio.config import ProsodyConfig
     from prosody_audio.prosody_pipeline import ProsodyPipeline
 
-    params = yaml.safe_load((REPO / "config" / "prosody_audio.yaml").read_text())["prosody_audio"]["ros__parameters"]
+    params_file = load_graph().nodes["prosody_audio"].params_file
+    params = yaml.safe_load(params_file.read_text())["prosody_audio"]["ros__parameters"]
     known = set(ProsodyConfig.__dataclass_fields__)
     config = ProsodyConfig(**{k: v for k, v in (params.get("prosody") or {}).items() if k in known})
     loaded = read_audio(wav)
@@ -470,7 +371,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     source.add_argument("--wav", type=Path, help="a recording (WAV/FLAC) instead of the project's utterance")
     source.add_argument("--mic", action="store_true", help="live from the default microphone (Ctrl-C stops)")
     source.add_argument("--bag", type=Path, help="replay a recorded run's /speech/syllables")
-    parser.add_argument("-o", "--output", type=Path, default=REPO / "output" / "demo", help="output folder")
+    parser.add_argument("-o", "--output", type=Path, default=WORKSPACE / "output" / "demo", help="output folder")
     parser.add_argument("--phrases", type=int, default=4, help="phrases of the project's utterance (1-4)")
     parser.add_argument("--seconds", type=float, default=0.0, help="--mic: stop after this long (0: Ctrl-C)")
     parser.add_argument("--width", type=int, default=480)
@@ -528,21 +429,26 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         if (args.bag.parent / "speech.wav").is_file():  # a demo's output folder: its speech goes on the video
             speech = out / "speech.wav"
             shutil.copyfile(args.bag.parent / "speech.wav", speech)
-    spec = load_graph()
     log_path = out / "nodes.log"
     with log_path.open("w") as log:
-        graph_run = GraphRun(spec, graph, values, log, extra, on_line=_console_filter)
+        try:
+            graph_run = GraphRun(load_graph(), graph, values, log_sink(log), extra, cwd=WORKSPACE)
+        except GraphSpecError as error:
+            raise DemoError(str(error)) from error
         first = "prosody_audio" if mode != "bag" else "bag_player"
-        print(f"[demo] {mode} mode, graph '{graph}': {', '.join(graph_run.nodes)}; logs in {log_path}", flush=True)
-        for name in graph_run.nodes:
-            if name != first:
-                graph_run.start(name)
+        print(f"[demo] {mode} mode, graph '{graph}': {', '.join(graph_run.argv)}; logs in {log_path}", flush=True)
         monitor = None
         interrupted = False
+        reason = ""
         try:
-            graph_run.wait_until_recording()
+            graph_run.start(n for n in graph_run.argv if n != first)
+            # ready: model, planner and simulator subscribed to their inputs, and the recorder to what they
+            # publish (their first messages come before the speech, and a late subscription would miss them)
+            wanted = graph_run.inputs()
+            if "bag_recorder" in graph_run.argv:
+                wanted["bag_recorder"] = list(RECORDED_BEFORE_THE_SPEECH)
+            graph_run.wait_subscribed(wanted)
             if mode == "bag":
-                graph_run.wait_for_mark(("gesture_model", "model "), timeout_s=90.0)
                 play_at = time.time_ns() + round(REPLAY_START_MARGIN_S * 1e9)
                 try:
                     restamped_syllables(args.bag, out / "replay_input", play_at)
@@ -550,14 +456,14 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                     raise DemoError(f"--bag {args.bag}: {error}") from error
             if mode == "mic" or args.live_latency:
                 monitor = start_latency_monitor()
-            graph_run.start(first)
+            graph_run.start([first])
             if mode == "bag":
                 # the recorder finds the player's topic by polling the graph: wait for it up to the start
-                key = ("bag_recorder", f"recording {run_analysis.SYLLABLES_TOPIC} ")
-                if "bag_recorder" in graph_run.nodes:
+                if "bag_recorder" in graph_run.argv:
                     try:
-                        graph_run.wait_for_mark(key, max(0.1, (play_at - time.time_ns()) / 1e9 - 0.5))
-                    except DemoError:
+                        graph_run.wait_subscribed({"bag_recorder": [run_analysis.SYLLABLES_TOPIC]},
+                                                  max(0.1, (play_at - time.time_ns()) / 1e9 - 0.5))
+                    except GraphRunError:
                         if graph_run.failed():
                             raise
                         print("[demo] warning: the recorder has not subscribed to the syllables yet; the bag may "
@@ -565,22 +471,22 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
                 resume_player_at(play_at)
             if mode == "mic":
                 print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
-            deadline = time.monotonic() + args.seconds if args.seconds > 0 else float("inf")
-            while graph_run.exited(first) is None and not graph_run.failed() and time.monotonic() < deadline:
-                time.sleep(0.1)
-            if mode == "bag" and not graph_run.failed():
-                time.sleep(TAIL_S)  # the motion answering the last syllables
+            deadline = time.monotonic() + args.seconds if args.seconds > 0 else None
+            reason = graph_run.wait_for_end(deadline=deadline)
         except KeyboardInterrupt:
             interrupted = True
             print("\n[demo] stopping", flush=True)
+        except GraphRunError as error:
+            reason = str(error)
         finally:
             codes = graph_run.stop()
             if monitor is not None:
                 stop_latency_monitor(monitor)
     failed = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
-    stopped_by_us = (0, -signal.SIGINT) if interrupted or mode == "mic" else (0,)
-    if graph_run.exited(first) not in stopped_by_us or (failed and not interrupted):
-        raise DemoError(f"nodes failed {failed} (exit codes); see {log_path}")
+    if failed and not interrupted:
+        raise DemoError(f"{reason or 'nodes failed'} (exit codes {failed}); see {log_path}")
+    if not interrupted and reason != "time is up" and not reason.endswith("finished"):
+        raise DemoError(f"{reason}; see {log_path}")
     print(f"[demo] graph stopped after {time.monotonic() - started:.1f} s; writing outputs", flush=True)
 
     run = run_analysis.load_run(out / "bag")
@@ -605,7 +511,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         track.unlink()
     extra_summary.update(video_frames=frames, video_start_ros_ns=start_ns)
     extra_summary["video"] = str(video)
-    from plot_run import plot_run
+    from gesture_bringup.plot_run import plot_run
 
     zero_ns = audio_origin if audio_origin is not None else run.start_ns
     plot = plot_run(run, out / "plot.png", speech if audio_origin is not None else None, audio_origin,
