@@ -5,7 +5,8 @@
 # paths are relative to the folder above this file's (the share directory, or the repository root).
 # Topic names: nodes use relative defaults ("syllables", "horizon", ...); the graph remaps them onto the
 # pipeline's global names. A node's `inputs` are the topics it subscribes to once it is ready to work (model,
-# library or simulation loaded): run_graph waits for these subscriptions in the ROS graph.
+# library or simulation loaded): run_graph waits for these subscriptions in the ROS graph and starts the
+# sources (`starts_last`: the speech, the bag) only then, so a slow start-up cannot miss their first messages.
 format_version: 1
 
 # A run ends when one of its nodes exits (its natural end: exit_when_done, the simulator's duration_s):
@@ -18,6 +19,7 @@ nodes:
     package: prosody_audio
     executable: prosody_node
     params_file: config/prosody_audio.yaml
+    starts_last: true
     remappings:
       syllables: /speech/syllables
   gesture_model:
@@ -52,6 +54,7 @@ nodes:
     package: gesture_bag
     executable: bag_player
     params_file: config/bag_player.yaml
+    starts_last: true
 
 # Launch arguments: name -> default, type, and the node parameters it sets ("*" = every node).
 arguments:

@@ -87,3 +87,43 @@ def test_bag_without_syllables_is_refused_with_what_it_has(tmp_path: Path) -> No
         writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
     with pytest.raises(BagError, match=r"no /speech/syllables messages.*'/joint_states'"):
         demo.restamped_syllables(empty, tmp_path / "out", 0)
+
+
+class _Sounddevice:
+    """The part of sounddevice the microphone check uses: a machine with these devices."""
+
+    def __init__(self, devices: list[dict[str, object]], rejects: bool = False) -> None:
+        self.devices = devices
+        self.rejects = rejects
+
+    def query_devices(self) -> list[dict[str, object]]:
+        return self.devices
+
+    def check_input_settings(self, **settings: object) -> None:
+        if self.rejects:
+            raise ValueError("Invalid sample rate [PaErrorCode -9997]")
+
+
+@pytest.mark.parametrize(("devices", "rejects", "cause"), [
+    ([{"name": "HDMI 0", "max_input_channels": 0}], False, "no audio input device found"),
+    ([{"name": "USB Mic", "max_input_channels": 1}], True, "Invalid sample rate"),
+])
+def test_mic_without_a_usable_device_fails_before_any_node_starts(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path,
+    devices: list[dict[str, object]], rejects: bool, cause: str,
+) -> None:
+    import prosody_audio.audio_sources as audio_sources
+
+    monkeypatch.setattr(audio_sources, "load_sounddevice", lambda: _Sounddevice(devices, rejects))
+    assert demo.main(["--mic", "-o", str(tmp_path / "out")]) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("[demo] error: --mic: ") and cause in last
+    assert not (tmp_path / "out" / "nodes.log").exists()  # the graph never started
+
+
+def test_mic_check_names_the_device_it_will_use(monkeypatch: pytest.MonkeyPatch) -> None:
+    import prosody_audio.audio_sources as audio_sources
+
+    monkeypatch.setattr(audio_sources, "load_sounddevice",
+                        lambda: _Sounddevice([{"name": "USB Mic", "max_input_channels": 1}]))
+    assert demo.check_microphone() == "default input"

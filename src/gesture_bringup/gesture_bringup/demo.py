@@ -100,6 +100,26 @@ def prepare_wav(source: Path, output: Path) -> float:
     return mono.size / rate
 
 
+def check_microphone() -> str:
+    """The prosody node's microphone (its parameter file's ``mic`` settings) exists and can capture; what it is.
+
+    Checked before the graph starts, so a missing device is the one error, not one among the nodes'.
+    """
+    import yaml
+
+    from prosody_audio.audio_sources import MicrophoneError, MicrophoneSource
+
+    params_file = load_graph().nodes["prosody_audio"].params_file
+    mic = (yaml.safe_load(params_file.read_text())["prosody_audio"]["ros__parameters"].get("mic") or {})
+    try:
+        source = MicrophoneSource(mic.get("device") or None, int(mic.get("sample_rate", 16000)),
+                                  float(mic.get("block_ms", 10.0)), int(mic.get("channels", 1)))
+        source.check()
+    except MicrophoneError as error:
+        raise DemoError(f"--mic: {error} (microphone settings: {params_file}, mic.*)") from error
+    return "default input" if source.device is None else f"input device {source.device}"
+
+
 def ensure_assets() -> Path:
     """The default model and motion library exist (built and cached under .cache/ when missing)."""
     from gesture_model.default_model import build_default_model, find_default_model
@@ -392,6 +412,8 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # one machine unless told otherwise
     started = time.monotonic()
+    if args.mic:
+        print(f"[demo] microphone: {check_microphone()}", flush=True)
     model = args.model.resolve() if args.model else ensure_assets()
     speech: Path | None = None
     if args.mic:
@@ -529,6 +551,9 @@ def main(argv: list[str] | None = None) -> int:
     except DemoError as error:
         print(f"[demo] error: {error}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # before the graph ran (setting up, building the model) or while writing outputs
+        print("[demo] error: interrupted", file=sys.stderr)
+        return 130
     lat = summary["syllable_end_to_horizon_ms"]
     print(f"[demo] {summary['syllables']} syllables, {summary['horizons']} horizons; syllable end -> horizon "
           + (f"p50 {lat['p50']:.0f} ms, p99 {lat['p99']:.0f} ms" if lat["n"] else "(no syllables)"))

@@ -79,6 +79,8 @@ class NodeSpec:
     remappings: tuple[tuple[str, str], ...] = field(default_factory=tuple)
     #: topics (before remapping) the node subscribes to once it is ready to work
     inputs: tuple[str, ...] = field(default_factory=tuple)
+    #: a source (speech, a bag): run_graph starts it once the graph's other nodes are ready
+    starts_last: bool = False
 
 
 @dataclass(frozen=True)
@@ -143,6 +145,9 @@ def load_graph(path: str | os.PathLike[str] | None = None) -> GraphSpec:
         remaps = entry.get("remappings") or {}
         if not isinstance(remaps, dict):
             raise GraphSpecError(f"{at}.remappings: expected a mapping from topic to topic")
+        starts_last = entry.get("starts_last", False)
+        if not isinstance(starts_last, bool):
+            raise GraphSpecError(f"{at}.starts_last: expected true or false, got {starts_last!r}")
         inputs = entry.get("inputs") or []
         if not isinstance(inputs, list) or not all(isinstance(t, str) for t in inputs):
             raise GraphSpecError(f"{at}.inputs: expected a list of topic names")
@@ -153,6 +158,7 @@ def load_graph(path: str | os.PathLike[str] | None = None) -> GraphSpec:
             params_file=root / _require(entry, "params_file", at, str),
             remappings=tuple((str(k), str(v)) for k, v in remaps.items()),
             inputs=tuple(inputs),
+            starts_last=starts_last,
         )
     arguments: dict[str, ArgumentSpec] = {}
     for name, entry in (data.get("arguments") or {}).items():

@@ -7,10 +7,10 @@ Each node runs from the executable colcon installed (install/<package>/lib/<pack
 where launch_ros looks too) with `--ros-args -r __node:=<name> --params-file <yaml> -r ... -p ...`,
 exactly the arguments launch/*.launch.py give launch_ros (test/launch/test_launch_equivalence.py
 checks it). A node is ready when it has subscribed to its inputs (the graph file's `inputs`), as the ROS
-graph shows them. The run ends as under ros2 launch: when a node exits, the others get the graph's
-shutdown_delay_s, then all stop; a node failing stops the graph at once and exits 1. Ctrl-C stops every
-node with SIGINT, then SIGTERM after a grace period. Every failure exits non-zero with its cause as the
-last line.
+graph shows them; the sources (`starts_last`: the speech, the bag) start once the others are ready. The
+run ends as under ros2 launch: when a node exits, the others get the graph's shutdown_delay_s, then all
+stop; a node failing stops the graph at once and exits 1. Ctrl-C stops every node with SIGINT, then
+SIGTERM after a grace period. Every failure exits non-zero with its cause as the last line.
 """
 
 from __future__ import annotations
@@ -278,8 +278,9 @@ def run(spec: GraphSpec, graph: str, values: dict[str, str]) -> int:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     cause = None
+    sources = [name for name in graph_run.argv if spec.nodes[name].starts_last]
     try:
-        graph_run.start()
+        graph_run.start(name for name in graph_run.argv if name not in sources)
         wanted = {name: topics for name, topics in graph_run.inputs().items() if topics}
         if wanted:
             try:
@@ -289,6 +290,8 @@ def run(spec: GraphSpec, graph: str, values: dict[str, str]) -> int:
             except GraphRunError as error:
                 if not graph_run.finished():  # a node that ended normally already is the run's end, not an error
                     cause = str(error)
+        if cause is None and not graph_run.finished():
+            graph_run.start(sources)
         if cause is None:
             reason = graph_run.wait_for_end(stopping)
             print(f"[run_graph] {reason}; stopping the graph", flush=True)

@@ -216,11 +216,18 @@ class MicrophoneSource:
         self._blocker = DcBlocker(self.sample_rate)
         self._stream: Any = None
 
-    def start(self) -> None:
+    def check(self) -> None:
+        """MicrophoneError unless the device can capture at this rate and channel count (opens nothing)."""
         try:
             self._backend.check_input_settings(
                 device=self.device, channels=self.channels, samplerate=self.sample_rate, dtype="float32"
             )
+        except Exception as error:  # sounddevice.PortAudioError, ValueError for bad settings
+            raise MicrophoneError(self._cannot_open(error)) from error
+
+    def start(self) -> None:
+        self.check()
+        try:
             self._stream = self._backend.InputStream(
                 device=self.device,
                 channels=self.channels,
@@ -233,10 +240,11 @@ class MicrophoneSource:
         except MicrophoneError:
             raise
         except Exception as error:  # sounddevice.PortAudioError, ValueError for bad settings
-            raise MicrophoneError(
-                f"cannot open input device {self.device if self.device is not None else 'default'} at "
-                f"{self.sample_rate} Hz x {self.channels} channel(s): {error}"
-            ) from error
+            raise MicrophoneError(self._cannot_open(error)) from error
+
+    def _cannot_open(self, error: Exception) -> str:
+        return (f"cannot open input device {self.device if self.device is not None else 'default'} at "
+                f"{self.sample_rate} Hz x {self.channels} channel(s): {error}")
 
     def stop(self) -> None:
         if self._stream is not None:
