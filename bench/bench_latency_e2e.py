@@ -72,7 +72,7 @@ def run_graph_on(speech: Path, out: Path) -> Path:
         graph = GraphRun(load_graph(), "demo", values, demo.log_sink(log, console=False))
         try:
             graph.start(n for n in graph.argv if n != "prosody_audio")
-            graph.wait_subscribed({**graph.inputs(), "bag_recorder": list(demo.RECORDED_BEFORE_THE_SPEECH)})
+            graph.wait_subscribed()
             graph.start(["prosody_audio"])
             reason = graph.wait_for_end()
         finally:

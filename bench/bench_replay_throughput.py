@@ -97,8 +97,9 @@ def replay(bag: Path, rate: float, out: Path, planner_args: list[str] | None = N
         graph = GraphRun(spec, "replay_bench", values, sink, extra)
         try:
             graph.start(n for n in NODES if n != "bag_player")
-            # the model subscribes once the model file is loaded: then the replay may begin
-            graph.wait_subscribed(graph.inputs(["gesture_model", "motion_planner"]), timeout_s=60.0)
+            # the model subscribes once the model file is loaded, the recorder to what model and planner
+            # publish: then the replay may begin
+            graph.wait_subscribed(timeout_s=60.0)
             graph.start(["bag_player"])
             graph.wait_for_end()  # the player's exit, then the graph's shutdown delay for the last messages
         finally:

@@ -13,5 +13,5 @@ bag_player:
     start_paused: false        # wait for the ~/resume service (std_srvs/Trigger); ~/pause pauses
     start_delay_s: 0.5         # let DDS discovery match subscribers before the first message
     wait_for_subscribers: 0    # and wait until every replayed topic has this many subscribers...
-    wait_timeout_s: 10.0       # ...for at most this long
+    wait_timeout_s: 60.0       # ...for at most this long (the model loads in 20-30 s on a loaded 2-core machine)
     exit_when_done: true       # exit after the last message

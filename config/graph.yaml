@@ -50,6 +50,10 @@ nodes:
     package: gesture_bag
     executable: bag_recorder
     params_file: config/bag_recorder.yaml
+    # what model, planner and simulator publish from their start, before the speech (the recorder
+    # subscribes to a topic once it has a publisher)
+    inputs: [/gesture/horizon, /joint_trajectory, /joint_states]
+    inputs_if_published: true
   bag_player:
     package: gesture_bag
     executable: bag_player

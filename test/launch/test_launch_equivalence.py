@@ -220,6 +220,19 @@ def test_misspelt_launch_argument_stops_the_launch_file_with_the_pip_launchers_m
     assert from_pip.stderr.strip().splitlines()[-1] == f"run_graph: {from_launch.value}"
 
 
+@pytest.mark.parametrize(("entry", "message"), [
+    ("starts_last: 1", r"nodes.a.starts_last: expected true or false, got 1"),
+    ("inputs: syllables", r"nodes.a.inputs: expected a list of topic names"),
+])
+def test_malformed_readiness_fields_name_the_field(tmp_path: Path, entry: str, message: str) -> None:
+    bad = tmp_path / "config" / "graph.yaml"
+    bad.parent.mkdir()
+    bad.write_text(f"format_version: 1\nnodes:\n  a: {{package: p, executable: e, params_file: x.yaml, {entry}}}\n"
+                   "graphs: {g: [a]}\n")
+    with pytest.raises(graph_spec.GraphSpecError, match=message):
+        graph_spec.load_graph(bad)
+
+
 @pytest.mark.parametrize("graph", GRAPHS)
 def test_launch_ends_when_a_node_exits_and_fails_when_one_fails(launch_doubles: None, graph: str) -> None:
     """Every node's exit is handled: a normal exit shuts the launch down after shutdown_delay_s, a failure
@@ -233,6 +246,7 @@ def test_launch_ends_when_a_node_exits_and_fails_when_one_fails(launch_doubles: 
                for a in actions if isinstance(a, RegisterEventHandler))
     delay = graph_spec.load_graph().shutdown_delay_s
     for handler, node in zip(handlers, nodes, strict=True):
+        assert node.kwargs["sigterm_timeout"] == str(graph_spec.STOP_GRACE_S)  # run_graph's grace too
         on_exit = handler.kwargs["on_exit"]
         [timer] = on_exit(ProcessExited(0), LaunchContext({}))
         assert isinstance(timer, TimerAction) and timer.kwargs["period"] == delay

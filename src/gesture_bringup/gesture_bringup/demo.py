@@ -49,13 +49,10 @@ from gesture_bringup.run_graph import GraphRun, GraphRunError
 WORKSPACE = Path(os.environ.get("GESTURE_ROOT") or Path.cwd())
 CACHE = WORKSPACE / ".cache" / "demo"
 TAIL_S = 1.5
-#: the recorder subscribes to these before the speech starts (model, planner and simulator publish them)
-RECORDED_BEFORE_THE_SPEECH = ("/gesture/horizon", "/joint_trajectory", "/joint_states")
 # --bag: the player starts (paused) and its resume service is found within this time, else the demo stops
 REPLAY_START_MARGIN_S = 6.0
 # the video starts this long before the speech
 VIDEO_LEAD_S = 0.5
-GRACE_S = 10.0
 _SHOWN = ("WARN", "ERROR", "Traceback", "Error", "end of file", "closed,", "wrote ", "replay done", "library:",
           "model /", "recording to", "microphone")
 
@@ -466,10 +463,7 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             graph_run.start(n for n in graph_run.argv if n != first)
             # ready: model, planner and simulator subscribed to their inputs, and the recorder to what they
             # publish (their first messages come before the speech, and a late subscription would miss them)
-            wanted = graph_run.inputs()
-            if "bag_recorder" in graph_run.argv:
-                wanted["bag_recorder"] = list(RECORDED_BEFORE_THE_SPEECH)
-            graph_run.wait_subscribed(wanted)
+            graph_run.wait_subscribed()
             if mode == "bag":
                 play_at = time.time_ns() + round(REPLAY_START_MARGIN_S * 1e9)
                 try:

@@ -22,7 +22,7 @@ from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch_ros.actions import Node
 
-from gesture_bringup.graph_spec import GraphSpec, load_graph
+from gesture_bringup.graph_spec import STOP_GRACE_S, GraphSpec, load_graph
 
 
 class NodeFailed(RuntimeError):
@@ -53,6 +53,7 @@ def _graph_actions(context: LaunchContext, spec: GraphSpec, graph: str) -> list[
             parameters=[str(node.params_file), overrides[node.name]],
             remappings=list(node.remappings),
             output="screen",
+            sigterm_timeout=str(STOP_GRACE_S),
         )
         # registered before the node starts, so an immediate exit is seen too
         actions.append(RegisterEventHandler(OnProcessExit(target_action=action, on_exit=_on_exit(node.name, spec))))

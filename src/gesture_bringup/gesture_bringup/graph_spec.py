@@ -18,6 +18,9 @@ import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
 PACKAGE = "gesture_bringup"
+#: a node that ignores SIGINT this long is sent SIGTERM (both launchers): the simulator finishing its
+#: MP4 and the recorder closing its bag need more than launch's default 5 s on a loaded machine
+STOP_GRACE_S = 10.0
 SUPPORTED_FORMAT = 1
 #: launch argument types; "str_list" is a comma-separated list of strings (a string-array parameter)
 ARGUMENT_TYPES: dict[str, type] = {"bool": bool, "int": int, "float": float, "str": str, "str_list": list}
@@ -81,6 +84,9 @@ class NodeSpec:
     inputs: tuple[str, ...] = field(default_factory=tuple)
     #: a source (speech, a bag): run_graph starts it once the graph's other nodes are ready
     starts_last: bool = False
+    #: the node subscribes to an input only once it has a publisher (the recorder): ready means subscribed
+    #: to each input that has one
+    inputs_if_published: bool = False
 
 
 @dataclass(frozen=True)
@@ -145,9 +151,10 @@ def load_graph(path: str | os.PathLike[str] | None = None) -> GraphSpec:
         remaps = entry.get("remappings") or {}
         if not isinstance(remaps, dict):
             raise GraphSpecError(f"{at}.remappings: expected a mapping from topic to topic")
-        starts_last = entry.get("starts_last", False)
-        if not isinstance(starts_last, bool):
-            raise GraphSpecError(f"{at}.starts_last: expected true or false, got {starts_last!r}")
+        flags = {key: entry.get(key, False) for key in ("starts_last", "inputs_if_published")}
+        for key, flag in flags.items():
+            if not isinstance(flag, bool):
+                raise GraphSpecError(f"{at}.{key}: expected true or false, got {flag!r}")
         inputs = entry.get("inputs") or []
         if not isinstance(inputs, list) or not all(isinstance(t, str) for t in inputs):
             raise GraphSpecError(f"{at}.inputs: expected a list of topic names")
@@ -158,7 +165,7 @@ def load_graph(path: str | os.PathLike[str] | None = None) -> GraphSpec:
             params_file=root / _require(entry, "params_file", at, str),
             remappings=tuple((str(k), str(v)) for k, v in remaps.items()),
             inputs=tuple(inputs),
-            starts_last=starts_last,
+            **flags,
         )
     arguments: dict[str, ArgumentSpec] = {}
     for name, entry in (data.get("arguments") or {}).items():

@@ -27,10 +27,9 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from gesture_bringup.graph_spec import GraphSpec, GraphSpecError, NodeSpec, load_graph, ros_arguments
+from gesture_bringup.graph_spec import STOP_GRACE_S, GraphSpec, GraphSpecError, NodeSpec, load_graph, ros_arguments
 
-#: SIGINT -> SIGTERM after this long, then SIGKILL after KILL_GRACE_S more
-GRACE_S = 10.0
+#: SIGINT -> SIGTERM after STOP_GRACE_S, then SIGKILL after this long more
 KILL_GRACE_S = 5.0
 #: the nodes subscribe to their inputs once their models, libraries and simulations are loaded
 READY_TIMEOUT_S = 90.0
@@ -88,6 +87,9 @@ class GraphProbe:
         """Fully qualified names of the nodes with a subscription on ``topic`` (an absolute name)."""
         return {f"{info.node_namespace.rstrip('/')}/{info.node_name}"
                 for info in self._node.get_subscriptions_info_by_topic(topic)}
+
+    def has_publisher(self, topic: str) -> bool:
+        return self._node.count_publishers(topic) > 0
 
     def close(self) -> None:
         self._node.destroy_node()
@@ -158,11 +160,11 @@ class GraphRun:
         return [n for n in self.procs if self.exited(n) == 0]
 
     def stop(self) -> dict[str, int]:
-        """SIGINT every running node, SIGTERM after GRACE_S, SIGKILL after KILL_GRACE_S more; exit codes."""
+        """SIGINT every running node, SIGTERM after STOP_GRACE_S, SIGKILL after KILL_GRACE_S more; exit codes."""
         running = [n for n, p in self.procs.items() if p.poll() is None]
         for name in running:
             _signal_group(self.procs[name], signal.SIGINT)
-        for sig, grace in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, KILL_GRACE_S)):
+        for sig, grace in ((signal.SIGTERM, STOP_GRACE_S), (signal.SIGKILL, KILL_GRACE_S)):
             deadline = time.monotonic() + grace
             for name in running:
                 proc = self.procs[name]
@@ -193,12 +195,16 @@ class GraphRun:
         return result
 
     def missing_subscriptions(self, wanted: Mapping[str, Iterable[str]]) -> list[str]:
-        """``node topic`` for every wanted subscription the ROS graph does not show (yet)."""
+        """``node on topic`` for every wanted subscription the ROS graph does not show (yet); for a node with
+        ``inputs_if_published``, only topics that have a publisher count."""
         if self._probe is None:
             self._probe = GraphProbe()
         missing = []
         for name, topics in wanted.items():
+            when_published = name in self.spec.nodes and self.spec.nodes[name].inputs_if_published
             for topic in topics:
+                if when_published and not self._probe.has_publisher(topic):
+                    continue
                 if f"/{name}" not in self._probe.subscribers(topic):
                     missing.append(f"{name} on {topic}")
         return missing
