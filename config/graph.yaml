@@ -103,9 +103,9 @@ arguments:
     description: The prosody node starts the file once this many subscribers are on the syllables topic.
     sets: {prosody_audio: file.wait_for_subscribers}
   exit_when_done:
-    default: "false"
+    default: "true"
     type: bool
-    description: The prosody node exits after the file's last syllable, the bag player after its last message.
+    description: The prosody node exits after the file's last syllable, the bag player after its last message, which ends the run (false keeps them, and so the graph, up).
     sets: {prosody_audio: exit_when_done, bag_player: exit_when_done}
   model_path:
     default: ""

@@ -2,9 +2,10 @@
 
     ros2 launch gesture_bringup replay.launch.py bag:=recorded_bag bag_output:=replayed_bag exit_when_done:=true
 
-In the pip environment (no ros2 launch) the same graph runs with:
+The run ends after the bag's last message (exit_when_done). The player replays only the syllables
+(replay_topics). In the pip environment (no ros2 launch) the same graph runs with:
 
-    run_graph replay bag:=recorded_bag bag_output:=replayed_bag --until bag_player
+    run_graph replay bag:=recorded_bag bag_output:=replayed_bag exit_when_done:=true
 
 The bag's message stamps must be on the present wall clock (a bag recorded now, or one moved to the
 present as `bash scripts/demo.sh --bag BAG` does). `publish_clock:=true use_sim_time:=true` puts model,

@@ -2,7 +2,8 @@
 
     ros2 launch gesture_bringup sim.launch.py [use_sim_time:=true] [video_path:=out.mp4] [duration_s:=10.0]
 
-In the pip environment (no ros2 launch) the same graph runs with:
+The run ends when a node exits (e.g. the simulator after duration_s). In the pip environment (no ros2
+launch) the same graph runs with:
 
     run_graph sim [name:=value ...]
 """

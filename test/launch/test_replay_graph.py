@@ -72,7 +72,7 @@ def _replay(bag: Path, output: Path, *arguments: str) -> tuple[list[MotionHorizo
     """The README's recipe; the new bag's horizons and joint states, and how many horizons the model published."""
     result = subprocess.run(
         [sys.executable, "-m", "gesture_bringup.run_graph", "replay", f"bag:={bag}", f"bag_output:={output}",
-         "publish_clock:=true", "use_sim_time:=true", "exit_when_done:=true", *arguments],
+         "publish_clock:=true", "use_sim_time:=true", *arguments],
         capture_output=True, text=True, timeout=240,
     )
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr
