@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import subprocess
 import sys
 import types
@@ -288,11 +289,13 @@ def test_graph_and_parameter_files_come_from_the_installed_share_directory() -> 
 @pytest.mark.slow
 def test_pip_launcher_runs_the_sim_graph_until_it_ends_by_itself(tmp_path: Path) -> None:
     """The pip path really starts the graph: the simulator is ready (subscribed to its input in the ROS
-    graph), runs its duration, writes its MP4, and its exit ends the run with code 0."""
+    graph), runs its duration, writes its MP4, and its exit ends the run with code 0. Outside the checkout
+    and without GESTURE_ROOT: the graph, the parameter files and the character come from the install."""
     video = tmp_path / "sim.mp4"
+    env = {k: v for k, v in os.environ.items() if k != "GESTURE_ROOT"}
     result = subprocess.run(
-        [sys.executable, str(REPO / "scripts" / "run_graph.py"), "sim", "duration_s:=1.0", f"video_path:={video}"],
-        capture_output=True, text=True, timeout=120,
+        [*RUN_GRAPH, "sim", "duration_s:=1.0", f"video_path:={video}"],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     lines = result.stdout.splitlines()
