@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import signal
 import subprocess
 import sys
 import types
@@ -313,3 +314,20 @@ def test_pip_launcher_exits_non_zero_with_the_failing_node_as_the_last_line(tmp_
     )
     assert result.returncode == 1, result.stdout + result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith("run_graph: node simulator exited with code ")
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_pip_launcher_stops_the_graph_on_ctrl_c_with_code_zero() -> None:
+    """A graph without a natural end (the simulator running forever) stops on SIGINT, every node cleanly."""
+    process = subprocess.Popen([*RUN_GRAPH, "sim"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert process.stdout is not None
+    lines = []
+    for line in process.stdout:
+        lines.append(line)
+        if line.startswith("[run_graph] ready (subscribed): simulator"):
+            break
+    process.send_signal(signal.SIGINT)
+    output, _ = process.communicate(timeout=60)
+    assert process.returncode == 0, "".join(lines) + output
+    assert "[run_graph] stopped; stopping the graph" in output

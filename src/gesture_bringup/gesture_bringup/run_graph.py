@@ -210,21 +210,24 @@ class GraphRun:
         return missing
 
     def wait_subscribed(self, wanted: Mapping[str, Iterable[str]] | None = None,
-                        timeout_s: float = READY_TIMEOUT_S) -> None:
+                        timeout_s: float = READY_TIMEOUT_S, stop: threading.Event | None = None) -> bool:
         """Wait until each node has subscribed to each topic (default: every started node to its inputs).
 
-        GraphRunError when a node exits meanwhile or the time runs out, naming what is missing.
+        Returns True then, False if ``stop`` is set first. GraphRunError when a node exits meanwhile or the
+        time runs out, naming what is missing.
         """
         wanted = self.inputs() if wanted is None else wanted
         deadline = time.monotonic() + timeout_s
         while True:
+            if stop is not None and stop.is_set():
+                return False
             for name in self.procs:
                 code = self.exited(name)
                 if code is not None:
                     raise GraphRunError(f"node {name} exited with code {code} while the graph was starting")
             missing = self.missing_subscriptions(wanted)
             if not missing:
-                return
+                return True
             if time.monotonic() > deadline:
                 raise GraphRunError(f"not subscribed within {timeout_s:.0f} s: {', '.join(missing)}")
             time.sleep(POLL_S)
@@ -290,13 +293,13 @@ def run(spec: GraphSpec, graph: str, values: dict[str, str]) -> int:
         wanted = {name: topics for name, topics in graph_run.inputs().items() if topics}
         if wanted:
             try:
-                graph_run.wait_subscribed(wanted)
-                ready = "; ".join(f"{name} on {', '.join(topics)}" for name, topics in wanted.items())
-                print(f"[run_graph] ready (subscribed): {ready}", flush=True)
+                if graph_run.wait_subscribed(wanted, stop=stopping):
+                    ready = "; ".join(f"{name} on {', '.join(topics)}" for name, topics in wanted.items())
+                    print(f"[run_graph] ready (subscribed): {ready}", flush=True)
             except GraphRunError as error:
                 if not graph_run.finished():  # a node that ended normally already is the run's end, not an error
                     cause = str(error)
-        if cause is None and not graph_run.finished():
+        if cause is None and not graph_run.finished() and not stopping.is_set():
             graph_run.start(sources)
         if cause is None:
             reason = graph_run.wait_for_end(stopping)
