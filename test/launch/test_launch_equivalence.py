@@ -220,6 +220,8 @@ def test_misspelt_launch_argument_stops_the_launch_file_with_the_pip_launchers_m
     assert from_pip.returncode == 2
     assert "unknown launch argument(s) ['vidoe_path']" in str(from_launch.value)
     assert from_pip.stderr.strip().splitlines()[-1] == f"run_graph: {from_launch.value}"
+    # what ros2 launch --launch-prefix sets is not an argument of the graph
+    assert _launched(SHARE / "launch" / "sim.launch.py", {"launch-prefix": "gdb -ex run --args"})
 
 
 @pytest.mark.parametrize(("entry", "message"), [

@@ -24,6 +24,9 @@ from launch_ros.actions import Node
 
 from gesture_bringup.graph_spec import STOP_GRACE_S, GraphSpec, load_graph
 
+#: launch configurations that ros2 launch itself sets (``--launch-prefix``), not arguments of the graph
+LAUNCH_OWN_CONFIGURATIONS = frozenset({"launch-prefix", "launch-prefix-filter"})
+
 
 class NodeFailed(RuntimeError):
     """A node of the graph exited with a non-zero code (launch logs this and exits 1)."""
@@ -43,7 +46,8 @@ def graph_launch_description(graph: str, spec: GraphSpec | None = None) -> Launc
 def _graph_actions(context: LaunchContext, spec: GraphSpec, graph: str) -> list[Any]:
     """The nodes, with the parameters the given arguments set, and what ends the run."""
     # GraphSpecError (unknown or badly typed argument) ends the launch with its message, before any node
-    overrides = spec.parameter_overrides(graph, dict(context.launch_configurations))
+    given = {k: v for k, v in context.launch_configurations.items() if k not in LAUNCH_OWN_CONFIGURATIONS}
+    overrides = spec.parameter_overrides(graph, given)
     actions: list[Any] = []
     for node in spec.nodes_of(graph):
         action = Node(
