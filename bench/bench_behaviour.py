@@ -31,14 +31,12 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "scripts"))
-import demo  # noqa: E402
-import run_analysis  # noqa: E402
+from gesture_bag.behaviour import BehaviourReport, Floors, MotionStream, evaluate_behaviour, joint_groups
+from gesture_bringup import demo, run_analysis
+from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose
+from gesture_motion.joint_limits import load_joint_limits
 
-from gesture_bag.behaviour import BehaviourReport, Floors, MotionStream, evaluate_behaviour, joint_groups  # noqa: E402
-from gesture_motion.joint_limits import load_joint_limits  # noqa: E402
-from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose  # noqa: E402
+REPO = Path(__file__).resolve().parent.parent
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
+from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_motion.joint_limits import load_joint_limits
-from gesture_sim.character import default_limits_path, default_urdf_path, load_rest_pose
 from motion_planner.joint_map import load_joint_map
 from motion_planner.jtc_conformance import JTC_TYPE, JtcParameters
 

@@ -62,11 +62,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.action import FollowJointTrajectory
+from gesture_motion.character import default_limits_path, default_urdf_path
 from gesture_ros.main import run_node, say
 from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
 from gesture_ros.stamps import duration_to_seconds, seconds_to_time, time_to_seconds
 from gesture_ros.throttle import ThrottledWarnings
-from gesture_sim.character import default_limits_path, default_urdf_path
 from gesture_sim.follower import TrajectoryCommand, TrajectoryError
 from gesture_sim.renderer import Renderer, VideoWriter
 from gesture_sim.simulation import Simulation
@@ -93,7 +93,7 @@ def _check(p: Mapping[str, Any]) -> None:
 
 
 PARAMETERS = ParameterTable(
-    Param("urdf_path", str, "", "the character's URDF; empty: the installed character (gesture_sim.character)"),
+    Param("urdf_path", str, "", "the character's URDF; empty: the installed character (gesture_motion.character)"),
     Param("limits_path", str, "", "acceleration-limit YAML; empty: the character's, beside its URDF"),
     Param("control_rate_hz", float, 100.0, "servo reference updates per second of sim time", unit="Hz",
           range=(1.0, 10000.0)),
