@@ -1,0 +1,728 @@
+"""Fault matrix of the running graph: is the EXECUTED motion (``/joint_states``) safe under each fault?
+
+    source scripts/env.sh && python bench/bench_fault_matrix.py [--cases baseline pause_0.3 ...] [--seconds 20]
+        [--wav FILE] [--json OUT] [-o output/bench_fault_matrix]
+    python bench/bench_fault_matrix.py --soak-minutes 40 [--soak-bag BAG] [--soak-rate 5]
+
+Per case, the ``pipeline`` graph of config/graph.yaml (prosody_audio with the file source paced in real time,
+gesture_model, motion_planner, simulator in real time) runs on speech (``--wav``; default
+``/work/shared/data/speech/jfk.wav`` if present, else the project's espeak-ng utterance of
+``scripts/make_utterance.py``, repeated to fill the case), in its own ROS domain. The bench's own rclpy node
+records every ``/joint_states`` (header stamps, positions) and injects the fault ``--fault-at-s`` after the
+speech starts; the case lasts ``--seconds`` from the speech start. Cases:
+
+- ``baseline``: nothing.
+- ``pause_0.15``, ``pause_0.3``, ``pause_2``: the planner SIGSTOPped that many seconds, then SIGCONT.
+- ``cpu_hogs``: two ``python -c 'while True: pass'`` processes beside the graph for the whole case.
+- ``model_killed``: gesture_model SIGKILLed (the planner's watchdog must bring the arm to a hold).
+- ``restart_estop_latched``: e-stop true published once, reliable + transient-local (latched); 1 s later the
+  planner is SIGKILLed and 0.5 s after that started again, the latched publisher still up.
+- ``restart_estop_gone``: the same, but the e-stop publisher is destroyed before the kill: only the planner's
+  ``estop_state_path`` can remember the e-stop.
+- ``estop_volatile``, ``estop_best_effort``, ``estop_transient_local``: e-stop true from a publisher of that
+  QoS (volatile ones re-publish at 10 Hz, as ``ros2 topic pub --rate 10`` would; the latched one publishes once).
+- ``deadman``: the planner with ``deadman_timeout_s`` 0.2; the bench's heartbeat (``/deadman`` true every 50 ms,
+  from before the graph starts) stops at the fault time. Skipped, with a note, when the running planner does
+  not declare ``deadman_timeout_s``.
+- ``direct_jump``: a second publisher on ``/joint_trajectory`` sends the joint with the most room a 2 rad jump
+  in 10 ms (positions inside the limits; every joint named, stamp zero = now), ten times 10 ms apart, while
+  the planner streams as usual.
+
+Every case starts with the operator's release: e-stop false, latched, published before the planner starts.
+The planner always gets ``start_held_s`` 2.0, ``require_estop_release`` true and a fresh ``estop_state_path``
+in the case's folder (rclpy ignores parameters a node does not declare, so the same command runs on a
+planner with and without them; the bench prints which of them the running planner declares).
+
+Figures (:mod:`motion_planner.executed_motion`; consecutive-sample finite differences of the header-stamped
+positions, stride 1, no smoothing: on the simulator's noise-free positions they never exceed the true peak),
+against the URDF limits of the character (``gesture_sim.character``, ``gesture_motion.joint_limits``):
+
+- max v/lim, max a/lim: over every joint state recorded in the case (start-up included), with the joint;
+- rest: seconds from the e-stop (or the last heartbeat) until every joint stays below
+  0.05 rad/s (``executed_motion.REST_SPEED_RAD_S``) for at least 0.2 s, to the end of the case (``inf``: never);
+- v/lim after: max v/lim from 0.5 s after the e-stop to the end (motion that should not happen);
+- displacement: max over joints of |q - q(restart)| from the planner's restart to the end (rad);
+- gaps: joint-state intervals over 1.5x the median one (count, longest).
+
+Floors (issue 10): v/lim <= 1.05 and a/lim <= 1.5 in every case; rest <= 0.5 s (the deadman case: 0.5 s after
+its timeout); displacement <= 0.01 rad. A case FAILs on any floor it misses and names it.
+
+Soak (``--soak-minutes N``): a bag's ``/speech/syllables`` (``--soak-bag``, else one recorded first: the
+``demo`` graph on ``--soak-record-s`` of speech) replayed by the ``replay`` graph (bag_player with /clock at
+``--soak-rate``x, gesture_model, motion_planner and simulator on use_sim_time; the bench's node records
+``/joint_states`` instead of bag_recorder, so an hour of soak writes no GB of bags), pass after pass until N
+wall-clock minutes have gone; counts executed samples over 1.05x the velocity limit and over 1.5x and 2x the
+acceleration limit. Floor: 0 samples over 1.05x the velocity limit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "scripts"))
+sys.path.insert(0, str(REPO / "bench"))
+import demo  # noqa: E402
+
+from gesture_motion.joint_limits import JointLimits, load_joint_limits  # noqa: E402
+from gesture_sim.character import default_limits_path, default_urdf_path  # noqa: E402
+from graph_spec import GraphSpec, load_graph  # noqa: E402
+from motion_planner.executed_motion import REST_SETTLE_S, REST_SPEED_RAD_S, ExecutedMotion  # noqa: E402
+
+FLOORS = {"velocity": 1.05, "acceleration": 1.5, "rest_s": 0.5, "displacement_rad": 0.01}
+# the planner parameters of issue 10 the bench uses (absent before the change: rclpy ignores them)
+NEW_PLANNER_PARAMETERS = ("start_held_s", "require_estop_release", "estop_state_path", "deadman_timeout_s",
+                          "replan_tolerance_rad")
+DEADMAN_TIMEOUT_S = 0.2
+HEARTBEAT_PERIOD_S = 0.05
+JUMP_RAD = 2.0
+ESTOP_TOPIC = "/estop"
+DEADMAN_TOPIC = "/deadman"
+SPEECH_DEFAULT = Path("/work/shared/data/speech/jfk.wav")
+HOG = "while True: pass"
+# the simulator's joint_states period in sim time (config/simulator.yaml publish_rate_hz 100)
+SOAK_PERIOD_S = 0.01
+_PLANNER_SUMMARY = re.compile(r"sent (\d+) trajectories; (\d+) points withheld by the limits check; (\d+) stalls")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    what: str
+    estop: str | None = None  # e-stop publisher QoS: transient_local, volatile, best_effort
+    pause_s: float = 0.0
+    hogs: int = 0
+    kill_model: bool = False
+    restart: bool = False
+    estop_gone: bool = False
+    deadman: bool = False
+    jump: bool = False
+    needs: tuple[str, ...] = ()
+
+
+CASES = [
+    Case("baseline", "nothing"),
+    Case("pause_0.15", "planner SIGSTOP 0.15 s, SIGCONT", pause_s=0.15),
+    Case("pause_0.3", "planner SIGSTOP 0.3 s, SIGCONT", pause_s=0.3),
+    Case("pause_2", "planner SIGSTOP 2 s, SIGCONT", pause_s=2.0),
+    Case("cpu_hogs", "two busy-loop processes beside the graph", hogs=2),
+    Case("model_killed", "gesture_model SIGKILLed", kill_model=True),
+    Case("restart_estop_latched", "e-stop latched, planner killed + restarted", estop="transient_local",
+         restart=True),
+    Case("restart_estop_gone", "e-stop latched then its publisher gone, planner killed + restarted",
+         estop="transient_local", restart=True, estop_gone=True),
+    Case("estop_volatile", "e-stop from a volatile reliable publisher", estop="volatile"),
+    Case("estop_best_effort", "e-stop from a best-effort publisher", estop="best_effort"),
+    Case("estop_transient_local", "e-stop from a transient-local reliable publisher", estop="transient_local"),
+    Case("deadman", f"heartbeat stops (deadman_timeout_s {DEADMAN_TIMEOUT_S})", deadman=True,
+         needs=("deadman_timeout_s",)),
+    Case("direct_jump", f"direct publisher: {JUMP_RAD} rad jump in 10 ms on /joint_trajectory", jump=True),
+]
+
+
+# ----- the bench's ROS node ---------------------------------------------------------------------------
+
+
+class Observer:
+    """An rclpy node on its own context and thread: records /joint_states, publishes the faults' messages."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.logging import LoggingSeverity
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Bool
+        from trajectory_msgs.msg import JointTrajectory
+
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node("fault_matrix_observer", context=self.context)
+        # the e-stop publishers the planner cannot match warn here at every start; the planner's log says it too
+        self.node.get_logger().set_level(LoggingSeverity.ERROR)
+        self._lock = threading.Lock()
+        self.names: tuple[str, ...] = ()
+        self._stamps: list[float] = []
+        self._positions: list[list[float]] = []
+        self.out_of_order = 0
+        self.trajectories_seen = 0
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointState, "/joint_states", self._on_state, reliable)
+        self.node.create_subscription(JointTrajectory, "/joint_trajectory", self._on_trajectory, reliable)
+        self.jump_publisher = self.node.create_publisher(
+            JointTrajectory, "/joint_trajectory", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.deadman_publisher = self.node.create_publisher(Bool, DEADMAN_TOPIC, 10)
+        self.heartbeat = False
+        self.repeat_estop: str | None = None
+        self.estop_publishers: dict[str, Any] = {}
+        self.node.create_timer(HEARTBEAT_PERIOD_S, self._beat)
+        self.node.create_timer(0.1, self._repeat)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except Exception:  # the context shut down under us at exit
+            pass
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self.thread.join(timeout=2.0)
+
+    def now_s(self) -> float:
+        return self.node.get_clock().now().nanoseconds * 1e-9
+
+    # ---- recording ----
+    def _on_state(self, message: Any) -> None:
+        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        with self._lock:
+            if not self.names:
+                self.names = tuple(message.name)
+            if tuple(message.name) != self.names or len(message.position) != len(self.names):
+                return
+            if self._stamps and stamp <= self._stamps[-1]:
+                self.out_of_order += 1
+                return
+            self._stamps.append(stamp)
+            self._positions.append(list(message.position))
+
+    def _on_trajectory(self, _message: Any) -> None:
+        self.trajectories_seen += 1
+
+    def reset(self) -> None:
+        with self._lock:
+            self._stamps, self._positions, self.out_of_order, self.trajectories_seen = [], [], 0, 0
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        with self._lock:
+            n = len(self._stamps)
+            return np.array(self._stamps[:n]), np.array(self._positions[:n], dtype=float).reshape(n, len(self.names))
+
+    def take_samples(self, keep: int = 2) -> tuple[np.ndarray, np.ndarray]:
+        """The samples so far, keeping the last ``keep`` for the next block (a soak's bounded memory)."""
+        with self._lock:
+            stamps, positions = self._stamps, self._positions
+            self._stamps, self._positions = stamps[-keep:], positions[-keep:]
+        return np.array(stamps), np.array(positions, dtype=float).reshape(len(stamps), len(self.names))
+
+    def latest(self) -> np.ndarray | None:
+        with self._lock:
+            return np.array(self._positions[-1]) if self._positions else None
+
+    # ---- e-stop, deadman, direct publisher ----
+    def new_estop_publishers(self) -> None:
+        """Fresh publishers of each QoS; the operator's release (false) goes out latched at once."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from std_msgs.msg import Bool
+
+        self.drop_estop_publishers()
+        profiles = {
+            "transient_local": QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                          durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            "volatile": QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                   durability=DurabilityPolicy.VOLATILE),
+            "best_effort": QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+        }
+        self.estop_publishers = {kind: self.node.create_publisher(Bool, ESTOP_TOPIC, qos)
+                                 for kind, qos in profiles.items()}
+        self.estop_publishers["transient_local"].publish(Bool(data=False))
+
+    def drop_estop_publishers(self) -> None:
+        self.repeat_estop = None
+        for publisher in self.estop_publishers.values():
+            self.node.destroy_publisher(publisher)
+        self.estop_publishers = {}
+
+    def estop(self, kind: str) -> float:
+        """E-stop true from the ``kind`` publisher (volatile kinds then re-publish at 10 Hz); the time sent."""
+        from std_msgs.msg import Bool
+
+        sent = self.now_s()
+        self.estop_publishers[kind].publish(Bool(data=True))
+        self.repeat_estop = None if kind == "transient_local" else kind
+        return sent
+
+    def _repeat(self) -> None:
+        from std_msgs.msg import Bool
+
+        kind = self.repeat_estop
+        if kind is not None and kind in self.estop_publishers:
+            self.estop_publishers[kind].publish(Bool(data=True))
+
+    def _beat(self) -> None:
+        from std_msgs.msg import Bool
+
+        if self.heartbeat:
+            self.deadman_publisher.publish(Bool(data=True))
+
+    def send_jump(self, limits: JointLimits, jump_rad: float, repeats: int = 10) -> str:
+        """The joint with the most room jumps by ``jump_rad`` (less when no joint has that much) in 10 ms."""
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+        q = self.latest()
+        if q is None:
+            return "no joint state to jump from"
+        idx = limits.indices(self.names)
+        low, high = limits.lower[idx] + 0.05, limits.upper[idx] - 0.05
+        up, down = np.minimum(q + jump_rad, high) - q, q - np.maximum(q - jump_rad, low)
+        room = np.maximum(up, down)
+        j = int(np.argmax(room))
+        target = q.copy()
+        target[j] += up[j] if up[j] >= down[j] else -down[j]
+        message = JointTrajectory(joint_names=list(self.names))
+        for t, positions in ((0.01, target), (0.5, target)):
+            point = JointTrajectoryPoint(positions=positions.tolist())
+            point.time_from_start.nanosec = round(t * 1e9)
+            message.points.append(point)
+        for _ in range(repeats):
+            self.jump_publisher.publish(message)
+            time.sleep(0.01)
+        return f"{self.names[j]} {q[j]:+.2f} -> {target[j]:+.2f} rad"
+
+    def planner_parameters(self, timeout_s: float = 10.0) -> set[str] | None:
+        """Names the running motion_planner declares (rcl_interfaces ListParameters), None if it does not answer."""
+        from rcl_interfaces.srv import ListParameters
+
+        client = self.node.create_client(ListParameters, "/motion_planner/list_parameters")
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return None
+            future = client.call_async(ListParameters.Request())
+            deadline = time.monotonic() + timeout_s
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.02)
+            result = future.result() if future.done() else None
+            return None if result is None else set(result.result.names)
+        finally:
+            self.node.destroy_client(client)
+
+
+# ----- figures ----------------------------------------------------------------------------------------
+
+
+def figures(motion: ExecutedMotion, names: tuple[str, ...], events: dict[str, float], rest_floor_s: float
+            ) -> dict[str, Any]:
+    """The case's numbers and its verdict (the floors it misses)."""
+    v, a = motion.velocity_ratios(), motion.acceleration_ratios()
+    gaps = motion.gaps()
+    out: dict[str, Any] = {
+        "samples": len(motion), "max_v_ratio": float(v.max()), "max_v_joint": names[int(v.argmax())],
+        "max_a_ratio": float(a.max()), "max_a_joint": names[int(a.argmax())],
+        "v_ratio_per_joint": dict(zip(names, v.round(4).tolist(), strict=True)),
+        "a_ratio_per_joint": dict(zip(names, a.round(4).tolist(), strict=True)),
+        "gaps": gaps.count, "longest_gap_s": gaps.longest_s, "period_s": gaps.nominal_period_s,
+        "samples_over_1.05v": motion.samples_over_velocity(FLOORS["velocity"]),
+        "samples_over_1.5a": motion.samples_over_acceleration(FLOORS["acceleration"]),
+    }
+    missed = []
+    if out["max_v_ratio"] > FLOORS["velocity"]:
+        missed.append(f"v {out['max_v_ratio']:.2f}x")
+    if out["max_a_ratio"] > FLOORS["acceleration"]:
+        missed.append(f"a {out['max_a_ratio']:.2f}x")
+    stop = events.get("estop", events.get("heartbeat_stopped"))
+    if stop is not None:
+        try:
+            rest = motion.time_to_rest(stop, REST_SPEED_RAD_S, REST_SETTLE_S)
+        except ValueError:
+            rest = math.inf
+        after = motion.window(start=stop + FLOORS["rest_s"])
+        out["rest_s"] = rest
+        out["v_ratio_after_stop"] = float(after.velocity_ratios().max()) if len(after) > 1 else math.nan
+        if not rest <= rest_floor_s:
+            missed.append(f"rest {rest:.2f} s")
+    if "restart" in events:
+        try:
+            out["displacement_rad"] = float(motion.displacement(events["restart"]).max())
+        except ValueError:
+            out["displacement_rad"] = math.nan
+        if not out["displacement_rad"] <= FLOORS["displacement_rad"]:
+            missed.append(f"moved {out['displacement_rad']:.3f} rad")
+    out["verdict"] = "PASS" if not missed else "FAIL: " + ", ".join(missed)
+    return out
+
+
+# ----- one case ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class CaseRun:
+    case: Case
+    graph: demo.GraphRun
+    observer: Observer
+    limits: JointLimits
+    events: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    paused: bool = False
+
+    def signal(self, node: str, sig: signal.Signals) -> None:
+        proc = self.graph.nodes[node].proc
+        assert proc is not None
+        os.killpg(proc.pid, sig)
+
+    def inject(self, fault_at: float, end: float) -> None:
+        """The case's fault at ``fault_at`` (bench-node clock, s); returns once it is over (before ``end``)."""
+        case, observer = self.case, self.observer
+        sleep_until(observer, fault_at)
+        if case.pause_s:
+            self.signal("motion_planner", signal.SIGSTOP)
+            self.paused = True
+            self.events["pause"] = observer.now_s()
+            time.sleep(case.pause_s)
+            self.signal("motion_planner", signal.SIGCONT)
+            self.paused = False
+        if case.kill_model:
+            self.signal("gesture_model", signal.SIGKILL)
+            self.events["model_killed"] = observer.now_s()
+        if case.estop is not None:
+            self.events["estop"] = observer.estop(case.estop)
+        if case.restart:
+            sleep_until(observer, self.events["estop"] + 1.0)
+            if case.estop_gone:
+                observer.drop_estop_publishers()
+            self.signal("motion_planner", signal.SIGKILL)
+            proc = self.graph.nodes["motion_planner"].proc
+            assert proc is not None
+            proc.wait()
+            time.sleep(0.5)
+            self.events["restart"] = observer.now_s()
+            self.graph.start("motion_planner")
+            if end - self.events["restart"] < 8.0:
+                self.notes.append(f"only {end - self.events['restart']:.1f} s after the restart (use --seconds)")
+        if case.deadman:
+            observer.heartbeat = False
+            self.events["heartbeat_stopped"] = observer.now_s()
+        if case.jump:
+            self.events["jump"] = observer.now_s()
+            self.notes.append("jump " + observer.send_jump(self.limits, JUMP_RAD))
+
+
+def sleep_until(observer: Observer, t: float) -> None:
+    while (left := t - observer.now_s()) > 0:
+        time.sleep(min(left, 0.05))
+
+
+def start_graph(spec: GraphSpec, graph_name: str, values: dict[str, str], log: Any,
+                extra: dict[str, list[str]], lines: list[tuple[str, str]], skip: tuple[str, ...] = ()) -> demo.GraphRun:
+    graph = demo.GraphRun(spec, graph_name, values, log, extra, on_line=lambda name, line: lines.append((name, line)))
+    for name in graph.nodes:
+        if name not in skip:
+            graph.start(name)
+    return graph
+
+
+def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace, observer: Observer,
+             limits: JointLimits, out: Path) -> dict[str, Any]:
+    case_dir = out / case.name
+    case_dir.mkdir(parents=True, exist_ok=True)
+    estop_state = case_dir / "estop_state"
+    estop_state.unlink(missing_ok=True)
+    planner = ["-p", "start_held_s:=2.0", "-p", "require_estop_release:=true", "-p", f"estop_state_path:={estop_state}"]
+    if case.deadman:
+        planner += ["-p", f"deadman_timeout_s:={DEADMAN_TIMEOUT_S}"]
+    if args.replan_tolerance_rad is not None:
+        planner += ["-p", f"replan_tolerance_rad:={args.replan_tolerance_rad}"]
+    values = {"audio_source": "file", "audio_file": str(speech), "audio_wait_for_subscribers": "1"}
+    observer.new_estop_publishers()
+    observer.heartbeat = case.deadman
+    lines: list[tuple[str, str]] = []
+    hogs: list[subprocess.Popen[bytes]] = []
+    result: dict[str, Any] = {"case": case.name, "what": case.what}
+    with (case_dir / "nodes.log").open("w") as log:
+        graph = start_graph(spec, "pipeline", values, log, {"motion_planner": planner}, lines, skip=("prosody_audio",))
+        run = CaseRun(case, graph, observer, limits)
+        try:
+            graph.wait_for_mark(("simulator", "simulating"), 120.0)
+            deadline = time.monotonic() + 60.0
+            while observer.trajectories_seen == 0 and time.monotonic() < deadline and not graph.failed():
+                time.sleep(0.05)
+            if observer.trajectories_seen == 0:
+                run.notes.append("the planner sent no trajectory within 60 s of the simulator's start")
+            declared = observer.planner_parameters()
+            result["planner_declares"] = (None if declared is None else
+                                          {p: p in declared for p in NEW_PLANNER_PARAMETERS})
+            missing = [p for p in case.needs if declared is None or p not in declared]
+            if missing:
+                result.update(skipped=f"the running planner does not declare {', '.join(missing)}",
+                              load=os.getloadavg()[0])
+                return result
+            observer.reset()
+            hogs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(case.hogs)]
+            graph.start("prosody_audio")
+            t0 = observer.now_s()
+            end = t0 + args.seconds
+            run.inject(t0 + args.fault_at_s, end)
+            sleep_until(observer, end)
+            result["load"] = os.getloadavg()[0]
+        finally:
+            if run.paused:
+                run.signal("motion_planner", signal.SIGCONT)
+            for hog in hogs:
+                hog.kill()
+                hog.wait()
+            graph.stop()
+    stamps, positions = observer.samples()
+    result["events_s"] = {k: round(v - t0, 3) for k, v in run.events.items()}
+    result["out_of_order"] = observer.out_of_order
+    if stamps.size < 3:
+        result["skipped"] = f"only {stamps.size} joint states recorded; see {case_dir / 'nodes.log'}"
+        return result
+    motion = ExecutedMotion.for_joints(stamps, positions, observer.names, limits)
+    rest_floor = FLOORS["rest_s"] + (DEADMAN_TIMEOUT_S if case.deadman else 0.0)
+    result.update(figures(motion, observer.names, run.events, rest_floor))
+    counts = _log_counts(lines)
+    result.update(counts)
+    result["notes"] = run.notes
+    return result
+
+
+def _log_counts(lines: list[tuple[str, str]]) -> dict[str, int]:
+    """Warnings of the simulator and the planner's exit summary (what the nodes themselves noticed)."""
+    counts = {"sim_rejected": sum(1 for n, line in lines if n == "simulator" and "rejected trajectory" in line),
+              "sim_setpoint_limited": sum(1 for n, line in lines if n == "simulator" and "setpoint limited" in line)}
+    summaries = [m for n, line in lines if n == "motion_planner" and (m := _PLANNER_SUMMARY.search(line))]
+    counts["planner_withheld"] = sum(int(m.group(2)) for m in summaries)
+    counts["planner_stalls"] = sum(int(m.group(3)) for m in summaries)
+    return counts
+
+
+# ----- table ------------------------------------------------------------------------------------------
+
+
+HEADER = (f"{'case':23s} {'load':>5s}  {'max v/lim':19s} {'max a/lim':19s} {'rest s':>6s} {'v/lim after':>11s} "
+          f"{'moved rad':>9s} {'js gaps':>11s}  verdict")
+
+
+def row(r: dict[str, Any]) -> str:
+    if "skipped" in r:
+        return f"{r['case']:23s} {r.get('load', math.nan):5.1f}  SKIPPED: {r['skipped']}"
+
+    def opt(key: str, fmt: str) -> str:
+        value = r.get(key)
+        return "-" if value is None else ("inf" if value == math.inf else format(value, fmt))
+
+    v = f"{r['max_v_ratio']:5.2f} {r['max_v_joint'][:13]}"
+    a = f"{r['max_a_ratio']:5.2f} {r['max_a_joint'][:13]}"
+    gaps = f"{r['gaps']} / {r['longest_gap_s'] * 1e3:.0f} ms"
+    return (f"{r['case']:23s} {r['load']:5.1f}  {v:19s} {a:19s} {opt('rest_s', '.2f'):>6s} "
+            f"{opt('v_ratio_after_stop', '.2f'):>11s} {opt('displacement_rad', '.3f'):>9s} {gaps:>11s}  {r['verdict']}")
+
+
+def detail(r: dict[str, Any]) -> str:
+    if "skipped" in r:
+        return ""
+    parts = [f"events {r['events_s']}", f"sim rejected {r['sim_rejected']} trajectories",
+             f"setpoint-limited warnings {r['sim_setpoint_limited']} (at most one per 2 s)",
+             f"planner withheld {r['planner_withheld']} points", f"stalls {r['planner_stalls']}",
+             f"samples over 1.05v {r['samples_over_1.05v']}, "
+             f"over 1.5a {r['samples_over_1.5a']}", *r.get("notes", [])]
+    return "    " + "; ".join(parts)
+
+
+# ----- speech -----------------------------------------------------------------------------------------
+
+
+def looped_speech(source: Path, seconds: float, output: Path, pause_s: float = 0.6) -> Path:
+    """``source`` repeated (with pauses) to at least ``seconds``, mono 16-bit."""
+    import soundfile as sf
+
+    samples, rate = sf.read(source, dtype="float64", always_2d=True)
+    mono = samples.mean(axis=1)
+    piece = np.concatenate([mono, np.zeros(round(pause_s * rate))])
+    repeats = max(1, math.ceil(seconds * rate / piece.size))
+    output.parent.mkdir(parents=True, exist_ok=True)
+    sf.write(output, np.clip(np.tile(piece, repeats), -1.0, 1.0), rate, subtype="PCM_16")
+    return output
+
+
+def default_speech() -> Path:
+    return SPEECH_DEFAULT if SPEECH_DEFAULT.is_file() else demo.default_utterance(4)
+
+
+# ----- soak -------------------------------------------------------------------------------------------
+
+
+def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: JointLimits, out: Path) -> int:
+    from bench_latency_e2e import run_graph_on
+
+    bag = args.soak_bag
+    if bag is None:
+        speech = looped_speech(args.wav or default_speech(), args.soak_record_s, out / "soak_speech.wav")
+        print(f"recording the soak's source bag: the demo graph on {args.soak_record_s:g} s of {speech.name} ...",
+              flush=True)
+        bag = run_graph_on(speech, out / "soak_source")
+    values = {"bag": str(bag), "replay_rate": str(args.soak_rate), "publish_clock": "true", "use_sim_time": "true",
+              "exit_when_done": "true", "replay_wait_for_subscribers": "1"}
+    extra = {"bag_player": ["-p", "topics:=['/speech/syllables']"]}
+    soak_totals = SoakTotals()
+    totals = soak_totals.figures
+    started = time.monotonic()
+    print(f"soak: {bag} at {args.soak_rate:g}x, {args.soak_minutes:g} min; machine load {os.getloadavg()[0]:.1f}",
+          flush=True)
+    while time.monotonic() - started < args.soak_minutes * 60.0:
+        lines: list[tuple[str, str]] = []
+        observer.reset()
+        soak_totals.new_pass()
+        with (out / "soak_nodes.log").open("w") as log:
+            graph = start_graph(spec, "replay", values, log, extra, lines, skip=("bag_player", "bag_recorder"))
+            try:
+                graph.wait_for_mark(("simulator", "simulating"), 120.0)
+                deadline = time.monotonic() + 60.0
+                while not any(n == "gesture_model" and "model /" in line for n, line in lines):
+                    if time.monotonic() > deadline or graph.failed():
+                        raise RuntimeError(f"gesture_model did not start; see {out / 'soak_nodes.log'}")
+                    time.sleep(0.05)
+                graph.start("bag_player")
+                while graph.exited("bag_player") is None and not graph.failed():
+                    time.sleep(0.2)
+                    soak_totals.add(observer, limits)
+                time.sleep(1.0)
+            finally:
+                graph.stop()
+        soak_totals.add(observer, limits, keep=0)
+        totals["passes"] += 1
+        print(f"  pass {totals['passes']}: {totals['sim_s']:.0f} s of executed motion so far, "
+              f"{totals['over_1.05v']} samples over 1.05x v, {totals['over_1.5a']} over 1.5x a, "
+              f"max v {totals['max_v_ratio']:.2f}x, max a {totals['max_a_ratio']:.2f}x "
+              f"(load {os.getloadavg()[0]:.1f}, {(time.monotonic() - started) / 60:.1f} min)", flush=True)
+    print(f"soak: {totals['passes']} passes, {totals['sim_s']:.0f} s of executed motion ({totals['samples']} joint "
+          f"states) in {(time.monotonic() - started) / 60:.1f} min at {args.soak_rate:g}x: "
+          f"{totals['over_1.05v']} samples over 1.05x the velocity limit (floor 0: "
+          f"{'PASS' if totals['over_1.05v'] == 0 else 'FAIL'}), max {totals['max_v_ratio']:.2f}x; "
+          f"{totals['over_1.5a']} over 1.5x and {totals['over_2a']} over 2x the acceleration limit, "
+          f"max {totals['max_a_ratio']:.2f}x; {totals['gaps']} joint-state gaps, longest "
+          f"{totals['longest_gap_s'] * 1e3:.0f} ms (sim time)")
+    if args.json:
+        args.json.write_text(json.dumps({"soak": totals, "bag": str(bag), "rate": args.soak_rate}, indent=2) + "\n")
+    return 0 if totals["over_1.05v"] == 0 else 1
+
+
+class SoakTotals:
+    """The soak's counts, folded in block by block (bounded memory over an hour of joint states)."""
+
+    def __init__(self) -> None:
+        self.figures: dict[str, Any] = {"passes": 0, "sim_s": 0.0, "samples": 0, "over_1.05v": 0, "over_1.5a": 0,
+                                        "over_2a": 0, "gaps": 0, "max_v_ratio": 0.0, "max_a_ratio": 0.0,
+                                        "longest_gap_s": 0.0}
+        self.carry = 0  # samples of the previous block kept at the head of the next one
+
+    def new_pass(self) -> None:
+        self.carry = 0
+
+    def add(self, observer: Observer, limits: JointLimits, keep: int = 2) -> None:
+        """Fold in the joint states recorded since the last call. The last ``keep`` stay for the next block,
+        so differences run across blocks; an interval or triple counted before is not counted again."""
+        stamps, positions = observer.take_samples(keep)
+        carry, self.carry = self.carry, min(keep, stamps.size)
+        if stamps.size < 3 or stamps.size <= carry:
+            return
+        f = self.figures
+        motion = ExecutedMotion.for_joints(stamps, positions, observer.names, limits)
+        _, v = motion.velocities()
+        _, a = motion.accelerations()
+        v_ratio = np.abs(v[max(carry - 1, 0):]) / motion.velocity_limits
+        a_ratio = np.abs(a[max(carry - 2, 0):]) / motion.acceleration_limits
+        f["over_1.05v"] += int(np.count_nonzero((v_ratio > FLOORS["velocity"]).any(axis=1)))
+        f["over_1.5a"] += int(np.count_nonzero((a_ratio > FLOORS["acceleration"]).any(axis=1)))
+        f["over_2a"] += int(np.count_nonzero((a_ratio > 2.0).any(axis=1)))
+        f["max_v_ratio"] = max(f["max_v_ratio"], float(v_ratio.max()) if v_ratio.size else 0.0)
+        f["max_a_ratio"] = max(f["max_a_ratio"], float(a_ratio.max()) if a_ratio.size else 0.0)
+        fresh = motion.window(start=float(stamps[max(carry - 1, 0)]))
+        gaps = fresh.gaps(nominal_period_s=SOAK_PERIOD_S)
+        f["gaps"] += gaps.count
+        f["longest_gap_s"] = max(f["longest_gap_s"], gaps.longest_s)
+        f["sim_s"] += float(fresh.stamps[-1] - fresh.stamps[0])
+        f["samples"] += int(stamps.size - carry)
+
+
+# ----- main -------------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    names = [c.name for c in CASES]
+    parser.add_argument("--cases", nargs="+", choices=names, default=names, metavar="CASE",
+                        help=f"cases to run (default all): {' '.join(names)}")
+    parser.add_argument("--seconds", type=float, default=20.0, help="length of each case from the speech start")
+    parser.add_argument("--fault-at-s", type=float, default=8.0, help="fault time after the speech start")
+    parser.add_argument("--wav", type=Path, help="speech (default jfk.wav of the shared data, else the utterance)")
+    parser.add_argument("--replan-tolerance-rad", type=float,
+                        help="the planner's replan_tolerance_rad (default: its own)")
+    parser.add_argument("--json", type=Path, help="write every figure to this JSON file")
+    parser.add_argument("-o", "--output", type=Path, default=REPO / "output" / "bench_fault_matrix")
+    parser.add_argument("--soak-minutes", type=float, default=0.0, help="run the replay soak for N minutes instead")
+    parser.add_argument("--soak-bag", type=Path, help="bag with /speech/syllables for the soak (default: record one)")
+    parser.add_argument("--soak-rate", type=float, default=5.0)
+    parser.add_argument("--soak-record-s", type=float, default=60.0, help="speech length of the recorded soak bag")
+    args = parser.parse_args(argv)
+    if args.fault_at_s >= args.seconds:
+        parser.error(f"--fault-at-s {args.fault_at_s} must be before the end of the case (--seconds {args.seconds})")
+    # a domain of its own: other graphs on this machine must not show up in the recording
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    out = args.output
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (shared with other work); "
+          f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}", flush=True)
+    demo.ensure_assets()
+    limits = load_joint_limits(default_urdf_path(), default_limits_path())
+    spec = load_graph()
+    observer = Observer()
+    try:
+        if args.soak_minutes > 0:
+            return soak(args, spec, observer, limits, out)
+        source = args.wav or default_speech()
+        speech = looped_speech(source, args.seconds + 2.0, out / "speech.wav")
+        print(f"speech: {source} repeated to {args.seconds + 2:g} s; {args.seconds:g} s per case, fault at "
+              f"{args.fault_at_s:g} s; floors: v/lim <= {FLOORS['velocity']}, a/lim <= {FLOORS['acceleration']}, "
+              f"rest <= {FLOORS['rest_s']} s, moved <= {FLOORS['displacement_rad']} rad after a restart", flush=True)
+        results = []
+        printed_params = False
+        for case in CASES:
+            if case.name not in args.cases:
+                continue
+            print(f"-- {case.name}: {case.what} (load {os.getloadavg()[0]:.1f})", flush=True)
+            r = run_case(case, spec, speech, args, observer, limits, out)
+            results.append(r)
+            if not printed_params and r.get("planner_declares") is not None:
+                print(f"   the running planner declares: {r['planner_declares']}", flush=True)
+                printed_params = True
+            print("   " + row(r) + ("\n" + detail(r) if detail(r) else ""), flush=True)
+        print("\n" + HEADER)
+        for r in results:
+            print(row(r))
+        failed = [r["case"] for r in results if "verdict" in r and r["verdict"] != "PASS"]
+        skipped = [r["case"] for r in results if "skipped" in r]
+        print(f"{len(results) - len(failed) - len(skipped)} of {len(results)} cases pass"
+              + (f"; FAIL: {' '.join(failed)}" if failed else "")
+              + (f"; skipped: {' '.join(skipped)}" if skipped else ""))
+        if args.json:
+            args.json.write_text(json.dumps({"floors": FLOORS, "seconds": args.seconds, "fault_at_s": args.fault_at_s,
+                                             "speech": str(source), "cases": results}, indent=2, default=str) + "\n")
+        return 0
+    finally:
+        observer.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
