@@ -37,7 +37,7 @@ Figures (:mod:`motion_planner.executed_motion`; consecutive-sample finite differ
 positions, stride 1, no smoothing: on the simulator's noise-free positions they never exceed the true peak),
 against the URDF limits of the character (``gesture_sim.character``, ``gesture_motion.joint_limits``):
 
-- max v/lim, max a/lim: over every joint state recorded in the case (start-up included), with the joint;
+- max v/lim, max a/lim: over every joint state from the speech start to the end of the case, with the joint;
 - rest: seconds from the e-stop (or the last heartbeat) until every joint stays below
   0.05 rad/s (``executed_motion.REST_SPEED_RAD_S``) for at least 0.2 s, to the end of the case (``inf``: never);
 - v/lim after: max v/lim from 0.5 s after the e-stop to the end (motion that should not happen);
@@ -81,7 +81,12 @@ import demo  # noqa: E402
 from gesture_motion.joint_limits import JointLimits, load_joint_limits  # noqa: E402
 from gesture_sim.character import default_limits_path, default_urdf_path  # noqa: E402
 from graph_spec import GraphSpec, load_graph  # noqa: E402
-from motion_planner.executed_motion import REST_SETTLE_S, REST_SPEED_RAD_S, ExecutedMotion  # noqa: E402
+from motion_planner.executed_motion import (  # noqa: E402
+    REST_SETTLE_S,
+    REST_SPEED_RAD_S,
+    ExecutedMotion,
+    RunningFigures,
+)
 
 FLOORS = {"velocity": 1.05, "acceleration": 1.5, "rest_s": 0.5, "displacement_rad": 0.01}
 # the planner parameters of issue 10 the bench uses (absent before the change: rclpy ignores them)
@@ -162,6 +167,7 @@ class Observer:
         self._stamps: list[float] = []
         self._positions: list[list[float]] = []
         self.out_of_order = 0
+        self._last_stamp = -math.inf
         self.trajectories_seen = 0
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(JointState, "/joint_states", self._on_state, reliable)
@@ -201,9 +207,10 @@ class Observer:
                 self.names = tuple(message.name)
             if tuple(message.name) != self.names or len(message.position) != len(self.names):
                 return
-            if self._stamps and stamp <= self._stamps[-1]:
+            if stamp <= self._last_stamp:
                 self.out_of_order += 1
                 return
+            self._last_stamp = stamp
             self._stamps.append(stamp)
             self._positions.append(list(message.position))
 
@@ -213,17 +220,18 @@ class Observer:
     def reset(self) -> None:
         with self._lock:
             self._stamps, self._positions, self.out_of_order, self.trajectories_seen = [], [], 0, 0
+            self._last_stamp = -math.inf
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         with self._lock:
             n = len(self._stamps)
             return np.array(self._stamps[:n]), np.array(self._positions[:n], dtype=float).reshape(n, len(self.names))
 
-    def take_samples(self, keep: int = 2) -> tuple[np.ndarray, np.ndarray]:
-        """The samples so far, keeping the last ``keep`` for the next block (a soak's bounded memory)."""
+    def take_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The samples since the last call, removed from the buffer (a soak's bounded memory)."""
         with self._lock:
             stamps, positions = self._stamps, self._positions
-            self._stamps, self._positions = stamps[-keep:], positions[-keep:]
+            self._stamps, self._positions = [], []
         return np.array(stamps), np.array(positions, dtype=float).reshape(len(stamps), len(self.names))
 
     def latest(self) -> np.ndarray | None:
@@ -562,6 +570,17 @@ def default_speech() -> Path:
 # ----- soak -------------------------------------------------------------------------------------------
 
 
+def soak_limits(limits: JointLimits, observer: Observer, timeout_s: float = 120.0) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration limits in the order of the simulator's joint_states (its first message)."""
+    deadline = time.monotonic() + timeout_s
+    while not observer.names and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not observer.names:
+        raise RuntimeError(f"no /joint_states within {timeout_s:.0f} s: the joint order is unknown")
+    selected = limits.select(observer.names)
+    return selected.velocity, selected.acceleration
+
+
 def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: JointLimits, out: Path) -> int:
     from bench_latency_e2e import run_graph_on
 
@@ -574,19 +593,24 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
     values = {"bag": str(bag), "replay_rate": str(args.soak_rate), "publish_clock": "true", "use_sim_time": "true",
               "exit_when_done": "true", "replay_wait_for_subscribers": "1"}
     extra = {"bag_player": ["-p", "topics:=['/speech/syllables']"]}
-    soak_totals = SoakTotals()
-    totals = soak_totals.figures
+    running: RunningFigures | None = None
+    passes = 0
     started = time.monotonic()
     print(f"soak: {bag} at {args.soak_rate:g}x, {args.soak_minutes:g} min; machine load {os.getloadavg()[0]:.1f}",
           flush=True)
     while time.monotonic() - started < args.soak_minutes * 60.0:
         lines: list[tuple[str, str]] = []
         observer.reset()
-        soak_totals.new_pass()
+        if running is not None:
+            running.new_stream()
         with (out / "soak_nodes.log").open("w") as log:
             graph = start_graph(spec, "replay", values, log, extra, lines, skip=("bag_player", "bag_recorder"))
             try:
                 graph.wait_for_mark(("simulator", "simulating"), 120.0)
+                if running is None:
+                    running = RunningFigures(*soak_limits(limits, observer), nominal_period_s=SOAK_PERIOD_S,
+                                             velocity_ratio=FLOORS["velocity"],
+                                             acceleration_ratios=(FLOORS["acceleration"], 2.0))
                 deadline = time.monotonic() + 60.0
                 while not any(n == "gesture_model" and "model /" in line for n, line in lines):
                     if time.monotonic() > deadline or graph.failed():
@@ -595,18 +619,25 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
                 graph.start("bag_player")
                 while graph.exited("bag_player") is None and not graph.failed():
                     time.sleep(0.2)
-                    soak_totals.add(observer, limits)
+                    running.add(*observer.take_samples())
                 time.sleep(1.0)
             finally:
                 graph.stop()
-        soak_totals.add(observer, limits, keep=0)
-        totals["passes"] += 1
-        print(f"  pass {totals['passes']}: {totals['sim_s']:.0f} s of executed motion so far, "
-              f"{totals['over_1.05v']} samples over 1.05x v, {totals['over_1.5a']} over 1.5x a, "
-              f"max v {totals['max_v_ratio']:.2f}x, max a {totals['max_a_ratio']:.2f}x "
-              f"(load {os.getloadavg()[0]:.1f}, {(time.monotonic() - started) / 60:.1f} min)", flush=True)
-    print(f"soak: {totals['passes']} passes, {totals['sim_s']:.0f} s of executed motion ({totals['samples']} joint "
-          f"states) in {(time.monotonic() - started) / 60:.1f} min at {args.soak_rate:g}x: "
+        assert running is not None
+        running.add(*observer.take_samples())
+        passes += 1
+        print(f"  pass {passes}: {running.duration_s:.0f} s of executed motion so far, {running.over_velocity} samples "
+              f"over 1.05x v, {running.over_acceleration[FLOORS['acceleration']]} over 1.5x a, max v "
+              f"{running.max_velocity_ratio:.2f}x, max a {running.max_acceleration_ratio:.2f}x (load "
+              f"{os.getloadavg()[0]:.1f}, {(time.monotonic() - started) / 60:.1f} min)", flush=True)
+    assert running is not None, "--soak-minutes must be positive"
+    totals = {"passes": passes, "sim_s": running.duration_s, "samples": running.samples,
+              "over_1.05v": running.over_velocity, "over_1.5a": running.over_acceleration[FLOORS["acceleration"]],
+              "over_2a": running.over_acceleration[2.0], "max_v_ratio": running.max_velocity_ratio,
+              "max_a_ratio": running.max_acceleration_ratio, "gaps": running.gaps,
+              "longest_gap_s": running.longest_gap_s, "wall_min": (time.monotonic() - started) / 60}
+    print(f"soak: {passes} passes, {totals['sim_s']:.0f} s of executed motion ({totals['samples']} joint "
+          f"states) in {totals['wall_min']:.1f} min at {args.soak_rate:g}x: "
           f"{totals['over_1.05v']} samples over 1.05x the velocity limit (floor 0: "
           f"{'PASS' if totals['over_1.05v'] == 0 else 'FAIL'}), max {totals['max_v_ratio']:.2f}x; "
           f"{totals['over_1.5a']} over 1.5x and {totals['over_2a']} over 2x the acceleration limit, "
@@ -615,44 +646,6 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
     if args.json:
         args.json.write_text(json.dumps({"soak": totals, "bag": str(bag), "rate": args.soak_rate}, indent=2) + "\n")
     return 0 if totals["over_1.05v"] == 0 else 1
-
-
-class SoakTotals:
-    """The soak's counts, folded in block by block (bounded memory over an hour of joint states)."""
-
-    def __init__(self) -> None:
-        self.figures: dict[str, Any] = {"passes": 0, "sim_s": 0.0, "samples": 0, "over_1.05v": 0, "over_1.5a": 0,
-                                        "over_2a": 0, "gaps": 0, "max_v_ratio": 0.0, "max_a_ratio": 0.0,
-                                        "longest_gap_s": 0.0}
-        self.carry = 0  # samples of the previous block kept at the head of the next one
-
-    def new_pass(self) -> None:
-        self.carry = 0
-
-    def add(self, observer: Observer, limits: JointLimits, keep: int = 2) -> None:
-        """Fold in the joint states recorded since the last call. The last ``keep`` stay for the next block,
-        so differences run across blocks; an interval or triple counted before is not counted again."""
-        stamps, positions = observer.take_samples(keep)
-        carry, self.carry = self.carry, min(keep, stamps.size)
-        if stamps.size < 3 or stamps.size <= carry:
-            return
-        f = self.figures
-        motion = ExecutedMotion.for_joints(stamps, positions, observer.names, limits)
-        _, v = motion.velocities()
-        _, a = motion.accelerations()
-        v_ratio = np.abs(v[max(carry - 1, 0):]) / motion.velocity_limits
-        a_ratio = np.abs(a[max(carry - 2, 0):]) / motion.acceleration_limits
-        f["over_1.05v"] += int(np.count_nonzero((v_ratio > FLOORS["velocity"]).any(axis=1)))
-        f["over_1.5a"] += int(np.count_nonzero((a_ratio > FLOORS["acceleration"]).any(axis=1)))
-        f["over_2a"] += int(np.count_nonzero((a_ratio > 2.0).any(axis=1)))
-        f["max_v_ratio"] = max(f["max_v_ratio"], float(v_ratio.max()) if v_ratio.size else 0.0)
-        f["max_a_ratio"] = max(f["max_a_ratio"], float(a_ratio.max()) if a_ratio.size else 0.0)
-        fresh = motion.window(start=float(stamps[max(carry - 1, 0)]))
-        gaps = fresh.gaps(nominal_period_s=SOAK_PERIOD_S)
-        f["gaps"] += gaps.count
-        f["longest_gap_s"] = max(f["longest_gap_s"], gaps.longest_s)
-        f["sim_s"] += float(fresh.stamps[-1] - fresh.stamps[0])
-        f["samples"] += int(stamps.size - carry)
 
 
 # ----- main -------------------------------------------------------------------------------------------

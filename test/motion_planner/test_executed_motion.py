@@ -9,7 +9,7 @@ import pytest
 
 from gesture_motion.joint_limits import JointLimits, load_joint_limits
 from gesture_sim.character import default_limits_path, default_urdf_path
-from motion_planner.executed_motion import ExecutedMotion
+from motion_planner.executed_motion import ExecutedMotion, RunningFigures
 
 PERIOD = 0.01  # the simulator's /joint_states period
 
@@ -169,3 +169,38 @@ def test_joint_limits_without_acceleration_give_zero_ratio() -> None:
     motion = ExecutedMotion.for_joints(t, q, ("j",), limits)
     assert motion.acceleration_ratios()[0] == 0.0
     assert motion.velocity_ratios()[0] == pytest.approx(25.0)
+
+
+def test_running_figures_over_blocks_equal_the_whole_stream() -> None:
+    rng = np.random.default_rng(5)
+    t, q = stream(6.0, lambda t: 0.8 * np.sin(9.0 * t), lambda t: np.where(t > 3.0, 0.6, 0.0))
+    keep = rng.random(t.size) > 0.02  # a few dropped messages
+    t, q = t[keep], q[keep]
+    limits = (np.array([6.0, 6.0]), np.array([60.0, 60.0]))
+    whole = ExecutedMotion(t, q, *limits)
+    running = RunningFigures(*limits, nominal_period_s=PERIOD, acceleration_ratios=(1.5, 2.0))
+    edges = np.sort(rng.choice(np.arange(1, t.size), size=40, replace=False))
+    for block in np.split(np.arange(t.size), edges):  # blocks of 1 sample and more
+        running.add(t[block], q[block])
+    assert running.samples == t.size
+    assert running.over_velocity == whole.samples_over_velocity(1.05) > 0
+    assert running.over_acceleration[1.5] == whole.samples_over_acceleration(1.5) > 0
+    assert running.over_acceleration[2.0] == whole.samples_over_acceleration(2.0)
+    assert running.max_velocity_ratio == pytest.approx(whole.velocity_ratios().max())
+    assert running.max_acceleration_ratio == pytest.approx(whole.acceleration_ratios().max())
+    gaps = whole.gaps(nominal_period_s=PERIOD)
+    assert gaps.count > 0
+    assert (running.gaps, running.longest_gap_s) == (gaps.count, pytest.approx(gaps.longest_s))
+    assert running.duration_s == pytest.approx(t[-1] - t[0])
+
+
+def test_running_figures_do_not_difference_across_streams() -> None:
+    limits = (np.array([1.0]), np.array([10.0]))
+    running = RunningFigures(*limits, nominal_period_s=PERIOD)
+    t, q = stream(1.0, lambda t: 0.0 * t)
+    running.add(t, q)
+    running.new_stream()
+    running.add(t + 100.0, q + 1.0)  # a new run, elsewhere, 99 s later: no jump, no gap
+    assert (running.over_velocity, running.gaps, running.max_velocity_ratio) == (0, 0, 0.0)
+    with pytest.raises(ValueError, match="stamps must increase"):
+        running.add(t, q)  # back in time within one stream

@@ -194,3 +194,71 @@ class ExecutedMotion:
 
 def _peak(ratios: np.ndarray, n_joints: int) -> np.ndarray:
     return ratios.max(axis=0) if ratios.shape[0] else np.zeros(n_joints)
+
+
+class RunningFigures:
+    """The figures of a long stream that arrives in blocks (a soak): bounded memory, same counts.
+
+    :meth:`add` folds in the samples that arrived since the last call; the last two samples are kept so
+    that differences run across blocks, and no interval or triple is counted twice: after any split into
+    blocks the counts equal those of one :class:`ExecutedMotion` over the whole stream. :meth:`new_stream`
+    starts an unrelated stream (a new run): no difference spans the two.
+    Counts: ``over_velocity`` (velocity samples with some joint above ``velocity_ratio`` x its limit),
+    ``over_acceleration[r]`` per ratio r of ``acceleration_ratios``; peaks; gaps longer than
+    ``gap_factor`` x ``nominal_period_s``; ``duration_s`` and ``samples`` covered.
+    """
+
+    def __init__(self, velocity_limits: np.ndarray, acceleration_limits: np.ndarray, nominal_period_s: float,
+                 velocity_ratio: float = 1.05, acceleration_ratios: Sequence[float] = (1.5, 2.0),
+                 gap_factor: float = 1.5) -> None:
+        self.velocity_limits = np.asarray(velocity_limits, dtype=float)
+        self.acceleration_limits = np.asarray(acceleration_limits, dtype=float)
+        if not nominal_period_s > 0:
+            raise ValueError(f"nominal_period_s: expected a positive period, got {nominal_period_s!r}")
+        self.nominal_period_s = float(nominal_period_s)
+        self.velocity_ratio = float(velocity_ratio)
+        self.gap_factor = float(gap_factor)
+        self.samples = 0
+        self.duration_s = 0.0
+        self.over_velocity = 0
+        self.over_acceleration = {float(r): 0 for r in acceleration_ratios}
+        self.max_velocity_ratio = 0.0
+        self.max_acceleration_ratio = 0.0
+        self.gaps = 0
+        self.longest_gap_s = 0.0
+        self._tail_stamps = np.zeros(0)
+        self._tail_positions = np.zeros((0, self.velocity_limits.size))
+
+    def new_stream(self) -> None:
+        self._tail_stamps = np.zeros(0)
+        self._tail_positions = np.zeros((0, self.velocity_limits.size))
+
+    def add(self, stamps: np.ndarray, positions: np.ndarray) -> None:
+        """Fold in new samples (stamps after the previous block's); ValueError as :class:`ExecutedMotion`."""
+        stamps = np.asarray(stamps, dtype=float)
+        positions = np.asarray(positions, dtype=float).reshape(stamps.size, self.velocity_limits.size)
+        if stamps.size == 0:
+            return
+        carried = self._tail_stamps.size
+        motion = ExecutedMotion(np.concatenate([self._tail_stamps, stamps]),
+                                np.concatenate([self._tail_positions, positions]),
+                                self.velocity_limits, self.acceleration_limits)
+        self.samples += stamps.size
+        self._tail_stamps, self._tail_positions = motion.stamps[-2:], motion.positions[-2:]
+        if len(motion) < 2:
+            return
+        first_interval = max(carried - 1, 0)  # intervals ending in a carried sample were counted before
+        _, velocity = motion.velocities()
+        _, acceleration = motion.accelerations()
+        v_ratio = np.abs(velocity[first_interval:]) / self.velocity_limits
+        a_ratio = np.abs(acceleration[max(carried - 2, 0):]) / self.acceleration_limits
+        self.over_velocity += int(np.count_nonzero((v_ratio > self.velocity_ratio).any(axis=1)))
+        for ratio in self.over_acceleration:
+            self.over_acceleration[ratio] += int(np.count_nonzero((a_ratio > ratio).any(axis=1)))
+        self.max_velocity_ratio = max(self.max_velocity_ratio, float(v_ratio.max(initial=0.0)))
+        self.max_acceleration_ratio = max(self.max_acceleration_ratio, float(a_ratio.max(initial=0.0)))
+        steps = np.diff(motion.stamps[first_interval:])
+        long_steps = steps[steps > self.gap_factor * self.nominal_period_s]
+        self.gaps += int(long_steps.size)
+        self.longest_gap_s = max(self.longest_gap_s, float(long_steps.max(initial=0.0)))
+        self.duration_s += float(steps.sum())
