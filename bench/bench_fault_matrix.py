@@ -8,8 +8,9 @@ Per case, the ``pipeline`` graph of config/graph.yaml (prosody_audio with the fi
 gesture_model, motion_planner, simulator in real time) runs on speech (``--wav``; default
 ``/work/shared/data/speech/jfk.wav`` if present, else the project's espeak-ng utterance of
 ``scripts/make_utterance.py``, repeated to fill the case), in its own ROS domain. The bench's own rclpy node
-records every ``/joint_states`` (header stamps, positions) and injects the fault ``--fault-at-s`` after the
-speech starts; the case lasts ``--seconds`` from the speech start. Cases:
+records every ``/joint_states`` (header stamps, positions; saved per case to ``joint_states.npz``) and
+injects the fault ``--fault-at-s`` after the speech starts; the case lasts ``--seconds`` from the speech start.
+Cases:
 
 - ``baseline``: nothing.
 - ``pause_0.15``, ``pause_0.3``, ``pause_2``: the planner SIGSTOPped that many seconds, then SIGCONT.
@@ -329,14 +330,18 @@ class Observer:
 # ----- figures ----------------------------------------------------------------------------------------
 
 
-def figures(motion: ExecutedMotion, names: tuple[str, ...], events: dict[str, float], rest_floor_s: float
-            ) -> dict[str, Any]:
-    """The case's numbers and its verdict (the floors it misses)."""
+def figures(motion: ExecutedMotion, names: tuple[str, ...], events: dict[str, float], rest_floor_s: float,
+            origin: float) -> dict[str, Any]:
+    """The case's numbers and its verdict (the floors it misses); times in s after ``origin``."""
     v, a = motion.velocity_ratios(), motion.acceleration_ratios()
+    v_times, v_all = motion.velocities()
+    a_times, a_all = motion.accelerations()
     gaps = motion.gaps()
     out: dict[str, Any] = {
         "samples": len(motion), "max_v_ratio": float(v.max()), "max_v_joint": names[int(v.argmax())],
+        "max_v_at_s": float(v_times[np.argmax((np.abs(v_all) / motion.velocity_limits).max(axis=1))] - origin),
         "max_a_ratio": float(a.max()), "max_a_joint": names[int(a.argmax())],
+        "max_a_at_s": float(a_times[np.argmax((np.abs(a_all) / motion.acceleration_limits).max(axis=1))] - origin),
         "v_ratio_per_joint": dict(zip(names, v.round(4).tolist(), strict=True)),
         "a_ratio_per_joint": dict(zip(names, a.round(4).tolist(), strict=True)),
         "gaps": gaps.count, "longest_gap_s": gaps.longest_s, "period_s": gaps.nominal_period_s,
@@ -495,9 +500,11 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     if stamps.size < 3:
         result["skipped"] = f"only {stamps.size} joint states recorded; see {case_dir / 'nodes.log'}"
         return result
+    np.savez(case_dir / "joint_states.npz", stamps=stamps, positions=positions, names=np.array(observer.names),
+             speech_start=t0, **{f"event_{k}": v for k, v in run.events.items()})
     motion = ExecutedMotion.for_joints(stamps, positions, observer.names, limits)
     rest_floor = FLOORS["rest_s"] + (DEADMAN_TIMEOUT_S if case.deadman else 0.0)
-    result.update(figures(motion, observer.names, run.events, rest_floor))
+    result.update(figures(motion, observer.names, run.events, rest_floor, t0))
     counts = _log_counts(lines)
     result.update(counts)
     result["notes"] = run.notes
@@ -539,7 +546,8 @@ def row(r: dict[str, Any]) -> str:
 def detail(r: dict[str, Any]) -> str:
     if "skipped" in r:
         return ""
-    parts = [f"events {r['events_s']}", f"sim rejected {r['sim_rejected']} trajectories",
+    parts = [f"events {r['events_s']}", f"peaks at {r['max_v_at_s']:.2f} s (v), {r['max_a_at_s']:.2f} s (a)",
+             f"sim rejected {r['sim_rejected']} trajectories",
              f"setpoint-limited warnings {r['sim_setpoint_limited']} (at most one per 2 s)",
              f"planner withheld {r['planner_withheld']} points", f"stalls {r['planner_stalls']}",
              f"samples over 1.05v {r['samples_over_1.05v']}, "
@@ -611,11 +619,7 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
                     running = RunningFigures(*soak_limits(limits, observer), nominal_period_s=SOAK_PERIOD_S,
                                              velocity_ratio=FLOORS["velocity"],
                                              acceleration_ratios=(FLOORS["acceleration"], 2.0))
-                deadline = time.monotonic() + 60.0
-                while not any(n == "gesture_model" and "model /" in line for n, line in lines):
-                    if time.monotonic() > deadline or graph.failed():
-                        raise RuntimeError(f"gesture_model did not start; see {out / 'soak_nodes.log'}")
-                    time.sleep(0.05)
+                graph.wait_for_mark(("gesture_model", "model "), 60.0)  # the model is loaded: the replay may begin
                 graph.start("bag_player")
                 while graph.exited("bag_player") is None and not graph.failed():
                     time.sleep(0.2)
