@@ -169,6 +169,10 @@ class Observer:
         self._positions: list[list[float]] = []
         self.out_of_order = 0
         self._last_stamp = -math.inf
+        # wall-clock silence of /joint_states: with stamp gaps it tells a stalled simulator (silence as long as
+        # the gap) from messages lost on the way (a burst of catch-up steps overrunning the publisher's depth 10)
+        self._last_received: float | None = None
+        self.longest_silence_s = 0.0
         self.trajectories_seen = 0
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(JointState, "/joint_states", self._on_state, reliable)
@@ -203,7 +207,11 @@ class Observer:
     # ---- recording ----
     def _on_state(self, message: Any) -> None:
         stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        received = time.monotonic()
         with self._lock:
+            if self._last_received is not None:
+                self.longest_silence_s = max(self.longest_silence_s, received - self._last_received)
+            self._last_received = received
             if not self.names:
                 self.names = tuple(message.name)
             if tuple(message.name) != self.names or len(message.position) != len(self.names):
@@ -222,6 +230,7 @@ class Observer:
         with self._lock:
             self._stamps, self._positions, self.out_of_order, self.trajectories_seen = [], [], 0, 0
             self._last_stamp = -math.inf
+            self._last_received, self.longest_silence_s = None, 0.0
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         with self._lock:
@@ -234,6 +243,11 @@ class Observer:
             stamps, positions = self._stamps, self._positions
             self._stamps, self._positions = [], []
         return np.array(stamps), np.array(positions, dtype=float).reshape(len(stamps), len(self.names))
+
+    @property
+    def last_stamp(self) -> float:
+        """Stamp of the newest joint state (-inf before the first)."""
+        return self._last_stamp
 
     def latest(self) -> np.ndarray | None:
         with self._lock:
@@ -497,6 +511,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     stamps, positions = observer.samples()
     result["events_s"] = {k: round(v - t0, 3) for k, v in run.events.items()}
     result["out_of_order"] = observer.out_of_order
+    result["longest_silence_s"] = observer.longest_silence_s
     if stamps.size < 3:
         result["skipped"] = f"only {stamps.size} joint states recorded; see {case_dir / 'nodes.log'}"
         return result
@@ -550,6 +565,7 @@ def detail(r: dict[str, Any]) -> str:
              f"sim rejected {r['sim_rejected']} trajectories",
              f"setpoint-limited warnings {r['sim_setpoint_limited']} (at most one per 2 s)",
              f"planner withheld {r['planner_withheld']} points", f"stalls {r['planner_stalls']}",
+             f"longest /joint_states silence {r['longest_silence_s'] * 1e3:.0f} ms (wall)",
              f"samples over 1.05v {r['samples_over_1.05v']}, "
              f"over 1.5a {r['samples_over_1.5a']}", *r.get("notes", [])]
     return "    " + "; ".join(parts)
@@ -578,15 +594,16 @@ def default_speech() -> Path:
 # ----- soak -------------------------------------------------------------------------------------------
 
 
-def soak_limits(limits: JointLimits, observer: Observer, timeout_s: float = 120.0) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and acceleration limits in the order of the simulator's joint_states (its first message)."""
-    deadline = time.monotonic() + timeout_s
-    while not observer.names and time.monotonic() < deadline:
-        time.sleep(0.1)
-    if not observer.names:
-        raise RuntimeError(f"no /joint_states within {timeout_s:.0f} s: the joint order is unknown")
-    selected = limits.select(observer.names)
-    return selected.velocity, selected.acceleration
+def fold(observer: Observer, limits: JointLimits, running: RunningFigures | None) -> RunningFigures | None:
+    """The joint states since the last call into the soak's figures (made once the joint order is known)."""
+    if running is None:
+        if not observer.names:  # the simulator publishes once the replay's /clock runs
+            return None
+        selected = limits.select(observer.names)
+        running = RunningFigures(selected.velocity, selected.acceleration, nominal_period_s=SOAK_PERIOD_S,
+                                 velocity_ratio=FLOORS["velocity"], acceleration_ratios=(FLOORS["acceleration"], 2.0))
+    running.add(*observer.take_samples())
+    return running
 
 
 def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: JointLimits, out: Path) -> int:
@@ -603,6 +620,7 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
     extra = {"bag_player": ["-p", "topics:=['/speech/syllables']"]}
     running: RunningFigures | None = None
     passes = 0
+    longest_silence_s = 0.0
     started = time.monotonic()
     print(f"soak: {bag} at {args.soak_rate:g}x, {args.soak_minutes:g} min; machine load {os.getloadavg()[0]:.1f}",
           flush=True)
@@ -615,20 +633,23 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
             graph = start_graph(spec, "replay", values, log, extra, lines, skip=("bag_player", "bag_recorder"))
             try:
                 graph.wait_for_mark(("simulator", "simulating"), 120.0)
-                if running is None:
-                    running = RunningFigures(*soak_limits(limits, observer), nominal_period_s=SOAK_PERIOD_S,
-                                             velocity_ratio=FLOORS["velocity"],
-                                             acceleration_ratios=(FLOORS["acceleration"], 2.0))
                 graph.wait_for_mark(("gesture_model", "model "), 60.0)  # the model is loaded: the replay may begin
                 graph.start("bag_player")
                 while graph.exited("bag_player") is None and not graph.failed():
                     time.sleep(0.2)
-                    running.add(*observer.take_samples())
-                time.sleep(1.0)
+                    running = fold(observer, limits, running)
+                # the simulator may lag a fast clock: let it reach the clock's last time (it stops advancing)
+                deadline, last = time.monotonic() + 60.0, -math.inf
+                while observer.last_stamp > last and time.monotonic() < deadline:
+                    last = observer.last_stamp
+                    time.sleep(1.0)
+                    running = fold(observer, limits, running)
             finally:
                 graph.stop()
-        assert running is not None
-        running.add(*observer.take_samples())
+        running = fold(observer, limits, running)
+        if running is None:
+            raise RuntimeError(f"no /joint_states in a whole replay pass; see {out / 'soak_nodes.log'}")
+        longest_silence_s = max(longest_silence_s, observer.longest_silence_s)
         passes += 1
         print(f"  pass {passes}: {running.duration_s:.0f} s of executed motion so far, {running.over_velocity} samples "
               f"over 1.05x v, {running.over_acceleration[FLOORS['acceleration']]} over 1.5x a, max v "
@@ -639,14 +660,17 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
               "over_1.05v": running.over_velocity, "over_1.5a": running.over_acceleration[FLOORS["acceleration"]],
               "over_2a": running.over_acceleration[2.0], "max_v_ratio": running.max_velocity_ratio,
               "max_a_ratio": running.max_acceleration_ratio, "gaps": running.gaps,
-              "longest_gap_s": running.longest_gap_s, "wall_min": (time.monotonic() - started) / 60}
+              "longest_gap_s": running.longest_gap_s, "longest_silence_s": longest_silence_s,
+              "wall_min": (time.monotonic() - started) / 60}
     print(f"soak: {passes} passes, {totals['sim_s']:.0f} s of executed motion ({totals['samples']} joint "
           f"states) in {totals['wall_min']:.1f} min at {args.soak_rate:g}x: "
           f"{totals['over_1.05v']} samples over 1.05x the velocity limit (floor 0: "
           f"{'PASS' if totals['over_1.05v'] == 0 else 'FAIL'}), max {totals['max_v_ratio']:.2f}x; "
           f"{totals['over_1.5a']} over 1.5x and {totals['over_2a']} over 2x the acceleration limit, "
           f"max {totals['max_a_ratio']:.2f}x; {totals['gaps']} joint-state gaps, longest "
-          f"{totals['longest_gap_s'] * 1e3:.0f} ms (sim time)")
+          f"{totals['longest_gap_s'] * 1e3:.0f} ms (sim time); longest wall-clock silence of /joint_states "
+          f"{totals['longest_silence_s'] * 1e3:.0f} ms (a stamp gap much longer than silence x rate: messages lost "
+          "on the way, not a stalled simulator)")
     if args.json:
         args.json.write_text(json.dumps({"soak": totals, "bag": str(bag), "rate": args.soak_rate}, indent=2) + "\n")
     return 0 if totals["over_1.05v"] == 0 else 1
