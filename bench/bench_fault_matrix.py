@@ -1,7 +1,7 @@
 """Fault matrix of the running graph: is the EXECUTED motion (``/joint_states``) safe under each fault?
 
     source scripts/env.sh && python bench/bench_fault_matrix.py [--cases baseline pause_0.3 ...] [--seconds 20]
-        [--wav FILE] [--json OUT] [-o output/bench_fault_matrix]
+        [--repeat N] [--wav FILE] [--json OUT] [-o output/bench_fault_matrix]
     python bench/bench_fault_matrix.py --soak-minutes 40 [--soak-bag BAG] [--soak-rate 5]
 
 Per case, the ``pipeline`` graph of config/graph.yaml (prosody_audio with the file source paced in real time,
@@ -173,6 +173,8 @@ class Observer:
         # the gap) from messages lost on the way (a burst of catch-up steps overrunning the publisher's depth 10)
         self._last_received: float | None = None
         self.longest_silence_s = 0.0
+        # real-time mode: how far the simulator's stamps (its sim time on the node clock) trail the wall clock
+        self.sim_behind_s = -math.inf
         self.trajectories_seen = 0
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(JointState, "/joint_states", self._on_state, reliable)
@@ -208,7 +210,9 @@ class Observer:
     def _on_state(self, message: Any) -> None:
         stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
         received = time.monotonic()
+        behind = self.now_s() - stamp
         with self._lock:
+            self.sim_behind_s = max(self.sim_behind_s, behind)
             if self._last_received is not None:
                 self.longest_silence_s = max(self.longest_silence_s, received - self._last_received)
             self._last_received = received
@@ -230,7 +234,7 @@ class Observer:
         with self._lock:
             self._stamps, self._positions, self.out_of_order, self.trajectories_seen = [], [], 0, 0
             self._last_stamp = -math.inf
-            self._last_received, self.longest_silence_s = None, 0.0
+            self._last_received, self.longest_silence_s, self.sim_behind_s = None, 0.0, -math.inf
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         with self._lock:
@@ -459,8 +463,8 @@ def start_graph(spec: GraphSpec, graph_name: str, values: dict[str, str], log: A
 
 
 def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace, observer: Observer,
-             limits: JointLimits, out: Path) -> dict[str, Any]:
-    case_dir = out / case.name
+             limits: JointLimits, out: Path, label: str) -> dict[str, Any]:
+    case_dir = out / label
     case_dir.mkdir(parents=True, exist_ok=True)
     estop_state = case_dir / "estop_state"
     estop_state.unlink(missing_ok=True)
@@ -474,7 +478,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     observer.heartbeat = case.deadman
     lines: list[tuple[str, str]] = []
     hogs: list[subprocess.Popen[bytes]] = []
-    result: dict[str, Any] = {"case": case.name, "what": case.what}
+    result: dict[str, Any] = {"case": label, "what": case.what}
     with (case_dir / "nodes.log").open("w") as log:
         graph = start_graph(spec, "pipeline", values, log, {"motion_planner": planner}, lines, skip=("prosody_audio",))
         run = CaseRun(case, graph, observer, limits)
@@ -512,6 +516,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     result["events_s"] = {k: round(v - t0, 3) for k, v in run.events.items()}
     result["out_of_order"] = observer.out_of_order
     result["longest_silence_s"] = observer.longest_silence_s
+    result["sim_behind_s"] = observer.sim_behind_s
     if stamps.size < 3:
         result["skipped"] = f"only {stamps.size} joint states recorded; see {case_dir / 'nodes.log'}"
         return result
@@ -566,6 +571,7 @@ def detail(r: dict[str, Any]) -> str:
              f"setpoint-limited warnings {r['sim_setpoint_limited']} (at most one per 2 s)",
              f"planner withheld {r['planner_withheld']} points", f"stalls {r['planner_stalls']}",
              f"longest /joint_states silence {r['longest_silence_s'] * 1e3:.0f} ms (wall)",
+             f"joint_states received up to {r['sim_behind_s'] * 1e3:.0f} ms after their stamp",
              f"samples over 1.05v {r['samples_over_1.05v']}, "
              f"over 1.5a {r['samples_over_1.5a']}", *r.get("notes", [])]
     return "    " + "; ".join(parts)
@@ -684,6 +690,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [c.name for c in CASES]
     parser.add_argument("--cases", nargs="+", choices=names, default=names, metavar="CASE",
                         help=f"cases to run (default all): {' '.join(names)}")
+    parser.add_argument("--repeat", type=int, default=1, help="run each case this many times (racy faults)")
     parser.add_argument("--seconds", type=float, default=20.0, help="length of each case from the speech start")
     parser.add_argument("--fault-at-s", type=float, default=8.0, help="fault time after the speech start")
     parser.add_argument("--wav", type=Path, help="speech (default jfk.wav of the shared data, else the utterance)")
@@ -719,11 +726,11 @@ def main(argv: list[str] | None = None) -> int:
               f"rest <= {FLOORS['rest_s']} s, moved <= {FLOORS['displacement_rad']} rad after a restart", flush=True)
         results = []
         printed_params = False
-        for case in CASES:
-            if case.name not in args.cases:
-                continue
-            print(f"-- {case.name}: {case.what} (load {os.getloadavg()[0]:.1f})", flush=True)
-            r = run_case(case, spec, speech, args, observer, limits, out)
+        runs = [(case, k) for case in CASES if case.name in args.cases for k in range(args.repeat)]
+        for case, k in runs:
+            label = case.name if args.repeat == 1 else f"{case.name}#{k + 1}"
+            print(f"-- {label}: {case.what} (load {os.getloadavg()[0]:.1f})", flush=True)
+            r = run_case(case, spec, speech, args, observer, limits, out, label)
             results.append(r)
             if not printed_params and r.get("planner_declares") is not None:
                 print(f"   the running planner declares: {r['planner_declares']}", flush=True)
