@@ -159,6 +159,7 @@ class Observer:
         from trajectory_msgs.msg import JointTrajectory
 
         self.context = Context()
+        self.entities = threading.Lock()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("fault_matrix_observer", context=self.context)
         # the e-stop publishers the planner cannot match warn here at every start; the planner's log says it too
@@ -193,11 +194,15 @@ class Observer:
         self.thread.start()
 
     def _spin(self) -> None:
-        try:
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.1)
-        except Exception:  # the context shut down under us at exit
-            pass
+        # entities are made and destroyed between spins (self.entities): destroying a publisher while the
+        # executor waited once ended this loop, and the recording with it
+        while self.context.ok():
+            try:
+                with self.entities:
+                    self.executor.spin_once(timeout_sec=0.02)
+            except Exception as error:  # keep recording; at exit the context is down
+                if self.context.ok():
+                    print(f"[observer] executor error, spinning on: {error!r}", flush=True)
 
     def close(self) -> None:
         self.context.try_shutdown()
@@ -271,14 +276,16 @@ class Observer:
                                    durability=DurabilityPolicy.VOLATILE),
             "best_effort": QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
         }
-        self.estop_publishers = {kind: self.node.create_publisher(Bool, ESTOP_TOPIC, qos)
-                                 for kind, qos in profiles.items()}
+        with self.entities:
+            self.estop_publishers = {kind: self.node.create_publisher(Bool, ESTOP_TOPIC, qos)
+                                     for kind, qos in profiles.items()}
         self.estop_publishers["transient_local"].publish(Bool(data=False))
 
     def drop_estop_publishers(self) -> None:
         self.repeat_estop = None
-        for publisher in self.estop_publishers.values():
-            self.node.destroy_publisher(publisher)
+        with self.entities:
+            for publisher in self.estop_publishers.values():
+                self.node.destroy_publisher(publisher)
         self.estop_publishers = {}
 
     def estop(self, kind: str) -> float:
@@ -331,7 +338,8 @@ class Observer:
         """Names the running motion_planner declares (rcl_interfaces ListParameters), None if it does not answer."""
         from rcl_interfaces.srv import ListParameters
 
-        client = self.node.create_client(ListParameters, "/motion_planner/list_parameters")
+        with self.entities:
+            client = self.node.create_client(ListParameters, "/motion_planner/list_parameters")
         try:
             if not client.wait_for_service(timeout_sec=timeout_s):
                 return None
@@ -342,7 +350,8 @@ class Observer:
             result = future.result() if future.done() else None
             return None if result is None else set(result.result.names)
         finally:
-            self.node.destroy_client(client)
+            with self.entities:
+                self.node.destroy_client(client)
 
 
 # ----- figures ----------------------------------------------------------------------------------------
