@@ -17,7 +17,8 @@ Cases:
 - ``cpu_hogs``: two ``python -c 'while True: pass'`` processes beside the graph for the whole case.
 - ``model_killed``: gesture_model SIGKILLed (the planner's watchdog must bring the arm to a hold).
 - ``restart_estop_latched``: e-stop true published once, reliable + transient-local (latched); 1 s later the
-  planner is SIGKILLed and 0.5 s after that started again, the latched publisher still up.
+  planner is SIGKILLed and 0.5 s after that started again, the latched publisher still up. The case goes on
+  at least 6 s after the restarted planner's first log line (its start-up takes 1-15 s on a loaded machine).
 - ``restart_estop_gone``: the same, but the e-stop publisher is destroyed before the kill: only the planner's
   ``estop_state_path`` can remember the e-stop.
 - ``estop_volatile``, ``estop_best_effort``, ``estop_transient_local``: e-stop true from a publisher of that
@@ -94,6 +95,8 @@ FLOORS = {"velocity": 1.05, "acceleration": 1.5, "rest_s": 0.5, "displacement_ra
 NEW_PLANNER_PARAMETERS = ("start_held_s", "require_estop_release", "estop_state_path", "deadman_timeout_s",
                           "replan_tolerance_rad")
 DEADMAN_TIMEOUT_S = 0.2
+# a restart case records at least this long after the restarted planner's first log line
+AFTER_RESTART_S = 6.0
 HEARTBEAT_PERIOD_S = 0.05
 JUMP_RAD = 2.0
 ESTOP_TOPIC = "/estop"
@@ -398,6 +401,8 @@ def figures(motion: ExecutedMotion, names: tuple[str, ...], events: dict[str, fl
             out["displacement_rad"] = math.nan
         if not out["displacement_rad"] <= FLOORS["displacement_rad"]:
             missed.append(f"moved {out['displacement_rad']:.3f} rad")
+        if "planner_up" not in events:
+            missed.append("the restarted planner did not come up")
     out["verdict"] = "PASS" if not missed else "FAIL: " + ", ".join(missed)
     return out
 
@@ -411,8 +416,10 @@ class CaseRun:
     graph: demo.GraphRun
     observer: Observer
     limits: JointLimits
+    lines: list[tuple[str, str]] = field(default_factory=list)
     events: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    restart_line = 0
     paused: bool = False
 
     def signal(self, node: str, sig: signal.Signals) -> None:
@@ -444,17 +451,32 @@ class CaseRun:
             proc = self.graph.nodes["motion_planner"].proc
             assert proc is not None
             proc.wait()
+            reader = self.graph.nodes["motion_planner"].reader
+            if reader is not None:
+                reader.join(timeout=2.0)  # its last lines are in, so any line after this is the new process's
             time.sleep(0.5)
             self.events["restart"] = observer.now_s()
+            self.restart_line = len(self.lines)
             self.graph.start("motion_planner")
-            if end - self.events["restart"] < 8.0:
-                self.notes.append(f"only {end - self.events['restart']:.1f} s after the restart (use --seconds)")
         if case.deadman:
             observer.heartbeat = False
             self.events["heartbeat_stopped"] = observer.now_s()
         if case.jump:
             self.events["jump"] = observer.now_s()
             self.notes.append("jump " + observer.send_jump(self.limits, JUMP_RAD))
+
+
+    def wait_for_restarted_planner(self, end: float, timeout_s: float = 60.0) -> float:
+        """Wait for the restarted planner's first log line (its start-up, 1-15 s under load); the case then
+        goes on at least AFTER_RESTART_S, so the displacement covers a running planner. Returns the new end."""
+        deadline = time.monotonic() + timeout_s
+        while not any(n == "motion_planner" for n, _ in self.lines[self.restart_line:]):
+            if time.monotonic() > deadline:
+                self.notes.append(f"the restarted planner logged nothing within {timeout_s:.0f} s")
+                return end
+            time.sleep(0.05)
+        self.events["planner_up"] = self.observer.now_s()
+        return max(end, self.events["planner_up"] + AFTER_RESTART_S)
 
 
 def sleep_until(observer: Observer, t: float) -> None:
@@ -490,7 +512,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     result: dict[str, Any] = {"case": label, "what": case.what}
     with (case_dir / "nodes.log").open("w") as log:
         graph = start_graph(spec, "pipeline", values, log, {"motion_planner": planner}, lines, skip=("prosody_audio",))
-        run = CaseRun(case, graph, observer, limits)
+        run = CaseRun(case, graph, observer, limits, lines)
         try:
             graph.wait_for_mark(("simulator", "simulating"), 120.0)
             deadline = time.monotonic() + 60.0
@@ -512,6 +534,8 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
             t0 = observer.now_s()
             end = t0 + args.seconds
             run.inject(t0 + args.fault_at_s, end)
+            if case.restart:
+                end = run.wait_for_restarted_planner(end)
             sleep_until(observer, end)
             result["load"] = os.getloadavg()[0]
         finally:
