@@ -75,15 +75,12 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO / "scripts"))
-sys.path.insert(0, str(REPO / "bench"))
-import demo  # noqa: E402
-
-from gesture_motion.joint_limits import JointLimits, load_joint_limits  # noqa: E402
-from gesture_sim.character import default_limits_path, default_urdf_path  # noqa: E402
-from graph_spec import GraphSpec, load_graph  # noqa: E402
-from motion_planner.executed_motion import (  # noqa: E402
+from gesture_bringup import demo
+from gesture_bringup.graph_spec import GraphSpec, load_graph
+from gesture_bringup.run_graph import GraphRun
+from gesture_motion.character import default_limits_path, default_urdf_path
+from gesture_motion.joint_limits import JointLimits, load_joint_limits
+from motion_planner.executed_motion import (
     REST_SETTLE_S,
     REST_SPEED_RAD_S,
     ExecutedMotion,
@@ -101,7 +98,9 @@ HEARTBEAT_PERIOD_S = 0.05
 JUMP_RAD = 2.0
 ESTOP_TOPIC = "/estop"
 DEADMAN_TOPIC = "/deadman"
-SPEECH_DEFAULT = Path("/work/shared/data/speech/jfk.wav")
+REPO = Path(__file__).resolve().parent.parent
+# real conversational speech when the shared data folder is beside the checkout, else the project's utterance
+SPEECH_DEFAULT = Path(os.environ.get("GESTURE_SHARED_DIR", REPO.parent / "shared")) / "data" / "speech" / "jfk.wav"
 HOG = "while True: pass"
 # the simulator's joint_states period in sim time (config/simulator.yaml publish_rate_hz 100)
 SOAK_PERIOD_S = 0.01
@@ -413,7 +412,7 @@ def figures(motion: ExecutedMotion, names: tuple[str, ...], events: dict[str, fl
 @dataclass
 class CaseRun:
     case: Case
-    graph: demo.GraphRun
+    graph: BenchGraph
     observer: Observer
     limits: JointLimits
     lines: list[tuple[str, str]] = field(default_factory=list)
@@ -423,9 +422,7 @@ class CaseRun:
     paused: bool = False
 
     def signal(self, node: str, sig: signal.Signals) -> None:
-        proc = self.graph.nodes[node].proc
-        assert proc is not None
-        os.killpg(proc.pid, sig)
+        os.killpg(self.graph.procs[node].pid, sig)
 
     def inject(self, fault_at: float, end: float) -> None:
         """The case's fault at ``fault_at`` (bench-node clock, s); returns once it is over (before ``end``)."""
@@ -448,16 +445,11 @@ class CaseRun:
             if case.estop_gone:
                 observer.drop_estop_publishers()
             self.signal("motion_planner", signal.SIGKILL)
-            proc = self.graph.nodes["motion_planner"].proc
-            assert proc is not None
-            proc.wait()
-            reader = self.graph.nodes["motion_planner"].reader
-            if reader is not None:
-                reader.join(timeout=2.0)  # its last lines are in, so any line after this is the new process's
-            time.sleep(0.5)
+            self.graph.procs["motion_planner"].wait()
+            time.sleep(0.5)  # its last lines are in, so any line after this is the new process's
             self.events["restart"] = observer.now_s()
             self.restart_line = len(self.lines)
-            self.graph.start("motion_planner")
+            self.graph.restart("motion_planner")
         if case.deadman:
             observer.heartbeat = False
             self.events["heartbeat_stopped"] = observer.now_s()
@@ -484,12 +476,39 @@ def sleep_until(observer: Observer, t: float) -> None:
         time.sleep(min(left, 0.05))
 
 
+class BenchGraph(GraphRun):
+    """run_graph's process manager, plus what the faults need: every line kept, a node killed and started
+    again, and waiting for a node's log line."""
+
+    def __init__(self, spec: GraphSpec, graph_name: str, values: dict[str, str], log: Any,
+                 extra: dict[str, list[str]], lines: list[tuple[str, str]]) -> None:
+        to_log = demo.log_sink(log, console=False)
+
+        def sink(name: str, line: str) -> None:
+            to_log(name, line)
+            lines.append((name, line))
+
+        super().__init__(spec, graph_name, values, sink=sink, extra_args=extra)
+        self.lines = lines
+
+    def restart(self, name: str) -> None:
+        self.procs.pop(name, None)
+        self.start([name])
+
+    def wait_for_mark(self, mark: tuple[str, str], timeout_s: float) -> None:
+        node, phrase = mark
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and not self.failed():
+            if any(n == node and phrase in line for n, line in list(self.lines)):
+                return
+            time.sleep(0.05)
+        raise RuntimeError(f"no '{phrase}' from {node} within {timeout_s:g} s (failed: {self.failed()})")
+
+
 def start_graph(spec: GraphSpec, graph_name: str, values: dict[str, str], log: Any,
-                extra: dict[str, list[str]], lines: list[tuple[str, str]], skip: tuple[str, ...] = ()) -> demo.GraphRun:
-    graph = demo.GraphRun(spec, graph_name, values, log, extra, on_line=lambda name, line: lines.append((name, line)))
-    for name in graph.nodes:
-        if name not in skip:
-            graph.start(name)
+                extra: dict[str, list[str]], lines: list[tuple[str, str]], skip: tuple[str, ...] = ()) -> BenchGraph:
+    graph = BenchGraph(spec, graph_name, values, log, extra, lines)
+    graph.start([name for name in graph.argv if name not in skip])
     return graph
 
 
@@ -530,7 +549,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
                 return result
             observer.reset()
             hogs = [subprocess.Popen([sys.executable, "-c", HOG]) for _ in range(case.hogs)]
-            graph.start("prosody_audio")
+            graph.start(["prosody_audio"])
             t0 = observer.now_s()
             end = t0 + args.seconds
             run.inject(t0 + args.fault_at_s, end)
@@ -673,7 +692,7 @@ def soak(args: argparse.Namespace, spec: GraphSpec, observer: Observer, limits: 
             try:
                 graph.wait_for_mark(("simulator", "simulating"), 120.0)
                 graph.wait_for_mark(("gesture_model", "model "), 60.0)  # the model is loaded: the replay may begin
-                graph.start("bag_player")
+                graph.start(["bag_player"])
                 while graph.exited("bag_player") is None and not graph.failed():
                     time.sleep(0.2)
                     running = fold(observer, limits, running)
