@@ -18,6 +18,8 @@ from pathlib import Path
 NOT_YET = {
     # its audio-source code (an Optional chunk reused as a loop variable) is being rewritten on another branch
     "src/prosody_audio/prosody_audio/prosody_node.py": "audio sources being rewritten",
+    # mypy resolves ``launch`` to the top-level launch/ folder (ROS launch is not installed from wheels)
+    "src/gesture_bringup/gesture_bringup/graph_launch.py": "imports ROS launch, which has no wheel",
 }
 
 

@@ -240,7 +240,7 @@ def restamped_syllables(source: Path, output: Path, first_at_ns: int) -> int:
     with BagWriter(output, "mcap", overwrite=True, types=types) as writer:
         writer.add_topic(run_analysis.SYLLABLES_TOPIC, info.msgtype, info.offered_qos_profiles)
         for message in messages:
-            decoded = types.typestore.deserialize_cdr(message.data, info.msgtype)
+            decoded: Any = types.typestore.deserialize_cdr(message.data, info.msgtype)  # a generated dataclass
             decoded = dataclasses.replace(
                 decoded, header=dataclasses.replace(decoded.header, stamp=moved(decoded.header.stamp)),
                 start=moved(decoded.start), end=moved(decoded.end), peak=moved(decoded.peak))
@@ -260,7 +260,7 @@ def resume_player_at(wall_ns: int, timeout_s: float = 20.0) -> None:
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = rclpy.create_node("demo_replay_starter", context=context)
-        client = node.create_client(Trigger, "/bag_player/resume")
+        client: Any = node.create_client(Trigger, "/bag_player/resume")
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise DemoError(f"the bag player's /bag_player/resume service did not appear within {timeout_s:.0f} s")
         wait_s = (wall_ns - time.time_ns()) / 1e9
@@ -273,7 +273,8 @@ def resume_player_at(wall_ns: int, timeout_s: float = 20.0) -> None:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         executor.spin_until_future_complete(future, timeout_sec=5.0)
-        if not future.done() or not future.result().success:
+        result = future.result() if future.done() else None
+        if result is None or not result.success:
             raise DemoError("the bag player did not resume")
     finally:
         context.try_shutdown()
