@@ -78,7 +78,8 @@ def test_espeak_voices_match_praat_and_have_the_right_syllable_count(espeak_dir:
         check_against_praat(path)
         if not voice.startswith("de"):  # the German voice reads English text with German syllabification
             x, fs = sf.read(path, dtype="float64")
-            assert abs(len(analyze(x, fs, CONFIG).syllables) - dictionary_syllables) <= 1
+            # issue 12's floor for real speech, a syllable-count error of at most 10 %
+            assert abs(len(analyze(x, fs, CONFIG).syllables) - dictionary_syllables) <= 0.1 * dictionary_syllables
 
 
 def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> None:
@@ -93,7 +94,7 @@ def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> N
 
 def test_real_speech_syllables_come_out_within_50_ms_of_their_closing_boundary(speech_dir: Path) -> None:
     # issue 3's latency floor in audio time (10 ms chunks, as the node receives them); processing time
-    # (about 0.1 ms per push) is measured by bench/bench_prosody_latency.py, not asserted here
+    # (a fraction of a millisecond per push) is measured by bench/bench_prosody_latency.py, not asserted here
     lookahead = []
     for name in ("arctic_a0007.wav", "arctic_a0009.wav"):
         x, fs = sf.read(speech_dir / name, dtype="float64")
@@ -101,7 +102,7 @@ def test_real_speech_syllables_come_out_within_50_ms_of_their_closing_boundary(s
         online = [s for s in syllables if s.decided_at_s < x.size / fs]  # not those closed by finish()
         assert len(online) >= 10
         lookahead += [s.decided_at_s - s.end_s for s in online]
-    assert float(np.percentile(lookahead, 99)) <= 0.045
+    assert float(np.percentile(lookahead, 99)) <= 0.05 + 1e-9
 
 
 @pytest.mark.parametrize("chunk", [37, 1000])

@@ -247,3 +247,22 @@ def test_dc_blocker_chunked_equals_whole() -> None:
     blocker = DcBlocker(16000)
     chunked = np.concatenate([blocker.process(signal[i : i + 160]) for i in range(0, signal.size, 160)])
     np.testing.assert_allclose(chunked, whole, atol=1e-12)
+
+
+def test_a_file_read_in_blocks_equals_the_whole_file(tmp_path: Path) -> None:
+    from prosody_audio.audio_io import AudioFile
+
+    rng = np.random.default_rng(3)
+    stereo = 0.3 * rng.standard_normal((10_000, 2)) + 0.1  # a DC offset to remove
+    stereo[500, 0] = np.nan
+    path = tmp_path / "stereo.wav"
+    sf.write(path, stereo, 16000, subtype="FLOAT")
+    whole = read_audio(path)
+    with AudioFile(path) as audio:
+        assert (audio.n_samples, audio.sample_rate, audio.source_channels) == (10_000, 16000, 2)
+        assert audio.quality == whole.quality
+        blocks = list(audio.blocks(3001))
+        assert [b.size for b in blocks] == [3001, 3001, 3001, 997]
+        np.testing.assert_allclose(np.concatenate(blocks), whole.samples, atol=1e-12)
+        np.testing.assert_allclose(audio.read(4000, 10), whole.samples[4000:4010], atol=1e-12)
+        assert audio.peak == pytest.approx(float(np.max(np.abs(whole.samples))))

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import soundfile as sf
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -293,3 +294,20 @@ def test_dc_offset_on_a_topic_leaves_the_syllables_unchanged(speech_dir: Path) -
     clean, shifted = syllable_ends(0.0), syllable_ends(0.4)
     assert len(shifted) == len(clean)
     np.testing.assert_allclose(shifted, clean, atol=0.021)
+
+
+def test_a_file_source_reading_blocks_gives_the_same_chunks_as_the_decoded_file(tmp_path: Path) -> None:
+    from prosody_audio.audio_io import FILE_BLOCK_FRAMES, AudioFile
+
+    rng = np.random.default_rng(4)
+    samples = 0.2 * rng.standard_normal(FILE_BLOCK_FRAMES + 12_345)
+    path = tmp_path / "noise.wav"
+    sf.write(path, samples, 16000, subtype="FLOAT")
+    decoded, rate = load_audio(path)
+    with AudioFile(path) as audio:
+        from_file = FileSource(audio, rate, chunk_s=0.01, loop=True)
+        in_memory = FileSource(decoded, rate, chunk_s=0.01, loop=True)
+        for _ in range(2 * decoded.size // 160 + 3):  # twice round the loop
+            a, b = from_file.next_chunk(), in_memory.next_chunk()
+            assert a is not None and b is not None and a.start_s == b.start_s
+            np.testing.assert_array_equal(a.samples, b.samples)

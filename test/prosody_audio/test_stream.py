@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -192,3 +193,42 @@ def test_speech_from_the_first_sample_starts_at_time_zero() -> None:
     x = speechlike()[1600:]  # starts in the middle of the first burst
     for syl in (analyze(x, 16000).syllables, analyze_online(x, 16000)[0]):
         assert syl[0].start_s == 0.0
+
+
+def test_offline_analysis_of_a_long_signal_holds_a_bounded_buffer_and_matches_one_pass() -> None:
+    from prosody_audio.stream import OfflineAnalyzer
+
+    x = np.tile(speechlike(), 20)  # 32 s
+    whole = analyze(x, 16000)
+    analyzer = OfflineAnalyzer(16000, ProsodyConfig(), float(np.max(np.abs(x - x.mean()))))
+    largest = 0
+    for i in range(0, x.size, 4000):
+        analyzer.push(x[i : i + 4000])
+        largest = max(largest, analyzer.buffered_samples)
+    blocked = analyzer.finish()
+    assert largest < 16000 * 6  # one batch of frames (5.12 s) plus a block, whatever the length
+    assert [(s.start_s, s.end_s, s.peak_s) for s in blocked.syllables] == [
+        (s.start_s, s.end_s, s.peak_s) for s in whole.syllables]
+    np.testing.assert_array_equal(blocked.frames.f0_hz, whole.frames.f0_hz)
+    np.testing.assert_array_equal(blocked.frames.intensity_db, whole.frames.intensity_db)
+
+
+def test_a_file_analysed_in_blocks_gives_the_syllables_of_the_decoded_file(tmp_path: Path) -> None:
+    import soundfile as sf
+
+    from prosody_audio.audio_io import AudioFile, load_audio
+    from prosody_audio.stream import analyze_file, analyze_online_file
+
+    path = tmp_path / "speech.wav"
+    sf.write(path, np.tile(speechlike(), 30), 16000, subtype="PCM_16")  # 48 s: several file blocks
+    samples, rate = load_audio(path)
+    with AudioFile(path) as audio:
+        from_file = analyze_file(audio)
+        online_file, _ = analyze_online_file(audio)
+    offline = analyze(samples, rate)
+    assert len(offline.syllables) >= 100
+    key = [(s.start_s, s.end_s, s.peak_s) for s in offline.syllables]
+    assert [(s.start_s, s.end_s, s.peak_s) for s in from_file.syllables] == key
+    np.testing.assert_allclose(from_file.frames.f0_hz, offline.frames.f0_hz, rtol=1e-9)
+    online = analyze_online(samples, rate)[0]
+    assert [(s.start_s, s.end_s) for s in online_file] == [(s.start_s, s.end_s) for s in online]

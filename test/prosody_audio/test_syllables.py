@@ -138,3 +138,18 @@ def test_after_a_deep_trough_a_small_rise_closes_the_syllable() -> None:
     # a shallow trough (below deep_trough_db) still needs the full prominence
     shallow = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 71, 10), 71 + 0.6 * np.arange(1, 21)))
     assert _decision_frames(shallow, voiced, ProsodyConfig())[0][0] >= 23
+
+
+def test_a_shallow_dip_splits_only_a_syllable_long_enough_for_two() -> None:
+    config = ProsodyConfig()  # shallow: less than deep_trough_db (8 dB) below the peak
+    def curve(trough_at: int, length: int) -> np.ndarray:
+        t = np.arange(length)
+        return 70 - 4 * np.exp(-0.5 * ((t - trough_at) / 2.0) ** 2) + 0.02 * np.abs(t - trough_at)
+
+    long_left = curve(12, 30)  # 4 dB dip 120 ms into the stretch
+    short_left = curve(6, 30)  # the same dip 60 ms in: shorter than shallow_trough_min_syllable_s
+    voiced = np.ones(30, dtype=bool)
+    assert [(s.start, s.end) for s in segment_offline(long_left, voiced, config)] == [(0, 12), (12, 30)]
+    assert [(s.start, s.end) for s in segment_offline(short_left, voiced, config)] == [(0, 30)]
+    deep = 70 - 12 * np.exp(-0.5 * ((np.arange(30) - 6) / 2.0) ** 2)  # a deep dip splits even there
+    assert [(s.start, s.end) for s in segment_offline(deep, voiced, config)] == [(0, 6), (6, 30)]

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from types import TracebackType
 
 import numpy as np
 import soundfile as sf
-from scipy.signal import lfilter
 
 _LOG = logging.getLogger(__name__)
 
@@ -41,6 +42,9 @@ MAX_SAMPLE_RATE = 48000
 # |x| at or above this fraction of full scale counts as clipped (an unsigned 8-bit full-scale sample
 # is 127/128 = 0.992, so the level must sit below that).
 CLIP_LEVEL = 0.99
+# Files are decoded in blocks of this many frames (about 1.5 s at 44.1 kHz): memory stays bounded whatever
+# the file's length.
+FILE_BLOCK_FRAMES = 1 << 16
 DEFAULT_DC_CUTOFF_HZ = 10.0
 # A removed mean is reported from this size on (-46 dBFS); below it is noise in the mean estimate.
 DC_REPORT_LEVEL = 0.005
@@ -123,40 +127,124 @@ def sanitize_samples(samples: np.ndarray, remove_dc: bool = False) -> tuple[np.n
     return clean, SampleQuality(clean.size, n_nonfinite, n_clipped, dc_offset)
 
 
-def read_audio(path: str | Path, remove_dc: bool = True) -> LoadedAudio:
-    """Decode a WAV/FLAC (any libsndfile format) file to mono float64, see the module docstring.
+class AudioFile:
+    """A WAV/FLAC file (any libsndfile format) read as mono float64 in blocks, in bounded memory.
+
+    Opening validates the file and scans it once (block by block) for its true length (libsndfile's
+    header count is not trusted: a file truncated inside its data chunk has fewer samples), its DC offset,
+    NaN/inf and clipped samples and its peak; :meth:`read` and :meth:`blocks` then decode any part of it
+    with the same handling as :func:`read_audio` (NaN/inf -> 0, the file's mean removed when
+    ``remove_dc``, clipped to [-1, 1]).  Close it (or use it as a context manager) when done.
 
     Raises:
         AudioFormatError: the file is missing, not audio, corrupt, empty, or its rate is out of range.
     """
-    path = Path(path)
-    if not path.exists():
-        raise AudioFormatError(f"{path}: no such file")
-    if not path.is_file():
-        raise AudioFormatError(f"{path}: not a regular file")
-    if path.stat().st_size == 0:
-        raise AudioFormatError(f"{path}: empty file (0 bytes), not audio")
-    try:
-        with sf.SoundFile(str(path)) as audio_file:
-            sample_rate = int(audio_file.samplerate)
-            channels = int(audio_file.channels)
-            subtype = str(audio_file.subtype)
-            if not MIN_SAMPLE_RATE <= sample_rate <= MAX_SAMPLE_RATE:
+
+    def __init__(self, path: str | Path, remove_dc: bool = True) -> None:
+        self.path = Path(path)
+        path = self.path
+        if not path.exists():
+            raise AudioFormatError(f"{path}: no such file")
+        if not path.is_file():
+            raise AudioFormatError(f"{path}: not a regular file")
+        if path.stat().st_size == 0:
+            raise AudioFormatError(f"{path}: empty file (0 bytes), not audio")
+        try:
+            self._file = sf.SoundFile(str(path))
+        except sf.LibsndfileError as error:
+            raise AudioFormatError(f"{path}: not a readable audio file ({error.error_string})") from error
+        except (RuntimeError, TypeError) as error:  # soundfile raises these for some malformed headers
+            raise AudioFormatError(f"{path}: not a readable audio file ({error})") from error
+        try:
+            self.sample_rate = int(self._file.samplerate)
+            self.source_channels = int(self._file.channels)
+            self.subtype = str(self._file.subtype)
+            if not MIN_SAMPLE_RATE <= self.sample_rate <= MAX_SAMPLE_RATE:
                 raise AudioFormatError(
-                    f"{path}: sample rate {sample_rate} Hz is outside the supported "
+                    f"{path}: sample rate {self.sample_rate} Hz is outside the supported "
                     f"{MIN_SAMPLE_RATE}..{MAX_SAMPLE_RATE} Hz; resample it first "
                     f"(e.g. sox in.wav -r 16000 out.wav)"
                 )
-            frames = audio_file.read(dtype="float64", always_2d=True)
-    except sf.LibsndfileError as error:
-        raise AudioFormatError(f"{path}: not a readable audio file ({error.error_string})") from error
-    except (RuntimeError, TypeError) as error:  # soundfile raises these for some malformed headers
-        raise AudioFormatError(f"{path}: not a readable audio file ({error})") from error
-    if frames.shape[0] == 0:
-        raise AudioFormatError(f"{path}: contains no audio samples (header only or truncated header)")
-    mono = frames.mean(axis=1) if channels > 1 else frames[:, 0]
-    samples, quality = sanitize_samples(mono, remove_dc=remove_dc)
-    return LoadedAudio(samples, sample_rate, channels, subtype, quality)
+            self._scan(remove_dc)
+        except BaseException:
+            self._file.close()
+            raise
+        self._position = -1  # next frame libsndfile will decode (unknown after the scan: seek first)
+
+    def _scan(self, remove_dc: bool) -> None:
+        n = n_nonfinite = n_clipped = 0
+        total = 0.0
+        low, high = math.inf, -math.inf
+        try:
+            for block in self._file.blocks(FILE_BLOCK_FRAMES, dtype="float64", always_2d=True):
+                mono = self._mono(block)
+                finite = np.isfinite(mono)
+                if not finite.all():
+                    n_nonfinite += int(mono.size - np.count_nonzero(finite))
+                    mono = np.where(finite, mono, 0.0)
+                n_clipped += int(np.count_nonzero(np.abs(mono) >= CLIP_LEVEL))
+                n += mono.size
+                total += float(mono.sum())
+                low, high = min(low, float(mono.min())), max(high, float(mono.max()))
+        except sf.LibsndfileError as error:
+            raise AudioFormatError(f"{self.path}: not a readable audio file ({error.error_string})") from error
+        except (RuntimeError, TypeError) as error:
+            raise AudioFormatError(f"{self.path}: not a readable audio file ({error})") from error
+        if n == 0:
+            raise AudioFormatError(f"{self.path}: contains no audio samples (header only or truncated header)")
+        self.n_samples = n
+        self.dc_offset = total / n if remove_dc else 0.0
+        self.quality = SampleQuality(n, n_nonfinite, n_clipped, self.dc_offset)
+        # largest |sample| after the DC removal and the clipping of read()
+        self.peak = max(abs(min(max(high - self.dc_offset, -1.0), 1.0)), abs(min(max(low - self.dc_offset, -1.0), 1.0)))
+
+    def _mono(self, block: np.ndarray) -> np.ndarray:
+        return block.mean(axis=1) if self.source_channels > 1 else block[:, 0]
+
+    @property
+    def duration_s(self) -> float:
+        return self.n_samples / self.sample_rate
+
+    def read(self, start: int, count: int) -> np.ndarray:
+        """Samples [start, start + count) (fewer at the end of the file), mono float64, cleaned."""
+        start = max(0, int(start))
+        count = max(0, min(int(count), self.n_samples - start))
+        if start != self._position:
+            self._file.seek(start)
+        raw = self._file.read(count, dtype="float64", always_2d=True)
+        self._position = start + raw.shape[0]
+        mono = self._mono(raw)
+        clean = np.where(np.isfinite(mono), mono, 0.0)
+        if self.dc_offset:
+            clean -= self.dc_offset
+        return np.clip(clean, -1.0, 1.0, out=clean)
+
+    def blocks(self, block_samples: int = FILE_BLOCK_FRAMES) -> Iterator[np.ndarray]:
+        """The whole file, front to back, in blocks of ``block_samples`` (the last one shorter)."""
+        for start in range(0, self.n_samples, max(1, int(block_samples))):
+            yield self.read(start, block_samples)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> AudioFile:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()
+
+
+def read_audio(path: str | Path, remove_dc: bool = True) -> LoadedAudio:
+    """Decode a whole WAV/FLAC (any libsndfile format) file to mono float64, see the module docstring
+    (:class:`AudioFile` reads long files in blocks instead).
+
+    Raises:
+        AudioFormatError: the file is missing, not audio, corrupt, empty, or its rate is out of range.
+    """
+    with AudioFile(path, remove_dc=remove_dc) as audio:
+        samples = audio.read(0, audio.n_samples)
+        return LoadedAudio(samples, audio.sample_rate, audio.source_channels, audio.subtype, audio.quality)
 
 
 def load_audio(path: str | Path, remove_dc: bool = True) -> tuple[np.ndarray, int]:
@@ -260,6 +348,9 @@ class DcBlocker:
         self.sample_rate = sample_rate
         self.cutoff_hz = cutoff_hz
         self.pole = math.exp(-2.0 * math.pi * cutoff_hz / sample_rate)
+        from scipy.signal import lfilter  # live sources only: importing scipy.signal costs ~1 s of start-up
+
+        self._lfilter = lfilter
         self.reset()
 
     def reset(self) -> None:
@@ -278,7 +369,7 @@ class DcBlocker:
             self._primed = True
         # Initial condition of the direct-form-II-transposed filter carrying the previous samples.
         zi = np.array([self.pole * self._previous_output - self._previous_input])
-        y, _ = lfilter([1.0, -1.0], [1.0, -self.pole], x, zi=zi)
+        y, _ = self._lfilter([1.0, -1.0], [1.0, -self.pole], x, zi=zi)
         self._previous_input = float(x[-1])
         self._previous_output = float(y[-1])
         return np.asarray(y)

@@ -19,8 +19,10 @@ from typing import Any
 import numpy as np
 
 from prosody_audio.audio_io import (
+    FILE_BLOCK_FRAMES,
     MAX_SAMPLE_RATE,
     MIN_SAMPLE_RATE,
+    AudioFile,
     AudioFormatError,
     DcBlocker,
     SampleQuality,
@@ -49,21 +51,34 @@ class AudioChunk:
 
 
 class FileSource:
-    """A decoded file cut into fixed chunks (default 10 ms), optionally repeated without end.
+    """A file cut into fixed chunks (default 10 ms), optionally repeated without end.
 
-    Pacing is the caller's: :meth:`next_chunk` as fast as possible, :meth:`chunks_until` for real time
-    (all chunks whose last sample lies at or before the given audio time). When looping, audio time keeps
-    increasing across repetitions (the stream is not reset) and a chunk never spans the file's end.
+    ``audio`` is either the decoded samples or an open :class:`prosody_audio.audio_io.AudioFile`, which is
+    then decoded a block at a time (memory stays bounded for files of any length).  Pacing is the
+    caller's: :meth:`next_chunk` as fast as possible, :meth:`chunks_until` for real time (all chunks whose
+    last sample lies at or before the given audio time). When looping, audio time keeps increasing across
+    repetitions (the stream is not reset) and a chunk never spans the file's end.
     """
 
-    def __init__(self, samples: np.ndarray, sample_rate: int, chunk_s: float = 0.01, loop: bool = False) -> None:
+    def __init__(self, audio: np.ndarray | AudioFile, sample_rate: int, chunk_s: float = 0.01,
+                 loop: bool = False) -> None:
         if sample_rate <= 0:
             raise ValueError(f"sample_rate must be > 0, got {sample_rate}")
         if chunk_s <= 0:
             raise ValueError(f"chunk_s must be > 0, got {chunk_s}")
-        self.samples = np.asarray(samples, dtype=np.float64)
-        if self.samples.ndim != 1 or self.samples.size == 0:
-            raise ValueError(f"samples must be a non-empty 1-D array, got shape {self.samples.shape}")
+        if isinstance(audio, AudioFile):
+            if audio.sample_rate != sample_rate:
+                raise ValueError(f"sample_rate {sample_rate} Hz does not match {audio.path} ({audio.sample_rate} Hz)")
+            self._file: AudioFile | None = audio
+            self._size = audio.n_samples
+            self._block = np.zeros(0)
+        else:
+            self._file = None
+            self._block = np.asarray(audio, dtype=np.float64)
+            if self._block.ndim != 1 or self._block.size == 0:
+                raise ValueError(f"samples must be a non-empty 1-D array, got shape {self._block.shape}")
+            self._size = self._block.size
+        self._block_start = 0  # file index of self._block[0]
         self.sample_rate = sample_rate
         self.chunk_samples = max(1, round(chunk_s * sample_rate))
         self.loop = loop
@@ -77,16 +92,23 @@ class FileSource:
 
     @property
     def exhausted(self) -> bool:
-        return not self.loop and self._file_index >= self.samples.size
+        return not self.loop and self._file_index >= self._size
+
+    def _samples(self, start: int, stop: int) -> np.ndarray:
+        """File samples [start, stop), decoding the next block of the file when they lie beyond this one."""
+        if self._file is not None and not (self._block_start <= start and stop <= self._block_start + self._block.size):
+            self._block = self._file.read(start, max(stop - start, FILE_BLOCK_FRAMES))
+            self._block_start = start
+        return self._block[start - self._block_start : stop - self._block_start]
 
     def next_chunk(self) -> AudioChunk | None:
         """The next chunk, or None once a non-looping file has been read to its end."""
-        if self._file_index >= self.samples.size:
+        if self._file_index >= self._size:
             if not self.loop:
                 return None
             self._file_index = 0
-        stop = min(self._file_index + self.chunk_samples, self.samples.size)
-        chunk = AudioChunk(self.samples[self._file_index : stop], self.sample_rate, self.position_s)
+        stop = min(self._file_index + self.chunk_samples, self._size)
+        chunk = AudioChunk(self._samples(self._file_index, stop), self.sample_rate, self.position_s)
         self._emitted += stop - self._file_index
         self._file_index = stop
         return chunk
@@ -95,7 +117,7 @@ class FileSource:
         """Every remaining chunk that ends at or before ``audio_time_s`` (real-time pacing)."""
         chunks = []
         while not self.exhausted:
-            remaining_in_file = self.samples.size - (self._file_index % self.samples.size)
+            remaining_in_file = self._size - (self._file_index % self._size)
             next_end = self._emitted + min(self.chunk_samples, remaining_in_file)
             if next_end / self.sample_rate > audio_time_s + 1e-9:
                 break

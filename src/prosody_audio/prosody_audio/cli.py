@@ -5,8 +5,10 @@
     prosody-extract speech.wav --plot speech.png   # waveform, F0, intensity, syllables on one time axis
     prosody-extract speech.wav --online            # the progressive (streaming) analysis, 10 ms chunks
 
-Each syllable row: start/end/peak times (s), mean F0 (Hz), mean dF0/dt (Hz/s), mean intensity (dB),
-voiced fraction, and z-scores from a SpeakerNormalizer run over the file (calibrated flag included).
+The file is decoded a block at a time (memory stays bounded for recordings of any length; only
+--plot holds the whole waveform).  Each syllable row: start/end/peak times (s), mean F0 (Hz), mean
+dF0/dt (Hz/s), mean intensity (dB), voiced fraction, and z-scores from a SpeakerNormalizer run over
+the file (calibrated flag included).
 Exit status 0 on success, 2 on bad arguments or unreadable audio (the message names the file).
 """
 
@@ -21,10 +23,13 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from prosody_audio.audio_io import AudioFormatError, load_audio
-from prosody_audio.normalization import NormalizedProsody, SpeakerNormalizer
-from prosody_audio.stream import FrameBlock, ProsodyConfig, Syllable, analyze, analyze_online
+from prosody_audio.config import ProsodyConfig
+
+if TYPE_CHECKING:  # the analysis modules (numpy, scipy.fft, soundfile) are imported in main(): --help is instant
+    from prosody_audio.normalization import NormalizedProsody
+    from prosody_audio.stream import FrameBlock, Syllable
 
 CSV_FIELDS = (
     "index", "start_s", "end_s", "peak_s", "mean_f0_hz", "mean_df0_dt_hz_per_s", "mean_intensity_db",
@@ -91,29 +96,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.output is not None and args.output.suffix.lower() not in (".csv", ".json"):
         parser.error(f"--output: expected a .csv or .json file name, got {str(args.output)!r}")
+    from prosody_audio.audio_io import AudioFile, AudioFormatError
+    from prosody_audio.normalization import SpeakerNormalizer
+    from prosody_audio.stream import analyze_file, analyze_online_file
+
     try:
         config = ProsodyConfig(pitch_floor_hz=args.pitch_floor, pitch_ceiling_hz=args.pitch_ceiling)
         config.validate()
         normalizer = SpeakerNormalizer(calibration_syllables=args.calibration_syllables)
-        samples, sample_rate = load_audio(args.audio)
-        config.check_sample_rate(sample_rate)
+        audio = AudioFile(args.audio)
     except (AudioFormatError, ValueError) as error:
         print(f"prosody-extract: {error}", file=sys.stderr)
         return 2
-    if args.online:
-        syllables, frames = analyze_online(samples, sample_rate, config, chunk=round(config.time_step_s * sample_rate))
-    else:
-        analysis = analyze(samples, sample_rate, config)
-        syllables, frames = analysis.syllables, analysis.frames
+    with audio:
+        for problem in audio.quality.problems():
+            print(f"prosody-extract: warning: {args.audio}: {problem}", file=sys.stderr)
+        sample_rate = audio.sample_rate
+        try:
+            config.check_sample_rate(sample_rate)
+        except ValueError as error:
+            print(f"prosody-extract: {args.audio}: {error}", file=sys.stderr)
+            return 2
+        if args.online:
+            syllables, frames = analyze_online_file(audio, config, chunk=round(config.time_step_s * sample_rate))
+        else:
+            analysis = analyze_file(audio, config)
+            syllables, frames = analysis.syllables, analysis.frames
+        duration = audio.duration_s
+        samples = audio.read(0, audio.n_samples) if args.plot is not None else None
     rows = syllable_rows(syllables, [normalizer.update(s) for s in syllables])
-    duration = samples.size / sample_rate
     if args.output is None:
         sys.stdout.write(to_csv(rows))
     elif args.output.suffix.lower() == ".json":
         args.output.write_text(to_json(args.audio, sample_rate, duration, config, args.online, rows, frames))
     else:
         args.output.write_text(to_csv(rows))
-    if args.plot is not None:
+    if samples is not None:
         from prosody_audio.plotting import plot_prosody  # matplotlib only when a plot is asked for
 
         mode = "online" if args.online else "offline"

@@ -43,17 +43,19 @@ class ProsodyConfig:
         intensity_window_fraction: part of the window's half-length used (1 = Praat's full window; 0.7 drops
             tails holding 0.06 % of the weight and cuts the online look-ahead from 43 to 30 ms at 75 Hz).
     Syllables (section 4.2):
-        peak_window_s: a syllable peak is the highest intensity within +/- this radius (also the minimum
-            distance between two syllable peaks).
-        min_peak_prominence_db: a trough must lie this far below the lower of its two neighbouring peaks
-            to separate two syllables.
-        deep_trough_db, deep_trough_rise_db: online segmenter only: after a trough at least deep_trough_db
-            below the current peak, a rise of deep_trough_rise_db (instead of min_peak_prominence_db) past
-            the trough closes the syllable there (the coming peak is then nearly always prominent enough;
-            decides most troughs one frame after them instead of two).  deep_trough_rise_db =
-            min_peak_prominence_db switches this off.
+        nucleus_preemphasis: the segmentation scans the intensity of x[n] - a * x[n-1] (a = this; 0 = the
+            intensity curve itself): tilting the spectrum towards the formants makes the dips at nasals and
+            other voiced consonants between syllables deeper (syllables.py).  Features keep Praat's intensity.
+        min_peak_prominence_db, peak_window_s, shallow_trough_min_syllable_s: a trough less than deep_trough_db
+            deep separates two syllables if it lies at least min_peak_prominence_db below the syllable's
+            peak and at least peak_window_s after it, the syllable it closes is at least
+            shallow_trough_min_syllable_s long, and the curve rises min_peak_prominence_db above it again.
+        deep_trough_db, deep_trough_rise_db: a trough at least deep_trough_db below the peak closes the
+            syllable as soon as the curve has risen deep_trough_rise_db above it (the coming peak is then
+            nearly always prominent enough; decided one frame after the trough).
         silence_threshold_db: frames below (running maximum intensity - this) are silence: boundary.
-        min_syllable_s: voiced stretches shorter than this are not syllables.
+        min_syllable_s: voiced stretches, and last pieces of a stretch after a trough, shorter than this are
+            not syllables; a trough splits off a syllable only if that is at least this long.
     Online references:
         running_peak_decay_db_per_s: the running peak amplitude (pitch silence threshold) and the running
             maximum intensity (syllable silence threshold) fall by this much per second, so that a single
@@ -75,12 +77,14 @@ class ProsodyConfig:
     intensity_floor_hz: float = 75.0
     subtract_mean: bool = True
     intensity_window_fraction: float = 0.7
-    peak_window_s: float = 0.07
+    nucleus_preemphasis: float = 1.0
+    peak_window_s: float = 0.02
     min_peak_prominence_db: float = 2.0
-    deep_trough_db: float = 6.0
+    deep_trough_db: float = 8.0
     deep_trough_rise_db: float = 0.5
     silence_threshold_db: float = 30.0
     min_syllable_s: float = 0.04
+    shallow_trough_min_syllable_s: float = 0.08
     running_peak_decay_db_per_s: float = 1.0
 
     def validate(self) -> None:
@@ -110,7 +114,9 @@ class ProsodyConfig:
         need(0 <= self.segment_unvoicing_lag_s <= 2.0, "segment_unvoicing_lag_s", "between 0 and 2 s")
         need(self.intensity_floor_hz > 0, "intensity_floor_hz", "> 0 Hz")
         need(0.3 <= self.intensity_window_fraction <= 1.0, "intensity_window_fraction", "in [0.3, 1]")
-        need(0 < self.peak_window_s <= 1.0, "peak_window_s", "in (0, 1] s")
+        need(0 <= self.nucleus_preemphasis <= 1.0, "nucleus_preemphasis", "in [0, 1]")
+        need(0 <= self.peak_window_s <= 1.0, "peak_window_s", "in [0, 1] s")
+        need(0 <= self.shallow_trough_min_syllable_s <= 1.0, "shallow_trough_min_syllable_s", "in [0, 1] s")
         need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
         need(self.deep_trough_db >= 0, "deep_trough_db", ">= 0 dB")
         need(0 <= self.deep_trough_rise_db <= self.min_peak_prominence_db, "deep_trough_rise_db",

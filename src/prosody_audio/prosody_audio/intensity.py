@@ -91,6 +91,23 @@ class GaussianIntensity:
         level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
 
+    def emphasized_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int,
+                      coefficient: float) -> np.ndarray:
+        """`frames_db` of the pre-emphasised signal y[n] = x[n] - coefficient * x[n-1] (the nucleus curve of
+        the syllable segmentation, syllables.py): the first-order high-pass tilts the spectrum by up to
+        6 dB/octave, so the low murmur of nasals and voiced consonants weighs less against the formants of
+        vowels and the dips between syllables come out deeper.  samples[valid_lo - 1] is the sample before
+        the first valid one (a zero of the padding at the start of a signal)."""
+        centres = np.asarray(centres, dtype=np.int64)
+        h = self.half_window
+        lo = max(int(centres.min()) - h, valid_lo, 1)
+        hi = min(int(centres.max()) + h + 1, valid_hi)
+        part = samples[lo - 1 : hi]
+        emphasized = part[1:] - coefficient * part[:-1]
+        if centres.size == 1:
+            return np.array([self.frame_db(emphasized, int(centres[0]) - lo, valid_lo - lo, valid_hi - lo)])
+        return self.frames_db(emphasized, centres - lo, valid_lo - lo, valid_hi - lo)
+
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.
 

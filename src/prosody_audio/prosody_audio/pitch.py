@@ -497,6 +497,20 @@ class OnlineViterbi:
 
     def push_states(self, deltas: list[float], logs: list[float], freqs: list[float]) -> list[float]:
         """Add one frame's states; return the F0s (NaN unvoiced) of the frames this decided, oldest first."""
+        self._advance(deltas, logs, freqs)
+        return self._decide()
+
+    def push_batch(self, delta: np.ndarray, freq: np.ndarray) -> list[float]:
+        """Add frames (n, K) and decide once, after the last of them (offline, in batches): the decisions of
+        `push` when no fixed-lag fallback would have been needed inside the batch, with one traceback per
+        batch instead of one per frame."""
+        deltas, logs = state_lists(delta, freq)
+        freq_rows = freq.tolist()
+        for t in range(len(deltas)):
+            self._advance(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
+        return self._decide() if deltas else []
+
+    def _advance(self, deltas: list[float], logs: list[float], freqs: list[float]) -> None:
         if not self._score:
             self._score = deltas
             self._back.append([0] * len(deltas))
@@ -507,7 +521,6 @@ class OnlineViterbi:
             self._back.append(back)
         self._log_prev = logs
         self._freqs.append(freqs)
-        return self._decide()
 
     def _decide(self) -> list[float]:
         n = len(self._back)

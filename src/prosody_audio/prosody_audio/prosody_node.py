@@ -55,7 +55,7 @@ from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
-from prosody_audio.audio_io import MAX_SAMPLE_RATE, MIN_SAMPLE_RATE, AudioFormatError, read_audio
+from prosody_audio.audio_io import MAX_SAMPLE_RATE, MIN_SAMPLE_RATE, AudioFile, AudioFormatError
 from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
@@ -258,20 +258,22 @@ class ProsodyNode(Node):
 
     # ----- file source --------------------------------------------------------------------------
     def _start_file(self) -> None:
-        loaded = read_audio(self.params["file.path"])  # AudioFormatError -> main() exits non-zero
-        for problem in loaded.quality.problems():
+        # decoded a block at a time while it plays: memory stays bounded for files of any length
+        audio = AudioFile(self.params["file.path"])  # AudioFormatError -> main() exits non-zero
+        self._audio_file = audio
+        for problem in audio.quality.problems():
             self.get_logger().warning(f"{self.params['file.path']}: {problem}")
         self.get_logger().info(
-            f"file {self.params['file.path']}: {loaded.duration_s:.2f} s at {loaded.sample_rate} Hz, "
-            f"{loaded.source_channels} channel(s) {loaded.subtype}; "
+            f"file {self.params['file.path']}: {audio.duration_s:.2f} s at {audio.sample_rate} Hz, "
+            f"{audio.source_channels} channel(s) {audio.subtype}; "
             f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
             f"{', looping' if self.params['file.loop'] else ''}"
         )
         self.file_source = FileSource(
-            loaded.samples, loaded.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
+            audio, audio.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
         )
         try:
-            self.pipeline = self._new_pipeline(loaded.sample_rate)
+            self.pipeline = self._new_pipeline(audio.sample_rate)
         except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
             raise NodeParameterError(f"{self.params['file.path']}: {_name_prosody_parameter(str(error))}") from error
         self._clock_started_ns: int | None = None  # first non-zero node clock reading (sim time may start late)
@@ -312,6 +314,7 @@ class ProsodyNode(Node):
                 self.voice_pub.publish(Bool(data=False))  # no more voice after the end of the file
                 self._voice_active_published = False
             self._file_timer.cancel()
+            self._audio_file.close()
             self.done = True
             self.get_logger().info(
                 f"end of file: {self.pipeline.next_seq} syllables published"

@@ -30,11 +30,13 @@ analysis.  Input must be one-dimensional (mono); anything else raises ValueError
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from prosody_audio.audio_io import FILE_BLOCK_FRAMES, AudioFile
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.features import SyllableFeatures, span_features, syllable_features
 from prosody_audio.intensity import GaussianIntensity
@@ -44,11 +46,11 @@ from prosody_audio.pitch import (
     frame_states,
     local_scores,
     state_lists,
-    viterbi_path,
 )
 from prosody_audio.syllables import ProgressiveSegmenter, SyllableSpan, segment_offline
 
-__all__ = ["FrameBlock", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze", "analyze_online"]
+__all__ = ["FrameBlock", "OfflineAnalyzer", "ProsodyAnalysis", "ProsodyConfig", "ProsodyStream", "Syllable", "analyze",
+           "analyze_file", "analyze_online", "analyze_online_file"]
 
 OFFLINE_BATCH_FRAMES = 512  # frames per batch: bounds memory and keeps the frame matrices in cache
 
@@ -163,42 +165,116 @@ def _make_syllable(span: SyllableSpan, first_frame: int, f0: Sequence[float], in
     )
 
 
+class OfflineAnalyzer:
+    """`analyze` of a signal handed over in blocks, in memory bounded by the block size: samples are kept
+    only while a frame window still needs them, and the pitch path is decided as soon as all its surviving
+    paths have merged (checked once per batch of frames: the same path as a Viterbi search over the whole
+    signal, `pitch.viterbi_path`, without holding every frame's candidates).  The per-frame tracks (100 Hz)
+    and the syllables are the output.
+
+    global_peak: the largest |sample - mean| of the whole signal (Praat's reference for the pitch silence
+    threshold), known before the analysis starts (a file's is found by a first pass, `audio_io.AudioFile`).
+    """
+
+    def __init__(self, sample_rate: int, config: ProsodyConfig, global_peak: float) -> None:
+        config.validate()
+        config.check_sample_rate(sample_rate)
+        self.config = config
+        self.sample_rate = int(sample_rate)
+        self.global_peak = float(global_peak)
+        self._pitch = AutocorrelationPitch(self.sample_rate, config)
+        self._intensity = GaussianIntensity(self.sample_rate, config)
+        self._reach = max(self._pitch.reach, self._intensity.reach) + 1
+        self._viterbi = OnlineViterbi(config, max_lag_frames=sys.maxsize)  # no fixed-lag fallback: exact path
+        self._buffer = np.zeros(self._reach)  # zeros before the signal: pitch windows there see silence
+        self._buffer_start = -self._reach  # sample index of _buffer[0]
+        self._n = 0
+        self._next_frame = 0
+        self._f0: list[list[float]] = []
+        self._levels: list[np.ndarray] = []
+        self._nucleus: list[np.ndarray] = []  # the segmentation's curve (pre-emphasised intensity)
+        self.nonfinite_samples = 0
+
+    @property
+    def buffered_samples(self) -> int:
+        """Samples held for frame windows (bounded by a batch of frames plus a pushed block)."""
+        return int(self._buffer.size)
+
+    def push(self, samples: np.ndarray) -> None:
+        """Add the next samples of the signal (1-D, float in [-1, 1])."""
+        x, n_bad = _as_mono(samples)
+        self.nonfinite_samples += n_bad
+        self._buffer = np.concatenate((self._buffer, x))
+        self._n += x.size
+        ready = _frame_count(self._n - self._reach, self.config.time_step_s, self.sample_rate)
+        while ready - self._next_frame >= OFFLINE_BATCH_FRAMES:
+            self._analyse(OFFLINE_BATCH_FRAMES)
+        keep_from = int(_frame_centres(self._next_frame, 1, self.config.time_step_s, self.sample_rate)[0]) - self._reach
+        drop = keep_from - self._buffer_start
+        if drop > 0:
+            self._buffer = self._buffer[drop:]
+            self._buffer_start = keep_from
+
+    def finish(self) -> ProsodyAnalysis:
+        """End of the signal: analyse the last frames, decide the rest of the path, segment the syllables."""
+        config = self.config
+        n_frames = _frame_count(self._n, config.time_step_s, self.sample_rate)
+        self._buffer = np.concatenate((self._buffer, np.zeros(self._reach)))
+        while self._next_frame < n_frames:
+            self._analyse(min(OFFLINE_BATCH_FRAMES, n_frames - self._next_frame))
+        self._f0.append(self._viterbi.flush().tolist())
+        f0 = np.array([f for part in self._f0 for f in part], dtype=np.float64)
+        intensity_db = np.concatenate(self._levels) if self._levels else np.zeros(0)
+        nucleus_db = np.concatenate(self._nucleus) if self._nucleus else np.zeros(0)
+        voiced = np.isfinite(f0)
+        times = np.arange(n_frames) * config.time_step_s
+        spans = segment_offline(intensity_db, voiced, config, nucleus_db)
+        feats = span_features(f0, intensity_db, np.array([s.start for s in spans], dtype=np.int64),
+                              np.array([s.end for s in spans], dtype=np.int64), config.time_step_s)
+        decided = self._n / self.sample_rate
+        syllables = [_make_syllable(s, 0, [], [], config, decided, f) for s, f in zip(spans, feats, strict=True)]
+        return ProsodyAnalysis(FrameBlock(times, f0, intensity_db, voiced), syllables, self.sample_rate,
+                               self.nonfinite_samples, config)
+
+    def _analyse(self, count: int) -> None:
+        """Pitch candidates, path and intensity of the next `count` frames, from the samples they need only
+        (so a batch costs the same wherever it lies in a long signal)."""
+        centres = _frame_centres(self._next_frame, count, self.config.time_step_s, self.sample_rate)
+        centres -= self._buffer_start
+        lo = int(centres[0]) - self._reach
+        seg = self._buffer[lo : int(centres[-1]) + self._reach + 1]
+        local = centres - lo
+        frames, local_mean = self._pitch.frame_samples(seg.astype(np.float32), local)
+        delta, freq = local_scores(self._pitch.candidates(frames, local_mean, self.global_peak), self.config)
+        self._f0.append(self._viterbi.push_batch(delta, freq))
+        first_sample = -self._buffer_start - lo  # signal sample 0 and its end, in seg's indices
+        self._levels.append(self._intensity.frames_db(seg, local, first_sample, first_sample + self._n))
+        self._nucleus.append(self._intensity.emphasized_db(seg, local, first_sample, first_sample + self._n,
+                                                           self.config.nucleus_preemphasis))
+        self._next_frame += count
+
+
 def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None = None) -> ProsodyAnalysis:
     """Offline analysis of a whole mono signal: pitch (full Viterbi path), intensity, syllables."""
     config = config or ProsodyConfig()
     config.validate()
     config.check_sample_rate(sample_rate)
     x, n_bad = _as_mono(samples)
-    pitch = AutocorrelationPitch(sample_rate, config)
-    intensity = GaussianIntensity(sample_rate, config)
-    reach = max(pitch.reach, intensity.reach) + 1
-    n = x.size
-    n_frames = _frame_count(n, config.time_step_s, sample_rate)
-    padded = np.concatenate((np.zeros(reach), x, np.zeros(reach)))
-    padded32 = padded.astype(np.float32)
-    global_peak = float(np.max(np.abs(x - x.mean()))) if n else 0.0
-    deltas, freqs, intensities = [], [], []
-    for first in range(0, n_frames, OFFLINE_BATCH_FRAMES):
-        count = min(OFFLINE_BATCH_FRAMES, n_frames - first)
-        centres = _frame_centres(first, count, config.time_step_s, sample_rate) + reach
-        frames, local_mean = pitch.frame_samples(padded32, centres)
-        delta, freq = local_scores(pitch.candidates(frames, local_mean, global_peak), config)
-        deltas.append(delta)
-        freqs.append(freq)
-        intensities.append(intensity.frames_db(padded, centres, reach, reach + n))
-    k_states = config.max_candidates
-    delta_all = np.concatenate(deltas) if deltas else np.zeros((0, k_states))
-    freq_all = np.concatenate(freqs) if freqs else np.zeros((0, k_states))
-    f0 = viterbi_path(delta_all, freq_all, config)
-    intensity_db = np.concatenate(intensities) if intensities else np.zeros(0)
-    voiced = np.isfinite(f0)
-    times = np.arange(n_frames) * config.time_step_s
-    decided = n / sample_rate
-    spans = segment_offline(intensity_db, voiced, config)
-    feats = span_features(f0, intensity_db, np.array([s.start for s in spans], dtype=np.int64),
-                          np.array([s.end for s in spans], dtype=np.int64), config.time_step_s)
-    syllables = [_make_syllable(s, 0, [], [], config, decided, f) for s, f in zip(spans, feats, strict=True)]
-    return ProsodyAnalysis(FrameBlock(times, f0, intensity_db, voiced), syllables, int(sample_rate), n_bad, config)
+    analyzer = OfflineAnalyzer(sample_rate, config, float(np.max(np.abs(x - x.mean()))) if x.size else 0.0)
+    for first in range(0, x.size, FILE_BLOCK_FRAMES):
+        analyzer.push(x[first : first + FILE_BLOCK_FRAMES])
+    analyzer.nonfinite_samples = n_bad
+    return analyzer.finish()
+
+
+def analyze_file(audio: AudioFile, config: ProsodyConfig | None = None) -> ProsodyAnalysis:
+    """`analyze` of an open file, decoded block by block (bounded memory for any length).  The pitch
+    silence reference is the file's peak after DC removal (`AudioFile.peak`), which `analyze` of the same
+    samples gets as well up to the mean of the cleaned samples (zero unless clipping moved it)."""
+    analyzer = OfflineAnalyzer(audio.sample_rate, config or ProsodyConfig(), audio.peak)
+    for block in audio.blocks():
+        analyzer.push(block)
+    return analyzer.finish()
 
 
 class ProsodyStream:
@@ -262,6 +338,7 @@ class ProsodyStream:
         self._hist_first = 0  # absolute frame index of _hist_f0[0] and _hist_db[0]
         self._hist_f0: list[float] = []  # decided pitch of frames _hist_first, _hist_first + 1, ...
         self._hist_db: list[float] = []  # intensity of frames _hist_first, _hist_first + 1, ...
+        self._hist_nucleus: list[float] = []  # the segmentation's curve (pre-emphasised intensity), same frames
         self._out_syllables: list[Syllable] = []
         self._finished = False
         self.nonfinite_samples = 0
@@ -350,13 +427,18 @@ class ProsodyStream:
     def _analyse_levels(self, count: int) -> None:
         valid_lo = -self._buffer_start if self._buffer_start < 0 else 0  # before 0 there is only padding
         valid_hi = self._n_pushed - self._buffer_start
+        emphasis = self.config.nucleus_preemphasis
         if count == 1:
-            self._hist_db.append(self._intensity.frame_db(self._buffer, self._centre(self._next_level),
-                                                         valid_lo, valid_hi))
+            centre = self._centre(self._next_level)
+            self._hist_db.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
+            self._hist_nucleus.append(float(self._intensity.emphasized_db(
+                self._buffer, np.array([centre]), valid_lo, valid_hi, emphasis)[0]))
         elif count > 1:
             centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
-            levels = self._intensity.frames_db(self._buffer, centres - self._buffer_start, valid_lo, valid_hi)
-            self._hist_db.extend(levels.tolist())
+            centres -= self._buffer_start
+            self._hist_db.extend(self._intensity.frames_db(self._buffer, centres, valid_lo, valid_hi).tolist())
+            self._hist_nucleus.extend(
+                self._intensity.emphasized_db(self._buffer, centres, valid_lo, valid_hi, emphasis).tolist())
         self._next_level += max(0, count)
 
     def _finalise(self, final: bool) -> FrameBlock:
@@ -375,7 +457,7 @@ class ProsodyStream:
         segment_upto = min(n_db, self._segmented + len(voiced))
         fed = 0
         for k in range(self._segmented, segment_upto):
-            self._segmenter.push_frame(self._hist_db[k - hist_first], voiced[fed])
+            self._segmenter.push_frame(self._hist_db[k - hist_first], voiced[fed], self._hist_nucleus[k - hist_first])
             fed += 1
         if fed:
             del voiced[:fed]
@@ -450,6 +532,7 @@ class ProsodyStream:
         if drop > 0:
             del self._hist_f0[:drop]
             del self._hist_db[:drop]
+            del self._hist_nucleus[:drop]
             self._hist_first = keep_from
 
 
@@ -457,13 +540,34 @@ def analyze_online(samples: np.ndarray, sample_rate: int, config: ProsodyConfig 
                    chunk: int = 160) -> tuple[list[Syllable], FrameBlock]:
     """Run a ProsodyStream over a whole signal in fixed chunks (as a live source would deliver it):
     all syllables and frames, for comparing the online analysis with `analyze`."""
+    return _stream_blocks([np.asarray(samples)], sample_rate, config, chunk)
+
+
+def analyze_online_file(audio: AudioFile, config: ProsodyConfig | None = None, chunk: int = 160
+                        ) -> tuple[list[Syllable], FrameBlock]:
+    """`analyze_online` of an open file, decoded block by block (bounded memory for any length)."""
+    return _stream_blocks(audio.blocks(), audio.sample_rate, config, chunk)
+
+
+def _stream_blocks(blocks: Iterable[np.ndarray], sample_rate: int, config: ProsodyConfig | None, chunk: int
+                   ) -> tuple[list[Syllable], FrameBlock]:
     stream = ProsodyStream(sample_rate, config)
+    chunk = max(1, chunk)
     syllables: list[Syllable] = []
-    blocks: list[FrameBlock] = []
-    x = np.asarray(samples)
-    for i in range(0, x.size, max(1, chunk)):
-        new, block = stream.push(x[i : i + chunk])
+    blocks_out: list[FrameBlock] = []
+    carry = np.zeros(0)
+    for block in blocks:
+        x = np.concatenate((carry, block)) if carry.size else np.asarray(block)
+        whole = x.size - x.size % chunk  # chunks never straddle blocks: the same chunks as one long signal
+        for i in range(0, whole, chunk):
+            new, frames = stream.push(x[i : i + chunk])
+            syllables += new
+            if len(frames):
+                blocks_out.append(frames)
+        carry = x[whole:]
+    if carry.size:
+        new, frames = stream.push(carry)
         syllables += new
-        blocks.append(block)
-    new, block = stream.finish()
-    return syllables + new, FrameBlock.concatenate([*blocks, block])
+        blocks_out.append(frames)
+    new, frames = stream.finish()
+    return syllables + new, FrameBlock.concatenate([*blocks_out, frames])

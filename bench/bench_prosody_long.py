@@ -1,0 +1,108 @@
+"""Long recordings: `prosody-extract` on a 1 min and a 1 h file, wall/CPU time and peak memory of each.
+
+Usage:  python bench/bench_prosody_long.py [--speech-dir DIR] [--rates 16000,44100] [--stereo-at 44100]
+                                            [--hours 1.0] [--online] [--keep DIR]
+
+The files are real speech (every WAV in --speech-dir, resampled to the rate, with 0.3 s pauses between
+them) repeated to length, written block by block (16-bit PCM; stereo at the --stereo-at rate: the left
+channel as is, the right 6 dB lower).  Each run is a fresh `python -m prosody_audio.cli FILE -o out.csv`
+process; its peak memory is the child's maximum resident set size (getrusage).  Printed per rate:
+wall and CPU time of both files, the ratio 1 h / 1 min (linear = 60; floor <= 65) and the peak memory of
+the 1 h run (floor <= 300 MB); the syllable count per minute of audio of both runs (the same speech
+repeated: equal rates mean nothing was lost on the long file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+from scipy.signal import resample_poly
+
+DEFAULT_SPEECH = Path(__file__).resolve().parents[2] / "shared" / "data" / "speech"
+
+
+def speech_loop(speech_dir: Path, rate: int) -> np.ndarray:
+    """All speech files at `rate`, each followed by 0.3 s of silence, as one signal."""
+    parts = []
+    for path in sorted(speech_dir.glob("*.wav")):
+        x, fs = sf.read(path, dtype="float64", always_2d=True)
+        x = x.mean(axis=1)
+        g = math.gcd(rate, fs)
+        parts += [resample_poly(x, rate // g, fs // g) if fs != rate else x, np.zeros(round(0.3 * rate))]
+    if not parts:
+        sys.exit(f"no WAV files in {speech_dir}")
+    return np.concatenate(parts)
+
+
+def write_long(path: Path, loop: np.ndarray, rate: int, seconds: float, stereo: bool) -> None:
+    total = round(seconds * rate)
+    with sf.SoundFile(path, "w", samplerate=rate, channels=2 if stereo else 1, subtype="PCM_16") as out:
+        written = 0
+        while written < total:
+            block = loop[: total - written]
+            out.write(np.stack([block, 0.5 * block], axis=1) if stereo else block)
+            written += block.size
+
+
+def run_cli(path: Path, out_dir: Path, online: bool) -> tuple[float, float, float, int]:
+    """(wall s, CPU s, peak RSS MB, syllables) of one prosody-extract process (its own rusage, os.wait4)."""
+    out = out_dir / (path.stem + ".csv")
+    log = out_dir / "stderr.txt"
+    with log.open("w") as err:
+        start = time.perf_counter()
+        process = subprocess.Popen([sys.executable, "-m", "prosody_audio.cli", str(path), "-o", str(out),
+                                    *(["--online"] if online else [])], stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(process.pid, 0)
+        wall = time.perf_counter() - start
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode:
+        sys.exit(f"prosody-extract failed on {path}: {log.read_text()}")
+    rows = max(0, len(out.read_text().splitlines()) - 1)
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, rows  # ru_maxrss: kB on Linux
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--speech-dir", type=Path, default=DEFAULT_SPEECH)
+    parser.add_argument("--rates", default="16000,44100")
+    parser.add_argument("--stereo-at", type=int, default=44100, help="rate whose files are stereo (0: none)")
+    parser.add_argument("--hours", type=float, default=1.0)
+    parser.add_argument("--online", action="store_true", help="prosody-extract --online (the streaming path)")
+    parser.add_argument("--keep", type=Path, help="write the files here instead of a temporary directory")
+    args = parser.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
+          f"{'online' if args.online else 'offline'} analysis")
+    with tempfile.TemporaryDirectory() as tmp_name:
+        work = args.keep or Path(tmp_name)
+        work.mkdir(parents=True, exist_ok=True)
+        for rate in [int(r) for r in args.rates.split(",")]:
+            stereo = rate == args.stereo_at
+            loop = speech_loop(args.speech_dir, rate)
+            results = {}
+            for label, seconds in (("long", 3600.0 * args.hours), ("1 min", 60.0)):
+                path = work / f"speech_{rate}_{'stereo' if stereo else 'mono'}_{round(seconds)}s.wav"
+                write_long(path, loop, rate, seconds, stereo)
+                results[label] = (seconds, *run_cli(path, work, args.online))
+                path.unlink()
+            (s_long, w_long, c_long, m_long, n_long), (s_min, w_min, c_min, m_min, n_min) = (
+                results["long"], results["1 min"])
+            print(f"{rate} Hz {'stereo' if stereo else 'mono'}: {s_long / 60:.0f} min file: wall {w_long:.1f} s, "
+                  f"CPU {c_long:.1f} s, peak memory {m_long:.0f} MB (floor <= 300), "
+                  f"{60 * n_long / s_long:.1f} syllables/min | 1 min file: wall {w_min:.2f} s, CPU {c_min:.2f} s, "
+                  f"{60 * n_min / s_min:.1f} syllables/min | long / 1 min: wall {w_long / w_min:.1f}x, "
+                  f"CPU {c_long / c_min:.1f}x, peak memory {m_long:.0f} / {m_min:.0f} MB, "
+                  f"for {s_long / s_min:.0f}x the audio (floor <= 65x per hour)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
