@@ -27,6 +27,9 @@ class ProsodyConfig:
         octave_cost: per-octave bonus for higher candidates (favours the true F0 over subharmonics).
         octave_jump_cost: path cost per octave of F0 jump between frames.
         voiced_unvoiced_cost: path cost of a voiced/unvoiced transition.
+        praat_silence_reference: offline only: True = the silence threshold is relative to the global
+            peak of the whole signal (Praat); False (default) = to the running peak, as online, so that the
+            offline pitch path and syllables are the online ones decided without time pressure.
         pitch_path_max_lag_s: online only: a frame's pitch is decided as soon as all surviving Viterbi paths
             agree on it, and at the latest this long after it (fixed-lag fallback).
         segment_voicing_lag_s, segment_unvoicing_lag_s: online segmenter only: the voicing of a frame whose
@@ -71,9 +74,10 @@ class ProsodyConfig:
     octave_cost: float = 0.01
     octave_jump_cost: float = 0.35
     voiced_unvoiced_cost: float = 0.14
+    praat_silence_reference: bool = False
     pitch_path_max_lag_s: float = 0.1
-    segment_voicing_lag_s: float = 0.02
-    segment_unvoicing_lag_s: float = 0.01
+    segment_voicing_lag_s: float = 0.03
+    segment_unvoicing_lag_s: float = 0.02
     intensity_floor_hz: float = 75.0
     subtract_mean: bool = True
     intensity_window_fraction: float = 0.7

@@ -44,6 +44,15 @@ def read_hts_labels(path: str | Path) -> list[Phone]:
     return phones
 
 
+def read_textgrid_points(path: str | Path, tier: str) -> np.ndarray:
+    """Times of the points of a TextTier in a Praat TextGrid (long text format), e.g. marked syllable nuclei."""
+    text = Path(path).read_text()
+    match = re.search(r'class = "TextTier"\s*name = "' + re.escape(tier) + r'"(.*?)(?=item \[\d+\]:|\Z)', text, re.S)
+    if match is None:
+        raise ValueError(f"{path}: no TextTier named {tier!r}")
+    return np.array([float(v) for v in re.findall(r"number = ([0-9.eE+-]+)", match.group(1))])
+
+
 def vowel_centres(phones: list[Phone]) -> np.ndarray:
     """Mid times of the vowel phones (one syllable nucleus each)."""
     return np.array([(p.start_s + p.end_s) / 2 for p in phones if p.name in VOWELS])

@@ -193,6 +193,9 @@ class OfflineAnalyzer:
         self._f0: list[list[float]] = []
         self._levels: list[np.ndarray] = []
         self._nucleus: list[np.ndarray] = []  # the segmentation's curve (pre-emphasised intensity)
+        self._peak_decay = 10.0 ** (-config.running_peak_decay_db_per_s * config.time_step_s / 20.0)
+        self._running_peak = 0.0  # as ProsodyStream's, when praat_silence_reference is off
+        self._peak_upto = 0
         self.nonfinite_samples = 0
 
     @property
@@ -236,6 +239,21 @@ class OfflineAnalyzer:
         return ProsodyAnalysis(FrameBlock(times, f0, intensity_db, voiced), syllables, self.sample_rate,
                                self.nonfinite_samples, config)
 
+    def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
+        """ProsodyStream's running peak (decayed max |x| up to the end of each frame's pitch window) for
+        frames centred at these buffer indices."""
+        out = np.empty(centres.size)
+        reach = self._pitch.reach
+        for j, c in enumerate(centres.tolist()):
+            start = self._peak_upto - self._buffer_start
+            stop = c + reach + 1
+            self._running_peak *= self._peak_decay
+            if stop > start:
+                self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
+                self._peak_upto = stop + self._buffer_start
+            out[j] = self._running_peak
+        return out
+
     def _analyse(self, count: int) -> None:
         """Pitch candidates, path and intensity of the next `count` frames, from the samples they need only
         (so a batch costs the same wherever it lies in a long signal)."""
@@ -245,7 +263,10 @@ class OfflineAnalyzer:
         seg = self._buffer[lo : int(centres[-1]) + self._reach + 1]
         local = centres - lo
         frames, local_mean = self._pitch.frame_samples(seg.astype(np.float32), local)
-        delta, freq = local_scores(self._pitch.candidates(frames, local_mean, self.global_peak), self.config)
+        peak: float | np.ndarray = self.global_peak
+        if not self.config.praat_silence_reference:
+            peak = self._running_peaks(centres)
+        delta, freq = local_scores(self._pitch.candidates(frames, local_mean, peak), self.config)
         self._f0.append(self._viterbi.push_batch(delta, freq))
         first_sample = -self._buffer_start - lo  # signal sample 0 and its end, in seg's indices
         self._levels.append(self._intensity.frames_db(seg, local, first_sample, first_sample + self._n))
