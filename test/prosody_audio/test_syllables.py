@@ -135,9 +135,10 @@ def test_after_a_deep_trough_a_small_rise_closes_the_syllable() -> None:
     assert small[0][1].end == full[0][1].end == 19 and len(small) == len(full) == 2
     assert small[0][0] == 20  # 0.6 dB above the trough, one frame after it
     assert full[0][0] == 23  # 2 dB above it needs four frames
-    # a shallow trough (below deep_trough_db) still needs the full prominence
+    # a shallow trough (below deep_trough_db) needs a rise of shallow_trough_rise_db (1 dB: two frames here)
     shallow = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 71, 10), 71 + 0.6 * np.arange(1, 21)))
-    assert _decision_frames(shallow, voiced, ProsodyConfig())[0][0] >= 23
+    assert _decision_frames(shallow, voiced, ProsodyConfig())[0][0] == 21
+    assert _decision_frames(shallow, voiced, ProsodyConfig(shallow_trough_rise_db=2.0))[0][0] == 23
 
 
 def test_a_shallow_dip_splits_only_a_syllable_long_enough_for_two() -> None:

@@ -52,7 +52,8 @@ class ProsodyConfig:
         min_peak_prominence_db, peak_window_s, shallow_trough_min_syllable_s: a trough less than deep_trough_db
             deep separates two syllables if it lies at least min_peak_prominence_db below the syllable's
             peak and at least peak_window_s after it, the syllable it closes is at least
-            shallow_trough_min_syllable_s long, and the curve rises min_peak_prominence_db above it again.
+            shallow_trough_min_syllable_s long, and the curve rises shallow_trough_rise_db above it again
+            (the length conditions, not a larger rise, keep words whole: the decision comes sooner).
         deep_trough_db, deep_trough_rise_db: a trough at least deep_trough_db below the peak closes the
             syllable as soon as the curve has risen deep_trough_rise_db above it (the coming peak is then
             nearly always prominent enough; decided one frame after the trough).
@@ -89,6 +90,7 @@ class ProsodyConfig:
     silence_threshold_db: float = 30.0
     min_syllable_s: float = 0.04
     shallow_trough_min_syllable_s: float = 0.08
+    shallow_trough_rise_db: float = 1.0
     running_peak_decay_db_per_s: float = 1.0
 
     def validate(self) -> None:
@@ -121,6 +123,7 @@ class ProsodyConfig:
         need(0 <= self.nucleus_preemphasis <= 1.0, "nucleus_preemphasis", "in [0, 1]")
         need(0 <= self.peak_window_s <= 1.0, "peak_window_s", "in [0, 1] s")
         need(0 <= self.shallow_trough_min_syllable_s <= 1.0, "shallow_trough_min_syllable_s", "in [0, 1] s")
+        need(0 <= self.shallow_trough_rise_db <= 20.0, "shallow_trough_rise_db", "in [0, 20] dB")
         need(self.min_peak_prominence_db >= 0, "min_peak_prominence_db", ">= 0 dB")
         need(self.deep_trough_db >= 0, "deep_trough_db", ">= 0 dB")
         need(0 <= self.deep_trough_rise_db <= self.min_peak_prominence_db, "deep_trough_rise_db",

@@ -29,6 +29,7 @@ analysis.  Input must be one-dimensional (mono); anything else raises ValueError
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from collections.abc import Iterable, Sequence
@@ -165,6 +166,11 @@ def _make_syllable(span: SyllableSpan, first_frame: int, f0: Sequence[float], in
     )
 
 
+def _nucleus_intensity(sample_rate: int, config: ProsodyConfig) -> GaussianIntensity:
+    """The segmentation's curve: intensity of the pre-emphasised signal, which has no DC to subtract."""
+    return GaussianIntensity(sample_rate, dataclasses.replace(config, subtract_mean=False))
+
+
 class OfflineAnalyzer:
     """`analyze` of a signal handed over in blocks, in memory bounded by the block size: samples are kept
     only while a frame window still needs them, and the pitch path is decided as soon as all its surviving
@@ -184,6 +190,7 @@ class OfflineAnalyzer:
         self.global_peak = float(global_peak)
         self._pitch = AutocorrelationPitch(self.sample_rate, config)
         self._intensity = GaussianIntensity(self.sample_rate, config)
+        self._nucleus_curve = _nucleus_intensity(self.sample_rate, config)
         self._reach = max(self._pitch.reach, self._intensity.reach) + 1
         self._viterbi = OnlineViterbi(config, max_lag_frames=sys.maxsize)  # no fixed-lag fallback: exact path
         self._buffer = np.zeros(self._reach)  # zeros before the signal: pitch windows there see silence
@@ -270,7 +277,7 @@ class OfflineAnalyzer:
         self._f0.append(self._viterbi.push_batch(delta, freq))
         first_sample = -self._buffer_start - lo  # signal sample 0 and its end, in seg's indices
         self._levels.append(self._intensity.frames_db(seg, local, first_sample, first_sample + self._n))
-        self._nucleus.append(self._intensity.emphasized_db(seg, local, first_sample, first_sample + self._n,
+        self._nucleus.append(self._nucleus_curve.emphasized_db(seg, local, first_sample, first_sample + self._n,
                                                            self.config.nucleus_preemphasis))
         self._next_frame += count
 
@@ -314,6 +321,7 @@ class ProsodyStream:
         self.sample_rate = int(sample_rate)
         self._pitch = AutocorrelationPitch(self.sample_rate, self.config)
         self._intensity = GaussianIntensity(self.sample_rate, self.config)
+        self._nucleus_curve = _nucleus_intensity(self.sample_rate, self.config)
         self._pad = max(self._pitch.reach, self._intensity.reach) + 1
         lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
         self._viterbi = OnlineViterbi(self.config, lag)
@@ -452,14 +460,14 @@ class ProsodyStream:
         if count == 1:
             centre = self._centre(self._next_level)
             self._hist_db.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
-            self._hist_nucleus.append(float(self._intensity.emphasized_db(
+            self._hist_nucleus.append(float(self._nucleus_curve.emphasized_db(
                 self._buffer, np.array([centre]), valid_lo, valid_hi, emphasis)[0]))
         elif count > 1:
             centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
             centres -= self._buffer_start
             self._hist_db.extend(self._intensity.frames_db(self._buffer, centres, valid_lo, valid_hi).tolist())
             self._hist_nucleus.extend(
-                self._intensity.emphasized_db(self._buffer, centres, valid_lo, valid_hi, emphasis).tolist())
+                self._nucleus_curve.emphasized_db(self._buffer, centres, valid_lo, valid_hi, emphasis).tolist())
         self._next_level += max(0, count)
 
     def _finalise(self, final: bool) -> FrameBlock:

@@ -18,7 +18,7 @@ frame of the syllable so far, the trough the lowest frame after that peak.  The 
     deep_trough_rise_db (the next peak is then nearly always prominent), or
   * it is a shallower dip, at least min_peak_prominence_db below the peak, at least peak_window_s after
     the peak, closing a syllable at least shallow_trough_min_syllable_s long, and the curve has risen by
-    min_peak_prominence_db above it.  Words split at such dips (vowel-glide-vowel, diphthongs, a dip of
+    shallow_trough_rise_db above it.  Words split at such dips (vowel-glide-vowel, diphthongs, a dip of
     the voice inside a long vowel) are the commonest error of intensity-based nuclei; the length
     condition tells them apart from the consonant dips between short syllables, and needs no look-ahead.
 A frame at least as high as the peak before any trough qualified replaces the peak (a shallow dip between
@@ -148,7 +148,7 @@ class ProgressiveSegmenter:
         # a shallow dip splits only a syllable long enough for two, and not right after its peak
         if trough - self._peak < self.radius or trough - start < self.shallow_min_frames:
             return False
-        return min(depth, rise) >= prominence
+        return depth >= prominence and rise >= self.config.shallow_trough_rise_db
 
     def end_before(self, frame: int) -> None:
         """The next frame is known to be inactive (unvoiced) before its intensity is: close the open stretch
