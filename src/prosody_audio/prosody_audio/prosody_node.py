@@ -49,7 +49,7 @@ from std_srvs.srv import Trigger
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
 from gesture_ros.main import run_node
 from gesture_ros.parameters import ParameterError, ParameterNode
-from prosody_audio.audio_io import AudioFormatError, read_audio
+from prosody_audio.audio_io import AudioFile, AudioFormatError
 from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
 from prosody_audio.node_parameters import PARAMETERS, name_prosody_parameter, prosody_config
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
@@ -60,10 +60,6 @@ from prosody_audio.ros_conversions import syllable_message, time_to_ns
 _FAST_BATCH_AUDIO_S = 0.1
 _FAST_BATCH_WALL_S = 0.02
 
-
-#: the sources' code raises this name
-NodeParameterError = ParameterError
-_name_prosody_parameter = name_prosody_parameter
 
 
 class ProsodyNode(ParameterNode):
@@ -147,22 +143,24 @@ class ProsodyNode(ParameterNode):
 
     # ----- file source --------------------------------------------------------------------------
     def _start_file(self) -> None:
-        loaded = read_audio(self.params["file.path"])  # AudioFormatError -> main() exits non-zero
-        for problem in loaded.quality.problems():
+        # decoded a block at a time while it plays: memory stays bounded for files of any length
+        audio = AudioFile(self.params["file.path"])  # AudioFormatError -> main() exits non-zero
+        self._audio_file = audio
+        for problem in audio.quality.problems():
             self.get_logger().warning(f"{self.params['file.path']}: {problem}")
         self.get_logger().info(
-            f"file {self.params['file.path']}: {loaded.duration_s:.2f} s at {loaded.sample_rate} Hz, "
-            f"{loaded.source_channels} channel(s) {loaded.subtype}; "
+            f"file {self.params['file.path']}: {audio.duration_s:.2f} s at {audio.sample_rate} Hz, "
+            f"{audio.source_channels} channel(s) {audio.subtype}; "
             f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
             f"{', looping' if self.params['file.loop'] else ''}"
         )
         self.file_source = FileSource(
-            loaded.samples, loaded.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
+            audio, audio.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
         )
         try:
-            self.pipeline = self._new_pipeline(loaded.sample_rate)
+            self.pipeline = self._new_pipeline(audio.sample_rate)
         except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
-            raise NodeParameterError(f"{self.params['file.path']}: {_name_prosody_parameter(str(error))}") from error
+            raise ParameterError(f"{self.params['file.path']}: {name_prosody_parameter(str(error))}") from error
         self._clock_started_ns: int | None = None  # first non-zero node clock reading (sim time may start late)
         self._file_origin_ns: int | None = None
         period_s = self.params["file.chunk_ms"] * 1e-3 if self.params["file.realtime"] else 0.001
@@ -191,16 +189,17 @@ class ProsodyNode(ParameterNode):
             deadline = time.monotonic() + _FAST_BATCH_WALL_S
             audio_end_s = self.file_source.position_s + _FAST_BATCH_AUDIO_S
             while time.monotonic() < deadline and self.file_source.position_s < audio_end_s - 1e-9:
-                chunk = self.file_source.next_chunk()
-                if chunk is None:
+                block = self.file_source.next_chunk()
+                if block is None:
                     break
-                self._publish(self.pipeline.push(chunk.samples))
+                self._publish(self.pipeline.push(block.samples))
         if self.file_source.exhausted:
             self._publish(self.pipeline.finish())
             if self.voice_pub is not None and self._voice_active_published:
                 self.voice_pub.publish(Bool(data=False))  # no more voice after the end of the file
                 self._voice_active_published = False
             self._file_timer.cancel()
+            self._audio_file.close()
             self.done = True
             self.get_logger().info(
                 f"end of file: {self.pipeline.next_seq} syllables published"
@@ -297,7 +296,7 @@ class ProsodyNode(ParameterNode):
             try:
                 self.prosody_config(self.params).check_sample_rate(rate)
             except ValueError as error:
-                self._drop(_name_prosody_parameter(str(error)))
+                self._drop(name_prosody_parameter(str(error)))
                 return
             if self.pipeline is None:
                 self.pipeline = self._new_pipeline(rate)
