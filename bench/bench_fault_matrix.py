@@ -37,7 +37,7 @@ planner with and without them; the bench prints which of them the running planne
 
 Figures (:mod:`motion_planner.executed_motion`; consecutive-sample finite differences of the header-stamped
 positions, stride 1, no smoothing: on the simulator's noise-free positions they never exceed the true peak),
-against the URDF limits of the character (``gesture_sim.character``, ``gesture_motion.joint_limits``):
+against the URDF limits of the character (``gesture_motion.character``, ``gesture_motion.joint_limits``):
 
 - max v/lim, max a/lim: over every joint state from the speech start to the end of the case, with the joint;
 - rest: seconds from the e-stop (or the last heartbeat) until every joint stays below

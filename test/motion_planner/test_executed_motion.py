@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from gesture_motion.character import default_limits_path, default_urdf_path
 from gesture_motion.joint_limits import JointLimits, load_joint_limits
-from gesture_sim.character import default_limits_path, default_urdf_path
 from motion_planner.executed_motion import ExecutedMotion, RunningFigures
 
 PERIOD = 0.01  # the simulator's /joint_states period
