@@ -33,10 +33,11 @@ ROSDEP_KEYS = {
     "threadpoolctl": "python3-threadpoolctl-pip",
     "imageio_ffmpeg": "python3-imageio-ffmpeg-pip",
     "parselmouth": "python3-praat-parselmouth-pip",
+    "tqdm": "python3-tqdm",
 }
 #: ROS packages the code imports under their own names (their rosdep key is the package name)
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
-                "trajectory_msgs", "rosgraph_msgs", "action_msgs"}
+                "trajectory_msgs", "rosgraph_msgs", "action_msgs", "ament_index_python", "launch", "launch_ros"}
 #: run dependencies no module imports by name, and why they are needed
 NOT_IMPORTED = {
     # the recorder and player load message classes by the bag's type names (ros_conversions.message_class):

@@ -12,6 +12,11 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-soundfile</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>gesture_interfaces</exec_depend>
   <!-- the nodes it launches -->
   <exec_depend>prosody_audio</exec_depend>
   <exec_depend>gesture_model</exec_depend>

@@ -8,8 +8,6 @@
   <license>Apache-2.0</license>
 
   <depend>rclpy</depend>
-  <depend>rcl_interfaces</depend>
-  <depend>builtin_interfaces</depend>
   <depend>std_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>trajectory_msgs</depend>
@@ -18,7 +16,6 @@
   <depend>gesture_ros</depend>
   <depend>gesture_motion</depend>
   <depend>gesture_model</depend>
-  <depend>gesture_sim</depend>
   <!-- jtc-check-bag reads bags through gesture_bag.bag_io -->
   <exec_depend>gesture_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

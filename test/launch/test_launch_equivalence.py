@@ -297,7 +297,7 @@ def test_pip_launcher_runs_the_sim_graph_until_it_ends_by_itself(tmp_path: Path)
     video = tmp_path / "sim.mp4"
     env = {k: v for k, v in os.environ.items() if k != "GESTURE_ROOT"}
     result = subprocess.run(
-        [*RUN_GRAPH, "sim", "duration_s:=1.0", f"video_path:={video}"],
+        [*RUN_GRAPH, "sim", "duration_s:=4.0", f"video_path:={video}"],
         capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env,
     )
     assert result.returncode == 0, result.stdout + result.stderr

@@ -117,7 +117,9 @@ def test_a_restarted_planner_never_moves_under_a_latched_estop(ros: None, genea_
     latched = recorder.create_publisher(Bool, f"/{name}/estop", QOS["transient_local"])
     latched.publish(Bool(data=True))
     state_file = tmp_path / "estop.json"
-    planner = _planner(library_path, name, f"estop_state_path:={state_file}")
+    # start_held_s long enough for DDS discovery of the latched publisher on a loaded machine (1 s, the
+    # default, was not always: the planner then moved until it heard the e-stop)
+    planner = _planner(library_path, name, f"estop_state_path:={state_file}", "start_held_s:=20.0")
     try:
         assert spin_until(recorder, lambda: len(recorder.messages) >= 50, 60.0), "no stream from the planner"
         first = np.array(recorder.messages[0].points[0].positions)

@@ -93,6 +93,11 @@ def run_node(make_node: Callable[[], NodeT], args: Sequence[str] | None = None, 
         status = next((code for kind, code in codes.items() if isinstance(error, kind)), 0)
         if status:
             last_line = f"{name}: {_one_line(error)}"
+        elif isinstance(error.__cause__ or error.__context__, KeyboardInterrupt):
+            # Ctrl-C inside a pybind11 call (a subscription's or an action client's take) surfaces as the
+            # binding's TypeError or RuntimeError caused by the KeyboardInterrupt
+            if node is not None:
+                _SIGNALLED.add(node.context)
         elif rclpy.ok():
             raise
         elif node is not None:  # SIGINT/SIGTERM shut the context down under a callback, whose next rclpy call failed
