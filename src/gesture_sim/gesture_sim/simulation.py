@@ -93,7 +93,7 @@ class Simulation:
 
     def step_control(self) -> None:
         """One control period: sample the trajectory, limit the setpoint, run the physics steps of the period."""
-        wanted_q, wanted_v = self.follower.sample(self.time)
+        wanted_q, _ = self.follower.sample(self.time)
         positions, velocities = self.limiter.step(wanted_q, self.control_period_s)
         gap = np.abs(positions - wanted_q)
         limited = gap > LIMITED_TOLERANCE_RAD
@@ -106,8 +106,9 @@ class Simulation:
         # the setpoint's acceleration, within the limit by the filter's construction: the inertia feed-forward
         accelerations = (velocities - self._setpoint_velocity) / self.control_period_s
         self._setpoint_velocity = velocities
-        # the trajectory's own velocity where it is followed exactly (the filter's is a backward difference)
-        velocities = np.where(limited, velocities, wanted_v)
+        # the velocity reference is the setpoint's own (a backward difference within the limits): a sample's
+        # velocity can disagree with its positions (a jump's slope, a stamp far off), and a velocity reference
+        # the positions do not follow drove the executed acceleration to 11x its limit in the fault matrix
         # first-order hold: the position reference moves linearly over the period's physics steps, as a servo
         # drive interpolates between controller updates (a stair-step reference makes the servo's executed
         # acceleration overshoot the setpoint's by 30-50 %; interpolated, 12-18 %)
