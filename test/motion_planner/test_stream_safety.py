@@ -401,15 +401,21 @@ def test_every_chunk_ends_at_rest_with_a_braking_tail_within_the_limits() -> Non
     assert moving_tails > 100, "the test needs a moving stream"
 
 
-def test_a_stall_shorter_than_the_tail_restarts_from_the_moving_tail_state() -> None:
+def _lively_run(seconds: float) -> tuple[SafeStream, Run]:
+    """A stream driven for ``seconds`` by horizons asking for the library's liveliest motion."""
     library = LIBRARIES[1]
     safe = make_safe_stream(library)
     run = Run(safe, SafetySupervisor(5.0, 5.0))
     means = np.tile(np.quantile(library.parameters, 0.95, axis=0), (30, 1))
     safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
-    for k in range(150):
+    for k in range(round(seconds / DT)):
         run.supervisor.on_horizon((k + 1) * DT)
         run.tick((k + 1) * DT)
+    return safe, run
+
+
+def test_a_stall_shorter_than_the_tail_restarts_from_the_moving_tail_state() -> None:
+    safe, run = _lively_run(1.5)
     speed_at_stall = np.abs(safe.receiver_state(1.5 + 0.12)[1]).max()
     run.tick(1.5 + 0.13)  # the node did not run for 0.13 s: the receiver is inside the braking tail
     assert safe.stalls == 1 and speed_at_stall > 0
@@ -417,14 +423,7 @@ def test_a_stall_shorter_than_the_tail_restarts_from_the_moving_tail_state() -> 
 
 
 def test_closed_loop_deviation_tolerates_servo_lag_and_restart_follows_the_measured_state() -> None:
-    library = LIBRARIES[1]
-    safe = make_safe_stream(library)
-    run = Run(safe, SafetySupervisor(5.0, 5.0))
-    means = np.tile(np.quantile(library.parameters, 0.95, axis=0), (30, 1))
-    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
-    for k in range(200):
-        run.supervisor.on_horizon((k + 1) * DT)
-        run.tick((k + 1) * DT)
+    safe, _ = _lively_run(2.0)
     now = 2.0
     lagging = safe.receiver_state(now - 0.05)[0]  # a servo 50 ms behind its setpoint
     assert safe.deviation(now, lagging, lag_s=0.1)[0] < 1e-9
