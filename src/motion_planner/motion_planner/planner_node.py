@@ -242,6 +242,7 @@ class MotionPlannerNode(ParameterNode):
         self._measured: tuple[float, np.ndarray, np.ndarray] | None = None
         self._joint_index = {name: j for j, name in enumerate(self.joint_map.joint_names)}
         self._last_replan = -math.inf
+        self.replans = 0  # closed-loop re-plans from the measured state
         self._created_mono = time.monotonic()
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
         self.sent_messages = 0
@@ -482,6 +483,7 @@ class MotionPlannerNode(ParameterNode):
         restart = now - self.period_s
         self.safe.restart_from(restart, q + v * (restart - t), v)
         self._last_replan = now
+        self.replans += 1
         self.warnings.warn("replan", f"arm {off:.3f} rad off the commanded motion at "
                            f"{self.joint_map.joint_names[joint]!r}: re-planning from the measured state", now)
 
@@ -505,7 +507,7 @@ class MotionPlannerNode(ParameterNode):
             return f"motion_planner: sent {self.sent_messages} trajectories (the stream never started)"
         return (f"motion_planner: sent {self.sent_messages} trajectories; {safe.rejected_points} points withheld by "
                 f"the limits check; {safe.stalls} stalls longer than the look-ahead; "
-                f"{safe.replans - safe.stalls} re-plans from the measured state")
+                f"{self.replans} re-plans from the measured state")
 
 
 def _spin(node: MotionPlannerNode) -> None:

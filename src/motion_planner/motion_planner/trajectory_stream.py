@@ -217,6 +217,11 @@ class Chunk:
         return float(self.times[self.planned - 1])
 
 
+def _interpolate(times: np.ndarray, positions: np.ndarray, t: float) -> np.ndarray:
+    """Positions (n, J) at times (n,) linearly interpolated at ``t``, held before the first and after the last."""
+    return np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
+
+
 def braking_tail(time: float, positions: np.ndarray, velocities: np.ndarray, limits: JointLimitArrays,
                  dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points ``dt`` apart after the state (``time``, ``positions``, ``velocities``) that bring every joint
@@ -276,7 +281,6 @@ class SafeStream:
         # what the receiver executes (replace-the-future merge of every chunk sent, braking tails included)
         self.receiver = ExecutedTrajectory()
         self.receiver.merge(np.array([start_time]), q0[None, :])
-        self.replans = 0
         # sim-time streaming (catch_up_chunk): the plan changed at this time (stop, resume, rest,
         # restart), so the next chunk must replace the future from here rather than append
         self._replan_at: float | None = None
@@ -341,10 +345,8 @@ class SafeStream:
         """Position (linear between points) and velocity (backward difference over ``point_period``) the
         receiver is commanded at ``t`` by what was sent; the last point holds after the end."""
         times, positions = self.receiver.window(t - self.point_period, t)
-        dt = self.point_period
-        q = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
-        q_before = np.array([np.interp(t - dt, times, positions[:, j]) for j in range(positions.shape[1])])
-        return q, (q - q_before) / dt
+        q = _interpolate(times, positions, t)
+        return q, (q - _interpolate(times, positions, t - self.point_period)) / self.point_period
 
     def deviation(self, t: float, measured: np.ndarray, lag_s: float) -> tuple[float, int]:
         """How far measured positions at ``t`` are from what the receiver was commanded: the smallest, over
@@ -352,9 +354,8 @@ class SafeStream:
         and the joint of that largest difference."""
         times, positions = self.receiver.window(t - lag_s, t)
         inside = times >= t - lag_s - 1e-9
-        candidates = positions[inside] if inside.any() else positions[-1:]
-        now_q, _ = self.receiver_state(t)
-        candidates = np.vstack([candidates, now_q[None, :]])
+        candidates = np.vstack([positions[inside] if inside.any() else positions[-1:],
+                                _interpolate(times, positions, t)[None, :]])
         per_pose = np.abs(candidates - np.asarray(measured, dtype=float)[None, :])
         best = int(np.argmin(per_pose.max(axis=1)))
         return float(per_pose[best].max()), int(np.argmax(per_pose[best]))
@@ -376,7 +377,6 @@ class SafeStream:
         chain.append((time, q, v))
         self._last_sent_time = time
         self._replan_at = time + self.point_period
-        self.replans += 1
 
     def next_chunk(self, now: float) -> Chunk | None:
         """The verified points at or after ``now`` (None when no point passes the limits check)."""
@@ -386,7 +386,6 @@ class SafeStream:
             # (whose first point would be more than one period's motion away: every point rejected)
             _, q0, v0 = self._chain[0]
             self.restart_from(now - self.point_period, q0, v0)
-            self.replans -= 1  # not a re-plan: the plan had never been sent
         self._maybe_rest(now)
         times, positions, velocities = self.stream.next_points(now, self.points_per_chunk)
         self._frontier = max(self._frontier, float(times[-1]))
