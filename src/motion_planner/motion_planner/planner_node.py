@@ -336,12 +336,13 @@ class MotionPlannerNode(ParameterNode):
             now = 0.0  # before the clock runs (sim time): the state still counts from the start
         was_active, was_starting = self.supervisor.estop_active, self.supervisor.mode is SafetyMode.STARTING
         self.supervisor.on_estop(bool(message.data), now)
-        if self.estop_state_path and (self.supervisor.estop_active != was_active or was_starting):
+        changed = self.supervisor.estop_active != was_active or was_starting
+        if self.estop_state_path and changed:
             try:
                 write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
             except OSError as error:  # the stop itself holds in memory; only its survival of a restart is lost
                 self.get_logger().error(f"parameter 'estop_state_path': cannot write {self.estop_state_path}: {error}")
-        if self.supervisor.estop_active != was_active or was_starting:
+        if changed:
             self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
         if self.safe is not None:
             self._stream_once(self._now() or now)  # at once, not at the next tick
