@@ -8,7 +8,7 @@ bash scripts/setup.sh
 source scripts/env.sh
 echo "== ruff"
 ruff check src test bench scripts launch
-echo "== mypy (ROS-free modules)"
+echo "== mypy (every module under src/ but graph_launch; scripts/ and launch/ that import no ROS)"
 python scripts/typecheck.py
 echo "== pytest"
 exec python -m pytest "$@"
