@@ -77,6 +77,9 @@ motion_planner:
     # Section 8.1's stochastic selection among the best candidates, seeded.
     stochastic: false
     seed: 0
+    # Lockstep replay (gesture-bag-lockstep sets it, with use_sim_time): tick every lookahead_s of ROS time,
+    # horizons applied at the next tick, the start-up wait in ROS time: the output depends on the bag alone.
+    lockstep: false
     # --- diagnostics ---
     # At most one warning per kind (per horizon field, limits, action) per this many seconds.
     warn_interval_s: 5.0

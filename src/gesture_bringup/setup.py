@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "run_graph = gesture_bringup.run_graph:main",
+            "gesture-bag-lockstep = gesture_bringup.lockstep:main",
         ],
     },
 )

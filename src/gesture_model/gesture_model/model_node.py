@@ -39,8 +39,9 @@ from gesture_model.horizon_conversions import horizon_message, message_field, sy
 from gesture_model.inference import ONLINE_MODES
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
-from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid, Verdict
-from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer, first_open_step
+from gesture_model.online_grid import FEATURE_RANGES, Verdict
+from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer
+from gesture_model.synthesis_session import SessionSettings, SynthesisSession
 from gesture_model.train_cli import PROSODY_FEATURES
 from gesture_ros.main import run_node, say
 from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
@@ -97,6 +98,7 @@ class GestureModelNode(ParameterNode):
         self.model_name = f"{self.model_path.stem}:{metadata.model_class}"
         # which section-3.3 reading the model predicts (train_cli stores it); the planner checks it
         self.parameter_reading = str(settings.get("reading", ""))
+        self.session = self._session()
         self.synthesizer: OnlineSynthesizer | None = None
         self.epoch_ns: int | None = None
         self.horizons_published = 0
@@ -118,7 +120,9 @@ class GestureModelNode(ParameterNode):
     # ------------------------------------------------------------------------------------------ setup
     def on_parameters_set(self, changed: dict[str, Any]) -> None:
         self.warnings.interval_s = self.params["warn_interval_s"]
-        if self.synthesizer is not None:  # built at the first clock reading, from self.params
+        if self.synthesizer is None:  # built at the first clock reading, from self.params
+            self.session = self._session()
+        else:
             self.synthesizer.horizon_steps = self.params["horizon_steps"]
             self.synthesizer.silence_timeout_s = self.params["silence_timeout_s"]
 
@@ -152,57 +156,47 @@ class GestureModelNode(ParameterNode):
                                  f"one of {PROSODY_FEATURES} (see gesture_model.online_grid)")
         return str(features)
 
-    def _start(self, now_ns: int) -> OnlineSynthesizer:
-        """Grid and decoder at the first clock reading; the epoch is that whole second of ROS time."""
-        self.epoch_ns = now_ns - now_ns % NS_PER_S
-        rate = self.params["steps_per_second"]
-        now_s = (now_ns - self.epoch_ns) / NS_PER_S
-        lateness = self.params["lateness_s"]
-        first = first_open_step(now_s, lateness, rate)
-        grid = OnlineGrid(self.silence_floor, self.initial_f0_hz, rate, lateness, first,
-                          ranges=FEATURE_RANGES[self.prosody_features])
-        return OnlineSynthesizer(self.model, grid, self.params["inference_mode"], self.params["horizon_steps"],
-                                 self.params["silence_timeout_s"])
+    def _session(self) -> SynthesisSession:
+        """The synthesis on ROS time; its grid starts at the first clock reading (SynthesisSession.start)."""
+        p = self.params
+        return SynthesisSession(self.model, SessionSettings(
+            self.silence_floor, self.initial_f0_hz, self.prosody_features, p["steps_per_second"], p["lateness_s"],
+            p["inference_mode"], p["horizon_steps"], p["silence_timeout_s"]))
 
     # ------------------------------------------------------------------------------------------ callbacks
-    def _now(self) -> tuple[int, OnlineSynthesizer | None]:
+    def _now(self) -> int | None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns <= 0:
-            return now_ns, None  # sim time before the first /clock message
+            return None  # sim time before the first /clock message
         if self.synthesizer is None:
-            self.synthesizer = self._start(now_ns)
-        return now_ns, self.synthesizer
+            self.synthesizer = self.session.start(now_ns)
+            self.epoch_ns = self.session.epoch_ns
+        return now_ns
 
     def _on_tick(self) -> None:
-        now_ns, synthesizer = self._now()
-        if synthesizer is None:
+        now_ns = self._now()
+        if now_ns is None:
             return
-        restarts = synthesizer.restarts
-        synthesizer.tick(self._grid_s(now_ns))
-        if synthesizer.restarts != restarts:
+        prediction, restarted = self.session.tick(now_ns)
+        if restarted:
             self.get_logger().info("clock jumped: online state restarted at the current step")
-        self._publish(synthesizer.horizon(self._grid_s(now_ns)), now_ns)
+        self._publish(prediction, now_ns)
 
     def _on_syllable(self, message: SyllableProsody) -> None:
         self.syllables_received += 1
-        now_ns, synthesizer = self._now()
-        if synthesizer is None:
+        now_ns = self._now()
+        if now_ns is None:
             self._warn("no_clock", f"syllable seq {message.seq} dropped: the node clock has not started")
             return
-        now_s = self._grid_s(now_ns)
-        assert self.epoch_ns is not None  # set with the synthesizer
-        verdict = synthesizer.add_syllable(syllable_from_message(message, self.epoch_ns, self.prosody_features), now_s)
-        if not verdict.accepted:
+        verdict, prediction = self.session.add_syllable(
+            lambda epoch_ns: syllable_from_message(message, epoch_ns, self.prosody_features), now_ns)
+        if prediction is None:
             self.syllables_dropped += 1
             self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))
             return
-        self._publish(synthesizer.horizon(now_s), now_ns)
+        self._publish(prediction, now_ns)
 
     # ------------------------------------------------------------------------------------------ helpers
-    def _grid_s(self, now_ns: int) -> float:
-        assert self.epoch_ns is not None
-        return (now_ns - self.epoch_ns) / NS_PER_S
-
     def _publish(self, prediction: HorizonPrediction, now_ns: int) -> None:
         assert self.epoch_ns is not None
         self.horizon_pub.publish(horizon_message(prediction, self.epoch_ns, now_ns, self.model_name,

@@ -154,6 +154,8 @@ PARAMETERS = ParameterTable(
           "off; 0: off", unit="rad", range=(0.0, 10.0)),
     Param("replan_lag_s", float, 0.1, "a measured pose matching the plan this long ago is on the plan", unit="s",
           range=(0.0, 10.0)),
+    Param("lockstep", bool, False, "lockstep replay (gesture-bag-lockstep, with use_sim_time): tick every lookahead_s "
+          "of ROS time, horizons applied at the next tick, no wall-clock rate or start-up timeout"),
     checks=[_check],
 )
 
@@ -201,8 +203,8 @@ def trajectory_message(chunk: Chunk, joint_names: tuple[str, ...], epoch_ns: int
 class MotionPlannerNode(ParameterNode):
     """Thin wiring of parameters, topics, the action client and the stream timer (see module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__("motion_planner", PARAMETERS)
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__("motion_planner", PARAMETERS, **node_kwargs)
         p = self.params
         started = time.perf_counter()
         self.library = load_library(p)
@@ -246,6 +248,10 @@ class MotionPlannerNode(ParameterNode):
         self._created_mono = time.monotonic()
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
         self.sent_messages = 0
+        self.horizons_received = 0
+        # lockstep: horizons wait for the next tick, so what they change depends on ROS time alone
+        self.lockstep = bool(p["lockstep"])
+        self._queued_horizons: list[MotionHorizon] = []
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -275,17 +281,22 @@ class MotionPlannerNode(ParameterNode):
         self.clock_rate = ClockRate()
         self._first_clock_ns: int | None = None
         self._first_clock_mono = math.inf
-        if self.sim_time:
+        if self.sim_time and not self.lockstep:
             # the rate from /clock itself: known before the stream's first look-ahead (ticks come too late)
             self.create_subscription(ClockMessage, "/clock", self.on_clock,
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self.create_timer(self.period_s, self.on_timer,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME) if self.sim_time else None)
+        if self.lockstep:  # on the ROS clock the replay advances: each tick sends up to lookahead_s ahead
+            self.create_timer(float(p["lookahead_s"]), self.on_timer)
+        else:
+            self.create_timer(self.period_s, self.on_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME) if self.sim_time else None)
         self.get_logger().info(
             f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load; parameter "
             f"reading {self.library_reading or 'not recorded'}); joint map "
             f"{self.joint_map.name} ({len(self.joint_map.joint_names)} joints); "
             + (f"streaming {self.points_per_chunk} points every {self.period_s * 1e3:g} ms to " if not self.sim_time
+               else f"lockstep: one point per {self.period_s * 1e3:g} ms of ROS time, sent every lookahead_s of "
+                    "ROS time, to " if self.lockstep
                else f"use_sim_time: one point per {self.period_s * 1e3:g} ms of sim time, sent every "
                     f"{self.period_s * 1e3:g} ms of steady time up to lookahead_s x the /clock rate ahead, to ")
             + ("topic joint_trajectory" if self.action_client is None else "action follow_joint_trajectory"))
@@ -306,6 +317,13 @@ class MotionPlannerNode(ParameterNode):
 
     # ---- inputs ------------------------------------------------------------------------------------
     def on_horizon(self, message: MotionHorizon) -> None:
+        self.horizons_received += 1
+        if self.lockstep:
+            self._queued_horizons.append(message)
+            return
+        self._apply_horizon(message)
+
+    def _apply_horizon(self, message: MotionHorizon) -> None:
         now = self._now()
         if now is None or self.epoch_ns is None:
             return
@@ -419,10 +437,15 @@ class MotionPlannerNode(ParameterNode):
         now = self._now()
         if now is None:
             return
+        queued, self._queued_horizons = self._queued_horizons, []
+        for message in queued:
+            self._apply_horizon(message)
         if self.safe is None:
-            if not (self._have_state or start - self._created_mono >= float(self.params["initial_state_timeout_s"])):
+            waited = now if self.lockstep else start - self._created_mono  # lockstep: ROS time since the epoch
+            if not (self._have_state or waited >= float(self.params["initial_state_timeout_s"])):
                 return
-            if self.sim_time and not (self.clock_rate.measured or start - self._first_clock_mono >= 0.5):
+            if self.sim_time and not self.lockstep and not (self.clock_rate.measured
+                                                            or start - self._first_clock_mono >= 0.5):
                 return  # the first look-ahead needs the clock's rate (two /clock messages; a stopped clock: 0.5 s)
             self._start_stream(now)  # the first points follow at once, so the stream has no gap
         assert self.safe is not None
@@ -500,6 +523,8 @@ class MotionPlannerNode(ParameterNode):
         """The look-ahead in sim time: ``lookahead_s`` of wall time at the clock's current rate (at most
         400 points: the stream's verified-point chain must still hold a sent point before ``now``)."""
         lookahead = float(self.params["lookahead_s"])
+        if self.lockstep:
+            return lookahead  # ticks come every lookahead_s of ROS time, whatever the replay's speed
         return min(lookahead * self.clock_rate.rate, max(lookahead, 400 * self.period_s))
 
     def summary(self) -> str:

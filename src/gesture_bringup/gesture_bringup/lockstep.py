@@ -1,0 +1,296 @@
+"""``gesture-bag-lockstep BAG [-o OUT] [--rate R]``: replay a bag's speech through the model and planner
+nodes in lockstep, in one process, so that the recorded horizons and trajectories depend on the bag alone.
+
+The real nodes (:class:`gesture_model.model_node.GestureModelNode`,
+:class:`motion_planner.planner_node.MotionPlannerNode` with ``lockstep:=true``; both ``use_sim_time``,
+their parameter files and the graph's remappings) and a player/recorder node run under one
+``SingleThreadedExecutor``. The replay's ROS time goes from event to event of
+:class:`gesture_bag.lockstep_replay.LockstepSchedule` (every replayed message, every call of the nodes'
+timers). At each event, in this order: the model's clock is set to the event and the executor spins until
+its timer has run; the syllables due are published and it spins until the model has taken them all;
+it spins until the planner has received every horizon published; the planner's clock is set and it
+spins until its tick has run; it spins until the recorder has every horizon and trajectory published.
+Every wait is on a count or a timer's state, so the output is the same at any load and any ``--rate``
+(which only caps the speed, 0 = as fast as the CPU allows). The clocks are set in-process
+(``set_ros_time_override``, what rclpy's TimeSource does on a /clock message): a /clock over DDS would
+arrive at a time of its own.
+
+It prints the replayed and wall time, the real-time factor, the load average, the message counts and the
+sha256 of the horizons and trajectories as published (CDR bytes); ``-o`` writes them, with the syllables,
+to a bag at their event times. The in-process replay of the model
+(:func:`gesture_bag.lockstep_replay.replay_model`, ``--in-process``) gives the same horizon digest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from trajectory_msgs.msg import JointTrajectory
+
+from gesture_bag.bag_io import BagWriter, make_qos
+from gesture_bag.lockstep_replay import (
+    HORIZON_TOPIC,
+    HORIZON_TYPE,
+    SYLLABLE_TYPE,
+    SYLLABLES_TOPIC,
+    TRAJECTORY_TOPIC,
+    TRAJECTORY_TYPE,
+    LockstepSchedule,
+    Pacer,
+    TopicDigest,
+    read_replayed,
+    timer_period_ns,
+)
+from gesture_interfaces.msg import MotionHorizon, SyllableProsody
+
+#: no message or callback for this long (wall time) while one is expected: something is lost, stop with an error
+STALL_S = 60.0
+
+
+class LockstepError(RuntimeError):
+    """The replay cannot go on (a message that never arrives, a node that did not start)."""
+
+
+def default_config(name: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("gesture_bringup")) / "config" / name
+
+
+def read_node_parameters(path: Path, node: str) -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node`` in a parameter file."""
+    import yaml
+
+    data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    try:
+        return dict(data[node]["ros__parameters"])
+    except (KeyError, TypeError):
+        raise LockstepError(f"parameter file {path}: no {node}.ros__parameters") from None
+
+
+class PlayerRecorder(Node):
+    """Publishes the bag's syllables when told; records what model and planner publish (raw CDR bytes)."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("lockstep_player", context=context)
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.syllable_publisher = self.create_publisher(SyllableProsody, SYLLABLES_TOPIC, reliable)
+        keep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.received: dict[str, list[tuple[int, bytes]]] = {HORIZON_TOPIC: [], TRAJECTORY_TOPIC: []}
+        self.digests = {HORIZON_TOPIC: TopicDigest(HORIZON_TYPE), TRAJECTORY_TOPIC: TopicDigest(TRAJECTORY_TYPE)}
+        self.now_ns = 0
+        self.create_subscription(MotionHorizon, HORIZON_TOPIC, self._taker(HORIZON_TOPIC), keep, raw=True)
+        self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self._taker(TRAJECTORY_TOPIC), keep, raw=True)
+
+    def _taker(self, topic: str) -> Callable[[bytes], None]:
+        def take(data: bytes) -> None:
+            self.received[topic].append((self.now_ns, bytes(data)))
+            self.digests[topic].add(data)
+        return take
+
+
+@dataclass
+class LockstepResult:
+    """``wall_s``: the replay itself (from the first event to the last); ``startup_s``: building the nodes
+    (model file, motion library) and matching their topics before it."""
+
+    replayed_s: float
+    wall_s: float
+    startup_s: float
+    events: int
+    syllables: int
+    counts: dict[str, int]
+    digests: dict[str, str]
+    load_before: float
+    load_after: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.replayed_s / max(self.wall_s, 1e-9)
+
+    @property
+    def digest(self) -> str:
+        """One sha256 over the per-topic digests (horizons, then trajectories)."""
+        import hashlib
+
+        return hashlib.sha256("".join(self.digests[t] for t in (HORIZON_TOPIC, TRAJECTORY_TOPIC)).encode()).hexdigest()
+
+
+def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Path | None = None,
+                 output: Path | None = None, rate: float = 0.0, tail_s: float = 2.0,
+                 ros_args: Sequence[str] = ()) -> LockstepResult:
+    """Replay ``bag`` in lockstep through the model and planner nodes (module docstring)."""
+    from gesture_model.model_node import GestureModelNode
+    from motion_planner.planner_node import MotionPlannerNode
+
+    model_params = model_params or default_config("gesture_model.yaml")
+    planner_params = planner_params or default_config("motion_planner.yaml")
+    lookahead_s = float(read_node_parameters(planner_params, "motion_planner").get("lookahead_s", 0.1))
+    messages = read_replayed(bag)
+    load_before = os.getloadavg()[0]
+    started = time.perf_counter()
+    context = Context()
+    rclpy.init(context=context, args=["--ros-args", *ros_args])
+    sim_time = Parameter("use_sim_time", value=True)
+    nodes: list[Node] = []
+    try:
+        model = GestureModelNode(context=context, parameter_overrides=[sim_time], cli_args=[
+            "--ros-args", "--params-file", str(model_params), "-r", f"syllables:={SYLLABLES_TOPIC}",
+            "-r", f"horizon:={HORIZON_TOPIC}"])
+        nodes.append(model)
+        planner = MotionPlannerNode(context=context, parameter_overrides=[sim_time, Parameter("lockstep", value=True)],
+                                    cli_args=["--ros-args", "--params-file", str(planner_params),
+                                              "-r", f"horizon:={HORIZON_TOPIC}",
+                                              "-r", f"joint_trajectory:={TRAJECTORY_TOPIC}"])
+        nodes.append(planner)
+        io = PlayerRecorder(context)
+        nodes.append(io)
+        executor = SingleThreadedExecutor(context=context)
+        for node in nodes:
+            executor.add_node(node)
+        result = _replay(executor, model, planner, io, messages, lookahead_s, rate, tail_s, started)
+        result.load_before = load_before
+        if output is not None:
+            _write_bag(output, messages, io)
+        return result
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what: Callable[[], str]) -> None:
+    last_progress = time.monotonic()
+    while not done():
+        before = time.monotonic()
+        executor.spin_once(timeout_sec=1.0)
+        if time.monotonic() - before < 1.0:
+            last_progress = time.monotonic()
+        elif time.monotonic() - last_progress > STALL_S:
+            raise LockstepError(f"nothing happened for {STALL_S:g} s while waiting for {what()}")
+
+
+def _equal(count: Callable[[], int], expected: int) -> bool:
+    return count() == expected
+
+
+def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: PlayerRecorder,
+            messages: list[tuple[int, str, bytes]], lookahead_s: float, rate: float, tail_s: float,
+            started: float) -> LockstepResult:
+    model_timers, planner_timers = list(model.timers), list(planner.timers)
+    if len(model_timers) != 1 or len(planner_timers) != 1:
+        raise LockstepError(f"expected one timer each in model and planner, got {len(model_timers)} and "
+                            f"{len(planner_timers)}")
+    model_timer, planner_timer = model_timers[0], planner_timers[0]
+    _spin_until(executor, lambda: (io.syllable_publisher.get_subscription_count() >= 1
+                                   and model.horizon_pub.get_subscription_count() >= 2
+                                   and planner.publisher.get_subscription_count() >= 1),
+                lambda: "model, planner and recorder to match each other's topics")
+    schedule = LockstepSchedule([t for t, _, _ in messages],
+                                {"model": model_timer.timer_period_ns, "planner": timer_period_ns(lookahead_s)},
+                                tail_s)
+    if schedule.timers["planner"].period_ns != planner_timer.timer_period_ns:
+        raise LockstepError(f"the planner's timer period is {planner_timer.timer_period_ns} ns, not its lookahead_s")
+    replay_started = time.perf_counter()
+    pacer = Pacer(schedule.start_ns, rate)
+    published = 0
+    events = 0
+    for event in schedule:
+        pacer.wait_for(event.time_ns)
+        now = Time(nanoseconds=event.time_ns)
+        io.now_ns = event.time_ns
+        model.get_clock().set_ros_time_override(now)
+        _spin_until(executor, lambda: not model_timer.is_ready(), lambda: "the model's tick")
+        for k in event.messages:
+            io.syllable_publisher.publish(messages[k][2])
+        published = event.messages.stop
+        _spin_until(executor, partial(_equal, lambda: model.syllables_received, published),
+                    lambda: f"the model to take every syllable published (it has {model.syllables_received})")
+        _spin_until(executor, lambda: planner.horizons_received == model.horizons_published,
+                    lambda: f"the planner to take horizon {model.horizons_published} "
+                            f"(it has {planner.horizons_received})")
+        planner.get_clock().set_ros_time_override(now)
+        _spin_until(executor, lambda: not planner_timer.is_ready(), lambda: "the planner's tick")
+        _spin_until(executor, lambda: (len(io.received[HORIZON_TOPIC]) == model.horizons_published
+                                       and len(io.received[TRAJECTORY_TOPIC]) == planner.sent_messages),
+                    lambda: "the recorder to take every horizon and trajectory")
+        events += 1
+    wall_s = time.perf_counter() - replay_started
+    load_after = os.getloadavg()[0]
+    counts = {SYLLABLES_TOPIC: published, **{t: len(v) for t, v in io.received.items()}}
+    return LockstepResult(schedule.duration_s, wall_s, replay_started - started, events, len(messages), counts,
+                          {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after)
+
+
+def _write_bag(output: Path, messages: list[tuple[int, str, bytes]], io: PlayerRecorder) -> None:
+    with BagWriter(output, overwrite=True) as bag:
+        for topic, msgtype in ((SYLLABLES_TOPIC, SYLLABLE_TYPE), (HORIZON_TOPIC, HORIZON_TYPE),
+                               (TRAJECTORY_TOPIC, TRAJECTORY_TYPE)):
+            bag.add_topic(topic, msgtype, [make_qos()])
+        records = [(t, SYLLABLES_TOPIC, data) for t, _, data in messages]
+        records += [(t, topic, data) for topic, rows in io.received.items() for t, data in rows]
+        for t, topic, data in sorted(records, key=lambda r: r[0]):  # stable: per topic in publishing order
+            bag.write(topic, t, data)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gesture-bag-lockstep", description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument("bag", type=Path, help="bag with /speech/syllables (a demo's bag/, a recorded run)")
+    parser.add_argument("-o", "--output", type=Path, help="write syllables, horizons and trajectories to this bag")
+    parser.add_argument("--rate", type=float, default=0.0, help="at most this many times real time (0: no cap)")
+    parser.add_argument("--tail-s", type=float, default=2.0, help="replay on this long after the last message")
+    parser.add_argument("--model-params", type=Path, help="model parameter file (default: the installed config)")
+    parser.add_argument("--planner-params", type=Path, help="planner parameter file (default: the installed config)")
+    parser.add_argument("--in-process", action="store_true",
+                        help="also run the model's in-process replay (no ROS) and compare its horizon digest")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        result = run_lockstep(args.bag, args.model_params, args.planner_params, args.output, args.rate, args.tail_s)
+    except (LockstepError, ValueError, OSError) as error:
+        print(f"gesture-bag-lockstep: {error}", file=sys.stderr)
+        return 2
+    print(f"lockstep replay of {args.bag}: {result.replayed_s:.1f} s of bag time in {result.wall_s:.2f} s wall = "
+          f"{result.real_time_factor:.1f}x real time ({result.events} events, after {result.startup_s:.1f} s of "
+          f"start-up; load average "
+          f"{result.load_before:.2f} before, {result.load_after:.2f} after; {os.cpu_count()} cores)")
+    print("messages: " + ", ".join(f"{t} {n}" for t, n in result.counts.items()))
+    for topic, digest in result.digests.items():
+        print(f"sha256 {topic}: {digest}")
+    print(f"sha256 horizons + trajectories: {result.digest}")
+    if args.in_process:
+        from gesture_bag.lockstep_replay import replay_model
+
+        model_params = args.model_params or default_config("gesture_model.yaml")
+        planner_params = args.planner_params or default_config("motion_planner.yaml")
+        tick = float(read_node_parameters(planner_params, "motion_planner").get("lookahead_s", 0.1))
+        replay = replay_model(args.bag, read_node_parameters(model_params, "gesture_model"), tick, args.tail_s)
+        same = replay.digest.hexdigest() == result.digests[HORIZON_TOPIC]
+        print(f"in-process model replay: {replay.replayed_s:.1f} s in {replay.wall_s:.2f} s = "
+              f"{replay.real_time_factor:.1f}x real time; sha256 {HORIZON_TOPIC}: {replay.digest.hexdigest()} "
+              f"({'same as' if same else 'DIFFERENT from'} the ROS replay)")
+        if not same:
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
