@@ -42,7 +42,7 @@ from gesture_model.eval_cli import corpus_dataset
 from gesture_model.evaluation import FLOOR_PARAMETERS, MODEL_SPECS, Dataset, make_model, shuffled_pairs
 from gesture_model.inference import OUTPUTS
 from gesture_model.metrics import cross_correlation
-from gesture_model.motion_parameters import Reading
+from gesture_motion.motion_parameters import Reading
 
 SILENCE = "silence"
 

@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from gesture_model.corpus import Features, build_corpus, load_corpus
-from gesture_model.motion_parameters import Reading
 from gesture_model.synthetic.generator import SynthesisConfig, generate_corpus
+from gesture_motion.motion_parameters import Reading
 
 BUDGET_S = 180.0
 #: (label, y reading, x features) of the correlations printed

@@ -29,11 +29,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from gesture_model.bvh import read_bvh
-from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
-from gesture_model.motion_parameters import segment_parameters
-from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
-from gesture_model.skeleton import detect_skeleton_map, load_skeleton_map
+from gesture_motion.bvh import read_bvh
+from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+from gesture_motion.motion_parameters import segment_parameters
+from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
+from gesture_motion.skeleton import detect_skeleton_map, load_skeleton_map
 
 
 def main() -> None:

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from gesture_model.bvh import write_bvh
-from gesture_model.character_skeleton import load_character_skeleton
+from gesture_motion.bvh import write_bvh
+from gesture_motion.character_skeleton import load_character_skeleton
 
 SAMPLE_RATE = 16000
 

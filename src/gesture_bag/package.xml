@@ -17,6 +17,7 @@
   <depend>gesture_ros</depend>
   <depend>prosody_audio</depend>
   <depend>gesture_model</depend>
+  <depend>gesture_motion</depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

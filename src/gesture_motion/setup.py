@@ -16,6 +16,8 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/urdf", sorted(glob(TOP + "urdf/*.urdf") + glob(TOP + "urdf/*.yaml"))),
     ],
+    # skeleton maps live inside the Python package (found with importlib.resources)
+    package_data={package_name: ["data/skeletons/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="Gesture pipeline maintainers",

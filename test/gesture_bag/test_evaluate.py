@@ -32,7 +32,7 @@ from gesture_model.metrics import evaluate_series
 from gesture_model.model_io import load_model, read_metadata, save_model
 from gesture_model.models import RemappedGaussianHMM
 from gesture_model.models.synthetic_hmm import GroundTruthHMM
-from gesture_model.motion_parameters import MotionParameters as Parameters
+from gesture_motion.motion_parameters import MotionParameters as Parameters
 
 NS = 1_000_000_000
 ORIGIN_NS = 1000 * NS

@@ -11,7 +11,6 @@ import pytest
 import soundfile as sf
 from corpus_files import SAMPLE_RATE, make_pair, speech_like
 
-from gesture_model.bvh import read_bvh, write_bvh
 from gesture_model.corpus import (
     BuildSettings,
     CorpusBuildError,
@@ -23,6 +22,7 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.corpus_cli import main as corpus_cli
+from gesture_motion.bvh import read_bvh, write_bvh
 
 
 def sha(path: Path) -> str:
@@ -204,7 +204,7 @@ def test_real_genea_motion_with_real_speech(tmp_path: Path, speech_dir: Path, mo
 
 
 def test_cli_skeleton_path_and_steps_per_second(corpus_dir: Path, tmp_path: Path, capsys) -> None:
-    from gesture_model.skeleton import load_skeleton_map
+    from gesture_motion.skeleton import load_skeleton_map
 
     custom = tmp_path / "my_character.yaml"
     source = Path(load_skeleton_map("gesture_humanoid").source).read_text()

@@ -10,10 +10,10 @@ import pytest
 import soundfile as sf
 from corpus_files import SAMPLE_RATE, make_pair, speech_like
 
-from gesture_model.bvh import read_bvh, write_bvh
 from gesture_model.corpus import CorpusError, MissingPartnerError, build_corpus, discover_pairs, load_corpus
 from gesture_model.corpus_cli import main as corpus_cli
 from gesture_model.train_cli import main as train_cli
+from gesture_motion.bvh import read_bvh, write_bvh
 
 
 def split_folders(root: Path) -> None:

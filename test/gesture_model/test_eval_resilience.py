@@ -15,8 +15,8 @@ from corpus_files import OVERLONG_SEGMENTER, make_overlong_pair, overlong_phase_
 from gesture_model import evaluation
 from gesture_model.corpus import BuildSettings, build_corpus, load_corpus
 from gesture_model.eval_cli import main
-from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy_of
-from gesture_model.skeleton import detect_skeleton_map
+from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy_of
+from gesture_motion.skeleton import detect_skeleton_map
 
 
 @pytest.fixture(scope="module")

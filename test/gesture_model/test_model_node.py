@@ -25,9 +25,9 @@ from gesture_model.model_io import ModelFileError, save_model
 from gesture_model.model_node import GestureModelNode
 from gesture_model.models import ContinuousCRF, RemappedGaussianHMM
 from gesture_model.models.synthetic_hmm import GroundTruthHMM
-from gesture_model.motion_parameters import MotionParameters
 from gesture_model.online_grid import OnlineGrid
 from gesture_model.online_synthesis import OnlineSynthesizer
+from gesture_motion.motion_parameters import MotionParameters
 from gesture_ros.parameters import ParameterError
 
 pytestmark = pytest.mark.ros

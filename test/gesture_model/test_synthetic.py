@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from gesture_model.bvh import read_bvh
-from gesture_model.character_skeleton import degrees_within_limits, load_character_skeleton
 from gesture_model.corpus import build_corpus, load_corpus
-from gesture_model.skeleton import detect_skeleton_map
 from gesture_model.synthetic.generator import SynthesisConfig, SynthesisError, derangement, generate_corpus
 from gesture_model.synthetic.speech import SpeechSynthesisError
+from gesture_motion.bvh import read_bvh
+from gesture_motion.character_skeleton import degrees_within_limits, load_character_skeleton
+from gesture_motion.skeleton import detect_skeleton_map
 
 # 20 seconds in two 10-second files: small enough for unit tests
 TINY = SynthesisConfig(seed=0, train_minutes=20 / 60, test_minutes=0.0, file_seconds=10.0, coupling=1.0)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gesture_model.motion_parameters import MotionParameters
-from gesture_model.segmentation import Segment
 from gesture_model.time_grid import SyllableTable, common_grid, motion_on_grid, prosody_on_grid
+from gesture_motion.motion_parameters import MotionParameters
+from gesture_motion.segmentation import Segment
 
 NAN = float("nan")
 

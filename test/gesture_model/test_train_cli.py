@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from gesture_model.bvh import write_bvh
-from gesture_model.character_skeleton import load_character_skeleton
 from gesture_model.corpus import load_corpus
 from gesture_model.model_io import load_model, read_metadata
 from gesture_model.models import (
@@ -22,6 +20,8 @@ from gesture_model.models import (
     RemappedGaussianHMM,
 )
 from gesture_model.train_cli import MODEL_CHOICES, corpus_hash, main, make_model
+from gesture_motion.bvh import write_bvh
+from gesture_motion.character_skeleton import load_character_skeleton
 
 SAMPLE_RATE = 16000
 

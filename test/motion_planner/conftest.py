@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gesture_model.motion_parameters import compute_motion_parameters
+from gesture_motion.motion_parameters import compute_motion_parameters
 from motion_planner.segment_library import REPORT_PARENTS, SegmentLibrary, Take
 
 UPPER_BODY = ("pelvis", "abdomen", "neck", "left_shoulder", "left_elbow", "left_wrist",

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gesture_model.bvh import read_bvh
-from gesture_model.motion_parameters import motion_parameters_of
-from gesture_model.skeleton import load_skeleton_map
+from gesture_motion.bvh import read_bvh
+from gesture_motion.motion_parameters import motion_parameters_of
+from gesture_motion.skeleton import load_skeleton_map
 from motion_planner.segment_library import (
     LibraryFormatError,
     SegmentLibrary,

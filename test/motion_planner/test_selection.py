@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gesture_model.bvh import read_bvh
-from gesture_model.motion_parameters import motion_parameters_of, parameters_on_grid
-from gesture_model.skeleton import load_skeleton_map
+from gesture_motion.bvh import read_bvh
+from gesture_motion.motion_parameters import motion_parameters_of, parameters_on_grid
+from gesture_motion.skeleton import load_skeleton_map
 from motion_planner.segment_distance import SegmentDistance, log_rescale
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import Horizon, HorizonError, SegmentSelector, parameter_cost

@@ -26,11 +26,11 @@ testing, from two unrelated conversations), found one of two ways:
 
 1. audio with :func:`prosody_audio.audio_io.read_audio` (multi-channel files downmixed, with a warning),
    prosody per syllable with :func:`prosody_audio.stream.analyze` (x = (F0, dF0/dt, I) of section 4.1);
-2. motion with :func:`gesture_model.bvh.read_bvh`, the skeleton map of :mod:`gesture_model.skeleton`,
+2. motion with :func:`gesture_motion.bvh.read_bvh`, the skeleton map of :mod:`gesture_motion.skeleton`,
    z and gesture-phase segments (section 2.2, one :class:`GesturePhaseSegmenter` reference per file), and
    the five parameters of section 3.3 in both readings, ``printed`` and ``magnitude``
-   (:mod:`gesture_model.motion_parameters`); a segment with an undefined parameter (no hand motion) is
-   merged into its neighbour (:func:`gesture_model.motion_parameters.merge_undefined_segments`), never
+   (:mod:`gesture_motion.motion_parameters`); a segment with an undefined parameter (no hand motion) is
+   merged into its neighbour (:func:`gesture_motion.motion_parameters.merge_undefined_segments`), never
    floored to a sentinel, and the merges are counted in ``corpus.json`` and the build's warnings;
 3. both on the grid of :mod:`gesture_model.time_grid` (3 steps per second by default); x twice: raw
    (Hz, Hz/s, dB) and per-speaker normalised (:func:`speaker_normalized_table`, the z-scores the prosody
@@ -53,9 +53,9 @@ are test. The assignment depends only on the names, not on file order or machine
 Errors name the file and the problem (:class:`CorpusError` and subclasses): a WAV or BVH without its
 partner, WAV and BVH durations that differ by more than the tolerance (by how much), frame rates outside
 ``[min_fps, max_fps]`` (e.g. a Frame Time written in milliseconds), required joints the skeleton map
-cannot find (:class:`gesture_model.skeleton.MissingJointError`), unreadable audio
+cannot find (:class:`gesture_motion.skeleton.MissingJointError`), unreadable audio
 (:class:`prosody_audio.audio_io.AudioFormatError`) and malformed BVH
-(:class:`gesture_model.bvh.BvhFormatError`). :func:`build_corpus` checks every pair and reports all
+(:class:`gesture_motion.bvh.BvhFormatError`). :func:`build_corpus` checks every pair and reports all
 problems at once in a :class:`CorpusBuildError`.
 
 :func:`load_corpus` returns a :class:`Corpus` whose ``train`` / ``test`` lists hold per-sequence arrays
@@ -80,12 +80,9 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from gesture_model.bvh import BvhMotion, read_bvh
-from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
-from gesture_model.motion_parameters import GridMethod, Reading, merge_undefined_segments, segment_parameters
+from gesture_model.corpus_layouts import consistency_warnings, find_layout
+from gesture_model.corpus_source import CorpusError, CorpusSource, MissingPartnerError, PairSpec, Split
 from gesture_model.progress import progress_bar
-from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy
-from gesture_model.skeleton import SkeletonMap, SkeletonMapError, detect_skeleton_map, load_skeleton_map
 from gesture_model.time_grid import (
     DEFAULT_STEPS_PER_SECOND,
     SyllableTable,
@@ -94,6 +91,11 @@ from gesture_model.time_grid import (
     motion_on_grid,
     prosody_on_grid,
 )
+from gesture_motion.bvh import BvhMotion, read_bvh
+from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+from gesture_motion.motion_parameters import GridMethod, Reading, merge_undefined_segments, segment_parameters
+from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy
+from gesture_motion.skeleton import SkeletonMap, SkeletonMapError, detect_skeleton_map, load_skeleton_map
 from prosody_audio.audio_io import AudioFormatError, read_audio
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.normalization import MIN_STD, SpeakerNormalizer
@@ -109,7 +111,6 @@ DEFAULT_TEST_FRACTION = 7 / 19
 SYNTHETIC_NOTE = ("SYNTHETIC corpus: speech from espeak-ng and motion from the stochastic model of "
                   "gesture_model.synthetic (docs/synthetic_corpus.md), not recordings of people")
 
-Split = Literal["train", "val", "test"]
 Features = Literal["raw", "speaker_normalized"]
 FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 # The project's defaults for y and x, chosen by measurement (docs/evaluation.md: on the synthetic corpus
@@ -118,14 +119,6 @@ FEATURES: tuple[str, ...] = ("raw", "speaker_normalized")
 # library all use these, so predicted horizons and library segments are in the same units.
 DEFAULT_READING: Reading = "magnitude"
 DEFAULT_FEATURES: Features = "speaker_normalized"
-
-
-class CorpusError(ValueError):
-    """A corpus problem; the message names the file and the problem."""
-
-
-class MissingPartnerError(CorpusError):
-    """A WAV without its BVH or a BVH without its WAV."""
 
 
 class DurationMismatchError(CorpusError):
@@ -149,43 +142,9 @@ class CorpusBuildError(CorpusError):
 
 
 # ---------------------------------------------------------------------------------------------- discovery
-@dataclass(frozen=True)
-class PairSpec:
-    """One WAV+BVH pair as found on disk or listed in the manifest."""
-
-    name: str
-    wav: Path
-    bvh: Path
-    skeleton: str | None = None
-    audio_offset_s: float = 0.0
-    split: Split | None = None
-    #: the person speaking and moving, when the layout or manifest names them (per-speaker normalisation)
-    speaker: str | None = None
-    #: the role in a two-party recording (GENEA 2023: main-agent or interloctr), informative
-    role: str | None = None
-
-
-@dataclass(frozen=True)
-class CorpusSource:
-    """The pairs of a corpus directory and its manifest-level settings."""
-
-    root: Path
-    pairs: tuple[PairSpec, ...]
-    synthetic: bool = False
-    description: str = ""
-    skeleton: str | None = None
-    duration_tolerance_s: float | None = None
-    manifest: Path | None = None
-    #: how the pairs were found: "manifest" or a layout of gesture_model.corpus_layouts
-    layout: str = "manifest"
-    #: files left out, each with the reason (e.g. GENEA test WAVs whose motion is withheld)
-    skipped: tuple[str, ...] = ()
-
-
 def discover_pairs(root: str | Path) -> CorpusSource:
     """The pairs of ``root``: from ``manifest.yaml`` if present, else from its layout
     (:func:`gesture_model.corpus_layouts.find_layout`: GENEA 2022/2023, split folders, Trinity, BEAT, flat)."""
-    from gesture_model.corpus_layouts import find_layout  # it builds on this module's PairSpec
 
     root = Path(root)
     if not root.is_dir():
@@ -314,12 +273,14 @@ def _versions() -> dict[str, str]:
 def _code_hash() -> str:
     """sha256 over the source of every module whose output is cached, so a code change rebuilds."""
     import gesture_model
+    import gesture_motion
     import prosody_audio
 
     digest = hashlib.sha256()
-    gm = Path(gesture_model.__file__).parent
-    files = [gm / f"{m}.py" for m in ("bvh", "skeleton", "kinematics", "segmentation", "motion_parameters",
-                                       "time_grid", "corpus")]
+    motion = Path(gesture_motion.__file__).parent
+    model = Path(gesture_model.__file__).parent
+    files = [motion / f"{m}.py" for m in ("bvh", "skeleton", "kinematics", "segmentation", "motion_parameters")]
+    files += [model / f"{m}.py" for m in ("time_grid", "corpus")]
     files += sorted(Path(prosody_audio.__file__).parent.glob("*.py"))
     for path in files:
         digest.update(path.name.encode())
@@ -672,7 +633,6 @@ def corpus_warnings(entries: Sequence[Mapping[str, Any]], steps_per_second: floa
     """What a user should know before training on these built sequences (their ``corpus.json`` entries with
     ``split``): tiny splits (with their step counts and the floor they miss, naming the files), mixed skeletons,
     mixed sample rates, downmixed audio, audio fixed on loading, and merged undefined segments."""
-    from gesture_model.corpus_layouts import consistency_warnings
 
     warnings = []
     for split, floor, why in (

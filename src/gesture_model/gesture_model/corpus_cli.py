@@ -33,9 +33,9 @@ from gesture_model.corpus import (
     load_corpus,
 )
 from gesture_model.corpus_layouts import consistency_warnings, inspect_pairs
-from gesture_model.skeleton import SkeletonMapError
 from gesture_model.synthetic.speech import SpeechSynthesisError
 from gesture_model.time_grid import DEFAULT_STEPS_PER_SECOND
+from gesture_motion.skeleton import SkeletonMapError
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -35,7 +35,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from gesture_model.corpus import CorpusError, CorpusSource, MissingPartnerError, PairSpec, Split
+from gesture_model.corpus_source import CorpusError, CorpusSource, MissingPartnerError, PairSpec, Split
 
 #: folder name (lower case) -> split
 SPLIT_FOLDERS: dict[str, Split] = {
@@ -198,8 +198,8 @@ def inspect_pairs(source: CorpusSource, skeleton: str | None = None) -> list[Pai
     """Durations, sample rates, channels, frame rates and skeleton maps of every pair (nothing is analysed)."""
     import soundfile as sf
 
-    from gesture_model.bvh import read_bvh
-    from gesture_model.skeleton import SkeletonMapError, detect_skeleton_map, load_skeleton_map
+    from gesture_motion.bvh import read_bvh
+    from gesture_motion.skeleton import SkeletonMapError, detect_skeleton_map, load_skeleton_map
 
     facts = []
     for pair in source.pairs:

@@ -100,8 +100,8 @@ from gesture_model.report_tables import (
     to_csv,
     to_markdown,
 )
-from gesture_model.skeleton import SkeletonMapError
 from gesture_model.train_cli import resolve_corpus
+from gesture_motion.skeleton import SkeletonMapError
 
 READINGS = ("printed", "magnitude")
 FULL_CONTEXTS = (1, 2, 3, 4, 5)

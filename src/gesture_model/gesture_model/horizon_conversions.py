@@ -7,16 +7,16 @@
 * :class:`gesture_model.online_synthesis.HorizonPrediction` -> ``MotionHorizon`` (sections 5.5 and 7.1):
   ``first_step_stamp`` = epoch + first_step / r, ``step_period`` = 1 / r, one ``MotionParameters`` per
   step for the mean and one for the standard deviation, mapped by name from y = (T, V, D, A, C)
-  (:attr:`gesture_model.motion_parameters.MotionParameters.ARRAY_ORDER`).
+  (:attr:`gesture_motion.motion_parameters.MotionParameters.ARRAY_ORDER`).
 """
 
 from __future__ import annotations
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_interfaces.msg import MotionParameters as MotionParametersMsg
-from gesture_model.motion_parameters import MotionParameters
 from gesture_model.online_grid import Syllable
 from gesture_model.online_synthesis import HorizonPrediction
+from gesture_motion.motion_parameters import MotionParameters
 from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration, time_to_ns
 
 __all__ = ["NS_PER_S", "horizon_message", "message_field", "ns_to_time", "parameters_message", "seconds_to_duration",

@@ -10,7 +10,7 @@ is ``t_audio = t_motion + audio_offset_s`` (``audio_offset_s`` = audio time of B
 usual corpus where both start together). Step k covers ``[k / r, (k + 1) / r)`` s, r = steps per second,
 and only whole steps that both signals cover are kept: k = ceil(max(0, -offset) r) ..
 floor(min(motion end, audio end - offset) r) - 1 (with a small slack for rounded frame times).
-The grid is aligned with :func:`gesture_model.motion_parameters.parameters_on_grid`, which is reused for y_t.
+The grid is aligned with :func:`gesture_motion.motion_parameters.parameters_on_grid`, which is reused for y_t.
 
 How a step's x_t = (F0, dF0/dt, I) is formed (:func:`prosody_on_grid`), with w_s the overlap in seconds
 of syllable s with the step and Δ = 1 / r the step length:
@@ -33,7 +33,7 @@ of syllable s with the step and Δ = 1 / r the step length:
 
 y_t (:func:`motion_on_grid`): the parameters of the segment containing the step's centre
 (``method="centre"``, default) or the overlap-weighted mean of the log parameters of the segments the step
-overlaps (``method="overlap"``), via :func:`gesture_model.motion_parameters.parameters_on_grid`. Segments
+overlaps (``method="overlap"``), via :func:`gesture_motion.motion_parameters.parameters_on_grid`. Segments
 tile the recording, so every step has a value.
 """
 
@@ -45,8 +45,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gesture_model.motion_parameters import GridMethod, MotionParameters, parameters_on_grid
-from gesture_model.segmentation import Segment
+from gesture_motion.motion_parameters import GridMethod, MotionParameters, parameters_on_grid
+from gesture_motion.segmentation import Segment
 
 #: the report's grid (section 6.2)
 DEFAULT_STEPS_PER_SECOND = 3.0

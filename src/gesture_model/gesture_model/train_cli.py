@@ -80,9 +80,9 @@ from gesture_model.metrics import SeriesScores
 from gesture_model.model_io import save_model
 from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
 from gesture_model.models.hmm_backends import em_progress
-from gesture_model.motion_parameters import Reading
 from gesture_model.progress import progress_bar
-from gesture_model.skeleton import SkeletonMapError
+from gesture_motion.motion_parameters import Reading
+from gesture_motion.skeleton import SkeletonMapError
 
 #: the ``--model`` choices: gesture_model.evaluation's model keys (the report's eight variants)
 MODEL_CHOICES: tuple[str, ...] = tuple(spec.key for spec in MODEL_SPECS)

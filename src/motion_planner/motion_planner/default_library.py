@@ -41,10 +41,10 @@ def default_library_path(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINU
 
 def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINUTES) -> SegmentLibrary:
     """Generate ``minutes`` of synthetic character motion (files of 60 s) and build a library from it."""
-    from gesture_model.bvh import parse_bvh
-    from gesture_model.character_skeleton import SKELETON_MAP_NAME
     from gesture_model.synthetic.generator import FileSpec, SynthesisConfig, independent_timeline, synthesize_motion
+    from gesture_motion.bvh import parse_bvh
     from gesture_motion.character import default_urdf_path
+    from gesture_motion.character_skeleton import SKELETON_MAP_NAME
 
     if not minutes > 0:
         raise LibraryFormatError(f"synthetic library: minutes must be positive, got {minutes}")

@@ -14,7 +14,7 @@ For every segment the library stores
   the pelvis (about ``up_axis``) at the segment's first frame is removed, so segments of takes facing
   different directions can follow each other;
 * its five parameters y = (T, V, D, A, C) of section 3.3 (order of
-  :attr:`gesture_model.motion_parameters.MotionParameters.ARRAY_ORDER`, the report's y_t of 5.1);
+  :attr:`gesture_motion.motion_parameters.MotionParameters.ARRAY_ORDER`, the report's y_t of 5.1);
 * ``preceding`` / ``following``: the neighbouring segment in its source take (-1 at a take's ends);
 * the section-7.3 summary, see :mod:`motion_planner.segment_distance`.
 
@@ -44,7 +44,7 @@ from scipy.spatial.transform import Rotation
 from motion_planner.blending import local_to_world
 
 if TYPE_CHECKING:
-    from gesture_model.motion_parameters import Reading
+    from gesture_motion.motion_parameters import Reading
 
 FORMAT_VERSION = 1
 
@@ -420,20 +420,20 @@ def build_library_from_bvh(
     up_axis: str = "y",
     forward_axis: str = "z",
 ) -> SegmentLibrary:
-    """A library from BVH files (paths or :class:`gesture_model.bvh.BvhMotion`) and a skeleton map.
+    """A library from BVH files (paths or :class:`gesture_motion.bvh.BvhMotion`) and a skeleton map.
 
-    Uses gesture_model for everything of chapters 2-3: FK (:mod:`gesture_model.kinematics`), the
-    section-2.2 segmentation (:class:`gesture_model.segmentation.GesturePhaseSegmenter`, fitted on all
+    Uses gesture_model for everything of chapters 2-3: FK (:mod:`gesture_motion.kinematics`), the
+    section-2.2 segmentation (:class:`gesture_motion.segmentation.GesturePhaseSegmenter`, fitted on all
     sources so they share one threshold) and the section-3.3 parameters
-    (:func:`gesture_model.motion_parameters.segment_parameters`). ``skeleton`` is a
-    :class:`gesture_model.skeleton.SkeletonMap` or a shipped map's name; None detects it per file.
+    (:func:`gesture_motion.motion_parameters.segment_parameters`). ``skeleton`` is a
+    :class:`gesture_motion.skeleton.SkeletonMap` or a shipped map's name; None detects it per file.
     BVH files are Y-up with Z forward by convention (``up_axis``/``forward_axis`` otherwise).
     """
-    from gesture_model.bvh import BvhMotion, read_bvh
-    from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
-    from gesture_model.motion_parameters import segment_parameters
-    from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy
-    from gesture_model.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
+    from gesture_motion.bvh import BvhMotion, read_bvh
+    from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+    from gesture_motion.motion_parameters import segment_parameters
+    from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy
+    from gesture_motion.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
 
     motions = [s if isinstance(s, BvhMotion) else read_bvh(s) for s in sources]
     if not motions:
@@ -483,7 +483,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("-o", "--output", type=Path, required=True, help="library file to write (.npz)")
     parser.add_argument("--skeleton", default=None, help="skeleton map name or YAML (default: detect per file)")
     parser.add_argument("--reading", choices=("printed", "magnitude"), default="magnitude",
-                        help="section-3.3 reading of V, A, C (see gesture_model.motion_parameters)")
+                        help="section-3.3 reading of V, A, C (see gesture_motion.motion_parameters)")
     args = parser.parse_args(argv)
     library = build_library_from_bvh(args.bvh, skeleton=args.skeleton, reading=args.reading)
     library.save(args.output)

@@ -25,14 +25,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 
+from gesture_model.inference import decode_states, synthesize
 from gesture_model.models.context import check_context, stack_context
 from gesture_model.models.entropic import entropic_map
+from gesture_model.models.features import INPUT_FEATURES, N_INPUT, N_OUTPUT, OUTPUT_FEATURES
 from gesture_model.models.hmm_backends import fit_in_log_space_if_needed, make_gaussian_hmm
 
-INPUT_FEATURES: tuple[str, ...] = ("F0", "dF0_dt", "intensity")
-OUTPUT_FEATURES: tuple[str, ...] = ("T", "V", "D", "A", "C")
-N_INPUT = len(INPUT_FEATURES)
-N_OUTPUT = len(OUTPUT_FEATURES)
 # a feature whose training spread is below this is left unscaled (constant columns)
 _MIN_SCALE = 1e-8
 
@@ -273,14 +271,10 @@ class LatentStateModel(GestureModel):
         output distribution) or "posterior_mean" (mean under the state distribution the mode
         selects with).
         """
-        from gesture_model.inference import synthesize
-
         return synthesize(self, self._check_predict_input(X), mode=mode, output=output)
 
     def predict_states(self, X: ArrayLike, mode: str = "viterbi") -> NDArray[np.int64]:
         """The selected hidden-state sequence (T,) for one prosody sequence."""
-        from gesture_model.inference import decode_states
-
         states, _ = decode_states(self, self._check_predict_input(X), mode=mode)
         return states
 

@@ -48,14 +48,6 @@ import numpy as np
 import soundfile as sf
 import yaml
 
-from gesture_model.bvh import format_bvh
-from gesture_model.character_skeleton import (
-    SKELETON_MAP_NAME,
-    CharacterSkeleton,
-    default_urdf_path,
-    hinge_columns,
-    load_character_skeleton,
-)
 from gesture_model.synthetic.discourse import (
     GESTURE_STYLES,
     INITIAL,
@@ -77,6 +69,14 @@ from gesture_model.synthetic.gestures import (
 )
 from gesture_model.synthetic.speech import DEFAULT_VOICES, check_voices, synthesize_ssml
 from gesture_model.synthetic.text_bank import TOPICS
+from gesture_motion.bvh import format_bvh
+from gesture_motion.character_skeleton import (
+    SKELETON_MAP_NAME,
+    CharacterSkeleton,
+    default_urdf_path,
+    hinge_columns,
+    load_character_skeleton,
+)
 from prosody_audio.stream import analyze
 
 GENERATOR_VERSION = "1"

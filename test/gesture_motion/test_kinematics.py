@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gesture_model.bvh import BvhMotion, read_bvh
-from gesture_model.kinematics import (
+from gesture_motion.bvh import BvhMotion, read_bvh
+from gesture_motion.kinematics import (
     angular_velocity,
     forward_kinematics,
     hand_positions,
@@ -17,7 +17,7 @@ from gesture_model.kinematics import (
     local_rotations,
     report_angular_velocities,
 )
-from gesture_model.skeleton import load_skeleton_map
+from gesture_motion.skeleton import load_skeleton_map
 
 ZXY6 = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 ZXY3 = ("Zrotation", "Xrotation", "Yrotation")

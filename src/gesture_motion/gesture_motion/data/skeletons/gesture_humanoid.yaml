@@ -1,4 +1,4 @@
-# The project character's own BVH skeleton (gesture_model.character_skeleton, derived from
+# The project character's own BVH skeleton (gesture_motion.character_skeleton, derived from
 # urdf/gesture_humanoid.urdf): BVH joints are named after the URDF joints, one spherical BVH joint
 # (Z X Y channels) per x -> y -> z hinge chain, centimetres, root `pelvis` fixed to the world.
 # The legs are fixed joints in the URDF (their channels stay 0) but are mapped, so every report

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gesture_model.bvh import read_bvh
-from gesture_model.motion_parameters import (
+from gesture_motion.bvh import read_bvh
+from gesture_motion.motion_parameters import (
     DEFAULT_LOG_FLOOR,
     MotionParameters,
     compute_motion_parameters,
@@ -17,8 +17,8 @@ from gesture_model.motion_parameters import (
     parameters_on_grid,
     segment_parameters,
 )
-from gesture_model.segmentation import Segment
-from gesture_model.skeleton import detect_skeleton_map
+from gesture_motion.segmentation import Segment
+from gesture_motion.skeleton import detect_skeleton_map
 
 FLOOR = math.log(DEFAULT_LOG_FLOOR)
 
@@ -206,7 +206,7 @@ def test_position_smoothing_damps_acceleration_noise(mocap_dir: Path) -> None:
 
 
 def test_segments_without_hand_motion_are_merged_not_floored() -> None:
-    from gesture_model.motion_parameters import merge_undefined_segments
+    from gesture_motion.motion_parameters import merge_undefined_segments
 
     dt = 1 / 30
     t = np.arange(60) * dt

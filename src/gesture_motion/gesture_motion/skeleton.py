@@ -31,7 +31,7 @@ Joints of the legs and the head are optional (upper-body captures may lack them)
 both hands are :data:`REQUIRED_JOINTS` and a missing one raises :class:`MissingJointError` naming the
 skeleton file, the joint and the names that are available.
 
-Shipped skeletons (``gesture_model/data/skeletons/*.yaml``) are found by name with
+Shipped skeletons (``gesture_motion/data/skeletons/*.yaml``) are found by name with
 :func:`load_skeleton_map`; :func:`detect_skeleton_map` picks the one that fits a BVH file.
 """
 
@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gesture_model.bvh import BvhMotion
+from gesture_motion.bvh import BvhMotion
 
 #: The report's joints (section 2.1), in the order used for angular-velocity arrays. The report says
 #: "14 joints" but its list (three per arm, three per leg, pelvis, abdomen, neck) has 15; all 15 are kept.
@@ -312,8 +312,8 @@ def _is_ancestor(parents: np.ndarray, ancestor: int, joint: int) -> bool:
 
 
 def available_skeleton_maps() -> list[str]:
-    """Names of the skeleton maps shipped in ``gesture_model/data/skeletons``."""
-    folder = importlib.resources.files("gesture_model").joinpath(*_PACKAGE_SKELETONS)
+    """Names of the skeleton maps shipped in ``gesture_motion/data/skeletons``."""
+    folder = importlib.resources.files("gesture_motion").joinpath(*_PACKAGE_SKELETONS)
     return sorted(entry.name[: -len(".yaml")] for entry in folder.iterdir() if entry.name.endswith(".yaml"))
 
 
@@ -322,7 +322,7 @@ def load_skeleton_map(name_or_path: str | Path) -> SkeletonMap:
     text = str(name_or_path)
     if isinstance(name_or_path, Path) or text.endswith((".yaml", ".yml")) or "/" in text:
         return SkeletonMap.from_yaml(name_or_path)
-    resource = importlib.resources.files("gesture_model").joinpath(*_PACKAGE_SKELETONS, f"{text}.yaml")
+    resource = importlib.resources.files("gesture_motion").joinpath(*_PACKAGE_SKELETONS, f"{text}.yaml")
     if not resource.is_file():
         raise SkeletonMapError(f"no shipped skeleton map named {text!r}; available: {available_skeleton_maps()}")
     try:
@@ -355,5 +355,5 @@ def detect_skeleton_map(
     report = "; ".join(f"{m.name} lacks {sorted(set(m.missing_in(motion).values()))}" for m in maps)
     raise MissingJointError(
         f"no skeleton map fits {motion.source} ({report or 'no candidates'}); "
-        f"its joints are {motion.joint_names}. Write a skeleton YAML for it (see gesture_model.skeleton)."
+        f"its joints are {motion.joint_names}. Write a skeleton YAML for it (see gesture_motion.skeleton)."
     )

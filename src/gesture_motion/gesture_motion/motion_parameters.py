@@ -43,10 +43,10 @@ from typing import ClassVar, Literal
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from gesture_model.bvh import BvhMotion
-from gesture_model.kinematics import forward_kinematics, hand_positions, report_angular_velocities
-from gesture_model.segmentation import GesturePhaseSegmenter, Segment, motion_energy
-from gesture_model.skeleton import ResolvedSkeleton, SkeletonMap
+from gesture_motion.bvh import BvhMotion
+from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+from gesture_motion.segmentation import GesturePhaseSegmenter, Segment, motion_energy
+from gesture_motion.skeleton import ResolvedSkeleton, SkeletonMap
 
 Reading = Literal["printed", "magnitude"]
 GridMethod = Literal["centre", "overlap"]

@@ -10,7 +10,7 @@ A BVH file has two parts:
     ``Frames: N``, ``Frame Time: dt`` (seconds), then N lines of numbers, one value per channel, in the
     order the channels were declared (depth-first over the hierarchy).
 
-Conventions used by :mod:`gesture_model.kinematics` (they are the ones of the Biovision format and of the
+Conventions used by :mod:`gesture_motion.kinematics` (they are the ones of the Biovision format and of the
 GENEA/Trinity/Talking-With-Hands exports): rotation channels are Euler angles in degrees, applied as
 *intrinsic* rotations in the order they are listed (``Zrotation Xrotation Yrotation`` means
 ``R = Rz @ Rx @ Ry``); position channels, when a joint has them, *replace* the corresponding component of

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gesture_model.bvh import read_bvh
-from gesture_model.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
-from gesture_model.skeleton import detect_skeleton_map
+from gesture_motion.bvh import read_bvh
+from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy, motion_energy_of
+from gesture_motion.skeleton import detect_skeleton_map
 
 DT = 0.1
 

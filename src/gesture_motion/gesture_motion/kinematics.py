@@ -1,6 +1,6 @@
 """Forward kinematics and joint angular velocities of BVH motion (report sections 2.1-2.2).
 
-Conventions (those of BVH, see :mod:`gesture_model.bvh`):
+Conventions (those of BVH, see :mod:`gesture_motion.bvh`):
 
 * a joint's local rotation is the product of its rotation channels in the order listed, as *intrinsic*
   rotations: channels ``Zrotation Xrotation Yrotation`` with angles (z, x, y) give
@@ -14,7 +14,7 @@ Angular velocity (section 2.2's omega_j) is computed from the rotation between c
 ``dR = R[i-1]^-1 @ R[i]``, as ``omega[i] = rotvec(dR) / dt`` (rad/s, expressed in the joint's own frame at
 frame i-1; its norm is the same in any frame). The report's omega_j is the *joint's* angular velocity,
 i.e. of the joint's rotation relative to its parent, so :func:`report_angular_velocities` uses the
-local (parent-relative, or ``relative_to``-relative, see :mod:`gesture_model.skeleton`) rotations, not
+local (parent-relative, or ``relative_to``-relative, see :mod:`gesture_motion.skeleton`) rotations, not
 the world ones (a world angular velocity would count a shoulder turn again in the elbow and wrist).
 """
 
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from gesture_model.bvh import BvhMotion
-from gesture_model.skeleton import ResolvedSkeleton, SkeletonMap
+from gesture_motion.bvh import BvhMotion
+from gesture_motion.skeleton import ResolvedSkeleton, SkeletonMap
 
 _AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 

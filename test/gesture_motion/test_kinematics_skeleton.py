@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import yaml
 
-from gesture_model.bvh import BvhMotion, read_bvh
-from gesture_model.skeleton import (
+from gesture_motion.bvh import BvhMotion, read_bvh
+from gesture_motion.skeleton import (
     DEFAULT_WEIGHTS,
     REPORT_JOINTS,
     MissingJointError,

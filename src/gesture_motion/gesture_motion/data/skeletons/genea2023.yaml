@@ -3,7 +3,7 @@
 # Root `body_world` carries the global placement; `b_root` is the pelvis. Twist helper joints
 # (b_*_arm_twist, b_*_wrist_twist, b_*_foot_twist) and the scapula joints (p_*_scap) sit between the
 # report's joints, so each report joint is measured against the previous report joint (`relative_to`)
-# and its angular velocity includes the twist. Weights u_j: see gesture_model.skeleton.DEFAULT_WEIGHTS.
+# and its angular velocity includes the twist. Weights u_j: see gesture_motion.skeleton.DEFAULT_WEIGHTS.
 name: genea2023
 description: GENEA 2023 / Talking With Hands skeleton (b_root, b_spine0..3, b_l_arm, b_l_forearm, ...)
 units: cm

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gesture_model.bvh import BvhFormatError, BvhMotion, format_bvh, parse_bvh, read_bvh, write_bvh
+from gesture_motion.bvh import BvhFormatError, BvhMotion, format_bvh, parse_bvh, read_bvh, write_bvh
 
 SAMPLES = {
     # file: (joints, channels, frames, frame time)

@@ -1,8 +1,8 @@
 """The project character's own BVH skeleton, derived from its URDF (``urdf/gesture_humanoid.urdf``).
 
 Motion made for the character (the synthetic corpus, synthesised gestures) is written as an ordinary BVH
-file on this skeleton, so :mod:`gesture_model.bvh`, :mod:`gesture_model.kinematics` and
-:mod:`gesture_model.segmentation` treat it exactly like a motion-capture corpus (report sections 2.1-2.2);
+file on this skeleton, so :mod:`gesture_motion.bvh`, :mod:`gesture_motion.kinematics` and
+:mod:`gesture_motion.segmentation` treat it exactly like a motion-capture corpus (report sections 2.1-2.2);
 its skeleton map is the shipped ``data/skeletons/gesture_humanoid.yaml``.
 
 How the URDF becomes a BVH hierarchy:
@@ -23,7 +23,7 @@ How the URDF becomes a BVH hierarchy:
 * End Sites at the far end of each leaf link (hand tips, top of the head, toes), for drawing only.
 
 Because the conversion is a rigid renaming of axes, forward kinematics of a BVH frame equals the URDF's
-forward kinematics at the same hinge angles (tested in ``test/gesture_model/test_character_skeleton.py``).
+forward kinematics at the same hinge angles (tested in ``test/gesture_motion/test_character_skeleton.py``).
 Joint limits come from the URDF ``<limit>`` tags; :meth:`CharacterSkeleton.clip_to_limits` enforces them.
 """
 
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gesture_model.bvh import BvhMotion
+from gesture_motion.bvh import BvhMotion
 from gesture_motion.character import default_urdf_path
 
 #: BVH position units per metre: the character's BVH files are in centimetres (like GENEA's)
@@ -86,7 +86,7 @@ class HingeLimit:
 class CharacterSkeleton:
     """BVH hierarchy of the character and how its channels map to the URDF hinges.
 
-    Joints are in depth-first order (parents first), as :func:`gesture_model.bvh.write_bvh` needs.
+    Joints are in depth-first order (parents first), as :func:`gesture_motion.bvh.write_bvh` needs.
     """
 
     joint_names: tuple[str, ...]

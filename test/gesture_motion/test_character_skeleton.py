@@ -1,4 +1,4 @@
-"""The character's BVH skeleton (gesture_model.character_skeleton) against its URDF."""
+"""The character's BVH skeleton (gesture_motion.character_skeleton) against its URDF."""
 
 from __future__ import annotations
 
@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gesture_model.bvh import format_bvh, parse_bvh
-from gesture_model.character_skeleton import (
+from gesture_motion.bvh import format_bvh, parse_bvh
+from gesture_motion.character_skeleton import (
     CharacterSkeletonError,
     bvh_to_urdf,
     degrees_within_limits,
     load_character_skeleton,
 )
-from gesture_model.kinematics import forward_kinematics
-from gesture_model.segmentation import motion_energy_of
-from gesture_model.skeleton import detect_skeleton_map, load_skeleton_map
+from gesture_motion.kinematics import forward_kinematics
+from gesture_motion.segmentation import motion_energy_of
+from gesture_motion.skeleton import detect_skeleton_map, load_skeleton_map
 
 # BVH joint -> URDF link whose frame origin is that joint
 LINK_OF_JOINT = {

@@ -49,9 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from gesture_model.bvh import BvhMotion
-from gesture_model.kinematics import report_angular_velocities
-from gesture_model.skeleton import ResolvedSkeleton, SkeletonMap
+from gesture_motion.bvh import BvhMotion
+from gesture_motion.kinematics import report_angular_velocities
+from gesture_motion.skeleton import ResolvedSkeleton, SkeletonMap
 
 #: fewest frames of a segment: with the next segment's first frame that is 3 positions, 2 velocities and an
 #: acceleration, so V, A and C of section 3.3 are defined; a recording's last segment, which has no next
