@@ -129,6 +129,10 @@ def running(genea_library: SegmentLibrary, tmp_path_factory: pytest.TempPathFact
                      "-p", f"library_path:={library_path}", "-p", f"watchdog_timeout_s:={WATCHDOG_TIMEOUT_S}",
                      "-p", f"watchdog_hold_s:={WATCHDOG_HOLD_S}", "-p", f"rest_speed_rad_s:={REST_SPEED}",
                      "-p", "initial_state_timeout_s:=5.0", "-p", f"lookahead_s:={LOOKAHEAD_S}",
+                     # these tests check the commanded stream point by point; a closed-loop re-plan (a simulator
+                     # starved by a busy machine) restarts it from the measured state, a step by design
+                     # (test_stream_safety and bench_fault_matrix cover the closed loop)
+                     "-p", "replan_tolerance_rad:=0.0",
                      "-r", "horizon:=/gesture/horizon", "-r", "joint_trajectory:=/joint_trajectory",
                      "-r", "joint_states:=/joint_states", "-r", "estop:=/motion_planner/estop_in")
     client = SpeechSide(genea_library)

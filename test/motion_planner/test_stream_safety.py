@@ -439,6 +439,23 @@ def test_closed_loop_deviation_tolerates_servo_lag_and_restart_follows_the_measu
     assert safe.deviation(now, stuck, lag_s=0.1)[0] < 1e-9  # the plan is where the arm is
 
 
+def test_a_restart_at_the_grid_time_keeps_one_point_per_period_across_the_splice() -> None:
+    """The closed loop re-plans at a timer tick, which need not fall on the points' grid: restarting at
+    ``grid_time`` keeps the receiver's points ``point_period`` apart."""
+    safe, _ = _lively_run(2.0)
+    sent = safe.receiver.window(1.0, 2.0)[0]
+    now = 2.0 + 0.37 * DT  # a late timer tick
+    restart = safe.grid_time(now)
+    assert restart <= now and now - restart < DT
+    assert np.allclose(np.diff(np.append(sent[sent < restart - 1e-9], restart)), DT)
+    q, v = safe.receiver_state(restart)
+    safe.restart_from(restart, q, v)
+    chunk = safe.next_chunk(now)
+    assert chunk is not None
+    times = np.concatenate([sent[sent <= restart + 1e-9], chunk.times[:chunk.planned]])
+    assert np.allclose(np.diff(times), DT)
+
+
 def test_receiver_state_before_the_first_point_is_the_start_state() -> None:
     """A joint state stamped before the stream started (a slow simulator): the receiver held the start pose."""
     safe = make_safe_stream(LIBRARIES[0], start=5.0)

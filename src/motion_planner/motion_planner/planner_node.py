@@ -481,7 +481,7 @@ class MotionPlannerNode(ParameterNode):
         off, joint = self.safe.deviation(t, q, lag)
         if off <= tolerance:
             return
-        restart = now - self.period_s
+        restart = self.safe.grid_time(now)
         self.safe.restart_from(restart, q + v * (restart - t), v)
         self._last_replan = now
         self.replans += 1

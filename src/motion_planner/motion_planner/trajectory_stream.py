@@ -334,12 +334,17 @@ class SafeStream:
         rest -- instead of jumping to where its plan went on meanwhile. Returns whether it restarted."""
         if not self.stalled(now):
             return False
-        periods = math.floor((now - self._last_sent_time) / self.point_period + 1e-9)
-        restart = self._last_sent_time + periods * self.point_period
+        restart = self.grid_time(now)
         q, v = self.receiver_state(restart)
         self.restart_from(restart, q, v)
         self.stalls += 1
         return True
+
+    def grid_time(self, t: float) -> float:
+        """The last time at or before ``t`` on the grid of the points sent (``point_period`` apart): a
+        restart there keeps one point per period across the splice, as receivers that resample expect."""
+        periods = math.floor((t - self._last_sent_time) / self.point_period + 1e-9)
+        return self._last_sent_time + periods * self.point_period
 
     def receiver_state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (linear between points) and velocity (backward difference over ``point_period``) the
