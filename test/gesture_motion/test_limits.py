@@ -144,3 +144,30 @@ def test_check_trajectory_names_each_kind_of_violation() -> None:
     assert any(p.startswith("a: velocity 3") for p in check_trajectory(limits, too_fast, dt))
     jerk = np.array([[0.0, 0.0], [0.0, 0.0], [0.015, 0.0]])  # 0 -> 1.5 rad/s in one step = 150 rad/s^2
     assert check_trajectory(limits, jerk, dt) == ["a: acceleration 150 beyond 100 at point 2"]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_block_of_steps_gives_the_floats_of_one_step_at_a_time(seed: int) -> None:
+    """step_block (the planner's per-block path) against step: saturating targets, limits reached, a per-step
+    speed cap, braking from a state faster than the cap, non-finite targets."""
+    rng = np.random.default_rng(seed)
+    joints = 6
+    limits = JointLimitArrays(tuple(f"j{k}" for k in range(joints)), -rng.uniform(0.3, 2, joints),
+                              rng.uniform(0.3, 2, joints), rng.uniform(0.5, 4, joints), rng.uniform(2, 30, joints))
+    start = rng.uniform(-1, 1, joints)
+    velocity = rng.uniform(-1, 1, joints)
+    one, block = LimitsFilter(limits, start, velocity), LimitsFilter(limits, start, velocity)
+    dt = 0.01
+    for _ in range(6):
+        n = int(rng.integers(1, 40))
+        targets = np.cumsum(rng.normal(0, 0.05, (n, joints)), axis=0) + rng.uniform(-3, 3, joints)
+        if seed == 3 and n > 2:
+            targets[n // 2, 1] = math.nan  # "hold the last target": the point-by-point path
+        caps = [None if rng.random() < 0.3 else float(rng.uniform(0.05, 3)) for _ in range(n)]
+        expected = [one.step(targets[i], dt, caps[i]) for i in range(n)]
+        positions, velocities = block.step_block(targets, dt, caps)
+        assert np.array_equal(positions, np.array([q for q, _ in expected]))
+        assert np.array_equal(velocities, np.array([v for _, v in expected]))
+        assert np.array_equal(block.positions, one.positions) and np.array_equal(block.velocities, one.velocities)
+    with pytest.raises(LimitsError, match="max_speeds"):
+        block.step_block(np.zeros((2, joints)), dt, [None])

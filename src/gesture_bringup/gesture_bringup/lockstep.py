@@ -87,7 +87,8 @@ class PlayerRecorder(Node):
     """Publishes the bag's syllables when told; records what model and planner publish (raw CDR bytes)."""
 
     def __init__(self, context: Context) -> None:
-        super().__init__("lockstep_player", context=context)
+        super().__init__("lockstep_player", context=context, start_parameter_services=False, enable_rosout=False,
+                         parameter_overrides=[Parameter("start_type_description_service", value=False)])
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.syllable_publisher = self.create_publisher(SyllableProsody, SYLLABLES_TOPIC, reliable)
         keep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -106,11 +107,13 @@ class PlayerRecorder(Node):
 
 @dataclass
 class LockstepResult:
-    """``wall_s``: the replay itself (from the first event to the last); ``startup_s``: building the nodes
-    (model file, motion library) and matching their topics before it."""
+    """``wall_s``: the replay itself (from the first event to the last); ``cpu_s``: the process's CPU time
+    over it (what other jobs on the machine change least); ``startup_s``: building the nodes (model file,
+    motion library) and matching their topics before it."""
 
     replayed_s: float
     wall_s: float
+    cpu_s: float
     startup_s: float
     events: int
     syllables: int
@@ -122,6 +125,11 @@ class LockstepResult:
     @property
     def real_time_factor(self) -> float:
         return self.replayed_s / max(self.wall_s, 1e-9)
+
+    @property
+    def cpu_real_time_factor(self) -> float:
+        """Bag seconds per CPU second: the real-time factor on a core of its own."""
+        return self.replayed_s / max(self.cpu_s, 1e-9)
 
     @property
     def digest(self) -> str:
@@ -146,14 +154,17 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
     started = time.perf_counter()
     context = Context()
     rclpy.init(context=context, args=["--ros-args", *ros_args])
-    sim_time = Parameter("use_sim_time", value=True)
+    # sim time; no parameter or type-description services and no /rosout: every entity a node has is
+    # looked at in each executor wait, and nobody calls these during a replay
+    overrides = [Parameter("use_sim_time", value=True), Parameter("start_type_description_service", value=False)]
+    slim: dict[str, Any] = {"context": context, "start_parameter_services": False, "enable_rosout": False}
     nodes: list[Node] = []
     try:
-        model = GestureModelNode(context=context, parameter_overrides=[sim_time], cli_args=[
+        model = GestureModelNode(**slim, parameter_overrides=overrides, cli_args=[
             "--ros-args", "--params-file", str(model_params), "-r", f"syllables:={SYLLABLES_TOPIC}",
             "-r", f"horizon:={HORIZON_TOPIC}"])
         nodes.append(model)
-        planner = MotionPlannerNode(context=context, parameter_overrides=[sim_time, Parameter("lockstep", value=True)],
+        planner = MotionPlannerNode(**slim, parameter_overrides=[*overrides, Parameter("lockstep", value=True)],
                                     cli_args=["--ros-args", "--params-file", str(planner_params),
                                               "-r", f"horizon:={HORIZON_TOPIC}",
                                               "-r", f"joint_trajectory:={TRAJECTORY_TOPIC}"])
@@ -206,7 +217,7 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
                                 tail_s)
     if schedule.timers["planner"].period_ns != planner_timer.timer_period_ns:
         raise LockstepError(f"the planner's timer period is {planner_timer.timer_period_ns} ns, not its lookahead_s")
-    replay_started = time.perf_counter()
+    replay_started, cpu_started = time.perf_counter(), time.process_time()
     pacer = Pacer(schedule.start_ns, rate)
     published = 0
     events = 0
@@ -230,10 +241,10 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
                                        and len(io.received[TRAJECTORY_TOPIC]) == planner.sent_messages),
                     lambda: "the recorder to take every horizon and trajectory")
         events += 1
-    wall_s = time.perf_counter() - replay_started
+    wall_s, cpu_s = time.perf_counter() - replay_started, time.process_time() - cpu_started
     load_after = os.getloadavg()[0]
     counts = {SYLLABLES_TOPIC: published, **{t: len(v) for t, v in io.received.items()}}
-    return LockstepResult(schedule.duration_s, wall_s, replay_started - started, events, len(messages), counts,
+    return LockstepResult(schedule.duration_s, wall_s, cpu_s, replay_started - started, events, len(messages), counts,
                           {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after)
 
 
@@ -269,7 +280,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gesture-bag-lockstep: {error}", file=sys.stderr)
         return 2
     print(f"lockstep replay of {args.bag}: {result.replayed_s:.1f} s of bag time in {result.wall_s:.2f} s wall = "
-          f"{result.real_time_factor:.1f}x real time ({result.events} events, after {result.startup_s:.1f} s of "
+          f"{result.real_time_factor:.1f}x real time, {result.cpu_s:.2f} s CPU = {result.cpu_real_time_factor:.1f}x "
+          f"on a core of its own ({result.events} events, after {result.startup_s:.1f} s of "
           f"start-up; load average "
           f"{result.load_before:.2f} before, {result.load_after:.2f} after; {os.cpu_count()} cores)")
     print("messages: " + ", ".join(f"{t} {n}" for t, n in result.counts.items()))

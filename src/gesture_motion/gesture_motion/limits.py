@@ -207,6 +207,58 @@ class LimitsFilter:
         correction = np.sign(error) * np.minimum(np.abs(error) / dt, braking_speed(np.abs(error), lim.acceleration, dt))
         return self._advance(self._bounded_velocity(feed_forward + correction, dt, max_speed), dt)
 
+    def step_block(self, targets: np.ndarray, dt: float, max_speeds: Sequence[float | None] | None = None,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step` for each row of ``targets`` (n, J) in turn, ``max_speeds[i]`` (a number or None) for
+        row ``i``: returns (positions, velocities), each (n, J), the same floats as ``n`` calls of
+        :meth:`step` (a test compares them). What does not depend on the filter's state (the targets'
+        clamp and feed-forward, the speed caps) is computed once for the block; the recursion does the
+        rest, with the three braking speeds of a step in one call. Rows with a non-finite target take the
+        point-by-point path."""
+        if not (dt > 0 and math.isfinite(dt)):
+            raise LimitsError(f"step period must be a positive number of seconds, got {dt}")
+        lim = self.limits
+        rows = np.asarray(targets, dtype=float)
+        n, joints = rows.shape[0], self.positions.shape[0]
+        if rows.ndim != 2 or rows.shape[1] != joints:
+            raise LimitsError(f"targets: expected (n, {joints}) values, got {rows.shape}")
+        caps = [None] * n if max_speeds is None else list(max_speeds)
+        if len(caps) != n:
+            raise LimitsError(f"max_speeds: expected {n} values (one per target), got {len(caps)}")
+        positions, velocities = np.empty((n, joints)), np.empty((n, joints))
+        if n == 0:
+            return positions, velocities
+        if not np.all(np.isfinite(rows)):
+            for i in range(n):
+                positions[i], velocities[i] = self.step(rows[i], dt, caps[i])
+            return positions, velocities
+        clamped = np.clip(rows, lim.lower, lim.upper)
+        feed_forward = np.clip((clamped - np.vstack([self._last_target[None, :], clamped[:-1]])) / dt,
+                               -lim.velocity, lim.velocity)
+        planned_step = feed_forward * dt
+        speeds = [lim.velocity if cap is None else np.minimum(lim.velocity, cap) for cap in caps]
+        acc_step = lim.acceleration * dt
+        q, v = self.positions, self.velocities
+        for i in range(n):
+            error = clamped[i] - q - planned_step[i]
+            magnitude = np.abs(error)
+            braking = braking_speed(np.stack([magnitude, lim.upper - q, q - lim.lower]), lim.acceleration, dt)
+            desired = feed_forward[i] + np.sign(error) * np.minimum(magnitude / dt, braking[0])
+            upper_bound = np.minimum(np.minimum(speeds[i], braking[1]), v + acc_step)
+            lower_bound = np.maximum(-np.minimum(speeds[i], braking[2]), v - acc_step)
+            chosen = np.clip(desired, lower_bound, upper_bound)
+            empty = lower_bound > upper_bound
+            if np.any(empty):
+                hard = np.where(v > 0, np.maximum(v - acc_step, -lim.velocity), np.minimum(v + acc_step, lim.velocity))
+                chosen = np.where(empty, hard, chosen)
+            q_new = np.clip(q + chosen * dt, lim.lower, lim.upper)
+            v = (q_new - q) / dt
+            q = q_new
+            positions[i], velocities[i] = q, v
+        self.positions, self.velocities = q, v
+        self._last_target = clamped[-1].copy()
+        return positions, velocities
+
     def stop_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Decelerate every joint toward zero velocity at (at most) its acceleration limit."""
         if not (dt > 0 and math.isfinite(dt)):

@@ -584,11 +584,13 @@ class AnimationStream:
         q = self.joint_map.to_joint_positions(np.concatenate([blended_locals, desired_local, previous_local]),
                                               lib.joint_names)
         desired_speeds = np.max(np.abs(q[n:2 * n] - q[2 * n:]), axis=1)
-        for i, t in enumerate(times):
-            self._desired_speeds.append(float(desired_speeds[i]) / dt)
-            position, velocity = self.filter.step(q[i], dt, self._speed_bound())
-            self._time = t
-            self._points.append((t, position, velocity))
+        bounds = []  # the governor's bound at each point: the desired speeds up to and including it
+        for speed in desired_speeds:
+            self._desired_speeds.append(float(speed) / dt)
+            bounds.append(self._speed_bound())
+        positions, velocities = self.filter.step_block(q[:n], dt, bounds)
+        self._points.extend(zip(times, positions, velocities, strict=True))
+        self._time = times[-1]
 
     def _drop_before(self, now: float) -> None:
         while self._points and self._points[0][0] < now - 1e-9:
