@@ -10,12 +10,13 @@ analysed once by the prosody node's pipeline and repeated to ``--minutes`` of sp
 * ``--runs`` lockstep replays through the model and planner nodes (``gesture-bag-lockstep``'s
   :func:`gesture_bringup.lockstep.run_lockstep`) at each of ``--rates`` (0 = as fast as the CPU allows;
   R > 0 caps it at R x real time), each printing its real-time factor (bag seconds per wall second of the
-  replay itself, start-up not included), the load average before and after, and the sha256 of the
+  replay itself, start-up not included; and per CPU second of the process, which other jobs change
+  least), the load average before and after, and the sha256 of the
   horizons and trajectories;
 * with ``--hogs N``, the same again with N busy-loop processes beside it (``python -c 'while True: pass'``,
   ended by their pid afterwards);
 * the in-process replay of the model (:func:`gesture_bag.lockstep_replay.replay_model`, no DDS): its
-  real-time factor and whether its horizons' sha256 is the ROS replays'.
+  real-time factor (wall and CPU time) and whether its horizons' sha256 is the ROS replays'.
 
 The last line says whether every digest agreed.
 """
@@ -87,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         digests.add((result.digests[HORIZON_TOPIC], result.digests[TRAJECTORY_TOPIC]))
         horizon_digests.add(result.digests[HORIZON_TOPIC])
         print(f"ROS lockstep, rate {'uncapped' if rate == 0 else f'{rate:g}x cap'}, {hogs} CPU hogs: "
-              f"{result.replayed_s:.1f} s of bag in {result.wall_s:.2f} s = {result.real_time_factor:.1f}x real time "
+              f"{result.replayed_s:.1f} s of bag in {result.wall_s:.2f} s = {result.real_time_factor:.1f}x real time, "
+              f"CPU {result.cpu_s:.2f} s = {result.cpu_real_time_factor:.1f}x "
               f"(start-up {result.startup_s:.1f} s; load average {result.load_before:.2f} before, "
               f"{result.load_after:.2f} after); {result.counts[HORIZON_TOPIC]} horizons, "
               f"{result.counts[TRAJECTORY_TOPIC]} trajectories; sha256 horizons {result.digests[HORIZON_TOPIC][:16]}, "
@@ -95,12 +97,13 @@ def main(argv: list[str] | None = None) -> int:
     model_params = read_node_parameters(default_config("gesture_model.yaml"), "gesture_model")
     tick = float(read_node_parameters(default_config("motion_planner.yaml"), "motion_planner")["lookahead_s"])
     load = os.getloadavg()[0]
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     replay = replay_model(bag, model_params, tick)
-    wall = time.perf_counter() - started
+    wall, cpu = time.perf_counter() - started, time.process_time() - cpu
     horizon = replay.digest.hexdigest()
     print(f"in-process model replay (no DDS): {replay.replayed_s:.1f} s of bag in {wall:.2f} s = "
-          f"{replay.replayed_s / wall:.1f}x real time, model file load included (load average {load:.2f} before, "
+          f"{replay.replayed_s / wall:.1f}x real time, CPU {cpu:.2f} s = {replay.replayed_s / cpu:.1f}x, "
+          f"model file load included (load average {load:.2f} before, "
           f"{os.getloadavg()[0]:.2f} after); {len(replay.horizons)} horizons, sha256 {horizon[:16]}", flush=True)
     if args.skip_ros:
         return 0

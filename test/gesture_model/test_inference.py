@@ -205,6 +205,25 @@ def test_reset_starts_a_new_stream(three_state_model: RemappedGaussianHMM) -> No
     np.testing.assert_allclose(decoder.step([2.0, -1.0, 1.0]).state_probs, first)
 
 
+@pytest.mark.parametrize("mode", ["alpha", "gamma", "alpha_gamma"])
+def test_a_copy_decodes_on_alone_and_leaves_the_original_as_it_was(three_state_model: RemappedGaussianHMM,
+                                                                   mode: str) -> None:
+    """The synthesizer's look-ahead (OnlineSynthesizer.horizon) steps a copy: it must continue exactly as
+    the original would, and the original must not move."""
+    inputs = sample_inputs(12, seed=4)
+    decoder = OnlineDecoder(three_state_model, mode=mode)
+    for x in inputs[:5]:
+        decoder.step(x)
+    before = (decoder.forward_probs.copy(), decoder.state_probs.copy(), decoder.state, decoder.steps)
+    twin = decoder.copy()
+    copied = [twin.step(x) for x in inputs[5:]]
+    assert (decoder.forward_probs.tolist(), decoder.state_probs.tolist(), decoder.state, decoder.steps) == (
+        before[0].tolist(), before[1].tolist(), before[2], before[3])
+    original = [decoder.step(x) for x in inputs[5:]]
+    for a, b in zip(copied, original, strict=True):
+        assert np.array_equal(a.state_probs, b.state_probs) and a.state == b.state
+
+
 def test_step_without_input_uses_the_transition_model_only(three_state_model: RemappedGaussianHMM) -> None:
     decoder = OnlineDecoder(three_state_model, mode="alpha")
     first = decoder.step([2.0, -1.0, 1.0]).state_probs.copy()

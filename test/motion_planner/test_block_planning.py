@@ -117,3 +117,15 @@ def test_next_points_since_returns_the_tail_of_the_same_plan() -> None:
         assert np.array_equal(got, expected[start:])
     assert len(streams[1].next_points(0.5, 10, since=5.0)[0]) == 0  # nothing planned that late among 10
     assert np.array_equal(streams[0].next_points(2.0, 30)[1], streams[1].next_points(2.0, 30)[1])
+
+
+def test_library_frames_of_a_block_are_those_of_world_at() -> None:
+    from motion_planner.planner import library_worlds_at
+
+    library = LIBRARIES[0]
+    rng = np.random.default_rng(2)
+    frames = [(int(rng.integers(library.n_segments)), float(offset))
+              for offset in rng.uniform(-0.1, 1.5, 300)]
+    frames += [(3, 0.0), (3, float(library.duration_s[3])), (3, 5 * library.frame_time)]  # ends, a stored frame
+    expected = np.stack([library.world_at(index, offset) for index, offset in frames])
+    assert np.array_equal(library_worlds_at(library, frames), expected)

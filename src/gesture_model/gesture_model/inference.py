@@ -35,6 +35,7 @@ The model interface needed here (duck-typed, see ``gesture_model.models.base.Lat
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -174,6 +175,14 @@ class OnlineDecoder:
     @property
     def n_states(self) -> int:
         return int(self._startprob.shape[0])
+
+    def copy(self) -> OnlineDecoder:
+        """An independent decoder in the same state, for a look-ahead that must not change this one: the
+        model, its precomputed arrays and the scorer are shared (nothing changes them), the input window
+        is copied (``step`` changes it in place; the state arrays it only replaces)."""
+        twin = copy.copy(self)
+        twin._context = self._context.copy()
+        return twin
 
     def reset(self) -> None:
         """Forget the stream (start of a new utterance)."""

@@ -33,7 +33,6 @@ than ``max_catch_up_s`` restarts the grid and the decoder at the current step.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
@@ -170,7 +169,7 @@ class OnlineSynthesizer:
         means = np.empty((n, self._output_means.shape[1]))
         variances = np.empty_like(means)
         if observed or silent:
-            decoder = copy.deepcopy(self.decoder, {id(self.model): self.model})
+            decoder = self.decoder.copy()
             inputs = [s.x for s in observed] if not silent else [self.silence_x()] * n
             for k, x in enumerate(inputs):
                 result = decoder.step(x)

@@ -45,6 +45,7 @@ import bisect
 import itertools
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -549,7 +550,7 @@ class AnimationStream:
             self._world = self._world_from_joints(self.filter.positions)
             self._local = self._robot_local(self._world)
             self._world_stale = False
-        desired = self._in_blend_space(np.stack([lib.world_at(index, offset) for index, offset, _ in frames]))
+        desired = self._in_blend_space(library_worlds_at(lib, [(index, offset) for index, offset, _ in frames]))
         desired_local = self._robot_local(desired)
         previous = np.empty_like(desired)
         previous_local = np.empty_like(desired)
@@ -626,6 +627,26 @@ class AnimationStream:
                 return np.empty(0), empty, empty.copy()
         times = np.array([p[0] for p in chosen])
         return times, np.stack([p[1] for p in chosen]), np.stack([p[2] for p in chosen])
+
+
+def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float]]) -> np.ndarray:
+    """(N, K, 4): :meth:`SegmentLibrary.world_at` of each (segment, offset) in one pass over the block (the
+    same floats, elementwise: a test compares them)."""
+    index = np.array([i for i, _ in frames], dtype=int)
+    count = library.frame_count[index].astype(int)
+    position = np.minimum(np.maximum(np.array([t for _, t in frames], dtype=float) / library.frame_time, 0.0),
+                          count - 1)
+    k = np.minimum(position.astype(int), count - 1)
+    fraction = position - k
+    first = library.frame_start[index].astype(int) + k
+    q0 = library.world_rotations[first]
+    interpolate = (fraction > 0.0) & (k + 1 < count)
+    q1 = library.world_rotations[np.where(interpolate, first + 1, first)]
+    sign = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    weight = fraction[:, None, None]
+    blended = (1.0 - weight) * q0 + weight * sign * q1
+    blended = blended / np.linalg.norm(blended, axis=-1, keepdims=True)
+    return np.where(interpolate[:, None, None], blended, q0)
 
 
 def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:

@@ -43,6 +43,12 @@ class ContextBuffer:
     def reset(self) -> None:
         self._empty = True
 
+    def copy(self) -> ContextBuffer:
+        twin = ContextBuffer(self.n_features, self.context)
+        twin._window[:] = self._window
+        twin._empty = self._empty
+        return twin
+
     def push(self, x_t: NDArray[np.float64]) -> NDArray[np.float64]:
         """Add the newest step and return the stacked window (a view; copy it to keep it)."""
         d = self.n_features
