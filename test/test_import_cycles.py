@@ -1,8 +1,8 @@
 """No import cycles inside src/: each module's imports of the project's own modules form a DAG.
 
 Function-local imports count too (hiding an import inside a function hides the cycle, it does not
-remove it). An import of ``package.module`` is an edge to that module only, not to the package's
-``__init__``, as Python resolves it.
+remove it). An import of ``package.module`` is also an edge to ``package`` (its ``__init__`` runs
+first), unless ``package`` contains the importing module (then it is already being imported).
 """
 
 from __future__ import annotations
@@ -45,8 +45,11 @@ def imported(path: Path, name: str, modules: dict[str, Path]) -> set[str]:
                     found.add(f"{base}.{alias.name}")
                 elif base in modules:
                     found.add(base)
-    found.discard(name)
-    return found
+    own_packages = {name.rsplit(".", k)[0] for k in range(name.count(".") + 1)}
+    for target in list(found):
+        parts = target.split(".")
+        found.update(p for p in (".".join(parts[:k]) for k in range(1, len(parts))) if p in modules)
+    return found - own_packages
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -79,6 +82,13 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 def test_the_cycle_finder_finds_a_cycle_and_passes_a_dag() -> None:
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_importing_a_submodule_runs_its_package_first() -> None:
+    modules = project_modules()
+    edges = imported(modules["gesture_model.model_io"], "gesture_model.model_io", modules)
+    assert "gesture_model.models.base" in edges and "gesture_model.models" in edges
+    assert "gesture_model" not in edges  # its own package: already being imported
 
 
 def test_no_import_cycle_inside_src() -> None:

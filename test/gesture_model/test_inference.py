@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
+from gesture_model.context import ContextBuffer, stack_context
 from gesture_model.inference import OnlineDecoder, decode_states, horizon_moments, synthesize, viterbi
 from gesture_model.models import RemappedGaussianHMM
-from gesture_model.models.context import ContextBuffer, stack_context
 
 
 def hand_model(

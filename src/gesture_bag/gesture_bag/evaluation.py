@@ -52,9 +52,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gesture_bag.bag_io import BagError, BagReader, MessageTypes
+from gesture_model.features import OUTPUT_FEATURES
 from gesture_model.inference import MODES, synthesize
 from gesture_model.metrics import evaluate_sequences
-from gesture_model.models.features import OUTPUT_FEATURES
 from gesture_model.online_grid import OnlineGrid, Syllable
 from gesture_model.time_grid import SyllableTable, TimeGrid, prosody_on_grid
 from gesture_motion.motion_parameters import MotionParameters

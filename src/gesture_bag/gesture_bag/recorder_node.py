@@ -19,81 +19,40 @@ Timestamps are the node clock at reception (with ``use_sim_time`` the /clock tim
 messages that arrive before the first /clock are held and written with the first clock reading (a 0
 stamp would make the bag start at the epoch); graph discovery runs on the steady clock either way.
 
-Two processes, so that stopping never depends on ROS. rclpy keeps the GIL in every call except its
-wait-set and clock waits (graph queries, entity creation, take, publish, shutdown): a call stuck
-there (a DDS lock, a busy domain) stops every Python thread of its process, signal handlers
-included, so a recorder that wrote the bag in its ROS process could ignore SIGINT/SIGTERM for
-minutes and, killed, leave a bag without its summary. Hence:
-
-- The process the user starts (``main``) owns the bag and never initialises ROS: it starts the *ROS
-  process* (this module again, told by ``CHANNEL_ENV`` where to write), reads its frames from a pipe
-  (:mod:`gesture_bag.recording`: bag settings, topics, serialized messages) and writes them with a
-  :class:`~gesture_bag.recording.RecordingSession`, flushing the file every ``FLUSH_PERIOD_S``.
-  SIGINT/SIGTERM set a flag its loop sees within 0.1 s; it then sends SIGTERM to the ROS process,
-  writes what still comes for at most ``STOP_TIMEOUT_S`` (until the pipe's end), closes the bag,
-  kills the ROS process if it is still there and exits 0. A second signal skips that wait. A stop
-  before the ROS process sent the bag settings leaves no bag (nothing was recorded) and exits 0; a
-  signal during the first second or so (Python still importing, before ``main`` runs) ends the
-  process by its default action, also before any bag exists. A ROS process stuck holding its GIL
-  takes the frames it had not yet sent (its last ``SEND_BATCH_S`` or so) with it.
-- The ROS process (:class:`BagRecorder`, :func:`run_ros_process`) spins its executor in a worker
-  thread whose callbacks only queue frames; its main thread sends them down the pipe. It ignores
-  SIGINT (a terminal's Ctrl-C reaches the whole process group; the bag process decides), stops on
-  SIGTERM, and dies with the bag process (``PR_SET_PDEATHSIG``).
-- A killed recorder (SIGKILL, power loss) keeps what it flushed: every ``FLUSH_PERIOD_S`` the open
-  MCAP chunk is closed and written to the file (:meth:`gesture_bag.bag_io.BagWriter.flush`), sqlite3
-  commits. The MCAP then lacks its summary and the bag its metadata.yaml, so rosbags cannot open it,
-  but the ``mcap`` library's ``StreamReader`` (or ``mcap recover`` / ``ros2 bag reindex``) reads every
-  flushed message.
+The recorder runs as two processes, so that stopping never depends on ROS: this module's
+``main`` is the bag process (:mod:`gesture_bag.recorder_process`, which explains why); it starts this
+module again as the ROS process (:class:`BagRecorder`, :func:`run_ros_process`), whose callbacks only
+queue frames that its main thread sends down a pipe.
 """
 
 from __future__ import annotations
 
-import ctypes
 import os
 import queue
-import select
-import signal
-import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 from rosbags.interfaces import Qos
 
-from gesture_bag.bag_io import DEFAULT_TOPICS, STORAGES, BagError, BagWriter, MessageTypes, adapt_qos
+from gesture_bag.bag_io import DEFAULT_TOPICS, STORAGES, BagError, MessageTypes, adapt_qos
+from gesture_bag.recorder_process import record_bag
+from gesture_bag.recorder_ros_process import run_ros_process
 from gesture_bag.recording import (
-    OPEN,
-    ChannelError,
-    FrameDecoder,
-    RecordingSession,
     encode_message,
     encode_open,
     encode_topic,
-    open_settings,
 )
 from gesture_bag.ros_conversions import message_class, qos_record, rclpy_qos
 from gesture_ros.main import help_requested
-from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.parameters import Param, ParameterNode, ParameterTable
 
-#: how often written messages go to the file (what a SIGKILL can lose at most)
-FLUSH_PERIOD_S = 1.0
-#: how long the ROS process may take, after the stop, to send what it has and exit
-STOP_TIMEOUT_S = 3.0
 #: environment variable that makes this module the ROS process: "<pipe fd>:<bag process pid>"
 CHANNEL_ENV = "GESTURE_BAG_RECORDER_CHANNEL"
-#: the ROS process sends what its callbacks queued within this time in one write
-SEND_BATCH_S = 0.01
 #: how ``sys.executable`` runs the ROS process (its arguments follow); the module itself by default
 ROS_PROCESS = ["-m", "gesture_bag.recorder_node"]
-_READ_BYTES = 1 << 20
 
 PARAMETERS = ParameterTable(
     Param("output", str, "", "bag directory; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
@@ -232,177 +191,6 @@ class BagRecorder(ParameterNode):
                 return
 
 
-# ----- the ROS process --------------------------------------------------------------------------
-
-
-def _die_with(parent_pid: int) -> None:
-    """Have the kernel SIGKILL this process when the bag process ends (Linux; elsewhere a no-op)."""
-    if sys.platform.startswith("linux"):
-        pr_set_pdeathsig = 1
-        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
-    if os.getppid() != parent_pid:  # it ended before the request took effect
-        os._exit(1)
-
-
-def _spin(executor: SingleThreadedExecutor, stop: threading.Event, errors: list[BaseException]) -> None:
-    """The executor loop of the worker thread: until ``stop`` or rclpy shutdown; errors go to ``errors``."""
-    try:
-        while not stop.is_set() and executor.context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except ExternalShutdownException:
-        pass
-    except BaseException as error:  # reported by the main thread
-        if executor.context.ok():
-            errors.append(error)
-    finally:
-        stop.set()
-
-
-def _send_queued(node: BagRecorder, channel_fd: int, timeout_s: float) -> None:
-    """Write every queued frame to the pipe (waiting up to ``timeout_s`` for the first) in one batch."""
-    batch: list[bytes] = []
-    try:
-        batch.append(node.frames.get(timeout=timeout_s) if timeout_s > 0 else node.frames.get_nowait())
-        if timeout_s > 0:
-            time.sleep(SEND_BATCH_S)  # one write (and one GIL hand-over) per batch, not per message
-        while len(batch) < 10_000:
-            batch.append(node.frames.get_nowait())
-    except queue.Empty:
-        pass
-    data = memoryview(b"".join(batch))
-    while data:  # a pipe takes a large write in parts
-        data = data[os.write(channel_fd, data):]
-
-
-def run_ros_process(channel_fd: int, parent_pid: int, args: list[str] | None = None) -> int:
-    """The ROS half: BagRecorder's frames down the pipe ``channel_fd`` until SIGTERM or a closed pipe."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda _signum, _frame: stop.set())
-    _die_with(parent_pid)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = BagRecorder()
-    except ParameterError as error:
-        print(f"bag_recorder: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    errors: list[BaseException] = []
-    worker = threading.Thread(target=_spin, args=(executor, stop, errors), name="bag_recorder_executor",
-                              daemon=True)
-    worker.start()
-    try:
-        while not stop.is_set():
-            _send_queued(node, channel_fd, timeout_s=0.1)  # SIGTERM's handler runs during this wait
-        node.closing = True
-        while not node.frames.empty():
-            _send_queued(node, channel_fd, timeout_s=0.0)
-    except BrokenPipeError:  # the bag process is gone: nothing to send to
-        stop.set()
-    finally:
-        os.close(channel_fd)  # the bag process sees the pipe's end: everything is sent
-    rclpy.try_shutdown()  # wakes the worker out of its wait
-    worker.join(STOP_TIMEOUT_S)
-    if worker.is_alive():  # stuck in a callback: the interpreter's exit would wait on it
-        os._exit(0)
-    executor.shutdown(timeout_sec=STOP_TIMEOUT_S)
-    node.destroy_node()
-    if errors:
-        print(f"bag_recorder: {type(errors[0]).__name__}: {errors[0]}", file=sys.stderr)
-        return 1
-    return 0
-
-
-# ----- the bag process --------------------------------------------------------------------------
-
-
-class _Stop:
-    """SIGINT/SIGTERM counter: the first asks for a stop, a second one to stop waiting for the ROS process."""
-
-    def __init__(self) -> None:
-        self.count = 0
-
-    def __call__(self, _signum: int, _frame: FrameType | None) -> None:
-        self.count += 1
-
-
-def _log(line: str) -> None:
-    print(f"[bag_recorder] {line}", file=sys.stderr, flush=True)
-
-
-def _start_ros_process(args: list[str] | None) -> tuple[subprocess.Popen[bytes], int]:
-    """This module as the ROS process, with the ROS arguments of ``args`` (``sys.argv`` if None)."""
-    read_fd, write_fd = os.pipe()
-    arguments = (sys.argv if args is None else args)[1:]
-    environment = dict(os.environ, **{CHANNEL_ENV: f"{write_fd}:{os.getpid()}"})
-    try:
-        process = subprocess.Popen([sys.executable, *ROS_PROCESS, *arguments],
-                                   env=environment, pass_fds=(write_fd,), stdin=subprocess.DEVNULL)
-    finally:
-        os.close(write_fd)
-    return process, read_fd
-
-
-def _read(channel_fd: int, timeout_s: float) -> bytes | None:
-    """What the pipe has within ``timeout_s`` (b"" if nothing yet; None at its end)."""
-    ready, _, _ = select.select([channel_fd], [], [], timeout_s)
-    if not ready:
-        return b""
-    data = os.read(channel_fd, _READ_BYTES)
-    return data if data else None
-
-
-class _BagProcess:
-    """The bag side of :func:`main`: frames from the pipe into a RecordingSession, flushed periodically."""
-
-    def __init__(self, channel_fd: int) -> None:
-        self.channel_fd = channel_fd
-        self.decoder = FrameDecoder()
-        self.session: RecordingSession | None = None
-        self.ended = False  # the pipe reached its end (the ROS process closed it or exited)
-        self._next_flush = time.monotonic() + FLUSH_PERIOD_S
-
-    def pump(self, timeout_s: float) -> None:
-        """Read and write what arrives within ``timeout_s``; BagError (cannot open) and ChannelError propagate."""
-        data = _read(self.channel_fd, timeout_s)
-        if data is None:
-            self.ended = True
-            return
-        for frame in self.decoder.feed(data):
-            if self.session is None:
-                if frame.kind != OPEN:
-                    raise ChannelError(f"recorder channel: first frame of kind {frame.kind}: expected the "
-                                       f"bag settings")
-                output, storage, overwrite = open_settings(frame)
-                writer = BagWriter(output, storage, overwrite=overwrite)
-                writer.open()
-                self.session = RecordingSession(writer, on_error=_log)
-                _log(f"recording to {writer.path} ({storage})")
-            else:
-                self.session.handle(frame)
-        if self.session is not None and time.monotonic() >= self._next_flush:
-            self.session.writer.flush()
-            self._next_flush = time.monotonic() + FLUSH_PERIOD_S
-
-    def close(self) -> None:
-        if self.session is None:
-            return
-        counts = self.session.close()
-        summary = ", ".join(f"{topic}: {count}" for topic, count in sorted(counts.items())) or "no topics"
-        _log(f"bag {self.session.writer.path} closed, {sum(counts.values())} messages ({summary})")
-
-
-def _end(process: subprocess.Popen[bytes], timeout_s: float) -> int:
-    """The ROS process's exit code, killed (-9) if it has not exited within ``timeout_s``."""
-    try:
-        return process.wait(timeout=max(timeout_s, 0.0))
-    except subprocess.TimeoutExpired:
-        process.kill()
-        return process.wait()
-
-
 def main(args: list[str] | None = None) -> int:
     if help_requested(args):  # before anything starts: no ROS process, no bag
         print(PARAMETERS.help_text("bag_recorder", __doc__ or ""))
@@ -410,40 +198,8 @@ def main(args: list[str] | None = None) -> int:
     channel = os.environ.pop(CHANNEL_ENV, None)
     if channel is not None:
         channel_fd, parent_pid = (int(part) for part in channel.split(":"))
-        return run_ros_process(channel_fd, parent_pid, args)
-    stop = _Stop()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
-    process, channel_fd = _start_ros_process(args)
-    bag = _BagProcess(channel_fd)
-    code = 0
-    stop_deadline = float("inf")
-    try:
-        while not stop.count and not bag.ended:
-            bag.pump(timeout_s=0.1)  # a signal's handler runs during this wait
-        if stop.count:  # the ROS process sends what it has queued, then closes the pipe
-            stop_deadline = time.monotonic() + STOP_TIMEOUT_S
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-            while not bag.ended and stop.count < 2 and time.monotonic() < stop_deadline:
-                bag.pump(timeout_s=min(0.1, max(stop_deadline - time.monotonic(), 0.0)))
-    except BagError as error:  # the bag cannot be created: nothing was recorded
-        _log(str(error))
-        code = 2
-    except ChannelError as error:
-        _log(f"{error}; closing the bag")
-        code = 1
-    finally:
-        bag.close()
-        os.close(channel_fd)
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-        # a ROS process that ended its pipe gets the rest of STOP_TIMEOUT_S to leave the DDS domain cleanly
-        grace_s = STOP_TIMEOUT_S if stop_deadline == float("inf") else stop_deadline - time.monotonic()
-        ros_code = _end(process, 0.0 if stop.count >= 2 else max(grace_s, 0.5))
-    if code == 0 and not stop.count and ros_code != 0:  # the ROS process ended by itself, with an error
-        code = ros_code if ros_code > 0 else 1
-    return code
+        return run_ros_process(channel_fd, parent_pid, args, BagRecorder)
+    return record_bag(args, ROS_PROCESS, CHANNEL_ENV)
 
 
 if __name__ == "__main__":

@@ -42,8 +42,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gesture_model.models.context import ContextBuffer
-from gesture_model.models.features import N_INPUT
+from gesture_model.context import ContextBuffer
+from gesture_model.features import N_INPUT
 
 FloatArray = NDArray[np.float64]
 MODES = ("viterbi", "alpha", "gamma", "alpha_gamma")

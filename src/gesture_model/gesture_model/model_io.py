@@ -34,10 +34,10 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from gesture_model.features import INPUT_FEATURES, OUTPUT_FEATURES
 from gesture_model.models.base import GestureModel
 from gesture_model.models.crf import ContinuousCRF, DiscreteCRF
 from gesture_model.models.discrete_hmm import DiscreteJointHMM, DiscreteRemappedHMM
-from gesture_model.models.features import INPUT_FEATURES, OUTPUT_FEATURES
 from gesture_model.models.joint_hmm import JointGaussianHMM
 from gesture_model.models.remapped_hmm import RemappedGaussianHMM
 

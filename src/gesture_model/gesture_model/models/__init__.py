@@ -26,10 +26,10 @@ Example::
     gesture_model.model_io.save_model(model, "model.npz", corpus_hash=...)
 """
 
+from gesture_model.features import INPUT_FEATURES, OUTPUT_FEATURES
 from gesture_model.models.base import GestureModel, LatentStateModel, NotFittedError
 from gesture_model.models.crf import ContinuousCRF, DiscreteCRF
 from gesture_model.models.discrete_hmm import DiscreteJointHMM, DiscreteRemappedHMM
-from gesture_model.models.features import INPUT_FEATURES, OUTPUT_FEATURES
 from gesture_model.models.joint_hmm import JointGaussianHMM
 from gesture_model.models.remapped_hmm import RemappedGaussianHMM
 

@@ -25,10 +25,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator
 
+from gesture_model.context import check_context, stack_context
+from gesture_model.features import INPUT_FEATURES, N_INPUT, N_OUTPUT, OUTPUT_FEATURES
 from gesture_model.inference import decode_states, synthesize
-from gesture_model.models.context import check_context, stack_context
 from gesture_model.models.entropic import entropic_map
-from gesture_model.models.features import INPUT_FEATURES, N_INPUT, N_OUTPUT, OUTPUT_FEATURES
 from gesture_model.models.hmm_backends import fit_in_log_space_if_needed, make_gaussian_hmm
 
 # a feature whose training spread is below this is left unscaled (constant columns)

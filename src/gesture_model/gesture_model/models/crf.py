@@ -29,10 +29,10 @@ import numpy as np
 import pycrfsuite
 from numpy.typing import ArrayLike, NDArray
 
+from gesture_model.context import check_context, stack_context
+from gesture_model.features import N_INPUT, N_OUTPUT
 from gesture_model.models.base import FloatArray, GestureModel
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
-from gesture_model.models.context import check_context, stack_context
-from gesture_model.models.features import N_INPUT, N_OUTPUT
 
 ItemFeatures = dict[str, float]
 

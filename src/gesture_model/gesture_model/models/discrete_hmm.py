@@ -28,10 +28,10 @@ from hmmlearn.utils import normalize
 from numpy.typing import ArrayLike, NDArray
 from sklearn.utils import check_random_state
 
+from gesture_model.features import N_OUTPUT
 from gesture_model.models.base import FloatArray, LatentStateModel
 from gesture_model.models.clustering import cluster_moments, fit_kmeans, nearest_cluster
 from gesture_model.models.entropic import EntropicTransitionsMixin
-from gesture_model.models.features import N_OUTPUT
 from gesture_model.models.hmm_backends import make_categorical_hmm
 
 

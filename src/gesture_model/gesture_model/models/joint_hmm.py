@@ -18,8 +18,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gesture_model.features import N_OUTPUT
 from gesture_model.models.base import GaussianInputModel
-from gesture_model.models.features import N_OUTPUT
 
 
 class JointGaussianHMM(GaussianInputModel):
