@@ -18,7 +18,8 @@ arrive at a time of its own.
 It prints the replayed and wall time, the real-time factor, the load average, the message counts and the
 sha256 of the horizons and trajectories as published (CDR bytes); ``-o`` writes them, with the syllables,
 to a bag at their event times. The in-process replay of the model
-(:func:`gesture_bag.lockstep_replay.replay_model`, ``--in-process``) gives the same horizon digest.
+(:func:`gesture_bag.lockstep_replay.replay_model`: no ROS, no DDS) gives the same horizon digest:
+``--in-process`` runs it after the ROS replay and compares, ``--only-in-process`` runs it alone.
 """
 
 from __future__ import annotations
@@ -269,11 +270,38 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--planner-params", type=Path, help="planner parameter file (default: the installed config)")
     parser.add_argument("--in-process", action="store_true",
                         help="also run the model's in-process replay (no ROS) and compare its horizon digest")
+    parser.add_argument("--only-in-process", action="store_true",
+                        help="only the model's in-process replay: its real-time factor and horizon digest")
     return parser
+
+
+def _in_process(args: argparse.Namespace) -> tuple[str, str]:
+    """Run the model's in-process replay; returns (its horizon digest, the line to print)."""
+    from gesture_bag.lockstep_replay import replay_model
+
+    model_params = args.model_params or default_config("gesture_model.yaml")
+    planner_params = args.planner_params or default_config("motion_planner.yaml")
+    tick = float(read_node_parameters(planner_params, "motion_planner").get("lookahead_s", 0.1))
+    cpu = time.process_time()
+    replay = replay_model(args.bag, read_node_parameters(model_params, "gesture_model"), tick, args.tail_s)
+    cpu = time.process_time() - cpu
+    digest = replay.digest.hexdigest()
+    return digest, (f"in-process model replay (no ROS): {replay.replayed_s:.1f} s of bag in {replay.wall_s:.2f} s = "
+                    f"{replay.real_time_factor:.1f}x real time, CPU {cpu:.2f} s = {replay.replayed_s / cpu:.1f}x "
+                    f"(model file load included; load average {os.getloadavg()[0]:.2f}); {len(replay.horizons)} "
+                    f"horizons, {replay.dropped} of {replay.syllables} syllables dropped; sha256 {HORIZON_TOPIC}: "
+                    f"{digest}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.only_in_process:
+        try:
+            print(_in_process(args)[1])
+        except (ValueError, OSError) as error:
+            print(f"gesture-bag-lockstep: {error}", file=sys.stderr)
+            return 2
+        return 0
     try:
         result = run_lockstep(args.bag, args.model_params, args.planner_params, args.output, args.rate, args.tail_s)
     except (LockstepError, ValueError, OSError) as error:
@@ -289,16 +317,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sha256 {topic}: {digest}")
     print(f"sha256 horizons + trajectories: {result.digest}")
     if args.in_process:
-        from gesture_bag.lockstep_replay import replay_model
-
-        model_params = args.model_params or default_config("gesture_model.yaml")
-        planner_params = args.planner_params or default_config("motion_planner.yaml")
-        tick = float(read_node_parameters(planner_params, "motion_planner").get("lookahead_s", 0.1))
-        replay = replay_model(args.bag, read_node_parameters(model_params, "gesture_model"), tick, args.tail_s)
-        same = replay.digest.hexdigest() == result.digests[HORIZON_TOPIC]
-        print(f"in-process model replay: {replay.replayed_s:.1f} s in {replay.wall_s:.2f} s = "
-              f"{replay.real_time_factor:.1f}x real time; sha256 {HORIZON_TOPIC}: {replay.digest.hexdigest()} "
-              f"({'same as' if same else 'DIFFERENT from'} the ROS replay)")
+        digest, line = _in_process(args)
+        same = digest == result.digests[HORIZON_TOPIC]
+        print(line + (" (the same as the ROS replay's)" if same else " (DIFFERENT from the ROS replay's)"))
         if not same:
             return 1
     return 0
