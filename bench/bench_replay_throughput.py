@@ -255,7 +255,7 @@ def planner_core_share(bag: Path, rate: float, stream_rate_hz: float = 100.0, lo
     from motion_planner.default_library import load_default_library
     from motion_planner.joint_map import load_joint_map
     from motion_planner.planner import AnimationStream, PlannerConfig
-    from motion_planner.planner_node import trajectory_message
+    from motion_planner.ros_messages import trajectory_message
     from motion_planner.trajectory_stream import SafeStream
 
     model = BagModel(bag)

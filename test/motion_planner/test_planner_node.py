@@ -22,7 +22,8 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
 from gesture_ros.parameters import ParameterError  # noqa: E402
-from motion_planner.planner_node import PARAMETERS, trajectory_message  # noqa: E402
+from motion_planner.node_parameters import PARAMETERS  # noqa: E402
+from motion_planner.ros_messages import trajectory_message  # noqa: E402
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
 from motion_planner.trajectory_stream import Chunk  # noqa: E402
 from motion_planner.watchdog import SafetyMode  # noqa: E402

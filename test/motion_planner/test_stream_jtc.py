@@ -2,7 +2,7 @@
 (:mod:`motion_planner.jtc_conformance`, JTC's default parameters): the node's stream function (SafeStream +
 SafetySupervisor, ROS-free) is driven for several seconds with horizons, an e-stop and its release, a
 watchdog hold and a stall, on the ROS clock and in sim-time catch-up chunks, and each chunk is turned
-into the message the node publishes (``planner_node.trajectory_message``) and checked as received at
+into the message the node publishes (``ros_messages.trajectory_message``) and checked as received at
 the time it was sent."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 from motion_planner.joint_map import load_joint_map
 from motion_planner.jtc_conformance import JtcParameters, check, trajectory_from_message
 from motion_planner.planner import AnimationStream, PlannerConfig
-from motion_planner.planner_node import trajectory_message
+from motion_planner.ros_messages import trajectory_message
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.trajectory_stream import SafeStream
 from motion_planner.watchdog import SafetySupervisor

@@ -87,8 +87,10 @@ class SafetySupervisor:
         self._last_horizon = now
         self.update(now)
 
-    def on_estop(self, active: bool, now: float) -> None:
-        """An e-stop message: ``True`` latches the stop, ``False`` releases it (and ends the start hold)."""
+    def on_estop(self, active: bool, now: float) -> bool:
+        """An e-stop message: ``True`` latches the stop, ``False`` releases it (and ends the start hold).
+        Returns whether the state changed (the first message a starting planner hears counts as a change)."""
+        changed = self._starting or active != self._estop
         self._starting = False
         if active and not self._estop:
             self._estop = True
@@ -97,6 +99,7 @@ class SafetySupervisor:
             self._estop = False
             self._released_at = now
         self.update(now)
+        return changed
 
     def on_heartbeat(self, enabled: bool, now: float) -> None:
         """A deadman message: ``True`` keeps the arm enabled for ``deadman_timeout_s``; ``False`` stops it."""

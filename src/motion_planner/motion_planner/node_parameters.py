@@ -1,0 +1,131 @@
+"""The parameters of the ``motion_planner`` node: its table (``motion_planner --help`` prints it; each is
+documented with its reasons in ``config/motion_planner.yaml``), the checks across rows, and the library
+and limits they select."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from gesture_motion.joint_limits import load_joint_limits
+from gesture_motion.limits import JointLimitArrays
+from gesture_ros.parameters import Param, ParameterError, ParameterTable
+from motion_planner.joint_map import JointMap
+from motion_planner.planner import PlannerConfig
+from motion_planner.segment_library import SegmentLibrary, build_library_from_bvh
+from motion_planner.watchdog import SafetySupervisor, read_latched_estop
+
+
+def _check(p: Mapping[str, Any]) -> None:
+    """Checks across parameters and of files (at start and on every set)."""
+    if p["lookahead_s"] < 1.0 / p["stream_rate_hz"]:
+        raise ParameterError(f"parameter 'lookahead_s': expected at least one stream period "
+                             f"({1.0 / p['stream_rate_hz']:.4g} s), got {p['lookahead_s']!r}")
+    for name in ("library_path", "urdf_path", "limits_path"):
+        if p[name] and not Path(p[name]).is_file():
+            raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
+    if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
+        raise ParameterError(f"parameter 'library_bvh_dir': folder {p['library_bvh_dir']!r} does not exist")
+    if p["limits_path"] and not p["urdf_path"]:
+        raise ParameterError("parameter 'limits_path': set, but 'urdf_path' is empty (they describe one robot)")
+
+
+_POSITIVE = (1e-3, 1e6)
+#: every parameter, documented once more with its reasons in config/motion_planner.yaml
+PARAMETERS = ParameterTable(
+    Param("library_path", str, "", ".npz motion library; empty: library_bvh_dir, else the synthetic default"),
+    Param("library_bvh_dir", str, "", "build the library at start from every *.bvh in this folder"),
+    Param("library_skeleton", str, "", "skeleton map of those BVH files (name or YAML); empty: detect per file"),
+    Param("joint_map", str, "character", "\"character\", \"arm6\" or a joint-map YAML path"),
+    Param("urdf_path", str, "", "target robot URDF whose limits every point respects; empty: the joint map's"),
+    Param("limits_path", str, "", "acceleration-limit YAML beside urdf_path"),
+    Param("output_mode", str, "topic", "JointTrajectory on a topic, or FollowJointTrajectory goals",
+          choices=("topic", "action")),
+    Param("stream_rate_hz", float, 100.0, "messages per second (points 1/rate apart)", unit="Hz",
+          range=(50.0, 1000.0)),
+    Param("lookahead_s", float, 0.1, "plan carried by each message before its braking tail", unit="s",
+          range=_POSITIVE),
+    Param("watchdog_timeout_s", float, 0.5, "no horizon this long (after the first): brake and hold", unit="s",
+          range=_POSITIVE),
+    Param("watchdog_hold_s", float, 2.0, "held this long without a horizon: to the rest pose", unit="s",
+          range=_POSITIVE),
+    Param("rest_speed_rad_s", float, 0.3, "per-joint speed toward the rest pose", unit="rad/s", range=_POSITIVE),
+    Param("initial_state_timeout_s", float, 1.0, "wait this long for joint_states before starting from the rest "
+          "pose", unit="s", range=(0.0, 1e6)),
+    Param("horizon_max_age_s", float, 2.0, "drop horizons that ended longer ago", unit="s", range=_POSITIVE),
+    Param("horizon_max_lead_s", float, 2.0, "drop horizons that start further ahead", unit="s", range=_POSITIVE),
+    Param("idle_mode", str, "low_energy", "before the first horizon and when it ran out: calm segments or rest",
+          choices=("low_energy", "rest")),
+    Param("smoothness_weight", float, 1.0, "weight of the successor (smoothness) cost, section 7.2",
+          range=(0.0, 1e6)),
+    Param("parameter_weight", float, 1.0, "weight of the parameter cost, section 7.2", range=(0.0, 1e6)),
+    Param("stochastic", bool, False, "section 8.1's stochastic selection among the best candidates"),
+    Param("seed", int, 0, "seed of the stochastic selection", range=(0, 2**31 - 1)),
+    Param("velocity_scale", float, 1.0, "plan with the velocity limits x this", range=(0.01, 1.0)),
+    Param("acceleration_scale", float, 0.8, "plan with the acceleration limits x this", range=(0.01, 1.0)),
+    Param("warn_interval_s", float, 5.0, "at most one warning per kind per interval", unit="s", range=_POSITIVE,
+          read_only=False),
+    Param("publish_timing", bool, False, "publish ~/timing for bench/bench_planner_node.py"),
+    Param("start_held_s", float, 1.0, "hold still at start until the e-stop state is heard, at most this long",
+          unit="s", range=(0.0, 1e6)),
+    Param("require_estop_release", bool, False, "hold at start until an explicit e-stop false (real arms)"),
+    Param("estop_state_path", str, "", "file that keeps a latched e-stop across restarts; empty: not kept"),
+    Param("deadman_timeout_s", float, 0.0, "> 0: a true std_msgs/Bool on 'deadman' must arrive this often, else "
+          "brake", unit="s", range=(0.0, 1e6)),
+    Param("replan_tolerance_rad", float, 0.1, "closed loop: re-plan from joint_states when the arm is this far "
+          "off; 0: off", unit="rad", range=(0.0, 10.0)),
+    Param("replan_lag_s", float, 0.1, "a measured pose matching the plan this long ago is on the plan", unit="s",
+          range=(0.0, 10.0)),
+    Param("lockstep", bool, False, "lockstep replay (gesture-bag-lockstep, with use_sim_time): tick every lookahead_s "
+          "of ROS time, horizons applied at the next tick, no wall-clock rate or start-up timeout"),
+    checks=[_check],
+)
+
+
+def load_library(p: dict[str, Any]) -> SegmentLibrary:
+    if p["library_path"]:
+        return SegmentLibrary.load(p["library_path"])
+    if p["library_bvh_dir"]:
+        files = sorted(Path(p["library_bvh_dir"]).glob("*.bvh"))
+        if not files:
+            raise ParameterError(f"parameter 'library_bvh_dir': expected *.bvh files in {p['library_bvh_dir']!r}, "
+                             "found none")
+        return build_library_from_bvh(files, skeleton=p["library_skeleton"] or None)
+    from motion_planner.default_library import load_default_library
+
+    return load_default_library()
+
+
+def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
+    if not p["urdf_path"]:
+        return joint_map.limits
+    table = load_joint_limits(p["urdf_path"], p["limits_path"] or None)
+    return JointLimitArrays.from_joint_limits(table, joint_map.joint_names)
+
+
+def planner_config(p: Mapping[str, Any]) -> PlannerConfig:
+    return PlannerConfig(
+        point_period=1.0 / float(p["stream_rate_hz"]), idle_mode=p["idle_mode"],
+        smoothness_weight=float(p["smoothness_weight"]), parameter_weight=float(p["parameter_weight"]),
+        stochastic=bool(p["stochastic"]), seed=int(p["seed"]), velocity_scale=float(p["velocity_scale"]),
+        acceleration_scale=float(p["acceleration_scale"]), idle_speed_rad_s=float(p["rest_speed_rad_s"]))
+
+
+def estop_state_path(p: Mapping[str, Any]) -> str:
+    """``estop_state_path`` with "~" and $VARS expanded (a real arm's config keeps the state under ~/.ros)."""
+    return os.path.expandvars(os.path.expanduser(str(p["estop_state_path"])))
+
+
+def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
+    """The supervisor the parameters describe, latched if the e-stop state file says so."""
+    path = estop_state_path(p)
+    try:
+        latched = read_latched_estop(path) if path else False
+    except ValueError as error:
+        raise ParameterError(f"parameter 'estop_state_path': {error}") from None
+    return SafetySupervisor(
+        float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
+        require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
+        estop_latched=latched)
