@@ -15,6 +15,8 @@ from gesture_motion.limits import JointLimitArrays, check_trajectory
 from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
+from motion_planner.closed_loop import ClosedLoop
+from motion_planner.stream_clock import StreamClock
 from motion_planner.trajectory_stream import (
     ClockRate,
     ExecutedTrajectory,
@@ -463,3 +465,38 @@ def test_receiver_state_before_the_first_point_is_the_start_state() -> None:
     np.testing.assert_array_equal(q, CHARACTER.rest_pose)
     assert np.all(v == 0.0)
     assert safe.deviation(4.0, CHARACTER.rest_pose, 0.1)[0] == 0.0
+
+
+def test_closed_loop_replans_once_per_lag_from_an_arm_that_stopped_following() -> None:
+    safe, _ = _lively_run(2.0)
+    loop = ClosedLoop(tolerance_rad=0.1, lag_s=0.1, period_s=DT)
+    now = 2.0
+    loop.measure(now, safe.receiver_state(now - 0.05)[0], np.zeros(len(CHARACTER.joint_names)))
+    assert loop.update(safe, now) is None  # 50 ms behind: servo lag, on the plan
+    stuck = safe.receiver_state(1.0)[0]
+    loop.measure(now, stuck, np.zeros_like(stuck))
+    replan = loop.update(safe, now)
+    assert replan is not None and replan.off_rad > 0.1 and loop.replans == 1
+    chunk = safe.next_chunk(now + DT)
+    assert chunk is not None and np.abs(chunk.positions[0] - stuck).max() < 0.05  # planned from where the arm is
+    loop.measure(now + DT, stuck, np.zeros_like(stuck))
+    assert loop.update(safe, now + DT) is None  # at most once per lag_s
+    loop.measure(now - 1.0, stuck, np.zeros_like(stuck))
+    assert loop.update(safe, now + 0.2) is None  # a stale measurement never drives a re-plan
+
+
+def test_stream_clock_scales_the_look_ahead_only_under_a_fast_sim_clock() -> None:
+    ros = StreamClock("ros", DT, 0.1)
+    assert ros.ready(0.0) and not ros.catches_up and ros.lookahead_s() == 0.1 and ros.timer_period_s == DT
+    lockstep = StreamClock("lockstep", DT, 0.1)
+    assert lockstep.catches_up and lockstep.timer_period_s == 0.1 and lockstep.lookahead_s() == 0.1
+    sim = StreamClock("sim", DT, 0.1)
+    assert not sim.ready(0.0)  # the first look-ahead needs the clock's rate
+    sim.on_clock(0.0, 50 * 10**9)
+    assert not sim.ready(0.1) and sim.ready(0.6)  # a clock standing still since its first message
+    sim.on_clock(0.1, 51 * 10**9)  # 10 s of sim time per wall second
+    assert sim.ready(0.1) and sim.lookahead_s() == pytest.approx(1.0)
+    limits = sim.horizon_limits(HorizonLimits(2.0, 2.0))
+    assert limits.max_age_s == pytest.approx(20.0)
+    # the stream starts at the clock's start, at most one look-ahead back
+    assert sim.start_time(now=5.0, epoch_ns=49 * 10**9) == pytest.approx(4.0)

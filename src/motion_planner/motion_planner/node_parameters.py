@@ -12,9 +12,13 @@ from typing import Any
 from gesture_motion.joint_limits import load_joint_limits
 from gesture_motion.limits import JointLimitArrays
 from gesture_ros.parameters import Param, ParameterError, ParameterTable
+from motion_planner.closed_loop import ClosedLoop
 from motion_planner.joint_map import JointMap
 from motion_planner.planner import PlannerConfig
 from motion_planner.segment_library import SegmentLibrary, build_library_from_bvh
+from motion_planner.stream_clock import Mode, StreamClock
+from motion_planner.stream_session import StreamSession, Warn
+from motion_planner.trajectory_stream import HorizonLimits
 from motion_planner.watchdog import SafetySupervisor, read_latched_estop
 
 
@@ -84,7 +88,7 @@ PARAMETERS = ParameterTable(
 )
 
 
-def load_library(p: dict[str, Any]) -> SegmentLibrary:
+def load_library(p: Mapping[str, Any]) -> SegmentLibrary:
     if p["library_path"]:
         return SegmentLibrary.load(p["library_path"])
     if p["library_bvh_dir"]:
@@ -98,7 +102,7 @@ def load_library(p: dict[str, Any]) -> SegmentLibrary:
     return load_default_library()
 
 
-def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
+def load_limits(p: Mapping[str, Any], joint_map: JointMap) -> JointLimitArrays:
     if not p["urdf_path"]:
         return joint_map.limits
     table = load_joint_limits(p["urdf_path"], p["limits_path"] or None)
@@ -129,3 +133,17 @@ def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
         float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
         require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
         estop_latched=latched)
+
+
+def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: JointMap, use_sim_time: bool,
+                   warn: Warn) -> StreamSession:
+    """The node's stream session as the parameters describe it (pacing: lockstep, sim time or real time)."""
+    config = planner_config(p)
+    period_s, lookahead_s = config.point_period, float(p["lookahead_s"])
+    mode: Mode = "lockstep" if p["lockstep"] else "sim" if use_sim_time else "ros"
+    return StreamSession(
+        library, joint_map, load_limits(p, joint_map), config, round(lookahead_s / period_s) + 1,
+        safety_supervisor(p), ClosedLoop(float(p["replan_tolerance_rad"]), float(p["replan_lag_s"]), period_s),
+        StreamClock(mode, period_s, lookahead_s),
+        HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"])), float(p["rest_speed_rad_s"]),
+        warn)

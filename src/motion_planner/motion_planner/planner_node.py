@@ -24,9 +24,8 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
   ahead and a braking tail (``header.stamp`` = the first point's ROS time). Receivers *replace the
   future* from the stamp on, as joint_trajectory_controller does. Pacing in real time, under a replay's
   ``/clock`` and in lockstep: :mod:`motion_planner.stream_clock`.
-- out ``~/timing`` (std_msgs/Float64MultiArray) when ``publish_timing``: per stream period
-  [callback start (CLOCK_MONOTONIC s), callback duration (s), horizon latency (s, NaN if none)] for
-  ``bench/bench_planner_node.py``.
+- out ``~/timing`` (std_msgs/Float64MultiArray) when ``publish_timing``: per period [callback start
+  (CLOCK_MONOTONIC s), duration (s), horizon latency (s, NaN if none)] for ``bench/bench_planner_node.py``.
 """
 
 from __future__ import annotations
@@ -53,23 +52,13 @@ from gesture_ros.main import run_node, say
 from gesture_ros.parameters import ParameterNode
 from gesture_ros.stamps import NS_PER_S
 from gesture_ros.throttle import ThrottledWarnings
-from motion_planner.closed_loop import ClosedLoop
 from motion_planner.joint_map import JointMapError, load_joint_map
-from motion_planner.node_parameters import (
-    PARAMETERS,
-    estop_state_path,
-    load_library,
-    load_limits,
-    planner_config,
-    safety_supervisor,
-)
+from motion_planner.node_parameters import PARAMETERS, estop_state_path, load_library, stream_session
 from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_message
 from motion_planner.segment_library import LibraryFormatError
 from motion_planner.selection import HorizonError
-from motion_planner.stream_clock import StreamClock
-from motion_planner.stream_session import StreamSession
-from motion_planner.trajectory_stream import HorizonLimits, HorizonRejected, check_parameter_reading
-from motion_planner.watchdog import write_latched_estop
+from motion_planner.trajectory_stream import HorizonRejected, check_parameter_reading
+from motion_planner.watchdog import persist_estop
 
 
 class MotionPlannerNode(ParameterNode):
@@ -84,20 +73,13 @@ class MotionPlannerNode(ParameterNode):
         self.library_reading = str(self.library.metadata.get("reading", ""))
         self.joint_map = load_joint_map(p["joint_map"])
         self.joint_map.check_library_joints(self.library.joint_names)
-        config = planner_config(p)
-        self.period_s = config.point_period
-        points_per_chunk = round(float(p["lookahead_s"]) / self.period_s) + 1
+        self.period_s = 1.0 / float(p["stream_rate_hz"])
         self.estop_state_path = estop_state_path(p)
         self.lockstep = bool(p["lockstep"])  # horizons wait for the next tick: output depends on ROS time alone
-        use_sim_time = bool(self.get_parameter("use_sim_time").value)
-        clock = StreamClock("lockstep" if self.lockstep else "sim" if use_sim_time else "ros", self.period_s,
-                            float(p["lookahead_s"]))
         self.warnings = ThrottledWarnings(float(p["warn_interval_s"]), self.get_logger().warning)
-        self.session = StreamSession(
-            self.library, self.joint_map, load_limits(p, self.joint_map), config, points_per_chunk,
-            safety_supervisor(p), ClosedLoop(float(p["replan_tolerance_rad"]), float(p["replan_lag_s"]), self.period_s),
-            clock, HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"])),
-            float(p["rest_speed_rad_s"]), self.warnings.warn)
+        self.session = stream_session(p, self.library, self.joint_map, bool(self.get_parameter("use_sim_time").value),
+                                      self.warnings.warn)
+        clock = self.session.clock
         self.supervisor = self.session.supervisor
         self.epoch_ns: int | None = None
         self._created_mono = time.monotonic()
@@ -134,7 +116,7 @@ class MotionPlannerNode(ParameterNode):
         self.get_logger().info(
             f"library: {self.library.n_segments} segments ({time.perf_counter() - started:.1f} s to load; parameter "
             f"reading {self.library_reading or 'not recorded'}); joint map {self.joint_map.name} "
-            f"({len(self.joint_map.joint_names)} joints); {clock.describe(points_per_chunk)} to "
+            f"({len(self.joint_map.joint_names)} joints); {clock.describe(self.session.points_per_chunk)} to "
             + ("topic joint_trajectory" if self.action_client is None else "action follow_joint_trajectory"))
 
     def on_parameters_set(self, changed: dict[str, Any]) -> None:
@@ -174,15 +156,10 @@ class MotionPlannerNode(ParameterNode):
 
     def on_estop(self, message: Bool) -> None:
         now = self._now()
-        if now is None:
-            now = 0.0  # before the clock runs (sim time): the state still counts from the start
+        now = 0.0 if now is None else now  # before the clock runs (sim time): the state counts from the start
         if self.supervisor.on_estop(bool(message.data), now):
-            if self.estop_state_path:
-                try:
-                    write_latched_estop(self.estop_state_path, self.supervisor.estop_active)
-                except OSError as error:  # the stop holds in memory; only its survival of a restart is lost
-                    self.get_logger().error(f"parameter 'estop_state_path': cannot write {self.estop_state_path}: "
-                                            f"{error}")
+            if self.estop_state_path and (problem := persist_estop(self.estop_state_path, bool(message.data))):
+                self.get_logger().error(f"parameter 'estop_state_path': {problem}")
             self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
         if self.session.safe is not None:
             self._stream_once(self._now() or now)  # at once, not at the next tick
@@ -249,12 +226,7 @@ class MotionPlannerNode(ParameterNode):
         return latency
 
     def summary(self) -> str:
-        if self.session.safe is None:
-            return f"motion_planner: sent {self.sent_messages} trajectories (the stream never started)"
-        counts = self.session.summary()
-        return (f"motion_planner: sent {self.sent_messages} trajectories; {counts['withheld']} points withheld by "
-                f"the limits check; {counts['stalls']} stalls longer than the look-ahead; "
-                f"{counts['replans']} re-plans from the measured state")
+        return f"motion_planner: sent {self.sent_messages} trajectories; " + self.session.summary()
 
 
 def _spin(node: MotionPlannerNode) -> None:

@@ -10,7 +10,7 @@ Problems are reported through ``warn(kind, text, now)`` (the node throttles them
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -114,7 +114,9 @@ class StreamSession:
         if self.safe is not None and not self.clock.catches_up:
             self.safe.prepare(now)
 
-    def summary(self) -> Mapping[str, int]:
+    def summary(self) -> str:
         safe = self.safe
-        return {"withheld": safe.rejected_points if safe else 0, "stalls": safe.stalls if safe else 0,
-                "replans": self.closed_loop.replans}
+        if safe is None:
+            return "the stream never started"
+        return (f"{safe.rejected_points} points withheld by the limits check; {safe.stalls} stalls longer than the "
+                f"look-ahead; {self.closed_loop.replans} re-plans from the measured state")

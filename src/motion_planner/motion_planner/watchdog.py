@@ -185,3 +185,13 @@ def write_latched_estop(path: str | Path, active: bool) -> None:
     partial = path.with_name(path.name + ".partial")
     partial.write_text(json.dumps({"estop": bool(active)}) + "\n")
     os.replace(partial, path)
+
+
+def persist_estop(path: str | Path, active: bool) -> str | None:
+    """:func:`write_latched_estop`, reporting a failure instead of raising it: the stop itself holds in
+    memory, only its survival of a restart is lost. Returns the problem, or None."""
+    try:
+        write_latched_estop(path, active)
+    except OSError as error:
+        return f"cannot write {path}: {error}"
+    return None
