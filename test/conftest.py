@@ -1,7 +1,9 @@
 """Shared test fixtures.
 
 Every test run gets its own DDS domain and stays on localhost, so parallel runs on one machine
-never see each other's topics (ROS_DOMAIN_ID is derived from the process id, 1..101).
+never see each other's topics (ROS_DOMAIN_ID is derived from the process id, 1..101). A ROS_DOMAIN_ID
+already in the environment is replaced (two runs from one shell would share it); set
+GESTURE_TEST_ROS_DOMAIN_ID to choose the domain.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parent.parent
 SHARED_DIR = Path(os.environ.get("GESTURE_SHARED_DIR", REPO_ROOT.parent / "shared"))
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("GESTURE_TEST_ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MUJOCO_GL", "egl")

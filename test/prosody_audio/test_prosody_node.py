@@ -160,7 +160,7 @@ def test_real_time_file_follows_sim_time(rclpy_context: Context, speech_dir: Pat
     assert all(1001.0 <= stamp_s(m.start) <= 1010.0 for m in listener.syllables)
     # the file starts after the start delay on /clock and ends once its audio has passed on /clock
     # (+ 1 s: the ticks handled between the node's last timer call and this check)
-    origin_ns = node._file_origin_ns
+    origin_ns = node.playback.origin_ns
     assert origin_ns is not None and origin_ns - 1000 * NS >= 1.0 * NS
     assert audio_s <= (done_ns - origin_ns) / NS <= audio_s + 1.0, ((done_ns - origin_ns) / NS, audio_s)
     node.destroy_node()

@@ -30,7 +30,7 @@ import math
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from typing import Any
 
 import rclpy
@@ -39,48 +39,16 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from gesture_bag.bag_io import BagError, BagMessage, BagReader, adapt_qos
+from gesture_bag.player_parameters import PARAMETERS
 from gesture_bag.replay import ReplaySchedule, parse_remaps, timing_summary
 from gesture_bag.ros_conversions import message_class, rclpy_qos
 from gesture_ros.main import run_node
-from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.parameters import ParameterError, ParameterNode
 from gesture_ros.stamps import ns_to_time
 
 CLOCK_TOPIC = "/clock"
 # As fast as possible, one step publishes at most this many messages before serving the executor.
 _BATCH = 200
-
-
-def _check(p: Mapping[str, Any]) -> None:
-    if not p["bag"].strip():
-        raise ParameterError("parameter 'bag': required (the bag directory or .mcap/.db3 file to replay)")
-    try:
-        parse_remaps(p["remap"])
-    except ValueError as error:
-        raise ParameterError(f"parameter 'remap': {error}") from error
-
-
-PARAMETERS = ParameterTable(
-    Param("bag", str, "", "bag directory (or a bare .mcap / .db3 file) to replay; required"),
-    Param("rate", float, 1.0, "1 = recorded timing, 4 = four times faster, 0 = as fast as possible", unit="x",
-          range=(0.0, 1000.0)),
-    Param("publish_clock", bool, False, "publish /clock with the replayed bag time (for use_sim_time nodes)"),
-    Param("clock_rate_hz", float, 100.0, "/clock rate between messages (rate > 0 only)", unit="Hz",
-          range=(1.0, 10000.0), read_only=False),
-    Param("topics", list, [], "replay only these recorded topics; empty: all"),
-    Param("remap", list, [], "'from:=to' publishes recorded topic 'from' on 'to'"),
-    Param("loop", bool, False, "start again after the last message; replayed time keeps increasing",
-          read_only=False),
-    Param("start_paused", bool, False, "wait for ~/resume before the first message"),
-    Param("start_delay_s", float, 0.5, "wall time between creating the publishers and the first message",
-          unit="s", range=(0.0, 3600.0)),
-    Param("wait_for_subscribers", int, 0, "also wait until every replayed topic has this many subscribers",
-          range=(0, 1000)),
-    Param("wait_timeout_s", float, 10.0, "at most this long for wait_for_subscribers, then start anyway",
-          unit="s", range=(0.0, 3600.0), read_only=False),
-    Param("exit_when_done", bool, True, "exit after the last message (else stay up, e.g. for latched topics)",
-          read_only=False),
-    checks=[_check],
-)
 
 
 class BagPlayer(ParameterNode):

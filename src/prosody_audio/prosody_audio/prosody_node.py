@@ -20,14 +20,10 @@ Topics (``topic_style: plain`` names are relative and remappable; ``ros4hri`` us
   ``topic.audio_info_topic`` (``topic.audio_msg_type``).
 - service ``~/reset_speaker``: std_srvs/Trigger, restarts the speaker normalisation's calibration.
 
-Audio time -> ROS time (all stamps of a message share the node's clock, so ``use_sim_time`` works):
-- file: audio t=0 is the node clock when the file starts (after ``file.start_delay_s`` and
-  ``file.wait_for_subscribers``); in real-time mode chunks are released as the node clock advances
-  (with sim time, as /clock advances); as fast as possible, stamps run ahead of the clock.
-- topic: each message's header.stamp is the capture time of its first sample (0 = unstamped: the
-  arrival time minus the chunk duration); a time maps through the latest message at or before it.
-- mic: the node clock at the first read minus the duration read (the ADC clock of PortAudio is not
-  the ROS clock; it is used only to measure overrun gaps, which are filled with silence).
+Audio time -> ROS time (all stamps share the node's clock, so ``use_sim_time`` works): file: audio t=0
+is the node clock when the file starts (``file_playback``); topic: each message's header.stamp is the
+capture time of its first sample (0: arrival minus the chunk's duration); mic: the node clock at the
+first read minus the duration read (PortAudio's ADC clock only measures overrun gaps, filled with silence).
 
 Bad messages (unknown format, partial frames, unsupported rate, no AudioInfo yet) are dropped with one
 throttled warning line each; NaN/inf samples become 0; a sample-rate change flushes the open syllable and
@@ -37,7 +33,6 @@ restarts the analysis (``seq`` continues, speaker statistics are kept).
 from __future__ import annotations
 
 import sys
-import time
 from typing import Any
 
 import rclpy
@@ -51,12 +46,12 @@ from gesture_ros.main import run_node
 from gesture_ros.parameters import ParameterError, ParameterNode
 from prosody_audio.audio_io import AudioFile, AudioFormatError
 from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
+from prosody_audio.file_playback import FilePlayback
 from prosody_audio.node_parameters import PARAMETERS, name_prosody_parameter, prosody_config
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
 from prosody_audio.ros_conversions import syllable_message, time_to_ns
 
-# In fast file mode one timer callback analyses at most this much audio and wall time, so the executor
-# still serves ~/reset_speaker between batches and bursts stay within the publishers' depth of 100.
+# In fast file mode one timer callback analyses at most this much audio and wall time (file_playback).
 _FAST_BATCH_AUDIO_S = 0.1
 _FAST_BATCH_WALL_S = 0.02
 
@@ -154,46 +149,27 @@ class ProsodyNode(ParameterNode):
             f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
             f"{', looping' if self.params['file.loop'] else ''}"
         )
-        self.file_source = FileSource(
-            audio, audio.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]
-        )
+        self.playback = FilePlayback(
+            FileSource(audio, audio.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]),
+            self.params["file.realtime"], self.params["file.start_delay_s"], self.params["file.wait_for_subscribers"],
+            batch_audio_s=_FAST_BATCH_AUDIO_S, batch_wall_s=_FAST_BATCH_WALL_S)
         try:
             self.pipeline = self._new_pipeline(audio.sample_rate)
         except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
             raise ParameterError(f"{self.params['file.path']}: {name_prosody_parameter(str(error))}") from error
-        self._clock_started_ns: int | None = None  # first non-zero node clock reading (sim time may start late)
-        self._file_origin_ns: int | None = None
         period_s = self.params["file.chunk_ms"] * 1e-3 if self.params["file.realtime"] else 0.001
         self._file_timer = self.create_timer(period_s, self._on_file_timer)
-
-    def _file_may_start(self, now_ns: int) -> bool:
-        if self._clock_started_ns is None:
-            self._clock_started_ns = now_ns
-        if now_ns - self._clock_started_ns < self.params["file.start_delay_s"] * 1e9:
-            return False
-        return self.syllable_pub.get_subscription_count() >= self.params["file.wait_for_subscribers"]
 
     def _on_file_timer(self) -> None:
         assert self.pipeline is not None
         now_ns = self.get_clock().now().nanoseconds
-        if self._file_origin_ns is None:
-            if now_ns == 0 or not self._file_may_start(now_ns):  # 0: use_sim_time and no /clock yet
-                return
-            self._file_origin_ns = now_ns  # audio t=0 <-> node clock now (sim time when use_sim_time)
-            self.pipeline.timeline.add_anchor(0.0, now_ns)
-        if self.params["file.realtime"]:
-            chunks = self.file_source.chunks_until((now_ns - self._file_origin_ns) * 1e-9)
-            for chunk in chunks:
-                self._publish(self.pipeline.push(chunk.samples))
-        else:
-            deadline = time.monotonic() + _FAST_BATCH_WALL_S
-            audio_end_s = self.file_source.position_s + _FAST_BATCH_AUDIO_S
-            while time.monotonic() < deadline and self.file_source.position_s < audio_end_s - 1e-9:
-                block = self.file_source.next_chunk()
-                if block is None:
-                    break
-                self._publish(self.pipeline.push(block.samples))
-        if self.file_source.exhausted:
+        if self.playback.start(now_ns, self.syllable_pub.get_subscription_count()):
+            self.pipeline.timeline.add_anchor(0.0, now_ns)  # audio t=0 <-> node clock now
+        if self.playback.origin_ns is None:
+            return
+        for chunk in self.playback.due(now_ns):
+            self._publish(self.pipeline.push(chunk.samples))
+        if self.playback.exhausted:
             self._publish(self.pipeline.finish())
             if self.voice_pub is not None and self._voice_active_published:
                 self.voice_pub.publish(Bool(data=False))  # no more voice after the end of the file
