@@ -34,6 +34,7 @@ ROSDEP_KEYS = {
     "imageio_ffmpeg": "python3-imageio-ffmpeg-pip",
     "parselmouth": "python3-praat-parselmouth-pip",
     "tqdm": "python3-tqdm",
+    "PIL": "python3-pil",
 }
 #: ROS packages the code imports under their own names (their rosdep key is the package name)
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",

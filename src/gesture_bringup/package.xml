@@ -15,6 +15,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-soundfile</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>gesture_interfaces</exec_depend>
   <!-- the nodes it launches -->
@@ -23,6 +24,8 @@
   <exec_depend>motion_planner</exec_depend>
   <exec_depend>gesture_sim</exec_depend>
   <exec_depend>gesture_bag</exec_depend>
+  <!-- gesture-compare poses the character and retargets motion -->
+  <exec_depend>gesture_motion</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "run_graph = gesture_bringup.run_graph:main",
+            "gesture-compare = gesture_bringup.compare_cli:main",
         ],
     },
 )

@@ -302,12 +302,13 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     corpus_info: dict[str, Any] = {}
     primary_corpus: Corpus | None = None
     for reading in readings:
-        corpus = resolve_corpus(args.corpus, reading, args.features, quiet=args.quiet)
+        corpus = resolve_corpus(args.corpus, reading, args.features, quiet=args.quiet, prog="gesture-eval")
         primary_corpus = primary_corpus or corpus
         key, control = f"corpus/{reading}", f"shuffled/{reading}"
         datasets[key] = corpus_dataset(corpus, f"{args.corpus} ({reading})")
         if args.shuffled_corpus is not None:
-            shuffled_corpus = resolve_corpus(args.shuffled_corpus, reading, args.features, quiet=args.quiet)
+            shuffled_corpus = resolve_corpus(args.shuffled_corpus, reading, args.features, quiet=args.quiet,
+                                             prog="gesture-eval")
             datasets[control] = corpus_dataset(shuffled_corpus, f"{args.shuffled_corpus} ({reading})")
             shuffled_generator = generator_settings(shuffled_corpus)
             corpus_info["shuffled_generator"] = shuffled_generator

@@ -98,8 +98,9 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
 
 
 def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
-                   jobs: int = 2, quiet: bool = False) -> Corpus:
-    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
+                   jobs: int = 2, quiet: bool = False, prog: str = "gesture-train") -> Corpus:
+    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes);
+    the build's lines start with ``prog``."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
     if (path / CACHE_MANIFEST_NAME).is_file():
@@ -108,7 +109,7 @@ def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Fea
         raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
     def say(message: str) -> None:
         if not quiet or message.startswith("warning:"):
-            print(f"gesture-train: {message}", flush=True)
+            print(f"{prog}: {message}", flush=True)
 
     report = build_corpus(path, jobs=jobs, progress=say, show_bar=not quiet)
     return load_corpus(report.cache_dir, reading, features)

@@ -164,6 +164,13 @@ class HumanoidModel:
         self.command(hold, np.zeros_like(hold))
         mujoco.mj_forward(self.model, self.data)
 
+    def set_pose(self, positions: np.ndarray) -> None:
+        """Place the joints at ``positions`` (clamped into the limits) by kinematics alone, no physics step:
+        for drawing a pose (the servos and the time are left as they are)."""
+        self.data.qpos[self.qpos_address] = self.limits.clip_positions(np.asarray(positions, dtype=float))
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
     def _tune_gains(self) -> tuple[np.ndarray, np.ndarray]:
         mass_matrix = np.zeros((self.model.nv, self.model.nv))
         mujoco.mj_fullM(self.model, self.data, mass_matrix)
