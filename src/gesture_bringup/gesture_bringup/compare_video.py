@@ -25,6 +25,9 @@ from gesture_sim.renderer import CameraView, Renderer, VideoWriter
 
 BACKGROUND = (32, 32, 32)
 TEXT = (255, 255, 255)
+#: the upper body a little larger than the simulator's default view, with room for hands raised overhead
+#: above the label band (the view spans about 0.55-2.15 m in height at the character)
+COMPARE_VIEW = CameraView(lookat=(0.0, 0.0, 1.35), distance=1.9, azimuth=160.0, elevation=-5.0)
 
 
 @cache
@@ -79,7 +82,7 @@ class PoseRenderer:
             raise ValueError(f"joints {unknown} are not joints of the character {default_urdf_path()}")
         self._columns = np.array([names.index(name) for name in joint_names], dtype=int)
         self._pose = self.humanoid.positions()
-        self.renderer = Renderer(self.humanoid.model, width, height, view)
+        self.renderer = Renderer(self.humanoid.model, width, height, view if view is not None else COMPARE_VIEW)
 
     def render(self, positions: np.ndarray) -> np.ndarray:
         pose = self._pose.copy()
