@@ -16,9 +16,9 @@ from PIL import Image
 from gesture_bringup.compare import CONDITIONS, online_schedule, retargeted_positions
 from gesture_bringup.compare_cli import main
 from gesture_bringup.compare_video import band_height, label_band, strip_image
-from gesture_model.character_skeleton import SKELETON_MAP_NAME, load_character_skeleton
 from gesture_model.model_io import load_model, read_metadata, save_model
 from gesture_model.train_cli import main as train_main
+from gesture_motion.character_skeleton import SKELETON_MAP_NAME, load_character_skeleton
 from motion_planner.joint_map import load_joint_map
 from motion_planner.segment_library import build_library_from_bvh
 

@@ -51,8 +51,8 @@ from gesture_model.corpus import CorpusError, CorpusSequence
 from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
-from gesture_model.skeleton import SkeletonMapError
 from gesture_model.train_cli import corpus_hash, resolve_corpus
+from gesture_motion.skeleton import SkeletonMapError
 from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
 from motion_planner.planner import PlannerConfig
 from motion_planner.segment_library import LibraryFormatError, SegmentLibrary, build_library_from_bvh
@@ -191,8 +191,8 @@ def condition_positions(model: LatentStateModel, take: CorpusSequence, take_libr
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from gesture_bringup.compare_video import clip_audio, render_comparison, strip_image
-    from gesture_model.bvh import read_bvh
-    from gesture_model.segmentation import GesturePhaseSegmenter
+    from gesture_motion.bvh import read_bvh
+    from gesture_motion.segmentation import GesturePhaseSegmenter
 
     def say(message: str) -> None:
         if not args.quiet:
