@@ -13,7 +13,13 @@ import pytest
 from corpus_files import character_motion, make_pair
 from PIL import Image
 
-from gesture_bringup.compare import CONDITIONS, online_schedule, retargeted_positions
+from gesture_bringup.compare import (
+    CONDITIONS,
+    HorizonUpdate,
+    online_schedule,
+    planned_positions,
+    retargeted_positions,
+)
 from gesture_bringup.compare_cli import main
 from gesture_bringup.compare_video import band_height, label_band, strip_image
 from gesture_model.model_io import load_model, read_metadata, save_model
@@ -98,6 +104,20 @@ def test_online_horizons_are_causal(corpus: tuple[Path, Path]) -> None:
         for k in range(6):
             np.testing.assert_array_equal(first[k].means, second[k].means)
         assert any(not np.allclose(first[k].means, second[k].means) for k in range(6, 12))
+
+
+def test_the_planner_sees_a_horizon_only_from_its_arrival() -> None:
+    """Until a horizon's time the stream is what it would be without it (idle); after it, it differs."""
+    library = build_library_from_bvh([character_motion(8.0)], skeleton=SKELETON_MAP_NAME)
+    joint_map = load_joint_map("character")
+    times = np.arange(1, 61) / 20  # 0.05 .. 3 s
+    busiest = library.parameters[np.argmax(library.parameters[:, 1])]  # the fastest segment's parameters
+    update = HorizonUpdate(1.5, np.tile(busiest, (9, 1)), np.zeros((9, 5)), 1.5, 1 / 3)
+    idle = planned_positions(library, joint_map, [], times)
+    fed = planned_positions(library, joint_map, [update], times)
+    before = times < 1.5
+    np.testing.assert_array_equal(fed[before], idle[before])
+    assert not np.allclose(fed[~before], idle[~before])
 
 
 def test_strip_has_one_row_per_condition_and_one_column_per_time() -> None:
