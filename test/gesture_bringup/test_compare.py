@@ -152,6 +152,9 @@ def test_a_model_of_another_corpus_or_grid_is_refused(corpus: tuple[Path, Path],
     other = save_model(model, tmp_path / "other.npz", corpus_hash="0" * 64, settings=settings)
     err = _run_error([str(cache), "--model", str(other)], capsys)
     assert f"model file {other} was trained on another corpus" in err and "--other-corpus" in err
+    assert main([str(cache), "--model", str(other), "--other-corpus", "-o", str(tmp_path / "other.mp4"),
+                 "--duration", "0.2", "--fps", "10", "--tile", "32x24", "--quiet"]) == 0  # allowed when asked for
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "other.mp4"))[0] == 2
     coarse = save_model(model, tmp_path / "coarse.npz", corpus_hash=read_metadata(model_path).corpus_hash,
                         settings={**settings, "steps_per_second": 2.0})
     err = _run_error([str(cache), "--model", str(coarse)], capsys)
