@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from gesture_motion.limits import JointLimitArrays, check_trajectory
+from motion_planner.closed_loop import ClosedLoop
 from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
-from motion_planner.closed_loop import ClosedLoop
 from motion_planner.stream_clock import StreamClock
 from motion_planner.trajectory_stream import (
     ClockRate,

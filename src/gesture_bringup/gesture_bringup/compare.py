@@ -29,14 +29,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gesture_model.inference import ONLINE_MODES, OnlineDecoder, StateSpaceModel
+from gesture_model.models import LatentStateModel
 from motion_planner.joint_map import JointMap
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import SegmentSelector
+
+if TYPE_CHECKING:
+    from gesture_model.corpus import CorpusSequence
 
 #: (key, tile label), in the report's order (section 7.5)
 CONDITIONS: tuple[tuple[str, str], ...] = (
@@ -127,3 +132,30 @@ def retargeted_positions(take_library: SegmentLibrary, joint_map: JointMap, time
     sampled = np.stack([np.interp(times, frame_times, frames[:, j]) for j in range(frames.shape[1])], axis=1)
     limits = joint_map.limits.subset(joint_map.joint_names)
     return np.asarray(np.clip(sampled, limits.lower, limits.upper))
+
+
+def condition_positions(model: LatentStateModel, take: CorpusSequence, take_library: SegmentLibrary,
+                        library: SegmentLibrary, joint_map: JointMap, times_s: np.ndarray, steps_per_second: float,
+                        online_output: str, horizon_steps: int) -> list[np.ndarray]:
+    """Joint angles (len(times_s), J) of every condition of :data:`CONDITIONS`, in that order, for a test ``take``
+    of a corpus loaded in the model's reading and features: its y_t is the truth, its x_t the model's input; one
+    selector (greedy, the planner's default weights) serves every planner condition."""
+    step_s = 1.0 / steps_per_second
+    first = float(take.times_s[0])
+    x = np.asarray(take.x, dtype=float)
+    schedules = {
+        "truth": offline_schedule(take.y, first, step_s),
+        "viterbi": offline_schedule(model.predict(x, mode="viterbi"), first, step_s),
+        **{mode: online_schedule(model, x, first, step_s, mode, online_output, horizon_steps)
+           for mode in ONLINE_MODES},
+    }
+    config = PlannerConfig()
+    selector = SegmentSelector(library, smoothness_weight=config.smoothness_weight,
+                               parameter_weight=config.parameter_weight)
+    positions = []
+    for key, _ in CONDITIONS:
+        if key == "mocap":
+            positions.append(retargeted_positions(take_library, joint_map, times_s))
+        else:
+            positions.append(planned_positions(library, joint_map, schedules[key], times_s, config, selector))
+    return positions

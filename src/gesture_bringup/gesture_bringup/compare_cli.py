@@ -39,24 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from gesture_bringup.compare import (
-    CONDITIONS,
-    HORIZON_STEPS,
-    offline_schedule,
-    online_schedule,
-    planned_positions,
-    retargeted_positions,
-)
+from gesture_bringup.compare import CONDITIONS, HORIZON_STEPS, condition_positions
 from gesture_model.corpus import CorpusError, CorpusSequence
 from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
 from gesture_model.train_cli import corpus_hash, resolve_corpus
 from gesture_motion.skeleton import SkeletonMapError
-from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
-from motion_planner.planner import PlannerConfig
+from motion_planner.joint_map import JointMapError, load_joint_map
 from motion_planner.segment_library import LibraryFormatError, SegmentLibrary, build_library_from_bvh
-from motion_planner.selection import SegmentSelector
 
 PROG = "gesture-compare"
 DEFAULT_OUTPUT_DIR = Path("output/compare")
@@ -162,31 +153,6 @@ def planner_library(path: Path | None, train: Sequence[CorpusSequence], reading:
         raise CompareError("the corpus has no training takes to build the planner's library from; pass --library")
     return build_library_from_bvh([_existing(s, "bvh") for s in train], skeleton=_skeleton(train),
                                   segmenter=segmenter, reading=reading)  # type: ignore[arg-type]
-
-
-def condition_positions(model: LatentStateModel, take: CorpusSequence, take_library: SegmentLibrary,
-                        library: SegmentLibrary, joint_map: JointMap, times_s: np.ndarray, steps_per_second: float,
-                        online_output: str, horizon_steps: int) -> list[np.ndarray]:
-    """Joint angles (len(times_s), J) of every condition of :data:`CONDITIONS`, in that order."""
-    step_s = 1.0 / steps_per_second
-    first = float(take.times_s[0])
-    x = np.asarray(take.x, dtype=float)
-    schedules = {
-        "truth": offline_schedule(take.y, first, step_s),
-        "viterbi": offline_schedule(model.predict(x, mode="viterbi"), first, step_s),
-        **{mode: online_schedule(model, x, first, step_s, mode, online_output, horizon_steps)
-           for mode in ("alpha", "gamma", "alpha_gamma")},
-    }
-    config = PlannerConfig()
-    selector = SegmentSelector(library, smoothness_weight=config.smoothness_weight,
-                               parameter_weight=config.parameter_weight)
-    positions = []
-    for key, _ in CONDITIONS:
-        if key == "mocap":
-            positions.append(retargeted_positions(take_library, joint_map, times_s))
-        else:
-            positions.append(planned_positions(library, joint_map, schedules[key], times_s, config, selector))
-    return positions
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
