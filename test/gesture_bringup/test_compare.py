@@ -185,3 +185,12 @@ def test_moved_corpus_files_are_named(corpus: tuple[Path, Path], tmp_path: Path,
     finally:
         shutil.move(moved, wav)
     assert f"take 'talk_c': its WAV {wav} (listed in corpus.json) no longer exists" in err
+
+
+def test_a_library_in_another_reading_is_refused(corpus: tuple[Path, Path], tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    cache, model = corpus
+    printed = build_library_from_bvh([character_motion(6.0)], skeleton=SKELETON_MAP_NAME, reading="printed")
+    path = printed.save(tmp_path / "printed.npz")
+    err = _run_error([str(cache), "--model", str(model), "--library", str(path)], capsys)
+    assert f"library {path}: its parameters are in the 'printed' reading, the model predicts the 'magnitude' one" in err
