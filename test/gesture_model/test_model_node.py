@@ -354,3 +354,30 @@ def test_parameter_sets_are_checked_and_the_node_keeps_serving(
     assert "unknown parameter 'watchdog_timout_s'" in output and "Traceback" not in output
     assert "Failed to publish log message" not in output  # the summary after Ctrl-C is not logged to /rosout
 
+
+
+@pytest.mark.parametrize("online_output", ["state_mean", "posterior_mean"])
+def test_horizons_are_read_as_the_model_file_says(rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM],
+                                                  tmp_path: Path, online_output: str) -> None:
+    """gesture-train records how its model's online predictions were validated (settings.online_output);
+    the node reads horizons the same way."""
+    _, model = small_model
+    path = save_model(model, tmp_path / "model.npz",
+                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB,
+                                "reading": "printed", "online_output": online_output})
+    node = GestureModelNode(context=rclpy_context, parameter_overrides=[Parameter("model_path", value=str(path))])
+    try:
+        assert node.session.start(5 * NS).output == online_output
+    finally:
+        node.destroy_node()
+
+
+def test_an_unknown_online_output_in_the_model_file_is_named(rclpy_context: Context,
+                                                             small_model: tuple[Path, RemappedGaussianHMM],
+                                                             tmp_path: Path) -> None:
+    _, model = small_model
+    path = save_model(model, tmp_path / "model.npz",
+                      settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB,
+                                "online_output": "median"})
+    with pytest.raises(ModelFileError, match="settings.online_output is 'median'"):
+        GestureModelNode(context=rclpy_context, parameter_overrides=[Parameter("model_path", value=str(path))])

@@ -36,7 +36,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
 from gesture_model.horizon_conversions import horizon_message, message_field, syllable_from_message
-from gesture_model.inference import ONLINE_MODES
+from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, ONLINE_MODES, OUTPUTS
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
 from gesture_model.online_grid import FEATURE_RANGES, Verdict
@@ -98,6 +98,11 @@ class GestureModelNode(ParameterNode):
         self.model_name = f"{self.model_path.stem}:{metadata.model_class}"
         # which section-3.3 reading the model predicts (train_cli stores it); the planner checks it
         self.parameter_reading = str(settings.get("reading", ""))
+        # how horizons are read: what the model was validated with (gesture-train --online-output)
+        self.online_output = str(settings.get("online_output", DEFAULT_ONLINE_OUTPUT))
+        if self.online_output not in OUTPUTS:
+            raise ModelFileError(self.model_path, f"settings.online_output is {self.online_output!r}; expected one of "
+                                 f"{OUTPUTS}")
         self.session = self._session()
         self.synthesizer: OnlineSynthesizer | None = None
         self.epoch_ns: int | None = None
@@ -161,7 +166,7 @@ class GestureModelNode(ParameterNode):
         p = self.params
         return SynthesisSession(self.model, SessionSettings(
             self.silence_floor, self.initial_f0_hz, self.prosody_features, p["steps_per_second"], p["lateness_s"],
-            p["inference_mode"], p["horizon_steps"], p["silence_timeout_s"]))
+            p["inference_mode"], p["horizon_steps"], p["silence_timeout_s"], self.online_output))
 
     # ------------------------------------------------------------------------------------------ callbacks
     def _now(self) -> int | None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from gesture_model.inference import StateSpaceModel
+from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, StateSpaceModel
 from gesture_model.online_grid import FEATURE_RANGES, OnlineGrid, Syllable, Verdict
 from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer, first_open_step
 
@@ -34,6 +34,8 @@ class SessionSettings:
     inference_mode: str = "alpha"
     horizon_steps: int = 9
     silence_timeout_s: float = 1.0
+    #: how horizon steps are read (the model file's ``settings.online_output``; gesture_model.inference.OUTPUTS)
+    online_output: str = DEFAULT_ONLINE_OUTPUT
 
 
 class SynthesisSession:
@@ -58,7 +60,7 @@ class SynthesisSession:
         grid = OnlineGrid(s.silence_floor, s.initial_f0_hz, s.steps_per_second, s.lateness_s, first,
                           ranges=FEATURE_RANGES[s.prosody_features])
         self.synthesizer = OnlineSynthesizer(self.model, grid, s.inference_mode, s.horizon_steps,
-                                             s.silence_timeout_s)
+                                             s.silence_timeout_s, output=s.online_output)
         return self.synthesizer
 
     def grid_s(self, now_ns: int) -> float:
