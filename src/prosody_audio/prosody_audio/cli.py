@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 from prosody_audio.config import ProsodyConfig
 
-if TYPE_CHECKING:  # the analysis modules (numpy, scipy.fft, soundfile) are imported in main(): --help is instant
+if TYPE_CHECKING:  # the analysis modules (numpy, soundfile) are imported in main(): --help is instant
     from prosody_audio.normalization import NormalizedProsody
     from prosody_audio.stream import FrameBlock, Syllable
 

@@ -27,7 +27,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 
 from prosody_audio.config import ProsodyConfig
 
@@ -35,6 +34,22 @@ PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accu
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
 SINC_TABLE_STEPS = 1024  # phase resolution of the tabulated sinc weights
 SINC_DEPTH = 8  # half-width (in lags) of the windowed-sinc interpolation of r_x
+# numpy.fft (pocketfft, as scipy.fft, without scipy's ~0.4 s import) is fastest on float32 batches of a few
+# dozen frames; larger batches are cut into blocks of this many
+FFT_BLOCK_FRAMES = 32
+
+
+def fast_even_length(n: int) -> int:
+    """Smallest even length >= n whose prime factors are 2, 3 and 5 only (fast for pocketfft)."""
+    m = max(2, n + n % 2)
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 2
 
 
 @functools.cache
@@ -78,10 +93,7 @@ class AutocorrelationPitch:
         self.lag_hi = min(maximum_lag, self.max_lag_r)  # candidate lags i < lag_hi
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
         # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
-        nfft = scipy.fft.next_fast_len(self.window_length + self.max_lag_r + 1, real=True)
-        while nfft % 2:  # the DCT-I shortcut below needs an even length
-            nfft = scipy.fft.next_fast_len(nfft + 1, real=True)
-        self.nfft = nfft
+        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)
         j = np.arange(1, self.window_length + 1, dtype=np.float64)
         self.window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (self.window_length + 1))
         spectrum = np.fft.rfft(self.window, self.nfft)
@@ -149,14 +161,7 @@ class AutocorrelationPitch:
             return PitchCandidates(freq, strength, relative_peak)
         if busy.size < n:
             frames, mean32, local_peak = frames[busy], mean32[busy], local_peak[busy]
-        # window into a zero-padded FFT buffer in one pass
-        padded = np.zeros((busy.size, self.nfft), dtype=np.float32)
-        np.multiply(frames - mean32, self.window32, out=padded[:, : self.window_length])
-        # single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6 at twice the speed
-        spectrum = scipy.fft.rfft(padded, axis=1, overwrite_x=True)
-        power = spectrum.real**2 + spectrum.imag**2
-        # the power spectrum is real and even, so its inverse FFT is a DCT-I (half the work of irfft)
-        ac = scipy.fft.dct(power, type=1, axis=1, overwrite_x=True)[:, : self.max_lag_r + 1]
+        ac = self._autocorrelation(frames - mean32)
         energy = ac[:, :1]
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
         r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
@@ -198,6 +203,21 @@ class AutocorrelationPitch:
         strength[busy[rows], rank] = refined_strength
         return PitchCandidates(freq, strength, relative_peak)
 
+    def _autocorrelation(self, centred: np.ndarray) -> np.ndarray:
+        """Autocorrelation of the windowed frames (n, window_length), lags 0..max_lag_r, through the power
+        spectrum.  Single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6."""
+        n = centred.shape[0]
+        out = np.empty((n, self.max_lag_r + 1), dtype=np.float32)
+        padded = np.zeros((min(n, FFT_BLOCK_FRAMES), self.nfft), dtype=np.float32)  # zero tail stays zero
+        for first in range(0, n, FFT_BLOCK_FRAMES):
+            block = centred[first : first + FFT_BLOCK_FRAMES]
+            rows = padded[: block.shape[0]]
+            np.multiply(block, self.window32, out=rows[:, : self.window_length])
+            spectrum = np.fft.rfft(rows, axis=1)
+            power = spectrum.real**2 + spectrum.imag**2
+            out[first : first + block.shape[0]] = np.fft.irfft(power, self.nfft, axis=1)[:, : self.max_lag_r + 1]
+        return out
+
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
                         ) -> tuple[list[float], list[float], float]:
         """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
@@ -210,8 +230,8 @@ class AutocorrelationPitch:
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
         if relative_peak < self.always_unvoiced_below:
             return [], [], relative_peak
-        spectrum = scipy.fft.rfft(buf)
-        ac = scipy.fft.dct(spectrum.real**2 + spectrum.imag**2, type=1)[: self.max_lag_r + 1]
+        spectrum = np.fft.rfft(buf)
+        ac = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft)[: self.max_lag_r + 1]
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
