@@ -59,3 +59,27 @@ def test_block_sums_equal_plain_dot_products() -> None:
     fast = intensity.frames_db(x, centres, 0, x.size)
     one_by_one = [intensity.frame_db(x, int(c), 0, x.size) for c in centres]
     np.testing.assert_allclose(fast, one_by_one, atol=1e-9)
+
+
+@pytest.mark.parametrize(("subtract_mean", "emphasis"), [(True, None), (False, None), (False, 1.0)])
+def test_partial_window_gives_a_lower_bound_that_reaches_the_value(subtract_mean: bool, emphasis: float | None
+                                                                    ) -> None:
+    fs = 16000
+    rng = np.random.default_rng(3)
+    t = np.arange(fs // 4) / fs
+    # a rising vowel-like signal with a DC offset: the later, missing samples are the loudest ones
+    x = (0.02 + 0.3 * t) * np.sin(2 * np.pi * 150 * t) + 0.01 * rng.standard_normal(t.size) + 0.05
+    curve = GaussianIntensity(fs, ProsodyConfig(subtract_mean=subtract_mean))
+    centre = 2000
+    if emphasis is None:
+        final = curve.frame_db(x, centre, 0, x.size)
+    else:
+        final = float(curve.emphasized_db(x, np.array([centre]), 0, x.size, emphasis)[0])
+    h = curve.half_window
+    bounds = [curve.partial_floor_db(x, centre, available, emphasis)
+              for available in range(centre - h + 1, centre + h + 2, 40)]
+    assert all(b <= final for b in bounds)
+    assert np.all(np.diff(bounds) >= -1e-12)  # more samples, a tighter bound
+    # the whole window: the value itself (with the mean subtracted: the weighted mean instead of the plain one)
+    whole = curve.partial_floor_db(x, centre, x.size, emphasis)
+    assert whole <= final and whole == pytest.approx(final, abs=0.01 if subtract_mean else 1e-6)

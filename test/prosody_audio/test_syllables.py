@@ -154,3 +154,31 @@ def test_a_shallow_dip_splits_only_a_syllable_long_enough_for_two() -> None:
     assert [(s.start, s.end) for s in segment_offline(short_left, voiced, config)] == [(0, 30)]
     deep = 70 - 12 * np.exp(-0.5 * ((np.arange(30) - 6) / 2.0) ** 2)  # a deep dip splits even there
     assert [(s.start, s.end) for s in segment_offline(deep, voiced, config)] == [(0, 6), (6, 30)]
+
+
+def test_close_early_emits_the_same_syllables_sooner_and_only_when_the_bounds_prove_it() -> None:
+    config = ProsodyConfig()
+    # two syllables split by a 12 dB trough at frame 19, a third after a shallow dip
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 63, 10), np.linspace(65, 76, 10),
+                            np.linspace(76, 71, 8), np.linspace(73, 78, 10), np.full(5, 40.0)))
+    voiced = level > 50
+    late = _decision_frames(level, voiced, config)
+
+    def with_bounds(margin_db: float) -> list[tuple[int, SyllableSpan]]:
+        out: list[tuple[int, SyllableSpan]] = []
+        frame = [-1]
+        seg = ProgressiveSegmenter(config, lambda span: out.append((frame[0], span)))
+        for k, (v, is_voiced) in enumerate(zip(level.tolist(), voiced.tolist(), strict=True)):
+            if is_voiced and seg.awaits_rise:  # before frame k is pushed, bounds margin_db below its values
+                seg.close_early(k, v - margin_db, v - margin_db)
+            frame[0] = k
+            seg.push_frame(v, is_voiced)
+        seg.finish()
+        return out
+
+    tight, loose = with_bounds(0.1), with_bounds(30.0)
+    assert [s for _, s in tight] == [s for _, s in late] == [s for _, s in loose]
+    assert sum(s.end_at_trough for _, s in late) == 2
+    # bounds 0.1 dB below the values prove both rises a frame before those frames are pushed
+    assert [k for k, _ in tight] == [k - 1 if s.end_at_trough else k for k, s in late]
+    assert [k for k, _ in loose] == [k for k, _ in late]  # bounds far too low prove nothing

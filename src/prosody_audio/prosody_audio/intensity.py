@@ -91,6 +91,34 @@ class GaussianIntensity:
         level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
 
+    def partial_floor_db(self, samples: np.ndarray, centre: int, available: int, coefficient: float | None = None
+                         ) -> float:
+        """A lower bound of `frame_db` (coefficient None) or of `emphasized_db` (pre-emphasis coefficient) of
+        the frame centred at `centre` from samples[centre - half_window : available] only, the start of its
+        window (the rest not pushed yet; the window must not be clipped at the signal start).
+
+        The weighted sum of squares over part of the window is at most the whole one; with the window mean
+        subtracted, the partial sum is at least its minimum over all possible means.  A relative margin of
+        1e-9 keeps the bound below the final value whatever the rounding.
+        """
+        h = self.half_window
+        lo = centre - h
+        hi = min(available, centre + h + 1)
+        if hi <= lo:
+            return SILENT_DB
+        if coefficient is None:
+            seg = samples[lo:hi]
+        else:
+            part = samples[lo - 1 : hi]
+            seg = part[1:] - coefficient * part[:-1]
+        w = self.window[: hi - lo]
+        power = float(np.dot(seg * seg, w))
+        if coefficient is None and self.subtract_mean:
+            weighted = float(np.dot(seg, w))
+            power -= weighted * weighted / float(np.add.reduce(w))
+        level = max(power, 0.0) * (1.0 - 1e-9) / self.window_sum / REFERENCE_PRESSURE_SQUARED
+        return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
+
     def emphasized_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int,
                       coefficient: float) -> np.ndarray:
         """`frames_db` of the pre-emphasised signal y[n] = x[n] - coefficient * x[n-1] (the nucleus curve of

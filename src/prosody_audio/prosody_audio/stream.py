@@ -494,6 +494,8 @@ class ProsodyStream:
         if voiced and not voiced[0]:
             # the next frame is unvoiced, so inactive whatever its intensity: close the syllable now
             self._segmenter.end_before(self._segmented)
+        elif voiced and not final and self._segmenter.awaits_rise:
+            self._close_early(self._segmented)
         if final:
             self._segmenter.finish()
         first = self._final_frames
@@ -507,6 +509,20 @@ class ProsodyStream:
         self._forget_history()
         times = np.arange(first, upto) * self.config.time_step_s
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
+
+    def _close_early(self, frame: int) -> None:
+        """The next frame for the segmenter is voiced but its intensity window is not complete: lower bounds
+        of its intensity and nucleus curve from the samples so far may already prove that it closes the
+        syllable at the pending trough (ProgressiveSegmenter.close_early), up to 10 ms before its window
+        completes."""
+        centre = self._centre(frame)
+        if centre - self._intensity.half_window < max(1, -self._buffer_start):  # window clipped at the start
+            return
+        available = self._n_pushed - self._buffer_start
+        level = self._intensity.partial_floor_db(self._buffer, centre, available)
+        nucleus = self._nucleus_curve.partial_floor_db(self._buffer, centre, available,
+                                                       self.config.nucleus_preemphasis)
+        self._segmenter.close_early(frame, level, nucleus)
 
     def _choose_segment_voicing(self, final: bool) -> None:
         """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live

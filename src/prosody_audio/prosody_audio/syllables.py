@@ -98,6 +98,12 @@ class ProgressiveSegmenter:
         self._trough = -1
         self._trough_db = np.inf
         self._start_at_trough = False
+        self._closed_early = -1  # frame whose lower bounds already closed the syllable at the trough
+
+    @property
+    def awaits_rise(self) -> bool:
+        """A trough is pending: the next frame may close the syllable at it (see `close_early`)."""
+        return self._in_run and self._trough >= 0 and self._closed_early != self._index + 1
 
     @property
     def open_start(self) -> int | None:
@@ -124,8 +130,9 @@ class ProgressiveSegmenter:
             self._peak, self._peak_db = k, intensity_db
             self._trough, self._trough_db = -1, np.inf
             return
-        if self._trough >= 0 and self._closes_at_trough(k, intensity_db):
-            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+        if self._trough >= 0 and (self._closed_early == k or self._closes_at_trough(k, intensity_db)):
+            if self._closed_early != k:
+                self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
             self._start_at_trough = True
             self._start = self._trough
             self._peak, self._peak_db = k, intensity_db
@@ -149,6 +156,21 @@ class ProgressiveSegmenter:
         if trough - self._peak < self.radius or trough - start < self.shallow_min_frames:
             return False
         return depth >= prominence and rise >= self.config.shallow_trough_rise_db
+
+    def close_early(self, frame: int, intensity_floor_db: float, nucleus_floor_db: float) -> None:
+        """The next frame is known to be voiced and only part of its analysis window has arrived: given lower
+        bounds of its intensity and nucleus curve (the sums over the samples so far), emit the syllable
+        closing at the pending trough now if those bounds already prove that the frame closes it (it is
+        active, and the rise condition holds).  Both conditions only get truer as the values grow, so pushing
+        the frame later closes it the same way (without emitting it again): the same syllables, sooner."""
+        if not self.awaits_rise or frame != self._index + 1:
+            return
+        # active: louder than the reference it updates, minus the silence threshold (see push_frame)
+        if not intensity_floor_db > self.reference_db - self._reference_decay_db - self.config.silence_threshold_db:
+            return
+        if self._closes_at_trough(frame, nucleus_floor_db):
+            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+            self._closed_early = frame
 
     def end_before(self, frame: int) -> None:
         """The next frame is known to be inactive (unvoiced) before its intensity is: close the open stretch
