@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import operator
 from collections import deque
 from dataclasses import dataclass
 
@@ -117,6 +118,11 @@ class AutocorrelationPitch:
         vuv = config.voiced_unvoiced_cost * 0.01 / config.time_step_s
         self.always_unvoiced_below = max(0.0, (1.0 + v - 2.0 * vuv) * s / (1.0 + v)) if s > 0 else 0.0
         self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
+        # numpy's stubs type FFT outputs as double precision; the transforms run in the buffers' precision
+        self._spectrum: np.ndarray = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
+        self._power = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
+        self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
+        self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self.inverse_window_r32 = (1.0 / self.window_r).astype(np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
 
@@ -221,7 +227,8 @@ class AutocorrelationPitch:
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
                         ) -> tuple[list[float], list[float], float]:
         """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
-        per-call overhead would dominate.  Returns (frequencies, strengths, relative_peak), strongest first."""
+        per-call overhead would dominate, and preallocated FFT buffers.  Returns (frequencies, strengths,
+        relative_peak), strongest first."""
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
@@ -230,13 +237,16 @@ class AutocorrelationPitch:
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
         if relative_peak < self.always_unvoiced_below:
             return [], [], relative_peak
-        spectrum = np.fft.rfft(buf)
-        ac = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft)[: self.max_lag_r + 1]
+        spectrum = np.fft.rfft(buf, out=self._spectrum)
+        np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
+        ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
-        r = ac * (self.inverse_window_r32 * np.float32(1.0 / energy))
         lo, hi = self.lag_lo, self.lag_hi
+        top = min(self.max_lag_r, hi + SINC_DEPTH)  # the last lag the interpolation below can reach
+        r = np.multiply(ac[: top + 1], self.inverse_window_r32[: top + 1], out=self._r[: top + 1])
+        r *= np.float32(1.0 / energy)
         centre = r[lo:hi]
         is_max = (centre > 0.5 * self.config.voicing_threshold) & (centre > r[lo - 1 : hi - 1]) & (
             centre >= r[lo + 1 : hi + 1])
@@ -260,16 +270,19 @@ class AutocorrelationPitch:
         scored.sort(key=lambda item: -item[0])
         freqs: list[float] = []
         strengths: list[float] = []
-        top = self.max_lag_r
         for _, lag in scored[: self.n_slots]:
-            # _sinc_interpolate for one lag, with the same weight table
+            # _sinc_interpolate for one lag, with the same weight table and summation order
             base = math.floor(lag)
             weights = self._sinc_rows[round((lag - base) * SINC_TABLE_STEPS)]
-            strength = 0.0
-            for w, o in zip(weights, self._sinc_offset_list, strict=True):
-                j = abs(base + o)
-                if j <= top:
-                    strength += w * values[j]
+            first_lag = base - SINC_DEPTH + 1
+            if first_lag >= 0 and base + SINC_DEPTH <= self.max_lag_r:
+                strength = sum(map(operator.mul, weights, values[first_lag : base + SINC_DEPTH + 1]))
+            else:  # near lag 0 (mirrored) or the end of r (cut off, as Praat)
+                strength = 0.0
+                for w, o in zip(weights, self._sinc_offset_list, strict=True):
+                    j = abs(base + o)
+                    if j <= self.max_lag_r:
+                        strength += w * values[j]
             f = self.sample_rate / lag
             if 0 < f < self.config.pitch_ceiling_hz:
                 freqs.append(f)
