@@ -187,6 +187,10 @@ def test_a_loud_bang_does_not_silence_a_live_stream_for_good() -> None:
     forgetting, _ = analyze_online(x, fs, ProsodyConfig(), chunk=1600)
     assert len(remembered) == 0  # never forgetting the bang, the speech stays below the silence thresholds
     assert len(forgetting) == 4
+    # offline, the running peak of each batch of frames is computed at once: the same decay, the same frames
+    for config, online in ((ProsodyConfig(running_peak_decay_db_per_s=0.0), remembered), (ProsodyConfig(), forgetting)):
+        offline = analyze(x, fs, config)
+        assert [(s.start_s, s.end_s) for s in offline.syllables] == [(s.start_s, s.end_s) for s in online]
 
 
 def test_speech_from_the_first_sample_starts_at_time_zero() -> None:

@@ -248,17 +248,32 @@ class OfflineAnalyzer:
 
     def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
         """ProsodyStream's running peak (decayed max |x| up to the end of each frame's pitch window) for
-        frames centred at these buffer indices."""
-        out = np.empty(centres.size)
-        reach = self._pitch.reach
-        for j, c in enumerate(centres.tolist()):
-            start = self._peak_upto - self._buffer_start
-            stop = c + reach + 1
-            self._running_peak *= self._peak_decay
-            if stop > start:
-                self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
-                self._peak_upto = stop + self._buffer_start
-            out[j] = self._running_peak
+        frames centred at these buffer indices, for a whole batch at once.
+
+        The stream's recursion P_j = max(d P_(j-1), M_j) (M_j: max |x| over the samples new to frame j, d the
+        per-frame decay) is  P_j = d^j max(d P_(-1), max_(i<=j) M_i d^(-i)):  one cumulative maximum in the
+        log domain (equal to the stream's values up to rounding).
+        """
+        start = self._peak_upto - self._buffer_start
+        ends = np.maximum(centres + self._pitch.reach + 1, start)  # frame j adds samples [ends[j-1], ends[j])
+        if ends[-1] <= start:
+            decay = self._peak_decay ** np.arange(1, centres.size + 1)
+            out = self._running_peak * decay
+            self._running_peak = float(out[-1])
+            return out
+        magnitude = np.abs(self._buffer[start : ends[-1]])
+        begins = np.concatenate(([start], ends[:-1]))
+        new = ends > begins
+        maxima = np.zeros(centres.size)
+        maxima[new] = np.maximum.reduceat(magnitude, begins[new] - start)
+        log_decay = math.log(self._peak_decay)
+        steps = np.arange(centres.size)
+        with np.errstate(divide="ignore"):  # log 0 = -inf: no new sample, or a silent start
+            shifted = np.log(maxima) - steps * log_decay
+            carried = math.log(self._running_peak) + log_decay if self._running_peak > 0 else -math.inf
+        out = np.exp(steps * log_decay + np.maximum(np.maximum.accumulate(shifted), carried))
+        self._running_peak = float(out[-1])
+        self._peak_upto = int(ends[-1]) + self._buffer_start
         return out
 
     def _analyse(self, count: int) -> None:
