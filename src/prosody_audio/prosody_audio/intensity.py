@@ -128,13 +128,23 @@ class GaussianIntensity:
         the first valid one (a zero of the padding at the start of a signal)."""
         centres = np.asarray(centres, dtype=np.int64)
         h = self.half_window
+        if centres.size == 1:
+            return np.array([self.emphasized_frame_db(samples, int(centres[0]), valid_lo, valid_hi, coefficient)])
         lo = max(int(centres.min()) - h, valid_lo, 1)
         hi = min(int(centres.max()) + h + 1, valid_hi)
         part = samples[lo - 1 : hi]
         emphasized = part[1:] - coefficient * part[:-1]
-        if centres.size == 1:
-            return np.array([self.frame_db(emphasized, int(centres[0]) - lo, valid_lo - lo, valid_hi - lo)])
         return self.frames_db(emphasized, centres - lo, valid_lo - lo, valid_hi - lo)
+
+    def emphasized_frame_db(self, samples: np.ndarray, centre: int, valid_lo: int, valid_hi: int,
+                            coefficient: float) -> float:
+        """`emphasized_db` for one frame (online hot path)."""
+        h = self.half_window
+        lo = max(centre - h, valid_lo, 1)
+        hi = min(centre + h + 1, valid_hi)
+        part = samples[lo - 1 : hi]
+        emphasized = part[1:] - coefficient * part[:-1]
+        return self.frame_db(emphasized, centre - lo, valid_lo - lo, valid_hi - lo)
 
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.

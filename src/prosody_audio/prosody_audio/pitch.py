@@ -214,14 +214,18 @@ class AutocorrelationPitch:
         spectrum.  Single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6."""
         n = centred.shape[0]
         out = np.empty((n, self.max_lag_r + 1), dtype=np.float32)
-        padded = np.zeros((min(n, FFT_BLOCK_FRAMES), self.nfft), dtype=np.float32)  # zero tail stays zero
+        rows = min(n, FFT_BLOCK_FRAMES)
+        padded = np.zeros((rows, self.nfft), dtype=np.float32)  # zero tail stays zero
+        spectrum: np.ndarray = np.empty((rows, self.nfft // 2 + 1), dtype=np.complex64)
+        ac: np.ndarray = np.empty((rows, self.nfft), dtype=np.float32)
         for first in range(0, n, FFT_BLOCK_FRAMES):
             block = centred[first : first + FFT_BLOCK_FRAMES]
-            rows = padded[: block.shape[0]]
-            np.multiply(block, self.window32, out=rows[:, : self.window_length])
-            spectrum = np.fft.rfft(rows, axis=1)
-            power = spectrum.real**2 + spectrum.imag**2
-            out[first : first + block.shape[0]] = np.fft.irfft(power, self.nfft, axis=1)[:, : self.max_lag_r + 1]
+            m = block.shape[0]
+            np.multiply(block, self.window32, out=padded[:m, : self.window_length])
+            np.fft.rfft(padded[:m], axis=1, out=spectrum[:m])
+            np.multiply(spectrum[:m], spectrum[:m].conj(), out=spectrum[:m])  # |X|^2, imaginary part 0
+            np.fft.irfft(spectrum[:m], self.nfft, axis=1, out=ac[:m])
+            out[first : first + m] = ac[:m, : self.max_lag_r + 1]
         return out
 
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
@@ -338,7 +342,7 @@ class PathCosts:
     frames use numpy.  Both give the same result.
     """
 
-    SMALL = 36  # states(prev) * states(cur) up to which the pure-Python step is used
+    SMALL = 120  # states(prev) * states(cur) up to which the pure-Python step is faster (measured)
 
     def __init__(self, config: ProsodyConfig) -> None:
         correction = 0.01 / config.time_step_s  # Praat scales the costs to a 10 ms time step

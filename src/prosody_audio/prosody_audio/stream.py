@@ -475,8 +475,8 @@ class ProsodyStream:
         if count == 1:
             centre = self._centre(self._next_level)
             self._hist_db.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
-            self._hist_nucleus.append(float(self._nucleus_curve.emphasized_db(
-                self._buffer, np.array([centre]), valid_lo, valid_hi, emphasis)[0]))
+            self._hist_nucleus.append(
+                self._nucleus_curve.emphasized_frame_db(self._buffer, centre, valid_lo, valid_hi, emphasis))
         elif count > 1:
             centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
             centres -= self._buffer_start
