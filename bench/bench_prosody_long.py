@@ -1,7 +1,9 @@
-"""Long recordings: `prosody-extract` on a 1 min and a 1 h file, wall/CPU time and peak memory of each.
+"""Long recordings: `prosody-extract` on a 1 min and a 1 h file, wall/CPU time and peak memory of each;
+and its start-up: CPU time of `prosody-extract` on the shortest real file (issue 12 floor: < 0.3 s).
 
 Usage:  python bench/bench_prosody_long.py [--speech-dir DIR] [--rates 16000,44100] [--stereo-at 44100]
-                                            [--hours 1.0] [--online] [--keep DIR]
+                                            [--hours 1.0] [--online] [--keep DIR] [--startup-runs 7]
+                                            [--startup-only]
 
 The files are real speech (every WAV in --speech-dir, resampled to the rate, with 0.3 s pauses between
 them) repeated to length, written block by block (16-bit PCM; stereo at the --stereo-at rate: the left
@@ -9,7 +11,9 @@ channel as is, the right 6 dB lower).  Each run is a fresh `python -m prosody_au
 process; its peak memory is the child's maximum resident set size (getrusage).  Printed per rate:
 wall and CPU time of both files, the ratio 1 h / 1 min (linear = 60; floor <= 65) and the peak memory of
 the 1 h run (floor <= 300 MB); the syllable count per minute of audio of both runs (the same speech
-repeated: equal rates mean nothing was lost on the long file).
+repeated: equal rates mean nothing was lost on the long file).  Start-up: --startup-runs fresh processes of
+the installed `prosody-extract` console script (as a user runs it; `python -m prosody_audio.cli` if it is
+not on PATH), median and least CPU time (user + system) of the child.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -53,14 +58,16 @@ def write_long(path: Path, loop: np.ndarray, rate: int, seconds: float, stereo: 
             written += block.size
 
 
-def run_cli(path: Path, out_dir: Path, online: bool) -> tuple[float, float, float, int]:
+def run_cli(path: Path, out_dir: Path, online: bool, command: list[str] | None = None
+            ) -> tuple[float, float, float, int]:
     """(wall s, CPU s, peak RSS MB, syllables) of one prosody-extract process (its own rusage, os.wait4)."""
     out = out_dir / (path.stem + ".csv")
     log = out_dir / "stderr.txt"
     with log.open("w") as err:
         start = time.perf_counter()
-        process = subprocess.Popen([sys.executable, "-m", "prosody_audio.cli", str(path), "-o", str(out),
-                                    *(["--online"] if online else [])], stdout=subprocess.DEVNULL, stderr=err)
+        process = subprocess.Popen([*(command or [sys.executable, "-m", "prosody_audio.cli"]), str(path), "-o",
+                                    str(out), *(["--online"] if online else [])],
+                                   stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(process.pid, 0)
         wall = time.perf_counter() - start
     process.returncode = os.waitstatus_to_exitcode(status)
@@ -68,6 +75,19 @@ def run_cli(path: Path, out_dir: Path, online: bool) -> tuple[float, float, floa
         sys.exit(f"prosody-extract failed on {path}: {log.read_text()}")
     rows = max(0, len(out.read_text().splitlines()) - 1)
     return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, rows  # ru_maxrss: kB on Linux
+
+
+def startup(speech_dir: Path, out_dir: Path, runs: int) -> None:
+    """CPU time of whole prosody-extract runs on the shortest real file: imports, analysis, output."""
+    files = sorted(speech_dir.glob("*.wav"), key=lambda p: sf.info(str(p)).duration)
+    if not files or runs <= 0:
+        return
+    script = shutil.which("prosody-extract")
+    command = [script] if script else [sys.executable, "-m", "prosody_audio.cli"]
+    cpu = [run_cli(files[0], out_dir, False, command)[1] for _ in range(runs)]
+    print(f"START-UP {' '.join(Path(c).name for c in command)} on {files[0].name} "
+          f"({sf.info(str(files[0])).duration:.2f} s of audio), {runs} fresh processes: CPU median "
+          f"{np.median(cpu):.3f} s, least {min(cpu):.3f} s (floor < 0.3 s); load average {os.getloadavg()[0]:.2f}")
 
 
 def main() -> int:
@@ -78,13 +98,16 @@ def main() -> int:
     parser.add_argument("--hours", type=float, default=1.0)
     parser.add_argument("--online", action="store_true", help="prosody-extract --online (the streaming path)")
     parser.add_argument("--keep", type=Path, help="write the files here instead of a temporary directory")
+    parser.add_argument("--startup-runs", type=int, default=7, help="prosody-extract start-up runs (0: none)")
+    parser.add_argument("--startup-only", action="store_true", help="only the start-up measurement")
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
           f"{'online' if args.online else 'offline'} analysis")
     with tempfile.TemporaryDirectory() as tmp_name:
         work = args.keep or Path(tmp_name)
         work.mkdir(parents=True, exist_ok=True)
-        for rate in [int(r) for r in args.rates.split(",")]:
+        startup(args.speech_dir, work, args.startup_runs)
+        for rate in [] if args.startup_only else [int(r) for r in args.rates.split(",")]:
             stereo = rate == args.stereo_at
             loop = speech_loop(args.speech_dir, rate)
             results = {}
