@@ -11,7 +11,9 @@ path (usually within a few frames, at most `pitch_path_max_lag_s` later).  The p
 takes the voicing of an undecided frame as soon as it is settled (no surviving path unvoiced there) or,
 at the latest `segment_unvoicing_lag_s` (after a voiced frame) or `segment_voicing_lag_s` (after an unvoiced
 one) after the frame, from the best current path; a syllable ending at a voiced-to-unvoiced transition is
-closed as soon as that voicing is known, before the unvoiced frame's intensity.  A syllable is emitted
+closed as soon as that voicing is known, before the unvoiced frame's intensity, and one ending at a trough
+as soon as lower bounds of the next voiced frame's levels (its window's samples pushed so far) prove the
+rise after the trough, up to 10 ms before that window is complete.  A syllable is emitted
 as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
 and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
 (provisional; on CMU ARCTIC and espeak speech it equalled the decided value in every syllable, see

@@ -37,6 +37,8 @@ import numpy as np
 
 from prosody_audio.config import ProsodyConfig
 
+EARLY_MARGIN_DB = 0.01  # see ProgressiveSegmenter.close_early
+
 
 @dataclass(frozen=True)
 class SyllableSpan:
@@ -165,10 +167,13 @@ class ProgressiveSegmenter:
         the frame later closes it the same way (without emitting it again): the same syllables, sooner."""
         if not self.awaits_rise or frame != self._index + 1:
             return
+        # the bounds are compared EARLY_MARGIN_DB lower: the frame's final intensity, with the window mean
+        # removed by expanding the square, can round a little below a bound under a large DC offset
+        intensity_floor_db -= EARLY_MARGIN_DB
         # active: louder than the reference it updates, minus the silence threshold (see push_frame)
         if not intensity_floor_db > self.reference_db - self._reference_decay_db - self.config.silence_threshold_db:
             return
-        if self._closes_at_trough(frame, nucleus_floor_db):
+        if self._closes_at_trough(frame, nucleus_floor_db - EARLY_MARGIN_DB):
             self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
             self._closed_early = frame
 
