@@ -258,6 +258,7 @@ def main() -> None:
     rates = [int(r) for r in args.rates.split(",")]
     offsets = [int(o) for o in args.offsets_ms.split(",")]
     print(f"speech: {', '.join(f.name for f in files)}; config overrides: {overrides or 'none'}")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (processing times include other jobs')")
     print(f"== real speech as given ({rates[0]} Hz; the floor) ==")
     floor = algorithmic_latency(files, args.repeats, config, rates[:1], [0])
     print(f"== the same speech moved against the frame grid by {offsets} ms ==")
