@@ -17,6 +17,7 @@ of path decision); bench/prosody_accuracy.py prints the resulting difference to 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,19 +28,28 @@ REFERENCE_PRESSURE_SQUARED = 4e-10  # (2e-5 Pa)^2
 SILENT_DB = -300.0  # Praat's value for a frame with no power
 
 
+@functools.cache
+def _kaiser_window(sample_rate: int, floor_hz: float, fraction: float) -> np.ndarray:
+    """The window of the module docstring, shared by every analysis at this rate and floor (np.i0 over it
+    costs about a millisecond)."""
+    half_duration = 3.2 / floor_hz
+    # optionally drop the far tails (weights below 0.4 % of the centre at 0.7): less look-ahead online
+    half_window = math.floor(fraction * half_duration * sample_rate)
+    x = np.arange(-half_window, half_window + 1, dtype=np.float64) / (half_duration * sample_rate)
+    root = 1.0 - x * x
+    window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
+    window.setflags(write=False)
+    return window
+
+
 class GaussianIntensity:
     """Intensity frames for one sample rate; window as in Praat."""
 
     def __init__(self, sample_rate: int, config: ProsodyConfig) -> None:
         self.sample_rate = int(sample_rate)
         self.subtract_mean = config.subtract_mean
-        half_duration = 3.2 / config.intensity_floor_hz
-        # optionally drop the far tails (weights below 0.4 % of the centre at 0.7): less look-ahead online
-        self.half_window = math.floor(config.intensity_window_fraction * half_duration * sample_rate)
-        i = np.arange(-self.half_window, self.half_window + 1, dtype=np.float64)
-        x = i / (half_duration * sample_rate)
-        root = 1.0 - x * x
-        self.window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
+        self.window = _kaiser_window(self.sample_rate, config.intensity_floor_hz, config.intensity_window_fraction)
+        self.half_window = (self.window.size - 1) // 2
         self.window_sum = float(self.window.sum())
         self._box = np.ones(self.window.size)
         self.reach = self.half_window

@@ -64,6 +64,23 @@ def _sinc_weights() -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
     return offsets, table, table.tolist()
 
 
+@functools.cache
+def _hanning_window(window_length: int, nfft: int, max_lag: int) -> tuple[np.ndarray, ...]:
+    """Praat's Hanning window, its autocorrelation r_w (lags 0..max_lag, normalised to r_w(0) = 1), both in
+    single precision, and 1 / r_w in single precision: shared by every analysis with this geometry (building
+    them is a good part of the cost of analysing a short file)."""
+    j = np.arange(1, window_length + 1, dtype=np.float64)
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (window_length + 1))
+    spectrum = np.fft.rfft(window, nfft)
+    window_r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, nfft)[: max_lag + 1]
+    window_r = window_r / window_r[0]
+    arrays = (window, window_r, window.astype(np.float32), window_r.astype(np.float32),
+              (1.0 / window_r).astype(np.float32))
+    for array in arrays:
+        array.setflags(write=False)
+    return arrays
+
+
 @dataclass(frozen=True)
 class PitchCandidates:
     """Candidates of a batch of frames; voiced slots with frequency 0 are empty.
@@ -95,13 +112,8 @@ class AutocorrelationPitch:
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
         # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
         self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)
-        j = np.arange(1, self.window_length + 1, dtype=np.float64)
-        self.window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (self.window_length + 1))
-        spectrum = np.fft.rfft(self.window, self.nfft)
-        window_r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft)[: self.max_lag_r + 1]
-        self.window_r = window_r / window_r[0]
-        self.window32 = self.window.astype(np.float32)
-        self.window_r32 = self.window_r.astype(np.float32)
+        self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
+            self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
         self._sinc_offset_list = self._sinc_offsets.tolist()
         # samples needed on each side of a frame centre (window and local mean)
@@ -123,7 +135,6 @@ class AutocorrelationPitch:
         self._power = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
         self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
         self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
-        self.inverse_window_r32 = (1.0 / self.window_r).astype(np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
 
     def frame_samples(self, samples: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
