@@ -234,6 +234,7 @@ class MicrophoneSource:
         self.overflow_count = 0
         self.dropped_blocks = 0
         self.gap_samples = 0
+        self._reported = (0, 0)  # (overflows, dropped blocks) at the last overrun_report
         self.first_block_adc_time: float | None = None
         self._blocker = DcBlocker(self.sample_rate)
         self._stream: Any = None
@@ -297,6 +298,15 @@ class MicrophoneSource:
             self._next_index += frames
             if adc_time > 0.0:
                 self._last_adc_end = adc_time + frames / self.sample_rate
+
+    def overrun_report(self) -> str | None:
+        """A line on the overruns since the last report (None when there were none)."""
+        counts = (self.overflow_count, self.dropped_blocks)
+        if counts == self._reported:
+            return None
+        self._reported = counts
+        return (f"microphone overruns: {counts[0]} PortAudio overflows, {counts[1]} blocks dropped, "
+                f"{1e3 * self.gap_samples / self.sample_rate:.0f} ms filled with silence")
 
     def read(self) -> list[AudioChunk]:
         """All blocks captured since the last call, DC-blocked, with silence where input was lost."""

@@ -2,32 +2,18 @@
 ``gesture_interfaces/SyllableProsody`` per syllable (Levine 2009, sections 4.1-4.2), as soon as the
 progressive segmentation has decided it.
 
-The analysis is :class:`prosody_audio.prosody_pipeline.ProsodyPipeline`; this class only wires
-parameters, timers, topics and a service to it. Parameters: ``config/prosody_audio.yaml``.
+The analysis is :class:`prosody_audio.prosody_pipeline.ProsodyPipeline`; the sources feed it through
+``file_playback``, ``audio_sources.MicrophoneSource`` and ``topic_input`` (which say how audio time maps
+to ROS time, so ``use_sim_time`` works); this class wires parameters, timers, topics and a service to
+them. Parameters: ``config/prosody_audio.yaml``.
 
 Topics (``topic_style: plain`` names are relative and remappable; ``ros4hri`` uses
-``/humans/voices/<voice_id>/<name>``):
-
-- ``syllables`` (param ``syllables_topic``; ros4hri ``syllables``): SyllableProsody, reliable depth 100,
-  one message per syllable.
-- ``pitch`` (``pitch_topic``; ros4hri ``pitch``): std_msgs/Float32 per 10 ms frame in Hz, NaN when
-  unvoiced; only with ``publish_frames``.
-- ``intensity`` (``intensity_topic``; ros4hri ``intensity``): std_msgs/Float32 per 10 ms frame in dB;
-  only with ``publish_frames``.
-- ``voice_activity`` (``voice_activity_topic``; ros4hri ``is_speaking``): std_msgs/Bool on every change,
-  reliable + transient local (a late subscriber gets the current state).
-- input ``audio`` (``topic.audio_topic``): AudioStamped, or AudioDataStamped with AudioInfo on
-  ``topic.audio_info_topic`` (``topic.audio_msg_type``).
-- service ``~/reset_speaker``: std_srvs/Trigger, restarts the speaker normalisation's calibration.
-
-Audio time -> ROS time (all stamps share the node's clock, so ``use_sim_time`` works): file: audio t=0
-is the node clock when the file starts (``file_playback``); topic: each message's header.stamp is the
-capture time of its first sample (0: arrival minus the chunk's duration); mic: the node clock at the
-first read minus the duration read (PortAudio's ADC clock only measures overrun gaps, filled with silence).
-
-Bad messages (unknown format, partial frames, unsupported rate, no AudioInfo yet) are dropped with one
-throttled warning line each; NaN/inf samples become 0; a sample-rate change flushes the open syllable and
-restarts the analysis (``seq`` continues, speaker statistics are kept).
+``/humans/voices/<voice_id>/<name>``): out ``syllables`` (SyllableProsody, reliable depth 100); with
+``publish_frames`` ``pitch`` (Hz, NaN unvoiced) and ``intensity`` (dB), std_msgs/Float32 per 10 ms frame;
+``voice_activity`` (ros4hri ``is_speaking``, std_msgs/Bool on every change, reliable + transient local);
+in ``audio`` (``topic.audio_topic``: AudioStamped, or AudioDataStamped with AudioInfo on
+``topic.audio_info_topic``). Service ``~/reset_speaker`` (std_srvs/Trigger) restarts the speaker
+normalisation's calibration. Bad audio messages are dropped with one throttled warning line each.
 """
 
 from __future__ import annotations
@@ -45,16 +31,12 @@ from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, Sy
 from gesture_ros.main import run_node
 from gesture_ros.parameters import ParameterError, ParameterNode
 from prosody_audio.audio_io import AudioFile, AudioFormatError
-from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource, TopicAudioBuffer
+from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneSource
 from prosody_audio.file_playback import FilePlayback
 from prosody_audio.node_parameters import PARAMETERS, name_prosody_parameter, prosody_config
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
 from prosody_audio.ros_conversions import syllable_message, time_to_ns
-
-# In fast file mode one timer callback analyses at most this much audio and wall time (file_playback).
-_FAST_BATCH_AUDIO_S = 0.1
-_FAST_BATCH_WALL_S = 0.02
-
+from prosody_audio.topic_input import TopicAudioInput
 
 
 class ProsodyNode(ParameterNode):
@@ -70,15 +52,8 @@ class ProsodyNode(ParameterNode):
         self._make_publishers()
         self.create_service(Trigger, "~/reset_speaker", self._on_reset_speaker)
 
-        source = self.params["source"]
-        if source == "file":
-            self._start_file()
-        elif source == "mic":
-            self._start_microphone()
-        else:
-            self._start_topic()
+        {"file": self._start_file, "mic": self._start_microphone, "topic": self._start_topic}[self.params["source"]]()
 
-    # ----- parameters -------------------------------------------------------------------------
     prosody_config = staticmethod(prosody_config)
 
     # ----- outputs ------------------------------------------------------------------------------
@@ -89,17 +64,15 @@ class ProsodyNode(ParameterNode):
 
     def _make_publishers(self) -> None:
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.syllable_pub = self.create_publisher(
-            SyllableProsody, self._topic("syllables_topic", "syllables"), reliable
-        )
+        syllables_topic = self._topic("syllables_topic", "syllables")
+        self.syllable_pub = self.create_publisher(SyllableProsody, syllables_topic, reliable)
         self.pitch_pub = self.intensity_pub = self.voice_pub = None
         if self.params["publish_frames"]:
             self.pitch_pub = self.create_publisher(Float32, self._topic("pitch_topic", "pitch"), reliable)
             self.intensity_pub = self.create_publisher(Float32, self._topic("intensity_topic", "intensity"), reliable)
         if self.params["publish_voice_activity"]:
-            latched = QoSProfile(
-                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-            )
+            latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.voice_pub = self.create_publisher(Bool, self._topic("voice_activity_topic", "is_speaking"), latched)
 
     def _publish(self, output: PipelineOutput) -> None:
@@ -117,12 +90,9 @@ class ProsodyNode(ParameterNode):
                     self._voice_active_published = active
 
     def _new_pipeline(self, sample_rate: int) -> ProsodyPipeline:
-        return ProsodyPipeline(
-            sample_rate,
-            self.prosody_config(self.params),
-            calibration_syllables=self.params["calibration_syllables"],
-            vad_hangover_s=self.params["vad_hangover_s"],
-        )
+        return ProsodyPipeline(sample_rate, self.prosody_config(self.params),
+                               calibration_syllables=self.params["calibration_syllables"],
+                               vad_hangover_s=self.params["vad_hangover_s"])
 
     def _on_reset_speaker(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.pipeline is None:
@@ -130,9 +100,8 @@ class ProsodyNode(ParameterNode):
             return response
         self.pipeline.reset_speaker()
         response.success = True
-        response.message = (
-            f"speaker statistics cleared; recalibrating over {self.params['calibration_syllables']} syllables"
-        )
+        response.message = (f"speaker statistics cleared; recalibrating over {self.params['calibration_syllables']}"
+                            " syllables")
         self.get_logger().info(response.message)
         return response
 
@@ -143,16 +112,13 @@ class ProsodyNode(ParameterNode):
         self._audio_file = audio
         for problem in audio.quality.problems():
             self.get_logger().warning(f"{self.params['file.path']}: {problem}")
-        self.get_logger().info(
-            f"file {self.params['file.path']}: {audio.duration_s:.2f} s at {audio.sample_rate} Hz, "
-            f"{audio.source_channels} channel(s) {audio.subtype}; "
-            f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
-            f"{', looping' if self.params['file.loop'] else ''}"
-        )
+        self.get_logger().info(f"file {self.params['file.path']}: {audio.duration_s:.2f} s at {audio.sample_rate} Hz, "
+                               f"{audio.source_channels} channel(s) {audio.subtype}; "
+                               f"{'real time' if self.params['file.realtime'] else 'as fast as possible'}"
+                               f"{', looping' if self.params['file.loop'] else ''}")
         self.playback = FilePlayback(
             FileSource(audio, audio.sample_rate, self.params["file.chunk_ms"] * 1e-3, self.params["file.loop"]),
-            self.params["file.realtime"], self.params["file.start_delay_s"], self.params["file.wait_for_subscribers"],
-            batch_audio_s=_FAST_BATCH_AUDIO_S, batch_wall_s=_FAST_BATCH_WALL_S)
+            self.params["file.realtime"], self.params["file.start_delay_s"], self.params["file.wait_for_subscribers"])
         try:
             self.pipeline = self._new_pipeline(audio.sample_rate)
         except ValueError as error:  # e.g. pitch_ceiling_hz too high for an 8 kHz file
@@ -177,27 +143,19 @@ class ProsodyNode(ParameterNode):
             self._file_timer.cancel()
             self._audio_file.close()
             self.done = True
-            self.get_logger().info(
-                f"end of file: {self.pipeline.next_seq} syllables published"
-                + ("; exiting" if self.params["exit_when_done"] else "; idle")
-            )
+            self.get_logger().info(f"end of file: {self.pipeline.next_seq} syllables published"
+                                   + ("; exiting" if self.params["exit_when_done"] else "; idle"))
 
     # ----- microphone source --------------------------------------------------------------------
     def _start_microphone(self) -> None:
         device_param = self.params["mic.device"].strip()
-        self.microphone = MicrophoneSource(
-            device=device_param or None,
-            sample_rate=self.params["mic.sample_rate"],
-            block_ms=self.params["mic.block_ms"],
-            channels=self.params["mic.channels"],
-        )  # MicrophoneError -> main() exits non-zero
+        # MicrophoneError -> main() exits non-zero
+        self.microphone = MicrophoneSource(device=device_param or None, sample_rate=self.params["mic.sample_rate"],
+                                           block_ms=self.params["mic.block_ms"], channels=self.params["mic.channels"])
         self.microphone.start()
         self.pipeline = self._new_pipeline(self.params["mic.sample_rate"])
-        self._mic_reported = (0, 0)
         self._mic_timer = self.create_timer(self.params["mic.block_ms"] * 1e-3, self._on_mic_timer)
-        self.get_logger().info(
-            f"microphone {device_param or 'default'} at {self.params['mic.sample_rate']} Hz started"
-        )
+        self.get_logger().info(f"microphone {device_param or 'default'} at {self.params['mic.sample_rate']} Hz started")
 
     def _on_mic_timer(self) -> None:
         assert self.pipeline is not None
@@ -210,17 +168,13 @@ class ProsodyNode(ParameterNode):
             self.pipeline.timeline.add_anchor(0.0, self.get_clock().now().nanoseconds - read_ns)
         for chunk in chunks:
             self._publish(self.pipeline.push(chunk.samples))
-        counts = (self.microphone.overflow_count, self.microphone.dropped_blocks)
-        if counts != self._mic_reported:
-            self._mic_reported = counts
-            self.get_logger().warning(
-                f"microphone overruns: {counts[0]} PortAudio overflows, {counts[1]} blocks dropped, "
-                f"{1e3 * self.microphone.gap_samples / self.microphone.sample_rate:.0f} ms filled with silence"
-            )
+        if report := self.microphone.overrun_report():
+            self.get_logger().warning(report)
 
     # ----- topic source -------------------------------------------------------------------------
     def _start_topic(self) -> None:
-        self.topic_buffer = TopicAudioBuffer()
+        self.topic_input = TopicAudioInput(lambda rate: self.prosody_config(self.params).check_sample_rate(rate),
+                                           self._new_pipeline)
         self._audio_info: AudioInfo | None = None
         # best_effort also matches reliable publishers; reliable does not match best-effort (sensor-data) ones
         reliability = (
@@ -250,44 +204,24 @@ class ProsodyNode(ParameterNode):
 
     def _drop(self, reason: str) -> None:
         self._dropped_messages += 1
-        self.get_logger().warning(
-            f"dropped audio message ({self._dropped_messages} so far): {reason}", throttle_duration_sec=1.0
-        )
+        self.get_logger().warning(f"dropped audio message ({self._dropped_messages} so far): {reason}",
+                                  throttle_duration_sec=1.0)
 
     def _handle_audio(self, stamp: Any, info: AudioInfo, data: Any) -> None:
-        try:
-            decoded = self.topic_buffer.decode(
-                bytes(data), info.sample_format, int(info.channels), int(info.sample_rate),
-                time_to_ns(stamp), info.coding_format,
-            )
-        except AudioFormatError as error:
-            self._drop(str(error))
+        result = self.topic_input.push(bytes(data), info.sample_format, int(info.channels), int(info.sample_rate),
+                                       time_to_ns(stamp), info.coding_format, self.get_clock().now().nanoseconds)
+        if result.dropped is not None:
+            self._drop(name_prosody_parameter(result.dropped))
             return
-        if decoded.quality.n_nonfinite:
-            self.get_logger().warning(
-                f"{decoded.quality.n_nonfinite} NaN/inf samples replaced by 0", throttle_duration_sec=1.0
-            )
-        rate = decoded.chunk.sample_rate
-        if self.pipeline is None or self.pipeline.sample_rate != rate:
-            try:
-                self.prosody_config(self.params).check_sample_rate(rate)
-            except ValueError as error:
-                self._drop(name_prosody_parameter(str(error)))
-                return
-            if self.pipeline is None:
-                self.pipeline = self._new_pipeline(rate)
-            else:
-                self.get_logger().warning(
-                    f"sample rate changed from {self.pipeline.sample_rate} to {rate} Hz: analysis restarted "
-                    f"(the open syllable was flushed)"
-                )
-                self._publish(self.pipeline.finish())
-                self.pipeline.restart(rate)
-        stamp_ns = decoded.stamp_ns
-        if stamp_ns == 0:  # unstamped publisher: the chunk's last sample arrived now
-            stamp_ns = self.get_clock().now().nanoseconds - round(decoded.chunk.duration_s * 1e9)
-        self.pipeline.timeline.add_anchor(self.pipeline.audio_time_s, stamp_ns)
-        self._publish(self.pipeline.push(decoded.chunk.samples))
+        if result.nonfinite_samples:
+            self.get_logger().warning(f"{result.nonfinite_samples} NaN/inf samples replaced by 0",
+                                      throttle_duration_sec=1.0)
+        if result.restarted_from_hz is not None:
+            self.get_logger().warning(f"sample rate changed from {result.restarted_from_hz} to "
+                                      f"{info.sample_rate} Hz: analysis restarted (the open syllable was flushed)")
+        self.pipeline = self.topic_input.pipeline
+        for output in result.outputs:
+            self._publish(output)
 
     def wait_for_delivery(self, timeout_s: float = 2.0) -> None:
         """Give reliable subscribers time to acknowledge the last syllables before the process ends."""
