@@ -11,7 +11,9 @@ path (usually within a few frames, at most `pitch_path_max_lag_s` later).  The p
 takes the voicing of an undecided frame as soon as it is settled (no surviving path unvoiced there) or,
 at the latest `segment_unvoicing_lag_s` (after a voiced frame) or `segment_voicing_lag_s` (after an unvoiced
 one) after the frame, from the best current path; a syllable ending at a voiced-to-unvoiced transition is
-closed as soon as that voicing is known, before the unvoiced frame's intensity.  A syllable is emitted
+closed as soon as that voicing is known, before the unvoiced frame's intensity, and one ending at a trough
+as soon as lower bounds of the next voiced frame's levels (its window's samples pushed so far) prove the
+rise after the trough, up to 10 ms before that window is complete.  A syllable is emitted
 as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
 and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
 (provisional; on CMU ARCTIC and espeak speech it equalled the decided value in every syllable, see
@@ -248,17 +250,32 @@ class OfflineAnalyzer:
 
     def _running_peaks(self, centres: np.ndarray) -> np.ndarray:
         """ProsodyStream's running peak (decayed max |x| up to the end of each frame's pitch window) for
-        frames centred at these buffer indices."""
-        out = np.empty(centres.size)
-        reach = self._pitch.reach
-        for j, c in enumerate(centres.tolist()):
-            start = self._peak_upto - self._buffer_start
-            stop = c + reach + 1
-            self._running_peak *= self._peak_decay
-            if stop > start:
-                self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
-                self._peak_upto = stop + self._buffer_start
-            out[j] = self._running_peak
+        frames centred at these buffer indices, for a whole batch at once.
+
+        The stream's recursion P_j = max(d P_(j-1), M_j) (M_j: max |x| over the samples new to frame j, d the
+        per-frame decay) is  P_j = d^j max(d P_(-1), max_(i<=j) M_i d^(-i)):  one cumulative maximum in the
+        log domain (equal to the stream's values up to rounding).
+        """
+        start = self._peak_upto - self._buffer_start
+        ends = np.maximum(centres + self._pitch.reach + 1, start)  # frame j adds samples [ends[j-1], ends[j])
+        if ends[-1] <= start:
+            decay = self._peak_decay ** np.arange(1, centres.size + 1)
+            out = self._running_peak * decay
+            self._running_peak = float(out[-1])
+            return out
+        magnitude = np.abs(self._buffer[start : ends[-1]])
+        begins = np.concatenate(([start], ends[:-1]))
+        new = ends > begins
+        maxima = np.zeros(centres.size)
+        maxima[new] = np.maximum.reduceat(magnitude, begins[new] - start)
+        log_decay = math.log(self._peak_decay)
+        steps = np.arange(centres.size)
+        with np.errstate(divide="ignore"):  # log 0 = -inf: no new sample, or a silent start
+            shifted = np.log(maxima) - steps * log_decay
+            carried = math.log(self._running_peak) + log_decay if self._running_peak > 0 else -math.inf
+        out = np.exp(steps * log_decay + np.maximum(np.maximum.accumulate(shifted), carried))
+        self._running_peak = float(out[-1])
+        self._peak_upto = int(ends[-1]) + self._buffer_start
         return out
 
     def _analyse(self, count: int) -> None:
@@ -460,8 +477,8 @@ class ProsodyStream:
         if count == 1:
             centre = self._centre(self._next_level)
             self._hist_db.append(self._intensity.frame_db(self._buffer, centre, valid_lo, valid_hi))
-            self._hist_nucleus.append(float(self._nucleus_curve.emphasized_db(
-                self._buffer, np.array([centre]), valid_lo, valid_hi, emphasis)[0]))
+            self._hist_nucleus.append(
+                self._nucleus_curve.emphasized_frame_db(self._buffer, centre, valid_lo, valid_hi, emphasis))
         elif count > 1:
             centres = _frame_centres(self._next_level, count, self.config.time_step_s, self.sample_rate)
             centres -= self._buffer_start
@@ -494,6 +511,8 @@ class ProsodyStream:
         if voiced and not voiced[0]:
             # the next frame is unvoiced, so inactive whatever its intensity: close the syllable now
             self._segmenter.end_before(self._segmented)
+        elif voiced and not final and self._segmenter.awaits_rise:
+            self._close_early(self._segmented)
         if final:
             self._segmenter.finish()
         first = self._final_frames
@@ -507,6 +526,20 @@ class ProsodyStream:
         self._forget_history()
         times = np.arange(first, upto) * self.config.time_step_s
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
+
+    def _close_early(self, frame: int) -> None:
+        """The next frame for the segmenter is voiced but its intensity window is not complete: lower bounds
+        of its intensity and nucleus curve from the samples so far may already prove that it closes the
+        syllable at the pending trough (ProgressiveSegmenter.close_early), up to 10 ms before its window
+        completes."""
+        centre = self._centre(frame)
+        if centre - self._intensity.half_window < max(1, -self._buffer_start):  # window clipped at the start
+            return
+        available = self._n_pushed - self._buffer_start
+        level = self._intensity.partial_floor_db(self._buffer, centre, available)
+        nucleus = self._nucleus_curve.partial_floor_db(self._buffer, centre, available,
+                                                       self.config.nucleus_preemphasis)
+        self._segmenter.close_early(frame, level, nucleus)
 
     def _choose_segment_voicing(self, final: bool) -> None:
         """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live
