@@ -46,6 +46,15 @@ def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
         PARAMETERS.check(values)
 
 
+def test_lockstep_without_sim_time_is_refused_naming_both(make_library: Any) -> None:
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.node_parameters import stream_session
+
+    values = {**PARAMETERS.defaults(), "lockstep": True}
+    with pytest.raises(ParameterError, match=r"'lockstep'.*use_sim_time"):
+        stream_session(values, make_library(0), load_joint_map("character"), False, lambda key, text, now: None)
+
+
 def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
     import yaml
 

@@ -140,6 +140,8 @@ def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: Joi
     """The node's stream session as the parameters describe it (pacing: lockstep, sim time or real time)."""
     config = planner_config(p)
     period_s, lookahead_s = config.point_period, float(p["lookahead_s"])
+    if p["lockstep"] and not use_sim_time:
+        raise ParameterError("parameter 'lockstep': needs use_sim_time:=true (it ticks on the replay's ROS time)")
     mode: Mode = "lockstep" if p["lockstep"] else "sim" if use_sim_time else "ros"
     return StreamSession(
         library, joint_map, load_limits(p, joint_map), config, round(lookahead_s / period_s) + 1,
