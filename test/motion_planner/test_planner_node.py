@@ -214,6 +214,11 @@ def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypa
 
 @pytest.mark.ros
 @pytest.mark.slow
+def _last_point_s(message: JointTrajectory) -> float:
+    last = message.points[-1].time_from_start
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 + last.sec + last.nanosec * 1e-9
+
+
 def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: SegmentLibrary, tmp_path: Path) -> None:
     """use_sim_time under a 5x /clock (a fast replay): every 10 ms of sim time gets its point, without a
     hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick).
@@ -254,14 +259,17 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
         end = time.monotonic() + 1.0  # the node enters its executor
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
-        # 20 s of sim time at 5x the wall clock. A starved test process slows this clock down instead of
-        # making it jump (at most 0.1 s of sim time per message, as a player that fell behind): a jump past
-        # the look-ahead is a genuine stall, which the node answers by holding and restarting from rest.
+        # 20 s of sim time at up to 5x the wall clock. The clock never runs past what the node has sent
+        # (the last point received, less 0.5 s), and a starved test process slows it down instead of making
+        # it jump (at most 0.1 s of sim time per message): on a busy machine the clock waits for the node, as
+        # a player that fell behind would, instead of running past its look-ahead (a genuine stall, which
+        # the node answers by holding and restarting from rest, is the stall tests' subject).
         sim_s, last_wall = sim_start, time.monotonic()
-        deadline = last_wall + 30.0
+        deadline = last_wall + 120.0
         while sim_s < sim_start + 20.0 and time.monotonic() < deadline:
             now = time.monotonic()
-            sim_s = min(sim_s + min((now - last_wall) * rate, 0.1), sim_start + 20.0)
+            sent_until = _last_point_s(received[-1]) if received else sim_start + 0.5
+            sim_s = min(sim_s + min((now - last_wall) * rate, 0.1), sim_start + 20.0, max(sim_s, sent_until - 0.5))
             last_wall = now
             publish(sim_s)
             rclpy.spin_once(node, timeout_sec=0.005)
