@@ -379,5 +379,5 @@ def test_an_unknown_online_output_in_the_model_file_is_named(rclpy_context: Cont
     path = save_model(model, tmp_path / "model.npz",
                       settings={"steps_per_second": 3.0, "prosody_features": "raw", "silence_floor": FLOOR_DB,
                                 "online_output": "median"})
-    with pytest.raises(ModelFileError, match="settings.online_output is 'median'"):
+    with pytest.raises(ModelFileError, match=r"settings\.online_output is 'median'"):
         GestureModelNode(context=rclpy_context, parameter_overrides=[Parameter("model_path", value=str(path))])
