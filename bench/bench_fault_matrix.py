@@ -757,8 +757,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.fault_at_s >= args.seconds:
         parser.error(f"--fault-at-s {args.fault_at_s} must be before the end of the case (--seconds {args.seconds})")
-    # a domain of its own: other graphs on this machine must not show up in the recording
-    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 101))
+    # a domain of its own (an inherited ROS_DOMAIN_ID is shared with whatever else that shell started): other
+    # graphs on this machine must not show up in the recording
+    os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 101)
+    # SIGTERM ends the bench through its cleanup (the graph's processes stopped), not past it: orphaned nodes
+    # would go on publishing into the domain
+    signal.signal(signal.SIGTERM, lambda _signum, _frame: sys.exit(143))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     out = args.output
     out.mkdir(parents=True, exist_ok=True)
