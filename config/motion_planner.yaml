@@ -51,10 +51,12 @@ motion_planner:
     initial_state_timeout_s: 1.0
     # E-stop ("estop", std_msgs/Bool from any publisher QoS: true stops at the acceleration limit and holds,
     # only an explicit false releases; motion resumes with the next horizon). At start the planner holds still
-    # until it has heard the e-stop state, at most start_held_s (a latched publisher answers at discovery);
+    # until it has heard the e-stop state, at most start_held_s (a latched publisher answers at discovery),
+    # or start_held_max_s while an e-stop publisher is in the graph but not heard yet (a busy machine);
     # require_estop_release: true holds until an explicit false (a real arm). estop_state_path: a file that
     # keeps a latched e-stop across planner restarts (JSON {"estop": true}); empty: not kept.
     start_held_s: 1.0
+    start_held_max_s: 10.0
     require_estop_release: false
     estop_state_path: ""
     # Deadman: > 0 enables it; a true std_msgs/Bool on "deadman" must arrive at least this often (s), else the

@@ -16,12 +16,15 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+
+from gesture_motion.limits import JointLimitArrays, check_trajectory
 
 
 def start_node(module: str, *parameters: str, ros_args: Sequence[str] = ()) -> subprocess.Popen[str]:
@@ -97,3 +100,22 @@ def check_parameter_sets(spinner: Node | Executor, client_node: Node, node_name:
     future = client.get_parameters([name])
     assert spin_until(spinner, future.done, 30.0), f"no answer to a get of {name}"
     assert parameter_value_to_python(future.result().values[0]) == value
+
+
+def check_streamed_points(times: np.ndarray, positions: np.ndarray, limits: JointLimitArrays, dt: float) -> None:
+    """One point per period within the limits. A hole is allowed only where the arm held still: a planner
+    starved past its look-ahead (a busy machine) leaves the receiver at the end of its last braking tail, at
+    rest, and restarts from there (a stall); the points on both sides of the hole are then the same pose."""
+    steps = np.diff(times)
+    assert np.all(steps > dt - 1e-6), f"overlapping points at {times[1:][steps <= dt - 1e-6][:5]} s"
+    holes = np.flatnonzero(steps > dt + 1e-6)
+    for k in holes:
+        jump = np.abs(positions[k + 1] - positions[k]).max()
+        assert jump <= limits.velocity.max() * dt + 1e-6, \
+            f"a {steps[k]:.3f} s hole at {times[k]:.3f} s with a {jump:.3f} rad jump across it (not a hold)"
+    for run_times, run_positions in zip(np.split(times, holes + 1), np.split(positions, holes + 1), strict=True):
+        if len(run_times) < 2:
+            continue
+        first_velocity = (run_positions[1] - run_positions[0]) / dt
+        problems = check_trajectory(limits, run_positions, dt, first_velocity, tolerance=1e-6)
+        assert not problems, problems[:5]

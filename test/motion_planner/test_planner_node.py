@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ros_test_utils import start_node, stop_node
+from ros_test_utils import check_streamed_points, start_node, stop_node
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
@@ -159,7 +159,6 @@ def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: SegmentLibrary, tmp_path: Path) -> None:
-    from gesture_motion.limits import check_trajectory
     from motion_planner.joint_map import load_joint_map
     from motion_planner.trajectory_stream import ExecutedTrajectory
 
@@ -189,11 +188,8 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
         merged.merge(np.array([t0 + p.time_from_start.nanosec * 1e-9 for p in message.points]),
                      np.array([p.positions for p in message.points]))
     times, positions = merged.arrays()
-    gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
-    assert gaps.size == 0, f"gaps at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
     # the first messages may go out before this subscriber is matched: start from the first one received
-    first_velocity = (positions[1] - positions[0]) / 0.01
-    assert not check_trajectory(arm.limits, positions, 0.01, first_velocity, tolerance=1e-6)
+    check_streamed_points(times, positions, arm.limits, 0.01)
     assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
 
 

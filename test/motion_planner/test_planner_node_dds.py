@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ros_test_utils import start_node, stop_node
+from ros_test_utils import check_streamed_points, start_node, stop_node
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
@@ -27,7 +27,7 @@ from std_msgs.msg import Bool  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from gesture_interfaces.msg import MotionHorizon, MotionParameters  # noqa: E402
-from gesture_motion.limits import JointLimitArrays, check_trajectory  # noqa: E402
+from gesture_motion.limits import JointLimitArrays  # noqa: E402
 from motion_planner.joint_map import load_joint_map  # noqa: E402
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary  # noqa: E402
 from motion_planner.trajectory_stream import ExecutedTrajectory  # noqa: E402
@@ -158,22 +158,7 @@ def limits() -> JointLimitArrays:
 
 
 def _check_executed(times: np.ndarray, positions: np.ndarray, limits: JointLimitArrays) -> None:
-    """One point per period within the limits. A hole is allowed only where the arm held still: a planner
-    starved past its look-ahead (a busy machine) leaves the receiver at the end of its last braking tail, at
-    rest, and restarts from there (a stall); the points on both sides of the hole are then the same pose."""
-    steps = np.diff(times)
-    assert np.all(steps > DT - 1e-6), f"overlapping points at {times[1:][steps <= DT - 1e-6][:5]} s"
-    holes = np.flatnonzero(steps > DT + 1e-6)
-    for k in holes:
-        jump = np.abs(positions[k + 1] - positions[k]).max()
-        assert jump <= limits.velocity.max() * DT + 1e-6, \
-            f"a {steps[k]:.3f} s hole at {times[k]:.3f} s with a {jump:.3f} rad jump across it (not a hold)"
-    for run_times, run_positions in zip(np.split(times, holes + 1), np.split(positions, holes + 1), strict=True):
-        if len(run_times) < 2:
-            continue
-        first_velocity = (run_positions[1] - run_positions[0]) / DT
-        problems = check_trajectory(limits, run_positions, DT, first_velocity, tolerance=1e-6)
-        assert not problems, problems[:5]
+    check_streamed_points(times, positions, limits, DT)
 
 
 def test_stream_follows_limits_and_the_humanoid_tracks_it(running: Running, limits: JointLimitArrays) -> None:

@@ -132,3 +132,19 @@ def test_deadman_brakes_without_heartbeats_and_resumes_after_heartbeat_and_horiz
     assert supervisor.update(0.5) is SafetyMode.DEADMAN
     supervisor.on_estop(True, 0.6)
     assert supervisor.update(0.6) is SafetyMode.ESTOP  # the e-stop wins
+
+
+def test_a_known_but_silent_estop_publisher_extends_the_start_hold_to_its_maximum() -> None:
+    """On a busy machine a latched e-stop state arrives seconds after its publisher is discovered: while a
+    publisher is in the graph but has not been heard, the start hold lasts up to start_held_max_s."""
+    supervisor = SafetySupervisor(0.5, 2.0, start_held_s=1.0, start_held_max_s=5.0)
+    supervisor.on_estop_publisher(True, 0.5)
+    assert supervisor.update(3.0) is SafetyMode.STARTING  # past start_held_s, the publisher not heard yet
+    supervisor.on_estop(True, 3.5)  # the latched state arrives: stop, never having moved
+    assert supervisor.mode is SafetyMode.ESTOP
+    silent = SafetySupervisor(0.5, 2.0, start_held_s=1.0, start_held_max_s=5.0)
+    silent.on_estop_publisher(True, 0.5)
+    assert silent.update(4.9) is SafetyMode.STARTING and silent.update(5.0) is SafetyMode.RUNNING
+    nobody = SafetySupervisor(0.5, 2.0, start_held_s=1.0, start_held_max_s=5.0)
+    nobody.on_estop_publisher(False, 0.5)
+    assert nobody.update(1.0) is SafetyMode.RUNNING  # no publisher: the plain start hold

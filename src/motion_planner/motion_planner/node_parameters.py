@@ -74,6 +74,8 @@ PARAMETERS = ParameterTable(
     Param("publish_timing", bool, False, "publish ~/timing for bench/bench_planner_node.py"),
     Param("start_held_s", float, 1.0, "hold still at start until the e-stop state is heard, at most this long",
           unit="s", range=(0.0, 1e6)),
+    Param("start_held_max_s", float, 10.0, "hold at start at most this long while an e-stop publisher is in the "
+          "graph but not heard yet", unit="s", range=(0.0, 1e6)),
     Param("require_estop_release", bool, False, "hold at start until an explicit e-stop false (real arms)"),
     Param("estop_state_path", str, "", "file that keeps a latched e-stop across restarts; empty: not kept"),
     Param("deadman_timeout_s", float, 0.0, "> 0: a true std_msgs/Bool on 'deadman' must arrive this often, else "
@@ -132,7 +134,7 @@ def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
     return SafetySupervisor(
         float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
         require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
-        estop_latched=latched)
+        estop_latched=latched, start_held_max_s=float(p["start_held_max_s"]))
 
 
 def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: JointMap, use_sim_time: bool,

@@ -96,7 +96,7 @@ class MotionPlannerNode(ParameterNode):
         # a reliable transient-local one also receives the state a latched publisher sent before we started
         any_publisher = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                                    durability=DurabilityPolicy.VOLATILE)
-        self.create_subscription(Bool, "estop", self.on_estop, latched)
+        self.estop_topic = self.create_subscription(Bool, "estop", self.on_estop, latched).topic_name
         self.create_subscription(Bool, "estop", self.on_estop, any_publisher)
         if float(p["deadman_timeout_s"]) > 0:
             self.create_subscription(Bool, "deadman", self.on_deadman, any_publisher)
@@ -188,6 +188,8 @@ class MotionPlannerNode(ParameterNode):
         now = self._now()
         if now is None or self.epoch_ns is None:
             return
+        if self.supervisor.starting:  # a latched e-stop state may still be on its way from a known publisher
+            self.supervisor.on_estop_publisher(self.count_publishers(self.estop_topic) > 0, now)
         queued, self._queued_horizons = self._queued_horizons, []
         for message in queued:
             self._apply_horizon(message)

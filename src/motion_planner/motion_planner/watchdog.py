@@ -19,8 +19,10 @@ the motion mode the stream must produce:
 * ``STARTING`` -- the node has just started and has not heard the e-stop state yet: hold still (a
   restarted planner must not move while an e-stop is latched somewhere). It ends when an e-stop message
   arrives (``true``: ESTOP; ``false``: as released) or, unless ``require_release``, when ``start_held_s``
-  has passed without one (nobody publishes an e-stop). With ``require_release`` only an explicit
-  ``false`` ends it.
+  has passed without one (nobody publishes an e-stop). While an e-stop publisher is known to be there
+  but its state has not arrived (:meth:`SafetySupervisor.on_estop_publisher`: on a busy machine DDS
+  delivers a latched state seconds after discovery), the hold lasts up to ``start_held_max_s``. With
+  ``require_release`` only an explicit ``false`` ends it.
 * ``DEADMAN`` -- the deadman is enabled (``deadman_timeout_s`` > 0) and no ``true`` heartbeat arrived
   within that time (or the last one was ``false``): decelerate at the acceleration limit, hold. Motion
   resumes, as after an e-stop release, once heartbeats are back *and* a fresh horizon arrived.
@@ -57,16 +59,20 @@ class SafetySupervisor:
     """Watchdog + e-stop latch (see the module docstring). Times are seconds on the caller's clock."""
 
     def __init__(self, timeout_s: float, hold_s: float, start_held_s: float = 0.0, require_release: bool = False,
-                 deadman_timeout_s: float = 0.0, start_time: float = 0.0, estop_latched: bool = False) -> None:
+                 deadman_timeout_s: float = 0.0, start_time: float = 0.0, estop_latched: bool = False,
+                 start_held_max_s: float = 10.0) -> None:
         for name, value in (("timeout_s", timeout_s), ("hold_s", hold_s)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"watchdog {name} must be a positive number of seconds, got {value}")
-        for name, value in (("start_held_s", start_held_s), ("deadman_timeout_s", deadman_timeout_s)):
+        for name, value in (("start_held_s", start_held_s), ("deadman_timeout_s", deadman_timeout_s),
+                            ("start_held_max_s", start_held_max_s)):
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a number of seconds >= 0, got {value}")
         self.timeout_s = float(timeout_s)
         self.hold_s = float(hold_s)
         self.start_held_s = float(start_held_s)
+        self.start_held_max_s = max(float(start_held_max_s), self.start_held_s)
+        self._publisher_seen = False  # an e-stop publisher is in the graph (its state may be on its way)
         self.require_release = bool(require_release)
         self.deadman_timeout_s = float(deadman_timeout_s)
         self.mode = SafetyMode.RUNNING
@@ -101,6 +107,16 @@ class SafetySupervisor:
         self.update(now)
         return changed
 
+    def on_estop_publisher(self, present: bool, now: float) -> None:
+        """Whether an e-stop publisher is in the graph (asked while starting): one that is there but has not
+        been heard keeps the start hold, up to ``start_held_max_s``."""
+        self._publisher_seen = bool(present)
+        self.update(now)
+
+    @property
+    def starting(self) -> bool:
+        return self._starting
+
     def on_heartbeat(self, enabled: bool, now: float) -> None:
         """A deadman message: ``True`` keeps the arm enabled for ``deadman_timeout_s``; ``False`` stops it."""
         self._last_heartbeat = now if enabled else None
@@ -130,7 +146,9 @@ class SafetySupervisor:
         if self._estop:
             return SafetyMode.ESTOP
         if self._starting:
-            if self.require_release or now - self._started_at < self.start_held_s:
+            held = now - self._started_at
+            limit = self.start_held_max_s if self._publisher_seen else self.start_held_s
+            if self.require_release or held < limit:
                 return SafetyMode.STARTING
             self._starting = False  # nobody published an e-stop state: nothing to wait for
         if self._deadman_tripped(now):
