@@ -58,6 +58,9 @@ class SpeechSide(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.horizon_publisher = self.create_publisher(MotionHorizon, "/gesture/horizon", reliable)
         self.estop_publisher = self.create_publisher(Bool, "/motion_planner/estop_in", latched)
+        # the operator's panel says its state from the start (latched): a starting planner that sees an e-stop
+        # publisher holds until it has heard it
+        self.estop_publisher.publish(Bool(data=False))
         self.trajectories: list[JointTrajectory] = []
         self.states: list[JointState] = []
         self.create_subscription(JointTrajectory, "/joint_trajectory", self.trajectories.append,
