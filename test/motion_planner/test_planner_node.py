@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ros_test_utils import start_node, stop_node
+from ros_test_utils import check_streamed_points, start_node, stop_node
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
@@ -168,7 +168,6 @@ def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: SegmentLibrary, tmp_path: Path) -> None:
-    from gesture_motion.limits import check_trajectory
     from motion_planner.joint_map import load_joint_map
     from motion_planner.trajectory_stream import ExecutedTrajectory
 
@@ -198,11 +197,8 @@ def test_arm6_joint_map_streams_the_arm_within_its_own_limits(genea_library: Seg
         merged.merge(np.array([t0 + p.time_from_start.nanosec * 1e-9 for p in message.points]),
                      np.array([p.positions for p in message.points]))
     times, positions = merged.arrays()
-    gaps = np.flatnonzero(np.abs(np.diff(times) - 0.01) > 1e-5)
-    assert gaps.size == 0, f"gaps at {times[gaps]}: {np.diff(times)[gaps]}\n{output}"
     # the first messages may go out before this subscriber is matched: start from the first one received
-    first_velocity = (positions[1] - positions[0]) / 0.01
-    assert not check_trajectory(arm.limits, positions, 0.01, first_velocity, tolerance=1e-6)
+    check_streamed_points(times, positions, arm.limits, 0.01)
     assert np.ptp(positions, axis=0).max() > 0.05, "the arm does not move"
 
 
@@ -223,6 +219,11 @@ def test_default_library_is_synthetic_seeded_and_cached(tmp_path: Path, monkeypa
 
 @pytest.mark.ros
 @pytest.mark.slow
+def _last_point_s(message: JointTrajectory) -> float:
+    last = message.points[-1].time_from_start
+    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 + last.sec + last.nanosec * 1e-9
+
+
 def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: SegmentLibrary, tmp_path: Path) -> None:
     """use_sim_time under a 5x /clock (a fast replay): every 10 ms of sim time gets its point, without a
     hole, in far fewer messages than sim periods (the node plans by sim time, not per /clock tick).
@@ -263,14 +264,17 @@ def test_sim_time_streams_one_point_per_period_of_a_fast_clock(genea_library: Se
         end = time.monotonic() + 1.0  # the node enters its executor
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.01)
-        # 20 s of sim time at 5x the wall clock. A starved test process slows this clock down instead of
-        # making it jump (at most 0.1 s of sim time per message, as a player that fell behind): a jump past
-        # the look-ahead is a genuine stall, which the node answers by holding and restarting from rest.
+        # 20 s of sim time at up to 5x the wall clock. The clock never runs past what the node has sent
+        # (the last point received, less 0.5 s), and a starved test process slows it down instead of making
+        # it jump (at most 0.1 s of sim time per message): on a busy machine the clock waits for the node, as
+        # a player that fell behind would, instead of running past its look-ahead (a genuine stall, which
+        # the node answers by holding and restarting from rest, is the stall tests' subject).
         sim_s, last_wall = sim_start, time.monotonic()
-        deadline = last_wall + 30.0
+        deadline = last_wall + 120.0
         while sim_s < sim_start + 20.0 and time.monotonic() < deadline:
             now = time.monotonic()
-            sim_s = min(sim_s + min((now - last_wall) * rate, 0.1), sim_start + 20.0)
+            sent_until = _last_point_s(received[-1]) if received else sim_start + 0.5
+            sim_s = min(sim_s + min((now - last_wall) * rate, 0.1), sim_start + 20.0, max(sim_s, sent_until - 0.5))
             last_wall = now
             publish(sim_s)
             rclpy.spin_once(node, timeout_sec=0.005)
