@@ -15,7 +15,6 @@
   <depend>gesture_interfaces</depend>
   <depend>gesture_ros</depend>
   <depend>gesture_motion</depend>
-  <depend>gesture_model</depend>
   <!-- jtc-check-bag reads bags through gesture_bag.bag_io -->
   <exec_depend>gesture_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 
 from gesture_model.synthetic.discourse import TRANSITIONS, build_ssml, content_word_indices, sample_states
-from gesture_model.synthetic.gestures import (
-    MIN_JERK_PEAK,
-    RAISE,
-    STROKE_UNDERSHOOT,
-    Beat,
-    render_keyframes,
-    schedule_hand,
-)
+from gesture_model.synthetic.gestures import RAISE, STROKE_UNDERSHOOT, Beat, schedule_hand
+from gesture_motion.keyframes import MIN_JERK_PEAK, render_keyframes
 
 REST = np.array([-1.4, 0.0, -0.1, 0.25, 0.0, 0.0, 0.0])
 FAST = np.full(7, 100.0)  # velocity limits that never bind

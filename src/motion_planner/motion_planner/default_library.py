@@ -1,15 +1,23 @@
 """The planner's default motion library: segments of SYNTHETIC character motion, built from code and a seed.
 
 A fresh machine has no motion capture, so the default library (used when the node's ``library_path``
-and ``library_bvh_dir`` are empty) comes from the synthetic corpus generator's motion model
-(:mod:`gesture_model.synthetic.generator`, the motion half of ``gesture-corpus synth --seed 0``): beat
-gestures on the character (``urdf/gesture_humanoid.urdf``) timed by an independent run of its
-discourse process (no speech synthesis needed), written as BVH on the ``gesture_humanoid`` skeleton
-and segmented / parameterised by :func:`motion_planner.segment_library.build_library_from_bvh`
-(report sections 2.2, 3.3 and 7.3). SYNTHETIC: it is not a recording of people.
+and ``library_bvh_dir`` are empty) is composed from the character's gesture vocabulary
+(:func:`gesture_motion.character_gestures.generate_character_motion`: beats, open-palm presentations,
+two-handed spreads and pushes, sweeps, points, rolls and shrugs of either hand or both, small and large,
+with torso lean and twist and head nods, turns and tilts; rest and listening poses in the pauses) on the
+character (``urdf/gesture_humanoid.urdf``), written as BVH on the ``gesture_humanoid`` skeleton and
+segmented / parameterised by :func:`motion_planner.segment_library.build_library_from_bvh` (report
+sections 2.2, 3.3 and 7.3). SYNTHETIC: it is not a recording of people.
+
+Hands stay out of the body: the generator moves colliding key poses out of it, and every frame of the
+result is checked again in MuJoCo (:class:`gesture_motion.self_collision.SelfCollisionChecker`); segments
+with a colliding frame are left out (``metadata["segments_rejected_for_collision"]`` counts them). Each
+segment is labelled with the kind of motion it came from (``metadata["segment_kinds"]``, see
+:data:`motion_planner.segment_library.SEGMENT_KINDS_KEY`); "rest" and "listen" are the low-energy ones.
 
 The library is cached as ``.npz`` in ``$GESTURE_ROOT/.cache/motion_planner/`` (else
-``~/.cache/gesture/motion_planner/``); building it takes about a second per minute of motion.
+``~/.cache/gesture/motion_planner/``); the file name carries :data:`GENERATOR_VERSION`, so a library
+of an older generator is rebuilt.
 """
 
 from __future__ import annotations
@@ -20,13 +28,21 @@ from typing import Literal
 
 import numpy as np
 
-from motion_planner.segment_library import LibraryFormatError, SegmentLibrary, build_library_from_bvh
+from motion_planner.segment_library import (
+    SEGMENT_KINDS_KEY,
+    LibraryFormatError,
+    SegmentLibrary,
+    build_library_from_bvh,
+    parameter_quantiles,
+)
 
 DEFAULT_SEED = 0
 DEFAULT_MINUTES = 4.0
 # the reading the default model predicts (gesture_model.corpus.DEFAULT_READING)
 LIBRARY_READING: Literal["printed", "magnitude"] = "magnitude"
 FILE_SECONDS = 60.0
+#: bumped whenever the generated motion changes: part of the cache file's name and metadata
+GENERATOR_VERSION = "2"
 
 
 def cache_dir() -> Path:
@@ -36,30 +52,47 @@ def cache_dir() -> Path:
 
 
 def default_library_path(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINUTES) -> Path:
-    return cache_dir() / f"synthetic_library_seed{seed}_{minutes:g}min.npz"
+    return cache_dir() / f"character_library_v{GENERATOR_VERSION}_seed{seed}_{minutes:g}min.npz"
 
 
 def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINUTES) -> SegmentLibrary:
-    """Generate ``minutes`` of synthetic character motion (files of 60 s) and build a library from it."""
-    from gesture_model.synthetic.generator import FileSpec, SynthesisConfig, independent_timeline, synthesize_motion
-    from gesture_motion.bvh import parse_bvh
-    from gesture_motion.character import default_urdf_path
-    from gesture_motion.character_skeleton import SKELETON_MAP_NAME
+    """Generate ``minutes`` of the character's gestures (files of 60 s) and build a library from them."""
+    from gesture_motion.character_gestures import generate_character_motion, span_kinds
+    from gesture_motion.character_skeleton import SKELETON_MAP_NAME, load_character_skeleton
+    from gesture_motion.self_collision import SelfCollisionChecker
 
     if not minutes > 0:
         raise LibraryFormatError(f"synthetic library: minutes must be positive, got {minutes}")
-    config = SynthesisConfig(seed=seed)
-    urdf = str(default_urdf_path())
-    motions = []
+    skeleton = load_character_skeleton()
+    checker = SelfCollisionChecker(skeleton.source)
+    motions, generated, colliding = [], [], []
     for index in range(max(1, round(minutes * 60.0 / FILE_SECONDS))):
-        spec = FileSpec("train", index, f"synthetic_motion_{index:03d}", FILE_SECONDS, config.voices[0])
-        # phrase timing from the generator's discourse process; seeds apart from the corpus's own streams
-        phrases = independent_timeline(spec.duration_s, config.lead_in_s, np.random.default_rng([seed, 7, index]))
-        text, _ = synthesize_motion(phrases, spec, config, urdf)
-        motions.append(parse_bvh(text, f"{spec.name}.bvh"))
+        motion = generate_character_motion(FILE_SECONDS, seed=seed, index=index, urdf_path=skeleton.source)
+        angles = motion.angles[:, [motion.joint_names.index(n) for n in skeleton.hinge_names]]
+        colliding.append(checker.colliding_frames(motion.angles[:, [motion.joint_names.index(n)
+                                                                    for n in checker.joint_names]]))
+        motions.append(skeleton.motion(angles, motion.frame_time, source=f"character_motion_{index:03d}.bvh"))
+        generated.append(motion)
     library = build_library_from_bvh(motions, skeleton=SKELETON_MAP_NAME, reading=LIBRARY_READING)
-    library.metadata.update({"synthetic": True, "seed": seed, "minutes": minutes,
-                             "generated_by": "motion_planner.default_library"})
+    kinds: list[str] = []
+    keep: list[int] = []
+    for segment in range(library.n_segments):
+        take = int(library.take_index[segment])
+        start = round(float(library.source_start_s[segment]) / library.frame_time)
+        kinds += span_kinds(generated[take].spans, library.source_start_s[segment:segment + 1],
+                            library.duration_s[segment:segment + 1])
+        if not np.any(colliding[take][start:start + int(library.frame_count[segment])]):
+            keep.append(segment)
+    library.metadata[SEGMENT_KINDS_KEY] = kinds
+    rejected = library.n_segments - len(keep)
+    library = library.subset(keep)
+    library.metadata.update({
+        "synthetic": True, "seed": seed, "minutes": minutes, "generator_version": GENERATOR_VERSION,
+        "generated_by": "motion_planner.default_library (gesture_motion.character_gestures)",
+        "segments_rejected_for_collision": rejected,
+        "keys_moved_out_of_collision": int(sum(m.keys_fixed for m in generated)),
+        "parameter_quantiles": parameter_quantiles(library.parameters),
+    })
     return library
 
 
@@ -70,7 +103,8 @@ def load_default_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_MINU
         try:
             cached = SegmentLibrary.load(path)
             # a cache built with another section-3.3 reading would mismatch the model's horizons
-            if cached.metadata.get("reading") == LIBRARY_READING:
+            if (cached.metadata.get("reading") == LIBRARY_READING
+                    and cached.metadata.get("generator_version") == GENERATOR_VERSION):
                 return cached
         except LibraryFormatError:
             pass  # an older or damaged cache: rebuild it

@@ -19,9 +19,19 @@ For every segment the library stores
 * the section-7.3 summary, see :mod:`motion_planner.segment_distance`.
 
 A segment covers frames ``[start, end)`` of its take and stores frames ``start..end`` *inclusive* (the
-next segment's first frame when there is one), exactly as gesture_model.segment_parameters samples it;
+next segment's first frame when there is one), exactly as gesture_motion.motion_parameters samples it;
 its duration is ``(n_frames - 1) * frame_time`` and playing a segment then its natural successor
 reproduces the take.
+
+Metadata a planner may read (``SegmentLibrary.metadata``, stored as JSON):
+
+* ``"reading"``: the section-3.3 reading of V, A, C the parameters were computed with;
+* ``"parameter_quantiles"``: ``{parameter name: [q at QUANTILE_LEVELS]}`` of the segments' parameters
+  (:func:`parameter_quantiles`), the library's side of putting a model and its library on one scale;
+* ``"segment_kinds"`` (:data:`SEGMENT_KINDS_KEY`, optional): one label per segment saying what motion it
+  came from (a generated library's gesture kinds such as "beat", "present", "spread"; "rest" and "listen",
+  :data:`REST_KINDS`, mark the low-energy segments to choose in silence); :meth:`SegmentLibrary.subset`
+  keeps it aligned and :meth:`SegmentLibrary.rest_segments` reads it.
 
 Storage: :meth:`SegmentLibrary.save` writes one ``.npz`` (arrays) with a ``metadata`` entry holding JSON
 (format version, names, settings); :meth:`SegmentLibrary.load` reads it with ``allow_pickle=False`` and
@@ -76,6 +86,13 @@ REPORT_PARENTS: dict[str, str | None] = {
     "right_foot": "right_knee",
 }
 
+#: metadata key of the per-segment kind labels (a list of N strings)
+SEGMENT_KINDS_KEY = "segment_kinds"
+#: the kinds of low-energy segments (resting and listening poses) a planner may choose in silence
+REST_KINDS: tuple[str, ...] = ("rest", "listen")
+#: quantile levels stored in ``metadata["parameter_quantiles"]``
+QUANTILE_LEVELS: tuple[float, ...] = (0.05, 0.1, 0.25, 0.5, 0.75, 0.9, 0.95)
+
 _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 
 
@@ -104,6 +121,17 @@ class Take:
     parameters: np.ndarray
     #: (K,) perceptual weights u_j of section 2.2 (used to weigh the starting-pose distance)
     joint_weights: np.ndarray | None = None
+
+
+def parameter_quantiles(parameters: np.ndarray, levels: Sequence[float] = QUANTILE_LEVELS) -> dict[str, Any]:
+    """``{"levels": [...], name: [quantiles]}`` of (N, 5) parameters in :data:`PARAMETER_NAMES` order."""
+    values = np.asarray(parameters, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(PARAMETER_NAMES) or len(values) == 0:
+        raise LibraryFormatError(f"parameter_quantiles: expected (N >= 1, {len(PARAMETER_NAMES)}) parameters, "
+                                 f"got {values.shape}")
+    table = np.quantile(values, list(levels), axis=0)
+    return {"levels": [float(q) for q in levels],
+            **{name: [round(float(v), 6) for v in table[:, k]] for k, name in enumerate(PARAMETER_NAMES)}}
 
 
 def report_parent_indices(joint_names: Sequence[str]) -> np.ndarray:
@@ -193,6 +221,24 @@ class SegmentLibrary:
     def duration_s(self) -> np.ndarray:
         """(N,) segment durations (n_frames - 1) * frame_time, seconds (the summary's "length")."""
         return np.asarray((self.frame_count - 1) * self.frame_time, dtype=float)
+
+    @property
+    def segment_kinds(self) -> list[str] | None:
+        """The per-segment kind labels (``metadata["segment_kinds"]``), or None if the library has none."""
+        kinds = self.metadata.get(SEGMENT_KINDS_KEY)
+        if kinds is None:
+            return None
+        if not isinstance(kinds, list) or len(kinds) != self.n_segments:
+            raise LibraryFormatError(f"library metadata {SEGMENT_KINDS_KEY!r}: expected {self.n_segments} labels, "
+                                     f"got {len(kinds) if isinstance(kinds, list) else type(kinds).__name__}")
+        return [str(k) for k in kinds]
+
+    def rest_segments(self) -> np.ndarray:
+        """(N,) bool: segments labelled with a :data:`REST_KINDS` kind (all False without labels)."""
+        kinds = self.segment_kinds
+        if kinds is None:
+            return np.zeros(self.n_segments, dtype=bool)
+        return np.array([k in REST_KINDS for k in kinds], dtype=bool)
 
     def segment_world(self, index: int) -> np.ndarray:
         s = int(self.frame_start[index])
@@ -302,11 +348,15 @@ class SegmentLibrary:
             linked = links[chosen]
             return np.where(linked >= 0, remap[np.maximum(linked, 0)], -1)
 
+        metadata = dict(self.metadata)
+        kinds = self.segment_kinds
+        if kinds is not None:
+            metadata[SEGMENT_KINDS_KEY] = [kinds[int(k)] for k in chosen]
         return SegmentLibrary(
             self.joint_names, self.joint_parents, self.joint_weights, self.frame_time, self.local_rotations,
             self.world_rotations, self.hand_positions, self.frame_start[chosen], self.frame_count[chosen],
             self.parameters[chosen], relink(self.preceding), relink(self.following), self.take_index[chosen],
-            self.source_start_s[chosen], self.take_names, self.up_axis, self.forward_axis, dict(self.metadata),
+            self.source_start_s[chosen], self.take_names, self.up_axis, self.forward_axis, metadata,
         )
 
     # ---- storage -----------------------------------------------------------------------------------
@@ -422,7 +472,7 @@ def build_library_from_bvh(
 ) -> SegmentLibrary:
     """A library from BVH files (paths or :class:`gesture_motion.bvh.BvhMotion`) and a skeleton map.
 
-    Uses gesture_model for everything of chapters 2-3: FK (:mod:`gesture_motion.kinematics`), the
+    Uses gesture_motion for everything of chapters 2-3: FK (:mod:`gesture_motion.kinematics`), the
     section-2.2 segmentation (:class:`gesture_motion.segmentation.GesturePhaseSegmenter`, fitted on all
     sources so they share one threshold) and the section-3.3 parameters
     (:func:`gesture_motion.motion_parameters.segment_parameters`). ``skeleton`` is a
@@ -469,8 +519,10 @@ def build_library_from_bvh(
     frame_times = {round(t.frame_time, 9) for t in takes}
     if len(frame_times) > 1:
         raise LibraryFormatError(f"BVH sources have different frame times {sorted(frame_times)}; resample first")
+    parameters = np.concatenate([t.parameters for t in takes])
     return SegmentLibrary.from_takes(takes, up_axis, forward_axis,
-                                     metadata={"sources": [t.name for t in takes], "reading": reading})
+                                     metadata={"sources": [t.name for t in takes], "reading": reading,
+                                               "parameter_quantiles": parameter_quantiles(parameters)})
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -58,18 +58,15 @@ from gesture_model.synthetic.discourse import (
     sample_phrase,
 )
 from gesture_model.synthetic.gestures import (
-    ARM_JOINTS,
-    MIRROR,
     Beat,
     cap_amplitude,
-    idle_track,
     nod_track,
-    render_keyframes,
     schedule_hand,
 )
 from gesture_model.synthetic.speech import DEFAULT_VOICES, check_voices, synthesize_ssml
 from gesture_model.synthetic.text_bank import TOPICS
 from gesture_motion.bvh import format_bvh
+from gesture_motion.character_gestures import ARM_JOINTS, MIRROR
 from gesture_motion.character_skeleton import (
     SKELETON_MAP_NAME,
     CharacterSkeleton,
@@ -77,6 +74,7 @@ from gesture_motion.character_skeleton import (
     hinge_columns,
     load_character_skeleton,
 )
+from gesture_motion.keyframes import idle_track, render_keyframes
 from prosody_audio.stream import analyze
 
 GENERATOR_VERSION = "1"

@@ -9,9 +9,10 @@ gesture unit with the phases of section 2.2 (McNeill, Kita):
          -> retraction -> rest
 
 :func:`schedule_hand` turns the beats of one hand into such units (dropping beats that come too soon after
-the previous one, closing a unit and retracting when the next beat is far away); :func:`render_keyframes`
-interpolates the key poses with minimum-jerk profiles (10 s^3 - 15 s^4 + 6 s^5, whose peak speed is
-1.875 x the mean). Stroke amplitudes are capped, and preparations, recoils and retractions lengthened (or
+the previous one, closing a unit and retracting when the next beat is far away);
+:func:`gesture_motion.keyframes.render_keyframes` interpolates the key poses with minimum-jerk profiles
+(10 s^3 - 15 s^4 + 6 s^5, whose peak speed is 1.875 x the mean). Stroke amplitudes are capped, and
+preparations, recoils and retractions lengthened (or
 the beat dropped), so that no hinge exceeds 85 % of its URDF velocity limit.
 
 Joint vectors of one arm are in the *left-arm convention*, columns :data:`ARM_JOINTS`; the right arm
@@ -24,11 +25,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
-ARM_JOINTS: tuple[str, ...] = ("shoulder_x", "shoulder_y", "shoulder_z", "elbow", "wrist_x", "wrist_y", "wrist_z")
-#: right-arm angle = MIRROR * left-convention angle
-MIRROR = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+from gesture_motion.keyframes import MIN_JERK_PEAK, min_jerk_duration
+
 #: hands in front of the lower chest (space height 0) and of the upper chest (1), left convention, rad
 READY_LOW = np.array([-1.30, 0.25, -0.35, 1.15, 0.0, 0.0, 0.0])
 READY_HIGH = np.array([-1.15, 0.30, -0.55, 1.45, 0.0, 0.0, 0.0])
@@ -36,7 +35,6 @@ READY_HIGH = np.array([-1.15, 0.30, -0.55, 1.45, 0.0, 0.0, 0.0])
 #: wrist travel at amplitude 1); the stroke goes from +1 to -STROKE_UNDERSHOOT times this vector
 RAISE = np.array([0.0, 0.0, 0.10, 0.45, 0.0, 0.0, -0.30])
 STROKE_UNDERSHOOT = 0.35
-MIN_JERK_PEAK = 1.875
 VELOCITY_SHARE = 0.85
 
 
@@ -99,7 +97,7 @@ def ready_pose(space_height: float) -> np.ndarray:
 
 def min_duration(start: np.ndarray, end: np.ndarray, velocity_limits: np.ndarray) -> float:
     """Shortest minimum-jerk move from ``start`` to ``end`` that keeps every hinge under 85 % of its limit."""
-    return float(np.max(MIN_JERK_PEAK * np.abs(end - start) / (VELOCITY_SHARE * velocity_limits)))
+    return min_jerk_duration(start, end, velocity_limits, VELOCITY_SHARE)
 
 
 def schedule_hand(
@@ -181,38 +179,9 @@ def schedule_hand(
     return keys, phases, kept
 
 
-def render_keyframes(keys: Sequence[tuple[float, np.ndarray]], rest: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """(F, 7) poses at ``times``: minimum-jerk between consecutive keys, ``rest`` before the first / after the
-    last key's pose."""
-    out = np.tile(rest, (times.size, 1))
-    if not keys:
-        return out
-    key_times = np.array([t for t, _ in keys])
-    poses = np.stack([p for _, p in keys])
-    if np.any(np.diff(key_times) <= 0):
-        bad = int(np.flatnonzero(np.diff(key_times) <= 0)[0])
-        raise ValueError(f"key times must increase, got {key_times[bad]:.4f} then {key_times[bad + 1]:.4f} s")
-    index = np.searchsorted(key_times, times, side="right") - 1
-    inside = (index >= 0) & (index < len(keys) - 1)
-    k = index[inside]
-    tau = (times[inside] - key_times[k]) / (key_times[k + 1] - key_times[k])
-    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-    out[inside] = poses[k] + s[:, None] * (poses[k + 1] - poses[k])
-    out[index >= len(keys) - 1] = poses[-1]
-    return out
-
-
 def nod_track(beats: Sequence[Beat], times: np.ndarray, width_s: float = 0.1) -> np.ndarray:
     """(F,) neck pitch (rad, positive = down): a Gaussian dip centred 30 ms before each kept beat's apex."""
     track = np.zeros(times.size)
     for beat in beats:
         track += beat.nod_rad * beat.amplitude * np.exp(-0.5 * ((times - beat.apex_s + 0.03) / width_s) ** 2)
     return track
-
-
-def idle_track(n_frames: int, frame_time: float, amplitude_rad: float, rng: np.random.Generator,
-               smoothing_s: float = 0.4) -> np.ndarray:
-    """(F,) slow random sway: white noise smoothed over ``smoothing_s`` and scaled to ``amplitude_rad`` RMS."""
-    noise = gaussian_filter1d(rng.standard_normal(n_frames + 64), smoothing_s / frame_time, mode="wrap")[32:-32]
-    rms = float(np.sqrt(np.mean(noise**2))) or 1.0
-    return amplitude_rad * noise / rms
