@@ -110,8 +110,18 @@ arguments:
   model_path:
     default: ""
     type: str
-    description: Gesture model file (.npz); empty for the default model (gesture_model.default_model).
-    sets: {gesture_model: model_path}
+    description: Gesture model file (.npz); empty for the default model (gesture_model.default_model). The planner compares its parameter distribution with the library's.
+    sets: {gesture_model: model_path, motion_planner: model_path}
+  library_path:
+    default: ""
+    type: str
+    description: Motion library file (.npz) of the planner; empty for the default library (motion_planner.default_library).
+    sets: {motion_planner: library_path}
+  horizon_scale_matching:
+    default: "off"
+    type: str
+    description: "\"quantile\" maps the model's horizons onto the library's parameter scale (needs model_path); \"off\" passes them as they come."
+    sets: {motion_planner: horizon_scale_matching}
   bag_output:
     default: ""
     type: str

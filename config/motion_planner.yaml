@@ -8,13 +8,24 @@ motion_planner:
   ros__parameters:
     # --- motion library (report sections 7.2-7.3) ---
     # .npz written by motion_planner.segment_library.SegmentLibrary.save. Empty: library_bvh_dir, else the
-    # SYNTHETIC default library (motion_planner.default_library: 4 min of the corpus generator's character
-    # motion, seed 0, built in a few seconds on first start and cached in $GESTURE_ROOT/.cache/motion_planner).
+    # SYNTHETIC default library (motion_planner.default_library: 4 min of the character's gesture vocabulary,
+    # gesture_motion.character_gestures, seed 0, built in about 10 s on first start and cached in
+    # $GESTURE_ROOT/.cache/motion_planner).
     library_path: ""
     # Build the library at start from every *.bvh in this folder (another person's or an artist's motion,
     # section 8.1), with this skeleton map (name such as genea2023 / gesture_humanoid, or a YAML; empty: detect).
+    # With joint_map "character" the motion is retargeted onto the character first (motion_planner.corpus_library;
+    # python -m motion_planner.corpus_library DIR -o lib.npz builds the same library once, for library_path).
     library_bvh_dir: ""
     library_skeleton: ""
+    # --- model and library on one scale (motion_planner.scale_matching) ---
+    # The gesture model file (the model node's): at start its stored parameter distribution (gesture-train
+    # writes it) is compared with the library's, with a warning per parameter that does not overlap.
+    # Empty: no check. graph.yaml's model_path launch argument sets it for both nodes.
+    model_path: ""
+    # "quantile": every horizon's means are mapped from the model's distribution onto the library's by their
+    # quantile (and its standard deviations by the map's slope) before selection; "off": horizons as they come.
+    horizon_scale_matching: "off"
     # --- target robot ---
     # Joint map: "character" (the MuJoCo humanoid), "arm6" (generic 6-DoF arm) or a joint-map YAML path.
     joint_map: "character"

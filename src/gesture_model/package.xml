@@ -12,6 +12,8 @@
   <depend>gesture_ros</depend>
   <depend>prosody_audio</depend>
   <depend>gesture_motion</depend>
+  <!-- gesture-train's library option builds the planner's library from the corpus (motion_planner.corpus_library) -->
+  <exec_depend>motion_planner</exec_depend>
   <exec_depend>python3-crfsuite-pip</exec_depend>
   <exec_depend>python3-hmmlearn-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

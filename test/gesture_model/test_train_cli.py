@@ -185,3 +185,25 @@ def test_a_training_split_smaller_than_the_model_names_its_files(tmp_path: Path,
     assert "fewer than the model's 48 states" in err and "--states" in err
     assert main([str(root), "-o", str(tmp_path / "m.npz"), "--states", "3"]) == 0
     assert "below 10 steps per state for 3 states (30 steps)" in capsys.readouterr().err
+
+
+def test_model_stores_its_parameter_distribution_and_emits_the_library(corpus_dir: Path, tmp_path: Path,
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from gesture_motion.parameter_distribution import PARAMETER_NAMES, ParameterDistribution
+    from motion_planner.scale_matching import check_scale
+    from motion_planner.segment_library import SegmentLibrary
+
+    out, library_path = tmp_path / "m.npz", tmp_path / "lib.npz"
+    assert main([str(corpus_dir), "-o", str(out), "--states", "3", "--library", str(library_path)]) == 0
+    summary = read_metadata(out).settings["parameter_quantiles"]
+    training = ParameterDistribution.from_dict(summary["training"])
+    predicted = ParameterDistribution.from_dict(summary["predicted"])
+    # online predictions regress toward the mean: inside the training targets' 5-95 % range
+    assert np.all(predicted.at(0.5) >= training.at(0.05)) and np.all(predicted.at(0.5) <= training.at(0.95))
+    library = SegmentLibrary.load(library_path)
+    assert library.metadata["retargeted_to"] == "gesture_humanoid" and library.n_segments > 5
+    assert library.metadata["corpus_hash"] == read_metadata(out).corpus_hash
+    assert set(PARAMETER_NAMES) <= set(library.metadata["parameter_quantiles_by_time"])
+    assert "library written to" in capsys.readouterr().out
+    check = check_scale(library, out, "quantile")  # same motion: matching is possible
+    assert check.matcher is not None

@@ -37,6 +37,8 @@ from motion_planner.watchdog import SafetyMode  # noqa: E402
     ("library_path", "/nonexistent/library.npz", "library_path"),
     ("limits_path", __file__, "urdf_path"),
     ("idle_mode", "dance", "idle_mode"),
+    ("model_path", "/nonexistent/model.npz", "model_path"),
+    ("horizon_scale_matching", "histogram", "horizon_scale_matching"),
 ])
 def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
     values = PARAMETERS.defaults()
@@ -153,6 +155,21 @@ def test_a_bad_parameter_stops_the_node_with_status_2() -> None:
         env=os.environ.copy(), capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "stream_rate_hz" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.ros
+def test_quantile_matching_without_a_model_distribution_stops_the_node_with_status_2(tmp_path: Path) -> None:
+    import json
+
+    old_model = tmp_path / "old_model.npz"
+    with open(old_model, "wb") as handle:  # a model file from before models stored their distribution
+        np.savez(handle, __metadata__=np.array(json.dumps({"format_version": 1, "settings": {}})))
+    result = subprocess.run(
+        [sys.executable, "-m", "motion_planner.planner_node", "--ros-args", "-p", f"model_path:={old_model}",
+         "-p", "horizon_scale_matching:=quantile"],
+        env=os.environ.copy(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert "stores no parameter distribution" in result.stderr and "Traceback" not in result.stderr
 
 
 @pytest.mark.ros

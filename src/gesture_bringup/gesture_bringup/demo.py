@@ -396,6 +396,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--height", type=int, default=360)
     parser.add_argument("--fps", type=float, default=25.0)
     parser.add_argument("--model", type=Path, help="gesture model .npz (default: the default model)")
+    parser.add_argument("--library", type=Path, help="motion library .npz (default: the default library; build one "
+                        "from BVH files with python -m motion_planner.corpus_library)")
+    parser.add_argument("--scale-matching", choices=("off", "quantile"), default="off",
+                        help="quantile: map the model's horizons onto the library's parameter scale")
     parser.add_argument("--live-latency", action="store_true",
                         help="print syllable end -> horizon latency as it goes (always on with --mic)")
     return parser.parse_args(argv)
@@ -429,7 +433,12 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
         "bag_output": str(out / "bag"),
         "model_path": str(model),
         "exit_when_done": "true",
+        "horizon_scale_matching": args.scale_matching,
     }
+    if args.library is not None:
+        if not args.library.is_file():
+            raise DemoError(f"--library {args.library}: no such file")
+        values["library_path"] = str(args.library.resolve())
     extra: dict[str, list[str]] = {"simulator": ["-p", f"snapshot_dir:={out / 'snapshots'}"]}
     if mode == "file":
         assert speech is not None

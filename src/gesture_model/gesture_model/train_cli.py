@@ -22,6 +22,14 @@ normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and t
                        over states under alpha_t, the default, chosen on a validation split:
                        docs/evaluation.md) or "state_mean" (the selected state's mean, the report's)
     model              the --model choice; corpus_synthetic, n_train_steps, fit_seconds
+    parameter_quantiles  the distribution of y on the training split: {"training": quantiles of the
+                       targets, "predicted": of the online predictions (the horizons the planner will get)},
+                       each {"levels": [...], parameter: [...]} (gesture_motion.parameter_distribution), so
+                       the planner can check the model against its library's scale (motion_planner.scale_matching)
+
+``--library OUT.npz`` also builds the planner's motion library from the corpus's training BVH files,
+retargeted onto the character (:func:`motion_planner.corpus_library.build_corpus_library`), so model and
+library come from the same motion.
 
 At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
 (Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode), Err in the
@@ -82,6 +90,7 @@ from gesture_model.models import OUTPUT_FEATURES, GestureModel, LatentStateModel
 from gesture_model.models.hmm_backends import em_progress
 from gesture_model.progress import progress_bar
 from gesture_motion.motion_parameters import Reading
+from gesture_motion.parameter_distribution import parameter_quantiles
 from gesture_motion.skeleton import SkeletonMapError
 
 #: the ``--model`` choices: gesture_model.evaluation's model keys (the report's eight variants)
@@ -173,6 +182,8 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
     with bar, em_progress(iteration):
         model.fit(X, Y)
     fit_seconds = time.perf_counter() - start
+    online_mode = "alpha" if isinstance(model, LatentStateModel) else "viterbi"
+    predicted = np.concatenate([model.predict(x, mode=online_mode, output=online_output) for x in X])
     settings = {
         "steps_per_second": corpus.steps_per_second,
         "prosody_features": corpus.features,
@@ -183,6 +194,8 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
         "corpus_synthetic": corpus.synthetic,
         "n_train_steps": int(sum(x.shape[0] for x in X)),
         "fit_seconds": round(fit_seconds, 3),
+        "parameter_quantiles": {"training": parameter_quantiles(np.concatenate(Y)),
+                                "predicted": parameter_quantiles(predicted)},
     }
     return model, settings
 
@@ -232,8 +245,26 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--online-output", choices=OUTPUTS, default=DEFAULT_ONLINE_OUTPUT,
                         help="how online predictions are read, stored in the model file (default "
                              f"{DEFAULT_ONLINE_OUTPUT}: the expectation over states; state_mean: the report's)")
+    parser.add_argument("--library", type=Path, default=None, metavar="OUT.npz",
+                        help="also build the motion library from the training split's BVH files, retargeted onto "
+                             "the character (motion_planner.corpus_library)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
     return parser
+
+
+def training_bvh_files(corpus: Corpus) -> list[tuple[Path, str | None]]:
+    """(BVH path, skeleton map name or None) of every training sequence, as the corpus cache recorded them."""
+    files = []
+    for sequence in corpus.train:
+        bvh = sequence.info.get("bvh") or {}
+        if not isinstance(bvh, dict) or not bvh.get("path"):
+            raise CorpusError(f"{corpus.cache_dir}: sequence {sequence.name!r} records no BVH path")
+        path = Path(str(bvh["path"]))
+        if not path.is_file():
+            raise CorpusError(f"{corpus.cache_dir}: sequence {sequence.name!r}: BVH {path} is gone; rebuild the cache")
+        reference = sequence.info.get("skeleton_ref")
+        files.append((path, str(reference) if reference else None))
+    return files
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -248,6 +279,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         model, settings = train(corpus, args.model, args.states, args.context, args.seed, args.quiet,
                                 args.online_output)
         path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
+        if args.library is not None:
+            from motion_planner.corpus_library import build_corpus_library, summary_lines
+
+            files = training_bvh_files(corpus)
+            skeletons = {s for _, s in files}
+            library = build_corpus_library([p for p, _ in files], skeleton=skeletons.pop() if len(skeletons) == 1
+                                           else None, reading=args.reading)
+            library.metadata["corpus_hash"] = corpus_hash(corpus)
+            library.save(args.library)
+            print("\n".join([f"gesture-train: library written to {args.library}", *summary_lines(library)]))
     except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
         print(f"gesture-train: {error}", file=sys.stderr)
         return 2

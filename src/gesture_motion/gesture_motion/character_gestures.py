@@ -164,14 +164,14 @@ class _Composer:
 def clear_of_body(pose: np.ndarray, limits: JointLimits, checker: SelfCollisionChecker,
                   max_steps: int = 25) -> tuple[np.ndarray, int]:
     """``pose`` (hinges in ``limits.names`` order) with each arm whose forearm or hand is closer than the
-    checker's clearance to the body or the other arm turned outward, lifted sideways and brought forward,
-    a little per step, until it clears; returns the pose and the number of steps (0: it was clear).
+    checker's clearance to the body or the other arm turned outward, lifted sideways, brought forward and
+    its elbow opened, a little per step, until it clears; returns the pose and the number of steps (0: it was clear).
     After ``max_steps`` the last pose is returned, still colliding (the caller checks the frames again)."""
     names = limits.names
     arm = {side: np.array([names.index(f"{side}_{j}") for j in ARM_JOINTS]) for side in ("left", "right")}
     to_checker = np.array([names.index(n) for n in checker.joint_names])
     pose = np.array(pose, dtype=float)
-    step_out = np.array([0.05, -0.08, -0.03, 0.0, 0.0, 0.0, 0.0])  # left convention: out, turned outward, forward
+    step_out = np.array([0.05, -0.08, -0.03, -0.04, 0.0, 0.0, 0.0])  # left convention: out, outward, forward, open
     for step in range(max_steps + 1):
         contact = checker.closest(pose[to_checker])
         if contact.distance_m >= checker.clearance_m or step == max_steps:

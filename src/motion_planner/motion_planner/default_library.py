@@ -33,7 +33,6 @@ from motion_planner.segment_library import (
     LibraryFormatError,
     SegmentLibrary,
     build_library_from_bvh,
-    parameter_quantiles,
 )
 
 DEFAULT_SEED = 0
@@ -91,7 +90,7 @@ def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_M
         "generated_by": "motion_planner.default_library (gesture_motion.character_gestures)",
         "segments_rejected_for_collision": rejected,
         "keys_moved_out_of_collision": int(sum(m.keys_fixed for m in generated)),
-        "parameter_quantiles": parameter_quantiles(library.parameters),
+        **library.parameter_summaries(),
     })
     return library
 

@@ -80,6 +80,7 @@ from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration
 from gesture_ros.throttle import ThrottledWarnings
 from motion_planner.joint_map import JointMap, JointMapError, load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.scale_matching import MATCHING_MODES, ScaleMatchingError, check_scale
 from motion_planner.segment_library import PARAMETER_NAMES, LibraryFormatError, SegmentLibrary
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import (
@@ -99,7 +100,7 @@ def _check(p: Mapping[str, Any]) -> None:
     if p["lookahead_s"] < 1.0 / p["stream_rate_hz"]:
         raise ParameterError(f"parameter 'lookahead_s': expected at least one stream period "
                              f"({1.0 / p['stream_rate_hz']:.4g} s), got {p['lookahead_s']!r}")
-    for name in ("library_path", "urdf_path", "limits_path"):
+    for name in ("library_path", "urdf_path", "limits_path", "model_path"):
         if p[name] and not Path(p[name]).is_file():
             raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
     if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
@@ -114,6 +115,10 @@ PARAMETERS = ParameterTable(
     Param("library_path", str, "", ".npz motion library; empty: library_bvh_dir, else the synthetic default"),
     Param("library_bvh_dir", str, "", "build the library at start from every *.bvh in this folder"),
     Param("library_skeleton", str, "", "skeleton map of those BVH files (name or YAML); empty: detect per file"),
+    Param("model_path", str, "", "the gesture model file: its parameter distribution is compared with the library's "
+          "at start; empty: no check"),
+    Param("horizon_scale_matching", str, "off", "\"quantile\": map horizons onto the library's parameter scale "
+          "(needs model_path)", choices=MATCHING_MODES),
     Param("joint_map", str, "character", "\"character\", \"arm6\" or a joint-map YAML path"),
     Param("urdf_path", str, "", "target robot URDF whose limits every point respects; empty: the joint map's"),
     Param("limits_path", str, "", "acceleration-limit YAML beside urdf_path"),
@@ -164,13 +169,15 @@ def load_library(p: dict[str, Any]) -> SegmentLibrary:
     if p["library_path"]:
         return SegmentLibrary.load(p["library_path"])
     if p["library_bvh_dir"]:
-        from motion_planner.segment_library import build_library_from_bvh
+        from motion_planner.corpus_library import build_corpus_library
 
         files = sorted(Path(p["library_bvh_dir"]).glob("*.bvh"))
         if not files:
             raise ParameterError(f"parameter 'library_bvh_dir': expected *.bvh files in {p['library_bvh_dir']!r}, "
                              "found none")
-        return build_library_from_bvh(files, skeleton=p["library_skeleton"] or None)
+        # retargeted onto the character when it is the target (the joint map then reads the character's angles)
+        return build_corpus_library(files, skeleton=p["library_skeleton"] or None,
+                                    retarget=p["joint_map"] == "character")
     from motion_planner.default_library import load_default_library
 
     return load_default_library()
@@ -211,6 +218,11 @@ class MotionPlannerNode(ParameterNode):
         self.library_reading = str(self.library.metadata.get("reading", ""))
         self.joint_map = load_joint_map(p["joint_map"])
         self.joint_map.check_library_joints(self.library.joint_names)
+        self.scale = check_scale(self.library, p["model_path"], p["horizon_scale_matching"])
+        for line in self.scale.warnings:
+            self.get_logger().warning(line)
+        for line in self.scale.info:
+            self.get_logger().info(line)
         self.limits = load_limits(p, self.joint_map)
         self.period_s = 1.0 / float(p["stream_rate_hz"])
         self.config = PlannerConfig(
@@ -337,6 +349,8 @@ class MotionPlannerNode(ParameterNode):
             means, stddevs = validate_horizon(means.reshape(-1, len(PARAMETER_NAMES)),
                                               stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period, now,
                                               self._horizon_limits_now())
+            if self.scale.matcher is not None:
+                means, stddevs = self.scale.matcher.match_horizon(means, stddevs)
             self._latest_horizon = (means, stddevs, first, period)
             if self.safe is not None:
                 self.safe.update_horizon(means, stddevs, first, period)
@@ -547,7 +561,8 @@ def main(args: list[str] | None = None) -> int:
     # bad parameters, joint maps, limits and library files exit 2 with one line naming them
     return run_node(MotionPlannerNode, args, name="motion_planner", description=__doc__ or "",
                     parameters=PARAMETERS, spin=_spin,
-                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2},
+                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2,
+                                ScaleMatchingError: 2},
                     on_exit=lambda node: say(node, node.summary()))
 
 

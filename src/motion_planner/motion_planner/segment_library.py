@@ -26,8 +26,10 @@ reproduces the take.
 Metadata a planner may read (``SegmentLibrary.metadata``, stored as JSON):
 
 * ``"reading"``: the section-3.3 reading of V, A, C the parameters were computed with;
-* ``"parameter_quantiles"``: ``{parameter name: [q at QUANTILE_LEVELS]}`` of the segments' parameters
-  (:func:`parameter_quantiles`), the library's side of putting a model and its library on one scale;
+* ``"parameter_quantiles"`` and ``"parameter_quantiles_by_time"``: ``{"levels": [...], parameter name:
+  [quantiles]}`` of the segments' parameters, per segment and weighted by segment duration
+  (:func:`gesture_motion.parameter_distribution.parameter_quantiles`): the library's side of putting a
+  model and its library on one scale (:mod:`motion_planner.scale_matching`);
 * ``"segment_kinds"`` (:data:`SEGMENT_KINDS_KEY`, optional): one label per segment saying what motion it
   came from (a generated library's gesture kinds such as "beat", "present", "spread"; "rest" and "listen",
   :data:`REST_KINDS`, mark the low-energy segments to choose in silence); :meth:`SegmentLibrary.subset`
@@ -51,6 +53,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.parameter_distribution import parameter_quantiles
 from motion_planner.blending import local_to_world
 
 if TYPE_CHECKING:
@@ -90,9 +93,6 @@ REPORT_PARENTS: dict[str, str | None] = {
 SEGMENT_KINDS_KEY = "segment_kinds"
 #: the kinds of low-energy segments (resting and listening poses) a planner may choose in silence
 REST_KINDS: tuple[str, ...] = ("rest", "listen")
-#: quantile levels stored in ``metadata["parameter_quantiles"]``
-QUANTILE_LEVELS: tuple[float, ...] = (0.05, 0.1, 0.25, 0.5, 0.75, 0.9, 0.95)
-
 _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 
 
@@ -121,17 +121,6 @@ class Take:
     parameters: np.ndarray
     #: (K,) perceptual weights u_j of section 2.2 (used to weigh the starting-pose distance)
     joint_weights: np.ndarray | None = None
-
-
-def parameter_quantiles(parameters: np.ndarray, levels: Sequence[float] = QUANTILE_LEVELS) -> dict[str, Any]:
-    """``{"levels": [...], name: [quantiles]}`` of (N, 5) parameters in :data:`PARAMETER_NAMES` order."""
-    values = np.asarray(parameters, dtype=float)
-    if values.ndim != 2 or values.shape[1] != len(PARAMETER_NAMES) or len(values) == 0:
-        raise LibraryFormatError(f"parameter_quantiles: expected (N >= 1, {len(PARAMETER_NAMES)}) parameters, "
-                                 f"got {values.shape}")
-    table = np.quantile(values, list(levels), axis=0)
-    return {"levels": [float(q) for q in levels],
-            **{name: [round(float(v), 6) for v in table[:, k]] for k, name in enumerate(PARAMETER_NAMES)}}
 
 
 def report_parent_indices(joint_names: Sequence[str]) -> np.ndarray:
@@ -239,6 +228,11 @@ class SegmentLibrary:
         if kinds is None:
             return np.zeros(self.n_segments, dtype=bool)
         return np.array([k in REST_KINDS for k in kinds], dtype=bool)
+
+    def parameter_summaries(self) -> dict[str, Any]:
+        """The metadata entries ``parameter_quantiles`` (per segment) and ``parameter_quantiles_by_time``."""
+        return {"parameter_quantiles": parameter_quantiles(self.parameters),
+                "parameter_quantiles_by_time": parameter_quantiles(self.parameters, weights=self.duration_s + 1e-9)}
 
     def segment_world(self, index: int) -> np.ndarray:
         s = int(self.frame_start[index])
@@ -352,12 +346,15 @@ class SegmentLibrary:
         kinds = self.segment_kinds
         if kinds is not None:
             metadata[SEGMENT_KINDS_KEY] = [kinds[int(k)] for k in chosen]
-        return SegmentLibrary(
+        part = SegmentLibrary(
             self.joint_names, self.joint_parents, self.joint_weights, self.frame_time, self.local_rotations,
             self.world_rotations, self.hand_positions, self.frame_start[chosen], self.frame_count[chosen],
             self.parameters[chosen], relink(self.preceding), relink(self.following), self.take_index[chosen],
             self.source_start_s[chosen], self.take_names, self.up_axis, self.forward_axis, metadata,
         )
+        if "parameter_quantiles" in metadata and part.n_segments:
+            part.metadata.update(part.parameter_summaries())  # the summaries describe the segments kept
+        return part
 
     # ---- storage -----------------------------------------------------------------------------------
     _ARRAYS = ("joint_parents", "joint_weights", "local_rotations", "world_rotations", "hand_positions",
@@ -462,6 +459,34 @@ def _check_take(take: Take, joint_names: tuple[str, ...], frame_time: float) -> 
         raise LibraryFormatError(f"{where}: frames contain nan or inf")
 
 
+def _resolve(motion: Any, skeleton: Any | None) -> tuple[Any, Any]:
+    """The resolved skeleton map and forward kinematics of one BVH motion (``skeleton`` None: detected)."""
+    from gesture_motion.kinematics import forward_kinematics
+    from gesture_motion.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
+
+    skel = (detect_skeleton_map(motion) if skeleton is None
+            else load_skeleton_map(skeleton) if isinstance(skeleton, str | Path) else skeleton)
+    if not isinstance(skel, SkeletonMap):
+        raise LibraryFormatError(f"skeleton must be a SkeletonMap or a map name, got {type(skel).__name__}")
+    return skel.resolve(motion), forward_kinematics(motion, skel.scale_to_metres)
+
+
+def _local_rotations(resolved: Any, pose: Any, joint_names: Sequence[str]) -> np.ndarray:
+    columns = [resolved.joint_names.index(name) for name in joint_names]
+    return np.stack([
+        pose.relative_rotation(int(resolved.joint_indices[c]), int(resolved.relative_indices[c])).as_quat()
+        for c in columns
+    ], axis=1)
+
+
+def report_local_rotations(motion: Any, skeleton: Any | None = None) -> tuple[tuple[str, ...], np.ndarray]:
+    """The report joints a BVH motion maps to and their (F, K, 4) parent-relative rotations (x y z w), as a
+    library stores them; ``skeleton`` as in :func:`build_library_from_bvh`."""
+    resolved, pose = _resolve(motion, skeleton)
+    names = tuple(name for name in REPORT_PARENTS if name in resolved.joint_names)
+    return names, _local_rotations(resolved, pose, names)
+
+
 def build_library_from_bvh(
     sources: Sequence[str | Path | Any],
     skeleton: Any | None = None,
@@ -480,22 +505,16 @@ def build_library_from_bvh(
     BVH files are Y-up with Z forward by convention (``up_axis``/``forward_axis`` otherwise).
     """
     from gesture_motion.bvh import BvhMotion, read_bvh
-    from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+    from gesture_motion.kinematics import hand_positions, report_angular_velocities
     from gesture_motion.motion_parameters import segment_parameters
     from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy
-    from gesture_motion.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
 
     motions = [s if isinstance(s, BvhMotion) else read_bvh(s) for s in sources]
     if not motions:
         raise LibraryFormatError("build_library_from_bvh: no BVH sources given")
     prepared = []
     for motion in motions:
-        skel = (detect_skeleton_map(motion) if skeleton is None
-                else load_skeleton_map(skeleton) if isinstance(skeleton, str | Path) else skeleton)
-        if not isinstance(skel, SkeletonMap):
-            raise LibraryFormatError(f"skeleton must be a SkeletonMap or a map name, got {type(skel).__name__}")
-        resolved = skel.resolve(motion)
-        pose = forward_kinematics(motion, skel.scale_to_metres)
+        resolved, pose = _resolve(motion, skeleton)
         _, omega = report_angular_velocities(motion, resolved, pose)
         prepared.append((motion, resolved, pose, motion_energy(omega, resolved.weights)))
     common = set.intersection(*(set(r.joint_names) for _, r, _, _ in prepared))
@@ -508,10 +527,7 @@ def build_library_from_bvh(
         hands = hand_positions(motion, resolved, pose)
         params = np.stack([p.as_array() for p in segment_parameters(hands, segments, reading)])
         columns = [resolved.joint_names.index(name) for name in joint_names]
-        local = np.stack([
-            pose.relative_rotation(int(resolved.joint_indices[c]), int(resolved.relative_indices[c])).as_quat()
-            for c in columns
-        ], axis=1)
+        local = _local_rotations(resolved, pose, joint_names)
         edges = np.array([s.start_frame for s in segments] + [segments[-1].end_frame], dtype=int)
         takes.append(Take(name=str(motion.source), frame_time=motion.frame_time, joint_names=joint_names,
                           local_rotations=local, hand_positions=hands, segment_edges=edges, parameters=params,
@@ -519,10 +535,10 @@ def build_library_from_bvh(
     frame_times = {round(t.frame_time, 9) for t in takes}
     if len(frame_times) > 1:
         raise LibraryFormatError(f"BVH sources have different frame times {sorted(frame_times)}; resample first")
-    parameters = np.concatenate([t.parameters for t in takes])
-    return SegmentLibrary.from_takes(takes, up_axis, forward_axis,
-                                     metadata={"sources": [t.name for t in takes], "reading": reading,
-                                               "parameter_quantiles": parameter_quantiles(parameters)})
+    library = SegmentLibrary.from_takes(takes, up_axis, forward_axis,
+                                        metadata={"sources": [t.name for t in takes], "reading": reading})
+    library.metadata.update(library.parameter_summaries())
+    return library
 
 
 def main(argv: Sequence[str] | None = None) -> int:
