@@ -106,3 +106,30 @@ def test_check_scale_errors_name_what_is_missing(tmp_path: Path) -> None:
         read_model_distribution(tmp_path / "missing.npz")
     with pytest.raises(ScaleMatchingError, match="expected one of"):
         check_scale(small_library(), old, "sideways")
+
+
+def test_the_planner_session_matches_horizons_when_asked(tmp_path: Path) -> None:
+    from motion_planner.default_library import build_synthetic_library
+    from motion_planner.joint_map import load_joint_map
+    from motion_planner.node_parameters import PARAMETERS, stream_session
+
+    library = build_synthetic_library(seed=2, minutes=1.0)
+    faster = library.parameters + np.array([0.0, 1.0, 0.0, 0.0, 0.0])  # a model one log unit faster
+    summary = {"training": parameter_quantiles(faster), "predicted": parameter_quantiles(
+        faster, weights=library.duration_s)}
+    path = model_file(tmp_path / "model.npz", {"parameter_quantiles": summary})
+    warnings: list[tuple[str, str]] = []
+    p = dict(PARAMETERS.defaults(), model_path=str(path), horizon_scale_matching="quantile")
+    session = stream_session(p, library, load_joint_map("character"), False,
+                             lambda kind, text, now: warnings.append((kind, text)))
+    assert warnings and warnings[0][0] == "model_library_scale" and "quantile-matched" in warnings[0][1]
+    median = ParameterDistribution.from_dict(summary["predicted"]).at(0.5)
+    session.on_horizon(np.tile(median, (10, 1)), np.full((10, 5), 0.1), 0.0, 0.1, 0.0)
+    assert session.latest_horizon is not None
+    matched = session.latest_horizon[0]
+    np.testing.assert_allclose(matched[:, 1], median[1] - 1.0, atol=0.05)  # back on the library's scale
+    p_off = dict(p, horizon_scale_matching="off")
+    off = stream_session(p_off, library, load_joint_map("character"), False, lambda *a: None)
+    off.on_horizon(np.tile(median, (10, 1)), np.full((10, 5), 0.1), 0.0, 0.1, 0.0)
+    assert off.latest_horizon is not None
+    np.testing.assert_allclose(off.latest_horizon[0][:, 1], median[1])

@@ -28,8 +28,8 @@ normalisation, the hyper-parameters, the corpus hash (:func:`corpus_hash`) and t
                        the planner can check the model against its library's scale (motion_planner.scale_matching)
 
 ``--library OUT.npz`` also builds the planner's motion library from the corpus's training BVH files,
-retargeted onto the character (:func:`motion_planner.corpus_library.build_corpus_library`), so model and
-library come from the same motion.
+retargeted onto the character (``python -m motion_planner.corpus_library``, which needs the motion_planner
+package), so model and library come from the same motion.
 
 At the end it prints CrossCorr and Err per parameter (section 6.1) on the train and test splits, offline
 (Viterbi) and online (argmax alpha_t, section 5.5; HMMs only — the CRFs have no online mode), Err in the
@@ -252,6 +252,25 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def emit_library(corpus: Corpus, output: Path, reading: str) -> None:
+    """Build the planner's library from the training split's BVH files with the motion_planner command
+    (``python -m motion_planner.corpus_library``, retargeted onto the character): a command, not an import,
+    because motion_planner's own tools depend on this package. CorpusError when it fails or is missing."""
+    import subprocess
+
+    files = training_bvh_files(corpus)
+    skeletons = {skeleton for _, skeleton in files}
+    command = [sys.executable, "-m", "motion_planner.corpus_library", *(str(path) for path, _ in files),
+               "-o", str(output), "--reading", reading, "--corpus-hash", corpus_hash(corpus)]
+    if len(skeletons) == 1 and None not in skeletons:
+        command += ["--skeleton", str(skeletons.pop())]
+    result = subprocess.run(command, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise CorpusError(f"--library {output}: building the library failed ({' '.join(command[1:3])}): "
+                          f"{(result.stderr or result.stdout).strip().splitlines()[-1:] or ['no output']}")
+    print(f"gesture-train: library written to {output}\n{result.stdout.strip()}", flush=True)
+
+
 def training_bvh_files(corpus: Corpus) -> list[tuple[Path, str | None]]:
     """(BVH path, skeleton map name or None) of every training sequence, as the corpus cache recorded them."""
     files = []
@@ -280,15 +299,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 args.online_output)
         path = save_model(model, args.output, corpus_hash=corpus_hash(corpus), settings=settings)
         if args.library is not None:
-            from motion_planner.corpus_library import build_corpus_library, summary_lines
-
-            files = training_bvh_files(corpus)
-            skeletons = {s for _, s in files}
-            library = build_corpus_library([p for p, _ in files], skeleton=skeletons.pop() if len(skeletons) == 1
-                                           else None, reading=args.reading)
-            library.metadata["corpus_hash"] = corpus_hash(corpus)
-            library.save(args.library)
-            print("\n".join([f"gesture-train: library written to {args.library}", *summary_lines(library)]))
+            emit_library(corpus, args.library, args.reading)
     except (CorpusError, SkeletonMapError, ValueError, OSError) as error:
         print(f"gesture-train: {error}", file=sys.stderr)
         return 2

@@ -27,6 +27,7 @@ builds one and prints its size and quantiles.
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -164,15 +165,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--reading", choices=("printed", "magnitude"), default="magnitude",
                         help="section-3.3 reading of V, A, C (the model's; default magnitude)")
     parser.add_argument("--no-retarget", action="store_true", help="keep the source skeleton (no retargeting)")
+    parser.add_argument("--corpus-hash", default=None, help="recorded in the metadata (gesture-train --library)")
     parser.add_argument("--model", type=Path, default=None,
                         help="also compare with this model file's parameter distribution")
     args = parser.parse_args(argv)
     try:
         library = build_corpus_library(args.sources, skeleton=args.skeleton, reading=args.reading,
                                        retarget=not args.no_retarget)
+        if args.corpus_hash:
+            library.metadata["corpus_hash"] = args.corpus_hash
         library.save(args.output)
     except (LibraryFormatError, ValueError, OSError) as error:
-        print(f"corpus_library: {error}")
+        print(f"corpus_library: {error}", file=sys.stderr)
         return 2
     print("\n".join([f"{args.output}:", *summary_lines(library)]))
     if args.model is not None:
