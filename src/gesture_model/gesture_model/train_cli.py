@@ -107,8 +107,9 @@ def make_model(choice: str, states: int | None = None, context: int = 3, seed: i
 
 
 def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Features = DEFAULT_FEATURES,
-                   jobs: int = 2, quiet: bool = False) -> Corpus:
-    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes)."""
+                   jobs: int = 2, quiet: bool = False, prog: str = "gesture-train") -> Corpus:
+    """Load a cache, or build the cache of a corpus directory first (``PATH/corpus_cache``, ``jobs`` processes);
+    the build's lines start with ``prog``."""
     if not path.exists():
         raise CorpusError(f"{path}: no such corpus cache or directory")
     if (path / CACHE_MANIFEST_NAME).is_file():
@@ -117,7 +118,7 @@ def resolve_corpus(path: Path, reading: Reading = DEFAULT_READING, features: Fea
         raise CorpusError(f"{path}: expected a corpus cache (with {CACHE_MANIFEST_NAME}) or a corpus directory")
     def say(message: str) -> None:
         if not quiet or message.startswith("warning:"):
-            print(f"gesture-train: {message}", flush=True)
+            print(f"{prog}: {message}", flush=True)
 
     report = build_corpus(path, jobs=jobs, progress=say, show_bar=not quiet)
     return load_corpus(report.cache_dir, reading, features)
@@ -182,8 +183,10 @@ def train(corpus: Corpus, choice: str, states: int | None = None, context: int =
     with bar, em_progress(iteration):
         model.fit(X, Y)
     fit_seconds = time.perf_counter() - start
-    online_mode = "alpha" if isinstance(model, LatentStateModel) else "viterbi"
-    predicted = np.concatenate([model.predict(x, mode=online_mode, output=online_output) for x in X])
+    # the horizons the planner will get: online alpha_t for the HMMs, the CRFs' offline decoding
+    latent = isinstance(model, LatentStateModel)
+    predicted = np.concatenate([model.predict(x, mode="alpha" if latent else "viterbi",
+                                              output=online_output if latent else "state_mean") for x in X])
     settings = {
         "steps_per_second": corpus.steps_per_second,
         "prosody_features": corpus.features,

@@ -17,6 +17,7 @@ of path decision); bench/prosody_accuracy.py prints the resulting difference to 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,19 +28,28 @@ REFERENCE_PRESSURE_SQUARED = 4e-10  # (2e-5 Pa)^2
 SILENT_DB = -300.0  # Praat's value for a frame with no power
 
 
+@functools.cache
+def _kaiser_window(sample_rate: int, floor_hz: float, fraction: float) -> np.ndarray:
+    """The window of the module docstring, shared by every analysis at this rate and floor (np.i0 over it
+    costs about a millisecond)."""
+    half_duration = 3.2 / floor_hz
+    # optionally drop the far tails (weights below 0.4 % of the centre at 0.7): less look-ahead online
+    half_window = math.floor(fraction * half_duration * sample_rate)
+    x = np.arange(-half_window, half_window + 1, dtype=np.float64) / (half_duration * sample_rate)
+    root = 1.0 - x * x
+    window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
+    window.setflags(write=False)
+    return window
+
+
 class GaussianIntensity:
     """Intensity frames for one sample rate; window as in Praat."""
 
     def __init__(self, sample_rate: int, config: ProsodyConfig) -> None:
         self.sample_rate = int(sample_rate)
         self.subtract_mean = config.subtract_mean
-        half_duration = 3.2 / config.intensity_floor_hz
-        # optionally drop the far tails (weights below 0.4 % of the centre at 0.7): less look-ahead online
-        self.half_window = math.floor(config.intensity_window_fraction * half_duration * sample_rate)
-        i = np.arange(-self.half_window, self.half_window + 1, dtype=np.float64)
-        x = i / (half_duration * sample_rate)
-        root = 1.0 - x * x
-        self.window = np.where(root > 0, np.i0((2 * np.pi**2 + 0.5) * np.sqrt(np.maximum(root, 0.0))), 0.0)
+        self.window = _kaiser_window(self.sample_rate, config.intensity_floor_hz, config.intensity_window_fraction)
+        self.half_window = (self.window.size - 1) // 2
         self.window_sum = float(self.window.sum())
         self._box = np.ones(self.window.size)
         self.reach = self.half_window
@@ -91,6 +101,34 @@ class GaussianIntensity:
         level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
 
+    def partial_floor_db(self, samples: np.ndarray, centre: int, available: int, coefficient: float | None = None
+                         ) -> float:
+        """A lower bound of `frame_db` (coefficient None) or of `emphasized_db` (pre-emphasis coefficient) of
+        the frame centred at `centre` from samples[centre - half_window : available] only, the start of its
+        window (the rest not pushed yet; the window must not be clipped at the signal start).
+
+        The weighted sum of squares over part of the window is at most the whole one; with the window mean
+        subtracted, the partial sum is at least its minimum over all possible means.  A relative margin of
+        1e-9 keeps the bound below the final value whatever the rounding.
+        """
+        h = self.half_window
+        lo = centre - h
+        hi = min(available, centre + h + 1)
+        if hi <= lo:
+            return SILENT_DB
+        if coefficient is None:
+            seg = samples[lo:hi]
+        else:
+            part = samples[lo - 1 : hi]
+            seg = part[1:] - coefficient * part[:-1]
+        w = self.window[: hi - lo]
+        power = float(np.dot(seg * seg, w))
+        if coefficient is None and self.subtract_mean:
+            weighted = float(np.dot(seg, w))
+            power -= weighted * weighted / float(np.add.reduce(w))
+        level = max(power, 0.0) * (1.0 - 1e-9) / self.window_sum / REFERENCE_PRESSURE_SQUARED
+        return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
+
     def emphasized_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int,
                       coefficient: float) -> np.ndarray:
         """`frames_db` of the pre-emphasised signal y[n] = x[n] - coefficient * x[n-1] (the nucleus curve of
@@ -100,13 +138,23 @@ class GaussianIntensity:
         the first valid one (a zero of the padding at the start of a signal)."""
         centres = np.asarray(centres, dtype=np.int64)
         h = self.half_window
+        if centres.size == 1:
+            return np.array([self.emphasized_frame_db(samples, int(centres[0]), valid_lo, valid_hi, coefficient)])
         lo = max(int(centres.min()) - h, valid_lo, 1)
         hi = min(int(centres.max()) + h + 1, valid_hi)
         part = samples[lo - 1 : hi]
         emphasized = part[1:] - coefficient * part[:-1]
-        if centres.size == 1:
-            return np.array([self.frame_db(emphasized, int(centres[0]) - lo, valid_lo - lo, valid_hi - lo)])
         return self.frames_db(emphasized, centres - lo, valid_lo - lo, valid_hi - lo)
+
+    def emphasized_frame_db(self, samples: np.ndarray, centre: int, valid_lo: int, valid_hi: int,
+                            coefficient: float) -> float:
+        """`emphasized_db` for one frame (online hot path)."""
+        h = self.half_window
+        lo = max(centre - h, valid_lo, 1)
+        hi = min(centre + h + 1, valid_hi)
+        part = samples[lo - 1 : hi]
+        emphasized = part[1:] - coefficient * part[:-1]
+        return self.frame_db(emphasized, centre - lo, valid_lo - lo, valid_hi - lo)
 
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.
