@@ -54,3 +54,14 @@ def test_command_prints_size_and_quantiles(genea: list[Path], tmp_path: Path,
     out = capsys.readouterr().out
     assert "segments from 1 takes" in out and "log_velocity" in out and (tmp_path / "lib.npz").is_file()
     assert main([str(tmp_path / "nothing"), "-o", str(tmp_path / "x.npz")]) == 2
+
+
+def test_library_bvh_dir_retargets_only_for_the_character(genea: list[Path], tmp_path: Path) -> None:
+    import shutil
+
+    from motion_planner.node_parameters import PARAMETERS, load_library
+
+    shutil.copy(genea[0], tmp_path / genea[0].name)
+    p = dict(PARAMETERS.defaults(), library_bvh_dir=str(tmp_path))
+    assert load_library(p).metadata["retargeted_to"] == "gesture_humanoid"
+    assert "retargeted_to" not in load_library(dict(p, joint_map="arm6")).metadata

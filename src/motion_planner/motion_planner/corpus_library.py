@@ -89,6 +89,16 @@ def retarget_to_character(motion: Any, skeleton: Any | None = None) -> tuple[Any
     return out, {"frames": len(q), "frames_moved": int(moved), "frames_colliding": int(colliding.sum())}
 
 
+def segments_clear_of(library: SegmentLibrary, flagged: Sequence[np.ndarray]) -> list[int]:
+    """Segments none of whose frames is flagged; ``flagged[t]`` is a (F,) bool per frame of take t."""
+    keep = []
+    for k in range(library.n_segments):
+        start = round(float(library.source_start_s[k]) / library.frame_time)
+        if not np.any(flagged[int(library.take_index[k])][start:start + int(library.frame_count[k])]):
+            keep.append(k)
+    return keep
+
+
 def build_corpus_library(sources: Sequence[str | Path | Any], skeleton: Any | None = None,
                          reading: Reading = "magnitude", retarget: bool = True) -> SegmentLibrary:
     """A library from BVH files (paths, folders of ``*.bvh`` or parsed motions), retargeted onto the character
@@ -125,10 +135,7 @@ def build_corpus_library(sources: Sequence[str | Path | Any], skeleton: Any | No
     colliding = [checker.colliding_frames(character.hinge_angles(m)[:, [character.hinge_names.index(n)
                                                                           for n in checker.joint_names]])
                  for m in retargeted]
-    keep = [k for k in range(library.n_segments)
-            if not np.any(colliding[int(library.take_index[k])][
-                round(float(library.source_start_s[k]) / library.frame_time):
-                round(float(library.source_start_s[k]) / library.frame_time) + int(library.frame_count[k])])]
+    keep = segments_clear_of(library, colliding)
     rejected = library.n_segments - len(keep)
     library = library.subset(keep)
     library.metadata.update({

@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 
+from motion_planner.corpus_library import segments_clear_of
 from motion_planner.segment_library import (
     SEGMENT_KINDS_KEY,
     LibraryFormatError,
@@ -73,16 +74,10 @@ def build_synthetic_library(seed: int = DEFAULT_SEED, minutes: float = DEFAULT_M
         motions.append(skeleton.motion(angles, motion.frame_time, source=f"character_motion_{index:03d}.bvh"))
         generated.append(motion)
     library = build_library_from_bvh(motions, skeleton=SKELETON_MAP_NAME, reading=LIBRARY_READING)
-    kinds: list[str] = []
-    keep: list[int] = []
-    for segment in range(library.n_segments):
-        take = int(library.take_index[segment])
-        start = round(float(library.source_start_s[segment]) / library.frame_time)
-        kinds += span_kinds(generated[take].spans, library.source_start_s[segment:segment + 1],
-                            library.duration_s[segment:segment + 1])
-        if not np.any(colliding[take][start:start + int(library.frame_count[segment])]):
-            keep.append(segment)
-    library.metadata[SEGMENT_KINDS_KEY] = kinds
+    library.metadata[SEGMENT_KINDS_KEY] = [
+        span_kinds(generated[int(take)].spans, np.array([start]), np.array([length]))[0]
+        for take, start, length in zip(library.take_index, library.source_start_s, library.duration_s, strict=True)]
+    keep = segments_clear_of(library, colliding)
     rejected = library.n_segments - len(keep)
     library = library.subset(keep)
     library.metadata.update({
