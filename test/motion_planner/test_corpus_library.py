@@ -46,6 +46,9 @@ def test_genea_library_has_no_colliding_segment(genea: list[Path]) -> None:
         angles = joint_map.to_joint_positions(library.segment_local(segment), library.joint_names)
         assert not checker.colliding_frames(angles[::2, order]).any(), segment
     assert set(library.joint_names) >= {"abdomen", "neck", "left_shoulder", "right_elbow"}
+    rest = library.rest_segments()
+    assert 0 < rest.sum() < library.n_segments  # the still stretches of the recording are the rest segments
+    assert np.all(library.parameters[rest, 1] < library.parameters[~rest, 1].min() + 1e-9)
 
 
 def test_command_prints_size_and_quantiles(genea: list[Path], tmp_path: Path,

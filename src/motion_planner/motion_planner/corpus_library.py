@@ -18,10 +18,11 @@ lengths and its body in the way. :func:`build_corpus_library` therefore
    parameters are measured on the character's own hands; segments that still have a colliding frame are
    left out.
 
-The library's metadata records the sources (``retargeted_from``), the collision counts and the parameter
-quantiles (per segment and by time), which the planner compares with the model's
-(:mod:`motion_planner.scale_matching`). ``python -m motion_planner.corpus_library BVH|DIR ... -o OUT.npz``
-builds one and prints its size and quantiles.
+Segments whose hands move slower than 0.1 m/s on average (:data:`REST_LOG_VELOCITY`) are labelled "rest",
+the others "gesture" (``metadata["segment_kinds"]``). The library's metadata records the sources
+(``retargeted_from``), the collision counts and the parameter quantiles (per segment and by time), which
+the planner compares with the model's (:mod:`motion_planner.scale_matching`).
+``python -m motion_planner.corpus_library BVH|DIR ... -o OUT.npz`` builds one and prints its size and quantiles.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from gesture_motion.motion_parameters import Reading
 from motion_planner.segment_library import (
+    PARAMETER_NAMES,
+    SEGMENT_KINDS_KEY,
     LibraryFormatError,
     SegmentLibrary,
     build_library_from_bvh,
@@ -44,6 +47,9 @@ from motion_planner.segment_library import (
 )
 
 CORRECTION_SMOOTHING_S = 0.1
+#: a segment of recorded motion whose hands move slower than this on average (log m/s, 0.1 m/s) is
+#: labelled "rest" in ``metadata["segment_kinds"]``, the others "gesture"
+REST_LOG_VELOCITY = -2.3
 
 
 def retarget_to_character(motion: Any, skeleton: Any | None = None) -> tuple[Any, dict[str, int]]:
@@ -137,6 +143,8 @@ def build_corpus_library(sources: Sequence[str | Path | Any], skeleton: Any | No
                  for m in retargeted]
     keep = segments_clear_of(library, colliding)
     rejected = library.n_segments - len(keep)
+    velocity = library.parameters[:, PARAMETER_NAMES.index("log_velocity")]
+    library.metadata[SEGMENT_KINDS_KEY] = ["rest" if v < REST_LOG_VELOCITY else "gesture" for v in velocity]
     library = library.subset(keep)
     library.metadata.update({
         "retargeted_from": [str(m.source) for m in motions], "retargeted_to": SKELETON_MAP_NAME,
