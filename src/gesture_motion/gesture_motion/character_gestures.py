@@ -96,13 +96,11 @@ class GestureStyle:
 class _Composer:
     """Builds the key list of one file: the current full pose, moves with limit-respecting durations."""
 
-    def __init__(self, limits: JointLimits, rest: np.ndarray, checker: SelfCollisionChecker | None,
-                 rng: np.random.Generator) -> None:
+    def __init__(self, limits: JointLimits, rest: np.ndarray, checker: SelfCollisionChecker | None) -> None:
         self.limits = limits
         self.names = limits.names
         self.rest = rest
         self.checker = checker
-        self.rng = rng
         self.pose = rest.copy()
         self.time = 0.0
         self.keys: list[tuple[float, np.ndarray]] = [(0.0, rest.copy())]
@@ -111,14 +109,6 @@ class _Composer:
         self.keys_fixed = 0
         self.arm = {side: np.array([self.names.index(f"{side}_{j}") for j in ARM_JOINTS]) for side in ("left", "right")}
         self.trunk = {name: self.names.index(name) for name in TRUNK_JOINTS}
-        if checker is not None:
-            order = checker.joint_names
-            self._to_checker = np.array([self.names.index(n) for n in order])
-
-    def arm_pose(self, side: str) -> np.ndarray:
-        """Current pose of one arm in the left-arm convention."""
-        values = self.pose[self.arm[side]]
-        return values if side == "left" else values * MIRROR
 
     def target(self, arms: Mapping[str, np.ndarray] | None = None, **trunk: float) -> np.ndarray:
         pose = self.pose.copy()
@@ -191,7 +181,7 @@ def _hands(style: GestureStyle, rng: np.random.Generator, allow_both: bool = Tru
     return ("right",) if rng.random() < style.right_share else ("left",)
 
 
-def _lean(c: _Composer, rng: np.random.Generator, energy: float, hands: tuple[str, ...]) -> dict[str, float]:
+def _lean(rng: np.random.Generator, energy: float, hands: tuple[str, ...]) -> dict[str, float]:
     """Trunk and head for a gesture: lean with its energy, turn toward a one-handed gesture's side."""
     toward = 0.0 if len(hands) == 2 else (1.0 if hands[0] == "left" else -1.0)
     return {
@@ -221,7 +211,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
         height = float(rng.uniform(0.0, 1.0))
         centre = {h: _ready(rng, height, rng.uniform(-0.1, 0.5)) for h in hands}
         raise_ = size * np.array([0.0, 0.0, 0.10, 0.45, 0.0, 0.0, -0.30])
-        c.move(c.target({h: centre[h] + raise_ for h in hands}, **_lean(c, rng, size, hands)), rng.uniform(0.35, 0.6))
+        c.move(c.target({h: centre[h] + raise_ for h in hands}, **_lean(rng, size, hands)), rng.uniform(0.35, 0.6))
         for _ in range(int(rng.integers(1, 5))):
             stroke = rng.uniform(0.12, 0.25)
             apex = c.move(c.target({h: centre[h] - 0.35 * raise_ for h in hands}), stroke)
@@ -231,7 +221,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
     elif kind in ("present", "shrug"):
         hands = ("left", "right") if kind == "shrug" else _hands(style, rng)
         base = {h: _ready(rng, rng.uniform(0.0, 0.6), 0.2) for h in hands}
-        c.move(c.target({h: base[h] for h in hands}, **_lean(c, rng, 0.6, hands)), rng.uniform(0.35, 0.55))
+        c.move(c.target({h: base[h] for h in hands}, **_lean(rng, 0.6, hands)), rng.uniform(0.35, 0.55))
         open_palm = size * np.array([0.25, -0.45, -0.30, -0.40, 0.0, 1.0, -0.25])
         if kind == "shrug":
             open_palm = size * np.array([0.35, -0.55, 0.0, -0.10, 0.0, 1.1, -0.40])
@@ -246,7 +236,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
     elif kind in ("spread", "push"):
         hands = ("left", "right")
         together = {h: _ready(rng, rng.uniform(0.2, 0.8), -0.15) for h in hands}
-        c.move(c.target(together, **_lean(c, rng, size, hands)), rng.uniform(0.4, 0.6))
+        c.move(c.target(together, **_lean(rng, size, hands)), rng.uniform(0.4, 0.6))
         c.hold(rng.uniform(0.05, 0.2))
         if kind == "spread":
             out = size * np.array([0.30, -0.55, 0.05, -0.35, 0.0, 0.5, 0.0])
@@ -260,7 +250,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
         hands = _hands(style, rng, allow_both=False)
         inner = _ready(rng, rng.uniform(0.2, 0.9), -0.2)
         outer = inner + size * np.array([0.45, -0.7, 0.1, -0.3, 0.0, 0.6, 0.0])
-        c.move(c.target({hands[0]: inner}, **_lean(c, rng, size, hands)), rng.uniform(0.35, 0.55))
+        c.move(c.target({hands[0]: inner}, **_lean(rng, size, hands)), rng.uniform(0.35, 0.55))
         toward = 1.0 if hands[0] == "left" else -1.0
         apex = c.move(c.target({hands[0]: outer}, abdomen_z=toward * float(rng.uniform(0.1, 0.3)),
                                neck_z=toward * float(rng.uniform(0.15, 0.45))), rng.uniform(0.4, 0.7))
@@ -270,7 +260,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
         hands = _hands(style, rng, allow_both=False)
         raised = np.array([-1.0, 0.05, -1.05, 0.55, 0.0, 0.0, -0.2]) + np.array(
             [rng.normal(0, 0.12), rng.normal(0, 0.15), -0.3 * size, rng.normal(0, 0.12), 0, 0, 0])
-        c.move(c.target({hands[0]: raised}, **_lean(c, rng, size, hands)), rng.uniform(0.4, 0.6))
+        c.move(c.target({hands[0]: raised}, **_lean(rng, size, hands)), rng.uniform(0.4, 0.6))
         for _ in range(int(rng.integers(1, 3))):
             apex = c.move(c.target({hands[0]: raised + size * np.array([0, 0, 0.15, 0.3, 0, 0, -0.3])}),
                           rng.uniform(0.15, 0.25))
@@ -280,7 +270,7 @@ def _gesture(c: _Composer, kind: str, style: GestureStyle, rng: np.random.Genera
     elif kind == "roll":
         hands = _hands(style, rng)
         centre = {h: _ready(rng, rng.uniform(0.2, 0.8), 0.1) for h in hands}
-        c.move(c.target(centre, **_lean(c, rng, 0.5, hands)), rng.uniform(0.35, 0.5))
+        c.move(c.target(centre, **_lean(rng, 0.5, hands)), rng.uniform(0.35, 0.5))
         radius = 0.25 * size
         quarter = rng.uniform(0.12, 0.2)
         for k in range(1, 4 * int(rng.integers(2, 4)) + 1):
@@ -350,7 +340,7 @@ def generate_character_motion(
 
         checker = SelfCollisionChecker(urdf)
     rng = np.random.default_rng([seed, index])
-    c = _Composer(limits, rest, checker, rng)
+    c = _Composer(limits, rest, checker)
     kinds = list(style.gesture_weights)
     weights = np.array([style.gesture_weights[k] for k in kinds], dtype=float)
     weights /= weights.sum()
