@@ -55,6 +55,7 @@ from gesture_ros.throttle import ThrottledWarnings
 from motion_planner.joint_map import JointMapError, load_joint_map
 from motion_planner.node_parameters import PARAMETERS, estop_state_path, load_library, stream_session
 from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_message
+from motion_planner.scale_matching import ScaleMatchingError
 from motion_planner.segment_library import LibraryFormatError
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import HorizonRejected, check_parameter_reading
@@ -242,7 +243,8 @@ def main(args: list[str] | None = None) -> int:
     # bad parameters, joint maps, limits and library files exit 2 with one line naming them
     return run_node(MotionPlannerNode, args, name="motion_planner", description=__doc__ or "",
                     parameters=PARAMETERS, spin=_spin,
-                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2},
+                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2,
+                                ScaleMatchingError: 2},
                     on_exit=lambda node: say(node, node.summary()))
 
 

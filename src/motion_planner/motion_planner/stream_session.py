@@ -18,6 +18,7 @@ from gesture_motion.limits import JointLimitArrays
 from motion_planner.closed_loop import ClosedLoop
 from motion_planner.joint_map import JointMap
 from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.scale_matching import QuantileMatcher
 from motion_planner.segment_library import SegmentLibrary
 from motion_planner.stream_clock import StreamClock
 from motion_planner.trajectory_stream import Chunk, HorizonLimits, SafeStream, validate_horizon
@@ -32,13 +33,15 @@ class StreamSession:
     def __init__(self, library: SegmentLibrary, joint_map: JointMap, limits: JointLimitArrays,
                  config: PlannerConfig, points_per_chunk: int, supervisor: SafetySupervisor,
                  closed_loop: ClosedLoop, clock: StreamClock, horizon_limits: HorizonLimits,
-                 rest_speed_rad_s: float, warn: Warn) -> None:
+                 rest_speed_rad_s: float, warn: Warn, horizon_matcher: QuantileMatcher | None = None) -> None:
         self.library, self.joint_map, self.limits, self.config = library, joint_map, limits, config
         self.points_per_chunk = points_per_chunk
         self.supervisor, self.closed_loop, self.clock = supervisor, closed_loop, clock
         self.horizon_limits = horizon_limits
         self.rest_speed_rad_s = rest_speed_rad_s
         self.warn = warn
+        #: maps validated horizons onto the library's parameter scale (None: horizons as they come)
+        self.horizon_matcher = horizon_matcher
         # built now, not when the stream starts (40-170 ms of library summaries): under use_sim_time the
         # stream starts when the replay's /clock does, and a fast clock would run past it meanwhile
         self._prebuilt: AnimationStream | None = AnimationStream(
@@ -53,6 +56,8 @@ class StreamSession:
         """A horizon (stream times); raises HorizonRejected/HorizonError naming the problem."""
         means, stddevs = validate_horizon(means, stddevs, first, period, now,
                                           self.clock.horizon_limits(self.horizon_limits))
+        if self.horizon_matcher is not None:
+            means, stddevs = self.horizon_matcher.match_horizon(means, stddevs)
         self.latest_horizon = (means, stddevs, first, period)
         if self.safe is not None:
             self.safe.update_horizon(means, stddevs, first, period)
