@@ -17,8 +17,10 @@ gesture_model:
     # A grid step is final this long after its end (unless speech already passed it). Must cover a
     # syllable's length plus the prosody node's publishing delay; syllables arriving later are dropped.
     lateness_s: 0.8
-    # No syllable for this long: in_silence, and the horizon assumes the silence continues.
-    silence_timeout_s: 1.0
+    # No syllable for this long: in_silence, and the horizon assumes the silence continues. The node publishes
+    # a horizon as the silence begins, and the planner settles toward the rest pose while it lasts. 0.35 s is
+    # longer than most gaps between syllable ends inside a phrase (0.1-0.33 s on jfk.wav; a pause starts at 0.5 s).
+    silence_timeout_s: 0.35
     # Intensity of silent time, in the model's prosody units (dB for raw features, z for speaker-normalised);
     # .nan: the model file's settings.silence_floor.
     silence_floor: .nan

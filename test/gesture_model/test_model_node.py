@@ -283,6 +283,44 @@ def test_sim_time_drives_steps_and_stamps(rclpy_context: Context,
     assert code == 0 and "Traceback" not in output, output
 
 
+def test_the_silence_is_published_when_it_begins_not_at_the_next_step(
+        rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    """A planner settles when the speaker stops: the first in_silence horizon comes silence_timeout_s after
+    the syllable's end, although the grid's ticks fall a sixth of a second later."""
+    path, _ = small_model
+    node = start_node(f"model_path:={path}", "use_sim_time:=true", "horizon_steps:=3", "silence_timeout_s:=0.5")
+    peer = Peer(rclpy_context)
+    clock_pub = peer.node.create_publisher(Clock, "/clock", 10)
+    sim_ns = 100 * NS
+    tick = NS // 100
+    try:
+        def advance_to(target_ns: int) -> None:
+            nonlocal sim_ns
+            while sim_ns < target_ns:
+                sim_ns = min(sim_ns + tick, target_ns)
+                clock_pub.publish(Clock(clock=to_time(sim_ns)))
+                peer.spin_for(0.01)
+
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
+        advance_to(sim_ns + 2 * NS)
+        last_tick = max(stamp_ns(m.header.stamp) for _, m in peer.horizons)  # the grid's ticks: its phase
+        for seq in (1, 2, 3):
+            # the syllable ends so that its silence begins half-way between two ticks
+            onset = last_tick + int(np.ceil((sim_ns + NS - last_tick) / STEP_NS)) * int(STEP_NS) + int(STEP_NS / 2)
+            end = onset - NS // 2
+            advance_to(end)
+            peer.horizons.clear()
+            peer.syllable(seq, end - NS // 4, end)
+            assert peer.spin_until(lambda seq=seq: any(m.last_syllable_seq == seq for _, m in peer.horizons), 5.0)
+            advance_to(onset + NS // 3)
+            silent = [stamp_ns(m.header.stamp) for _, m in peer.horizons if m.in_silence and m.last_syllable_seq == seq]
+            assert silent and 0 <= silent[0] - onset <= 0.05 * NS, (seq, [(s - onset) / NS for s in silent])
+    finally:
+        code, output = ros_test_utils.stop_node(node)
+    assert code == 0 and "Traceback" not in output, output
+
+
 def test_float_parameters_accept_integers(rclpy_context: Context,
                                           small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model

@@ -114,6 +114,16 @@ def test_silence_decays_toward_the_resting_state(model: RemappedGaussianHMM) -> 
     assert synth.grid.next_step > math.floor(last * 3) + 20
 
 
+def test_the_silence_begins_silence_timeout_s_after_the_last_syllable(model: RemappedGaussianHMM) -> None:
+    synth = synthesizer(model, silence_timeout_s=0.35)
+    syllables = speech(6)
+    for s in syllables:
+        synth.add_syllable(s, s.end_s)
+        assert synth.silence_starts_s() == pytest.approx(s.end_s + 0.35)
+    onset = synth.silence_starts_s()
+    assert not synth.horizon(onset - 1e-6).in_silence and synth.horizon(onset + 1e-6).in_silence
+
+
 def test_resting_state_is_the_models_response_to_sustained_silence(model: RemappedGaussianHMM) -> None:
     synth = synthesizer(model)
     decoder = OnlineDecoder(model)

@@ -12,7 +12,9 @@ Topics (relative names, remapped by ``config/graph.yaml``):
 
 - input ``syllables``: ``gesture_interfaces/SyllableProsody``, reliable, depth 100.
 - output ``horizon``: ``gesture_interfaces/MotionHorizon``, reliable, depth 10 — published once per grid
-  step (a timer on the node clock, so ``use_sim_time`` works) and after every accepted syllable.
+  step (a timer on the node clock, so ``use_sim_time`` works), after every accepted syllable, and once
+  when ``silence_timeout_s`` has passed since the last one (the first horizon with ``in_silence``: the
+  planner settles at once, not up to a grid step later).
 
 Clock: syllable stamps and the node clock must be the same ROS time (the prosody node stamps with its own
 node clock; run both with or both without ``use_sim_time``). The grid's epoch is the whole second of ROS
@@ -109,6 +111,7 @@ class GestureModelNode(ParameterNode):
         self.create_subscription(SyllableProsody, "syllables", self._on_syllable,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.create_timer(1.0 / self.params["steps_per_second"], self._on_tick)
+        self._silence_timer: Any = None  # one-shot: publishes when the silence after a syllable begins
         self.get_logger().info(
             f"model {self.model_path} ({metadata.model_class}, {model.n_states} states, c_x={model.input_context}), "
             f"mode {self.params['inference_mode']}, horizon {self.params['horizon_steps']} steps at "
@@ -197,6 +200,19 @@ class GestureModelNode(ParameterNode):
             self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))
             return
         self._publish(synthesizer.horizon(now_s), now_ns)
+        self._arm_silence_timer(synthesizer.silence_starts_s() - now_s)
+
+    def _arm_silence_timer(self, delay_s: float) -> None:
+        """Publish once ``delay_s`` from now (just after the silence begins), replacing an earlier one-shot."""
+        if self._silence_timer is not None:
+            self.destroy_timer(self._silence_timer)
+        self._silence_timer = self.create_timer(max(delay_s, 0.0) + 1e-3, self._on_silence)
+
+    def _on_silence(self) -> None:
+        if self._silence_timer is not None:
+            self.destroy_timer(self._silence_timer)
+            self._silence_timer = None
+        self._on_tick()
 
     # ------------------------------------------------------------------------------------------ helpers
     def _grid_s(self, now_ns: int) -> float:

@@ -155,8 +155,12 @@ class OnlineSynthesizer:
     # ------------------------------------------------------------------------------------------ output
     def in_silence(self, now_s: float) -> bool:
         """No syllable has ended within the last ``silence_timeout_s`` (or none since the start)."""
-        last_speech = max(self.grid.latest_end_s, self.started_s)
-        return now_s - last_speech > self.silence_timeout_s
+        return now_s > self.silence_starts_s()
+
+    def silence_starts_s(self) -> float:
+        """When :meth:`in_silence` turns true if no syllable arrives before: a node publishes a horizon then,
+        so a listener learns of the silence when it starts, not at the next grid step."""
+        return max(self.grid.latest_end_s, self.started_s) + self.silence_timeout_s
 
     def silence_x(self) -> FloatArray:
         """x_t of a silent step: F0 carried, no pitch movement, intensity at the silence floor."""

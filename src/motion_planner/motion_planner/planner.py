@@ -12,6 +12,23 @@ library's ``idle_quantile`` of every log parameter, i.e. small, slow motions, wi
 (at most) ``idle_speed_rad_s``. :meth:`AnimationStream.rest` does the same on demand (a supervisor's REST
 mode) until :meth:`AnimationStream.resume`, whatever the horizon.
 
+Speech and silence (what section 7.5's characters do: rest while not speaking, beat on stressed syllables):
+
+* *silence is rest*: a horizon that says the speaker is silent (the model's ``in_silence``, published as
+  the silence begins) cuts the segment playing at once and no segment is selected while the silence
+  lasts: the stream holds its pose for ``silence_hold_s`` (a post-stroke hold; the joints brake from the
+  gesture at their acceleration limits), then settles toward the rest pose on a minimum-jerk path, the
+  joints together in ``silence_settle_s``, each at no more than ``silence_rest_speed_rad_s``. The next
+  speech horizon starts a segment at once, blended from wherever the joints are.
+* *emphasis is a beat*: a horizon whose predicted ``log_velocity`` at the time it arrives exceeds the
+  previous horizon's prediction for that time by ``emphasis_threshold`` library standard deviations (a
+  syllable louder or higher than the model expected) cuts the playing segment ``selection_lead_s`` later
+  (unless it ends sooner) and asks the selector for a stroke where it ends: the
+  next segment is chosen with the stroke-timing term of :class:`motion_planner.selection.SegmentSelector`,
+  so its hands' speed peak lands soon after the syllable, not at the end of the gesture then playing.
+* *no immediate repeats*: every selection passes the segments played lately to the selector's recency
+  term (``recent_window``, ``recent_weight``).
+
 :class:`AnimationStream` (the ROS-free object the planner node calls) runs, for every output point
 ``point_period`` apart: desired world rotations of the scheduled segment (heading-normalised, see
 :mod:`motion_planner.segment_library`) -> velocity-based blending (:mod:`motion_planner.blending`) ->
@@ -64,7 +81,7 @@ from motion_planner.blending import (
     world_to_local,
 )
 from motion_planner.joint_map import JointMap
-from motion_planner.segment_library import SegmentLibrary
+from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
 from motion_planner.selection import Horizon, SegmentSelector, Selection
 
 
@@ -86,6 +103,20 @@ class PlannerConfig:
     #: "rest" and in :meth:`AnimationStream.rest` without an explicit speed, every streamed joint moves
     #: toward its rest angle at no more than this (less while accelerating/braking at its limits)
     idle_speed_rad_s: float = 0.5
+    #: while the horizon says the speaker is silent the joints settle toward the rest pose together, in
+    #: this long, each at no more than ``silence_rest_speed_rad_s``
+    silence_settle_s: float = 1.0
+    silence_rest_speed_rad_s: float = 2.0
+    #: ... after holding the pose reached (braking from the gesture) this long: a short pause is a held pose
+    silence_hold_s: float = 0.15
+    #: rise of the predicted log velocity at arrival over the previous horizon's, in library standard
+    #: deviations, that makes a stroke (None: strokes only at segment ends, as in the report)
+    emphasis_threshold: float | None = 0.5
+    #: recency term of the selector: segments excluded / penalised after playing, and the penalty's weight
+    recent_window: int = 8
+    recent_weight: float = 1.0
+    #: weight of the selector's stroke-timing term on an emphasis
+    stroke_weight: float = 1.0
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
     stochastic: bool = False
@@ -124,6 +155,13 @@ class PlannerConfig:
             raise ValueError(f"idle_quantile must be in (0, 1), got {self.idle_quantile}")
         if self.selection_lead_s < 0 or self.horizon_timeout_s < 0 or self.idle_speed_rad_s <= 0:
             raise ValueError("selection_lead_s and horizon_timeout_s must be >= 0, idle_speed_rad_s > 0")
+        if not self.silence_hold_s >= 0:
+            raise ValueError(f"silence_hold_s must be >= 0, got {self.silence_hold_s}")
+        if not (self.silence_rest_speed_rad_s > 0 and self.silence_settle_s > 0):
+            raise ValueError(f"silence_rest_speed_rad_s and silence_settle_s must be > 0, got "
+                             f"{self.silence_rest_speed_rad_s}, {self.silence_settle_s}")
+        if self.emphasis_threshold is not None and not self.emphasis_threshold > 0:
+            raise ValueError(f"emphasis_threshold must be > 0 or None, got {self.emphasis_threshold}")
         for name in ("local_speed_cap", "joint_speed_cap"):
             value = getattr(self, name)
             if value is not None and not value > 0:
@@ -161,12 +199,21 @@ class SegmentPlanner:
         c = self.config
         self.selector = selector or SegmentSelector(
             library, smoothness_weight=c.smoothness_weight, parameter_weight=c.parameter_weight,
-            stochastic=c.stochastic, k_best=c.k_best, temperature=c.temperature, seed=c.seed)
+            stochastic=c.stochastic, k_best=c.k_best, temperature=c.temperature, seed=c.seed,
+            recent_window=c.recent_window, recent_weight=c.recent_weight, stroke_weight=c.stroke_weight)
         rest = np.quantile(library.parameters, c.idle_quantile, axis=0)
         rest[0] = float(np.median(library.parameters[:, 0]))  # T: typical length, not the shortest
         self.idle_parameters = rest
         self._durations = library.duration_s  # (N,) computed once, not at every end_time
         self.horizon: Horizon | None = None
+        #: the latest horizon says the speaker is silent: no segment is selected (the stream rests)
+        self.silent = False
+        #: the next selection is asked for a stroke at this time (an emphasis), then it is cleared
+        self.stroke_at: float | None = None
+        #: strokes asked for so far (emphases that cut a segment)
+        self.strokes = 0
+        self._velocity_column = PARAMETER_NAMES.index("log_velocity")
+        self._velocity_scale = float(self.selector.parameter_scale[self._velocity_column])
         self.current: ScheduledSegment | None = None
         self.next: ScheduledSegment | None = None
         #: segments played so far, oldest first (the last ``HISTORY_LENGTH`` of them: a node runs for hours)
@@ -179,19 +226,49 @@ class SegmentPlanner:
         if len(self.history) > 2 * self.HISTORY_LENGTH:
             del self.history[: -self.HISTORY_LENGTH]
 
-    def update_horizon(self, horizon: Horizon, now: float | None = None) -> None:
-        """Use ``horizon`` from the next selection on. If the segment playing at ``now`` is an idle one,
-        it is cut ``selection_lead_s`` after ``now`` so the speech-driven gesture starts without waiting
-        for the idle motion to finish (gesturing segments always play to their end, as in the report)."""
-        self.horizon = horizon
-        if now is None or self.current is None or not self.current.idle:
+    def update_horizon(self, horizon: Horizon, now: float | None = None, in_silence: bool = False) -> None:
+        """Use ``horizon`` from the next selection on. The segment playing at ``now`` is cut
+        ``selection_lead_s`` after ``now`` when it is an idle one (the speech-driven gesture starts without
+        waiting for the idle motion to finish), when the horizon says the speaker is silent
+        (``in_silence``: the stream rests until speech returns), or when the horizon raises the predicted
+        velocity at ``now`` by an emphasis (the next segment is asked for a stroke). Otherwise gesturing
+        segments play to their end, as in the report (module docstring)."""
+        previous, self.horizon, self.silent = self.horizon, horizon, bool(in_silence)
+        if now is None or self.active_horizon(now) is None:
             return
-        if self.active_horizon(now) is None:
+        if self.current is None:  # resting: speech resumes with a stroke when it comes in with emphasis
+            if not self.silent and self._emphasis(previous, horizon, now):
+                self.stroke_at = now
+                self.strokes += 1
             return
-        cut = max(now + self.config.selection_lead_s, self.current.start_time + self.config.selection_lead_s)
+        if self.silent:
+            self._cut(now, lead=0.0)  # nothing to select: the rest begins with the next point
+        elif self.current.idle:
+            self._cut(now)
+        elif self._emphasis(previous, horizon, now):
+            self._cut(now)  # unless it ends before the cut anyway
+            self.next = None  # chosen again, for the stroke
+            self.stroke_at = self.current.end_time(self.library)
+            self.strokes += 1
+
+    def _emphasis(self, previous: Horizon | None, horizon: Horizon, now: float) -> bool:
+        """The new horizon predicts a faster motion at ``now`` than the previous one did (module docstring)."""
+        threshold = self.config.emphasis_threshold
+        if threshold is None or previous is None or not previous.first_step_time <= now < previous.end_time:
+            return False
+        column = self._velocity_column
+        rise = horizon.value_at(now)[column] - previous.value_at(now)[column]
+        return bool(rise > threshold * self._velocity_scale)
+
+    def _cut(self, now: float, lead: float | None = None) -> None:
+        """End the playing segment ``lead`` (default ``selection_lead_s``) after ``now`` and not before it has
+        played that long, unless it ends by then, and forget the next one (it is chosen again)."""
+        assert self.current is not None
+        lead = self.config.selection_lead_s if lead is None else lead
+        cut = max(now + lead, self.current.start_time + lead)
         if cut < self.current.end_time(self.library):
             self.current.cut_time = cut
-            self.next = None  # chosen against the idle horizon: choose again with the new one
+            self.next = None
 
     def active_horizon(self, time_s: float) -> Horizon | None:
         """The latest horizon, or None when absent / ended more than ``horizon_timeout_s`` before ``time_s``."""
@@ -211,7 +288,11 @@ class SegmentPlanner:
             if self.config.idle_mode == "rest":
                 return None
             horizon = self._idle_horizon(start_time)
-        selection = self.selector.select(after, horizon, start_time)
+        elif self.silent:
+            return None  # the speaker is silent: rest (AnimationStream settles toward the rest pose)
+        recent = [s.index for s in self.history[-self.config.recent_window:]] if self.config.recent_window else []
+        stroke_at, self.stroke_at = self.stroke_at, None
+        selection = self.selector.select(after, horizon, start_time, recent, stroke_at)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
                                 duration_s=float(self._durations[selection.index]))
 
@@ -287,6 +368,7 @@ class AnimationStream:
         self._rest_speed: float | None = None
         self._rest_positions = np.clip(joint_map.rest_pose, self.limits.lower, self.limits.upper)
         self._world_stale = False  # _world/_local lag the joints (after resting in joint space)
+        self._settle_from: tuple[float, np.ndarray] | None = None  # (time, pose) the rest in silence began
         window = max(1, round(self.config.governor_window_s / self.config.point_period))
         self._desired_speeds: deque[float] = deque(maxlen=window)
         #: plan runs of points as blocks (:meth:`_plan_block`); False: point by point (the reference path)
@@ -302,10 +384,11 @@ class AnimationStream:
 
     # ---- inputs ------------------------------------------------------------------------------------
     def update_horizon(self, horizon_means: np.ndarray, horizon_stddevs: np.ndarray, first_step_time: float,
-                       step_period: float) -> None:
-        """Latest prediction (H, 5) means and stddevs in order (T, V, D, A, C); raises HorizonError if bad."""
+                       step_period: float, in_silence: bool = False) -> None:
+        """Latest prediction (H, 5) means and stddevs in order (T, V, D, A, C); raises HorizonError if bad.
+        ``in_silence``: the model says the speaker is silent (the stream settles toward the rest pose)."""
         self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period),
-                                    now=self._time)
+                                    now=self._time, in_silence=in_silence)
 
     def stop(self, now: float) -> None:
         """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.
@@ -399,17 +482,35 @@ class AnimationStream:
         else:
             target = self._target_at(t)
             if target is None:
-                q, v = self._rest_step(self.config.idle_speed_rad_s, dt)
+                q, v = self._rest_point(t, dt)
             else:
                 q, v = self.filter.step(target, dt, self._speed_bound())
         self._time = t
         self._points.append((t, q, v))
 
-    def _rest_step(self, speed: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """One point toward the rest pose: a target moving at ``speed`` per joint, and the same speed as
-        the filter's bound (the catch-up correction never makes a joint faster)."""
+    def _rest_point(self, time_s: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The point at ``time_s`` when no segment plays. While the speaker is silent: the pose where the joints
+        were at the first resting point is held for ``silence_hold_s`` (the joints brake from the gesture),
+        then a minimum-jerk path to the rest pose that arrives ``silence_settle_s`` later, every joint
+        together (arms drop as one, slowly at first: a short pause moves the arms little), each at no more
+        than ``silence_rest_speed_rad_s``. Otherwise (no horizon,
+        idle_mode "rest"): toward the rest pose at the idle speed."""
+        c = self.config
+        if not self.planner.silent:
+            return self._rest_step(c.idle_speed_rad_s, dt)
+        if self._settle_from is None or not self._world_stale:  # the first resting point since a segment
+            self._settle_from = (time_s - dt, self.filter.positions.copy())
+        start, origin = self._settle_from
+        tau = min(max(time_s - start - c.silence_hold_s, 0.0) / c.silence_settle_s, 1.0)
+        progress = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        return self._rest_step(c.silence_rest_speed_rad_s, dt, origin + (self._rest_positions - origin) * progress)
+
+    def _rest_step(self, speed: float, dt: float, target: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One point toward the rest pose: a target moving at ``speed`` per joint (or ``target``), and the same
+        speed as the filter's bound (the catch-up correction never makes a joint faster)."""
         q = self.filter.positions
-        target = q + np.clip(self._rest_positions - q, -speed * dt, speed * dt)
+        if target is None:
+            target = q + np.clip(self._rest_positions - q, -speed * dt, speed * dt)
         self._world_stale = True
         self._desired_previous = None
         self._desired_speeds.clear()
@@ -531,8 +632,8 @@ class AnimationStream:
             if times:
                 self._plan_block(times, frames)
             count -= len(times)
-            if resting_at is not None:  # what _plan_one does when no segment plays (idle_mode "rest")
-                q, v = self._rest_step(self.config.idle_speed_rad_s, dt)
+            if resting_at is not None:  # what _plan_one does when no segment plays (silence, idle_mode "rest")
+                q, v = self._rest_point(resting_at, dt)
                 self._time = resting_at
                 self._points.append((resting_at, q, v))
                 count -= 1

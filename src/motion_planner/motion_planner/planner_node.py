@@ -235,7 +235,7 @@ class MotionPlannerNode(ParameterNode):
         self.warnings = ThrottledWarnings(float(p["warn_interval_s"]), self.get_logger().warning)
         self.safe: SafeStream | None = None
         self.epoch_ns: int | None = None
-        self._latest_horizon: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self._latest_horizon: tuple[np.ndarray, np.ndarray, float, float, bool] | None = None
         self._initial_state: dict[str, float] = {}
         self._have_state = False
         # closed loop: the latest measured state (stream time s, positions, velocities in joint-map order)
@@ -319,9 +319,9 @@ class MotionPlannerNode(ParameterNode):
             means, stddevs = validate_horizon(means.reshape(-1, len(PARAMETER_NAMES)),
                                               stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period, now,
                                               self._horizon_limits_now())
-            self._latest_horizon = (means, stddevs, first, period)
+            self._latest_horizon = (means, stddevs, first, period, bool(message.in_silence))
             if self.safe is not None:
-                self.safe.update_horizon(means, stddevs, first, period)
+                self.safe.update_horizon(*self._latest_horizon)
         except (HorizonRejected, HorizonError) as error:
             key = error.field if isinstance(error, HorizonRejected) else "horizon"
             self.warnings.warn(key, f"dropped horizon: {error}", now)

@@ -24,6 +24,18 @@ Total cost of inserting j after the current segment i (section 7.2: "a weighted 
 with S from :class:`motion_planner.segment_distance.SegmentDistance` (median over the library, so both
 terms are dimensionless; defaults w_smooth = w_param = 1). With no current segment S is left out.
 
+Two terms the report does not have, both zero when their weight is (the report's selector):
+
+* *recency* (as motion-matching systems avoid replaying the clip they just played): the last
+  ``recent_window`` segments played are excluded while at least one other candidate remains, and every
+  candidate j pays ``w_recent * max_r max(0, 1 - D(r, j) / D_median)`` over those recent segments r, so
+  near-copies of a segment just played (same start pose, dynamics and length) cost up to ``w_recent``
+  more and segments at the library's median distance or further cost nothing extra;
+* *stroke timing*, only when the caller asks for a stroke at time ``stroke_at`` (an emphasised
+  syllable): each candidate's stroke is its hands' speed peak (:func:`stroke_offsets`), and it pays
+  ``w_stroke * (max(0, start + offset_j - stroke_at) / stroke_tolerance_s)^2``, so segments whose peak
+  lands more than ``stroke_tolerance_s`` late cost more than ``w_stroke``.
+
 Selection: greedy argmin, or (section 8.1's proposed improvement, "stochastic selection of the
 appropriate gesture by using the output mean and covariance ... as a distribution over the
 candidates") seeded sampling among the ``k_best`` cheapest candidates with probabilities
@@ -38,7 +50,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -118,6 +130,24 @@ class Horizon:
     def step_of(self, time_s: float) -> float:
         """Fractional step index of a time."""
         return (time_s - self.first_step_time) / self.step_period
+
+    def value_at(self, time_s: float) -> np.ndarray:
+        """(5,) predicted parameters of the step covering ``time_s`` (the first/last step outside the horizon)."""
+        return np.asarray(self.means[int(np.clip(math.floor(self.step_of(time_s)), 0, self.n_steps - 1))])
+
+
+def stroke_offsets(library: SegmentLibrary) -> np.ndarray:
+    """(N,) seconds from each segment's first frame to its stroke: the frame where the faster hand's speed
+    (finite differences of ``hand_positions``) peaks."""
+    offsets = np.zeros(library.n_segments)
+    for i, (start, count) in enumerate(zip(library.frame_start, library.frame_count, strict=True)):
+        hands = library.hand_positions[start : start + count]
+        if len(hands) < 2:
+            continue
+        step = np.diff(hands, axis=0).reshape(len(hands) - 1, -1, 3)
+        speed = np.linalg.norm(step, axis=-1).max(axis=-1)  # the faster hand, per frame step
+        offsets[i] = (int(np.argmax(speed)) + 0.5) * library.frame_time
+    return offsets
 
 
 def prefix_sums(values: np.ndarray) -> np.ndarray:
@@ -203,6 +233,11 @@ class SegmentSelector:
         seed of the sampler (numpy Generator).
     repeat_penalty:
         added to the cost of playing the current segment again right after itself.
+    recent_window, recent_weight:
+        the recency term (module docstring): how many of the last segments played are excluded, and
+        w_recent of the penalty on near-copies of them. ``recent_window=0`` turns both off.
+    stroke_weight, stroke_tolerance_s:
+        w_stroke and the lateness scale of the stroke-timing term (used when ``select`` gets ``stroke_at``).
     precompute_max_segments:
         libraries up to this size precompute the full successor matrix ``successor_matrix_``.
     """
@@ -210,13 +245,20 @@ class SegmentSelector:
     def __init__(self, library: SegmentLibrary, distance: SegmentDistance | None = None,
                  smoothness_weight: float = 1.0, parameter_weight: float = 1.0, stochastic: bool = False,
                  k_best: int = 8, temperature: float = 1.0, seed: int | None = None,
-                 repeat_penalty: float = 1.0, precompute_max_segments: int = 2000) -> None:
+                 repeat_penalty: float = 1.0, recent_window: int = 8, recent_weight: float = 1.0,
+                 stroke_weight: float = 1.0, stroke_tolerance_s: float = 0.2,
+                 precompute_max_segments: int = 2000) -> None:
         if smoothness_weight < 0 or parameter_weight < 0:
             raise ValueError(f"weights must be >= 0, got {smoothness_weight}, {parameter_weight}")
         if k_best < 1:
             raise ValueError(f"k_best must be >= 1, got {k_best}")
         if not temperature >= 0:
             raise ValueError(f"temperature must be >= 0, got {temperature}")
+        if recent_window < 0 or not recent_weight >= 0 or not stroke_weight >= 0:
+            raise ValueError(f"recent_window, recent_weight and stroke_weight must be >= 0, got {recent_window}, "
+                             f"{recent_weight}, {stroke_weight}")
+        if not stroke_tolerance_s > 0:
+            raise ValueError(f"stroke_tolerance_s must be > 0 s, got {stroke_tolerance_s}")
         self.library = library
         self.distance = distance or SegmentDistance(library)
         self.smoothness_weight = smoothness_weight
@@ -225,6 +267,13 @@ class SegmentSelector:
         self.k_best = k_best
         self.temperature = temperature
         self.repeat_penalty = repeat_penalty
+        self.recent_window = int(recent_window)
+        self.recent_weight = float(recent_weight)
+        self.stroke_weight = float(stroke_weight)
+        self.stroke_tolerance_s = float(stroke_tolerance_s)
+        #: (N,) seconds from each segment's start to its hands' speed peak (its stroke)
+        self.stroke_offsets_s = stroke_offsets(library)
+        self._distance_rows: dict[int, np.ndarray] = {}  # D rows of recently played segments
         self.rng = np.random.default_rng(seed)
         std = library.parameters.std(axis=0)
         self.parameter_scale = np.where(std > 1e-9, std, 1.0)
@@ -240,9 +289,12 @@ class SegmentSelector:
         self.successor_matrix_ = (self.distance.successor_matrix() if library.n_segments <= precompute_max_segments
                                   else None)
 
-    def costs(self, current: int | None, horizon: Horizon, start_time: float) -> tuple[np.ndarray, np.ndarray,
-                                                                                          np.ndarray]:
-        """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``."""
+    def costs(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
+              stroke_at: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``.
+
+        ``recent``: segments played lately, oldest first (the recency term uses the last
+        ``recent_window``); ``stroke_at``: ask for a stroke at that time (the stroke-timing term)."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
             self._lengths_steps = (self._durations / horizon.step_period).astype(np.float32)
@@ -258,7 +310,33 @@ class SegmentSelector:
         total = self.smoothness_weight * succ + self.parameter_weight * param
         if current is not None and len(total) > 1:
             total[int(current)] += self.repeat_penalty  # the same gesture twice in a row looks mechanical
+        if self.recent_window > 0 and len(recent) > 0:
+            self._add_recency(total, list(recent)[-self.recent_window:])
+        if stroke_at is not None and self.stroke_weight > 0:
+            late = np.maximum(start_time + self.stroke_offsets_s - stroke_at, 0.0) / self.stroke_tolerance_s
+            total += self.stroke_weight * late * late
         return total, param, succ
+
+    def _add_recency(self, total: np.ndarray, recent: list[int]) -> None:
+        """The recency term, in place: near-copies of ``recent`` pay up to ``recent_weight``, and the recent
+        segments themselves are excluded while another candidate remains."""
+        if self.recent_weight > 0:
+            similarity = np.zeros(len(total))
+            for index in set(recent):
+                similarity = np.maximum(similarity, 1.0 - self._distance_row(index) / self.distance.median_distance)
+            total += self.recent_weight * similarity
+        excluded = np.unique(np.asarray(recent, dtype=np.intp))
+        if len(excluded) < len(total):
+            total[excluded] = np.inf
+
+    def _distance_row(self, index: int) -> np.ndarray:
+        """D(index, j) for every j, kept for the segments played lately (computed once per segment)."""
+        row = self._distance_rows.get(index)
+        if row is None:
+            if len(self._distance_rows) >= 4 * max(self.recent_window, 1):
+                self._distance_rows.pop(next(iter(self._distance_rows)))  # the oldest entry
+            row = self._distance_rows[index] = self.distance.distance_row(index).astype(float)
+        return row
 
     def horizon_uncertainty(self, horizon: Horizon, start_time: float, length_s: float) -> float:
         """Mean normalised variance ``(sigma_h / sigma_library)^2`` over the steps of ``[start, start+length)``."""
@@ -268,10 +346,12 @@ class SegmentSelector:
         z = horizon.stddevs[first:last] / self.parameter_scale
         return float(np.mean(z * z))
 
-    def select(self, current: int | None, horizon: Horizon, start_time: float) -> Selection:
-        """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock)."""
+    def select(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
+               stroke_at: float | None = None) -> Selection:
+        """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock);
+        ``recent`` and ``stroke_at`` as in :meth:`costs`."""
         with single_threaded_blas():
-            total, param, succ = self.costs(current, horizon, start_time)
+            total, param, succ = self.costs(current, horizon, start_time, recent, stroke_at)
         n = len(total)
         if not self.stochastic or n == 1:
             best = int(np.argmin(total))

@@ -291,9 +291,10 @@ class SafeStream:
 
     # ---- inputs ------------------------------------------------------------------------------------
     def update_horizon(self, means: np.ndarray, stddevs: np.ndarray, first_step_time: float,
-                       step_period: float) -> None:
-        """The latest horizon (used from the next segment selection on; ignored while resting)."""
-        self.stream.update_horizon(means, stddevs, first_step_time, step_period)
+                       step_period: float, in_silence: bool = False) -> None:
+        """The latest horizon (used from the next segment selection on; ignored while resting);
+        ``in_silence``: the speaker is silent (:meth:`AnimationStream.update_horizon`)."""
+        self.stream.update_horizon(means, stddevs, first_step_time, step_period, in_silence)
 
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
