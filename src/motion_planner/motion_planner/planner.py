@@ -105,10 +105,10 @@ class PlannerConfig:
     idle_speed_rad_s: float = 0.5
     #: while the horizon says the speaker is silent the joints settle toward the rest pose together, in
     #: this long, each at no more than ``silence_rest_speed_rad_s``
-    silence_settle_s: float = 1.0
-    silence_rest_speed_rad_s: float = 2.0
+    silence_settle_s: float = 0.8
+    silence_rest_speed_rad_s: float = 3.0
     #: ... after holding the pose reached (braking from the gesture) this long: a short pause is a held pose
-    silence_hold_s: float = 0.15
+    silence_hold_s: float = 0.5
     #: rise of the predicted log velocity at arrival over the previous horizon's, in library standard
     #: deviations, that makes a stroke (None: strokes only at segment ends, as in the report)
     emphasis_threshold: float | None = 0.5
