@@ -12,9 +12,14 @@ from typing import Any
 from gesture_motion.joint_limits import load_joint_limits
 from gesture_motion.limits import JointLimitArrays
 from gesture_ros.parameters import Param, ParameterError, ParameterTable
+from motion_planner.closed_loop import ClosedLoop
 from motion_planner.joint_map import JointMap
 from motion_planner.planner import PlannerConfig
-from motion_planner.segment_library import SegmentLibrary, build_library_from_bvh
+from motion_planner.scale_matching import MATCHING_MODES, check_scale
+from motion_planner.segment_library import SegmentLibrary
+from motion_planner.stream_clock import Mode, StreamClock
+from motion_planner.stream_session import StreamSession, Warn
+from motion_planner.trajectory_stream import HorizonLimits
 from motion_planner.watchdog import SafetySupervisor, read_latched_estop
 
 
@@ -23,7 +28,7 @@ def _check(p: Mapping[str, Any]) -> None:
     if p["lookahead_s"] < 1.0 / p["stream_rate_hz"]:
         raise ParameterError(f"parameter 'lookahead_s': expected at least one stream period "
                              f"({1.0 / p['stream_rate_hz']:.4g} s), got {p['lookahead_s']!r}")
-    for name in ("library_path", "urdf_path", "limits_path"):
+    for name in ("library_path", "urdf_path", "limits_path", "model_path"):
         if p[name] and not Path(p[name]).is_file():
             raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
     if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
@@ -38,6 +43,10 @@ PARAMETERS = ParameterTable(
     Param("library_path", str, "", ".npz motion library; empty: library_bvh_dir, else the synthetic default"),
     Param("library_bvh_dir", str, "", "build the library at start from every *.bvh in this folder"),
     Param("library_skeleton", str, "", "skeleton map of those BVH files (name or YAML); empty: detect per file"),
+    Param("model_path", str, "", "the gesture model file: its parameter distribution is compared with the library's "
+          "at start; empty: no check"),
+    Param("horizon_scale_matching", str, "off", "\"quantile\": map horizons onto the library's parameter scale "
+          "(needs model_path)", choices=MATCHING_MODES),
     Param("joint_map", str, "character", "\"character\", \"arm6\" or a joint-map YAML path"),
     Param("urdf_path", str, "", "target robot URDF whose limits every point respects; empty: the joint map's"),
     Param("limits_path", str, "", "acceleration-limit YAML beside urdf_path"),
@@ -84,7 +93,7 @@ PARAMETERS = ParameterTable(
 )
 
 
-def load_library(p: dict[str, Any]) -> SegmentLibrary:
+def load_library(p: Mapping[str, Any]) -> SegmentLibrary:
     if p["library_path"]:
         return SegmentLibrary.load(p["library_path"])
     if p["library_bvh_dir"]:
@@ -92,13 +101,17 @@ def load_library(p: dict[str, Any]) -> SegmentLibrary:
         if not files:
             raise ParameterError(f"parameter 'library_bvh_dir': expected *.bvh files in {p['library_bvh_dir']!r}, "
                              "found none")
-        return build_library_from_bvh(files, skeleton=p["library_skeleton"] or None)
+        from motion_planner.corpus_library import build_corpus_library
+
+        # retargeted onto the character when it is the target (the joint map then reads the character's angles)
+        return build_corpus_library(files, skeleton=p["library_skeleton"] or None,
+                                    retarget=p["joint_map"] == "character")
     from motion_planner.default_library import load_default_library
 
     return load_default_library()
 
 
-def load_limits(p: dict[str, Any], joint_map: JointMap) -> JointLimitArrays:
+def load_limits(p: Mapping[str, Any], joint_map: JointMap) -> JointLimitArrays:
     if not p["urdf_path"]:
         return joint_map.limits
     table = load_joint_limits(p["urdf_path"], p["limits_path"] or None)
@@ -129,3 +142,21 @@ def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
         float(p["watchdog_timeout_s"]), float(p["watchdog_hold_s"]), start_held_s=float(p["start_held_s"]),
         require_release=bool(p["require_estop_release"]), deadman_timeout_s=float(p["deadman_timeout_s"]),
         estop_latched=latched)
+
+
+def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: JointMap, use_sim_time: bool,
+                   warn: Warn) -> StreamSession:
+    """The node's stream session as the parameters describe it (pacing: lockstep, sim time or real time)."""
+    config = planner_config(p)
+    period_s, lookahead_s = config.point_period, float(p["lookahead_s"])
+    mode: Mode = "lockstep" if p["lockstep"] else "sim" if use_sim_time else "ros"
+    # model and library on one scale: warn at start when they do not overlap, match horizons when asked
+    scale = check_scale(library, p["model_path"], p["horizon_scale_matching"])
+    if scale.warnings or scale.matcher is not None:
+        warn("model_library_scale", "; ".join(scale.warnings + scale.info), 0.0)
+    return StreamSession(
+        library, joint_map, load_limits(p, joint_map), config, round(lookahead_s / period_s) + 1,
+        safety_supervisor(p), ClosedLoop(float(p["replan_tolerance_rad"]), float(p["replan_lag_s"]), period_s),
+        StreamClock(mode, period_s, lookahead_s),
+        HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"])), float(p["rest_speed_rad_s"]),
+        warn, horizon_matcher=scale.matcher)

@@ -19,9 +19,21 @@ For every segment the library stores
 * the section-7.3 summary, see :mod:`motion_planner.segment_distance`.
 
 A segment covers frames ``[start, end)`` of its take and stores frames ``start..end`` *inclusive* (the
-next segment's first frame when there is one), exactly as gesture_model.segment_parameters samples it;
+next segment's first frame when there is one), exactly as gesture_motion.motion_parameters samples it;
 its duration is ``(n_frames - 1) * frame_time`` and playing a segment then its natural successor
 reproduces the take.
+
+Metadata a planner may read (``SegmentLibrary.metadata``, stored as JSON):
+
+* ``"reading"``: the section-3.3 reading of V, A, C the parameters were computed with;
+* ``"parameter_quantiles"`` and ``"parameter_quantiles_by_time"``: ``{"levels": [...], parameter name:
+  [quantiles]}`` of the segments' parameters, per segment and weighted by segment duration
+  (:func:`gesture_motion.parameter_distribution.parameter_quantiles`): the library's side of putting a
+  model and its library on one scale (:mod:`motion_planner.scale_matching`);
+* ``"segment_kinds"`` (:data:`SEGMENT_KINDS_KEY`, optional): one label per segment saying what motion it
+  came from (a generated library's gesture kinds such as "beat", "present", "spread"; "rest" and "listen",
+  :data:`REST_KINDS`, mark the low-energy segments to choose in silence); :meth:`SegmentLibrary.subset`
+  keeps it aligned and :meth:`SegmentLibrary.rest_segments` reads it.
 
 Storage: :meth:`SegmentLibrary.save` writes one ``.npz`` (arrays) with a ``metadata`` entry holding JSON
 (format version, names, settings); :meth:`SegmentLibrary.load` reads it with ``allow_pickle=False`` and
@@ -41,6 +53,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.parameter_distribution import parameter_quantiles
 from motion_planner.blending import local_to_world
 
 if TYPE_CHECKING:
@@ -76,6 +89,10 @@ REPORT_PARENTS: dict[str, str | None] = {
     "right_foot": "right_knee",
 }
 
+#: metadata key of the per-segment kind labels (a list of N strings)
+SEGMENT_KINDS_KEY = "segment_kinds"
+#: the kinds of low-energy segments (resting and listening poses) a planner may choose in silence
+REST_KINDS: tuple[str, ...] = ("rest", "listen")
 _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 
 
@@ -194,6 +211,29 @@ class SegmentLibrary:
         """(N,) segment durations (n_frames - 1) * frame_time, seconds (the summary's "length")."""
         return np.asarray((self.frame_count - 1) * self.frame_time, dtype=float)
 
+    @property
+    def segment_kinds(self) -> list[str] | None:
+        """The per-segment kind labels (``metadata["segment_kinds"]``), or None if the library has none."""
+        kinds = self.metadata.get(SEGMENT_KINDS_KEY)
+        if kinds is None:
+            return None
+        if not isinstance(kinds, list) or len(kinds) != self.n_segments:
+            raise LibraryFormatError(f"library metadata {SEGMENT_KINDS_KEY!r}: expected {self.n_segments} labels, "
+                                     f"got {len(kinds) if isinstance(kinds, list) else type(kinds).__name__}")
+        return [str(k) for k in kinds]
+
+    def rest_segments(self) -> np.ndarray:
+        """(N,) bool: segments labelled with a :data:`REST_KINDS` kind (all False without labels)."""
+        kinds = self.segment_kinds
+        if kinds is None:
+            return np.zeros(self.n_segments, dtype=bool)
+        return np.array([k in REST_KINDS for k in kinds], dtype=bool)
+
+    def parameter_summaries(self) -> dict[str, Any]:
+        """The metadata entries ``parameter_quantiles`` (per segment) and ``parameter_quantiles_by_time``."""
+        return {"parameter_quantiles": parameter_quantiles(self.parameters),
+                "parameter_quantiles_by_time": parameter_quantiles(self.parameters, weights=self.duration_s + 1e-9)}
+
     def segment_world(self, index: int) -> np.ndarray:
         s = int(self.frame_start[index])
         return self.world_rotations[s : s + int(self.frame_count[index])]
@@ -302,12 +342,19 @@ class SegmentLibrary:
             linked = links[chosen]
             return np.where(linked >= 0, remap[np.maximum(linked, 0)], -1)
 
-        return SegmentLibrary(
+        metadata = dict(self.metadata)
+        kinds = self.segment_kinds
+        if kinds is not None:
+            metadata[SEGMENT_KINDS_KEY] = [kinds[int(k)] for k in chosen]
+        part = SegmentLibrary(
             self.joint_names, self.joint_parents, self.joint_weights, self.frame_time, self.local_rotations,
             self.world_rotations, self.hand_positions, self.frame_start[chosen], self.frame_count[chosen],
             self.parameters[chosen], relink(self.preceding), relink(self.following), self.take_index[chosen],
-            self.source_start_s[chosen], self.take_names, self.up_axis, self.forward_axis, dict(self.metadata),
+            self.source_start_s[chosen], self.take_names, self.up_axis, self.forward_axis, metadata,
         )
+        if "parameter_quantiles" in metadata and part.n_segments:
+            part.metadata.update(part.parameter_summaries())  # the summaries describe the segments kept
+        return part
 
     # ---- storage -----------------------------------------------------------------------------------
     _ARRAYS = ("joint_parents", "joint_weights", "local_rotations", "world_rotations", "hand_positions",
@@ -412,6 +459,34 @@ def _check_take(take: Take, joint_names: tuple[str, ...], frame_time: float) -> 
         raise LibraryFormatError(f"{where}: frames contain nan or inf")
 
 
+def _resolve(motion: Any, skeleton: Any | None) -> tuple[Any, Any]:
+    """The resolved skeleton map and forward kinematics of one BVH motion (``skeleton`` None: detected)."""
+    from gesture_motion.kinematics import forward_kinematics
+    from gesture_motion.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
+
+    skel = (detect_skeleton_map(motion) if skeleton is None
+            else load_skeleton_map(skeleton) if isinstance(skeleton, str | Path) else skeleton)
+    if not isinstance(skel, SkeletonMap):
+        raise LibraryFormatError(f"skeleton must be a SkeletonMap or a map name, got {type(skel).__name__}")
+    return skel.resolve(motion), forward_kinematics(motion, skel.scale_to_metres)
+
+
+def _local_rotations(resolved: Any, pose: Any, joint_names: Sequence[str]) -> np.ndarray:
+    columns = [resolved.joint_names.index(name) for name in joint_names]
+    return np.stack([
+        pose.relative_rotation(int(resolved.joint_indices[c]), int(resolved.relative_indices[c])).as_quat()
+        for c in columns
+    ], axis=1)
+
+
+def report_local_rotations(motion: Any, skeleton: Any | None = None) -> tuple[tuple[str, ...], np.ndarray]:
+    """The report joints a BVH motion maps to and their (F, K, 4) parent-relative rotations (x y z w), as a
+    library stores them; ``skeleton`` as in :func:`build_library_from_bvh`."""
+    resolved, pose = _resolve(motion, skeleton)
+    names = tuple(name for name in REPORT_PARENTS if name in resolved.joint_names)
+    return names, _local_rotations(resolved, pose, names)
+
+
 def build_library_from_bvh(
     sources: Sequence[str | Path | Any],
     skeleton: Any | None = None,
@@ -422,7 +497,7 @@ def build_library_from_bvh(
 ) -> SegmentLibrary:
     """A library from BVH files (paths or :class:`gesture_motion.bvh.BvhMotion`) and a skeleton map.
 
-    Uses gesture_model for everything of chapters 2-3: FK (:mod:`gesture_motion.kinematics`), the
+    Uses gesture_motion for everything of chapters 2-3: FK (:mod:`gesture_motion.kinematics`), the
     section-2.2 segmentation (:class:`gesture_motion.segmentation.GesturePhaseSegmenter`, fitted on all
     sources so they share one threshold) and the section-3.3 parameters
     (:func:`gesture_motion.motion_parameters.segment_parameters`). ``skeleton`` is a
@@ -430,22 +505,16 @@ def build_library_from_bvh(
     BVH files are Y-up with Z forward by convention (``up_axis``/``forward_axis`` otherwise).
     """
     from gesture_motion.bvh import BvhMotion, read_bvh
-    from gesture_motion.kinematics import forward_kinematics, hand_positions, report_angular_velocities
+    from gesture_motion.kinematics import hand_positions, report_angular_velocities
     from gesture_motion.motion_parameters import segment_parameters
     from gesture_motion.segmentation import GesturePhaseSegmenter, motion_energy
-    from gesture_motion.skeleton import SkeletonMap, detect_skeleton_map, load_skeleton_map
 
     motions = [s if isinstance(s, BvhMotion) else read_bvh(s) for s in sources]
     if not motions:
         raise LibraryFormatError("build_library_from_bvh: no BVH sources given")
     prepared = []
     for motion in motions:
-        skel = (detect_skeleton_map(motion) if skeleton is None
-                else load_skeleton_map(skeleton) if isinstance(skeleton, str | Path) else skeleton)
-        if not isinstance(skel, SkeletonMap):
-            raise LibraryFormatError(f"skeleton must be a SkeletonMap or a map name, got {type(skel).__name__}")
-        resolved = skel.resolve(motion)
-        pose = forward_kinematics(motion, skel.scale_to_metres)
+        resolved, pose = _resolve(motion, skeleton)
         _, omega = report_angular_velocities(motion, resolved, pose)
         prepared.append((motion, resolved, pose, motion_energy(omega, resolved.weights)))
     common = set.intersection(*(set(r.joint_names) for _, r, _, _ in prepared))
@@ -458,10 +527,7 @@ def build_library_from_bvh(
         hands = hand_positions(motion, resolved, pose)
         params = np.stack([p.as_array() for p in segment_parameters(hands, segments, reading)])
         columns = [resolved.joint_names.index(name) for name in joint_names]
-        local = np.stack([
-            pose.relative_rotation(int(resolved.joint_indices[c]), int(resolved.relative_indices[c])).as_quat()
-            for c in columns
-        ], axis=1)
+        local = _local_rotations(resolved, pose, joint_names)
         edges = np.array([s.start_frame for s in segments] + [segments[-1].end_frame], dtype=int)
         takes.append(Take(name=str(motion.source), frame_time=motion.frame_time, joint_names=joint_names,
                           local_rotations=local, hand_positions=hands, segment_edges=edges, parameters=params,
@@ -469,8 +535,10 @@ def build_library_from_bvh(
     frame_times = {round(t.frame_time, 9) for t in takes}
     if len(frame_times) > 1:
         raise LibraryFormatError(f"BVH sources have different frame times {sorted(frame_times)}; resample first")
-    return SegmentLibrary.from_takes(takes, up_axis, forward_axis,
-                                     metadata={"sources": [t.name for t in takes], "reading": reading})
+    library = SegmentLibrary.from_takes(takes, up_axis, forward_axis,
+                                        metadata={"sources": [t.name for t in takes], "reading": reading})
+    library.metadata.update(library.parameter_summaries())
+    return library
 
 
 def main(argv: Sequence[str] | None = None) -> int:
