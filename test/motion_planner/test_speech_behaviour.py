@@ -157,3 +157,23 @@ def test_a_library_smaller_than_the_window_still_selects(make_library) -> None: 
     every = list(range(lib.n_segments))
     chosen = selector.select(every[-1], horizon, 0.0, recent=every)
     assert 0 <= chosen.index < lib.n_segments and np.isfinite(chosen.cost)
+
+
+def test_a_replan_while_settling_continues_the_same_settle(make_library) -> None:  # type: ignore[no-untyped-def]
+    """The closed loop re-plans from a measured pose that lags the plan: the settle keeps its deadline
+    (no new hold), so the arm is at rest as soon as without the re-plan."""
+    lib = make_library(21, amplitude=1.0)
+    stream = AnimationStream(lib, CHARACTER, config=PlannerConfig(seed=0))
+    speech_horizon(stream, lively_parameters(lib), 0.0)
+    play(stream, 0.0, 3.0)
+    speech_horizon(stream, lib.parameters.min(axis=0), 3.0, in_silence=True)
+    t, q, _ = play(stream, 3.0, 4.0)  # hold, then the settle is under way
+    lagging = q[-1] + 0.1 * (q[-1] - stream._rest_positions)  # the servo is behind the plan
+    stream.restart(float(t[-1]), lagging)
+    t_after, q_after, v_after = play(stream, float(t[-1]) + 0.01, 6.0)
+    c = stream.config
+    deadline = 3.0 + c.silence_hold_s + c.silence_settle_s
+    at_rest = t_after >= deadline + 0.2
+    assert np.abs(q_after[at_rest] - stream._rest_positions).max() < 1e-3
+    assert np.abs(v_after[at_rest]).max() < 1e-6
+    assert np.abs(q_after[0] - lagging).max() < 0.1  # it went on from the measured pose, without a jump

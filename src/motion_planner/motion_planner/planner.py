@@ -368,7 +368,8 @@ class AnimationStream:
         self._rest_speed: float | None = None
         self._rest_positions = np.clip(joint_map.rest_pose, self.limits.lower, self.limits.upper)
         self._world_stale = False  # _world/_local lag the joints (after resting in joint space)
-        self._settle_from: tuple[float, np.ndarray] | None = None  # (time, pose) the rest in silence began
+        #: the rest in silence: (time it began, pose its path starts from, share of the profile done there)
+        self._settle_from: tuple[float, np.ndarray, float] | None = None
         window = max(1, round(self.config.governor_window_s / self.config.point_period))
         self._desired_speeds: deque[float] = deque(maxlen=window)
         #: plan runs of points as blocks (:meth:`_plan_block`); False: point by point (the reference path)
@@ -446,7 +447,12 @@ class AnimationStream:
         self._stopping = False
         self.stopped = False
         self._rest_speed = None
+        settling = self.planner.silent and self._world_stale and self._settle_from is not None
         self._restart_blend()
+        if settling:  # a re-plan while settling in silence continues the same settle from the measured pose
+            assert self._settle_from is not None
+            self._settle_from = (self._settle_from[0], self.filter.positions.copy(), self._settle_progress(now))
+            self._world_stale = True
 
     def _restart_blend(self) -> None:
         """Blending continues from the pose the joints are at, with a fresh segment and governor."""
@@ -499,11 +505,18 @@ class AnimationStream:
         if not self.planner.silent:
             return self._rest_step(c.idle_speed_rad_s, dt)
         if self._settle_from is None or not self._world_stale:  # the first resting point since a segment
-            self._settle_from = (time_s - dt, self.filter.positions.copy())
-        start, origin = self._settle_from
-        tau = min(max(time_s - start - c.silence_hold_s, 0.0) / c.silence_settle_s, 1.0)
-        progress = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-        return self._rest_step(c.silence_rest_speed_rad_s, dt, origin + (self._rest_positions - origin) * progress)
+            self._settle_from = (time_s - dt, self.filter.positions.copy(), 0.0)
+        start, origin, done = self._settle_from
+        # the path from ``origin`` covers what is left of the profile after ``done`` (re-anchored by restart)
+        left = (self._settle_progress(time_s) - done) / (1.0 - done) if done < 1.0 else 1.0
+        return self._rest_step(c.silence_rest_speed_rad_s, dt, origin + (self._rest_positions - origin) * left)
+
+    def _settle_progress(self, time_s: float) -> float:
+        """Share of the way to the rest pose at ``time_s`` on the settle's minimum-jerk profile (0 during the hold)."""
+        assert self._settle_from is not None
+        c = self.config
+        tau = min(max(time_s - self._settle_from[0] - c.silence_hold_s, 0.0) / c.silence_settle_s, 1.0)
+        return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 
     def _rest_step(self, speed: float, dt: float, target: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One point toward the rest pose: a target moving at ``speed`` per joint (or ``target``), and the same
