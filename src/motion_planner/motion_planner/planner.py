@@ -506,7 +506,7 @@ class AnimationStream:
             return self._rest_step(c.idle_speed_rad_s, dt)
         if self._settle_from is None or not self._world_stale:  # the first resting point since a segment
             self._settle_from = (time_s - dt, self.filter.positions.copy(), 0.0)
-        start, origin, done = self._settle_from
+        _, origin, done = self._settle_from
         # the path from ``origin`` covers what is left of the profile after ``done`` (re-anchored by restart)
         left = (self._settle_progress(time_s) - done) / (1.0 - done) if done < 1.0 else 1.0
         return self._rest_step(c.silence_rest_speed_rad_s, dt, origin + (self._rest_positions - origin) * left)
