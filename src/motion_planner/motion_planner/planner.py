@@ -218,10 +218,18 @@ class SegmentPlanner:
         self.next: ScheduledSegment | None = None
         #: segments played so far, oldest first (the last ``HISTORY_LENGTH`` of them: a node runs for hours)
         self.history: list[ScheduledSegment] = []
+        #: the last ``recent_window`` segment indices played since the start or :meth:`forget_recent`
+        self.recent: deque[int] = deque(maxlen=max(self.config.recent_window, 1))
+
+    def forget_recent(self) -> None:
+        """Start the selection's memory afresh (the recency term and a pending stroke), as a new planner would."""
+        self.recent.clear()
+        self.stroke_at = None
 
     HISTORY_LENGTH = 1000
 
     def _remember(self, segment: ScheduledSegment) -> None:
+        self.recent.append(segment.index)
         self.history.append(segment)
         if len(self.history) > 2 * self.HISTORY_LENGTH:
             del self.history[: -self.HISTORY_LENGTH]
@@ -290,7 +298,7 @@ class SegmentPlanner:
             horizon = self._idle_horizon(start_time)
         elif self.silent:
             return None  # the speaker is silent: rest (AnimationStream settles toward the rest pose)
-        recent = [s.index for s in self.history[-self.config.recent_window:]] if self.config.recent_window else []
+        recent = list(self.recent) if self.config.recent_window else []
         stroke_at, self.stroke_at = self.stroke_at, None
         selection = self.selector.select(after, horizon, start_time, recent, stroke_at)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
@@ -463,6 +471,7 @@ class AnimationStream:
         self._desired_speeds.clear()
         self.planner.current = None
         self.planner.next = None
+        self.planner.forget_recent()
 
     @property
     def stopping(self) -> bool:
