@@ -23,11 +23,11 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import operator
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 
 from prosody_audio.config import ProsodyConfig
 
@@ -35,6 +35,22 @@ PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accu
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
 SINC_TABLE_STEPS = 1024  # phase resolution of the tabulated sinc weights
 SINC_DEPTH = 8  # half-width (in lags) of the windowed-sinc interpolation of r_x
+# numpy.fft (pocketfft, as scipy.fft, without scipy's ~0.4 s import) is fastest on float32 batches of a few
+# dozen frames; larger batches are cut into blocks of this many
+FFT_BLOCK_FRAMES = 32
+
+
+def fast_even_length(n: int) -> int:
+    """Smallest even length >= n whose prime factors are 2, 3 and 5 only (fast for pocketfft)."""
+    m = max(2, n + n % 2)
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 2
 
 
 @functools.cache
@@ -46,6 +62,23 @@ def _sinc_weights() -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
     table = np.sinc(d) * (0.5 + 0.5 * np.cos(np.pi * d / (SINC_DEPTH + 0.5)))
     table.setflags(write=False)
     return offsets, table, table.tolist()
+
+
+@functools.cache
+def _hanning_window(window_length: int, nfft: int, max_lag: int) -> tuple[np.ndarray, ...]:
+    """Praat's Hanning window, its autocorrelation r_w (lags 0..max_lag, normalised to r_w(0) = 1), both in
+    single precision, and 1 / r_w in single precision: shared by every analysis with this geometry (building
+    them is a good part of the cost of analysing a short file)."""
+    j = np.arange(1, window_length + 1, dtype=np.float64)
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (window_length + 1))
+    spectrum = np.fft.rfft(window, nfft)
+    window_r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, nfft)[: max_lag + 1]
+    window_r = window_r / window_r[0]
+    arrays = (window, window_r, window.astype(np.float32), window_r.astype(np.float32),
+              (1.0 / window_r).astype(np.float32))
+    for array in arrays:
+        array.setflags(write=False)
+    return arrays
 
 
 @dataclass(frozen=True)
@@ -78,17 +111,9 @@ class AutocorrelationPitch:
         self.lag_hi = min(maximum_lag, self.max_lag_r)  # candidate lags i < lag_hi
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
         # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
-        nfft = scipy.fft.next_fast_len(self.window_length + self.max_lag_r + 1, real=True)
-        while nfft % 2:  # the DCT-I shortcut below needs an even length
-            nfft = scipy.fft.next_fast_len(nfft + 1, real=True)
-        self.nfft = nfft
-        j = np.arange(1, self.window_length + 1, dtype=np.float64)
-        self.window = 0.5 - 0.5 * np.cos(2.0 * np.pi * j / (self.window_length + 1))
-        spectrum = np.fft.rfft(self.window, self.nfft)
-        window_r = np.fft.irfft(spectrum.real**2 + spectrum.imag**2, self.nfft)[: self.max_lag_r + 1]
-        self.window_r = window_r / window_r[0]
-        self.window32 = self.window.astype(np.float32)
-        self.window_r32 = self.window_r.astype(np.float32)
+        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)
+        self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
+            self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
         self._sinc_offset_list = self._sinc_offsets.tolist()
         # samples needed on each side of a frame centre (window and local mean)
@@ -105,7 +130,11 @@ class AutocorrelationPitch:
         vuv = config.voiced_unvoiced_cost * 0.01 / config.time_step_s
         self.always_unvoiced_below = max(0.0, (1.0 + v - 2.0 * vuv) * s / (1.0 + v)) if s > 0 else 0.0
         self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
-        self.inverse_window_r32 = (1.0 / self.window_r).astype(np.float32)
+        # numpy's stubs type FFT outputs as double precision; the transforms run in the buffers' precision
+        self._spectrum: np.ndarray = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
+        self._power = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
+        self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
+        self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
 
     def frame_samples(self, samples: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,14 +178,7 @@ class AutocorrelationPitch:
             return PitchCandidates(freq, strength, relative_peak)
         if busy.size < n:
             frames, mean32, local_peak = frames[busy], mean32[busy], local_peak[busy]
-        # window into a zero-padded FFT buffer in one pass
-        padded = np.zeros((busy.size, self.nfft), dtype=np.float32)
-        np.multiply(frames - mean32, self.window32, out=padded[:, : self.window_length])
-        # single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6 at twice the speed
-        spectrum = scipy.fft.rfft(padded, axis=1, overwrite_x=True)
-        power = spectrum.real**2 + spectrum.imag**2
-        # the power spectrum is real and even, so its inverse FFT is a DCT-I (half the work of irfft)
-        ac = scipy.fft.dct(power, type=1, axis=1, overwrite_x=True)[:, : self.max_lag_r + 1]
+        ac = self._autocorrelation(frames - mean32)
         energy = ac[:, :1]
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
         r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
@@ -198,10 +220,30 @@ class AutocorrelationPitch:
         strength[busy[rows], rank] = refined_strength
         return PitchCandidates(freq, strength, relative_peak)
 
+    def _autocorrelation(self, centred: np.ndarray) -> np.ndarray:
+        """Autocorrelation of the windowed frames (n, window_length), lags 0..max_lag_r, through the power
+        spectrum.  Single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6."""
+        n = centred.shape[0]
+        out = np.empty((n, self.max_lag_r + 1), dtype=np.float32)
+        rows = min(n, FFT_BLOCK_FRAMES)
+        padded = np.zeros((rows, self.nfft), dtype=np.float32)  # zero tail stays zero
+        spectrum: np.ndarray = np.empty((rows, self.nfft // 2 + 1), dtype=np.complex64)
+        ac: np.ndarray = np.empty((rows, self.nfft), dtype=np.float32)
+        for first in range(0, n, FFT_BLOCK_FRAMES):
+            block = centred[first : first + FFT_BLOCK_FRAMES]
+            m = block.shape[0]
+            np.multiply(block, self.window32, out=padded[:m, : self.window_length])
+            np.fft.rfft(padded[:m], axis=1, out=spectrum[:m])
+            np.multiply(spectrum[:m], spectrum[:m].conj(), out=spectrum[:m])  # |X|^2, imaginary part 0
+            np.fft.irfft(spectrum[:m], self.nfft, axis=1, out=ac[:m])
+            out[first : first + m] = ac[:m, : self.max_lag_r + 1]
+        return out
+
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
                         ) -> tuple[list[float], list[float], float]:
         """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
-        per-call overhead would dominate.  Returns (frequencies, strengths, relative_peak), strongest first."""
+        per-call overhead would dominate, and preallocated FFT buffers.  Returns (frequencies, strengths,
+        relative_peak), strongest first."""
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
@@ -210,13 +252,16 @@ class AutocorrelationPitch:
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
         if relative_peak < self.always_unvoiced_below:
             return [], [], relative_peak
-        spectrum = scipy.fft.rfft(buf)
-        ac = scipy.fft.dct(spectrum.real**2 + spectrum.imag**2, type=1)[: self.max_lag_r + 1]
+        spectrum = np.fft.rfft(buf, out=self._spectrum)
+        np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
+        ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
-        r = ac * (self.inverse_window_r32 * np.float32(1.0 / energy))
         lo, hi = self.lag_lo, self.lag_hi
+        top = min(self.max_lag_r, hi + SINC_DEPTH)  # the last lag the interpolation below can reach
+        r = np.multiply(ac[: top + 1], self.inverse_window_r32[: top + 1], out=self._r[: top + 1])
+        r *= np.float32(1.0 / energy)
         centre = r[lo:hi]
         is_max = (centre > 0.5 * self.config.voicing_threshold) & (centre > r[lo - 1 : hi - 1]) & (
             centre >= r[lo + 1 : hi + 1])
@@ -240,16 +285,19 @@ class AutocorrelationPitch:
         scored.sort(key=lambda item: -item[0])
         freqs: list[float] = []
         strengths: list[float] = []
-        top = self.max_lag_r
         for _, lag in scored[: self.n_slots]:
-            # _sinc_interpolate for one lag, with the same weight table
+            # _sinc_interpolate for one lag, with the same weight table and summation order
             base = math.floor(lag)
             weights = self._sinc_rows[round((lag - base) * SINC_TABLE_STEPS)]
-            strength = 0.0
-            for w, o in zip(weights, self._sinc_offset_list, strict=True):
-                j = abs(base + o)
-                if j <= top:
-                    strength += w * values[j]
+            first_lag = base - SINC_DEPTH + 1
+            if first_lag >= 0 and base + SINC_DEPTH <= self.max_lag_r:
+                strength = sum(map(operator.mul, weights, values[first_lag : base + SINC_DEPTH + 1]))
+            else:  # near lag 0 (mirrored) or the end of r (cut off, as Praat)
+                strength = 0.0
+                for w, o in zip(weights, self._sinc_offset_list, strict=True):
+                    j = abs(base + o)
+                    if j <= self.max_lag_r:
+                        strength += w * values[j]
             f = self.sample_rate / lag
             if 0 < f < self.config.pitch_ceiling_hz:
                 freqs.append(f)
@@ -305,7 +353,7 @@ class PathCosts:
     frames use numpy.  Both give the same result.
     """
 
-    SMALL = 36  # states(prev) * states(cur) up to which the pure-Python step is used
+    SMALL = 120  # states(prev) * states(cur) up to which the pure-Python step is faster (measured)
 
     def __init__(self, config: ProsodyConfig) -> None:
         correction = 0.01 / config.time_step_s  # Praat scales the costs to a 10 ms time step
