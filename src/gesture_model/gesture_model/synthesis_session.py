@@ -76,6 +76,12 @@ class SynthesisSession:
         synthesizer.tick(now_s)
         return synthesizer.horizon(now_s), synthesizer.restarts != restarts
 
+    def seconds_until_silence(self, now_ns: int) -> float:
+        """Seconds from ``now_ns`` until the horizon turns ``in_silence`` if no syllable arrives (a node
+        publishes then: :meth:`OnlineSynthesizer.silence_starts_s`)."""
+        synthesizer = self.start(now_ns)
+        return synthesizer.silence_starts_s() - self.grid_s(now_ns)
+
     def add_syllable(self, make_syllable: Callable[[int], Syllable], now_ns: int,
                      ) -> tuple[Verdict, HorizonPrediction | None]:
         """A syllable received at ``now_ns``; ``make_syllable(epoch_ns)`` gives it on the grid clock.

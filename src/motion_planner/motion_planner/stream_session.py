@@ -47,20 +47,22 @@ class StreamSession:
         self._prebuilt: AnimationStream | None = AnimationStream(
             library, joint_map, limits, config, 0.0, joint_map.rest_pose)
         self.safe: SafeStream | None = None
-        self.latest_horizon: tuple[np.ndarray, np.ndarray, float, float] | None = None
+        self.latest_horizon: tuple[np.ndarray, np.ndarray, float, float, bool] | None = None
         self.start_pose: dict[str, float] = {}
         self.joint_index = {name: j for j, name in enumerate(joint_map.joint_names)}
 
     # ---- inputs ------------------------------------------------------------------------------------
-    def on_horizon(self, means: np.ndarray, stddevs: np.ndarray, first: float, period: float, now: float) -> None:
-        """A horizon (stream times); raises HorizonRejected/HorizonError naming the problem."""
+    def on_horizon(self, means: np.ndarray, stddevs: np.ndarray, first: float, period: float, now: float,
+                   in_silence: bool = False) -> None:
+        """A horizon (stream times; ``in_silence``: the model says the speaker is silent, so the stream
+        rests); raises HorizonRejected/HorizonError naming the problem."""
         means, stddevs = validate_horizon(means, stddevs, first, period, now,
                                           self.clock.horizon_limits(self.horizon_limits))
         if self.horizon_matcher is not None:
             means, stddevs = self.horizon_matcher.match_horizon(means, stddevs)
-        self.latest_horizon = (means, stddevs, first, period)
+        self.latest_horizon = (means, stddevs, first, period, bool(in_silence))
         if self.safe is not None:
-            self.safe.update_horizon(means, stddevs, first, period)
+            self.safe.update_horizon(*self.latest_horizon)
         self.supervisor.on_horizon(now)
 
     def observe_start_pose(self, names: Sequence[str], positions: Sequence[float]) -> None:
