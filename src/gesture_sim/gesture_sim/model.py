@@ -188,25 +188,34 @@ class HumanoidModel:
         self.data.ctrl[self.velocity_actuator] = self.limits.clip_velocities(np.asarray(velocities, dtype=float))
 
     def step_interpolated(self, start: np.ndarray, end: np.ndarray, velocities: np.ndarray, n_steps: int,
-                          accelerations: np.ndarray | None = None) -> None:
+                          accelerations: np.ndarray | None = None,
+                          start_velocities: np.ndarray | None = None) -> None:
         """``n_steps`` physics steps with the position reference moving linearly from ``start`` to ``end``
-        (first-order hold; it reaches ``end`` on the last step) and a constant velocity reference. Both are
-        clamped into the limits. ``accelerations`` (rad/s^2, the setpoint's) add the inertia feed-forward
-        ``M(q) a`` as joint torques, as a servo drive's torque feed-forward does: without it the coupled
-        joints of a chain push each other off their references when several accelerate at once (the
-        executed acceleration reached 3-4x the setpoint's; with it 1.5-1.8x, in a stress test of every
-        joint jumping at once at the limits)."""
+        (first-order hold; it reaches ``end`` on the last step) and the velocity reference moving linearly
+        from ``start_velocities`` (default: ``velocities`` at once) to ``velocities``. Both are clamped into
+        the limits. ``accelerations`` (rad/s^2, the setpoint's) add the inertia feed-forward ``M(q) a`` as
+        joint torques, as a servo drive's torque feed-forward does: without it the coupled joints of a chain
+        push each other off their references when several accelerate at once (the executed acceleration
+        reached 3-4x the setpoint's; with it 1.5-1.8x, in a stress test of every joint jumping at once at
+        the limits). A velocity reference that steps at the start of the period makes the damping term push
+        for the same change of speed the feed-forward already pays for: ramped, the executed acceleration
+        of the planner's stream at the full limit peaked at 1.41x the limit instead of 1.57x
+        (``bench/bench_servo_tracking.py``)."""
         start = self.limits.clip_positions(np.asarray(start, dtype=float))
         end = self.limits.clip_positions(np.asarray(end, dtype=float))
-        self.data.ctrl[self.velocity_actuator] = self.limits.clip_velocities(np.asarray(velocities, dtype=float))
+        v_end = self.limits.clip_velocities(np.asarray(velocities, dtype=float))
+        v_start = v_end if start_velocities is None else self.limits.clip_velocities(
+            np.asarray(start_velocities, dtype=float))
         wanted = None
         if accelerations is not None:
             wanted = np.zeros(self.model.nv)
             wanted[self.dof_address] = np.asarray(accelerations, dtype=float)
         torque = np.zeros(self.model.nv)
         step = (end - start) / n_steps
+        velocity_step = (v_end - v_start) / n_steps
         for k in range(1, n_steps + 1):
             self.data.ctrl[self.position_actuator] = start + step * k
+            self.data.ctrl[self.velocity_actuator] = v_start + velocity_step * k
             if wanted is not None:
                 mujoco.mj_mulM(self.model, self.data, torque, wanted)
                 self.data.qfrc_applied[self.dof_address] = torque[self.dof_address]

@@ -105,14 +105,17 @@ class Simulation:
                                  "limit)")
         # the setpoint's acceleration, within the limit by the filter's construction: the inertia feed-forward
         accelerations = (velocities - self._setpoint_velocity) / self.control_period_s
-        self._setpoint_velocity = velocities
+        previous_velocity, self._setpoint_velocity = self._setpoint_velocity, velocities
         # the velocity reference is the setpoint's own (a backward difference within the limits): a sample's
         # velocity can disagree with its positions (a jump's slope, a stamp far off), and a velocity reference
         # the positions do not follow drove the executed acceleration to 11x its limit in the fault matrix
         # first-order hold: the position reference moves linearly over the period's physics steps, as a servo
         # drive interpolates between controller updates (a stair-step reference makes the servo's executed
         # acceleration overshoot the setpoint's by 30-50 %; interpolated, 12-18 %)
-        self.humanoid.step_interpolated(self._setpoint, positions, velocities, self.substeps, accelerations)
+        # the velocity reference ramps from the last setpoint's speed to this one's over the period, as the
+        # feed-forward accelerates it (model.step_interpolated)
+        self.humanoid.step_interpolated(self._setpoint, positions, velocities, self.substeps, accelerations,
+                                        start_velocities=previous_velocity)
         self._setpoint = positions
 
     def advance(self, duration_s: float) -> None:
