@@ -38,36 +38,18 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
 from gesture_model.horizon_conversions import horizon_message, message_field, syllable_from_message
-from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, ONLINE_MODES, OUTPUTS
+from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
+from gesture_model.node_parameters import PARAMETERS
 from gesture_model.online_grid import FEATURE_RANGES, Verdict
 from gesture_model.online_synthesis import HorizonPrediction, OnlineSynthesizer
 from gesture_model.synthesis_session import SessionSettings, SynthesisSession
 from gesture_model.train_cli import PROSODY_FEATURES
 from gesture_ros.main import run_node, say
-from gesture_ros.parameters import Param, ParameterError, ParameterNode, ParameterTable
+from gesture_ros.parameters import ParameterError, ParameterNode
 from gesture_ros.stamps import NS_PER_S
 from gesture_ros.throttle import ThrottledWarnings
-
-PARAMETERS = ParameterTable(
-    Param("model_path", str, "", "npz model file (gesture-train); empty: the default model, built once with "
-          "python -m gesture_model.default_model"),
-    Param("inference_mode", str, "alpha", "online state selection of section 5.5: alpha (forward), gamma (direct) "
-          "or alpha_gamma (hybrid)", choices=ONLINE_MODES),
-    Param("horizon_steps", int, 9, "steps predicted per horizon (9 = 3 s at 3 steps/s)", unit="steps",
-          range=(1, 1000), read_only=False),
-    Param("steps_per_second", float, 3.0, "the model's grid (section 6.2); must equal its "
-          "settings.steps_per_second", unit="1/s", range=(0.1, 100.0)),
-    Param("lateness_s", float, 0.8, "a grid step is final this long after its end unless speech already passed "
-          "it; syllables arriving later are dropped", unit="s", range=(0.0, 10.0)),
-    Param("silence_timeout_s", float, 1.0, "no syllable for this long: in_silence, and the horizon assumes the "
-          "silence continues", unit="s", range=(0.01, 60.0), read_only=False),
-    Param("silence_floor", float, math.nan, "intensity of silent time in the model's prosody units (dB raw, z "
-          "speaker-normalised); NaN: the model file's settings.silence_floor", allow_nan=True),
-    Param("warn_interval_s", float, 5.0, "at most one warning per kind of dropped syllable per interval",
-          unit="s", range=(0.0, 3600.0), read_only=False),
-)
 
 
 class GestureModelNode(ParameterNode):

@@ -10,18 +10,21 @@ from pathlib import Path
 from typing import Any
 
 from gesture_motion.joint_limits import load_joint_limits
-from gesture_motion.limits import JointLimitArrays
+from gesture_motion.limits import JointLimitArrays, LimitsError
 from gesture_ros.parameters import Param, ParameterError, ParameterTable
 from motion_planner.closed_loop import ClosedLoop
-from motion_planner.joint_map import JointMap
+from motion_planner.joint_map import JointMap, JointMapError
 from motion_planner.planner import PlannerConfig
-from motion_planner.scale_matching import MATCHING_MODES, check_scale
-from motion_planner.segment_library import SegmentLibrary
+from motion_planner.scale_matching import MATCHING_MODES, ScaleMatchingError, check_scale
+from motion_planner.segment_library import LibraryFormatError, SegmentLibrary
 from motion_planner.stream_clock import Mode, StreamClock
 from motion_planner.stream_session import StreamSession, Warn
 from motion_planner.trajectory_stream import HorizonLimits
 from motion_planner.watchdog import SafetySupervisor, read_latched_estop
 
+#: what stops the node at start with one line naming the file or parameter (exit status 2)
+STARTUP_ERRORS: tuple[type[Exception], ...] = (JointMapError, LimitsError, LibraryFormatError, FileNotFoundError,
+                                               ScaleMatchingError)
 
 def _check(p: Mapping[str, Any]) -> None:
     """Checks across parameters and of files (at start and on every set)."""

@@ -47,16 +47,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gesture_interfaces.action import FollowJointTrajectory
 from gesture_interfaces.msg import MotionHorizon
-from gesture_motion.limits import LimitsError
 from gesture_ros.main import run_node, say
 from gesture_ros.parameters import ParameterNode
 from gesture_ros.stamps import NS_PER_S
 from gesture_ros.throttle import ThrottledWarnings
-from motion_planner.joint_map import JointMapError, load_joint_map
-from motion_planner.node_parameters import PARAMETERS, estop_state_path, load_library, stream_session
+from motion_planner.joint_map import load_joint_map
+from motion_planner.node_parameters import PARAMETERS, STARTUP_ERRORS, estop_state_path, load_library, stream_session
 from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_message
-from motion_planner.scale_matching import ScaleMatchingError
-from motion_planner.segment_library import LibraryFormatError
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import HorizonRejected, check_parameter_reading
 from motion_planner.watchdog import persist_estop
@@ -240,11 +237,9 @@ def _spin(node: MotionPlannerNode) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    # bad parameters, joint maps, limits and library files exit 2 with one line naming them
+    # bad parameters, joint maps, limits, library and model files exit 2 with one line naming them
     return run_node(MotionPlannerNode, args, name="motion_planner", description=__doc__ or "",
-                    parameters=PARAMETERS, spin=_spin,
-                    exit_codes={JointMapError: 2, LimitsError: 2, LibraryFormatError: 2, FileNotFoundError: 2,
-                                ScaleMatchingError: 2},
+                    parameters=PARAMETERS, spin=_spin, exit_codes=dict.fromkeys(STARTUP_ERRORS, 2),
                     on_exit=lambda node: say(node, node.summary()))
 
 
