@@ -21,6 +21,9 @@ gesture_model:
     # a horizon as the silence begins, and the planner settles toward the rest pose while it lasts. 0.35 s is
     # longer than most gaps between syllable ends inside a phrase (0.1-0.33 s on jfk.wav; a pause starts at 0.5 s).
     silence_timeout_s: 0.35
+    # Publish a horizon the moment the silence begins (a one-shot timer), not at the next grid step; the
+    # lockstep replay (gesture-bag-lockstep) turns it off, its schedule holds the grid ticks only.
+    silence_horizon: true
     # Intensity of silent time, in the model's prosody units (dB for raw features, z for speaker-normalised);
     # .nan: the model file's settings.silence_floor.
     silence_floor: .nan

@@ -34,7 +34,7 @@ class PublishingNode(Node):
         self.done = self.finished = False
         self.params = {"exit_when_done": False, "source": "file"}
         self.reader = SimpleNamespace(close=lambda: None)
-        self.action_server = SimpleNamespace(destroy=lambda: None)
+        self.action = SimpleNamespace(destroy=lambda: None)
 
     def publish_during_shutdown(self, *args: Any, **kwargs: Any) -> None:
         rclpy.get_default_context().handle.shutdown()  # what rclpy's SIGINT/SIGTERM handler does, from C

@@ -161,7 +161,9 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
     slim: dict[str, Any] = {"context": context, "start_parameter_services": False, "enable_rosout": False}
     nodes: list[Node] = []
     try:
-        model = GestureModelNode(**slim, parameter_overrides=overrides, cli_args=[
+        # the silence horizon's one-shot timer is not among the schedule's events: the grid tick publishes it
+        model = GestureModelNode(**slim, parameter_overrides=[*overrides, Parameter("silence_horizon", value=False)],
+                                 cli_args=[
             "--ros-args", "--params-file", str(model_params), "-r", f"syllables:={SYLLABLES_TOPIC}",
             "-r", f"horizon:={HORIZON_TOPIC}"])
         nodes.append(model)

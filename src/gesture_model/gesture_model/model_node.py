@@ -185,7 +185,8 @@ class GestureModelNode(ParameterNode):
             self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))
             return
         self._publish(prediction, now_ns)
-        self._arm_silence_timer(self.session.seconds_until_silence(now_ns))
+        if self.params["silence_horizon"]:
+            self._arm_silence_timer(self.session.seconds_until_silence(now_ns))
 
     def _arm_silence_timer(self, delay_s: float) -> None:
         """Publish once ``delay_s`` from now (just after the silence begins), replacing an earlier one-shot."""

@@ -21,6 +21,8 @@ PARAMETERS = ParameterTable(
           "it; syllables arriving later are dropped", unit="s", range=(0.0, 10.0)),
     Param("silence_timeout_s", float, 0.35, "no syllable for this long: in_silence, and the horizon assumes the "
           "silence continues", unit="s", range=(0.01, 60.0), read_only=False),
+    Param("silence_horizon", bool, True, "publish a horizon the moment the silence begins (a one-shot timer); "
+          "false: at the next grid step (a lockstep replay, whose schedule holds the grid ticks only)"),
     Param("silence_floor", float, math.nan, "intensity of silent time in the model's prosody units (dB raw, z "
           "speaker-normalised); NaN: the model file's settings.silence_floor", allow_nan=True),
     Param("warn_interval_s", float, 5.0, "at most one warning per kind of dropped syllable per interval",
