@@ -134,7 +134,10 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
         ]
         bad[-1].parameter_reading = "printed"
         assert genea_library.metadata["reading"] == "magnitude"
-        for message in bad * 3:  # repeated: one warning per field
+        # a good horizon first: a message published as the planner's side of the match is still being made can
+        # be lost, and the empty and NaN horizons share one warning key (the first one heard names it)
+        primer = _horizon(now_ns, good, np.ones_like(good))
+        for message in ([primer, *bad]) * 3:  # repeated: one warning per field
             publisher.publish(message)
         # 50 more messages (0.5 s at 100 Hz): a starved test process takes longer to receive them, so it
         # listens up to 20 s (a stream stopped by the bad horizons sends none)
