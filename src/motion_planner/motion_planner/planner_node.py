@@ -78,7 +78,6 @@ class MotionPlannerNode(ParameterNode):
         self.session = stream_session(p, self.library, self.joint_map, bool(self.get_parameter("use_sim_time").value),
                                       self.warnings.warn)
         clock = self.session.clock
-        self.supervisor = self.session.supervisor
         self.epoch_ns: int | None = None
         self._created_mono = time.monotonic()
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
@@ -155,7 +154,7 @@ class MotionPlannerNode(ParameterNode):
     def on_estop(self, message: Bool) -> None:
         now = self._now()
         now = 0.0 if now is None else now  # before the clock runs (sim time): the state counts from the start
-        if self.supervisor.on_estop(bool(message.data), now):
+        if self.session.supervisor.on_estop(bool(message.data), now):
             if self.estop_state_path and (problem := persist_estop(self.estop_state_path, bool(message.data))):
                 self.get_logger().error(f"parameter 'estop_state_path': {problem}")
             self.get_logger().warning("e-stop " + ("ACTIVE: stopping" if message.data else "released"))
@@ -165,7 +164,7 @@ class MotionPlannerNode(ParameterNode):
     def on_deadman(self, message: Bool) -> None:
         now = self._now()
         if now is not None:
-            self.supervisor.on_heartbeat(bool(message.data), now)
+            self.session.supervisor.on_heartbeat(bool(message.data), now)
 
     def on_clock(self, message: ClockMessage) -> None:
         self.session.clock.on_clock(time.monotonic(), message.clock.sec * NS_PER_S + message.clock.nanosec)
@@ -186,8 +185,8 @@ class MotionPlannerNode(ParameterNode):
         now = self._now()
         if now is None or self.epoch_ns is None:
             return
-        if self.supervisor.starting:  # a latched e-stop state may still be on its way from a known publisher
-            self.supervisor.on_estop_publisher(self.count_publishers(self.estop_topic) > 0, now)
+        if self.session.supervisor.starting:  # a latched e-stop state may still be on its way from a known publisher
+            self.session.supervisor.on_estop_publisher(self.count_publishers(self.estop_topic) > 0, now)
         queued, self._queued_horizons = self._queued_horizons, []
         for message in queued:
             self._apply_horizon(message)
