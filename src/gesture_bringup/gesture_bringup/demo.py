@@ -129,7 +129,7 @@ def ensure_assets() -> Path:
     from motion_planner.default_library import default_library_path, load_default_library
 
     if not default_library_path().is_file():
-        print("[demo] building the default motion library (synthetic character motion) ...", flush=True)
+        print("[demo] building the default motion library (the character's gesture vocabulary) ...", flush=True)
         load_default_library()
     return model
 
