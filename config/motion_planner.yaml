@@ -90,6 +90,24 @@ motion_planner:
     # Section 8.1's stochastic selection among the best candidates, seeded.
     stochastic: false
     seed: 0
+    # --- speech behaviour (motion_planner/planner.py module docstring; README "Behaviour on real speech") ---
+    # Silence is rest: a horizon with in_silence cuts the playing segment; the pose is held silence_hold_s (a
+    # short pause is a held pose), then settles to the rest pose on a minimum-jerk path in silence_settle_s,
+    # all joints together, none faster than silence_rest_speed_rad_s (nor beyond the URDF limits: the limits
+    # filter shapes every point). The next speech horizon starts a segment at once.
+    silence_hold_s: 0.5
+    silence_settle_s: 0.8
+    silence_rest_speed_rad_s: 3.0
+    # Emphasis is a beat: a horizon whose predicted log velocity rises by emphasis_threshold library standard
+    # deviations over the previous one cuts the segment selection_lead_s later and asks the next selection
+    # for a stroke (its hands' speed peak near the cut, weighted by stroke_weight). 0: strokes only at
+    # segment ends, as in the report.
+    emphasis_threshold: 0.5
+    stroke_weight: 1.0
+    # No immediate repeats: the last recent_window segments played are excluded while other candidates
+    # remain, near-copies of them pay up to recent_weight more. 0: the report's selector.
+    recent_window: 8
+    recent_weight: 1.0
     # Lockstep replay (gesture-bag-lockstep sets it, with use_sim_time): tick every lookahead_s of ROS time,
     # horizons applied at the next tick, the start-up wait in ROS time: the output depends on the bag alone.
     lockstep: false

@@ -40,6 +40,10 @@ from motion_planner.watchdog import SafetyMode  # noqa: E402
     ("idle_mode", "dance", "idle_mode"),
     ("model_path", "/nonexistent/model.npz", "model_path"),
     ("horizon_scale_matching", "histogram", "horizon_scale_matching"),
+    ("silence_settle_s", 0.0, "silence_settle_s"),
+    ("silence_hold_s", -0.1, "silence_hold_s"),
+    ("recent_window", -1, "recent_window"),
+    ("emphasis_threshold", -0.5, "emphasis_threshold"),
 ])
 def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
     values = PARAMETERS.defaults()
@@ -63,6 +67,24 @@ def test_defaults_pass_and_match_the_config_file(repo_root: Path) -> None:
     PARAMETERS.check(PARAMETERS.defaults())
     documented = yaml.safe_load((repo_root / "config" / "motion_planner.yaml").read_text())
     assert documented["motion_planner"]["ros__parameters"] == PARAMETERS.defaults()
+
+
+def test_speech_behaviour_parameters_reach_the_planner_config() -> None:
+    from motion_planner.node_parameters import planner_config
+    from motion_planner.planner import PlannerConfig
+
+    defaults = planner_config(PARAMETERS.defaults())
+    reference = PlannerConfig()
+    names = ("silence_hold_s", "silence_settle_s", "silence_rest_speed_rad_s", "emphasis_threshold", "recent_window",
+             "recent_weight", "stroke_weight")
+    assert {n: getattr(defaults, n) for n in names} == {n: getattr(reference, n) for n in names}
+    values = {**PARAMETERS.defaults(), "silence_hold_s": 0.2, "silence_settle_s": 1.5, "silence_rest_speed_rad_s": 1.0,
+              "emphasis_threshold": 0.0, "recent_window": 3, "recent_weight": 2.5, "stroke_weight": 4.0}
+    PARAMETERS.check(values)
+    config = planner_config(values)
+    assert (config.silence_hold_s, config.silence_settle_s, config.silence_rest_speed_rad_s) == (0.2, 1.5, 1.0)
+    assert config.emphasis_threshold is None  # 0 turns strokes on emphasis off
+    assert (config.recent_window, config.recent_weight, config.stroke_weight) == (3, 2.5, 4.0)
 
 
 def test_the_real_arm_overlay_names_known_parameters_with_valid_values(repo_root: Path) -> None:

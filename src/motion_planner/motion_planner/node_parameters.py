@@ -41,6 +41,8 @@ def _check(p: Mapping[str, Any]) -> None:
 
 
 _POSITIVE = (1e-3, 1e6)
+#: the speech behaviour's defaults are PlannerConfig's (one place)
+_BEHAVIOUR = PlannerConfig()
 #: every parameter, documented once more with its reasons in config/motion_planner.yaml
 PARAMETERS = ParameterTable(
     Param("library_path", str, "", ".npz motion library; empty: library_bvh_dir, else the synthetic default"),
@@ -74,6 +76,21 @@ PARAMETERS = ParameterTable(
           range=(0.0, 1e6)),
     Param("parameter_weight", float, 1.0, "weight of the parameter cost, section 7.2", range=(0.0, 1e6)),
     Param("stochastic", bool, False, "section 8.1's stochastic selection among the best candidates"),
+    Param("silence_hold_s", float, _BEHAVIOUR.silence_hold_s, "in silence: hold the pose this long (a short pause "
+          "is a held pose), then settle to the rest pose", unit="s", range=(0.0, 10.0)),
+    Param("silence_settle_s", float, _BEHAVIOUR.silence_settle_s, "in silence: the settle to the rest pose takes "
+          "this long (minimum-jerk, all joints together)", unit="s", range=(0.05, 10.0)),
+    Param("silence_rest_speed_rad_s", float, _BEHAVIOUR.silence_rest_speed_rad_s, "in silence: no joint faster "
+          "than this on the settle (and never beyond the URDF limits)", unit="rad/s", range=(0.01, 100.0)),
+    Param("emphasis_threshold", float, _BEHAVIOUR.emphasis_threshold or 0.0, "a rise of the predicted log "
+          "velocity by this many library standard deviations makes a stroke; 0: strokes only at segment ends "
+          "(the report)", range=(0.0, 100.0)),
+    Param("recent_window", int, _BEHAVIOUR.recent_window, "the last this many segments played are avoided; 0: the "
+          "report's selector", range=(0, 1000)),
+    Param("recent_weight", float, _BEHAVIOUR.recent_weight, "extra cost of a near-copy of a recent segment",
+          range=(0.0, 1e6)),
+    Param("stroke_weight", float, _BEHAVIOUR.stroke_weight, "weight of the stroke-timing cost on an emphasis",
+          range=(0.0, 1e6)),
     Param("seed", int, 0, "seed of the stochastic selection", range=(0, 2**31 - 1)),
     Param("velocity_scale", float, 1.0, "plan with the velocity limits x this", range=(0.01, 1.0)),
     Param("acceleration_scale", float, 0.8, "plan with the acceleration limits x this", range=(0.01, 1.0)),
@@ -128,7 +145,11 @@ def planner_config(p: Mapping[str, Any]) -> PlannerConfig:
         point_period=1.0 / float(p["stream_rate_hz"]), idle_mode=p["idle_mode"],
         smoothness_weight=float(p["smoothness_weight"]), parameter_weight=float(p["parameter_weight"]),
         stochastic=bool(p["stochastic"]), seed=int(p["seed"]), velocity_scale=float(p["velocity_scale"]),
-        acceleration_scale=float(p["acceleration_scale"]), idle_speed_rad_s=float(p["rest_speed_rad_s"]))
+        acceleration_scale=float(p["acceleration_scale"]), idle_speed_rad_s=float(p["rest_speed_rad_s"]),
+        silence_hold_s=float(p["silence_hold_s"]), silence_settle_s=float(p["silence_settle_s"]),
+        silence_rest_speed_rad_s=float(p["silence_rest_speed_rad_s"]),
+        emphasis_threshold=float(p["emphasis_threshold"]) or None, recent_window=int(p["recent_window"]),
+        recent_weight=float(p["recent_weight"]), stroke_weight=float(p["stroke_weight"]))
 
 
 def estop_state_path(p: Mapping[str, Any]) -> str:
