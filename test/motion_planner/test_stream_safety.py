@@ -331,24 +331,27 @@ def test_a_point_that_would_violate_a_limit_is_never_sent() -> None:
 GOOD = np.tile([0.6, -0.5, -2.0, 1.0, -1.0], (9, 1))
 
 
-@pytest.mark.parametrize("change, field", [
-    (dict(means=np.zeros((0, 5))), "mean"),
-    (dict(means=np.where(np.eye(9, 5) > 0, np.nan, GOOD)), "mean"),
-    (dict(stddevs=np.ones((8, 5))), "stddev"),
-    (dict(stddevs=-np.ones((9, 5))), "stddev"),
-    (dict(step_period=-1 / 3), "step_period"),
-    (dict(step_period=0.0), "step_period"),
-    (dict(first_step_time=-100.0), "first_step_stamp"),
-    (dict(first_step_time=100.0), "first_step_stamp"),
-    (dict(first_step_time=math.inf), "first_step_stamp"),
+@pytest.mark.parametrize("change, field, problem", [
+    (dict(means=np.zeros((0, 5))), "mean", "empty"),
+    (dict(means=np.where(np.eye(9, 5) > 0, np.nan, GOOD)), "mean", "not_finite"),
+    (dict(means=GOOD[:, :4]), "mean", "shape"),
+    (dict(stddevs=np.ones((8, 5))), "stddev", "shape"),
+    (dict(stddevs=-np.ones((9, 5))), "stddev", "not_finite"),
+    (dict(step_period=-1 / 3), "step_period", "not_positive"),
+    (dict(step_period=0.0), "step_period", "not_positive"),
+    (dict(first_step_time=-100.0), "first_step_stamp", "stale"),
+    (dict(first_step_time=100.0), "first_step_stamp", "future"),
+    (dict(first_step_time=math.inf), "first_step_stamp", "not_finite"),
 ])
-def test_bad_horizons_are_rejected_naming_the_field(change: dict[str, object], field: str) -> None:
+def test_bad_horizons_are_rejected_naming_the_field(change: dict[str, object], field: str, problem: str) -> None:
     arguments: dict[str, object] = dict(means=GOOD, stddevs=np.ones((9, 5)), first_step_time=0.0,
                                         step_period=1 / 3, now=0.0, limits=HorizonLimits(2.0, 2.0))
     arguments.update(change)
     with pytest.raises(HorizonRejected, match=f"horizon.{field}") as error:
         validate_horizon(**arguments)  # type: ignore[arg-type]
     assert error.value.field == field
+    # the node throttles warnings per key: an empty horizon must not hide a NaN one behind its warning
+    assert error.value.key == f"{field}.{problem}"
 
 
 def test_a_horizon_of_the_other_parameter_reading_is_rejected_naming_both() -> None:

@@ -145,7 +145,7 @@ class MotionPlannerNode(ParameterNode):
             check_parameter_reading(message.parameter_reading, self.library_reading)
             self.session.on_horizon(*horizon_arrays(message, self.epoch_ns), now, bool(message.in_silence))
         except (HorizonRejected, HorizonError) as error:
-            key = error.field if isinstance(error, HorizonRejected) else "horizon"
+            key = error.key if isinstance(error, HorizonRejected) else "horizon"
             self.warnings.warn(key, f"dropped horizon: {error}", now)
             return
         if self.session.safe is not None:

@@ -42,11 +42,18 @@ from motion_planner.watchdog import SafetyMode
 
 # ---- horizons --------------------------------------------------------------------------------------
 class HorizonRejected(ValueError):
-    """A horizon that must not be used; ``field`` names the MotionHorizon field at fault."""
+    """A horizon that must not be used; ``field`` names the MotionHorizon field at fault, ``problem`` the
+    kind of fault (``key``, both together, is what the node throttles warnings by: an empty horizon and
+    a NaN one are different problems and each gets its own warning)."""
 
-    def __init__(self, field: str, reason: str) -> None:
+    def __init__(self, field: str, reason: str, problem: str = "invalid") -> None:
         super().__init__(f"horizon.{field}: {reason}")
         self.field = field
+        self.problem = problem
+
+    @property
+    def key(self) -> str:
+        return f"{self.field}.{self.problem}"
 
 
 @dataclass(frozen=True)
@@ -70,7 +77,7 @@ def check_parameter_reading(horizon_reading: str, library_reading: str) -> None:
             "parameter_reading",
             f"the horizon's parameters follow the {horizon_reading!r} reading of section 3.3, the motion "
             f"library's the {library_reading!r} reading (use a model trained with --reading {library_reading}, "
-            f"or a library built with reading {horizon_reading!r})")
+            f"or a library built with reading {horizon_reading!r})", "mismatch")
 
 
 def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: float, step_period: float,
@@ -80,31 +87,33 @@ def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: fl
     mean = np.asarray(means, dtype=float)
     stddev = np.asarray(stddevs, dtype=float)
     if mean.size == 0:
-        raise HorizonRejected("mean", "empty (no predicted steps)")
+        raise HorizonRejected("mean", "empty (no predicted steps)", "empty")
     if mean.ndim != 2 or mean.shape[1] != dims:
-        raise HorizonRejected("mean", f"expected (steps, {dims}) values, got shape {mean.shape}")
+        raise HorizonRejected("mean", f"expected (steps, {dims}) values, got shape {mean.shape}", "shape")
     if stddev.shape != mean.shape:
         got = stddev.shape[0] if stddev.ndim else 0
-        raise HorizonRejected("stddev", f"expected {mean.shape[0]} steps like mean, got {got}")
+        raise HorizonRejected("stddev", f"expected {mean.shape[0]} steps like mean, got {got}", "shape")
     bad = np.argwhere(~np.isfinite(mean))
     if bad.size:
         k, d = (int(i) for i in bad[0])
-        raise HorizonRejected("mean", f"step {k} {PARAMETER_NAMES[d]} is {mean[k, d]}")
+        raise HorizonRejected("mean", f"step {k} {PARAMETER_NAMES[d]} is {mean[k, d]}", "not_finite")
     bad = np.argwhere(~np.isfinite(stddev) | (stddev < 0))
     if bad.size:
         k, d = (int(i) for i in bad[0])
-        raise HorizonRejected("stddev", f"step {k} {PARAMETER_NAMES[d]} is {stddev[k, d]} (must be finite, >= 0)")
+        raise HorizonRejected("stddev", f"step {k} {PARAMETER_NAMES[d]} is {stddev[k, d]} (must be finite, >= 0)",
+                              "not_finite")
     if not (math.isfinite(step_period) and step_period > 0):
-        raise HorizonRejected("step_period", f"must be a positive duration, got {step_period} s")
+        raise HorizonRejected("step_period", f"must be a positive duration, got {step_period} s", "not_positive")
     if not math.isfinite(first_step_time):
-        raise HorizonRejected("first_step_stamp", f"is {first_step_time}")
+        raise HorizonRejected("first_step_stamp", f"is {first_step_time}", "not_finite")
     end = first_step_time + mean.shape[0] * step_period
     if end < now - limits.max_age_s:
         raise HorizonRejected("first_step_stamp", f"horizon ended {now - end:.3f} s ago (more than "
-                                                  f"{limits.max_age_s:g} s): stamp on another clock?")
+                                                  f"{limits.max_age_s:g} s): stamp on another clock?", "stale")
     if first_step_time > now + limits.max_lead_s:
         raise HorizonRejected("first_step_stamp", f"first step {first_step_time - now:.3f} s in the future "
-                                                  f"(more than {limits.max_lead_s:g} s): stamp on another clock?")
+                                                  f"(more than {limits.max_lead_s:g} s): stamp on another clock?",
+                              "future")
     return mean, stddev
 
 
