@@ -21,6 +21,13 @@ gesture_model:
     # a horizon as the silence begins, and the planner settles toward the rest pose while it lasts. 0.35 s is
     # longer than most gaps between syllable ends inside a phrase (0.1-0.33 s on jfk.wav; a pause starts at 0.5 s).
     silence_timeout_s: 0.35
+    # Follow the prosody node's voice activity (/speech/voice_activity in graph.yaml) once it is heard: the
+    # silence begins when the voice stops (vad_hangover_s after the last voiced frame, 0.1 s in
+    # config/prosody_audio.yaml) and a horizon is published at every change; a syllable still being spoken is
+    # no silence however long it lasts. The syllable timeout alone declared a silence inside every syllable
+    # longer than about 0.3 s (a syllable is published when it ends): before 10 of the 28 syllables of jfk.wav
+    # and 11 of the 54 of the project's utterance (one demo run each), no pause before any of them.
+    voice_activity: true
     # Publish a horizon the moment the silence begins (a one-shot timer), not at the next grid step; the
     # lockstep replay (gesture-bag-lockstep) turns it off, its schedule holds the grid ticks only.
     silence_horizon: true

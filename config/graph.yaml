@@ -22,6 +22,7 @@ nodes:
     starts_last: true
     remappings:
       syllables: /speech/syllables
+      voice_activity: /speech/voice_activity
   gesture_model:
     package: gesture_model
     executable: gesture_model_node
@@ -29,6 +30,7 @@ nodes:
     inputs: [syllables]
     remappings:
       syllables: /speech/syllables
+      voice_activity: /speech/voice_activity
       horizon: /gesture/horizon
   motion_planner:
     package: motion_planner

@@ -95,8 +95,8 @@ motion_planner:
     # short pause is a held pose), then settles to the rest pose on a minimum-jerk path in silence_settle_s,
     # all joints together, none faster than silence_rest_speed_rad_s (nor beyond the URDF limits: the limits
     # filter shapes every point). The next speech horizon starts a segment at once.
-    silence_hold_s: 0.5
-    silence_settle_s: 0.8
+    silence_hold_s: 0.8
+    silence_settle_s: 0.6
     silence_rest_speed_rad_s: 3.0
     # Emphasis is a beat: a horizon whose predicted log velocity rises by emphasis_threshold library standard
     # deviations over the previous one cuts the segment selection_lead_s later and asks the next selection

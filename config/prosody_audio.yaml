@@ -17,7 +17,8 @@ prosody_audio:
     publish_frames: false               # per-frame pitch and intensity (100 messages/s each)
     publish_voice_activity: true
     calibration_syllables: 20           # speaker normalisation: syllables before normalization_calibrated
-    vad_hangover_s: 0.3                 # voice activity stays on this long after the last voiced frame
+    vad_hangover_s: 0.1                 # voice activity stays on this long after the last voiced frame
+                                        # (the model node's silence: short, so the character rests in pauses)
     exit_when_done: false               # file source: exit after the last syllable (else stay idle)
 
     file:

@@ -321,6 +321,47 @@ def test_the_silence_is_published_when_it_begins_not_at_the_next_step(
     assert code == 0 and "Traceback" not in output, output
 
 
+def test_the_voice_stopping_publishes_the_silence_before_the_syllable_timeout(
+        rclpy_context: Context, small_model: tuple[Path, RemappedGaussianHMM]) -> None:
+    """With the prosody node's voice activity heard, a pause is a silence as soon as the voice stops (here
+    with a 5 s syllable timeout that would otherwise hold it off), and the voice coming back is speech."""
+    from rclpy.qos import DurabilityPolicy
+    from std_msgs.msg import Bool
+
+    path, _ = small_model
+    node = start_node(f"model_path:={path}", "use_sim_time:=true", "horizon_steps:=3", "silence_timeout_s:=5.0")
+    peer = Peer(rclpy_context)
+    clock_pub = peer.node.create_publisher(Clock, "/clock", 10)
+    voice_pub = peer.node.create_publisher(Bool, "voice_activity", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    sim_ns = 100 * NS
+    try:
+        def advance_to(target_ns: int) -> None:
+            nonlocal sim_ns
+            while sim_ns < target_ns:
+                sim_ns = min(sim_ns + NS // 100, target_ns)
+                clock_pub.publish(Clock(clock=to_time(sim_ns)))
+                peer.spin_for(0.01)
+
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: peer.node.count_subscribers("voice_activity") > 0, 15.0)
+        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
+        voice_pub.publish(Bool(data=True))
+        peer.syllable(1, sim_ns - NS // 4, sim_ns)
+        assert peer.spin_until(lambda: any(m.last_syllable_seq == 1 for _, m in peer.horizons), 5.0)
+        advance_to(sim_ns + NS)
+        assert not any(m.in_silence for _, m in peer.horizons if m.last_syllable_seq == 1)
+        peer.horizons.clear()
+        voice_pub.publish(Bool(data=False))
+        assert peer.spin_until(lambda: any(m.in_silence for _, m in peer.horizons), 5.0)
+        peer.horizons.clear()
+        voice_pub.publish(Bool(data=True))
+        assert peer.spin_until(lambda: any(not m.in_silence for _, m in peer.horizons), 5.0)
+    finally:
+        code, output = ros_test_utils.stop_node(node)
+    assert code == 0 and "Traceback" not in output, output
+
+
 def test_float_parameters_accept_integers(rclpy_context: Context,
                                           small_model: tuple[Path, RemappedGaussianHMM]) -> None:
     path, _ = small_model

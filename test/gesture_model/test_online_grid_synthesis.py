@@ -124,6 +124,26 @@ def test_the_silence_begins_silence_timeout_s_after_the_last_syllable(model: Rem
     assert not synth.horizon(onset - 1e-6).in_silence and synth.horizon(onset + 1e-6).in_silence
 
 
+def test_with_voice_activity_the_silence_follows_the_voice_not_the_syllable_timeout(
+        model: RemappedGaussianHMM) -> None:
+    synth = synthesizer(model, silence_timeout_s=0.35)
+    first = Syllable(0.0, 0.2, 150.0, 0.0, 65.0, 1.0, seq=0)
+    synth.add_syllable(first, 0.25)
+    assert synth.set_voice_activity(True, 0.3) is False  # speaking: nothing changes
+    # a long syllable being spoken, not yet published: the timeout alone would call it silence
+    assert synth.horizon(0.2 + 0.35 + 0.2).in_silence is False
+    # the voice stops: the silence begins at once, before the timeout, and the change is reported
+    assert synth.set_voice_activity(False, 0.7) is True
+    assert synth.horizon(0.7).in_silence
+    # the voice comes back: speech again, without waiting for the syllable that is being spoken
+    assert synth.set_voice_activity(True, 2.0) is True
+    assert not synth.horizon(2.01).in_silence
+    # a detector stuck on: a silence all the same once no syllable came for voice_timeout_s
+    stuck = 2.0 + synth.voice_timeout_s
+    assert synth.silence_starts_s() == pytest.approx(stuck)
+    assert not synth.horizon(stuck - 1e-6).in_silence and synth.horizon(stuck + 1e-6).in_silence
+
+
 def test_resting_state_is_the_models_response_to_sustained_silence(model: RemappedGaussianHMM) -> None:
     synth = synthesizer(model)
     decoder = OnlineDecoder(model)

@@ -65,6 +65,29 @@ def test_silence_brings_the_stream_to_rest_and_speech_starts_it_again(make_libra
     assert np.linalg.norm(v_again, axis=1).mean() > 0.3 * speed_speech
 
 
+def test_the_hold_brakes_and_stays_where_the_joints_stop(make_library) -> None:  # type: ignore[no-untyped-def]
+    """A short pause is a held pose: braking from the gesture, no joint turns back toward the pose of the cut,
+    and the joints are still until the settle begins."""
+    lib = make_library(21, amplitude=1.0)
+    config = PlannerConfig(seed=0)
+    stream = AnimationStream(lib, CHARACTER, config=config)
+    speech_horizon(stream, lively_parameters(lib), 0.0)
+    play(stream, 0.0, 3.0)
+    speech_horizon(stream, lib.parameters.min(axis=0), 3.0, in_silence=True)
+    assert stream.planner.current is not None and stream.planner.current.cut_time is not None
+    cut = stream.planner.current.cut_time  # after the points already planned (the look-ahead)
+    t, _, v = play(stream, 3.0, cut + config.silence_hold_s + config.silence_settle_s)
+    hold = (t > cut + 1e-9) & (t < cut + config.silence_hold_s)
+    v_hold = v[hold]
+    assert np.linalg.norm(v_hold[0]) > 0.1  # it was moving when the silence began
+    # each joint's velocity keeps its sign and only shrinks: braking, never a swing back
+    assert np.all(v_hold[1:] * v_hold[:-1] >= -1e-12)
+    assert np.all(np.abs(v_hold[1:]) <= np.abs(v_hold[:-1]) + 1e-9)
+    stopped = np.flatnonzero(np.all(v_hold == 0.0, axis=1))
+    assert stopped.size and np.all(v_hold[stopped[0]:] == 0.0)  # then still until the settle
+    assert np.linalg.norm(v[t > cut + config.silence_hold_s + 0.02], axis=1).max() > 0.01  # the settle moves
+
+
 def test_without_the_silence_flag_the_stream_keeps_gesturing(make_library) -> None:  # type: ignore[no-untyped-def]
     """The control: the same calm horizon without in_silence is matched with segments, not rest."""
     lib = make_library(21, amplitude=1.0)

@@ -11,6 +11,8 @@ Parameters: the table ``PARAMETERS`` (``gesture_model_node --help`` prints it); 
 Topics (relative names, remapped by ``config/graph.yaml``):
 
 - input ``syllables``: ``gesture_interfaces/SyllableProsody``, reliable, depth 100.
+- input ``voice_activity``: ``std_msgs/Bool`` (the prosody node's, latched), when ``voice_activity`` is true:
+  once heard, the silence begins when the voice stops and a horizon is published at each change.
 - output ``horizon``: ``gesture_interfaces/MotionHorizon``, reliable, depth 10 — published once per grid
   step (a timer on the node clock, so ``use_sim_time`` works), after every accepted syllable, and once
   when ``silence_timeout_s`` has passed since the last one (the first horizon with ``in_silence``: the
@@ -33,7 +35,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
@@ -99,6 +102,9 @@ class GestureModelNode(ParameterNode):
             MotionHorizon, "horizon", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.create_subscription(SyllableProsody, "syllables", self._on_syllable,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        if self.params["voice_activity"]:
+            self.create_subscription(Bool, "voice_activity", self._on_voice_activity, QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_timer(1.0 / self.params["steps_per_second"], self._on_tick)
         self._silence_timer: Any = None  # one-shot: publishes when the silence after a syllable begins
         self.get_logger().info(
@@ -185,6 +191,16 @@ class GestureModelNode(ParameterNode):
             self._warn(f"{verdict.status}:{verdict.field}", self._describe(message, verdict))
             return
         self._publish(prediction, now_ns)
+        if self.params["silence_horizon"]:
+            self._arm_silence_timer(self.session.seconds_until_silence(now_ns))
+
+    def _on_voice_activity(self, message: Bool) -> None:
+        now_ns = self._now()
+        if now_ns is None:
+            return
+        prediction = self.session.voice_activity(bool(message.data), now_ns)
+        if prediction is not None:
+            self._publish(prediction, now_ns)
         if self.params["silence_horizon"]:
             self._arm_silence_timer(self.session.seconds_until_silence(now_ns))
 

@@ -21,6 +21,9 @@ PARAMETERS = ParameterTable(
           "it; syllables arriving later are dropped", unit="s", range=(0.0, 10.0)),
     Param("silence_timeout_s", float, 0.35, "no syllable for this long: in_silence, and the horizon assumes the "
           "silence continues", unit="s", range=(0.01, 60.0), read_only=False),
+    Param("voice_activity", bool, True, "follow the prosody node's voice activity (std_msgs/Bool on "
+          "'voice_activity') once heard: the silence begins when the voice stops, and a syllable still being "
+          "spoken is no silence; false (or none heard): silence_timeout_s alone"),
     Param("silence_horizon", bool, True, "publish a horizon the moment the silence begins (a one-shot timer); "
           "false: at the next grid step (a lockstep replay, whose schedule holds the grid ticks only)"),
     Param("silence_floor", float, math.nan, "intensity of silent time in the model's prosody units (dB raw, z "

@@ -22,7 +22,9 @@ state's for observed steps, the most probable propagated state's for the rest. A
 ``gesture-train`` states the reading it was validated with in its ``online_output`` setting.
 
 Silence. Steps with no syllable are filled at the silence floor by the grid and reach the decoder like
-any other once complete. After ``silence_timeout_s`` without a syllable the synthesiser is *in silence*:
+any other once complete. After ``silence_timeout_s`` without a syllable the synthesiser is *in silence*
+(when no voice activity is heard; with it, see :meth:`OnlineSynthesizer.set_voice_activity`: the voice
+stopping is the silence, and a syllable still being spoken is not, however long it lasts):
 the predicted steps assume the silence continues (silence x is fed to the decoder copy instead of
 propagating the transitions alone), so the horizon decays toward the model's *resting state*, its
 response to sustained silence (:meth:`OnlineSynthesizer.resting_output`).
@@ -116,6 +118,12 @@ class OnlineSynthesizer:
         self._output_variances = np.asarray(model.output_variances_, dtype=float)
         self._transmat = np.asarray(model.transmat_, dtype=float)
         self.started_s = grid.open_from_s
+        #: the prosody node's voice activity, when heard (None: silence by ``silence_timeout_s`` alone)
+        self.voice_active: bool | None = None
+        #: when the voice last became active (grid seconds)
+        self.voice_on_s = -math.inf
+        #: with the voice active, a silence all the same after this long without a syllable (a stuck detector)
+        self.voice_timeout_s = 1.5
         self.last_now_s = -math.inf
         self.steps_decoded = 0
         self.restarts = 0
@@ -152,13 +160,33 @@ class OnlineSynthesizer:
         return len(steps)
 
     # ------------------------------------------------------------------------------------------ output
+    def set_voice_activity(self, active: bool, now_s: float) -> bool:
+        """The voice detector's state at ``now_s`` (the prosody node's ``voice_activity``). From the first call
+        on, silence follows the voice: it begins when the voice stops (the detector's hangover after the last
+        voiced frame, without waiting for ``silence_timeout_s``), and a syllable in progress, which is only
+        published when it ends, is speech however long it lasts (unless no syllable comes for
+        ``voice_timeout_s``). Returns whether :meth:`in_silence` changed (the horizon to publish then)."""
+        before = self.in_silence(now_s)
+        if active and self.voice_active is not True:
+            self.voice_on_s = now_s
+        self.voice_active = bool(active)
+        return self.in_silence(now_s) != before
+
     def in_silence(self, now_s: float) -> bool:
-        """No syllable has ended within the last ``silence_timeout_s`` (or none since the start)."""
-        return now_s > self.silence_starts_s()
+        """No syllable has ended within the last ``silence_timeout_s`` (or none since the start); with voice
+        activity heard, the voice is off (or no syllable for ``voice_timeout_s`` while it is on)."""
+        if self.voice_active is None:
+            return now_s > self.silence_starts_s()
+        if not self.voice_active:
+            return True
+        return now_s > max(self.grid.latest_end_s, self.started_s, self.voice_on_s) + self.voice_timeout_s
 
     def silence_starts_s(self) -> float:
         """When :meth:`in_silence` turns true if no syllable arrives before: a node publishes a horizon then,
-        so a listener learns of the silence when it starts, not at the next grid step."""
+        so a listener learns of the silence when it starts, not at the next grid step. With voice activity
+        heard, the voice stopping publishes it (:meth:`set_voice_activity`); this is the stuck-detector time."""
+        if self.voice_active is not None:
+            return max(self.grid.latest_end_s, self.started_s, self.voice_on_s) + self.voice_timeout_s
         return max(self.grid.latest_end_s, self.started_s) + self.silence_timeout_s
 
     def silence_x(self) -> FloatArray:

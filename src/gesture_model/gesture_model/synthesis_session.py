@@ -82,6 +82,14 @@ class SynthesisSession:
         synthesizer = self.start(now_ns)
         return synthesizer.silence_starts_s() - self.grid_s(now_ns)
 
+    def voice_activity(self, active: bool, now_ns: int) -> HorizonPrediction | None:
+        """The voice detector's state received at ``now_ns``: the horizon to publish when it turns the silence
+        on or off (:meth:`OnlineSynthesizer.set_voice_activity`), else None."""
+        synthesizer = self.start(now_ns)
+        now_s = self.grid_s(now_ns)
+        synthesizer.tick(now_s)
+        return synthesizer.horizon(now_s) if synthesizer.set_voice_activity(active, now_s) else None
+
     def add_syllable(self, make_syllable: Callable[[int], Syllable], now_ns: int,
                      ) -> tuple[Verdict, HorizonPrediction | None]:
         """A syllable received at ``now_ns``; ``make_syllable(epoch_ns)`` gives it on the grid clock.

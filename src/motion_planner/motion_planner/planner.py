@@ -16,8 +16,8 @@ Speech and silence (what section 7.5's characters do: rest while not speaking, b
 
 * *silence is rest*: a horizon that says the speaker is silent (the model's ``in_silence``, published as
   the silence begins) cuts the segment playing at once and no segment is selected while the silence
-  lasts: the stream holds its pose for ``silence_hold_s`` (a post-stroke hold; the joints brake from the
-  gesture at their acceleration limits), then settles toward the rest pose on a minimum-jerk path, the
+  lasts: for ``silence_hold_s`` the joints brake from the gesture at their acceleration limits and hold
+  where they stop (a post-stroke hold), then the stream settles toward the rest pose on a minimum-jerk path, the
   joints together in ``silence_settle_s``, each at no more than ``silence_rest_speed_rad_s``. The next
   speech horizon starts a segment at once, blended from wherever the joints are.
 * *emphasis is a beat*: a horizon whose predicted ``log_velocity`` at the time it arrives exceeds the
@@ -106,10 +106,11 @@ class PlannerConfig:
     idle_speed_rad_s: float = 0.5
     #: while the horizon says the speaker is silent the joints settle toward the rest pose together, in
     #: this long, each at no more than ``silence_rest_speed_rad_s``
-    silence_settle_s: float = 0.8
+    silence_settle_s: float = 0.6
     silence_rest_speed_rad_s: float = 3.0
-    #: ... after holding the pose reached (braking from the gesture) this long: a short pause is a held pose
-    silence_hold_s: float = 0.5
+    #: ... after braking from the gesture and holding where it stopped this long: a short pause is a held
+    #: pose (pauses between phrases last 0.3-1.1 s on jfk.wav and the project's utterance)
+    silence_hold_s: float = 0.8
     #: rise of the predicted log velocity at arrival over the previous horizon's, in library standard
     #: deviations, that makes a stroke (None: strokes only at segment ends, as in the report)
     emphasis_threshold: float | None = 0.5
@@ -505,18 +506,27 @@ class AnimationStream:
         self._points.append((t, q, v))
 
     def _rest_point(self, time_s: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """The point at ``time_s`` when no segment plays. While the speaker is silent: the pose where the joints
-        were at the first resting point is held for ``silence_hold_s`` (the joints brake from the gesture),
-        then a minimum-jerk path to the rest pose that arrives ``silence_settle_s`` later, every joint
-        together (arms drop as one, slowly at first: a short pause moves the arms little), each at no more
-        than ``silence_rest_speed_rad_s``. Otherwise (no horizon,
-        idle_mode "rest"): toward the rest pose at the idle speed."""
+        """The point at ``time_s`` when no segment plays. While the speaker is silent: for ``silence_hold_s``
+        the joints brake from the gesture at their acceleration limits and hold where they stop, then a
+        minimum-jerk path to the rest pose arrives ``silence_settle_s`` later, every joint together (arms drop
+        as one, slowly at first: a short pause moves the arms little), each at no more than
+        ``silence_rest_speed_rad_s``. Otherwise (no horizon, idle_mode "rest"): toward the rest pose at the
+        idle speed."""
         c = self.config
         if not self.planner.silent:
             return self._rest_step(c.idle_speed_rad_s, dt)
         if self._settle_from is None or not self._world_stale:  # the first resting point since a segment
             self._settle_from = (time_s - dt, self.filter.positions.copy(), 0.0)
-        _, origin, done = self._settle_from
+        began, origin, done = self._settle_from
+        if done == 0.0 and time_s - began <= c.silence_hold_s:
+            # the hold: brake at the acceleration limits and stay where the joints stop (no swing back to the
+            # pose of the cut); the settle starts from there
+            self._world_stale = True
+            self._desired_previous = None
+            self._desired_speeds.clear()
+            q, v = self.filter.stop_step(dt)
+            self._settle_from = (began, q.copy(), 0.0)
+            return q, v
         # the path from ``origin`` covers what is left of the profile after ``done`` (re-anchored by restart)
         left = (self._settle_progress(time_s) - done) / (1.0 - done) if done < 1.0 else 1.0
         return self._rest_step(c.silence_rest_speed_rad_s, dt, origin + (self._rest_positions - origin) * left)
