@@ -31,7 +31,19 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from gesture_bag.behaviour import BehaviourReport, Floors, MotionStream, evaluate_behaviour, joint_groups
+from gesture_bag.behaviour import (
+    MOTION_STEP_S,
+    BehaviourReport,
+    Floors,
+    MotionStream,
+    StrokeTiming,
+    arm_speed,
+    chance_times,
+    evaluate_behaviour,
+    joint_groups,
+    stressed_syllables,
+    stroke_timing,
+)
 from gesture_bringup import demo, run_analysis
 from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_motion.joint_limits import load_joint_limits
@@ -46,8 +58,9 @@ class Recording:
     bag: Path
 
 
-def aligned_motion(wav: Path, bag: Path) -> tuple[MotionStream, float]:
-    """The bag's /joint_states on the WAV's time axis, and the alignment's largest deviation (s)."""
+def aligned_motion(wav: Path, bag: Path) -> tuple[MotionStream, float, np.ndarray, np.ndarray]:
+    """The bag's /joint_states on the WAV's time axis, the alignment's largest deviation (s), and the
+    intensity peaks (audio s) of the stressed syllables and of all the bag's /speech/syllables."""
     run = run_analysis.load_run(bag)
     if run.syllables.seq.size == 0:
         raise SystemExit(f"{bag}: no /speech/syllables recorded, so audio and ROS time cannot be aligned")
@@ -58,18 +71,26 @@ def aligned_motion(wav: Path, bag: Path) -> tuple[MotionStream, float]:
     origin_ns, deviation_s = run_analysis.audio_origin_ns(run.syllables.seq, run.syllables.start_ns, seqs, starts)
     order = np.argsort(js.stamp_ns, kind="stable")
     times = (js.stamp_ns[order] - origin_ns) / 1e9
-    return MotionStream(times, js.names, js.positions[order], js.velocities[order]), deviation_s
+    peaks = (run.syllables.peak_ns - origin_ns) / 1e9
+    stressed = stressed_syllables(peaks, run.syllables.mean_intensity_db)
+    return MotionStream(times, js.names, js.positions[order], js.velocities[order]), deviation_s, stressed, peaks
 
 
-def measure(recording: Recording) -> tuple[BehaviourReport, float]:
+def measure(recording: Recording) -> tuple[BehaviourReport, tuple[StrokeTiming, StrokeTiming], float]:
+    """The metrics, (f) on the stressed syllables and on its chance control, and the alignment's deviation."""
     samples, rate = sf.read(recording.wav, dtype="float64", always_2d=True)
-    motion, deviation = aligned_motion(recording.wav, recording.bag)
+    motion, deviation, stressed, peaks = aligned_motion(recording.wav, recording.bag)
     actuated = load_joint_limits(default_urdf_path(), default_limits_path()).names
     missing = [n for n in actuated if n not in motion.names]
     if missing:
         raise SystemExit(f"{recording.bag}: /joint_states lacks the character's joints {missing}")
     arm, axial = joint_groups(actuated)
-    return evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial), deviation
+    uniform = motion.resampled(MOTION_STEP_S)
+    speed = arm_speed(uniform, arm)
+    strokes = (stroke_timing(stressed, uniform.times_s, speed),
+               stroke_timing(chance_times(peaks), uniform.times_s, speed))
+    report = evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial)
+    return report, strokes, deviation
 
 
 def verdict(ok: bool | None) -> str:
@@ -87,7 +108,8 @@ def settle_text(report: BehaviourReport) -> str:
     return f"never (bag ends {s.observed_s:.1f} s after speech; {s.final_pose_distance:.2f} rad from rest)"
 
 
-def print_recording(recording: Recording, report: BehaviourReport, deviation_s: float, floors: Floors) -> None:
+def print_recording(recording: Recording, report: BehaviourReport, strokes: tuple[StrokeTiming, StrokeTiming],
+                    deviation_s: float, floors: Floors) -> None:
     sp, pa, co, va, wb = report.speech, report.pause, report.coupling, report.variety, report.whole_body
     checks = report.checks(floors)
     print(f"\n== {recording.label}: {recording.wav} + {recording.bag}")
@@ -112,10 +134,17 @@ def print_recording(recording: Recording, report: BehaviourReport, deviation_s: 
         ("(e) torso+neck+head share", f">= {floors.min_axial_share:.0%}",
          f"{fmt(wb.axial_share * 100, '.1f')} % ({wb.axial_rad:.1f} of {wb.total_rad:.1f} rad)",
          checks["e_axial_share"]),
+        ("(f) stroke after stress", "(reported)", stroke_text(strokes[0]), None),
+        ("(f) control: any time", "(chance level)", stroke_text(strokes[1], "times"), None),
     ]
     for name, floor, measured, ok in rows:
-        mark = "" if name.endswith("loop share") else verdict(ok)
+        mark = "" if ok is None and floor.startswith("(") else verdict(ok)
         print(f"   {name:28s} {floor:22s} {measured:60s} {mark}")
+
+
+def stroke_text(strokes: StrokeTiming, what: str = "stressed syllables") -> str:
+    return (f"median lag {fmt(strokes.median_lag_s)} s, {fmt(strokes.on_time_share * 100, '.0f')} % within "
+            f"0.2 s ({strokes.n_with_stroke} of {strokes.n_stressed} {what} with a stroke)")
 
 
 def summary_row(label: str, report: BehaviourReport) -> str:
@@ -179,8 +208,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     rows = []
     for recording in recordings:
-        report, deviation = measure(recording)
-        print_recording(recording, report, deviation, floors)
+        report, strokes, deviation = measure(recording)
+        print_recording(recording, report, strokes, deviation, floors)
         rows.append(summary_row(recording.label, report))
     print("\n| recording | speech span, pauses | (a) pause/speech | (b) r at lag | (c) rest after speech | "
           "(d) clusters/10 s | (d) top two | (d) loop | (e) torso+neck+head |")

@@ -17,9 +17,13 @@ import pytest
 from gesture_bag.behaviour import (
     Floors,
     MotionStream,
+    arm_speed,
+    chance_times,
     evaluate_behaviour,
     joint_groups,
     segment_speech,
+    stressed_syllables,
+    stroke_timing,
 )
 from gesture_motion.character import default_limits_path, default_urdf_path, load_rest_pose
 from gesture_motion.joint_limits import load_joint_limits
@@ -308,3 +312,52 @@ def test_bad_motion_input_names_the_problem(audio: np.ndarray) -> None:
     no_arms = MotionStream(times, ("neck_x",), np.zeros((10, 1)), np.zeros((10, 1)))
     with pytest.raises(ValueError, match="no arm joints"):
         evaluate_behaviour(audio, RATE, no_arms, REST_POSE)
+
+
+# ----- (f) stroke timing -----------------------------------------------------------------------------
+
+def stress_strokes(lag_s: float) -> MotionStream:
+    """A large stroke on each loud syllable (loudness >= 0.8), ``lag_s`` after its intensity peak, else held."""
+    keys: list[tuple[float, np.ndarray]] = [(0.0, REST.copy())]
+    k = 0
+    for start, length, loudness in syllables():
+        if loudness < 0.8:
+            continue
+        peak = start + 0.4 * length  # the burst's (Hanning) middle
+        pose = REST.copy()
+        pose[ARM_COLS] += 0.7 if k % 2 else -0.7
+        keys += [(peak + lag_s - 0.15, keys[-1][1]), (peak + lag_s + 0.15, pose)]  # speed peak at the middle
+        k += 1
+    return min_jerk(keys)
+
+
+def stress_of(motion: MotionStream) -> tuple:
+    table = syllables()
+    peaks = np.array([start + 0.4 * length for start, length, _ in table])
+    loud = np.array([loudness for _, _, loudness in table])
+    uniform = motion.resampled(STEP_S)
+    speed = arm_speed(uniform, ARM)
+    stressed = stressed_syllables(peaks, loud, quantile=float(np.mean(loud < 0.8)))
+    return (stroke_timing(stressed, uniform.times_s, speed),
+            stroke_timing(chance_times(peaks), uniform.times_s, speed))
+
+
+def test_strokes_on_the_stressed_syllables_are_on_time_and_above_chance() -> None:
+    on_stress, chance = stress_of(stress_strokes(0.05))
+    assert on_stress.n_stressed >= 5 and on_stress.n_with_stroke == on_stress.n_stressed
+    assert on_stress.median_lag_s == pytest.approx(0.05, abs=0.02)
+    # (two loud syllables 0.5 s apart: the second's stroke is the faster one in the first's window)
+    assert on_stress.on_time_share >= 0.7 and chance.on_time_share < on_stress.on_time_share - 0.4
+
+
+def test_strokes_half_a_second_late_are_measured_late() -> None:
+    late, _ = stress_of(stress_strokes(0.5))
+    assert late.median_lag_s == pytest.approx(0.5, abs=0.02)
+    assert late.on_time_share == 0.0
+
+
+def test_a_metronome_is_no_better_than_chance_on_the_stress() -> None:
+    on_stress, chance = stress_of(metronome())
+    assert abs(on_stress.on_time_share - chance.on_time_share) < 0.2
+    with pytest.raises(ValueError, match="shape"):
+        stressed_syllables(np.zeros(3), np.zeros(2))

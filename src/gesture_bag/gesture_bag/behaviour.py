@@ -53,6 +53,15 @@ Arm speed
     0.2 s; :func:`stretch_distances`), so the same gestures at a slightly different rhythm still count
     as a replay. Reported, no floor; NaN when no stretch lies in speech time.
 
+(f) stroke timing (:func:`stroke_timing`; reported, no floor; needs the syllables)
+    Stressed syllables: those whose mean intensity is in the recording's top quarter (>= the 75th percentile
+    of its syllables'). Strokes: peaks of s(t) (smoothed over 0.05 s) with a prominence of at least 0.5 rad/s.
+    A stressed syllable's stroke is the fastest stroke from 0.2 s before to 0.8 s after the syllable's
+    intensity peak; its lag is the stroke's time minus that peak (> 0: late). Reported: how many stressed
+    syllables have a stroke, the median lag, and the share of them with |lag| <= 0.2 s; beside them the same
+    for times every 0.1 s over the syllables' span (:func:`chance_times`: what motion unrelated to the stress
+    gives, since some stroke falls near any time while the arm gestures).
+
 (e) whole body (:func:`axial_share`)
     Joint motion of joint j: integral of |dq_j/dt| dt over the speech span (rad). Share carried by the
     torso, neck and head joints: their sum over the sum over every joint of the stream. Floor: >= 10 %.
@@ -106,6 +115,14 @@ LOOP_SAMPLE_S = 0.05
 LOOP_WARP_S = 0.2
 LOOP_TOLERANCE = 0.3
 LOOP_MIN_SPEED = 0.3
+
+#: stroke timing of (f): stressed = intensity quantile, stroke smoothing (s) and prominence (rad/s), the
+#: window around the syllable's peak (s), the lag counted as on time (s)
+STRESS_QUANTILE = 0.75
+STROKE_SMOOTHING_S = 0.05
+STROKE_PROMINENCE = 0.5
+STROKE_WINDOW_S = (-0.2, 0.8)
+STROKE_ON_TIME_S = 0.2
 
 #: joint-name parts of the arm and of the axial (torso, neck, head) joints
 ARM_PARTS = ("shoulder", "elbow", "wrist", "clavicle", "forearm", "hand")
@@ -478,6 +495,70 @@ def axial_share(speech: SpeechSegmentation, motion: MotionStream, axial_joints: 
 
 
 # ----- everything, and the issue's floors --------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StrokeTiming:
+    """(f): per stressed syllable (intensity peak, s) the lag of its stroke (s, NaN: no stroke in the window)."""
+
+    stressed_peaks_s: FloatArray
+    lags_s: FloatArray
+
+    @property
+    def n_stressed(self) -> int:
+        return int(self.stressed_peaks_s.size)
+
+    @property
+    def n_with_stroke(self) -> int:
+        return int(np.count_nonzero(np.isfinite(self.lags_s)))
+
+    @property
+    def median_lag_s(self) -> float:
+        found = self.lags_s[np.isfinite(self.lags_s)]
+        return float(np.median(found)) if found.size else math.nan
+
+    @property
+    def on_time_share(self) -> float:
+        """Share of the stressed syllables with a stroke within STROKE_ON_TIME_S of their peak."""
+        if not self.n_stressed:
+            return math.nan
+        found = self.lags_s[np.isfinite(self.lags_s)]
+        return float(np.count_nonzero(np.abs(found) <= STROKE_ON_TIME_S)) / self.n_stressed
+
+
+def stressed_syllables(peaks_s: FloatArray, intensity_db: FloatArray,
+                       quantile: float = STRESS_QUANTILE) -> FloatArray:
+    """Intensity peaks (s) of the syllables at or above the recording's ``quantile`` of syllable intensity."""
+    peaks, intensity = np.asarray(peaks_s, dtype=float), np.asarray(intensity_db, dtype=float)
+    if peaks.shape != intensity.shape:
+        raise ValueError(f"syllable peaks {peaks.shape} and intensities {intensity.shape} differ in shape")
+    if peaks.size == 0:
+        return peaks
+    return np.sort(peaks[intensity >= np.quantile(intensity, quantile)])
+
+
+def stroke_timing(stressed_peaks_s: FloatArray, times_s: FloatArray, speed: FloatArray) -> StrokeTiming:
+    """(f) of the module docstring, on arm speed ``speed`` sampled uniformly at ``times_s``."""
+    peaks = np.asarray(stressed_peaks_s, dtype=float)
+    step = float(np.median(np.diff(times_s)))
+    width = max(1, round(STROKE_SMOOTHING_S / step))
+    smooth = np.convolve(speed, np.ones(width) / width, mode="same")
+    found = find_peaks(smooth, prominence=STROKE_PROMINENCE)[0]
+    strokes, heights = times_s[found], smooth[found]
+    lags = np.full(peaks.size, math.nan)
+    for k, peak in enumerate(peaks):
+        inside = np.flatnonzero((strokes >= peak + STROKE_WINDOW_S[0]) & (strokes <= peak + STROKE_WINDOW_S[1]))
+        if inside.size:
+            lags[k] = float(strokes[inside[np.argmax(heights[inside])]] - peak)
+    return StrokeTiming(peaks, lags)
+
+
+def chance_times(peaks_s: FloatArray, step_s: float = 0.1) -> FloatArray:
+    """The control of (f): times every ``step_s`` from the first to the last syllable peak."""
+    peaks = np.asarray(peaks_s, dtype=float)
+    if peaks.size == 0:
+        return peaks
+    return np.arange(float(peaks.min()), float(peaks.max()) + 1e-9, step_s)
 
 
 @dataclass(frozen=True)
