@@ -486,6 +486,7 @@ def test_closed_loop_replans_once_per_lag_from_an_arm_that_stopped_following() -
     assert loop.update(safe, now + DT) is None  # at most once per lag_s
     loop.measure(now - 1.0, stuck, np.zeros_like(stuck))
     assert loop.update(safe, now + 0.2) is None  # a stale measurement never drives a re-plan
+    assert loop.stale_checks == 1  # and the summary counts it: a closed loop blind for long is worth knowing
 
 
 def test_stream_clock_scales_the_look_ahead_only_under_a_fast_sim_clock() -> None:

@@ -35,6 +35,7 @@ class ClosedLoop:
         self.period_s = float(period_s)
         self.measured: tuple[float, np.ndarray, np.ndarray] | None = None  # (stream time, q, v)
         self.replans = 0
+        self.stale_checks = 0  # checks skipped: the newest measurement was too old to re-plan from
         self._last_replan = -math.inf
 
     def measure(self, t: float, positions: np.ndarray, velocities: np.ndarray) -> None:
@@ -47,6 +48,7 @@ class ClosedLoop:
             return None
         t, q, v = self.measured
         if not now - max(self.lag_s, 2 * self.period_s) <= t <= now + 1e-9:
+            self.stale_checks += 1
             return None  # no fresh measurement: the stall check covers a receiver that went quiet
         off, joint = safe.deviation(t, q, self.lag_s)
         if off <= self.tolerance_rad:

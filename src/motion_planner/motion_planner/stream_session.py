@@ -126,4 +126,5 @@ class StreamSession:
         if safe is None:
             return "the stream never started"
         return (f"{safe.rejected_points} points withheld by the limits check; {safe.stalls} stalls longer than the "
-                f"look-ahead; {self.closed_loop.replans} re-plans from the measured state")
+                f"look-ahead; {self.closed_loop.replans} re-plans from the measured state "
+                f"({self.closed_loop.stale_checks} checks without a fresh joint state)")
