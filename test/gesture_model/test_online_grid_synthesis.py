@@ -170,7 +170,8 @@ def test_clock_going_back_or_far_forward_restarts_the_stream(model: RemappedGaus
     assert synth.add_syllable(Syllable(500.1, 500.3, 150.0, 0.0, 70.0, 1.0, seq=1), 500.3).accepted
 
 
-@pytest.mark.parametrize("kwargs", [{"mode": "viterbi"}, {"horizon_steps": 0}, {"silence_timeout_s": 0.0}])
+@pytest.mark.parametrize("kwargs", [{"mode": "viterbi"}, {"horizon_steps": 0}, {"silence_timeout_s": 0.0},
+                                    {"voice_timeout_s": 0.0}])
 def test_bad_settings_raise(model: RemappedGaussianHMM, kwargs: dict[str, object]) -> None:
     grid = OnlineGrid(FLOOR_DB, 150.0)
     with pytest.raises(ValueError, match=next(iter(kwargs))):

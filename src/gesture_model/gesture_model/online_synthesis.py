@@ -96,6 +96,7 @@ class OnlineSynthesizer:
         silence_timeout_s: float = 1.0,
         max_catch_up_s: float = 10.0,
         output: str = DEFAULT_ONLINE_OUTPUT,
+        voice_timeout_s: float = 1.5,
     ) -> None:
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {output!r}")
@@ -105,6 +106,8 @@ class OnlineSynthesizer:
             raise ValueError(f"horizon_steps must be an integer >= 1, got {horizon_steps!r}")
         if not (math.isfinite(silence_timeout_s) and silence_timeout_s > 0):
             raise ValueError(f"silence_timeout_s must be > 0 seconds, got {silence_timeout_s!r}")
+        if not (math.isfinite(voice_timeout_s) and voice_timeout_s > 0):
+            raise ValueError(f"voice_timeout_s must be > 0 seconds, got {voice_timeout_s!r}")
         self.model = model
         self.grid = grid
         self.mode = mode
@@ -123,7 +126,7 @@ class OnlineSynthesizer:
         #: when the voice last became active (grid seconds)
         self.voice_on_s = -math.inf
         #: with the voice active, a silence all the same after this long without a syllable (a stuck detector)
-        self.voice_timeout_s = 1.5
+        self.voice_timeout_s = float(voice_timeout_s)
         self.last_now_s = -math.inf
         self.steps_decoded = 0
         self.restarts = 0
