@@ -6,11 +6,13 @@ The real nodes (:class:`gesture_model.model_node.GestureModelNode`,
 their parameter files and the graph's remappings) and a player/recorder node run under one
 ``SingleThreadedExecutor``. The replay's ROS time goes from event to event of
 :class:`gesture_bag.lockstep_replay.LockstepSchedule` (every replayed message, every call of the nodes'
-timers). At each event, in this order: the model's clock is set to the event and the executor spins until
-its timer has run; the syllables due are published and it spins until the model has taken them all;
-it spins until the planner has received every horizon published; the planner's clock is set and it
-spins until its tick has run; it spins until the recorder has every horizon and trajectory published.
-Every wait is on a count or a timer's state, so the output is the same at any load and any ``--rate``
+timers). At each event, in this order: the model's clock is set to the event and, when its timer is due,
+the timer's callback runs; the syllables due are published and the executor spins until the model has
+taken them all and the planner every horizon published; the planner's clock is set and its tick runs
+when due; it spins until the recorder has every horizon and trajectory published. The schedule calls the
+timer callbacks itself (its replicas follow rcl's timer rule; the nodes' rcl timers are destroyed), and
+subscriptions to topics outside the graph and QoS event handlers are dropped: every entity is looked at
+in each executor wait. Every wait is on a count, so the output is the same at any load and any ``--rate``
 (which only caps the speed, 0 = as fast as the CPU allows). The clocks are set in-process
 (``set_ros_time_override``, what rclpy's TimeSource does on a /clock message): a /clock over DDS would
 arrive at a time of its own.
@@ -30,7 +32,6 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -160,6 +161,7 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
     overrides = [Parameter("use_sim_time", value=True), Parameter("start_type_description_service", value=False)]
     slim: dict[str, Any] = {"context": context, "start_parameter_services": False, "enable_rosout": False}
     nodes: list[Node] = []
+    set_aside: dict[Node, list[Any]] = {}
     try:
         # the silence horizon's one-shot timer is not among the schedule's events: the grid tick publishes it
         model = GestureModelNode(**slim, parameter_overrides=[*overrides, Parameter("silence_horizon", value=False)],
@@ -176,6 +178,7 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
         nodes.append(io)
         executor = SingleThreadedExecutor(context=context)
         for node in nodes:
+            set_aside[node] = _keep_lockstep_entities(node)
             executor.add_node(node)
         result = _replay(executor, model, planner, io, messages, lookahead_s, rate, tail_s, started)
         result.load_before = load_before
@@ -184,8 +187,30 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
         return result
     finally:
         for node in nodes:
+            for handler in set_aside.get(node, []):
+                node.add_waitable(handler)  # destroy_node removes them with their publisher or subscription
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+#: the lockstep graph's topics: nothing else is published in it
+LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, HORIZON_TOPIC, TRAJECTORY_TOPIC)
+
+
+def _keep_lockstep_entities(node: Node) -> list[Any]:
+    """Drop what never fires in the lockstep graph: subscriptions to other topics (e-stop, deadman, joint
+    states, /clock: ROS time is set in-process) and the QoS event handlers (incompatible-QoS warnings; the
+    topics' match is awaited before the replay). The executor looks at every entity of every node in each
+    of its waits, about two per callback: each one costs Python work there. Returns the event handlers set
+    aside (the node's destroy_node expects them back)."""
+    for subscription in [s for s in node.subscriptions if s.topic_name not in LOCKSTEP_TOPICS]:
+        node.destroy_subscription(subscription)
+    waitables = list(node.waitables)
+    handlers = [h for entity in node.publishers for h in entity.event_handlers if h in waitables]
+    handlers += [h for entity in node.subscriptions for h in entity.event_handlers if h in waitables]
+    for handler in handlers:
+        node.remove_waitable(handler)
+    return handlers
 
 
 def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what: Callable[[], str]) -> None:
@@ -199,10 +224,6 @@ def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what
             raise LockstepError(f"nothing happened for {STALL_S:g} s while waiting for {what()}")
 
 
-def _equal(count: Callable[[], int], expected: int) -> bool:
-    return count() == expected
-
-
 def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: PlayerRecorder,
             messages: list[tuple[int, str, bytes]], lookahead_s: float, rate: float, tail_s: float,
             started: float) -> LockstepResult:
@@ -211,38 +232,51 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
         raise LockstepError(f"expected one timer each in model and planner, got {len(model_timers)} and "
                             f"{len(planner_timers)}")
     model_timer, planner_timer = model_timers[0], planner_timers[0]
-    _spin_until(executor, lambda: (io.syllable_publisher.get_subscription_count() >= 1
-                                   and model.horizon_pub.get_subscription_count() >= 2
-                                   and planner.publisher.get_subscription_count() >= 1),
-                lambda: "model, planner and recorder to match each other's topics")
     schedule = LockstepSchedule([t for t, _, _ in messages],
                                 {"model": model_timer.timer_period_ns, "planner": timer_period_ns(lookahead_s)},
                                 tail_s)
     if schedule.timers["planner"].period_ns != planner_timer.timer_period_ns:
         raise LockstepError(f"the planner's timer period is {planner_timer.timer_period_ns} ns, not its lookahead_s")
+    # the schedule calls the timers' callbacks when rcl would (its replicas follow rcl's rule, which
+    # test_lockstep checks on an rclpy timer): no executor wait per tick, and no timer in the wait sets
+    model_tick, planner_tick = model_timer.callback, planner_timer.callback
+    model.destroy_timer(model_timer)
+    planner.destroy_timer(planner_timer)
+    _spin_until(executor, lambda: (io.syllable_publisher.get_subscription_count() >= 1
+                                   and model.horizon_pub.get_subscription_count() >= 2
+                                   and planner.publisher.get_subscription_count() >= 1),
+                lambda: "model, planner and recorder to match each other's topics")
     replay_started, cpu_started = time.perf_counter(), time.process_time()
     pacer = Pacer(schedule.start_ns, rate)
     published = 0
     events = 0
+    horizons, trajectories = io.received[HORIZON_TOPIC], io.received[TRAJECTORY_TOPIC]
+
+    def model_done() -> bool:  # every syllable taken by the model, every horizon by the planner
+        return model.syllables_received == published and planner.horizons_received == model.horizons_published
+
+    def model_waits() -> str:
+        return (f"the model to take syllable {published} (it has {model.syllables_received}) and the planner "
+                f"horizon {model.horizons_published} (it has {planner.horizons_received})")
+
+    def recorder_done() -> bool:
+        return len(horizons) == model.horizons_published and len(trajectories) == planner.sent_messages
+
     for event in schedule:
         pacer.wait_for(event.time_ns)
         now = Time(nanoseconds=event.time_ns)
         io.now_ns = event.time_ns
         model.get_clock().set_ros_time_override(now)
-        _spin_until(executor, lambda: not model_timer.is_ready(), lambda: "the model's tick")
+        if "model" in event.timers:
+            model_tick()
         for k in event.messages:
             io.syllable_publisher.publish(messages[k][2])
         published = event.messages.stop
-        _spin_until(executor, partial(_equal, lambda: model.syllables_received, published),
-                    lambda: f"the model to take every syllable published (it has {model.syllables_received})")
-        _spin_until(executor, lambda: planner.horizons_received == model.horizons_published,
-                    lambda: f"the planner to take horizon {model.horizons_published} "
-                            f"(it has {planner.horizons_received})")
+        _spin_until(executor, model_done, model_waits)
         planner.get_clock().set_ros_time_override(now)
-        _spin_until(executor, lambda: not planner_timer.is_ready(), lambda: "the planner's tick")
-        _spin_until(executor, lambda: (len(io.received[HORIZON_TOPIC]) == model.horizons_published
-                                       and len(io.received[TRAJECTORY_TOPIC]) == planner.sent_messages),
-                    lambda: "the recorder to take every horizon and trajectory")
+        if "planner" in event.timers:
+            planner_tick()
+        _spin_until(executor, recorder_done, lambda: "the recorder to take every horizon and trajectory")
         events += 1
     wall_s, cpu_s = time.perf_counter() - replay_started, time.process_time() - cpu_started
     load_after = os.getloadavg()[0]
