@@ -135,6 +135,38 @@ def braking_speed(distance: np.ndarray, acceleration: np.ndarray, dt: float) -> 
     return np.asarray(x * acceleration * dt)
 
 
+class _BrakingSpeeds:
+    """:func:`braking_speed` of ``rows`` distance vectors at a time, for a step loop: the same floats, the
+    joint constants computed once and the temporaries reused (fill :attr:`distances`, then call)."""
+
+    def __init__(self, acceleration: np.ndarray, dt: float, rows: int) -> None:
+        self.acceleration, self.dt = acceleration, dt
+        self.h = acceleration * dt * dt
+        self.distances = np.empty((rows, acceleration.shape[0]))
+        self._d, self._n, self._x = (np.empty_like(self.distances) for _ in range(3))
+
+    def of_distances(self) -> np.ndarray:
+        d, n, x = self._d, self._n, self._x
+        np.maximum(self.distances, 0.0, out=d)
+        d /= self.h
+        # n = floor((sqrt(1 + 8 d) - 1) / 2)
+        np.multiply(d, 8.0, out=n)
+        np.add(1.0, n, out=n)
+        np.sqrt(n, out=n)
+        n -= 1.0
+        n /= 2.0
+        np.floor(n, out=n)
+        # x = (d + n (n + 1) / 2) / (n + 1), returned as x a dt
+        np.add(n, 1.0, out=x)
+        np.multiply(n, x, out=n)
+        n /= 2.0
+        np.add(d, n, out=n)
+        np.divide(n, x, out=x)
+        x *= self.acceleration
+        x *= self.dt
+        return x
+
+
 class LimitsFilter:
     """Stateful per-joint rate limiter: see the module docstring for the guarantees and the method.
 
@@ -236,19 +268,24 @@ class LimitsFilter:
         feed_forward = np.clip((clamped - np.vstack([self._last_target[None, :], clamped[:-1]])) / dt,
                                -lim.velocity, lim.velocity)
         planned_step = feed_forward * dt
-        speeds = [lim.velocity if cap is None else np.minimum(lim.velocity, cap) for cap in caps]
+        speeds = np.array([lim.velocity if cap is None else np.minimum(lim.velocity, cap) for cap in caps])
         acc_step = lim.acceleration * dt
+        braking = _BrakingSpeeds(lim.acceleration, dt, 3)
+        maximum, minimum = np.maximum, np.minimum
         q, v = self.positions, self.velocities
         for i in range(n):
             error = clamped[i] - q - planned_step[i]
-            magnitude = np.abs(error)
-            braking = braking_speed(np.stack([magnitude, lim.upper - q, q - lim.lower]), lim.acceleration, dt)
-            desired = feed_forward[i] + np.sign(error) * np.minimum(magnitude / dt, braking[0])
-            upper_bound = np.minimum(np.minimum(speeds[i], braking[1]), v + acc_step)
-            lower_bound = np.maximum(-np.minimum(speeds[i], braking[2]), v - acc_step)
+            distances = braking.distances
+            magnitude = np.abs(error, out=distances[0])
+            np.subtract(lim.upper, q, out=distances[1])
+            np.subtract(q, lim.lower, out=distances[2])
+            bounds = braking.of_distances()
+            desired = feed_forward[i] + np.sign(error) * minimum(magnitude / dt, bounds[0])
+            upper_bound = minimum(minimum(speeds[i], bounds[1]), v + acc_step)
+            lower_bound = maximum(-minimum(speeds[i], bounds[2]), v - acc_step)
             chosen = np.clip(desired, lower_bound, upper_bound)
             empty = lower_bound > upper_bound
-            if np.any(empty):
+            if empty.any():
                 hard = np.where(v > 0, np.maximum(v - acc_step, -lim.velocity), np.minimum(v + acc_step, lim.velocity))
                 chosen = np.where(empty, hard, chosen)
             q_new = np.clip(q + chosen * dt, lim.lower, lim.upper)

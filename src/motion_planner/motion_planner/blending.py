@@ -59,20 +59,27 @@ def blend_toward(previous: np.ndarray, desired: np.ndarray, step_angle: np.ndarr
                          where=remaining_angle > 1e-12)
     fraction = np.minimum(np.maximum(fraction, 0.0), 1.0)
     # slerp(r, d; f) = (d r̄)^f r
-    return quat_multiply(quat_power(remaining, fraction), previous)
+    return quat_multiply(_power_at_angle(remaining, remaining_angle, fraction), previous)
 
 
 def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
     """``q^f`` for unit quaternions (..., 4) along the shortest arc: same axis, angle scaled by ``f``."""
     q = np.asarray(q, dtype=float)
+    return _power_at_angle(q, rotation_angle(q), exponent)
+
+
+def _power_at_angle(q: np.ndarray, angle: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
+    """:func:`quat_power` of unit quaternions ``q`` whose :func:`rotation_angle` is ``angle`` (the blend
+    has it already). ``angle / 2`` is the shortest arc's half angle ``atan2(|xyz|, |w|)`` to the bit (the
+    halving is exact), as computed from the sign-flipped quaternion."""
     q = np.where(q[..., 3:4] < 0, -q, q)  # shortest arc
-    half = np.arctan2(_vector_norm(q[..., :3]), q[..., 3])
+    half = angle * 0.5
     sin_half = np.sin(half)
-    axis = np.divide(q[..., :3], sin_half[..., None], out=np.zeros_like(q[..., :3]),
-                     where=sin_half[..., None] > 1e-12)
+    xyz = q[..., :3]
+    axis = np.divide(xyz, sin_half[..., None], out=np.zeros_like(xyz), where=sin_half[..., None] > 1e-12)
     new_half = half * np.asarray(exponent, dtype=float)
     out = np.empty((*axis.shape[:-1], 4))
-    out[..., :3] = axis * np.sin(new_half)[..., None]
+    np.multiply(axis, np.sin(new_half)[..., None], out=out[..., :3])
     out[..., 3] = np.cos(new_half)
     return out
 
@@ -83,15 +90,24 @@ def quat_power(q: np.ndarray, exponent: np.ndarray | float) -> np.ndarray:
 _PRODUCT_A = np.array([[3, 0, 1, 2]] * 4)
 _PRODUCT_B = np.array([[0, 3, 2, 1], [1, 2, 3, 0], [2, 1, 0, 3], [3, 0, 1, 2]])
 _PRODUCT_SIGN = np.array([[1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [1, -1, -1, -1]], dtype=float)
+# the gathers as ``take`` of the flattened tables then a reshape: the same values as ``a[..., _PRODUCT_A]``
+# in half the time (numpy's indexing with an ellipsis and a 2-d index array is the slow path)
+_FLAT_A, _FLAT_B = _PRODUCT_A.ravel(), _PRODUCT_B.ravel()
+
+
+def _signed_product(a: np.ndarray, b: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """sum_k sign[i, k] a[A[i, k]] b[B[i, k]] over (..., 4) quaternions (broadcast against each other)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    terms = a.take(_FLAT_A, axis=-1).reshape((*a.shape[:-1], 4, 4)) * b.take(_FLAT_B, axis=-1).reshape(
+        (*b.shape[:-1], 4, 4))
+    terms *= sign
+    return np.asarray(np.add.reduce(terms, axis=-1))
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of scalar-last quaternions (..., 4): the rotation ``a * b`` (b applied first)."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    terms = a[..., _PRODUCT_A] * b[..., _PRODUCT_B]
-    terms *= _PRODUCT_SIGN
-    return np.asarray(terms.sum(axis=-1))
+    return _signed_product(a, b, _PRODUCT_SIGN)
 
 
 # a b̄ and ā b with the conjugate's signs folded into the sign table: negating a factor negates the product
@@ -103,16 +119,12 @@ _PRODUCT_SIGN_CONJ_A = _PRODUCT_SIGN * _CONJUGATE_SIGN[_PRODUCT_A]
 
 def quat_multiply_conjugate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a * conj(b)`` of scalar-last quaternions (..., 4): the rotation from ``b`` to ``a``."""
-    terms = np.asarray(a, dtype=float)[..., _PRODUCT_A] * np.asarray(b, dtype=float)[..., _PRODUCT_B]
-    terms *= _PRODUCT_SIGN_CONJ_B
-    return np.asarray(terms.sum(axis=-1))
+    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_B)
 
 
 def quat_conjugate_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``conj(a) * b`` of scalar-last quaternions (..., 4): ``b`` expressed in the frame of ``a``."""
-    terms = np.asarray(a, dtype=float)[..., _PRODUCT_A] * np.asarray(b, dtype=float)[..., _PRODUCT_B]
-    terms *= _PRODUCT_SIGN_CONJ_A
-    return np.asarray(terms.sum(axis=-1))
+    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_A)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -131,22 +143,33 @@ def _depth_levels(parents: tuple[int, ...]) -> list[tuple[np.ndarray, np.ndarray
     return [(np.flatnonzero(depth_array == d), parent_array[depth_array == d]) for d in range(1, max(depth) + 1)]
 
 
+@functools.lru_cache(maxsize=16)
+def _parents_and_roots(parents: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(each joint's parent, a root its own), the roots' indices (cached like :func:`_depth_levels`)."""
+    parent_array = np.array(parents, dtype=int)
+    return np.maximum(parent_array, 0), np.flatnonzero(parent_array < 0)
+
+
+def _parents_key(parents: Sequence[int] | np.ndarray) -> tuple[int, ...]:
+    return tuple(np.asarray(parents, dtype=int).reshape(-1).tolist())
+
+
+# joints are gathered with ``take`` along the joint axis: the same values as ``world[..., joints, :]``, a
+# few microseconds less per call (these run several times per streamed point)
 def local_to_world(local: np.ndarray, parents: Sequence[int] | np.ndarray) -> np.ndarray:
     """World rotations (..., K, 4) from parent-relative ones; ``parents[k] < k`` or -1 for a root."""
     world = np.array(local, dtype=float)  # roots: world = local
-    for joints, joint_parents in _depth_levels(tuple(int(p) for p in parents)):  # one product per depth level
-        world[..., joints, :] = quat_multiply(world[..., joint_parents, :], world[..., joints, :])
+    for joints, joint_parents in _depth_levels(_parents_key(parents)):  # one product per depth level
+        world[..., joints, :] = quat_multiply(world.take(joint_parents, axis=-2), world.take(joints, axis=-2))
     return world
 
 
 def world_to_local(world: np.ndarray, parents: Sequence[int] | np.ndarray) -> np.ndarray:
     """Parent-relative rotations (..., K, 4) from world ones: ``local_k = world_parent^-1 world_k``."""
     world = np.asarray(world, dtype=float)
-    parent_index = np.asarray(parents, dtype=int)
-    parent_world = world[..., np.maximum(parent_index, 0), :]
-    local = quat_conjugate_multiply(parent_world, world)
-    roots = parent_index < 0
-    local[..., roots, :] = world[..., roots, :]
+    parent_of, roots = _parents_and_roots(_parents_key(parents))
+    local = quat_conjugate_multiply(world.take(parent_of, axis=-2), world)
+    local[..., roots, :] = world.take(roots, axis=-2)
     return local
 
 
@@ -155,10 +178,10 @@ def limit_steps(previous: np.ndarray, new: np.ndarray, max_angle: float | np.nda
     step = quat_multiply_conjugate(new, previous)
     angle = rotation_angle(step)
     limit = np.asarray(max_angle, dtype=float)  # scalar or (K,): broadcast in the comparisons
-    if np.all(angle <= limit):
+    if (angle <= limit).all():
         return np.asarray(new, dtype=float)
     fraction = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)
-    return quat_multiply(quat_power(step, fraction), previous)
+    return quat_multiply(_power_at_angle(step, angle, fraction), previous)
 
 
 class VelocityBlender:
