@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.msg import MotionHorizon
-from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration
+from gesture_ros.stamps import NS_PER_S, ns_to_time
 from motion_planner.segment_library import PARAMETER_NAMES
 from motion_planner.trajectory_stream import Chunk
 
@@ -24,12 +24,15 @@ def trajectory_message(chunk: Chunk, joint_names: tuple[str, ...], epoch_ns: int
     first = float(chunk.times[0])
     message.header.stamp = ns_to_time(max(0, epoch_ns + round(first * NS_PER_S)))
     message.joint_names = list(joint_names)
-    for t, q, v in zip(chunk.times, chunk.positions, chunk.velocities, strict=True):
-        point = JointTrajectoryPoint()
-        point.time_from_start = seconds_to_duration(max(0.0, float(t) - first))
-        point.positions = q.tolist()
-        point.velocities = v.tolist()
-        message.points.append(point)
+    # one constructor call per point with its fields, and the default Duration set in place (ns_to_duration's
+    # divmod): each extra message object or field copy costs microseconds, at ~14 points a message
+    points = []
+    for t, q, v in zip(chunk.times.tolist(), chunk.positions.tolist(), chunk.velocities.tolist(), strict=True):
+        point = JointTrajectoryPoint(positions=q, velocities=v)
+        point.time_from_start.sec, point.time_from_start.nanosec = divmod(round(max(0.0, t - first) * NS_PER_S),
+                                                                          NS_PER_S)
+        points.append(point)
+    message.points = points
     return message
 
 
