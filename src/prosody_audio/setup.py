@@ -1,4 +1,4 @@
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = "prosody_audio"
 
@@ -6,6 +6,9 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # compiled inner loops of the pitch tracker (plain C99, no dependencies); optional: without a C
+    # compiler the package falls back to its numpy/Python path, which computes the same
+    ext_modules=[Extension("prosody_audio._kernels", ["prosody_audio/_kernels.c"], optional=True)],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -13,7 +13,10 @@ Per frame (Boersma 1993; Praat's Sound_to_Pitch.cpp and Pitch_pathFinder):
   5. a Viterbi path through the candidates with transition costs voiced_unvoiced_cost and
      octave_jump_cost * |log2(F1 / F2)|, both scaled by 0.01 s / time step as Praat does.
 
-Everything is vectorised over batches of frames with numpy FFTs.  `viterbi_path` decides a whole signal at
+Everything is vectorised over batches of frames with numpy FFTs.  The per-frame scalar steps (picking the
+candidates from r_x, one Viterbi step, the live states of the online path) run in the compiled module
+`_kernels` (_kernels.c) when it is built, and in the numpy/Python code below otherwise; both compute the same
+(test_pitch.py compares them on real speech).  `viterbi_path` decides a whole signal at
 once (offline), `OnlineViterbi` decides each frame as soon as all surviving paths agree on it, or at the
 latest a fixed number of frames after it arrived (online).
 """
@@ -26,10 +29,17 @@ import math
 import operator
 from collections import deque
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from prosody_audio.config import ProsodyConfig
+
+_kernels: ModuleType | None
+try:
+    from prosody_audio import _kernels
+except ImportError:  # not built (no C compiler at install time): the numpy/Python path computes the same
+    _kernels = None
 
 PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accurate"
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
@@ -136,6 +146,9 @@ class AutocorrelationPitch:
         self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
         self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
+        self._pick_args = (self.lag_lo, self.lag_hi, 0.5 * config.voicing_threshold, config.octave_cost,
+                           self._floor_lag_ratio, self.n_slots, self._sinc_table, SINC_TABLE_STEPS, SINC_DEPTH,
+                           self.max_lag_r, float(self.sample_rate), float(config.pitch_ceiling_hz))
 
     def frame_samples(self, samples: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Windows (n, window_length) and local means (n,) for frame centres (indices into `samples`).
@@ -183,6 +196,9 @@ class AutocorrelationPitch:
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
         r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
         r[silent] = 0.0
+        if _kernels is not None:
+            _kernels.pick_candidates(r, r.shape[1], freq, strength, busy, *self._pick_args)
+            return PitchCandidates(freq, strength, relative_peak)
         lo, hi = self.lag_lo, self.lag_hi
         centre = r[:, lo:hi]
         left = r[:, lo - 1 : hi - 1]
@@ -262,6 +278,9 @@ class AutocorrelationPitch:
         top = min(self.max_lag_r, hi + SINC_DEPTH)  # the last lag the interpolation below can reach
         r = np.multiply(ac[: top + 1], self.inverse_window_r32[: top + 1], out=self._r[: top + 1])
         r *= np.float32(1.0 / energy)
+        if _kernels is not None:
+            compiled_freqs, compiled_strengths = _kernels.pick_row_lists(r, *self._pick_args)
+            return compiled_freqs, compiled_strengths, relative_peak
         centre = r[lo:hi]
         is_max = (centre > 0.5 * self.config.voicing_threshold) & (centre > r[lo - 1 : hi - 1]) & (
             centre >= r[lo + 1 : hi + 1])
@@ -380,6 +399,9 @@ class PathCosts:
         envelope of the voiced tents; that minimum is bounded below by the envelope at the range ends and,
         between neighbouring tents, by the lower of the two where they cross.  Ties count as live.
         """
+        if _kernels is not None:
+            return set(_kernels.live_states(score, log_f, self.vuv, self.jump, self.max_transition, self.log_lo,
+                                            self.log_hi))
         n = len(score)
         if n == 1:
             return {0}
@@ -417,6 +439,8 @@ class PathCosts:
     def step(self, score: list[float], log_prev: list[float], delta_cur: list[float], log_cur: list[float]
              ) -> tuple[list[float], list[int]]:
         """New scores of the current states and the best previous state of each."""
+        if _kernels is not None:
+            return _kernels.path_step(score, log_prev, delta_cur, log_cur, self.jump, self.vuv, False)
         kp, kc = len(score), len(delta_cur)
         if kp == 1:  # previous frame unvoiced only: every state comes from it
             s0 = score[0]
@@ -562,6 +586,10 @@ class OnlineViterbi:
         if not self._score:
             self._score = deltas
             self._back.append([0] * len(deltas))
+        elif _kernels is not None:  # the step and the normalisation below in one call
+            self._score, back = _kernels.path_step(self._score, self._log_prev, deltas, logs, self._costs.jump,
+                                                   self._costs.vuv, True)
+            self._back.append(back)
         else:
             score, back = self._costs.step(self._score, self._log_prev, deltas, logs)
             top = max(score)

@@ -1,0 +1,455 @@
+/* Compiled inner loops of pitch.py: the per-frame steps that are a handful of scalar operations each,
+ * where Python's and numpy's per-call overhead costs more than the arithmetic (candidate picking from
+ * r_x, one Viterbi step, the live states of the online path).
+ *
+ * Each function computes exactly what its Python counterpart in pitch.py does, in the same order of
+ * operations (IEEE double, no fast-math), so the pure-Python/numpy path stays the reference and the
+ * fallback when this module is not built.  Plain C99 and the CPython API only (buffers, lists, floats).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---------------------------------------------------------------------------------------------- */
+/* candidate picking (AutocorrelationPitch.candidates / candidate_lists, steps 3 of pitch.py)      */
+
+typedef struct {
+    double score;  /* strength - octave_cost * log2(lag * floor / fs): the ranking */
+    double lag;    /* parabolic maximum (fractional lag) */
+} Peak;
+
+typedef struct {
+    int lo, hi;             /* candidate lags i with lo <= i < hi */
+    float threshold;        /* 0.5 * voicing threshold, compared in single precision as numpy does */
+    double octave_cost;
+    double floor_lag_ratio; /* pitch floor / sample rate */
+    int slots;              /* voiced candidates kept per frame */
+    const double *sinc;     /* (steps + 1) x 2 depth weights */
+    int sinc_steps, sinc_depth;
+    int max_lag;            /* last lag of r_x (Praat's brent_ixmax): the interpolation stops there */
+    double sample_rate, ceiling;
+} PickParams;
+
+/* Voiced candidates of one frame's r_x (row of length n_lags), strongest (by score) first.  Returns
+ * how many were written to freq/strength (at most slots).  `peaks` has room for hi - lo entries. */
+static int pick_row(const float *r, Py_ssize_t n_lags, const PickParams *p, Peak *peaks, double *freq,
+                    double *strength) {
+    int n_peaks = 0;
+    for (int i = p->lo; i < p->hi; i++) {
+        float c = r[i];
+        if (!(c > p->threshold && c > r[i - 1] && c >= r[i + 1])) continue;
+        double y0 = (double)r[i - 1], y1 = (double)c, y2 = (double)r[i + 1];
+        double dr = 0.5 * (y2 - y0);
+        double d2r = 2.0 * y1 - y0 - y2;
+        if (d2r <= 0) d2r = INFINITY; /* no curvature: keep the integer lag */
+        double lag = i + dr / d2r;
+        double first = y1 + 0.5 * dr * dr / d2r;
+        if (first > 1.0) first = 1.0 / first;
+        double score = first - p->octave_cost * log2(lag * p->floor_lag_ratio);
+        /* insertion into the kept top `slots`, stable: equal scores keep increasing lag order */
+        int pos = n_peaks < p->slots ? n_peaks : p->slots;
+        while (pos > 0 && peaks[pos - 1].score < score) pos--;
+        if (pos >= p->slots) continue;
+        int last = n_peaks < p->slots ? n_peaks : p->slots - 1;
+        memmove(peaks + pos + 1, peaks + pos, (size_t)(last - pos) * sizeof(Peak));
+        peaks[pos].score = score;
+        peaks[pos].lag = lag;
+        if (n_peaks < p->slots) n_peaks++;
+    }
+    int width = 2 * p->sinc_depth;
+    int n_out = 0;
+    for (int k = 0; k < n_peaks; k++) {
+        double lag = peaks[k].lag;
+        double base = floor(lag);
+        const double *w = p->sinc + (Py_ssize_t)nearbyint((lag - base) * p->sinc_steps) * width;
+        long b = (long)base;
+        double s = 0.0;
+        for (int o = 0; o < width; o++) { /* lags base - depth + 1 ... base + depth, mirrored at 0 */
+            long j = labs(b - p->sinc_depth + 1 + o);
+            if (j <= p->max_lag && j < n_lags) s += w[o] * (double)r[j];
+        }
+        if (s > 1.0) s = 1.0 / s;
+        double f = p->sample_rate / lag;
+        if (f < p->ceiling && f > 0) {
+            freq[n_out] = f;
+            strength[n_out] = s;
+            n_out++;
+        }
+    }
+    return n_out;
+}
+
+static int parse_pick_params(PyObject *const *args, PickParams *p, Py_buffer *sinc) {
+    /* args: lo, hi, threshold, octave_cost, floor_lag_ratio, slots, sinc_table, sinc_steps, sinc_depth,
+     * max_lag, sample_rate, ceiling */
+    p->lo = (int)PyLong_AsLong(args[0]);
+    p->hi = (int)PyLong_AsLong(args[1]);
+    p->threshold = (float)PyFloat_AsDouble(args[2]);
+    p->octave_cost = PyFloat_AsDouble(args[3]);
+    p->floor_lag_ratio = PyFloat_AsDouble(args[4]);
+    p->slots = (int)PyLong_AsLong(args[5]);
+    if (PyErr_Occurred()) return -1;
+    if (PyObject_GetBuffer(args[6], sinc, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    p->sinc = (const double *)sinc->buf;
+    p->sinc_steps = (int)PyLong_AsLong(args[7]);
+    p->sinc_depth = (int)PyLong_AsLong(args[8]);
+    p->max_lag = (int)PyLong_AsLong(args[9]);
+    p->sample_rate = PyFloat_AsDouble(args[10]);
+    p->ceiling = PyFloat_AsDouble(args[11]);
+    if (PyErr_Occurred()) {
+        PyBuffer_Release(sinc);
+        return -1;
+    }
+    if (p->lo < 1 || p->hi <= p->lo || p->slots < 1 || p->sinc_depth < 1 || p->sinc_steps < 1 ||
+        sinc->len < (Py_ssize_t)sizeof(double) * (p->sinc_steps + 1) * 2 * p->sinc_depth) {
+        PyBuffer_Release(sinc);
+        PyErr_SetString(PyExc_ValueError, "pick parameters: bad lag range, slots or sinc table size");
+        return -1;
+    }
+    return 0;
+}
+
+/* pick_candidates(r, n_lags, freq_out, strength_out, rows, *params): for each frame row of the float32
+ * matrix r (n x n_lags), write its voiced candidates to row rows[k] of the float64 matrices freq_out and
+ * strength_out (n_out x slots, zero where empty). */
+static PyObject *pick_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 17) {
+        PyErr_SetString(PyExc_TypeError, "pick_candidates: expected 17 arguments");
+        return NULL;
+    }
+    Py_buffer r, fo, so, rows, sinc;
+    PickParams p;
+    Py_ssize_t n_lags = PyLong_AsSsize_t(args[1]);
+    if (n_lags == -1 && PyErr_Occurred()) return NULL;
+    if (PyObject_GetBuffer(args[0], &r, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &fo, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_r;
+    if (PyObject_GetBuffer(args[3], &so, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_fo;
+    if (PyObject_GetBuffer(args[4], &rows, PyBUF_C_CONTIGUOUS) < 0) goto fail_so;
+    if (parse_pick_params(args + 5, &p, &sinc) < 0) goto fail_rows;
+    Py_ssize_t n = n_lags > 0 ? r.len / (Py_ssize_t)sizeof(float) / n_lags : 0;
+    Py_ssize_t n_out = fo.len / (Py_ssize_t)sizeof(double) / p.slots;
+    if (r.itemsize != sizeof(float) || rows.itemsize != sizeof(long long) || fo.len != so.len ||
+        rows.len / (Py_ssize_t)sizeof(long long) != n || n_lags <= p.hi) {
+        PyErr_SetString(PyExc_ValueError, "pick_candidates: expected float32 r (n x n_lags > hi), int64 rows (n), "
+                                          "float64 outputs of equal size");
+        goto fail_all;
+    }
+    Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(p.slots + 1));
+    if (!peaks) {
+        PyErr_NoMemory();
+        goto fail_all;
+    }
+    const float *rm = (const float *)r.buf;
+    const long long *row_index = (const long long *)rows.buf;
+    double *fm = (double *)fo.buf, *sm = (double *)so.buf;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        long long out_row = row_index[k];
+        if (out_row < 0 || out_row >= n_out) continue;
+        pick_row(rm + k * n_lags, n_lags, &p, peaks, fm + out_row * p.slots, sm + out_row * p.slots);
+    }
+    PyMem_Free(peaks);
+    PyBuffer_Release(&sinc);
+    PyBuffer_Release(&rows);
+    PyBuffer_Release(&so);
+    PyBuffer_Release(&fo);
+    PyBuffer_Release(&r);
+    Py_RETURN_NONE;
+fail_all:
+    PyBuffer_Release(&sinc);
+fail_rows:
+    PyBuffer_Release(&rows);
+fail_so:
+    PyBuffer_Release(&so);
+fail_fo:
+    PyBuffer_Release(&fo);
+fail_r:
+    PyBuffer_Release(&r);
+    return NULL;
+}
+
+static PyObject *list_from(const double *values, int n) {
+    PyObject *list = PyList_New(n);
+    if (!list) return NULL;
+    for (int i = 0; i < n; i++) {
+        PyObject *v = PyFloat_FromDouble(values[i]);
+        if (!v) {
+            Py_DECREF(list);
+            return NULL;
+        }
+        PyList_SET_ITEM(list, i, v);
+    }
+    return list;
+}
+
+/* pick_row_lists(r, *params) -> (frequencies, strengths): candidate_lists' picking for one frame. */
+static PyObject *pick_row_lists(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "pick_row_lists: expected 13 arguments");
+        return NULL;
+    }
+    Py_buffer r, sinc;
+    PickParams p;
+    if (PyObject_GetBuffer(args[0], &r, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (parse_pick_params(args + 1, &p, &sinc) < 0) {
+        PyBuffer_Release(&r);
+        return NULL;
+    }
+    Py_ssize_t n_lags = r.len / (Py_ssize_t)sizeof(float);
+    PyObject *result = NULL;
+    if (r.itemsize != sizeof(float) || n_lags <= p.hi) {
+        PyErr_SetString(PyExc_ValueError, "pick_row_lists: expected a float32 r longer than hi");
+    } else {
+        Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(p.slots + 1));
+        double *buf = PyMem_Malloc(sizeof(double) * 2 * (size_t)p.slots);
+        if (!peaks || !buf) {
+            PyErr_NoMemory();
+        } else {
+            int m = pick_row((const float *)r.buf, n_lags, &p, peaks, buf, buf + p.slots);
+            PyObject *fl = list_from(buf, m), *sl = fl ? list_from(buf + p.slots, m) : NULL;
+            if (fl && sl) result = PyTuple_Pack(2, fl, sl);
+            Py_XDECREF(fl);
+            Py_XDECREF(sl);
+        }
+        PyMem_Free(peaks);
+        PyMem_Free(buf);
+    }
+    PyBuffer_Release(&sinc);
+    PyBuffer_Release(&r);
+    return result;
+}
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Viterbi (PathCosts.step, PathCosts.live_states)                                                 */
+
+/* Python list of floats -> malloc'ed array (caller frees); *n gets the length. */
+static double *doubles_of(PyObject *list, Py_ssize_t *n) {
+    if (!PyList_Check(list)) {
+        PyErr_SetString(PyExc_TypeError, "expected a list of floats");
+        return NULL;
+    }
+    *n = PyList_GET_SIZE(list);
+    double *out = PyMem_Malloc(sizeof(double) * (size_t)(*n > 0 ? *n : 1));
+    if (!out) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < *n; i++) {
+        out[i] = PyFloat_AsDouble(PyList_GET_ITEM(list, i));
+    }
+    if (PyErr_Occurred()) {
+        PyMem_Free(out);
+        return NULL;
+    }
+    return out;
+}
+
+/* path_step(score, log_prev, delta_cur, log_cur, jump, vuv, normalize) -> (new_score, back).
+ * state 0 unvoiced: voiced<->unvoiced costs vuv, voiced->voiced jump * |log2 F1 - log2 F2|; the first
+ * best previous state wins ties.  normalize: subtract the best new score (OnlineViterbi._advance). */
+static PyObject *path_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "path_step: expected 7 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    int normalize = PyObject_IsTrue(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t kp, kl, kc, klc;
+    double *score = NULL, *log_prev = NULL, *delta = NULL, *log_cur = NULL, *new_score = NULL;
+    long *back = NULL;
+    PyObject *result = NULL, *sl = NULL, *bl = NULL;
+    if (!(score = doubles_of(args[0], &kp)) || !(log_prev = doubles_of(args[1], &kl)) ||
+        !(delta = doubles_of(args[2], &kc)) || !(log_cur = doubles_of(args[3], &klc)))
+        goto done;
+    if (kp < 1 || kc < 1 || kl < kp || klc < kc) {
+        PyErr_SetString(PyExc_ValueError, "path_step: empty frame or fewer log-frequencies than states");
+        goto done;
+    }
+    new_score = PyMem_Malloc(sizeof(double) * (size_t)kc);
+    back = PyMem_Malloc(sizeof(long) * (size_t)kc);
+    if (!new_score || !back) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t j = 0; j < kc; j++) {
+        double best;
+        long arg = 0;
+        if (j == 0) {
+            best = score[0];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - vuv;
+                if (value > best) best = value, arg = (long)i;
+            }
+        } else {
+            best = score[0] - vuv;
+            double lj = log_cur[j];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - jump * fabs(log_prev[i] - lj);
+                if (value > best) best = value, arg = (long)i;
+            }
+        }
+        new_score[j] = best + delta[j];
+        back[j] = arg;
+    }
+    if (normalize) {
+        double top = new_score[0];
+        for (Py_ssize_t j = 1; j < kc; j++)
+            if (new_score[j] > top) top = new_score[j];
+        for (Py_ssize_t j = 0; j < kc; j++) new_score[j] = new_score[j] - top;
+    }
+    sl = list_from(new_score, (int)kc);
+    bl = sl ? PyList_New(kc) : NULL;
+    if (!bl) goto done;
+    for (Py_ssize_t j = 0; j < kc; j++) {
+        PyObject *v = PyLong_FromLong(back[j]);
+        if (!v) goto done;
+        PyList_SET_ITEM(bl, j, v);
+    }
+    result = PyTuple_Pack(2, sl, bl);
+done:
+    Py_XDECREF(sl);
+    Py_XDECREF(bl);
+    PyMem_Free(score);
+    PyMem_Free(log_prev);
+    PyMem_Free(delta);
+    PyMem_Free(log_cur);
+    PyMem_Free(new_score);
+    PyMem_Free(back);
+    return result;
+}
+
+typedef struct {
+    double log_f, value;
+} Tent;
+
+static int tent_order(const void *a, const void *b) { /* as Python's sort of (log_f, value) tuples */
+    const Tent *x = a, *y = b;
+    if (x->log_f != y->log_f) return x->log_f < y->log_f ? -1 : 1;
+    if (x->value != y->value) return x->value < y->value ? -1 : 1;
+    return 0;
+}
+
+/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
+ * increasing (PathCosts.live_states, which documents the reasoning). */
+static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
+    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
+           log_hi = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n, nl;
+    double *score = NULL, *log_f = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    char *live = NULL;
+    PyObject *result = NULL;
+    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
+    if (n < 1 || nl < n) {
+        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
+        goto done;
+    }
+    live = PyMem_Calloc((size_t)n, 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (n == 1) {
+        live[0] = 1;
+    } else {
+        double v0 = score[0], best_voiced = score[1];
+        for (Py_ssize_t s = 2; s < n; s++)
+            if (score[s] > best_voiced) best_voiced = score[s];
+        double floor_ = (v0 > best_voiced ? v0 : best_voiced) - max_transition;
+        Py_ssize_t nv = 0;
+        for (Py_ssize_t s = 1; s < n; s++)
+            if (score[s] >= floor_) voiced[nv++] = s;
+        if (v0 >= best_voiced - vuv) {
+            live[0] = 1;
+        } else if (v0 >= floor_) {
+            for (Py_ssize_t k = 0; k < nv; k++) tents[k].log_f = log_f[voiced[k]], tents[k].value = score[voiced[k]];
+            qsort(tents, (size_t)nv, sizeof(Tent), tent_order);
+            double lower = -INFINITY, upper_end = -INFINITY;
+            for (Py_ssize_t k = 0; k < nv; k++) {
+                double a = tents[k].value - jump * (tents[k].log_f - log_lo);
+                double b = tents[k].value - jump * (log_hi - tents[k].log_f);
+                if (k == 0 || a > lower) lower = a;
+                if (k == 0 || b > upper_end) upper_end = b;
+            }
+            if (upper_end < lower) lower = upper_end;
+            for (Py_ssize_t k = 0; k + 1 < nv; k++) {
+                double la = tents[k].log_f, va = tents[k].value, lb = tents[k + 1].log_f, vb = tents[k + 1].value;
+                double gap = jump * (lb - la);
+                double m = 0.5 * (va + vb - gap);
+                if (va - gap > m) m = va - gap;
+                if (vb - gap > m) m = vb - gap;
+                if (m < lower) lower = m;
+            }
+            if (v0 - vuv >= lower) live[0] = 1;
+        }
+        double from_unvoiced = v0 - vuv;
+        for (Py_ssize_t k = 0; k < nv; k++) {
+            Py_ssize_t s = voiced[k];
+            double vs = score[s];
+            if (vs < from_unvoiced) continue;
+            double ls = log_f[s];
+            int beaten = 0;
+            for (Py_ssize_t q = 0; q < nv; q++) {
+                double vb = score[voiced[q]];
+                if (vb > vs && vs < vb - jump * fabs(log_f[voiced[q]] - ls)) {
+                    beaten = 1;
+                    break;
+                }
+            }
+            if (!beaten) live[s] = 1;
+        }
+    }
+    Py_ssize_t count = 0;
+    for (Py_ssize_t s = 0; s < n; s++) count += live[s];
+    result = PyList_New(count);
+    if (!result) goto done;
+    for (Py_ssize_t s = 0, k = 0; s < n; s++) {
+        if (!live[s]) continue;
+        PyObject *v = PyLong_FromSsize_t(s);
+        if (!v) {
+            Py_CLEAR(result);
+            goto done;
+        }
+        PyList_SET_ITEM(result, k++, v);
+    }
+done:
+    PyMem_Free(score);
+    PyMem_Free(log_f);
+    PyMem_Free(voiced);
+    PyMem_Free(tents);
+    PyMem_Free(live);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,
+     "Voiced pitch candidates of a batch of r_x rows into float64 matrices (AutocorrelationPitch.candidates)."},
+    {"pick_row_lists", (PyCFunction)(void (*)(void))pick_row_lists, METH_FASTCALL,
+     "Voiced pitch candidates of one r_x row as (frequencies, strengths) lists (candidate_lists)."},
+    {"path_step", (PyCFunction)(void (*)(void))path_step, METH_FASTCALL,
+     "One Viterbi step of the pitch path (PathCosts.step)."},
+    {"live_states", (PyCFunction)(void (*)(void))live_states, METH_FASTCALL,
+     "States of the newest frame that can still be on the best path (PathCosts.live_states)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",
+                                    "Compiled inner loops of prosody_audio.pitch (see _kernels.c).", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -1,0 +1,55 @@
+"""The compiled inner loops (_kernels.c) compute what pitch.py's numpy/Python path computes, on real speech."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from prosody_audio import pitch
+from prosody_audio.stream import analyze, analyze_online
+
+
+def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, object]:
+    assert callable(run)
+    if pitch._kernels is None:
+        pytest.skip("prosody_audio._kernels is not built (no C compiler at install time): only the numpy path exists")
+    compiled = run()
+    with monkeypatch.context() as patch:
+        patch.setattr(pitch, "_kernels", None)
+        reference = run()
+    return compiled, reference
+
+
+def _resampled(path: Path, rate: int) -> np.ndarray:
+    from scipy.signal import resample_poly
+
+    x, fs = sf.read(path, dtype="float64")
+    if x.ndim > 1:
+        x = x.mean(axis=1)
+    g = math.gcd(rate, fs)
+    return x if rate == fs else resample_poly(x, rate // g, fs // g)
+
+
+@pytest.mark.parametrize(("name", "rate"), [("jfk.wav", 16000), ("arctic_a0009.wav", 8000),
+                                            ("the_north_wind_and_the_sun.wav", 44100)])
+def test_compiled_and_numpy_paths_give_the_same_offline_analysis(speech_dir: Path, name: str, rate: int,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    x = _resampled(speech_dir / name, rate)
+    compiled, reference = _both_paths(monkeypatch, lambda: analyze(x, rate))
+    np.testing.assert_allclose(compiled.frames.f0_hz, reference.frames.f0_hz, rtol=1e-12, equal_nan=True)
+    np.testing.assert_array_equal(compiled.frames.voiced, reference.frames.voiced)
+    assert compiled.frames.voiced.sum() > 50  # real speech: the candidate search found voiced frames
+    assert compiled.syllables == reference.syllables
+
+
+def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    x = _resampled(speech_dir / "jfk.wav", 16000)
+    (syl_c, frames_c), (syl_r, frames_r) = _both_paths(monkeypatch, lambda: analyze_online(x, 16000))
+    np.testing.assert_allclose(frames_c.f0_hz, frames_r.f0_hz, rtol=1e-12, equal_nan=True)
+    assert len(syl_c) > 20
+    assert syl_c == syl_r
