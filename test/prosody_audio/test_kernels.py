@@ -50,6 +50,11 @@ def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path
                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     x = _resampled(speech_dir / "jfk.wav", 16000)
     (syl_c, frames_c), (syl_r, frames_r) = _both_paths(monkeypatch, lambda: analyze_online(x, 16000))
-    np.testing.assert_allclose(frames_c.f0_hz, frames_r.f0_hz, rtol=1e-12, equal_nan=True)
+    # the compiled single-frame autocorrelation runs in double precision (numpy.fft's in single): F0 agrees
+    # to ~1e-6 relative (2e-5 semitone), voicing and syllable boundaries exactly
+    np.testing.assert_array_equal(frames_c.voiced, frames_r.voiced)
+    np.testing.assert_allclose(frames_c.f0_hz, frames_r.f0_hz, rtol=1e-5, equal_nan=True)
     assert len(syl_c) > 20
-    assert syl_c == syl_r
+    assert [(s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_c] == [
+        (s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_r]
+    np.testing.assert_allclose([s.mean_f0_hz for s in syl_c], [s.mean_f0_hz for s in syl_r], rtol=1e-5)

@@ -436,7 +436,177 @@ done:
     return result;
 }
 
+
+/* ---------------------------------------------------------------------------------------------- */
+/* autocorrelation of one frame through a power-of-two FFT with cached tables (the online path:      */
+/* numpy.fft rebuilds its plan on every call, which costs ten times the transform of one frame)      */
+
+typedef struct {
+    int n;            /* real transform length (power of two) */
+    double *cos_t;    /* cos(2 pi k / n), k = 0 .. n/2 */
+    double *sin_t;    /* sin(2 pi k / n) */
+    int *bitrev;      /* bit reversal of 0 .. n/2 - 1 */
+    double *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
+    double *re, *im;  /* work buffers, n/2 + 1 each */
+} Plan;
+
+#define MAX_PLANS 8
+static Plan plans[MAX_PLANS];
+static int n_plans = 0;
+
+static const Plan *plan_for(int n) {
+    for (int i = 0; i < n_plans; i++)
+        if (plans[i].n == n) return &plans[i];
+    if (n_plans == MAX_PLANS) {
+        PyErr_SetString(PyExc_RuntimeError, "autocorrelation: too many different FFT lengths");
+        return NULL;
+    }
+    int m = n / 2, bits = 0;
+    while ((1 << bits) < m) bits++;
+    Plan *p = &plans[n_plans];
+    p->cos_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->sin_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->bitrev = PyMem_RawMalloc(sizeof(int) * (size_t)m);
+    p->re = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->im = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->tw_re = PyMem_RawMalloc(sizeof(double) * (size_t)m);
+    p->tw_im = PyMem_RawMalloc(sizeof(double) * (size_t)m);
+    if (!p->cos_t || !p->sin_t || !p->bitrev || !p->re || !p->im || !p->tw_re || !p->tw_im) {
+        PyMem_RawFree(p->cos_t), PyMem_RawFree(p->sin_t), PyMem_RawFree(p->bitrev);
+        PyMem_RawFree(p->re), PyMem_RawFree(p->im), PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im);
+        PyErr_NoMemory();
+        return NULL;
+    }
+    const double two_pi = 6.283185307179586476925287;
+    for (int k = 0; k <= m; k++) {
+        p->cos_t[k] = cos(two_pi * k / n);
+        p->sin_t[k] = sin(two_pi * k / n);
+    }
+    for (int half = 1; half < m; half <<= 1) {
+        for (int k = 0; k < half; k++) { /* the n-point table at stride n / (2 half) */
+            p->tw_re[half + k] = p->cos_t[k * (n / (2 * half))];
+            p->tw_im[half + k] = p->sin_t[k * (n / (2 * half))];
+        }
+    }
+    for (int i = 0; i < m; i++) {
+        int r = 0;
+        for (int b = 0; b < bits; b++)
+            if (i & (1 << b)) r |= 1 << (bits - 1 - b);
+        p->bitrev[i] = r;
+    }
+    p->n = n;
+    n_plans++;
+    return p;
+}
+
+/* in place, complex, size m = n/2, radix 2; sign -1 forward, +1 inverse (unscaled).  The m-point
+ * twiddles e^(-+2 pi i t / m) are the n-point table at 2t. */
+static void fft_half(const Plan *p, double *re, double *im, int sign) {
+    int m = p->n / 2;
+    for (int i = 0; i < m; i++) {
+        int j = p->bitrev[i];
+        if (i < j) {
+            double t = re[i]; re[i] = re[j]; re[j] = t;
+            t = im[i]; im[i] = im[j]; im[j] = t;
+        }
+    }
+    for (int i = 0; i < m; i += 2) { /* first stage: no twiddles */
+        double tr = re[i + 1], ti = im[i + 1];
+        re[i + 1] = re[i] - tr, im[i + 1] = im[i] - ti;
+        re[i] += tr, im[i] += ti;
+    }
+    for (int half = 2; half < m; half <<= 1) {
+        const double *twr = p->tw_re + half, *twi = p->tw_im + half;
+        for (int i = 0; i < m; i += 2 * half) {
+            double *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
+            for (int k = 0; k < half; k++) { /* contiguous: the compiler vectorises this loop */
+                double wr = twr[k], wi = sign * twi[k];
+                double tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
+                br[k] = ar[k] - tr, bi[k] = ai[k] - ti;
+                ar[k] += tr, ai[k] += ti;
+            }
+        }
+    }
+}
+
+/* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
+ * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
+static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "autocorrelation: expected 3 arguments");
+        return NULL;
+    }
+    long n = PyLong_AsLong(args[1]);
+    if (n == -1 && PyErr_Occurred()) return NULL;
+    Py_buffer x, out;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &out, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(float), nout = out.len / (Py_ssize_t)sizeof(float);
+    const Plan *p = NULL;
+    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || n < 4 || (n & (n - 1)) ||
+        nx + nout > n) {
+        PyErr_SetString(PyExc_ValueError, "autocorrelation: expected float32 x and out with len(x) + len(out) "
+                                          "<= n, n a power of two >= 4");
+    } else {
+        p = plan_for((int)n);
+    }
+    if (!p) {
+        PyBuffer_Release(&x);
+        PyBuffer_Release(&out);
+        return NULL;
+    }
+    const float *xs = (const float *)x.buf;
+    float *rs = (float *)out.buf;
+    int m = (int)n / 2;
+    double *re = p->re, *im = p->im;
+    for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
+        re[i] = 2 * i < nx ? (double)xs[2 * i] : 0.0;
+        im[i] = 2 * i + 1 < nx ? (double)xs[2 * i + 1] : 0.0;
+    }
+    fft_half(p, re, im, -1);
+    /* power spectrum P_k = |X_k|^2, k = 0 .. m, X_k = E_k + e^(-2 pi i k / n) O_k, kept in re[] */
+    re[m] = re[0], im[m] = im[0];
+    for (int k = 0, q = m; k <= q; k++, q--) {
+        double pk, pq;
+        for (int pass = 0; pass < 2; pass++) {
+            int a = pass ? q : k, b = pass ? k : q;
+            double er = 0.5 * (re[a] + re[b]), ei = 0.5 * (im[a] - im[b]);
+            double or_ = 0.5 * (im[a] + im[b]), oi = -0.5 * (re[a] - re[b]);
+            double c = p->cos_t[a], s = -p->sin_t[a];
+            double xr = er + c * or_ - s * oi, xi = ei + c * oi + s * or_;
+            if (pass) pq = xr * xr + xi * xi; else pk = xr * xr + xi * xi;
+        }
+        re[k] = pk, re[q] = pq;
+    }
+    /* inverse: Y_k = (P_k + P_(m-k)) / 2 + i e^(2 pi i k / n) (P_k - P_(m-k)) / 2, y = IFFT_m(Y),
+     * r[2t] = Re y[t], r[2t+1] = Im y[t] */
+    for (int k = 0, q = m; k <= q; k++, q--) {
+        double pk = re[k], pq = re[q];
+        double ek = 0.5 * (pk + pq), dk = 0.5 * (pk - pq);
+        double ck = p->cos_t[k], sk = p->sin_t[k], cq = p->cos_t[q], sq = p->sin_t[q];
+        /* i e^(i theta) d = -d sin + i d cos */
+        double yr_k = ek - dk * sk, yi_k = dk * ck;
+        double yr_q = ek + dk * sq, yi_q = -dk * cq; /* at q: P_q - P_k = -2 dk */
+        re[k] = yr_k, im[k] = yi_k;
+        re[q] = yr_q, im[q] = yi_q;
+    }
+    fft_half(p, re, im, +1);
+    for (Py_ssize_t t = 0; t < nout; t++) {
+        double v = (t & 1) ? im[t / 2] : re[t / 2];
+        rs[t] = (float)(v / m);
+    }
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&out);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
+    {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
+     "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
     {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,
      "Voiced pitch candidates of a batch of r_x rows into float64 matrices (AutocorrelationPitch.candidates)."},
     {"pick_row_lists", (PyCFunction)(void (*)(void))pick_row_lists, METH_FASTCALL,

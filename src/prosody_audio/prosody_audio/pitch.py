@@ -146,6 +146,9 @@ class AutocorrelationPitch:
         self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
         self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
+        self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
+        # the compiled single-frame autocorrelation needs lags 0.._top_lag only, without wrap-around
+        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
         self._pick_args = (self.lag_lo, self.lag_hi, 0.5 * config.voicing_threshold, config.octave_cost,
                            self._floor_lag_ratio, self.n_slots, self._sinc_table, SINC_TABLE_STEPS, SINC_DEPTH,
                            self.max_lag_r, float(self.sample_rate), float(config.pitch_ceiling_hz))
@@ -268,14 +271,18 @@ class AutocorrelationPitch:
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
         if relative_peak < self.always_unvoiced_below:
             return [], [], relative_peak
-        spectrum = np.fft.rfft(buf, out=self._spectrum)
-        np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
-        ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
+        top = self._top_lag
+        if _kernels is not None:  # numpy.fft builds its plan on every call: 3-4x the cost of the transform
+            ac = self._ac[: top + 1]
+            _kernels.autocorrelation(windowed, self._nfft_power_of_two, ac)
+        else:
+            spectrum = np.fft.rfft(buf, out=self._spectrum)
+            np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
+            ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
         lo, hi = self.lag_lo, self.lag_hi
-        top = min(self.max_lag_r, hi + SINC_DEPTH)  # the last lag the interpolation below can reach
         r = np.multiply(ac[: top + 1], self.inverse_window_r32[: top + 1], out=self._r[: top + 1])
         r *= np.float32(1.0 / energy)
         if _kernels is not None:
