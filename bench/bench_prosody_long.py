@@ -84,10 +84,22 @@ def startup(speech_dir: Path, out_dir: Path, runs: int) -> None:
         return
     script = shutil.which("prosody-extract")
     command = [script] if script else [sys.executable, "-m", "prosody_audio.cli"]
-    cpu = [run_cli(files[0], out_dir, False, command)[1] for _ in range(runs)]
+    cpu, baseline = [], []
+    for _ in range(runs):  # alternately: the interpreter with numpy and soundfile alone, as a yardstick
+        cpu.append(run_cli(files[0], out_dir, False, command)[1])
+        baseline.append(_process_cpu([sys.executable, "-c", "import numpy, soundfile"]))
     print(f"START-UP {' '.join(Path(c).name for c in command)} on {files[0].name} "
           f"({sf.info(str(files[0])).duration:.2f} s of audio), {runs} fresh processes: CPU median "
-          f"{np.median(cpu):.3f} s, least {min(cpu):.3f} s (floor < 0.3 s); load average {os.getloadavg()[0]:.2f}")
+          f"{np.median(cpu):.3f} s, least {min(cpu):.3f} s (floor < 0.3 s); `python -c 'import numpy, soundfile'` "
+          f"alone: median {np.median(baseline):.3f} s, least {min(baseline):.3f} s; load average "
+          f"{os.getloadavg()[0]:.2f}")
+
+
+def _process_cpu(command: list[str]) -> float:
+    """CPU time (user + system) of one process running `command` to its end."""
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+    _, _, usage = os.wait4(process.pid, 0)
+    return usage.ru_utime + usage.ru_stime
 
 
 def main() -> int:

@@ -72,6 +72,9 @@ if [ "$(cat install/.src.hash 2>/dev/null)" != "$src_hash" ] || [ ! -f install/s
     > log/colcon-build.out 2>&1 || { mkdir -p log; cat log/colcon-build.out >&2; log "colcon build failed"; exit 1; }
   echo "$src_hash" > install/.src.hash
 fi
+# 3b. byte-code of the workspace's Python modules, so that runs with PYTHONDONTWRITEBYTECODE=1 do not compile
+#     them on every start (a third of prosody-extract's start-up); compileall skips files that are current.
+"$VENV/bin/python" -m compileall -q src > log/compileall.out 2>&1 || { cat log/compileall.out >&2; log "compileall failed"; exit 1; }
 # 4. the default gesture model (remapped HMM trained on the SYNTHETIC corpus, seed 0), which the
 #    pipeline uses when no model_path is given; deterministic, about 30-100 s, built once per checkout.
 #    Rebuild after changing the generator or the models: python -m gesture_model.default_model --force

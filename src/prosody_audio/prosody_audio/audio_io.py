@@ -25,7 +25,6 @@ Documented handling of bad input (issue 3, "Bad input"):
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -34,8 +33,6 @@ from types import TracebackType
 
 import numpy as np
 import soundfile as sf
-
-_LOG = logging.getLogger(__name__)
 
 MIN_SAMPLE_RATE = 8000
 MAX_SAMPLE_RATE = 48000
@@ -253,8 +250,12 @@ def load_audio(path: str | Path, remove_dc: bool = True) -> tuple[np.ndarray, in
     See :func:`read_audio` for the details and :class:`SampleQuality` for what is reported.
     """
     loaded = read_audio(path, remove_dc=remove_dc)
-    for problem in loaded.quality.problems():
-        _LOG.warning("%s: %s", path, problem)
+    problems = loaded.quality.problems()
+    if problems:
+        import logging  # only here: logging's import is a tenth of prosody-extract's start-up
+
+        for problem in problems:
+            logging.getLogger(__name__).warning("%s: %s", path, problem)
     return loaded.samples, loaded.sample_rate
 
 

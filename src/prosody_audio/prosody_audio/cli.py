@@ -18,7 +18,6 @@ import argparse
 import csv
 import dataclasses
 import io
-import json
 import math
 import sys
 from collections.abc import Sequence
@@ -78,6 +77,8 @@ def to_json(path: Path, sample_rate: int, duration_s: float, config: ProsodyConf
             "intensity_db": [_number(v) for v in frames.intensity_db],
         },
     }
+    import json  # only for .json output: start-up counts
+
     return json.dumps(document, indent=1)
 
 
