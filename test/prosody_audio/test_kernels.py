@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from prosody_audio import pitch
+from prosody_audio import intensity, pitch
 from prosody_audio.stream import analyze, analyze_online
 
 
@@ -20,6 +20,7 @@ def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, o
     compiled = run()
     with monkeypatch.context() as patch:
         patch.setattr(pitch, "_kernels", None)
+        patch.setattr(intensity, "_kernels", None)
         reference = run()
     return compiled, reference
 
@@ -50,11 +51,13 @@ def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path
                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     x = _resampled(speech_dir / "jfk.wav", 16000)
     (syl_c, frames_c), (syl_r, frames_r) = _both_paths(monkeypatch, lambda: analyze_online(x, 16000))
-    # the compiled single-frame autocorrelation runs in double precision (numpy.fft's in single): F0 agrees
-    # to ~1e-6 relative (2e-5 semitone), voicing and syllable boundaries exactly
+    # the compiled single-frame autocorrelation (a different FFT) and intensity windows (another summation
+    # order) round differently: F0 agrees to ~1e-6 relative (2e-5 semitone), voicing and syllable
+    # boundaries exactly
     np.testing.assert_array_equal(frames_c.voiced, frames_r.voiced)
     np.testing.assert_allclose(frames_c.f0_hz, frames_r.f0_hz, rtol=1e-5, equal_nan=True)
     assert len(syl_c) > 20
     assert [(s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_c] == [
         (s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_r]
     np.testing.assert_allclose([s.mean_f0_hz for s in syl_c], [s.mean_f0_hz for s in syl_r], rtol=1e-5)
+    np.testing.assert_allclose(frames_c.intensity_db, frames_r.intensity_db, atol=1e-9)

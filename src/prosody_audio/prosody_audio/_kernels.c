@@ -441,13 +441,17 @@ done:
 /* autocorrelation of one frame through a power-of-two FFT with cached tables (the online path:      */
 /* numpy.fft rebuilds its plan on every call, which costs ten times the transform of one frame)      */
 
+/* the transforms run in single precision (four lanes per SSE vector; r_x needs ~1e-4 relative accuracy,
+ * as the numpy path's float32 FFTs), the pre- and post-processing of the half-size trick in double */
+typedef float fft_real;
+
 typedef struct {
     int n;            /* real transform length (power of two) */
     double *cos_t;    /* cos(2 pi k / n), k = 0 .. n/2 */
     double *sin_t;    /* sin(2 pi k / n) */
     int *bitrev;      /* bit reversal of 0 .. n/2 - 1 */
-    double *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
-    double *re, *im;  /* work buffers, n/2 + 1 each */
+    fft_real *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
+    fft_real *re, *im; /* work buffers, n/2 + 1 each */
 } Plan;
 
 #define MAX_PLANS 8
@@ -467,10 +471,10 @@ static const Plan *plan_for(int n) {
     p->cos_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
     p->sin_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
     p->bitrev = PyMem_RawMalloc(sizeof(int) * (size_t)m);
-    p->re = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->im = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->tw_re = PyMem_RawMalloc(sizeof(double) * (size_t)m);
-    p->tw_im = PyMem_RawMalloc(sizeof(double) * (size_t)m);
+    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
+    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
+    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
+    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
     if (!p->cos_t || !p->sin_t || !p->bitrev || !p->re || !p->im || !p->tw_re || !p->tw_im) {
         PyMem_RawFree(p->cos_t), PyMem_RawFree(p->sin_t), PyMem_RawFree(p->bitrev);
         PyMem_RawFree(p->re), PyMem_RawFree(p->im), PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im);
@@ -484,8 +488,8 @@ static const Plan *plan_for(int n) {
     }
     for (int half = 1; half < m; half <<= 1) {
         for (int k = 0; k < half; k++) { /* the n-point table at stride n / (2 half) */
-            p->tw_re[half + k] = p->cos_t[k * (n / (2 * half))];
-            p->tw_im[half + k] = p->sin_t[k * (n / (2 * half))];
+            p->tw_re[half + k] = (fft_real)p->cos_t[k * (n / (2 * half))];
+            p->tw_im[half + k] = (fft_real)p->sin_t[k * (n / (2 * half))];
         }
     }
     for (int i = 0; i < m; i++) {
@@ -501,27 +505,27 @@ static const Plan *plan_for(int n) {
 
 /* in place, complex, size m = n/2, radix 2; sign -1 forward, +1 inverse (unscaled).  The m-point
  * twiddles e^(-+2 pi i t / m) are the n-point table at 2t. */
-static void fft_half(const Plan *p, double *re, double *im, int sign) {
+static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im, int sign) {
     int m = p->n / 2;
     for (int i = 0; i < m; i++) {
         int j = p->bitrev[i];
         if (i < j) {
-            double t = re[i]; re[i] = re[j]; re[j] = t;
+            fft_real t = re[i]; re[i] = re[j]; re[j] = t;
             t = im[i]; im[i] = im[j]; im[j] = t;
         }
     }
     for (int i = 0; i < m; i += 2) { /* first stage: no twiddles */
-        double tr = re[i + 1], ti = im[i + 1];
+        fft_real tr = re[i + 1], ti = im[i + 1];
         re[i + 1] = re[i] - tr, im[i + 1] = im[i] - ti;
         re[i] += tr, im[i] += ti;
     }
     for (int half = 2; half < m; half <<= 1) {
-        const double *twr = p->tw_re + half, *twi = p->tw_im + half;
+        const fft_real *twr = p->tw_re + half, *twi = p->tw_im + half;
         for (int i = 0; i < m; i += 2 * half) {
-            double *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
             for (int k = 0; k < half; k++) { /* contiguous: the compiler vectorises this loop */
-                double wr = twr[k], wi = sign * twi[k];
-                double tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
+                fft_real wr = twr[k], wi = sign * twi[k];
+                fft_real tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
                 br[k] = ar[k] - tr, bi[k] = ai[k] - ti;
                 ar[k] += tr, ai[k] += ti;
             }
@@ -562,10 +566,10 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
     const float *xs = (const float *)x.buf;
     float *rs = (float *)out.buf;
     int m = (int)n / 2;
-    double *re = p->re, *im = p->im;
+    fft_real *re = p->re, *im = p->im;
     for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
-        re[i] = 2 * i < nx ? (double)xs[2 * i] : 0.0;
-        im[i] = 2 * i + 1 < nx ? (double)xs[2 * i + 1] : 0.0;
+        re[i] = 2 * i < nx ? xs[2 * i] : 0.0f;
+        im[i] = 2 * i + 1 < nx ? xs[2 * i + 1] : 0.0f;
     }
     fft_half(p, re, im, -1);
     /* power spectrum P_k = |X_k|^2, k = 0 .. m, X_k = E_k + e^(-2 pi i k / n) O_k, kept in re[] */
@@ -580,7 +584,7 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
             double xr = er + c * or_ - s * oi, xi = ei + c * oi + s * or_;
             if (pass) pq = xr * xr + xi * xi; else pk = xr * xr + xi * xi;
         }
-        re[k] = pk, re[q] = pq;
+        re[k] = (fft_real)pk, re[q] = (fft_real)pq;
     }
     /* inverse: Y_k = (P_k + P_(m-k)) / 2 + i e^(2 pi i k / n) (P_k - P_(m-k)) / 2, y = IFFT_m(Y),
      * r[2t] = Re y[t], r[2t+1] = Im y[t] */
@@ -591,12 +595,12 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
         /* i e^(i theta) d = -d sin + i d cos */
         double yr_k = ek - dk * sk, yi_k = dk * ck;
         double yr_q = ek + dk * sq, yi_q = -dk * cq; /* at q: P_q - P_k = -2 dk */
-        re[k] = yr_k, im[k] = yi_k;
-        re[q] = yr_q, im[q] = yi_q;
+        re[k] = (fft_real)yr_k, im[k] = (fft_real)yi_k;
+        re[q] = (fft_real)yr_q, im[q] = (fft_real)yi_q;
     }
     fft_half(p, re, im, +1);
     for (Py_ssize_t t = 0; t < nout; t++) {
-        double v = (t & 1) ? im[t / 2] : re[t / 2];
+        double v = (t & 1) ? (double)im[t / 2] : (double)re[t / 2];
         rs[t] = (float)(v / m);
     }
     PyBuffer_Release(&x);
@@ -604,7 +608,51 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
     Py_RETURN_NONE;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* window_sums(samples, start, window, coefficient) -> (sum w y^2, sum y, sum w y) over the window   */
+/* starting at samples[start], y[j] = x[j] - coefficient * x[j - 1] (coefficient 0: y = x): one frame */
+/* of intensity.py's frame_db / emphasized_frame_db (the online hot path) in one pass.               */
+static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "window_sums: expected 4 arguments");
+        return NULL;
+    }
+    Py_ssize_t start = PyLong_AsSsize_t(args[1]);
+    double coefficient = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, w;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
+    PyObject *result = NULL;
+    if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || start < (coefficient != 0.0) ||
+        start + nw > nx) {
+        PyErr_SetString(PyExc_ValueError, "window_sums: expected float64 samples and window, the window (and "
+                                          "the sample before it when pre-emphasising) inside the samples");
+    } else {
+        const double *xs = (const double *)x.buf + start, *ws = (const double *)w.buf;
+        double sq = 0.0, sum = 0.0, weighted = 0.0;
+        for (Py_ssize_t j = 0; j < nw; j++) {
+            double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+            double wy = ws[j] * y;
+            sq += wy * y;
+            sum += y;
+            weighted += wy;
+        }
+        result = Py_BuildValue("(ddd)", sq, sum, weighted);
+    }
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&w);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
+     "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
      "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
     {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,

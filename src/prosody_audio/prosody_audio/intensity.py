@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from prosody_audio.compiled import kernels as _kernels
 from prosody_audio.config import ProsodyConfig
 
 REFERENCE_PRESSURE_SQUARED = 4e-10  # (2e-5 Pa)^2
@@ -93,11 +94,20 @@ class GaussianIntensity:
         h = self.half_window
         if centre - h < valid_lo or centre + h >= valid_hi:
             return float(self.frames_db(samples, np.array([centre]), valid_lo, valid_hi)[0])
-        seg = samples[centre - h : centre + h + 1]
-        power = float(np.dot(seg * seg, self.window))
+        if _kernels is not None and samples.dtype == np.float64 and samples.flags.c_contiguous:
+            power, total, weighted = _kernels.window_sums(samples, centre - h, self.window, 0.0)
+        else:
+            seg = samples[centre - h : centre + h + 1]
+            power = float(np.dot(seg * seg, self.window))
+            total = float(np.add.reduce(seg))
+            weighted = float(np.dot(seg, self.window))
+        return self._power_db(power, total, weighted)
+
+    def _power_db(self, power: float, total: float, weighted: float) -> float:
+        """dB of one full window from its sums: sum w x^2, sum x, sum w x."""
         if self.subtract_mean:
-            mean = float(np.add.reduce(seg)) / seg.size
-            power += -2.0 * mean * float(np.dot(seg, self.window)) + mean * mean * self.window_sum
+            mean = total / self.window.size
+            power += -2.0 * mean * weighted + mean * mean * self.window_sum
         level = max(power, 0.0) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
 
@@ -150,6 +160,9 @@ class GaussianIntensity:
                             coefficient: float) -> float:
         """`emphasized_db` for one frame (online hot path)."""
         h = self.half_window
+        if (_kernels is not None and centre - h >= max(valid_lo, 1) and centre + h < valid_hi
+                and samples.dtype == np.float64 and samples.flags.c_contiguous):
+            return self._power_db(*_kernels.window_sums(samples, centre - h, self.window, coefficient))
         lo = max(centre - h, valid_lo, 1)
         hi = min(centre + h + 1, valid_hi)
         part = samples[lo - 1 : hi]

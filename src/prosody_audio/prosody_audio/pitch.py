@@ -29,17 +29,11 @@ import math
 import operator
 from collections import deque
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
+from prosody_audio.compiled import kernels as _kernels
 from prosody_audio.config import ProsodyConfig
-
-_kernels: ModuleType | None
-try:
-    from prosody_audio import _kernels
-except ImportError:  # not built (no C compiler at install time): the numpy/Python path computes the same
-    _kernels = None
 
 PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accurate"
 INTERPOLATION_DEPTH = 0.5  # fraction of the window over which lags are examined (Praat, AC_HANNING)
@@ -121,7 +115,12 @@ class AutocorrelationPitch:
         self.lag_hi = min(maximum_lag, self.max_lag_r)  # candidate lags i < lag_hi
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
         # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
-        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)
+        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)  # for r_w at lags 0..max_lag_r
+        self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
+        # the frames' autocorrelation is needed at lags 0.._top_lag only: a shorter transform, still exact
+        self.nfft_frames = fast_even_length(self.window_length + self._top_lag + 1)
+        # the compiled single-frame autocorrelation takes a power of two
+        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
         self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
             self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
@@ -139,16 +138,13 @@ class AutocorrelationPitch:
         v, s = config.voicing_threshold, config.silence_threshold
         vuv = config.voiced_unvoiced_cost * 0.01 / config.time_step_s
         self.always_unvoiced_below = max(0.0, (1.0 + v - 2.0 * vuv) * s / (1.0 + v)) if s > 0 else 0.0
-        self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
+        self._single_buffer = np.zeros(self.nfft_frames, dtype=np.float32)  # zero tail stays zero
         # numpy's stubs type FFT outputs as double precision; the transforms run in the buffers' precision
-        self._spectrum: np.ndarray = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
-        self._power = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
-        self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
+        self._spectrum: np.ndarray = np.empty(self.nfft_frames // 2 + 1, dtype=np.complex64)
+        self._power = np.empty(self.nfft_frames // 2 + 1, dtype=np.complex64)
+        self._ac: np.ndarray = np.empty(self.nfft_frames, dtype=np.float32)
         self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
-        self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
-        # the compiled single-frame autocorrelation needs lags 0.._top_lag only, without wrap-around
-        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
         self._pick_args = (self.lag_lo, self.lag_hi, 0.5 * config.voicing_threshold, config.octave_cost,
                            self._floor_lag_ratio, self.n_slots, self._sinc_table, SINC_TABLE_STEPS, SINC_DEPTH,
                            self.max_lag_r, float(self.sample_rate), float(config.pitch_ceiling_hz))
@@ -197,7 +193,7 @@ class AutocorrelationPitch:
         ac = self._autocorrelation(frames - mean32)
         energy = ac[:, :1]
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
-        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
+        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32[: self._top_lag + 1])
         r[silent] = 0.0
         if _kernels is not None:
             _kernels.pick_candidates(r, r.shape[1], freq, strength, busy, *self._pick_args)
@@ -240,22 +236,23 @@ class AutocorrelationPitch:
         return PitchCandidates(freq, strength, relative_peak)
 
     def _autocorrelation(self, centred: np.ndarray) -> np.ndarray:
-        """Autocorrelation of the windowed frames (n, window_length), lags 0..max_lag_r, through the power
+        """Autocorrelation of the windowed frames (n, window_length), lags 0.._top_lag, through the power
         spectrum.  Single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6."""
         n = centred.shape[0]
-        out = np.empty((n, self.max_lag_r + 1), dtype=np.float32)
+        nfft, lags = self.nfft_frames, self._top_lag + 1
+        out = np.empty((n, lags), dtype=np.float32)
         rows = min(n, FFT_BLOCK_FRAMES)
-        padded = np.zeros((rows, self.nfft), dtype=np.float32)  # zero tail stays zero
-        spectrum: np.ndarray = np.empty((rows, self.nfft // 2 + 1), dtype=np.complex64)
-        ac: np.ndarray = np.empty((rows, self.nfft), dtype=np.float32)
+        padded = np.zeros((rows, nfft), dtype=np.float32)  # zero tail stays zero
+        spectrum: np.ndarray = np.empty((rows, nfft // 2 + 1), dtype=np.complex64)
+        ac: np.ndarray = np.empty((rows, nfft), dtype=np.float32)
         for first in range(0, n, FFT_BLOCK_FRAMES):
             block = centred[first : first + FFT_BLOCK_FRAMES]
             m = block.shape[0]
             np.multiply(block, self.window32, out=padded[:m, : self.window_length])
             np.fft.rfft(padded[:m], axis=1, out=spectrum[:m])
             np.multiply(spectrum[:m], spectrum[:m].conj(), out=spectrum[:m])  # |X|^2, imaginary part 0
-            np.fft.irfft(spectrum[:m], self.nfft, axis=1, out=ac[:m])
-            out[first : first + m] = ac[:m, : self.max_lag_r + 1]
+            np.fft.irfft(spectrum[:m], nfft, axis=1, out=ac[:m])
+            out[first : first + m] = ac[:m, :lags]
         return out
 
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
@@ -278,7 +275,7 @@ class AutocorrelationPitch:
         else:
             spectrum = np.fft.rfft(buf, out=self._spectrum)
             np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
-            ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
+            ac = np.fft.irfft(self._power, self.nfft_frames, out=self._ac)
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
