@@ -533,6 +533,8 @@ static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im
     }
 }
 
+static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout);
+
 /* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
  * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
 static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -563,9 +565,15 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
         PyBuffer_Release(&out);
         return NULL;
     }
-    const float *xs = (const float *)x.buf;
-    float *rs = (float *)out.buf;
-    int m = (int)n / 2;
+    autocorrelate(p, (const float *)x.buf, nx, (float *)out.buf, nout);
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&out);
+    Py_RETURN_NONE;
+}
+
+/* the transform behind autocorrelation(): rs[t] = sum_j xs[j] xs[j + t], t < nout (nx + nout <= n) */
+static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout) {
+    int m = p->n / 2;
     fft_real *re = p->re, *im = p->im;
     for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
         re[i] = 2 * i < nx ? xs[2 * i] : 0.0f;
@@ -603,9 +611,88 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
         double v = (t & 1) ? (double)im[t / 2] : (double)re[t / 2];
         rs[t] = (float)(v / m);
     }
-    PyBuffer_Release(&x);
-    PyBuffer_Release(&out);
-    Py_RETURN_NONE;
+}
+
+/* frame_candidates(frame, local_mean, global_peak, window, peak_lo, peak_hi, always_unvoiced_below,
+ * inverse_window_r, n, *pick params) -> (frequencies, strengths, relative_peak): all of
+ * AutocorrelationPitch.candidate_lists for one float64 frame (window_length samples), in its order of
+ * operations: centre and window in single precision, local peak over [peak_lo, peak_hi), skip frames too
+ * quiet to be voiced, autocorrelation (n-point FFT), r_x = r_a / r_w / r_a(0), candidate picking. */
+static PyObject *frame_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 21) {
+        PyErr_SetString(PyExc_TypeError, "frame_candidates: expected 21 arguments");
+        return NULL;
+    }
+    double local_mean = PyFloat_AsDouble(args[1]), global_peak = PyFloat_AsDouble(args[2]);
+    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4]), peak_hi = PyLong_AsSsize_t(args[5]);
+    double always_unvoiced_below = PyFloat_AsDouble(args[6]);
+    long n = PyLong_AsLong(args[8]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer frame, window, inverse_r, sinc;
+    PickParams pp;
+    PyObject *result = NULL;
+    float *buf = NULL;
+    double *out = NULL;
+    Peak *peaks = NULL;
+    if (PyObject_GetBuffer(args[0], &frame, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[3], &window, PyBUF_C_CONTIGUOUS) < 0) goto fail_frame;
+    if (PyObject_GetBuffer(args[7], &inverse_r, PyBUF_C_CONTIGUOUS) < 0) goto fail_window;
+    if (parse_pick_params(args + 9, &pp, &sinc) < 0) goto fail_inverse;
+    Py_ssize_t length = frame.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
+    if (frame.itemsize != sizeof(double) || window.itemsize != sizeof(float) || inverse_r.itemsize != sizeof(float) ||
+        window.len / (Py_ssize_t)sizeof(float) != length || inverse_r.len / (Py_ssize_t)sizeof(float) <= top ||
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        PyErr_SetString(PyExc_ValueError, "frame_candidates: expected a float64 frame, a float32 window of its "
+                                          "length, float32 1/r_w past the last lag, n a power of two >= frame + lags");
+        goto done;
+    }
+    const Plan *plan = plan_for((int)n);
+    buf = PyMem_Malloc(sizeof(float) * (size_t)(length + top + 1));
+    out = PyMem_Malloc(sizeof(double) * 2 * (size_t)pp.slots);
+    peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
+    if (!plan || !buf || !out || !peaks) {
+        if (!PyErr_Occurred()) PyErr_NoMemory();
+        goto done;
+    }
+    const double *xs = (const double *)frame.buf;
+    const float *ws = (const float *)window.buf;
+    float mean32 = (float)local_mean, local_peak = 0.0f;
+    for (Py_ssize_t j = 0; j < length; j++) {
+        buf[j] = (float)(xs[j] - (double)mean32) * ws[j];
+        if (j >= peak_lo && j < peak_hi && fabsf(buf[j]) > local_peak) local_peak = fabsf(buf[j]);
+    }
+    double peak = (double)local_peak;
+    double relative_peak = global_peak > 0 ? (peak / global_peak < 1.0 ? peak / global_peak : 1.0) : 0.0;
+    int m = 0;
+    if (relative_peak >= always_unvoiced_below) {
+        float *r = buf + length;
+        autocorrelate(plan, buf, length, r, top + 1);
+        float energy = r[0];
+        if (energy > 0.0f && local_peak != 0.0f) {
+            const float *inv = (const float *)inverse_r.buf;
+            float scale = (float)(1.0 / (double)energy);
+            for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inv[t] * scale;
+            m = pick_row(r, top + 1, &pp, peaks, out, out + pp.slots);
+        }
+    }
+    PyObject *fl = list_from(out, m), *sl = fl ? list_from(out + pp.slots, m) : NULL;
+    if (fl && sl) result = Py_BuildValue("(OOd)", fl, sl, relative_peak);
+    Py_XDECREF(fl);
+    Py_XDECREF(sl);
+done:
+    PyMem_Free(buf);
+    PyMem_Free(out);
+    PyMem_Free(peaks);
+    PyBuffer_Release(&sinc);
+fail_inverse:
+    PyBuffer_Release(&inverse_r);
+fail_window:
+    PyBuffer_Release(&window);
+fail_frame:
+    PyBuffer_Release(&frame);
+    return result;
 }
 
 /* ---------------------------------------------------------------------------------------------- */
@@ -651,6 +738,8 @@ static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t n
 }
 
 static PyMethodDef methods[] = {
+    {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
+     "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,

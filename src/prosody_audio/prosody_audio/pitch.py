@@ -260,6 +260,10 @@ class AutocorrelationPitch:
         """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
         per-call overhead would dominate, and preallocated FFT buffers.  Returns (frequencies, strengths,
         relative_peak), strongest first."""
+        if _kernels is not None and frame.dtype == np.float64 and frame.flags.c_contiguous:
+            return _kernels.frame_candidates(frame, local_mean, global_peak, self.window32, self._peak_slice.start,
+                                             self._peak_slice.stop, self.always_unvoiced_below,
+                                             self.inverse_window_r32, self._nfft_power_of_two, *self._pick_args)
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
