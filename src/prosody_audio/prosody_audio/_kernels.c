@@ -247,6 +247,116 @@ static double *doubles_of(PyObject *list, Py_ssize_t *n) {
     return out;
 }
 
+/* One Viterbi step on arrays: new_score (kc) and back (kc) from score/log_prev (kp) and delta/log_cur (kc). */
+static void step_core(const double *score, Py_ssize_t kp, const double *log_prev, const double *delta,
+                      Py_ssize_t kc, const double *log_cur, double jump, double vuv, int normalize,
+                      double *new_score, long *back) {
+    for (Py_ssize_t j = 0; j < kc; j++) {
+        double best;
+        long arg = 0;
+        if (j == 0) {
+            best = score[0];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - vuv;
+                if (value > best) best = value, arg = (long)i;
+            }
+        } else {
+            best = score[0] - vuv;
+            double lj = log_cur[j];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - jump * fabs(log_prev[i] - lj);
+                if (value > best) best = value, arg = (long)i;
+            }
+        }
+        new_score[j] = best + delta[j];
+        back[j] = arg;
+    }
+    if (normalize) {
+        double top = new_score[0];
+        for (Py_ssize_t j = 1; j < kc; j++)
+            if (new_score[j] > top) top = new_score[j];
+        for (Py_ssize_t j = 0; j < kc; j++) new_score[j] = new_score[j] - top;
+    }
+}
+
+static PyObject *longs_list(const long *values, Py_ssize_t n) {
+    PyObject *list = PyList_New(n);
+    if (!list) return NULL;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        PyObject *v = PyLong_FromLong(values[j]);
+        if (!v) {
+            Py_DECREF(list);
+            return NULL;
+        }
+        PyList_SET_ITEM(list, j, v);
+    }
+    return list;
+}
+
+/* path_forward(score, log_prev, deltas, logs, jump, vuv) -> (score, backs): path_step(..., normalize=True)
+ * over consecutive frames (lists of per-frame lists), as OnlineViterbi._advance frame by frame. */
+static PyObject *path_forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "path_forward: expected 6 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    if (!PyList_Check(args[2]) || !PyList_Check(args[3]) || PyList_GET_SIZE(args[2]) != PyList_GET_SIZE(args[3])) {
+        PyErr_SetString(PyExc_TypeError, "path_forward: deltas and logs must be lists of equal length");
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(args[2]), kp, kl;
+    double *score = NULL, *log_prev = NULL, *delta = NULL, *log_cur = NULL, *new_score = NULL;
+    long *back = NULL;
+    PyObject *backs = NULL, *result = NULL;
+    if (!(score = doubles_of(args[0], &kp)) || !(log_prev = doubles_of(args[1], &kl))) goto done;
+    if (kp < 1 || kl < kp) {
+        PyErr_SetString(PyExc_ValueError, "path_forward: empty score or fewer log-frequencies than states");
+        goto done;
+    }
+    backs = PyList_New(n);
+    if (!backs) goto done;
+    for (Py_ssize_t t = 0; t < n; t++) {
+        Py_ssize_t kc, klc;
+        if (!(delta = doubles_of(PyList_GET_ITEM(args[2], t), &kc)) ||
+            !(log_cur = doubles_of(PyList_GET_ITEM(args[3], t), &klc)))
+            goto done;
+        if (kc < 1 || klc < kc) {
+            PyErr_SetString(PyExc_ValueError, "path_forward: empty frame or fewer log-frequencies than states");
+            goto done;
+        }
+        new_score = PyMem_Malloc(sizeof(double) * (size_t)kc);
+        back = PyMem_Malloc(sizeof(long) * (size_t)kc);
+        if (!new_score || !back) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        step_core(score, kp, log_prev, delta, kc, log_cur, jump, vuv, 1, new_score, back);
+        PyObject *bl = longs_list(back, kc);
+        if (!bl) goto done;
+        PyList_SET_ITEM(backs, t, bl);
+        PyMem_Free(score), PyMem_Free(log_prev), PyMem_Free(delta), PyMem_Free(back);
+        score = new_score, log_prev = log_cur, kp = kc;
+        new_score = NULL, log_cur = NULL, delta = NULL, back = NULL;
+    }
+    PyObject *sl = list_from(score, (int)kp);
+    if (sl) {
+        result = PyTuple_Pack(2, sl, backs);
+        Py_DECREF(sl);
+    }
+done:
+    Py_XDECREF(backs);
+    PyMem_Free(score);
+    PyMem_Free(log_prev);
+    PyMem_Free(delta);
+    PyMem_Free(log_cur);
+    PyMem_Free(new_score);
+    PyMem_Free(back);
+    return result;
+}
+
 /* path_step(score, log_prev, delta_cur, log_cur, jump, vuv, normalize) -> (new_score, back).
  * state 0 unvoiced: voiced<->unvoiced costs vuv, voiced->voiced jump * |log2 F1 - log2 F2|; the first
  * best previous state wins ties.  normalize: subtract the best new score (OnlineViterbi._advance). */
@@ -276,40 +386,10 @@ static PyObject *path_step(PyObject *self, PyObject *const *args, Py_ssize_t nar
         PyErr_NoMemory();
         goto done;
     }
-    for (Py_ssize_t j = 0; j < kc; j++) {
-        double best;
-        long arg = 0;
-        if (j == 0) {
-            best = score[0];
-            for (Py_ssize_t i = 1; i < kp; i++) {
-                double value = score[i] - vuv;
-                if (value > best) best = value, arg = (long)i;
-            }
-        } else {
-            best = score[0] - vuv;
-            double lj = log_cur[j];
-            for (Py_ssize_t i = 1; i < kp; i++) {
-                double value = score[i] - jump * fabs(log_prev[i] - lj);
-                if (value > best) best = value, arg = (long)i;
-            }
-        }
-        new_score[j] = best + delta[j];
-        back[j] = arg;
-    }
-    if (normalize) {
-        double top = new_score[0];
-        for (Py_ssize_t j = 1; j < kc; j++)
-            if (new_score[j] > top) top = new_score[j];
-        for (Py_ssize_t j = 0; j < kc; j++) new_score[j] = new_score[j] - top;
-    }
+    step_core(score, kp, log_prev, delta, kc, log_cur, jump, vuv, normalize, new_score, back);
     sl = list_from(new_score, (int)kc);
-    bl = sl ? PyList_New(kc) : NULL;
+    bl = sl ? longs_list(back, kc) : NULL;
     if (!bl) goto done;
-    for (Py_ssize_t j = 0; j < kc; j++) {
-        PyObject *v = PyLong_FromLong(back[j]);
-        if (!v) goto done;
-        PyList_SET_ITEM(bl, j, v);
-    }
     result = PyTuple_Pack(2, sl, bl);
 done:
     Py_XDECREF(sl);
@@ -750,6 +830,8 @@ static PyMethodDef methods[] = {
      "Voiced pitch candidates of one r_x row as (frequencies, strengths) lists (candidate_lists)."},
     {"path_step", (PyCFunction)(void (*)(void))path_step, METH_FASTCALL,
      "One Viterbi step of the pitch path (PathCosts.step)."},
+    {"path_forward", (PyCFunction)(void (*)(void))path_forward, METH_FASTCALL,
+     "Normalised Viterbi steps over consecutive frames (OnlineViterbi._advance, frame by frame)."},
     {"live_states", (PyCFunction)(void (*)(void))live_states, METH_FASTCALL,
      "States of the newest frame that can still be on the best path (PathCosts.live_states)."},
     {NULL, NULL, 0, NULL},

@@ -586,8 +586,20 @@ class OnlineViterbi:
         batch instead of one per frame."""
         deltas, logs = state_lists(delta, freq)
         freq_rows = freq.tolist()
-        for t in range(len(deltas)):
-            self._advance(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
+        if _kernels is not None and deltas:  # the steps of _advance in one call
+            first = 0
+            if not self._score:
+                self._advance(deltas[0], logs[0], freq_rows[0][: len(deltas[0])])
+                first = 1
+            if first < len(deltas):
+                self._score, backs = _kernels.path_forward(self._score, self._log_prev, deltas[first:], logs[first:],
+                                                           self._costs.jump, self._costs.vuv)
+                self._back.extend(backs)
+                self._log_prev = logs[-1]
+                self._freqs.extend(row[: len(d)] for row, d in zip(freq_rows[first:], deltas[first:], strict=True))
+        else:
+            for t in range(len(deltas)):
+                self._advance(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
         return self._decide() if deltas else []
 
     def _advance(self, deltas: list[float], logs: list[float], freqs: list[float]) -> None:
