@@ -13,7 +13,10 @@ Per frame (Boersma 1993; Praat's Sound_to_Pitch.cpp and Pitch_pathFinder):
   5. a Viterbi path through the candidates with transition costs voiced_unvoiced_cost and
      octave_jump_cost * |log2(F1 / F2)|, both scaled by 0.01 s / time step as Praat does.
 
-Everything is vectorised over batches of frames with numpy FFTs.  `viterbi_path` decides a whole signal at
+Everything is vectorised over batches of frames with numpy FFTs.  The per-frame scalar steps (picking the
+candidates from r_x, one Viterbi step, the live states of the online path) run in the compiled module
+`_kernels` (_kernels.c) when it is built, and in the numpy/Python code below otherwise; both compute the same
+(test_pitch.py compares them on real speech).  `viterbi_path` decides a whole signal at
 once (offline), `OnlineViterbi` decides each frame as soon as all surviving paths agree on it, or at the
 latest a fixed number of frames after it arrived (online).
 """
@@ -29,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prosody_audio.compiled import kernels as _kernels
 from prosody_audio.config import ProsodyConfig
 
 PERIODS_PER_WINDOW = 3.0  # Praat's value for "To Pitch (ac)" without "very accurate"
@@ -111,7 +115,12 @@ class AutocorrelationPitch:
         self.lag_hi = min(maximum_lag, self.max_lag_r)  # candidate lags i < lag_hi
         self.lag_lo = max(2, math.floor(fs / config.pitch_ceiling_hz))  # lower lags give F >= ceiling
         # any FFT length >= window + max lag avoids circular wrap-around; Praat uses a power of two
-        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)
+        self.nfft = fast_even_length(self.window_length + self.max_lag_r + 1)  # for r_w at lags 0..max_lag_r
+        self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
+        # the frames' autocorrelation is needed at lags 0.._top_lag only: a shorter transform, still exact
+        self.nfft_frames = fast_even_length(self.window_length + self._top_lag + 1)
+        # the compiled single-frame autocorrelation takes a power of two
+        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
         self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
             self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
@@ -129,13 +138,16 @@ class AutocorrelationPitch:
         v, s = config.voicing_threshold, config.silence_threshold
         vuv = config.voiced_unvoiced_cost * 0.01 / config.time_step_s
         self.always_unvoiced_below = max(0.0, (1.0 + v - 2.0 * vuv) * s / (1.0 + v)) if s > 0 else 0.0
-        self._single_buffer = np.zeros(self.nfft, dtype=np.float32)  # zero tail stays zero
+        self._single_buffer = np.zeros(self.nfft_frames, dtype=np.float32)  # zero tail stays zero
         # numpy's stubs type FFT outputs as double precision; the transforms run in the buffers' precision
-        self._spectrum: np.ndarray = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
-        self._power = np.empty(self.nfft // 2 + 1, dtype=np.complex64)
-        self._ac: np.ndarray = np.empty(self.nfft, dtype=np.float32)
+        self._spectrum: np.ndarray = np.empty(self.nfft_frames // 2 + 1, dtype=np.complex64)
+        self._power = np.empty(self.nfft_frames // 2 + 1, dtype=np.complex64)
+        self._ac: np.ndarray = np.empty(self.nfft_frames, dtype=np.float32)
         self._r = np.empty(self.max_lag_r + 1, dtype=np.float32)
         self._floor_lag_ratio = config.pitch_floor_hz / fs  # log2(floor/F) = log2(lag * floor / fs)
+        self._pick_args = (self.lag_lo, self.lag_hi, 0.5 * config.voicing_threshold, config.octave_cost,
+                           self._floor_lag_ratio, self.n_slots, self._sinc_table, SINC_TABLE_STEPS, SINC_DEPTH,
+                           self.max_lag_r, float(self.sample_rate), float(config.pitch_ceiling_hz))
 
     def frame_samples(self, samples: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Windows (n, window_length) and local means (n,) for frame centres (indices into `samples`).
@@ -181,8 +193,11 @@ class AutocorrelationPitch:
         ac = self._autocorrelation(frames - mean32)
         energy = ac[:, :1]
         silent = (energy[:, 0] <= 0.0) | (local_peak == 0.0)
-        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32)
+        r = ac / (np.where(energy > 0, energy, 1.0) * self.window_r32[: self._top_lag + 1])
         r[silent] = 0.0
+        if _kernels is not None:
+            _kernels.pick_candidates(r, r.shape[1], freq, strength, busy, *self._pick_args)
+            return PitchCandidates(freq, strength, relative_peak)
         lo, hi = self.lag_lo, self.lag_hi
         centre = r[:, lo:hi]
         left = r[:, lo - 1 : hi - 1]
@@ -221,22 +236,23 @@ class AutocorrelationPitch:
         return PitchCandidates(freq, strength, relative_peak)
 
     def _autocorrelation(self, centred: np.ndarray) -> np.ndarray:
-        """Autocorrelation of the windowed frames (n, window_length), lags 0..max_lag_r, through the power
+        """Autocorrelation of the windowed frames (n, window_length), lags 0.._top_lag, through the power
         spectrum.  Single precision: r_x needs ~1e-4 relative accuracy, float32 FFTs give ~1e-6."""
         n = centred.shape[0]
-        out = np.empty((n, self.max_lag_r + 1), dtype=np.float32)
+        nfft, lags = self.nfft_frames, self._top_lag + 1
+        out = np.empty((n, lags), dtype=np.float32)
         rows = min(n, FFT_BLOCK_FRAMES)
-        padded = np.zeros((rows, self.nfft), dtype=np.float32)  # zero tail stays zero
-        spectrum: np.ndarray = np.empty((rows, self.nfft // 2 + 1), dtype=np.complex64)
-        ac: np.ndarray = np.empty((rows, self.nfft), dtype=np.float32)
+        padded = np.zeros((rows, nfft), dtype=np.float32)  # zero tail stays zero
+        spectrum: np.ndarray = np.empty((rows, nfft // 2 + 1), dtype=np.complex64)
+        ac: np.ndarray = np.empty((rows, nfft), dtype=np.float32)
         for first in range(0, n, FFT_BLOCK_FRAMES):
             block = centred[first : first + FFT_BLOCK_FRAMES]
             m = block.shape[0]
             np.multiply(block, self.window32, out=padded[:m, : self.window_length])
             np.fft.rfft(padded[:m], axis=1, out=spectrum[:m])
             np.multiply(spectrum[:m], spectrum[:m].conj(), out=spectrum[:m])  # |X|^2, imaginary part 0
-            np.fft.irfft(spectrum[:m], self.nfft, axis=1, out=ac[:m])
-            out[first : first + m] = ac[:m, : self.max_lag_r + 1]
+            np.fft.irfft(spectrum[:m], nfft, axis=1, out=ac[:m])
+            out[first : first + m] = ac[:m, :lags]
         return out
 
     def candidate_lists(self, frame: np.ndarray, local_mean: float, global_peak: float
@@ -244,6 +260,10 @@ class AutocorrelationPitch:
         """`candidates` for a single frame (online hot path): the same steps with Python scalars where numpy's
         per-call overhead would dominate, and preallocated FFT buffers.  Returns (frequencies, strengths,
         relative_peak), strongest first."""
+        if _kernels is not None and frame.dtype == np.float64 and frame.flags.c_contiguous:
+            return _kernels.frame_candidates(frame, local_mean, global_peak, self.window32, self._peak_slice.start,
+                                             self._peak_slice.stop, self.always_unvoiced_below,
+                                             self.inverse_window_r32, self._nfft_power_of_two, *self._pick_args)
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
@@ -252,16 +272,23 @@ class AutocorrelationPitch:
         relative_peak = min(local_peak / global_peak, 1.0) if global_peak > 0 else 0.0
         if relative_peak < self.always_unvoiced_below:
             return [], [], relative_peak
-        spectrum = np.fft.rfft(buf, out=self._spectrum)
-        np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
-        ac = np.fft.irfft(self._power, self.nfft, out=self._ac)
+        top = self._top_lag
+        if _kernels is not None:  # numpy.fft builds its plan on every call: 3-4x the cost of the transform
+            ac = self._ac[: top + 1]
+            _kernels.autocorrelation(windowed, self._nfft_power_of_two, ac)
+        else:
+            spectrum = np.fft.rfft(buf, out=self._spectrum)
+            np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
+            ac = np.fft.irfft(self._power, self.nfft_frames, out=self._ac)
         energy = float(ac[0])
         if energy <= 0.0 or local_peak == 0.0:
             return [], [], relative_peak
         lo, hi = self.lag_lo, self.lag_hi
-        top = min(self.max_lag_r, hi + SINC_DEPTH)  # the last lag the interpolation below can reach
         r = np.multiply(ac[: top + 1], self.inverse_window_r32[: top + 1], out=self._r[: top + 1])
         r *= np.float32(1.0 / energy)
+        if _kernels is not None:
+            compiled_freqs, compiled_strengths = _kernels.pick_row_lists(r, *self._pick_args)
+            return compiled_freqs, compiled_strengths, relative_peak
         centre = r[lo:hi]
         is_max = (centre > 0.5 * self.config.voicing_threshold) & (centre > r[lo - 1 : hi - 1]) & (
             centre >= r[lo + 1 : hi + 1])
@@ -380,6 +407,9 @@ class PathCosts:
         envelope of the voiced tents; that minimum is bounded below by the envelope at the range ends and,
         between neighbouring tents, by the lower of the two where they cross.  Ties count as live.
         """
+        if _kernels is not None:
+            return set(_kernels.live_states(score, log_f, self.vuv, self.jump, self.max_transition, self.log_lo,
+                                            self.log_hi))
         n = len(score)
         if n == 1:
             return {0}
@@ -417,6 +447,8 @@ class PathCosts:
     def step(self, score: list[float], log_prev: list[float], delta_cur: list[float], log_cur: list[float]
              ) -> tuple[list[float], list[int]]:
         """New scores of the current states and the best previous state of each."""
+        if _kernels is not None:
+            return _kernels.path_step(score, log_prev, delta_cur, log_cur, self.jump, self.vuv, False)
         kp, kc = len(score), len(delta_cur)
         if kp == 1:  # previous frame unvoiced only: every state comes from it
             s0 = score[0]
@@ -554,14 +586,30 @@ class OnlineViterbi:
         batch instead of one per frame."""
         deltas, logs = state_lists(delta, freq)
         freq_rows = freq.tolist()
-        for t in range(len(deltas)):
-            self._advance(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
+        if _kernels is not None and deltas:  # the steps of _advance in one call
+            first = 0
+            if not self._score:
+                self._advance(deltas[0], logs[0], freq_rows[0][: len(deltas[0])])
+                first = 1
+            if first < len(deltas):
+                self._score, backs = _kernels.path_forward(self._score, self._log_prev, deltas[first:], logs[first:],
+                                                           self._costs.jump, self._costs.vuv)
+                self._back.extend(backs)
+                self._log_prev = logs[-1]
+                self._freqs.extend(row[: len(d)] for row, d in zip(freq_rows[first:], deltas[first:], strict=True))
+        else:
+            for t in range(len(deltas)):
+                self._advance(deltas[t], logs[t], freq_rows[t][: len(deltas[t])])
         return self._decide() if deltas else []
 
     def _advance(self, deltas: list[float], logs: list[float], freqs: list[float]) -> None:
         if not self._score:
             self._score = deltas
             self._back.append([0] * len(deltas))
+        elif _kernels is not None:  # the step and the normalisation below in one call
+            self._score, back = _kernels.path_step(self._score, self._log_prev, deltas, logs, self._costs.jump,
+                                                   self._costs.vuv, True)
+            self._back.append(back)
         else:
             score, back = self._costs.step(self._score, self._log_prev, deltas, logs)
             top = max(score)

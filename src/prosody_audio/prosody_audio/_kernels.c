@@ -1,0 +1,844 @@
+/* Compiled inner loops of pitch.py: the per-frame steps that are a handful of scalar operations each,
+ * where Python's and numpy's per-call overhead costs more than the arithmetic (candidate picking from
+ * r_x, one Viterbi step, the live states of the online path).
+ *
+ * Each function computes exactly what its Python counterpart in pitch.py does, in the same order of
+ * operations (IEEE double, no fast-math), so the pure-Python/numpy path stays the reference and the
+ * fallback when this module is not built.  Plain C99 and the CPython API only (buffers, lists, floats).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---------------------------------------------------------------------------------------------- */
+/* candidate picking (AutocorrelationPitch.candidates / candidate_lists, steps 3 of pitch.py)      */
+
+typedef struct {
+    double score;  /* strength - octave_cost * log2(lag * floor / fs): the ranking */
+    double lag;    /* parabolic maximum (fractional lag) */
+} Peak;
+
+typedef struct {
+    int lo, hi;             /* candidate lags i with lo <= i < hi */
+    float threshold;        /* 0.5 * voicing threshold, compared in single precision as numpy does */
+    double octave_cost;
+    double floor_lag_ratio; /* pitch floor / sample rate */
+    int slots;              /* voiced candidates kept per frame */
+    const double *sinc;     /* (steps + 1) x 2 depth weights */
+    int sinc_steps, sinc_depth;
+    int max_lag;            /* last lag of r_x (Praat's brent_ixmax): the interpolation stops there */
+    double sample_rate, ceiling;
+} PickParams;
+
+/* Voiced candidates of one frame's r_x (row of length n_lags), strongest (by score) first.  Returns
+ * how many were written to freq/strength (at most slots).  `peaks` has room for hi - lo entries. */
+static int pick_row(const float *r, Py_ssize_t n_lags, const PickParams *p, Peak *peaks, double *freq,
+                    double *strength) {
+    int n_peaks = 0;
+    for (int i = p->lo; i < p->hi; i++) {
+        float c = r[i];
+        if (!(c > p->threshold && c > r[i - 1] && c >= r[i + 1])) continue;
+        double y0 = (double)r[i - 1], y1 = (double)c, y2 = (double)r[i + 1];
+        double dr = 0.5 * (y2 - y0);
+        double d2r = 2.0 * y1 - y0 - y2;
+        if (d2r <= 0) d2r = INFINITY; /* no curvature: keep the integer lag */
+        double lag = i + dr / d2r;
+        double first = y1 + 0.5 * dr * dr / d2r;
+        if (first > 1.0) first = 1.0 / first;
+        double score = first - p->octave_cost * log2(lag * p->floor_lag_ratio);
+        /* insertion into the kept top `slots`, stable: equal scores keep increasing lag order */
+        int pos = n_peaks < p->slots ? n_peaks : p->slots;
+        while (pos > 0 && peaks[pos - 1].score < score) pos--;
+        if (pos >= p->slots) continue;
+        int last = n_peaks < p->slots ? n_peaks : p->slots - 1;
+        memmove(peaks + pos + 1, peaks + pos, (size_t)(last - pos) * sizeof(Peak));
+        peaks[pos].score = score;
+        peaks[pos].lag = lag;
+        if (n_peaks < p->slots) n_peaks++;
+    }
+    int width = 2 * p->sinc_depth;
+    int n_out = 0;
+    for (int k = 0; k < n_peaks; k++) {
+        double lag = peaks[k].lag;
+        double base = floor(lag);
+        const double *w = p->sinc + (Py_ssize_t)nearbyint((lag - base) * p->sinc_steps) * width;
+        long b = (long)base;
+        double s = 0.0;
+        for (int o = 0; o < width; o++) { /* lags base - depth + 1 ... base + depth, mirrored at 0 */
+            long j = labs(b - p->sinc_depth + 1 + o);
+            if (j <= p->max_lag && j < n_lags) s += w[o] * (double)r[j];
+        }
+        if (s > 1.0) s = 1.0 / s;
+        double f = p->sample_rate / lag;
+        if (f < p->ceiling && f > 0) {
+            freq[n_out] = f;
+            strength[n_out] = s;
+            n_out++;
+        }
+    }
+    return n_out;
+}
+
+static int parse_pick_params(PyObject *const *args, PickParams *p, Py_buffer *sinc) {
+    /* args: lo, hi, threshold, octave_cost, floor_lag_ratio, slots, sinc_table, sinc_steps, sinc_depth,
+     * max_lag, sample_rate, ceiling */
+    p->lo = (int)PyLong_AsLong(args[0]);
+    p->hi = (int)PyLong_AsLong(args[1]);
+    p->threshold = (float)PyFloat_AsDouble(args[2]);
+    p->octave_cost = PyFloat_AsDouble(args[3]);
+    p->floor_lag_ratio = PyFloat_AsDouble(args[4]);
+    p->slots = (int)PyLong_AsLong(args[5]);
+    if (PyErr_Occurred()) return -1;
+    if (PyObject_GetBuffer(args[6], sinc, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    p->sinc = (const double *)sinc->buf;
+    p->sinc_steps = (int)PyLong_AsLong(args[7]);
+    p->sinc_depth = (int)PyLong_AsLong(args[8]);
+    p->max_lag = (int)PyLong_AsLong(args[9]);
+    p->sample_rate = PyFloat_AsDouble(args[10]);
+    p->ceiling = PyFloat_AsDouble(args[11]);
+    if (PyErr_Occurred()) {
+        PyBuffer_Release(sinc);
+        return -1;
+    }
+    if (p->lo < 1 || p->hi <= p->lo || p->slots < 1 || p->sinc_depth < 1 || p->sinc_steps < 1 ||
+        sinc->len < (Py_ssize_t)sizeof(double) * (p->sinc_steps + 1) * 2 * p->sinc_depth) {
+        PyBuffer_Release(sinc);
+        PyErr_SetString(PyExc_ValueError, "pick parameters: bad lag range, slots or sinc table size");
+        return -1;
+    }
+    return 0;
+}
+
+/* pick_candidates(r, n_lags, freq_out, strength_out, rows, *params): for each frame row of the float32
+ * matrix r (n x n_lags), write its voiced candidates to row rows[k] of the float64 matrices freq_out and
+ * strength_out (n_out x slots, zero where empty). */
+static PyObject *pick_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 17) {
+        PyErr_SetString(PyExc_TypeError, "pick_candidates: expected 17 arguments");
+        return NULL;
+    }
+    Py_buffer r, fo, so, rows, sinc;
+    PickParams p;
+    Py_ssize_t n_lags = PyLong_AsSsize_t(args[1]);
+    if (n_lags == -1 && PyErr_Occurred()) return NULL;
+    if (PyObject_GetBuffer(args[0], &r, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &fo, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_r;
+    if (PyObject_GetBuffer(args[3], &so, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_fo;
+    if (PyObject_GetBuffer(args[4], &rows, PyBUF_C_CONTIGUOUS) < 0) goto fail_so;
+    if (parse_pick_params(args + 5, &p, &sinc) < 0) goto fail_rows;
+    Py_ssize_t n = n_lags > 0 ? r.len / (Py_ssize_t)sizeof(float) / n_lags : 0;
+    Py_ssize_t n_out = fo.len / (Py_ssize_t)sizeof(double) / p.slots;
+    if (r.itemsize != sizeof(float) || rows.itemsize != sizeof(long long) || fo.len != so.len ||
+        rows.len / (Py_ssize_t)sizeof(long long) != n || n_lags <= p.hi) {
+        PyErr_SetString(PyExc_ValueError, "pick_candidates: expected float32 r (n x n_lags > hi), int64 rows (n), "
+                                          "float64 outputs of equal size");
+        goto fail_all;
+    }
+    Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(p.slots + 1));
+    if (!peaks) {
+        PyErr_NoMemory();
+        goto fail_all;
+    }
+    const float *rm = (const float *)r.buf;
+    const long long *row_index = (const long long *)rows.buf;
+    double *fm = (double *)fo.buf, *sm = (double *)so.buf;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        long long out_row = row_index[k];
+        if (out_row < 0 || out_row >= n_out) continue;
+        pick_row(rm + k * n_lags, n_lags, &p, peaks, fm + out_row * p.slots, sm + out_row * p.slots);
+    }
+    PyMem_Free(peaks);
+    PyBuffer_Release(&sinc);
+    PyBuffer_Release(&rows);
+    PyBuffer_Release(&so);
+    PyBuffer_Release(&fo);
+    PyBuffer_Release(&r);
+    Py_RETURN_NONE;
+fail_all:
+    PyBuffer_Release(&sinc);
+fail_rows:
+    PyBuffer_Release(&rows);
+fail_so:
+    PyBuffer_Release(&so);
+fail_fo:
+    PyBuffer_Release(&fo);
+fail_r:
+    PyBuffer_Release(&r);
+    return NULL;
+}
+
+static PyObject *list_from(const double *values, int n) {
+    PyObject *list = PyList_New(n);
+    if (!list) return NULL;
+    for (int i = 0; i < n; i++) {
+        PyObject *v = PyFloat_FromDouble(values[i]);
+        if (!v) {
+            Py_DECREF(list);
+            return NULL;
+        }
+        PyList_SET_ITEM(list, i, v);
+    }
+    return list;
+}
+
+/* pick_row_lists(r, *params) -> (frequencies, strengths): candidate_lists' picking for one frame. */
+static PyObject *pick_row_lists(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 13) {
+        PyErr_SetString(PyExc_TypeError, "pick_row_lists: expected 13 arguments");
+        return NULL;
+    }
+    Py_buffer r, sinc;
+    PickParams p;
+    if (PyObject_GetBuffer(args[0], &r, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (parse_pick_params(args + 1, &p, &sinc) < 0) {
+        PyBuffer_Release(&r);
+        return NULL;
+    }
+    Py_ssize_t n_lags = r.len / (Py_ssize_t)sizeof(float);
+    PyObject *result = NULL;
+    if (r.itemsize != sizeof(float) || n_lags <= p.hi) {
+        PyErr_SetString(PyExc_ValueError, "pick_row_lists: expected a float32 r longer than hi");
+    } else {
+        Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(p.slots + 1));
+        double *buf = PyMem_Malloc(sizeof(double) * 2 * (size_t)p.slots);
+        if (!peaks || !buf) {
+            PyErr_NoMemory();
+        } else {
+            int m = pick_row((const float *)r.buf, n_lags, &p, peaks, buf, buf + p.slots);
+            PyObject *fl = list_from(buf, m), *sl = fl ? list_from(buf + p.slots, m) : NULL;
+            if (fl && sl) result = PyTuple_Pack(2, fl, sl);
+            Py_XDECREF(fl);
+            Py_XDECREF(sl);
+        }
+        PyMem_Free(peaks);
+        PyMem_Free(buf);
+    }
+    PyBuffer_Release(&sinc);
+    PyBuffer_Release(&r);
+    return result;
+}
+
+/* ---------------------------------------------------------------------------------------------- */
+/* Viterbi (PathCosts.step, PathCosts.live_states)                                                 */
+
+/* Python list of floats -> malloc'ed array (caller frees); *n gets the length. */
+static double *doubles_of(PyObject *list, Py_ssize_t *n) {
+    if (!PyList_Check(list)) {
+        PyErr_SetString(PyExc_TypeError, "expected a list of floats");
+        return NULL;
+    }
+    *n = PyList_GET_SIZE(list);
+    double *out = PyMem_Malloc(sizeof(double) * (size_t)(*n > 0 ? *n : 1));
+    if (!out) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < *n; i++) {
+        out[i] = PyFloat_AsDouble(PyList_GET_ITEM(list, i));
+    }
+    if (PyErr_Occurred()) {
+        PyMem_Free(out);
+        return NULL;
+    }
+    return out;
+}
+
+/* One Viterbi step on arrays: new_score (kc) and back (kc) from score/log_prev (kp) and delta/log_cur (kc). */
+static void step_core(const double *score, Py_ssize_t kp, const double *log_prev, const double *delta,
+                      Py_ssize_t kc, const double *log_cur, double jump, double vuv, int normalize,
+                      double *new_score, long *back) {
+    for (Py_ssize_t j = 0; j < kc; j++) {
+        double best;
+        long arg = 0;
+        if (j == 0) {
+            best = score[0];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - vuv;
+                if (value > best) best = value, arg = (long)i;
+            }
+        } else {
+            best = score[0] - vuv;
+            double lj = log_cur[j];
+            for (Py_ssize_t i = 1; i < kp; i++) {
+                double value = score[i] - jump * fabs(log_prev[i] - lj);
+                if (value > best) best = value, arg = (long)i;
+            }
+        }
+        new_score[j] = best + delta[j];
+        back[j] = arg;
+    }
+    if (normalize) {
+        double top = new_score[0];
+        for (Py_ssize_t j = 1; j < kc; j++)
+            if (new_score[j] > top) top = new_score[j];
+        for (Py_ssize_t j = 0; j < kc; j++) new_score[j] = new_score[j] - top;
+    }
+}
+
+static PyObject *longs_list(const long *values, Py_ssize_t n) {
+    PyObject *list = PyList_New(n);
+    if (!list) return NULL;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        PyObject *v = PyLong_FromLong(values[j]);
+        if (!v) {
+            Py_DECREF(list);
+            return NULL;
+        }
+        PyList_SET_ITEM(list, j, v);
+    }
+    return list;
+}
+
+/* path_forward(score, log_prev, deltas, logs, jump, vuv) -> (score, backs): path_step(..., normalize=True)
+ * over consecutive frames (lists of per-frame lists), as OnlineViterbi._advance frame by frame. */
+static PyObject *path_forward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "path_forward: expected 6 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    if (!PyList_Check(args[2]) || !PyList_Check(args[3]) || PyList_GET_SIZE(args[2]) != PyList_GET_SIZE(args[3])) {
+        PyErr_SetString(PyExc_TypeError, "path_forward: deltas and logs must be lists of equal length");
+        return NULL;
+    }
+    Py_ssize_t n = PyList_GET_SIZE(args[2]), kp, kl;
+    double *score = NULL, *log_prev = NULL, *delta = NULL, *log_cur = NULL, *new_score = NULL;
+    long *back = NULL;
+    PyObject *backs = NULL, *result = NULL;
+    if (!(score = doubles_of(args[0], &kp)) || !(log_prev = doubles_of(args[1], &kl))) goto done;
+    if (kp < 1 || kl < kp) {
+        PyErr_SetString(PyExc_ValueError, "path_forward: empty score or fewer log-frequencies than states");
+        goto done;
+    }
+    backs = PyList_New(n);
+    if (!backs) goto done;
+    for (Py_ssize_t t = 0; t < n; t++) {
+        Py_ssize_t kc, klc;
+        if (!(delta = doubles_of(PyList_GET_ITEM(args[2], t), &kc)) ||
+            !(log_cur = doubles_of(PyList_GET_ITEM(args[3], t), &klc)))
+            goto done;
+        if (kc < 1 || klc < kc) {
+            PyErr_SetString(PyExc_ValueError, "path_forward: empty frame or fewer log-frequencies than states");
+            goto done;
+        }
+        new_score = PyMem_Malloc(sizeof(double) * (size_t)kc);
+        back = PyMem_Malloc(sizeof(long) * (size_t)kc);
+        if (!new_score || !back) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        step_core(score, kp, log_prev, delta, kc, log_cur, jump, vuv, 1, new_score, back);
+        PyObject *bl = longs_list(back, kc);
+        if (!bl) goto done;
+        PyList_SET_ITEM(backs, t, bl);
+        PyMem_Free(score), PyMem_Free(log_prev), PyMem_Free(delta), PyMem_Free(back);
+        score = new_score, log_prev = log_cur, kp = kc;
+        new_score = NULL, log_cur = NULL, delta = NULL, back = NULL;
+    }
+    PyObject *sl = list_from(score, (int)kp);
+    if (sl) {
+        result = PyTuple_Pack(2, sl, backs);
+        Py_DECREF(sl);
+    }
+done:
+    Py_XDECREF(backs);
+    PyMem_Free(score);
+    PyMem_Free(log_prev);
+    PyMem_Free(delta);
+    PyMem_Free(log_cur);
+    PyMem_Free(new_score);
+    PyMem_Free(back);
+    return result;
+}
+
+/* path_step(score, log_prev, delta_cur, log_cur, jump, vuv, normalize) -> (new_score, back).
+ * state 0 unvoiced: voiced<->unvoiced costs vuv, voiced->voiced jump * |log2 F1 - log2 F2|; the first
+ * best previous state wins ties.  normalize: subtract the best new score (OnlineViterbi._advance). */
+static PyObject *path_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "path_step: expected 7 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    int normalize = PyObject_IsTrue(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t kp, kl, kc, klc;
+    double *score = NULL, *log_prev = NULL, *delta = NULL, *log_cur = NULL, *new_score = NULL;
+    long *back = NULL;
+    PyObject *result = NULL, *sl = NULL, *bl = NULL;
+    if (!(score = doubles_of(args[0], &kp)) || !(log_prev = doubles_of(args[1], &kl)) ||
+        !(delta = doubles_of(args[2], &kc)) || !(log_cur = doubles_of(args[3], &klc)))
+        goto done;
+    if (kp < 1 || kc < 1 || kl < kp || klc < kc) {
+        PyErr_SetString(PyExc_ValueError, "path_step: empty frame or fewer log-frequencies than states");
+        goto done;
+    }
+    new_score = PyMem_Malloc(sizeof(double) * (size_t)kc);
+    back = PyMem_Malloc(sizeof(long) * (size_t)kc);
+    if (!new_score || !back) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    step_core(score, kp, log_prev, delta, kc, log_cur, jump, vuv, normalize, new_score, back);
+    sl = list_from(new_score, (int)kc);
+    bl = sl ? longs_list(back, kc) : NULL;
+    if (!bl) goto done;
+    result = PyTuple_Pack(2, sl, bl);
+done:
+    Py_XDECREF(sl);
+    Py_XDECREF(bl);
+    PyMem_Free(score);
+    PyMem_Free(log_prev);
+    PyMem_Free(delta);
+    PyMem_Free(log_cur);
+    PyMem_Free(new_score);
+    PyMem_Free(back);
+    return result;
+}
+
+typedef struct {
+    double log_f, value;
+} Tent;
+
+static int tent_order(const void *a, const void *b) { /* as Python's sort of (log_f, value) tuples */
+    const Tent *x = a, *y = b;
+    if (x->log_f != y->log_f) return x->log_f < y->log_f ? -1 : 1;
+    if (x->value != y->value) return x->value < y->value ? -1 : 1;
+    return 0;
+}
+
+/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
+ * increasing (PathCosts.live_states, which documents the reasoning). */
+static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
+    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
+           log_hi = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n, nl;
+    double *score = NULL, *log_f = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    char *live = NULL;
+    PyObject *result = NULL;
+    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
+    if (n < 1 || nl < n) {
+        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
+        goto done;
+    }
+    live = PyMem_Calloc((size_t)n, 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (n == 1) {
+        live[0] = 1;
+    } else {
+        double v0 = score[0], best_voiced = score[1];
+        for (Py_ssize_t s = 2; s < n; s++)
+            if (score[s] > best_voiced) best_voiced = score[s];
+        double floor_ = (v0 > best_voiced ? v0 : best_voiced) - max_transition;
+        Py_ssize_t nv = 0;
+        for (Py_ssize_t s = 1; s < n; s++)
+            if (score[s] >= floor_) voiced[nv++] = s;
+        if (v0 >= best_voiced - vuv) {
+            live[0] = 1;
+        } else if (v0 >= floor_) {
+            for (Py_ssize_t k = 0; k < nv; k++) tents[k].log_f = log_f[voiced[k]], tents[k].value = score[voiced[k]];
+            qsort(tents, (size_t)nv, sizeof(Tent), tent_order);
+            double lower = -INFINITY, upper_end = -INFINITY;
+            for (Py_ssize_t k = 0; k < nv; k++) {
+                double a = tents[k].value - jump * (tents[k].log_f - log_lo);
+                double b = tents[k].value - jump * (log_hi - tents[k].log_f);
+                if (k == 0 || a > lower) lower = a;
+                if (k == 0 || b > upper_end) upper_end = b;
+            }
+            if (upper_end < lower) lower = upper_end;
+            for (Py_ssize_t k = 0; k + 1 < nv; k++) {
+                double la = tents[k].log_f, va = tents[k].value, lb = tents[k + 1].log_f, vb = tents[k + 1].value;
+                double gap = jump * (lb - la);
+                double m = 0.5 * (va + vb - gap);
+                if (va - gap > m) m = va - gap;
+                if (vb - gap > m) m = vb - gap;
+                if (m < lower) lower = m;
+            }
+            if (v0 - vuv >= lower) live[0] = 1;
+        }
+        double from_unvoiced = v0 - vuv;
+        for (Py_ssize_t k = 0; k < nv; k++) {
+            Py_ssize_t s = voiced[k];
+            double vs = score[s];
+            if (vs < from_unvoiced) continue;
+            double ls = log_f[s];
+            int beaten = 0;
+            for (Py_ssize_t q = 0; q < nv; q++) {
+                double vb = score[voiced[q]];
+                if (vb > vs && vs < vb - jump * fabs(log_f[voiced[q]] - ls)) {
+                    beaten = 1;
+                    break;
+                }
+            }
+            if (!beaten) live[s] = 1;
+        }
+    }
+    Py_ssize_t count = 0;
+    for (Py_ssize_t s = 0; s < n; s++) count += live[s];
+    result = PyList_New(count);
+    if (!result) goto done;
+    for (Py_ssize_t s = 0, k = 0; s < n; s++) {
+        if (!live[s]) continue;
+        PyObject *v = PyLong_FromSsize_t(s);
+        if (!v) {
+            Py_CLEAR(result);
+            goto done;
+        }
+        PyList_SET_ITEM(result, k++, v);
+    }
+done:
+    PyMem_Free(score);
+    PyMem_Free(log_f);
+    PyMem_Free(voiced);
+    PyMem_Free(tents);
+    PyMem_Free(live);
+    return result;
+}
+
+
+/* ---------------------------------------------------------------------------------------------- */
+/* autocorrelation of one frame through a power-of-two FFT with cached tables (the online path:      */
+/* numpy.fft rebuilds its plan on every call, which costs ten times the transform of one frame)      */
+
+/* the transforms run in single precision (four lanes per SSE vector; r_x needs ~1e-4 relative accuracy,
+ * as the numpy path's float32 FFTs), the pre- and post-processing of the half-size trick in double */
+typedef float fft_real;
+
+typedef struct {
+    int n;            /* real transform length (power of two) */
+    double *cos_t;    /* cos(2 pi k / n), k = 0 .. n/2 */
+    double *sin_t;    /* sin(2 pi k / n) */
+    int *bitrev;      /* bit reversal of 0 .. n/2 - 1 */
+    fft_real *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
+    fft_real *re, *im; /* work buffers, n/2 + 1 each */
+} Plan;
+
+#define MAX_PLANS 8
+static Plan plans[MAX_PLANS];
+static int n_plans = 0;
+
+static const Plan *plan_for(int n) {
+    for (int i = 0; i < n_plans; i++)
+        if (plans[i].n == n) return &plans[i];
+    if (n_plans == MAX_PLANS) {
+        PyErr_SetString(PyExc_RuntimeError, "autocorrelation: too many different FFT lengths");
+        return NULL;
+    }
+    int m = n / 2, bits = 0;
+    while ((1 << bits) < m) bits++;
+    Plan *p = &plans[n_plans];
+    p->cos_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->sin_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
+    p->bitrev = PyMem_RawMalloc(sizeof(int) * (size_t)m);
+    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
+    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
+    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
+    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
+    if (!p->cos_t || !p->sin_t || !p->bitrev || !p->re || !p->im || !p->tw_re || !p->tw_im) {
+        PyMem_RawFree(p->cos_t), PyMem_RawFree(p->sin_t), PyMem_RawFree(p->bitrev);
+        PyMem_RawFree(p->re), PyMem_RawFree(p->im), PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im);
+        PyErr_NoMemory();
+        return NULL;
+    }
+    const double two_pi = 6.283185307179586476925287;
+    for (int k = 0; k <= m; k++) {
+        p->cos_t[k] = cos(two_pi * k / n);
+        p->sin_t[k] = sin(two_pi * k / n);
+    }
+    for (int half = 1; half < m; half <<= 1) {
+        for (int k = 0; k < half; k++) { /* the n-point table at stride n / (2 half) */
+            p->tw_re[half + k] = (fft_real)p->cos_t[k * (n / (2 * half))];
+            p->tw_im[half + k] = (fft_real)p->sin_t[k * (n / (2 * half))];
+        }
+    }
+    for (int i = 0; i < m; i++) {
+        int r = 0;
+        for (int b = 0; b < bits; b++)
+            if (i & (1 << b)) r |= 1 << (bits - 1 - b);
+        p->bitrev[i] = r;
+    }
+    p->n = n;
+    n_plans++;
+    return p;
+}
+
+/* in place, complex, size m = n/2, radix 2; sign -1 forward, +1 inverse (unscaled).  The m-point
+ * twiddles e^(-+2 pi i t / m) are the n-point table at 2t. */
+static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im, int sign) {
+    int m = p->n / 2;
+    for (int i = 0; i < m; i++) {
+        int j = p->bitrev[i];
+        if (i < j) {
+            fft_real t = re[i]; re[i] = re[j]; re[j] = t;
+            t = im[i]; im[i] = im[j]; im[j] = t;
+        }
+    }
+    for (int i = 0; i < m; i += 2) { /* first stage: no twiddles */
+        fft_real tr = re[i + 1], ti = im[i + 1];
+        re[i + 1] = re[i] - tr, im[i + 1] = im[i] - ti;
+        re[i] += tr, im[i] += ti;
+    }
+    for (int half = 2; half < m; half <<= 1) {
+        const fft_real *twr = p->tw_re + half, *twi = p->tw_im + half;
+        for (int i = 0; i < m; i += 2 * half) {
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
+            for (int k = 0; k < half; k++) { /* contiguous: the compiler vectorises this loop */
+                fft_real wr = twr[k], wi = sign * twi[k];
+                fft_real tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
+                br[k] = ar[k] - tr, bi[k] = ai[k] - ti;
+                ar[k] += tr, ai[k] += ti;
+            }
+        }
+    }
+}
+
+static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout);
+
+/* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
+ * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
+static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "autocorrelation: expected 3 arguments");
+        return NULL;
+    }
+    long n = PyLong_AsLong(args[1]);
+    if (n == -1 && PyErr_Occurred()) return NULL;
+    Py_buffer x, out;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &out, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(float), nout = out.len / (Py_ssize_t)sizeof(float);
+    const Plan *p = NULL;
+    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || n < 4 || (n & (n - 1)) ||
+        nx + nout > n) {
+        PyErr_SetString(PyExc_ValueError, "autocorrelation: expected float32 x and out with len(x) + len(out) "
+                                          "<= n, n a power of two >= 4");
+    } else {
+        p = plan_for((int)n);
+    }
+    if (!p) {
+        PyBuffer_Release(&x);
+        PyBuffer_Release(&out);
+        return NULL;
+    }
+    autocorrelate(p, (const float *)x.buf, nx, (float *)out.buf, nout);
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&out);
+    Py_RETURN_NONE;
+}
+
+/* the transform behind autocorrelation(): rs[t] = sum_j xs[j] xs[j + t], t < nout (nx + nout <= n) */
+static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout) {
+    int m = p->n / 2;
+    fft_real *re = p->re, *im = p->im;
+    for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
+        re[i] = 2 * i < nx ? xs[2 * i] : 0.0f;
+        im[i] = 2 * i + 1 < nx ? xs[2 * i + 1] : 0.0f;
+    }
+    fft_half(p, re, im, -1);
+    /* power spectrum P_k = |X_k|^2, k = 0 .. m, X_k = E_k + e^(-2 pi i k / n) O_k, kept in re[] */
+    re[m] = re[0], im[m] = im[0];
+    for (int k = 0, q = m; k <= q; k++, q--) {
+        double pk, pq;
+        for (int pass = 0; pass < 2; pass++) {
+            int a = pass ? q : k, b = pass ? k : q;
+            double er = 0.5 * (re[a] + re[b]), ei = 0.5 * (im[a] - im[b]);
+            double or_ = 0.5 * (im[a] + im[b]), oi = -0.5 * (re[a] - re[b]);
+            double c = p->cos_t[a], s = -p->sin_t[a];
+            double xr = er + c * or_ - s * oi, xi = ei + c * oi + s * or_;
+            if (pass) pq = xr * xr + xi * xi; else pk = xr * xr + xi * xi;
+        }
+        re[k] = (fft_real)pk, re[q] = (fft_real)pq;
+    }
+    /* inverse: Y_k = (P_k + P_(m-k)) / 2 + i e^(2 pi i k / n) (P_k - P_(m-k)) / 2, y = IFFT_m(Y),
+     * r[2t] = Re y[t], r[2t+1] = Im y[t] */
+    for (int k = 0, q = m; k <= q; k++, q--) {
+        double pk = re[k], pq = re[q];
+        double ek = 0.5 * (pk + pq), dk = 0.5 * (pk - pq);
+        double ck = p->cos_t[k], sk = p->sin_t[k], cq = p->cos_t[q], sq = p->sin_t[q];
+        /* i e^(i theta) d = -d sin + i d cos */
+        double yr_k = ek - dk * sk, yi_k = dk * ck;
+        double yr_q = ek + dk * sq, yi_q = -dk * cq; /* at q: P_q - P_k = -2 dk */
+        re[k] = (fft_real)yr_k, im[k] = (fft_real)yi_k;
+        re[q] = (fft_real)yr_q, im[q] = (fft_real)yi_q;
+    }
+    fft_half(p, re, im, +1);
+    for (Py_ssize_t t = 0; t < nout; t++) {
+        double v = (t & 1) ? (double)im[t / 2] : (double)re[t / 2];
+        rs[t] = (float)(v / m);
+    }
+}
+
+/* frame_candidates(frame, local_mean, global_peak, window, peak_lo, peak_hi, always_unvoiced_below,
+ * inverse_window_r, n, *pick params) -> (frequencies, strengths, relative_peak): all of
+ * AutocorrelationPitch.candidate_lists for one float64 frame (window_length samples), in its order of
+ * operations: centre and window in single precision, local peak over [peak_lo, peak_hi), skip frames too
+ * quiet to be voiced, autocorrelation (n-point FFT), r_x = r_a / r_w / r_a(0), candidate picking. */
+static PyObject *frame_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 21) {
+        PyErr_SetString(PyExc_TypeError, "frame_candidates: expected 21 arguments");
+        return NULL;
+    }
+    double local_mean = PyFloat_AsDouble(args[1]), global_peak = PyFloat_AsDouble(args[2]);
+    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4]), peak_hi = PyLong_AsSsize_t(args[5]);
+    double always_unvoiced_below = PyFloat_AsDouble(args[6]);
+    long n = PyLong_AsLong(args[8]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer frame, window, inverse_r, sinc;
+    PickParams pp;
+    PyObject *result = NULL;
+    float *buf = NULL;
+    double *out = NULL;
+    Peak *peaks = NULL;
+    if (PyObject_GetBuffer(args[0], &frame, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[3], &window, PyBUF_C_CONTIGUOUS) < 0) goto fail_frame;
+    if (PyObject_GetBuffer(args[7], &inverse_r, PyBUF_C_CONTIGUOUS) < 0) goto fail_window;
+    if (parse_pick_params(args + 9, &pp, &sinc) < 0) goto fail_inverse;
+    Py_ssize_t length = frame.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
+    if (frame.itemsize != sizeof(double) || window.itemsize != sizeof(float) || inverse_r.itemsize != sizeof(float) ||
+        window.len / (Py_ssize_t)sizeof(float) != length || inverse_r.len / (Py_ssize_t)sizeof(float) <= top ||
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        PyErr_SetString(PyExc_ValueError, "frame_candidates: expected a float64 frame, a float32 window of its "
+                                          "length, float32 1/r_w past the last lag, n a power of two >= frame + lags");
+        goto done;
+    }
+    const Plan *plan = plan_for((int)n);
+    buf = PyMem_Malloc(sizeof(float) * (size_t)(length + top + 1));
+    out = PyMem_Malloc(sizeof(double) * 2 * (size_t)pp.slots);
+    peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
+    if (!plan || !buf || !out || !peaks) {
+        if (!PyErr_Occurred()) PyErr_NoMemory();
+        goto done;
+    }
+    const double *xs = (const double *)frame.buf;
+    const float *ws = (const float *)window.buf;
+    float mean32 = (float)local_mean, local_peak = 0.0f;
+    for (Py_ssize_t j = 0; j < length; j++) {
+        buf[j] = (float)(xs[j] - (double)mean32) * ws[j];
+        if (j >= peak_lo && j < peak_hi && fabsf(buf[j]) > local_peak) local_peak = fabsf(buf[j]);
+    }
+    double peak = (double)local_peak;
+    double relative_peak = global_peak > 0 ? (peak / global_peak < 1.0 ? peak / global_peak : 1.0) : 0.0;
+    int m = 0;
+    if (relative_peak >= always_unvoiced_below) {
+        float *r = buf + length;
+        autocorrelate(plan, buf, length, r, top + 1);
+        float energy = r[0];
+        if (energy > 0.0f && local_peak != 0.0f) {
+            const float *inv = (const float *)inverse_r.buf;
+            float scale = (float)(1.0 / (double)energy);
+            for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inv[t] * scale;
+            m = pick_row(r, top + 1, &pp, peaks, out, out + pp.slots);
+        }
+    }
+    PyObject *fl = list_from(out, m), *sl = fl ? list_from(out + pp.slots, m) : NULL;
+    if (fl && sl) result = Py_BuildValue("(OOd)", fl, sl, relative_peak);
+    Py_XDECREF(fl);
+    Py_XDECREF(sl);
+done:
+    PyMem_Free(buf);
+    PyMem_Free(out);
+    PyMem_Free(peaks);
+    PyBuffer_Release(&sinc);
+fail_inverse:
+    PyBuffer_Release(&inverse_r);
+fail_window:
+    PyBuffer_Release(&window);
+fail_frame:
+    PyBuffer_Release(&frame);
+    return result;
+}
+
+/* ---------------------------------------------------------------------------------------------- */
+/* window_sums(samples, start, window, coefficient) -> (sum w y^2, sum y, sum w y) over the window   */
+/* starting at samples[start], y[j] = x[j] - coefficient * x[j - 1] (coefficient 0: y = x): one frame */
+/* of intensity.py's frame_db / emphasized_frame_db (the online hot path) in one pass.               */
+static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "window_sums: expected 4 arguments");
+        return NULL;
+    }
+    Py_ssize_t start = PyLong_AsSsize_t(args[1]);
+    double coefficient = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, w;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
+    PyObject *result = NULL;
+    if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || start < (coefficient != 0.0) ||
+        start + nw > nx) {
+        PyErr_SetString(PyExc_ValueError, "window_sums: expected float64 samples and window, the window (and "
+                                          "the sample before it when pre-emphasising) inside the samples");
+    } else {
+        const double *xs = (const double *)x.buf + start, *ws = (const double *)w.buf;
+        double sq = 0.0, sum = 0.0, weighted = 0.0;
+        for (Py_ssize_t j = 0; j < nw; j++) {
+            double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+            double wy = ws[j] * y;
+            sq += wy * y;
+            sum += y;
+            weighted += wy;
+        }
+        result = Py_BuildValue("(ddd)", sq, sum, weighted);
+    }
+    PyBuffer_Release(&x);
+    PyBuffer_Release(&w);
+    return result;
+}
+
+static PyMethodDef methods[] = {
+    {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
+     "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
+    {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
+     "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
+    {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
+     "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
+    {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,
+     "Voiced pitch candidates of a batch of r_x rows into float64 matrices (AutocorrelationPitch.candidates)."},
+    {"pick_row_lists", (PyCFunction)(void (*)(void))pick_row_lists, METH_FASTCALL,
+     "Voiced pitch candidates of one r_x row as (frequencies, strengths) lists (candidate_lists)."},
+    {"path_step", (PyCFunction)(void (*)(void))path_step, METH_FASTCALL,
+     "One Viterbi step of the pitch path (PathCosts.step)."},
+    {"path_forward", (PyCFunction)(void (*)(void))path_forward, METH_FASTCALL,
+     "Normalised Viterbi steps over consecutive frames (OnlineViterbi._advance, frame by frame)."},
+    {"live_states", (PyCFunction)(void (*)(void))live_states, METH_FASTCALL,
+     "States of the newest frame that can still be on the best path (PathCosts.live_states)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",
+                                    "Compiled inner loops of prosody_audio.pitch (see _kernels.c).", -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
