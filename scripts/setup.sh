@@ -56,9 +56,10 @@ fi
 
 # 3. colcon build of the workspace, skipped when no file under src/ changed.
 # Python modules are symlinked into the install (--symlink-install), so only build inputs count:
-# package manifests, setup files, CMake and interface files, configs, resources, and which files the
+# package manifests, setup files, CMake and interface files, C sources of extension modules (not the *.so
+# they build in place), configs, resources, and which files the
 # top-level launch/, config/ and urdf/ hold (gesture_bringup and gesture_motion install them from there).
-src_hash="$( { { find src -type f -not -name '*.py' -not -name '*.pyc' -not -path '*/__pycache__/*'; \
+src_hash="$( { { find src -type f -not -name '*.py' -not -name '*.pyc' -not -name '*.so' -not -path '*/__pycache__/*'; \
   ls src/*/setup.py; } | LC_ALL=C sort | xargs sha256sum; ls launch config urdf; } | sha256sum | cut -c1-16)"
 if [ "$(cat install/.src.hash 2>/dev/null)" != "$src_hash" ] || [ ! -f install/setup.sh ]; then
   log "colcon build"
