@@ -157,7 +157,7 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
         bad[-1].parameter_reading = "printed"
         assert genea_library.metadata["reading"] == "magnitude"
         # a good horizon first: a message published as the planner's side of the match is still being made can
-        # be lost, and the empty and NaN horizons share one warning key (the first one heard names it)
+        # be lost
         primer = _horizon(now_ns, good, np.ones_like(good))
         for message in ([primer, *bad]) * 3:  # repeated: one warning per field
             publisher.publish(message)
@@ -175,11 +175,14 @@ def test_bad_horizons_are_dropped_with_a_warning_naming_the_field(genea_library:
         code, output = stop_node(planner)
     assert code == 0 and "Traceback" not in output, output
     warnings = [line for line in output.splitlines() if "dropped horizon" in line]
-    for field in ("horizon.mean: empty", "horizon.stddev", "horizon.first_step_stamp", "horizon.step_period",
+    for field in ("horizon.mean: empty", "horizon.mean: step 3 log_velocity is nan", "horizon.stddev",
+                  "horizon.first_step_stamp", "horizon.step_period",
                   "horizon.parameter_reading: the horizon's parameters follow the 'printed' reading"):
         assert any(field in line for line in warnings), f"no warning naming {field!r}:\n{output}"
-    # throttled per field: the NaN mean (same field as the empty one) and the repeats are counted, not shown
-    assert len([w for w in warnings if "horizon.mean" in w]) == 1, output
+    # throttled per field and kind of problem: an empty mean and a NaN one are each shown once (one does not
+    # hide the other), and the repeats are counted, not shown
+    assert len([w for w in warnings if "horizon.mean: empty" in w]) == 1, output
+    assert len([w for w in warnings if "horizon.mean: step" in w]) == 1, output
     assert len([w for w in warnings if "horizon.stddev" in w]) == 1, output
 
 
