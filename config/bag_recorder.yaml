@@ -9,7 +9,7 @@ bag_recorder:
     storage: mcap              # mcap (Foxglove, ros2 bag) or sqlite3
     # The pipeline's topics: /speech/syllables, /gesture/horizon, /joint_trajectory, /joint_states, /clock, /audio
     pipeline_topics: true
-    topics: [""]               # more topics to record ("" entries are ignored)
+    topics: ["/speech/emphasis"]  # more topics to record ("" entries are ignored): the prosody node's emphasis onsets
     all_topics: false          # record every topic that appears in the graph
     exclude_topics: ["/rosout", "/parameter_events"]
     discovery_period_s: 1.0    # graph polling period: a topic is subscribed once it has a publisher

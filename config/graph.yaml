@@ -23,6 +23,7 @@ nodes:
     remappings:
       syllables: /speech/syllables
       voice_activity: /speech/voice_activity
+      emphasis: /speech/emphasis
   gesture_model:
     package: gesture_model
     executable: gesture_model_node
@@ -39,6 +40,7 @@ nodes:
     inputs: [horizon]
     remappings:
       horizon: /gesture/horizon
+      emphasis: /speech/emphasis
       joint_trajectory: /joint_trajectory
   simulator:
     package: gesture_sim

@@ -104,6 +104,11 @@ motion_planner:
     # segment ends, as in the report.
     emphasis_threshold: 0.5
     stroke_weight: 1.0
+    # An emphasis onset (the prosody node's `emphasis`, a loud syllable rising) cuts the playing segment at
+    # once and enters the next one stroke_rise_s before its stroke (its hands' speed peak, the faster
+    # strokes preferred); segments starting within stroke_hold_s after that stroke are chosen calmer than it.
+    stroke_rise_s: 0.05
+    stroke_hold_s: 0.8
     # No immediate repeats: the last recent_window segments played are excluded while other candidates
     # remain, near-copies of them pay up to recent_weight more. 0: the report's selector.
     recent_window: 8

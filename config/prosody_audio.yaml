@@ -8,7 +8,7 @@ prosody_audio:
     # Voice/speaker id: header.frame_id of every message, and <id> of the ros4hri topic names.
     voice_id: voice_0
     # "plain": the *_topic names below (relative, remappable);
-    # "ros4hri": /humans/voices/<voice_id>/{syllables,pitch,intensity,is_speaking}.
+    # "ros4hri": /humans/voices/<voice_id>/{syllables,pitch,intensity,is_speaking,emphasis}.
     topic_style: plain
     syllables_topic: syllables          # gesture_interfaces/SyllableProsody, reliable, depth 100
     pitch_topic: pitch                  # std_msgs/Float32 per 10 ms frame, Hz, NaN when unvoiced
@@ -16,6 +16,8 @@ prosody_audio:
     voice_activity_topic: voice_activity  # std_msgs/Bool on every change, latched (transient local)
     publish_frames: false               # per-frame pitch and intensity (100 messages/s each)
     publish_voice_activity: true
+    emphasis_topic: emphasis            # std_msgs/Header at each onset of a loud syllable (stamp: its frame)
+    publish_emphasis: true
     calibration_syllables: 20           # speaker normalisation: syllables before normalization_calibrated
     vad_hangover_s: 0.1                 # voice activity stays on this long after the last voiced frame
                                         # (the model node's silence: short, so the character rests in pauses)

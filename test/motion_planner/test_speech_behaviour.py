@@ -200,3 +200,70 @@ def test_a_replan_while_settling_continues_the_same_settle(make_library) -> None
     assert np.abs(q_after[at_rest] - stream._rest_positions).max() < 1e-3
     assert np.abs(v_after[at_rest]).max() < 1e-6
     assert np.abs(q_after[0] - lagging).max() < 0.1  # it went on from the measured pose, without a jump
+
+
+def onset_during_calm_speech(lib: SegmentLibrary, onset: bool) -> tuple[AnimationStream, float, np.ndarray,
+                                                                        np.ndarray]:
+    """Calm speech horizons for 2 s, then (when ``onset``) an emphasis onset: (stream, onset time, times and
+    planned joint speeds from the onset on)."""
+    stream = AnimationStream(lib, CHARACTER, config=PlannerConfig(seed=0, emphasis_threshold=None))
+    calm = np.median(lib.parameters, axis=0)
+    calm[0] = lib.parameters[:, 0].max()  # long segments: without the onset nothing new starts soon
+    stream.update_horizon(np.tile(calm, (30, 1)), np.full((30, 5), 0.1), 0.0, PERIOD)
+    play(stream, 0.0, 2.0)
+    at = stream._time  # the node applies it at the end of what it has planned
+    if onset:
+        assert stream.emphasis_onset()
+    t, _, v = play(stream, 2.0, 3.5)
+    return stream, at, t, np.linalg.norm(v, axis=1)
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33])
+def test_an_emphasis_onset_starts_a_stroke_at_once(make_library, seed: int) -> None:  # type: ignore[no-untyped-def]
+    """The segment playing is cut at the onset and the next is entered just before its stroke: the stroke (its
+    hands' speed peak) comes stroke_rise_s after the onset, faster than the strokes of segments chosen in the
+    next stroke_hold_s (the beat stands out)."""
+    lib = make_library(seed, n_takes=3, amplitude=1.0)
+    stream, at, _, _ = onset_during_calm_speech(lib, onset=True)
+    struck = [s for s in stream.planner.history if s.start_time <= at + 1e-9 and s.stroke_time is not None]
+    assert len(struck) == 1 and stream.planner.strokes == 1
+    segment = struck[0]
+    assert at - 1e-9 <= segment.stroke_time <= at + stream.config.stroke_rise_s + 1e-9
+    offsets = stroke_offsets(lib)
+    assert segment.stroke_time == pytest.approx(segment.start_time + offsets[segment.index])
+    played = stream.planner.history
+    position = next(k for k, s in enumerate(played) if s is segment)
+    assert position > 0 and played[position - 1].end_time(lib) == pytest.approx(at)  # cut at the onset
+    rank = stream.planner.selector.stroke_speed_rank
+    after = [s for s in stream.planner.history
+             if segment.stroke_time < s.start_time < segment.stroke_time + stream.config.stroke_hold_s]
+    assert all(rank[s.index] <= rank[segment.index] for s in after)
+
+
+def test_an_onset_is_ignored_in_silence_and_until_its_stroke_has_come(make_library) -> None:  # type: ignore[no-untyped-def]
+    lib = make_library(31, n_takes=3, amplitude=1.0)
+    stream = AnimationStream(lib, CHARACTER, config=PlannerConfig(seed=0, stroke_rise_s=0.3))
+    speech_horizon(stream, lively_parameters(lib), 0.0)
+    play(stream, 0.0, 1.0)
+    assert stream.emphasis_onset()
+    assert not stream.emphasis_onset()  # the first onset's stroke is still to come
+    play(stream, 1.0, 1.5)
+    assert stream.emphasis_onset()
+    speech_horizon(stream, lib.parameters.min(axis=0), 2.0, in_silence=True)
+    play(stream, 1.5, 2.5)
+    assert not stream.emphasis_onset()
+    assert stream.planner.strokes == 2
+
+
+def test_a_stroke_costs_less_the_faster_it_is_and_holds_after_it(make_library) -> None:  # type: ignore[no-untyped-def]
+    lib = make_library(41, n_takes=3)
+    selector = SegmentSelector(lib)
+    horizon = Horizon(np.tile(np.median(lib.parameters, axis=0), (9, 1)), np.zeros((9, 5)), 0.0, PERIOD)
+    plain, _, _ = selector.costs(None, horizon, 0.0)
+    stroke, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1)
+    extra = stroke - plain  # entered 0.1 s before their stroke, none is late: only the speed term remains
+    rank = selector.stroke_speed_rank
+    assert np.allclose(extra, (1 - rank) ** 2)
+    held, _, _ = selector.costs(None, horizon, 0.0, calmer_than=int(np.argsort(rank)[len(rank) // 2]))
+    faster = rank > np.sort(rank)[len(rank) // 2]
+    assert np.allclose((held - plain)[faster], 1.0) and np.allclose((held - plain)[~faster], 0.0)

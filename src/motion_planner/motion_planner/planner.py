@@ -26,6 +26,13 @@ Speech and silence (what section 7.5's characters do: rest while not speaking, b
   (unless it ends sooner) and asks the selector for a stroke where it ends: the
   next segment is chosen with the stroke-timing term of :class:`motion_planner.selection.SegmentSelector`,
   so its hands' speed peak lands soon after the syllable, not at the end of the gesture then playing.
+* *an emphasis onset is a beat at once*: the prosody node sees a loud syllable rise on its intensity frames
+  before the syllable ends (:mod:`prosody_audio.emphasis`, at about the syllable's intensity peak);
+  :meth:`AnimationStream.emphasis_onset` cuts the playing segment at the next point and enters the next
+  segment (chosen with the latest horizon, faster strokes preferred) ``stroke_rise_s`` before its hands'
+  speed peak, so the stroke comes that long after the onset rather than after a selection lead and the
+  segment's approach. Segments starting within ``stroke_hold_s`` after it are chosen with strokes no faster
+  than it (the beat stands out from what follows).
 * *no immediate repeats*: every selection passes the segments played lately to the selector's recency
   term (``recent_window``, ``recent_weight``).
 
@@ -119,6 +126,12 @@ class PlannerConfig:
     recent_weight: float = 1.0
     #: weight of the selector's stroke-timing term on an emphasis
     stroke_weight: float = 1.0
+    #: an emphasis onset (:meth:`AnimationStream.emphasis_onset`, a loud syllable beginning) cuts the playing
+    #: segment at once and enters the next one this long before its hands' speed peak (its stroke), so the
+    #: stroke comes this long after the onset instead of after the segment's whole approach
+    stroke_rise_s: float = 0.05
+    #: segments starting this soon after an onset's stroke are chosen calmer than it (the beat stands out)
+    stroke_hold_s: float = 0.8
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
     stochastic: bool = False
@@ -162,6 +175,9 @@ class PlannerConfig:
         if not (self.silence_rest_speed_rad_s > 0 and self.silence_settle_s > 0):
             raise ValueError(f"silence_rest_speed_rad_s and silence_settle_s must be > 0, got "
                              f"{self.silence_rest_speed_rad_s}, {self.silence_settle_s}")
+        if not (self.stroke_rise_s >= 0 and self.stroke_hold_s >= 0):
+            raise ValueError(f"stroke_rise_s and stroke_hold_s must be >= 0 s, got {self.stroke_rise_s}, "
+                             f"{self.stroke_hold_s}")
         if self.emphasis_threshold is not None and not self.emphasis_threshold > 0:
             raise ValueError(f"emphasis_threshold must be > 0 or None, got {self.emphasis_threshold}")
         for name in ("local_speed_cap", "joint_speed_cap"):
@@ -184,6 +200,8 @@ class ScheduledSegment:
     #: the library's duration of segment ``index`` (None: looked up in the library at each call); the
     #: planner sets it, as end_time runs at every streamed point
     duration_s: float | None = None
+    #: when the segment's stroke (hands' speed peak) comes, for a segment entered on an emphasis onset
+    stroke_time: float | None = None
 
     def end_time(self, library: SegmentLibrary) -> float:
         duration = float(library.duration_s[self.index]) if self.duration_s is None else self.duration_s
@@ -214,6 +232,10 @@ class SegmentPlanner:
         self.stroke_at: float | None = None
         #: strokes asked for so far (emphases that cut a segment)
         self.strokes = 0
+        #: the next selection is entered part-way, ``stroke_rise_s`` before its stroke (an emphasis onset)
+        self._enter_at_stroke = False
+        #: (time, segment) of the latest onset's stroke
+        self._last_stroke: tuple[float, int] | None = None
         self._velocity_column = PARAMETER_NAMES.index("log_velocity")
         self._velocity_scale = float(self.selector.parameter_scale[self._velocity_column])
         self.current: ScheduledSegment | None = None
@@ -227,6 +249,7 @@ class SegmentPlanner:
         """Start the selection's memory afresh (the recency term and a pending stroke), as a new planner would."""
         self.recent.clear()
         self.stroke_at = None
+        self._enter_at_stroke = False
 
     HISTORY_LENGTH = 1000
 
@@ -260,6 +283,25 @@ class SegmentPlanner:
             self.next = None  # chosen again, for the stroke
             self.stroke_at = self.current.end_time(self.library)
             self.strokes += 1
+
+    def emphasis_onset(self, now: float) -> bool:
+        """A loud syllable begins at ``now`` (the prosody node's emphasis onset, seen before the syllable's
+        intensity peak): the playing segment ends at ``now`` and the next one, chosen with the latest horizon,
+        is entered ``stroke_rise_s`` before its stroke. Ignored (False) while the speaker is silent, without
+        a speech horizon, or while the stroke of the previous onset is still to come."""
+        if self.silent or self._enter_at_stroke or self.active_horizon(now) is None:
+            return False
+        current = self.current
+        if current is not None:
+            if current.stroke_time is not None and now < current.stroke_time:
+                return False
+            if current.end_time(self.library) > now:
+                current.cut_time = max(now, current.start_time)
+        self.next = None
+        self.stroke_at = None
+        self._enter_at_stroke = True
+        self.strokes += 1
+        return True
 
     def _emphasis(self, previous: Horizon | None, horizon: Horizon, now: float) -> bool:
         """The new horizon predicts a faster motion at ``now`` than the previous one did (module docstring)."""
@@ -302,7 +344,21 @@ class SegmentPlanner:
             return None  # the speaker is silent: rest (AnimationStream settles toward the rest pose)
         recent = list(self.recent) if self.config.recent_window else []
         stroke_at, self.stroke_at = self.stroke_at, None
-        selection = self.selector.select(after, horizon, start_time, recent, stroke_at)
+        enter, self._enter_at_stroke = self._enter_at_stroke and not idle, False
+        if enter:  # every candidate entered before its stroke: the stroke comes at start + rise at the latest
+            rise = self.config.stroke_rise_s
+            selection = self.selector.select(after, horizon, start_time, recent, start_time + rise,
+                                             stroke_entry_s=rise)
+            offset = float(self.selector.stroke_offsets_s[selection.index])
+            entry = max(0.0, offset - rise)
+            self._last_stroke = (start_time - entry + offset, selection.index)
+            return ScheduledSegment(selection.index, start_time - entry, selection,
+                                    duration_s=float(self._durations[selection.index]),
+                                    stroke_time=start_time - entry + offset)
+        calmer_than = None
+        if self._last_stroke is not None and start_time < self._last_stroke[0] + self.config.stroke_hold_s:
+            calmer_than = self._last_stroke[1]
+        selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
                                 duration_s=float(self._durations[selection.index]))
 
@@ -400,6 +456,11 @@ class AnimationStream:
         ``in_silence``: the model says the speaker is silent (the stream settles toward the rest pose)."""
         self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period),
                                     now=self._time, in_silence=in_silence)
+
+    def emphasis_onset(self) -> bool:
+        """A loud syllable begins now (:meth:`SegmentPlanner.emphasis_onset`): its stroke is planned from the
+        next point on (points already planned stay). False when ignored."""
+        return self.planner.emphasis_onset(self._time)
 
     def stop(self, now: float) -> None:
         """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.

@@ -13,6 +13,8 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
 
 - in ``horizon`` (gesture_interfaces/MotionHorizon, reliable): the latest one is kept; bad ones (empty,
   NaN, sizes, stamps too old or too far ahead) are dropped with a warning naming the field.
+- in ``emphasis`` (std_msgs/Header, reliable): the prosody node's onset of a loud syllable; the stream cuts the
+  playing segment and plans a stroke from the next point on (``stroke_rise_s`` after it).
 - in ``estop`` (std_msgs/Bool, any publisher QoS): ``true`` stops at once within the acceleration limits
   and holds; ``false`` releases, and motion resumes with the next horizon. A starting planner holds until
   it has heard the state (``start_held_s``, ``require_estop_release``); ``estop_state_path`` keeps a
@@ -42,7 +44,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray, Header
 from trajectory_msgs.msg import JointTrajectory
 
 from gesture_interfaces.action import FollowJointTrajectory
@@ -84,11 +86,14 @@ class MotionPlannerNode(ParameterNode):
         self.sent_messages = 0
         self.horizons_received = 0
         self._queued_horizons: list[MotionHorizon] = []
+        self._queued_emphasis = 0
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(MotionHorizon, "horizon", self.on_horizon, reliable)
+        self.create_subscription(Header, "emphasis", self.on_emphasis, reliable)
+        self.emphasis_received = 0
         # the e-stop works with any publisher: a best-effort volatile subscription matches every publisher,
         # a reliable transient-local one also receives the state a latched publisher sent before we started
         any_publisher = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -151,6 +156,14 @@ class MotionPlannerNode(ParameterNode):
         if self.session.safe is not None:
             self._pending_latency = (time.monotonic(), self.session.safe.planned_until)
 
+    def on_emphasis(self, message: Header) -> None:
+        """A loud syllable begins (its arrival is the onset: the stream plans from its next point on)."""
+        self.emphasis_received += 1
+        if self.lockstep:  # applied at the next tick, after its horizons, as they are
+            self._queued_emphasis += 1
+            return
+        self.session.on_emphasis_onset()
+
     def on_estop(self, message: Bool) -> None:
         now = self._now()
         now = 0.0 if now is None else now  # before the clock runs (sim time): the state counts from the start
@@ -190,6 +203,9 @@ class MotionPlannerNode(ParameterNode):
         queued, self._queued_horizons = self._queued_horizons, []
         for message in queued:
             self._apply_horizon(message)
+        if self._queued_emphasis:
+            self._queued_emphasis = 0
+            self.session.on_emphasis_onset()
         if self.session.safe is None:
             waited = now if self.lockstep else start - self._created_mono  # lockstep: ROS time since the epoch
             if not (self.session.has_start_pose or waited >= float(self.params["initial_state_timeout_s"])):

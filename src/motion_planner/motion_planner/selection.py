@@ -139,7 +139,14 @@ class Horizon:
 def stroke_offsets(library: SegmentLibrary) -> np.ndarray:
     """(N,) seconds from each segment's first frame to its stroke: the frame where the faster hand's speed
     (finite differences of ``hand_positions``) peaks."""
+    return stroke_summary(library)[0]
+
+
+def stroke_summary(library: SegmentLibrary) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) seconds to each segment's stroke (:func:`stroke_offsets`) and (N,) the faster hand's speed there
+    (library units per second)."""
     offsets = np.zeros(library.n_segments)
+    speeds = np.zeros(library.n_segments)
     for i, (start, count) in enumerate(zip(library.frame_start, library.frame_count, strict=True)):
         hands = library.hand_positions[start : start + count]
         if len(hands) < 2:
@@ -147,7 +154,8 @@ def stroke_offsets(library: SegmentLibrary) -> np.ndarray:
         step = np.diff(hands, axis=0).reshape(len(hands) - 1, -1, 3)
         speed = np.linalg.norm(step, axis=-1).max(axis=-1)  # the faster hand, per frame step
         offsets[i] = (int(np.argmax(speed)) + 0.5) * library.frame_time
-    return offsets
+        speeds[i] = float(speed.max()) / library.frame_time
+    return offsets, speeds
 
 
 def prefix_sums(values: np.ndarray) -> np.ndarray:
@@ -271,8 +279,11 @@ class SegmentSelector:
         self.recent_weight = float(recent_weight)
         self.stroke_weight = float(stroke_weight)
         self.stroke_tolerance_s = float(stroke_tolerance_s)
-        #: (N,) seconds from each segment's start to its hands' speed peak (its stroke)
-        self.stroke_offsets_s = stroke_offsets(library)
+        #: (N,) seconds from each segment's start to its hands' speed peak (its stroke), and that speed's
+        #: rank among the library's strokes in [0, 1] (1: the fastest)
+        self.stroke_offsets_s, speeds = stroke_summary(library)
+        self.stroke_speed_rank = (np.argsort(np.argsort(speeds)) / max(library.n_segments - 1, 1)
+                                  if library.n_segments else speeds)
         self._distance_rows: dict[int, np.ndarray] = {}  # D rows of recently played segments
         self.rng = np.random.default_rng(seed)
         std = library.parameters.std(axis=0)
@@ -290,11 +301,16 @@ class SegmentSelector:
                                   else None)
 
     def costs(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
-              stroke_at: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              stroke_at: float | None = None, stroke_entry_s: float | None = None,
+              calmer_than: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``.
 
         ``recent``: segments played lately, oldest first (the recency term uses the last
-        ``recent_window``); ``stroke_at``: ask for a stroke at that time (the stroke-timing term)."""
+        ``recent_window``); ``stroke_at``: ask for a stroke at that time (the stroke-timing term);
+        ``stroke_entry_s``: each candidate is entered at most that long before its stroke (part-way), so its
+        stroke comes at ``start_time + min(offset, stroke_entry_s)``, and the faster strokes cost less;
+        ``calmer_than``: a segment just struck (the hold after a beat): candidates whose stroke is faster than
+        its pay ``stroke_weight``."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
             self._lengths_steps = (self._durations / horizon.step_period).astype(np.float32)
@@ -313,8 +329,15 @@ class SegmentSelector:
         if self.recent_window > 0 and len(recent) > 0:
             self._add_recency(total, list(recent)[-self.recent_window:])
         if stroke_at is not None and self.stroke_weight > 0:
-            late = np.maximum(start_time + self.stroke_offsets_s - stroke_at, 0.0) / self.stroke_tolerance_s
+            offsets = (self.stroke_offsets_s if stroke_entry_s is None
+                       else np.minimum(self.stroke_offsets_s, stroke_entry_s))
+            late = np.maximum(start_time + offsets - stroke_at, 0.0) / self.stroke_tolerance_s
             total += self.stroke_weight * late * late
+            if stroke_entry_s is not None:  # a beat on a loud syllable: the faster strokes
+                slow = 1.0 - self.stroke_speed_rank
+                total += self.stroke_weight * slow * slow
+        if calmer_than is not None and self.stroke_weight > 0:
+            total[self.stroke_speed_rank > self.stroke_speed_rank[int(calmer_than)]] += self.stroke_weight
         return total, param, succ
 
     def _add_recency(self, total: np.ndarray, recent: list[int]) -> None:
@@ -347,11 +370,13 @@ class SegmentSelector:
         return float(np.mean(z * z))
 
     def select(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
-               stroke_at: float | None = None) -> Selection:
+               stroke_at: float | None = None, stroke_entry_s: float | None = None,
+               calmer_than: int | None = None) -> Selection:
         """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock);
-        ``recent`` and ``stroke_at`` as in :meth:`costs`."""
+        ``recent``, ``stroke_at``, ``stroke_entry_s`` and ``calmer_than`` as in :meth:`costs`."""
         with single_threaded_blas():
-            total, param, succ = self.costs(current, horizon, start_time, recent, stroke_at)
+            total, param, succ = self.costs(current, horizon, start_time, recent, stroke_at, stroke_entry_s,
+                                            calmer_than)
         n = len(total)
         if not self.stochastic or n == 1:
             best = int(np.argmin(total))

@@ -65,6 +65,11 @@ class StreamSession:
             self.safe.update_horizon(*self.latest_horizon)
         self.supervisor.on_horizon(now)
 
+    def on_emphasis_onset(self) -> bool:
+        """A loud syllable begins now (:meth:`AnimationStream.emphasis_onset`); False when ignored (no stream
+        yet, or the stream ignores it)."""
+        return self.safe is not None and self.safe.emphasis_onset()
+
     def observe_start_pose(self, names: Sequence[str], positions: Sequence[float]) -> None:
         """Joint positions heard before the stream starts (non-finite ones are ignored)."""
         for name, position in zip(names, positions, strict=False):

@@ -305,6 +305,10 @@ class SafeStream:
         ``in_silence``: the speaker is silent (:meth:`AnimationStream.update_horizon`)."""
         self.stream.update_horizon(means, stddevs, first_step_time, step_period, in_silence)
 
+    def emphasis_onset(self) -> bool:
+        """A loud syllable begins now: its stroke is planned from the next point on (False: ignored)."""
+        return self.stream.emphasis_onset()
+
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
         previous, self.mode = self.mode, mode

@@ -11,6 +11,8 @@ Topics (``topic_style: plain`` names are relative and remappable; ``ros4hri`` us
 ``/humans/voices/<voice_id>/<name>``): out ``syllables`` (SyllableProsody, reliable depth 100); with
 ``publish_frames`` ``pitch`` (Hz, NaN unvoiced) and ``intensity`` (dB), std_msgs/Float32 per 10 ms frame;
 ``voice_activity`` (ros4hri ``is_speaking``, std_msgs/Bool on every change, reliable + transient local);
+``emphasis`` (ros4hri ``emphasis``, std_msgs/Header, ``stamp`` = the frame's ROS time) at each onset of a loud
+syllable, seen on the intensity frames before the syllable ends (:mod:`prosody_audio.emphasis`);
 in ``audio`` (``topic.audio_topic``: AudioStamped, or AudioDataStamped with AudioInfo on
 ``topic.audio_info_topic``). Service ``~/reset_speaker`` (std_srvs/Trigger) restarts the speaker
 normalisation's calibration. Bad audio messages are dropped with one throttled warning line each.
@@ -24,7 +26,7 @@ from typing import Any
 import rclpy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Bool, Float32
+from std_msgs.msg import Bool, Float32, Header
 from std_srvs.srv import Trigger
 
 from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, SyllableProsody
@@ -35,7 +37,7 @@ from prosody_audio.audio_sources import FileSource, MicrophoneError, MicrophoneS
 from prosody_audio.file_playback import FilePlayback
 from prosody_audio.node_parameters import PARAMETERS, name_prosody_parameter, prosody_config
 from prosody_audio.prosody_pipeline import PipelineOutput, ProsodyPipeline
-from prosody_audio.ros_conversions import syllable_message, time_to_ns
+from prosody_audio.ros_conversions import ns_to_time, syllable_message, time_to_ns
 from prosody_audio.topic_input import TopicAudioInput
 
 
@@ -66,7 +68,9 @@ class ProsodyNode(ParameterNode):
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         syllables_topic = self._topic("syllables_topic", "syllables")
         self.syllable_pub = self.create_publisher(SyllableProsody, syllables_topic, reliable)
-        self.pitch_pub = self.intensity_pub = self.voice_pub = None
+        self.pitch_pub = self.intensity_pub = self.voice_pub = self.emphasis_pub = None
+        if self.params["publish_emphasis"]:
+            self.emphasis_pub = self.create_publisher(Header, self._topic("emphasis_topic", "emphasis"), reliable)
         if self.params["publish_frames"]:
             self.pitch_pub = self.create_publisher(Float32, self._topic("pitch_topic", "pitch"), reliable)
             self.intensity_pub = self.create_publisher(Float32, self._topic("intensity_topic", "intensity"), reliable)
@@ -83,6 +87,9 @@ class ProsodyNode(ParameterNode):
             for f0_hz, intensity_db in zip(output.frames.f0_hz, output.frames.intensity_db, strict=True):
                 self.pitch_pub.publish(Float32(data=float(f0_hz)))
                 self.intensity_pub.publish(Float32(data=float(intensity_db)))
+        if self.emphasis_pub is not None:
+            for onset_ns in output.emphasis_onsets:
+                self.emphasis_pub.publish(Header(stamp=ns_to_time(onset_ns), frame_id=frame_id))
         if self.voice_pub is not None:
             for _, active in output.voice_activity:
                 if active != self._voice_active_published:

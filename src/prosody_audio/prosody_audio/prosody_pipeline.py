@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from prosody_audio.config import ProsodyConfig
+from prosody_audio.emphasis import EmphasisDetector
 from prosody_audio.normalization import NormalizedProsody, SpeakerNormalizer
 from prosody_audio.stream import FrameBlock, ProsodyStream, Syllable
 
@@ -117,6 +118,8 @@ class PipelineOutput:
     syllables: list[StampedSyllable]
     frames: StampedFrames
     voice_activity: list[tuple[int, bool]]  # (ROS time ns, active) changes
+    #: ROS times (ns) of emphasis onsets among the frames (:mod:`prosody_audio.emphasis`)
+    emphasis_onsets: list[int] = field(default_factory=list)
 
 
 class ProsodyPipeline:
@@ -137,6 +140,7 @@ class ProsodyPipeline:
         self.config.validate()
         self.normalizer = SpeakerNormalizer(calibration_syllables=calibration_syllables)
         self.voice_activity = VoiceActivityTracker(vad_hangover_s)
+        self.emphasis = EmphasisDetector(frame_period_s=self.config.time_step_s)
         self.timeline = AudioTimeline()
         self.next_seq = 0
         self.restart(sample_rate)
@@ -147,6 +151,7 @@ class ProsodyPipeline:
         self.stream = ProsodyStream(self.sample_rate, self.config)
         self.timeline.clear()
         self.voice_activity.reset()
+        self.emphasis.reset()
         self.samples_pushed = 0
 
     @property
@@ -155,8 +160,9 @@ class ProsodyPipeline:
         return self.samples_pushed / self.sample_rate
 
     def reset_speaker(self) -> None:
-        """Forget the speaker statistics: normalised values recalibrate over the next syllables."""
+        """Forget the speaker statistics: normalised values and the emphasis level recalibrate."""
         self.normalizer.reset()
+        self.emphasis.reset()
 
     def push(self, samples: np.ndarray) -> PipelineOutput:
         """Analyse the next samples (the timeline must hold an anchor at or before them)."""
@@ -191,8 +197,11 @@ class ProsodyPipeline:
             (self.timeline.to_ros_ns(time_s), active)
             for time_s, active in self.voice_activity.update(times_s, voiced)
         ]
+        intensity = np.asarray(frames.intensity_db, float)
+        onsets = [self.timeline.to_ros_ns(t) for t in self.emphasis.update(times_s, intensity, voiced)]
         return PipelineOutput(
             stamped,
-            StampedFrames(stamps_ns, np.asarray(frames.f0_hz, float), np.asarray(frames.intensity_db, float), voiced),
+            StampedFrames(stamps_ns, np.asarray(frames.f0_hz, float), intensity, voiced),
             changes,
+            onsets,
         )

@@ -1,0 +1,155 @@
+"""The behaviour metrics on a recorded run's horizons replayed through the planner, ROS-free and without a simulator.
+
+    source scripts/env.sh
+    python bench/bench_planner_replay.py RUN [RUN ...] [--set NAME=VALUE ...]
+
+Each RUN is a demo output folder (``speech.wav`` + ``bag/``). The bag's ``/gesture/horizon`` messages are
+given to a fresh :class:`motion_planner.planner.AnimationStream` (default library, the planner node's default
+parameters, ``--set`` overrides any :class:`~motion_planner.planner.PlannerConfig` field) at the time the
+recorder received them, on the audio's time axis (:func:`bench_behaviour.aligned_motion`'s origin); the
+stream is asked for points every 10 ms with the node's 0.1 s look-ahead. Emphasis onsets (the prosody
+node's ``emphasis`` topic, :mod:`prosody_audio.emphasis`) are not in older bags: they are found again by
+the prosody pipeline replayed on ``speech.wav`` in the node's 10 ms chunks, each given to the stream at the
+audio time its chunk was complete (``--no-onsets``: none). The metrics of
+:mod:`gesture_bag.behaviour` are then computed on the *planned* positions and velocities (no servo lag, no
+simulator), beside the same metrics on the bag's executed ``/joint_states``. A fast loop for trying planner
+settings; a demo run confirms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+from bench_behaviour import aligned_motion, fmt, stroke_text
+
+from gesture_bag.behaviour import (
+    MOTION_STEP_S,
+    MotionStream,
+    arm_speed,
+    chance_times,
+    evaluate_behaviour,
+    joint_groups,
+    stroke_timing,
+)
+from gesture_bringup import demo, run_analysis
+from gesture_motion.character import load_rest_pose
+from motion_planner.default_library import load_default_library
+from motion_planner.joint_map import load_joint_map
+from motion_planner.node_parameters import PARAMETERS, planner_config
+from motion_planner.planner import AnimationStream, PlannerConfig
+from prosody_audio.audio_io import read_audio
+from prosody_audio.audio_sources import FileSource
+from prosody_audio.config import ProsodyConfig
+from prosody_audio.prosody_pipeline import ProsodyPipeline
+
+
+def override(config: PlannerConfig, assignments: list[str]) -> PlannerConfig:
+    """``config`` with NAME=VALUE assignments (each value parsed as the field's current type; "none" = None)."""
+    changes = {}
+    for item in assignments:
+        name, _, text = item.partition("=")
+        if name not in {f.name for f in dataclasses.fields(PlannerConfig)}:
+            raise SystemExit(f"--set {item}: PlannerConfig has no field {name!r}")
+        current = getattr(config, name)
+        if text.lower() == "none":
+            changes[name] = None
+        elif isinstance(current, bool):
+            changes[name] = text.lower() in ("1", "true", "yes")
+        elif isinstance(current, int):
+            changes[name] = int(text)
+        else:
+            changes[name] = float(text) if current is None or isinstance(current, float) else type(current)(text)
+    return dataclasses.replace(config, **changes)
+
+
+def onset_arrivals(wav: Path) -> np.ndarray:
+    """Audio times at which the prosody pipeline, fed ``wav`` in 10 ms chunks, reports emphasis onsets."""
+    loaded = read_audio(wav)
+    pipeline = ProsodyPipeline(loaded.sample_rate, ProsodyConfig())
+    pipeline.timeline.add_anchor(0.0, 0)
+    source = FileSource(loaded.samples, loaded.sample_rate, 0.01, False)
+    known = []
+    while (chunk := source.next_chunk()) is not None:
+        known += [pipeline.audio_time_s] * len(pipeline.push(chunk.samples).emphasis_onsets)
+    return np.array(known)
+
+
+def replay(run: Path, config: PlannerConfig, onsets: bool = True,
+           ) -> tuple[MotionStream, np.ndarray, np.ndarray, MotionStream]:
+    """(planned motion, stressed-syllable peaks, all syllable peaks, executed motion), audio seconds."""
+    wav, bag = run / "speech.wav", run / "bag"
+    executed, _, stressed, peaks = aligned_motion(wav, bag)
+    data = run_analysis.load_run(bag)
+    seqs, starts = demo.offline_syllable_starts(wav)
+    origin_ns, _ = run_analysis.audio_origin_ns(data.syllables.seq, data.syllables.start_ns, seqs, starts)
+    h = data.horizons
+    order = np.argsort(h.receive_ns, kind="stable")
+    arrival = (h.receive_ns[order] - origin_ns) / 1e9
+    joint_map = load_joint_map("character")
+    start = float(executed.times_s[0])
+    stream = AnimationStream(load_default_library(), joint_map, joint_map.limits, config, start)
+    names = joint_map.joint_names
+    times, positions, velocities = [], [], []
+    emphasis = list(onset_arrivals(wav)) if onsets else []
+    k, now, end = 0, start, float(executed.times_s[-1])
+    while now < end:
+        while emphasis and emphasis[0] <= now:
+            emphasis.pop(0)
+            stream.emphasis_onset()
+        while k < order.size and arrival[k] <= now:
+            i = order[k]
+            means = h.means[i]
+            stream.update_horizon(means, np.full_like(means, 0.1), (h.first_step_ns[i] - origin_ns) / 1e9,
+                                  float(h.step_period_s[i]), bool(h.in_silence[i]))
+            k += 1
+        t, q, v = stream.next_points(now, 10)
+        times.append(t[0])
+        positions.append(q[0])
+        velocities.append(v[0])
+        now = float(t[0]) + config.point_period
+    planned = MotionStream(np.array(times), tuple(names), np.array(positions), np.array(velocities))
+    return planned, stressed, peaks, executed
+
+
+def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, peaks: np.ndarray) -> None:
+    samples, rate = sf.read(wav, dtype="float64", always_2d=True)
+    arm, axial = joint_groups(motion.names)
+    result = evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial)
+    uniform = motion.resampled(MOTION_STEP_S)
+    speed = arm_speed(uniform, arm)
+    strokes = stroke_timing(stressed, uniform.times_s, speed)
+    control = stroke_timing(chance_times(peaks), uniform.times_s, speed)
+    settle = result.settling.settle_s
+    print(f"   {label:9s} (a) {fmt(result.pause.ratio)}  (b) {fmt(result.coupling.best_r)} at "
+          f"{fmt(result.coupling.best_lag_s, '.1f')} s  (c) {fmt(settle) if settle is not None else 'never'}  "
+          f"(d) {fmt(result.variety.clusters_per_10s, '.1f')} / {fmt(result.variety.top_two_share * 100, '.0f')} %  "
+          f"(e) {fmt(result.whole_body.axial_share * 100, '.1f')} %")
+    print(f"             (f) {stroke_text(strokes)}; chance {stroke_text(control, 'times')}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="demo output folders (each with speech.wav and bag/)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a PlannerConfig field of the node's defaults; repeatable")
+    parser.add_argument("--no-onsets", action="store_true", help="no emphasis onsets (the planner before them)")
+    parser.add_argument("--no-executed", action="store_true", help="skip the metrics of the bag's own motion")
+    args = parser.parse_args(argv)
+    config = override(planner_config(PARAMETERS.defaults()), args.set)
+    print(f"[bench] planner replay with {', '.join(args.set) or 'the node defaults'}")
+    for run in args.runs:
+        planned, stressed, peaks, executed = replay(run, config, not args.no_onsets)
+        print(f"== {run}")
+        report("planned", run / "speech.wav", planned, stressed, peaks)
+        if not args.no_executed:
+            report("executed", run / "speech.wav", executed, stressed, peaks)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
