@@ -12,6 +12,7 @@
   <depend>gesture_ros</depend>
   <depend>prosody_audio</depend>
   <depend>gesture_motion</depend>
+  <depend>std_msgs</depend>
   <exec_depend>python3-crfsuite-pip</exec_depend>
   <exec_depend>python3-hmmlearn-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
