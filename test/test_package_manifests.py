@@ -43,7 +43,7 @@ ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "st
 NOT_IMPORTED = {
     # the recorder and player load message classes by the bag's type names (ros_conversions.message_class):
     # these are the types of the pipeline topics they record by default (bag_io.DEFAULT_TOPICS)
-    "gesture_bag": {"sensor_msgs", "trajectory_msgs", "gesture_interfaces"},
+    "gesture_bag": {"std_msgs", "sensor_msgs", "trajectory_msgs", "gesture_interfaces"},
 }
 RUN_DEPENDS = ("depend", "exec_depend")
 

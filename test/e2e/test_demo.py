@@ -73,6 +73,8 @@ def test_demo_bag_holds_every_pipeline_topic_at_plausible_rates(demo_output: Pat
             "trajectory_msgs/msg/JointTrajectory", "sensor_msgs/msg/JointState"}
     assert list((demo_output / "bag").glob("*.mcap"))
     assert counts["/speech/syllables"] >= 5  # one phrase of about ten words
+    # the voice turned on and off at least once: a replay's model hears the silence as the live one did
+    assert counts["/speech/voice_activity"] >= 2
     from gesture_bringup.run_analysis import load_run
 
     # the file starts only once model and recorder listen: no syllable is missing from the bag

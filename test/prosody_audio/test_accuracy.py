@@ -1,4 +1,4 @@
-"""Accuracy floors of issue 3 against Praat (parselmouth) and against the timed phones of arctic_a0009.
+"""Accuracy floors against Praat (parselmouth) and against the timed phones of arctic_a0009.
 
 Real speech comes from the shared data folder (skipped without it); synthetic speech of several voices is
 made with espeak-ng (skipped, with the reason, when espeak-ng is not installed).
@@ -93,7 +93,7 @@ def test_syllable_nuclei_of_arctic_a0009_match_its_vowels(speech_dir: Path) -> N
 
 
 def test_real_speech_syllables_come_out_within_50_ms_of_their_closing_boundary(speech_dir: Path) -> None:
-    # issue 3's latency floor in audio time (10 ms chunks, as the node receives them); processing time
+    # the latency floor in audio time (10 ms chunks, as the node receives them); processing time
     # (a fraction of a millisecond per push) is measured by bench/bench_prosody_latency.py, not asserted here
     lookahead = []
     for name in ("arctic_a0007.wav", "arctic_a0009.wav"):

@@ -1,4 +1,4 @@
-"""Bad input of issue 3 for the file and PCM readers: each case is an error or a documented handling."""
+"""Bad input for the file and PCM readers: each case is an error or a documented handling."""
 
 from __future__ import annotations
 

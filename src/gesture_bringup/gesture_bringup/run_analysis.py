@@ -4,7 +4,7 @@ ROS-free (the bag is read with rosbags through :mod:`gesture_bag.bag_io`); used 
 :mod:`gesture_bringup.plot_run` and ``bench/bench_latency_e2e.py``. Every time is ROS time in integer nanoseconds
 as the nodes stamped it (the recorder's receive time is kept next to it as ``receive_ns``).
 
-Latency definitions (issue 7, "Numbers"):
+Latency definitions:
 
 - (a) :func:`syllable_to_horizon_latency_s`: a syllable's ``end`` (the ROS time of its closing boundary in
   the audio: the file source releases samples in real time, so this is when that sample was "heard") to the

@@ -17,7 +17,7 @@ Err in millimetre-based units by default, see there why). Written to the output 
 * ``readings.{md,csv}``: the printed and the magnitude reading of the section-3.3 parameters compared;
 * ``online_outputs.{md,csv}``: each online prediction read as the selected state's mean (the report's) and as
   the expectation over states (the horizon's default), side by side;
-* ``floors.json`` (every floor of issue 5 with its value, threshold and pass/fail, and the overall verdict),
+* ``floors.json`` (every evaluation floor with its value, threshold and pass/fail, and the overall verdict),
   ``results.json`` (every score, timing and setting), ``summary.md`` (all of it);
 * ``plots/*.png``: synthesised against ground-truth series of the best model and of the remapped HMM with
   online alpha_t, and CrossCorr bars of models and controls.
@@ -125,7 +125,7 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"length unit Err is computed in (default {DEFAULT_ERR_UNITS}; CrossCorr does not depend "
                              f"on it)")
     parser.add_argument("--require-floors", action="store_true",
-                        help="exit with status 1 when the floors of issue 5 are not met (default: 0 once written)")
+                        help="exit with status 1 when the evaluation floors are not met (default: 0 once written)")
     parser.add_argument("--quick", action="store_true", help="small models and c_x in {1, 3} (smoke runs)")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--seed", type=int, default=0, help="model initialisation and pair shuffling seed")
@@ -188,7 +188,7 @@ def _floors_text(floors: FloorCheck | None, applies: bool) -> str:
         return "Floors: not checked (no remapped HMM alpha_t fit on both the corpus and its shuffled control).\n"
     head = "" if applies else " (reported for reference: the floors are defined for the synthetic corpus " \
                               "at its default coupling 0.8)"
-    lines = [f"Floors of issue 5{head}: continuous remapped HMM, online alpha_t, CrossCorr without DTW "
+    lines = [f"Evaluation floors{head}: continuous remapped HMM, online alpha_t, CrossCorr without DTW "
              f">= {floors.min_cross_corr} on each of V, D, A, C and >= {floors.min_margin} above the shuffled "
              f"control.", "", "| | " + " | ".join(FLOOR_PARAMETERS) + " |", "|---|" + "---|" * len(FLOOR_PARAMETERS)]
     lines.append("| remapped HMM, α_t | " + " | ".join(f"{floors.model[p]:.3f}" for p in FLOOR_PARAMETERS) + " |")
@@ -201,7 +201,7 @@ def _floors_text(floors: FloorCheck | None, applies: bool) -> str:
 
 
 def _floors_json(floors: FloorCheck | None, applies: bool) -> dict[str, Any]:
-    """``floors.json``: each floor of issue 5 with its measured value, threshold and pass/fail."""
+    """``floors.json``: each evaluation floor with its measured value, threshold and pass/fail."""
     model = "continuous remapped HMM, c_x = 3, online alpha_t; CrossCorr without DTW on the test split"
     if floors is None:
         return {"checked": False, "passed": False, "applies_to_this_corpus": applies, "model": model,
@@ -420,7 +420,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> int:
     print(f"gesture-eval: wrote {out}/summary.md, tables (md, csv), comparisons, results.json and {len(plots)} "
           f"plot(s) in {total:.1f} s")
     if args.require_floors and (floors is None or not floors.passed):
-        print("gesture-eval: --require-floors: the floors of issue 5 are not met (floors.json)", file=sys.stderr)
+        print("gesture-eval: --require-floors: the evaluation floors are not met (floors.json)", file=sys.stderr)
         return 1
     if failures:
         print(f"gesture-eval: {len(failures)} of {len(tasks)} fits failed (their cells read 'failed'; causes in "

@@ -12,8 +12,8 @@ What one evaluation run does (the ``gesture-eval`` command, :mod:`gesture_model.
 2. **Scores** (:func:`score`): CrossCorr and Err with and without DTW limited to +-3 steps (section 6.1,
    :func:`gesture_model.metrics.evaluate_sequences`), per parameter T, V, D, A, C.
 3. **Tables** (:func:`table_6_1`, :func:`table_6_2`, :func:`table_6_3`, :func:`controls_table`,
-   :func:`readings_table`) in the layout of :mod:`gesture_model.report_tables`, and the floors of issue 5
-   (:func:`check_floors`).
+   :func:`readings_table`) in the layout of :mod:`gesture_model.report_tables`, and the project's evaluation
+   floors (:func:`check_floors`).
 
 Units of Err (a decision of this project, stated in every caption). The report's per-parameter
 ``Err_t = (g_t - s_t)^2 / (g_t + s_t)^2`` is not translation invariant: it explodes where g + s crosses
@@ -33,7 +33,7 @@ shift. The DTW alignment uses Err as its cost (section 6.1), so the "with DTW" c
 a little. :func:`near_zero_steps` counts the steps where ``|g + s|`` is still small after the conversion, so
 a reader can check that Err is not dominated by them.
 
-Controls (issue 5), reported beside the models with and without DTW:
+Controls, reported beside the models with and without DTW:
 
 * **shuffled pairs**: the models trained and tested on a corpus whose speech and motion come from different
   utterances — the ``--shuffle-pairs`` synthetic corpus, or for any corpus :func:`shuffled_pairs`, which
@@ -746,7 +746,7 @@ FLOOR_MIN_MARGIN = 0.25
 
 @dataclass(frozen=True)
 class Floor:
-    """One floor of issue 5 for one parameter: ``value >= threshold`` (``check``: "cross_corr" or "margin")."""
+    """One evaluation floor for one parameter: ``value >= threshold`` (``check``: "cross_corr" or "margin")."""
 
     parameter: str
     check: str

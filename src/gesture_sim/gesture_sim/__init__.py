@@ -1,4 +1,4 @@
-"""MuJoCo simulation of the project's upper-body humanoid (issue 2).
+"""MuJoCo simulation of the project's upper-body humanoid.
 
 Modules (ROS-free unless noted):
 - ``follower``: ``TrajectoryFollower``, joint_trajectory_controller semantics and input validation.

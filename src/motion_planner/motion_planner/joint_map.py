@@ -1,4 +1,4 @@
-"""Mapping report-skeleton rotations onto a robot's hinge joints through a YAML joint map (issue 6).
+"""Mapping report-skeleton rotations onto a robot's hinge joints through a YAML joint map.
 
 The planner streams parent-relative rotations of the report's joints (section 2.1's skeleton, BVH
 axes: x left, y up, z forward). A robot has hinges. A joint map says, for each robot joint, which report

@@ -138,7 +138,7 @@ class PlannerConfig:
     #: speed governor in joint space: every joint's streamed speed is kept below ``joint_speed_cap`` x
     #: the fastest hinge speed of the desired animation over the last ``governor_window_s`` (floored at
     #: ``governor_floor_rad_s``), so joins and catch-ups never move faster than the source motion does
-    #: (issue 6's check: <= 1.5x at joins). None disables it.
+    #: (the joins' check: <= 1.5x the source's speed). None disables it.
     joint_speed_cap: float | None = 1.0
     governor_window_s: float = 0.15
     governor_floor_rad_s: float = 0.1

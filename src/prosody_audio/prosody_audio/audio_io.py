@@ -4,7 +4,7 @@ Everything the analysis receives is mono float64 in [-1, 1] at the source's own 
 analysis (report chapter 4: pitch by autocorrelation, intensity from the squared signal) works at any
 rate, so nothing is resampled here.
 
-Documented handling of bad input (issue 3, "Bad input"):
+Documented handling of bad input:
 
 - missing file, unreadable/unknown format (e.g. a text file renamed ``.wav``), truncated or corrupt
   header, zero samples, sample rate outside ``[MIN_SAMPLE_RATE, MAX_SAMPLE_RATE]``:
