@@ -100,8 +100,9 @@ class PitchCandidates:
 class AutocorrelationPitch:
     """Candidate extraction for one sample rate (steps 1-3 above); window geometry as in Praat."""
 
-    def __init__(self, sample_rate: int, config: ProsodyConfig) -> None:
-        self.sample_rate = int(sample_rate)
+    def __init__(self, sample_rate: float, config: ProsodyConfig) -> None:
+        # a decimated signal's rate need not be an integer (decimation.py: 44100 / 5 = 8820, 22050 / 2 ...)
+        self.sample_rate = int(sample_rate) if float(sample_rate).is_integer() else float(sample_rate)
         self.config = config
         fs = float(sample_rate)
         nsamp_window = math.floor(PERIODS_PER_WINDOW / config.pitch_floor_hz * fs)

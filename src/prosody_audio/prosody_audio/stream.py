@@ -41,6 +41,7 @@ import numpy as np
 
 from prosody_audio.audio_io import FILE_BLOCK_FRAMES, AudioFile
 from prosody_audio.config import ProsodyConfig
+from prosody_audio.decimation import SearchGrid, decimate_at, decimation_factor
 from prosody_audio.features import SyllableFeatures, span_features, syllable_features
 from prosody_audio.intensity import GaussianIntensity
 from prosody_audio.pitch import (
@@ -190,10 +191,18 @@ class OfflineAnalyzer:
         self.config = config
         self.sample_rate = int(sample_rate)
         self.global_peak = float(global_peak)
-        self._pitch = AutocorrelationPitch(self.sample_rate, config)
+        # the candidates are searched on the low-passed signal kept every D-th sample (decimation.py)
+        self._decimation = decimation_factor(self.sample_rate, config.pitch_ceiling_hz)
+        self._pitch = AutocorrelationPitch(self.sample_rate / self._decimation, config)
         self._intensity = GaussianIntensity(self.sample_rate, config)
         self._nucleus_curve = _nucleus_intensity(self.sample_rate, config)
-        self._reach = max(self._pitch.reach, self._intensity.reach) + 1
+        # samples (full rate) a frame needs on each side: its pitch window in decimated samples, plus the filter
+        # the running peak covers the samples up to the end of a frame's full-rate pitch window, as ProsodyStream's
+        self._peak_reach = AutocorrelationPitch(self.sample_rate, config).reach if self._decimation > 1 else \
+            self._pitch.reach
+        self._grid = SearchGrid(self._decimation, self._peak_reach, self._pitch.reach)
+        self._reach = max(self._grid.reach_before if self._decimation > 1 else self._pitch.reach,
+                          self._intensity.reach) + 1
         self._viterbi = OnlineViterbi(config, max_lag_frames=sys.maxsize)  # no fixed-lag fallback: exact path
         self._buffer = np.zeros(self._reach)  # zeros before the signal: pitch windows there see silence
         self._buffer_start = -self._reach  # sample index of _buffer[0]
@@ -257,7 +266,7 @@ class OfflineAnalyzer:
         log domain (equal to the stream's values up to rounding).
         """
         start = self._peak_upto - self._buffer_start
-        ends = np.maximum(centres + self._pitch.reach + 1, start)  # frame j adds samples [ends[j-1], ends[j])
+        ends = np.maximum(centres + self._peak_reach + 1, start)  # frame j adds samples [ends[j-1], ends[j])
         if ends[-1] <= start:
             decay = self._peak_decay ** np.arange(1, centres.size + 1)
             out = self._running_peak * decay
@@ -286,7 +295,15 @@ class OfflineAnalyzer:
         lo = int(centres[0]) - self._reach
         seg = self._buffer[lo : int(centres[-1]) + self._reach + 1]
         local = centres - lo
-        frames, local_mean = self._pitch.frame_samples(seg.astype(np.float32), local)
+        if self._decimation == 1:
+            frames, local_mean = self._pitch.frame_samples(seg.astype(np.float32), local)
+        else:  # decimated samples lie at signal positions 0, D, 2D, ... (decimation.SearchGrid)
+            d = self._decimation
+            to_signal = lo + self._buffer_start  # seg index + to_signal = signal index
+            index = self._grid.search_indices(local + to_signal)
+            first = int(index[0]) - self._pitch.reach - 1  # decimated index of low[0]
+            low = decimate_at(seg, first * d - to_signal, int(index[-1]) + self._pitch.reach + 2 - first, d)
+            frames, local_mean = self._pitch.frame_samples(low, index - first)
         peak: float | np.ndarray = self.global_peak
         if not self.config.praat_silence_reference:
             peak = self._running_peaks(centres)
@@ -336,10 +353,19 @@ class ProsodyStream:
         self.config.validate()
         self.config.check_sample_rate(sample_rate)
         self.sample_rate = int(sample_rate)
-        self._pitch = AutocorrelationPitch(self.sample_rate, self.config)
+        # the candidates are searched on the low-passed signal kept every D-th sample, as offline
+        self._decimation = decimation_factor(self.sample_rate, self.config.pitch_ceiling_hz)
+        self._pitch = AutocorrelationPitch(self.sample_rate / self._decimation, self.config)
+        # input samples a frame's pitch needs after its centre: the full-rate window's (decimation.SearchGrid);
+        # the running peak spans them too, as offline
+        self._pitch_reach = AutocorrelationPitch(self.sample_rate, self.config).reach if self._decimation > 1 else \
+            self._pitch.reach
+        self._grid = SearchGrid(self._decimation, self._pitch_reach, self._pitch.reach)
+        self._filter_half = self._grid.filter_half
         self._intensity = GaussianIntensity(self.sample_rate, self.config)
         self._nucleus_curve = _nucleus_intensity(self.sample_rate, self.config)
-        self._pad = max(self._pitch.reach, self._intensity.reach) + 1
+        self._pad = max(self._grid.reach_before if self._decimation > 1 else self._pitch.reach,
+                        self._intensity.reach) + 1
         lag = max(0, round(self.config.pitch_path_max_lag_s / self.config.time_step_s))
         self._viterbi = OnlineViterbi(self.config, lag)
         self._voicing_lag = max(0, round(self.config.segment_voicing_lag_s / self.config.time_step_s))
@@ -352,13 +378,13 @@ class ProsodyStream:
     def latency_s(self) -> float:
         """Longest audio time from a frame's centre until it is final: window reach + maximum path lag
         (the pitch path usually decides within a few frames; see window_latency_s for the lower bound)."""
-        pitch = (self._pitch.reach + 1) / self.sample_rate + self._viterbi.max_lag_frames * self.config.time_step_s
+        pitch = (self._pitch_reach + 1) / self.sample_rate + self._viterbi.max_lag_frames * self.config.time_step_s
         return max(pitch, (self._intensity.reach + 1) / self.sample_rate)
 
     @property
     def window_latency_s(self) -> float:
         """Shortest audio time from a frame's centre until it can be final: its analysis windows' reach."""
-        return (max(self._pitch.reach, self._intensity.reach) + 1) / self.sample_rate
+        return (max(self._pitch_reach, self._intensity.reach) + 1) / self.sample_rate
 
     @property
     def buffered_samples(self) -> int:
@@ -372,6 +398,9 @@ class ProsodyStream:
         # buffer of samples; absolute sample index of buffer[0] (negative: leading zero padding)
         self._buffer = np.zeros(self._pad)
         self._buffer_start = -self._pad
+        # decimated signal (decimation > 1): sample m lies at input position m * D; _low[0] is sample _low_start
+        self._low_start = -((self._pad - self._filter_half) // self._decimation)
+        self._low = np.zeros(0)
         self._n_pushed = 0
         self._next_pitch = 0  # next frame whose pitch candidates are computed
         self._next_level = 0  # next frame whose intensity is computed
@@ -398,7 +427,8 @@ class ProsodyStream:
         if x.size:
             self._buffer = np.concatenate((self._buffer, x))
             self._n_pushed += x.size
-        n_pitch = self._ready(self._pitch.reach) - self._next_pitch
+        self._extend_low()
+        n_pitch = self._ready(self._pitch_reach) - self._next_pitch
         n_level = self._ready(self._intensity.reach) - self._next_level
         self._analyse_pitch(n_pitch)
         self._analyse_levels(n_level)
@@ -411,6 +441,7 @@ class ProsodyStream:
             return [], FrameBlock.empty()
         total = _frame_count(self._n_pushed, self.config.time_step_s, self.sample_rate)
         self._buffer = np.concatenate((self._buffer, np.zeros(self._pad)))
+        self._extend_low()
         self._analyse_pitch(total - self._next_pitch)
         self._hist_f0.extend(self._viterbi.flush().tolist())
         self._analyse_levels(total - self._next_level)
@@ -430,12 +461,30 @@ class ProsodyStream:
         """Buffer index of a frame's centre sample."""
         return math.floor(frame * self.config.time_step_s * self.sample_rate + 1e-6) - self._buffer_start
 
+    def _extend_low(self) -> None:
+        """Decimate the samples pushed since the last call (every decimated sample whose filter is complete)."""
+        d = self._decimation
+        if d == 1:
+            return
+        first = self._low_start + self._low.size
+        last = (self._buffer_start + self._buffer.size - 1 - self._filter_half) // d
+        if last >= first:
+            new = decimate_at(self._buffer, first * d - self._buffer_start, last - first + 1, d)
+            self._low = np.concatenate((self._low, new))
+
+    def _pitch_input(self, centre: int) -> tuple[np.ndarray, int]:
+        """The signal the candidates are searched on and the index of a frame's centre (buffer index) in it."""
+        if self._decimation == 1:
+            return self._buffer, centre
+        return self._low, self._grid.search_index(centre + self._buffer_start) - self._low_start
+
     def _analyse_pitch(self, count: int) -> None:
         if count == 1:  # the online hot path: one frame per 10 ms push, Python scalars where possible
             pitch = self._pitch
             c = self._centre(self._next_pitch)
-            frame = self._buffer[c + 1 - pitch.half_window : c + 1 + pitch.half_window]
-            local_mean = float(np.add.reduce(self._buffer[c + 1 - pitch.period : c + 1 + pitch.period])) / (
+            signal, p = self._pitch_input(c)
+            frame = signal[p + 1 - pitch.half_window : p + 1 + pitch.half_window]
+            local_mean = float(np.add.reduce(signal[p + 1 - pitch.period : p + 1 + pitch.period])) / (
                 2 * pitch.period)
             peak = self._running_peak_one(c)
             freqs, strengths, relative_peak = pitch.candidate_lists(frame, local_mean, peak)
@@ -444,7 +493,12 @@ class ProsodyStream:
             self._choose_segment_voicing(final=False)
         elif count > 1:
             centres = _frame_centres(self._next_pitch, count, self.config.time_step_s, self.sample_rate)
-            frames, local_means = self._pitch.frame_samples(self._buffer, centres - self._buffer_start)
+            buffer_centres = centres - self._buffer_start
+            if self._decimation == 1:
+                frames, local_means = self._pitch.frame_samples(self._buffer, buffer_centres)
+            else:
+                low_centres = self._grid.search_indices(centres) - self._low_start
+                frames, local_means = self._pitch.frame_samples(self._low, low_centres)
             cands = self._pitch.candidates(frames, local_means, self._running_peaks(centres - self._buffer_start))
             delta, freq = local_scores(cands, self.config)
             deltas, logs = state_lists(delta, freq)
@@ -459,7 +513,7 @@ class ProsodyStream:
         over the samples up to the end of its pitch window (so the result does not depend on how the signal
         was chunked), decaying by running_peak_decay_db_per_s between frames."""
         start = self._peak_upto - self._buffer_start
-        stop = centre + self._pitch.reach + 1
+        stop = centre + self._pitch_reach + 1
         self._running_peak *= self._peak_decay
         if stop > start:
             self._running_peak = max(self._running_peak, float(np.abs(self._buffer[start:stop]).max()))
@@ -575,6 +629,12 @@ class ProsodyStream:
         if drop > 4 * self._pad:  # amortised: trim in large steps
             self._buffer = self._buffer[drop:].copy()
             self._buffer_start = keep_from
+        if self._decimation > 1:  # decimated samples before the oldest pending pitch window are not needed
+            centre = math.floor(self._next_pitch * self.config.time_step_s * self.sample_rate + 1e-6)
+            drop = self._grid.search_index(centre) - self._pitch.reach - 2 - self._low_start
+            if drop > 4 * self._pad // self._decimation:
+                self._low = self._low[drop:].copy()
+                self._low_start += drop
 
     def _on_span(self, span: SyllableSpan) -> None:
         """A syllable is emitted as soon as its closing boundary is decided.  Its last frames may still have
