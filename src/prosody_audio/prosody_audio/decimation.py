@@ -43,19 +43,39 @@ def lowpass_taps(factor: int) -> np.ndarray:
     return taps
 
 
+@functools.cache
+def _polyphase_taps(factor: int) -> np.ndarray:
+    """The taps zero-padded to a multiple of `factor` and cut into rows of `factor` (Q, factor)."""
+    taps = lowpass_taps(factor)
+    rows = -(-taps.size // factor)
+    padded = np.zeros(rows * factor)
+    padded[: taps.size] = taps
+    padded.setflags(write=False)
+    return padded.reshape(rows, factor)
+
+
 def decimate_at(samples: np.ndarray, first: int, count: int, factor: int) -> np.ndarray:
     """Filtered samples at input positions first, first + factor, ... (count of them).
 
-    samples must extend ZERO_CROSSINGS * factor samples on each side of those positions."""
+    samples must extend ZERO_CROSSINGS * factor samples on each side of those positions.  Polyphase: the
+    input cut into rows of `factor` samples, output m = sum_q row[m + q] . taps[q] (Q matrix-vector products
+    over contiguous rows instead of one dot product per output)."""
     taps = lowpass_taps(factor)
     half = (taps.size - 1) // 2
     start = first - half
-    if start < 0 or start + (count - 1) * factor + taps.size > samples.size:
+    if start < 0 or count < 1 or start + (count - 1) * factor + taps.size > samples.size:
         raise ValueError(f"decimate_at: positions {first}..{first + (count - 1) * factor} need {half} samples "
                          f"on each side of {samples.size} samples")
-    views = np.lib.stride_tricks.sliding_window_view(samples[start : start + (count - 1) * factor + taps.size],
-                                                     taps.size)[::factor]
-    return np.asarray(views @ taps)
+    phases = _polyphase_taps(factor)
+    rows = count - 1 + phases.shape[0]
+    seg = samples[start : start + rows * factor]
+    if seg.size < rows * factor:  # the padding taps (weight 0) may run past the end
+        seg = np.concatenate((seg, np.zeros(rows * factor - seg.size)))
+    blocks = seg.reshape(rows, factor)
+    out = blocks[:count] @ phases[0]
+    for q in range(1, phases.shape[0]):
+        out += blocks[q : q + count] @ phases[q]
+    return out
 
 
 class SearchGrid:
