@@ -20,6 +20,7 @@ PITCH_SEARCH_RATE_HZ = 8000.0  # lowest rate the search runs at after decimation
 # cut-off / new Nyquist frequency: at 0.9 a syllable count of espeak's en+f3 voice changed (one frame's
 # voicing), at 0.95 none on the project's benchmarks (bench/prosody_syllables.py)
 PASSBAND_FRACTION = 0.95
+SMALL_COUNT = 512  # outputs up to which decimate_at filters every input position and keeps every D-th
 ZERO_CROSSINGS = 4  # half-length of the filter, in samples of the decimated signal (see SearchGrid)
 
 
@@ -66,6 +67,9 @@ def decimate_at(samples: np.ndarray, first: int, count: int, factor: int) -> np.
     if start < 0 or count < 1 or start + (count - 1) * factor + taps.size > samples.size:
         raise ValueError(f"decimate_at: positions {first}..{first + (count - 1) * factor} need {half} samples "
                          f"on each side of {samples.size} samples")
+    if count <= SMALL_COUNT:  # online, a push's worth: one C call beats Q matrix products' per-call costs
+        stop = start + (count - 1) * factor + taps.size
+        return np.correlate(samples[start:stop], taps, mode="valid")[::factor]  # the taps are symmetric
     phases = _polyphase_taps(factor)
     rows = count - 1 + phases.shape[0]
     seg = samples[start : start + rows * factor]
