@@ -41,10 +41,15 @@ def test_compiled_and_numpy_paths_give_the_same_offline_analysis(speech_dir: Pat
                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     x = _resampled(speech_dir / name, rate)
     compiled, reference = _both_paths(monkeypatch, lambda: analyze(x, rate))
-    np.testing.assert_allclose(compiled.frames.f0_hz, reference.frames.f0_hz, rtol=1e-12, equal_nan=True)
+    # the compiled batch candidate search uses its own power-of-two FFT: F0 agrees to ~1e-6 relative
+    # (2e-5 semitone), voicing and syllable boundaries exactly
+    np.testing.assert_allclose(compiled.frames.f0_hz, reference.frames.f0_hz, rtol=1e-5, equal_nan=True)
     np.testing.assert_array_equal(compiled.frames.voiced, reference.frames.voiced)
     assert compiled.frames.voiced.sum() > 50  # real speech: the candidate search found voiced frames
-    assert compiled.syllables == reference.syllables
+    assert [(s.start_s, s.end_s, s.peak_s) for s in compiled.syllables] == [
+        (s.start_s, s.end_s, s.peak_s) for s in reference.syllables]
+    for ours, theirs in zip(compiled.syllables, reference.syllables, strict=True):
+        assert ours.mean_f0_hz == pytest.approx(theirs.mean_f0_hz, rel=1e-5, nan_ok=True)
 
 
 def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path,

@@ -693,6 +693,20 @@ static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *
     }
 }
 
+/* The candidates of one centred, windowed frame buf[0 .. length) (buf has room for top + 1 lags after it):
+ * autocorrelation, r_x = r_a / r_w / r_a(0) through inverse_r, candidate picking; returns how many. */
+static int search_windowed(const Plan *plan, float *buf, Py_ssize_t length, Py_ssize_t top, float local_peak,
+                           const float *inverse_r, const PickParams *pp, Peak *peaks, double *freq,
+                           double *strength) {
+    float *r = buf + length;
+    autocorrelate(plan, buf, length, r, top + 1);
+    float energy = r[0];
+    if (!(energy > 0.0f) || local_peak == 0.0f) return 0;
+    float scale = (float)(1.0 / (double)energy);
+    for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inverse_r[t] * scale;
+    return pick_row(r, top + 1, pp, peaks, freq, strength);
+}
+
 /* frame_candidates(frame, local_mean, global_peak, window, peak_lo, peak_hi, always_unvoiced_below,
  * inverse_window_r, n, *pick params) -> (frequencies, strengths, relative_peak): all of
  * AutocorrelationPitch.candidate_lists for one float64 frame (window_length samples), in its order of
@@ -745,18 +759,9 @@ static PyObject *frame_candidates(PyObject *self, PyObject *const *args, Py_ssiz
     }
     double peak = (double)local_peak;
     double relative_peak = global_peak > 0 ? (peak / global_peak < 1.0 ? peak / global_peak : 1.0) : 0.0;
-    int m = 0;
-    if (relative_peak >= always_unvoiced_below) {
-        float *r = buf + length;
-        autocorrelate(plan, buf, length, r, top + 1);
-        float energy = r[0];
-        if (energy > 0.0f && local_peak != 0.0f) {
-            const float *inv = (const float *)inverse_r.buf;
-            float scale = (float)(1.0 / (double)energy);
-            for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inv[t] * scale;
-            m = pick_row(r, top + 1, &pp, peaks, out, out + pp.slots);
-        }
-    }
+    int m = relative_peak >= always_unvoiced_below ? search_windowed(plan, buf, length, top, local_peak,
+                                                                     (const float *)inverse_r.buf, &pp, peaks, out,
+                                                                     out + pp.slots) : 0;
     PyObject *fl = list_from(out, m), *sl = fl ? list_from(out + pp.slots, m) : NULL;
     if (fl && sl) result = Py_BuildValue("(OOd)", fl, sl, relative_peak);
     Py_XDECREF(fl);
@@ -772,6 +777,82 @@ fail_window:
     PyBuffer_Release(&window);
 fail_frame:
     PyBuffer_Release(&frame);
+    return result;
+}
+
+/* batch_candidates(frames, local_means, global_peaks, window, peak_lo, peak_hi, always_unvoiced_below,
+ * inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: frame_candidates for each
+ * row of a float32 matrix of raw frames (AutocorrelationPitch.candidates: centred in single precision as the
+ * numpy path does), written to rows of the zeroed float64 outputs (frames x slots) and relative_out. */
+static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 24) {
+        PyErr_SetString(PyExc_TypeError, "batch_candidates: expected 24 arguments");
+        return NULL;
+    }
+    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4]), peak_hi = PyLong_AsSsize_t(args[5]);
+    double always_unvoiced_below = PyFloat_AsDouble(args[6]);
+    long n = PyLong_AsLong(args[8]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer bufs[8], sinc;
+    int got = 0;
+    static const int writable[8] = {0, 0, 0, 0, 0, 1, 1, 1};
+    static const int index[8] = {0, 1, 2, 3, 7, 9, 10, 11};
+    PyObject *result = NULL;
+    float *buf = NULL;
+    Peak *peaks = NULL;
+    for (; got < 8; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | (writable[got] ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index[got]], &bufs[got], flags) < 0) goto release;
+    }
+    PickParams pp;
+    if (parse_pick_params(args + 12, &pp, &sinc) < 0) goto release;
+    Py_buffer *frames = &bufs[0], *means = &bufs[1], *gpeaks = &bufs[2], *window = &bufs[3], *inverse_r = &bufs[4];
+    Py_buffer *fo = &bufs[5], *so = &bufs[6], *ro = &bufs[7];
+    Py_ssize_t length = window->len / (Py_ssize_t)sizeof(float);
+    Py_ssize_t rows = means->len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
+    if (frames->itemsize != sizeof(float) || window->itemsize != sizeof(float) ||
+        inverse_r->itemsize != sizeof(float) || means->itemsize != sizeof(double) ||
+        gpeaks->len != means->len || ro->len != means->len || fo->len != so->len ||
+        frames->len != rows * length * (Py_ssize_t)sizeof(float) ||
+        fo->len != rows * pp.slots * (Py_ssize_t)sizeof(double) || inverse_r->len / (Py_ssize_t)sizeof(float) <= top ||
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        PyErr_SetString(PyExc_ValueError, "batch_candidates: expected float32 frames (rows x window), float64 means, "
+                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two");
+        goto release_sinc;
+    }
+    const Plan *plan = plan_for((int)n);
+    buf = PyMem_Malloc(sizeof(float) * (size_t)(length + top + 1));
+    peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
+    if (!plan || !buf || !peaks) {
+        if (!PyErr_Occurred()) PyErr_NoMemory();
+        goto release_sinc;
+    }
+    const float *ws = (const float *)window->buf, *inv = (const float *)inverse_r->buf;
+    const double *mean = (const double *)means->buf, *gpeak = (const double *)gpeaks->buf;
+    double *freq = (double *)fo->buf, *strength = (double *)so->buf, *relative = (double *)ro->buf;
+    for (Py_ssize_t k = 0; k < rows; k++) {
+        const float *xs = (const float *)frames->buf + k * length;
+        float mean32 = (float)mean[k], local_peak = 0.0f;
+        for (Py_ssize_t j = 0; j < length; j++) {
+            buf[j] = (xs[j] - mean32) * ws[j];
+            if (j >= peak_lo && j < peak_hi && fabsf(buf[j]) > local_peak) local_peak = fabsf(buf[j]);
+        }
+        double peak = (double)local_peak, g = gpeak[k];
+        relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
+        if (relative[k] >= always_unvoiced_below)
+            search_windowed(plan, buf, length, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
+                            strength + k * pp.slots);
+    }
+    result = Py_None;
+    Py_INCREF(result);
+release_sinc:
+    PyBuffer_Release(&sinc);
+release:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&bufs[i]);
+    PyMem_Free(buf);
+    PyMem_Free(peaks);
     return result;
 }
 
@@ -820,6 +901,8 @@ static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t n
 static PyMethodDef methods[] = {
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
+    {"batch_candidates", (PyCFunction)(void (*)(void))batch_candidates, METH_FASTCALL,
+     "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,

@@ -178,6 +178,14 @@ class AutocorrelationPitch:
         frame (online: the running peak)."""
         n = frames.shape[0]
         slots = self.n_slots
+        if _kernels is not None and n and frames.dtype == np.float32:  # every step below in one compiled call
+            freq_c, strength_c, relative_c = np.zeros((n, slots)), np.zeros((n, slots)), np.empty(n)
+            _kernels.batch_candidates(
+                np.ascontiguousarray(frames), np.ascontiguousarray(local_mean, dtype=np.float64),
+                np.ascontiguousarray(np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))),
+                self.window32, self._peak_slice.start, self._peak_slice.stop, self.always_unvoiced_below,
+                self.inverse_window_r32, self._nfft_power_of_two, freq_c, strength_c, relative_c, *self._pick_args)
+            return PitchCandidates(freq_c, strength_c, relative_c)
         mean32 = local_mean[:, None].astype(np.float32)
         centre_part = (frames[:, self._peak_slice] - mean32) * self.window32[self._peak_slice]
         local_peak = np.abs(centre_part).max(axis=1) if n else np.zeros(0)
