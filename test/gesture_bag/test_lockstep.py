@@ -21,6 +21,8 @@ from gesture_bag.lockstep_replay import (
     SYLLABLE_TYPE,
     SYLLABLES_TOPIC,
     TRAJECTORY_TOPIC,
+    VOICE_TOPIC,
+    VOICE_TYPE,
     LockstepSchedule,
     TimerReplica,
     TopicDigest,
@@ -127,7 +129,10 @@ def test_speech_bag_repeats_the_analysed_syllables_one_recording_apart(tmp_path:
     bag = speech_bag(samples, rate, tmp_path / "bag", repeats=3)
     store = MessageTypes().typestore
     with BagReader(bag) as reader:
-        rows = [(m.timestamp_ns, store.deserialize_cdr(m.data, SYLLABLE_TYPE)) for m in reader.messages()]
+        rows = [(m.timestamp_ns, store.deserialize_cdr(m.data, SYLLABLE_TYPE))
+                for m in reader.messages([SYLLABLES_TOPIC])]
+        voice = [(m.timestamp_ns, store.deserialize_cdr(m.data, VOICE_TYPE).data)
+                 for m in reader.messages([VOICE_TOPIC])]
     assert len(rows) % 3 == 0 and len(rows) >= 3
     n = len(rows) // 3
     assert [m.seq for _, m in rows] == list(range(3 * n))
@@ -137,6 +142,38 @@ def test_speech_bag_repeats_the_analysed_syllables_one_recording_apart(tmp_path:
         assert (b.start.sec - a.start.sec) * NS + b.start.nanosec - a.start.nanosec == 2 * NS
         assert a.mean_f0_hz == b.mean_f0_hz
         assert arrival > a.end.sec * NS + a.end.nanosec  # published after its end
+    # the voice activity as the node publishes it: changes only, on first, off at the end of each recording
+    assert len(voice) % 3 == 0 and len(voice) >= 6
+    states = [active for _, active in voice]
+    assert states == [k % 2 == 0 for k in range(len(states))]
+    assert voice[len(voice) // 3][0] - voice[0][0] == 2 * NS
+
+
+def _bursts_with_a_pause(rate: int) -> np.ndarray:
+    """1.5 s of syllable-like bursts, 1.2 s of silence, 1.5 s of bursts."""
+    t = np.arange(int(1.5 * rate)) / rate
+    bursts = np.clip(np.sin(2 * np.pi * 2.5 * t), 0, None) ** 2 * np.sin(2 * np.pi * 150 * t) * 0.3
+    samples = np.concatenate([bursts, np.zeros(int(1.2 * rate)), bursts])
+    return samples + 1e-3 * np.random.default_rng(0).normal(size=samples.size)
+
+
+def test_lockstep_replays_the_voice_activity_and_the_model_starts_the_silence_when_the_voice_stops(
+        tmp_path: Path) -> None:
+    """The live model starts a silence when the prosody node's voice activity turns off; a lockstep replay of a
+    bag that recorded it does the same, in the ROS graph and in-process alike."""
+    bag = speech_bag(_bursts_with_a_pause(16000), 16000, tmp_path / "bag")
+    result = run_lockstep(bag, output=tmp_path / "replayed")
+    in_process = replay_model(bag, read_node_parameters(default_config("gesture_model.yaml"), "gesture_model"))
+    assert in_process.digest.hexdigest() == result.digests[HORIZON_TOPIC]
+    store = MessageTypes().typestore
+    with BagReader(tmp_path / "replayed") as reader:
+        offs = [m.timestamp_ns for m in reader.messages([VOICE_TOPIC])
+                if not store.deserialize_cdr(m.data, VOICE_TYPE).data]
+        silent = {m.timestamp_ns for m in reader.messages([HORIZON_TOPIC])
+                  if store.deserialize_cdr(m.data, "gesture_interfaces/msg/MotionHorizon").in_silence}
+    assert len(offs) >= 2  # the pause and the end
+    for off in offs:  # a silent horizon at the very event of each voice-off, not a timeout later
+        assert off in silent, f"no in_silence horizon at the voice-off at {off} ns"
 
 
 def test_a_bag_without_speech_is_refused_naming_the_topic(tmp_path: Path) -> None:

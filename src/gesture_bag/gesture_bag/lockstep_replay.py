@@ -5,13 +5,16 @@ A free-running replay (``bag_player`` with ``/clock`` at a rate) lets every node
 happen to arrive, so its output depends on the machine's load. In lockstep the replay's ROS time
 advances from *event* to *event* and only once every node has consumed what was due:
 
+* the replayed messages are the syllables and, when the bag has it, the prosody node's voice activity
+  (the model starts a silence when the voice stops, as it does live);
 * the events are the bag time of every replayed message and every call of the nodes' ROS-clock timers
   (the model's grid tick, the lockstep planner's tick), from the bag's first message to ``tail_s``
   after its last; :class:`LockstepSchedule` yields them in time order, each with the messages and timers
   due then;
 * at one event the order is fixed: the model's timer, then the messages due (the model takes them), then
-  the planner's timer (it applies the horizons received so far, then streams). The ROS driver
-  (:mod:`gesture_bag.lockstep_node`) sets each node's clock to the event in that order and spins until
+  the planner's timer (it applies the horizons received so far, then streams). The messages due at one
+  event are taken in bag order (:func:`runs_by_topic`). The ROS driver
+  (:mod:`gesture_bringup.lockstep`) sets each node's clock to the event in that order and spins until
   the counts of messages sent and taken agree;
 * timers follow rcl's rule (:func:`rcl_next_call`): a timer created while ROS time is 0 (a sim-time node
   before its first clock reading) is due at multiples of its period, fires once at the first reading,
@@ -36,9 +39,11 @@ from typing import Any
 
 NS_PER_S = 1_000_000_000
 SYLLABLES_TOPIC = "/speech/syllables"
+VOICE_TOPIC = "/speech/voice_activity"
 HORIZON_TOPIC = "/gesture/horizon"
 TRAJECTORY_TOPIC = "/joint_trajectory"
 SYLLABLE_TYPE = "gesture_interfaces/msg/SyllableProsody"
+VOICE_TYPE = "std_msgs/msg/Bool"
 HORIZON_TYPE = "gesture_interfaces/msg/MotionHorizon"
 TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
 
@@ -237,15 +242,32 @@ class ModelReplay:
         return self.replayed_s / max(self.wall_s, 1e-9)
 
 
-def read_replayed(bag: str | Path, topics: Sequence[str] = (SYLLABLES_TOPIC,)) -> list[tuple[int, str, bytes]]:
-    """(bag time ns, topic, CDR bytes) of the replayed topics, in bag order."""
+def read_replayed(bag: str | Path, topics: Sequence[str] = (SYLLABLES_TOPIC,),
+                  optional: Sequence[str] = (VOICE_TOPIC,)) -> list[tuple[int, str, bytes]]:
+    """(bag time ns, topic, CDR bytes) of the replayed topics, in bag order; ``optional`` ones are replayed
+    when the bag has them (bags recorded before the voice activity was recorded lack it)."""
     from gesture_bag.bag_io import BagReader
 
     with BagReader(bag) as reader:
         missing = [t for t in topics if t not in reader.topics]
         if missing:
             raise ValueError(f"bag {bag}: no topic {missing[0]} to replay (topics: {sorted(reader.topics)})")
-        return [(m.timestamp_ns, m.topic, bytes(m.data)) for m in reader.messages(list(topics))]
+        present = [*topics, *(t for t in optional if t in reader.topics and t not in topics)]
+        return [(m.timestamp_ns, m.topic, bytes(m.data)) for m in reader.messages(present)]
+
+
+def runs_by_topic(messages: Sequence[tuple[int, str, bytes]], indices: range) -> list[tuple[str, range]]:
+    """``indices`` (messages due at one event) cut into runs of one topic, in bag order: a driver hands each
+    run to the model and waits until it has taken it before the next, so messages on different topics are
+    taken in the bag's order whatever the executor's order of subscriptions."""
+    runs: list[tuple[str, range]] = []
+    for k in indices:
+        topic = messages[k][1]
+        if runs and runs[-1][0] == topic:
+            runs[-1] = (topic, range(runs[-1][1].start, k + 1))
+        else:
+            runs.append((topic, range(k, k + 1)))
+    return runs
 
 
 def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: float | None = 0.1,
@@ -263,9 +285,12 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
 
     started = time.perf_counter()
     setup = model_setup(params)
-    messages = read_replayed(bag)
+    # the node subscribes to the voice activity only with its voice_activity parameter (default true)
+    messages = read_replayed(bag, optional=(VOICE_TOPIC,) if params.get("voice_activity", True) else ())
     store = MessageTypes().typestore
-    syllables = [store.deserialize_cdr(data, SYLLABLE_TYPE) for _, _, data in messages]
+    decoded: list[Any] = [store.deserialize_cdr(data, SYLLABLE_TYPE if topic == SYLLABLES_TOPIC else VOICE_TYPE)
+                          for _, topic, data in messages]
+    n_syllables = sum(topic == SYLLABLES_TOPIC for _, topic, _ in messages)
     timers = {"model": setup.tick_period_ns}
     if planner_tick_s is not None:
         timers["planner"] = timer_period_ns(planner_tick_s)
@@ -286,11 +311,16 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
         if "model" in event.timers:
             publish(session.tick(event.time_ns)[0], event.time_ns)
         for k in event.messages:
+            if messages[k][1] == VOICE_TOPIC:  # a horizon when the silence turns on or off
+                voice = session.voice_activity(bool(decoded[k].data), event.time_ns)
+                if voice is not None:
+                    publish(voice, event.time_ns)
+                continue
             _, prediction = session.add_syllable(
-                lambda epoch_ns, m=syllables[k]: syllable_from_message(m, epoch_ns, features), event.time_ns)
+                lambda epoch_ns, m=decoded[k]: syllable_from_message(m, epoch_ns, features), event.time_ns)
             if prediction is None:
                 dropped += 1
             else:
                 publish(prediction, event.time_ns)
-    return ModelReplay(horizons, digest, len(syllables), dropped, schedule.duration_s,
+    return ModelReplay(horizons, digest, n_syllables, dropped, schedule.duration_s,
                        time.perf_counter() - started)

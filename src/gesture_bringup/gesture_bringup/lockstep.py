@@ -40,8 +40,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from std_msgs.msg import Bool
 from trajectory_msgs.msg import JointTrajectory
 
 from gesture_bag.bag_io import BagWriter, make_qos
@@ -52,10 +53,13 @@ from gesture_bag.lockstep_replay import (
     SYLLABLES_TOPIC,
     TRAJECTORY_TOPIC,
     TRAJECTORY_TYPE,
+    VOICE_TOPIC,
+    VOICE_TYPE,
     LockstepSchedule,
     Pacer,
     TopicDigest,
     read_replayed,
+    runs_by_topic,
     timer_period_ns,
 )
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
@@ -86,13 +90,17 @@ def read_node_parameters(path: Path, node: str) -> dict[str, Any]:
 
 
 class PlayerRecorder(Node):
-    """Publishes the bag's syllables when told; records what model and planner publish (raw CDR bytes)."""
+    """Publishes the bag's syllables and voice activity when told; records what model and planner publish
+    (raw CDR bytes)."""
 
     def __init__(self, context: Context) -> None:
         super().__init__("lockstep_player", context=context, start_parameter_services=False, enable_rosout=False,
                          parameter_overrides=[Parameter("start_type_description_service", value=False)])
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.syllable_publisher = self.create_publisher(SyllableProsody, SYLLABLES_TOPIC, reliable)
+        # as the prosody node publishes it: latched
+        self.voice_publisher = self.create_publisher(Bool, VOICE_TOPIC, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         keep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.received: dict[str, list[tuple[int, bytes]]] = {HORIZON_TOPIC: [], TRAJECTORY_TOPIC: []}
         self.digests = {HORIZON_TOPIC: TopicDigest(HORIZON_TYPE), TRAJECTORY_TOPIC: TopicDigest(TRAJECTORY_TYPE)}
@@ -167,8 +175,10 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
         model = GestureModelNode(**slim, parameter_overrides=[*overrides, Parameter("silence_horizon", value=False)],
                                  cli_args=[
             "--ros-args", "--params-file", str(model_params), "-r", f"syllables:={SYLLABLES_TOPIC}",
-            "-r", f"horizon:={HORIZON_TOPIC}"])
+            "-r", f"horizon:={HORIZON_TOPIC}", "-r", f"voice_activity:={VOICE_TOPIC}"])
         nodes.append(model)
+        if not model.params["voice_activity"]:  # the model does not hear it: nothing to replay it to
+            messages = [m for m in messages if m[1] != VOICE_TOPIC]
         planner = MotionPlannerNode(**slim, parameter_overrides=[*overrides, Parameter("lockstep", value=True)],
                                     cli_args=["--ros-args", "--params-file", str(planner_params),
                                               "-r", f"horizon:={HORIZON_TOPIC}",
@@ -194,7 +204,7 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
 
 
 #: the lockstep graph's topics: nothing else is published in it
-LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, HORIZON_TOPIC, TRAJECTORY_TOPIC)
+LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, VOICE_TOPIC, HORIZON_TOPIC, TRAJECTORY_TOPIC)
 
 
 def _keep_lockstep_entities(node: Node) -> list[Any]:
@@ -242,22 +252,27 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
     model_tick, planner_tick = model_timer.callback, planner_timer.callback
     model.destroy_timer(model_timer)
     planner.destroy_timer(planner_timer)
+    voiced = any(topic == VOICE_TOPIC for _, topic, _ in messages)
     _spin_until(executor, lambda: (io.syllable_publisher.get_subscription_count() >= 1
+                                   and (not voiced or io.voice_publisher.get_subscription_count() >= 1)
                                    and model.horizon_pub.get_subscription_count() >= 2
                                    and planner.publisher.get_subscription_count() >= 1),
                 lambda: "model, planner and recorder to match each other's topics")
     replay_started, cpu_started = time.perf_counter(), time.process_time()
     pacer = Pacer(schedule.start_ns, rate)
-    published = 0
+    published = 0  # syllables
+    voice_published = 0
     events = 0
     horizons, trajectories = io.received[HORIZON_TOPIC], io.received[TRAJECTORY_TOPIC]
 
-    def model_done() -> bool:  # every syllable taken by the model, every horizon by the planner
-        return model.syllables_received == published and planner.horizons_received == model.horizons_published
+    def model_done() -> bool:  # every message taken by the model, every horizon by the planner
+        return (model.syllables_received == published and model.voice_messages_received == voice_published
+                and planner.horizons_received == model.horizons_published)
 
     def model_waits() -> str:
-        return (f"the model to take syllable {published} (it has {model.syllables_received}) and the planner "
-                f"horizon {model.horizons_published} (it has {planner.horizons_received})")
+        return (f"the model to take syllable {published} (it has {model.syllables_received}) and voice activity "
+                f"message {voice_published} (it has {model.voice_messages_received}), and the planner horizon "
+                f"{model.horizons_published} (it has {planner.horizons_received})")
 
     def recorder_done() -> bool:
         return len(horizons) == model.horizons_published and len(trajectories) == planner.sent_messages
@@ -269,10 +284,17 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
         model.get_clock().set_ros_time_override(now)
         if "model" in event.timers:
             model_tick()
-        for k in event.messages:
-            io.syllable_publisher.publish(messages[k][2])
-        published = event.messages.stop
-        _spin_until(executor, model_done, model_waits)
+        for topic, run in runs_by_topic(messages, event.messages):
+            for k in run:
+                if topic == VOICE_TOPIC:  # depth 1 (latched): one at a time, each taken before the next
+                    io.voice_publisher.publish(messages[k][2])
+                    voice_published += 1
+                    _spin_until(executor, model_done, model_waits)
+                else:
+                    io.syllable_publisher.publish(messages[k][2])
+                    published += 1
+            _spin_until(executor, model_done, model_waits)  # a run is taken before the next topic's
+        _spin_until(executor, model_done, model_waits)  # and the planner has the model tick's horizon
         planner.get_clock().set_ros_time_override(now)
         if "planner" in event.timers:
             planner_tick()
@@ -281,16 +303,19 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
     wall_s, cpu_s = time.perf_counter() - replay_started, time.process_time() - cpu_started
     load_after = os.getloadavg()[0]
     counts = {SYLLABLES_TOPIC: published, **{t: len(v) for t, v in io.received.items()}}
-    return LockstepResult(schedule.duration_s, wall_s, cpu_s, replay_started - started, events, len(messages), counts,
+    return LockstepResult(schedule.duration_s, wall_s, cpu_s, replay_started - started, events, published, counts,
                           {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after)
 
 
 def _write_bag(output: Path, messages: list[tuple[int, str, bytes]], io: PlayerRecorder) -> None:
     with BagWriter(output, overwrite=True) as bag:
-        for topic, msgtype in ((SYLLABLES_TOPIC, SYLLABLE_TYPE), (HORIZON_TOPIC, HORIZON_TYPE),
-                               (TRAJECTORY_TOPIC, TRAJECTORY_TYPE)):
-            bag.add_topic(topic, msgtype, [make_qos()])
-        records = [(t, SYLLABLES_TOPIC, data) for t, _, data in messages]
+        replayed = {topic for _, topic, _ in messages}
+        for topic, msgtype in ((SYLLABLES_TOPIC, SYLLABLE_TYPE), (VOICE_TOPIC, VOICE_TYPE),
+                               (HORIZON_TOPIC, HORIZON_TYPE), (TRAJECTORY_TOPIC, TRAJECTORY_TYPE)):
+            if topic in replayed or topic in io.received:
+                bag.add_topic(topic, msgtype, [make_qos(durability="transient_local") if topic == VOICE_TOPIC
+                                               else make_qos()])
+        records = [(t, topic, data) for t, topic, data in messages]
         records += [(t, topic, data) for topic, rows in io.received.items() for t, data in rows]
         for t, topic, data in sorted(records, key=lambda r: r[0]):  # stable: per topic in publishing order
             bag.write(topic, t, data)

@@ -95,6 +95,7 @@ class GestureModelNode(ParameterNode):
         self.epoch_ns: int | None = None
         self.horizons_published = 0
         self.syllables_received = 0
+        self.voice_messages_received = 0
         self.syllables_dropped = 0  # invalid, late or out of order
         self.warnings = ThrottledWarnings(self.params["warn_interval_s"], self.get_logger().warning)
 
@@ -195,6 +196,7 @@ class GestureModelNode(ParameterNode):
             self._arm_silence_timer(self.session.seconds_until_silence(now_ns))
 
     def _on_voice_activity(self, message: Bool) -> None:
+        self.voice_messages_received += 1
         now_ns = self._now()
         if now_ns is None:
             return
