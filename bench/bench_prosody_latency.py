@@ -1,10 +1,11 @@
 """Latency of syllable messages (issue 3 speed floor: closing trough -> published message <= 50 ms, p99).
 
-Definition (ROS-free, "algorithmic latency").  Real speech is pushed into ProsodyStream in 10 ms chunks,
-as a microphone or an audio topic delivers it.  For every syllable emitted online (not the last one of a
-file, which finish() flushes), with t_end its closing boundary (Syllable.end_s: the trough frame's centre
-for a trough boundary, half a frame before the first changed frame for a voiced/unvoiced or silence
-transition) and t_last the audio time of the last sample pushed when it was emitted (Syllable.decided_at_s):
+Definition (ROS-free, "algorithmic latency").  Real speech is pushed into ProsodyStream in 10 ms chunks
+(--chunk-ms; the node's default file.chunk_ms and mic.block_ms), as a microphone or an audio topic
+delivers it.  For every syllable emitted online (not the last one of a file, which finish() flushes),
+with t_end its closing boundary (Syllable.end_s: the trough frame's centre for a trough boundary, half a
+frame before the first changed frame for a voiced/unvoiced or silence transition) and t_last the audio
+time of the last sample pushed when it was emitted (Syllable.decided_at_s):
 
     latency = (t_last - t_end)  +  processing time of the push that emitted it
 
@@ -16,7 +17,12 @@ Printed: p50 / p95 / p99 / max, split by boundary kind, per sample rate, and the
   * the audio look-ahead t_last - t_end as a histogram: it is made of the frames after the boundary the
     segmenter needed (for a trough, the rise after it), the analysis windows of the last of them (pitch
     20 ms, intensity 30 ms after the frame centre at 75 Hz) and the pitch path's voicing decision
-    (consensus of the live paths, or the best path segment_voicing_lag_s after the frame).
+    (consensus of the live paths, or the best path segment_voicing_lag_s after the frame).  A trough closed
+    by the frame n frames after it waits 10 n ms plus the later of that frame's voicing (its pitch window
+    ends 20 ms after its centre; at a trough the live paths usually agree it is voiced one frame later,
+    30 ms) and its intensity (window complete 30 ms after its centre, a partial-window lower bound proves
+    the rise up to 10 ms sooner): so mostly 40 / 50 / 60 ms for n = 1 / 2 / 3.  Chunks that start on the
+    frame grid and divide 10 ms (--chunk-ms 5, 2, 1) therefore gain nothing over 10 ms ones.
 Speech positions relative to the 10 ms frame grid are varied (--offsets: silence of 0, 3, 6, 9 ms put
 before the file), and the files are also resampled (--rates), so the numbers are not those of one lucky
 alignment.  A syllable's message is emitted before the pitch of its last frames may be decided; its mean
@@ -81,9 +87,9 @@ def frame_range(syllable: Syllable, step: float) -> tuple[int, int]:
 
 def run_stream(samples: np.ndarray, rate: int, config: ProsodyConfig) -> tuple[list[tuple[Syllable, float]],
                                                                                FrameBlock, list[float]]:
-    """Push 10 ms chunks; (syllable, processing ms of the emitting push) for the online-emitted ones, all
+    """Push chunks of CHUNK_S; (syllable, processing ms of the emitting push) for the online-emitted ones, all
     frames, and every push's processing time."""
-    step = round(CHUNK_S * rate)
+    step = max(1, round(CHUNK_S * rate))
     stream = ProsodyStream(rate, config)
     emitted: list[tuple[Syllable, float]] = []
     blocks: list[FrameBlock] = []
@@ -136,7 +142,7 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig, 
                         f0_diff_st.append(abs(12.0 * math.log2(syllable.mean_f0_hz / final)))
     every = total["trough"] + total["transition"]
     stream_16k = ProsodyStream(16000, config)
-    print(f"speech: {len(files)} files x rates {rates} x offsets {offsets_ms} ms, 10 ms chunks")
+    print(f"speech: {len(files)} files x rates {rates} x offsets {offsets_ms} ms, {1e3 * CHUNK_S:g} ms chunks")
     print(f"analysis windows complete {1e3 * stream_16k.window_latency_s:.1f} ms after a frame centre (16 kHz); "
           f"per-frame output (pitch decided) at most {1e3 * stream_16k.latency_s:.0f} ms after it")
     print("algorithmic latency, closing boundary (Syllable.end_s) -> emitted (decided_at_s - end_s + processing):")
@@ -150,7 +156,7 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig, 
               + ", ".join(f"{k}: {n}" for k, n in sorted(lookahead[kind].items())))
     print(f"  processing time of the emitting push, least of {max(1, repeats)} runs: {percentiles(processing_ms)}")
     print(f"    the same, single runs:                  {percentiles(single_run_ms)}")
-    print(f"  every 10 ms push, single runs:            {percentiles(push_ms)}")
+    print(f"  every {1e3 * CHUNK_S:g} ms push, single runs:            {percentiles(push_ms)}")
     diffs = np.asarray(f0_diff_st)
     largest = diffs.max() if diffs.size else 0.0
     print(f"message mean F0 (provisional F0 of pending frames) vs the mean over the finally decided frames: "
@@ -233,6 +239,7 @@ def node_latency(files: list[Path], overrides: dict[str, float]) -> None:
 
 
 def main() -> None:
+    global CHUNK_S
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--speech-dir", type=Path, default=REPO.parent / "shared" / "data" / "speech")
     parser.add_argument("--repeats", type=int, default=5, help="timing repetitions of the ROS-free part")
@@ -243,9 +250,12 @@ def main() -> None:
                         help="silence put before each file, moving the speech against the 10 ms frame grid")
     parser.add_argument("--extra-dir", type=Path, action="append", default=[],
                         help="more .wav files (e.g. espeak-ng speech), reported separately")
+    parser.add_argument("--chunk-ms", type=float, default=10.0,
+                        help="audio chunk pushed at a time (the node's file.chunk_ms / mic.block_ms)")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="override a ProsodyConfig field (numbers), e.g. --set pitch_path_lag_s=0.02")
     args = parser.parse_args()
+    CHUNK_S = args.chunk_ms * 1e-3
     overrides = {}
     for item in args.set:
         key, _, value = item.partition("=")
@@ -264,7 +274,7 @@ def main() -> None:
     print(f"== the same speech moved against the frame grid by {offsets} ms ==")
     shifted = algorithmic_latency(files, args.repeats, config, rates[:1], offsets)
     if len(rates) > 1:
-        print("== the same speech resampled (10 ms chunks of round(0.01 * rate) samples) ==")
+        print(f"== the same speech resampled ({1e3 * CHUNK_S:g} ms chunks of round({CHUNK_S:g} * rate) samples) ==")
         algorithmic_latency(files, 1, config, rates[1:], offsets)
     for extra in args.extra_dir:
         extra_files = sorted(extra.glob("*.wav"))

@@ -1,7 +1,7 @@
 """Syllables on real speech and espeak-ng speech: counts offline and online, online vs offline boundaries,
 nuclei against labels.
 
-Usage:  python bench/prosody_syllables.py [--speech-dir DIR] [--rates 130,175,220]
+Usage:  python bench/prosody_syllables.py [--speech-dir DIR] [--rates 130,175,220] [--set FIELD=VALUE]
 
 Per file: the known syllable count, the offline (`analyze`) and online (`analyze_online`, 10 ms chunks)
 counts and their errors, the fraction of online boundaries within 30 ms of an offline one (and the
@@ -76,8 +76,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--speech-dir", type=Path, default=DEFAULT_SPEECH)
     parser.add_argument("--rates", default="130,175,220", help="espeak-ng speaking rates, words per minute")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a ProsodyConfig field (numbers), e.g. --set deep_trough_rise_db=0.25")
     args = parser.parse_args()
-    config = ProsodyConfig()
+    overrides = {key: float(value) for key, _, value in (item.partition("=") for item in args.set)}
+    config = ProsodyConfig(**overrides)
+    config.validate()
+    if overrides:
+        print(f"config overrides: {overrides}")
     real = [(p.name, p, REAL_SYLLABLES[p.name]) for p in sorted(args.speech_dir.glob("*.wav"))
             if p.name in REAL_SYLLABLES]
     with tempfile.TemporaryDirectory() as tmp:

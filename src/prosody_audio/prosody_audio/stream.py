@@ -16,8 +16,11 @@ as soon as lower bounds of the next voiced frame's levels (its window's samples 
 rise after the trough, up to 10 ms before that window is complete.  A syllable is emitted
 as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
 and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
-(provisional; on CMU ARCTIC and espeak speech it equalled the decided value in every syllable, see
-bench/bench_prosody_latency.py).  Mean intensity uses final values (intensity needs no decision).
+(provisional: where the path later switches octave on those frames the message's mean F0 differs from
+the one over the decided track; bench/bench_prosody_latency.py counts them: on the shared real speech one
+syllable of 74 at 16 kHz, 4 of 303 over four grid offsets, all the same TIMIT syllable whose decided track
+jumps from 111 to 219 Hz in its last frames, up to 7.5 semitones).  Mean intensity uses final values
+(intensity needs no decision).
 
 Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
 the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
