@@ -51,6 +51,20 @@ def test_real_speech_matches_praat_and_online_matches_offline(speech_dir: Path, 
     check_against_praat(speech_dir / name)
 
 
+@pytest.mark.parametrize("name", ["jfk.wav", "the_north_wind_and_the_sun.wav", "timit_LDC93S1.wav"])
+def test_online_syllables_on_real_speech_do_not_depend_on_how_the_audio_is_chunked(speech_dir: Path,
+                                                                                   name: str) -> None:
+    # chunks shorter and longer than a frame: a trough's rise is proven at different pushes (sometimes
+    # before the proving frame's voicing is known, sometimes after), each syllable must come out once, the same
+    x, fs = sf.read(speech_dir / name, dtype="float64")
+    results = [analyze_online(x, fs, CONFIG, chunk=chunk)[0] for chunk in (37, 160, fs // 100, 4096)]
+    spans = [[(s.start_s, s.end_s, s.peak_s) for s in syllables] for syllables in results]
+    assert len(spans[0]) >= 6
+    assert all(other == spans[0] for other in spans[1:])
+    # once each: the syllables follow one another without overlapping
+    assert all(a[1] <= b[0] for a, b in zip(spans[0], spans[0][1:], strict=False))
+
+
 @pytest.mark.parametrize("rate", [8000, 48000])
 def test_other_sample_rates_match_praat(speech_dir: Path, rate: int) -> None:
     from scipy.signal import resample_poly

@@ -77,10 +77,10 @@ def test_syllables_come_out_without_waiting_for_the_pitch_path_and_keep_the_deci
         assert np.all(np.isfinite(f0))
         # features computed at emission (provisional F0 for frames still undecided) = the decided track's
         assert syllable.mean_f0_hz == pytest.approx(float(np.mean(f0)), rel=1e-9)
+        # closed 35 ms after the boundary at the latest: the next frame's pitch window (20 ms) shows it
+        # unvoiced, and its intensity window (30 ms) whether it rises above the trough before it (then the
+        # syllable ends at that trough), long before its pitch path is decided (up to 100 ms)
         assert syllable.decided_at_s - syllable.end_s <= 0.035 + 1e-9
-    # most close 25 ms after the boundary: as soon as the next frame's pitch window (20 ms) shows it unvoiced,
-    # before that frame's intensity window (30 ms) is complete and before its pitch path is decided
-    assert float(np.median([s.decided_at_s - s.end_s for s in syllables])) <= 0.025 + 1e-9
 
 
 def test_empty_pushes_and_empty_stream() -> None:

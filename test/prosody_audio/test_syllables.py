@@ -115,8 +115,10 @@ def _decision_frames(level: np.ndarray, voiced: np.ndarray, config: ProsodyConfi
 
 def test_end_before_emits_the_same_syllables_one_frame_sooner() -> None:
     config = ProsodyConfig()
-    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 62, 10), np.full(5, 40.0),
-                            np.linspace(60, 72, 8), np.linspace(72, 61, 8), np.full(5, 40.0)))
+    # stretches ending less than min_peak_prominence_db below their peaks: no trough the next frame could
+    # close the syllable at (that case waits for the frame's levels, see the test below)
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 74, 10), np.full(5, 40.0),
+                            np.linspace(60, 72, 8), np.linspace(72, 71, 8), np.full(5, 40.0)))
     voiced = level > 50
     late = _decision_frames(level, voiced, config)
     early = _decision_frames(level, voiced, config, unvoiced_known_early=True)
@@ -182,3 +184,36 @@ def test_close_early_emits_the_same_syllables_sooner_and_only_when_the_bounds_pr
     # bounds 0.1 dB below the values prove both rises a frame before those frames are pushed
     assert [k for k, _ in tight] == [k - 1 if s.end_at_trough else k for k, s in late]
     assert [k for k, _ in loose] == [k for k, _ in late]  # bounds far too low prove nothing
+
+
+def test_the_rise_after_a_trough_needs_the_next_frames_levels_not_its_voicing() -> None:
+    config = ProsodyConfig()
+    # a syllable declining to a 12 dB trough at frame 19, then a loud unvoiced frame (a fricative: the
+    # pre-emphasised curve rises) and silence
+    level = np.concatenate((np.linspace(60, 75, 10), np.linspace(75, 63, 10), [66.0], np.full(5, 40.0)))
+    voiced = np.arange(level.size) < 20
+    offline = segment_offline(level, voiced, config)
+    # the syllable ends at the trough, and the one frame from it to the unvoiced frame is a dropped fragment
+    assert [(s.start, s.end, s.end_at_trough) for s in offline] == [(0, 19, True)]
+    late = _decision_frames(level, voiced, config)
+    announced = _decision_frames(level, voiced, config, unvoiced_known_early=True)
+    # knowing frame 20 unvoiced does not end the stretch there: its levels may still prove the rise
+    assert [s for _, s in announced] == [s for _, s in late] == offline
+    assert [k for k, _ in announced] == [20]
+    # bounds of frame 20's levels prove the rise before its voicing is known: emitted once, a frame sooner
+    out: list[tuple[int, SyllableSpan]] = []
+    frame = [-1]
+    seg = ProgressiveSegmenter(config, lambda span: out.append((frame[0], span)))
+    for k, (v, is_voiced) in enumerate(zip(level.tolist(), voiced.tolist(), strict=True)):
+        if seg.awaits_rise:
+            seg.close_early(k, v - 0.1, v - 0.1)
+        if not is_voiced:  # its voicing becomes known after its levels proved the rise
+            seg.end_before(k)
+        frame[0] = k
+        seg.push_frame(v, is_voiced)
+    seg.finish()
+    assert out == [(19, offline[0])]
+    # a quiet unvoiced frame (no rise) ends the stretch at the voicing transition, as before
+    quiet = level.copy()
+    quiet[20] = 40.0
+    assert [(s.start, s.end, s.end_at_trough) for s in segment_offline(quiet, voiced, config)] == [(0, 20, False)]

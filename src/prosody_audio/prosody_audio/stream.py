@@ -11,16 +11,17 @@ path (usually within a few frames, at most `pitch_path_max_lag_s` later).  The p
 takes the voicing of an undecided frame as soon as it is settled (no surviving path unvoiced there) or,
 at the latest `segment_unvoicing_lag_s` (after a voiced frame) or `segment_voicing_lag_s` (after an unvoiced
 one) after the frame, from the best current path; a syllable ending at a voiced-to-unvoiced transition is
-closed as soon as that voicing is known, before the unvoiced frame's intensity, and one ending at a trough
-as soon as lower bounds of the next voiced frame's levels (its window's samples pushed so far) prove the
-rise after the trough, up to 10 ms before that window is complete.  A syllable is emitted
-as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the decided F0 of its frames
-and, for its last frames whose pitch is still undecided (known voiced), their F0 on the best current path
-(provisional: where the path later switches octave on those frames the message's mean F0 differs from
-the one over the decided track; bench/bench_prosody_latency.py counts them: on the shared real speech one
-syllable of 74 at 16 kHz, 4 of 303 over four grid offsets, all the same TIMIT syllable whose decided track
-jumps from 111 to 219 Hz in its last frames, up to 7.5 semitones).  Mean intensity uses final values
-(intensity needs no decision).
+closed as soon as that voicing is known, before the unvoiced frame's intensity (unless a trough is
+pending that the frame's levels may still close the syllable at), and one ending at a trough as soon as
+lower bounds of the next frame's levels (its window's samples pushed so far) prove the rise after the
+trough, up to 10 ms before that window is complete and whether or not that frame's voicing is known yet.
+A syllable is emitted as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the
+decided F0 of its frames and, for its last frames whose pitch is still undecided (known voiced), their F0
+on the best current path (provisional: where the path later switches octave on those frames the message's
+mean F0 differs from the one over the decided track; bench/bench_prosody_latency.py counts them: on the
+shared real speech one syllable of 74 at 16 kHz, 4 of 303 over four grid offsets, all the same TIMIT
+syllable whose decided track jumps from 111 to 219 Hz in its last frames, up to 7.5 semitones).  Mean
+intensity uses final values (intensity needs no decision).
 
 Differences between online and offline, by design: the silence threshold of the pitch tracker is relative to
 the running peak of the samples pushed so far (offline: the global peak, as Praat), the intensity silence
@@ -512,9 +513,11 @@ class ProsodyStream:
             del voiced[:fed]
             self._segmented = segment_upto
         if voiced and not voiced[0]:
-            # the next frame is unvoiced, so inactive whatever its intensity: close the syllable now
+            # the next frame is unvoiced, so inactive whatever its intensity: close the syllable now (unless
+            # its levels may still prove the rise after a pending trough)
             self._segmenter.end_before(self._segmented)
-        elif voiced and not final and self._segmenter.awaits_rise:
+        if not final and self._segmenter.awaits_rise:
+            # whatever the frame's voicing (known or not): the rise after the trough needs its levels only
             self._close_early(self._segmented)
         if final:
             self._segmenter.finish()
@@ -531,9 +534,9 @@ class ProsodyStream:
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
 
     def _close_early(self, frame: int) -> None:
-        """The next frame for the segmenter is voiced but its intensity window is not complete: lower bounds
-        of its intensity and nucleus curve from the samples so far may already prove that it closes the
-        syllable at the pending trough (ProgressiveSegmenter.close_early), up to 10 ms before its window
+        """The next frame for the segmenter is not fed yet (its voicing or its intensity is not known): lower
+        bounds of its intensity and nucleus curve from the samples so far may already prove that it closes
+        the syllable at the pending trough (ProgressiveSegmenter.close_early), up to 10 ms before its window
         completes."""
         centre = self._centre(frame)
         if centre - self._intensity.half_window < max(1, -self._buffer_start):  # window clipped at the start

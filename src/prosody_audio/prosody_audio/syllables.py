@@ -21,6 +21,10 @@ frame of the syllable so far, the trough the lowest frame after that peak.  The 
     shallow_trough_rise_db above it.  Words split at such dips (vowel-glide-vowel, diphthongs, a dip of
     the voice inside a long vowel) are the commonest error of intensity-based nuclei; the length
     condition tells them apart from the consonant dips between short syllables, and needs no look-ahead.
+The frame proving the rise must be loud (above the silence threshold) but need not be voiced: an unvoiced
+frame that rises above the trough (a fricative or burst, loud in the pre-emphasised curve) ends the
+syllable at the trough, and the piece from the trough to it is a dropped fragment.  So the rise is proven
+by a frame's levels alone, and online needs not wait for the pitch path to settle that frame's voicing.
 A frame at least as high as the peak before any trough qualified replaces the peak (a shallow dip between
 two maxima does not split them).  Stretches, and last pieces of a stretch after a trough, shorter than
 min_syllable_s are dropped (unvoiced blips and fragments, not syllables).  Syllables are half-open frame
@@ -118,11 +122,15 @@ class ProgressiveSegmenter:
         self._index += 1
         k = self._index
         self.reference_db = max(intensity_db, self.reference_db - self._reference_decay_db)
-        active = bool(voiced) and intensity_db > self.reference_db - self.config.silence_threshold_db
+        loud = intensity_db > self.reference_db - self.config.silence_threshold_db
         if nucleus_db is not None:
             intensity_db = nucleus_db
-        if not active:
+        if not (voiced and loud):
             if self._in_run:
+                if self._closed_early == k or (loud and self._trough >= 0 and self._closes_at_trough(k, intensity_db)):
+                    # the rise after the trough needs the frame's levels only, not its voicing: split there,
+                    # and the piece from the trough to this unvoiced frame is a fragment (see _close_run)
+                    self._split_at_trough(k)
                 self._close_run(k)
             return
         if not self._in_run:
@@ -133,10 +141,7 @@ class ProgressiveSegmenter:
             self._trough, self._trough_db = -1, np.inf
             return
         if self._trough >= 0 and (self._closed_early == k or self._closes_at_trough(k, intensity_db)):
-            if self._closed_early != k:
-                self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
-            self._start_at_trough = True
-            self._start = self._trough
+            self._split_at_trough(k)
             self._peak, self._peak_db = k, intensity_db
             self._trough, self._trough_db = -1, np.inf
         elif intensity_db >= self._peak_db:
@@ -144,6 +149,14 @@ class ProgressiveSegmenter:
             self._trough, self._trough_db = -1, np.inf
         elif intensity_db < self._trough_db:
             self._trough, self._trough_db = k, intensity_db
+
+    def _split_at_trough(self, k: int) -> None:
+        """Frame k closes the syllable at the pending trough (emitted now unless close_early did already);
+        the next one starts there."""
+        if self._closed_early != k:
+            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+        self._start_at_trough = True
+        self._start = self._trough
 
     def _closes_at_trough(self, k: int, intensity_db: float) -> bool:
         trough, start = self._trough, self._start
@@ -160,8 +173,8 @@ class ProgressiveSegmenter:
         return depth >= prominence and rise >= self.config.shallow_trough_rise_db
 
     def close_early(self, frame: int, intensity_floor_db: float, nucleus_floor_db: float) -> None:
-        """The next frame is known to be voiced and only part of its analysis window has arrived: given lower
-        bounds of its intensity and nucleus curve (the sums over the samples so far), emit the syllable
+        """The next frame's voicing may be unknown and only part of its analysis window may have arrived: given
+        lower bounds of its intensity and nucleus curve (the sums over the samples so far), emit the syllable
         closing at the pending trough now if those bounds already prove that the frame closes it (it is
         active, and the rise condition holds).  Both conditions only get truer as the values grow, so pushing
         the frame later closes it the same way (without emitting it again): the same syllables, sooner."""
@@ -179,10 +192,26 @@ class ProgressiveSegmenter:
 
     def end_before(self, frame: int) -> None:
         """The next frame is known to be inactive (unvoiced) before its intensity is: close the open stretch
-        at it now.  Pushing that frame later then only updates the running reference, so the syllables are
-        the same as without this call, only emitted a little earlier."""
-        if self._in_run and frame == self._index + 1:
+        at it now, unless its levels may still prove the rise after a pending trough (then the syllable ends
+        at the trough: push_frame decides).  Pushing that frame later then only updates the running
+        reference, so the syllables are the same as without this call, only emitted a little earlier."""
+        if not self._in_run or frame != self._index + 1:
+            return
+        if self._closed_early == frame:  # close_early emitted the syllable up to the trough: the rest is a fragment
+            self._split_at_trough(frame)
             self._close_run(frame)
+        elif not (self._trough >= 0 and self._trough_may_close()):
+            self._close_run(frame)
+
+    def _trough_may_close(self) -> bool:
+        """Some next frame could close the syllable at the pending trough (its length conditions hold)."""
+        trough, start = self._trough, self._start
+        if trough - start < self.min_frames:
+            return False
+        if self._peak_db - self._trough_db >= max(self.config.min_peak_prominence_db, self.config.deep_trough_db):
+            return True
+        return (trough - self._peak >= self.radius and trough - start >= self.shallow_min_frames
+                and self._peak_db - self._trough_db >= self.config.min_peak_prominence_db)
 
     def _close_run(self, end: int) -> None:
         self._in_run = False
