@@ -18,11 +18,12 @@ Printed: p50 / p95 / p99 / max, split by boundary kind, per sample rate, and the
     segmenter needed (for a trough, the rise after it), the analysis windows of the last of them (pitch
     20 ms, intensity 30 ms after the frame centre at 75 Hz) and the pitch path's voicing decision
     (consensus of the live paths, or the best path segment_voicing_lag_s after the frame).  A trough closed
-    by the frame n frames after it waits 10 n ms plus the later of that frame's voicing (its pitch window
-    ends 20 ms after its centre; at a trough the live paths usually agree it is voiced one frame later,
-    30 ms) and its intensity (window complete 30 ms after its centre, a partial-window lower bound proves
-    the rise up to 10 ms sooner): so mostly 40 / 50 / 60 ms for n = 1 / 2 / 3.  Chunks that start on the
-    frame grid and divide 10 ms (--chunk-ms 5, 2, 1) therefore gain nothing over 10 ms ones.
+    by the frame n frames after it waits 10 n ms plus that frame's levels: a lower bound from its window's
+    samples so far proves the rise from about 20 ms after its centre, else the whole window (30 ms); its
+    voicing is not needed (at a trough the live paths usually agree a frame is voiced only one frame after
+    its pitch window ends, 30 ms after its centre), but the frames between must be voiced and complete:
+    so mostly 30 / 40 / 50 ms for n = 1 / 2 / 3.  Chunks that start on the frame grid and divide 10 ms
+    (--chunk-ms 5, 2, 1) gain little over 10 ms ones: the bounds rarely prove a rise between 20 and 30 ms.
 Speech positions relative to the 10 ms frame grid are varied (--offsets: silence of 0, 3, 6, 9 ms put
 before the file), and the files are also resampled (--rates), so the numbers are not those of one lucky
 alignment.  A syllable's message is emitted before the pitch of its last frames may be decided; its mean
