@@ -34,6 +34,7 @@ from gesture_bag.behaviour import (
     chance_times,
     evaluate_behaviour,
     joint_groups,
+    stressed_syllables,
     stroke_timing,
 )
 from gesture_bringup import demo, run_analysis
@@ -69,14 +70,41 @@ def override(config: PlannerConfig, assignments: list[str]) -> PlannerConfig:
 
 def onset_arrivals(wav: Path) -> np.ndarray:
     """Audio times at which the prosody pipeline, fed ``wav`` in 10 ms chunks, reports emphasis onsets."""
+    return prosody_replay(wav)[0]
+
+
+def prosody_replay(wav: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The prosody pipeline fed ``wav`` in the node's 10 ms chunks: (audio time each emphasis onset was
+    reported, i.e. its chunk's end; syllable intensity peaks (s); syllable mean intensities (dB))."""
     loaded = read_audio(wav)
     pipeline = ProsodyPipeline(loaded.sample_rate, ProsodyConfig())
     pipeline.timeline.add_anchor(0.0, 0)
     source = FileSource(loaded.samples, loaded.sample_rate, 0.01, False)
-    known = []
+    known: list[float] = []
+    syllables = []
     while (chunk := source.next_chunk()) is not None:
-        known += [pipeline.audio_time_s] * len(pipeline.push(chunk.samples).emphasis_onsets)
-    return np.array(known)
+        output = pipeline.push(chunk.samples)
+        known += [pipeline.audio_time_s] * len(output.emphasis_onsets)
+        syllables += output.syllables
+    syllables += pipeline.finish().syllables
+    peaks = np.array([s.syllable.peak_s for s in syllables])
+    intensity = np.array([s.syllable.mean_intensity_db for s in syllables])
+    return np.array(known), peaks, intensity
+
+
+def print_onsets(wav: Path) -> None:
+    """How the onsets meet the stressed syllables of (f) (the loudest quarter): per stressed syllable the
+    first onset reported from 0.3 s before to 0.2 s after its intensity peak, and when, against the peak."""
+    known, peaks, intensity = prosody_replay(wav)
+    stressed = stressed_syllables(peaks, intensity)
+    lags = []
+    for peak in stressed:
+        near = known[(known > peak - 0.3) & (known < peak + 0.2)] - peak
+        if near.size:
+            lags.append(float(near.min()))
+    median = f"{np.median(lags):+.3f} s" if lags else "n/a"
+    print(f"   onsets: {known.size} reported, {peaks.size} syllables, {len(lags)} of {stressed.size} stressed "
+          f"with an onset, reported a median {median} after the syllable's intensity peak")
 
 
 def replay(run: Path, config: PlannerConfig, onsets: bool = True,
@@ -145,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         planned, stressed, peaks, executed = replay(run, config, not args.no_onsets)
         print(f"== {run}")
+        print_onsets(run / "speech.wav")
         report("planned", run / "speech.wav", planned, stressed, peaks)
         if not args.no_executed:
             report("executed", run / "speech.wav", executed, stressed, peaks)
