@@ -7,9 +7,10 @@ bag_recorder:
     output: ""                 # bag directory; "" = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
     overwrite: false           # replace an existing bag directory (never a directory holding other files)
     storage: mcap              # mcap (Foxglove, ros2 bag) or sqlite3
-    # The pipeline's topics: /speech/syllables, /gesture/horizon, /joint_trajectory, /joint_states, /clock, /audio
+    # The pipeline's topics: /speech/syllables, /speech/voice_activity, /speech/emphasis, /gesture/horizon,
+    # /joint_trajectory, /joint_states, /clock, /audio
     pipeline_topics: true
-    topics: ["/speech/emphasis"]  # more topics to record ("" entries are ignored): the prosody node's emphasis onsets
+    topics: [""]               # more topics to record ("" entries are ignored)
     all_topics: false          # record every topic that appears in the graph
     exclude_topics: ["/rosout", "/parameter_events"]
     discovery_period_s: 1.0    # graph polling period: a topic is subscribed once it has a publisher

@@ -50,11 +50,12 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-#: The pipeline's topics: what the recorder records when no topic list is given. The voice activity is
-#: among them so that a replay's model hears when the voice stops, as the live one does.
+#: The pipeline's topics: what the recorder records when no topic list is given. The voice activity and
+#: the emphasis onsets are among them so that a replay's model and planner hear what the live ones did.
 DEFAULT_TOPICS: tuple[str, ...] = (
     "/speech/syllables",
     "/speech/voice_activity",
+    "/speech/emphasis",
     "/gesture/horizon",
     "/joint_trajectory",
     "/joint_states",
