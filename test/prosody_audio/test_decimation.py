@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -33,3 +35,28 @@ def test_positions_without_enough_samples_around_them_are_refused() -> None:
     x = _sine(200.0, 16000)
     with pytest.raises(ValueError, match="need 8 samples on each side"):
         decimate_at(x, 2, 10, 2)
+
+
+@pytest.mark.parametrize("rate", [16000, 44100])
+def test_the_decimated_search_keeps_online_equal_to_offline_on_real_speech(speech_dir: Path, rate: int) -> None:
+    """decimate_pitch_search (off by default) keeps the streaming path's syllables those of offline (the
+    same count, every boundary within 30 ms)."""
+    import math
+
+    import soundfile as sf
+    from scipy.signal import resample_poly
+
+    from prosody_audio.config import ProsodyConfig
+    from prosody_audio.stream import analyze, analyze_online
+
+    x, fs = sf.read(speech_dir / "jfk.wav", dtype="float64")
+    g = math.gcd(rate, fs)
+    x = x if rate == fs else resample_poly(x, rate // g, fs // g)
+    config = ProsodyConfig(decimate_pitch_search=True)
+    offline = analyze(x, rate, config)
+    online, _ = analyze_online(x, rate, config)
+    assert len(online) == len(offline.syllables)  # the same syllables, each boundary within 30 ms
+    bounds_online = np.array([(s.start_s, s.end_s) for s in online])
+    bounds_offline = np.array([(s.start_s, s.end_s) for s in offline.syllables])
+    assert np.abs(bounds_online - bounds_offline).max() <= 0.03 + 1e-9
+    assert abs(len(offline.syllables) - 28) <= 3  # jfk.wav: 28 syllables, within the 10 % floor

@@ -196,7 +196,8 @@ class OfflineAnalyzer:
         self.sample_rate = int(sample_rate)
         self.global_peak = float(global_peak)
         # the candidates are searched on the low-passed signal kept every D-th sample (decimation.py)
-        self._decimation = decimation_factor(self.sample_rate, config.pitch_ceiling_hz)
+        self._decimation = decimation_factor(self.sample_rate, config.pitch_ceiling_hz) \
+            if config.decimate_pitch_search else 1
         self._pitch = AutocorrelationPitch(self.sample_rate / self._decimation, config)
         self._intensity = GaussianIntensity(self.sample_rate, config)
         self._nucleus_curve = _nucleus_intensity(self.sample_rate, config)
@@ -358,7 +359,8 @@ class ProsodyStream:
         self.config.check_sample_rate(sample_rate)
         self.sample_rate = int(sample_rate)
         # the candidates are searched on the low-passed signal kept every D-th sample, as offline
-        self._decimation = decimation_factor(self.sample_rate, self.config.pitch_ceiling_hz)
+        self._decimation = decimation_factor(self.sample_rate, self.config.pitch_ceiling_hz) \
+            if self.config.decimate_pitch_search else 1
         self._pitch = AutocorrelationPitch(self.sample_rate / self._decimation, self.config)
         # input samples a frame's pitch needs after its centre: the full-rate window's (decimation.SearchGrid);
         # the running peak spans them too, as offline
