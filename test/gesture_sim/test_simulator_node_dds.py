@@ -302,6 +302,9 @@ def test_real_time_mode_follows_an_external_clock(ros_context: None) -> None:
                 message.joint_names = ["left_elbow"]
                 message.points = [JointTrajectoryPoint(positions=[1.2], velocities=[0.0],
                                                        time_from_start=Duration(sec=1))]
+            if trajectory_stamp is not None and clock < trajectory_stamp - 0.2:
+                # sent again until shortly before it starts (the same absolute plan: replacing the future
+                # with it changes nothing), so one message lost in delivery does not void the test
                 client.trajectory_publisher.publish(message)
             rclpy.spin_once(client, timeout_sec=0.005)
         assert process.poll() is None, "simulator exited"
