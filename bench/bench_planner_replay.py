@@ -6,14 +6,17 @@
 Each RUN is a demo output folder (``speech.wav`` + ``bag/``). The bag's ``/gesture/horizon`` messages are
 given to a fresh :class:`motion_planner.planner.AnimationStream` (default library, the planner node's default
 parameters, ``--set`` overrides any :class:`~motion_planner.planner.PlannerConfig` field) at the time the
-recorder received them, on the audio's time axis (:func:`bench_behaviour.aligned_motion`'s origin); the
-stream is asked for points every 10 ms with the node's 0.1 s look-ahead. Emphasis onsets (the prosody
-node's ``emphasis`` topic, :mod:`prosody_audio.emphasis`) are not in older bags: they are found again by
-the prosody pipeline replayed on ``speech.wav`` in the node's 10 ms chunks, each given to the stream at the
-audio time its chunk was complete (``--no-onsets``: none). The metrics of
-:mod:`gesture_bag.behaviour` are then computed on the *planned* positions and velocities (no servo lag, no
-simulator), beside the same metrics on the bag's executed ``/joint_states``. A fast loop for trying planner
-settings; a demo run confirms.
+recorder received them, on the audio's time axis (:func:`bench_behaviour.aligned_motion`'s origin), through
+the node's :class:`~motion_planner.trajectory_stream.SafeStream` as the node runs it in real time: a chunk
+every 10 ms with the node's 0.1 s look-ahead and its braking tail, merged as a receiver merges them
+(replace-the-future). Emphasis onsets (the prosody node's ``emphasis`` topic, :mod:`prosody_audio.emphasis`)
+are not in older bags: they are found again by the prosody pipeline replayed on ``speech.wav`` in the node's
+10 ms chunks, each given to the stream at the audio time its chunk was complete, and the chunk it re-plans is
+sent at once, as the node does (``--no-onsets``: none; ``--no-replan``: an onset changes only the points after
+the look-ahead already sent, as before the re-plan; ``--hand-strokes``: strokes timed on the hands' speed peak
+instead of the arm joints'). The metrics of :mod:`gesture_bag.behaviour` are then computed on the motion the
+receiver was sent (no servo lag, no simulator), beside the same metrics on the bag's executed
+``/joint_states``. A fast loop for trying planner settings; a demo run confirms.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ from motion_planner.default_library import load_default_library
 from motion_planner.joint_map import load_joint_map
 from motion_planner.node_parameters import PARAMETERS, planner_config
 from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.selection import stroke_summary
+from motion_planner.trajectory_stream import Chunk, ExecutedTrajectory, SafeStream
 from prosody_audio.audio_io import read_audio
 from prosody_audio.audio_sources import FileSource
 from prosody_audio.config import ProsodyConfig
@@ -107,9 +112,9 @@ def print_onsets(wav: Path) -> None:
           f"with an onset, reported a median {median} after the syllable's intensity peak")
 
 
-def replay(run: Path, config: PlannerConfig, onsets: bool = True,
-           ) -> tuple[MotionStream, np.ndarray, np.ndarray, MotionStream]:
-    """(planned motion, stressed-syllable peaks, all syllable peaks, executed motion), audio seconds."""
+def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool = True, hand_strokes: bool = False,
+           lookahead_s: float = 0.1) -> tuple[MotionStream, np.ndarray, np.ndarray, MotionStream]:
+    """(motion sent to the receiver, stressed-syllable peaks, all syllable peaks, executed motion), audio seconds."""
     wav, bag = run / "speech.wav", run / "bag"
     executed, _, stressed, peaks = aligned_motion(wav, bag)
     data = run_analysis.load_run(bag)
@@ -119,29 +124,48 @@ def replay(run: Path, config: PlannerConfig, onsets: bool = True,
     order = np.argsort(h.receive_ns, kind="stable")
     arrival = (h.receive_ns[order] - origin_ns) / 1e9
     joint_map = load_joint_map("character")
+    library = load_default_library()
     start = float(executed.times_s[0])
-    stream = AnimationStream(load_default_library(), joint_map, joint_map.limits, config, start)
-    names = joint_map.joint_names
-    times, positions, velocities = [], [], []
+
+    def make_stream(start_time: float, positions: np.ndarray) -> AnimationStream:
+        stream = AnimationStream(library, joint_map, joint_map.limits, config, start_time, positions)
+        if hand_strokes:
+            stream.planner.selector.use_strokes(*stroke_summary(library))
+        return stream
+
+    period = config.point_period
+    safe = SafeStream(make_stream, joint_map.limits, period, round(lookahead_s / period) + 1, start,
+                      joint_map.rest_pose)
+    receiver = ExecutedTrajectory()
+
+    def send(chunk: Chunk | None) -> None:
+        if chunk is not None:
+            receiver.merge(chunk.times, chunk.positions)
+
     emphasis = list(onset_arrivals(wav)) if onsets else []
     k, now, end = 0, start, float(executed.times_s[-1])
     while now < end:
         while emphasis and emphasis[0] <= now:
-            emphasis.pop(0)
-            stream.emphasis_onset()
+            at = max(emphasis.pop(0), now - period)  # between the last tick and this one
+            if not replan:
+                safe.stream.emphasis_onset()
+            elif safe.emphasis_onset(at):
+                send(safe.next_chunk(at))
         while k < order.size and arrival[k] <= now:
             i = order[k]
             means = h.means[i]
-            stream.update_horizon(means, np.full_like(means, 0.1), (h.first_step_ns[i] - origin_ns) / 1e9,
-                                  float(h.step_period_s[i]), bool(h.in_silence[i]))
+            safe.update_horizon(means, np.full_like(means, 0.1), (h.first_step_ns[i] - origin_ns) / 1e9,
+                                float(h.step_period_s[i]), bool(h.in_silence[i]))
             k += 1
-        t, q, v = stream.next_points(now, 10)
-        times.append(t[0])
-        positions.append(q[0])
-        velocities.append(v[0])
-        now = float(t[0]) + config.point_period
-    planned = MotionStream(np.array(times), tuple(names), np.array(positions), np.array(velocities))
-    return planned, stressed, peaks, executed
+        send(safe.next_chunk(now))
+        safe.prepare(now)
+        now += period
+    times, positions = receiver.arrays()
+    inside = times <= end
+    times, positions = times[inside], positions[inside]
+    velocities = np.vstack([np.zeros((1, positions.shape[1])), np.diff(positions, axis=0) / period])
+    sent = MotionStream(times, tuple(joint_map.joint_names), positions, velocities)
+    return sent, stressed, peaks, executed
 
 
 def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, peaks: np.ndarray) -> None:
@@ -166,15 +190,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override a PlannerConfig field of the node's defaults; repeatable")
     parser.add_argument("--no-onsets", action="store_true", help="no emphasis onsets (the planner before them)")
+    parser.add_argument("--no-replan", action="store_true",
+                        help="an onset changes only the points after the look-ahead already sent")
+    parser.add_argument("--hand-strokes", action="store_true", help="strokes timed on the hands, not the arm joints")
     parser.add_argument("--no-executed", action="store_true", help="skip the metrics of the bag's own motion")
     args = parser.parse_args(argv)
     config = override(planner_config(PARAMETERS.defaults()), args.set)
     print(f"[bench] planner replay with {', '.join(args.set) or 'the node defaults'}")
     for run in args.runs:
-        planned, stressed, peaks, executed = replay(run, config, not args.no_onsets)
+        sent, stressed, peaks, executed = replay(run, config, not args.no_onsets, not args.no_replan,
+                                                 args.hand_strokes)
         print(f"== {run}")
         print_onsets(run / "speech.wav")
-        report("planned", run / "speech.wav", planned, stressed, peaks)
+        report("sent", run / "speech.wav", sent, stressed, peaks)
         if not args.no_executed:
             report("executed", run / "speech.wav", executed, stressed, peaks)
     return 0

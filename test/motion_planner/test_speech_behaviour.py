@@ -12,7 +12,7 @@ import pytest
 from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.segment_library import SegmentLibrary
-from motion_planner.selection import Horizon, SegmentSelector, stroke_offsets
+from motion_planner.selection import Horizon, SegmentSelector
 
 CHARACTER = load_joint_map("character")
 PERIOD = 1 / 3
@@ -116,7 +116,7 @@ def calm_then_emphasis(lib: SegmentLibrary, threshold: float | None) -> tuple[An
     means[6:] = loud  # the step heard now (from 2.0 s on) and what the model predicts after it
     stream.update_horizon(means, np.full((12, 5), 0.1), 0.0, PERIOD)
     play(stream, 2.0, 5.0)
-    offsets = stroke_offsets(lib)
+    offsets = stream.planner.selector.stroke_offsets_s
     after = [s for s in stream.planner.history if s.start_time >= arrival - 1e-9]
     return stream, arrival, after[0].start_time + offsets[after[0].index]
 
@@ -221,15 +221,15 @@ def onset_during_calm_speech(lib: SegmentLibrary, onset: bool) -> tuple[Animatio
 @pytest.mark.parametrize("seed", [31, 32, 33])
 def test_an_emphasis_onset_starts_a_stroke_at_once(make_library, seed: int) -> None:  # type: ignore[no-untyped-def]
     """The segment playing is cut at the onset and the next is entered just before its stroke: the stroke (its
-    hands' speed peak) comes stroke_rise_s after the onset, faster than the strokes of segments chosen in the
-    next stroke_hold_s (the beat stands out)."""
+    arm joints' speed peak) comes stroke_rise_s after the onset, faster than the strokes of segments chosen in
+    the next stroke_hold_s (the beat stands out)."""
     lib = make_library(seed, n_takes=3, amplitude=1.0)
     stream, at, _, _ = onset_during_calm_speech(lib, onset=True)
     struck = [s for s in stream.planner.history if s.start_time <= at + 1e-9 and s.stroke_time is not None]
     assert len(struck) == 1 and stream.planner.strokes == 1
     segment = struck[0]
     assert at - 1e-9 <= segment.stroke_time <= at + stream.config.stroke_rise_s + 1e-9
-    offsets = stroke_offsets(lib)
+    offsets = stream.planner.selector.stroke_offsets_s
     assert segment.stroke_time == pytest.approx(segment.start_time + offsets[segment.index])
     played = stream.planner.history
     position = next(k for k, s in enumerate(played) if s is segment)
@@ -240,7 +240,10 @@ def test_an_emphasis_onset_starts_a_stroke_at_once(make_library, seed: int) -> N
     assert all(rank[s.index] <= rank[segment.index] for s in after)
 
 
-def test_an_onset_is_ignored_in_silence_and_until_its_stroke_has_come(make_library) -> None:  # type: ignore[no-untyped-def]
+def test_an_onset_is_ignored_until_its_stroke_has_come_and_ends_a_silence(make_library) -> None:  # type: ignore[no-untyped-def]
+    """A second onset before the first one's stroke is ignored. An onset while the horizon says silence is the
+    voice coming back before the model's next horizon: it gets its stroke, chosen with the last speech horizon,
+    and the next silent horizon lets that stroke come before the rest."""
     lib = make_library(31, n_takes=3, amplitude=1.0)
     stream = AnimationStream(lib, CHARACTER, config=PlannerConfig(seed=0, stroke_rise_s=0.3))
     speech_horizon(stream, lively_parameters(lib), 0.0)
@@ -249,10 +252,19 @@ def test_an_onset_is_ignored_in_silence_and_until_its_stroke_has_come(make_libra
     assert not stream.emphasis_onset()  # the first onset's stroke is still to come
     play(stream, 1.0, 1.5)
     assert stream.emphasis_onset()
+    play(stream, 1.5, 2.0)
     speech_horizon(stream, lib.parameters.min(axis=0), 2.0, in_silence=True)
-    play(stream, 1.5, 2.5)
-    assert not stream.emphasis_onset()
-    assert stream.planner.strokes == 2
+    play(stream, 2.0, 3.0)
+    assert stream.planner.current is None  # resting
+    speech = stream.planner.horizon
+    assert stream.emphasis_onset(3.0) and not stream.planner.silent  # re-planned from 3.0 s
+    assert stream.planner.horizon is not speech  # the stroke is chosen with the lively horizon of 0.0 s
+    assert stream.planner.strokes == 3
+    stream.next_points(3.0, 2)
+    struck = stream.planner.current
+    assert struck is not None and struck.stroke_time is not None and struck.stroke_time > stream._time
+    speech_horizon(stream, lib.parameters.min(axis=0), 3.0, in_silence=True)
+    assert struck.end_time(lib) == pytest.approx(struck.stroke_time)  # cut at its stroke, not before it
 
 
 def test_a_stroke_costs_less_the_faster_it_is_and_holds_after_it(make_library) -> None:  # type: ignore[no-untyped-def]

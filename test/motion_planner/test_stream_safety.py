@@ -78,6 +78,15 @@ class Run:
             self.safe.prepare(now)
         self.modes.append(self.supervisor.mode)
 
+    def onset(self, at: float) -> None:
+        """An emphasis onset between two ticks: the node re-plans and streams at once."""
+        if self.safe.emphasis_onset(at):
+            chunk = (self.safe.next_chunk(at) if self.sim_lookahead_s is None
+                     else self.safe.catch_up_chunk(at, self.sim_lookahead_s))
+            if chunk is not None:
+                self.executed.merge(chunk.times, chunk.positions)
+                self.planned_until = chunk.planned_until
+
     def check(self, limits: JointLimitArrays, initial: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         times, positions = self.executed.arrays()
         assert np.all(np.diff(times) > 0)
@@ -94,7 +103,7 @@ class Run:
 
 horizon_rows = st.lists(
     st.tuples(st.floats(0.05, 3.0), *[st.floats(-6.0, 4.0)] * 4), min_size=1, max_size=12)
-events = st.lists(st.tuples(st.sampled_from(["horizon", "estop", "release", "gap", "stall"]),
+events = st.lists(st.tuples(st.sampled_from(["horizon", "estop", "release", "gap", "stall", "onset"]),
                             st.integers(1, 120)), min_size=3, max_size=10)
 
 
@@ -107,9 +116,9 @@ def test_every_point_respects_the_limits(seed: int, rows: list[tuple[float, ...]
                                          plan: list[tuple[str, int]], spread: float,
                                          sim_lookahead: float | None) -> None:
     """Random horizons (in and far outside the library's range), e-stops, releases, horizon gaps (the
-    watchdog trips: hold, rest) and stalls longer than the look-ahead: the executed stream never
-    exceeds a position, velocity or acceleration limit (finite differences across chunks), streamed
-    per period as on the ROS clock or in sim-time catch-up chunks."""
+    watchdog trips: hold, rest), stalls longer than the look-ahead and emphasis onsets (each re-plans what was
+    already sent): the executed stream never exceeds a position, velocity or acceleration limit (finite
+    differences across chunks), streamed per period as on the ROS clock or in sim-time catch-up chunks."""
     library = LIBRARIES[seed]
     safe = make_safe_stream(library)
     run = Run(safe, SafetySupervisor(0.3, 0.4), sim_lookahead)
@@ -125,6 +134,8 @@ def test_every_point_respects_the_limits(seed: int, rows: list[tuple[float, ...]
             now += 0.05 + ticks * DT  # the node's process did not run
         for k in range(ticks):
             now += DT
+            if kind == "onset" and k % 40 == 0:
+                run.onset(now + DT * 0.4)
             if kind == "horizon" and k % 33 == 0:
                 safe.update_horizon(means, stddevs, now, period)
                 run.supervisor.on_horizon(now)

@@ -79,6 +79,7 @@ from numpy.typing import NDArray
 from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.signal import find_peaks
 
+from gesture_motion.body_parts import ARM_PARTS, AXIAL_PARTS, joint_groups  # noqa: F401 (re-exported)
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.intensity import SILENT_DB, GaussianIntensity
 
@@ -124,16 +125,6 @@ STROKE_PROMINENCE = 0.5
 STROKE_WINDOW_S = (-0.2, 0.8)
 STROKE_ON_TIME_S = 0.2
 
-#: joint-name parts of the arm and of the axial (torso, neck, head) joints
-ARM_PARTS = ("shoulder", "elbow", "wrist", "clavicle", "forearm", "hand")
-AXIAL_PARTS = ("abdomen", "spine", "chest", "torso", "waist", "pelvis", "neck", "head")
-
-
-def joint_groups(names: Sequence[str]) -> tuple[list[str], list[str]]:
-    """(arm joints, torso/neck/head joints) among ``names``, by name (``left_elbow``, ``neck_x``, ...)."""
-    arm = [n for n in names if any(part in n.lower() for part in ARM_PARTS)]
-    axial = [n for n in names if n not in arm and any(part in n.lower() for part in AXIAL_PARTS)]
-    return arm, axial
 
 
 # ----- inputs -------------------------------------------------------------------------------------

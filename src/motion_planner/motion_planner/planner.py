@@ -75,6 +75,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from gesture_motion.body_parts import joint_groups
 from gesture_motion.limits import JointLimitArrays, LimitsFilter
 from motion_planner.blending import (
     blend_step,
@@ -90,7 +91,7 @@ from motion_planner.blending import (
 )
 from motion_planner.joint_map import JointMap
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
-from motion_planner.selection import Horizon, SegmentSelector, Selection
+from motion_planner.selection import Horizon, SegmentSelector, Selection, joint_stroke_summary
 
 
 @dataclass(frozen=True)
@@ -228,6 +229,8 @@ class SegmentPlanner:
         self.horizon: Horizon | None = None
         #: the latest horizon says the speaker is silent: no segment is selected (the stream rests)
         self.silent = False
+        #: the latest horizon that did not say silence
+        self._speech_horizon: Horizon | None = None
         #: the next selection is asked for a stroke at this time (an emphasis), then it is cleared
         self.stroke_at: float | None = None
         #: strokes asked for so far (emphases that cut a segment)
@@ -267,6 +270,8 @@ class SegmentPlanner:
         velocity at ``now`` by an emphasis (the next segment is asked for a stroke). Otherwise gesturing
         segments play to their end, as in the report (module docstring)."""
         previous, self.horizon, self.silent = self.horizon, horizon, bool(in_silence)
+        if not self.silent:
+            self._speech_horizon = horizon
         if now is None or self.active_horizon(now) is None:
             return
         if self.current is None:  # resting: speech resumes with a stroke when it comes in with emphasis
@@ -274,8 +279,9 @@ class SegmentPlanner:
                 self.stroke_at = now
                 self.strokes += 1
             return
-        if self.silent:
-            self._cut(now, lead=0.0)  # nothing to select: the rest begins with the next point
+        if self.silent:  # nothing to select: the rest begins with the next point, or after an onset's stroke
+            stroke = self.current.stroke_time
+            self._cut(now, lead=0.0 if stroke is None else max(stroke - now, 0.0))
         elif self.current.idle:
             self._cut(now)
         elif self._emphasis(previous, horizon, now):
@@ -284,24 +290,50 @@ class SegmentPlanner:
             self.stroke_at = self.current.end_time(self.library)
             self.strokes += 1
 
-    def emphasis_onset(self, now: float) -> bool:
+    def emphasis_onset(self, now: float, replan: bool = False) -> bool:
         """A loud syllable begins at ``now`` (the prosody node's emphasis onset, seen before the syllable's
         intensity peak): the playing segment ends at ``now`` and the next one, chosen with the latest horizon,
-        is entered ``stroke_rise_s`` before its stroke. Ignored (False) while the speaker is silent, without
-        a speech horizon, or while the stroke of the previous onset is still to come."""
-        if self.silent or self._enter_at_stroke or self.active_horizon(now) is None:
+        is entered ``stroke_rise_s`` before its stroke. ``replan``: ``now`` lies before the end of what was
+        planned (the caller re-plans its look-ahead from there), so the segment playing is the one playing at
+        ``now`` and segments the look-ahead started after it are forgotten, as never played. A loud syllable is
+        the voice: an onset while the latest horizon says silence (the model's voice activity comes a horizon's
+        latency after the voice returns, and short unvoiced gaps inside speech read as silence) ends the silence
+        until the next horizon, the stroke chosen with the last speech horizon. Ignored (False) without a
+        horizon, or while the stroke of the previous onset is still to come."""
+        if self._enter_at_stroke or self.active_horizon(now) is None:
             return False
-        current = self.current
-        if current is not None:
-            if current.stroke_time is not None and now < current.stroke_time:
-                return False
-            if current.end_time(self.library) > now:
-                current.cut_time = max(now, current.start_time)
+        current = self._playing_at(now) if replan else self.current
+        if current is not None and current.stroke_time is not None and now < current.stroke_time:
+            return False
+        if self.silent:  # the stroke is chosen with the last speech horizon (the silent one predicts rest)
+            self.silent = False
+            speech = self._speech_horizon
+            if speech is not None and now <= speech.end_time + self.config.horizon_timeout_s:
+                self.horizon = speech
+        if replan:
+            self._forget_after(now)
+            self.current = current
+        if current is not None and current.end_time(self.library) > now:
+            current.cut_time = max(now, current.start_time)
         self.next = None
         self.stroke_at = None
         self._enter_at_stroke = True
         self.strokes += 1
         return True
+
+    def _playing_at(self, time_s: float) -> ScheduledSegment | None:
+        """The segment of the timeline playing at ``time_s`` (None: none, the stream rests there)."""
+        for segment in reversed(self.history):
+            if segment.start_time <= time_s + 1e-9:
+                return segment if segment.end_time(self.library) > time_s + 1e-9 else None
+        return None
+
+    def _forget_after(self, time_s: float) -> None:
+        """Drop the segments that start after ``time_s`` from the history and the recency memory."""
+        while self.history and self.history[-1].start_time > time_s + 1e-9:
+            dropped = self.history.pop()
+            if self.recent and self.recent[-1] == dropped.index:
+                self.recent.pop()
 
     def _emphasis(self, previous: Horizon | None, horizon: Horizon, now: float) -> bool:
         """The new horizon predicts a faster motion at ``now`` than the previous one did (module docstring)."""
@@ -440,6 +472,7 @@ class AnimationStream:
         self._desired_speeds: deque[float] = deque(maxlen=window)
         #: plan runs of points as blocks (:meth:`_plan_block`); False: point by point (the reference path)
         self.vectorised = True
+        self._time_strokes_on_the_arms()
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -457,10 +490,28 @@ class AnimationStream:
         self.planner.update_horizon(Horizon(horizon_means, horizon_stddevs, first_step_time, step_period),
                                     now=self._time, in_silence=in_silence)
 
-    def emphasis_onset(self) -> bool:
-        """A loud syllable begins now (:meth:`SegmentPlanner.emphasis_onset`): its stroke is planned from the
-        next point on (points already planned stay). False when ignored."""
-        return self.planner.emphasis_onset(self._time)
+    def emphasis_onset(self, now: float | None = None, positions: np.ndarray | None = None,
+                       velocities: np.ndarray | None = None) -> bool:
+        """A loud syllable begins (:meth:`SegmentPlanner.emphasis_onset`); False when ignored (and while stopped
+        or resting). Without ``now`` its stroke is planned from the next point on (points already planned stay).
+        With ``now`` the points planned after it are planned again, the stroke's segment entered at ``now``:
+        from ``positions``/``velocities`` there (what a receiver was sent; default the planned point at or
+        before ``now``), within the limits, blending from that pose, the selection's memory kept."""
+        if now is None:
+            return self.planner.emphasis_onset(self._time)
+        if self._stopping or self._rest_speed is not None:
+            return False
+        if positions is None:  # the planned point at or before ``now`` is the start state
+            now, positions, velocities = next((p for p in reversed(self._points) if p[0] <= now + 1e-9),
+                                              self._anchor)
+        if not self.planner.emphasis_onset(now, replan=True):
+            return False
+        self.filter.reset(np.asarray(positions, dtype=float), velocities)
+        self._points.clear()
+        self._time = float(now)
+        self._anchor = (self._time, self.filter.positions.copy(), self.filter.velocities.copy())
+        self._restart_blend(keep_plan=True)
+        return True
 
     def stop(self, now: float) -> None:
         """From ``now`` on, ramp every joint to zero velocity within its acceleration limit, then hold.
@@ -525,13 +576,16 @@ class AnimationStream:
             self._settle_from = (self._settle_from[0], self.filter.positions.copy(), self._settle_progress(now))
             self._world_stale = True
 
-    def _restart_blend(self) -> None:
-        """Blending continues from the pose the joints are at, with a fresh segment and governor."""
+    def _restart_blend(self, keep_plan: bool = False) -> None:
+        """Blending continues from the pose the joints are at, with a fresh governor and (unless ``keep_plan``)
+        a fresh segment and selection memory."""
         self._world = self._world_from_joints(self.filter.positions)
         self._local = self._robot_local(self._world)
         self._world_stale = False
         self._desired_previous = None
         self._desired_speeds.clear()
+        if keep_plan:
+            return
         self.planner.current = None
         self.planner.next = None
         self.planner.forget_recent()
@@ -646,10 +700,28 @@ class AnimationStream:
 
     def source_joint_positions(self, index: int) -> np.ndarray:
         """(frames, J) robot joint angles of library segment ``index`` as this stream maps it (no blending)."""
+        start = int(self.library.frame_start[index])
+        return self.library_joint_positions(start, start + int(self.library.frame_count[index]))
+
+    def library_joint_positions(self, start: int = 0, stop: int | None = None, block: int = 4096) -> np.ndarray:
+        """(F, J) robot joint angles of the library's frames ``start:stop`` (all by default) as this stream maps
+        them (no blending), computed ``block`` frames at a time."""
         lib = self.library
-        frames = [self._robot_local(self._desired_world(index, f * lib.frame_time))
-                  for f in range(int(lib.frame_count[index]))]
-        return np.asarray(self.joint_map.to_joint_positions(np.stack(frames), lib.joint_names))
+        stop = len(lib.world_rotations) if stop is None else stop
+        parts = [self.joint_map.to_joint_positions(
+                     self._robot_local(self._in_blend_space(lib.world_rotations[first : min(first + block, stop)])),
+                     lib.joint_names)
+                 for first in range(start, stop, block)]
+        return np.concatenate(parts) if parts else np.empty((0, len(self.joint_names)))
+
+    def _time_strokes_on_the_arms(self) -> None:
+        """The selector's strokes from the speed peaks of the robot's arm joints as this stream maps each segment
+        (:func:`motion_planner.selection.joint_stroke_summary`): the motion a viewer sees and the behaviour
+        benchmark measures, where the hands' Cartesian peak can lie a large part of a segment away. All joints
+        when none is named as an arm's (:mod:`gesture_motion.body_parts`)."""
+        arm_names = joint_groups(self.joint_names)[0]
+        arm = [j for j, name in enumerate(self.joint_names) if name in arm_names] or list(range(len(self.joint_names)))
+        self.planner.selector.use_strokes(*joint_stroke_summary(self.library, self.library_joint_positions()[:, arm]))
 
     def _target_at(self, t: float) -> np.ndarray | None:
         """Robot joint targets at ``t``: desired frame -> 7.4 blend (+ local cap) -> joint map (None: no

@@ -14,7 +14,8 @@ Topics (relative names; ``config/graph.yaml`` remaps them):
 - in ``horizon`` (gesture_interfaces/MotionHorizon, reliable): the latest one is kept; bad ones (empty,
   NaN, sizes, stamps too old or too far ahead) are dropped with a warning naming the field.
 - in ``emphasis`` (std_msgs/Header, reliable): the prosody node's onset of a loud syllable; the stream cuts the
-  playing segment and plans a stroke from the next point on (``stroke_rise_s`` after it).
+  playing segment at the message's arrival, plans a stroke ``stroke_rise_s`` after it (the look-ahead already
+  sent planned again) and sends the replacing chunk at once.
 - in ``estop`` (std_msgs/Bool, any publisher QoS): ``true`` stops at once within the acceleration limits
   and holds; ``false`` releases, and motion resumes with the next horizon. A starting planner holds until
   it has heard the state (``start_held_s``, ``require_estop_release``); ``estop_state_path`` keeps a
@@ -157,12 +158,14 @@ class MotionPlannerNode(ParameterNode):
             self._pending_latency = (time.monotonic(), self.session.safe.planned_until)
 
     def on_emphasis(self, message: Header) -> None:
-        """A loud syllable begins (its arrival is the onset: the stream plans from its next point on)."""
+        """A loud syllable begins (its arrival is the onset: the stream re-plans from it and sends at once)."""
         self.emphasis_received += 1
         if self.lockstep:  # applied at the next tick, after its horizons, as they are
             self._queued_emphasis += 1
             return
-        self.session.on_emphasis_onset()
+        now = self._now()
+        if now is not None and self.session.on_emphasis_onset(now):
+            self._stream_once(now)
 
     def on_estop(self, message: Bool) -> None:
         now = self._now()
@@ -205,7 +208,7 @@ class MotionPlannerNode(ParameterNode):
             self._apply_horizon(message)
         if self._queued_emphasis:
             self._queued_emphasis = 0
-            self.session.on_emphasis_onset()
+            self.session.on_emphasis_onset(now)
         if self.session.safe is None:
             waited = now if self.lockstep else start - self._created_mono  # lockstep: ROS time since the epoch
             if not (self.session.has_start_pose or waited >= float(self.params["initial_state_timeout_s"])):

@@ -32,7 +32,9 @@ Two terms the report does not have, both zero when their weight is (the report's
   near-copies of a segment just played (same start pose, dynamics and length) cost up to ``w_recent``
   more and segments at the library's median distance or further cost nothing extra;
 * *stroke timing*, only when the caller asks for a stroke at time ``stroke_at`` (an emphasised
-  syllable): each candidate's stroke is its hands' speed peak (:func:`stroke_offsets`), and it pays
+  syllable): each candidate's stroke is its hands' speed peak (:func:`stroke_offsets`; the planner replaces it
+  by the speed peak of the robot's arm joints, :func:`joint_stroke_summary`, through
+  :meth:`SegmentSelector.use_strokes`), and it pays
   ``w_stroke * (max(0, start + offset_j - stroke_at) / stroke_tolerance_s)^2``, so segments whose peak
   lands more than ``stroke_tolerance_s`` late cost more than ``w_stroke``.
 
@@ -50,7 +52,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -145,16 +147,45 @@ def stroke_offsets(library: SegmentLibrary) -> np.ndarray:
 def stroke_summary(library: SegmentLibrary) -> tuple[np.ndarray, np.ndarray]:
     """(N,) seconds to each segment's stroke (:func:`stroke_offsets`) and (N,) the faster hand's speed there
     (library units per second)."""
+    def faster_hand(hands: np.ndarray) -> np.ndarray:
+        step = np.diff(hands, axis=0).reshape(len(hands) - 1, -1, 3)
+        return np.asarray(np.linalg.norm(step, axis=-1).max(axis=-1))  # the faster hand, per frame step
+
+    return _speed_peaks(library, library.hand_positions, faster_hand, 1)
+
+
+def joint_stroke_summary(library: SegmentLibrary, joint_positions: np.ndarray,
+                         smoothing_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) seconds from each segment's first frame to its stroke and (N,) the speed there (rad/s): the stroke
+    is where the norm of the joint velocities peaks, ``joint_positions`` (F, J) being the angles of every
+    library frame (e.g. a robot's arm joints as the planner maps the segments), the speed averaged over
+    ``smoothing_s`` (the behaviour benchmark's stroke: a peak of the arm speed smoothed over 0.05 s)."""
+    positions = np.asarray(joint_positions, dtype=float)
+    frames = len(library.world_rotations)
+    if positions.ndim != 2 or positions.shape[0] != frames:
+        raise ValueError(f"joint_positions: expected ({frames} frames, joints), got {positions.shape}")
+
+    def joint_speed(angles: np.ndarray) -> np.ndarray:
+        return np.asarray(np.linalg.norm(np.diff(angles, axis=0), axis=-1))
+
+    return _speed_peaks(library, positions, joint_speed, max(1, round(smoothing_s / library.frame_time)))
+
+
+def _speed_peaks(library: SegmentLibrary, frames: np.ndarray, step_speed: Callable[[np.ndarray], np.ndarray],
+                 width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment: the time (s from its first frame) and height (per second) of the peak of ``step_speed`` of
+    its rows of ``frames`` (one value per frame step), averaged over ``width`` steps."""
     offsets = np.zeros(library.n_segments)
     speeds = np.zeros(library.n_segments)
     for i, (start, count) in enumerate(zip(library.frame_start, library.frame_count, strict=True)):
-        hands = library.hand_positions[start : start + count]
-        if len(hands) < 2:
+        if count < 2:
             continue
-        step = np.diff(hands, axis=0).reshape(len(hands) - 1, -1, 3)
-        speed = np.linalg.norm(step, axis=-1).max(axis=-1)  # the faster hand, per frame step
-        offsets[i] = (int(np.argmax(speed)) + 0.5) * library.frame_time
-        speeds[i] = float(speed.max()) / library.frame_time
+        speed = step_speed(frames[start : start + count])
+        w = min(width, len(speed))
+        smooth = np.convolve(speed, np.ones(w) / w, mode="valid")  # value k averages steps k .. k + w - 1
+        peak = int(np.argmax(smooth))
+        offsets[i] = (peak + (w - 1) / 2 + 0.5) * library.frame_time
+        speeds[i] = float(smooth[peak]) / library.frame_time
     return offsets, speeds
 
 
@@ -281,9 +312,8 @@ class SegmentSelector:
         self.stroke_tolerance_s = float(stroke_tolerance_s)
         #: (N,) seconds from each segment's start to its hands' speed peak (its stroke), and that speed's
         #: rank among the library's strokes in [0, 1] (1: the fastest)
-        self.stroke_offsets_s, speeds = stroke_summary(library)
-        self.stroke_speed_rank = (np.argsort(np.argsort(speeds)) / max(library.n_segments - 1, 1)
-                                  if library.n_segments else speeds)
+        self.stroke_offsets_s, self.stroke_speed_rank = np.zeros(0), np.zeros(0)
+        self.use_strokes(*stroke_summary(library))
         self._distance_rows: dict[int, np.ndarray] = {}  # D rows of recently played segments
         self.rng = np.random.default_rng(seed)
         std = library.parameters.std(axis=0)
@@ -299,6 +329,16 @@ class SegmentSelector:
         # small libraries keep the whole S (float32, N^2); large ones compute the current row in O(N)
         self.successor_matrix_ = (self.distance.successor_matrix() if library.n_segments <= precompute_max_segments
                                   else None)
+
+    def use_strokes(self, offsets_s: np.ndarray, speeds: np.ndarray) -> None:
+        """Each segment's stroke from now on: (N,) seconds from its start and (N,) its speed (ranked, any unit),
+        e.g. :func:`joint_stroke_summary` of the robot's arm joints in place of the hands' default."""
+        offsets, speeds = np.asarray(offsets_s, dtype=float), np.asarray(speeds, dtype=float)
+        n = self.library.n_segments
+        if offsets.shape != (n,) or speeds.shape != (n,):
+            raise ValueError(f"strokes: expected ({n},) offsets and speeds, got {offsets.shape} and {speeds.shape}")
+        self.stroke_offsets_s = offsets
+        self.stroke_speed_rank = np.argsort(np.argsort(speeds)) / max(n - 1, 1) if n else speeds
 
     def costs(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
               stroke_at: float | None = None, stroke_entry_s: float | None = None,

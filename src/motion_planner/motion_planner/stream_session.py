@@ -65,10 +65,10 @@ class StreamSession:
             self.safe.update_horizon(*self.latest_horizon)
         self.supervisor.on_horizon(now)
 
-    def on_emphasis_onset(self) -> bool:
-        """A loud syllable begins now (:meth:`AnimationStream.emphasis_onset`); False when ignored (no stream
-        yet, or the stream ignores it)."""
-        return self.safe is not None and self.safe.emphasis_onset()
+    def on_emphasis_onset(self, now: float) -> bool:
+        """A loud syllable begins at ``now`` (:meth:`SafeStream.emphasis_onset`: the look-ahead is planned again);
+        False when ignored (no stream yet, or the stream ignores it). True: the next chunk is due at once."""
+        return self.safe is not None and self.safe.emphasis_onset(now)
 
     def observe_start_pose(self, names: Sequence[str], positions: Sequence[float]) -> None:
         """Joint positions heard before the stream starts (non-finite ones are ignored)."""

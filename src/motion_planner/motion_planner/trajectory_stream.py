@@ -305,9 +305,22 @@ class SafeStream:
         ``in_silence``: the speaker is silent (:meth:`AnimationStream.update_horizon`)."""
         self.stream.update_horizon(means, stddevs, first_step_time, step_period, in_silence)
 
-    def emphasis_onset(self) -> bool:
-        """A loud syllable begins now: its stroke is planned from the next point on (False: ignored)."""
-        return self.stream.emphasis_onset()
+    def emphasis_onset(self, now: float) -> bool:
+        """A loud syllable begins at ``now``: the look-ahead already sent is planned again from the receiver's
+        state at the last grid time at or before ``now`` (:meth:`AnimationStream.emphasis_onset`), so the stroke
+        comes ``stroke_rise_s`` after the onset rather than after the look-ahead; the next chunk replaces the
+        future from there, as after a closed-loop re-plan, and passes the same limits check. Before the first
+        chunk the stroke is planned from the next point. False: ignored (not running, or the stream ignores it)."""
+        if self.chunks_sent == 0:
+            return self.stream.emphasis_onset()
+        if self.mode is not SafetyMode.RUNNING:
+            return False
+        restart = self.grid_time(now)
+        q, v = self._clipped(*self.receiver_state(restart))
+        if not self.stream.emphasis_onset(restart, q, v):
+            return False
+        self._replace_from(restart, q, v)
+        return True
 
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
@@ -384,14 +397,22 @@ class SafeStream:
         point is ``point_period`` later and every point after it is planned from this state within the
         limits (the current mode applies: a stopped stream ramps down from it). Used after a stall (the
         state the braking tail reached) and by the closed loop (the measured state)."""
-        q = np.clip(np.asarray(positions, dtype=float), self.limits.lower, self.limits.upper)
-        v = np.clip(np.asarray(velocities, dtype=float), -self.limits.velocity, self.limits.velocity)
-        chain = self._chain
-        while len(chain) > 1 and (chain[-1][0] > self._last_sent_time + 1e-9 or chain[-1][0] >= time - 1e-9):
-            chain.pop()  # verified ahead but never sent, or replaced from here on
+        q, v = self._clipped(positions, velocities)
         self.stream.restart(time, q, v)
         if self.mode is not SafetyMode.RUNNING:
             self.stream.stop(time)
+        self._replace_from(time, q, v)
+
+    def _clipped(self, positions: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = np.clip(np.asarray(positions, dtype=float), self.limits.lower, self.limits.upper)
+        return q, np.clip(np.asarray(velocities, dtype=float), -self.limits.velocity, self.limits.velocity)
+
+    def _replace_from(self, time: float, q: np.ndarray, v: np.ndarray) -> None:
+        """The stream was re-planned from the state (``q``, ``v``) at ``time``: the verified points after it
+        are forgotten and the next chunk replaces the future from ``time + point_period``."""
+        chain = self._chain
+        while len(chain) > 1 and (chain[-1][0] > self._last_sent_time + 1e-9 or chain[-1][0] >= time - 1e-9):
+            chain.pop()  # verified ahead but never sent, or replaced from here on
         self._frontier = time
         chain.append((time, q, v))
         self._last_sent_time = time
