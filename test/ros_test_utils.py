@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -23,6 +24,7 @@ from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.task import Future
 
 from gesture_motion.limits import JointLimitArrays, check_trajectory
 
@@ -78,12 +80,32 @@ def parameter_client(client_node: Node, node_name: str, timeout_s: float = 30.0)
     return client
 
 
+def answer(spinner: Node | Executor, request: Callable[[], Future], what: str, timeout_s: float = 30.0,
+           resend_s: float = 5.0) -> Any:
+    """The result of an idempotent service or action request ``request()`` (which sends it and returns its
+    future), sent again every ``resend_s`` until one is answered or ``timeout_s`` passes.
+
+    A service can be discovered before its server has matched the client's response reader; on a loaded
+    machine the server's answer to a request sent in that window is dropped (a set of parameters once went
+    unanswered for 30 s), while a later request is answered.
+    """
+    deadline = time.monotonic() + timeout_s
+    futures: list[Future] = []
+    while time.monotonic() < deadline:
+        futures.append(request())
+        spin_until(spinner, lambda: any(f.done() for f in futures), min(resend_s, deadline - time.monotonic()))
+        done = [f for f in futures if f.done()]
+        if done:
+            return done[0].result()
+    raise AssertionError(f"no answer to {what} in {timeout_s:.0f} s ({len(futures)} requests)")
+
+
 def set_parameter(spinner: Node | Executor, client: AsyncParameterClient, name: str, value: object,
                   timeout_s: float = 30.0) -> SetParametersResult:
     """``ros2 param set`` through ``client`` (its node spun by ``spinner``): the node's answer."""
-    future = client.set_parameters([Parameter(name, value=value)])
-    assert spin_until(spinner, future.done, timeout_s), f"no answer to a set of {name}"
-    return future.result().results[0]
+    result = answer(spinner, lambda: client.set_parameters([Parameter(name, value=value)]), f"a set of {name}",
+                    timeout_s)
+    return result.results[0]
 
 
 def check_parameter_sets(spinner: Node | Executor, client_node: Node, node_name: str,
@@ -97,9 +119,8 @@ def check_parameter_sets(spinner: Node | Executor, client_node: Node, node_name:
         assert reason in result.reason, (name, value, result.reason)
     name, value = accepted
     assert set_parameter(spinner, client, name, value).successful
-    future = client.get_parameters([name])
-    assert spin_until(spinner, future.done, 30.0), f"no answer to a get of {name}"
-    assert parameter_value_to_python(future.result().values[0]) == value
+    result = answer(spinner, lambda: client.get_parameters([name]), f"a get of {name}")
+    assert parameter_value_to_python(result.values[0]) == value
 
 
 def check_streamed_points(times: np.ndarray, positions: np.ndarray, limits: JointLimitArrays, dt: float) -> None:

@@ -28,7 +28,7 @@ from std_msgs.msg import String  # noqa: E402
 
 from gesture_bag.bag_io import BagReader, BagWriter, make_qos  # noqa: E402
 from gesture_interfaces.msg import SyllableProsody  # noqa: E402
-from ros_test_utils import check_parameter_sets, spin_until, start_node, stop_node, wait_exit  # noqa: E402
+from ros_test_utils import answer, check_parameter_sets, spin_until, start_node, stop_node, wait_exit  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -233,8 +233,7 @@ def test_start_paused_waits_for_resume_service(node: Node, spaced_bag: Path) -> 
             ("lop", True, "lop"),
         ], accepted=("clock_rate_hz", 50.0))
         assert arrivals == []  # paused: nothing published yet
-        future = resume.call_async(Trigger.Request())
-        assert spin_until(node, future.done, 5.0) and future.result().success
+        assert answer(node, lambda: resume.call_async(Trigger.Request()), "~/resume").success
         spin_until(node, lambda: len(arrivals) >= N_MESSAGES, 10.0)
     finally:
         code, output = wait_exit(player)

@@ -186,9 +186,7 @@ def test_snapshot_service_writes_png(realtime_simulator: tuple[subprocess.Popen[
 
     _, client, snapshot_dir = realtime_simulator
     assert client.snapshot_client.wait_for_service(timeout_sec=20.0)
-    future = client.snapshot_client.call_async(Trigger.Request())
-    assert spin_until(client, future.done, 30.0)
-    response = future.result()
+    response = ros_test_utils.answer(client, lambda: client.snapshot_client.call_async(Trigger.Request()), "~/snapshot")
     assert response.success, response.message
     path = Path(response.message)
     assert path.parent == snapshot_dir.resolve()

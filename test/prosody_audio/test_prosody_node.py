@@ -28,7 +28,7 @@ from gesture_interfaces.msg import AudioDataStamped, AudioInfo, AudioStamped, Sy
 from prosody_audio import prosody_node
 from prosody_audio.audio_io import encode_pcm, load_audio
 from prosody_audio.prosody_node import ProsodyNode
-from ros_test_utils import check_parameter_sets, spin_until, start_node, stop_node, wait_exit
+from ros_test_utils import answer, check_parameter_sets, spin_until, start_node, stop_node, wait_exit
 
 pytestmark = pytest.mark.ros
 
@@ -228,9 +228,8 @@ def test_topic_input_survives_bad_messages(rclpy_context: Context, speech_dir: P
 
     # still serving: the service answers
     assert reset_client.wait_for_service(timeout_sec=10.0)
-    future = reset_client.call_async(Trigger.Request())
-    assert spin_until(executor, future.done, 10.0)
-    assert future.result() is not None and future.result().success
+    response = answer(executor, lambda: reset_client.call_async(Trigger.Request()), "~/reset_speaker")
+    assert response is not None and response.success
     node.destroy_node()
 
 
@@ -406,9 +405,8 @@ def test_parameter_sets_are_checked_and_the_node_keeps_serving(rclpy_context: Co
             ("file.pth", "speech.wav", "file.pth"),
         ], accepted=("file.start_delay_s", 0.5))
         assert reset.wait_for_service(timeout_sec=20.0)
-        future = reset.call_async(Trigger.Request())
-        assert spin_until(executor, future.done, 10.0), "~/reset_speaker not answered after the sets"
-        assert future.result().message == "no audio yet: nothing to reset"
+        response = answer(executor, lambda: reset.call_async(Trigger.Request()), "~/reset_speaker after the sets")
+        assert response.message == "no audio yet: nothing to reset"
     finally:
         code, output = stop_node(node)
         executor.shutdown()
