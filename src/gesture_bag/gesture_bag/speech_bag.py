@@ -26,14 +26,15 @@ VOICE_TYPE = "std_msgs/msg/Bool"
 
 def speech_bag(samples: np.ndarray, sample_rate: int, output: str | Path, repeats: int = 1,
                origin_ns: int = 1_000 * 1_000_000_000, chunk_s: float = 0.02, delay_s: float = 0.005,
-               overwrite: bool = False, vad_hangover_s: float = 0.1) -> Path:
-    """Write the bag (module docstring); returns its path. ``samples``: mono float audio."""
+               overwrite: bool = False, vad_hangover_s: float | None = None) -> Path:
+    """Write the bag (module docstring); returns its path. ``samples``: mono float audio; ``vad_hangover_s``
+    None: the prosody node's default."""
     from dataclasses import replace
 
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Bool
 
-    from prosody_audio.prosody_pipeline import ProsodyPipeline
+    from prosody_audio.prosody_pipeline import DEFAULT_VAD_HANGOVER_S, ProsodyPipeline
     from prosody_audio.ros_conversions import syllable_message
 
     audio = np.asarray(samples, dtype=float)
@@ -41,7 +42,8 @@ def speech_bag(samples: np.ndarray, sample_rate: int, output: str | Path, repeat
         raise ValueError(f"samples: expected a non-empty mono signal, got shape {audio.shape}")
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
-    pipeline = ProsodyPipeline(int(sample_rate), vad_hangover_s=vad_hangover_s)
+    pipeline = ProsodyPipeline(int(sample_rate), vad_hangover_s=DEFAULT_VAD_HANGOVER_S if vad_hangover_s is None
+                               else vad_hangover_s)
     pipeline.timeline.add_anchor(0.0, origin_ns)
     block = max(1, round(chunk_s * sample_rate))
     found = []  # (arrival ns, stamped syllable)

@@ -290,7 +290,7 @@ def offline_syllable_starts(wav: Path) -> tuple[np.ndarray, np.ndarray]:
     from prosody_audio.audio_io import read_audio
     from prosody_audio.audio_sources import FileSource
     from prosody_audio.config import ProsodyConfig
-    from prosody_audio.prosody_pipeline import ProsodyPipeline
+    from prosody_audio.prosody_pipeline import DEFAULT_VAD_HANGOVER_S, ProsodyPipeline
 
     params_file = load_graph().nodes["prosody_audio"].params_file
     params = yaml.safe_load(params_file.read_text())["prosody_audio"]["ros__parameters"]
@@ -299,7 +299,7 @@ def offline_syllable_starts(wav: Path) -> tuple[np.ndarray, np.ndarray]:
     loaded = read_audio(wav)
     pipeline = ProsodyPipeline(loaded.sample_rate, config,
                                calibration_syllables=int(params.get("calibration_syllables", 20)),
-                               vad_hangover_s=float(params.get("vad_hangover_s", 0.3)))
+                               vad_hangover_s=float(params.get("vad_hangover_s", DEFAULT_VAD_HANGOVER_S)))
     pipeline.timeline.add_anchor(0.0, 0)
     chunk_ms = float((params.get("file") or {}).get("chunk_ms", 10.0))
     source = FileSource(loaded.samples, loaded.sample_rate, chunk_ms * 1e-3, False)

@@ -13,6 +13,7 @@ from typing import Any
 from gesture_ros.parameters import Param, ParameterError, ParameterTable
 from prosody_audio.audio_io import MAX_SAMPLE_RATE, MIN_SAMPLE_RATE
 from prosody_audio.config import ProsodyConfig
+from prosody_audio.prosody_pipeline import DEFAULT_VAD_HANGOVER_S
 
 SOURCES = ("file", "mic", "topic")
 TOPIC_STYLES = ("plain", "ros4hri")
@@ -90,8 +91,8 @@ PARAMETERS = ParameterTable(
     Param("publish_emphasis", bool, True, "publish emphasis onsets"),
     Param("calibration_syllables", int, 20, "speaker normalisation: syllables before normalization_calibrated",
           range=(1, 100_000)),
-    Param("vad_hangover_s", float, 0.3, "voice activity stays on this long after the last voiced frame", unit="s",
-          range=(0.0, 60.0)),
+    Param("vad_hangover_s", float, DEFAULT_VAD_HANGOVER_S,
+          "voice activity stays on this long after the last voiced frame", unit="s", range=(0.0, 60.0)),
     Param("exit_when_done", bool, False, "file source: exit after the last syllable (else stay idle)",
           read_only=False),
     Param("file.path", str, "", "the audio file; required when source is file"),

@@ -59,6 +59,11 @@ class AudioTimeline:
         self._ros_ns.clear()
 
 
+#: voice activity's hangover (s): short, so the model's silence (and the character's rest) begins in a
+#: phrase pause, not a third of a second into it; long enough to bridge unvoiced consonants
+DEFAULT_VAD_HANGOVER_S = 0.1
+
+
 class VoiceActivityTracker:
     """Voice activity from the pitch track's voiced flags, with a hangover.
 
@@ -66,7 +71,7 @@ class VoiceActivityTracker:
     (bridges unvoiced consonants and short pauses inside an utterance).
     """
 
-    def __init__(self, hangover_s: float = 0.3) -> None:
+    def __init__(self, hangover_s: float = DEFAULT_VAD_HANGOVER_S) -> None:
         if hangover_s < 0:
             raise ValueError(f"hangover_s must be >= 0, got {hangover_s}")
         self.hangover_s = hangover_s
@@ -134,7 +139,7 @@ class ProsodyPipeline:
         sample_rate: int,
         config: ProsodyConfig | None = None,
         calibration_syllables: int = 20,
-        vad_hangover_s: float = 0.3,
+        vad_hangover_s: float = DEFAULT_VAD_HANGOVER_S,
     ) -> None:
         self.config = config if config is not None else ProsodyConfig()
         self.config.validate()
