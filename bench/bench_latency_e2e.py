@@ -5,9 +5,10 @@ first trajectory point planned with it, (c) syllable end -> executed motion refl
 
 What runs: the ``demo`` graph of config/graph.yaml (prosody_audio with the file source paced in real time,
 gesture_model, motion_planner with ``publish_timing``, simulator in real time, bag_recorder of every topic),
-once on CMU ARCTIC speech (``/work/shared/data/speech/*.wav`` joined with 0.8 s pauses, ``--repeat`` times:
-real speech, not the project's default data) and once on the project's own espeak-ng utterance. Each run's
-bag is then read by :mod:`run_analysis` (see its docstring for the exact definitions):
+once on the real speech of ``/work/shared/data/speech/*.wav`` (ARCTIC, TIMIT, jfk, north wind, at 16 kHz,
+joined with 0.8 s pauses, ``--repeat`` times: real speech, not the project's default data) and once on the
+project's own espeak-ng utterance. Each run's bag is then read by :mod:`run_analysis` (see its docstring for
+the exact definitions):
 
 - (a) ``SyllableProsody.end`` -> ``header.stamp`` of the first MotionHorizon with ``last_syllable_seq >= seq``;
   includes the prosody node's look-ahead to decide the syllable's closing boundary, DDS and the model's step.
@@ -24,12 +25,14 @@ bag is then read by :mod:`run_analysis` (see its docstring for the exact definit
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import soundfile as sf
+from scipy.signal import resample_poly
 
 from gesture_bringup import demo, run_analysis
 from gesture_bringup.graph_spec import load_graph
@@ -40,17 +43,18 @@ REPO = Path(__file__).resolve().parent.parent
 FLOORS_MS = {"a": 100.0, "b": 50.0}
 
 
-def join_speech(files: list[Path], repeat: int, output: Path, pause_s: float = 0.8) -> Path:
-    """The files one after another (resampled to the first one's rate is not needed: ARCTIC is all 16 kHz)."""
-    pieces, rate = [], None
+def join_speech(files: list[Path], repeat: int, output: Path, pause_s: float = 0.8, rate: int = 16000) -> Path:
+    """The files one after another at ``rate`` (the shared folder mixes 16 kHz ARCTIC/TIMIT/jfk with the
+    44.1 kHz north wind: each file is resampled, polyphase, to the common rate)."""
+    pieces = []
     for _ in range(repeat):
         for path in files:
             samples, file_rate = sf.read(path, dtype="float64", always_2d=True)
-            if rate is None:
-                rate = file_rate
+            mono = samples.mean(axis=1)
             if file_rate != rate:
-                raise ValueError(f"{path}: {file_rate} Hz, expected {rate} Hz like {files[0]}")
-            pieces += [samples.mean(axis=1), np.zeros(round(pause_s * file_rate))]
+                common = math.gcd(int(file_rate), rate)
+                mono = resample_poly(mono, rate // common, int(file_rate) // common)
+            pieces += [mono, np.zeros(round(pause_s * rate))]
     assert rate is not None
     output.parent.mkdir(parents=True, exist_ok=True)
     sf.write(output, np.concatenate([np.zeros(rate // 2), *pieces, np.zeros(round(demo.TAIL_S * rate))]), rate,
