@@ -22,8 +22,9 @@ Per file (one WAV+BVH pair of ``file_seconds``):
    Each speech beat is kept with probability ``coupling``, each independent beat with probability
    ``1 - coupling``: coupling 1 is fully speech-driven, coupling 0 gives motion with the same statistics
    but independent of the speech. Beats become gesture units per hand (:mod:`.gestures`), plus head nods
-   on beats, a slow idle sway of trunk and head, and small arm tremor; angles are clipped to the URDF
-   limits; the BVH is written on the character's skeleton at 30 fps.
+   on beats, torso lean and torso and head turns toward the gesturing hand, a slow idle sway of trunk and
+   head, and small arm tremor; angles are clipped to the URDF limits; the BVH is written on the character's
+   skeleton at 30 fps.
 3. with ``shuffle_pairs``, the motion of each file is made from another file's speech plan (a seeded
    derangement within the split): the control condition in which speech and motion come from different
    utterances.
@@ -62,6 +63,7 @@ from gesture_model.synthetic.gestures import (
     cap_amplitude,
     nod_track,
     schedule_hand,
+    trunk_tracks,
 )
 from gesture_model.synthetic.speech import DEFAULT_VOICES, check_voices, synthesize_ssml
 from gesture_model.synthetic.text_bank import TOPICS
@@ -343,6 +345,8 @@ def synthesize_motion(
     sway = {name: idle_track(n_frames, 1 / config.fps, config.idle_sway_rad, rng, 1.0)
             for name in ("abdomen_x", "abdomen_y", "abdomen_z", "neck_x", "neck_y", "neck_z")}
     sway["neck_y"] = sway["neck_y"] + nod_track(nod_beats, times)
+    for name, track in trunk_tracks(nod_beats, times).items():
+        sway[name] = sway[name] + track
     for name, track in sway.items():
         q[:, hinge_columns(skeleton, [name])[0]] = track
     q = skeleton.clip_to_limits(q, margin=0.005)
