@@ -179,12 +179,12 @@ def schedule_hand(
     return keys, phases, kept
 
 
-#: trunk engagement per beat, as multiples of the beat's nod: the torso leans into the stroke and turns, with
-#: the head, toward the gesturing hand (a two-handed beat only leans). Speakers' torsos and heads take part
-#: in their beats; without this the corpus's torso and head carried 4 % of its joint motion.
-LEAN_PER_NOD = 2.0
-TWIST_PER_NOD = 3.0
-HEAD_TURN_PER_NOD = 2.5
+#: trunk engagement per unit of beat amplitude (rad): the torso leans into the stroke and turns, with the
+#: head, toward the gesturing hand (a two-handed beat only leans). Speakers' torsos and heads take part in
+#: their beats; without this the corpus's torso and head carried 4 % of its joint motion.
+LEAN_RAD = 0.22
+TWIST_RAD = 0.30
+HEAD_TURN_RAD = 0.25
 LEAN_WIDTH_S = 0.18
 TWIST_WIDTH_S = 0.25
 
@@ -200,13 +200,13 @@ def _bumps(beats: Sequence[Beat], times: np.ndarray, gains: Sequence[float], wid
 
 def trunk_tracks(beats: Sequence[Beat], times: np.ndarray) -> dict[str, np.ndarray]:
     """(F,) tracks of ``abdomen_y`` (lean forward, rad), ``abdomen_z`` and ``neck_z`` (turn to the left > 0)
-    that go with the kept beats: each peaks 50 ms before its apex, scaled by the beat's nod and amplitude."""
-    scale = [b.nod_rad * b.amplitude for b in beats]
+    that go with the kept beats: each peaks 50 ms before its apex, scaled by the beat's amplitude."""
+    scale = [b.amplitude for b in beats]
     toward = [{"left": 1.0, "right": -1.0}.get(b.hands, 0.0) for b in beats]
     turn = [g * d for g, d in zip(scale, toward, strict=True)]
-    return {"abdomen_y": _bumps(beats, times, [LEAN_PER_NOD * g for g in scale], LEAN_WIDTH_S, 0.05),
-            "abdomen_z": _bumps(beats, times, [TWIST_PER_NOD * g for g in turn], TWIST_WIDTH_S, 0.05),
-            "neck_z": _bumps(beats, times, [HEAD_TURN_PER_NOD * g for g in turn], TWIST_WIDTH_S, 0.05)}
+    return {"abdomen_y": _bumps(beats, times, [LEAN_RAD * g for g in scale], LEAN_WIDTH_S, 0.05),
+            "abdomen_z": _bumps(beats, times, [TWIST_RAD * g for g in turn], TWIST_WIDTH_S, 0.05),
+            "neck_z": _bumps(beats, times, [HEAD_TURN_RAD * g for g in turn], TWIST_WIDTH_S, 0.05)}
 
 
 def nod_track(beats: Sequence[Beat], times: np.ndarray, width_s: float = 0.1) -> np.ndarray:
