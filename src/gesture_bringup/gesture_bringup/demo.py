@@ -49,8 +49,9 @@ from gesture_bringup.run_graph import GraphRun, GraphRunError
 WORKSPACE = Path(os.environ.get("GESTURE_ROOT") or Path.cwd())
 CACHE = WORKSPACE / ".cache" / "demo"
 TAIL_S = 1.5
-# --bag: the player starts (paused) and its resume service is found within this time, else the demo stops
-REPLAY_START_MARGIN_S = 6.0
+# --bag: the replayed syllables are stamped to start this long after the player is launched; a player that
+# is not ready by then (a busy machine) is started again with the next margin on a bag stamped anew
+REPLAY_START_MARGINS_S = (6.0, 15.0, 40.0)
 # the video starts this long before the speech
 VIDEO_LEAD_S = 0.5
 _SHOWN = ("WARN", "ERROR", "Traceback", "Error", "end of file", "closed,", "wrote ", "replay done", "library:",
@@ -59,6 +60,10 @@ _SHOWN = ("WARN", "ERROR", "Traceback", "Error", "end of file", "closed,", "wrot
 
 class DemoError(RuntimeError):
     """The demo cannot run or finish; the message says what to do."""
+
+
+class ReplayStartMissed(DemoError):
+    """The bag player was not ready to resume at the time its replayed syllables were stamped to start."""
 
 
 # ----- inputs -----------------------------------------------------------------------------------------
@@ -265,7 +270,7 @@ def resume_player_at(wall_ns: int, timeout_s: float = 20.0) -> None:
             raise DemoError(f"the bag player's /bag_player/resume service did not appear within {timeout_s:.0f} s")
         wait_s = (wall_ns - time.time_ns()) / 1e9
         if wait_s < 0:
-            raise DemoError(f"the graph took {-wait_s:.1f} s longer to start than the replay allows; run again")
+            raise ReplayStartMissed(f"the bag player was ready {-wait_s:.1f} s after the replay's stamped start")
         time.sleep(wait_s)
         future = client.call_async(Trigger.Request())
         from rclpy.executors import SingleThreadedExecutor
@@ -278,6 +283,36 @@ def resume_player_at(wall_ns: int, timeout_s: float = 20.0) -> None:
             raise DemoError("the bag player did not resume")
     finally:
         context.try_shutdown()
+
+
+def start_replay(graph_run: GraphRun, bag: Path, replay_input: Path) -> None:
+    """Start the ``replay`` graph's bag player on ``bag``'s syllables moved to the present and resume it when
+    the first is due; a player not ready in time is stopped and started again with a longer margin."""
+    for margin_s in REPLAY_START_MARGINS_S:
+        play_at = time.time_ns() + round(margin_s * 1e9)
+        try:
+            restamped_syllables(bag, replay_input, play_at)
+        except Exception as error:  # BagError, or a bag whose syllables do not decode
+            raise DemoError(f"--bag {bag}: {error}") from error
+        graph_run.start(["bag_player"])
+        # the recorder finds the player's topic by polling the graph: wait for it up to the start
+        if "bag_recorder" in graph_run.argv:
+            try:
+                graph_run.wait_subscribed({"bag_recorder": [run_analysis.SYLLABLES_TOPIC]},
+                                          max(0.1, (play_at - time.time_ns()) / 1e9 - 0.5))
+            except GraphRunError:
+                if graph_run.failed():
+                    raise
+                print("[demo] warning: the recorder has not subscribed to the syllables yet; the bag may "
+                      "miss the first ones", flush=True)
+        try:
+            resume_player_at(play_at)
+            return
+        except ReplayStartMissed as missed:
+            print(f"[demo] {missed} (start margin {margin_s:g} s): starting it again", flush=True)
+            graph_run.stop_node("bag_player")
+    raise DemoError(f"the bag player was not ready within {REPLAY_START_MARGINS_S[-1]:g} s of its start; "
+                    "is the machine overloaded?")
 
 
 # ----- after the run ----------------------------------------------------------------------------------
@@ -474,27 +509,12 @@ def run_demo(args: argparse.Namespace) -> dict[str, Any]:
             # ready: model, planner and simulator subscribed to their inputs, and the recorder to what they
             # publish (their first messages come before the speech, and a late subscription would miss them)
             graph_run.wait_subscribed()
-            if mode == "bag":
-                play_at = time.time_ns() + round(REPLAY_START_MARGIN_S * 1e9)
-                try:
-                    restamped_syllables(args.bag, out / "replay_input", play_at)
-                except Exception as error:  # BagError, or a bag whose syllables do not decode
-                    raise DemoError(f"--bag {args.bag}: {error}") from error
             if mode == "mic" or args.live_latency:
                 monitor = start_latency_monitor()
-            graph_run.start([first])
             if mode == "bag":
-                # the recorder finds the player's topic by polling the graph: wait for it up to the start
-                if "bag_recorder" in graph_run.argv:
-                    try:
-                        graph_run.wait_subscribed({"bag_recorder": [run_analysis.SYLLABLES_TOPIC]},
-                                                  max(0.1, (play_at - time.time_ns()) / 1e9 - 0.5))
-                    except GraphRunError:
-                        if graph_run.failed():
-                            raise
-                        print("[demo] warning: the recorder has not subscribed to the syllables yet; the bag may "
-                              "miss the first ones", flush=True)
-                resume_player_at(play_at)
+                start_replay(graph_run, args.bag, out / "replay_input")
+            else:
+                graph_run.start([first])
             if mode == "mic":
                 print("[demo] listening: speak now (Ctrl-C to stop)", flush=True)
             deadline = time.monotonic() + args.seconds if args.seconds > 0 else None

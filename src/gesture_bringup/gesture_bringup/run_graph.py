@@ -182,6 +182,26 @@ class GraphRun:
             self._probe = None
         return {n: p.returncode for n, p in self.procs.items()}
 
+    def stop_node(self, name: str) -> int:
+        """Stop one node as :meth:`stop` does (SIGINT, then SIGTERM and SIGKILL after their graces) and forget
+        it, so that :meth:`start` can start it again; its exit code."""
+        proc = self.procs.pop(name, None)
+        if proc is None:
+            raise GraphRunError(f"node {name} was not started")
+        for sig, grace in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, KILL_GRACE_S)):
+            if proc.poll() is not None:
+                break
+            _signal_group(proc, sig)
+            try:
+                proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                self._emit("run_graph", f"{name} did not stop within {grace:.0f} s after {sig.name}")
+        if proc.poll() is None:
+            _signal_group(proc, signal.SIGKILL)
+        code = proc.wait()
+        self._emit("run_graph", f"stopped {name} (exit code {code})")
+        return code
+
     # ----- readiness from the ROS graph -------------------------------------------------------------------
 
     def inputs(self, names: Iterable[str] | None = None) -> dict[str, list[str]]:
