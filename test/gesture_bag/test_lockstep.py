@@ -1,5 +1,6 @@
-"""Lockstep replay: the schedule follows rcl's timers, a replay's output depends on the bag alone, and the
-in-process replay of the model publishes the same horizons as the ROS nodes."""
+"""Lockstep replay: the schedule follows rcl's timers, a replay's output depends on the bag alone, the
+in-process replay of the model publishes the same horizons as the ROS nodes, and the planner gets the
+bag's emphasis onsets in order."""
 
 from __future__ import annotations
 
@@ -14,9 +15,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from rclpy.time import Time
+from std_msgs.msg import Header
 
 from gesture_bag.bag_io import BagReader, BagWriter, MessageTypes, make_qos
 from gesture_bag.lockstep_replay import (
+    EMPHASIS_TOPIC,
+    EMPHASIS_TYPE,
     HORIZON_TOPIC,
     SYLLABLE_TYPE,
     SYLLABLES_TOPIC,
@@ -119,6 +123,51 @@ def test_lockstep_replay_twice_gives_the_same_output_and_the_in_process_model_th
             recorded.add(message.data)
         assert recorded.hexdigest() == first.digests[HORIZON_TOPIC]
         assert reader.topics[TRAJECTORY_TOPIC].message_count == first.counts[TRAJECTORY_TOPIC]
+
+
+@pytest.fixture(scope="module")
+def emphasis_bag(syllable_bag: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[int]]:
+    """:func:`syllable_bag` with emphasis onsets, as the prosody node publishes them (stamp = the onset), 4 ms
+    after the peaks of syllables 7, 14 and 24 (inside speech, after the planner has started, a second or more
+    apart); and the onsets (ns)."""
+    path = tmp_path_factory.mktemp("lockstep") / "emphasis"
+    store = MessageTypes().typestore
+    with BagReader(syllable_bag) as reader, BagWriter(path) as bag:
+        bag.add_topic(SYLLABLES_TOPIC, SYLLABLE_TYPE, [make_qos()])
+        bag.add_topic(EMPHASIS_TOPIC, EMPHASIS_TYPE, [make_qos()])
+        records = [(m.timestamp_ns, m.topic, bytes(m.data)) for m in reader.messages([SYLLABLES_TOPIC])]
+        peaks = [store.deserialize_cdr(data, SYLLABLE_TYPE).peak for _, _, data in records]
+        onsets = [peaks[k].sec * NS + peaks[k].nanosec + 4_000_000 for k in (7, 14, 24)]
+        records += [(t, EMPHASIS_TOPIC, serialize_message(Header(stamp=_stamp(t)))) for t in onsets]
+        for t, topic, data in sorted(records, key=lambda r: r[0]):
+            bag.write(topic, t, data)
+    return path, onsets
+
+
+def test_lockstep_replay_strikes_at_the_emphasis_onsets_and_the_model_agrees_in_process(
+        syllable_bag: Path, emphasis_bag: tuple[Path, list[int]], tmp_path: Path) -> None:
+    """The planner gets each onset at its bag time and re-plans from there (a trajectory starting within one
+    point of it), the same on every run; the model does not hear them: its horizons are those of the bag without
+    onsets and of the in-process replay."""
+    bag, onsets = emphasis_bag
+    first = run_lockstep(bag, output=tmp_path / "first")
+    second = run_lockstep(bag, rate=20.0)
+    plain = run_lockstep(syllable_bag)
+    assert first.counts[EMPHASIS_TOPIC] == len(onsets) and first.counts == second.counts
+    assert first.digests == second.digests
+    assert first.digests[HORIZON_TOPIC] == plain.digests[HORIZON_TOPIC]
+    assert first.digests[TRAJECTORY_TOPIC] != plain.digests[TRAJECTORY_TOPIC]  # the onsets act
+    in_process = replay_model(bag, read_node_parameters(default_config("gesture_model.yaml"),
+                                                                 "gesture_model"))
+    assert in_process.digest.hexdigest() == first.digests[HORIZON_TOPIC]
+    store = MessageTypes().typestore
+    with BagReader(tmp_path / "first") as reader:
+        assert reader.topics[EMPHASIS_TOPIC].message_count == len(onsets)
+        starts = [store.deserialize_cdr(m.data, "trajectory_msgs/msg/JointTrajectory").header.stamp
+                  for m in reader.messages([TRAJECTORY_TOPIC])]
+    first_points = np.array([stamp.sec * NS + stamp.nanosec for stamp in starts])
+    for t in onsets:
+        assert np.any((first_points > t) & (first_points <= t + 10_000_000 + 1000)), f"no re-plan at {t} ns"
 
 
 def test_speech_bag_repeats_the_analysed_syllables_one_recording_apart(tmp_path: Path) -> None:

@@ -5,15 +5,17 @@ A free-running replay (``bag_player`` with ``/clock`` at a rate) lets every node
 happen to arrive, so its output depends on the machine's load. In lockstep the replay's ROS time
 advances from *event* to *event* and only once every node has consumed what was due:
 
-* the replayed messages are the syllables and, when the bag has it, the prosody node's voice activity
-  (the model starts a silence when the voice stops, as it does live);
+* the replayed messages are the syllables and, when the bag has them, the prosody node's voice activity
+  (the model starts a silence when the voice stops, as it does live) and its emphasis onsets (the planner
+  strikes a beat on each, as it does live; the model does not hear them);
 * the events are the bag time of every replayed message and every call of the nodes' ROS-clock timers
   (the model's grid tick, the lockstep planner's tick), from the bag's first message to ``tail_s``
   after its last; :class:`LockstepSchedule` yields them in time order, each with the messages and timers
   due then;
-* at one event the order is fixed: the model's timer, then the messages due (the model takes them), then
-  the planner's timer (it applies the horizons received so far, then streams). The messages due at one
-  event are taken in bag order (:func:`runs_by_topic`). The ROS driver
+* at one event the order is fixed: the model's timer, then the messages due (the model takes them, the
+  planner its onsets), then the planner's timer (it applies the horizons and onsets received so far, in the
+  order they came, then streams). The messages due at one event are taken in bag order
+  (:func:`runs_by_topic`). The ROS driver
   (:mod:`gesture_bringup.lockstep`) sets each node's clock to the event in that order and spins until
   the counts of messages sent and taken agree;
 * timers follow rcl's rule (:func:`rcl_next_call`): a timer created while ROS time is 0 (a sim-time node
@@ -40,10 +42,12 @@ from typing import Any
 NS_PER_S = 1_000_000_000
 SYLLABLES_TOPIC = "/speech/syllables"
 VOICE_TOPIC = "/speech/voice_activity"
+EMPHASIS_TOPIC = "/speech/emphasis"
 HORIZON_TOPIC = "/gesture/horizon"
 TRAJECTORY_TOPIC = "/joint_trajectory"
 SYLLABLE_TYPE = "gesture_interfaces/msg/SyllableProsody"
 VOICE_TYPE = "std_msgs/msg/Bool"
+EMPHASIS_TYPE = "std_msgs/msg/Header"
 HORIZON_TYPE = "gesture_interfaces/msg/MotionHorizon"
 TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
 
@@ -243,9 +247,10 @@ class ModelReplay:
 
 
 def read_replayed(bag: str | Path, topics: Sequence[str] = (SYLLABLES_TOPIC,),
-                  optional: Sequence[str] = (VOICE_TOPIC,)) -> list[tuple[int, str, bytes]]:
+                  optional: Sequence[str] = (VOICE_TOPIC, EMPHASIS_TOPIC)) -> list[tuple[int, str, bytes]]:
     """(bag time ns, topic, CDR bytes) of the replayed topics, in bag order; ``optional`` ones are replayed
-    when the bag has them (bags recorded before the voice activity was recorded lack it)."""
+    when the bag has them (bags recorded before the voice activity or the emphasis onsets were recorded lack
+    them)."""
     from gesture_bag.bag_io import BagReader
 
     with BagReader(bag) as reader:
@@ -285,11 +290,13 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
 
     started = time.perf_counter()
     setup = model_setup(params)
-    # the node subscribes to the voice activity only with its voice_activity parameter (default true)
-    messages = read_replayed(bag, optional=(VOICE_TOPIC,) if params.get("voice_activity", True) else ())
+    # the node subscribes to the voice activity only with its voice_activity parameter (default true); the
+    # emphasis onsets go to the planner, but they are events of the ROS replay's schedule too
+    voiced = (VOICE_TOPIC,) if params.get("voice_activity", True) else ()
+    messages = read_replayed(bag, optional=(*voiced, EMPHASIS_TOPIC))
     store = MessageTypes().typestore
     decoded: list[Any] = [store.deserialize_cdr(data, SYLLABLE_TYPE if topic == SYLLABLES_TOPIC else VOICE_TYPE)
-                          for _, topic, data in messages]
+                          if topic != EMPHASIS_TOPIC else None for _, topic, data in messages]
     n_syllables = sum(topic == SYLLABLES_TOPIC for _, topic, _ in messages)
     timers = {"model": setup.tick_period_ns}
     if planner_tick_s is not None:
@@ -311,6 +318,8 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
         if "model" in event.timers:
             publish(session.tick(event.time_ns)[0], event.time_ns)
         for k in event.messages:
+            if messages[k][1] == EMPHASIS_TOPIC:  # the planner's
+                continue
             if messages[k][1] == VOICE_TOPIC:  # a horizon when the silence turns on or off
                 voice = session.voice_activity(bool(decoded[k].data), event.time_ns)
                 if voice is not None:

@@ -2,20 +2,21 @@
 nodes in lockstep, in one process, so that the recorded horizons and trajectories depend on the bag alone.
 
 The real nodes (:class:`gesture_model.model_node.GestureModelNode`,
-:class:`motion_planner.planner_node.MotionPlannerNode` with ``lockstep:=true``; both ``use_sim_time``,
-their parameter files and the graph's remappings) and a player/recorder node run under one
+:class:`motion_planner.planner_node.MotionPlannerNode` with ``lockstep:=true``; both ``use_sim_time``, their
+parameter files and the graph's remappings) and a player/recorder node run under one
 ``SingleThreadedExecutor``. The replay's ROS time goes from event to event of
 :class:`gesture_bag.lockstep_replay.LockstepSchedule` (every replayed message, every call of the nodes'
-timers). At each event, in this order: the model's clock is set to the event and, when its timer is due,
-the timer's callback runs; the syllables due are published and the executor spins until the model has
-taken them all and the planner every horizon published; the planner's clock is set and its tick runs
-when due; it spins until the recorder has every horizon and trajectory published. The schedule calls the
-timer callbacks itself (its replicas follow rcl's timer rule; the nodes' rcl timers are destroyed), and
-subscriptions to topics outside the graph and QoS event handlers are dropped: every entity is looked at
-in each executor wait. Every wait is on a count, so the output is the same at any load and any ``--rate``
-(which only caps the speed, 0 = as fast as the CPU allows). The clocks are set in-process
-(``set_ros_time_override``, what rclpy's TimeSource does on a /clock message): a /clock over DDS would
-arrive at a time of its own.
+timers). At each event, in this order: the model's and the planner's clocks are set to the event and, when
+the model's timer is due, its callback runs; the messages due are published in bag order (the syllables and
+voice activity to the model, the emphasis onsets to the planner) and the executor spins until the model has
+taken them all and the planner every horizon published and every onset; the planner's tick runs when due (it
+re-plans from each onset's arrival, as the live node does at once); it spins until the recorder has every
+horizon and trajectory published. The schedule calls the timer callbacks itself (its replicas follow rcl's
+timer rule; the nodes' rcl timers are destroyed), and subscriptions to topics outside the graph and QoS
+event handlers are dropped: every entity is looked at in each executor wait. Every wait is on a count, so
+the output is the same at any load and any ``--rate`` (which only caps the speed, 0 = as fast as the CPU
+allows). The clocks are set in-process (``set_ros_time_override``, what rclpy's TimeSource does on a /clock
+message): a /clock over DDS would arrive at a time of its own.
 
 It prints the replayed and wall time, the real-time factor, the load average, the message counts and the
 sha256 of the horizons and trajectories as published (CDR bytes); ``-o`` writes them, with the syllables,
@@ -42,11 +43,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Header
 from trajectory_msgs.msg import JointTrajectory
 
 from gesture_bag.bag_io import BagWriter, make_qos
 from gesture_bag.lockstep_replay import (
+    EMPHASIS_TOPIC,
+    EMPHASIS_TYPE,
     HORIZON_TOPIC,
     HORIZON_TYPE,
     SYLLABLE_TYPE,
@@ -90,8 +93,8 @@ def read_node_parameters(path: Path, node: str) -> dict[str, Any]:
 
 
 class PlayerRecorder(Node):
-    """Publishes the bag's syllables and voice activity when told; records what model and planner publish
-    (raw CDR bytes)."""
+    """Publishes the bag's syllables, voice activity and emphasis onsets when told; records what model and
+    planner publish (raw CDR bytes)."""
 
     def __init__(self, context: Context) -> None:
         super().__init__("lockstep_player", context=context, start_parameter_services=False, enable_rosout=False,
@@ -101,6 +104,7 @@ class PlayerRecorder(Node):
         # as the prosody node publishes it: latched
         self.voice_publisher = self.create_publisher(Bool, VOICE_TOPIC, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.emphasis_publisher = self.create_publisher(Header, EMPHASIS_TOPIC, reliable)
         keep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.received: dict[str, list[tuple[int, bytes]]] = {HORIZON_TOPIC: [], TRAJECTORY_TOPIC: []}
         self.digests = {HORIZON_TOPIC: TopicDigest(HORIZON_TYPE), TRAJECTORY_TOPIC: TopicDigest(TRAJECTORY_TYPE)}
@@ -181,7 +185,7 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
             messages = [m for m in messages if m[1] != VOICE_TOPIC]
         planner = MotionPlannerNode(**slim, parameter_overrides=[*overrides, Parameter("lockstep", value=True)],
                                     cli_args=["--ros-args", "--params-file", str(planner_params),
-                                              "-r", f"horizon:={HORIZON_TOPIC}",
+                                              "-r", f"horizon:={HORIZON_TOPIC}", "-r", f"emphasis:={EMPHASIS_TOPIC}",
                                               "-r", f"joint_trajectory:={TRAJECTORY_TOPIC}"])
         nodes.append(planner)
         io = PlayerRecorder(context)
@@ -204,7 +208,7 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
 
 
 #: the lockstep graph's topics: nothing else is published in it
-LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, VOICE_TOPIC, HORIZON_TOPIC, TRAJECTORY_TOPIC)
+LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, VOICE_TOPIC, EMPHASIS_TOPIC, HORIZON_TOPIC, TRAJECTORY_TOPIC)
 
 
 def _keep_lockstep_entities(node: Node) -> list[Any]:
@@ -253,8 +257,10 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
     model.destroy_timer(model_timer)
     planner.destroy_timer(planner_timer)
     voiced = any(topic == VOICE_TOPIC for _, topic, _ in messages)
+    emphasised = any(topic == EMPHASIS_TOPIC for _, topic, _ in messages)
     _spin_until(executor, lambda: (io.syllable_publisher.get_subscription_count() >= 1
                                    and (not voiced or io.voice_publisher.get_subscription_count() >= 1)
+                                   and (not emphasised or io.emphasis_publisher.get_subscription_count() >= 1)
                                    and model.horizon_pub.get_subscription_count() >= 2
                                    and planner.publisher.get_subscription_count() >= 1),
                 lambda: "model, planner and recorder to match each other's topics")
@@ -262,17 +268,20 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
     pacer = Pacer(schedule.start_ns, rate)
     published = 0  # syllables
     voice_published = 0
+    emphasis_published = 0
     events = 0
     horizons, trajectories = io.received[HORIZON_TOPIC], io.received[TRAJECTORY_TOPIC]
 
-    def model_done() -> bool:  # every message taken by the model, every horizon by the planner
+    def model_done() -> bool:  # every message taken by the model, every horizon and onset by the planner
         return (model.syllables_received == published and model.voice_messages_received == voice_published
-                and planner.horizons_received == model.horizons_published)
+                and planner.horizons_received == model.horizons_published
+                and planner.emphasis_received == emphasis_published)
 
     def model_waits() -> str:
         return (f"the model to take syllable {published} (it has {model.syllables_received}) and voice activity "
                 f"message {voice_published} (it has {model.voice_messages_received}), and the planner horizon "
-                f"{model.horizons_published} (it has {planner.horizons_received})")
+                f"{model.horizons_published} (it has {planner.horizons_received}) and emphasis onset "
+                f"{emphasis_published} (it has {planner.emphasis_received})")
 
     def recorder_done() -> bool:
         return len(horizons) == model.horizons_published and len(trajectories) == planner.sent_messages
@@ -282,6 +291,7 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
         now = Time(nanoseconds=event.time_ns)
         io.now_ns = event.time_ns
         model.get_clock().set_ros_time_override(now)
+        planner.get_clock().set_ros_time_override(now)  # an onset counts from its arrival
         if "model" in event.timers:
             model_tick()
         for topic, run in runs_by_topic(messages, event.messages):
@@ -290,19 +300,22 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
                     io.voice_publisher.publish(messages[k][2])
                     voice_published += 1
                     _spin_until(executor, model_done, model_waits)
+                elif topic == EMPHASIS_TOPIC:
+                    io.emphasis_publisher.publish(messages[k][2])
+                    emphasis_published += 1
                 else:
                     io.syllable_publisher.publish(messages[k][2])
                     published += 1
             _spin_until(executor, model_done, model_waits)  # a run is taken before the next topic's
         _spin_until(executor, model_done, model_waits)  # and the planner has the model tick's horizon
-        planner.get_clock().set_ros_time_override(now)
         if "planner" in event.timers:
             planner_tick()
         _spin_until(executor, recorder_done, lambda: "the recorder to take every horizon and trajectory")
         events += 1
     wall_s, cpu_s = time.perf_counter() - replay_started, time.process_time() - cpu_started
     load_after = os.getloadavg()[0]
-    counts = {SYLLABLES_TOPIC: published, **{t: len(v) for t, v in io.received.items()}}
+    counts = {SYLLABLES_TOPIC: published, **({EMPHASIS_TOPIC: emphasis_published} if emphasised else {}),
+              **{t: len(v) for t, v in io.received.items()}}
     return LockstepResult(schedule.duration_s, wall_s, cpu_s, replay_started - started, events, published, counts,
                           {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after)
 
@@ -311,7 +324,8 @@ def _write_bag(output: Path, messages: list[tuple[int, str, bytes]], io: PlayerR
     with BagWriter(output, overwrite=True) as bag:
         replayed = {topic for _, topic, _ in messages}
         for topic, msgtype in ((SYLLABLES_TOPIC, SYLLABLE_TYPE), (VOICE_TOPIC, VOICE_TYPE),
-                               (HORIZON_TOPIC, HORIZON_TYPE), (TRAJECTORY_TOPIC, TRAJECTORY_TYPE)):
+                               (EMPHASIS_TOPIC, EMPHASIS_TYPE), (HORIZON_TOPIC, HORIZON_TYPE),
+                               (TRAJECTORY_TOPIC, TRAJECTORY_TYPE)):
             if topic in replayed or topic in io.received:
                 bag.add_topic(topic, msgtype, [make_qos(durability="transient_local") if topic == VOICE_TOPIC
                                                else make_qos()])

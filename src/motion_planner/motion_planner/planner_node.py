@@ -86,8 +86,8 @@ class MotionPlannerNode(ParameterNode):
         self._pending_latency: tuple[float, float] | None = None  # (arrival monotonic, planning frontier)
         self.sent_messages = 0
         self.horizons_received = 0
-        self._queued_horizons: list[MotionHorizon] = []
-        self._queued_emphasis = 0
+        # lockstep: horizons and emphasis onsets (their arrival times) in the order they came, applied at the tick
+        self._queued: list[MotionHorizon | float] = []
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -139,7 +139,7 @@ class MotionPlannerNode(ParameterNode):
     def on_horizon(self, message: MotionHorizon) -> None:
         self.horizons_received += 1
         if self.lockstep:
-            self._queued_horizons.append(message)
+            self._queued.append(message)
             return
         self._apply_horizon(message)
 
@@ -160,11 +160,13 @@ class MotionPlannerNode(ParameterNode):
     def on_emphasis(self, message: Header) -> None:
         """A loud syllable begins (its arrival is the onset: the stream re-plans from it and sends at once)."""
         self.emphasis_received += 1
-        if self.lockstep:  # applied at the next tick, after its horizons, as they are
-            self._queued_emphasis += 1
+        now = self._now() if self.epoch_ns is not None else None  # before the first tick no stream runs
+        if now is None:
             return
-        now = self._now()
-        if now is not None and self.session.on_emphasis_onset(now):
+        if self.lockstep:  # re-planned from its arrival at the next tick, in order with the horizons
+            self._queued.append(now)
+            return
+        if self.session.on_emphasis_onset(now):
             self._stream_once(now)
 
     def on_estop(self, message: Bool) -> None:
@@ -203,12 +205,12 @@ class MotionPlannerNode(ParameterNode):
             return
         if self.session.supervisor.starting:  # a latched e-stop state may still be on its way from a known publisher
             self.session.supervisor.on_estop_publisher(self.count_publishers(self.estop_topic) > 0, now)
-        queued, self._queued_horizons = self._queued_horizons, []
-        for message in queued:
-            self._apply_horizon(message)
-        if self._queued_emphasis:
-            self._queued_emphasis = 0
-            self.session.on_emphasis_onset(now)
+        queued, self._queued = self._queued, []
+        for item in queued:
+            if isinstance(item, float):
+                self.session.on_emphasis_onset(item)
+            else:
+                self._apply_horizon(item)
         if self.session.safe is None:
             waited = now if self.lockstep else start - self._created_mono  # lockstep: ROS time since the epoch
             if not (self.session.has_start_pose or waited >= float(self.params["initial_state_timeout_s"])):

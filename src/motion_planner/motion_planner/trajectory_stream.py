@@ -287,6 +287,8 @@ class SafeStream:
         self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
         self._chain.append((start_time, q0, np.zeros_like(q0)))
         self._last_sent_time = start_time
+        # the last planned point the receiver has (an onset's re-plan replaces points before it: no stall)
+        self._sent_until = start_time
         # what the receiver executes (replace-the-future merge of every chunk sent, braking tails included)
         self.receiver = ExecutedTrajectory()
         self.receiver.merge(np.array([start_time]), q0[None, :])
@@ -353,7 +355,7 @@ class SafeStream:
         period: the caller missed the look-ahead (or started late) and the receiver has run into the last
         chunk's braking tail. Never before the first chunk: a stream started in the past (sim time) catches
         up, nobody executes anything yet."""
-        return self.chunks_sent > 0 and self._last_sent_time < now - self.point_period - 1e-9
+        return self.chunks_sent > 0 and self._sent_until < now - self.point_period - 1e-9
 
     def recover_if_stalled(self, now: float) -> bool:
         """After a stall the receiver has followed the last chunk's braking tail (and holds its end): the
@@ -402,6 +404,7 @@ class SafeStream:
         if self.mode is not SafetyMode.RUNNING:
             self.stream.stop(time)
         self._replace_from(time, q, v)
+        self._sent_until = time
 
     def _clipped(self, positions: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = np.clip(np.asarray(positions, dtype=float), self.limits.lower, self.limits.upper)
@@ -438,7 +441,7 @@ class SafeStream:
     def _send(self, times: np.ndarray, positions: np.ndarray, velocities: np.ndarray, first: int,
               keep: int) -> Chunk:
         """Points ``first:keep`` as a chunk with its braking tail; what the receiver will execute is updated."""
-        self._last_sent_time = float(times[keep - 1])
+        self._last_sent_time = self._sent_until = float(times[keep - 1])
         self.chunks_sent += 1
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
         sent_velocities = np.clip(velocities[first:keep], -self.limits.velocity, self.limits.velocity)
