@@ -515,3 +515,33 @@ def test_stream_clock_scales_the_look_ahead_only_under_a_fast_sim_clock() -> Non
     assert limits.max_age_s == pytest.approx(20.0)
     # the stream starts at the clock's start, at most one look-ahead back
     assert sim.start_time(now=5.0, epoch_ns=49 * 10**9) == pytest.approx(4.0)
+
+
+def test_a_restart_moving_toward_a_position_limit_is_planned_without_withheld_points() -> None:
+    """The closed loop restarts from a measured state extrapolated to now: a joint 0.03 rad from its lower
+    limit moving toward it at 2.8 rad/s cannot stop there within its acceleration limit. The restart takes the
+    fastest speed it can still brake from, so the next points pass the limits check (nothing withheld, no
+    stall) and what the receiver executes stays within every limit."""
+    library = LIBRARIES[0]
+    safe = make_safe_stream(library)
+    run = Run(safe, SafetySupervisor(5.0, 5.0))
+    means = np.tile(np.quantile(library.parameters, 0.6, axis=0), (9, 1))
+    safe.update_horizon(means, np.full_like(means, 0.1), 0.0, 1 / 3)
+    run.supervisor.on_horizon(0.0)
+    now = 0.0
+    for _ in range(50):
+        now = round(now + DT, 9)
+        run.tick(now)
+    joint = CHARACTER.joint_names.index("right_wrist_z")
+    restart = safe.grid_time(now)
+    q, v = safe.receiver_state(restart)
+    q[joint], v[joint] = CHARACTER.limits.lower[joint] + 0.03, -2.8
+    assert 2.8 ** 2 / (2 * CHARACTER.limits.acceleration[joint]) > 0.03  # it cannot stop before the limit
+    safe.restart_from(restart, q, v)
+    for _ in range(30):
+        now = round(now + DT, 9)
+        run.tick(now)
+    assert safe.rejected_points == 0, safe.last_problems
+    assert safe.stalls == 0
+    positions = run.executed.arrays()[1]
+    assert np.all(positions[:, joint] >= CHARACTER.limits.lower[joint] - 1e-9)

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gesture_motion.limits import JointLimitArrays, check_trajectory
+from gesture_motion.limits import JointLimitArrays, braking_speed, check_trajectory
 from gesture_ros.throttle import ThrottledWarnings  # noqa: F401 (re-exported: the planner node's import)
 from motion_planner.planner import AnimationStream
 from motion_planner.segment_library import PARAMETER_NAMES
@@ -407,8 +407,16 @@ class SafeStream:
         self._sent_until = time
 
     def _clipped(self, positions: np.ndarray, velocities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A restart state within the limits: positions inside them, and no joint faster toward a position limit
+        than it can still brake from at the planning limits (a measured state, extrapolated to the restart,
+        can be: its first planned point would then stop at the limit beyond the acceleration limit, and the
+        limits check withhold it and every point after it)."""
         q = np.clip(np.asarray(positions, dtype=float), self.limits.lower, self.limits.upper)
-        return q, np.clip(np.asarray(velocities, dtype=float), -self.limits.velocity, self.limits.velocity)
+        v = np.clip(np.asarray(velocities, dtype=float), -self.limits.velocity, self.limits.velocity)
+        plan = self._braking_limits
+        reach = plan.acceleration * self.point_period  # one step's change of speed
+        return q, np.clip(v, -(braking_speed(q - plan.lower, plan.acceleration, self.point_period) + reach),
+                          braking_speed(plan.upper - q, plan.acceleration, self.point_period) + reach)
 
     def _replace_from(self, time: float, q: np.ndarray, v: np.ndarray) -> None:
         """The stream was re-planned from the state (``q``, ``v``) at ``time``: the verified points after it
