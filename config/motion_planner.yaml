@@ -78,6 +78,14 @@ motion_planner:
     # measured position and velocity (a late or rejected message, a lagging controller, a pause). 0: off.
     replan_tolerance_rad: 0.1
     replan_lag_s: 0.1
+    # Closed loop, real time: joint_states silent for joint_states_timeout_s mean the receiver may not be running
+    # the messages either (a starved executor: a joint_trajectory_controller's control loop goes on with the last
+    # message it accepted -- its plan, lookahead_s long, then its braking tail). The planner then plans no new
+    # motion: the plan runs to the end of that message's and brakes as its tail does, then holds, so the message
+    # the receiver accepts when it runs again commands where the arm is (a stock controller samples a late message
+    # where it is by then, with no limit); fresh joint_states restart it from the measured position and velocity.
+    # 0: lookahead_s minus two stream periods; at most lookahead_s minus one (checked). Not under use_sim_time.
+    joint_states_timeout_s: 0.0
     # Horizons whose last step ended more than max_age_s ago, or whose first step is more than max_lead_s
     # ahead, are dropped (stamps on another clock).
     horizon_max_age_s: 2.0

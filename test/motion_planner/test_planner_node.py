@@ -44,6 +44,7 @@ from motion_planner.watchdog import SafetyMode  # noqa: E402
     ("silence_hold_s", -0.1, "silence_hold_s"),
     ("recent_window", -1, "recent_window"),
     ("emphasis_threshold", -0.5, "emphasis_threshold"),
+    ("joint_states_timeout_s", 0.095, r"joint_states_timeout_s.*lookahead_s minus one stream period \(0.09 s"),
 ])
 def test_bad_parameters_are_named(name: str, value: Any, text: str) -> None:
     values = PARAMETERS.defaults()

@@ -36,6 +36,12 @@ def _check(p: Mapping[str, Any]) -> None:
             raise ParameterError(f"parameter '{name}': file {p[name]!r} does not exist")
     if p["library_bvh_dir"] and not Path(p["library_bvh_dir"]).is_dir():
         raise ParameterError(f"parameter 'library_bvh_dir': folder {p['library_bvh_dir']!r} does not exist")
+    latest = p["lookahead_s"] - 1.0 / p["stream_rate_hz"]
+    if p["joint_states_timeout_s"] > latest + 1e-9:
+        raise ParameterError(f"parameter 'joint_states_timeout_s': expected at most lookahead_s minus one stream "
+                             f"period ({latest:.4g} s; 0 for the default), got {p['joint_states_timeout_s']!r}: the "
+                             "hold must come while a receiver that stopped hearing the planner runs the last message's "
+                             "plan")
     if p["limits_path"] and not p["urdf_path"]:
         raise ParameterError("parameter 'limits_path': set, but 'urdf_path' is empty (they describe one robot)")
 
@@ -113,6 +119,9 @@ PARAMETERS = ParameterTable(
           "off; 0: off", unit="rad", range=(0.0, 10.0)),
     Param("replan_lag_s", float, 0.1, "a measured pose matching the plan this long ago is on the plan", unit="s",
           range=(0.0, 10.0)),
+    Param("joint_states_timeout_s", float, 0.0, "closed loop, real time: joint_states older than this hold the arm "
+          "without new motion until fresh ones return; 0: lookahead_s minus two stream periods; at most lookahead_s "
+          "minus one", unit="s", range=(0.0, 10.0)),
     Param("lockstep", bool, False, "lockstep replay (gesture-bag-lockstep, with use_sim_time): tick every lookahead_s "
           "of ROS time, horizons applied at the next tick, no wall-clock rate or start-up timeout"),
     checks=[_check],
@@ -175,6 +184,19 @@ def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
         estop_latched=latched, start_held_max_s=float(p["start_held_max_s"]))
 
 
+def silence_timeout(p: Mapping[str, Any], mode: Mode) -> float | None:
+    """Joint states older than this (s) hold the stream (:mod:`motion_planner.closed_loop`):
+    ``joint_states_timeout_s``, by default lookahead_s minus two stream periods (at least one period) -- the
+    hold must begin while a receiver that stopped hearing the planner still runs the last message's plan
+    (lookahead_s long), so that the hold brakes where that message's tail does. Real time only: under
+    use_sim_time the receiver is the simulator on the replay's clock, and a hold decided by wall-clock load
+    would make a lockstep replay's output depend on more than the bag."""
+    if mode != "ros":
+        return None
+    period_s = 1.0 / float(p["stream_rate_hz"])
+    return float(p["joint_states_timeout_s"]) or max(float(p["lookahead_s"]) - 2 * period_s, period_s)
+
+
 def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: JointMap, use_sim_time: bool,
                    warn: Warn) -> StreamSession:
     """The node's stream session as the parameters describe it (pacing: lockstep, sim time or real time)."""
@@ -189,7 +211,8 @@ def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: Joi
         warn("model_library_scale", "; ".join(scale.warnings + scale.info), 0.0)
     return StreamSession(
         library, joint_map, load_limits(p, joint_map), config, round(lookahead_s / period_s) + 1,
-        safety_supervisor(p), ClosedLoop(float(p["replan_tolerance_rad"]), float(p["replan_lag_s"]), period_s),
+        safety_supervisor(p), ClosedLoop(float(p["replan_tolerance_rad"]), float(p["replan_lag_s"]), period_s,
+                                         silence_timeout(p, mode)),
         StreamClock(mode, period_s, lookahead_s),
         HorizonLimits(float(p["horizon_max_age_s"]), float(p["horizon_max_lead_s"])), float(p["rest_speed_rad_s"]),
         warn, horizon_matcher=scale.matcher)

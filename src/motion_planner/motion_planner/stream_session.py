@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from gesture_motion.limits import JointLimitArrays
-from motion_planner.closed_loop import ClosedLoop
+from motion_planner.closed_loop import ClosedLoop, ReceiverSilence, Replan
 from motion_planner.joint_map import JointMap
 from motion_planner.planner import AnimationStream, PlannerConfig
 from motion_planner.scale_matching import QuantileMatcher
@@ -107,10 +107,15 @@ class StreamSession:
             self.warn("stall", "stream period missed by more than lookahead_s: the robot followed the last "
                       "message's braking tail; re-planning from there", now)
         else:
-            replan = self.closed_loop.update(safe, now)
-            if replan is not None:
-                self.warn("replan", f"arm {replan.off_rad:.3f} rad off the commanded motion at "
-                          f"{self.joint_map.joint_names[replan.joint]!r}: re-planning from the measured state", now)
+            event = self.closed_loop.update(safe, now)
+            if isinstance(event, Replan):
+                self.warn("replan", f"arm {event.off_rad:.3f} rad off the commanded motion at "
+                          f"{self.joint_map.joint_names[event.joint]!r}: re-planning from the measured state", now)
+            elif isinstance(event, ReceiverSilence):
+                self.warn("receiver_silence", f"joint_states back after {event.silent_s:.3f} s: re-planning from the "
+                          "measured state" if event.resumed else
+                          f"no joint_states for {event.silent_s:.3f} s (the receiver may have stopped executing): "
+                          "holding where it is without new motion until they return", now)
         rejected = safe.rejected_points
         if self.clock.catches_up:
             chunk = safe.catch_up_chunk(now, self.clock.lookahead_s())
@@ -132,4 +137,5 @@ class StreamSession:
             return "the stream never started"
         return (f"{safe.rejected_points} points withheld by the limits check; {safe.stalls} stalls longer than the "
                 f"look-ahead; {self.closed_loop.replans} re-plans from the measured state "
-                f"({self.closed_loop.stale_checks} checks without a fresh joint state)")
+                f"({self.closed_loop.stale_checks} checks without a fresh joint state); "
+                f"{self.closed_loop.silent_holds} holds while joint_states were silent")

@@ -206,6 +206,11 @@ class ClockRate:
 
 
 # ---- the safe stream ------------------------------------------------------------------------------
+#: how long the stream keeps the chunks it sent (by first point), for a receiver whose joint states went
+#: silent up to this long ago (the planner node's hold comes lookahead_s + joint_states_timeout_s after it)
+CHUNK_HISTORY_S = 2.0
+
+
 @dataclass(frozen=True)
 class Chunk:
     """Points to send: times (n,), positions and velocities (n, J). ``mode`` produced them.
@@ -293,6 +298,11 @@ class SafeStream:
         # sim-time streaming (catch_up_chunk): the plan changed at this time (stop, resume, rest,
         # restart), so the next chunk must replace the future from here rather than append
         self._replan_at: float | None = None
+        # the chunks sent in the last CHUNK_HISTORY_S (by first point): what a receiver that stopped hearing the
+        # planner at some time executes is the last of them sent by then (receiver_state_as_of)
+        self._sent: deque[Chunk] = deque()
+        #: the receiver's joint states went silent: the stream holds (hold_for_silent_receiver) until they return
+        self.receiver_silent = False
         self.rejected_points = 0
         self.stalls = 0
         self.chunks_sent = 0
@@ -310,7 +320,10 @@ class SafeStream:
         return self.stream.emphasis_onset()
 
     def set_mode(self, mode: SafetyMode, now: float) -> None:
-        """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change)."""
+        """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change). While the
+        receiver is silent, RUNNING and REST hold instead (no new motion for a receiver that may not run)."""
+        if self.receiver_silent and mode in (SafetyMode.RUNNING, SafetyMode.REST):
+            mode = SafetyMode.HOLD
         previous, self.mode = self.mode, mode
         if mode is previous:
             return
@@ -364,8 +377,67 @@ class SafeStream:
         """Position (linear between points) and velocity (backward difference over ``point_period``) the
         receiver is commanded at ``t`` by what was sent; the last point holds after the end."""
         times, positions = self.receiver.window(t - self.point_period, t)
+        return self._state_at(times, positions, t)
+
+    def _state_at(self, times: np.ndarray, positions: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         q = _interpolate(times, positions, t)
         return q, (q - _interpolate(times, positions, t - self.point_period)) / self.point_period
+
+    def _last_sent_by(self, t: float) -> Chunk | None:
+        """The last chunk sent by ``t`` (its first point at or before it) among those kept."""
+        return next((chunk for chunk in reversed(self._sent) if chunk.times[0] <= t + 1e-9), None)
+
+    def receiver_state_as_of(self, heard_at: float, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The state (as :meth:`receiver_state`) at ``t`` of a receiver that has received nothing since
+        ``heard_at``: the last chunk sent by then replaced the future and, no message following, it runs
+        that chunk's plan, its braking tail, and holds its end."""
+        last = self._last_sent_by(heard_at)
+        if last is None:
+            return self.receiver_state(t)  # sent before the history kept: long ended, all receivers hold alike
+        before_times, before_positions = self.receiver.window(last.times[0] - 2 * self.point_period,
+                                                              last.times[0])
+        earlier = before_times < last.times[0] - 1e-9
+        times = np.concatenate([before_times[earlier], last.times])
+        return self._state_at(times, np.vstack([before_positions[earlier], last.positions]), t)
+
+    def hold_for_silent_receiver(self, now: float, heard_at: float) -> None:
+        """The receiver's joint states are silent since ``heard_at``: it may have run no message sent since
+        (a starved executor; its control loop goes on with the last one it accepted), or every one (only its
+        joint states were lost). The stream stops planning motion and holds (:meth:`set_mode` keeps RUNNING
+        and REST from moving until :meth:`resume_heard_receiver`), so that whatever message such a receiver
+        accepts later commands what it is doing, not where the plan went meanwhile:
+
+        - held by the end of the plan of the last message sent by ``heard_at`` (the node's timeout is
+          shorter than its look-ahead): the plan runs to that point and brakes from there, as that
+          message's braking tail does -- the same motion for both receivers;
+        - later (the planner ran late): the stream continues from the state of a receiver that heard
+          nothing since ``heard_at`` (braking on that tail) at the grid time before ``now``."""
+        self.receiver_silent = True
+        moving = self.mode in (SafetyMode.RUNNING, SafetyMode.REST)
+        if not moving:
+            return  # already stopping (e-stop, watchdog): no new motion is planned
+        self.mode = SafetyMode.HOLD
+        self._replan_at = now
+        last = self._last_sent_by(heard_at)
+        if last is None:
+            self.stream.stop(now)
+        elif last.planned_until >= now - 1e-9:
+            self.stream.stop(last.planned_until + 0.5 * self.point_period)  # its points up to there stay
+        else:
+            restart = self.grid_time(now)
+            q, v = self.receiver_state_as_of(heard_at, restart)
+            self.restart_from(restart, q, v)  # not RUNNING: the stream stops from that state
+
+    def resume_heard_receiver(self, now: float, heard_at: float, positions: np.ndarray,
+                              velocities: np.ndarray) -> None:
+        """Joint states are back (the measured ``positions``, ``velocities`` at ``heard_at``): the stream
+        restarts from the measured state, extrapolated to the grid time before ``now``, still stopping;
+        the next :meth:`set_mode` resumes the supervisor's mode."""
+        self.receiver_silent = False
+        restart = self.grid_time(now)
+        q = np.asarray(positions, dtype=float)
+        v = np.asarray(velocities, dtype=float)
+        self.restart_from(restart, q + v * (restart - heard_at), v)
 
     def deviation(self, t: float, measured: np.ndarray, lag_s: float) -> tuple[float, int]:
         """How far measured positions at ``t`` are from what the receiver was commanded: the smallest, over
@@ -431,6 +503,9 @@ class SafeStream:
         # chunk can reach 4 s ahead, so trimming from the end would lose "now")
         self.receiver.forget_before(float(chunk.times[0]) - 1.0)
         self.receiver.merge(chunk.times, chunk.positions)
+        self._sent.append(chunk)
+        while self._sent[0].times[0] < chunk.times[0] - CHUNK_HISTORY_S:
+            self._sent.popleft()
         return chunk
 
     def catch_up_chunk(self, now: float, lookahead_s: float) -> Chunk | None:
