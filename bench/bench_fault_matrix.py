@@ -29,6 +29,15 @@ Cases:
 - ``direct_jump``: a second publisher on ``/joint_trajectory`` sends the joint with the most room a 2 rad jump
   in 10 ms (positions inside the limits; every joint named, stamp zero = now), ten times 10 ms apart, while
   the planner streams as usual.
+- ``receiver_starved_0.4``, ``receiver_starved_1.5``: the receiver's executor starved that long while its control
+  loop runs (a joint_trajectory_controller on a loaded machine): the simulator listens and publishes on topics of
+  the bench's own (``/bench/sim_joint_trajectory``, ``/bench/sim_joint_states``), which the bench relays to and
+  from the planner; for the case's time it relays nothing either way, keeping the last 10 trajectories (a
+  reliable subscription's history), then delivers those in order. Figures: how many of them a stock JTC
+  rejects (they ended before delivery), and the step its command takes to the last accepted one, sampled at the
+  delivery (a stock JTC has no limit on it), against the arm's last joint state, in rad and in periods of
+  motion at the velocity limit (floor 1; the simulator's own setpoint stage clamps the step, so its
+  executed figures do not show it: its "setpoint limited ... held X rad" warnings do).
 
 Every case starts with the operator's release: e-stop false, latched, published before the planner starts.
 The planner always gets ``start_held_s`` 2.0, ``require_estop_release`` true and a fresh ``estop_state_path``
@@ -47,7 +56,8 @@ against the URDF limits of the character (``gesture_motion.character``, ``gestur
 - gaps: joint-state intervals over 1.5x the median one (count, longest).
 
 Floors (issue 10): v/lim <= 1.05 and a/lim <= 1.5 in every case; rest <= 0.5 s (the deadman case: 0.5 s after
-its timeout); displacement <= 0.01 rad. A case FAILs on any floor it misses and names it.
+its timeout); displacement <= 0.01 rad; the stock-JTC step of a receiver-starved case <= 1 period. A case FAILs on
+any floor it misses and names it.
 
 Soak (``--soak-minutes N``): a bag's ``/speech/syllables`` (``--soak-bag``, else one recorded first: the
 ``demo`` graph on ``--soak-record-s`` of speech) replayed by the ``replay`` graph (bag_player with /clock at
@@ -60,6 +70,7 @@ acceleration limit. Floor: 0 samples over 1.05x the velocity limit.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -87,7 +98,7 @@ from motion_planner.executed_motion import (
     RunningFigures,
 )
 
-FLOORS = {"velocity": 1.05, "acceleration": 1.5, "rest_s": 0.5, "displacement_rad": 0.01}
+FLOORS = {"velocity": 1.05, "acceleration": 1.5, "rest_s": 0.5, "displacement_rad": 0.01, "jtc_step_periods": 1.0}
 # the planner parameters of issue 10 the bench uses (absent before the change: rclpy ignores them)
 NEW_PLANNER_PARAMETERS = ("start_held_s", "require_estop_release", "estop_state_path", "deadman_timeout_s",
                           "replan_tolerance_rad")
@@ -96,6 +107,12 @@ DEADMAN_TIMEOUT_S = 0.2
 AFTER_RESTART_S = 6.0
 HEARTBEAT_PERIOD_S = 0.05
 JUMP_RAD = 2.0
+# receiver-starved cases: the simulator's own topics, relayed by the bench; the trajectories kept meanwhile
+SIM_TRAJECTORY_TOPIC = "/bench/sim_joint_trajectory"
+SIM_STATES_TOPIC = "/bench/sim_joint_states"
+HELD_TRAJECTORIES = 10
+# a stock JTC's accepted message may step at most one control period's motion at the velocity limit (10 ms)
+CONTROL_PERIOD_S = 0.01
 ESTOP_TOPIC = "/estop"
 DEADMAN_TOPIC = "/deadman"
 REPO = Path(__file__).resolve().parent.parent
@@ -105,6 +122,8 @@ HOG = "while True: pass"
 # the simulator's joint_states period in sim time (config/simulator.yaml publish_rate_hz 100)
 SOAK_PERIOD_S = 0.01
 _PLANNER_SUMMARY = re.compile(r"sent (\d+) trajectories; (\d+) points withheld by the limits check; (\d+) stalls")
+_PLANNER_HOLDS = re.compile(r"(\d+) holds while joint_states were silent")
+_SIM_HELD = re.compile(r"setpoint limited: .* held ([0-9.eE+-]+) rad")
 
 
 @dataclass(frozen=True)
@@ -119,6 +138,7 @@ class Case:
     estop_gone: bool = False
     deadman: bool = False
     jump: bool = False
+    starve_s: float = 0.0
     needs: tuple[str, ...] = ()
 
 
@@ -139,6 +159,9 @@ CASES = [
     Case("deadman", f"heartbeat stops (deadman_timeout_s {DEADMAN_TIMEOUT_S})", deadman=True,
          needs=("deadman_timeout_s",)),
     Case("direct_jump", f"direct publisher: {JUMP_RAD} rad jump in 10 ms on /joint_trajectory", jump=True),
+    Case("receiver_starved_0.4", "the simulator hears nothing 0.4 s and its joint_states do not reach the planner "
+         "(its control loop runs), then gets the last 10 messages", starve_s=0.4),
+    Case("receiver_starved_1.5", "the same for 1.5 s", starve_s=1.5),
 ]
 
 
@@ -182,6 +205,14 @@ class Observer:
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(JointState, "/joint_states", self._on_state, reliable)
         self.node.create_subscription(JointTrajectory, "/joint_trajectory", self._on_trajectory, reliable)
+        # receiver-starved cases: the bench relays between the planner and the simulator (Observer.starve, feed)
+        self.relay = False
+        self.starved = False
+        self._held: list[Any] = []
+        relay_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(JointState, SIM_STATES_TOPIC, self._on_sim_state, reliable)
+        self.sim_trajectory_publisher = self.node.create_publisher(JointTrajectory, SIM_TRAJECTORY_TOPIC, relay_qos)
+        self.relayed_state_publisher = self.node.create_publisher(JointState, "/joint_states", relay_qos)
         self.jump_publisher = self.node.create_publisher(
             JointTrajectory, "/joint_trajectory", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.deadman_publisher = self.node.create_publisher(Bool, DEADMAN_TOPIC, 10)
@@ -215,6 +246,17 @@ class Observer:
 
     # ---- recording ----
     def _on_state(self, message: Any) -> None:
+        if not self.relay:  # relaying: these are the bench's own copies of the simulator's
+            self._record(message)
+
+    def _on_sim_state(self, message: Any) -> None:
+        if not self.relay:
+            return
+        self._record(message)
+        if not self.starved:
+            self.relayed_state_publisher.publish(message)
+
+    def _record(self, message: Any) -> None:
         stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
         received = time.monotonic()
         behind = self.now_s() - stamp
@@ -234,8 +276,41 @@ class Observer:
             self._stamps.append(stamp)
             self._positions.append(list(message.position))
 
-    def _on_trajectory(self, _message: Any) -> None:
+    def _on_trajectory(self, message: Any) -> None:
         self.trajectories_seen += 1
+        if not self.relay:
+            return
+        if self.starved:
+            self._held = [*self._held[-(HELD_TRAJECTORIES - 1):], message]
+        else:
+            self.sim_trajectory_publisher.publish(message)
+
+    def starve(self) -> None:
+        """Relay nothing from now on, keeping the last HELD_TRAJECTORIES trajectories."""
+        with self.entities:
+            self._held, self.starved = [], True
+
+    def feed(self, limits: JointLimits) -> dict[str, Any]:
+        """Deliver the kept trajectories in order and relay again; what a stock JTC does with them at this
+        time: how many it rejects (ended already), and the step to the last one it accepts, sampled now, from
+        the arm's last joint state (rad, and in control periods of motion at the velocity limit)."""
+        with self.entities:  # between two spins: no callback relays meanwhile
+            now = self.now_s()
+            held, self._held, self.starved = self._held, [], False
+            arm = self.latest()
+            for message in held:
+                self.sim_trajectory_publisher.publish(message)
+        accepted = [m for m in held if _stamp_s(m) + _seconds(m.points[-1].time_from_start) >= now]
+        out: dict[str, Any] = {"held_trajectories": len(held), "jtc_rejected": len(held) - len(accepted)}
+        if accepted and arm is not None:
+            message = accepted[-1]
+            sample = trajectory_sample(message, now)
+            order = [message.joint_names.index(n) for n in self.names]
+            step = np.abs(sample[order] - arm)
+            periods = step / (limits.velocity[limits.indices(self.names)] * CONTROL_PERIOD_S)
+            j = int(np.argmax(periods))
+            out.update(jtc_step_rad=float(step.max()), jtc_step_periods=float(periods[j]), jtc_step_joint=self.names[j])
+        return out
 
     def reset(self) -> None:
         with self._lock:
@@ -356,6 +431,22 @@ class Observer:
                 self.node.destroy_client(client)
 
 
+def _seconds(duration: Any) -> float:
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def _stamp_s(message: Any) -> float:
+    return _seconds(message.header.stamp)
+
+
+def trajectory_sample(message: Any, t: float) -> np.ndarray:
+    """Positions of a JointTrajectory at ROS time ``t`` (s), linear between points, held outside them: what a
+    stock JTC commands once it runs the message (its header stamp is the first point's time)."""
+    times = _stamp_s(message) + np.array([_seconds(p.time_from_start) for p in message.points])
+    positions = np.array([list(p.positions) for p in message.points], dtype=float)
+    return np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
+
+
 # ----- figures ----------------------------------------------------------------------------------------
 
 
@@ -420,6 +511,7 @@ class CaseRun:
     notes: list[str] = field(default_factory=list)
     restart_line = 0
     paused: bool = False
+    jtc: dict[str, Any] = field(default_factory=dict)  # receiver-starved cases: Observer.feed's figures
 
     def signal(self, node: str, sig: signal.Signals) -> None:
         os.killpg(self.graph.procs[node].pid, sig)
@@ -456,6 +548,12 @@ class CaseRun:
         if case.jump:
             self.events["jump"] = observer.now_s()
             self.notes.append("jump " + observer.send_jump(self.limits, JUMP_RAD))
+        if case.starve_s:
+            observer.starve()
+            self.events["starved"] = observer.now_s()
+            time.sleep(case.starve_s)
+            self.jtc = observer.feed(self.limits)
+            self.events["fed"] = observer.now_s()
 
 
     def wait_for_restarted_planner(self, end: float, timeout_s: float = 60.0) -> float:
@@ -529,6 +627,9 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     lines: list[tuple[str, str]] = []
     hogs: list[subprocess.Popen[bytes]] = []
     result: dict[str, Any] = {"case": label, "what": case.what}
+    if case.starve_s:
+        spec = relayed(spec)
+        observer.relay = True
     with (case_dir / "nodes.log").open("w") as log:
         graph = start_graph(spec, "pipeline", values, log, {"motion_planner": planner}, lines, skip=("prosody_audio",))
         run = CaseRun(case, graph, observer, limits, lines)
@@ -564,6 +665,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
                 hog.kill()
                 hog.wait()
             graph.stop()
+            observer.relay = False
     stamps, positions = observer.samples()
     result["events_s"] = {k: round(v - t0, 3) for k, v in run.events.items()}
     result["out_of_order"] = observer.out_of_order
@@ -579,17 +681,37 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     result.update(figures(motion, observer.names, run.events, rest_floor, t0))
     counts = _log_counts(lines)
     result.update(counts)
+    if case.starve_s:
+        result.update(run.jtc)
+        step = result.get("jtc_step_periods", 0.0)  # none accepted: a stock JTC holds where it is
+        if step > FLOORS["jtc_step_periods"]:
+            missed = f"JTC step {step:.1f} periods"
+            result["verdict"] = "FAIL: " + missed if result["verdict"] == "PASS" else f"{result['verdict']}, {missed}"
     result["notes"] = run.notes
     return result
 
 
-def _log_counts(lines: list[tuple[str, str]]) -> dict[str, int]:
+def relayed(spec: GraphSpec) -> GraphSpec:
+    """The graph with the simulator on the bench's relayed topics (receiver-starved cases)."""
+    simulator = spec.nodes["simulator"]
+    topics = {"joint_trajectory": SIM_TRAJECTORY_TOPIC, "joint_states": SIM_STATES_TOPIC}
+    remappings = tuple((source, topics.get(source, target)) for source, target in simulator.remappings)
+    return dataclasses.replace(spec, nodes={**spec.nodes, "simulator": dataclasses.replace(simulator,
+                                                                                          remappings=remappings)})
+
+
+def _log_counts(lines: list[tuple[str, str]]) -> dict[str, float]:
     """Warnings of the simulator and the planner's exit summary (what the nodes themselves noticed)."""
-    counts = {"sim_rejected": sum(1 for n, line in lines if n == "simulator" and "rejected trajectory" in line),
-              "sim_setpoint_limited": sum(1 for n, line in lines if n == "simulator" and "setpoint limited" in line)}
+    counts: dict[str, float] = {
+        "sim_rejected": sum(1 for n, line in lines if n == "simulator" and "rejected trajectory" in line),
+        "sim_setpoint_limited": sum(1 for n, line in lines if n == "simulator" and "setpoint limited" in line),
+        "sim_max_held_rad": max((float(m.group(1)) for n, line in lines
+                                 if n == "simulator" and (m := _SIM_HELD.search(line))), default=0.0)}
     summaries = [m for n, line in lines if n == "motion_planner" and (m := _PLANNER_SUMMARY.search(line))]
     counts["planner_withheld"] = sum(int(m.group(2)) for m in summaries)
     counts["planner_stalls"] = sum(int(m.group(3)) for m in summaries)
+    counts["planner_silent_holds"] = sum(int(m.group(1)) for n, line in lines
+                                         if n == "motion_planner" and (m := _PLANNER_HOLDS.search(line)))
     return counts
 
 
@@ -622,10 +744,16 @@ def detail(r: dict[str, Any]) -> str:
              f"sim rejected {r['sim_rejected']} trajectories",
              f"setpoint-limited warnings {r['sim_setpoint_limited']} (at most one per 2 s)",
              f"planner withheld {r['planner_withheld']} points", f"stalls {r['planner_stalls']}",
+             f"largest setpoint held by the simulator {r['sim_max_held_rad']:.3f} rad",
+             f"planner holds for silent joint_states {r['planner_silent_holds']}",
              f"longest /joint_states silence {r['longest_silence_s'] * 1e3:.0f} ms (wall)",
              f"joint_states received up to {r['sim_behind_s'] * 1e3:.0f} ms after their stamp",
              f"samples over 1.05v {r['samples_over_1.05v']}, "
              f"over 1.5a {r['samples_over_1.5a']}", *r.get("notes", [])]
+    if "held_trajectories" in r:
+        parts.append(f"stock JTC: {r['jtc_rejected']} of {r['held_trajectories']} held messages rejected, step "
+                     + (f"{r['jtc_step_rad']:.3f} rad = {r['jtc_step_periods']:.2f} periods at the velocity limit "
+                        f"({r['jtc_step_joint']})" if "jtc_step_rad" in r else "none (all rejected)"))
     return "    " + "; ".join(parts)
 
 

@@ -83,8 +83,10 @@ motion_planner:
     # message it accepted -- its plan, lookahead_s long, then its braking tail). The planner then plans no new
     # motion: the plan runs to the end of that message's and brakes as its tail does, then holds, so the message
     # the receiver accepts when it runs again commands where the arm is (a stock controller samples a late message
-    # where it is by then, with no limit); fresh joint_states restart it from the measured position and velocity.
-    # 0: lookahead_s minus two stream periods; at most lookahead_s minus one (checked). Not under use_sim_time.
+    # where it is by then, with no limit). Fresh joint_states end the hold: the motion goes on from the hold's plan
+    # when the arm is on it, else restarts from the measured position and velocity.
+    # 0: half of lookahead_s; at most lookahead_s minus one stream period (checked). A hold that was not needed
+    # (joint_states in a burst) only brakes the arm for a moment. Not under use_sim_time.
     joint_states_timeout_s: 0.0
     # Horizons whose last step ended more than max_age_s ago, or whose first step is more than max_lead_s
     # ahead, are dropped (stamps on another clock).

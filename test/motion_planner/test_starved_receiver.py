@@ -1,13 +1,13 @@
 """A receiver that is starved while the planner keeps streaming: the arm stays within its limits.
 
 The receiver is a stock ros2_control ``joint_trajectory_controller`` (JTC) modelled ROS-free
-(:class:`StockJtc`): its control loop runs every period whatever happens to its executor, but while the
-executor is starved it processes no message (they queue, keep-last, as a reliable subscription's history)
-and publishes no joint state. When it runs again it processes the queue: a message that ended before
-that is rejected (JTC's ``validate_trajectory_msg``), the next one replaces the trajectory and is sampled
-where it is at that time, with no limit and no blend from the arm's state. The planner is the node's
-session (:func:`motion_planner.node_parameters.stream_session`, default parameters) fed the receiver's
-joint states, as the node does.
+(:class:`motion_planner.stock_jtc.StockJtc`): its control loop runs every period whatever happens to its
+executor, but while the executor is starved it processes no message (they queue, keep-last, as a reliable
+subscription's history) and publishes no joint state. When it runs again it processes the queue: a
+message that ended before that is rejected (JTC's ``validate_trajectory_msg``), the next one replaces the
+trajectory and is sampled where it is at that time, with no limit and no blend from the arm's state. The
+planner is the node's session (default parameters) fed the receiver's joint states, as the node does
+(:class:`motion_planner.stock_jtc.ReceiverRun`).
 
 What is asserted is the motion the receiver commands (its ideal servo executes it, so it is what its
 joint states say, measured with :mod:`motion_planner.executed_motion`): position, velocity and
@@ -17,19 +17,15 @@ one period's motion at the velocity limit of the arm's state.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-from motion_planner.executed_motion import ExecutedMotion
 from motion_planner.joint_map import load_joint_map
 from motion_planner.node_parameters import PARAMETERS, stream_session
 from motion_planner.segment_library import SegmentLibrary
-from motion_planner.stream_session import StreamSession
-from motion_planner.trajectory_stream import Chunk
+from motion_planner.stock_jtc import ReceiverRun, StockJtc, planner_session
 
 DT = 0.01
 CHARACTER = load_joint_map("character")
@@ -38,130 +34,15 @@ LIMITS = CHARACTER.limits
 STEP_RAD = LIMITS.velocity * DT
 
 
-@dataclass(frozen=True)
-class Accepted:
-    """A message the receiver accepted at ``time``: its first command's step from the arm's state, as a
-    share of one period's motion at the velocity limit (per joint, the largest)."""
-
-    time: float
-    step_ratio: float
-
-
-class StockJtc:
-    """What a stock JTC (position interface, ideal servo) commands from the planner's messages (module docstring).
-
-    Each control period :meth:`control` samples the trajectory received last at the period's time (linear
-    between points, the last point held after the end; before the first point, from the command it had
-    when the message arrived); JTC replaces its trajectory with every message it accepts.
-    """
-
-    def __init__(self, positions: np.ndarray, depth: int = 10) -> None:
-        self.command = np.asarray(positions, dtype=float).copy()
-        self.velocity = np.zeros_like(self.command)
-        # (time accepted, times, positions, command then)
-        self._trajectory: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._queue: deque[Chunk] = deque(maxlen=depth)
-        self.starved = False
-        self.rejected = 0
-        self.accepted: list[Accepted] = []
-        self._pending = False  # a message accepted since the last control period
-        self.times: list[float] = []
-        self.positions: list[np.ndarray] = []
-
-    def deliver(self, chunk: Chunk, now: float) -> None:
-        self._queue.append(chunk)
-        if not self.starved:
-            self.process(now)
-
-    def process(self, now: float) -> None:
-        """Every queued message, in order: rejected when it ended before ``now``, else it is the trajectory."""
-        while self._queue:
-            chunk = self._queue.popleft()
-            if chunk.times[-1] < now - 1e-9:
-                self.rejected += 1
-                continue
-            self._trajectory = (now, chunk.times, chunk.positions, self.command.copy())
-            self._pending = True
-
-    def control(self, t: float) -> None:
-        previous = self.command
-        if self._trajectory is not None:
-            accepted, times, positions, before = self._trajectory
-            if t < times[0]:  # the first point is not due yet: JTC interpolates toward it from the command it had
-                self.command = before + (positions[0] - before) * (t - accepted) / (times[0] - accepted)
-            else:
-                self.command = np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
-        if self._pending:
-            self.accepted.append(Accepted(t, float(np.max(np.abs(self.command - previous) / STEP_RAD))))
-            self._pending = False
-        self.velocity = (self.command - previous) / DT
-        self.times.append(t)
-        self.positions.append(self.command.copy())
-
-    def motion(self) -> ExecutedMotion:
-        return ExecutedMotion(np.array(self.times), np.array(self.positions), LIMITS.velocity, LIMITS.acceleration)
-
-
 @pytest.fixture
 def library(make_library: Callable[..., SegmentLibrary]) -> SegmentLibrary:
     return make_library(1, n_takes=2, frames_per_take=240, amplitude=0.9)
 
 
-def _session(library: SegmentLibrary, **parameters: object) -> StreamSession:
-    values = {**PARAMETERS.defaults(), **parameters}
-    session = stream_session(values, library, CHARACTER, False, lambda kind, text, now: None)
-    session.observe_start_pose(CHARACTER.joint_names, CHARACTER.rest_pose.tolist())
-    session.supervisor.on_estop(False, 0.0)  # the operator's release, heard at once
-    session.start(0.0, 0)
-    return session
-
-
-@dataclass
-class Drive:
-    """The planner session and the receiver, one period at a time: the receiver's control loop, its joint
-    state (unless starved), the planner's tick and its message, delivered at once."""
-
-    session: StreamSession
-    receiver: StockJtc
-    means: np.ndarray
-    #: (time, first planned point of the message sent after a closed-loop re-plan, the arm's state then)
-    restarts: list[tuple[float, np.ndarray, np.ndarray]]
-
-    def run(self, start: float, end: float, starved: Callable[[float], bool] = lambda t: False,
-            late: Callable[[float], bool] = lambda t: False, unheard: Callable[[float], bool] = lambda t: False,
-            ) -> None:
-        """Periods from ``start`` to ``end``; ``starved(t)``: the receiver's executor does not run at t;
-        ``late(t)``: the message sent at t reaches the receiver after its end (it is rejected);
-        ``unheard(t)``: the joint state of t is lost on its way to the planner."""
-        session, receiver = self.session, self.receiver
-        for k in range(round(start / DT), round(end / DT)):
-            t = round(k * DT, 9)
-            if receiver.starved and not starved(t):
-                receiver.starved = False
-                receiver.process(t)
-            receiver.starved = starved(t)
-            receiver.control(t)
-            if not (receiver.starved or unheard(t)):
-                session.closed_loop.measure(t, receiver.command, receiver.velocity)
-            if k % 20 == 0:
-                session.on_horizon(self.means, np.full_like(self.means, 0.1), t, 1 / 3, t)
-            replans = session.closed_loop.replans
-            chunk = session.tick(t)
-            session.after_send(t)
-            if chunk is None:
-                continue
-            if session.closed_loop.replans > replans:
-                self.restarts.append((t, chunk.positions[0].copy(), receiver.command.copy()))
-            if late(t):
-                receiver.rejected += 1  # it arrives after its last point: JTC drops it
-            else:
-                receiver.deliver(chunk, t)
-
-
-def _drive(library: SegmentLibrary, **parameters: object) -> Drive:
-    session = _session(library, **parameters)
+def _drive(library: SegmentLibrary, **parameters: object) -> ReceiverRun:
+    session = planner_session(library, CHARACTER, **parameters)
     means = np.tile(np.quantile(library.parameters, 0.95, axis=0), (9, 1))
-    return Drive(session, StockJtc(CHARACTER.rest_pose), means, [])
+    return ReceiverRun(session, StockJtc(CHARACTER.rest_pose, LIMITS, DT), means)
 
 
 def _assert_within_limits(receiver: StockJtc) -> None:
@@ -186,9 +67,9 @@ def test_a_starved_receiver_resumes_without_a_jump(library: SegmentLibrary, star
     assert moving > 0.5, "the test needs a moving arm when the receiver starves"
     after = [a for a in receiver.accepted if a.time >= end - 1e-9]
     assert after, "the receiver accepted nothing after it ran again"
-    worst = max(receiver.accepted, key=lambda a: a.step_ratio)
-    assert worst.step_ratio <= 1.0 + 1e-6, (
-        f"an accepted message at t = {worst.time:.2f} s starts {worst.step_ratio:.1f} periods of motion at the "
+    worst = max(receiver.accepted, key=lambda a: a.step_periods)
+    assert worst.step_periods <= 1.0 + 1e-6, (
+        f"an accepted message at t = {worst.time:.2f} s starts {worst.step_periods:.1f} periods of motion at the "
         f"velocity limit from the arm ({receiver.rejected} messages rejected)")
     _assert_within_limits(receiver)
     late = np.array(receiver.positions)[round((end + 1.0) / DT):]
@@ -204,13 +85,35 @@ def test_lost_joint_states_hold_the_arm_smoothly_while_the_receiver_runs_every_m
     drive.run(0.0, 4.4, unheard=lambda t: 2.0 <= t < 2.4 - 1e-9)
     receiver = drive.receiver
     assert drive.session.closed_loop.silent_holds == 1
-    worst = max(receiver.accepted, key=lambda a: a.step_ratio)
-    assert worst.step_ratio <= 1.0 + 1e-6, f"a message at t = {worst.time:.2f} s steps {worst.step_ratio:.2f} periods"
+    worst = max(receiver.accepted, key=lambda a: a.step_periods)
+    assert worst.step_periods <= 1.0 + 1e-6, f"at {worst.time:.2f} s a message steps {worst.step_periods:.2f} periods"
     _assert_within_limits(receiver)
     positions = np.array(receiver.positions)
     held = positions[round(2.35 / DT):round(2.4 / DT)]
     assert np.abs(np.diff(held, axis=0)).max() == 0.0, "the arm still moves while the planner cannot hear it"
     assert np.abs(np.diff(positions[round(3.4 / DT):], axis=0)).max() / DT > 0.1, "no motion after the hold"
+
+
+def test_joint_states_back_off_the_hold_restart_from_the_measured_state(library: SegmentLibrary) -> None:
+    """After a hold the arm is measured somewhere else (another controller moved it): the stream restarts from
+    the measured state, its first point within one period's motion of it; measured on the hold's plan, it goes
+    on without a re-plan (a restart from a lagging servo's measurement would step back by the lag)."""
+    drive = _drive(library)
+    drive.run(0.0, 2.0)
+    drive.run(2.0, 2.3, unheard=lambda t: True)
+    session = drive.session
+    assert session.safe is not None and session.safe.receiver_silent
+    moved = drive.receiver.command.copy()
+    moved[3] = np.clip(moved[3] + 0.3, LIMITS.lower[3], LIMITS.upper[3])
+    session.closed_loop.measure(2.3, moved, np.zeros_like(moved))
+    chunk = session.tick(2.3)
+    assert chunk is not None and not session.safe.receiver_silent and session.closed_loop.replans == 1
+    assert np.all(np.abs(chunk.positions[0] - moved) <= STEP_RAD + 1e-9)
+    on_plan = _drive(library)
+    on_plan.run(0.0, 2.0)
+    on_plan.run(2.0, 2.3, unheard=lambda t: True)
+    on_plan.run(2.3, 2.5)
+    assert on_plan.session.closed_loop.silent_holds == 1 and on_plan.session.closed_loop.replans == 0
 
 
 def test_without_joint_states_or_under_sim_time_there_is_no_hold(library: SegmentLibrary) -> None:
@@ -224,7 +127,7 @@ def test_without_joint_states_or_under_sim_time_there_is_no_hold(library: Segmen
     sim = stream_session(values, library, CHARACTER, True, lambda kind, text, now: None)
     assert sim.closed_loop.silence_timeout_s is None
     real = stream_session(values, library, CHARACTER, False, lambda kind, text, now: None)
-    assert real.closed_loop.silence_timeout_s == pytest.approx(values["lookahead_s"] - 2 * DT)
+    assert real.closed_loop.silence_timeout_s == pytest.approx(values["lookahead_s"] / 2)
 
 
 def test_a_receiver_that_rejects_messages_is_replanned_from_its_measured_state(library: SegmentLibrary) -> None:

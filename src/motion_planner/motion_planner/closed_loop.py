@@ -44,6 +44,7 @@ class ReceiverSilence:
 
     silent_s: float
     resumed: bool
+    from_measured: bool = False  # resumed off the hold's plan: restarted from the measured state
 
 
 class ClosedLoop:
@@ -62,6 +63,8 @@ class ClosedLoop:
         self.silent_holds = 0  # holds because the joint states went silent
         self._last_replan = -math.inf
         self._silent_since = -math.inf  # time of the newest joint state when the hold began
+        self._last_update = -math.inf
+        self._ran_late_at = -math.inf  # the planner's last late check (its own process starved)
 
     def measure(self, t: float, positions: np.ndarray, velocities: np.ndarray) -> None:
         self.measured = (float(t), np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float))
@@ -69,6 +72,12 @@ class ClosedLoop:
     def update(self, safe: SafeStream, now: float) -> Replan | ReceiverSilence | None:
         """Re-plan ``safe`` from the measured state if the arm is off the plan, hold it while the joint states
         are silent, restart it when they are back; returns what it did, if anything."""
+        # the planner itself ran late (its process starved): the joint states queued meanwhile in its own
+        # executor are not in yet, so their age says nothing about the receiver until the next check
+        ran_late = now - self._last_update > 2 * self.period_s
+        self._last_update = now
+        if ran_late:
+            self._ran_late_at = now
         if self.tolerance_rad <= 0 or self.measured is None:
             return None
         t, q, v = self.measured
@@ -77,11 +86,20 @@ class ClosedLoop:
             if t <= self._silent_since + 1e-9 or (self.silence_timeout_s is not None
                                                   and now - t > self.silence_timeout_s):
                 return None  # no joint state since the hold began, or an old one delivered late
-            safe.resume_heard_receiver(now, t, q, v)
+            off, _ = safe.deviation(t, q, self.lag_s)
+            # on the hold's plan (the receiver ran it, or the tail it had: the same motion): it goes on from
+            # there; off it: from the measured state (restarting on the plan's pose keeps the servo's lag out)
+            from_measured = off > self.tolerance_rad
+            safe.resume_heard_receiver(now, t, q, v, from_measured=from_measured)
             self._last_replan = now
-            self.replans += 1
-            return ReceiverSilence(t - self._silent_since, resumed=True)
-        if self.silence_timeout_s is not None and now - t > self.silence_timeout_s:
+            if from_measured:
+                self.replans += 1
+            return ReceiverSilence(t - self._silent_since, resumed=True, from_measured=from_measured)
+        # past the plan a silent receiver still runs, holding means choosing between a receiver that heard
+        # nothing (its tail) and one that heard everything (the plan): after a late tick of the planner's own
+        # since the newest joint state the silence is most likely its own, and it does not hold
+        own_silence = self._ran_late_at >= t and not safe.hold_keeps_to_plan(now, t)
+        if self.silence_timeout_s is not None and now - t > self.silence_timeout_s and not ran_late and not own_silence:
             safe.hold_for_silent_receiver(now, t)
             self._silent_since = t
             self.silent_holds += 1

@@ -120,8 +120,8 @@ PARAMETERS = ParameterTable(
     Param("replan_lag_s", float, 0.1, "a measured pose matching the plan this long ago is on the plan", unit="s",
           range=(0.0, 10.0)),
     Param("joint_states_timeout_s", float, 0.0, "closed loop, real time: joint_states older than this hold the arm "
-          "without new motion until fresh ones return; 0: lookahead_s minus two stream periods; at most lookahead_s "
-          "minus one", unit="s", range=(0.0, 10.0)),
+          "without new motion until fresh ones return; 0: half of lookahead_s; at most lookahead_s minus one stream "
+          "period", unit="s", range=(0.0, 10.0)),
     Param("lockstep", bool, False, "lockstep replay (gesture-bag-lockstep, with use_sim_time): tick every lookahead_s "
           "of ROS time, horizons applied at the next tick, no wall-clock rate or start-up timeout"),
     checks=[_check],
@@ -186,15 +186,16 @@ def safety_supervisor(p: Mapping[str, Any]) -> SafetySupervisor:
 
 def silence_timeout(p: Mapping[str, Any], mode: Mode) -> float | None:
     """Joint states older than this (s) hold the stream (:mod:`motion_planner.closed_loop`):
-    ``joint_states_timeout_s``, by default lookahead_s minus two stream periods (at least one period) -- the
-    hold must begin while a receiver that stopped hearing the planner still runs the last message's plan
-    (lookahead_s long), so that the hold brakes where that message's tail does. Real time only: under
+    ``joint_states_timeout_s``, by default half of lookahead_s (at least one period) -- the hold must begin
+    while a receiver that stopped hearing the planner still runs the last message's plan (lookahead_s long),
+    so that the hold brakes where that message's tail does; the half leaves room for the planner's own late
+    ticks and for joint states in bursts (a hold that was not needed only slows the arm). Real time only: under
     use_sim_time the receiver is the simulator on the replay's clock, and a hold decided by wall-clock load
     would make a lockstep replay's output depend on more than the bag."""
     if mode != "ros":
         return None
     period_s = 1.0 / float(p["stream_rate_hz"])
-    return float(p["joint_states_timeout_s"]) or max(float(p["lookahead_s"]) - 2 * period_s, period_s)
+    return float(p["joint_states_timeout_s"]) or max(float(p["lookahead_s"]) / 2, period_s)
 
 
 def stream_session(p: Mapping[str, Any], library: SegmentLibrary, joint_map: JointMap, use_sim_time: bool,

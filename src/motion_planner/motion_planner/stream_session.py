@@ -111,11 +111,13 @@ class StreamSession:
             if isinstance(event, Replan):
                 self.warn("replan", f"arm {event.off_rad:.3f} rad off the commanded motion at "
                           f"{self.joint_map.joint_names[event.joint]!r}: re-planning from the measured state", now)
+            elif isinstance(event, ReceiverSilence) and not event.resumed:
+                self.warn("receiver_silence", f"no joint_states for {event.silent_s:.3f} s (the receiver may have "
+                          "stopped executing): holding where it is without new motion until they return", now)
             elif isinstance(event, ReceiverSilence):
-                self.warn("receiver_silence", f"joint_states back after {event.silent_s:.3f} s: re-planning from the "
-                          "measured state" if event.resumed else
-                          f"no joint_states for {event.silent_s:.3f} s (the receiver may have stopped executing): "
-                          "holding where it is without new motion until they return", now)
+                how = ("the arm is off the hold, re-planning from the measured state" if event.from_measured
+                       else "the motion resumes")
+                self.warn("receiver_silence", f"joint_states back after {event.silent_s:.3f} s: {how}", now)
         rejected = safe.rejected_points
         if self.clock.catches_up:
             chunk = safe.catch_up_chunk(now, self.clock.lookahead_s())

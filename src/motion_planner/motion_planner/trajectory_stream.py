@@ -287,6 +287,7 @@ class SafeStream:
         self._braking_limits = self.stream.limits  # the planning limits (velocity/acceleration scales applied)
         self._frontier = start_time
         self.mode = SafetyMode.RUNNING
+        self._requested_mode = SafetyMode.RUNNING  # the supervisor's, before a silent receiver's hold
         # verified points (time, positions, velocities) in time order, the start state first: the ones
         # sent and the next period's, checked ahead (see prepare)
         self._chain: deque[tuple[float, np.ndarray, np.ndarray]] = deque(maxlen=512)
@@ -322,6 +323,7 @@ class SafeStream:
     def set_mode(self, mode: SafetyMode, now: float) -> None:
         """Apply a supervisor mode from ``now`` on (idempotent when the mode does not change). While the
         receiver is silent, RUNNING and REST hold instead (no new motion for a receiver that may not run)."""
+        self._requested_mode = mode
         if self.receiver_silent and mode in (SafetyMode.RUNNING, SafetyMode.REST):
             mode = SafetyMode.HOLD
         previous, self.mode = self.mode, mode
@@ -400,6 +402,13 @@ class SafeStream:
         times = np.concatenate([before_times[earlier], last.times])
         return self._state_at(times, np.vstack([before_positions[earlier], last.positions]), t)
 
+    def hold_keeps_to_plan(self, now: float, heard_at: float) -> bool:
+        """Whether a hold at ``now`` (:meth:`hold_for_silent_receiver`) is the same motion for a receiver that
+        heard nothing since ``heard_at`` and one that heard everything: the plan of the last message sent by
+        then has not ended."""
+        last = self._last_sent_by(heard_at)
+        return last is not None and last.planned_until >= now - 1e-9
+
     def hold_for_silent_receiver(self, now: float, heard_at: float) -> None:
         """The receiver's joint states are silent since ``heard_at``: it may have run no message sent since
         (a starved executor; its control loop goes on with the last one it accepted), or every one (only its
@@ -421,7 +430,7 @@ class SafeStream:
         last = self._last_sent_by(heard_at)
         if last is None:
             self.stream.stop(now)
-        elif last.planned_until >= now - 1e-9:
+        elif self.hold_keeps_to_plan(now, heard_at):
             self.stream.stop(last.planned_until + 0.5 * self.point_period)  # its points up to there stay
         else:
             restart = self.grid_time(now)
@@ -429,15 +438,23 @@ class SafeStream:
             self.restart_from(restart, q, v)  # not RUNNING: the stream stops from that state
 
     def resume_heard_receiver(self, now: float, heard_at: float, positions: np.ndarray,
-                              velocities: np.ndarray) -> None:
-        """Joint states are back (the measured ``positions``, ``velocities`` at ``heard_at``): the stream
-        restarts from the measured state, extrapolated to the grid time before ``now``, still stopping;
-        the next :meth:`set_mode` resumes the supervisor's mode."""
+                              velocities: np.ndarray, from_measured: bool = True) -> None:
+        """Joint states are back (the measured ``positions``, ``velocities`` at ``heard_at``): the supervisor's
+        mode applies again. ``from_measured`` (the arm is off the hold's plan): the stream restarts from the
+        measured state, extrapolated to the grid time before ``now``; else it goes on from its own plan, the
+        motion resuming after the point due now (sent already: it stays as the receiver has it)."""
         self.receiver_silent = False
-        restart = self.grid_time(now)
-        q = np.asarray(positions, dtype=float)
-        v = np.asarray(velocities, dtype=float)
-        self.restart_from(restart, q + v * (restart - heard_at), v)
+        if self._requested_mode in (SafetyMode.RUNNING, SafetyMode.REST):
+            self.mode = self._requested_mode
+        if from_measured:
+            restart = self.grid_time(now)
+            q = np.asarray(positions, dtype=float)
+            v = np.asarray(velocities, dtype=float)
+            self.restart_from(restart, q + v * (restart - heard_at), v)  # not RUNNING: stopping from there
+        elif self.mode is SafetyMode.RUNNING:
+            resume = self.grid_time(now) + self.point_period
+            self.stream.resume(resume)
+            self._replan_at = resume
 
     def deviation(self, t: float, measured: np.ndarray, lag_s: float) -> tuple[float, int]:
         """How far measured positions at ``t`` are from what the receiver was commanded: the smallest, over
