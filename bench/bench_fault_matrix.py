@@ -35,8 +35,8 @@ Cases:
   from the planner; for the case's time it relays nothing either way, keeping the last 10 trajectories (a
   reliable subscription's history), then delivers those in order. Figures: how many of them a stock JTC
   rejects (they ended before delivery), and the step its command takes to the last accepted one, sampled at the
-  delivery (a stock JTC has no limit on it), against the arm's last joint state, in rad and in periods of
-  motion at the velocity limit (floor 1; the simulator's own setpoint stage clamps the step, so its
+  delivery (a stock JTC has no limit on it), from the arm's last joint state stamped by then, in rad and in
+  periods of motion at the velocity limit (floor 1; the simulator's own setpoint stage clamps the step, so its
   executed figures do not show it: its "setpoint limited ... held X rad" warnings do).
 
 Every case starts with the operator's release: e-stop false, latched, published before the planner starts.
@@ -290,27 +290,14 @@ class Observer:
         with self.entities:
             self._held, self.starved = [], True
 
-    def feed(self, limits: JointLimits) -> dict[str, Any]:
-        """Deliver the kept trajectories in order and relay again; what a stock JTC does with them at this
-        time: how many it rejects (ended already), and the step to the last one it accepts, sampled now, from
-        the arm's last joint state (rad, and in control periods of motion at the velocity limit)."""
+    def feed(self) -> tuple[float, list[Any]]:
+        """Deliver the kept trajectories in order and relay again; returns the time (bench clock) and them."""
         with self.entities:  # between two spins: no callback relays meanwhile
             now = self.now_s()
             held, self._held, self.starved = self._held, [], False
-            arm = self.latest()
             for message in held:
                 self.sim_trajectory_publisher.publish(message)
-        accepted = [m for m in held if _stamp_s(m) + _seconds(m.points[-1].time_from_start) >= now]
-        out: dict[str, Any] = {"held_trajectories": len(held), "jtc_rejected": len(held) - len(accepted)}
-        if accepted and arm is not None:
-            message = accepted[-1]
-            sample = trajectory_sample(message, now)
-            order = [message.joint_names.index(n) for n in self.names]
-            step = np.abs(sample[order] - arm)
-            periods = step / (limits.velocity[limits.indices(self.names)] * CONTROL_PERIOD_S)
-            j = int(np.argmax(periods))
-            out.update(jtc_step_rad=float(step.max()), jtc_step_periods=float(periods[j]), jtc_step_joint=self.names[j])
-        return out
+        return now, held
 
     def reset(self) -> None:
         with self._lock:
@@ -447,6 +434,27 @@ def trajectory_sample(message: Any, t: float) -> np.ndarray:
     return np.array([np.interp(t, times, positions[:, j]) for j in range(positions.shape[1])])
 
 
+def stock_jtc_figures(held: list[Any], fed_at: float, motion: ExecutedMotion, names: tuple[str, ...],
+                      limits: JointLimits) -> dict[str, Any]:
+    """What a stock JTC does with the ``held`` trajectories delivered at ``fed_at``: how many it rejects (ended
+    already), and the step its command takes to the last one it accepts, sampled then, from the arm's state
+    then (the last joint state stamped at or before it): rad, and control periods of motion at the velocity
+    limit."""
+    accepted = [m for m in held if _stamp_s(m) + _seconds(m.points[-1].time_from_start) >= fed_at]
+    out: dict[str, Any] = {"held_trajectories": len(held), "jtc_rejected": len(held) - len(accepted)}
+    before = np.flatnonzero(motion.stamps <= fed_at)
+    if not accepted or not before.size:
+        return out
+    message = accepted[-1]
+    sample = trajectory_sample(message, fed_at)
+    step = np.abs(sample[[list(message.joint_names).index(n) for n in names]] - motion.positions[before[-1]])
+    periods = step / (limits.velocity[limits.indices(names)] * CONTROL_PERIOD_S)
+    j = int(np.argmax(periods))
+    out.update(jtc_step_rad=float(step.max()), jtc_step_periods=float(periods[j]), jtc_step_joint=names[j],
+               arm_state_age_s=fed_at - float(motion.stamps[before[-1]]))
+    return out
+
+
 # ----- figures ----------------------------------------------------------------------------------------
 
 
@@ -511,7 +519,7 @@ class CaseRun:
     notes: list[str] = field(default_factory=list)
     restart_line = 0
     paused: bool = False
-    jtc: dict[str, Any] = field(default_factory=dict)  # receiver-starved cases: Observer.feed's figures
+    held: list[Any] = field(default_factory=list)  # receiver-starved cases: the trajectories Observer.feed delivered
 
     def signal(self, node: str, sig: signal.Signals) -> None:
         os.killpg(self.graph.procs[node].pid, sig)
@@ -552,8 +560,7 @@ class CaseRun:
             observer.starve()
             self.events["starved"] = observer.now_s()
             time.sleep(case.starve_s)
-            self.jtc = observer.feed(self.limits)
-            self.events["fed"] = observer.now_s()
+            self.events["fed"], self.held = observer.feed()
 
 
     def wait_for_restarted_planner(self, end: float, timeout_s: float = 60.0) -> float:
@@ -682,7 +689,7 @@ def run_case(case: Case, spec: GraphSpec, speech: Path, args: argparse.Namespace
     counts = _log_counts(lines)
     result.update(counts)
     if case.starve_s:
-        result.update(run.jtc)
+        result.update(stock_jtc_figures(run.held, run.events["fed"], motion, observer.names, limits))
         step = result.get("jtc_step_periods", 0.0)  # none accepted: a stock JTC holds where it is
         if step > FLOORS["jtc_step_periods"]:
             missed = f"JTC step {step:.1f} periods"
@@ -753,7 +760,8 @@ def detail(r: dict[str, Any]) -> str:
     if "held_trajectories" in r:
         parts.append(f"stock JTC: {r['jtc_rejected']} of {r['held_trajectories']} held messages rejected, step "
                      + (f"{r['jtc_step_rad']:.3f} rad = {r['jtc_step_periods']:.2f} periods at the velocity limit "
-                        f"({r['jtc_step_joint']})" if "jtc_step_rad" in r else "none (all rejected)"))
+                        f"({r['jtc_step_joint']}; the arm's joint state {r['arm_state_age_s'] * 1e3:.0f} ms old)"
+                        if "jtc_step_rad" in r else "none (all rejected)"))
     return "    " + "; ".join(parts)
 
 
