@@ -16,7 +16,8 @@
   joint_trajectory_controller (whose default forbids a non-zero end velocity) accepts it. The stream
   knows what the receiver executes (:attr:`SafeStream.receiver`): after a stall it restarts from the
   tail's state, and the node's closed loop compares measured joint states with it
-  (:meth:`SafeStream.deviation`) and re-plans from the measured state (:meth:`SafeStream.restart_from`).
+  (:meth:`SafeStream.deviation`) and re-plans from the measured state (:meth:`SafeStream.restart_from`), and
+  holds while they are silent (:meth:`SafeStream.hold_for_silent_receiver`).
 * :class:`ExecutedTrajectory` -- the point sequence a receiver with *replace-the-future* semantics
   executes from a series of chunks (the simulator, joint_trajectory_controller); used by the safety
   check above and by tests that verify what was received.
@@ -207,7 +208,7 @@ class ClockRate:
 
 # ---- the safe stream ------------------------------------------------------------------------------
 #: how long the stream keeps the chunks it sent (by first point), for a receiver whose joint states went
-#: silent up to this long ago (the planner node's hold comes lookahead_s + joint_states_timeout_s after it)
+#: silent up to this long ago (the planner node's hold comes joint_states_timeout_s, at most lookahead_s, after it)
 CHUNK_HISTORY_S = 2.0
 
 
@@ -419,8 +420,9 @@ class SafeStream:
         - held by the end of the plan of the last message sent by ``heard_at`` (the node's timeout is
           shorter than its look-ahead): the plan runs to that point and brakes from there, as that
           message's braking tail does -- the same motion for both receivers;
-        - later (the planner ran late): the stream continues from the state of a receiver that heard
-          nothing since ``heard_at`` (braking on that tail) at the grid time before ``now``."""
+        - later (a check that came late; the closed loop holds then only if the planner itself ran on
+          time): the stream continues from the state of a receiver that heard nothing since ``heard_at``
+          (braking on that tail) at the grid time before ``now``."""
         self.receiver_silent = True
         moving = self.mode in (SafetyMode.RUNNING, SafetyMode.REST)
         if not moving:
@@ -450,7 +452,7 @@ class SafeStream:
             restart = self.grid_time(now)
             q = np.asarray(positions, dtype=float)
             v = np.asarray(velocities, dtype=float)
-            self.restart_from(restart, q + v * (restart - heard_at), v)  # not RUNNING: stopping from there
+            self.restart_from(restart, q + v * (restart - heard_at), v)  # RUNNING plays from it, others stop
         elif self.mode is SafetyMode.RUNNING:
             resume = self.grid_time(now) + self.point_period
             self.stream.resume(resume)
