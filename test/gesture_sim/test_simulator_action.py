@@ -176,11 +176,13 @@ def test_planner_in_action_mode_drives_the_humanoid(simulator: tuple[subprocess.
         output = _stop(planner)
     assert "Traceback" not in output, output
     assert len(client.feedback) >= 200, f"{len(client.feedback)} feedback messages in 30 s:\n{output}"
-    error = np.array([f.error.positions for f in client.feedback[50:]])
-    moved = np.ptp(np.array([f.actual.positions for f in client.feedback]), axis=0).max()
-    assert moved > 0.05, f"the humanoid barely moved ({moved:.3f} rad)"
-    # most of the time (a goal delayed on a starved machine is tracked late: bench_fault_matrix's subject)
-    worst_joint = np.abs(error).max(axis=1)
-    median, p75 = np.percentile(worst_joint, [50, 75])
-    assert median < 0.05 and p75 < 0.1, \
-        f"tracking error between the planner's goals and the measured joints: median {median:.4f}, p75 {p75:.4f} rad"
+    desired = np.array([f.desired.positions for f in client.feedback[50:]])
+    actual = np.array([f.actual.positions for f in client.feedback[50:]])
+    moving = np.flatnonzero(np.ptp(actual, axis=0) > 0.05)
+    assert moving.size > 0, f"the humanoid barely moved ({np.ptp(actual, axis=0).max():.3f} rad)"
+    # most of the time on the goals' plan, and every moving joint follows its goals' course; how closely a
+    # starved machine tracks (goals delivered late, the planner stalled) is measured by bench_fault_matrix
+    median = float(np.median(np.abs(desired - actual).max(axis=1)))
+    assert median < 0.05, f"tracking error between the planner's goals and the measured joints: median {median:.4f}"
+    follows = {joint: float(np.corrcoef(desired[:, joint], actual[:, joint])[0, 1]) for joint in moving}
+    assert min(follows.values()) > 0.8, f"joints that do not follow their goals (correlation by index): {follows}"
