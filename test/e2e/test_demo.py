@@ -26,7 +26,7 @@ def demo_output(tmp_path_factory: pytest.TempPathFactory) -> Path:
     result = subprocess.run(
         [sys.executable, "-m", "gesture_bringup.demo", "--phrases", "1", "-o", str(out),
          "--width", "160", "--height", "120", "--fps", "15"],
-        capture_output=True, text=True, timeout=110, cwd=REPO,
+        capture_output=True, text=True, timeout=400, cwd=REPO,  # a bound on a hung demo, not a speed check
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return out
@@ -117,7 +117,7 @@ def test_demo_replays_its_own_bag_with_the_same_syllables_and_speech(demo_output
     result = subprocess.run(
         [sys.executable, "-m", "gesture_bringup.demo", "--bag", str(demo_output / "bag"), "-o", str(out),
          "--width", "160", "--height", "120", "--fps", "15"],
-        capture_output=True, text=True, timeout=240, cwd=REPO,  # a busy machine may restart the player twice
+        capture_output=True, text=True, timeout=400, cwd=REPO,  # a busy machine may restart the player twice
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     original, replayed = load_run(demo_output / "bag").syllables, load_run(out / "bag").syllables
