@@ -1,6 +1,6 @@
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = "gesture_motion"
 # The character stays in the repository's top-level urdf/ folder (beside its generator); it is installed
@@ -11,6 +11,9 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # the compiled limits-filter recursion (plain C99, no dependencies); optional: without a C compiler the
+    # package runs its numpy path, which computes the same floats
+    ext_modules=[Extension("gesture_motion._kernels", ["gesture_motion/_kernels.c"], optional=True)],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

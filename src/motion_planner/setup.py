@@ -1,4 +1,4 @@
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = "motion_planner"
 
@@ -6,6 +6,9 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # the compiled blend recursion (plain C99, no dependencies); optional: without a C compiler the package
+    # runs its numpy path, the reference, which computes the same to a few ulps
+    ext_modules=[Extension("motion_planner._kernels", ["motion_planner/_kernels.c"], optional=True)],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),

@@ -34,9 +34,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
+
+_kernels: ModuleType | None
+try:  # the compiled filter recursion (_kernels.c, the same floats); absent where no C compiler built it
+    from gesture_motion import _kernels
+except ImportError:
+    _kernels = None
 
 
 class LimitsError(ValueError):
@@ -235,6 +242,11 @@ class LimitsFilter:
         target = np.clip(target, lim.lower, lim.upper)
         feed_forward = np.clip((target - self._last_target) / dt, -lim.velocity, lim.velocity)
         self._last_target = target
+        if _kernels is not None:
+            speed = lim.velocity if max_speed is None else np.minimum(lim.velocity, max_speed)
+            positions, velocities = self._track(target[None, :], feed_forward[None, :],
+                                                np.broadcast_to(speed, target.shape)[None, :], dt)
+            return positions[0], velocities[0]
         error = target - self.positions - feed_forward * dt
         correction = np.sign(error) * np.minimum(np.abs(error) / dt, braking_speed(np.abs(error), lim.acceleration, dt))
         return self._advance(self._bounded_velocity(feed_forward + correction, dt, max_speed), dt)
@@ -269,6 +281,10 @@ class LimitsFilter:
                                -lim.velocity, lim.velocity)
         planned_step = feed_forward * dt
         speeds = np.array([lim.velocity if cap is None else np.minimum(lim.velocity, cap) for cap in caps])
+        if _kernels is not None:
+            positions, velocities = self._track(clamped, feed_forward, speeds, dt)
+            self._last_target = clamped[-1].copy()
+            return positions, velocities
         acc_step = lim.acceleration * dt
         braking = _BrakingSpeeds(lim.acceleration, dt, 3)
         maximum, minimum = np.maximum, np.minimum
@@ -296,10 +312,30 @@ class LimitsFilter:
         self._last_target = clamped[-1].copy()
         return positions, velocities
 
+    def _track(self, clamped: np.ndarray, feed_forward: np.ndarray, speeds: np.ndarray, dt: float,
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """The step recursion in the compiled kernel: rows of clamped targets (n, J), their feed-forward
+        velocities and velocity bounds; returns (positions, velocities) (n, J) and keeps the last state."""
+        assert _kernels is not None
+        lim = self.limits
+        q, v = self.positions.copy(), self.velocities.copy()
+        positions, velocities = np.empty_like(clamped), np.empty_like(clamped)
+        _kernels.track(np.ascontiguousarray(clamped), np.ascontiguousarray(feed_forward),
+                       np.ascontiguousarray(speeds, dtype=float), lim.lower, lim.upper, lim.velocity,
+                       lim.acceleration, float(dt), q, v, positions, velocities)
+        self.positions, self.velocities = q, v
+        return positions, velocities
+
     def stop_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Decelerate every joint toward zero velocity at (at most) its acceleration limit."""
         if not (dt > 0 and math.isfinite(dt)):
             raise LimitsError(f"step period must be a positive number of seconds, got {dt}")
+        if _kernels is not None:
+            lim = self.limits
+            q, v = self.positions.copy(), self.velocities.copy()
+            _kernels.brake(lim.lower, lim.upper, lim.velocity, lim.acceleration, float(dt), q, v)
+            self.positions, self.velocities, self._last_target = q, v, q.copy()
+            return q.copy(), v.copy()
         v = self.velocities
         acc_step = self.limits.acceleration * dt
         desired = np.sign(v) * np.maximum(np.abs(v) - acc_step, 0.0)

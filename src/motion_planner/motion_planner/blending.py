@@ -21,8 +21,15 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
+
+_kernels: ModuleType | None
+try:  # the compiled blend recursion (_kernels.c); absent where no C compiler built it: the numpy path runs
+    from motion_planner import _kernels
+except ImportError:
+    _kernels = None
 
 
 def rotation_angle(quaternions: np.ndarray) -> np.ndarray:
@@ -182,6 +189,72 @@ def limit_steps(previous: np.ndarray, new: np.ndarray, max_angle: float | np.nda
         return np.asarray(new, dtype=float)
     fraction = np.where(angle > limit, limit / np.maximum(angle, 1e-12), 1.0)
     return quat_multiply(_power_at_angle(step, angle, fraction), previous)
+
+
+def robot_view_local(world: np.ndarray, parents: Sequence[int] | np.ndarray, heading_root: int | None) -> np.ndarray:
+    """Parent-relative rotations (..., K, 4) of world ones as the robot sees them: with the rotation of joint
+    ``heading_root`` taken as identity (the robot's fixed pelvis when blending in "heading" space), or
+    unchanged (None)."""
+    if heading_root is not None:
+        world = np.array(world, dtype=float)
+        world[..., heading_root, :] = [0.0, 0.0, 0.0, 1.0]
+    return world_to_local(world, parents)
+
+
+def world_from_robot_view(local: np.ndarray, parents: Sequence[int] | np.ndarray, heading_root: int | None,
+                          root_world: np.ndarray | None) -> np.ndarray:
+    """World rotations (K, 4) of a robot-view pose (:func:`robot_view_local`'s inverse): joint
+    ``heading_root`` keeps ``root_world`` (its tilt is not the robot's to change)."""
+    world = local_to_world(local, parents)
+    if heading_root is not None:
+        assert root_world is not None
+        world[heading_root] = root_world
+    return world
+
+
+def blend_recursion(world: np.ndarray, local: np.ndarray, desired: np.ndarray, step_angles: np.ndarray,
+                    local_limits: np.ndarray | None, parents: Sequence[int] | np.ndarray,
+                    heading_root: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Section 7.4's blend over a run of n frames, the part that runs frame after frame.
+
+    From the last streamed pose (``world``, and ``local``, its :func:`robot_view_local`), each frame ``i``
+    blends toward ``desired[i]`` (K, 4) at ``step_angles[i]`` (``angle(Δd_t)``, K) with
+    :func:`blend_toward`; with ``local_limits`` (n,), each joint's robot-view step is then capped at
+    ``local_limits[i]`` (:func:`limit_steps`; the world pose follows the capped one). Returns the n
+    robot-view poses (n, K, 4) and the last pose (world, local). Runs in the compiled kernel when it is
+    built (``parents[k] < k``), else in numpy (the reference; the same floats to a few ulps).
+    """
+    desired = np.asarray(desired, dtype=float)
+    if _kernels is not None and len(desired):
+        parent_array = np.asarray(parents, dtype=np.int64).reshape(-1)
+        if np.all(parent_array < np.arange(len(parent_array))):
+            world_out, local_out = np.array(world, dtype=float), np.array(local, dtype=float)
+            locals_out = np.empty_like(desired)
+            _kernels.blend_recursion(
+                world_out, local_out, np.ascontiguousarray(desired), np.ascontiguousarray(step_angles, dtype=float),
+                None if local_limits is None else np.ascontiguousarray(local_limits, dtype=float), parent_array,
+                -1 if heading_root is None else int(heading_root), locals_out)
+            return locals_out, world_out, local_out
+    return _blend_recursion_numpy(world, local, desired, step_angles, local_limits, parents, heading_root)
+
+
+def _blend_recursion_numpy(world: np.ndarray, local: np.ndarray, desired: np.ndarray, step_angles: np.ndarray,
+                           local_limits: np.ndarray | None, parents: Sequence[int] | np.ndarray,
+                           heading_root: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`blend_recursion` in numpy, frame by frame."""
+    blended_locals = np.empty_like(desired)
+    for i in range(len(desired)):
+        blended = blend_toward(world, desired[i], step_angles[i])
+        blended_local = robot_view_local(blended, parents, heading_root)
+        if local_limits is not None:
+            limited = limit_steps(local, blended_local, float(local_limits[i]))
+            if limited is not blended_local:
+                blended_local = limited
+                blended = world_from_robot_view(limited, parents, heading_root,
+                                                None if heading_root is None else blended[heading_root])
+        world, local = blended, blended_local
+        blended_locals[i] = blended_local
+    return blended_locals, np.asarray(world, dtype=float), np.asarray(local, dtype=float)
 
 
 class VelocityBlender:

@@ -77,16 +77,14 @@ from scipy.spatial.transform import Rotation
 
 from gesture_motion.limits import JointLimitArrays, LimitsFilter
 from motion_planner.blending import (
-    blend_step,
-    blend_toward,
+    blend_recursion,
     desired_step_angle,
-    limit_steps,
     local_to_world,
     quat_conjugate,
     quat_multiply,
     quat_multiply_conjugate,
+    robot_view_local,
     rotation_angle,
-    world_to_local,
 )
 from motion_planner.joint_map import JointMap
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
@@ -630,19 +628,16 @@ class AnimationStream:
             world = quat_multiply(quat_conjugate(yaw)[:, None, :], world)
         return np.asarray(world)
 
+    @property
+    def _heading_root(self) -> int | None:
+        """The joint the robot's view takes as identity: the pelvis when blending in "heading" space (robot-view
+        joints are then world orientations without the pelvis yaw; the pelvis keeps its tilt)."""
+        return self._root if self.config.blend_space == "heading" else None
+
     def _robot_local(self, world: np.ndarray) -> np.ndarray:
         """Parent-relative rotations (..., K, 4) as the robot sees them: from a fixed pelvis unless blending in
         "world"."""
-        if self.config.blend_space == "heading":
-            world = world.copy()
-            world[..., self._root, :] = [0.0, 0.0, 0.0, 1.0]
-        return world_to_local(world, self.library.joint_parents)
-
-    def _world_from_robot_local(self, local: np.ndarray, root_world: np.ndarray) -> np.ndarray:
-        world = local_to_world(local, self.library.joint_parents)
-        if self.config.blend_space == "heading":  # robot-view joints are world orientations; keep the tilt
-            world[self._root] = root_world
-        return world
+        return robot_view_local(world, self.library.joint_parents, self._heading_root)
 
     def source_joint_positions(self, index: int) -> np.ndarray:
         """(frames, J) robot joint angles of library segment ``index`` as this stream maps it (no blending)."""
@@ -670,16 +665,16 @@ class AnimationStream:
             previous_local = self._robot_local(previous)
         else:
             previous, previous_local = self._desired_previous
-        blended = blend_step(self._world, desired, previous)
-        blended_local = self._robot_local(blended)
         cap = self.config.local_speed_cap
+        local_limit = None
         if cap is not None:
             desired_step = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local)))
-            limited = limit_steps(self._local, blended_local, cap * float(desired_step.max()))
-            if limited is not blended_local:
-                blended_local = limited
-                blended = self._world_from_robot_local(limited, blended[self._root])
-        self._world, self._local = blended, blended_local
+            local_limit = np.array([cap * float(desired_step.max())])
+        # one frame of the block's recursion (compiled or not, both paths compute the same)
+        blended_locals, self._world, self._local = blend_recursion(
+            self._world, self._local, desired[None], desired_step_angle(desired, previous)[None], local_limit,
+            lib.joint_parents, self._heading_root)
+        blended_local = blended_locals[0]
         self._desired_previous = (desired, desired_local)
         # one mapping call for the output and, for the speed governor, the desired frame and its predecessor
         q = self.joint_map.to_joint_positions(np.stack([blended_local, desired_local, previous_local]),
@@ -761,19 +756,9 @@ class AnimationStream:
         cap = self.config.local_speed_cap
         if cap is not None:
             local_steps = rotation_angle(quat_multiply_conjugate(desired_local, previous_local)).max(axis=-1)
-        world, local = self._world, self._local
-        blended_locals = np.empty_like(desired)
-        for i in range(len(times)):
-            blended = blend_toward(world, desired[i], step_angles[i])
-            blended_local = self._robot_local(blended)
-            if cap is not None:
-                limited = limit_steps(local, blended_local, cap * float(local_steps[i]))
-                if limited is not blended_local:
-                    blended_local = limited
-                    blended = self._world_from_robot_local(limited, blended[self._root])
-            world, local = blended, blended_local
-            blended_locals[i] = blended_local
-        self._world, self._local = world, local
+        blended_locals, self._world, self._local = blend_recursion(
+            self._world, self._local, desired, step_angles, None if cap is None else cap * local_steps,
+            lib.joint_parents, self._heading_root)
         self._desired_previous = (desired[-1], desired_local[-1])
         n = len(times)
         q = self.joint_map.to_joint_positions(np.concatenate([blended_locals, desired_local, previous_local]),
