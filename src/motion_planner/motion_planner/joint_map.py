@@ -83,6 +83,13 @@ class JointMap:
             raise JointMapError(f"{source}: limits cover {list(limits.names)}, joints are {list(self.joint_names)}")
         self._axes_rot = Rotation.from_matrix(self.axes)
         self._axes_quat = np.asarray(self._axes_rot.as_quat())
+        # A q A^-1 turns q's axis by the axes matrix and keeps its angle: for a signed permutation (what
+        # from_dict builds) that is a reordering with signs, exact and a few numpy calls cheaper per block
+        order = np.argmax(np.abs(self.axes), axis=1)
+        signs = self.axes[np.arange(3), order]
+        self._axes_permutation: tuple[np.ndarray, np.ndarray] | None = (
+            (np.append(order, 3), np.append(signs, 1.0))
+            if np.array_equal(np.abs(self.axes), np.eye(3)[order]) and np.all(np.abs(signs) == 1.0) else None)
         # precomputed index tables so one call maps a whole pose with a handful of numpy operations
         self._sources = tuple(dict.fromkeys(r.source for r in self.rules))
         self._column_cache: dict[tuple[str, ...], np.ndarray] = {}
@@ -161,7 +168,11 @@ class JointMap:
         flat = local.reshape(-1, local.shape[-2], 4)
         columns = self._columns(tuple(joint_names))
         # every source joint at once, expressed in robot axes: A q A^-1
-        quat = quat_multiply(quat_multiply(self._axes_quat, flat[:, columns]), quat_conjugate(self._axes_quat))
+        if self._axes_permutation is not None:
+            order, signs = self._axes_permutation
+            quat = flat[:, columns][..., order] * signs
+        else:
+            quat = quat_multiply(quat_multiply(self._axes_quat, flat[:, columns]), quat_conjugate(self._axes_quat))
         out = np.empty((flat.shape[0], len(self.rules)))
         for sequence, (rule_idx, source_idx, angle_idx) in self._euler_groups.items():
             angles = intrinsic_euler(quat[:, source_idx], sequence)
@@ -182,28 +193,44 @@ class JointMap:
 
     def to_rotations(self, joint_positions: np.ndarray, joint_names: Sequence[str],
                      base_local: np.ndarray) -> np.ndarray:
-        """(K, 4) local rotations reproducing ``joint_positions`` (J,); joints without rules keep ``base_local``."""
-        q = np.asarray(joint_positions, dtype=float)
+        """(K, 4) local rotations reproducing ``joint_positions`` (J,); joints without rules keep ``base_local``.
+
+        A source joint with Euler rules gets the intrinsic rotation of its angles (unset ones 0), one with
+        hinge rules the product of its twists in rule order; both turned back from robot axes (A^-1 R A)."""
+        values = (np.asarray(joint_positions, dtype=float) - self._offsets) / self._signs
+        robot = np.tile([0.0, 0.0, 0.0, 1.0], (len(self._sources), 1))
+        for sequence, (rule_idx, source_idx, angle_idx) in self._euler_groups.items():
+            angles = np.zeros((len(self._sources), 3))
+            angles[source_idx, angle_idx] = values[rule_idx]
+            sources = np.unique(source_idx)
+            robot[sources] = _intrinsic_euler_quaternions(angles[sources], sequence)
+        euler_sources = {int(k) for _, source_idx, _ in self._euler_groups.values() for k in source_idx}
+        for rule, source, axis in zip(self._twist_rules, self._twist_sources, self._twist_axes, strict=True):
+            if int(source) not in euler_sources:  # a joint with Euler rules takes its rotation from them alone
+                half = 0.5 * values[rule]
+                robot[source] = quat_multiply(robot[source], np.append(np.sin(half) * axis, np.cos(half)))
+        if self._axes_permutation is not None:
+            order, signs = self._axes_permutation
+            source_axes = np.empty_like(robot)
+            source_axes[:, order] = robot * signs
+        else:
+            source_axes = quat_multiply(quat_multiply(quat_conjugate(self._axes_quat), robot), self._axes_quat)
         result = np.asarray(base_local, dtype=float).copy()
-        by_source: dict[str, list[tuple[JointRule, float]]] = {}
-        for rule, value in zip(self.rules, q, strict=True):
-            by_source.setdefault(rule.source, []).append((rule, (value - rule.offset) / rule.sign))
-        for source, entries in by_source.items():
-            k = list(joint_names).index(source)
-            euler_rules = [(r, a) for r, a in entries if r.euler is not None]
-            if euler_rules:
-                sequence = euler_rules[0][0].euler
-                angles = np.zeros(3)
-                for r, a in euler_rules:
-                    angles[r.index] = a
-                rotation = Rotation.from_euler(str(sequence), angles)
-            else:
-                rotation = Rotation.identity()
-                for r, a in entries:
-                    assert r.axis is not None
-                    rotation = rotation * Rotation.from_rotvec(a * r.axis)
-            result[k] = (self._axes_rot.inv() * rotation * self._axes_rot).as_quat()
+        result[self._columns(tuple(joint_names))] = source_axes
         return result
+
+
+def _intrinsic_euler_quaternions(angles: np.ndarray, sequence: str) -> np.ndarray:
+    """(N, 4) quaternions of intrinsic rotations ``R_i(a) R_j(b) R_k(c)`` for angles (N, 3) and ``sequence``
+    (e.g. "XYZ"): the product of the three elementary rotations, as scipy's ``from_euler(sequence)``."""
+    result = np.tile([0.0, 0.0, 0.0, 1.0], (len(angles), 1))
+    for column, axis in enumerate(sequence):
+        half = 0.5 * angles[:, column]
+        elementary = np.zeros((len(angles), 4))
+        elementary[:, "XYZ".index(axis)] = np.sin(half)
+        elementary[:, 3] = np.cos(half)
+        result = quat_multiply(result, elementary)
+    return result
 
 
 def intrinsic_euler(quaternions: np.ndarray, sequence: str) -> np.ndarray:
@@ -214,22 +241,26 @@ def intrinsic_euler(quaternions: np.ndarray, sequence: str) -> np.ndarray:
     identical to scipy's ``as_euler(sequence)`` away from gimbal lock (checked in the tests).
     """
     x, y, z, w = np.moveaxis(np.asarray(quaternions, dtype=float), -1, 0)
-    m = np.empty((*x.shape, 3, 3))
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y - z * w)
-    m[..., 0, 2] = 2 * (x * z + y * w)
-    m[..., 1, 0] = 2 * (x * y + z * w)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z - x * w)
-    m[..., 2, 0] = 2 * (x * z - y * w)
-    m[..., 2, 1] = 2 * (y * z + x * w)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
     i, j, k = ("XYZ".index(c) for c in sequence)
     s = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
-    b = np.arcsin(np.clip(s * m[..., i, k], -1.0, 1.0))
-    a = np.arctan2(-s * m[..., j, k], m[..., k, k])
-    c = np.arctan2(-s * m[..., i, j], m[..., i, i])
+    # only the five entries of R the angles read (it runs on every planned block)
+    b = np.arcsin(np.clip(s * _rotation_entry(x, y, z, w, i, k), -1.0, 1.0))
+    a = np.arctan2(-s * _rotation_entry(x, y, z, w, j, k), _rotation_entry(x, y, z, w, k, k))
+    c = np.arctan2(-s * _rotation_entry(x, y, z, w, i, j), _rotation_entry(x, y, z, w, i, i))
     return np.stack([a, b, c], axis=-1)
+
+
+def _rotation_entry(x: np.ndarray, y: np.ndarray, z: np.ndarray, w: np.ndarray, row: int, column: int) -> np.ndarray:
+    """Entry (row, column) of the rotation matrix of unit quaternions (x, y, z, w)."""
+    if row == column:
+        a, b = [(y, z), (x, z), (x, y)][row]
+        return np.asarray(1 - 2 * (a * a + b * b))
+    # off the diagonal: 2 (u v +- t w), (u, v) the two axes, t the third, + when (row, column) is cyclic
+    u, v = (x, y, z)[min(row, column)], (x, y, z)[max(row, column)]
+    t = (x, y, z)[3 - row - column]
+    if (row, column) in ((1, 0), (0, 2), (2, 1)):
+        return np.asarray(2 * (u * v + t * w))
+    return np.asarray(2 * (u * v - t * w))
 
 
 def _axes_matrix(raw: Any, source: str) -> np.ndarray:

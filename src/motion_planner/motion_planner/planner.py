@@ -624,7 +624,7 @@ class AnimationStream:
         if self.config.blend_space == "pelvis":
             world = quat_multiply(quat_conjugate(world[:, self._root])[:, None, :], world)
         elif self.config.blend_space == "heading":
-            yaw = np.stack([yaw_quaternion(root, self._up, self._forward) for root in world[:, self._root]])
+            yaw = yaw_quaternions(world[:, self._root], self._up, self._forward)
             world = quat_multiply(quat_conjugate(yaw)[:, None, :], world)
         return np.asarray(world)
 
@@ -828,13 +828,10 @@ def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float
     return np.where(interpolate[:, None, None], blended, q0)
 
 
-def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
-    """(4,) rotation about ``up`` that turns ``forward`` to the heading of orientation ``root``.
-
-    Computed on Python floats: called once per streamed point, where numpy's per-call overhead on
-    3-vectors (np.cross) cost ~0.15 ms.
-    """
-    x, y, z, w = (float(c) for c in root)
+def yaw_quaternions(roots: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """(N, 4) rotations about ``up`` that turn ``forward`` to the heading of each orientation ``roots`` (N, 4)
+    (identity where the heading is vertical). One pass over a planned block's frames."""
+    x, y, z, w = (np.asarray(roots, dtype=float)[:, c] for c in range(4))
     ux, uy, uz = (float(c) for c in up)
     fx, fy, fz = (float(c) for c in forward)
     # rotate ``forward`` by ``root``: v' = v + w t + u x t with t = 2 u x v, u = (x, y, z)
@@ -844,12 +841,11 @@ def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.
     hz = fz + w * tz + (x * ty - y * tx)
     along_up = hx * ux + hy * uy + hz * uz
     hx, hy, hz = hx - along_up * ux, hy - along_up * uy, hz - along_up * uz
-    if math.sqrt(hx * hx + hy * hy + hz * hz) < 1e-9:
-        return np.array([0.0, 0.0, 0.0, 1.0])
     cross_x, cross_y, cross_z = fy * hz - fz * hy, fz * hx - fx * hz, fx * hy - fy * hx
-    yaw = math.atan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz)
-    half_sin = math.sin(yaw / 2)
-    return np.array([ux * half_sin, uy * half_sin, uz * half_sin, math.cos(yaw / 2)])
+    yaw = np.arctan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz)
+    yaw = np.where(np.sqrt(hx * hx + hy * hy + hz * hz) < 1e-9, 0.0, yaw)
+    half_sin = np.sin(yaw / 2)
+    return np.stack([ux * half_sin, uy * half_sin, uz * half_sin, np.cos(yaw / 2)], axis=-1)
 
 
 def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:
