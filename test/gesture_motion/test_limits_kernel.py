@@ -38,8 +38,10 @@ def test_compiled_filter_gives_the_numpy_floats_bit_for_bit(seed: int, monkeypat
         pytest.skip("gesture_motion._kernels is not built (no C compiler at install time): only numpy exists")
     rng = np.random.default_rng(100 + seed)
     joints = 7
-    limits = JointLimitArrays(tuple(f"j{k}" for k in range(joints)), -rng.uniform(0.3, 2, joints),
-                              rng.uniform(0.3, 2, joints), rng.uniform(0.5, 4, joints), rng.uniform(2, 30, joints))
+    table = np.stack([-rng.uniform(0.3, 2, joints), rng.uniform(0.3, 2, joints), rng.uniform(0.5, 4, joints),
+                      rng.uniform(2, 30, joints)], axis=1)  # columns: the limits are strided views, as in the sim
+    limits = JointLimitArrays(tuple(f"j{k}" for k in range(joints)), *table.T)
+    assert not limits.lower.flags.c_contiguous
     compiled = _run(limits, seed)
     with monkeypatch.context() as patch:
         patch.setattr(limits_module, "_kernels", None)

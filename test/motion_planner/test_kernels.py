@@ -8,10 +8,11 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from gesture_motion import limits as limits_module
 from gesture_motion.limits import check_trajectory
-from motion_planner import blending
+from motion_planner import blending, joint_map
 from motion_planner.blending import blend_recursion, desired_step_angle, robot_view_local
 from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig, library_worlds_at
@@ -26,6 +27,7 @@ def _compiled_and_numpy(monkeypatch: pytest.MonkeyPatch, run: Callable[[], objec
     compiled = run()
     with monkeypatch.context() as patch:
         patch.setattr(blending, "_kernels", None)
+        patch.setattr(joint_map, "_kernels", None)
         patch.setattr(limits_module, "_kernels", None)
         reference = run()
     return compiled, reference
@@ -89,6 +91,22 @@ def test_compiled_stream_streams_the_numpy_points_within_the_limits(make_library
     assert np.ptp(q, axis=0).max() > 0.2  # it gestured
     stream_limits = AnimationStream(library, CHARACTER, None, config, 0.0).limits
     assert check_trajectory(stream_limits, np.vstack([CHARACTER.rest_pose, q]), 0.01) == []
+
+
+@pytest.mark.parametrize("name", ["character", "arm6"])
+def test_compiled_joint_angles_are_the_numpy_ones(make_library: Callable[..., SegmentLibrary],
+                                                  monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    """Euler and hinge (twist) rules, signs and offsets, on a library's frames and on random rotations (twists
+    past +-pi: the wrap-around)."""
+    library = make_library(2, n_takes=2, frames_per_take=240)
+    frames = library.local_rotations
+    random = Rotation.random(len(frames) * frames.shape[1], random_state=4).as_quat().reshape(frames.shape)
+    mapping = load_joint_map(name)
+    for rotations in (frames, random):
+        compiled, reference = _compiled_and_numpy(
+            monkeypatch, lambda rotations=rotations: mapping.to_joint_positions(rotations, library.joint_names))
+        np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)  # type: ignore[arg-type]
+    assert np.abs(compiled).max() > 3.0  # type: ignore[arg-type]
 
 
 def test_compiled_blend_recursion_refuses_bad_shapes() -> None:

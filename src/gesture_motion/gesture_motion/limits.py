@@ -196,6 +196,9 @@ class LimitsFilter:
             raise LimitsError(f"initial velocities: expected {n} finite values, got {v}")
         self.velocities = np.clip(v, -limits.velocity, limits.velocity)
         self._last_target = self.positions.copy()
+        # the limits as the compiled kernel reads them (contiguous float64; limit arrays may be views)
+        self._kernel_limits = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+            limits.lower, limits.upper, limits.velocity, limits.acceleration))
 
     def reset(self, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
         self.__init__(self.limits, positions, velocities)  # type: ignore[misc]
@@ -317,12 +320,11 @@ class LimitsFilter:
         """The step recursion in the compiled kernel: rows of clamped targets (n, J), their feed-forward
         velocities and velocity bounds; returns (positions, velocities) (n, J) and keeps the last state."""
         assert _kernels is not None
-        lim = self.limits
         q, v = self.positions.copy(), self.velocities.copy()
         positions, velocities = np.empty_like(clamped), np.empty_like(clamped)
         _kernels.track(np.ascontiguousarray(clamped), np.ascontiguousarray(feed_forward),
-                       np.ascontiguousarray(speeds, dtype=float), lim.lower, lim.upper, lim.velocity,
-                       lim.acceleration, float(dt), q, v, positions, velocities)
+                       np.ascontiguousarray(speeds, dtype=float), *self._kernel_limits, float(dt), q, v, positions,
+                       velocities)
         self.positions, self.velocities = q, v
         return positions, velocities
 
@@ -331,9 +333,8 @@ class LimitsFilter:
         if not (dt > 0 and math.isfinite(dt)):
             raise LimitsError(f"step period must be a positive number of seconds, got {dt}")
         if _kernels is not None:
-            lim = self.limits
             q, v = self.positions.copy(), self.velocities.copy()
-            _kernels.brake(lim.lower, lim.upper, lim.velocity, lim.acceleration, float(dt), q, v)
+            _kernels.brake(*self._kernel_limits, float(dt), q, v)
             self.positions, self.velocities, self._last_target = q, v, q.copy()
             return q.copy(), v.copy()
         v = self.velocities

@@ -1,6 +1,7 @@
-/* Compiled inner loop of the planner's animation stream: section 7.4's velocity-based blend over a run of
+/* Compiled inner loops of the planner's animation stream: section 7.4's velocity-based blend over a run of
  * frames (blending.blend_recursion), where each frame depends on the one before and numpy's per-call
- * overhead on (K, 4) quaternion arrays costs far more than the arithmetic (~40 numpy calls per frame).
+ * overhead on (K, 4) quaternion arrays costs far more than the arithmetic (~40 numpy calls per frame); and
+ * the joint map's angles of a block's frames (joint_map.JointMap.to_joint_positions, ~30 numpy calls).
  *
  * It computes what blending.py's numpy code does, operation for operation (the Hamilton product's terms
  * and signs in the order of its tables, IEEE double, no fast-math); only sin/cos/atan2 come from the C
@@ -212,14 +213,118 @@ release:
     return result;
 }
 
+/* ---- robot joint angles of a block's frames (joint_map.JointMap.to_joint_positions) ---------------- */
+
+/* entry (row, column) of the rotation matrix of unit quaternion q (joint_map._rotation_entry's formulas) */
+static double rotation_entry(const double *q, int row, int column) {
+    double x = q[0], y = q[1], z = q[2], w = q[3];
+    if (row == column) {
+        double a = row == 0 ? y : x, b = row == 2 ? y : z;
+        return 1 - 2 * (a * a + b * b);
+    }
+    const double xyz[3] = {x, y, z};
+    double u = xyz[row < column ? row : column], v = xyz[row < column ? column : row], t = xyz[3 - row - column];
+    int cyclic = (row == 1 && column == 0) || (row == 0 && column == 2) || (row == 2 && column == 1);
+    return cyclic ? 2 * (u * v + t * w) : 2 * (u * v - t * w);
+}
+
+/* numpy's float remainder (the sign of the divisor) */
+static double np_remainder(double a, double b) {
+    double mod = fmod(a, b);
+    if (mod != 0 && ((b < 0) != (mod < 0))) mod += b;
+    return mod;
+}
+
+/* joint_angles(local, columns, axes_order, axes_signs, rules, twist_axes, signs, offsets, out)
+ *
+ * local: (N, K, 4) report-joint local rotations; columns: int64 (S,) the K index of each source joint;
+ * axes_order (4,) int64 and axes_signs (4,): the robot-axes conjugation as a signed permutation; rules: int64
+ * (R, 6) per robot joint [source, kind (0 Euler, 1 twist), i, j, k (the Euler sequence's axes), angle];
+ * twist_axes (R, 3); signs, offsets (R,); out: (N, R) joint angles. */
+static PyObject *joint_angles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "joint_angles: expected 9 arguments");
+        return NULL;
+    }
+    Py_buffer bufs[9];
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 9; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (got == 8 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[got], &bufs[got], flags) < 0) goto release;
+    }
+    {
+        Py_ssize_t sources = bufs[1].len / (Py_ssize_t)sizeof(int64_t);
+        Py_ssize_t rules = bufs[6].len / (Py_ssize_t)sizeof(double);
+        Py_ssize_t frames = rules ? bufs[8].len / ((Py_ssize_t)sizeof(double) * rules) : 0;
+        Py_ssize_t joints = frames ? bufs[0].len / ((Py_ssize_t)sizeof(double) * 4 * frames) : 0;
+        int bad = bufs[1].itemsize != 8 || bufs[2].itemsize != 8 || bufs[4].itemsize != 8 ||
+                  bufs[2].len != 4 * 8 || bufs[3].len != 4 * 8 || bufs[4].len != rules * 6 * 8 ||
+                  bufs[5].len != rules * 3 * 8 || bufs[7].len != rules * 8 ||
+                  bufs[0].len != frames * joints * 4 * 8 || bufs[8].len != frames * rules * 8;
+        const int64_t *columns = bufs[1].buf, *order = bufs[2].buf, *rule = bufs[4].buf;
+        for (Py_ssize_t s = 0; s < sources && !bad; s++) bad = columns[s] < 0 || columns[s] >= joints;
+        for (int c = 0; c < 4 && !bad; c++) bad = order[c] < 0 || order[c] > 3;
+        for (Py_ssize_t r = 0; r < rules && !bad; r++) {
+            const int64_t *e = rule + 6 * r;
+            bad = e[0] < 0 || e[0] >= sources || e[1] < 0 || e[1] > 1 || e[5] < 0 || e[5] > 2;
+            for (int a = 2; a < 5 && !bad; a++) bad = e[a] < 0 || e[a] > 2;
+        }
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "joint_angles: expected float64 local (N, K, 4) and out (N, R), int64 "
+                                              "columns (S,) in [0, K), axes order (4,), rules (R, 6)");
+            goto release;
+        }
+        const double *local = bufs[0].buf, *axes_signs = bufs[3].buf, *twist_axes = bufs[5].buf;
+        const double *signs = bufs[6].buf, *offsets = bufs[7].buf;
+        double *out = bufs[8].buf;
+        const double pi = 3.141592653589793;
+        for (Py_ssize_t n = 0; n < frames; n++) {
+            for (Py_ssize_t r = 0; r < rules; r++) {
+                const int64_t *e = rule + 6 * r;
+                const double *source = local + (n * joints + columns[e[0]]) * 4;
+                double q[4];
+                for (int c = 0; c < 4; c++) q[c] = source[order[c]] * axes_signs[c];
+                double angle;
+                if (e[1] == 0) {
+                    int i = (int)e[2], j = (int)e[3], k = (int)e[4];
+                    int cyclic = (i == 0 && j == 1 && k == 2) || (i == 1 && j == 2 && k == 0) || (i == 2 && j == 0 && k == 1);
+                    double s = cyclic ? 1.0 : -1.0;
+                    if (e[5] == 1) {
+                        double sine = s * rotation_entry(q, i, k);
+                        angle = asin(sine < -1.0 ? -1.0 : sine > 1.0 ? 1.0 : sine);
+                    } else if (e[5] == 0) {
+                        angle = atan2(-s * rotation_entry(q, j, k), rotation_entry(q, k, k));
+                    } else {
+                        angle = atan2(-s * rotation_entry(q, i, j), rotation_entry(q, i, i));
+                    }
+                } else {
+                    const double *axis = twist_axes + 3 * r;
+                    double along = q[0] * axis[0] + q[1] * axis[1] + q[2] * axis[2];
+                    angle = np_remainder(2.0 * atan2(along, q[3]) + pi, 2 * pi) - pi;
+                }
+                out[n * rules + r] = angle * signs[r] + offsets[r];
+            }
+        }
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+release:
+    for (int b = 0; b < got; b++) PyBuffer_Release(&bufs[b]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"blend_recursion", (PyCFunction)(void (*)(void))blend_recursion, METH_FASTCALL,
      "Section 7.4's blend with the local step cap over a run of frames (blending.blend_recursion)."},
+    {"joint_angles", (PyCFunction)(void (*)(void))joint_angles, METH_FASTCALL,
+     "Robot joint angles of a block of report-joint rotations (joint_map.JointMap.to_joint_positions)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_kernels",
-                                    "Compiled inner loop of motion_planner.blending (see _kernels.c).", -1, methods,
+                                    "Compiled inner loops of motion_planner.blending and joint_map (see _kernels.c).", -1, methods,
                                     NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -21,15 +21,10 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
-from types import ModuleType
 
 import numpy as np
 
-_kernels: ModuleType | None
-try:  # the compiled blend recursion (_kernels.c); absent where no C compiler built it: the numpy path runs
-    from motion_planner import _kernels
-except ImportError:
-    _kernels = None
+from motion_planner.compiled import kernels as _kernels
 
 
 def rotation_angle(quaternions: np.ndarray) -> np.ndarray:

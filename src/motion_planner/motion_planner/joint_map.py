@@ -46,6 +46,7 @@ from scipy.spatial.transform import Rotation
 
 from gesture_motion.limits import JointLimitArrays
 from motion_planner.blending import quat_conjugate, quat_multiply
+from motion_planner.compiled import kernels as _kernels
 from motion_planner.segment_library import REPORT_PARENTS
 
 
@@ -107,6 +108,12 @@ class JointMap:
         self._twist_axes = np.array([self.rules[j].axis for j in twist]).reshape(-1, 3)
         self._signs = np.array([r.sign for r in self.rules])
         self._offsets = np.array([r.offset for r in self.rules])
+        # the same rules as one table for the compiled kernel: [source, kind (0 Euler, 1 twist), i, j, k, angle]
+        self._kernel_rules = np.array(
+            [[self._sources.index(r.source), 0, *("XYZ".index(c) for c in r.euler), r.index] if r.euler is not None
+             else [self._sources.index(r.source), 1, 0, 0, 0, 0] for r in self.rules], dtype=np.int64).reshape(-1, 6)
+        self._kernel_axes = np.array([r.axis if r.axis is not None else np.zeros(3) for r in self.rules],
+                                     dtype=float).reshape(-1, 3)
 
     # ---- reading -----------------------------------------------------------------------------------
     @classmethod
@@ -167,6 +174,12 @@ class JointMap:
         batch = local.shape[:-2]
         flat = local.reshape(-1, local.shape[-2], 4)
         columns = self._columns(tuple(joint_names))
+        if _kernels is not None and self._axes_permutation is not None and len(self.rules):
+            order, signs = self._axes_permutation
+            angles = np.empty((flat.shape[0], len(self.rules)))
+            _kernels.joint_angles(np.ascontiguousarray(flat), columns.astype(np.int64), order.astype(np.int64), signs,
+                                  self._kernel_rules, self._kernel_axes, self._signs, self._offsets, angles)
+            return angles.reshape(*batch, len(self.rules))
         # every source joint at once, expressed in robot axes: A q A^-1
         if self._axes_permutation is not None:
             order, signs = self._axes_permutation

@@ -55,7 +55,7 @@ from gesture_ros.stamps import NS_PER_S
 from gesture_ros.throttle import ThrottledWarnings
 from motion_planner.joint_map import load_joint_map
 from motion_planner.node_parameters import PARAMETERS, STARTUP_ERRORS, estop_state_path, load_library, stream_session
-from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_message
+from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_cdr, trajectory_message
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import HorizonRejected, check_parameter_reading
 from motion_planner.watchdog import persist_estop
@@ -225,10 +225,10 @@ class MotionPlannerNode(ParameterNode):
         chunk = self.session.tick(now)
         if chunk is None:
             return math.nan
-        message = trajectory_message(chunk, self.joint_map.joint_names, self.epoch_ns)
-        if self.action_client is None:
-            self.publisher.publish(message)
+        if self.action_client is None:  # serialised directly: no message object per point
+            self.publisher.publish(trajectory_cdr(chunk, self.joint_map.joint_names, self.epoch_ns))
         elif self.action_client.server_is_ready():
+            message = trajectory_message(chunk, self.joint_map.joint_names, self.epoch_ns)
             self.action_client.send_goal_async(FollowJointTrajectory.Goal(trajectory=message))
         else:
             self.warnings.warn("action", "action server follow_joint_trajectory is not available; not sending", now)

@@ -6,7 +6,8 @@ reading), as :class:`motion_planner.trajectory_stream.SafeStream` counts them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import struct
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -34,6 +35,49 @@ def trajectory_message(chunk: Chunk, joint_names: tuple[str, ...], epoch_ns: int
         points.append(point)
     message.points = points
     return message
+
+
+def trajectory_cdr(chunk: Chunk, joint_names: Sequence[str], epoch_ns: int) -> bytes:
+    """:func:`trajectory_message` serialised as a publisher sends it (CDR, little endian): what
+    ``Publisher.publish`` takes as bytes without building a message object per point and converting it
+    (~20 us per point, 100 points per second of stream). ``deserialize_message`` of it equals the message
+    (test_ros_messages.py)."""
+    out = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR, little endian; alignment counts after it
+
+    def align(size: int) -> None:
+        out.extend(bytes(-(len(out) - 4) % size))
+
+    def string(text: str) -> None:
+        data = text.encode()
+        align(4)
+        out.extend(struct.pack("<I", len(data) + 1))
+        out.extend(data + b"\x00")
+
+    first = float(chunk.times[0])
+    stamp_ns = max(0, epoch_ns + round(first * NS_PER_S))
+    out.extend(struct.pack("<iI", *divmod(stamp_ns, NS_PER_S)))  # header.stamp
+    string("")  # header.frame_id
+    align(4)
+    out.extend(struct.pack("<I", len(joint_names)))
+    for name in joint_names:
+        string(name)
+    positions = np.ascontiguousarray(chunk.positions, dtype="<f8")
+    velocities = np.ascontiguousarray(chunk.velocities, dtype="<f8")
+    joints = positions.shape[1]
+    align(4)
+    out.extend(struct.pack("<I", len(chunk.times)))
+    count = struct.pack("<I", joints)
+    for k, t in enumerate(chunk.times.tolist()):
+        for values in (positions[k], velocities[k]):
+            align(4)
+            out.extend(count)
+            if joints:
+                align(8)
+                out.extend(values.tobytes())
+        align(4)
+        # accelerations and effort empty, then time_from_start as trajectory_message rounds it
+        out.extend(struct.pack("<IIiI", 0, 0, *divmod(round(max(0.0, t - first) * NS_PER_S), NS_PER_S)))
+    return bytes(out)
 
 
 def horizon_arrays(message: MotionHorizon, epoch_ns: int) -> tuple[np.ndarray, np.ndarray, float, float]:
