@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from gesture_motion import limits as limits_module
 from gesture_motion.limits import check_trajectory
-from motion_planner import blending, joint_map
+from motion_planner import blending, joint_map, planner
 from motion_planner.blending import blend_recursion, desired_step_angle, robot_view_local
 from motion_planner.joint_map import load_joint_map
 from motion_planner.planner import AnimationStream, PlannerConfig, library_worlds_at
@@ -28,6 +28,7 @@ def _compiled_and_numpy(monkeypatch: pytest.MonkeyPatch, run: Callable[[], objec
     with monkeypatch.context() as patch:
         patch.setattr(blending, "_kernels", None)
         patch.setattr(joint_map, "_kernels", None)
+        patch.setattr(planner, "_kernels", None)
         patch.setattr(limits_module, "_kernels", None)
         reference = run()
     return compiled, reference
@@ -107,6 +108,24 @@ def test_compiled_joint_angles_are_the_numpy_ones(make_library: Callable[..., Se
             monkeypatch, lambda rotations=rotations: mapping.to_joint_positions(rotations, library.joint_names))
         np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)  # type: ignore[arg-type]
     assert np.abs(compiled).max() > 3.0  # type: ignore[arg-type]
+
+
+def test_compiled_block_frames_and_headings_are_the_numpy_ones(make_library: Callable[..., SegmentLibrary],
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """library_worlds_at (stored and interpolated frames, offsets past both ends) and yaw_quaternions (vertical
+    headings included)."""
+    library = make_library(4, n_takes=2, frames_per_take=240)
+    rng = np.random.default_rng(5)
+    frames = [(int(rng.integers(library.n_segments)), float(t)) for t in rng.uniform(-0.2, 2.0, 400)]
+    frames += [(2, 0.0), (2, 3 * library.frame_time), (2, 99.0)]
+    roots = Rotation.random(300, random_state=6).as_quat()
+    roots[:3] = [[0.0, 0.0, 0.0, 1.0], [np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)], [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)]]
+    up, forward = np.eye(3)[2], np.eye(3)[1]
+    compiled, reference = _compiled_and_numpy(monkeypatch, lambda: (
+        library_worlds_at(library, frames), planner.yaw_quaternions(roots, up, forward)))
+    for got, expected in zip(compiled, reference, strict=True):  # type: ignore[call-overload]
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    assert np.abs(compiled[1][:, 3]).min() < 0.5  # type: ignore[index]  # headings all round
 
 
 def test_compiled_blend_recursion_refuses_bad_shapes() -> None:

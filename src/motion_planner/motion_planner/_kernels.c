@@ -315,9 +315,143 @@ release:
     return result;
 }
 
+/* yaw_quaternions(roots, up, forward, out): planner.yaw_quaternions, the rotation about `up` that turns
+ * `forward` to the heading of each orientation roots (N, 4) (identity where the heading is vertical), in its
+ * order of operations. */
+static PyObject *yaw_quaternions(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "yaw_quaternions: expected 4 arguments");
+        return NULL;
+    }
+    Py_buffer bufs[4];
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 4; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (got == 3 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[got], &bufs[got], flags) < 0) goto release;
+    }
+    if (bufs[1].len != 3 * 8 || bufs[2].len != 3 * 8 || bufs[0].len != bufs[3].len || bufs[0].len % 32 ||
+        bufs[0].itemsize != 8 || bufs[3].itemsize != 8) {
+        PyErr_SetString(PyExc_ValueError, "yaw_quaternions: expected float64 roots and out (N, 4), up and forward (3,)");
+        goto release;
+    }
+    {
+        const double *roots = bufs[0].buf, *up = bufs[1].buf, *forward = bufs[2].buf;
+        double *out = bufs[3].buf;
+        double ux = up[0], uy = up[1], uz = up[2], fx = forward[0], fy = forward[1], fz = forward[2];
+        for (Py_ssize_t n = 0; n < bufs[0].len / 32; n++) {
+            double x = roots[4 * n], y = roots[4 * n + 1], z = roots[4 * n + 2], w = roots[4 * n + 3];
+            /* rotate `forward` by the root: v' = v + w t + u x t with t = 2 u x v, u = (x, y, z) */
+            double tx = 2.0 * (y * fz - z * fy), ty = 2.0 * (z * fx - x * fz), tz = 2.0 * (x * fy - y * fx);
+            double hx = fx + w * tx + (y * tz - z * ty);
+            double hy = fy + w * ty + (z * tx - x * tz);
+            double hz = fz + w * tz + (x * ty - y * tx);
+            double along_up = hx * ux + hy * uy + hz * uz;
+            hx = hx - along_up * ux;
+            hy = hy - along_up * uy;
+            hz = hz - along_up * uz;
+            double cross_x = fy * hz - fz * hy, cross_y = fz * hx - fx * hz, cross_z = fx * hy - fy * hx;
+            double yaw = atan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz);
+            if (sqrt(hx * hx + hy * hy + hz * hz) < 1e-9) yaw = 0.0;
+            double half_sin = sin(yaw / 2);
+            out[4 * n] = ux * half_sin;
+            out[4 * n + 1] = uy * half_sin;
+            out[4 * n + 2] = uz * half_sin;
+            out[4 * n + 3] = cos(yaw / 2);
+        }
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+release:
+    for (int b = 0; b < got; b++) PyBuffer_Release(&bufs[b]);
+    return result;
+}
+
+/* library_frames(world_rotations, frame_start, frame_count, frame_time, index, offsets, out):
+ * planner.library_worlds_at, each (segment index[n], offset[n] s into it) frame of the library's world
+ * rotations (frames, K, 4), between stored frames the normalised linear blend on the shorter arc, in its
+ * order of operations; out (N, K, 4). */
+static PyObject *library_frames(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "library_frames: expected 7 arguments");
+        return NULL;
+    }
+    double frame_time = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    static const int index_of[6] = {0, 1, 2, 4, 5, 6};
+    Py_buffer bufs[6];
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 6; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (got == 5 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index_of[got]], &bufs[got], flags) < 0) goto release;
+    }
+    {
+        Py_buffer *world = &bufs[0], *start = &bufs[1], *count = &bufs[2], *index = &bufs[3], *offsets = &bufs[4];
+        Py_buffer *out = &bufs[5];
+        Py_ssize_t segments = start->len / 8, n = index->len / 8;
+        Py_ssize_t joints = n ? out->len / (n * 4 * 8) : 0;
+        Py_ssize_t frames = joints ? world->len / (joints * 4 * 8) : 0;
+        int bad = start->itemsize != 8 || count->itemsize != 8 || index->itemsize != 8 || count->len != start->len ||
+                  offsets->len != n * 8 || out->len != n * joints * 4 * 8 || world->len != frames * joints * 4 * 8 ||
+                  !(frame_time > 0);
+        const int64_t *first_frame = start->buf, *frame_count = count->buf, *segment = index->buf;
+        for (Py_ssize_t i = 0; i < n && !bad; i++) {
+            int64_t k = segment[i];
+            bad = k < 0 || k >= segments || frame_count[k] < 1 || first_frame[k] < 0 ||
+                  first_frame[k] + frame_count[k] > frames;
+        }
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "library_frames: expected float64 world rotations (frames, K, 4) and "
+                                              "out (N, K, 4), int64 frame_start, frame_count (segments,) and index "
+                                              "(N,) within them, offsets (N,), frame_time > 0");
+            goto release;
+        }
+        const double *rotations = world->buf, *offset = offsets->buf;
+        double *result_frames = out->buf;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            int64_t frames_of = frame_count[segment[i]];
+            double last = (double)(frames_of - 1);
+            double position = np_min(np_max(offset[i] / frame_time, 0.0), last);
+            int64_t k = (int64_t)position;
+            if (k > frames_of - 1) k = frames_of - 1;
+            double fraction = position - (double)k;
+            int64_t first = first_frame[segment[i]] + k;
+            int interpolate = fraction > 0.0 && k + 1 < frames_of;
+            const double *q0 = rotations + first * joints * 4;
+            const double *q1 = rotations + (interpolate ? first + 1 : first) * joints * 4;
+            double *o = result_frames + i * joints * 4;
+            for (Py_ssize_t j = 0; j < joints; j++) {
+                const double *a = q0 + 4 * j, *b = q1 + 4 * j;
+                if (!interpolate) {
+                    memcpy(o + 4 * j, a, 4 * sizeof(double));
+                    continue;
+                }
+                double dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+                double sign = dot < 0 ? -1.0 : 1.0, blended[4];
+                for (int c = 0; c < 4; c++) blended[c] = (1.0 - fraction) * a[c] + fraction * sign * b[c];
+                double norm = sqrt(blended[0] * blended[0] + blended[1] * blended[1] + blended[2] * blended[2] +
+                                   blended[3] * blended[3]);
+                for (int c = 0; c < 4; c++) o[4 * j + c] = blended[c] / norm;
+            }
+        }
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+release:
+    for (int b = 0; b < got; b++) PyBuffer_Release(&bufs[b]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"blend_recursion", (PyCFunction)(void (*)(void))blend_recursion, METH_FASTCALL,
      "Section 7.4's blend with the local step cap over a run of frames (blending.blend_recursion)."},
+    {"library_frames", (PyCFunction)(void (*)(void))library_frames, METH_FASTCALL,
+     "Library world rotations at (segment, offset) frames, interpolated (planner.library_worlds_at)."},
+    {"yaw_quaternions", (PyCFunction)(void (*)(void))yaw_quaternions, METH_FASTCALL,
+     "Rotations about `up` turning `forward` to each orientation's heading (planner.yaw_quaternions)."},
     {"joint_angles", (PyCFunction)(void (*)(void))joint_angles, METH_FASTCALL,
      "Robot joint angles of a block of report-joint rotations (joint_map.JointMap.to_joint_positions)."},
     {NULL, NULL, 0, NULL},

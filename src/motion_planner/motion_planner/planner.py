@@ -86,6 +86,7 @@ from motion_planner.blending import (
     robot_view_local,
     rotation_angle,
 )
+from motion_planner.compiled import kernels as _kernels
 from motion_planner.joint_map import JointMap
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
 from motion_planner.selection import Horizon, SegmentSelector, Selection
@@ -810,7 +811,15 @@ class AnimationStream:
 
 def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float]]) -> np.ndarray:
     """(N, K, 4): :meth:`SegmentLibrary.world_at` of each (segment, offset) in one pass over the block (the
-    same floats, elementwise: a test compares them)."""
+    same floats, elementwise: a test compares them; compiled when built, to a few ulps)."""
+    if _kernels is not None and len(frames):
+        out = np.empty((len(frames), library.world_rotations.shape[1], 4))
+        _kernels.library_frames(np.ascontiguousarray(library.world_rotations, dtype=float),
+                                np.ascontiguousarray(library.frame_start, dtype=np.int64),
+                                np.ascontiguousarray(library.frame_count, dtype=np.int64), float(library.frame_time),
+                                np.array([i for i, _ in frames], dtype=np.int64),
+                                np.array([t for _, t in frames], dtype=float), out)
+        return out
     index = np.array([i for i, _ in frames], dtype=int)
     count = library.frame_count[index].astype(int)
     position = np.minimum(np.maximum(np.array([t for _, t in frames], dtype=float) / library.frame_time, 0.0),
@@ -830,8 +839,14 @@ def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float
 
 def yaw_quaternions(roots: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
     """(N, 4) rotations about ``up`` that turn ``forward`` to the heading of each orientation ``roots`` (N, 4)
-    (identity where the heading is vertical). One pass over a planned block's frames."""
-    x, y, z, w = (np.asarray(roots, dtype=float)[:, c] for c in range(4))
+    (identity where the heading is vertical). One pass over a planned block's frames (compiled when built)."""
+    roots = np.asarray(roots, dtype=float)
+    if _kernels is not None:
+        out = np.empty((len(roots), 4))
+        _kernels.yaw_quaternions(np.ascontiguousarray(roots), np.asarray(up, dtype=float),
+                                 np.asarray(forward, dtype=float), out)
+        return out
+    x, y, z, w = (roots[:, c] for c in range(4))
     ux, uy, uz = (float(c) for c in up)
     fx, fy, fz = (float(c) for c in forward)
     # rotate ``forward`` by ``root``: v' = v + w t + u x t with t = 2 u x v, u = (x, y, z)
