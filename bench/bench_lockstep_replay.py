@@ -11,7 +11,8 @@ analysed once by the prosody node's pipeline and repeated to ``--minutes`` of sp
   :func:`gesture_bringup.lockstep.run_lockstep`) at each of ``--rates`` (0 = as fast as the CPU allows;
   R > 0 caps it at R x real time), each printing its real-time factor (bag seconds per wall second of the
   replay itself, start-up not included; and per CPU second of the process, which other jobs change
-  least), the load average before and after, and the sha256 of the
+  least), the planner's share (its ticks' CPU time per streamed point), the load average before and
+  after, and the sha256 of the
   horizons and trajectories;
 * with ``--hogs N``, the same again with N busy-loop processes beside it (``python -c 'while True: pass'``,
   ended by their pid afterwards);
@@ -89,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
         horizon_digests.add(result.digests[HORIZON_TOPIC])
         print(f"ROS lockstep, rate {'uncapped' if rate == 0 else f'{rate:g}x cap'}, {hogs} CPU hogs: "
               f"{result.replayed_s:.1f} s of bag in {result.wall_s:.2f} s = {result.real_time_factor:.1f}x real time, "
-              f"CPU {result.cpu_s:.2f} s = {result.cpu_real_time_factor:.1f}x "
+              f"CPU {result.cpu_s:.2f} s = {result.cpu_real_time_factor:.1f}x, planner ticks "
+              f"{result.planner_us_per_point:.0f} us CPU per streamed point "
               f"(start-up {result.startup_s:.1f} s; load average {result.load_before:.2f} before, "
               f"{result.load_after:.2f} after); {result.counts[HORIZON_TOPIC]} horizons, "
               f"{result.counts[TRAJECTORY_TOPIC]} trajectories; sha256 horizons {result.digests[HORIZON_TOPIC][:16]}, "

@@ -131,6 +131,15 @@ class LockstepResult:
     digests: dict[str, str]
     load_before: float
     load_after: float
+    #: the planner's share of ``cpu_s``: its ticks' thread CPU time (planning, checking, serialising, publishing)
+    planner_cpu_s: float = 0.0
+    #: points the planner streams per second of ROS time (its ``stream_rate_hz``)
+    planner_points_per_s: float = 100.0
+
+    @property
+    def planner_us_per_point(self) -> float:
+        """The planner's tick CPU time per streamed point, in microseconds."""
+        return self.planner_cpu_s / max(self.replayed_s * self.planner_points_per_s, 1e-9) * 1e6
 
     @property
     def real_time_factor(self) -> float:
@@ -263,6 +272,7 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
     published = 0  # syllables
     voice_published = 0
     events = 0
+    planner_cpu_s = 0.0
     horizons, trajectories = io.received[HORIZON_TOPIC], io.received[TRAJECTORY_TOPIC]
 
     def model_done() -> bool:  # every message taken by the model, every horizon by the planner
@@ -297,14 +307,17 @@ def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: Play
         _spin_until(executor, model_done, model_waits)  # and the planner has the model tick's horizon
         planner.get_clock().set_ros_time_override(now)
         if "planner" in event.timers:
+            tick_started = time.thread_time()
             planner_tick()
+            planner_cpu_s += time.thread_time() - tick_started
         _spin_until(executor, recorder_done, lambda: "the recorder to take every horizon and trajectory")
         events += 1
     wall_s, cpu_s = time.perf_counter() - replay_started, time.process_time() - cpu_started
     load_after = os.getloadavg()[0]
     counts = {SYLLABLES_TOPIC: published, **{t: len(v) for t, v in io.received.items()}}
     return LockstepResult(schedule.duration_s, wall_s, cpu_s, replay_started - started, events, published, counts,
-                          {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after)
+                          {t: d.hexdigest() for t, d in io.digests.items()}, 0.0, load_after, planner_cpu_s,
+                          1.0 / float(planner.period_s))
 
 
 def _write_bag(output: Path, messages: list[tuple[int, str, bytes]], io: PlayerRecorder) -> None:
@@ -373,6 +386,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"on a core of its own ({result.events} events, after {result.startup_s:.1f} s of "
           f"start-up; load average "
           f"{result.load_before:.2f} before, {result.load_after:.2f} after; {os.cpu_count()} cores)")
+    print(f"planner ticks: {result.planner_cpu_s:.2f} s CPU = {result.planner_us_per_point:.0f} us per streamed point")
     print("messages: " + ", ".join(f"{t} {n}" for t, n in result.counts.items()))
     for topic, digest in result.digests.items():
         print(f"sha256 {topic}: {digest}")
