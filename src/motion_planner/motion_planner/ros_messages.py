@@ -6,6 +6,7 @@ reading), as :class:`motion_planner.trajectory_stream.SafeStream` counts them.
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Mapping, Sequence
 
@@ -42,42 +43,72 @@ def trajectory_cdr(chunk: Chunk, joint_names: Sequence[str], epoch_ns: int) -> b
     ``Publisher.publish`` takes as bytes without building a message object per point and converting it
     (~20 us per point, 100 points per second of stream). ``deserialize_message`` of it equals the message
     (test_ros_messages.py)."""
-    out = bytearray(b"\x00\x01\x00\x00")  # encapsulation: CDR, little endian; alignment counts after it
-
-    def align(size: int) -> None:
-        out.extend(bytes(-(len(out) - 4) % size))
-
-    def string(text: str) -> None:
-        data = text.encode()
-        align(4)
-        out.extend(struct.pack("<I", len(data) + 1))
-        out.extend(data + b"\x00")
-
     first = float(chunk.times[0])
     stamp_ns = max(0, epoch_ns + round(first * NS_PER_S))
-    out.extend(struct.pack("<iI", *divmod(stamp_ns, NS_PER_S)))  # header.stamp
-    string("")  # header.frame_id
-    align(4)
-    out.extend(struct.pack("<I", len(joint_names)))
+    names, phase = _names_block(tuple(joint_names))
+    n, joints = chunk.positions.shape
+    # time_from_start as trajectory_message rounds it (half to even, like round())
+    offsets_ns = np.rint(np.maximum(0.0, chunk.times - first) * NS_PER_S).astype(np.int64)
+    parts = [_ENCAPSULATION, struct.pack("<iI", *divmod(stamp_ns, NS_PER_S)), names, struct.pack("<I", n)]
+    # a point starting 4 bytes past an 8-byte boundary ends on one: only the first can have that layout
+    split = 1 if phase and n else 0
+    for rows, layout in ((slice(0, split), _point_layout(joints, phase)), (slice(split, n), _point_layout(joints, 0))):
+        points = np.zeros(rows.stop - rows.start, layout)
+        points["positions_size"] = points["velocities_size"] = joints
+        if joints:
+            points["positions"] = chunk.positions[rows]
+            points["velocities"] = chunk.velocities[rows]
+        points["sec"], points["nanosec"] = np.divmod(offsets_ns[rows], NS_PER_S)
+        parts.append(points.tobytes())
+    return b"".join(parts)
+
+
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian; alignment counts from after it
+
+
+@functools.lru_cache(maxsize=8)
+def _names_block(joint_names: tuple[str, ...]) -> tuple[bytes, int]:
+    """The bytes after the header stamp up to the points' count (frame_id "", the joint names, padding), and
+    where the points start modulo 8 (their layout depends on it)."""
+    out = bytearray()
+    offset = 8  # after the stamp
+
+    def put(data: bytes, align: int = 1) -> None:
+        nonlocal offset
+        pad = -offset % align
+        out.extend(bytes(pad) + data)
+        offset += pad + len(data)
+
+    put(struct.pack("<I", 1), 4)
+    put(b"\x00")  # frame_id: empty
+    put(struct.pack("<I", len(joint_names)), 4)
     for name in joint_names:
-        string(name)
-    positions = np.ascontiguousarray(chunk.positions, dtype="<f8")
-    velocities = np.ascontiguousarray(chunk.velocities, dtype="<f8")
-    joints = positions.shape[1]
-    align(4)
-    out.extend(struct.pack("<I", len(chunk.times)))
-    count = struct.pack("<I", joints)
-    for k, t in enumerate(chunk.times.tolist()):
-        for values in (positions[k], velocities[k]):
-            align(4)
-            out.extend(count)
-            if joints:
-                align(8)
-                out.extend(values.tobytes())
-        align(4)
-        # accelerations and effort empty, then time_from_start as trajectory_message rounds it
-        out.extend(struct.pack("<IIiI", 0, 0, *divmod(round(max(0.0, t - first) * NS_PER_S), NS_PER_S)))
-    return bytes(out)
+        data = name.encode()
+        put(struct.pack("<I", len(data) + 1), 4)
+        put(data + b"\x00")
+    put(b"", 4)
+    return bytes(out), (offset + 4) % 8  # the points follow their count
+
+
+@functools.lru_cache(maxsize=8)
+def _point_layout(joints: int, phase: int) -> np.dtype:
+    """One JointTrajectoryPoint in CDR as a numpy record, starting ``phase`` (0 or 4) bytes past an 8-byte
+    boundary: positions and velocities (size, then the doubles on an 8-byte boundary), empty accelerations and
+    effort, time_from_start. With joints, it ends on an 8-byte boundary (the next point has phase 0)."""
+    fields: list[tuple[str, str | tuple[str, int], int]] = []
+    offset = phase
+    for name in ("positions", "velocities"):
+        fields.append((name + "_size", "<u4", offset))
+        offset += 4
+        if joints:
+            offset += -offset % 8
+            fields.append((name, ("<f8", joints), offset))
+            offset += 8 * joints
+    fields += [("accelerations_size", "<u4", offset), ("effort_size", "<u4", offset + 4), ("sec", "<i4", offset + 8),
+               ("nanosec", "<u4", offset + 12)]
+    size = offset + 16 - phase
+    return np.dtype({"names": [f[0] for f in fields], "formats": [f[1] for f in fields],
+                     "offsets": [f[2] - phase for f in fields], "itemsize": size})
 
 
 def horizon_arrays(message: MotionHorizon, epoch_ns: int) -> tuple[np.ndarray, np.ndarray, float, float]:
