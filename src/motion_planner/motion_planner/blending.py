@@ -14,7 +14,9 @@ parent-relative rotations for output.
 
 Quaternions are scipy's scalar-last ``(x, y, z, w)``; arrays are ``(..., K, 4)`` for K joints. The
 quaternion algebra is written out in numpy (scipy's Rotation objects cost ~40 us each to build, too much
-at 100 points/s); the tests check it against ``scipy.spatial.transform.Slerp``.
+at 100 points/s); the tests check it against ``scipy.spatial.transform.Slerp``. The per-frame recursion of a
+planned block (:func:`blend_recursion`) runs in the compiled ``_kernels.c`` when it is built; this numpy code is
+its reference (``test_kernels.py``).
 """
 
 from __future__ import annotations

@@ -843,8 +843,8 @@ def yaw_quaternions(roots: np.ndarray, up: np.ndarray, forward: np.ndarray) -> n
     roots = np.asarray(roots, dtype=float)
     if _kernels is not None:
         out = np.empty((len(roots), 4))
-        _kernels.yaw_quaternions(np.ascontiguousarray(roots), np.asarray(up, dtype=float),
-                                 np.asarray(forward, dtype=float), out)
+        _kernels.yaw_quaternions(np.ascontiguousarray(roots), np.ascontiguousarray(up, dtype=float),
+                                 np.ascontiguousarray(forward, dtype=float), out)
         return out
     x, y, z, w = (roots[:, c] for c in range(4))
     ux, uy, uz = (float(c) for c in up)
