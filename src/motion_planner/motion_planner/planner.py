@@ -77,17 +77,16 @@ from scipy.spatial.transform import Rotation
 
 from gesture_motion.limits import JointLimitArrays, LimitsFilter
 from motion_planner.blending import (
-    blend_step,
-    blend_toward,
+    blend_recursion,
     desired_step_angle,
-    limit_steps,
     local_to_world,
     quat_conjugate,
     quat_multiply,
     quat_multiply_conjugate,
+    robot_view_local,
     rotation_angle,
-    world_to_local,
 )
+from motion_planner.compiled import kernels as _kernels
 from motion_planner.joint_map import JointMap
 from motion_planner.segment_library import PARAMETER_NAMES, SegmentLibrary
 from motion_planner.selection import Horizon, SegmentSelector, Selection
@@ -626,23 +625,20 @@ class AnimationStream:
         if self.config.blend_space == "pelvis":
             world = quat_multiply(quat_conjugate(world[:, self._root])[:, None, :], world)
         elif self.config.blend_space == "heading":
-            yaw = np.stack([yaw_quaternion(root, self._up, self._forward) for root in world[:, self._root]])
+            yaw = yaw_quaternions(world[:, self._root], self._up, self._forward)
             world = quat_multiply(quat_conjugate(yaw)[:, None, :], world)
         return np.asarray(world)
+
+    @property
+    def _heading_root(self) -> int | None:
+        """The joint the robot's view takes as identity: the pelvis when blending in "heading" space (robot-view
+        joints are then world orientations without the pelvis yaw; the pelvis keeps its tilt)."""
+        return self._root if self.config.blend_space == "heading" else None
 
     def _robot_local(self, world: np.ndarray) -> np.ndarray:
         """Parent-relative rotations (..., K, 4) as the robot sees them: from a fixed pelvis unless blending in
         "world"."""
-        if self.config.blend_space == "heading":
-            world = world.copy()
-            world[..., self._root, :] = [0.0, 0.0, 0.0, 1.0]
-        return world_to_local(world, self.library.joint_parents)
-
-    def _world_from_robot_local(self, local: np.ndarray, root_world: np.ndarray) -> np.ndarray:
-        world = local_to_world(local, self.library.joint_parents)
-        if self.config.blend_space == "heading":  # robot-view joints are world orientations; keep the tilt
-            world[self._root] = root_world
-        return world
+        return robot_view_local(world, self.library.joint_parents, self._heading_root)
 
     def source_joint_positions(self, index: int) -> np.ndarray:
         """(frames, J) robot joint angles of library segment ``index`` as this stream maps it (no blending)."""
@@ -670,16 +666,16 @@ class AnimationStream:
             previous_local = self._robot_local(previous)
         else:
             previous, previous_local = self._desired_previous
-        blended = blend_step(self._world, desired, previous)
-        blended_local = self._robot_local(blended)
         cap = self.config.local_speed_cap
+        local_limit = None
         if cap is not None:
             desired_step = rotation_angle(quat_multiply(desired_local, quat_conjugate(previous_local)))
-            limited = limit_steps(self._local, blended_local, cap * float(desired_step.max()))
-            if limited is not blended_local:
-                blended_local = limited
-                blended = self._world_from_robot_local(limited, blended[self._root])
-        self._world, self._local = blended, blended_local
+            local_limit = np.array([cap * float(desired_step.max())])
+        # one frame of the block's recursion (compiled or not, both paths compute the same)
+        blended_locals, self._world, self._local = blend_recursion(
+            self._world, self._local, desired[None], desired_step_angle(desired, previous)[None], local_limit,
+            lib.joint_parents, self._heading_root)
+        blended_local = blended_locals[0]
         self._desired_previous = (desired, desired_local)
         # one mapping call for the output and, for the speed governor, the desired frame and its predecessor
         q = self.joint_map.to_joint_positions(np.stack([blended_local, desired_local, previous_local]),
@@ -761,19 +757,9 @@ class AnimationStream:
         cap = self.config.local_speed_cap
         if cap is not None:
             local_steps = rotation_angle(quat_multiply_conjugate(desired_local, previous_local)).max(axis=-1)
-        world, local = self._world, self._local
-        blended_locals = np.empty_like(desired)
-        for i in range(len(times)):
-            blended = blend_toward(world, desired[i], step_angles[i])
-            blended_local = self._robot_local(blended)
-            if cap is not None:
-                limited = limit_steps(local, blended_local, cap * float(local_steps[i]))
-                if limited is not blended_local:
-                    blended_local = limited
-                    blended = self._world_from_robot_local(limited, blended[self._root])
-            world, local = blended, blended_local
-            blended_locals[i] = blended_local
-        self._world, self._local = world, local
+        blended_locals, self._world, self._local = blend_recursion(
+            self._world, self._local, desired, step_angles, None if cap is None else cap * local_steps,
+            lib.joint_parents, self._heading_root)
         self._desired_previous = (desired[-1], desired_local[-1])
         n = len(times)
         q = self.joint_map.to_joint_positions(np.concatenate([blended_locals, desired_local, previous_local]),
@@ -825,7 +811,15 @@ class AnimationStream:
 
 def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float]]) -> np.ndarray:
     """(N, K, 4): :meth:`SegmentLibrary.world_at` of each (segment, offset) in one pass over the block (the
-    same floats, elementwise: a test compares them)."""
+    same floats, elementwise: a test compares them; compiled when built, to a few ulps)."""
+    if _kernels is not None and len(frames):
+        out = np.empty((len(frames), library.world_rotations.shape[1], 4))
+        _kernels.library_frames(np.ascontiguousarray(library.world_rotations, dtype=float),
+                                np.ascontiguousarray(library.frame_start, dtype=np.int64),
+                                np.ascontiguousarray(library.frame_count, dtype=np.int64), float(library.frame_time),
+                                np.array([i for i, _ in frames], dtype=np.int64),
+                                np.array([t for _, t in frames], dtype=float), out)
+        return out
     index = np.array([i for i, _ in frames], dtype=int)
     count = library.frame_count[index].astype(int)
     position = np.minimum(np.maximum(np.array([t for _, t in frames], dtype=float) / library.frame_time, 0.0),
@@ -843,13 +837,16 @@ def library_worlds_at(library: SegmentLibrary, frames: Sequence[tuple[int, float
     return np.where(interpolate[:, None, None], blended, q0)
 
 
-def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
-    """(4,) rotation about ``up`` that turns ``forward`` to the heading of orientation ``root``.
-
-    Computed on Python floats: called once per streamed point, where numpy's per-call overhead on
-    3-vectors (np.cross) cost ~0.15 ms.
-    """
-    x, y, z, w = (float(c) for c in root)
+def yaw_quaternions(roots: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.ndarray:
+    """(N, 4) rotations about ``up`` that turn ``forward`` to the heading of each orientation ``roots`` (N, 4)
+    (identity where the heading is vertical). One pass over a planned block's frames (compiled when built)."""
+    roots = np.asarray(roots, dtype=float)
+    if _kernels is not None:
+        out = np.empty((len(roots), 4))
+        _kernels.yaw_quaternions(np.ascontiguousarray(roots), np.ascontiguousarray(up, dtype=float),
+                                 np.ascontiguousarray(forward, dtype=float), out)
+        return out
+    x, y, z, w = (roots[:, c] for c in range(4))
     ux, uy, uz = (float(c) for c in up)
     fx, fy, fz = (float(c) for c in forward)
     # rotate ``forward`` by ``root``: v' = v + w t + u x t with t = 2 u x v, u = (x, y, z)
@@ -859,12 +856,11 @@ def yaw_quaternion(root: np.ndarray, up: np.ndarray, forward: np.ndarray) -> np.
     hz = fz + w * tz + (x * ty - y * tx)
     along_up = hx * ux + hy * uy + hz * uz
     hx, hy, hz = hx - along_up * ux, hy - along_up * uy, hz - along_up * uz
-    if math.sqrt(hx * hx + hy * hy + hz * hz) < 1e-9:
-        return np.array([0.0, 0.0, 0.0, 1.0])
     cross_x, cross_y, cross_z = fy * hz - fz * hy, fz * hx - fx * hz, fx * hy - fy * hx
-    yaw = math.atan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz)
-    half_sin = math.sin(yaw / 2)
-    return np.array([ux * half_sin, uy * half_sin, uz * half_sin, math.cos(yaw / 2)])
+    yaw = np.arctan2(ux * cross_x + uy * cross_y + uz * cross_z, fx * hx + fy * hy + fz * hz)
+    yaw = np.where(np.sqrt(hx * hx + hy * hy + hz * hz) < 1e-9, 0.0, yaw)
+    half_sin = np.sin(yaw / 2)
+    return np.stack([ux * half_sin, uy * half_sin, uz * half_sin, np.cos(yaw / 2)], axis=-1)
 
 
 def _mean_rotations(quaternions: np.ndarray) -> np.ndarray:
