@@ -110,13 +110,14 @@ motion_planner:
     silence_rest_speed_rad_s: 3.0
     # Emphasis is a beat: a horizon whose predicted log velocity rises by emphasis_threshold library standard
     # deviations over the previous one cuts the segment selection_lead_s later and asks the next selection
-    # for a stroke (its hands' speed peak near the cut, weighted by stroke_weight). 0: strokes only at
+    # for a stroke (its arm joints' speed peak near the cut, weighted by stroke_weight). 0: strokes only at
     # segment ends, as in the report.
     emphasis_threshold: 0.5
     stroke_weight: 1.0
     # An emphasis onset (the prosody node's `emphasis`, a loud syllable rising) cuts the playing segment at
-    # once and enters the next one stroke_rise_s before its stroke (its hands' speed peak, the faster
-    # strokes preferred); segments starting within stroke_hold_s after that stroke are chosen calmer than it.
+    # once, re-planning the look-ahead already sent, and enters the next one stroke_rise_s before its stroke
+    # (its arm joints' speed peak, the faster strokes preferred); segments starting within stroke_hold_s
+    # after that stroke are chosen calmer than it.
     stroke_rise_s: 0.05
     stroke_hold_s: 0.8
     # No immediate repeats: the last recent_window segments played are excluded while other candidates

@@ -25,14 +25,18 @@ Speech and silence (what section 7.5's characters do: rest while not speaking, b
   syllable louder or higher than the model expected) cuts the playing segment ``selection_lead_s`` later
   (unless it ends sooner) and asks the selector for a stroke where it ends: the
   next segment is chosen with the stroke-timing term of :class:`motion_planner.selection.SegmentSelector`,
-  so its hands' speed peak lands soon after the syllable, not at the end of the gesture then playing.
+  so its stroke lands soon after the syllable, not at the end of the gesture then playing.
 * *an emphasis onset is a beat at once*: the prosody node sees a loud syllable rise on its intensity frames
   before the syllable ends (:mod:`prosody_audio.emphasis`, at about the syllable's intensity peak);
-  :meth:`AnimationStream.emphasis_onset` cuts the playing segment at the next point and enters the next
-  segment (chosen with the latest horizon, faster strokes preferred) ``stroke_rise_s`` before its hands'
-  speed peak, so the stroke comes that long after the onset rather than after a selection lead and the
+  :meth:`AnimationStream.emphasis_onset` cuts the playing segment at the onset (the node's safe stream
+  re-plans the look-ahead it already sent, from what the arm was sent there) and enters the next segment
+  (chosen with the latest horizon, faster strokes preferred) ``stroke_rise_s`` before its stroke, so the
+  stroke comes that long after the onset rather than after the look-ahead, a selection lead and the
   segment's approach. Segments starting within ``stroke_hold_s`` after it are chosen with strokes no faster
-  than it (the beat stands out from what follows).
+  than it (the beat stands out from what follows). An onset in a silence ends it (a loud syllable is the
+  voice, which the model's horizon reports a latency later).
+* *a stroke is what the arms do*: each segment's stroke is the speed peak of the robot's arm joints as this
+  stream maps the segment (:func:`motion_planner.selection.joint_stroke_summary`), the motion a viewer sees.
 * *no immediate repeats*: every selection passes the segments played lately to the selector's recency
   term (``recent_window``, ``recent_weight``).
 
@@ -127,7 +131,7 @@ class PlannerConfig:
     #: weight of the selector's stroke-timing term on an emphasis
     stroke_weight: float = 1.0
     #: an emphasis onset (:meth:`AnimationStream.emphasis_onset`, a loud syllable beginning) cuts the playing
-    #: segment at once and enters the next one this long before its hands' speed peak (its stroke), so the
+    #: segment at once and enters the next one this long before its arm joints' speed peak (its stroke), so the
     #: stroke comes this long after the onset instead of after the segment's whole approach
     stroke_rise_s: float = 0.05
     #: segments starting this soon after an onset's stroke are chosen calmer than it (the beat stands out)
@@ -200,7 +204,7 @@ class ScheduledSegment:
     #: the library's duration of segment ``index`` (None: looked up in the library at each call); the
     #: planner sets it, as end_time runs at every streamed point
     duration_s: float | None = None
-    #: when the segment's stroke (hands' speed peak) comes, for a segment entered on an emphasis onset
+    #: when the segment's stroke (arm joints' speed peak) comes, for a segment entered on an emphasis onset
     stroke_time: float | None = None
 
     def end_time(self, library: SegmentLibrary) -> float:

@@ -310,8 +310,8 @@ class SegmentSelector:
         self.recent_weight = float(recent_weight)
         self.stroke_weight = float(stroke_weight)
         self.stroke_tolerance_s = float(stroke_tolerance_s)
-        #: (N,) seconds from each segment's start to its hands' speed peak (its stroke), and that speed's
-        #: rank among the library's strokes in [0, 1] (1: the fastest)
+        #: (N,) seconds from each segment's start to its stroke (the hands' speed peak unless use_strokes gives
+        #: another), and that speed's rank among the library's strokes in [0, 1] (1: the fastest)
         self.stroke_offsets_s, self.stroke_speed_rank = np.zeros(0), np.zeros(0)
         self.use_strokes(*stroke_summary(library))
         self._distance_rows: dict[int, np.ndarray] = {}  # D rows of recently played segments
