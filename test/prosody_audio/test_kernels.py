@@ -10,6 +10,7 @@ import pytest
 import soundfile as sf
 
 from prosody_audio import intensity, pitch
+from prosody_audio.config import ProsodyConfig
 from prosody_audio.stream import analyze, analyze_online
 
 
@@ -45,6 +46,8 @@ def test_compiled_and_numpy_paths_give_the_same_offline_analysis(speech_dir: Pat
     # (2e-5 semitone), voicing and syllable boundaries exactly
     np.testing.assert_allclose(compiled.frames.f0_hz, reference.frames.f0_hz, rtol=1e-5, equal_nan=True)
     np.testing.assert_array_equal(compiled.frames.voiced, reference.frames.voiced)
+    # intensity: one pass per window in C against numpy's block products (another summation order)
+    np.testing.assert_allclose(compiled.frames.intensity_db, reference.frames.intensity_db, atol=1e-9)
     assert compiled.frames.voiced.sum() > 50  # real speech: the candidate search found voiced frames
     assert [(s.start_s, s.end_s, s.peak_s) for s in compiled.syllables] == [
         (s.start_s, s.end_s, s.peak_s) for s in reference.syllables]
@@ -66,3 +69,25 @@ def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path
         (s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_r]
     np.testing.assert_allclose([s.mean_f0_hz for s in syl_c], [s.mean_f0_hz for s in syl_r], rtol=1e-5)
     np.testing.assert_allclose(frames_c.intensity_db, frames_r.intensity_db, atol=1e-9)
+
+
+@pytest.mark.parametrize("subtract_mean", [True, False])
+def test_compiled_intensity_matches_numpy_inside_and_at_the_signal_edges(speech_dir: Path, subtract_mean: bool,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """frames_db and emphasized_db through window_levels, on frames whose windows are whole, clipped at the
+    signal's start and end, and unevenly spaced (the frames of a batch that the offline path asks for)."""
+    x = _resampled(speech_dir / "timit_LDC93S1.wav", 22050)
+    levels = intensity.GaussianIntensity(22050, ProsodyConfig(subtract_mean=subtract_mean))
+    padded = np.concatenate((np.zeros(50), x, np.zeros(50)))
+    lo, hi = 50, 50 + x.size
+    centres = np.concatenate((np.arange(lo, hi, 220), [lo + 777, hi - 5]))
+
+    def run() -> tuple[np.ndarray, np.ndarray]:
+        return (levels.frames_db(padded, centres, lo, hi),
+                levels.emphasized_db(padded, centres, lo, hi, 0.97))
+
+    (plain_c, emph_c), (plain_r, emph_r) = _both_paths(monkeypatch, run)
+    assert np.ptp(plain_c[np.isfinite(plain_c) & (plain_c > 0)]) > 30  # speech and pauses: a wide range
+    np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
+    np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)
+    assert emph_c[0] == emph_r[0] and plain_c[-1] == plain_r[-1]  # clipped windows: the same Python code

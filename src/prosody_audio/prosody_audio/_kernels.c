@@ -1,4 +1,4 @@
-/* Compiled inner loops of pitch.py: the per-frame steps that are a handful of scalar operations each,
+/* Compiled inner loops of pitch.py and intensity.py: per-frame steps that are a few scalar operations each,
  * where Python's and numpy's per-call overhead costs more than the arithmetic (candidate picking from
  * r_x, one Viterbi step, the live states of the online path).
  *
@@ -898,6 +898,95 @@ static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t n
     return result;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* window_levels(samples, centres, window, coefficient, subtract_mean, out): intensity.py's frames_db  */
+/* (coefficient 0) or emphasized_db for many frames, every window inside the samples: per frame one   */
+/* pass over its window for sum w y^2, sum y, sum w y, then the dB of the module docstring there.     */
+/* Four interleaved partial sums per quantity: independent additions the compiler can pair into SIMD   */
+/* lanes (it may not reorder one running sum; the rounding differs from numpy's by ~1e-15 relative).  */
+
+static void level_sums(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient,
+                       double *sq_out, double *sum_out, double *weighted_out) {
+    double sq[4] = {0, 0, 0, 0}, sum[4] = {0, 0, 0, 0}, wsum[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    if (coefficient == 0.0) {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l], wy = ws[j + l] * y;
+                sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            }
+        }
+    } else {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l] - coefficient * xs[j + l - 1], wy = ws[j + l] * y;
+                sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            }
+        }
+    }
+    for (; j < nw; j++) {
+        double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j], wy = ws[j] * y;
+        sq[0] += wy * y, sum[0] += y, wsum[0] += wy;
+    }
+    *sq_out = (sq[0] + sq[1]) + (sq[2] + sq[3]);
+    *sum_out = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
+}
+
+static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "window_levels: expected 6 arguments");
+        return NULL;
+    }
+    double coefficient = PyFloat_AsDouble(args[3]);
+    int subtract_mean = PyObject_IsTrue(args[4]);
+    if (PyErr_Occurred() || subtract_mean < 0) return NULL;
+    Py_buffer x, c, w, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[1], &c, PyBUF_C_CONTIGUOUS) < 0) goto fail_x;
+    if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) goto fail_c;
+    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = c.len / (Py_ssize_t)sizeof(long long), half = (nw - 1) / 2;
+    const long long *centres = (const long long *)c.buf;
+    int ok = x.itemsize == sizeof(double) && w.itemsize == sizeof(double) && c.itemsize == sizeof(long long) &&
+             o.itemsize == sizeof(double) && o.len == n * (Py_ssize_t)sizeof(double) && nw % 2 == 1;
+    for (Py_ssize_t k = 0; ok && k < n; k++) /* every window (and the sample before it) inside */
+        ok = centres[k] - half >= (coefficient != 0.0) && centres[k] + half < nx;
+    if (!ok) {
+        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and out, "
+                                          "int64 centres (as many as out) whose windows lie inside the samples");
+        PyBuffer_Release(&o);
+        goto fail_w;
+    }
+    const double *xs = (const double *)x.buf, *ws = (const double *)w.buf;
+    double *out = (double *)o.buf, window_sum = 0.0;
+    for (Py_ssize_t j = 0; j < nw; j++) window_sum += ws[j];
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double power, total, weighted;
+        level_sums(xs + centres[k] - half, ws, nw, coefficient, &power, &total, &weighted);
+        if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
+            double mean = total / (double)nw;
+            power += -2.0 * mean * weighted + mean * mean * window_sum;
+        }
+        double level = (power > 0.0 ? power : 0.0) / window_sum / 4e-10; /* re (2e-5 Pa)^2 */
+        out[k] = level < 1e-30 ? -300.0 : 10.0 * log10(level);
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&w);
+    PyBuffer_Release(&c);
+    PyBuffer_Release(&x);
+    Py_RETURN_NONE;
+fail_w:
+    PyBuffer_Release(&w);
+fail_c:
+    PyBuffer_Release(&c);
+fail_x:
+    PyBuffer_Release(&x);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
@@ -905,6 +994,8 @@ static PyMethodDef methods[] = {
      "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
+    {"window_levels", (PyCFunction)(void (*)(void))window_levels, METH_FASTCALL,
+     "Intensity (dB) of many (optionally pre-emphasised) frames whose windows lie inside the samples."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
      "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
     {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,

@@ -64,7 +64,12 @@ class GaussianIntensity:
         out = np.empty(centres.size)
         h = self.half_window
         inner = (centres - h >= valid_lo) & (centres + h < valid_hi)
-        if np.any(inner):
+        if np.any(inner) and _kernels is not None and self._compiled(samples):
+            levels = np.empty(int(np.count_nonzero(inner)))
+            _kernels.window_levels(samples, np.ascontiguousarray(centres[inner]), self.window, 0.0,
+                                   self.subtract_mean, levels)
+            out[inner] = levels
+        elif np.any(inner):
             starts = centres[inner] - h
             weighted_sq = self._weighted_sums(samples * samples, starts, self.window)
             if self.subtract_mean:
@@ -150,6 +155,17 @@ class GaussianIntensity:
         h = self.half_window
         if centres.size == 1:
             return np.array([self.emphasized_frame_db(samples, int(centres[0]), valid_lo, valid_hi, coefficient)])
+        if _kernels is not None and self._compiled(samples):  # one pass per window, filtering on the fly
+            out = np.empty(centres.size)
+            inner = (centres - h >= max(valid_lo, 1)) & (centres + h < valid_hi)
+            if np.any(inner):
+                levels = np.empty(int(np.count_nonzero(inner)))
+                _kernels.window_levels(samples, np.ascontiguousarray(centres[inner]), self.window, coefficient,
+                                       self.subtract_mean, levels)
+                out[inner] = levels
+            for j in np.nonzero(~inner)[0]:
+                out[j] = self.emphasized_frame_db(samples, int(centres[j]), valid_lo, valid_hi, coefficient)
+            return out
         lo = max(int(centres.min()) - h, valid_lo, 1)
         hi = min(int(centres.max()) + h + 1, valid_hi)
         part = samples[lo - 1 : hi]
@@ -168,6 +184,11 @@ class GaussianIntensity:
         part = samples[lo - 1 : hi]
         emphasized = part[1:] - coefficient * part[:-1]
         return self.frame_db(emphasized, centre - lo, valid_lo - lo, valid_hi - lo)
+
+    @staticmethod
+    def _compiled(samples: np.ndarray) -> bool:
+        """Whether the compiled kernels (_kernels.c, when built) take these samples (else the numpy path)."""
+        return samples.dtype == np.float64 and samples.flags.c_contiguous
 
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.
