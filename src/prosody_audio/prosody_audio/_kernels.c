@@ -518,20 +518,25 @@ done:
 
 
 /* ---------------------------------------------------------------------------------------------- */
-/* autocorrelation of one frame through a power-of-two FFT with cached tables (the online path:      */
-/* numpy.fft rebuilds its plan on every call, which costs ten times the transform of one frame)      */
+/* autocorrelation through a power-of-two FFT with cached tables (numpy.fft rebuilds its plan on every  */
+/* single-frame call, which costs ten times the transform of one frame).                              */
+/*                                                                                                    */
+/* Two real frames share one complex transform, z = x1 + i x2 (Z[k] and conj Z[n-k] separate them):   */
+/* the forward transform is decimation in frequency (natural order in, bit-reversed out), the power    */
+/* spectra P1 + i P2 are formed in that order, and the inverse is decimation in time (bit-reversed in,  */
+/* natural out), so no bit-reversal pass is needed; since P1 and P2 are real and even, the inverse      */
+/* transform's real part is r1 and its imaginary part r2.  A single frame is paired with zeros.         */
+/* In bit-reversed order bins k and n - k lie in the same block [2^j, 2^(j+1)), mirrored: position p    */
+/* pairs with 3 * 2^j - 1 - p (positions 0 and 1 hold bins 0 and n/2, their own partners).             */
+/* The transforms run in single precision (r_x needs ~1e-4 relative accuracy, as the numpy path's      */
+/* float32 FFTs); about half the time of the former half-size real transform with its bit reversal.    */
 
-/* the transforms run in single precision (four lanes per SSE vector; r_x needs ~1e-4 relative accuracy,
- * as the numpy path's float32 FFTs), the pre- and post-processing of the half-size trick in double */
 typedef float fft_real;
 
 typedef struct {
-    int n;            /* real transform length (power of two) */
-    double *cos_t;    /* cos(2 pi k / n), k = 0 .. n/2 */
-    double *sin_t;    /* sin(2 pi k / n) */
-    int *bitrev;      /* bit reversal of 0 .. n/2 - 1 */
-    fft_real *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
-    fft_real *re, *im; /* work buffers, n/2 + 1 each */
+    int n;                    /* complex transform length (power of two >= 4) */
+    fft_real *tw_re, *tw_im;  /* per butterfly span s, contiguous: [s + k] = e^(2 pi i k / (2 s)), k < s */
+    fft_real *re, *im;        /* work buffers, n each */
 } Plan;
 
 #define MAX_PLANS 8
@@ -545,67 +550,69 @@ static const Plan *plan_for(int n) {
         PyErr_SetString(PyExc_RuntimeError, "autocorrelation: too many different FFT lengths");
         return NULL;
     }
-    int m = n / 2, bits = 0;
-    while ((1 << bits) < m) bits++;
     Plan *p = &plans[n_plans];
-    p->cos_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->sin_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->bitrev = PyMem_RawMalloc(sizeof(int) * (size_t)m);
-    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
-    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
-    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
-    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
-    if (!p->cos_t || !p->sin_t || !p->bitrev || !p->re || !p->im || !p->tw_re || !p->tw_im) {
-        PyMem_RawFree(p->cos_t), PyMem_RawFree(p->sin_t), PyMem_RawFree(p->bitrev);
-        PyMem_RawFree(p->re), PyMem_RawFree(p->im), PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im);
+    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    if (!p->tw_re || !p->tw_im || !p->re || !p->im) {
+        PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im), PyMem_RawFree(p->re), PyMem_RawFree(p->im);
         PyErr_NoMemory();
         return NULL;
     }
     const double two_pi = 6.283185307179586476925287;
-    for (int k = 0; k <= m; k++) {
-        p->cos_t[k] = cos(two_pi * k / n);
-        p->sin_t[k] = sin(two_pi * k / n);
-    }
-    for (int half = 1; half < m; half <<= 1) {
-        for (int k = 0; k < half; k++) { /* the n-point table at stride n / (2 half) */
-            p->tw_re[half + k] = (fft_real)p->cos_t[k * (n / (2 * half))];
-            p->tw_im[half + k] = (fft_real)p->sin_t[k * (n / (2 * half))];
+    for (int span = 1; span < n; span <<= 1) {
+        for (int k = 0; k < span; k++) {
+            p->tw_re[span + k] = (fft_real)cos(two_pi * k / (2.0 * span));
+            p->tw_im[span + k] = (fft_real)sin(two_pi * k / (2.0 * span));
         }
-    }
-    for (int i = 0; i < m; i++) {
-        int r = 0;
-        for (int b = 0; b < bits; b++)
-            if (i & (1 << b)) r |= 1 << (bits - 1 - b);
-        p->bitrev[i] = r;
     }
     p->n = n;
     n_plans++;
     return p;
 }
 
-/* in place, complex, size m = n/2, radix 2; sign -1 forward, +1 inverse (unscaled).  The m-point
- * twiddles e^(-+2 pi i t / m) are the n-point table at 2t. */
-static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im, int sign) {
-    int m = p->n / 2;
-    for (int i = 0; i < m; i++) {
-        int j = p->bitrev[i];
-        if (i < j) {
-            fft_real t = re[i]; re[i] = re[j]; re[j] = t;
-            t = im[i]; im[i] = im[j]; im[j] = t;
+/* forward (e^(-2 pi i jk / n)), in place, natural order in, bit-reversed order out */
+static void fft_forward_dif(const Plan *p, fft_real *restrict re, fft_real *restrict im) {
+    int n = p->n;
+    for (int span = n / 2; span >= 4; span >>= 1) {
+        const fft_real *wr = p->tw_re + span, *wi = p->tw_im + span;
+        for (int i = 0; i < n; i += 2 * span) {
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + span, *bi = im + i + span;
+            for (int k = 0; k < span; k++) { /* contiguous: the compiler vectorises this loop */
+                fft_real dr = ar[k] - br[k], di = ai[k] - bi[k];
+                ar[k] += br[k], ai[k] += bi[k];
+                br[k] = dr * wr[k] + di * wi[k], bi[k] = di * wr[k] - dr * wi[k]; /* (dr + i di) conj(w) */
+            }
         }
     }
-    for (int i = 0; i < m; i += 2) { /* first stage: no twiddles */
-        fft_real tr = re[i + 1], ti = im[i + 1];
-        re[i + 1] = re[i] - tr, im[i + 1] = im[i] - ti;
-        re[i] += tr, im[i] += ti;
+    for (int i = 0; i < n; i += 4) { /* spans 2 and 1 as one radix-4 step: twiddles 1 and -i */
+        fft_real x0r = re[i], x0i = im[i], x1r = re[i + 1], x1i = im[i + 1];
+        fft_real x2r = re[i + 2], x2i = im[i + 2], x3r = re[i + 3], x3i = im[i + 3];
+        fft_real a0r = x0r + x2r, a0i = x0i + x2i, a1r = x1r + x3r, a1i = x1i + x3i;
+        fft_real b0r = x0r - x2r, b0i = x0i - x2i, b1r = x1i - x3i, b1i = x3r - x1r; /* (x1 - x3)(-i) */
+        re[i] = a0r + a1r, im[i] = a0i + a1i, re[i + 1] = a0r - a1r, im[i + 1] = a0i - a1i;
+        re[i + 2] = b0r + b1r, im[i + 2] = b0i + b1i, re[i + 3] = b0r - b1r, im[i + 3] = b0i - b1i;
     }
-    for (int half = 2; half < m; half <<= 1) {
-        const fft_real *twr = p->tw_re + half, *twi = p->tw_im + half;
-        for (int i = 0; i < m; i += 2 * half) {
-            fft_real *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
-            for (int k = 0; k < half; k++) { /* contiguous: the compiler vectorises this loop */
-                fft_real wr = twr[k], wi = sign * twi[k];
-                fft_real tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
+}
+
+/* inverse (e^(+2 pi i jk / n), unscaled), in place, bit-reversed order in, natural order out */
+static void fft_inverse_dit(const Plan *p, fft_real *restrict re, fft_real *restrict im) {
+    int n = p->n;
+    for (int i = 0; i < n; i += 4) { /* spans 1 and 2 as one radix-4 step: twiddles 1 and +i */
+        fft_real x0r = re[i], x0i = im[i], x1r = re[i + 1], x1i = im[i + 1];
+        fft_real x2r = re[i + 2], x2i = im[i + 2], x3r = re[i + 3], x3i = im[i + 3];
+        fft_real a0r = x0r + x1r, a0i = x0i + x1i, a1r = x0r - x1r, a1i = x0i - x1i;
+        fft_real a2r = x2r + x3r, a2i = x2i + x3i, t3r = x3i - x2i, t3i = x2r - x3r; /* (x2 - x3)(+i) */
+        re[i] = a0r + a2r, im[i] = a0i + a2i, re[i + 2] = a0r - a2r, im[i + 2] = a0i - a2i;
+        re[i + 1] = a1r + t3r, im[i + 1] = a1i + t3i, re[i + 3] = a1r - t3r, im[i + 3] = a1i - t3i;
+    }
+    for (int span = 4; span < n; span <<= 1) {
+        const fft_real *wr = p->tw_re + span, *wi = p->tw_im + span;
+        for (int i = 0; i < n; i += 2 * span) {
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + span, *bi = im + i + span;
+            for (int k = 0; k < span; k++) {
+                fft_real tr = br[k] * wr[k] - bi[k] * wi[k], ti = br[k] * wi[k] + bi[k] * wr[k];
                 br[k] = ar[k] - tr, bi[k] = ai[k] - ti;
                 ar[k] += tr, ai[k] += ti;
             }
@@ -613,7 +620,31 @@ static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im
     }
 }
 
-static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout);
+/* r1[t] = sum_j x1[j] x1[j + t] and the same for x2 (NULL: none, r2 not written), t < nout, for frames of
+ * nx samples; nx + nout <= n keeps the circular wrap-around away from those lags. */
+static void autocorrelate_pair(const Plan *p, const float *x1, const float *x2, Py_ssize_t nx, float *r1, float *r2,
+                               Py_ssize_t nout) {
+    int n = p->n;
+    fft_real *re = p->re, *im = p->im;
+    for (Py_ssize_t i = 0; i < nx; i++) re[i] = x1[i], im[i] = x2 ? x2[i] : 0.0f;
+    memset(re + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
+    memset(im + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
+    fft_forward_dif(p, re, im);
+    re[0] *= re[0], im[0] *= im[0]; /* bins 0 and n/2: X1 = Re Z, X2 = Im Z */
+    re[1] *= re[1], im[1] *= im[1];
+    for (int block = 2; block < n; block <<= 1) {
+        for (int a = block, b = 2 * block - 1; a < b; a++, b--) { /* bins k (at a) and n - k (at b) */
+            fft_real sr = re[a] + re[b], di = im[a] - im[b], si = im[a] + im[b], dr = re[a] - re[b];
+            fft_real p1 = 0.25f * (sr * sr + di * di), p2 = 0.25f * (si * si + dr * dr); /* |X1|^2, |X2|^2 */
+            re[a] = re[b] = p1, im[a] = im[b] = p2;
+        }
+    }
+    fft_inverse_dit(p, re, im);
+    fft_real scale = 1.0f / (fft_real)n;
+    for (Py_ssize_t t = 0; t < nout; t++) r1[t] = re[t] * scale;
+    if (x2)
+        for (Py_ssize_t t = 0; t < nout; t++) r2[t] = im[t] * scale;
+}
 
 /* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
  * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
@@ -645,66 +676,30 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
         PyBuffer_Release(&out);
         return NULL;
     }
-    autocorrelate(p, (const float *)x.buf, nx, (float *)out.buf, nout);
+    autocorrelate_pair(p, (const float *)x.buf, NULL, nx, (float *)out.buf, NULL, nout);
     PyBuffer_Release(&x);
     PyBuffer_Release(&out);
     Py_RETURN_NONE;
 }
 
-/* the transform behind autocorrelation(): rs[t] = sum_j xs[j] xs[j + t], t < nout (nx + nout <= n) */
-static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout) {
-    int m = p->n / 2;
-    fft_real *re = p->re, *im = p->im;
-    for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
-        re[i] = 2 * i < nx ? xs[2 * i] : 0.0f;
-        im[i] = 2 * i + 1 < nx ? xs[2 * i + 1] : 0.0f;
-    }
-    fft_half(p, re, im, -1);
-    /* power spectrum P_k = |X_k|^2, k = 0 .. m, X_k = E_k + e^(-2 pi i k / n) O_k, kept in re[] */
-    re[m] = re[0], im[m] = im[0];
-    for (int k = 0, q = m; k <= q; k++, q--) {
-        double pk, pq;
-        for (int pass = 0; pass < 2; pass++) {
-            int a = pass ? q : k, b = pass ? k : q;
-            double er = 0.5 * (re[a] + re[b]), ei = 0.5 * (im[a] - im[b]);
-            double or_ = 0.5 * (im[a] + im[b]), oi = -0.5 * (re[a] - re[b]);
-            double c = p->cos_t[a], s = -p->sin_t[a];
-            double xr = er + c * or_ - s * oi, xi = ei + c * oi + s * or_;
-            if (pass) pq = xr * xr + xi * xi; else pk = xr * xr + xi * xi;
-        }
-        re[k] = (fft_real)pk, re[q] = (fft_real)pq;
-    }
-    /* inverse: Y_k = (P_k + P_(m-k)) / 2 + i e^(2 pi i k / n) (P_k - P_(m-k)) / 2, y = IFFT_m(Y),
-     * r[2t] = Re y[t], r[2t+1] = Im y[t] */
-    for (int k = 0, q = m; k <= q; k++, q--) {
-        double pk = re[k], pq = re[q];
-        double ek = 0.5 * (pk + pq), dk = 0.5 * (pk - pq);
-        double ck = p->cos_t[k], sk = p->sin_t[k], cq = p->cos_t[q], sq = p->sin_t[q];
-        /* i e^(i theta) d = -d sin + i d cos */
-        double yr_k = ek - dk * sk, yi_k = dk * ck;
-        double yr_q = ek + dk * sq, yi_q = -dk * cq; /* at q: P_q - P_k = -2 dk */
-        re[k] = (fft_real)yr_k, im[k] = (fft_real)yi_k;
-        re[q] = (fft_real)yr_q, im[q] = (fft_real)yi_q;
-    }
-    fft_half(p, re, im, +1);
-    for (Py_ssize_t t = 0; t < nout; t++) {
-        double v = (t & 1) ? (double)im[t / 2] : (double)re[t / 2];
-        rs[t] = (float)(v / m);
-    }
-}
-
-/* The candidates of one centred, windowed frame buf[0 .. length) (buf has room for top + 1 lags after it):
- * autocorrelation, r_x = r_a / r_w / r_a(0) through inverse_r, candidate picking; returns how many. */
-static int search_windowed(const Plan *plan, float *buf, Py_ssize_t length, Py_ssize_t top, float local_peak,
-                           const float *inverse_r, const PickParams *pp, Peak *peaks, double *freq,
-                           double *strength) {
-    float *r = buf + length;
-    autocorrelate(plan, buf, length, r, top + 1);
+/* The candidates of one frame from r = its autocorrelation r_a at lags 0 .. top (overwritten):
+ * r_x = r_a / r_w / r_a(0) through inverse_r, candidate picking; returns how many. */
+static int pick_from_autocorrelation(float *r, Py_ssize_t top, float local_peak, const float *inverse_r,
+                                     const PickParams *pp, Peak *peaks, double *freq, double *strength) {
     float energy = r[0];
     if (!(energy > 0.0f) || local_peak == 0.0f) return 0;
     float scale = (float)(1.0 / (double)energy);
     for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inverse_r[t] * scale;
     return pick_row(r, top + 1, pp, peaks, freq, strength);
+}
+
+/* The candidates of one centred, windowed frame buf[0 .. length) (buf has room for top + 1 lags after it). */
+static int search_windowed(const Plan *plan, float *buf, Py_ssize_t length, Py_ssize_t top, float local_peak,
+                           const float *inverse_r, const PickParams *pp, Peak *peaks, double *freq,
+                           double *strength) {
+    float *r = buf + length;
+    autocorrelate_pair(plan, buf, NULL, length, r, NULL, top + 1);
+    return pick_from_autocorrelation(r, top, local_peak, inverse_r, pp, peaks, freq, strength);
 }
 
 /* frame_candidates(frame, local_mean, global_peak, window, peak_lo, peak_hi, always_unvoiced_below,
@@ -823,7 +818,9 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
         goto release_sinc;
     }
     const Plan *plan = plan_for((int)n);
-    buf = PyMem_Malloc(sizeof(float) * (size_t)(length + top + 1));
+    /* two slots of a windowed frame and its lags: frames to search go through the transform in pairs */
+    Py_ssize_t stride = length + top + 1;
+    buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
     peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
     if (!plan || !buf || !peaks) {
         if (!PyErr_Occurred()) PyErr_NoMemory();
@@ -832,18 +829,35 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
     const float *ws = (const float *)window->buf, *inv = (const float *)inverse_r->buf;
     const double *mean = (const double *)means->buf, *gpeak = (const double *)gpeaks->buf;
     double *freq = (double *)fo->buf, *strength = (double *)so->buf, *relative = (double *)ro->buf;
-    for (Py_ssize_t k = 0; k < rows; k++) {
-        const float *xs = (const float *)frames->buf + k * length;
-        float mean32 = (float)mean[k], local_peak = 0.0f;
-        for (Py_ssize_t j = 0; j < length; j++) {
-            buf[j] = (xs[j] - mean32) * ws[j];
-            if (j >= peak_lo && j < peak_hi && fabsf(buf[j]) > local_peak) local_peak = fabsf(buf[j]);
+    Py_ssize_t waiting = -1; /* a windowed frame in slot 0, not searched yet */
+    float waiting_peak = 0.0f;
+    for (Py_ssize_t k = 0; k <= rows; k++) {
+        float *slot = buf + (waiting < 0 ? 0 : stride), local_peak = 0.0f;
+        if (k < rows) {
+            const float *xs = (const float *)frames->buf + k * length;
+            float mean32 = (float)mean[k];
+            for (Py_ssize_t j = 0; j < length; j++) {
+                slot[j] = (xs[j] - mean32) * ws[j];
+                if (j >= peak_lo && j < peak_hi && fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
+            }
+            double peak = (double)local_peak, g = gpeak[k];
+            relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
+            if (relative[k] < always_unvoiced_below) continue;
+            if (waiting < 0) {
+                waiting = k, waiting_peak = local_peak;
+                continue;
+            }
+        } else if (waiting < 0) {
+            break;
         }
-        double peak = (double)local_peak, g = gpeak[k];
-        relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
-        if (relative[k] >= always_unvoiced_below)
-            search_windowed(plan, buf, length, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
-                            strength + k * pp.slots);
+        float *r0 = buf + length, *r1 = buf + stride + length;
+        autocorrelate_pair(plan, buf, k < rows ? buf + stride : NULL, length, r0, r1, top + 1);
+        pick_from_autocorrelation(r0, top, waiting_peak, inv, &pp, peaks, freq + waiting * pp.slots,
+                                  strength + waiting * pp.slots);
+        if (k < rows)
+            pick_from_autocorrelation(r1, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
+                                      strength + k * pp.slots);
+        waiting = -1;
     }
     result = Py_None;
     Py_INCREF(result);
