@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -91,3 +92,30 @@ def test_compiled_intensity_matches_numpy_inside_and_at_the_signal_edges(speech_
     np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
     np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)
     assert emph_c[0] == emph_r[0] and plain_c[-1] == plain_r[-1]  # clipped windows: the same Python code
+
+
+@pytest.mark.parametrize("batch", [1, 37, 512])
+def test_array_path_decoder_decides_what_the_list_decoder_decides(speech_dir: Path, batch: int) -> None:
+    """pitch.BatchViterbi (compiled, on arrays) against OnlineViterbi without its fixed-lag fallback (lists):
+    the same arithmetic, so the same F0 exactly, in batches of any size (a batch of 1 decides per frame)."""
+    if pitch._kernels is None:
+        pytest.skip("prosody_audio._kernels is not built (no C compiler at install time): only the list decoder")
+    x = _resampled(speech_dir / "jfk.wav", 16000)
+    config = ProsodyConfig()
+    tracker = pitch.AutocorrelationPitch(16000, config)
+    padded = np.concatenate((np.zeros(tracker.reach + 1), x, np.zeros(tracker.reach + 1)))
+    centres = np.arange(tracker.reach + 1, tracker.reach + 1 + x.size, 160)
+    frames, local_mean = tracker.frame_samples(padded, centres)
+    delta, freq = pitch.local_scores(tracker.candidates(frames, local_mean, float(np.abs(x).max())), config)
+    arrays, lists = pitch.BatchViterbi(config), pitch.OnlineViterbi(config, max_lag_frames=sys.maxsize)
+    ours: list[float] = []
+    theirs: list[float] = []
+    for first in range(0, len(delta), batch):
+        ours += arrays.push_batch(delta[first : first + batch], freq[first : first + batch])
+        theirs += lists.push_batch(delta[first : first + batch], freq[first : first + batch])
+        assert len(ours) == len(theirs)  # decided at the same frames
+    ours += arrays.flush().tolist()
+    theirs += lists.flush().tolist()
+    assert len(ours) == len(delta) and np.isfinite(ours).sum() > 300  # every frame decided, many voiced
+    np.testing.assert_array_equal(ours, theirs)
+    np.testing.assert_array_equal(pitch.viterbi_path(delta, freq, config), ours)  # the whole-signal search's

@@ -414,36 +414,11 @@ static int tent_order(const void *a, const void *b) { /* as Python's sort of (lo
     return 0;
 }
 
-/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
- * increasing (PathCosts.live_states, which documents the reasoning). */
-static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
-        return NULL;
-    }
-    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
-    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
-           log_hi = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred()) return NULL;
-    Py_ssize_t n, nl;
-    double *score = NULL, *log_f = NULL;
-    Py_ssize_t *voiced = NULL;
-    Tent *tents = NULL;
-    char *live = NULL;
-    PyObject *result = NULL;
-    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
-    if (n < 1 || nl < n) {
-        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
-        goto done;
-    }
-    live = PyMem_Calloc((size_t)n, 1);
-    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
-    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
-    if (!live || !voiced || !tents) {
-        PyErr_NoMemory();
-        goto done;
-    }
+/* The live states of a frame (live[s] set to 1, live zeroed by the caller): PathCosts.live_states, which
+ * documents the reasoning.  voiced and tents are work space for n entries. */
+static void live_core(const double *score, const double *log_f, Py_ssize_t n, double vuv, double jump,
+                      double max_transition, double log_lo, double log_hi, char *live, Py_ssize_t *voiced,
+                      Tent *tents) {
     if (n == 1) {
         live[0] = 1;
     } else {
@@ -494,6 +469,39 @@ static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t n
             if (!beaten) live[s] = 1;
         }
     }
+}
+
+/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
+ * increasing (PathCosts.live_states, which documents the reasoning). */
+static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
+    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
+           log_hi = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n, nl;
+    double *score = NULL, *log_f = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    char *live = NULL;
+    PyObject *result = NULL;
+    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
+    if (n < 1 || nl < n) {
+        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
+        goto done;
+    }
+    live = PyMem_Calloc((size_t)n, 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    live_core(score, log_f, n, vuv, jump, max_transition, log_lo, log_hi, live, voiced, tents);
     Py_ssize_t count = 0;
     for (Py_ssize_t s = 0; s < n; s++) count += live[s];
     result = PyList_New(count);
@@ -516,6 +524,165 @@ done:
     return result;
 }
 
+
+/* ---------------------------------------------------------------------------------------------- */
+/* The exact pitch path of a whole signal on arrays (pitch.BatchViterbi, offline): the steps of        */
+/* path_forward and the decisions of OnlineViterbi._decide without per-frame Python lists.  A frame's  */
+/* states are the finite prefix of its row of local scores (state 0 unvoiced, empty slots -inf).       */
+
+static Py_ssize_t finite_prefix(const double *row, Py_ssize_t k) {
+    Py_ssize_t c = 0;
+    while (c < k && isfinite(row[c])) c++;
+    return c;
+}
+
+/* path_batch(score, log_prev, deltas, logs, jump, vuv, score_out, backs_out) -> states of the last frame:
+ * normalised Viterbi steps from score (float64, the previous frame's states, log2 F in log_prev) over the
+ * rows of deltas and logs (float64, n x K); back pointers to backs_out (int32, n x K; 0 past a frame's
+ * states), the last frame's scores to score_out (float64, K). */
+static PyObject *path_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "path_batch: expected 8 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    static const int index[6] = {0, 1, 2, 3, 6, 7};
+    Py_buffer b[6];
+    int got = 0;
+    PyObject *result = NULL;
+    double *work = NULL;
+    long *back = NULL;
+    for (; got < 6; got++)
+        if (PyObject_GetBuffer(args[index[got]], &b[got], PyBUF_C_CONTIGUOUS | (got >= 4 ? PyBUF_WRITABLE : 0)) < 0)
+            goto done;
+    Py_ssize_t kp = b[0].len / (Py_ssize_t)sizeof(double), k = b[4].len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = k > 0 ? b[2].len / (Py_ssize_t)sizeof(double) / k : 0;
+    if (b[0].itemsize != sizeof(double) || b[1].itemsize != sizeof(double) || b[2].itemsize != sizeof(double) ||
+        b[3].itemsize != sizeof(double) || b[4].itemsize != sizeof(double) || b[5].itemsize != sizeof(int) ||
+        kp < 1 || kp > k || b[1].len < b[0].len || b[2].len != n * k * (Py_ssize_t)sizeof(double) ||
+        b[3].len != b[2].len || b[5].len != n * k * (Py_ssize_t)sizeof(int)) {
+        PyErr_SetString(PyExc_ValueError, "path_batch: expected float64 score (1..K), log_prev, deltas and logs "
+                                          "(n x K), score_out (K) and int32 backs_out (n x K)");
+        goto done;
+    }
+    work = PyMem_Malloc(sizeof(double) * 3 * (size_t)k);
+    back = PyMem_Malloc(sizeof(long) * (size_t)k);
+    if (!work || !back) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *score = work, *next = work + k;
+    memcpy(score, b[0].buf, sizeof(double) * (size_t)kp);
+    const double *log_prev = (const double *)b[1].buf, *deltas = (const double *)b[2].buf;
+    const double *logs = (const double *)b[3].buf;
+    int *backs = (int *)b[5].buf;
+    double *prev_logs = work + 2 * k; /* the first log_prev is the caller's: copy, rows of logs after it */
+    memcpy(prev_logs, log_prev, sizeof(double) * (size_t)kp);
+    const double *lp = prev_logs;
+    for (Py_ssize_t t = 0; t < n; t++) {
+        const double *d = deltas + t * k, *l = logs + t * k;
+        Py_ssize_t kc = finite_prefix(d, k);
+        if (kc < 1) {
+            PyErr_SetString(PyExc_ValueError, "path_batch: a frame without states (its unvoiced score is not finite)");
+            goto done;
+        }
+        step_core(score, kp, lp, d, kc, l, jump, vuv, 1, next, back);
+        for (Py_ssize_t j = 0; j < k; j++) backs[t * k + j] = j < kc ? (int)back[j] : 0;
+        double *swap = score;
+        score = next, next = swap, kp = kc, lp = l;
+    }
+    memcpy(b[4].buf, score, sizeof(double) * (size_t)kp);
+    result = PyLong_FromSsize_t(kp);
+done:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    PyMem_Free(work);
+    PyMem_Free(back);
+    return result;
+}
+
+/* path_decide(score, log_f, backs, vuv, jump, max_transition, log_lo, log_hi, final, states_out) -> count:
+ * the undecided frames (back pointers in backs, int32 m x K, oldest first) whose state is settled, traced
+ * from the newest frame where the paths into all live current states (score, log_f: the newest frame's)
+ * have merged (final: from the best current state, the first of equal ones); their states go to
+ * states_out (int64, m), and their count (0 .. m) is returned. */
+static PyObject *path_decide(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "path_decide: expected 10 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[3]), jump = PyFloat_AsDouble(args[4]);
+    double max_transition = PyFloat_AsDouble(args[5]), log_lo = PyFloat_AsDouble(args[6]);
+    double log_hi = PyFloat_AsDouble(args[7]);
+    int final = PyObject_IsTrue(args[8]);
+    if (PyErr_Occurred() || final < 0) return NULL;
+    static const int index[4] = {0, 1, 2, 9};
+    Py_buffer b[4];
+    int got = 0;
+    PyObject *result = NULL;
+    char *live = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    for (; got < 4; got++)
+        if (PyObject_GetBuffer(args[index[got]], &b[got], PyBUF_C_CONTIGUOUS | (got == 3 ? PyBUF_WRITABLE : 0)) < 0)
+            goto done;
+    Py_ssize_t n = b[0].len / (Py_ssize_t)sizeof(double), m = b[3].len / (Py_ssize_t)sizeof(long long);
+    Py_ssize_t k = m > 0 ? b[2].len / (Py_ssize_t)sizeof(int) / m : 0;
+    if (b[0].itemsize != sizeof(double) || b[1].itemsize != sizeof(double) || b[2].itemsize != sizeof(int) ||
+        b[3].itemsize != sizeof(long long) || n < 1 || b[1].len < b[0].len || m < 1 || n > k ||
+        b[2].len != m * k * (Py_ssize_t)sizeof(int)) {
+        PyErr_SetString(PyExc_ValueError, "path_decide: expected float64 score (n >= 1) and log_f (>= n), int32 "
+                                          "backs (m x K, K >= n, m >= 1) and int64 states_out (m)");
+        goto done;
+    }
+    const double *score = (const double *)b[0].buf;
+    const int *backs = (const int *)b[2].buf;
+    long long *states = (long long *)b[3].buf;
+    live = PyMem_Calloc((size_t)(2 * k), 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t merged_at = -1, merged_state = -1;
+    if (final) {
+        merged_at = m - 1, merged_state = 0;
+        for (Py_ssize_t s = 1; s < n; s++)
+            if (score[s] > score[merged_state]) merged_state = s;
+    } else {
+        live_core(score, (const double *)b[1].buf, n, vuv, jump, max_transition, log_lo, log_hi, live, voiced, tents);
+        char *cur = live, *prev = live + k;
+        for (Py_ssize_t t = m - 1; t >= 0; t--) {
+            Py_ssize_t count = 0, only = -1;
+            for (Py_ssize_t s = 0; s < k; s++)
+                if (cur[s]) count++, only = s;
+            if (count == 1) {
+                merged_at = t, merged_state = only;
+                break;
+            }
+            if (t == 0) break;
+            memset(prev, 0, (size_t)k);
+            for (Py_ssize_t s = 0; s < k; s++)
+                if (cur[s]) prev[backs[t * k + s]] = 1;
+            char *swap = cur;
+            cur = prev, prev = swap;
+        }
+    }
+    if (merged_at >= 0) {
+        states[merged_at] = merged_state;
+        for (Py_ssize_t t = merged_at; t > 0; t--) states[t - 1] = backs[t * k + states[t]];
+    }
+    result = PyLong_FromSsize_t(merged_at + 1);
+done:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    PyMem_Free(live);
+    PyMem_Free(voiced);
+    PyMem_Free(tents);
+    return result;
+}
 
 /* ---------------------------------------------------------------------------------------------- */
 /* autocorrelation through a power-of-two FFT with cached tables (numpy.fft rebuilds its plan on every  */
@@ -1020,6 +1187,10 @@ static PyMethodDef methods[] = {
      "One Viterbi step of the pitch path (PathCosts.step)."},
     {"path_forward", (PyCFunction)(void (*)(void))path_forward, METH_FASTCALL,
      "Normalised Viterbi steps over consecutive frames (OnlineViterbi._advance, frame by frame)."},
+    {"path_batch", (PyCFunction)(void (*)(void))path_batch, METH_FASTCALL,
+     "Normalised Viterbi steps over the rows of float64 score matrices, back pointers to an int32 matrix."},
+    {"path_decide", (PyCFunction)(void (*)(void))path_decide, METH_FASTCALL,
+     "The settled states of the undecided frames (back pointer matrix) of the exact pitch path."},
     {"live_states", (PyCFunction)(void (*)(void))live_states, METH_FASTCALL,
      "States of the newest frame that can still be on the best path (PathCosts.live_states)."},
     {NULL, NULL, 0, NULL},

@@ -27,6 +27,7 @@ import functools
 import itertools
 import math
 import operator
+import sys
 from collections import deque
 from dataclasses import dataclass
 
@@ -543,6 +544,69 @@ def viterbi_path(delta: np.ndarray, freq: np.ndarray, config: ProsodyConfig) -> 
         state = back[t][state]
     f0 = freq[np.arange(n), path]
     return np.where(f0 > 0, f0, np.nan)
+
+
+class BatchViterbi:
+    """The exact path of `OnlineViterbi(config, max_lag_frames=sys.maxsize).push_batch` / `flush` (offline,
+    in batches of frames, decided as soon as all live paths have merged) on arrays, in the compiled
+    kernels: the back pointers of the undecided frames are one int32 matrix instead of a list per frame.
+    Only with `_kernels` built (`exact_path` picks the list-based decoder otherwise)."""
+
+    def __init__(self, config: ProsodyConfig) -> None:
+        if _kernels is None:
+            raise RuntimeError("BatchViterbi needs prosody_audio._kernels (not built): use OnlineViterbi")
+        self._costs = PathCosts(config)
+        self._score = np.zeros(0)  # the newest frame's normalised scores and log2 F of its states
+        self._log_prev = np.zeros(0)
+        self._backs = np.zeros((0, 0), dtype=np.int32)  # undecided frames, oldest first
+        self._freqs = np.zeros((0, 0))
+
+    def push_batch(self, delta: np.ndarray, freq: np.ndarray) -> list[float]:
+        """Add frames (n, K) (`local_scores`); return the F0s (NaN unvoiced) of the frames decided now."""
+        assert _kernels is not None
+        n, k = delta.shape
+        if n == 0:
+            return []
+        delta = np.ascontiguousarray(delta, dtype=np.float64)
+        log_f = np.log2(np.where(freq > 0, freq, 1.0))
+        backs = np.zeros((n, k), dtype=np.int32)
+        first = 0
+        if self._score.size == 0:  # the first frame: its local scores are the path scores
+            count = int(np.isfinite(delta[0]).cumprod().sum())
+            self._score, self._log_prev = delta[0, :count].copy(), log_f[0, :count].copy()
+            first = 1
+        if first < n:
+            score = np.empty(k)
+            count = _kernels.path_batch(self._score, self._log_prev, delta[first:], log_f[first:],
+                                        self._costs.jump, self._costs.vuv, score, backs[first:])
+            self._score, self._log_prev = score[:count], log_f[-1, :count].copy()
+        self._backs = np.concatenate((self._backs, backs)) if self._backs.size else backs
+        self._freqs = np.concatenate((self._freqs, freq)) if self._freqs.size else np.asarray(freq, dtype=np.float64)
+        return self._decide(final=False)
+
+    def flush(self) -> np.ndarray:
+        """Decide all remaining frames along the best path (end of the signal)."""
+        if self._score.size == 0 or len(self._backs) == 0:
+            return np.zeros(0)
+        return np.asarray(self._decide(final=True), dtype=np.float64)
+
+    def _decide(self, final: bool) -> list[float]:
+        assert _kernels is not None
+        costs = self._costs
+        states = np.empty(len(self._backs), dtype=np.int64)
+        count = _kernels.path_decide(self._score, self._log_prev, self._backs, costs.vuv, costs.jump,
+                                     costs.max_transition, costs.log_lo, costs.log_hi, final, states)
+        if count == 0:
+            return []
+        f0 = self._freqs[np.arange(count), states[:count]]
+        self._backs, self._freqs = self._backs[count:], self._freqs[count:]
+        return np.where(f0 > 0, f0, np.nan).tolist()
+
+
+def exact_path(config: ProsodyConfig) -> BatchViterbi | OnlineViterbi:
+    """The offline decoder of the exact pitch path: on arrays in the compiled kernels when built, else the
+    list-based online decoder without its fixed-lag fallback (the same path)."""
+    return BatchViterbi(config) if _kernels is not None else OnlineViterbi(config, max_lag_frames=sys.maxsize)
 
 
 class OnlineViterbi:

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -51,6 +50,7 @@ from prosody_audio.intensity import GaussianIntensity
 from prosody_audio.pitch import (
     AutocorrelationPitch,
     OnlineViterbi,
+    exact_path,
     frame_states,
     local_scores,
     state_lists,
@@ -208,7 +208,7 @@ class OfflineAnalyzer:
         self._grid = SearchGrid(self._decimation, self._peak_reach, self._pitch.reach)
         self._reach = max(self._grid.reach_before if self._decimation > 1 else self._pitch.reach,
                           self._intensity.reach) + 1
-        self._viterbi = OnlineViterbi(config, max_lag_frames=sys.maxsize)  # no fixed-lag fallback: exact path
+        self._viterbi = exact_path(config)  # no fixed-lag fallback: the path of a whole-signal search
         self._buffer = np.zeros(self._reach)  # zeros before the signal: pitch windows there see silence
         self._buffer_start = -self._reach  # sample index of _buffer[0]
         self._n = 0
