@@ -91,7 +91,6 @@ def test_compiled_intensity_matches_numpy_inside_and_at_the_signal_edges(speech_
     assert np.ptp(plain_c[np.isfinite(plain_c) & (plain_c > 0)]) > 30  # speech and pauses: a wide range
     np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
     np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)
-    assert emph_c[0] == emph_r[0] and plain_c[-1] == plain_r[-1]  # clipped windows: the same Python code
 
 
 @pytest.mark.parametrize("batch", [1, 37, 512])

@@ -1080,9 +1080,9 @@ static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t n
 }
 
 /* ---------------------------------------------------------------------------------------------- */
-/* window_levels(samples, centres, window, coefficient, subtract_mean, out): intensity.py's frames_db  */
-/* (coefficient 0) or emphasized_db for many frames, every window inside the samples: per frame one   */
-/* pass over its window for sum w y^2, sum y, sum w y, then the dB of the module docstring there.     */
+/* window_levels(samples, centres, window, coefficient, subtract_mean, valid_lo, valid_hi, out):       */
+/* intensity.py's frames_db (coefficient 0) or emphasized_db for many frames, windows clipped to the   */
+/* samples [valid_lo, valid_hi) (and to the array): per whole window one pass for the three sums.     */
 /* Four interleaved partial sums per quantity: independent additions the compiler can pair into SIMD   */
 /* lanes (it may not reorder one running sum; the rounding differs from numpy's by ~1e-15 relative).  */
 
@@ -1114,45 +1114,69 @@ static void level_sums(const double *restrict xs, const double *restrict ws, Py_
     *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
 }
 
+/* dB of a window's power sum over its weights (re (2e-5 Pa)^2, -300 dB below 1e-30), as intensity.py */
+static double level_db(double power, double weight) {
+    double level = (power > 0.0 ? power : 0.0) / weight / 4e-10;
+    return level < 1e-30 ? -300.0 : 10.0 * log10(level);
+}
+
 static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "window_levels: expected 6 arguments");
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 arguments");
         return NULL;
     }
     double coefficient = PyFloat_AsDouble(args[3]);
     int subtract_mean = PyObject_IsTrue(args[4]);
+    Py_ssize_t valid_lo = PyLong_AsSsize_t(args[5]), valid_hi = PyLong_AsSsize_t(args[6]);
     if (PyErr_Occurred() || subtract_mean < 0) return NULL;
     Py_buffer x, c, w, o;
     if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
     if (PyObject_GetBuffer(args[1], &c, PyBUF_C_CONTIGUOUS) < 0) goto fail_x;
     if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) goto fail_c;
-    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
+    if (PyObject_GetBuffer(args[7], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
     Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
     Py_ssize_t n = c.len / (Py_ssize_t)sizeof(long long), half = (nw - 1) / 2;
-    const long long *centres = (const long long *)c.buf;
-    int ok = x.itemsize == sizeof(double) && w.itemsize == sizeof(double) && c.itemsize == sizeof(long long) &&
-             o.itemsize == sizeof(double) && o.len == n * (Py_ssize_t)sizeof(double) && nw % 2 == 1;
-    for (Py_ssize_t k = 0; ok && k < n; k++) /* every window (and the sample before it) inside */
-        ok = centres[k] - half >= (coefficient != 0.0) && centres[k] + half < nx;
-    if (!ok) {
+    /* the valid range within the samples; pre-emphasis needs the sample before each one used */
+    Py_ssize_t first = valid_lo > (coefficient != 0.0) ? valid_lo : (coefficient != 0.0);
+    if (valid_hi > nx) valid_hi = nx;
+    if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || c.itemsize != sizeof(long long) ||
+        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1) {
         PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and out, "
-                                          "int64 centres (as many as out) whose windows lie inside the samples");
+                                          "int64 centres (as many as out)");
         PyBuffer_Release(&o);
         goto fail_w;
     }
+    const long long *centres = (const long long *)c.buf;
     const double *xs = (const double *)x.buf, *ws = (const double *)w.buf;
     double *out = (double *)o.buf, window_sum = 0.0;
     for (Py_ssize_t j = 0; j < nw; j++) window_sum += ws[j];
     for (Py_ssize_t k = 0; k < n; k++) {
-        double power, total, weighted;
-        level_sums(xs + centres[k] - half, ws, nw, coefficient, &power, &total, &weighted);
-        if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
-            double mean = total / (double)nw;
-            power += -2.0 * mean * weighted + mean * mean * window_sum;
+        Py_ssize_t start = (Py_ssize_t)centres[k] - half, lo = start > first ? start : first;
+        Py_ssize_t hi = start + nw < valid_hi ? start + nw : valid_hi;
+        if (hi <= lo) {
+            out[k] = -300.0;
+        } else if (lo == start && hi == start + nw) { /* the whole window: one pass */
+            double power, total, weighted;
+            level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
+            if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
+                double mean = total / (double)nw;
+                power += -2.0 * mean * weighted + mean * mean * window_sum;
+            }
+            out[k] = level_db(power, window_sum);
+        } else { /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
+            const double *wk = ws + (lo - start);
+            double mean = 0.0, power = 0.0, weight = 0.0;
+            if (subtract_mean) {
+                for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+                mean /= (double)(hi - lo);
+            }
+            for (Py_ssize_t j = lo; j < hi; j++) {
+                double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
+                power += wk[j - lo] * y * y, weight += wk[j - lo];
+            }
+            out[k] = level_db(power, weight);
         }
-        double level = (power > 0.0 ? power : 0.0) / window_sum / 4e-10; /* re (2e-5 Pa)^2 */
-        out[k] = level < 1e-30 ? -300.0 : 10.0 * log10(level);
     }
     PyBuffer_Release(&o);
     PyBuffer_Release(&w);
@@ -1176,7 +1200,7 @@ static PyMethodDef methods[] = {
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"window_levels", (PyCFunction)(void (*)(void))window_levels, METH_FASTCALL,
-     "Intensity (dB) of many (optionally pre-emphasised) frames whose windows lie inside the samples."},
+     "Intensity (dB) of many (optionally pre-emphasised) frames, windows clipped to the valid samples."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
      "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
     {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,

@@ -60,16 +60,14 @@ class GaussianIntensity:
 
         Only samples[valid_lo:valid_hi] exist; windows reaching outside are clipped to that range.
         """
-        centres = np.asarray(centres, dtype=np.int64)
+        centres = np.ascontiguousarray(centres, dtype=np.int64)
         out = np.empty(centres.size)
+        if _kernels is not None and self._compiled(samples):  # one pass per window, clipped ones too
+            _kernels.window_levels(samples, centres, self.window, 0.0, self.subtract_mean, valid_lo, valid_hi, out)
+            return out
         h = self.half_window
         inner = (centres - h >= valid_lo) & (centres + h < valid_hi)
-        if np.any(inner) and _kernels is not None and self._compiled(samples):
-            levels = np.empty(int(np.count_nonzero(inner)))
-            _kernels.window_levels(samples, np.ascontiguousarray(centres[inner]), self.window, 0.0,
-                                   self.subtract_mean, levels)
-            out[inner] = levels
-        elif np.any(inner):
+        if np.any(inner):
             starts = centres[inner] - h
             weighted_sq = self._weighted_sums(samples * samples, starts, self.window)
             if self.subtract_mean:
@@ -157,14 +155,8 @@ class GaussianIntensity:
             return np.array([self.emphasized_frame_db(samples, int(centres[0]), valid_lo, valid_hi, coefficient)])
         if _kernels is not None and self._compiled(samples):  # one pass per window, filtering on the fly
             out = np.empty(centres.size)
-            inner = (centres - h >= max(valid_lo, 1)) & (centres + h < valid_hi)
-            if np.any(inner):
-                levels = np.empty(int(np.count_nonzero(inner)))
-                _kernels.window_levels(samples, np.ascontiguousarray(centres[inner]), self.window, coefficient,
-                                       self.subtract_mean, levels)
-                out[inner] = levels
-            for j in np.nonzero(~inner)[0]:
-                out[j] = self.emphasized_frame_db(samples, int(centres[j]), valid_lo, valid_hi, coefficient)
+            _kernels.window_levels(samples, np.ascontiguousarray(centres), self.window, coefficient,
+                                   self.subtract_mean, valid_lo, valid_hi, out)
             return out
         lo = max(int(centres.min()) - h, valid_lo, 1)
         hi = min(int(centres.max()) + h + 1, valid_hi)
