@@ -1,10 +1,12 @@
 /* Compiled inner loops of pitch.py and intensity.py: per-frame steps that are a few scalar operations each,
  * where Python's and numpy's per-call overhead costs more than the arithmetic (candidate picking from
- * r_x, one Viterbi step, the live states of the online path).
+ * r_x, the Viterbi steps and decisions of the pitch path, the intensity windows).
  *
- * Each function computes exactly what its Python counterpart in pitch.py does, in the same order of
- * operations (IEEE double, no fast-math), so the pure-Python/numpy path stays the reference and the
- * fallback when this module is not built.  Plain C99 and the CPython API only (buffers, lists, floats).
+ * Each function computes what its Python counterpart in pitch.py or intensity.py does; the candidate
+ * picking and the path in the same order of operations (IEEE double, no fast-math), the transforms and
+ * the intensity sums with their own rounding (~1e-7 relative in single precision, ~1e-15 in double; see
+ * there), so the pure-Python/numpy path stays the reference and the fallback when this module is not
+ * built (test_kernels.py compares the two).  Plain C99 and the CPython API only (buffers, lists, floats).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
