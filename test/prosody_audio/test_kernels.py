@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from prosody_audio import intensity, pitch
+from prosody_audio import intensity, pitch, syllables
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.stream import analyze, analyze_online
 
@@ -23,6 +23,7 @@ def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, o
     with monkeypatch.context() as patch:
         patch.setattr(pitch, "_kernels", None)
         patch.setattr(intensity, "_kernels", None)
+        patch.setattr(syllables, "_kernels", None)
         reference = run()
     return compiled, reference
 
@@ -118,3 +119,25 @@ def test_array_path_decoder_decides_what_the_list_decoder_decides(speech_dir: Pa
     assert len(ours) == len(delta) and np.isfinite(ours).sum() > 300  # every frame decided, many voiced
     np.testing.assert_array_equal(ours, theirs)
     np.testing.assert_array_equal(pitch.viterbi_path(delta, freq, config), ours)  # the whole-signal search's
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_segmentation_matches_the_progressive_segmenter(speech_dir: Path, seed: int,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """syllables.segment_offline through segment_frames (C) against ProgressiveSegmenter frame by frame, on
+    the tracks of real speech with their levels jittered (other dips, rises and silences) and with settings
+    that make shallow and deep troughs, short fragments and silence decide."""
+    analysis = analyze(_resampled(speech_dir / "jfk.wav", 16000), 16000)
+    rng = np.random.default_rng(seed)
+    levels = analysis.frames.intensity_db + rng.normal(0.0, 1.5 * seed, analysis.frames.intensity_db.size)
+    curve = levels - 3.0 + rng.normal(0.0, 2.0, levels.size)
+    voiced = analysis.frames.voiced & (rng.random(levels.size) > 0.03 * seed)
+    configs = [ProsodyConfig(), ProsodyConfig(min_peak_prominence_db=1.0, deep_trough_db=3.0, deep_trough_rise_db=0.5,
+                                              min_syllable_s=0.02, silence_threshold_db=20.0),
+               ProsodyConfig(shallow_trough_min_syllable_s=0.2, peak_window_s=0.1, running_peak_decay_db_per_s=5.0)]
+    for config in configs:
+        for nucleus in (None, curve):
+            compiled, reference = _both_paths(monkeypatch, lambda c=config, n=nucleus: syllables.segment_offline(
+                levels, voiced, c, n))
+            assert len(compiled) > 10 and compiled == reference
+            assert any(s.end_at_trough for s in compiled) and any(not s.end_at_trough for s in compiled)

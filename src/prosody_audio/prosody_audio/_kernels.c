@@ -1194,6 +1194,119 @@ fail_x:
     return NULL;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* segment_frames(levels, voiced, curve, silence_threshold_db, reference_decay_db, min_frames,         */
+/* shallow_min_frames, radius, min_peak_prominence_db, deep_trough_db, deep_trough_rise_db,            */
+/* shallow_trough_rise_db) -> [(start, end, peak, start_at_trough, end_at_trough), ...]: the syllables */
+/* of syllables.segment_offline, i.e. ProgressiveSegmenter.push_frame over every frame and finish     */
+/* (offline nothing closes early), with its comparisons in the same order.                            */
+
+typedef struct {
+    Py_ssize_t min_frames, shallow_min_frames, radius;
+    double prominence, deep, deep_rise, shallow_rise;
+} TroughRule;
+
+/* ProgressiveSegmenter._closes_at_trough */
+static int closes_at_trough(const TroughRule *rule, Py_ssize_t start, Py_ssize_t peak, double peak_db,
+                            Py_ssize_t trough, double trough_db, double level) {
+    if (trough - start < rule->min_frames) return 0;
+    double depth = peak_db - trough_db, rise = level - trough_db;
+    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep)) return rise >= rule->deep_rise;
+    if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames) return 0;
+    return depth >= rule->prominence && rise >= rule->shallow_rise;
+}
+
+static int append_span(PyObject *spans, Py_ssize_t start, Py_ssize_t end, Py_ssize_t peak, int at_start,
+                       int at_end) {
+    PyObject *span = Py_BuildValue("(nnnOO)", start, end, peak, at_start ? Py_True : Py_False,
+                                   at_end ? Py_True : Py_False);
+    if (!span) return -1;
+    int failed = PyList_Append(spans, span);
+    Py_DECREF(span);
+    return failed;
+}
+
+static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "segment_frames: expected 12 arguments");
+        return NULL;
+    }
+    double silence_db = PyFloat_AsDouble(args[3]), decay_db = PyFloat_AsDouble(args[4]);
+    TroughRule rule = {PyLong_AsSsize_t(args[5]), PyLong_AsSsize_t(args[6]), PyLong_AsSsize_t(args[7]),
+                       PyFloat_AsDouble(args[8]), PyFloat_AsDouble(args[9]), PyFloat_AsDouble(args[10]),
+                       PyFloat_AsDouble(args[11])};
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer lb, vb, cb;
+    if (PyObject_GetBuffer(args[0], &lb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[1], &vb, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&lb);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[2], &cb, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&lb);
+        PyBuffer_Release(&vb);
+        return NULL;
+    }
+    Py_ssize_t n = lb.len / (Py_ssize_t)sizeof(double);
+    PyObject *spans = NULL;
+    if (lb.itemsize != sizeof(double) || cb.itemsize != sizeof(double) || vb.itemsize != 1 || cb.len != lb.len ||
+        vb.len != n) {
+        PyErr_SetString(PyExc_ValueError, "segment_frames: expected float64 levels and curve and a bool voiced "
+                                          "array, all of one length");
+        goto done;
+    }
+    spans = PyList_New(0);
+    if (!spans) goto done;
+    const double *levels = (const double *)lb.buf, *curve = (const double *)cb.buf;
+    const unsigned char *voiced = (const unsigned char *)vb.buf;
+    double reference = -INFINITY, peak_db = -INFINITY, trough_db = INFINITY;
+    int in_run = 0, start_at_trough = 0;
+    Py_ssize_t start = 0, peak = 0, trough = -1;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double level = levels[k], decayed = reference - decay_db;
+        reference = level >= decayed ? level : decayed;
+        int loud = level > reference - silence_db;
+        double v = curve[k];
+        if (!(voiced[k] && loud)) {
+            if (in_run) {
+                if (loud && trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+                    if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
+                    start_at_trough = 1, start = trough;
+                }
+                in_run = 0;
+                if (k - start >= rule.min_frames && append_span(spans, start, k, peak, start_at_trough, 0) < 0)
+                    goto fail;
+            }
+            continue;
+        }
+        if (!in_run) {
+            in_run = 1, start = k, start_at_trough = 0;
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+            continue;
+        }
+        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+            if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
+            start_at_trough = 1, start = trough;
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+        } else if (v >= peak_db) {
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+        } else if (v < trough_db) {
+            trough = k, trough_db = v;
+        }
+    }
+    if (in_run && n - start >= rule.min_frames && append_span(spans, start, n, peak, start_at_trough, 0) < 0)
+        goto fail;
+    goto done;
+fail:
+    Py_CLEAR(spans);
+done:
+    PyBuffer_Release(&lb);
+    PyBuffer_Release(&vb);
+    PyBuffer_Release(&cb);
+    return spans;
+}
+
 static PyMethodDef methods[] = {
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
@@ -1201,6 +1314,8 @@ static PyMethodDef methods[] = {
      "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
+    {"segment_frames", (PyCFunction)(void (*)(void))segment_frames, METH_FASTCALL,
+     "The syllable spans of syllables.segment_offline over whole intensity, voicing and nucleus tracks."},
     {"window_levels", (PyCFunction)(void (*)(void))window_levels, METH_FASTCALL,
      "Intensity (dB) of many (optionally pre-emphasised) frames, windows clipped to the valid samples."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,

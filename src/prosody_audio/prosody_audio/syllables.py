@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prosody_audio.compiled import kernels as _kernels
 from prosody_audio.config import ProsodyConfig
 
 EARLY_MARGIN_DB = 0.01  # see ProgressiveSegmenter.close_early
@@ -67,10 +68,23 @@ def _min_frames(config: ProsodyConfig) -> int:
     return max(1, round(config.min_syllable_s / config.time_step_s))
 
 
+def _shallow_min_frames(config: ProsodyConfig) -> int:
+    return max(1, round(config.shallow_trough_min_syllable_s / config.time_step_s))
+
+
 def segment_offline(intensity_db: np.ndarray, voiced: np.ndarray, config: ProsodyConfig,
                     nucleus_db: np.ndarray | None = None) -> list[SyllableSpan]:
     """Segmentation of whole tracks: the progressive segmenter run over every frame (nucleus_db: the curve
     scanned for peaks and troughs, default the intensity)."""
+    if _kernels is not None:  # the same frame loop in C (test_kernels.py compares the two)
+        levels_c = np.ascontiguousarray(intensity_db, dtype=np.float64)
+        curve_c = levels_c if nucleus_db is None else np.ascontiguousarray(nucleus_db, dtype=np.float64)
+        return [SyllableSpan(*span) for span in _kernels.segment_frames(
+            levels_c, np.ascontiguousarray(voiced, dtype=np.bool_), curve_c, config.silence_threshold_db,
+            config.running_peak_decay_db_per_s * config.time_step_s, _min_frames(config),
+            _shallow_min_frames(config), _window_frames(config),
+            config.min_peak_prominence_db, config.deep_trough_db, config.deep_trough_rise_db,
+            config.shallow_trough_rise_db)]
     spans: list[SyllableSpan] = []
     segmenter = ProgressiveSegmenter(config, spans.append)
     levels = np.asarray(intensity_db, dtype=np.float64).tolist()
@@ -90,7 +104,7 @@ class ProgressiveSegmenter:
         self.emit = emit
         self.radius = _window_frames(config)
         self.min_frames = _min_frames(config)
-        self.shallow_min_frames = max(1, round(config.shallow_trough_min_syllable_s / config.time_step_s))
+        self.shallow_min_frames = _shallow_min_frames(config)
         self._reference_decay_db = config.running_peak_decay_db_per_s * config.time_step_s
         self.reset()
 
