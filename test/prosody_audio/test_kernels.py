@@ -141,3 +141,25 @@ def test_compiled_segmentation_matches_the_progressive_segmenter(speech_dir: Pat
                 levels, voiced, c, n))
             assert len(compiled) > 10 and compiled == reference
             assert any(s.end_at_trough for s in compiled) and any(not s.end_at_trough for s in compiled)
+
+
+@pytest.mark.parametrize("rate", [8000, 11025, 22050, 44100, 48000])
+def test_compiled_autocorrelation_is_the_lagged_product_sum(speech_dir: Path, rate: int) -> None:
+    """_kernels.autocorrelation at the transform length the tracker picks for each rate (a power of two, or three
+    times one: 768 at 11.025 kHz, 1536 at 22.05, 3072 at 44.1 and 48 kHz) against the direct sum over a
+    windowed frame of real speech, at every lag the candidate search reads; lengths it cannot do are refused."""
+    if pitch._kernels is None:
+        pytest.skip("prosody_audio._kernels is not built (no C compiler at install time)")
+    tracker = pitch.AutocorrelationPitch(rate, ProsodyConfig())
+    x = _resampled(speech_dir / "arctic_a0009.wav", rate)
+    start = x.size // 2
+    frame = ((x[start : start + tracker.window_length] - x[start : start + tracker.window_length].mean())
+             * tracker.window).astype(np.float32)
+    lags = tracker._top_lag + 1
+    out = np.empty(lags, dtype=np.float32)
+    pitch._kernels.autocorrelation(frame, tracker._nfft_compiled, out)
+    exact = np.correlate(frame.astype(np.float64), frame.astype(np.float64), "full")[frame.size - 1 :][:lags]
+    assert exact[0] > 0
+    np.testing.assert_allclose(out, exact, rtol=0, atol=2e-6 * exact[0])
+    with pytest.raises(ValueError, match="three times one"):
+        pitch._kernels.autocorrelation(frame[:100], 384, np.empty(200, dtype=np.float32))  # 200 lags > 384 / 3

@@ -703,8 +703,10 @@ done:
 typedef float fft_real;
 
 typedef struct {
-    int n;                    /* complex transform length (power of two >= 4) */
+    int n;                    /* complex transform length: m or 3 m */
+    int m;                    /* power of two >= 4: the radix-2 part */
     fft_real *tw_re, *tw_im;  /* per butterfly span s, contiguous: [s + k] = e^(2 pi i k / (2 s)), k < s */
+    fft_real *tw3;            /* n = 3 m: cos, sin of 2 pi j / n and of 4 pi j / n, j < m (4 m values) */
     fft_real *re, *im;        /* work buffers, n each */
 } Plan;
 
@@ -720,30 +722,37 @@ static const Plan *plan_for(int n) {
         return NULL;
     }
     Plan *p = &plans[n_plans];
-    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
-    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    int m = n % 3 == 0 ? n / 3 : n;
+    p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
+    p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
+    p->tw3 = PyMem_RawMalloc(sizeof(fft_real) * 4 * (size_t)m);
     p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
     p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
-    if (!p->tw_re || !p->tw_im || !p->re || !p->im) {
-        PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im), PyMem_RawFree(p->re), PyMem_RawFree(p->im);
+    if (!p->tw_re || !p->tw_im || !p->tw3 || !p->re || !p->im) {
+        PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im), PyMem_RawFree(p->tw3);
+        PyMem_RawFree(p->re), PyMem_RawFree(p->im);
         PyErr_NoMemory();
         return NULL;
     }
     const double two_pi = 6.283185307179586476925287;
-    for (int span = 1; span < n; span <<= 1) {
+    for (int j = 0; j < m; j++) {
+        p->tw3[j] = (fft_real)cos(two_pi * j / n), p->tw3[m + j] = (fft_real)sin(two_pi * j / n);
+        p->tw3[2 * m + j] = (fft_real)cos(2 * two_pi * j / n), p->tw3[3 * m + j] = (fft_real)sin(2 * two_pi * j / n);
+    }
+    for (int span = 1; span < m; span <<= 1) {
         for (int k = 0; k < span; k++) {
             p->tw_re[span + k] = (fft_real)cos(two_pi * k / (2.0 * span));
             p->tw_im[span + k] = (fft_real)sin(two_pi * k / (2.0 * span));
         }
     }
-    p->n = n;
+    p->n = n, p->m = m;
     n_plans++;
     return p;
 }
 
-/* forward (e^(-2 pi i jk / n)), in place, natural order in, bit-reversed order out */
-static void fft_forward_dif(const Plan *p, fft_real *restrict re, fft_real *restrict im) {
-    int n = p->n;
+/* forward (e^(-2 pi i jk / n)) of n = p->m points (or fewer, a power of two), in place, natural order in,
+ * bit-reversed order out */
+static void fft_forward_dif(const Plan *p, fft_real *restrict re, fft_real *restrict im, int n) {
     for (int span = n / 2; span >= 4; span >>= 1) {
         const fft_real *wr = p->tw_re + span, *wi = p->tw_im + span;
         for (int i = 0; i < n; i += 2 * span) {
@@ -765,9 +774,8 @@ static void fft_forward_dif(const Plan *p, fft_real *restrict re, fft_real *rest
     }
 }
 
-/* inverse (e^(+2 pi i jk / n), unscaled), in place, bit-reversed order in, natural order out */
-static void fft_inverse_dit(const Plan *p, fft_real *restrict re, fft_real *restrict im) {
-    int n = p->n;
+/* inverse (e^(+2 pi i jk / n), unscaled) of n points as fft_forward_dif, bit-reversed order in, natural out */
+static void fft_inverse_dit(const Plan *p, fft_real *restrict re, fft_real *restrict im, int n) {
     for (int i = 0; i < n; i += 4) { /* spans 1 and 2 as one radix-4 step: twiddles 1 and +i */
         fft_real x0r = re[i], x0i = im[i], x1r = re[i + 1], x1i = im[i + 1];
         fft_real x2r = re[i + 2], x2i = im[i + 2], x3r = re[i + 3], x3i = im[i + 3];
@@ -791,32 +799,76 @@ static void fft_inverse_dit(const Plan *p, fft_real *restrict re, fft_real *rest
 
 /* r1[t] = sum_j x1[j] x1[j + t] and the same for x2 (NULL: none, r2 not written), t < nout, for frames of
  * nx samples; nx + nout <= n keeps the circular wrap-around away from those lags. */
+/* |X1|^2 and |X2|^2 of bins k (at a) and n - k (at b) of Z = X1 + i X2, into both places */
+static inline void pair_power(fft_real *re, fft_real *im, int a, int b) {
+    fft_real sr = re[a] + re[b], di = im[a] - im[b], si = im[a] + im[b], dr = re[a] - re[b];
+    fft_real p1 = 0.25f * (sr * sr + di * di), p2 = 0.25f * (si * si + dr * dr);
+    re[a] = re[b] = p1, im[a] = im[b] = p2;
+}
+
+/* the power spectra of one radix-2 block of m bins in bit-reversed order (bins 0 and m/2 their own partners) */
+static void block_power(fft_real *re, fft_real *im, int m) {
+    re[0] *= re[0], im[0] *= im[0]; /* bins 0 and m/2: X1 = Re Z, X2 = Im Z */
+    re[1] *= re[1], im[1] *= im[1];
+    for (int block = 2; block < m; block <<= 1)
+        for (int a = block, b = 2 * block - 1; a < b; a++, b--) pair_power(re, im, a, b);
+}
+
+/* r1[t] = sum_j x1[j] x1[j + t] and the same for x2 (NULL: none, r2 not written), t < nout, for frames of
+ * nx samples; nx + nout <= n keeps the circular wrap-around away from those lags.
+ *
+ * n = 3 m: one radix-3 step in front of three m-point transforms.  Forward, block r (at r m) gets
+ * y_r[j] = e^(-2 pi i r j / n) (z[j] + w^r z[j + m] + w^(2 r) z[j + 2 m]), w = e^(-2 pi i / 3), whose m-point
+ * transform is X[3 q + r]; bins k and n - k then lie at the same block-0 places as above, and at block 1
+ * position p against block 2 position m - 1 - p.  Inverse, each block's m-point inverse Y_r gives
+ * x[t] = Y_0[t] + e^(2 pi i t / n) Y_1[t] + e^(4 pi i t / n) Y_2[t], needed for t < nout <= m only. */
 static void autocorrelate_pair(const Plan *p, const float *x1, const float *x2, Py_ssize_t nx, float *r1, float *r2,
                                Py_ssize_t nout) {
-    int n = p->n;
+    int n = p->n, m = p->m;
     fft_real *re = p->re, *im = p->im;
     for (Py_ssize_t i = 0; i < nx; i++) re[i] = x1[i], im[i] = x2 ? x2[i] : 0.0f;
     memset(re + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
     memset(im + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
-    fft_forward_dif(p, re, im);
-    re[0] *= re[0], im[0] *= im[0]; /* bins 0 and n/2: X1 = Re Z, X2 = Im Z */
-    re[1] *= re[1], im[1] *= im[1];
-    for (int block = 2; block < n; block <<= 1) {
-        for (int a = block, b = 2 * block - 1; a < b; a++, b--) { /* bins k (at a) and n - k (at b) */
-            fft_real sr = re[a] + re[b], di = im[a] - im[b], si = im[a] + im[b], dr = re[a] - re[b];
-            fft_real p1 = 0.25f * (sr * sr + di * di), p2 = 0.25f * (si * si + dr * dr); /* |X1|^2, |X2|^2 */
-            re[a] = re[b] = p1, im[a] = im[b] = p2;
+    if (n == m) {
+        fft_forward_dif(p, re, im, n);
+        block_power(re, im, n);
+        fft_inverse_dit(p, re, im, n);
+    } else {
+        const fft_real half_root3 = 0.8660254037844386f;
+        const fft_real *c1 = p->tw3, *s1 = p->tw3 + m, *c2 = p->tw3 + 2 * m, *s2 = p->tw3 + 3 * m;
+        for (int j = 0; j < m; j++) {
+            fft_real ar = re[j], ai = im[j], br = re[j + m], bi = im[j + m], cr = re[j + 2 * m], ci = im[j + 2 * m];
+            fft_real sr = br + cr, si = bi + ci, dr = br - cr, di = bi - ci;
+            fft_real tr = ar - 0.5f * sr, ti = ai - 0.5f * si, ur = half_root3 * di, ui = -half_root3 * dr;
+            fft_real y1r = tr + ur, y1i = ti + ui, y2r = tr - ur, y2i = ti - ui; /* before the twiddles */
+            re[j] = ar + sr, im[j] = ai + si;
+            re[j + m] = y1r * c1[j] + y1i * s1[j], im[j + m] = y1i * c1[j] - y1r * s1[j];
+            re[j + 2 * m] = y2r * c2[j] + y2i * s2[j], im[j + 2 * m] = y2i * c2[j] - y2r * s2[j];
+        }
+        for (int r = 0; r < 3; r++) fft_forward_dif(p, re + r * m, im + r * m, m);
+        block_power(re, im, m);
+        for (int a = 0; a < m; a++) pair_power(re, im, m + a, 3 * m - 1 - a);
+        for (int r = 0; r < 3; r++) fft_inverse_dit(p, re + r * m, im + r * m, m);
+        for (Py_ssize_t t = 0; t < nout; t++) {
+            fft_real y1r = re[t + m], y1i = im[t + m], y2r = re[t + 2 * m], y2i = im[t + 2 * m];
+            re[t] += y1r * c1[t] - y1i * s1[t] + y2r * c2[t] - y2i * s2[t];
+            im[t] += y1r * s1[t] + y1i * c1[t] + y2r * s2[t] + y2i * c2[t];
         }
     }
-    fft_inverse_dit(p, re, im);
     fft_real scale = 1.0f / (fft_real)n;
     for (Py_ssize_t t = 0; t < nout; t++) r1[t] = re[t] * scale;
     if (x2)
         for (Py_ssize_t t = 0; t < nout; t++) r2[t] = im[t] * scale;
 }
 
+/* n a power of two >= 4, or three times one (then nout <= n / 3: the lags of the first third only) */
+static int fft_length_ok(long n, Py_ssize_t nout) {
+    long m = n % 3 == 0 ? n / 3 : n;
+    return m >= 4 && (m & (m - 1)) == 0 && (m == n || nout <= m);
+}
+
 /* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
- * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
+ * to n >= len(x) + len(out) (no circular wrap-around at those lags), n as fft_length_ok. */
 static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 3) {
@@ -833,10 +885,10 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
     }
     Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(float), nout = out.len / (Py_ssize_t)sizeof(float);
     const Plan *p = NULL;
-    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || n < 4 || (n & (n - 1)) ||
+    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || !fft_length_ok(n, nout) ||
         nx + nout > n) {
         PyErr_SetString(PyExc_ValueError, "autocorrelation: expected float32 x and out with len(x) + len(out) "
-                                          "<= n, n a power of two >= 4");
+                                          "<= n, n a power of two >= 4 or three times one (then len(out) <= n / 3)");
     } else {
         p = plan_for((int)n);
     }
@@ -901,9 +953,11 @@ static PyObject *frame_candidates(PyObject *self, PyObject *const *args, Py_ssiz
     Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
     if (frame.itemsize != sizeof(double) || window.itemsize != sizeof(float) || inverse_r.itemsize != sizeof(float) ||
         window.len / (Py_ssize_t)sizeof(float) != length || inverse_r.len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
+        length + top + 1 > n) {
         PyErr_SetString(PyExc_ValueError, "frame_candidates: expected a float64 frame, a float32 window of its "
-                                          "length, float32 1/r_w past the last lag, n a power of two >= frame + lags");
+                                          "length, float32 1/r_w past the last lag, n >= frame + lags a power of two or "
+                                          "three times one (lags <= n / 3)");
         goto done;
     }
     const Plan *plan = plan_for((int)n);
@@ -981,9 +1035,11 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
         gpeaks->len != means->len || ro->len != means->len || fo->len != so->len ||
         frames->len != rows * length * (Py_ssize_t)sizeof(float) ||
         fo->len != rows * pp.slots * (Py_ssize_t)sizeof(double) || inverse_r->len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
+        length + top + 1 > n) {
         PyErr_SetString(PyExc_ValueError, "batch_candidates: expected float32 frames (rows x window), float64 means, "
-                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two");
+                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two or "
+                                          "three times one");
         goto release_sinc;
     }
     const Plan *plan = plan_for((int)n);

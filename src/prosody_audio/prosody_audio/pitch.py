@@ -59,6 +59,15 @@ def fast_even_length(n: int) -> int:
 
 
 @functools.cache
+def compiled_fft_length(needed: int, lags: int) -> int:
+    """The shortest transform of the compiled autocorrelation (_kernels.c) of at least `needed` points: a power
+    of two, or three times one when the `lags` wanted fit in its first third (at 44.1 and 48 kHz 3072 points
+    instead of 4096, at 22.05 kHz 1536 instead of 2048)."""
+    power = 1 << max(2, (needed - 1).bit_length())
+    third = power // 4  # 3 * third = 0.75 power: the only multiple of three of a power of two between
+    return 3 * third if 3 * third >= needed and lags <= third and third >= 4 else power
+
+
 def _sinc_weights() -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
     """Lag offsets and the raised-cosine windowed sinc weights for fractional phases 0, 1/N, ..., 1 (shared
     by all instances: building it costs about a millisecond)."""
@@ -121,8 +130,8 @@ class AutocorrelationPitch:
         self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
         # the frames' autocorrelation is needed at lags 0.._top_lag only: a shorter transform, still exact
         self.nfft_frames = fast_even_length(self.window_length + self._top_lag + 1)
-        # the compiled single-frame autocorrelation takes a power of two
-        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
+        # the compiled autocorrelation takes a power of two or three times one (_kernels.c)
+        self._nfft_compiled = compiled_fft_length(self.window_length + self._top_lag + 1, self._top_lag + 1)
         self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
             self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
@@ -185,7 +194,7 @@ class AutocorrelationPitch:
                 np.ascontiguousarray(frames), np.ascontiguousarray(local_mean, dtype=np.float64),
                 np.ascontiguousarray(np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))),
                 self.window32, self._peak_slice.start, self._peak_slice.stop, self.always_unvoiced_below,
-                self.inverse_window_r32, self._nfft_power_of_two, freq_c, strength_c, relative_c, *self._pick_args)
+                self.inverse_window_r32, self._nfft_compiled, freq_c, strength_c, relative_c, *self._pick_args)
             return PitchCandidates(freq_c, strength_c, relative_c)
         mean32 = local_mean[:, None].astype(np.float32)
         centre_part = (frames[:, self._peak_slice] - mean32) * self.window32[self._peak_slice]
@@ -273,7 +282,7 @@ class AutocorrelationPitch:
         if _kernels is not None and frame.dtype == np.float64 and frame.flags.c_contiguous:
             return _kernels.frame_candidates(frame, local_mean, global_peak, self.window32, self._peak_slice.start,
                                              self._peak_slice.stop, self.always_unvoiced_below,
-                                             self.inverse_window_r32, self._nfft_power_of_two, *self._pick_args)
+                                             self.inverse_window_r32, self._nfft_compiled, *self._pick_args)
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
@@ -285,7 +294,7 @@ class AutocorrelationPitch:
         top = self._top_lag
         if _kernels is not None:  # numpy.fft builds its plan on every call: 3-4x the cost of the transform
             ac = self._ac[: top + 1]
-            _kernels.autocorrelation(windowed, self._nfft_power_of_two, ac)
+            _kernels.autocorrelation(windowed, self._nfft_compiled, ac)
         else:
             spectrum = np.fft.rfft(buf, out=self._spectrum)
             np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
