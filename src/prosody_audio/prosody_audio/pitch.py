@@ -58,7 +58,6 @@ def fast_even_length(n: int) -> int:
         m += 2
 
 
-@functools.cache
 def compiled_fft_length(needed: int, lags: int) -> int:
     """The shortest transform of the compiled autocorrelation (_kernels.c) of at least `needed` points: a power
     of two, or three times one when the `lags` wanted fit in its first third (at 44.1 and 48 kHz 3072 points
@@ -68,6 +67,7 @@ def compiled_fft_length(needed: int, lags: int) -> int:
     return 3 * third if 3 * third >= needed and lags <= third and third >= 4 else power
 
 
+@functools.cache
 def _sinc_weights() -> tuple[np.ndarray, np.ndarray, list[list[float]]]:
     """Lag offsets and the raised-cosine windowed sinc weights for fractional phases 0, 1/N, ..., 1 (shared
     by all instances: building it costs about a millisecond)."""
