@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile as sf
 
-from prosody_audio import intensity, pitch
+from prosody_audio import intensity, pitch, syllables
+from prosody_audio.config import ProsodyConfig
 from prosody_audio.stream import analyze, analyze_online
 
 
@@ -21,6 +23,7 @@ def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, o
     with monkeypatch.context() as patch:
         patch.setattr(pitch, "_kernels", None)
         patch.setattr(intensity, "_kernels", None)
+        patch.setattr(syllables, "_kernels", None)
         reference = run()
     return compiled, reference
 
@@ -45,6 +48,8 @@ def test_compiled_and_numpy_paths_give_the_same_offline_analysis(speech_dir: Pat
     # (2e-5 semitone), voicing and syllable boundaries exactly
     np.testing.assert_allclose(compiled.frames.f0_hz, reference.frames.f0_hz, rtol=1e-5, equal_nan=True)
     np.testing.assert_array_equal(compiled.frames.voiced, reference.frames.voiced)
+    # intensity: one pass per window in C against numpy's block products (another summation order)
+    np.testing.assert_allclose(compiled.frames.intensity_db, reference.frames.intensity_db, atol=1e-9)
     assert compiled.frames.voiced.sum() > 50  # real speech: the candidate search found voiced frames
     assert [(s.start_s, s.end_s, s.peak_s) for s in compiled.syllables] == [
         (s.start_s, s.end_s, s.peak_s) for s in reference.syllables]
@@ -66,3 +71,95 @@ def test_compiled_and_numpy_paths_give_the_same_online_analysis(speech_dir: Path
         (s.start_s, s.end_s, s.peak_s, s.decided_at_s) for s in syl_r]
     np.testing.assert_allclose([s.mean_f0_hz for s in syl_c], [s.mean_f0_hz for s in syl_r], rtol=1e-5)
     np.testing.assert_allclose(frames_c.intensity_db, frames_r.intensity_db, atol=1e-9)
+
+
+@pytest.mark.parametrize("subtract_mean", [True, False])
+def test_compiled_intensity_matches_numpy_inside_and_at_the_signal_edges(speech_dir: Path, subtract_mean: bool,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """frames_db and emphasized_db through window_levels, on frames whose windows are whole, clipped at the
+    signal's start and end, and unevenly spaced (the frames of a batch that the offline path asks for)."""
+    x = _resampled(speech_dir / "timit_LDC93S1.wav", 22050)
+    levels = intensity.GaussianIntensity(22050, ProsodyConfig(subtract_mean=subtract_mean))
+    padded = np.concatenate((np.zeros(50), x, np.zeros(50)))
+    lo, hi = 50, 50 + x.size
+    centres = np.concatenate((np.arange(lo, hi, 220), [lo + 777, hi - 5]))
+
+    def run() -> tuple[np.ndarray, np.ndarray]:
+        return (levels.frames_db(padded, centres, lo, hi),
+                levels.emphasized_db(padded, centres, lo, hi, 0.97))
+
+    (plain_c, emph_c), (plain_r, emph_r) = _both_paths(monkeypatch, run)
+    assert np.ptp(plain_c[np.isfinite(plain_c) & (plain_c > 0)]) > 30  # speech and pauses: a wide range
+    np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
+    np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)
+
+
+@pytest.mark.parametrize("batch", [1, 37, 512])
+def test_array_path_decoder_decides_what_the_list_decoder_decides(speech_dir: Path, batch: int) -> None:
+    """pitch.BatchViterbi (compiled, on arrays) against OnlineViterbi without its fixed-lag fallback (lists):
+    the same arithmetic, so the same F0 exactly, in batches of any size (a batch of 1 decides per frame)."""
+    if pitch._kernels is None:
+        pytest.skip("prosody_audio._kernels is not built (no C compiler at install time): only the list decoder")
+    x = _resampled(speech_dir / "jfk.wav", 16000)
+    config = ProsodyConfig()
+    tracker = pitch.AutocorrelationPitch(16000, config)
+    padded = np.concatenate((np.zeros(tracker.reach + 1), x, np.zeros(tracker.reach + 1)))
+    centres = np.arange(tracker.reach + 1, tracker.reach + 1 + x.size, 160)
+    frames, local_mean = tracker.frame_samples(padded, centres)
+    delta, freq = pitch.local_scores(tracker.candidates(frames, local_mean, float(np.abs(x).max())), config)
+    arrays, lists = pitch.BatchViterbi(config), pitch.OnlineViterbi(config, max_lag_frames=sys.maxsize)
+    ours: list[float] = []
+    theirs: list[float] = []
+    for first in range(0, len(delta), batch):
+        ours += arrays.push_batch(delta[first : first + batch], freq[first : first + batch])
+        theirs += lists.push_batch(delta[first : first + batch], freq[first : first + batch])
+        assert len(ours) == len(theirs)  # decided at the same frames
+    ours += arrays.flush().tolist()
+    theirs += lists.flush().tolist()
+    assert len(ours) == len(delta) and np.isfinite(ours).sum() > 300  # every frame decided, many voiced
+    np.testing.assert_array_equal(ours, theirs)
+    np.testing.assert_array_equal(pitch.viterbi_path(delta, freq, config), ours)  # the whole-signal search's
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_segmentation_matches_the_progressive_segmenter(speech_dir: Path, seed: int,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """syllables.segment_offline through segment_frames (C) against ProgressiveSegmenter frame by frame, on
+    the tracks of real speech with their levels jittered (other dips, rises and silences) and with settings
+    that make shallow and deep troughs, short fragments and silence decide."""
+    analysis = analyze(_resampled(speech_dir / "jfk.wav", 16000), 16000)
+    rng = np.random.default_rng(seed)
+    levels = analysis.frames.intensity_db + rng.normal(0.0, 1.5 * seed, analysis.frames.intensity_db.size)
+    curve = levels - 3.0 + rng.normal(0.0, 2.0, levels.size)
+    voiced = analysis.frames.voiced & (rng.random(levels.size) > 0.03 * seed)
+    configs = [ProsodyConfig(), ProsodyConfig(min_peak_prominence_db=1.0, deep_trough_db=3.0, deep_trough_rise_db=0.5,
+                                              min_syllable_s=0.02, silence_threshold_db=20.0),
+               ProsodyConfig(shallow_trough_min_syllable_s=0.2, peak_window_s=0.1, running_peak_decay_db_per_s=5.0)]
+    for config in configs:
+        for nucleus in (None, curve):
+            compiled, reference = _both_paths(monkeypatch, lambda c=config, n=nucleus: syllables.segment_offline(
+                levels, voiced, c, n))
+            assert len(compiled) > 10 and compiled == reference
+            assert any(s.end_at_trough for s in compiled) and any(not s.end_at_trough for s in compiled)
+
+
+@pytest.mark.parametrize("rate", [8000, 11025, 22050, 44100, 48000])
+def test_compiled_autocorrelation_is_the_lagged_product_sum(speech_dir: Path, rate: int) -> None:
+    """_kernels.autocorrelation at the transform length the tracker picks for each rate (a power of two, or three
+    times one: 768 at 11.025 kHz, 1536 at 22.05, 3072 at 44.1 and 48 kHz) against the direct sum over a
+    windowed frame of real speech, at every lag the candidate search reads; lengths it cannot do are refused."""
+    if pitch._kernels is None:
+        pytest.skip("prosody_audio._kernels is not built (no C compiler at install time)")
+    tracker = pitch.AutocorrelationPitch(rate, ProsodyConfig())
+    x = _resampled(speech_dir / "arctic_a0009.wav", rate)
+    start = x.size // 2
+    frame = ((x[start : start + tracker.window_length] - x[start : start + tracker.window_length].mean())
+             * tracker.window).astype(np.float32)
+    lags = tracker._top_lag + 1
+    out = np.empty(lags, dtype=np.float32)
+    pitch._kernels.autocorrelation(frame, tracker._nfft_compiled, out)
+    exact = np.correlate(frame.astype(np.float64), frame.astype(np.float64), "full")[frame.size - 1 :][:lags]
+    assert exact[0] > 0
+    np.testing.assert_allclose(out, exact, rtol=0, atol=2e-6 * exact[0])
+    with pytest.raises(ValueError, match="three times one"):
+        pitch._kernels.autocorrelation(frame[:100], 384, np.empty(200, dtype=np.float32))  # 200 lags > 384 / 3

@@ -1,10 +1,12 @@
-/* Compiled inner loops of pitch.py: the per-frame steps that are a handful of scalar operations each,
+/* Compiled inner loops of pitch.py and intensity.py: per-frame steps that are a few scalar operations each,
  * where Python's and numpy's per-call overhead costs more than the arithmetic (candidate picking from
- * r_x, one Viterbi step, the live states of the online path).
+ * r_x, the Viterbi steps and decisions of the pitch path, the intensity windows).
  *
- * Each function computes exactly what its Python counterpart in pitch.py does, in the same order of
- * operations (IEEE double, no fast-math), so the pure-Python/numpy path stays the reference and the
- * fallback when this module is not built.  Plain C99 and the CPython API only (buffers, lists, floats).
+ * Each function computes what its Python counterpart in pitch.py or intensity.py does; the candidate
+ * picking and the path in the same order of operations (IEEE double, no fast-math), the transforms and
+ * the intensity sums with their own rounding (~1e-7 relative in single precision, ~1e-15 in double; see
+ * there), so the pure-Python/numpy path stays the reference and the fallback when this module is not
+ * built (test_kernels.py compares the two).  Plain C99 and the CPython API only (buffers, lists, floats).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -414,36 +416,11 @@ static int tent_order(const void *a, const void *b) { /* as Python's sort of (lo
     return 0;
 }
 
-/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
- * increasing (PathCosts.live_states, which documents the reasoning). */
-static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
-        return NULL;
-    }
-    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
-    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
-           log_hi = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred()) return NULL;
-    Py_ssize_t n, nl;
-    double *score = NULL, *log_f = NULL;
-    Py_ssize_t *voiced = NULL;
-    Tent *tents = NULL;
-    char *live = NULL;
-    PyObject *result = NULL;
-    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
-    if (n < 1 || nl < n) {
-        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
-        goto done;
-    }
-    live = PyMem_Calloc((size_t)n, 1);
-    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
-    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
-    if (!live || !voiced || !tents) {
-        PyErr_NoMemory();
-        goto done;
-    }
+/* The live states of a frame (live[s] set to 1, live zeroed by the caller): PathCosts.live_states, which
+ * documents the reasoning.  voiced and tents are work space for n entries. */
+static void live_core(const double *score, const double *log_f, Py_ssize_t n, double vuv, double jump,
+                      double max_transition, double log_lo, double log_hi, char *live, Py_ssize_t *voiced,
+                      Tent *tents) {
     if (n == 1) {
         live[0] = 1;
     } else {
@@ -494,6 +471,39 @@ static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t n
             if (!beaten) live[s] = 1;
         }
     }
+}
+
+/* live_states(score, log_f, vuv, jump, max_transition, log_lo, log_hi) -> list of live states,
+ * increasing (PathCosts.live_states, which documents the reasoning). */
+static PyObject *live_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "live_states: expected 7 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[2]), jump = PyFloat_AsDouble(args[3]);
+    double max_transition = PyFloat_AsDouble(args[4]), log_lo = PyFloat_AsDouble(args[5]),
+           log_hi = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n, nl;
+    double *score = NULL, *log_f = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    char *live = NULL;
+    PyObject *result = NULL;
+    if (!(score = doubles_of(args[0], &n)) || !(log_f = doubles_of(args[1], &nl))) goto done;
+    if (n < 1 || nl < n) {
+        PyErr_SetString(PyExc_ValueError, "live_states: no states or fewer log-frequencies than states");
+        goto done;
+    }
+    live = PyMem_Calloc((size_t)n, 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    live_core(score, log_f, n, vuv, jump, max_transition, log_lo, log_hi, live, voiced, tents);
     Py_ssize_t count = 0;
     for (Py_ssize_t s = 0; s < n; s++) count += live[s];
     result = PyList_New(count);
@@ -518,20 +528,186 @@ done:
 
 
 /* ---------------------------------------------------------------------------------------------- */
-/* autocorrelation of one frame through a power-of-two FFT with cached tables (the online path:      */
-/* numpy.fft rebuilds its plan on every call, which costs ten times the transform of one frame)      */
+/* The exact pitch path of a whole signal on arrays (pitch.BatchViterbi, offline): the steps of        */
+/* path_forward and the decisions of OnlineViterbi._decide without per-frame Python lists.  A frame's  */
+/* states are the finite prefix of its row of local scores (state 0 unvoiced, empty slots -inf).       */
 
-/* the transforms run in single precision (four lanes per SSE vector; r_x needs ~1e-4 relative accuracy,
- * as the numpy path's float32 FFTs), the pre- and post-processing of the half-size trick in double */
+static Py_ssize_t finite_prefix(const double *row, Py_ssize_t k) {
+    Py_ssize_t c = 0;
+    while (c < k && isfinite(row[c])) c++;
+    return c;
+}
+
+/* path_batch(score, log_prev, deltas, logs, jump, vuv, score_out, backs_out) -> states of the last frame:
+ * normalised Viterbi steps from score (float64, the previous frame's states, log2 F in log_prev) over the
+ * rows of deltas and logs (float64, n x K); back pointers to backs_out (int32, n x K; 0 past a frame's
+ * states), the last frame's scores to score_out (float64, K). */
+static PyObject *path_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "path_batch: expected 8 arguments");
+        return NULL;
+    }
+    double jump = PyFloat_AsDouble(args[4]), vuv = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    static const int index[6] = {0, 1, 2, 3, 6, 7};
+    Py_buffer b[6];
+    int got = 0;
+    PyObject *result = NULL;
+    double *work = NULL;
+    long *back = NULL;
+    for (; got < 6; got++)
+        if (PyObject_GetBuffer(args[index[got]], &b[got], PyBUF_C_CONTIGUOUS | (got >= 4 ? PyBUF_WRITABLE : 0)) < 0)
+            goto done;
+    Py_ssize_t kp = b[0].len / (Py_ssize_t)sizeof(double), k = b[4].len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = k > 0 ? b[2].len / (Py_ssize_t)sizeof(double) / k : 0;
+    if (b[0].itemsize != sizeof(double) || b[1].itemsize != sizeof(double) || b[2].itemsize != sizeof(double) ||
+        b[3].itemsize != sizeof(double) || b[4].itemsize != sizeof(double) || b[5].itemsize != sizeof(int) ||
+        kp < 1 || kp > k || b[1].len < b[0].len || b[2].len != n * k * (Py_ssize_t)sizeof(double) ||
+        b[3].len != b[2].len || b[5].len != n * k * (Py_ssize_t)sizeof(int)) {
+        PyErr_SetString(PyExc_ValueError, "path_batch: expected float64 score (1..K), log_prev, deltas and logs "
+                                          "(n x K), score_out (K) and int32 backs_out (n x K)");
+        goto done;
+    }
+    work = PyMem_Malloc(sizeof(double) * 3 * (size_t)k);
+    back = PyMem_Malloc(sizeof(long) * (size_t)k);
+    if (!work || !back) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *score = work, *next = work + k;
+    memcpy(score, b[0].buf, sizeof(double) * (size_t)kp);
+    const double *log_prev = (const double *)b[1].buf, *deltas = (const double *)b[2].buf;
+    const double *logs = (const double *)b[3].buf;
+    int *backs = (int *)b[5].buf;
+    double *prev_logs = work + 2 * k; /* the first log_prev is the caller's: copy, rows of logs after it */
+    memcpy(prev_logs, log_prev, sizeof(double) * (size_t)kp);
+    const double *lp = prev_logs;
+    for (Py_ssize_t t = 0; t < n; t++) {
+        const double *d = deltas + t * k, *l = logs + t * k;
+        Py_ssize_t kc = finite_prefix(d, k);
+        if (kc < 1) {
+            PyErr_SetString(PyExc_ValueError, "path_batch: a frame without states (its unvoiced score is not finite)");
+            goto done;
+        }
+        step_core(score, kp, lp, d, kc, l, jump, vuv, 1, next, back);
+        for (Py_ssize_t j = 0; j < k; j++) backs[t * k + j] = j < kc ? (int)back[j] : 0;
+        double *swap = score;
+        score = next, next = swap, kp = kc, lp = l;
+    }
+    memcpy(b[4].buf, score, sizeof(double) * (size_t)kp);
+    result = PyLong_FromSsize_t(kp);
+done:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    PyMem_Free(work);
+    PyMem_Free(back);
+    return result;
+}
+
+/* path_decide(score, log_f, backs, vuv, jump, max_transition, log_lo, log_hi, final, states_out) -> count:
+ * the undecided frames (back pointers in backs, int32 m x K, oldest first) whose state is settled, traced
+ * from the newest frame where the paths into all live current states (score, log_f: the newest frame's)
+ * have merged (final: from the best current state, the first of equal ones); their states go to
+ * states_out (int64, m), and their count (0 .. m) is returned. */
+static PyObject *path_decide(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "path_decide: expected 10 arguments");
+        return NULL;
+    }
+    double vuv = PyFloat_AsDouble(args[3]), jump = PyFloat_AsDouble(args[4]);
+    double max_transition = PyFloat_AsDouble(args[5]), log_lo = PyFloat_AsDouble(args[6]);
+    double log_hi = PyFloat_AsDouble(args[7]);
+    int final = PyObject_IsTrue(args[8]);
+    if (PyErr_Occurred() || final < 0) return NULL;
+    static const int index[4] = {0, 1, 2, 9};
+    Py_buffer b[4];
+    int got = 0;
+    PyObject *result = NULL;
+    char *live = NULL;
+    Py_ssize_t *voiced = NULL;
+    Tent *tents = NULL;
+    for (; got < 4; got++)
+        if (PyObject_GetBuffer(args[index[got]], &b[got], PyBUF_C_CONTIGUOUS | (got == 3 ? PyBUF_WRITABLE : 0)) < 0)
+            goto done;
+    Py_ssize_t n = b[0].len / (Py_ssize_t)sizeof(double), m = b[3].len / (Py_ssize_t)sizeof(long long);
+    Py_ssize_t k = m > 0 ? b[2].len / (Py_ssize_t)sizeof(int) / m : 0;
+    if (b[0].itemsize != sizeof(double) || b[1].itemsize != sizeof(double) || b[2].itemsize != sizeof(int) ||
+        b[3].itemsize != sizeof(long long) || n < 1 || b[1].len < b[0].len || m < 1 || n > k ||
+        b[2].len != m * k * (Py_ssize_t)sizeof(int)) {
+        PyErr_SetString(PyExc_ValueError, "path_decide: expected float64 score (n >= 1) and log_f (>= n), int32 "
+                                          "backs (m x K, K >= n, m >= 1) and int64 states_out (m)");
+        goto done;
+    }
+    const double *score = (const double *)b[0].buf;
+    const int *backs = (const int *)b[2].buf;
+    long long *states = (long long *)b[3].buf;
+    live = PyMem_Calloc((size_t)(2 * k), 1);
+    voiced = PyMem_Malloc(sizeof(Py_ssize_t) * (size_t)n);
+    tents = PyMem_Malloc(sizeof(Tent) * (size_t)n);
+    if (!live || !voiced || !tents) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t merged_at = -1, merged_state = -1;
+    if (final) {
+        merged_at = m - 1, merged_state = 0;
+        for (Py_ssize_t s = 1; s < n; s++)
+            if (score[s] > score[merged_state]) merged_state = s;
+    } else {
+        live_core(score, (const double *)b[1].buf, n, vuv, jump, max_transition, log_lo, log_hi, live, voiced, tents);
+        char *cur = live, *prev = live + k;
+        for (Py_ssize_t t = m - 1; t >= 0; t--) {
+            Py_ssize_t count = 0, only = -1;
+            for (Py_ssize_t s = 0; s < k; s++)
+                if (cur[s]) count++, only = s;
+            if (count == 1) {
+                merged_at = t, merged_state = only;
+                break;
+            }
+            if (t == 0) break;
+            memset(prev, 0, (size_t)k);
+            for (Py_ssize_t s = 0; s < k; s++)
+                if (cur[s]) prev[backs[t * k + s]] = 1;
+            char *swap = cur;
+            cur = prev, prev = swap;
+        }
+    }
+    if (merged_at >= 0) {
+        states[merged_at] = merged_state;
+        for (Py_ssize_t t = merged_at; t > 0; t--) states[t - 1] = backs[t * k + states[t]];
+    }
+    result = PyLong_FromSsize_t(merged_at + 1);
+done:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    PyMem_Free(live);
+    PyMem_Free(voiced);
+    PyMem_Free(tents);
+    return result;
+}
+
+/* ---------------------------------------------------------------------------------------------- */
+/* autocorrelation through a power-of-two FFT with cached tables (numpy.fft rebuilds its plan on every  */
+/* single-frame call, which costs ten times the transform of one frame).                              */
+/*                                                                                                    */
+/* Two real frames share one complex transform, z = x1 + i x2 (Z[k] and conj Z[n-k] separate them):   */
+/* the forward transform is decimation in frequency (natural order in, bit-reversed out), the power    */
+/* spectra P1 + i P2 are formed in that order, and the inverse is decimation in time (bit-reversed in,  */
+/* natural out), so no bit-reversal pass is needed; since P1 and P2 are real and even, the inverse      */
+/* transform's real part is r1 and its imaginary part r2.  A single frame is paired with zeros.         */
+/* In bit-reversed order bins k and n - k lie in the same block [2^j, 2^(j+1)), mirrored: position p    */
+/* pairs with 3 * 2^j - 1 - p (positions 0 and 1 hold bins 0 and n/2, their own partners).             */
+/* The transforms run in single precision (r_x needs ~1e-4 relative accuracy, as the numpy path's      */
+/* float32 FFTs); about half the time of the former half-size real transform with its bit reversal.    */
+
 typedef float fft_real;
 
 typedef struct {
-    int n;            /* real transform length (power of two) */
-    double *cos_t;    /* cos(2 pi k / n), k = 0 .. n/2 */
-    double *sin_t;    /* sin(2 pi k / n) */
-    int *bitrev;      /* bit reversal of 0 .. n/2 - 1 */
-    fft_real *tw_re, *tw_im; /* per stage of the half-size FFT, contiguous: [half + k] = e^(2 pi i k / (2 half)) */
-    fft_real *re, *im; /* work buffers, n/2 + 1 each */
+    int n;                    /* complex transform length: m or 3 m */
+    int m;                    /* power of two >= 4: the radix-2 part */
+    fft_real *tw_re, *tw_im;  /* per butterfly span s, contiguous: [s + k] = e^(2 pi i k / (2 s)), k < s */
+    fft_real *tw3;            /* n = 3 m: cos, sin of 2 pi j / n and of 4 pi j / n, j < m (4 m values) */
+    fft_real *re, *im;        /* work buffers, n each */
 } Plan;
 
 #define MAX_PLANS 8
@@ -545,67 +721,75 @@ static const Plan *plan_for(int n) {
         PyErr_SetString(PyExc_RuntimeError, "autocorrelation: too many different FFT lengths");
         return NULL;
     }
-    int m = n / 2, bits = 0;
-    while ((1 << bits) < m) bits++;
     Plan *p = &plans[n_plans];
-    p->cos_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->sin_t = PyMem_RawMalloc(sizeof(double) * (size_t)(m + 1));
-    p->bitrev = PyMem_RawMalloc(sizeof(int) * (size_t)m);
-    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
-    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)(m + 1));
+    int m = n % 3 == 0 ? n / 3 : n;
     p->tw_re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
     p->tw_im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)m);
-    if (!p->cos_t || !p->sin_t || !p->bitrev || !p->re || !p->im || !p->tw_re || !p->tw_im) {
-        PyMem_RawFree(p->cos_t), PyMem_RawFree(p->sin_t), PyMem_RawFree(p->bitrev);
-        PyMem_RawFree(p->re), PyMem_RawFree(p->im), PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im);
+    p->tw3 = PyMem_RawMalloc(sizeof(fft_real) * 4 * (size_t)m);
+    p->re = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    p->im = PyMem_RawMalloc(sizeof(fft_real) * (size_t)n);
+    if (!p->tw_re || !p->tw_im || !p->tw3 || !p->re || !p->im) {
+        PyMem_RawFree(p->tw_re), PyMem_RawFree(p->tw_im), PyMem_RawFree(p->tw3);
+        PyMem_RawFree(p->re), PyMem_RawFree(p->im);
         PyErr_NoMemory();
         return NULL;
     }
     const double two_pi = 6.283185307179586476925287;
-    for (int k = 0; k <= m; k++) {
-        p->cos_t[k] = cos(two_pi * k / n);
-        p->sin_t[k] = sin(two_pi * k / n);
+    for (int j = 0; j < m; j++) {
+        p->tw3[j] = (fft_real)cos(two_pi * j / n), p->tw3[m + j] = (fft_real)sin(two_pi * j / n);
+        p->tw3[2 * m + j] = (fft_real)cos(2 * two_pi * j / n), p->tw3[3 * m + j] = (fft_real)sin(2 * two_pi * j / n);
     }
-    for (int half = 1; half < m; half <<= 1) {
-        for (int k = 0; k < half; k++) { /* the n-point table at stride n / (2 half) */
-            p->tw_re[half + k] = (fft_real)p->cos_t[k * (n / (2 * half))];
-            p->tw_im[half + k] = (fft_real)p->sin_t[k * (n / (2 * half))];
+    for (int span = 1; span < m; span <<= 1) {
+        for (int k = 0; k < span; k++) {
+            p->tw_re[span + k] = (fft_real)cos(two_pi * k / (2.0 * span));
+            p->tw_im[span + k] = (fft_real)sin(two_pi * k / (2.0 * span));
         }
     }
-    for (int i = 0; i < m; i++) {
-        int r = 0;
-        for (int b = 0; b < bits; b++)
-            if (i & (1 << b)) r |= 1 << (bits - 1 - b);
-        p->bitrev[i] = r;
-    }
-    p->n = n;
+    p->n = n, p->m = m;
     n_plans++;
     return p;
 }
 
-/* in place, complex, size m = n/2, radix 2; sign -1 forward, +1 inverse (unscaled).  The m-point
- * twiddles e^(-+2 pi i t / m) are the n-point table at 2t. */
-static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im, int sign) {
-    int m = p->n / 2;
-    for (int i = 0; i < m; i++) {
-        int j = p->bitrev[i];
-        if (i < j) {
-            fft_real t = re[i]; re[i] = re[j]; re[j] = t;
-            t = im[i]; im[i] = im[j]; im[j] = t;
+/* forward (e^(-2 pi i jk / n)) of n = p->m points (or fewer, a power of two), in place, natural order in,
+ * bit-reversed order out */
+static void fft_forward_dif(const Plan *p, fft_real *restrict re, fft_real *restrict im, int n) {
+    for (int span = n / 2; span >= 4; span >>= 1) {
+        const fft_real *wr = p->tw_re + span, *wi = p->tw_im + span;
+        for (int i = 0; i < n; i += 2 * span) {
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + span, *bi = im + i + span;
+            for (int k = 0; k < span; k++) { /* contiguous: the compiler vectorises this loop */
+                fft_real dr = ar[k] - br[k], di = ai[k] - bi[k];
+                ar[k] += br[k], ai[k] += bi[k];
+                br[k] = dr * wr[k] + di * wi[k], bi[k] = di * wr[k] - dr * wi[k]; /* (dr + i di) conj(w) */
+            }
         }
     }
-    for (int i = 0; i < m; i += 2) { /* first stage: no twiddles */
-        fft_real tr = re[i + 1], ti = im[i + 1];
-        re[i + 1] = re[i] - tr, im[i + 1] = im[i] - ti;
-        re[i] += tr, im[i] += ti;
+    for (int i = 0; i < n; i += 4) { /* spans 2 and 1 as one radix-4 step: twiddles 1 and -i */
+        fft_real x0r = re[i], x0i = im[i], x1r = re[i + 1], x1i = im[i + 1];
+        fft_real x2r = re[i + 2], x2i = im[i + 2], x3r = re[i + 3], x3i = im[i + 3];
+        fft_real a0r = x0r + x2r, a0i = x0i + x2i, a1r = x1r + x3r, a1i = x1i + x3i;
+        fft_real b0r = x0r - x2r, b0i = x0i - x2i, b1r = x1i - x3i, b1i = x3r - x1r; /* (x1 - x3)(-i) */
+        re[i] = a0r + a1r, im[i] = a0i + a1i, re[i + 1] = a0r - a1r, im[i + 1] = a0i - a1i;
+        re[i + 2] = b0r + b1r, im[i + 2] = b0i + b1i, re[i + 3] = b0r - b1r, im[i + 3] = b0i - b1i;
     }
-    for (int half = 2; half < m; half <<= 1) {
-        const fft_real *twr = p->tw_re + half, *twi = p->tw_im + half;
-        for (int i = 0; i < m; i += 2 * half) {
-            fft_real *ar = re + i, *ai = im + i, *br = re + i + half, *bi = im + i + half;
-            for (int k = 0; k < half; k++) { /* contiguous: the compiler vectorises this loop */
-                fft_real wr = twr[k], wi = sign * twi[k];
-                fft_real tr = br[k] * wr - bi[k] * wi, ti = br[k] * wi + bi[k] * wr;
+}
+
+/* inverse (e^(+2 pi i jk / n), unscaled) of n points as fft_forward_dif, bit-reversed order in, natural out */
+static void fft_inverse_dit(const Plan *p, fft_real *restrict re, fft_real *restrict im, int n) {
+    for (int i = 0; i < n; i += 4) { /* spans 1 and 2 as one radix-4 step: twiddles 1 and +i */
+        fft_real x0r = re[i], x0i = im[i], x1r = re[i + 1], x1i = im[i + 1];
+        fft_real x2r = re[i + 2], x2i = im[i + 2], x3r = re[i + 3], x3i = im[i + 3];
+        fft_real a0r = x0r + x1r, a0i = x0i + x1i, a1r = x0r - x1r, a1i = x0i - x1i;
+        fft_real a2r = x2r + x3r, a2i = x2i + x3i, t3r = x3i - x2i, t3i = x2r - x3r; /* (x2 - x3)(+i) */
+        re[i] = a0r + a2r, im[i] = a0i + a2i, re[i + 2] = a0r - a2r, im[i + 2] = a0i - a2i;
+        re[i + 1] = a1r + t3r, im[i + 1] = a1i + t3i, re[i + 3] = a1r - t3r, im[i + 3] = a1i - t3i;
+    }
+    for (int span = 4; span < n; span <<= 1) {
+        const fft_real *wr = p->tw_re + span, *wi = p->tw_im + span;
+        for (int i = 0; i < n; i += 2 * span) {
+            fft_real *ar = re + i, *ai = im + i, *br = re + i + span, *bi = im + i + span;
+            for (int k = 0; k < span; k++) {
+                fft_real tr = br[k] * wr[k] - bi[k] * wi[k], ti = br[k] * wi[k] + bi[k] * wr[k];
                 br[k] = ar[k] - tr, bi[k] = ai[k] - ti;
                 ar[k] += tr, ai[k] += ti;
             }
@@ -613,10 +797,78 @@ static void fft_half(const Plan *p, fft_real *restrict re, fft_real *restrict im
     }
 }
 
-static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout);
+/* r1[t] = sum_j x1[j] x1[j + t] and the same for x2 (NULL: none, r2 not written), t < nout, for frames of
+ * nx samples; nx + nout <= n keeps the circular wrap-around away from those lags. */
+/* |X1|^2 and |X2|^2 of bins k (at a) and n - k (at b) of Z = X1 + i X2, into both places */
+static inline void pair_power(fft_real *re, fft_real *im, int a, int b) {
+    fft_real sr = re[a] + re[b], di = im[a] - im[b], si = im[a] + im[b], dr = re[a] - re[b];
+    fft_real p1 = 0.25f * (sr * sr + di * di), p2 = 0.25f * (si * si + dr * dr);
+    re[a] = re[b] = p1, im[a] = im[b] = p2;
+}
+
+/* the power spectra of one radix-2 block of m bins in bit-reversed order (bins 0 and m/2 their own partners) */
+static void block_power(fft_real *re, fft_real *im, int m) {
+    re[0] *= re[0], im[0] *= im[0]; /* bins 0 and m/2: X1 = Re Z, X2 = Im Z */
+    re[1] *= re[1], im[1] *= im[1];
+    for (int block = 2; block < m; block <<= 1)
+        for (int a = block, b = 2 * block - 1; a < b; a++, b--) pair_power(re, im, a, b);
+}
+
+/* r1[t] = sum_j x1[j] x1[j + t] and the same for x2 (NULL: none, r2 not written), t < nout, for frames of
+ * nx samples; nx + nout <= n keeps the circular wrap-around away from those lags.
+ *
+ * n = 3 m: one radix-3 step in front of three m-point transforms.  Forward, block r (at r m) gets
+ * y_r[j] = e^(-2 pi i r j / n) (z[j] + w^r z[j + m] + w^(2 r) z[j + 2 m]), w = e^(-2 pi i / 3), whose m-point
+ * transform is X[3 q + r]; bins k and n - k then lie at the same block-0 places as above, and at block 1
+ * position p against block 2 position m - 1 - p.  Inverse, each block's m-point inverse Y_r gives
+ * x[t] = Y_0[t] + e^(2 pi i t / n) Y_1[t] + e^(4 pi i t / n) Y_2[t], needed for t < nout <= m only. */
+static void autocorrelate_pair(const Plan *p, const float *x1, const float *x2, Py_ssize_t nx, float *r1, float *r2,
+                               Py_ssize_t nout) {
+    int n = p->n, m = p->m;
+    fft_real *re = p->re, *im = p->im;
+    for (Py_ssize_t i = 0; i < nx; i++) re[i] = x1[i], im[i] = x2 ? x2[i] : 0.0f;
+    memset(re + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
+    memset(im + nx, 0, sizeof(fft_real) * (size_t)(n - nx));
+    if (n == m) {
+        fft_forward_dif(p, re, im, n);
+        block_power(re, im, n);
+        fft_inverse_dit(p, re, im, n);
+    } else {
+        const fft_real half_root3 = 0.8660254037844386f;
+        const fft_real *c1 = p->tw3, *s1 = p->tw3 + m, *c2 = p->tw3 + 2 * m, *s2 = p->tw3 + 3 * m;
+        for (int j = 0; j < m; j++) {
+            fft_real ar = re[j], ai = im[j], br = re[j + m], bi = im[j + m], cr = re[j + 2 * m], ci = im[j + 2 * m];
+            fft_real sr = br + cr, si = bi + ci, dr = br - cr, di = bi - ci;
+            fft_real tr = ar - 0.5f * sr, ti = ai - 0.5f * si, ur = half_root3 * di, ui = -half_root3 * dr;
+            fft_real y1r = tr + ur, y1i = ti + ui, y2r = tr - ur, y2i = ti - ui; /* before the twiddles */
+            re[j] = ar + sr, im[j] = ai + si;
+            re[j + m] = y1r * c1[j] + y1i * s1[j], im[j + m] = y1i * c1[j] - y1r * s1[j];
+            re[j + 2 * m] = y2r * c2[j] + y2i * s2[j], im[j + 2 * m] = y2i * c2[j] - y2r * s2[j];
+        }
+        for (int r = 0; r < 3; r++) fft_forward_dif(p, re + r * m, im + r * m, m);
+        block_power(re, im, m);
+        for (int a = 0; a < m; a++) pair_power(re, im, m + a, 3 * m - 1 - a);
+        for (int r = 0; r < 3; r++) fft_inverse_dit(p, re + r * m, im + r * m, m);
+        for (Py_ssize_t t = 0; t < nout; t++) {
+            fft_real y1r = re[t + m], y1i = im[t + m], y2r = re[t + 2 * m], y2i = im[t + 2 * m];
+            re[t] += y1r * c1[t] - y1i * s1[t] + y2r * c2[t] - y2i * s2[t];
+            im[t] += y1r * s1[t] + y1i * c1[t] + y2r * s2[t] + y2i * c2[t];
+        }
+    }
+    fft_real scale = 1.0f / (fft_real)n;
+    for (Py_ssize_t t = 0; t < nout; t++) r1[t] = re[t] * scale;
+    if (x2)
+        for (Py_ssize_t t = 0; t < nout; t++) r2[t] = im[t] * scale;
+}
+
+/* n a power of two >= 4, or three times one (then nout <= n / 3: the lags of the first third only) */
+static int fft_length_ok(long n, Py_ssize_t nout) {
+    long m = n % 3 == 0 ? n / 3 : n;
+    return m >= 4 && (m & (m - 1)) == 0 && (m == n || nout <= m);
+}
 
 /* autocorrelation(x, n, out): out[tau] = sum_j x[j] x[j + tau] for tau < len(out), x (float32) zero-padded
- * to the power of two n >= len(x) + len(out) (no circular wrap-around at those lags). */
+ * to n >= len(x) + len(out) (no circular wrap-around at those lags), n as fft_length_ok. */
 static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 3) {
@@ -633,10 +885,10 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
     }
     Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(float), nout = out.len / (Py_ssize_t)sizeof(float);
     const Plan *p = NULL;
-    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || n < 4 || (n & (n - 1)) ||
+    if (x.itemsize != sizeof(float) || out.itemsize != sizeof(float) || !fft_length_ok(n, nout) ||
         nx + nout > n) {
         PyErr_SetString(PyExc_ValueError, "autocorrelation: expected float32 x and out with len(x) + len(out) "
-                                          "<= n, n a power of two >= 4");
+                                          "<= n, n a power of two >= 4 or three times one (then len(out) <= n / 3)");
     } else {
         p = plan_for((int)n);
     }
@@ -645,66 +897,30 @@ static PyObject *autocorrelation(PyObject *self, PyObject *const *args, Py_ssize
         PyBuffer_Release(&out);
         return NULL;
     }
-    autocorrelate(p, (const float *)x.buf, nx, (float *)out.buf, nout);
+    autocorrelate_pair(p, (const float *)x.buf, NULL, nx, (float *)out.buf, NULL, nout);
     PyBuffer_Release(&x);
     PyBuffer_Release(&out);
     Py_RETURN_NONE;
 }
 
-/* the transform behind autocorrelation(): rs[t] = sum_j xs[j] xs[j + t], t < nout (nx + nout <= n) */
-static void autocorrelate(const Plan *p, const float *xs, Py_ssize_t nx, float *rs, Py_ssize_t nout) {
-    int m = p->n / 2;
-    fft_real *re = p->re, *im = p->im;
-    for (int i = 0; i < m; i++) { /* z[i] = x[2i] + i x[2i+1] */
-        re[i] = 2 * i < nx ? xs[2 * i] : 0.0f;
-        im[i] = 2 * i + 1 < nx ? xs[2 * i + 1] : 0.0f;
-    }
-    fft_half(p, re, im, -1);
-    /* power spectrum P_k = |X_k|^2, k = 0 .. m, X_k = E_k + e^(-2 pi i k / n) O_k, kept in re[] */
-    re[m] = re[0], im[m] = im[0];
-    for (int k = 0, q = m; k <= q; k++, q--) {
-        double pk, pq;
-        for (int pass = 0; pass < 2; pass++) {
-            int a = pass ? q : k, b = pass ? k : q;
-            double er = 0.5 * (re[a] + re[b]), ei = 0.5 * (im[a] - im[b]);
-            double or_ = 0.5 * (im[a] + im[b]), oi = -0.5 * (re[a] - re[b]);
-            double c = p->cos_t[a], s = -p->sin_t[a];
-            double xr = er + c * or_ - s * oi, xi = ei + c * oi + s * or_;
-            if (pass) pq = xr * xr + xi * xi; else pk = xr * xr + xi * xi;
-        }
-        re[k] = (fft_real)pk, re[q] = (fft_real)pq;
-    }
-    /* inverse: Y_k = (P_k + P_(m-k)) / 2 + i e^(2 pi i k / n) (P_k - P_(m-k)) / 2, y = IFFT_m(Y),
-     * r[2t] = Re y[t], r[2t+1] = Im y[t] */
-    for (int k = 0, q = m; k <= q; k++, q--) {
-        double pk = re[k], pq = re[q];
-        double ek = 0.5 * (pk + pq), dk = 0.5 * (pk - pq);
-        double ck = p->cos_t[k], sk = p->sin_t[k], cq = p->cos_t[q], sq = p->sin_t[q];
-        /* i e^(i theta) d = -d sin + i d cos */
-        double yr_k = ek - dk * sk, yi_k = dk * ck;
-        double yr_q = ek + dk * sq, yi_q = -dk * cq; /* at q: P_q - P_k = -2 dk */
-        re[k] = (fft_real)yr_k, im[k] = (fft_real)yi_k;
-        re[q] = (fft_real)yr_q, im[q] = (fft_real)yi_q;
-    }
-    fft_half(p, re, im, +1);
-    for (Py_ssize_t t = 0; t < nout; t++) {
-        double v = (t & 1) ? (double)im[t / 2] : (double)re[t / 2];
-        rs[t] = (float)(v / m);
-    }
-}
-
-/* The candidates of one centred, windowed frame buf[0 .. length) (buf has room for top + 1 lags after it):
- * autocorrelation, r_x = r_a / r_w / r_a(0) through inverse_r, candidate picking; returns how many. */
-static int search_windowed(const Plan *plan, float *buf, Py_ssize_t length, Py_ssize_t top, float local_peak,
-                           const float *inverse_r, const PickParams *pp, Peak *peaks, double *freq,
-                           double *strength) {
-    float *r = buf + length;
-    autocorrelate(plan, buf, length, r, top + 1);
+/* The candidates of one frame from r = its autocorrelation r_a at lags 0 .. top (overwritten):
+ * r_x = r_a / r_w / r_a(0) through inverse_r, candidate picking; returns how many. */
+static int pick_from_autocorrelation(float *r, Py_ssize_t top, float local_peak, const float *inverse_r,
+                                     const PickParams *pp, Peak *peaks, double *freq, double *strength) {
     float energy = r[0];
     if (!(energy > 0.0f) || local_peak == 0.0f) return 0;
     float scale = (float)(1.0 / (double)energy);
     for (Py_ssize_t t = 0; t <= top; t++) r[t] = r[t] * inverse_r[t] * scale;
     return pick_row(r, top + 1, pp, peaks, freq, strength);
+}
+
+/* The candidates of one centred, windowed frame buf[0 .. length) (buf has room for top + 1 lags after it). */
+static int search_windowed(const Plan *plan, float *buf, Py_ssize_t length, Py_ssize_t top, float local_peak,
+                           const float *inverse_r, const PickParams *pp, Peak *peaks, double *freq,
+                           double *strength) {
+    float *r = buf + length;
+    autocorrelate_pair(plan, buf, NULL, length, r, NULL, top + 1);
+    return pick_from_autocorrelation(r, top, local_peak, inverse_r, pp, peaks, freq, strength);
 }
 
 /* frame_candidates(frame, local_mean, global_peak, window, peak_lo, peak_hi, always_unvoiced_below,
@@ -737,9 +953,11 @@ static PyObject *frame_candidates(PyObject *self, PyObject *const *args, Py_ssiz
     Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
     if (frame.itemsize != sizeof(double) || window.itemsize != sizeof(float) || inverse_r.itemsize != sizeof(float) ||
         window.len / (Py_ssize_t)sizeof(float) != length || inverse_r.len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
+        length + top + 1 > n) {
         PyErr_SetString(PyExc_ValueError, "frame_candidates: expected a float64 frame, a float32 window of its "
-                                          "length, float32 1/r_w past the last lag, n a power of two >= frame + lags");
+                                          "length, float32 1/r_w past the last lag, n >= frame + lags a power of two or "
+                                          "three times one (lags <= n / 3)");
         goto done;
     }
     const Plan *plan = plan_for((int)n);
@@ -817,13 +1035,17 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
         gpeaks->len != means->len || ro->len != means->len || fo->len != so->len ||
         frames->len != rows * length * (Py_ssize_t)sizeof(float) ||
         fo->len != rows * pp.slots * (Py_ssize_t)sizeof(double) || inverse_r->len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || n < 4 || (n & (n - 1)) || length + top + 1 > n) {
+        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
+        length + top + 1 > n) {
         PyErr_SetString(PyExc_ValueError, "batch_candidates: expected float32 frames (rows x window), float64 means, "
-                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two");
+                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two or "
+                                          "three times one");
         goto release_sinc;
     }
     const Plan *plan = plan_for((int)n);
-    buf = PyMem_Malloc(sizeof(float) * (size_t)(length + top + 1));
+    /* two slots of a windowed frame and its lags: frames to search go through the transform in pairs */
+    Py_ssize_t stride = length + top + 1;
+    buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
     peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
     if (!plan || !buf || !peaks) {
         if (!PyErr_Occurred()) PyErr_NoMemory();
@@ -832,18 +1054,35 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
     const float *ws = (const float *)window->buf, *inv = (const float *)inverse_r->buf;
     const double *mean = (const double *)means->buf, *gpeak = (const double *)gpeaks->buf;
     double *freq = (double *)fo->buf, *strength = (double *)so->buf, *relative = (double *)ro->buf;
-    for (Py_ssize_t k = 0; k < rows; k++) {
-        const float *xs = (const float *)frames->buf + k * length;
-        float mean32 = (float)mean[k], local_peak = 0.0f;
-        for (Py_ssize_t j = 0; j < length; j++) {
-            buf[j] = (xs[j] - mean32) * ws[j];
-            if (j >= peak_lo && j < peak_hi && fabsf(buf[j]) > local_peak) local_peak = fabsf(buf[j]);
+    Py_ssize_t waiting = -1; /* a windowed frame in slot 0, not searched yet */
+    float waiting_peak = 0.0f;
+    for (Py_ssize_t k = 0; k <= rows; k++) {
+        float *slot = buf + (waiting < 0 ? 0 : stride), local_peak = 0.0f;
+        if (k < rows) {
+            const float *xs = (const float *)frames->buf + k * length;
+            float mean32 = (float)mean[k];
+            for (Py_ssize_t j = 0; j < length; j++) {
+                slot[j] = (xs[j] - mean32) * ws[j];
+                if (j >= peak_lo && j < peak_hi && fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
+            }
+            double peak = (double)local_peak, g = gpeak[k];
+            relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
+            if (relative[k] < always_unvoiced_below) continue;
+            if (waiting < 0) {
+                waiting = k, waiting_peak = local_peak;
+                continue;
+            }
+        } else if (waiting < 0) {
+            break;
         }
-        double peak = (double)local_peak, g = gpeak[k];
-        relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
-        if (relative[k] >= always_unvoiced_below)
-            search_windowed(plan, buf, length, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
-                            strength + k * pp.slots);
+        float *r0 = buf + length, *r1 = buf + stride + length;
+        autocorrelate_pair(plan, buf, k < rows ? buf + stride : NULL, length, r0, r1, top + 1);
+        pick_from_autocorrelation(r0, top, waiting_peak, inv, &pp, peaks, freq + waiting * pp.slots,
+                                  strength + waiting * pp.slots);
+        if (k < rows)
+            pick_from_autocorrelation(r1, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
+                                      strength + k * pp.slots);
+        waiting = -1;
     }
     result = Py_None;
     Py_INCREF(result);
@@ -898,6 +1137,232 @@ static PyObject *window_sums(PyObject *self, PyObject *const *args, Py_ssize_t n
     return result;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* window_levels(samples, centres, window, coefficient, subtract_mean, valid_lo, valid_hi, out):       */
+/* intensity.py's frames_db (coefficient 0) or emphasized_db for many frames, windows clipped to the   */
+/* samples [valid_lo, valid_hi) (and to the array): per whole window one pass for the three sums.     */
+/* Four interleaved partial sums per quantity: independent additions the compiler can pair into SIMD   */
+/* lanes (it may not reorder one running sum; the rounding differs from numpy's by ~1e-15 relative).  */
+
+static void level_sums(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient,
+                       double *sq_out, double *sum_out, double *weighted_out) {
+    double sq[4] = {0, 0, 0, 0}, sum[4] = {0, 0, 0, 0}, wsum[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    if (coefficient == 0.0) {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l], wy = ws[j + l] * y;
+                sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            }
+        }
+    } else {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l] - coefficient * xs[j + l - 1], wy = ws[j + l] * y;
+                sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            }
+        }
+    }
+    for (; j < nw; j++) {
+        double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j], wy = ws[j] * y;
+        sq[0] += wy * y, sum[0] += y, wsum[0] += wy;
+    }
+    *sq_out = (sq[0] + sq[1]) + (sq[2] + sq[3]);
+    *sum_out = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
+}
+
+/* dB of a window's power sum over its weights (re (2e-5 Pa)^2, -300 dB below 1e-30), as intensity.py */
+static double level_db(double power, double weight) {
+    double level = (power > 0.0 ? power : 0.0) / weight / 4e-10;
+    return level < 1e-30 ? -300.0 : 10.0 * log10(level);
+}
+
+static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 arguments");
+        return NULL;
+    }
+    double coefficient = PyFloat_AsDouble(args[3]);
+    int subtract_mean = PyObject_IsTrue(args[4]);
+    Py_ssize_t valid_lo = PyLong_AsSsize_t(args[5]), valid_hi = PyLong_AsSsize_t(args[6]);
+    if (PyErr_Occurred() || subtract_mean < 0) return NULL;
+    Py_buffer x, c, w, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[1], &c, PyBUF_C_CONTIGUOUS) < 0) goto fail_x;
+    if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) goto fail_c;
+    if (PyObject_GetBuffer(args[7], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = c.len / (Py_ssize_t)sizeof(long long), half = (nw - 1) / 2;
+    /* the valid range within the samples; pre-emphasis needs the sample before each one used */
+    Py_ssize_t first = valid_lo > (coefficient != 0.0) ? valid_lo : (coefficient != 0.0);
+    if (valid_hi > nx) valid_hi = nx;
+    if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || c.itemsize != sizeof(long long) ||
+        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1) {
+        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and out, "
+                                          "int64 centres (as many as out)");
+        PyBuffer_Release(&o);
+        goto fail_w;
+    }
+    const long long *centres = (const long long *)c.buf;
+    const double *xs = (const double *)x.buf, *ws = (const double *)w.buf;
+    double *out = (double *)o.buf, window_sum = 0.0;
+    for (Py_ssize_t j = 0; j < nw; j++) window_sum += ws[j];
+    for (Py_ssize_t k = 0; k < n; k++) {
+        Py_ssize_t start = (Py_ssize_t)centres[k] - half, lo = start > first ? start : first;
+        Py_ssize_t hi = start + nw < valid_hi ? start + nw : valid_hi;
+        if (hi <= lo) {
+            out[k] = -300.0;
+        } else if (lo == start && hi == start + nw) { /* the whole window: one pass */
+            double power, total, weighted;
+            level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
+            if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
+                double mean = total / (double)nw;
+                power += -2.0 * mean * weighted + mean * mean * window_sum;
+            }
+            out[k] = level_db(power, window_sum);
+        } else { /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
+            const double *wk = ws + (lo - start);
+            double mean = 0.0, power = 0.0, weight = 0.0;
+            if (subtract_mean) {
+                for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+                mean /= (double)(hi - lo);
+            }
+            for (Py_ssize_t j = lo; j < hi; j++) {
+                double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
+                power += wk[j - lo] * y * y, weight += wk[j - lo];
+            }
+            out[k] = level_db(power, weight);
+        }
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&w);
+    PyBuffer_Release(&c);
+    PyBuffer_Release(&x);
+    Py_RETURN_NONE;
+fail_w:
+    PyBuffer_Release(&w);
+fail_c:
+    PyBuffer_Release(&c);
+fail_x:
+    PyBuffer_Release(&x);
+    return NULL;
+}
+
+/* ---------------------------------------------------------------------------------------------- */
+/* segment_frames(levels, voiced, curve, silence_threshold_db, reference_decay_db, min_frames,         */
+/* shallow_min_frames, radius, min_peak_prominence_db, deep_trough_db, deep_trough_rise_db,            */
+/* shallow_trough_rise_db) -> [(start, end, peak, start_at_trough, end_at_trough), ...]: the syllables */
+/* of syllables.segment_offline, i.e. ProgressiveSegmenter.push_frame over every frame and finish     */
+/* (offline nothing closes early), with its comparisons in the same order.                            */
+
+typedef struct {
+    Py_ssize_t min_frames, shallow_min_frames, radius;
+    double prominence, deep, deep_rise, shallow_rise;
+} TroughRule;
+
+/* ProgressiveSegmenter._closes_at_trough */
+static int closes_at_trough(const TroughRule *rule, Py_ssize_t start, Py_ssize_t peak, double peak_db,
+                            Py_ssize_t trough, double trough_db, double level) {
+    if (trough - start < rule->min_frames) return 0;
+    double depth = peak_db - trough_db, rise = level - trough_db;
+    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep)) return rise >= rule->deep_rise;
+    if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames) return 0;
+    return depth >= rule->prominence && rise >= rule->shallow_rise;
+}
+
+static int append_span(PyObject *spans, Py_ssize_t start, Py_ssize_t end, Py_ssize_t peak, int at_start,
+                       int at_end) {
+    PyObject *span = Py_BuildValue("(nnnOO)", start, end, peak, at_start ? Py_True : Py_False,
+                                   at_end ? Py_True : Py_False);
+    if (!span) return -1;
+    int failed = PyList_Append(spans, span);
+    Py_DECREF(span);
+    return failed;
+}
+
+static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "segment_frames: expected 12 arguments");
+        return NULL;
+    }
+    double silence_db = PyFloat_AsDouble(args[3]), decay_db = PyFloat_AsDouble(args[4]);
+    TroughRule rule = {PyLong_AsSsize_t(args[5]), PyLong_AsSsize_t(args[6]), PyLong_AsSsize_t(args[7]),
+                       PyFloat_AsDouble(args[8]), PyFloat_AsDouble(args[9]), PyFloat_AsDouble(args[10]),
+                       PyFloat_AsDouble(args[11])};
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer lb, vb, cb;
+    if (PyObject_GetBuffer(args[0], &lb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[1], &vb, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&lb);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[2], &cb, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&lb);
+        PyBuffer_Release(&vb);
+        return NULL;
+    }
+    Py_ssize_t n = lb.len / (Py_ssize_t)sizeof(double);
+    PyObject *spans = NULL;
+    if (lb.itemsize != sizeof(double) || cb.itemsize != sizeof(double) || vb.itemsize != 1 || cb.len != lb.len ||
+        vb.len != n) {
+        PyErr_SetString(PyExc_ValueError, "segment_frames: expected float64 levels and curve and a bool voiced "
+                                          "array, all of one length");
+        goto done;
+    }
+    spans = PyList_New(0);
+    if (!spans) goto done;
+    const double *levels = (const double *)lb.buf, *curve = (const double *)cb.buf;
+    const unsigned char *voiced = (const unsigned char *)vb.buf;
+    double reference = -INFINITY, peak_db = -INFINITY, trough_db = INFINITY;
+    int in_run = 0, start_at_trough = 0;
+    Py_ssize_t start = 0, peak = 0, trough = -1;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        double level = levels[k], decayed = reference - decay_db;
+        reference = level >= decayed ? level : decayed;
+        int loud = level > reference - silence_db;
+        double v = curve[k];
+        if (!(voiced[k] && loud)) {
+            if (in_run) {
+                if (loud && trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+                    if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
+                    start_at_trough = 1, start = trough;
+                }
+                in_run = 0;
+                if (k - start >= rule.min_frames && append_span(spans, start, k, peak, start_at_trough, 0) < 0)
+                    goto fail;
+            }
+            continue;
+        }
+        if (!in_run) {
+            in_run = 1, start = k, start_at_trough = 0;
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+            continue;
+        }
+        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+            if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
+            start_at_trough = 1, start = trough;
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+        } else if (v >= peak_db) {
+            peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
+        } else if (v < trough_db) {
+            trough = k, trough_db = v;
+        }
+    }
+    if (in_run && n - start >= rule.min_frames && append_span(spans, start, n, peak, start_at_trough, 0) < 0)
+        goto fail;
+    goto done;
+fail:
+    Py_CLEAR(spans);
+done:
+    PyBuffer_Release(&lb);
+    PyBuffer_Release(&vb);
+    PyBuffer_Release(&cb);
+    return spans;
+}
+
 static PyMethodDef methods[] = {
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
@@ -905,6 +1370,10 @@ static PyMethodDef methods[] = {
      "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
+    {"segment_frames", (PyCFunction)(void (*)(void))segment_frames, METH_FASTCALL,
+     "The syllable spans of syllables.segment_offline over whole intensity, voicing and nucleus tracks."},
+    {"window_levels", (PyCFunction)(void (*)(void))window_levels, METH_FASTCALL,
+     "Intensity (dB) of many (optionally pre-emphasised) frames, windows clipped to the valid samples."},
     {"autocorrelation", (PyCFunction)(void (*)(void))autocorrelation, METH_FASTCALL,
      "Autocorrelation of one float32 frame (lags 0 .. len(out) - 1) through a cached power-of-two FFT."},
     {"pick_candidates", (PyCFunction)(void (*)(void))pick_candidates, METH_FASTCALL,
@@ -915,6 +1384,10 @@ static PyMethodDef methods[] = {
      "One Viterbi step of the pitch path (PathCosts.step)."},
     {"path_forward", (PyCFunction)(void (*)(void))path_forward, METH_FASTCALL,
      "Normalised Viterbi steps over consecutive frames (OnlineViterbi._advance, frame by frame)."},
+    {"path_batch", (PyCFunction)(void (*)(void))path_batch, METH_FASTCALL,
+     "Normalised Viterbi steps over the rows of float64 score matrices, back pointers to an int32 matrix."},
+    {"path_decide", (PyCFunction)(void (*)(void))path_decide, METH_FASTCALL,
+     "The settled states of the undecided frames (back pointer matrix) of the exact pitch path."},
     {"live_states", (PyCFunction)(void (*)(void))live_states, METH_FASTCALL,
      "States of the newest frame that can still be on the best path (PathCosts.live_states)."},
     {NULL, NULL, 0, NULL},

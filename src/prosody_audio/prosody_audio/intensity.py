@@ -60,8 +60,11 @@ class GaussianIntensity:
 
         Only samples[valid_lo:valid_hi] exist; windows reaching outside are clipped to that range.
         """
-        centres = np.asarray(centres, dtype=np.int64)
+        centres = np.ascontiguousarray(centres, dtype=np.int64)
         out = np.empty(centres.size)
+        if _kernels is not None and self._compiled(samples):  # one pass per window, clipped ones too
+            _kernels.window_levels(samples, centres, self.window, 0.0, self.subtract_mean, valid_lo, valid_hi, out)
+            return out
         h = self.half_window
         inner = (centres - h >= valid_lo) & (centres + h < valid_hi)
         if np.any(inner):
@@ -150,6 +153,11 @@ class GaussianIntensity:
         h = self.half_window
         if centres.size == 1:
             return np.array([self.emphasized_frame_db(samples, int(centres[0]), valid_lo, valid_hi, coefficient)])
+        if _kernels is not None and self._compiled(samples):  # one pass per window, filtering on the fly
+            out = np.empty(centres.size)
+            _kernels.window_levels(samples, np.ascontiguousarray(centres), self.window, coefficient,
+                                   self.subtract_mean, valid_lo, valid_hi, out)
+            return out
         lo = max(int(centres.min()) - h, valid_lo, 1)
         hi = min(int(centres.max()) + h + 1, valid_hi)
         part = samples[lo - 1 : hi]
@@ -168,6 +176,11 @@ class GaussianIntensity:
         part = samples[lo - 1 : hi]
         emphasized = part[1:] - coefficient * part[:-1]
         return self.frame_db(emphasized, centre - lo, valid_lo - lo, valid_hi - lo)
+
+    @staticmethod
+    def _compiled(samples: np.ndarray) -> bool:
+        """Whether the compiled kernels (_kernels.c, when built) take these samples (else the numpy path)."""
+        return samples.dtype == np.float64 and samples.flags.c_contiguous
 
     def _weighted_sums(self, values: np.ndarray, starts: np.ndarray, kernel: np.ndarray) -> np.ndarray:
         """sum_j kernel[j] * values[start + j] for each start.

@@ -27,6 +27,7 @@ import functools
 import itertools
 import math
 import operator
+import sys
 from collections import deque
 from dataclasses import dataclass
 
@@ -55,6 +56,15 @@ def fast_even_length(n: int) -> int:
         if k == 1:
             return m
         m += 2
+
+
+def compiled_fft_length(needed: int, lags: int) -> int:
+    """The shortest transform of the compiled autocorrelation (_kernels.c) of at least `needed` points: a power
+    of two, or three times one when the `lags` wanted fit in its first third (at 44.1 and 48 kHz 3072 points
+    instead of 4096, at 22.05 kHz 1536 instead of 2048)."""
+    power = 1 << max(2, (needed - 1).bit_length())
+    third = power // 4  # 3 * third = 0.75 power: the only multiple of three of a power of two between
+    return 3 * third if 3 * third >= needed and lags <= third and third >= 4 else power
 
 
 @functools.cache
@@ -120,8 +130,8 @@ class AutocorrelationPitch:
         self._top_lag = min(self.max_lag_r, self.lag_hi + SINC_DEPTH)  # the last lag the sinc step reaches
         # the frames' autocorrelation is needed at lags 0.._top_lag only: a shorter transform, still exact
         self.nfft_frames = fast_even_length(self.window_length + self._top_lag + 1)
-        # the compiled single-frame autocorrelation takes a power of two
-        self._nfft_power_of_two = 1 << (self.window_length + self._top_lag).bit_length()
+        # the compiled autocorrelation takes a power of two or three times one (_kernels.c)
+        self._nfft_compiled = compiled_fft_length(self.window_length + self._top_lag + 1, self._top_lag + 1)
         self.window, self.window_r, self.window32, self.window_r32, self.inverse_window_r32 = _hanning_window(
             self.window_length, self.nfft, self.max_lag_r)
         self._sinc_offsets, self._sinc_table, self._sinc_rows = _sinc_weights()
@@ -184,7 +194,7 @@ class AutocorrelationPitch:
                 np.ascontiguousarray(frames), np.ascontiguousarray(local_mean, dtype=np.float64),
                 np.ascontiguousarray(np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))),
                 self.window32, self._peak_slice.start, self._peak_slice.stop, self.always_unvoiced_below,
-                self.inverse_window_r32, self._nfft_power_of_two, freq_c, strength_c, relative_c, *self._pick_args)
+                self.inverse_window_r32, self._nfft_compiled, freq_c, strength_c, relative_c, *self._pick_args)
             return PitchCandidates(freq_c, strength_c, relative_c)
         mean32 = local_mean[:, None].astype(np.float32)
         centre_part = (frames[:, self._peak_slice] - mean32) * self.window32[self._peak_slice]
@@ -272,7 +282,7 @@ class AutocorrelationPitch:
         if _kernels is not None and frame.dtype == np.float64 and frame.flags.c_contiguous:
             return _kernels.frame_candidates(frame, local_mean, global_peak, self.window32, self._peak_slice.start,
                                              self._peak_slice.stop, self.always_unvoiced_below,
-                                             self.inverse_window_r32, self._nfft_power_of_two, *self._pick_args)
+                                             self.inverse_window_r32, self._nfft_compiled, *self._pick_args)
         buf = self._single_buffer
         windowed = buf[: self.window_length]
         np.subtract(frame, np.float32(local_mean), out=windowed)
@@ -284,7 +294,7 @@ class AutocorrelationPitch:
         top = self._top_lag
         if _kernels is not None:  # numpy.fft builds its plan on every call: 3-4x the cost of the transform
             ac = self._ac[: top + 1]
-            _kernels.autocorrelation(windowed, self._nfft_power_of_two, ac)
+            _kernels.autocorrelation(windowed, self._nfft_compiled, ac)
         else:
             spectrum = np.fft.rfft(buf, out=self._spectrum)
             np.multiply(spectrum, spectrum.conj(), out=self._power)  # |X|^2 (imaginary part 0)
@@ -543,6 +553,69 @@ def viterbi_path(delta: np.ndarray, freq: np.ndarray, config: ProsodyConfig) -> 
         state = back[t][state]
     f0 = freq[np.arange(n), path]
     return np.where(f0 > 0, f0, np.nan)
+
+
+class BatchViterbi:
+    """The exact path of `OnlineViterbi(config, max_lag_frames=sys.maxsize).push_batch` / `flush` (offline,
+    in batches of frames, decided as soon as all live paths have merged) on arrays, in the compiled
+    kernels: the back pointers of the undecided frames are one int32 matrix instead of a list per frame.
+    Only with `_kernels` built (`exact_path` picks the list-based decoder otherwise)."""
+
+    def __init__(self, config: ProsodyConfig) -> None:
+        if _kernels is None:
+            raise RuntimeError("BatchViterbi needs prosody_audio._kernels (not built): use OnlineViterbi")
+        self._costs = PathCosts(config)
+        self._score = np.zeros(0)  # the newest frame's normalised scores and log2 F of its states
+        self._log_prev = np.zeros(0)
+        self._backs = np.zeros((0, 0), dtype=np.int32)  # undecided frames, oldest first
+        self._freqs = np.zeros((0, 0))
+
+    def push_batch(self, delta: np.ndarray, freq: np.ndarray) -> list[float]:
+        """Add frames (n, K) (`local_scores`); return the F0s (NaN unvoiced) of the frames decided now."""
+        assert _kernels is not None
+        n, k = delta.shape
+        if n == 0:
+            return []
+        delta = np.ascontiguousarray(delta, dtype=np.float64)
+        log_f = np.log2(np.where(freq > 0, freq, 1.0))
+        backs = np.zeros((n, k), dtype=np.int32)
+        first = 0
+        if self._score.size == 0:  # the first frame: its local scores are the path scores
+            count = int(np.isfinite(delta[0]).cumprod().sum())
+            self._score, self._log_prev = delta[0, :count].copy(), log_f[0, :count].copy()
+            first = 1
+        if first < n:
+            score = np.empty(k)
+            count = _kernels.path_batch(self._score, self._log_prev, delta[first:], log_f[first:],
+                                        self._costs.jump, self._costs.vuv, score, backs[first:])
+            self._score, self._log_prev = score[:count], log_f[-1, :count].copy()
+        self._backs = np.concatenate((self._backs, backs)) if self._backs.size else backs
+        self._freqs = np.concatenate((self._freqs, freq)) if self._freqs.size else np.asarray(freq, dtype=np.float64)
+        return self._decide(final=False)
+
+    def flush(self) -> np.ndarray:
+        """Decide all remaining frames along the best path (end of the signal)."""
+        if self._score.size == 0 or len(self._backs) == 0:
+            return np.zeros(0)
+        return np.asarray(self._decide(final=True), dtype=np.float64)
+
+    def _decide(self, final: bool) -> list[float]:
+        assert _kernels is not None
+        costs = self._costs
+        states = np.empty(len(self._backs), dtype=np.int64)
+        count = _kernels.path_decide(self._score, self._log_prev, self._backs, costs.vuv, costs.jump,
+                                     costs.max_transition, costs.log_lo, costs.log_hi, final, states)
+        if count == 0:
+            return []
+        f0 = self._freqs[np.arange(count), states[:count]]
+        self._backs, self._freqs = self._backs[count:], self._freqs[count:]
+        return np.where(f0 > 0, f0, np.nan).tolist()
+
+
+def exact_path(config: ProsodyConfig) -> BatchViterbi | OnlineViterbi:
+    """The offline decoder of the exact pitch path: on arrays in the compiled kernels when built, else the
+    list-based online decoder without its fixed-lag fallback (the same path)."""
+    return BatchViterbi(config) if _kernels is not None else OnlineViterbi(config, max_lag_frames=sys.maxsize)
 
 
 class OnlineViterbi:
