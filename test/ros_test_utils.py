@@ -41,7 +41,7 @@ def start_node(module: str, *parameters: str, ros_args: Sequence[str] = ()) -> s
                             text=True)
 
 
-def wait_exit(process: subprocess.Popen[str], timeout_s: float = 20.0) -> tuple[int, str]:
+def wait_exit(process: subprocess.Popen[str], timeout_s: float = 60.0) -> tuple[int, str]:
     """Let a process end by itself (killed after ``timeout_s``); returns (exit code, output)."""
     try:
         output, _ = process.communicate(timeout=timeout_s)

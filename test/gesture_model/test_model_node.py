@@ -265,7 +265,7 @@ def test_sim_time_drives_steps_and_stamps(rclpy_context: Context,
                 clock_pub.publish(Clock(clock=to_time(sim_ns)))
                 peer.spin_for(0.01)
 
-        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
         assert peer.spin_until(lambda: (advance(0.5), bool(peer.horizons))[1], 15.0), "no horizon under sim time"
         peer.horizons.clear()
         first_sim = sim_ns
@@ -301,7 +301,7 @@ def test_the_silence_is_published_when_it_begins_not_at_the_next_step(
                 clock_pub.publish(Clock(clock=to_time(sim_ns)))
                 peer.spin_for(0.01)
 
-        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
         assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
         advance_to(sim_ns + 2 * NS)
         last_tick = max(stamp_ns(m.header.stamp) for _, m in peer.horizons)  # the grid's ticks: its phase
@@ -343,7 +343,7 @@ def test_the_voice_stopping_publishes_the_silence_before_the_syllable_timeout(
                 clock_pub.publish(Clock(clock=to_time(sim_ns)))
                 peer.spin_for(0.01)
 
-        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 15.0)
+        assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
         assert peer.spin_until(lambda: peer.node.count_subscribers("voice_activity") > 0, 15.0)
         assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
         voice_pub.publish(Bool(data=True))

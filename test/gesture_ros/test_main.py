@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import pytest
@@ -90,3 +91,14 @@ def test_a_bug_while_the_context_is_fine_still_raises() -> None:
     with pytest.raises(RuntimeError, match="a real bug"):
         run(lambda: Node("probe_c"), spin=broken)
     assert not rclpy.ok()
+
+
+def test_an_error_raised_just_before_a_signal_shuts_the_context_down_is_a_normal_stop(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    def take_racing_the_shutdown(node: Node) -> None:
+        # rclpy's signal handler shuts the context down a moment after a take already failed on it
+        threading.Timer(0.2, node.context.shutdown).start()
+        raise RuntimeError("Unable to convert call argument '0' to Python object")
+
+    assert run(lambda: Node("probe_d"), spin=take_racing_the_shutdown) == 0
+    assert "Traceback" not in capfd.readouterr().err and not rclpy.ok()

@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import sys
+import time
 import weakref
 from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
@@ -56,6 +57,21 @@ def say(node: Node, text: str, error: bool = False) -> None:
         (logger.error if error else logger.info)(text)
     else:  # the node's handle is gone with the context too: name it by its logger
         print(f"[{logger.name}] {text}", file=sys.stderr, flush=True)
+
+
+#: a take that fails because a signal is shutting the context down can raise before rclpy.ok() turns False
+#: (seen once at load 10: "Unable to convert call argument" from a subscription's take, the context still ok)
+SHUTDOWN_RACE_S = 1.0
+
+
+def _shut_down_within(timeout_s: float) -> bool:
+    """Whether rclpy's default context is shut down now or within ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while rclpy.ok():
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def _one_line(error: BaseException) -> str:
@@ -98,7 +114,7 @@ def run_node(make_node: Callable[[], NodeT], args: Sequence[str] | None = None, 
             # binding's TypeError or RuntimeError caused by the KeyboardInterrupt
             if node is not None:
                 _SIGNALLED.add(node.context)
-        elif rclpy.ok():
+        elif not _shut_down_within(SHUTDOWN_RACE_S):
             raise
         elif node is not None:  # SIGINT/SIGTERM shut the context down under a callback, whose next rclpy call failed
             _SIGNALLED.add(node.context)
