@@ -27,14 +27,13 @@ import numpy as np
 import soundfile as sf
 
 from gesture_bringup.run_analysis import NS_PER_S, RunData, current_step_prediction, joint_speed, load_run
-
-ARM_JOINT_PREFIXES = ("right_shoulder", "right_elbow", "left_shoulder", "left_elbow", "right_wrist", "left_wrist")
+from gesture_motion.body_parts import joint_groups
 
 
 def arm_joints(names: tuple[str, ...]) -> list[str]:
-    """The joints whose speed people read as gesturing (shoulders, elbows, wrists); all joints if none match."""
-    arms = [n for n in names if n.startswith(ARM_JOINT_PREFIXES)]
-    return arms or list(names)
+    """The joints whose speed people read as gesturing (the behaviour benchmark's and the planner's strokes'
+    arm joints, :func:`gesture_motion.body_parts.joint_groups`); all joints if none match."""
+    return joint_groups(names)[0] or list(names)
 
 
 def plot_run(run: RunData, output: Path, wav: Path | None = None, audio_origin_ns: int | None = None,
