@@ -40,7 +40,9 @@ from gesture_bag.behaviour import (
     arm_speed,
     chance_times,
     evaluate_behaviour,
+    grouped_stroke_timing,
     joint_groups,
+    shifted_stroke_timing,
     stressed_syllables,
     stroke_timing,
 )
@@ -76,8 +78,15 @@ def aligned_motion(wav: Path, bag: Path) -> tuple[MotionStream, float, np.ndarra
     return MotionStream(times, js.names, js.positions[order], js.velocities[order]), deviation_s, stressed, peaks
 
 
-def measure(recording: Recording) -> tuple[BehaviourReport, tuple[StrokeTiming, StrokeTiming], float]:
-    """The metrics, (f) on the stressed syllables and on its chance control, and the alignment's deviation."""
+def stroke_measures(stressed: np.ndarray, peaks: np.ndarray, times_s: np.ndarray,
+                    speed: np.ndarray) -> tuple[StrokeTiming, ...]:
+    """(f) per stressed syllable and its control at every 0.1 s, then per stress group and its shifted control."""
+    return (stroke_timing(stressed, times_s, speed), stroke_timing(chance_times(peaks), times_s, speed),
+            grouped_stroke_timing(stressed, times_s, speed), shifted_stroke_timing(stressed, times_s, speed))
+
+
+def measure(recording: Recording) -> tuple[BehaviourReport, tuple[StrokeTiming, ...], float]:
+    """The metrics, (f) as :func:`stroke_measures`, and the alignment's deviation."""
     samples, rate = sf.read(recording.wav, dtype="float64", always_2d=True)
     motion, deviation, stressed, peaks = aligned_motion(recording.wav, recording.bag)
     actuated = load_joint_limits(default_urdf_path(), default_limits_path()).names
@@ -87,8 +96,7 @@ def measure(recording: Recording) -> tuple[BehaviourReport, tuple[StrokeTiming, 
     arm, axial = joint_groups(actuated)
     uniform = motion.resampled(MOTION_STEP_S)
     speed = arm_speed(uniform, arm)
-    strokes = (stroke_timing(stressed, uniform.times_s, speed),
-               stroke_timing(chance_times(peaks), uniform.times_s, speed))
+    strokes = stroke_measures(stressed, peaks, uniform.times_s, speed)
     report = evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial)
     return report, strokes, deviation
 
@@ -108,7 +116,7 @@ def settle_text(report: BehaviourReport) -> str:
     return f"never (bag ends {s.observed_s:.1f} s after speech; {s.final_pose_distance:.2f} rad from rest)"
 
 
-def print_recording(recording: Recording, report: BehaviourReport, strokes: tuple[StrokeTiming, StrokeTiming],
+def print_recording(recording: Recording, report: BehaviourReport, strokes: tuple[StrokeTiming, ...],
                     deviation_s: float, floors: Floors) -> None:
     sp, pa, co, va, wb = report.speech, report.pause, report.coupling, report.variety, report.whole_body
     checks = report.checks(floors)
@@ -136,6 +144,8 @@ def print_recording(recording: Recording, report: BehaviourReport, strokes: tupl
          checks["e_axial_share"]),
         ("(f) stroke after stress", "(reported)", stroke_text(strokes[0]), None),
         ("(f) control: any time", "(chance level)", stroke_text(strokes[1], "times"), None),
+        ("(f) stroke per stress group", "(reported)", stroke_text(strokes[2], "stress groups"), None),
+        ("(f) control: groups shifted", "(chance level)", stroke_text(strokes[3], "shifted groups"), None),
     ]
     for name, floor, measured, ok in rows:
         mark = "" if ok is None and floor.startswith("(") else verdict(ok)
@@ -147,13 +157,20 @@ def stroke_text(strokes: StrokeTiming, what: str = "stressed syllables") -> str:
             f"0.2 s ({strokes.n_with_stroke} of {strokes.n_stressed} {what} with a stroke)")
 
 
-def summary_row(label: str, report: BehaviourReport) -> str:
+def strokes_cell(on_stress: StrokeTiming, control: StrokeTiming) -> str:
+    """(f) as the README's tables give it: median lag, share within 0.2 s (the control's)."""
+    return (f"{fmt(on_stress.median_lag_s)} s, {fmt(on_stress.on_time_share * 100, '.0f')} % "
+            f"({fmt(control.median_lag_s)} s, {fmt(control.on_time_share * 100, '.0f')} %)")
+
+
+def summary_row(label: str, report: BehaviourReport, strokes: tuple[StrokeTiming, ...]) -> str:
     pa, co, va, wb = report.pause, report.coupling, report.variety, report.whole_body
     settle = f"{report.settling.settle_s:.2f} s" if report.settling.settle_s is not None else "never"
     return (f"| {label} | {report.speech.span_s:.1f} s, {pa.n_pauses} | {fmt(pa.ratio)} | "
             f"{fmt(co.best_r)} at {fmt(co.best_lag_s, '.1f')} s | {settle} | {fmt(va.clusters_per_10s, '.1f')} | "
             f"{fmt(va.top_two_share * 100, '.0f')} % | {fmt(va.loop_share * 100, '.0f')} % | "
-            f"{fmt(wb.axial_share * 100, '.1f')} % |")
+            f"{fmt(wb.axial_share * 100, '.1f')} % | {strokes_cell(strokes[0], strokes[1])} | "
+            f"{strokes_cell(strokes[2], strokes[3])} |")
 
 
 def run_demo(source: str, output: Path) -> Recording:
@@ -210,13 +227,14 @@ def main(argv: list[str] | None = None) -> int:
     for recording in recordings:
         report, strokes, deviation = measure(recording)
         print_recording(recording, report, strokes, deviation, floors)
-        rows.append(summary_row(recording.label, report))
+        rows.append(summary_row(recording.label, report, strokes))
     print("\n| recording | speech span, pauses | (a) pause/speech | (b) r at lag | (c) rest after speech | "
-          "(d) clusters/10 s | (d) top two | (d) loop | (e) torso+neck+head |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "(d) clusters/10 s | (d) top two | (d) loop | (e) torso+neck+head | (f) per syllable (chance) | "
+          "(f) per stress group (shifted) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     print(f"| floor | | <= {floors.max_pause_ratio} | >= {floors.min_correlation} at 0-0.6 s | "
           f"<= {floors.max_settle_s} s | >= {floors.min_clusters_per_10s:.0f} | < {floors.max_top_two_share:.0%} | "
-          f"| >= {floors.min_axial_share:.0%} |")
+          f"| >= {floors.min_axial_share:.0%} | | |")
     for row in rows:
         print(row)
     return 0

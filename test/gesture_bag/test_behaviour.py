@@ -20,8 +20,11 @@ from gesture_bag.behaviour import (
     arm_speed,
     chance_times,
     evaluate_behaviour,
+    grouped_stroke_timing,
     joint_groups,
     segment_speech,
+    shifted_stroke_timing,
+    stress_groups,
     stressed_syllables,
     stroke_timing,
 )
@@ -361,3 +364,60 @@ def test_a_metronome_is_no_better_than_chance_on_the_stress() -> None:
     assert abs(on_stress.on_time_share - chance.on_time_share) < 0.2
     with pytest.raises(ValueError, match="shape"):
         stressed_syllables(np.zeros(3), np.zeros(2))
+
+
+# ----- (f) per stress group --------------------------------------------------------------------------
+
+def beats_at(times_s: list[float], sizes: list[float]) -> MotionStream:
+    """One stroke per time (its speed peak there, 0.3 s long), ``sizes`` each arm joint's swing (rad), the
+    swings alternately down and up."""
+    keys: list[tuple[float, np.ndarray]] = [(0.0, REST.copy())]
+    for k, (t, size) in enumerate(zip(times_s, sizes, strict=True)):
+        pose = keys[-1][1].copy()
+        pose[ARM_COLS] += size if k % 2 else -size
+        keys += [(t - 0.15, keys[-1][1]), (t + 0.15, pose)]
+    return min_jerk(keys)
+
+
+def timings(stressed: list[float], motion: MotionStream) -> tuple:
+    uniform = motion.resampled(STEP_S)
+    speed = arm_speed(uniform, ARM)
+    peaks = np.asarray(stressed)
+    return (stroke_timing(peaks, uniform.times_s, speed), grouped_stroke_timing(peaks, uniform.times_s, speed),
+            shifted_stroke_timing(peaks, uniform.times_s, speed))
+
+
+def test_stressed_syllables_close_together_form_one_group() -> None:
+    groups = stress_groups(np.array([2.0, 1.0, 1.2, 1.45, 3.0]))
+    assert [g.tolist() for g in groups] == [[1.0, 1.2, 1.45], [2.0], [3.0]]
+    assert stress_groups(np.zeros(0)) == []
+
+
+def test_a_later_syllables_faster_stroke_is_not_credited_to_the_earlier_one() -> None:
+    # stressed syllables 0.5 s apart, each with its own stroke 0.05 s after it, each faster than the last:
+    # per syllable, the first of each pair gets the second's (faster) stroke, 0.55 s late
+    stressed = [1.0 + 1.6 * k + 0.5 * j for k in range(5) for j in range(2)]
+    strokes = [t + 0.05 for t in stressed]
+    per_syllable, per_group, shifted = timings(stressed, beats_at(strokes, [0.3, 0.6] * 5))
+    assert per_syllable.lags_s[::2].tolist() == pytest.approx([0.55] * 5, abs=0.02)
+    assert per_syllable.on_time_share == 0.5
+    assert per_group.n_stressed == 10 and per_group.n_with_stroke == 10
+    assert per_group.median_lag_s == pytest.approx(0.05, abs=0.02) and per_group.on_time_share == 1.0
+    assert shifted.on_time_share < per_group.on_time_share - 0.4
+
+
+def test_strokes_late_by_half_a_second_are_late_per_group_too() -> None:
+    stressed = [1.0 + 1.6 * k for k in range(8)]
+    _, per_group, shifted = timings(stressed, beats_at([t + 0.5 for t in stressed], [0.6] * 8))
+    assert per_group.median_lag_s == pytest.approx(0.5, abs=0.02) and per_group.on_time_share == 0.0
+    assert shifted.n_stressed == 8 * 22
+
+
+def test_one_stroke_for_a_group_is_on_time_on_any_of_its_syllables() -> None:
+    # three stressed syllables 0.2 s apart, the stroke on the second; a faster stroke 0.6 s after the group's
+    # last syllable belongs to the group (within the window) and makes it late
+    stressed = [1.0, 1.2, 1.4, 4.0, 4.2, 4.4]
+    _, on_time, _ = timings(stressed, beats_at([1.25, 4.25], [0.6, 0.6]))
+    assert on_time.n_stressed == 2 and on_time.lags_s.tolist() == pytest.approx([0.05, 0.05], abs=0.02)
+    _, late, _ = timings(stressed, beats_at([1.25, 2.0, 4.25], [0.3, 0.9, 0.6]))
+    assert late.lags_s[0] == pytest.approx(0.6, abs=0.02) and late.on_time_share == 0.5

@@ -62,6 +62,16 @@ Arm speed
     for times every 0.1 s over the syllables' span (:func:`chance_times`: what motion unrelated to the stress
     gives, since some stroke falls near any time while the arm gestures).
 
+    Per stress group (:func:`grouped_stroke_timing`), the same with each stroke credited to one group: where
+    stressed syllables follow closer than the window (0.1-0.5 s apart in loud phrases), a syllable's 0.8 s
+    window holds the next one's stroke, and the fastest-in-window rule credits that stroke to both (one
+    stroke whose size happens to beat the earlier one moves the median by 0.3-0.5 s). Stressed syllables
+    within 0.3 s of the previous one (the emphasis detector's refractory time: one beat for them) form a
+    group; a group's window runs from 0.2 s before its first peak to 0.8 s after its last one, ended where
+    the next group's begins; its stroke is the fastest one there and its lag is measured from the nearest
+    peak of the group. The control (:func:`shifted_stroke_timing`) is the same on the groups shifted by
+    0.5-1.5 s either way, every 0.1 s (the stress's own spacing, moved off the speech's stress).
+
 (e) whole body (:func:`axial_share`)
     Joint motion of joint j: integral of |dq_j/dt| dt over the speech span (rad). Share carried by the
     torso, neck and head joints: their sum over the sum over every joint of the stream. Floor: >= 10 %.
@@ -124,6 +134,10 @@ STROKE_SMOOTHING_S = 0.05
 STROKE_PROMINENCE = 0.5
 STROKE_WINDOW_S = (-0.2, 0.8)
 STROKE_ON_TIME_S = 0.2
+#: stress groups of (f): stressed syllables this close (s) to the previous one share a stroke; the control's
+#: shifts of the groups (s, both signs)
+STRESS_GROUP_GAP_S = 0.3
+CONTROL_SHIFTS_S = tuple(round(0.5 + 0.1 * k, 1) for k in range(11))
 
 
 
@@ -531,17 +545,67 @@ def stressed_syllables(peaks_s: FloatArray, intensity_db: FloatArray,
 def stroke_timing(stressed_peaks_s: FloatArray, times_s: FloatArray, speed: FloatArray) -> StrokeTiming:
     """(f) of the module docstring, on arm speed ``speed`` sampled uniformly at ``times_s``."""
     peaks = np.asarray(stressed_peaks_s, dtype=float)
-    step = float(np.median(np.diff(times_s)))
-    width = max(1, round(STROKE_SMOOTHING_S / step))
-    smooth = np.convolve(speed, np.ones(width) / width, mode="same")
-    found = find_peaks(smooth, prominence=STROKE_PROMINENCE)[0]
-    strokes, heights = times_s[found], smooth[found]
+    strokes, heights = _stroke_peaks(times_s, speed)
     lags = np.full(peaks.size, math.nan)
     for k, peak in enumerate(peaks):
         inside = np.flatnonzero((strokes >= peak + STROKE_WINDOW_S[0]) & (strokes <= peak + STROKE_WINDOW_S[1]))
         if inside.size:
             lags[k] = float(strokes[inside[np.argmax(heights[inside])]] - peak)
     return StrokeTiming(peaks, lags)
+
+
+def _stroke_peaks(times_s: FloatArray, speed: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Times and heights of the strokes of (f): peaks of ``speed`` smoothed over STROKE_SMOOTHING_S."""
+    step = float(np.median(np.diff(times_s)))
+    width = max(1, round(STROKE_SMOOTHING_S / step))
+    smooth = np.convolve(speed, np.ones(width) / width, mode="same")
+    found = find_peaks(smooth, prominence=STROKE_PROMINENCE)[0]
+    return np.asarray(times_s)[found], smooth[found]
+
+
+def stress_groups(stressed_peaks_s: FloatArray, gap_s: float = STRESS_GROUP_GAP_S) -> list[FloatArray]:
+    """The stressed peaks (s) in groups: a peak within ``gap_s`` of the previous one joins its group."""
+    peaks = np.sort(np.asarray(stressed_peaks_s, dtype=float))
+    if peaks.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(peaks) > gap_s) + 1
+    return [np.asarray(g) for g in np.split(peaks, cuts)]
+
+
+def _group_lags(groups: list[FloatArray], strokes: FloatArray, heights: FloatArray, shift_s: float) -> FloatArray:
+    lags = np.full(len(groups), math.nan)
+    for k, group in enumerate(groups):
+        members = group + shift_s
+        start = members[0] + STROKE_WINDOW_S[0]
+        end = members[-1] + STROKE_WINDOW_S[1]
+        if k + 1 < len(groups):
+            end = min(end, groups[k + 1][0] + shift_s + STROKE_WINDOW_S[0])
+        inside = np.flatnonzero((strokes >= start) & (strokes < end))
+        if inside.size:
+            stroke = strokes[inside[np.argmax(heights[inside])]]
+            lags[k] = float(stroke - members[np.argmin(np.abs(members - stroke))])
+    return lags
+
+
+def grouped_stroke_timing(stressed_peaks_s: FloatArray, times_s: FloatArray, speed: FloatArray,
+                          gap_s: float = STRESS_GROUP_GAP_S) -> StrokeTiming:
+    """(f) per stress group (module docstring): one entry per group (its first peak, its stroke's lag)."""
+    groups = stress_groups(stressed_peaks_s, gap_s)
+    strokes, heights = _stroke_peaks(times_s, speed)
+    return StrokeTiming(np.array([g[0] for g in groups]), _group_lags(groups, strokes, heights, 0.0))
+
+
+def shifted_stroke_timing(stressed_peaks_s: FloatArray, times_s: FloatArray, speed: FloatArray,
+                          shifts_s: Sequence[float] = CONTROL_SHIFTS_S,
+                          gap_s: float = STRESS_GROUP_GAP_S) -> StrokeTiming:
+    """The control of :func:`grouped_stroke_timing`: the groups shifted by each of ``shifts_s`` and its
+    negative, pooled (one entry per group and shift; groups shifted outside the motion have no stroke)."""
+    groups = stress_groups(stressed_peaks_s, gap_s)
+    strokes, heights = _stroke_peaks(times_s, speed)
+    signed = [sign * float(d) for d in shifts_s for sign in (-1.0, 1.0)]
+    firsts = [g[0] + d for d in signed for g in groups]
+    lags = [_group_lags(groups, strokes, heights, d) for d in signed]
+    return StrokeTiming(np.array(firsts), np.concatenate(lags) if lags else np.zeros(0))
 
 
 def chance_times(peaks_s: FloatArray, step_s: float = 0.1) -> FloatArray:
