@@ -57,3 +57,11 @@ def test_bad_settings_are_refused() -> None:
         EmphasisDetector(quantile=1.0)
     with pytest.raises(ValueError, match="window_s"):
         EmphasisDetector(window_s=0.0)
+
+
+def test_a_loud_syllable_right_after_the_first_gets_its_onset() -> None:
+    # the level is known after one syllable of voice (15 frames), so the second syllable's rise is seen;
+    # with 50 frames (half a second of voice) it came too early to be heard as loud
+    times, intensity, voiced = syllable_track({1, 12})
+    assert [int(t // 0.25) for t in EmphasisDetector().update(times, intensity, voiced)] == [1, 12]
+    assert [int(t // 0.25) for t in EmphasisDetector(min_frames=50).update(times, intensity, voiced)] == [12]

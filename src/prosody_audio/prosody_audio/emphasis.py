@@ -7,7 +7,9 @@ its peak. :class:`EmphasisDetector` marks an *onset* at the first voiced frame w
 above the speaker's running loud level: the ``quantile`` (default the loudest quarter) of the voiced
 frames of the last ``window_s`` seconds, once ``min_frames`` voiced frames have been heard, and at most
 one onset every ``refractory_s`` (one per loud syllable: a syllable's rise lasts 50-100 ms, syllables
-follow every 0.2-0.3 s).
+follow every 0.2-0.3 s). ``min_frames`` is 15 (0.15 s of voice, about one syllable): an utterance's first
+stressed syllable often comes 0.2-0.5 s into the speech, and with 50 frames the first onset of jfk.wav came
+0.19 s after that syllable's peak and those of the ARCTIC and TIMIT clips were missed.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ class EmphasisDetector:
         least time between two onsets.
     """
 
-    def __init__(self, quantile: float = 0.75, margin_db: float = 0.0, window_s: float = 4.0, min_frames: int = 50,
+    def __init__(self, quantile: float = 0.75, margin_db: float = 0.0, window_s: float = 4.0, min_frames: int = 15,
                  refractory_s: float = 0.3, frame_period_s: float = 0.01) -> None:
         if not 0.0 < quantile < 1.0:
             raise ValueError(f"quantile must be in (0, 1), got {quantile}")
