@@ -16,7 +16,12 @@ sent at once, as the node does (``--no-onsets``: none; ``--no-replan``: an onset
 the look-ahead already sent, as before the re-plan; ``--hand-strokes``: strokes timed on the hands' speed peak
 instead of the arm joints'). The metrics of :mod:`gesture_bag.behaviour` are then computed on the motion the
 receiver was sent (no servo lag, no simulator), beside the same metrics on the bag's executed
-``/joint_states``. A fast loop for trying planner settings; a demo run confirms.
+``/joint_states``. ``--servo``: the sent chunks also drive the MuJoCo character's servos
+(:class:`gesture_sim.simulation.Simulation`, each chunk merged at the sim time it was sent, one control period
+per tick), and the same metrics are printed for the simulated joints: the servo's smoothing and lag without a
+loaded machine's late deliveries. ``--library``/``--model``/``--scale-matching`` replay a run made with
+another library (the demo's ``--library``, ``--model``, ``--scale-matching``). A fast loop for trying planner
+settings; a demo run confirms.
 """
 
 from __future__ import annotations
@@ -28,29 +33,32 @@ from pathlib import Path
 
 import numpy as np
 import soundfile as sf
-from bench_behaviour import aligned_motion, fmt, stroke_text
+from bench_behaviour import aligned_motion, fmt, stroke_measures, stroke_text
 
 from gesture_bag.behaviour import (
     MOTION_STEP_S,
     MotionStream,
     arm_speed,
-    chance_times,
     evaluate_behaviour,
     joint_groups,
     stressed_syllables,
-    stroke_timing,
 )
 from gesture_bringup import demo, run_analysis
 from gesture_motion.character import load_rest_pose
+from gesture_sim.follower import TrajectoryCommand
+from gesture_sim.simulation import Simulation
 from motion_planner.default_library import load_default_library
 from motion_planner.joint_map import load_joint_map
 from motion_planner.node_parameters import PARAMETERS, planner_config
 from motion_planner.planner import AnimationStream, PlannerConfig
+from motion_planner.scale_matching import check_scale
+from motion_planner.segment_library import SegmentLibrary
 from motion_planner.selection import stroke_summary
 from motion_planner.trajectory_stream import Chunk, ExecutedTrajectory, SafeStream
 from prosody_audio.audio_io import read_audio
 from prosody_audio.audio_sources import FileSource
 from prosody_audio.config import ProsodyConfig
+from prosody_audio.emphasis import EmphasisDetector
 from prosody_audio.prosody_pipeline import ProsodyPipeline
 
 
@@ -73,16 +81,19 @@ def override(config: PlannerConfig, assignments: list[str]) -> PlannerConfig:
     return dataclasses.replace(config, **changes)
 
 
-def onset_arrivals(wav: Path) -> np.ndarray:
+def onset_arrivals(wav: Path, min_frames: int | None = None) -> np.ndarray:
     """Audio times at which the prosody pipeline, fed ``wav`` in 10 ms chunks, reports emphasis onsets."""
-    return prosody_replay(wav)[0]
+    return prosody_replay(wav, min_frames)[0]
 
 
-def prosody_replay(wav: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def prosody_replay(wav: Path, min_frames: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The prosody pipeline fed ``wav`` in the node's 10 ms chunks: (audio time each emphasis onset was
-    reported, i.e. its chunk's end; syllable intensity peaks (s); syllable mean intensities (dB))."""
+    reported, i.e. its chunk's end; syllable intensity peaks (s); syllable mean intensities (dB)).
+    ``min_frames``: the emphasis detector's (None: its default)."""
     loaded = read_audio(wav)
     pipeline = ProsodyPipeline(loaded.sample_rate, ProsodyConfig())
+    if min_frames is not None:
+        pipeline.emphasis = EmphasisDetector(min_frames=min_frames, frame_period_s=pipeline.config.time_step_s)
     pipeline.timeline.add_anchor(0.0, 0)
     source = FileSource(loaded.samples, loaded.sample_rate, 0.01, False)
     known: list[float] = []
@@ -97,10 +108,10 @@ def prosody_replay(wav: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(known), peaks, intensity
 
 
-def print_onsets(wav: Path) -> None:
+def print_onsets(wav: Path, min_frames: int | None = None) -> None:
     """How the onsets meet the stressed syllables of (f) (the loudest quarter): per stressed syllable the
     first onset reported from 0.3 s before to 0.2 s after its intensity peak, and when, against the peak."""
-    known, peaks, intensity = prosody_replay(wav)
+    known, peaks, intensity = prosody_replay(wav, min_frames)
     stressed = stressed_syllables(peaks, intensity)
     lags = []
     for peak in stressed:
@@ -113,8 +124,15 @@ def print_onsets(wav: Path) -> None:
 
 
 def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool = True, hand_strokes: bool = False,
-           lookahead_s: float = 0.1) -> tuple[MotionStream, np.ndarray, np.ndarray, MotionStream]:
-    """(motion sent to the receiver, stressed-syllable peaks, all syllable peaks, executed motion), audio seconds."""
+           lookahead_s: float = 0.1, library_path: Path | None = None, model_path: Path | None = None,
+           scale_matching: str = "off", servo: bool = False, min_frames: int | None = None,
+           jitter_s: float = 0.0, jitter_seed: int = 0,
+           ) -> tuple[MotionStream, np.ndarray, np.ndarray, MotionStream, MotionStream | None]:
+    """(motion sent to the receiver, stressed-syllable peaks, all syllable peaks, executed motion, the sent
+    motion as the simulated servos executed it or None without ``servo``), audio seconds. ``jitter_s``: every
+    horizon arrival and onset moved by up to that much either way (uniform, ``jitter_seed``), as the
+    deliveries of another live run would be: the spread of the figures over such replays is the run-to-run
+    spread that the planner's timing alone makes."""
     wav, bag = run / "speech.wav", run / "bag"
     executed, _, stressed, peaks = aligned_motion(wav, bag)
     data = run_analysis.load_run(bag)
@@ -123,8 +141,12 @@ def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool =
     h = data.horizons
     order = np.argsort(h.receive_ns, kind="stable")
     arrival = (h.receive_ns[order] - origin_ns) / 1e9
+    rng = np.random.default_rng(jitter_seed)
+    if jitter_s > 0:
+        arrival = np.maximum.accumulate(arrival + rng.uniform(-jitter_s, jitter_s, arrival.size))
     joint_map = load_joint_map("character")
-    library = load_default_library()
+    library = SegmentLibrary.load(library_path) if library_path is not None else load_default_library()
+    matcher = check_scale(library, model_path, scale_matching).matcher
     start = float(executed.times_s[0])
 
     def make_stream(start_time: float, positions: np.ndarray) -> AnimationStream:
@@ -137,12 +159,22 @@ def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool =
     safe = SafeStream(make_stream, joint_map.limits, period, round(lookahead_s / period) + 1, start,
                       joint_map.rest_pose)
     receiver = ExecutedTrajectory()
+    sim = Simulation() if servo else None
+    names = list(joint_map.joint_names)
+    sim_columns = [list(sim.joint_names).index(n) for n in names] if sim is not None else []
+    simulated: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     def send(chunk: Chunk | None) -> None:
-        if chunk is not None:
-            receiver.merge(chunk.times, chunk.positions)
+        if chunk is None:
+            return
+        receiver.merge(chunk.times, chunk.positions)
+        if sim is not None:  # sim time = audio time - start
+            sim.submit(TrajectoryCommand(names, list(chunk.times - chunk.times[0]), chunk.positions.tolist(),
+                                         chunk.velocities.tolist(), start_time=float(chunk.times[0]) - start))
 
-    emphasis = list(onset_arrivals(wav)) if onsets else []
+    emphasis = list(onset_arrivals(wav, min_frames)) if onsets else []
+    if jitter_s > 0:
+        emphasis = sorted(t + rng.uniform(-jitter_s, jitter_s) for t in emphasis)
     k, now, end = 0, start, float(executed.times_s[-1])
     while now < end:
         while emphasis and emphasis[0] <= now:
@@ -153,19 +185,29 @@ def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool =
                 send(safe.next_chunk(at))
         while k < order.size and arrival[k] <= now:
             i = order[k]
-            means = h.means[i]
-            safe.update_horizon(means, np.full_like(means, 0.1), (h.first_step_ns[i] - origin_ns) / 1e9,
+            means, stddevs = h.means[i], np.full_like(h.means[i], 0.1)
+            if matcher is not None:
+                means, stddevs = matcher.match_horizon(means, stddevs)
+            safe.update_horizon(means, stddevs, (h.first_step_ns[i] - origin_ns) / 1e9,
                                 float(h.step_period_s[i]), bool(h.in_silence[i]))
             k += 1
         send(safe.next_chunk(now))
         safe.prepare(now)
+        if sim is not None:
+            sim.step_control()
+            q, qd, _ = sim.joint_state()
+            simulated.append((sim.time + start, q[sim_columns], qd[sim_columns]))
         now += period
     times, positions = receiver.arrays()
     inside = times <= end
     times, positions = times[inside], positions[inside]
     velocities = np.vstack([np.zeros((1, positions.shape[1])), np.diff(positions, axis=0) / period])
     sent = MotionStream(times, tuple(joint_map.joint_names), positions, velocities)
-    return sent, stressed, peaks, executed
+    servoed = None
+    if simulated:
+        servoed = MotionStream(np.array([t for t, _, _ in simulated]), tuple(names),
+                               np.array([q for _, q, _ in simulated]), np.array([qd for _, _, qd in simulated]))
+    return sent, stressed, peaks, executed, servoed
 
 
 def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, peaks: np.ndarray) -> None:
@@ -174,14 +216,14 @@ def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, pe
     result = evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial)
     uniform = motion.resampled(MOTION_STEP_S)
     speed = arm_speed(uniform, arm)
-    strokes = stroke_timing(stressed, uniform.times_s, speed)
-    control = stroke_timing(chance_times(peaks), uniform.times_s, speed)
+    strokes, control, grouped, shifted = stroke_measures(stressed, peaks, uniform.times_s, speed)
     settle = result.settling.settle_s
     print(f"   {label:9s} (a) {fmt(result.pause.ratio)}  (b) {fmt(result.coupling.best_r)} at "
           f"{fmt(result.coupling.best_lag_s, '.1f')} s  (c) {fmt(settle) if settle is not None else 'never'}  "
           f"(d) {fmt(result.variety.clusters_per_10s, '.1f')} / {fmt(result.variety.top_two_share * 100, '.0f')} %  "
           f"(e) {fmt(result.whole_body.axial_share * 100, '.1f')} %")
     print(f"             (f) {stroke_text(strokes)}; chance {stroke_text(control, 'times')}")
+    print(f"             (f) {stroke_text(grouped, 'stress groups')}; shifted {stroke_text(shifted, 'shifted groups')}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -194,15 +236,27 @@ def main(argv: list[str] | None = None) -> int:
                         help="an onset changes only the points after the look-ahead already sent")
     parser.add_argument("--hand-strokes", action="store_true", help="strokes timed on the hands, not the arm joints")
     parser.add_argument("--no-executed", action="store_true", help="skip the metrics of the bag's own motion")
+    parser.add_argument("--emphasis-min-frames", type=int,
+                        help="the emphasis detector's min_frames (default: its default)")
+    parser.add_argument("--servo", action="store_true",
+                        help="also drive the simulated servos with the sent chunks and report their motion")
+    parser.add_argument("--library", type=Path, help="the run's motion library (default: the default library)")
+    parser.add_argument("--model", type=Path, help="the run's model file (for --scale-matching)")
+    parser.add_argument("--scale-matching", default="off", choices=("off", "quantile"),
+                        help="map the horizons onto the library's scale, as the demo's --scale-matching")
     args = parser.parse_args(argv)
     config = override(planner_config(PARAMETERS.defaults()), args.set)
     print(f"[bench] planner replay with {', '.join(args.set) or 'the node defaults'}")
     for run in args.runs:
-        sent, stressed, peaks, executed = replay(run, config, not args.no_onsets, not args.no_replan,
-                                                 args.hand_strokes)
+        sent, stressed, peaks, executed, servoed = replay(
+            run, config, not args.no_onsets, not args.no_replan, args.hand_strokes, library_path=args.library,
+            model_path=args.model, scale_matching=args.scale_matching, servo=args.servo,
+            min_frames=args.emphasis_min_frames)
         print(f"== {run}")
-        print_onsets(run / "speech.wav")
+        print_onsets(run / "speech.wav", args.emphasis_min_frames)
         report("sent", run / "speech.wav", sent, stressed, peaks)
+        if servoed is not None:
+            report("servo", run / "speech.wav", servoed, stressed, peaks)
         if not args.no_executed:
             report("executed", run / "speech.wav", executed, stressed, peaks)
     return 0
