@@ -13,7 +13,7 @@ taken them all and the planner every horizon published and every onset; the plan
 re-plans from each onset's arrival, as the live node does at once); it spins until the recorder has every
 horizon and trajectory published. The schedule calls the timer callbacks itself (its replicas follow rcl's
 timer rule; the nodes' rcl timers are destroyed), and subscriptions to topics outside the graph and QoS
-event handlers are dropped: every entity is looked at in each executor wait. Every wait is on a count, so
+event handlers are dropped (nothing publishes or raises them here). Every wait is on a count, so
 the output is the same at any load and any ``--rate`` (which only caps the speed, 0 = as fast as the CPU
 allows). The clocks are set in-process (``set_ros_time_override``, what rclpy's TimeSource does on a /clock
 message): a /clock over DDS would arrive at a time of its own.
@@ -38,7 +38,8 @@ from typing import Any
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -199,7 +200,9 @@ def run_lockstep(bag: Path, model_params: Path | None = None, planner_params: Pa
         nodes.append(planner)
         io = PlayerRecorder(context)
         nodes.append(io)
-        executor = SingleThreadedExecutor(context=context)
+        # the Python SingleThreadedExecutor spent ~5 s of the 10-minute bag's CPU in its waits (wait sets
+        # rebuilt from every entity, twice per callback); the events executor gives the same digests
+        executor = EventsExecutor(context=context)
         for node in nodes:
             set_aside[node] = _keep_lockstep_entities(node)
             executor.add_node(node)
@@ -223,8 +226,8 @@ LOCKSTEP_TOPICS = (SYLLABLES_TOPIC, VOICE_TOPIC, EMPHASIS_TOPIC, HORIZON_TOPIC, 
 def _keep_lockstep_entities(node: Node) -> list[Any]:
     """Drop what never fires in the lockstep graph: subscriptions to other topics (e-stop, deadman, joint
     states, /clock: ROS time is set in-process) and the QoS event handlers (incompatible-QoS warnings; the
-    topics' match is awaited before the replay). The executor looks at every entity of every node in each
-    of its waits, about two per callback: each one costs Python work there. Returns the event handlers set
+    topics' match is awaited before the replay): nothing in the graph publishes or raises them, and an
+    executor's entity set is kept small. Returns the event handlers set
     aside (the node's destroy_node expects them back)."""
     for subscription in [s for s in node.subscriptions if s.topic_name not in LOCKSTEP_TOPICS]:
         node.destroy_subscription(subscription)
@@ -236,7 +239,7 @@ def _keep_lockstep_entities(node: Node) -> list[Any]:
     return handlers
 
 
-def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what: Callable[[], str]) -> None:
+def _spin_until(executor: Executor, done: Callable[[], bool], what: Callable[[], str]) -> None:
     last_progress = time.monotonic()
     while not done():
         before = time.monotonic()
@@ -247,7 +250,7 @@ def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what
             raise LockstepError(f"nothing happened for {STALL_S:g} s while waiting for {what()}")
 
 
-def _replay(executor: SingleThreadedExecutor, model: Any, planner: Any, io: PlayerRecorder,
+def _replay(executor: Executor, model: Any, planner: Any, io: PlayerRecorder,
             messages: list[tuple[int, str, bytes]], lookahead_s: float, rate: float, tail_s: float,
             started: float) -> LockstepResult:
     model_timers, planner_timers = list(model.timers), list(planner.timers)
