@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 import yaml
 from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message, serialize_message
 
-from gesture_interfaces.msg import SyllableProsody
+from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.horizon_conversions import (
+    horizon_cdr,
     horizon_message,
     message_field,
     ns_to_time,
@@ -66,6 +68,25 @@ def test_horizon_message_maps_parameters_by_name_and_stamps_steps() -> None:
     assert (m.step_period.sec, m.step_period.nanosec) == (0, 333_333_333)
     assert m.last_syllable_seq == 0 and m.in_silence  # no syllable yet
     assert (m.model_name, m.inference_mode) == ("default:RemappedGaussianHMM", "gamma")
+
+
+@pytest.mark.parametrize("steps, names, seq, in_silence, first_step", [
+    (9, ("default:RemappedGaussianHMM", "alpha", "magnitude"), 41, False, 31),
+    (0, ("", "", ""), -1, True, 0),  # an empty horizon still has its fields
+    (2, ("m", "viterbi", "printed"), (1 << 32) + 5, False, -4),  # seq wraps; a step before the epoch clamps to 0
+    (1, ("model ü", "gamma", ""), 7, True, 10_000),  # UTF-8, odd string lengths: every alignment case
+])
+def test_horizon_bytes_are_the_message_a_publisher_would_send(steps: int, names: tuple[str, str, str], seq: int,
+                                                            in_silence: bool, first_step: int) -> None:
+    rng = np.random.default_rng(steps)
+    means = rng.normal(size=(steps, 5))
+    prediction = HorizonPrediction(first_step=first_step, first_step_start_s=first_step / 3, step_s=1 / 3,
+                                   means=means, stddevs=np.abs(means) + 0.1, n_observed=1, last_syllable_seq=seq,
+                                   in_silence=in_silence)
+    arguments = (prediction, EPOCH_NS, EPOCH_NS + 11 * NS + 7, *names)
+    # what a subscriber takes (the message object holds float64 in its float32 fields until serialised)
+    expected = deserialize_message(serialize_message(horizon_message(*arguments)), MotionHorizon)
+    assert deserialize_message(horizon_cdr(*arguments), MotionHorizon) == expected
 
 
 def test_time_conversions() -> None:

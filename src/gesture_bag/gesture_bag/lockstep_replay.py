@@ -283,10 +283,8 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
     ``lookahead_s``), whose events the ROS replay also has (they do not call the model, but the
     schedule is the same); the output is that of :mod:`gesture_bag.lockstep_node` on the same bag.
     """
-    from rclpy.serialization import serialize_message
-
     from gesture_bag.bag_io import MessageTypes
-    from gesture_model.horizon_conversions import horizon_message, syllable_from_message
+    from gesture_model.horizon_conversions import horizon_cdr, syllable_from_message
 
     started = time.perf_counter()
     setup = model_setup(params)
@@ -309,8 +307,8 @@ def replay_model(bag: str | Path, params: Mapping[str, Any], planner_tick_s: flo
     dropped = 0
 
     def publish(prediction: Any, now_ns: int) -> None:
-        data = serialize_message(horizon_message(prediction, session.epoch_ns, now_ns, setup.model_name,
-                                                 setup.inference_mode, setup.parameter_reading))
+        data = horizon_cdr(prediction, session.epoch_ns, now_ns, setup.model_name, setup.inference_mode,
+                           setup.parameter_reading)
         horizons.append(data)
         digest.add(data)
 

@@ -7,22 +7,31 @@
 * :class:`gesture_model.online_synthesis.HorizonPrediction` -> ``MotionHorizon`` (sections 5.5 and 7.1):
   ``first_step_stamp`` = epoch + first_step / r, ``step_period`` = 1 / r, one ``MotionParameters`` per
   step for the mean and one for the standard deviation, mapped by name from y = (T, V, D, A, C)
-  (:attr:`gesture_motion.motion_parameters.MotionParameters.ARRAY_ORDER`).
+  (:attr:`gesture_motion.motion_parameters.MotionParameters.ARRAY_ORDER`); :func:`horizon_cdr` is the same
+  message as the bytes a publisher sends (what the node publishes: no message object per step).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_interfaces.msg import MotionParameters as MotionParametersMsg
 from gesture_model.online_grid import Syllable
 from gesture_model.online_synthesis import HorizonPrediction
 from gesture_motion.motion_parameters import MotionParameters
+from gesture_ros.cdr import CdrWriter
 from gesture_ros.stamps import NS_PER_S, ns_to_time, seconds_to_duration, time_to_ns
 
-__all__ = ["NS_PER_S", "horizon_message", "message_field", "ns_to_time", "parameters_message", "seconds_to_duration",
+__all__ = ["NS_PER_S", "PARAMETER_COLUMNS", "horizon_cdr", "horizon_message", "message_field", "ns_to_time",
+           "parameters_message", "seconds_to_duration",
            "syllable_from_message", "time_to_ns"]
 
 _UINT32 = 1 << 32
+
+#: for each MotionParameters message field, in the message's order, its column in (T, V, D, A, C)
+PARAMETER_COLUMNS: tuple[int, ...] = tuple(
+    MotionParameters.ARRAY_ORDER.index(name) for name in MotionParametersMsg.get_fields_and_field_types())
 
 
 #: SyllableProsody field behind each Syllable feature, per kind of features
@@ -86,3 +95,25 @@ def horizon_message(
     message.last_syllable_seq = max(prediction.last_syllable_seq, 0) % _UINT32
     message.in_silence = bool(prediction.in_silence)
     return message
+
+
+def horizon_cdr(
+    prediction: HorizonPrediction, epoch_ns: int, stamp_ns: int, model_name: str, inference_mode: str,
+    parameter_reading: str = "",
+) -> bytes:
+    """:func:`horizon_message` serialised as a publisher sends it (CDR): ``deserialize_message`` of it equals
+    the message (test_model_node_conversions.py)."""
+    writer = CdrWriter()
+    # the stamps as ns_to_time and seconds_to_duration make them, without their message objects
+    writer.time(*divmod(max(0, int(stamp_ns)), NS_PER_S))
+    writer.string("")  # header.frame_id
+    writer.time(*divmod(max(0, epoch_ns + round(prediction.first_step * prediction.step_s * NS_PER_S)), NS_PER_S))
+    writer.time(*divmod(round(prediction.step_s * NS_PER_S), NS_PER_S))
+    columns = list(PARAMETER_COLUMNS)
+    writer.float32_rows(np.asarray(prediction.means, dtype=float).reshape(-1, len(columns))[:, columns])
+    writer.float32_rows(np.asarray(prediction.stddevs, dtype=float).reshape(-1, len(columns))[:, columns])
+    for text in (model_name, inference_mode, parameter_reading):
+        writer.string(text)
+    writer.u32(max(prediction.last_syllable_seq, 0) % _UINT32)
+    writer.boolean(bool(prediction.in_silence))
+    return writer.bytes()

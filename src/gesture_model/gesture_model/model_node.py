@@ -40,7 +40,7 @@ from std_msgs.msg import Bool
 
 from gesture_interfaces.msg import MotionHorizon, SyllableProsody
 from gesture_model.default_model import DefaultModelMissing, default_model_path
-from gesture_model.horizon_conversions import horizon_message, message_field, syllable_from_message
+from gesture_model.horizon_conversions import horizon_cdr, message_field, syllable_from_message
 from gesture_model.inference import DEFAULT_ONLINE_OUTPUT, OUTPUTS
 from gesture_model.model_io import ModelFileError, load_model, read_metadata
 from gesture_model.models import LatentStateModel
@@ -221,8 +221,9 @@ class GestureModelNode(ParameterNode):
     # ------------------------------------------------------------------------------------------ helpers
     def _publish(self, prediction: HorizonPrediction, now_ns: int) -> None:
         assert self.epoch_ns is not None
-        self.horizon_pub.publish(horizon_message(prediction, self.epoch_ns, now_ns, self.model_name,
-                                                 self.params["inference_mode"], self.parameter_reading))
+        # as CDR bytes: no message object per step (two sequences of MotionParameters)
+        self.horizon_pub.publish(horizon_cdr(prediction, self.epoch_ns, now_ns, self.model_name,
+                                             self.params["inference_mode"], self.parameter_reading))
         self.horizons_published += 1
 
     def _describe(self, message: SyllableProsody, verdict: Verdict) -> str:

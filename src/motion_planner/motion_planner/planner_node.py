@@ -50,13 +50,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from gesture_interfaces.action import FollowJointTrajectory
 from gesture_interfaces.msg import MotionHorizon
+from gesture_ros.cdr import CdrError
 from gesture_ros.main import run_node, say
 from gesture_ros.parameters import ParameterNode
 from gesture_ros.stamps import NS_PER_S
 from gesture_ros.throttle import ThrottledWarnings
 from motion_planner.joint_map import load_joint_map
 from motion_planner.node_parameters import PARAMETERS, STARTUP_ERRORS, estop_state_path, load_library, stream_session
-from motion_planner.ros_messages import horizon_arrays, joint_state_arrays, trajectory_cdr, trajectory_message
+from motion_planner.ros_messages import horizon_from_cdr, joint_state_arrays, trajectory_cdr, trajectory_message
 from motion_planner.selection import HorizonError
 from motion_planner.trajectory_stream import HorizonRejected, check_parameter_reading
 from motion_planner.watchdog import persist_estop
@@ -87,12 +88,13 @@ class MotionPlannerNode(ParameterNode):
         self.sent_messages = 0
         self.horizons_received = 0
         # lockstep: horizons and emphasis onsets (their arrival times) in the order they came, applied at the tick
-        self._queued: list[MotionHorizon | float] = []
+        self._queued: list[bytes | float] = []
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(MotionHorizon, "horizon", self.on_horizon, reliable)
+        # raw: read field by field (ros_messages.horizon_from_cdr), not as a message object per step
+        self.create_subscription(MotionHorizon, "horizon", self.on_horizon, reliable, raw=True)
         self.create_subscription(Header, "emphasis", self.on_emphasis, reliable)
         self.emphasis_received = 0
         # the e-stop works with any publisher: a best-effort volatile subscription matches every publisher,
@@ -136,22 +138,25 @@ class MotionPlannerNode(ParameterNode):
         return (now_ns - self.epoch_ns) / NS_PER_S
 
     # ---- inputs ------------------------------------------------------------------------------------
-    def on_horizon(self, message: MotionHorizon) -> None:
+    def on_horizon(self, data: bytes) -> None:
         self.horizons_received += 1
         if self.lockstep:
-            self._queued.append(message)
+            self._queued.append(bytes(data))
             return
-        self._apply_horizon(message)
+        self._apply_horizon(data)
 
-    def _apply_horizon(self, message: MotionHorizon) -> None:
+    def _apply_horizon(self, data: bytes) -> None:
         now = self._now()
         if now is None or self.epoch_ns is None:
             return
         try:
-            check_parameter_reading(message.parameter_reading, self.library_reading)
-            self.session.on_horizon(*horizon_arrays(message, self.epoch_ns), now, bool(message.in_silence))
-        except (HorizonRejected, HorizonError) as error:
-            key = error.key if isinstance(error, HorizonRejected) else "horizon"
+            horizon = horizon_from_cdr(data, self.epoch_ns)
+            check_parameter_reading(horizon.parameter_reading, self.library_reading)
+            self.session.on_horizon(horizon.means, horizon.stddevs, horizon.first_step_time, horizon.step_period_s,
+                                    now, horizon.in_silence)
+        except (HorizonRejected, HorizonError, CdrError) as error:
+            key = (error.key if isinstance(error, HorizonRejected)
+                   else "horizon_bytes" if isinstance(error, CdrError) else "horizon")
             self.warnings.warn(key, f"dropped horizon: {error}", now)
             return
         if self.session.safe is not None:

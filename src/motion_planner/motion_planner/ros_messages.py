@@ -9,12 +9,14 @@ from __future__ import annotations
 import functools
 import struct
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from gesture_interfaces.msg import MotionHorizon
+from gesture_interfaces.msg import MotionParameters
+from gesture_ros.cdr import ENCAPSULATION, CdrReader
 from gesture_ros.stamps import NS_PER_S, ns_to_time
 from motion_planner.segment_library import PARAMETER_NAMES
 from motion_planner.trajectory_stream import Chunk
@@ -49,7 +51,7 @@ def trajectory_cdr(chunk: Chunk, joint_names: Sequence[str], epoch_ns: int) -> b
     n, joints = chunk.positions.shape
     # time_from_start as trajectory_message rounds it (half to even, like round())
     offsets_ns = np.rint(np.maximum(0.0, chunk.times - first) * NS_PER_S).astype(np.int64)
-    parts = [_ENCAPSULATION, struct.pack("<iI", *divmod(stamp_ns, NS_PER_S)), names, struct.pack("<I", n)]
+    parts = [ENCAPSULATION, struct.pack("<iI", *divmod(stamp_ns, NS_PER_S)), names, struct.pack("<I", n)]
     # a point starting 4 bytes past an 8-byte boundary ends on one: only the first can have that layout
     split = 1 if phase and n else 0
     for rows, layout in ((slice(0, split), _point_layout(joints, phase)), (slice(split, n), _point_layout(joints, 0))):
@@ -61,9 +63,6 @@ def trajectory_cdr(chunk: Chunk, joint_names: Sequence[str], epoch_ns: int) -> b
         points["sec"], points["nanosec"] = np.divmod(offsets_ns[rows], NS_PER_S)
         parts.append(points.tobytes())
     return b"".join(parts)
-
-
-_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian; alignment counts from after it
 
 
 @functools.lru_cache(maxsize=8)
@@ -111,15 +110,43 @@ def _point_layout(joints: int, phase: int) -> np.dtype:
                      "offsets": [f[2] - phase for f in fields], "itemsize": size})
 
 
-def horizon_arrays(message: MotionHorizon, epoch_ns: int) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(means (n, 5), stddevs (n, 5), first step time, step period s), unchecked
+class ReceivedHorizon(NamedTuple):
+    """A MotionHorizon's fields as the planner uses them, unchecked
     (:func:`motion_planner.trajectory_stream.validate_horizon` checks them)."""
-    means = np.array([[getattr(m, f) for f in PARAMETER_NAMES] for m in message.mean], dtype=float)
-    stddevs = np.array([[getattr(s, f) for f in PARAMETER_NAMES] for s in message.stddev], dtype=float)
-    stamp = message.first_step_stamp
-    first = (stamp.sec * NS_PER_S + stamp.nanosec - epoch_ns) / NS_PER_S
-    period = message.step_period.sec + message.step_period.nanosec * 1e-9
-    return means.reshape(-1, len(PARAMETER_NAMES)), stddevs.reshape(-1, len(PARAMETER_NAMES)), first, period
+
+    #: (n, 5) in :data:`PARAMETER_NAMES` order
+    means: np.ndarray
+    stddevs: np.ndarray
+    #: step 0's start, seconds since the stream's epoch
+    first_step_time: float
+    step_period_s: float
+    parameter_reading: str
+    in_silence: bool
+
+
+#: for each of :data:`PARAMETER_NAMES`, its place among the MotionParameters message's fields
+_MESSAGE_COLUMNS = [list(MotionParameters.get_fields_and_field_types()).index(name) for name in PARAMETER_NAMES]
+
+
+def horizon_from_cdr(data: bytes | memoryview, epoch_ns: int) -> ReceivedHorizon:
+    """A MotionHorizon as a raw subscription takes it (CDR bytes), read field by field without a message
+    object per step; :class:`gesture_ros.cdr.CdrError` names the field of bytes that do not fit."""
+    reader = CdrReader(data, "MotionHorizon")
+    reader.time_ns("header.stamp")
+    reader.string("header.frame_id")
+    first_ns = reader.time_ns("first_step_stamp")
+    period_ns = reader.time_ns("step_period")
+    columns = len(_MESSAGE_COLUMNS)
+    means = reader.float32_rows(columns, "mean")[:, _MESSAGE_COLUMNS]
+    stddevs = reader.float32_rows(columns, "stddev")[:, _MESSAGE_COLUMNS]
+    reader.string("model_name")
+    reader.string("inference_mode")
+    reading = reader.string("parameter_reading")
+    reader.u32("last_syllable_seq")
+    in_silence = reader.boolean("in_silence")
+    reader.end()
+    return ReceivedHorizon(means, stddevs, (first_ns - epoch_ns) / NS_PER_S, period_ns / NS_PER_S, reading,
+                           in_silence)
 
 
 def joint_state_arrays(message: JointState, joint_index: Mapping[str, int], epoch_ns: int,
