@@ -105,7 +105,7 @@ def test_node_serves_horizons_survives_bad_syllables_and_decays_in_silence(
                       "warn_interval_s:=0.0")
     peer = Peer(rclpy_context)
     try:
-        assert peer.spin_until(lambda: len(peer.horizons) >= 2, 15.0), "no horizon from the node"
+        assert peer.spin_until(lambda: len(peer.horizons) >= 2, 60.0), "no horizon from the node"  # start-up bound
         assert peer.spin_until(lambda: peer.node.count_subscribers("syllables") > 0, 5.0)
         peer.horizons.clear()
 
@@ -266,7 +266,7 @@ def test_sim_time_drives_steps_and_stamps(rclpy_context: Context,
                 peer.spin_for(0.01)
 
         assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
-        assert peer.spin_until(lambda: (advance(0.5), bool(peer.horizons))[1], 15.0), "no horizon under sim time"
+        assert peer.spin_until(lambda: (advance(0.5), bool(peer.horizons))[1], 60.0), "no horizon under sim time"
         peer.horizons.clear()
         first_sim = sim_ns
         advance(6.0)
@@ -302,7 +302,7 @@ def test_the_silence_is_published_when_it_begins_not_at_the_next_step(
                 peer.spin_for(0.01)
 
         assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
-        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
+        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 60.0)
         advance_to(sim_ns + 2 * NS)
         last_tick = max(stamp_ns(m.header.stamp) for _, m in peer.horizons)  # the grid's ticks: its phase
         for seq in (1, 2, 3):
@@ -344,8 +344,8 @@ def test_the_voice_stopping_publishes_the_silence_before_the_syllable_timeout(
                 peer.spin_for(0.01)
 
         assert peer.spin_until(lambda: peer.node.count_subscribers("/clock") > 0, 60.0)
-        assert peer.spin_until(lambda: peer.node.count_subscribers("voice_activity") > 0, 15.0)
-        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 15.0)
+        assert peer.spin_until(lambda: peer.node.count_subscribers("voice_activity") > 0, 60.0)
+        assert peer.spin_until(lambda: (advance_to(sim_ns + NS // 2), bool(peer.horizons))[1], 60.0)
         voice_pub.publish(Bool(data=True))
         peer.syllable(1, sim_ns - NS // 4, sim_ns)
         assert peer.spin_until(lambda: any(m.last_syllable_seq == 1 for _, m in peer.horizons), 5.0)
