@@ -330,8 +330,8 @@ class OnlineGrid:
             index=index,
             start_s=start,
             x=np.array([f0, slope, intensity]),
-            speech_fraction=float(np.clip(covered / observed_s, 0.0, 1.0)),
-            voiced_fraction=float(np.clip(voiced / observed_s, 0.0, 1.0)),
+            speech_fraction=min(max(float(covered / observed_s), 0.0), 1.0),
+            voiced_fraction=min(max(float(voiced / observed_s), 0.0), 1.0),
             observed_s=observed_s,
         )
 

@@ -242,8 +242,9 @@ class LimitsFilter:
         if target.shape != self.positions.shape:
             raise LimitsError(f"target: expected {self.positions.shape[0]} values, got {target.shape}")
         target = np.where(np.isfinite(target), target, self._last_target)
-        target = np.clip(target, lim.lower, lim.upper)
-        feed_forward = np.clip((target - self._last_target) / dt, -lim.velocity, lim.velocity)
+        # np.minimum/np.maximum: np.clip's floats without its Python wrapper (every streamed point)
+        target = np.minimum(np.maximum(target, lim.lower), lim.upper)
+        feed_forward = np.minimum(np.maximum((target - self._last_target) / dt, -lim.velocity), lim.velocity)
         self._last_target = target
         if _kernels is not None:
             speed = lim.velocity if max_speed is None else np.minimum(lim.velocity, max_speed)
@@ -279,9 +280,9 @@ class LimitsFilter:
             for i in range(n):
                 positions[i], velocities[i] = self.step(rows[i], dt, caps[i])
             return positions, velocities
-        clamped = np.clip(rows, lim.lower, lim.upper)
-        feed_forward = np.clip((clamped - np.vstack([self._last_target[None, :], clamped[:-1]])) / dt,
-                               -lim.velocity, lim.velocity)
+        clamped = np.minimum(np.maximum(rows, lim.lower), lim.upper)
+        feed_forward = np.minimum(np.maximum(
+            (clamped - np.concatenate([self._last_target[None, :], clamped[:-1]])) / dt, -lim.velocity), lim.velocity)
         planned_step = feed_forward * dt
         speeds = np.array([lim.velocity if cap is None else np.minimum(lim.velocity, cap) for cap in caps])
         if _kernels is not None:
@@ -364,7 +365,7 @@ def check_trajectory(limits: JointLimitArrays, positions: np.ndarray, dt: float,
     scale = 1.0 + tolerance
     v = np.diff(q, axis=0) / dt
     v0 = np.zeros(q.shape[1]) if initial_velocity is None else np.asarray(initial_velocity, dtype=float)
-    a = np.diff(np.vstack([v0, v]), axis=0) / dt
+    a = np.diff(np.concatenate([v0[None, :], v]), axis=0) / dt
     bad_q = (q < limits.lower - tolerance) | (q > limits.upper + tolerance)
     bad_v = np.abs(v) > limits.velocity * scale + tolerance
     bad_a = np.abs(a) > limits.acceleration * scale + tolerance / dt

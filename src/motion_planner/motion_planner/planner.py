@@ -421,6 +421,14 @@ class SegmentPlanner:
                 self.next = self._choose(self.current.index, end)
         return self.current, started
 
+    def unchanged_before(self) -> float:
+        """Until this time :meth:`segment_at` gives the current segment again, not started, and chooses
+        nothing (-inf when no segment plays): a run of points before it needs no call per point."""
+        if self.current is None:
+            return -math.inf
+        end = self.current.end_time(self.library)
+        return end if self.next is not None else end - self.config.selection_lead_s
+
 
 class AnimationStream:
     """Streams limit-respecting joint points that follow the planned segments (see module docstring).
@@ -795,6 +803,12 @@ class AnimationStream:
                     break
                 times.append(t)
                 frames.append((segment.index, t - segment.start_time, started))
+                # the points segment_at would give this segment for anyway, without its call per point
+                unchanged_before = self.planner.unchanged_before()
+                while len(times) < count and t + dt < unchanged_before:
+                    t = t + dt
+                    times.append(t)
+                    frames.append((segment.index, t - segment.start_time, False))
             if times:
                 self._plan_block(times, frames)
             count -= len(times)

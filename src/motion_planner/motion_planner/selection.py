@@ -135,7 +135,7 @@ class Horizon:
 
     def value_at(self, time_s: float) -> np.ndarray:
         """(5,) predicted parameters of the step covering ``time_s`` (the first/last step outside the horizon)."""
-        return np.asarray(self.means[int(np.clip(math.floor(self.step_of(time_s)), 0, self.n_steps - 1))])
+        return np.asarray(self.means[min(max(math.floor(self.step_of(time_s)), 0), self.n_steps - 1)])
 
 
 def stroke_offsets(library: SegmentLibrary) -> np.ndarray:

@@ -94,13 +94,13 @@ def validate_horizon(means: np.ndarray, stddevs: np.ndarray, first_step_time: fl
     if stddev.shape != mean.shape:
         got = stddev.shape[0] if stddev.ndim else 0
         raise HorizonRejected("stddev", f"expected {mean.shape[0]} steps like mean, got {got}", "shape")
-    bad = np.argwhere(~np.isfinite(mean))
-    if bad.size:
-        k, d = (int(i) for i in bad[0])
+    finite = np.isfinite(mean)
+    if not finite.all():  # where: only then (argwhere costs more than the whole check of a good horizon)
+        k, d = (int(i) for i in np.argwhere(~finite)[0])
         raise HorizonRejected("mean", f"step {k} {PARAMETER_NAMES[d]} is {mean[k, d]}", "not_finite")
-    bad = np.argwhere(~np.isfinite(stddev) | (stddev < 0))
-    if bad.size:
-        k, d = (int(i) for i in bad[0])
+    valid = np.isfinite(stddev) & (stddev >= 0)
+    if not valid.all():
+        k, d = (int(i) for i in np.argwhere(~valid)[0])
         raise HorizonRejected("stddev", f"step {k} {PARAMETER_NAMES[d]} is {stddev[k, d]} (must be finite, >= 0)",
                               "not_finite")
     if not (math.isfinite(step_period) and step_period > 0):
@@ -249,12 +249,13 @@ def braking_tail(time: float, positions: np.ndarray, velocities: np.ndarray, lim
     them; they are clamped against rounding. Empty arrays when the state is at rest.
     """
     speed = np.minimum(np.abs(velocities), limits.velocity)
-    steps = int(np.max(np.ceil(speed / (limits.acceleration * dt) - 1e-9), initial=0))
+    steps = int(np.ceil(speed / (limits.acceleration * dt) - 1e-9).max()) if speed.size else 0
     if steps <= 0:
         return np.zeros(0), np.zeros((0, len(positions))), np.zeros((0, len(positions)))
     k = np.arange(1, steps + 1)[:, None]
     tail_v = np.sign(velocities) * np.maximum(speed - k * limits.acceleration * dt, 0.0)
-    tail_q = np.clip(positions + np.cumsum(tail_v * dt, axis=0), limits.lower, limits.upper)
+    # np.minimum/np.maximum: np.clip's floats without its Python wrapper (these run on every chunk)
+    tail_q = np.minimum(np.maximum(positions + np.cumsum(tail_v * dt, axis=0), limits.lower), limits.upper)
     tail_v[-1] = 0.0
     return time + dt * k[:, 0], tail_q, tail_v
 
@@ -543,13 +544,13 @@ class SafeStream:
         self._last_sent_time = self._sent_until = float(times[keep - 1])
         self.chunks_sent += 1
         # v = (q_k - q_{k-1}) / dt can exceed the limit by a rounding error: keep receivers from clamping
-        sent_velocities = np.clip(velocities[first:keep], -self.limits.velocity, self.limits.velocity)
+        sent_velocities = np.minimum(np.maximum(velocities[first:keep], -self.limits.velocity), self.limits.velocity)
         # at the planning limits (the URDF's x acceleration_scale): the margin that keeps the executed
         # deceleration within the URDF limit after the servo's overshoot
         tail_t, tail_q, tail_v = braking_tail(self._last_sent_time, positions[keep - 1], velocities[keep - 1],
                                               self._braking_limits, self.point_period)
-        chunk = Chunk(np.concatenate([times[first:keep], tail_t]), np.vstack([positions[first:keep], tail_q]),
-                      np.vstack([sent_velocities, tail_v]), self.mode, keep - first)
+        chunk = Chunk(np.concatenate([times[first:keep], tail_t]), np.concatenate([positions[first:keep], tail_q]),
+                      np.concatenate([sent_velocities, tail_v]), self.mode, keep - first)
         # the closed loop and the stall restart look back at most a look-ahead; keep a second (a sim-time
         # chunk can reach 4 s ahead, so trimming from the end would lose "now")
         self.receiver.forget_before(float(chunk.times[0]) - 1.0)
