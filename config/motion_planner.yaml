@@ -116,10 +116,12 @@ motion_planner:
     stroke_weight: 1.0
     # An emphasis onset (the prosody node's `emphasis`, a loud syllable rising) cuts the playing segment at
     # once, re-planning the look-ahead already sent, and enters the next one stroke_rise_s before its stroke
-    # (its arm joints' speed peak, the faster strokes preferred); segments starting within stroke_hold_s
-    # after that stroke are chosen calmer than it.
+    # (its arm joints' speed peak, the faster strokes preferred, at least stroke_after_s of the segment
+    # after the stroke: its hold or retraction); segments starting within stroke_hold_s after that stroke,
+    # the next onset's stroke segment too, have no faster stroke than it.
     stroke_rise_s: 0.05
     stroke_hold_s: 0.8
+    stroke_after_s: 0.3
     # No immediate repeats: the last recent_window segments played are excluded while other candidates
     # remain, near-copies of them pay up to recent_weight more. 0: the report's selector.
     recent_window: 8

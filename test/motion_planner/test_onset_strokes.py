@@ -36,22 +36,24 @@ def vocabulary() -> SegmentLibrary:
 
 
 def stream_with_onsets(library: SegmentLibrary, quantile: float, replan: bool = True,
+                       onsets: tuple[float, ...] = ONSETS, config: PlannerConfig | None = None,
                        ) -> tuple[SafeStream, np.ndarray, np.ndarray, list[tuple[float, float, float, Any]]]:
     """A SafeStream driven as the planner node drives it in real time (a chunk every 10 ms with a 0.1 s
     look-ahead, then the next period prepared), speech horizons at the library's ``quantile`` of every
-    parameter, and :data:`ONSETS`, each streamed at once. ``replan=False``: the onset changes only the points
-    after the look-ahead (the stream before the re-plan). Returns the stream, what the receiver executes
+    parameter, and ``onsets`` (default :data:`ONSETS`), each streamed at once; ``config``: the planner's
+    (default: seed 0, no horizon emphasis). ``replan=False``: the onset changes only the points after the
+    look-ahead (the stream before the re-plan). Returns the stream, what the receiver executes
     (times, positions) and per onset (onset, first time the receiver got from the chunk it caused, planned
     stroke time, the segment of that stroke)."""
-    config = PlannerConfig(seed=0, emphasis_threshold=None)
+    config = config or PlannerConfig(seed=0, emphasis_threshold=None)
     safe = SafeStream(lambda t, q: AnimationStream(library, CHARACTER, None, config, t, q), CHARACTER.limits, DT,
                       11, 0.0, CHARACTER.rest_pose)
     params = np.quantile(library.parameters, quantile, axis=0)
     safe.update_horizon(np.tile(params, (60, 1)), np.full((60, 5), 0.1), 0.0, 1 / 3)
     receiver = ExecutedTrajectory()
-    pending, events = list(ONSETS), []
+    pending, events = list(onsets), []
     now = 0.0
-    while now < ONSETS[-1] + 1.0:
+    while now < onsets[-1] + 1.0:
         now = round(now + DT, 9)
         if pending and pending[0] <= now:
             onset = pending.pop(0)
@@ -105,6 +107,25 @@ def test_onset_strokes_peak_within_200_ms_and_keep_the_limits(quantile: float) -
     ends = [segment.end_time(library) - onset for onset, _, _, segment in events]
     lags = stroke_lags(library, times, positions, ends)
     assert all(0.0 <= lag <= 0.2 for lag in lags), (lags, ends)
+
+
+def test_in_a_run_of_loud_syllables_no_beat_is_faster_than_the_last_and_each_is_followed_by_its_hold() -> None:
+    library = vocabulary()
+    runs = ((1.004, 1.404, 1.804), (4.004, 4.304, 4.704))  # loud syllables 0.3-0.4 s apart, twice
+    safe, _, _, events = stream_with_onsets(library, 0.7, onsets=runs[0] + runs[1])
+    after = safe.stream.config.stroke_after_s
+    rank = safe.stream.planner.selector.stroke_speed_rank
+    struck = [segment for _, _, _, segment in events]
+    for run in (struck[:3], struck[3:]):  # each beat within stroke_hold_s of the last: no faster than it
+        ranks = [float(rank[segment.index]) for segment in run]
+        assert ranks == sorted(ranks, reverse=True), ranks
+    for segment in struck:  # the stroke is not the end of its segment: its hold or retraction follows
+        assert segment.start_time + segment.duration_s - segment.stroke_time >= after - 1e-9
+    # the control: without the hold and the post-stroke rule the same onsets get a faster later beat
+    free = PlannerConfig(seed=0, emphasis_threshold=None, stroke_hold_s=0.0, stroke_after_s=0.0)
+    _, _, _, events = stream_with_onsets(library, 0.7, onsets=runs[0] + runs[1], config=free)
+    ranks = [float(rank[segment.index]) for _, _, _, segment in events]
+    assert ranks[:3] != sorted(ranks[:3], reverse=True) or ranks[3:] != sorted(ranks[3:], reverse=True)
 
 
 def test_without_the_replan_the_strokes_come_after_the_look_ahead() -> None:

@@ -267,7 +267,7 @@ def test_an_onset_is_ignored_until_its_stroke_has_come_and_ends_a_silence(make_l
     assert struck.end_time(lib) == pytest.approx(struck.stroke_time)  # cut at its stroke, not before it
 
 
-def test_a_stroke_costs_less_the_faster_it_is_and_holds_after_it(make_library) -> None:  # type: ignore[no-untyped-def]
+def test_a_stroke_costs_less_the_faster_it_is_and_is_the_fastest_around_it(make_library) -> None:  # type: ignore[no-untyped-def]
     lib = make_library(41, n_takes=3)
     selector = SegmentSelector(lib)
     horizon = Horizon(np.tile(np.median(lib.parameters, axis=0), (9, 1)), np.zeros((9, 5)), 0.0, PERIOD)
@@ -276,6 +276,15 @@ def test_a_stroke_costs_less_the_faster_it_is_and_holds_after_it(make_library) -
     extra = stroke - plain  # entered 0.1 s before their stroke, none is late: only the speed term remains
     rank = selector.stroke_speed_rank
     assert np.allclose(extra, (1 - rank) ** 2)
+    # in the hold after a beat the faster strokes are out, the others cost what they did
     held, _, _ = selector.costs(None, horizon, 0.0, calmer_than=int(np.argsort(rank)[len(rank) // 2]))
     faster = rank > np.sort(rank)[len(rank) // 2]
-    assert np.allclose((held - plain)[faster], 1.0) and np.allclose((held - plain)[~faster], 0.0)
+    assert np.isinf(held[faster]).all() and np.allclose(held[~faster], plain[~faster])
+    # a beat keeps some of its segment after its stroke: the others are out, unless none would remain
+    left = lib.duration_s - selector.stroke_offsets_s
+    cut = float(np.median(left))
+    after, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1, stroke_after_s=cut)
+    assert np.isinf(after[left < cut]).all() and np.allclose(after[left >= cut], stroke[left >= cut])
+    everything, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1,
+                                      stroke_after_s=float(left.max()) + 1.0)
+    assert np.allclose(everything, stroke)

@@ -32,9 +32,12 @@ Speech and silence (what section 7.5's characters do: rest while not speaking, b
   re-plans the look-ahead it already sent, from what the arm was sent there) and enters the next segment
   (chosen with the latest horizon, faster strokes preferred) ``stroke_rise_s`` before its stroke, so the
   stroke comes that long after the onset rather than after the look-ahead, a selection lead and the
-  segment's approach. Segments starting within ``stroke_hold_s`` after it are chosen with strokes no faster
-  than it (the beat stands out from what follows). An onset in a silence ends it (a loud syllable is the
-  voice, which the model's horizon reports a latency later).
+  segment's approach. The stroke segment keeps ``stroke_after_s`` of itself after its stroke (the stroke,
+  then its hold or retraction), and segments starting within ``stroke_hold_s`` after the stroke, the next
+  onset's stroke segment too, have strokes no faster than it (the beat is the fastest motion around it: in a
+  run of loud syllables a few tenths of a second apart the first gets the largest beat, the next smaller
+  ones). An onset in a silence ends it (a loud syllable is the voice, which the model's horizon reports a
+  latency later).
 * *a stroke is what the arms do*: each segment's stroke is the speed peak of the robot's arm joints as this
   stream maps the segment (:func:`motion_planner.selection.joint_stroke_summary`), the motion a viewer sees.
 * *no immediate repeats*: every selection passes the segments played lately to the selector's recency
@@ -134,8 +137,12 @@ class PlannerConfig:
     #: segment at once and enters the next one this long before its arm joints' speed peak (its stroke), so the
     #: stroke comes this long after the onset instead of after the segment's whole approach
     stroke_rise_s: float = 0.05
-    #: segments starting this soon after an onset's stroke are chosen calmer than it (the beat stands out)
+    #: segments starting this soon after an onset's stroke, the next onset's stroke segment too, have no faster
+    #: stroke than it (the beat is the fastest motion around it)
     stroke_hold_s: float = 0.8
+    #: an onset's stroke segment has at least this much of itself after its stroke (the post-stroke hold or
+    #: retraction; a stroke in a segment's last frames runs on into the next segment's blend)
+    stroke_after_s: float = 0.3
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
     stochastic: bool = False
@@ -179,9 +186,9 @@ class PlannerConfig:
         if not (self.silence_rest_speed_rad_s > 0 and self.silence_settle_s > 0):
             raise ValueError(f"silence_rest_speed_rad_s and silence_settle_s must be > 0, got "
                              f"{self.silence_rest_speed_rad_s}, {self.silence_settle_s}")
-        if not (self.stroke_rise_s >= 0 and self.stroke_hold_s >= 0):
-            raise ValueError(f"stroke_rise_s and stroke_hold_s must be >= 0 s, got {self.stroke_rise_s}, "
-                             f"{self.stroke_hold_s}")
+        if not (self.stroke_rise_s >= 0 and self.stroke_hold_s >= 0 and self.stroke_after_s >= 0):
+            raise ValueError(f"stroke_rise_s, stroke_hold_s and stroke_after_s must be >= 0 s, got "
+                             f"{self.stroke_rise_s}, {self.stroke_hold_s}, {self.stroke_after_s}")
         if self.emphasis_threshold is not None and not self.emphasis_threshold > 0:
             raise ValueError(f"emphasis_threshold must be > 0 or None, got {self.emphasis_threshold}")
         for name in ("local_speed_cap", "joint_speed_cap"):
@@ -380,19 +387,19 @@ class SegmentPlanner:
         recent = list(self.recent) if self.config.recent_window else []
         stroke_at, self.stroke_at = self.stroke_at, None
         enter, self._enter_at_stroke = self._enter_at_stroke and not idle, False
+        in_hold = self._last_stroke is not None and start_time < self._last_stroke[0] + self.config.stroke_hold_s
+        calmer_than = self._last_stroke[1] if in_hold and self._last_stroke is not None else None
         if enter:  # every candidate entered before its stroke: the stroke comes at start + rise at the latest
             rise = self.config.stroke_rise_s
             selection = self.selector.select(after, horizon, start_time, recent, start_time + rise,
-                                             stroke_entry_s=rise)
+                                             stroke_entry_s=rise, calmer_than=calmer_than,
+                                             stroke_after_s=self.config.stroke_after_s)
             offset = float(self.selector.stroke_offsets_s[selection.index])
             entry = max(0.0, offset - rise)
             self._last_stroke = (start_time - entry + offset, selection.index)
             return ScheduledSegment(selection.index, start_time - entry, selection,
                                     duration_s=float(self._durations[selection.index]),
                                     stroke_time=start_time - entry + offset)
-        calmer_than = None
-        if self._last_stroke is not None and start_time < self._last_stroke[0] + self.config.stroke_hold_s:
-            calmer_than = self._last_stroke[1]
         selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
                                 duration_s=float(self._durations[selection.index]))

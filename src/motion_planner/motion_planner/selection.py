@@ -37,6 +37,11 @@ Two terms the report does not have, both zero when their weight is (the report's
   :meth:`SegmentSelector.use_strokes`), and it pays
   ``w_stroke * (max(0, start + offset_j - stroke_at) / stroke_tolerance_s)^2``, so segments whose peak
   lands more than ``stroke_tolerance_s`` late cost more than ``w_stroke``.
+  A beat on a loud syllable (``stroke_entry_s``) also prefers the faster strokes and excludes, while
+  other candidates remain, segments with less than ``stroke_after_s`` of themselves after their stroke
+  (the stroke is followed by its post-stroke hold or retraction, not by the next segment's blend); in the
+  hold after a beat (``calmer_than``) segments with a faster stroke than the beat's are excluded the same
+  way, so the beat is the fastest motion around it.
 
 Selection: greedy argmin, or (section 8.1's proposed improvement, "stochastic selection of the
 appropriate gesture by using the output mean and covariance ... as a distribution over the
@@ -187,6 +192,12 @@ def _speed_peaks(library: SegmentLibrary, frames: np.ndarray, step_speed: Callab
         offsets[i] = (peak + (w - 1) / 2 + 0.5) * library.frame_time
         speeds[i] = float(smooth[peak]) / library.frame_time
     return offsets, speeds
+
+
+def _exclude(total: np.ndarray, mask: np.ndarray) -> None:
+    """Costs of the ``mask`` candidates to infinity, in place, unless no other candidate would remain."""
+    if np.isfinite(total[~mask]).any():
+        total[mask] = np.inf
 
 
 def prefix_sums(values: np.ndarray) -> np.ndarray:
@@ -342,7 +353,8 @@ class SegmentSelector:
 
     def costs(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
               stroke_at: float | None = None, stroke_entry_s: float | None = None,
-              calmer_than: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              calmer_than: int | None = None,
+              stroke_after_s: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``.
 
         ``recent``: segments played lately, oldest first (the recency term uses the last
@@ -350,7 +362,8 @@ class SegmentSelector:
         ``stroke_entry_s``: each candidate is entered at most that long before its stroke (part-way), so its
         stroke comes at ``start_time + min(offset, stroke_entry_s)``, and the faster strokes cost less;
         ``calmer_than``: a segment just struck (the hold after a beat): candidates whose stroke is faster than
-        its pay ``stroke_weight``."""
+        its are excluded while others remain; ``stroke_after_s`` (with ``stroke_entry_s``): so are candidates
+        with less than that much of themselves after their stroke. Both off when ``stroke_weight`` is 0."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
             self._lengths_steps = (self._durations / horizon.step_period).astype(np.float32)
@@ -376,8 +389,10 @@ class SegmentSelector:
             if stroke_entry_s is not None:  # a beat on a loud syllable: the faster strokes
                 slow = 1.0 - self.stroke_speed_rank
                 total += self.stroke_weight * slow * slow
+                if stroke_after_s > 0:  # the stroke, then its hold: not the last frames of its segment
+                    _exclude(total, self._durations - self.stroke_offsets_s < stroke_after_s)
         if calmer_than is not None and self.stroke_weight > 0:
-            total[self.stroke_speed_rank > self.stroke_speed_rank[int(calmer_than)]] += self.stroke_weight
+            _exclude(total, self.stroke_speed_rank > self.stroke_speed_rank[int(calmer_than)])
         return total, param, succ
 
     def _add_recency(self, total: np.ndarray, recent: list[int]) -> None:
@@ -411,12 +426,13 @@ class SegmentSelector:
 
     def select(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
                stroke_at: float | None = None, stroke_entry_s: float | None = None,
-               calmer_than: int | None = None) -> Selection:
+               calmer_than: int | None = None, stroke_after_s: float = 0.0) -> Selection:
         """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock);
-        ``recent``, ``stroke_at``, ``stroke_entry_s`` and ``calmer_than`` as in :meth:`costs`."""
+        ``recent``, ``stroke_at``, ``stroke_entry_s``, ``calmer_than`` and ``stroke_after_s`` as in
+        :meth:`costs`."""
         with single_threaded_blas():
             total, param, succ = self.costs(current, horizon, start_time, recent, stroke_at, stroke_entry_s,
-                                            calmer_than)
+                                            calmer_than, stroke_after_s)
         n = len(total)
         if not self.stochastic or n == 1:
             best = int(np.argmin(total))
