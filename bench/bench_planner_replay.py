@@ -20,7 +20,10 @@ receiver was sent (no servo lag, no simulator), beside the same metrics on the b
 (:class:`gesture_sim.simulation.Simulation`, each chunk merged at the sim time it was sent, one control period
 per tick), and the same metrics are printed for the simulated joints: the servo's smoothing and lag without a
 loaded machine's late deliveries. ``--library``/``--model``/``--scale-matching`` replay a run made with
-another library (the demo's ``--library``, ``--model``, ``--scale-matching``). A fast loop for trying planner
+another library (the demo's ``--library``, ``--model``, ``--scale-matching``). ``--repeats N``: N replays
+per run, all but the first with every horizon arrival and onset moved by up to ``--jitter-s`` (the
+deliveries of another live run), and (f) pooled over every run and replay: one run's (f) moves by 0.3 s
+with 20 ms of jitter, so a planner change is judged on the pooled figure. A fast loop for trying planner
 settings; a demo run confirms.
 """
 
@@ -37,7 +40,9 @@ from bench_behaviour import aligned_motion, fmt, stroke_measures, stroke_text
 
 from gesture_bag.behaviour import (
     MOTION_STEP_S,
+    STROKE_ON_TIME_S,
     MotionStream,
+    StrokeTiming,
     arm_speed,
     evaluate_behaviour,
     joint_groups,
@@ -210,13 +215,26 @@ def replay(run: Path, config: PlannerConfig, onsets: bool = True, replan: bool =
     return sent, stressed, peaks, executed, servoed
 
 
-def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, peaks: np.ndarray) -> None:
+def pooled_text(timings: list[StrokeTiming]) -> str:
+    """Median lag and share within 0.2 s over every entry of ``timings`` (counts given, so runs can be added)."""
+    lags = np.concatenate([t.lags_s for t in timings]) if timings else np.zeros(0)
+    found = lags[np.isfinite(lags)]
+    within = int(np.count_nonzero(np.abs(found) <= STROKE_ON_TIME_S))
+    median = f"{np.median(found):.2f} s" if found.size else "n/a"
+    return f"median lag {median}, {within} of {lags.size} within 0.2 s ({100 * within / max(lags.size, 1):.0f} %)"
+
+
+def report(label: str, wav: Path, motion: MotionStream, stressed: np.ndarray, peaks: np.ndarray,
+           pool: list[list[StrokeTiming]] | None = None) -> None:
     samples, rate = sf.read(wav, dtype="float64", always_2d=True)
     arm, axial = joint_groups(motion.names)
     result = evaluate_behaviour(samples.mean(axis=1), int(rate), motion, load_rest_pose(), arm, axial)
     uniform = motion.resampled(MOTION_STEP_S)
     speed = arm_speed(uniform, arm)
     strokes, control, grouped, shifted = stroke_measures(stressed, peaks, uniform.times_s, speed)
+    if pool is not None:
+        for kept, timing in zip(pool, (strokes, control, grouped, shifted), strict=True):
+            kept.append(timing)
     settle = result.settling.settle_s
     print(f"   {label:9s} (a) {fmt(result.pause.ratio)}  (b) {fmt(result.coupling.best_r)} at "
           f"{fmt(result.coupling.best_lag_s, '.1f')} s  (c) {fmt(settle) if settle is not None else 'never'}  "
@@ -244,21 +262,33 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", type=Path, help="the run's model file (for --scale-matching)")
     parser.add_argument("--scale-matching", default="off", choices=("off", "quantile"),
                         help="map the horizons onto the library's scale, as the demo's --scale-matching")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="replays per run: the first as recorded, the others with --jitter-s (seeds 1, 2, ...); "
+                             "(f) of the sent motion is then pooled over every run and replay")
+    parser.add_argument("--jitter-s", type=float, default=0.02,
+                        help="with --repeats: move every horizon arrival and onset by up to this much (s)")
     args = parser.parse_args(argv)
     config = override(planner_config(PARAMETERS.defaults()), args.set)
     print(f"[bench] planner replay with {', '.join(args.set) or 'the node defaults'}")
+    pool: list[list[StrokeTiming]] = [[], [], [], []]
     for run in args.runs:
-        sent, stressed, peaks, executed, servoed = replay(
-            run, config, not args.no_onsets, not args.no_replan, args.hand_strokes, library_path=args.library,
-            model_path=args.model, scale_matching=args.scale_matching, servo=args.servo,
-            min_frames=args.emphasis_min_frames)
         print(f"== {run}")
         print_onsets(run / "speech.wav", args.emphasis_min_frames)
-        report("sent", run / "speech.wav", sent, stressed, peaks)
-        if servoed is not None:
-            report("servo", run / "speech.wav", servoed, stressed, peaks)
-        if not args.no_executed:
-            report("executed", run / "speech.wav", executed, stressed, peaks)
+        for repeat in range(max(args.repeats, 1)):
+            sent, stressed, peaks, executed, servoed = replay(
+                run, config, not args.no_onsets, not args.no_replan, args.hand_strokes, library_path=args.library,
+                model_path=args.model, scale_matching=args.scale_matching, servo=args.servo,
+                min_frames=args.emphasis_min_frames, jitter_s=args.jitter_s if repeat else 0.0, jitter_seed=repeat)
+            report("sent" if not repeat else f"jitter {repeat}", run / "speech.wav", sent, stressed, peaks, pool)
+            if servoed is not None:
+                report("servo", run / "speech.wav", servoed, stressed, peaks)
+            if not args.no_executed and not repeat:
+                report("executed", run / "speech.wav", executed, stressed, peaks)
+    if args.repeats > 1 or len(args.runs) > 1:
+        print(f"[bench] sent, pooled over {len(args.runs)} runs x {max(args.repeats, 1)} replays "
+              f"(jitter {args.jitter_s if args.repeats > 1 else 0} s):")
+        print(f"   (f) per syllable: {pooled_text(pool[0])}; chance: {pooled_text(pool[1])}")
+        print(f"   (f) per stress group: {pooled_text(pool[2])}; shifted: {pooled_text(pool[3])}")
     return 0
 
 

@@ -118,10 +118,12 @@ motion_planner:
     # once, re-planning the look-ahead already sent, and enters the next one stroke_rise_s before its stroke
     # (its arm joints' speed peak, the faster strokes preferred, at least stroke_after_s of the segment
     # after the stroke: its hold or retraction); segments starting within stroke_hold_s after that stroke,
-    # the next onset's stroke segment too, have no faster stroke than it.
+    # the next onset's stroke segment too, have no faster stroke than it, though never slower than the
+    # stroke_calm_floor rank of the library's strokes (0.5: the median; a run of beats keeps beating).
     stroke_rise_s: 0.05
     stroke_hold_s: 0.8
     stroke_after_s: 0.3
+    stroke_calm_floor: 0.5
     # No immediate repeats: the last recent_window segments played are excluded while other candidates
     # remain, near-copies of them pay up to recent_weight more. 0: the report's selector.
     recent_window: 8

@@ -280,6 +280,10 @@ def test_a_stroke_costs_less_the_faster_it_is_and_is_the_fastest_around_it(make_
     held, _, _ = selector.costs(None, horizon, 0.0, calmer_than=int(np.argsort(rank)[len(rank) // 2]))
     faster = rank > np.sort(rank)[len(rank) // 2]
     assert np.isinf(held[faster]).all() and np.allclose(held[~faster], plain[~faster])
+    # after a weak beat the hold does not ask for weaker still than the floor: a run of beats keeps beating
+    weakest = int(np.argmin(rank))
+    floored, _, _ = selector.costs(None, horizon, 0.0, calmer_than=weakest, calm_floor=0.5)
+    assert np.isinf(floored[rank > 0.5]).all() and np.allclose(floored[rank <= 0.5], plain[rank <= 0.5])
     # a beat keeps some of its segment after its stroke: the others are out, unless none would remain
     left = lib.duration_s - selector.stroke_offsets_s
     cut = float(np.median(left))

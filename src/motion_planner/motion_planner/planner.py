@@ -143,6 +143,9 @@ class PlannerConfig:
     #: an onset's stroke segment has at least this much of itself after its stroke (the post-stroke hold or
     #: retraction; a stroke in a segment's last frames runs on into the next segment's blend)
     stroke_after_s: float = 0.3
+    #: the hold's "no faster" never asks for a stroke slower than this rank among the library's strokes (0.5:
+    #: the median one), so a run of loud syllables keeps beating instead of fading out
+    stroke_calm_floor: float = 0.5
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
     stochastic: bool = False
@@ -186,6 +189,8 @@ class PlannerConfig:
         if not (self.silence_rest_speed_rad_s > 0 and self.silence_settle_s > 0):
             raise ValueError(f"silence_rest_speed_rad_s and silence_settle_s must be > 0, got "
                              f"{self.silence_rest_speed_rad_s}, {self.silence_settle_s}")
+        if not 0.0 <= self.stroke_calm_floor <= 1.0:
+            raise ValueError(f"stroke_calm_floor must be in [0, 1], got {self.stroke_calm_floor}")
         if not (self.stroke_rise_s >= 0 and self.stroke_hold_s >= 0 and self.stroke_after_s >= 0):
             raise ValueError(f"stroke_rise_s, stroke_hold_s and stroke_after_s must be >= 0 s, got "
                              f"{self.stroke_rise_s}, {self.stroke_hold_s}, {self.stroke_after_s}")
@@ -393,14 +398,16 @@ class SegmentPlanner:
             rise = self.config.stroke_rise_s
             selection = self.selector.select(after, horizon, start_time, recent, start_time + rise,
                                              stroke_entry_s=rise, calmer_than=calmer_than,
-                                             stroke_after_s=self.config.stroke_after_s)
+                                             stroke_after_s=self.config.stroke_after_s,
+                                             calm_floor=self.config.stroke_calm_floor)
             offset = float(self.selector.stroke_offsets_s[selection.index])
             entry = max(0.0, offset - rise)
             self._last_stroke = (start_time - entry + offset, selection.index)
             return ScheduledSegment(selection.index, start_time - entry, selection,
                                     duration_s=float(self._durations[selection.index]),
                                     stroke_time=start_time - entry + offset)
-        selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than)
+        selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than,
+                                         calm_floor=self.config.stroke_calm_floor)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
                                 duration_s=float(self._durations[selection.index]))
 

@@ -353,8 +353,8 @@ class SegmentSelector:
 
     def costs(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
               stroke_at: float | None = None, stroke_entry_s: float | None = None,
-              calmer_than: int | None = None,
-              stroke_after_s: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              calmer_than: int | None = None, stroke_after_s: float = 0.0,
+              calm_floor: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(total, parameter, successor) cost of every segment as the next one, starting at ``start_time``.
 
         ``recent``: segments played lately, oldest first (the recency term uses the last
@@ -362,7 +362,8 @@ class SegmentSelector:
         ``stroke_entry_s``: each candidate is entered at most that long before its stroke (part-way), so its
         stroke comes at ``start_time + min(offset, stroke_entry_s)``, and the faster strokes cost less;
         ``calmer_than``: a segment just struck (the hold after a beat): candidates whose stroke is faster than
-        its are excluded while others remain; ``stroke_after_s`` (with ``stroke_entry_s``): so are candidates
+        its are excluded while others remain (those at or below the ``calm_floor`` rank, in [0, 1], stay: a
+        run of beats does not shrink below it); ``stroke_after_s`` (with ``stroke_entry_s``): so are candidates
         with less than that much of themselves after their stroke. Both off when ``stroke_weight`` is 0."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
@@ -392,7 +393,8 @@ class SegmentSelector:
                 if stroke_after_s > 0:  # the stroke, then its hold: not the last frames of its segment
                     _exclude(total, self._durations - self.stroke_offsets_s < stroke_after_s)
         if calmer_than is not None and self.stroke_weight > 0:
-            _exclude(total, self.stroke_speed_rank > self.stroke_speed_rank[int(calmer_than)])
+            calmest = max(float(self.stroke_speed_rank[int(calmer_than)]), calm_floor)
+            _exclude(total, self.stroke_speed_rank > calmest)
         return total, param, succ
 
     def _add_recency(self, total: np.ndarray, recent: list[int]) -> None:
@@ -426,13 +428,13 @@ class SegmentSelector:
 
     def select(self, current: int | None, horizon: Horizon, start_time: float, recent: Sequence[int] = (),
                stroke_at: float | None = None, stroke_entry_s: float | None = None,
-               calmer_than: int | None = None, stroke_after_s: float = 0.0) -> Selection:
+               calmer_than: int | None = None, stroke_after_s: float = 0.0, calm_floor: float = 0.0) -> Selection:
         """The next segment after ``current`` (None at the start), to begin at ``start_time`` (horizon clock);
-        ``recent``, ``stroke_at``, ``stroke_entry_s``, ``calmer_than`` and ``stroke_after_s`` as in
-        :meth:`costs`."""
+        ``recent``, ``stroke_at``, ``stroke_entry_s``, ``calmer_than``, ``stroke_after_s`` and ``calm_floor`` as
+        in :meth:`costs`."""
         with single_threaded_blas():
             total, param, succ = self.costs(current, horizon, start_time, recent, stroke_at, stroke_entry_s,
-                                            calmer_than, stroke_after_s)
+                                            calmer_than, stroke_after_s, calm_floor)
         n = len(total)
         if not self.stochastic or n == 1:
             best = int(np.argmin(total))
