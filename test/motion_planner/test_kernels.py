@@ -138,3 +138,25 @@ def test_compiled_blend_recursion_refuses_bad_shapes() -> None:
     with pytest.raises(ValueError, match="step_angles"):
         blending._kernels.blend_recursion(pose.copy(), pose.copy(), pose[None], np.zeros((2, 3)), None,
                                           np.array([-1, 0, 1], dtype=np.int64), -1, np.empty((1, 3, 4)))
+
+
+@pytest.mark.parametrize("product", [blending.quat_multiply, blending.quat_conjugate_multiply,
+                                     blending.quat_multiply_conjugate])
+def test_compiled_quaternion_products_are_the_numpy_floats(
+        monkeypatch: pytest.MonkeyPatch, product: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> None:
+    rng = np.random.default_rng(3)
+    a, b = Rotation.random(600, random_state=rng).as_quat().reshape(30, 20, 4), rng.normal(size=(30, 20, 4))
+    compiled, reference = _compiled_and_numpy(monkeypatch, lambda: product(a, b))
+    np.testing.assert_array_equal(compiled, reference)  # same products, same order: the same floats
+    # operands that broadcast (one pelvis per frame against every joint) take the numpy path, same result
+    pelvis = a[:, :1]
+    np.testing.assert_array_equal(product(pelvis, b), product(np.broadcast_to(pelvis, b.shape).copy(), b))
+
+
+def test_compiled_quaternion_products_refuse_bad_shapes() -> None:
+    if blending._kernels is None:
+        pytest.skip("motion_planner._kernels is not built")
+    with pytest.raises(ValueError, match="one shape"):
+        blending._kernels.quaternion_products(np.zeros((2, 4)), np.zeros((3, 4)), 0, np.empty((2, 4)))
+    with pytest.raises(ValueError, match="kind"):
+        blending._kernels.quaternion_products(np.zeros((2, 4)), np.zeros((2, 4)), 5, np.empty((2, 4)))

@@ -445,6 +445,44 @@ release:
     return result;
 }
 
+/* quaternion_products(a, b, kind, out): blending._signed_product of (N, 4) float64 arrays of one shape,
+ * kind 0 a * b, 1 conj(a) * b, 2 a * conj(b) (the products the planner runs several times per point). */
+static PyObject *quaternion_products(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "quaternion_products: expected 4 arguments");
+        return NULL;
+    }
+    long kind = PyLong_AsLong(args[2]);
+    if (kind == -1 && PyErr_Occurred()) return NULL;
+    Py_buffer bufs[3];
+    int got = 0;
+    PyObject *result = NULL;
+    PyObject *buffers[3] = {args[0], args[1], args[3]};
+    for (; got < 3; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (got == 2 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(buffers[got], &bufs[got], flags) < 0) goto release;
+    }
+    if (kind < 0 || kind > 2 || bufs[0].itemsize != 8 || bufs[0].len != bufs[1].len || bufs[0].len != bufs[2].len ||
+        bufs[0].len % (4 * 8) != 0) {
+        PyErr_SetString(PyExc_ValueError, "quaternion_products: expected float64 a, b, out of one shape (N, 4) and "
+                                          "kind 0, 1 or 2");
+        goto release;
+    }
+    {
+        static const Product kinds[3] = {PLAIN, CONJ_A, CONJ_B};
+        Py_ssize_t n = bufs[0].len / (4 * 8);
+        const double *a = bufs[0].buf, *b = bufs[1].buf;
+        double *out = bufs[2].buf;
+        for (Py_ssize_t i = 0; i < n; i++) signed_product(a + 4 * i, b + 4 * i, kinds[kind], out + 4 * i);
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+release:
+    for (int k = 0; k < got; k++) PyBuffer_Release(&bufs[k]);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"blend_recursion", (PyCFunction)(void (*)(void))blend_recursion, METH_FASTCALL,
      "Section 7.4's blend with the local step cap over a run of frames (blending.blend_recursion)."},
@@ -452,6 +490,8 @@ static PyMethodDef methods[] = {
      "Library world rotations at (segment, offset) frames, interpolated (planner.library_worlds_at)."},
     {"yaw_quaternions", (PyCFunction)(void (*)(void))yaw_quaternions, METH_FASTCALL,
      "Rotations about `up` turning `forward` to each orientation's heading (planner.yaw_quaternions)."},
+    {"quaternion_products", (PyCFunction)(void (*)(void))quaternion_products, METH_FASTCALL,
+     "Hamilton products of (N, 4) quaternion arrays of one shape (blending._signed_product)."},
     {"joint_angles", (PyCFunction)(void (*)(void))joint_angles, METH_FASTCALL,
      "Robot joint angles of a block of report-joint rotations (joint_map.JointMap.to_joint_positions)."},
     {NULL, NULL, 0, NULL},

@@ -99,10 +99,16 @@ _PRODUCT_SIGN = np.array([[1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [1, -1, -
 _FLAT_A, _FLAT_B = _PRODUCT_A.ravel(), _PRODUCT_B.ravel()
 
 
-def _signed_product(a: np.ndarray, b: np.ndarray, sign: np.ndarray) -> np.ndarray:
-    """sum_k sign[i, k] a[A[i, k]] b[B[i, k]] over (..., 4) quaternions (broadcast against each other)."""
+def _signed_product(a: np.ndarray, b: np.ndarray, sign: np.ndarray, kind: int) -> np.ndarray:
+    """sum_k sign[i, k] a[A[i, k]] b[B[i, k]] over (..., 4) quaternions (broadcast against each other);
+    ``kind`` names ``sign`` for the compiled path (0 a b, 1 ā b, 2 a b̄), which takes operands of one shape
+    (the same floats: the same products summed in the same order)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
+    if _kernels is not None and a.shape == b.shape and a.flags.c_contiguous and b.flags.c_contiguous:
+        out = np.empty(a.shape)
+        _kernels.quaternion_products(a, b, kind, out)
+        return out
     terms = a.take(_FLAT_A, axis=-1).reshape((*a.shape[:-1], 4, 4)) * b.take(_FLAT_B, axis=-1).reshape(
         (*b.shape[:-1], 4, 4))
     terms *= sign
@@ -111,7 +117,7 @@ def _signed_product(a: np.ndarray, b: np.ndarray, sign: np.ndarray) -> np.ndarra
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of scalar-last quaternions (..., 4): the rotation ``a * b`` (b applied first)."""
-    return _signed_product(a, b, _PRODUCT_SIGN)
+    return _signed_product(a, b, _PRODUCT_SIGN, 0)
 
 
 # a b̄ and ā b with the conjugate's signs folded into the sign table: negating a factor negates the product
@@ -123,12 +129,12 @@ _PRODUCT_SIGN_CONJ_A = _PRODUCT_SIGN * _CONJUGATE_SIGN[_PRODUCT_A]
 
 def quat_multiply_conjugate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a * conj(b)`` of scalar-last quaternions (..., 4): the rotation from ``b`` to ``a``."""
-    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_B)
+    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_B, 2)
 
 
 def quat_conjugate_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``conj(a) * b`` of scalar-last quaternions (..., 4): ``b`` expressed in the frame of ``a``."""
-    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_A)
+    return _signed_product(a, b, _PRODUCT_SIGN_CONJ_A, 1)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
