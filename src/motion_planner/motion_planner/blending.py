@@ -22,7 +22,7 @@ its reference (``test_kernels.py``).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -99,15 +99,22 @@ _PRODUCT_SIGN = np.array([[1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [1, -1, -
 _FLAT_A, _FLAT_B = _PRODUCT_A.ravel(), _PRODUCT_B.ravel()
 
 
+def _compiled_products() -> Callable[..., None] | None:
+    """The compiled products, or None (not built; or an install built before they existed: a symlinked
+    development install keeps its old extension until rebuilt, and the numpy path gives the same floats)."""
+    return getattr(_kernels, "quaternion_products", None)
+
+
 def _signed_product(a: np.ndarray, b: np.ndarray, sign: np.ndarray, kind: int) -> np.ndarray:
     """sum_k sign[i, k] a[A[i, k]] b[B[i, k]] over (..., 4) quaternions (broadcast against each other);
     ``kind`` names ``sign`` for the compiled path (0 a b, 1 ā b, 2 a b̄), which takes operands of one shape
     (the same floats: the same products summed in the same order)."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    if _kernels is not None and a.shape == b.shape and a.flags.c_contiguous and b.flags.c_contiguous:
+    products = _compiled_products()
+    if products is not None and a.shape == b.shape and a.flags.c_contiguous and b.flags.c_contiguous:
         out = np.empty(a.shape)
-        _kernels.quaternion_products(a, b, kind, out)
+        products(a, b, kind, out)
         return out
     terms = a.take(_FLAT_A, axis=-1).reshape((*a.shape[:-1], 4, 4)) * b.take(_FLAT_B, axis=-1).reshape(
         (*b.shape[:-1], 4, 4))
