@@ -117,13 +117,15 @@ motion_planner:
     # An emphasis onset (the prosody node's `emphasis`, a loud syllable rising) cuts the playing segment at
     # once, re-planning the look-ahead already sent, and enters the next one stroke_rise_s before its stroke
     # (its arm joints' speed peak, the faster strokes preferred, at least stroke_after_s of the segment
-    # after the stroke: its hold or retraction); segments starting within stroke_hold_s after that stroke,
-    # the next onset's stroke segment too, have no faster stroke than it, though never slower than the
-    # stroke_calm_floor rank of the library's strokes (0.5: the median; a run of beats keeps beating).
+    # after the stroke: its hold or retraction); segments starting within stroke_hold_s after that stroke
+    # pay stroke_weight for a faster stroke than it. stroke_calm_floor < 1: the next onset's beat within
+    # stroke_hold_s is no faster than the last, down to that rank of the library's strokes (0.5: the median;
+    # better stroke timing with the default and trained libraries, but with the GENEA library the
+    # utterance's envelope-speed correlation fell to 0.06, so 1: off).
     stroke_rise_s: 0.05
     stroke_hold_s: 0.8
     stroke_after_s: 0.3
-    stroke_calm_floor: 0.5
+    stroke_calm_floor: 1.0
     # No immediate repeats: the last recent_window segments played are excluded while other candidates
     # remain, near-copies of them pay up to recent_weight more. 0: the report's selector.
     recent_window: 8

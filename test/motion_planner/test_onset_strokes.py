@@ -112,7 +112,8 @@ def test_onset_strokes_peak_within_200_ms_and_keep_the_limits(quantile: float) -
 def test_in_a_run_of_loud_syllables_no_beat_is_faster_than_the_last_and_each_is_followed_by_its_hold() -> None:
     library = vocabulary()
     runs = ((1.004, 1.404, 1.804), (4.004, 4.304, 4.704))  # loud syllables 0.3-0.4 s apart, twice
-    safe, _, _, events = stream_with_onsets(library, 0.7, onsets=runs[0] + runs[1])
+    calm = PlannerConfig(seed=0, emphasis_threshold=None, stroke_calm_floor=0.0)
+    safe, _, _, events = stream_with_onsets(library, 0.7, onsets=runs[0] + runs[1], config=calm)
     after = safe.stream.config.stroke_after_s
     rank = safe.stream.planner.selector.stroke_speed_rank
     struck = [segment for _, _, _, segment in events]
@@ -121,8 +122,8 @@ def test_in_a_run_of_loud_syllables_no_beat_is_faster_than_the_last_and_each_is_
         assert ranks == sorted(ranks, reverse=True), ranks
     for segment in struck:  # the stroke is not the end of its segment: its hold or retraction follows
         assert segment.start_time + segment.duration_s - segment.stroke_time >= after - 1e-9
-    # the control: without the hold and the post-stroke rule the same onsets get a faster later beat
-    free = PlannerConfig(seed=0, emphasis_threshold=None, stroke_hold_s=0.0, stroke_after_s=0.0)
+    # the control: with the next beat free (the default floor) and no post-stroke rule, a later beat is faster
+    free = PlannerConfig(seed=0, emphasis_threshold=None, stroke_after_s=0.0)
     _, _, _, events = stream_with_onsets(library, 0.7, onsets=runs[0] + runs[1], config=free)
     ranks = [float(rank[segment.index]) for _, _, _, segment in events]
     assert ranks[:3] != sorted(ranks[:3], reverse=True) or ranks[3:] != sorted(ranks[3:], reverse=True)

@@ -276,14 +276,21 @@ def test_a_stroke_costs_less_the_faster_it_is_and_is_the_fastest_around_it(make_
     extra = stroke - plain  # entered 0.1 s before their stroke, none is late: only the speed term remains
     rank = selector.stroke_speed_rank
     assert np.allclose(extra, (1 - rank) ** 2)
-    # in the hold after a beat the faster strokes are out, the others cost what they did
-    held, _, _ = selector.costs(None, horizon, 0.0, calmer_than=int(np.argsort(rank)[len(rank) // 2]))
-    faster = rank > np.sort(rank)[len(rank) // 2]
-    assert np.isinf(held[faster]).all() and np.allclose(held[~faster], plain[~faster])
-    # after a weak beat the hold does not ask for weaker still than the floor: a run of beats keeps beating
+    # in the hold after a beat the faster strokes pay stroke_weight
+    middle = int(np.argsort(rank)[len(rank) // 2])
+    held, _, _ = selector.costs(None, horizon, 0.0, calmer_than=middle)
+    faster = rank > rank[middle]
+    assert np.allclose((held - plain)[faster], 1.0) and np.allclose((held - plain)[~faster], 0.0)
+    # the next beat in that hold: the faster strokes are out, down to the floor (a run keeps beating)
+    beat, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1, calmer_than=middle)
+    assert np.isinf(beat[faster]).all() and np.allclose(beat[~faster], stroke[~faster])
     weakest = int(np.argmin(rank))
-    floored, _, _ = selector.costs(None, horizon, 0.0, calmer_than=weakest, calm_floor=0.5)
-    assert np.isinf(floored[rank > 0.5]).all() and np.allclose(floored[rank <= 0.5], plain[rank <= 0.5])
+    floored, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1, calmer_than=weakest,
+                                   calm_floor=0.5)
+    assert np.isinf(floored[rank > 0.5]).all() and np.allclose(floored[rank <= 0.5], stroke[rank <= 0.5])
+    free, _, _ = selector.costs(None, horizon, 0.0, stroke_at=0.1, stroke_entry_s=0.1, calmer_than=weakest,
+                                calm_floor=1.0)
+    assert np.allclose(free, stroke)
     # a beat keeps some of its segment after its stroke: the others are out, unless none would remain
     left = lib.duration_s - selector.stroke_offsets_s
     cut = float(np.median(left))

@@ -103,8 +103,8 @@ PARAMETERS = ParameterTable(
           "(the next onset's too) have no faster stroke than it", unit="s", range=(0.0, 60.0)),
     Param("stroke_after_s", float, _BEHAVIOUR.stroke_after_s, "an onset's stroke segment has this much of itself "
           "after its stroke", unit="s", range=(0.0, 10.0)),
-    Param("stroke_calm_floor", float, _BEHAVIOUR.stroke_calm_floor, "the hold after a beat never asks for a stroke "
-          "slower than this rank among the library's (0.5: the median)", range=(0.0, 1.0)),
+    Param("stroke_calm_floor", float, _BEHAVIOUR.stroke_calm_floor, "the next onset's beat in a beat's hold is no "
+          "faster than it, down to this rank among the library's strokes (1: off)", range=(0.0, 1.0)),
     Param("seed", int, 0, "seed of the stochastic selection", range=(0, 2**31 - 1)),
     Param("velocity_scale", float, 1.0, "plan with the velocity limits x this", range=(0.01, 1.0)),
     Param("acceleration_scale", float, 0.8, "plan with the acceleration limits x this", range=(0.01, 1.0)),

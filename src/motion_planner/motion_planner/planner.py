@@ -33,11 +33,11 @@ Speech and silence (what section 7.5's characters do: rest while not speaking, b
   (chosen with the latest horizon, faster strokes preferred) ``stroke_rise_s`` before its stroke, so the
   stroke comes that long after the onset rather than after the look-ahead, a selection lead and the
   segment's approach. The stroke segment keeps ``stroke_after_s`` of itself after its stroke (the stroke,
-  then its hold or retraction), and segments starting within ``stroke_hold_s`` after the stroke, the next
-  onset's stroke segment too, have strokes no faster than it (the beat is the fastest motion around it: in a
-  run of loud syllables a few tenths of a second apart the first gets the largest beat, the next smaller
-  ones). An onset in a silence ends it (a loud syllable is the voice, which the model's horizon reports a
-  latency later).
+  then its hold or retraction); segments starting within ``stroke_hold_s`` after the stroke pay
+  ``stroke_weight`` for a faster stroke (the beat stands out), and with ``stroke_calm_floor`` below 1 the next
+  onset's beat in that hold is no faster than it, down to that rank (in a run of loud syllables a few
+  tenths of a second apart the first gets the largest beat). An onset in a silence ends it (a loud
+  syllable is the voice, which the model's horizon reports a latency later).
 * *a stroke is what the arms do*: each segment's stroke is the speed peak of the robot's arm joints as this
   stream maps the segment (:func:`motion_planner.selection.joint_stroke_summary`), the motion a viewer sees.
 * *no immediate repeats*: every selection passes the segments played lately to the selector's recency
@@ -143,9 +143,11 @@ class PlannerConfig:
     #: an onset's stroke segment has at least this much of itself after its stroke (the post-stroke hold or
     #: retraction; a stroke in a segment's last frames runs on into the next segment's blend)
     stroke_after_s: float = 0.3
-    #: the hold's "no faster" never asks for a stroke slower than this rank among the library's strokes (0.5:
-    #: the median one), so a run of loud syllables keeps beating instead of fading out
-    stroke_calm_floor: float = 0.5
+    #: the next onset's beat within stroke_hold_s is no faster than the last one, down to this rank among the
+    #: library's strokes (0.5: the median one; 1.0: off, the next beat is free). Off by default: at 0.5 the
+    #: per-syllable stroke timing improves with the default and trained libraries, but with the GENEA library
+    #: the utterance's loud runs lost their fast beats and the envelope-speed correlation fell to 0.06
+    stroke_calm_floor: float = 1.0
     smoothness_weight: float = 1.0
     parameter_weight: float = 1.0
     stochastic: bool = False
@@ -406,8 +408,7 @@ class SegmentPlanner:
             return ScheduledSegment(selection.index, start_time - entry, selection,
                                     duration_s=float(self._durations[selection.index]),
                                     stroke_time=start_time - entry + offset)
-        selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than,
-                                         calm_floor=self.config.stroke_calm_floor)
+        selection = self.selector.select(after, horizon, start_time, recent, stroke_at, calmer_than=calmer_than)
         return ScheduledSegment(selection.index, start_time, selection, idle=idle,
                                 duration_s=float(self._durations[selection.index]))
 

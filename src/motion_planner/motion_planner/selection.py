@@ -40,8 +40,8 @@ Two terms the report does not have, both zero when their weight is (the report's
   A beat on a loud syllable (``stroke_entry_s``) also prefers the faster strokes and excludes, while
   other candidates remain, segments with less than ``stroke_after_s`` of themselves after their stroke
   (the stroke is followed by its post-stroke hold or retraction, not by the next segment's blend); in the
-  hold after a beat (``calmer_than``) segments with a faster stroke than the beat's are excluded the same
-  way, so the beat is the fastest motion around it.
+  hold after a beat (``calmer_than``) segments with a faster stroke than the beat's pay ``w_stroke``, and
+  the next beat's candidates faster than it (and than the ``calm_floor`` rank) are excluded.
 
 Selection: greedy argmin, or (section 8.1's proposed improvement, "stochastic selection of the
 appropriate gesture by using the output mean and covariance ... as a distribution over the
@@ -362,9 +362,10 @@ class SegmentSelector:
         ``stroke_entry_s``: each candidate is entered at most that long before its stroke (part-way), so its
         stroke comes at ``start_time + min(offset, stroke_entry_s)``, and the faster strokes cost less;
         ``calmer_than``: a segment just struck (the hold after a beat): candidates whose stroke is faster than
-        its are excluded while others remain (those at or below the ``calm_floor`` rank, in [0, 1], stay: a
-        run of beats does not shrink below it); ``stroke_after_s`` (with ``stroke_entry_s``): so are candidates
-        with less than that much of themselves after their stroke. Both off when ``stroke_weight`` is 0."""
+        its pay ``stroke_weight``; for the next beat (with ``stroke_entry_s``) they are excluded while others
+        remain, except those at or below the ``calm_floor`` rank in [0, 1] (1: none excluded; a run of beats
+        does not shrink below it); ``stroke_after_s`` (with ``stroke_entry_s``): candidates with less than that
+        much of themselves after their stroke are excluded too. All off when ``stroke_weight`` is 0."""
         start_step = horizon.step_of(start_time)
         if self._lengths_period != horizon.step_period:
             self._lengths_steps = (self._durations / horizon.step_period).astype(np.float32)
@@ -393,8 +394,11 @@ class SegmentSelector:
                 if stroke_after_s > 0:  # the stroke, then its hold: not the last frames of its segment
                     _exclude(total, self._durations - self.stroke_offsets_s < stroke_after_s)
         if calmer_than is not None and self.stroke_weight > 0:
-            calmest = max(float(self.stroke_speed_rank[int(calmer_than)]), calm_floor)
-            _exclude(total, self.stroke_speed_rank > calmest)
+            struck = float(self.stroke_speed_rank[int(calmer_than)])
+            if stroke_entry_s is None:  # the segments between beats: faster strokes pay stroke_weight
+                total[self.stroke_speed_rank > struck] += self.stroke_weight
+            else:  # the next beat: faster strokes are out, down to the floor
+                _exclude(total, self.stroke_speed_rank > max(struck, calm_floor))
         return total, param, succ
 
     def _add_recency(self, total: np.ndarray, recent: list[int]) -> None:
