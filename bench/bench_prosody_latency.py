@@ -19,11 +19,12 @@ Printed: p50 / p95 / p99 / max, split by boundary kind, per sample rate, and the
     20 ms, intensity 30 ms after the frame centre at 75 Hz) and the pitch path's voicing decision
     (consensus of the live paths, or the best path segment_voicing_lag_s after the frame).  A trough closed
     by the frame n frames after it waits 10 n ms plus that frame's levels: a lower bound from its window's
-    samples so far proves the rise from about 20 ms after its centre, else the whole window (30 ms); its
-    voicing is not needed (at a trough the live paths usually agree a frame is voiced only one frame after
-    its pitch window ends, 30 ms after its centre), but the frames between must be voiced and complete:
-    so mostly 30 / 40 / 50 ms for n = 1 / 2 / 3.  Chunks that start on the frame grid and divide 10 ms
-    (--chunk-ms 5, 2, 1) gain little over 10 ms ones: the bounds rarely prove a rise between 20 and 30 ms.
+    samples so far proves the rise from about 20 ms after its centre, else the whole window (30 ms); neither
+    its voicing nor that of the frames between is needed, only their levels (at a trough the live paths
+    usually agree a frame is voiced only one frame after its pitch window ends, 30 ms after its centre),
+    though the trough frame's own voicing is: so mostly 30 / 40 / 50 ms for n = 1 / 2 / 3.  Chunks that
+    start on the frame grid and divide 10 ms (--chunk-ms 5, 2, 1) gain little over 10 ms ones: the bounds
+    rarely prove a rise between 20 and 30 ms.
 Speech positions relative to the 10 ms frame grid are varied (--offsets: silence of 0, 3, 6, 9 ms put
 before the file), and the files are also resampled (--rates), so the numbers are not those of one lucky
 alignment.  A syllable's message is emitted before the pitch of its last frames may be decided; its mean
@@ -112,6 +113,7 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig, 
     step = config.time_step_s
     total: dict[str, list[float]] = defaultdict(list)
     by_rate: dict[int, list[float]] = defaultdict(list)
+    by_file: dict[str, list[float]] = defaultdict(list)
     lookahead: dict[str, dict[int, int]] = {"trough": defaultdict(int), "transition": defaultdict(int)}
     processing_ms: list[float] = []
     single_run_ms: list[float] = []
@@ -135,6 +137,7 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig, 
                     kind = "trough" if at_trough(syllable, step) else "transition"
                     total[kind].append(latency)
                     by_rate[rate].append(latency)
+                    by_file[path.name].append(latency)
                     processing_ms.append(ms)
                     lookahead[kind][5 * round(200 * (syllable.decided_at_s - syllable.end_s))] += 1
                     a, b = frame_range(syllable, step)
@@ -152,6 +155,8 @@ def algorithmic_latency(files: list[Path], repeats: int, config: ProsodyConfig, 
     print(f"  at a voicing/silence transition: {percentiles(total['transition'])}")
     for rate, values in sorted(by_rate.items()):
         print(f"  {rate:5d} Hz:                {percentiles(values)}")
+    for name, values in sorted(by_file.items()):
+        print(f"  {name[:24]:24s}  {percentiles(values)}")
     for kind in ("trough", "transition"):
         print(f"  audio look-ahead t_last - t_end at a {kind} (ms: count): "
               + ", ".join(f"{k}: {n}" for k, n in sorted(lookahead[kind].items())))

@@ -217,3 +217,87 @@ def test_the_rise_after_a_trough_needs_the_next_frames_levels_not_its_voicing() 
     quiet = level.copy()
     quiet[20] = 40.0
     assert [(s.start, s.end, s.end_at_trough) for s in segment_offline(quiet, voiced, config)] == [(0, 20, False)]
+
+
+def test_a_loud_unvoiced_frame_not_below_a_trough_ends_the_syllable_there_whatever_its_rise() -> None:
+    config = ProsodyConfig()
+    # a long syllable dipping 4 dB (a shallow trough, at frame 24), then one frame 0.3 dB above the trough
+    # (less than shallow_trough_rise_db), then a loud unvoiced frame only 0.2 dB above it, then silence
+    level = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74, 71, 5), [71.3, 71.2],
+                            np.full(5, 40.0)))
+    voiced = np.arange(level.size) < 26
+    spans = segment_offline(level, voiced, config)
+    # no further peak can follow in this stretch: the syllable ends at the trough, [24, 26) is a fragment
+    assert [(s.start, s.end, s.end_at_trough) for s in spans] == [(0, 24, True)]
+    assert online_spans(level, voiced, config) == spans
+    # an unvoiced frame below the trough: the curve is still falling, the stretch ends at the transition
+    falling = level.copy()
+    falling[26] = 70.5
+    spans = segment_offline(falling, voiced, config)
+    assert [(s.start, s.end, s.end_at_trough) for s in spans] == [(0, 26, False)]
+    assert online_spans(falling, voiced, config) == spans
+    # a dip too shallow to split (1.5 dB < min_peak_prominence_db) never ends the syllable at its trough
+    shallow = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74.5, 73.5, 5),
+                              [73.8, 73.7], np.full(5, 40.0)))
+    spans = segment_offline(shallow, voiced, config)
+    assert [(s.start, s.end, s.end_at_trough) for s in spans] == [(0, 26, False)]
+    assert online_spans(shallow, voiced, config) == spans
+
+
+def _emitted_with_pending(level: np.ndarray, voiced: np.ndarray, config: ProsodyConfig, known_after: int
+                          ) -> list[tuple[int, SyllableSpan]]:
+    """As the stream: frame k's levels are final once frame k is reached, its voicing only `known_after`
+    frames later; before each step close_early sees the frames whose voicing is pending (exact levels) and
+    a bound 0.1 dB below the levels of the next one.  (frames reached when emitted, span) per syllable."""
+    out: list[tuple[int, SyllableSpan]] = []
+    reached = [-1]
+    seg = ProgressiveSegmenter(config, lambda span: out.append((reached[0], span)))
+    fed = 0
+    values, voicing = level.tolist(), voiced.tolist()
+    for k in range(len(values) + known_after):
+        reached[0] = k
+        while fed < len(values) and fed <= k - known_after:  # voicing known: feed the frame
+            seg.push_frame(values[fed], voicing[fed])
+            fed += 1
+        if seg.awaits_rise and k < len(values):
+            seg.close_early(k, values[k] - 0.1, values[k] - 0.1, [(v, v) for v in values[fed:k]])
+    seg.finish()
+    return out
+
+
+def test_close_early_does_not_wait_for_the_voicing_of_the_frames_after_the_trough() -> None:
+    config = ProsodyConfig()
+    # a shallow trough at frame 24; the next frame barely rises (0.2 dB), the one after by 1.5 dB
+    level = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74, 71, 5),
+                            [71.2, 72.5, 74.0, 75.0, 75.5], np.linspace(75, 60, 6), np.full(5, 40.0)))
+    for voiced_after in (True, False):  # the frame after the trough voiced, or the start of a fricative
+        voiced = level > 50
+        voiced[25] = voiced_after
+        offline = segment_offline(level, voiced, config)
+        assert offline[0] == SyllableSpan(0, 24, 19, False, True)
+        assert _decision_frames(level, voiced, config)[0] == (26 if voiced_after else 25, offline[0])
+        for known_after, emitted_at in ((1, 26), (2, 26), (3, 27)):
+            emitted = _emitted_with_pending(level, voiced, config, known_after)
+            assert [span for _, span in emitted] == offline
+            # emitted when frame 26's bound proves the rise, whatever the voicing of frame 25 turns out; the
+            # trough's own voicing must be known (frame 24: known at frame 27 when voicing comes 3 late)
+            assert emitted[0] == (emitted_at, offline[0])
+
+
+def test_close_early_waits_when_a_pending_frame_could_move_the_trough_or_end_the_stretch() -> None:
+    config = ProsodyConfig()
+    base = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74, 71, 5),
+                           [71.2, 72.5, 74.0, 75.0, 75.5], np.linspace(75, 60, 6), np.full(5, 40.0)))
+    lower = base.copy()
+    lower[25] = 70.8  # below the trough: voiced, it is the new trough (the boundary moves)
+    quiet = base.copy()
+    quiet[25] = 40.0  # silence: the stretch ends at a transition
+    for level in (lower, quiet):
+        for voiced_after in (True, False):
+            voiced = level > 50
+            voiced[25] = voiced_after and level[25] > 50
+            offline = segment_offline(level, voiced, config)
+            emitted = _emitted_with_pending(level, voiced, config, known_after=3)
+            assert [span for _, span in emitted] == offline
+            # frame 25's voicing decides the first syllable: nothing is emitted before it is known (frame 28)
+            assert emitted[0][0] >= 28

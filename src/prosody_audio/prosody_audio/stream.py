@@ -13,8 +13,9 @@ at the latest `segment_unvoicing_lag_s` (after a voiced frame) or `segment_voici
 one) after the frame, from the best current path; a syllable ending at a voiced-to-unvoiced transition is
 closed as soon as that voicing is known, before the unvoiced frame's intensity (unless a trough is
 pending that the frame's levels may still close the syllable at), and one ending at a trough as soon as
-lower bounds of the next frame's levels (its window's samples pushed so far) prove the rise after the
-trough, up to 10 ms before that window is complete and whether or not that frame's voicing is known yet.
+the levels of the frames after the trough (final ones, and lower bounds of the next frame's from its
+window's samples pushed so far) prove that it ends there whatever their voicing (syllables.py): up to
+10 ms before that window is complete, and without waiting for the path to settle those frames' voicing.
 A syllable is emitted as soon as its closing boundary is decided; its mean F0 and dF0/dt then use the
 decided F0 of its frames and, for its last frames whose pitch is still undecided (known voiced), their F0
 on the best current path (provisional: where the path later switches octave on those frames the message's
@@ -46,7 +47,7 @@ from prosody_audio.audio_io import FILE_BLOCK_FRAMES, AudioFile
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.decimation import SearchGrid, decimate_at, decimation_factor
 from prosody_audio.features import SyllableFeatures, span_features, syllable_features
-from prosody_audio.intensity import GaussianIntensity
+from prosody_audio.intensity import SILENT_DB, GaussianIntensity
 from prosody_audio.pitch import (
     AutocorrelationPitch,
     OnlineViterbi,
@@ -573,8 +574,8 @@ class ProsodyStream:
             # its levels may still prove the rise after a pending trough)
             self._segmenter.end_before(self._segmented)
         if not final and self._segmenter.awaits_rise:
-            # whatever the frame's voicing (known or not): the rise after the trough needs its levels only
-            self._close_early(self._segmented)
+            # whatever the frames' voicing (known or not): the syllable ending at the trough needs levels only
+            self._close_early(n_db)
         if final:
             self._segmenter.finish()
         first = self._final_frames
@@ -590,18 +591,23 @@ class ProsodyStream:
         return FrameBlock(times, f0_arr, levels, np.isfinite(f0_arr))
 
     def _close_early(self, frame: int) -> None:
-        """The next frame for the segmenter is not fed yet (its voicing or its intensity is not known): lower
-        bounds of its intensity and nucleus curve from the samples so far may already prove that it closes
-        the syllable at the pending trough (ProgressiveSegmenter.close_early), up to 10 ms before its window
-        completes."""
+        """The frames from the segmenter's next one up to `frame` are not fed yet: their levels are known but
+        not their voicing, and of `frame` only the samples so far.  Those levels, with lower bounds of
+        `frame`'s intensity and nucleus curve, may already prove that the syllable closes at the pending
+        trough whatever the voicing (ProgressiveSegmenter.close_early): emitted before the pitch path has
+        settled the voicing, and up to 10 ms before the last window completes."""
+        first = self._segmented - self._hist_first
+        pending = list(zip(self._hist_db[first : frame - self._hist_first],
+                           self._hist_nucleus[first : frame - self._hist_first], strict=True))
         centre = self._centre(frame)
         if centre - self._intensity.half_window < max(1, -self._buffer_start):  # window clipped at the start
-            return
-        available = self._n_pushed - self._buffer_start
-        level = self._intensity.partial_floor_db(self._buffer, centre, available)
-        nucleus = self._nucleus_curve.partial_floor_db(self._buffer, centre, available,
-                                                       self.config.nucleus_preemphasis)
-        self._segmenter.close_early(frame, level, nucleus)
+            level = nucleus = SILENT_DB  # no bound: only the pending frames' levels can prove it
+        else:
+            available = self._n_pushed - self._buffer_start
+            level = self._intensity.partial_floor_db(self._buffer, centre, available)
+            nucleus = self._nucleus_curve.partial_floor_db(self._buffer, centre, available,
+                                                           self.config.nucleus_preemphasis)
+        self._segmenter.close_early(frame, level, nucleus, pending)
 
     def _choose_segment_voicing(self, final: bool) -> None:
         """Fix the segmenter's voicing of the next frames, once and for all: decided, known voiced (no live

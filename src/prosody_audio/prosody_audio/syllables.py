@@ -21,10 +21,15 @@ frame of the syllable so far, the trough the lowest frame after that peak.  The 
     shallow_trough_rise_db above it.  Words split at such dips (vowel-glide-vowel, diphthongs, a dip of
     the voice inside a long vowel) are the commonest error of intensity-based nuclei; the length
     condition tells them apart from the consonant dips between short syllables, and needs no look-ahead.
-The frame proving the rise must be loud (above the silence threshold) but need not be voiced: an unvoiced
-frame that rises above the trough (a fricative or burst, loud in the pre-emphasised curve) ends the
-syllable at the trough, and the piece from the trough to it is a dropped fragment.  So the rise is proven
-by a frame's levels alone, and online needs not wait for the pitch path to settle that frame's voicing.
+The frame proving the rise must be loud (above the silence threshold) but need not be voiced.  A loud
+inactive (unvoiced) frame ends the voiced stretch: if it is not below a trough that satisfies the length
+and depth conditions above (a fricative or burst after the dip, loud in the pre-emphasised curve), the
+syllable ends at the trough and the piece from the trough to it is a dropped fragment, whatever its rise:
+no further peak can follow in this stretch, so the rise needs no margin against ripple.  So the syllable
+ending at a trough is proven by levels alone: online, once the frames after the trough are above it
+(levels final) and one of them proves the rise (lower bounds of its levels suffice), the syllable ends
+at the trough whichever of them turn out voiced, and the stream needs not wait for the pitch path to
+settle their voicing (`close_early`).
 A frame at least as high as the peak before any trough qualified replaces the peak (a shallow dip between
 two maxima does not split them).  Stretches, and last pieces of a stretch after a trough, shorter than
 min_syllable_s are dropped (unvoiced blips and fragments, not syllables).  Syllables are half-open frame
@@ -34,7 +39,7 @@ frame's time (transitions of activity lie half a frame before the first frame th
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,11 +124,12 @@ class ProgressiveSegmenter:
         self._trough_db = np.inf
         self._start_at_trough = False
         self._closed_early = -1  # frame whose lower bounds already closed the syllable at the trough
+        self._emitted_trough = -1  # trough whose closing syllable close_early emitted already
 
     @property
     def awaits_rise(self) -> bool:
-        """A trough is pending: the next frame may close the syllable at it (see `close_early`)."""
-        return self._in_run and self._trough >= 0 and self._closed_early != self._index + 1
+        """A trough is pending and its syllable not yet emitted: the next frames may close it (`close_early`)."""
+        return self._in_run and self._trough >= 0 and self._emitted_trough != self._trough
 
     @property
     def open_start(self) -> int | None:
@@ -141,9 +147,9 @@ class ProgressiveSegmenter:
             intensity_db = nucleus_db
         if not (voiced and loud):
             if self._in_run:
-                if self._closed_early == k or (loud and self._trough >= 0 and self._closes_at_trough(k, intensity_db)):
-                    # the rise after the trough needs the frame's levels only, not its voicing: split there,
-                    # and the piece from the trough to this unvoiced frame is a fragment (see _close_run)
+                if self._closed_early == k or (loud and self._trough >= 0 and self._inactive_closes(intensity_db)):
+                    # a loud frame ending the stretch not below a qualifying trough: the syllable ends at the
+                    # trough, and the piece from it to this frame is a fragment (see _close_run)
                     self._split_at_trough(k)
                 self._close_run(k)
             return
@@ -167,42 +173,77 @@ class ProgressiveSegmenter:
     def _split_at_trough(self, k: int) -> None:
         """Frame k closes the syllable at the pending trough (emitted now unless close_early did already);
         the next one starts there."""
-        if self._closed_early != k:
+        if self._emitted_trough != self._trough:
             self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
         self._start_at_trough = True
         self._start = self._trough
 
-    def _closes_at_trough(self, k: int, intensity_db: float) -> bool:
+    def _rise_needed_db(self) -> float | None:
+        """Rise above the pending trough with which an active frame closes the syllable at it; None if the
+        trough cannot close it (the syllable is too short, the dip too shallow or too close to the peak)."""
         trough, start = self._trough, self._start
         if trough - start < self.min_frames:
-            return False
+            return None
         prominence = self.config.min_peak_prominence_db
         depth = self._peak_db - self._trough_db
-        rise = intensity_db - self._trough_db
         if depth >= max(prominence, self.config.deep_trough_db):
-            return rise >= self.config.deep_trough_rise_db
+            return self.config.deep_trough_rise_db
         # a shallow dip splits only a syllable long enough for two, and not right after its peak
-        if trough - self._peak < self.radius or trough - start < self.shallow_min_frames:
-            return False
-        return depth >= prominence and rise >= self.config.shallow_trough_rise_db
+        if trough - self._peak < self.radius or trough - start < self.shallow_min_frames or depth < prominence:
+            return None
+        return self.config.shallow_trough_rise_db
 
-    def close_early(self, frame: int, intensity_floor_db: float, nucleus_floor_db: float) -> None:
-        """The next frame's voicing may be unknown and only part of its analysis window may have arrived: given
-        lower bounds of its intensity and nucleus curve (the sums over the samples so far), emit the syllable
-        closing at the pending trough now if those bounds already prove that the frame closes it (it is
-        active, and the rise condition holds).  Both conditions only get truer as the values grow, so pushing
-        the frame later closes it the same way (without emitting it again): the same syllables, sooner."""
-        if not self.awaits_rise or frame != self._index + 1:
+    def _closes_at_trough(self, k: int, intensity_db: float) -> bool:
+        """An active frame k with this nucleus level closes the syllable at the pending trough."""
+        need = self._rise_needed_db()
+        return need is not None and intensity_db - self._trough_db >= need
+
+    def _inactive_closes(self, intensity_db: float) -> bool:
+        """A loud inactive frame with this nucleus level ends the stretch at the pending trough: it is not
+        below a trough that could close the syllable (the rise thresholds are >= 0, so every active frame
+        that would close it does too)."""
+        return intensity_db >= self._trough_db and self._rise_needed_db() is not None
+
+    def close_early(self, frame: int, intensity_floor_db: float, nucleus_floor_db: float,
+                    pending: Sequence[tuple[float, float]] = ()) -> None:
+        """Emit the syllable closing at the pending trough as soon as the frames after it prove that it
+        closes there, whatever their voicing.
+
+        pending: (intensity, nucleus level) of the next frames, whose levels are final but whose voicing is
+        not known yet; frame: the frame after them, of which only part of the analysis window may have
+        arrived, with lower bounds of its intensity and nucleus curve (the sums over the samples so far).
+        Each pending frame must be loud and not below the trough: then, unvoiced, it ends the stretch at the
+        trough, and voiced it either closes the syllable (its rise suffices) or leaves the trough pending.
+        The bounds prove that the last frame closes it if it is loud and the rise condition holds.  These
+        conditions only get truer as the bounds grow, so pushing the frames later closes the syllable the
+        same way (without emitting it again): the same syllables, sooner."""
+        if not self.awaits_rise or frame != self._index + 1 + len(pending):
             return
+        need = self._rise_needed_db()
+        if need is None:
+            return
+        silence_db, decay_db = self.config.silence_threshold_db, self._reference_decay_db
+        reference = self.reference_db
+        for level, nucleus in pending:  # exact values: the same as push_frame will see
+            reference = max(level, reference - decay_db)
+            if not (level > reference - silence_db and self._trough_db <= nucleus < self._peak_db):
+                return  # quiet (a transition), a new trough or a new peak: the outcome depends on its voicing
+            if nucleus - self._trough_db >= need:
+                self._emit_early()
+                return
         # the bounds are compared EARLY_MARGIN_DB lower: the frame's final intensity, with the window mean
         # removed by expanding the square, can round a little below a bound under a large DC offset
         intensity_floor_db -= EARLY_MARGIN_DB
         # active: louder than the reference it updates, minus the silence threshold (see push_frame)
-        if not intensity_floor_db > self.reference_db - self._reference_decay_db - self.config.silence_threshold_db:
+        if not intensity_floor_db > reference - decay_db - silence_db:
             return
-        if self._closes_at_trough(frame, nucleus_floor_db - EARLY_MARGIN_DB):
-            self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+        if nucleus_floor_db - EARLY_MARGIN_DB - self._trough_db >= need:
+            self._emit_early()
             self._closed_early = frame
+
+    def _emit_early(self) -> None:
+        self.emit(SyllableSpan(self._start, self._trough, self._peak, self._start_at_trough, True))
+        self._emitted_trough = self._trough
 
     def end_before(self, frame: int) -> None:
         """The next frame is known to be inactive (unvoiced) before its intensity is: close the open stretch
@@ -211,7 +252,8 @@ class ProgressiveSegmenter:
         reference, so the syllables are the same as without this call, only emitted a little earlier."""
         if not self._in_run or frame != self._index + 1:
             return
-        if self._closed_early == frame:  # close_early emitted the syllable up to the trough: the rest is a fragment
+        if self._trough >= 0 and self._emitted_trough == self._trough:
+            # close_early proved that this frame, unvoiced, ends the stretch at the trough: the rest is a fragment
             self._split_at_trough(frame)
             self._close_run(frame)
         elif not (self._trough >= 0 and self._trough_may_close()):
@@ -219,13 +261,7 @@ class ProgressiveSegmenter:
 
     def _trough_may_close(self) -> bool:
         """Some next frame could close the syllable at the pending trough (its length conditions hold)."""
-        trough, start = self._trough, self._start
-        if trough - start < self.min_frames:
-            return False
-        if self._peak_db - self._trough_db >= max(self.config.min_peak_prominence_db, self.config.deep_trough_db):
-            return True
-        return (trough - self._peak >= self.radius and trough - start >= self.shallow_min_frames
-                and self._peak_db - self._trough_db >= self.config.min_peak_prominence_db)
+        return self._rise_needed_db() is not None
 
     def _close_run(self, end: int) -> None:
         self._in_run = False
