@@ -13,7 +13,10 @@ wall and CPU time of both files, the ratio 1 h / 1 min (linear = 60; floor <= 65
 the 1 h run (floor <= 300 MB); the syllable count per minute of audio of both runs (the same speech
 repeated: equal rates mean nothing was lost on the long file).  Start-up: --startup-runs fresh processes of
 the installed `prosody-extract` console script (as a user runs it; `python -m prosody_audio.cli` if it is
-not on PATH), median and least CPU time (user + system) of the child.
+not on PATH), median and least CPU time (user + system) of the child, alternately with the environment of
+scripts/env.sh (which exports the ROS wheels' LD_LIBRARY_PATH and bootstrap guard) and without the guard (the
+wheels' ros_wheels_bootstrapper.pth then re-executes the interpreter at start, as in a shell that has only
+activated the venv), and `python -c 'import numpy, soundfile'` as a yardstick.
 """
 
 from __future__ import annotations
@@ -58,8 +61,8 @@ def write_long(path: Path, loop: np.ndarray, rate: int, seconds: float, stereo: 
             written += block.size
 
 
-def run_cli(path: Path, out_dir: Path, online: bool, command: list[str] | None = None
-            ) -> tuple[float, float, float, int]:
+def run_cli(path: Path, out_dir: Path, online: bool, command: list[str] | None = None,
+            env: dict[str, str] | None = None) -> tuple[float, float, float, int]:
     """(wall s, CPU s, peak RSS MB, syllables) of one prosody-extract process (its own rusage, os.wait4)."""
     out = out_dir / (path.stem + ".csv")
     log = out_dir / "stderr.txt"
@@ -67,7 +70,7 @@ def run_cli(path: Path, out_dir: Path, online: bool, command: list[str] | None =
         start = time.perf_counter()
         process = subprocess.Popen([*(command or [sys.executable, "-m", "prosody_audio.cli"]), str(path), "-o",
                                     str(out), *(["--online"] if online else [])],
-                                   stdout=subprocess.DEVNULL, stderr=err)
+                                   stdout=subprocess.DEVNULL, stderr=err, env=env)
         _, status, usage = os.wait4(process.pid, 0)
         wall = time.perf_counter() - start
     process.returncode = os.waitstatus_to_exitcode(status)
@@ -84,15 +87,22 @@ def startup(speech_dir: Path, out_dir: Path, runs: int) -> None:
         return
     script = shutil.which("prosody-extract")
     command = [script] if script else [sys.executable, "-m", "prosody_audio.cli"]
-    cpu, baseline = [], []
-    for _ in range(runs):  # alternately: the interpreter with numpy and soundfile alone, as a yardstick
+    # this process was started through the bootstrapper (or from scripts/env.sh): the guard is set either way
+    reexec = {k: v for k, v in os.environ.items() if k != BOOTSTRAP_GUARD}
+    cpu, cpu_reexec, baseline = [], [], []
+    for _ in range(runs):  # alternately, so that the load weighs on all three alike
         cpu.append(run_cli(files[0], out_dir, False, command)[1])
+        cpu_reexec.append(run_cli(files[0], out_dir, False, command, reexec)[1])
         baseline.append(_process_cpu([sys.executable, "-c", "import numpy, soundfile"]))
     print(f"START-UP {' '.join(Path(c).name for c in command)} on {files[0].name} "
           f"({sf.info(str(files[0])).duration:.2f} s of audio), {runs} fresh processes: CPU median "
-          f"{np.median(cpu):.3f} s, least {min(cpu):.3f} s (floor < 0.3 s); `python -c 'import numpy, soundfile'` "
-          f"alone: median {np.median(baseline):.3f} s, least {min(baseline):.3f} s; load average "
-          f"{os.getloadavg()[0]:.2f}")
+          f"{np.median(cpu):.3f} s, least {min(cpu):.3f} s (floor < 0.3 s); with the bootstrapper's re-exec "
+          f"(guard unset): median {np.median(cpu_reexec):.3f} s, least {min(cpu_reexec):.3f} s; "
+          f"`python -c 'import numpy, soundfile'` alone: median {np.median(baseline):.3f} s, least "
+          f"{min(baseline):.3f} s; load average {os.getloadavg()[0]:.2f}")
+
+
+BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"  # set by ros_wheels_bootstrapper after its re-exec
 
 
 def _process_cpu(command: list[str]) -> float:
