@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from prosody_audio.emphasis import EmphasisDetector
+from prosody_audio.emphasis import EmphasisDetector, linear_quantile
 
 STEP = 0.01
 
@@ -57,3 +57,12 @@ def test_bad_settings_are_refused() -> None:
         EmphasisDetector(quantile=1.0)
     with pytest.raises(ValueError, match="window_s"):
         EmphasisDetector(window_s=0.0)
+
+
+def test_the_running_level_is_numpys_linear_quantile() -> None:
+    rng = np.random.default_rng(3)
+    for size in (1, 2, 5, 50, 399, 400):
+        values = 60.0 + 10.0 * rng.standard_normal(size)
+        values[: size // 3] = np.round(values[: size // 3])  # ties, as plateaus give
+        for quantile in (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 0.999, 1.0):
+            assert linear_quantile(values, quantile) == float(np.quantile(values, quantile))

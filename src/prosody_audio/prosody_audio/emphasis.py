@@ -79,6 +79,20 @@ class EmphasisDetector:
             # the quantile moves slowly: recomputing it every 5th frame keeps the per-frame cost small
             if len(self._recent) >= self.min_frames and (self._frames_since_level >= 5 or math.isinf(self._level)):
                 recent = np.fromiter(self._recent, float, len(self._recent))
-                self._level = float(np.quantile(recent, self.quantile)) + self.margin_db
+                self._level = linear_quantile(recent, self.quantile) + self.margin_db
                 self._frames_since_level = 0
         return onsets
+
+
+def linear_quantile(values: np.ndarray, quantile: float) -> float:
+    """``np.quantile(values, quantile)`` (its default "linear" method, with numpy's interpolation formula) of a
+    non-empty 1-D array without NaN, by one ``np.partition``.  numpy's own calls ``np.unique``, whose first
+    call in a process imports ``numpy.ma`` (numpy 2.4: 30-170 ms), which held up the node's first syllables."""
+    position = quantile * (values.size - 1)
+    lower = math.floor(position)
+    upper = min(lower + 1, values.size - 1)
+    ordered = np.partition(values, (lower, upper))
+    below, above = float(ordered[lower]), float(ordered[upper])
+    weight = position - lower
+    step = above - below
+    return below + step * weight if weight < 0.5 else above - step * (1.0 - weight)
