@@ -236,6 +236,14 @@ def test_a_loud_unvoiced_frame_not_below_a_trough_ends_the_syllable_there_whatev
     spans = segment_offline(falling, voiced, config)
     assert [(s.start, s.end, s.end_at_trough) for s in spans] == [(0, 26, False)]
     assert online_spans(falling, voiced, config) == spans
+    # a rest long enough for a syllable (4 frames after the trough, rising less than shallow_trough_rise_db):
+    # it has no peak of its own, so the stretch stays one syllable, ending at the transition
+    long_rest = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74, 71, 5),
+                                [71.3, 71.4, 71.5, 71.6, 71.7], np.full(5, 40.0)))
+    long_voiced = np.arange(long_rest.size) < 29
+    spans = segment_offline(long_rest, long_voiced, config)
+    assert [(s.start, s.end, s.end_at_trough) for s in spans] == [(0, 29, False)]
+    assert online_spans(long_rest, long_voiced, config) == spans
     # a dip too shallow to split (1.5 dB < min_peak_prominence_db) never ends the syllable at its trough
     shallow = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74.5, 73.5, 5),
                               [73.8, 73.7], np.full(5, 40.0)))
@@ -301,3 +309,16 @@ def test_close_early_waits_when_a_pending_frame_could_move_the_trough_or_end_the
             assert [span for _, span in emitted] == offline
             # frame 25's voicing decides the first syllable: nothing is emitted before it is known (frame 28)
             assert emitted[0][0] >= 28
+    # a slow rise: the frame proving it comes 5 frames after the trough, and an unvoiced frame among the
+    # ones before it would end the stretch at a transition (a syllable-long rest): their voicing decides
+    slow = np.concatenate((np.linspace(60, 75, 10), np.full(10, 75.0), np.linspace(74, 71, 5),
+                           [71.2, 71.4, 71.6, 71.8, 72.5, 74.0, 75.0], np.linspace(75, 60, 6), np.full(5, 40.0)))
+    for unvoiced_at in (None, 28):
+        voiced = slow > 50
+        if unvoiced_at is not None:
+            voiced[unvoiced_at] = False
+        offline = segment_offline(slow, voiced, config)
+        emitted = _emitted_with_pending(slow, voiced, config, known_after=3)
+        assert [span for _, span in emitted] == offline
+        assert offline[0].end_at_trough == (unvoiced_at is None)
+        assert emitted[0][0] >= 31  # not before frame 28's voicing is known

@@ -1263,16 +1263,20 @@ typedef struct {
 } TroughRule;
 
 /* ProgressiveSegmenter._closes_at_trough (active frames) and _inactive_closes (active = 0: a loud        */
-/* inactive frame closes at a trough that qualifies if it is not below it)                             */
+/* inactive frame k also closes at a qualifying trough, whatever its rise, if it is not below it and the   */
+/* piece from the trough to it is a fragment)                                                             */
 static int closes_at_trough(const TroughRule *rule, Py_ssize_t start, Py_ssize_t peak, double peak_db,
-                            Py_ssize_t trough, double trough_db, double level, int active) {
+                            Py_ssize_t trough, double trough_db, double level, Py_ssize_t k, int active) {
     if (trough - start < rule->min_frames) return 0;
-    double depth = peak_db - trough_db, rise = level - trough_db;
-    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep))
-        return rise >= (active ? rule->deep_rise : 0.0);
-    if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames || depth < rule->prominence)
-        return 0;
-    return rise >= (active ? rule->shallow_rise : 0.0);
+    double depth = peak_db - trough_db, rise = level - trough_db, need;
+    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep)) {
+        need = rule->deep_rise;
+    } else {
+        if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames || depth < rule->prominence)
+            return 0;
+        need = rule->shallow_rise;
+    }
+    return rise >= need || (!active && rise >= 0.0 && k - trough < rule->min_frames);
 }
 
 static int append_span(PyObject *spans, Py_ssize_t start, Py_ssize_t end, Py_ssize_t peak, int at_start,
@@ -1329,7 +1333,8 @@ static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_
         double v = curve[k];
         if (!(voiced[k] && loud)) {
             if (in_run) {
-                if (loud && trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, 0)) {
+                if (loud && trough >= 0 &&
+                    closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, k, 0)) {
                     if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
                     start_at_trough = 1, start = trough;
                 }
@@ -1344,7 +1349,7 @@ static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_
             peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
             continue;
         }
-        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, 1)) {
+        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, k, 1)) {
             if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
             start_at_trough = 1, start = trough;
             peak = k, peak_db = v, trough = -1, trough_db = INFINITY;

@@ -22,14 +22,15 @@ frame of the syllable so far, the trough the lowest frame after that peak.  The 
     the voice inside a long vowel) are the commonest error of intensity-based nuclei; the length
     condition tells them apart from the consonant dips between short syllables, and needs no look-ahead.
 The frame proving the rise must be loud (above the silence threshold) but need not be voiced.  A loud
-inactive (unvoiced) frame ends the voiced stretch: if it is not below a trough that satisfies the length
-and depth conditions above (a fricative or burst after the dip, loud in the pre-emphasised curve), the
-syllable ends at the trough and the piece from the trough to it is a dropped fragment, whatever its rise:
-no further peak can follow in this stretch, so the rise needs no margin against ripple.  So the syllable
-ending at a trough is proven by levels alone: online, once the frames after the trough are above it
-(levels final) and one of them proves the rise (lower bounds of its levels suffice), the syllable ends
-at the trough whichever of them turn out voiced, and the stream needs not wait for the pitch path to
-settle their voicing (`close_early`).
+inactive (unvoiced) frame ends the voiced stretch: after a trough that satisfies the length and depth
+conditions above, the syllable ends at the trough if the frame proves the rise (a fricative or burst,
+loud in the pre-emphasised curve), and also, whatever its rise, if it is not below the trough and the
+piece from the trough to it is a fragment (shorter than min_syllable_s, dropped): no further peak can
+follow in this stretch, so the rise needs no margin against ripple there.  So the syllable ending at a
+trough is proven by levels alone: online, once the frames just after the trough are above it (levels
+final) and one of them proves the rise (lower bounds of its levels suffice), the syllable ends at the
+trough whichever of them turn out voiced, and the stream needs not wait for the pitch path to settle
+their voicing (`close_early`).
 A frame at least as high as the peak before any trough qualified replaces the peak (a shallow dip between
 two maxima does not split them).  Stretches, and last pieces of a stretch after a trough, shorter than
 min_syllable_s are dropped (unvoiced blips and fragments, not syllables).  Syllables are half-open frame
@@ -147,7 +148,7 @@ class ProgressiveSegmenter:
             intensity_db = nucleus_db
         if not (voiced and loud):
             if self._in_run:
-                if self._closed_early == k or (loud and self._trough >= 0 and self._inactive_closes(intensity_db)):
+                if self._closed_early == k or (loud and self._trough >= 0 and self._inactive_closes(k, intensity_db)):
                     # a loud frame ending the stretch not below a qualifying trough: the syllable ends at the
                     # trough, and the piece from it to this frame is a fragment (see _close_run)
                     self._split_at_trough(k)
@@ -198,11 +199,15 @@ class ProgressiveSegmenter:
         need = self._rise_needed_db()
         return need is not None and intensity_db - self._trough_db >= need
 
-    def _inactive_closes(self, intensity_db: float) -> bool:
-        """A loud inactive frame with this nucleus level ends the stretch at the pending trough: it is not
-        below a trough that could close the syllable (the rise thresholds are >= 0, so every active frame
-        that would close it does too)."""
-        return intensity_db >= self._trough_db and self._rise_needed_db() is not None
+    def _inactive_closes(self, k: int, intensity_db: float) -> bool:
+        """A loud inactive frame k with this nucleus level ends the stretch at the pending trough: it proves
+        the rise, as an active frame would, or it is not below the trough and the piece from the trough to
+        it is a fragment."""
+        need = self._rise_needed_db()
+        if need is None:
+            return False
+        rise = intensity_db - self._trough_db
+        return rise >= need or (rise >= 0 and k - self._trough < self.min_frames)
 
     def close_early(self, frame: int, intensity_floor_db: float, nucleus_floor_db: float,
                     pending: Sequence[tuple[float, float]] = ()) -> None:
@@ -212,8 +217,9 @@ class ProgressiveSegmenter:
         pending: (intensity, nucleus level) of the next frames, whose levels are final but whose voicing is
         not known yet; frame: the frame after them, of which only part of the analysis window may have
         arrived, with lower bounds of its intensity and nucleus curve (the sums over the samples so far).
-        Each pending frame must be loud and not below the trough: then, unvoiced, it ends the stretch at the
-        trough, and voiced it either closes the syllable (its rise suffices) or leaves the trough pending.
+        Each pending frame must be loud and either prove the rise (it closes the syllable, voiced or not) or
+        lie between trough and peak less than min_syllable_s after the trough: then, unvoiced, it ends the
+        stretch at the trough (the rest is a fragment), and voiced it leaves the trough pending.
         The bounds prove that the last frame closes it if it is loud and the rise condition holds.  These
         conditions only get truer as the bounds grow, so pushing the frames later closes the syllable the
         same way (without emitting it again): the same syllables, sooner."""
@@ -224,13 +230,15 @@ class ProgressiveSegmenter:
             return
         silence_db, decay_db = self.config.silence_threshold_db, self._reference_decay_db
         reference = self.reference_db
-        for level, nucleus in pending:  # exact values: the same as push_frame will see
+        for k, (level, nucleus) in enumerate(pending, self._index + 1):  # exact: what push_frame will see
             reference = max(level, reference - decay_db)
-            if not (level > reference - silence_db and self._trough_db <= nucleus < self._peak_db):
-                return  # quiet (a transition), a new trough or a new peak: the outcome depends on its voicing
+            if not level > reference - silence_db:
+                return  # quiet: the stretch ends at a transition
             if nucleus - self._trough_db >= need:
                 self._emit_early()
                 return
+            if not (self._trough_db <= nucleus < self._peak_db and k - self._trough < self.min_frames):
+                return  # a new trough or peak, or a syllable-long rest: the outcome depends on its voicing
         # the bounds are compared EARLY_MARGIN_DB lower: the frame's final intensity, with the window mean
         # removed by expanding the square, can round a little below a bound under a large DC offset
         intensity_floor_db -= EARLY_MARGIN_DB
