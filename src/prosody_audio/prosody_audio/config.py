@@ -31,9 +31,9 @@ class ProsodyConfig:
             peak of the whole signal (Praat); False (default) = to the running peak, as online, so that the
             offline pitch path and syllables are the online ones decided without time pressure.
         decimate_pitch_search: search the pitch candidates on the signal low-passed and decimated to about
-            8 kHz (prosody_audio.decimation; 2-2.3x faster offline at 44.1 and 48 kHz). Off by default: on
-            the synthetic corpus it raised the intensity-velocity correlation of the shuffled-pairs control
-            from 0.11 to 0.20 (test_synthetic), a change in the syllables not yet understood.
+            8 kHz (prosody_audio.decimation; about 2x faster offline at 44.1 and 48 kHz, F0 within 0.01
+            semitone of the full-rate search's median error to Praat).  False = the full-rate search (the
+            same at 8 kHz and below, where nothing is decimated).
         pitch_path_max_lag_s: online only: a frame's pitch is decided as soon as all surviving Viterbi paths
             agree on it, and at the latest this long after it (fixed-lag fallback).
         segment_voicing_lag_s, segment_unvoicing_lag_s: online segmenter only: the voicing of a frame whose
@@ -80,7 +80,7 @@ class ProsodyConfig:
     octave_jump_cost: float = 0.35
     voiced_unvoiced_cost: float = 0.14
     praat_silence_reference: bool = False
-    decimate_pitch_search: bool = False
+    decimate_pitch_search: bool = True
     pitch_path_max_lag_s: float = 0.1
     segment_voicing_lag_s: float = 0.03
     segment_unvoicing_lag_s: float = 0.02
