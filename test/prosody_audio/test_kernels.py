@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from prosody_audio import intensity, pitch, syllables
+from prosody_audio import decimation, intensity, pitch, stream, syllables
 from prosody_audio.config import ProsodyConfig
-from prosody_audio.stream import analyze, analyze_online
+from prosody_audio.stream import OfflineAnalyzer, analyze, analyze_online
 
 
 def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, object]:
@@ -24,6 +24,8 @@ def _both_paths(monkeypatch: pytest.MonkeyPatch, run: object) -> tuple[object, o
         patch.setattr(pitch, "_kernels", None)
         patch.setattr(intensity, "_kernels", None)
         patch.setattr(syllables, "_kernels", None)
+        patch.setattr(decimation, "_kernels", None)
+        patch.setattr(stream, "_kernels", None)
         reference = run()
     return compiled, reference
 
@@ -163,3 +165,61 @@ def test_compiled_autocorrelation_is_the_lagged_product_sum(speech_dir: Path, ra
     np.testing.assert_allclose(out, exact, rtol=0, atol=2e-6 * exact[0])
     with pytest.raises(ValueError, match="three times one"):
         pitch._kernels.autocorrelation(frame[:100], 384, np.empty(200, dtype=np.float32))  # 200 lags > 384 / 3
+
+
+@pytest.mark.parametrize("rate", [16000, 22050, 44100, 48000])
+def test_compiled_decimation_is_the_numpy_filter(speech_dir: Path, rate: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """decimation.decimate_at through _kernels.decimate (one dot product per kept position) against numpy's
+    polyphase products (batches) and np.correlate (a push's worth), on real speech."""
+    x = _resampled(speech_dir / "jfk.wav", rate)
+    factor = decimation.decimation_factor(rate, 600.0)
+    half = (decimation.lowpass_taps(factor).size - 1) // 2
+    for first, count in ((half, (x.size - 2 * half) // factor), (x.size // 2, 40)):  # a batch, a push
+        compiled, reference = _both_paths(monkeypatch, lambda f=first, c=count: decimation.decimate_at(x, f, c, factor))
+        assert compiled.shape == (count,) and np.abs(compiled).max() > 0.05
+        np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="need"):
+        decimation.decimate_at(x, half - 1, 10, factor)
+
+
+def test_compiled_running_peaks_are_the_streams_recursion(speech_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """OfflineAnalyzer._running_peaks through _kernels.running_peaks (the recursion P = max(d P, new max |x|))
+    against numpy's closed form over batches, and against the stream's frame-by-frame values."""
+    x = _resampled(speech_dir / "jfk.wav", 16000)
+    config = ProsodyConfig(running_peak_decay_db_per_s=6.0)
+
+    def run() -> np.ndarray:
+        analyzer = OfflineAnalyzer(16000, config, 1.0)
+        analyzer.push(x[: 16000 * 46 // 10])  # less than a batch of frames: held, none analysed yet
+        centres = stream._frame_centres(0, 440, config.time_step_s, 16000) - analyzer._buffer_start
+        return np.concatenate([analyzer._running_peaks(centres[a : a + 110]) for a in range(0, 440, 110)])
+
+    compiled, reference = _both_paths(monkeypatch, run)
+    assert compiled.max() > 0.3 and np.any(np.diff(compiled) < 0)  # loud speech and decaying pauses
+    np.testing.assert_allclose(compiled, reference, rtol=1e-12)
+    online = stream.ProsodyStream(16000, config)
+    online.push(np.zeros(0))
+    online._buffer = np.concatenate((online._buffer, x))
+    online._n_pushed = x.size
+    frame_by_frame = [online._running_peak_one(online._centre(k)) for k in range(440)]
+    np.testing.assert_array_equal(compiled, frame_by_frame)
+
+
+@pytest.mark.parametrize("rate", [8000, 16000])
+def test_compiled_search_from_the_signal_is_the_frame_matrix_search(speech_dir: Path, rate: int,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """AutocorrelationPitch.candidates_at through _kernels.signal_candidates (windows read from the signal,
+    local means summed in C) against frame_samples + candidates of the numpy path, on real speech."""
+    x = _resampled(speech_dir / "arctic_a0007.wav", rate)
+    tracker = pitch.AutocorrelationPitch(rate, ProsodyConfig())
+    padded = np.concatenate((np.zeros(tracker.reach + 1), x, np.zeros(tracker.reach + 1))).astype(np.float32)
+    centres = np.arange(tracker.reach + 1, tracker.reach + 1 + x.size, rate // 100)
+    peaks = np.full(centres.size, float(np.abs(x).max()))
+    compiled, reference = _both_paths(monkeypatch, lambda: tracker.candidates_at(padded, centres, peaks))
+    np.testing.assert_allclose(compiled.relative_peak, reference.relative_peak, rtol=1e-6)
+    np.testing.assert_array_equal(compiled.frequency_hz > 0, reference.frequency_hz > 0)
+    assert (compiled.frequency_hz[:, 0] > 0).sum() > 150  # voiced frames of real speech
+    np.testing.assert_allclose(compiled.frequency_hz, reference.frequency_hz, rtol=1e-5)
+    np.testing.assert_allclose(compiled.strength, reference.strength, atol=1e-5)
+    with pytest.raises(ValueError, match="every window"):
+        tracker.candidates_at(padded, np.array([1]), 1.0)  # its window would start before the signal

@@ -998,73 +998,53 @@ fail_frame:
     return result;
 }
 
-/* batch_candidates(frames, local_means, global_peaks, window, peak_lo, peak_hi, always_unvoiced_below,
- * inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: frame_candidates for each
- * row of a float32 matrix of raw frames (AutocorrelationPitch.candidates: centred in single precision as the
- * numpy path does), written to rows of the zeroed float64 outputs (frames x slots) and relative_out. */
-static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 24) {
-        PyErr_SetString(PyExc_TypeError, "batch_candidates: expected 24 arguments");
-        return NULL;
-    }
-    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4]), peak_hi = PyLong_AsSsize_t(args[5]);
-    double always_unvoiced_below = PyFloat_AsDouble(args[6]);
-    long n = PyLong_AsLong(args[8]);
-    if (PyErr_Occurred()) return NULL;
-    Py_buffer bufs[8], sinc;
-    int got = 0;
-    static const int writable[8] = {0, 0, 0, 0, 0, 1, 1, 1};
-    static const int index[8] = {0, 1, 2, 3, 7, 9, 10, 11};
-    PyObject *result = NULL;
-    float *buf = NULL;
-    Peak *peaks = NULL;
-    for (; got < 8; got++) {
-        int flags = PyBUF_C_CONTIGUOUS | (writable[got] ? PyBUF_WRITABLE : 0);
-        if (PyObject_GetBuffer(args[index[got]], &bufs[got], flags) < 0) goto release;
-    }
-    PickParams pp;
-    if (parse_pick_params(args + 12, &pp, &sinc) < 0) goto release;
-    Py_buffer *frames = &bufs[0], *means = &bufs[1], *gpeaks = &bufs[2], *window = &bufs[3], *inverse_r = &bufs[4];
-    Py_buffer *fo = &bufs[5], *so = &bufs[6], *ro = &bufs[7];
-    Py_ssize_t length = window->len / (Py_ssize_t)sizeof(float);
-    Py_ssize_t rows = means->len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
-    if (frames->itemsize != sizeof(float) || window->itemsize != sizeof(float) ||
-        inverse_r->itemsize != sizeof(float) || means->itemsize != sizeof(double) ||
-        gpeaks->len != means->len || ro->len != means->len || fo->len != so->len ||
-        frames->len != rows * length * (Py_ssize_t)sizeof(float) ||
-        fo->len != rows * pp.slots * (Py_ssize_t)sizeof(double) || inverse_r->len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
-        length + top + 1 > n) {
-        PyErr_SetString(PyExc_ValueError, "batch_candidates: expected float32 frames (rows x window), float64 means, "
-                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two or "
-                                          "three times one");
-        goto release_sinc;
-    }
+/* The frames of a batch candidate search: rows of a matrix with their local means (batch_candidates), or
+ * windows of one signal at given starts, their local means summed from it (signal_candidates). */
+typedef struct {
+    const float *base;
+    Py_ssize_t length;       /* window length */
+    const long long *starts; /* NULL: frame k is row k of base (rows x length) */
+    const double *means;     /* NULL: mean of base[start + mean_offset ..] over mean_count samples */
+    Py_ssize_t mean_offset, mean_count;
+} FrameSource;
+
+/* Candidates of `rows` frames into rows of the zeroed float64 outputs (rows x slots) and relative (rows):
+ * centre (single precision, as the numpy path) and window each frame, skip frames too quiet to be voiced,
+ * and search the others two by two through one complex transform. */
+static int candidates_core(const FrameSource *src, Py_ssize_t rows, const double *gpeak, const float *ws,
+                           Py_ssize_t peak_lo, Py_ssize_t peak_hi, double always_unvoiced_below, const float *inv,
+                           long n, const PickParams *pp, double *freq, double *strength, double *relative) {
+    Py_ssize_t length = src->length;
+    Py_ssize_t top = pp->max_lag < pp->hi + pp->sinc_depth ? pp->max_lag : pp->hi + pp->sinc_depth;
     const Plan *plan = plan_for((int)n);
     /* two slots of a windowed frame and its lags: frames to search go through the transform in pairs */
     Py_ssize_t stride = length + top + 1;
-    buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
-    peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
+    float *buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
+    Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp->slots + 1));
     if (!plan || !buf || !peaks) {
+        PyMem_Free(buf);
+        PyMem_Free(peaks);
         if (!PyErr_Occurred()) PyErr_NoMemory();
-        goto release_sinc;
+        return -1;
     }
-    const float *ws = (const float *)window->buf, *inv = (const float *)inverse_r->buf;
-    const double *mean = (const double *)means->buf, *gpeak = (const double *)gpeaks->buf;
-    double *freq = (double *)fo->buf, *strength = (double *)so->buf, *relative = (double *)ro->buf;
     Py_ssize_t waiting = -1; /* a windowed frame in slot 0, not searched yet */
     float waiting_peak = 0.0f;
     for (Py_ssize_t k = 0; k <= rows; k++) {
         float *slot = buf + (waiting < 0 ? 0 : stride), local_peak = 0.0f;
         if (k < rows) {
-            const float *xs = (const float *)frames->buf + k * length;
-            float mean32 = (float)mean[k];
-            for (Py_ssize_t j = 0; j < length; j++) {
-                slot[j] = (xs[j] - mean32) * ws[j];
-                if (j >= peak_lo && j < peak_hi && fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
+            const float *xs = src->base + (src->starts ? (Py_ssize_t)src->starts[k] : k * length);
+            double mean = 0.0;
+            if (src->means) {
+                mean = src->means[k];
+            } else {
+                const float *ms = xs + src->mean_offset;
+                for (Py_ssize_t j = 0; j < src->mean_count; j++) mean += (double)ms[j];
+                mean /= (double)src->mean_count;
             }
+            float mean32 = (float)mean;
+            for (Py_ssize_t j = 0; j < length; j++) slot[j] = (xs[j] - mean32) * ws[j];
+            for (Py_ssize_t j = peak_lo; j < peak_hi; j++)
+                if (fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
             double peak = (double)local_peak, g = gpeak[k];
             relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
             if (relative[k] < always_unvoiced_below) continue;
@@ -1077,22 +1057,110 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
         }
         float *r0 = buf + length, *r1 = buf + stride + length;
         autocorrelate_pair(plan, buf, k < rows ? buf + stride : NULL, length, r0, r1, top + 1);
-        pick_from_autocorrelation(r0, top, waiting_peak, inv, &pp, peaks, freq + waiting * pp.slots,
-                                  strength + waiting * pp.slots);
+        pick_from_autocorrelation(r0, top, waiting_peak, inv, pp, peaks, freq + waiting * pp->slots,
+                                  strength + waiting * pp->slots);
         if (k < rows)
-            pick_from_autocorrelation(r1, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
-                                      strength + k * pp.slots);
+            pick_from_autocorrelation(r1, top, local_peak, inv, pp, peaks, freq + k * pp->slots,
+                                      strength + k * pp->slots);
         waiting = -1;
     }
-    result = Py_None;
-    Py_INCREF(result);
+    PyMem_Free(buf);
+    PyMem_Free(peaks);
+    return 0;
+}
+
+/* batch_candidates(frames, local_means, global_peaks, window, peak_lo, peak_hi, always_unvoiced_below,
+ * inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: frame_candidates for each
+ * row of a float32 matrix of raw frames (AutocorrelationPitch.candidates: centred in single precision as the
+ * numpy path does), written to rows of the zeroed float64 outputs (frames x slots) and relative_out.
+ *
+ * signal_candidates(samples, starts, mean_offset, mean_count, global_peaks, window, peak_lo, peak_hi,
+ * always_unvoiced_below, inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: the
+ * same for the windows samples[start .. start + len(window)) of a float32 signal (int64 starts), each frame's
+ * local mean the mean of samples[start + mean_offset ..] over mean_count samples (summed in double precision):
+ * AutocorrelationPitch.frame_samples and candidates without the frame matrix. */
+static PyObject *search_batch(PyObject *const *args, Py_ssize_t nargs, int from_signal) {
+    const char *name = from_signal ? "signal_candidates" : "batch_candidates";
+    Py_ssize_t expected = from_signal ? 26 : 24, shift = from_signal ? 2 : 0; /* signal: 2 more leading args */
+    if (nargs != expected) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %zd arguments", name, expected);
+        return NULL;
+    }
+    Py_ssize_t mean_offset = 0, mean_count = 0;
+    if (from_signal) {
+        mean_offset = PyLong_AsSsize_t(args[2]);
+        mean_count = PyLong_AsSsize_t(args[3]);
+    }
+    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4 + shift]), peak_hi = PyLong_AsSsize_t(args[5 + shift]);
+    double always_unvoiced_below = PyFloat_AsDouble(args[6 + shift]);
+    long n = PyLong_AsLong(args[8 + shift]);
+    if (PyErr_Occurred()) return NULL;
+    /* frames or samples, means or starts, peaks, window, 1 / r_w, freq_out, strength_out, relative_out */
+    Py_buffer bufs[8], sinc;
+    int got = 0;
+    static const int writable[8] = {0, 0, 0, 0, 0, 1, 1, 1};
+    const int index[8] = {0, 1, 2 + (int)shift, 3 + (int)shift, 7 + (int)shift, 9 + (int)shift, 10 + (int)shift,
+                          11 + (int)shift};
+    PyObject *result = NULL;
+    for (; got < 8; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable[got] ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index[got]], &bufs[got], flags) < 0) goto release;
+    }
+    PickParams pp;
+    if (parse_pick_params(args + 12 + shift, &pp, &sinc) < 0) goto release;
+    Py_buffer *frames = &bufs[0], *second = &bufs[1], *gpeaks = &bufs[2], *window = &bufs[3], *inverse_r = &bufs[4];
+    Py_buffer *fo = &bufs[5], *so = &bufs[6], *ro = &bufs[7];
+    Py_ssize_t length = window->len / (Py_ssize_t)sizeof(float);
+    Py_ssize_t rows = ro->len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
+    int ok = frames->itemsize == sizeof(float) && window->itemsize == sizeof(float) &&
+             inverse_r->itemsize == sizeof(float) && second->itemsize == 8 && second->len == ro->len &&
+             gpeaks->len == ro->len && fo->len == so->len && fo->len == rows * pp.slots * (Py_ssize_t)sizeof(double) &&
+             inverse_r->len / (Py_ssize_t)sizeof(float) > top && peak_lo >= 0 && peak_hi <= length &&
+             peak_hi > peak_lo && fft_length_ok(n, top + 1) && length + top + 1 <= n;
+    FrameSource src = {(const float *)frames->buf, length, NULL, NULL, mean_offset, mean_count};
+    if (ok && from_signal) { /* every window and mean span inside the samples */
+        Py_ssize_t nx = frames->len / (Py_ssize_t)sizeof(float);
+        const long long *starts = (const long long *)second->buf;
+        ok = second->format && !strchr(second->format, 'd') && mean_count > 0; /* int64, not float64 */
+        for (Py_ssize_t k = 0; ok && k < rows; k++) {
+            Py_ssize_t s0 = (Py_ssize_t)starts[k];
+            ok = s0 >= 0 && s0 + length <= nx && s0 + mean_offset >= 0 && s0 + mean_offset + mean_count <= nx;
+        }
+        src.starts = starts;
+    } else if (ok) {
+        ok = second->format && strchr(second->format, 'd') &&
+             frames->len == rows * length * (Py_ssize_t)sizeof(float);
+        src.means = (const double *)second->buf;
+    }
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s: expected float32 %s, %s, float64 peaks and relative_out (rows) and "
+                     "outputs (rows x slots), n a power of two or three times one", name,
+                     from_signal ? "samples holding every window and mean span" : "frames (rows x window)",
+                     from_signal ? "int64 starts" : "float64 means");
+        goto release_sinc;
+    }
+    if (candidates_core(&src, rows, (const double *)gpeaks->buf, (const float *)window->buf, peak_lo, peak_hi,
+                        always_unvoiced_below, (const float *)inverse_r->buf, n, &pp, (double *)fo->buf,
+                        (double *)so->buf, (double *)ro->buf) == 0) {
+        result = Py_None;
+        Py_INCREF(result);
+    }
 release_sinc:
     PyBuffer_Release(&sinc);
 release:
     for (int i = 0; i < got; i++) PyBuffer_Release(&bufs[i]);
-    PyMem_Free(buf);
-    PyMem_Free(peaks);
     return result;
+}
+
+static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    return search_batch(args, nargs, 0);
+}
+
+static PyObject *signal_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    return search_batch(args, nargs, 1);
 }
 
 /* ---------------------------------------------------------------------------------------------- */
@@ -1172,6 +1240,28 @@ static void level_sums(const double *restrict xs, const double *restrict ws, Py_
     *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
 }
 
+/* sum w y^2 alone (level_sums' first sum, the same partial sums): a curve without its mean subtracted */
+static double level_power(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient) {
+    double sq[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    if (coefficient == 0.0) {
+        for (; j + 4 <= nw; j += 4)
+            for (int l = 0; l < 4; l++) sq[l] += ws[j + l] * xs[j + l] * xs[j + l];
+    } else {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l] - coefficient * xs[j + l - 1];
+                sq[l] += ws[j + l] * y * y;
+            }
+        }
+    }
+    for (; j < nw; j++) {
+        double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+        sq[0] += ws[j] * y * y;
+    }
+    return (sq[0] + sq[1]) + (sq[2] + sq[3]);
+}
+
 /* dB of a window's power sum over its weights (re (2e-5 Pa)^2, -300 dB below 1e-30), as intensity.py */
 static double level_db(double power, double weight) {
     double level = (power > 0.0 ? power : 0.0) / weight / 4e-10;
@@ -1214,6 +1304,8 @@ static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t
         Py_ssize_t hi = start + nw < valid_hi ? start + nw : valid_hi;
         if (hi <= lo) {
             out[k] = -300.0;
+        } else if (lo == start && hi == start + nw && !subtract_mean) { /* the whole window: one sum */
+            out[k] = level_db(level_power(xs + start, ws, nw, coefficient), window_sum);
         } else if (lo == start && hi == start + nw) { /* the whole window: one pass */
             double power, total, weighted;
             level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
@@ -1363,11 +1455,122 @@ done:
     return spans;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* decimate(samples, first, count, factor, taps, out): out[m] = sum_t taps[t] samples[first + m factor - h + t] */
+/* (h = (len(taps) - 1) / 2): decimation.decimate_at, the filter evaluated at the kept positions only.     */
+static PyObject *decimate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "decimate: expected 6 arguments");
+        return NULL;
+    }
+    Py_ssize_t first = PyLong_AsSsize_t(args[1]), count = PyLong_AsSsize_t(args[2]);
+    Py_ssize_t factor = PyLong_AsSsize_t(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, t, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[4], &t, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&t);
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nt = t.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t half = (nt - 1) / 2, start = first - half;
+    PyObject *result = NULL;
+    if (x.itemsize != sizeof(double) || t.itemsize != sizeof(double) || o.itemsize != sizeof(double) ||
+        nt % 2 != 1 || count < 1 || factor < 1 || o.len != count * (Py_ssize_t)sizeof(double) || start < 0 ||
+        start + (count - 1) * factor + nt > nx) {
+        PyErr_SetString(PyExc_ValueError, "decimate: expected float64 samples covering every output's taps, float64 "
+                                          "taps (odd length) and out (count)");
+    } else {
+        const double *xs = (const double *)x.buf + start, *ts = (const double *)t.buf;
+        double *out = (double *)o.buf;
+        for (Py_ssize_t m = 0; m < count; m++, xs += factor) {
+            double acc[4] = {0, 0, 0, 0};
+            Py_ssize_t j = 0;
+            for (; j + 4 <= nt; j += 4)
+                for (int l = 0; l < 4; l++) acc[l] += ts[j + l] * xs[j + l];
+            for (; j < nt; j++) acc[0] += ts[j] * xs[j];
+            out[m] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        }
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&t);
+    PyBuffer_Release(&x);
+    return result;
+}
+
+/* running_peaks(samples, begin, ends, peak, decay, out) -> peak: for each frame j the running peak of       */
+/* ProsodyStream._running_peak_one: peak = decay * peak, then the max with |samples| over [from, ends[j])    */
+/* (from = begin, then the previous end; nothing when ends[j] <= from); returns the last peak.               */
+static PyObject *running_peaks(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "running_peaks: expected 6 arguments");
+        return NULL;
+    }
+    Py_ssize_t from = PyLong_AsSsize_t(args[1]);
+    double peak = PyFloat_AsDouble(args[3]), decay = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, e, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &e, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&e);
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), n = e.len / (Py_ssize_t)sizeof(long long);
+    PyObject *result = NULL;
+    const long long *ends = (const long long *)e.buf;
+    int ok = x.itemsize == sizeof(double) && e.itemsize == sizeof(long long) && o.itemsize == sizeof(double) &&
+             o.len == n * (Py_ssize_t)sizeof(double) && from >= 0;
+    for (Py_ssize_t j = 0; ok && j < n; j++) ok = ends[j] <= nx;
+    if (!ok) {
+        PyErr_SetString(PyExc_ValueError, "running_peaks: expected float64 samples, int64 ends within them, a "
+                                          "float64 out per end, begin >= 0");
+    } else {
+        const double *xs = (const double *)x.buf;
+        double *out = (double *)o.buf;
+        for (Py_ssize_t j = 0; j < n; j++) {
+            peak *= decay;
+            Py_ssize_t stop = (Py_ssize_t)ends[j];
+            if (stop > from) {
+                double m = 0.0;
+                for (Py_ssize_t i = from; i < stop; i++) m = fabs(xs[i]) > m ? fabs(xs[i]) : m;
+                peak = peak > m ? peak : m;
+                from = stop;
+            }
+            out[j] = peak;
+        }
+        result = PyFloat_FromDouble(peak);
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&e);
+    PyBuffer_Release(&x);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"decimate", (PyCFunction)(void (*)(void))decimate, METH_FASTCALL,
+     "The low-pass filter evaluated at every factor-th position (decimation.decimate_at)."},
+    {"running_peaks", (PyCFunction)(void (*)(void))running_peaks, METH_FASTCALL,
+     "The decaying running peak of |samples| up to each frame's end (ProsodyStream's, for a batch)."},
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
     {"batch_candidates", (PyCFunction)(void (*)(void))batch_candidates, METH_FASTCALL,
      "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
+    {"signal_candidates", (PyCFunction)(void (*)(void))signal_candidates, METH_FASTCALL,
+     "batch_candidates for windows of one float32 signal at given starts (frame_samples + candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"segment_frames", (PyCFunction)(void (*)(void))segment_frames, METH_FASTCALL,

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from prosody_audio.compiled import kernels as _kernels
+
 PITCH_SEARCH_RATE_HZ = 8000.0  # lowest rate the search runs at after decimation
 # cut-off / new Nyquist frequency: at 0.9 a syllable count of espeak's en+f3 voice changed (one frame's
 # voicing), at 0.95 none on the project's benchmarks (bench/prosody_syllables.py)
@@ -60,13 +62,18 @@ def decimate_at(samples: np.ndarray, first: int, count: int, factor: int) -> np.
 
     samples must extend ZERO_CROSSINGS * factor samples on each side of those positions.  Polyphase: the
     input cut into rows of `factor` samples, output m = sum_q row[m + q] . taps[q] (Q matrix-vector products
-    over contiguous rows instead of one dot product per output)."""
+    over contiguous rows instead of one dot product per output); with the compiled kernels one dot product
+    per output in C, which computes the same up to rounding (test_kernels.py)."""
     taps = lowpass_taps(factor)
     half = (taps.size - 1) // 2
     start = first - half
     if start < 0 or count < 1 or start + (count - 1) * factor + taps.size > samples.size:
         raise ValueError(f"decimate_at: positions {first}..{first + (count - 1) * factor} need {half} samples "
                          f"on each side of {samples.size} samples")
+    if _kernels is not None and samples.dtype == np.float64 and samples.flags.c_contiguous:
+        out = np.empty(count)  # the taps at the kept positions only, in one pass (_kernels.c)
+        _kernels.decimate(samples, first, count, factor, taps, out)
+        return out
     if count <= SMALL_COUNT:  # online, a push's worth: one C call beats Q matrix products' per-call costs
         stop = start + (count - 1) * factor + taps.size
         return np.correlate(samples[start:stop], taps, mode="valid")[::factor]  # the taps are symmetric

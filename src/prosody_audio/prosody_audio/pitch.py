@@ -182,6 +182,27 @@ class AutocorrelationPitch:
             local_mean = (csum[centres + 1 + self.period] - csum[centres + 1 - self.period]) / (2 * self.period)
         return frames, local_mean
 
+    def candidates_at(self, samples: np.ndarray, centres: np.ndarray, global_peak: float | np.ndarray
+                      ) -> PitchCandidates:
+        """`candidates` of the frames centred at `centres` (indices into `samples`, which must extend
+        `self.reach` beyond each): `frame_samples` and `candidates`, with the compiled kernels straight from
+        the signal (no frame matrix: each sample is read once per frame instead of copied first)."""
+        n = centres.size
+        if _kernels is None or n == 0 or self.period > self.half_window:
+            frames, local_mean = self.frame_samples(samples, centres)
+            return self.candidates(frames, local_mean, global_peak)
+        x32 = np.ascontiguousarray(samples, dtype=np.float32)
+        starts = np.ascontiguousarray(centres + 1 - self.half_window, dtype=np.int64)
+        slots = self.n_slots
+        freq, strength, relative = np.zeros((n, slots)), np.zeros((n, slots)), np.empty(n)
+        # the local mean over one longest period to each side of the centre: inside the window (frame_samples)
+        _kernels.signal_candidates(
+            x32, starts, self.half_window - self.period, 2 * self.period,
+            np.ascontiguousarray(np.broadcast_to(np.asarray(global_peak, dtype=np.float64), (n,))),
+            self.window32, self._peak_slice.start, self._peak_slice.stop, self.always_unvoiced_below,
+            self.inverse_window_r32, self._nfft_compiled, freq, strength, relative, *self._pick_args)
+        return PitchCandidates(freq, strength, relative)
+
     def candidates(self, frames: np.ndarray, local_mean: np.ndarray, global_peak: float | np.ndarray
                    ) -> PitchCandidates:
         """Steps 1-3 for a batch of raw frames (n, window_length); global_peak: one value or one per

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from prosody_audio.audio_io import FILE_BLOCK_FRAMES, AudioFile
+from prosody_audio.compiled import kernels as _kernels
 from prosody_audio.config import ProsodyConfig
 from prosody_audio.decimation import SearchGrid, decimate_at, decimation_factor
 from prosody_audio.features import SyllableFeatures, span_features, syllable_features
@@ -136,6 +137,8 @@ def _as_mono(samples: np.ndarray) -> tuple[np.ndarray, int]:
     x = raw.astype(np.float64, copy=False)
     if x.ndim != 1:
         raise ValueError(f"samples: expected a 1-D mono array, got shape {x.shape}")
+    if math.isfinite(np.add.reduce(x)):  # a NaN or inf makes the sum non-finite (so may an overflow: then check)
+        return x, 0
     finite = np.isfinite(x)
     if finite.all():
         return x, 0
@@ -268,10 +271,16 @@ class OfflineAnalyzer:
 
         The stream's recursion P_j = max(d P_(j-1), M_j) (M_j: max |x| over the samples new to frame j, d the
         per-frame decay) is  P_j = d^j max(d P_(-1), max_(i<=j) M_i d^(-i)):  one cumulative maximum in the
-        log domain (equal to the stream's values up to rounding).
+        log domain (equal to the stream's values up to rounding); with the compiled kernels the recursion itself.
         """
         start = self._peak_upto - self._buffer_start
         ends = np.maximum(centres + self._peak_reach + 1, start)  # frame j adds samples [ends[j-1], ends[j])
+        if _kernels is not None and self._buffer.flags.c_contiguous:  # the stream's recursion itself, in C
+            out = np.empty(centres.size)
+            self._running_peak = _kernels.running_peaks(self._buffer, start, np.ascontiguousarray(ends, np.int64),
+                                                        self._running_peak, self._peak_decay, out)
+            self._peak_upto = int(ends[-1]) + self._buffer_start
+            return out
         if ends[-1] <= start:
             decay = self._peak_decay ** np.arange(1, centres.size + 1)
             out = self._running_peak * decay
@@ -300,19 +309,19 @@ class OfflineAnalyzer:
         lo = int(centres[0]) - self._reach
         seg = self._buffer[lo : int(centres[-1]) + self._reach + 1]
         local = centres - lo
+        peak: float | np.ndarray = self.global_peak
+        if not self.config.praat_silence_reference:
+            peak = self._running_peaks(centres)
         if self._decimation == 1:
-            frames, local_mean = self._pitch.frame_samples(seg.astype(np.float32), local)
+            cands = self._pitch.candidates_at(seg.astype(np.float32), local, peak)
         else:  # decimated samples lie at signal positions 0, D, 2D, ... (decimation.SearchGrid)
             d = self._decimation
             to_signal = lo + self._buffer_start  # seg index + to_signal = signal index
             index = self._grid.search_indices(local + to_signal)
             first = int(index[0]) - self._pitch.reach - 1  # decimated index of low[0]
             low = decimate_at(seg, first * d - to_signal, int(index[-1]) + self._pitch.reach + 2 - first, d)
-            frames, local_mean = self._pitch.frame_samples(low, index - first)
-        peak: float | np.ndarray = self.global_peak
-        if not self.config.praat_silence_reference:
-            peak = self._running_peaks(centres)
-        delta, freq = local_scores(self._pitch.candidates(frames, local_mean, peak), self.config)
+            cands = self._pitch.candidates_at(low, index - first, peak)
+        delta, freq = local_scores(cands, self.config)
         self._f0.append(self._viterbi.push_batch(delta, freq))
         first_sample = -self._buffer_start - lo  # signal sample 0 and its end, in seg's indices
         self._levels.append(self._intensity.frames_db(seg, local, first_sample, first_sample + self._n))
@@ -327,9 +336,12 @@ def analyze(samples: np.ndarray, sample_rate: int, config: ProsodyConfig | None 
     config.validate()
     config.check_sample_rate(sample_rate)
     x, n_bad = _as_mono(samples)
-    analyzer = OfflineAnalyzer(sample_rate, config, float(np.max(np.abs(x - x.mean()))) if x.size else 0.0)
-    for first in range(0, x.size, FILE_BLOCK_FRAMES):
-        analyzer.push(x[first : first + FILE_BLOCK_FRAMES])
+    mean = x.mean() if x.size else 0.0  # max |x - mean| without two signal-sized temporaries (the same value)
+    analyzer = OfflineAnalyzer(sample_rate, config, float(max(x.max() - mean, mean - x.min())) if x.size else 0.0)
+    # blocks of about one batch of frames: each push copies the held samples once, whatever the rate
+    block = max(FILE_BLOCK_FRAMES, math.ceil(OFFLINE_BATCH_FRAMES * config.time_step_s * sample_rate))
+    for first in range(0, x.size, block):
+        analyzer.push(x[first : first + block])
     analyzer.nonfinite_samples = n_bad
     return analyzer.finish()
 
