@@ -223,3 +223,62 @@ def test_compiled_search_from_the_signal_is_the_frame_matrix_search(speech_dir: 
     np.testing.assert_allclose(compiled.strength, reference.strength, atol=1e-5)
     with pytest.raises(ValueError, match="every window"):
         tracker.candidates_at(padded, np.array([1]), 1.0)  # its window would start before the signal
+
+
+@pytest.mark.parametrize("coefficient", [None, 0.97])
+def test_compiled_partial_window_bound_matches_numpy(speech_dir: Path, coefficient: float | None,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """GaussianIntensity.partial_floor_db through _kernels.window_sums over the window's first samples against
+    numpy's dot products, for windows a quarter, half and nearly all pushed (the online early close)."""
+    x = _resampled(speech_dir / "jfk.wav", 16000)
+    curve = intensity.GaussianIntensity(16000, ProsodyConfig(subtract_mean=coefficient is None))
+    centres = np.arange(2000, x.size - 2000, 997)
+    h = curve.half_window
+
+    def run() -> list[float]:
+        return [curve.partial_floor_db(x, int(c), int(c) - h + part, coefficient)
+                for c in centres for part in (h // 2, h, 2 * h - 3)]
+
+    compiled, reference = _both_paths(monkeypatch, run)
+    assert np.ptp(compiled) > 30  # speech and pauses
+    np.testing.assert_allclose(compiled, reference, atol=1e-9)
+
+
+def test_compiled_frame_states_are_the_python_ones(speech_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """pitch.frame_states through _kernels.frame_states: the same doubles as the Python lists, on the candidate
+    lists of real speech frames (voiced, unvoiced, silent) and with the silence threshold off."""
+    x = _resampled(speech_dir / "arctic_a0009.wav", 8000)
+    tracker = pitch.AutocorrelationPitch(8000, ProsodyConfig())
+    peak = float(np.abs(x).max())
+    frames = [x[c - tracker.half_window + 1 : c + tracker.half_window + 1] for c in range(400, x.size - 400, 80)]
+    lists = [tracker.candidate_lists(np.ascontiguousarray(f), float(f.mean()), peak) for f in frames]
+    assert sum(len(freqs) > 0 for freqs, _, _ in lists) > 100 and any(not freqs for freqs, _, _ in lists)
+    for config in (ProsodyConfig(), ProsodyConfig(silence_threshold=0.0, octave_cost=0.05)):
+        compiled, reference = _both_paths(
+            monkeypatch, lambda c=config: [pitch.frame_states(fr, st, rp, c) for fr, st, rp in lists])
+        assert compiled == reference
+
+
+@pytest.mark.parametrize("subtract_mean", [True, False])
+def test_one_pass_over_both_intensity_curves_gives_each_curve(speech_dir: Path, subtract_mean: bool,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """frames_and_emphasized_db (one compiled pass for the intensity and the pre-emphasised nucleus curve)
+    gives exactly what the two separate compiled calls give, and the numpy values, on whole windows and
+    windows clipped at both signal ends."""
+    x = _resampled(speech_dir / "timit_LDC93S1.wav", 44100)
+    config = ProsodyConfig(subtract_mean=subtract_mean)
+    levels = intensity.GaussianIntensity(44100, config)
+    nucleus = intensity.GaussianIntensity(44100, ProsodyConfig(subtract_mean=False))
+    padded = np.concatenate((np.zeros(50), x, np.zeros(50)))
+    lo, hi = 50, 50 + x.size
+    centres = np.concatenate((np.arange(lo, hi, 441), [lo + 777, hi - 5]))
+
+    def run() -> tuple[np.ndarray, np.ndarray]:
+        return levels.frames_and_emphasized_db(padded, centres, lo, hi, nucleus, 0.97)
+
+    (plain_c, emph_c), (plain_r, emph_r) = _both_paths(monkeypatch, run)
+    assert np.ptp(emph_c[emph_c > 0]) > 30
+    np.testing.assert_array_equal(plain_c, levels.frames_db(padded, centres, lo, hi))
+    np.testing.assert_array_equal(emph_c, nucleus.emphasized_db(padded, centres, lo, hi, 0.97))
+    np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
+    np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)

@@ -186,6 +186,48 @@ static PyObject *list_from(const double *values, int n) {
     return list;
 }
 
+/* frame_states(freqs, strengths, relative_peak, voicing_threshold, silence_threshold, octave_cost, log2_ceiling)
+ * -> (deltas, log2 F, F): pitch.frame_states for one frame's candidate lists (state 0 unvoiced), the same
+ * arithmetic in the same order. */
+static PyObject *frame_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7 || !PyList_Check(args[0]) || !PyList_Check(args[1]) ||
+        PyList_GET_SIZE(args[0]) != PyList_GET_SIZE(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "frame_states: expected two lists of one length and 5 numbers");
+        return NULL;
+    }
+    double relative = PyFloat_AsDouble(args[2]), v = PyFloat_AsDouble(args[3]), s = PyFloat_AsDouble(args[4]);
+    double octave_cost = PyFloat_AsDouble(args[5]), log_ceiling = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n = PyList_GET_SIZE(args[0]);
+    PyObject *deltas = PyList_New(n + 1), *logs = PyList_New(n + 1), *freqs = PyList_New(n + 1);
+    if (!deltas || !logs || !freqs) goto fail;
+    double unvoiced = v;
+    if (s > 0) {
+        double excess = 2.0 - relative / (s / (1.0 + v));
+        unvoiced = v + (excess > 0.0 ? excess : 0.0);
+    }
+    PyList_SET_ITEM(deltas, 0, PyFloat_FromDouble(unvoiced));
+    PyList_SET_ITEM(logs, 0, PyFloat_FromDouble(0.0));
+    PyList_SET_ITEM(freqs, 0, PyFloat_FromDouble(0.0));
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double f = PyFloat_AsDouble(PyList_GET_ITEM(args[0], i)), st = PyFloat_AsDouble(PyList_GET_ITEM(args[1], i));
+        if (PyErr_Occurred()) goto fail;
+        double lf = log2(f);
+        PyList_SET_ITEM(deltas, i + 1, PyFloat_FromDouble(st - octave_cost * (log_ceiling - lf)));
+        PyList_SET_ITEM(logs, i + 1, PyFloat_FromDouble(lf));
+        PyList_SET_ITEM(freqs, i + 1, PyFloat_FromDouble(f));
+    }
+    for (Py_ssize_t i = 0; i <= n; i++)
+        if (!PyList_GET_ITEM(deltas, i) || !PyList_GET_ITEM(logs, i) || !PyList_GET_ITEM(freqs, i)) goto fail;
+    PyObject *result = PyTuple_Pack(3, deltas, logs, freqs);
+    Py_DECREF(deltas), Py_DECREF(logs), Py_DECREF(freqs);
+    return result;
+fail:
+    Py_XDECREF(deltas), Py_XDECREF(logs), Py_XDECREF(freqs);
+    return NULL;
+}
+
 /* pick_row_lists(r, *params) -> (frequencies, strengths): candidate_lists' picking for one frame. */
 static PyObject *pick_row_lists(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -1268,71 +1310,122 @@ static double level_db(double power, double weight) {
     return level < 1e-30 ? -300.0 : 10.0 * log10(level);
 }
 
+/* dB of the frame whose window starts at `start`, clipped to [first, valid_hi) (window_levels' per frame) */
+static double frame_level(const double *xs, const double *ws, Py_ssize_t nw, double window_sum, Py_ssize_t start,
+                          Py_ssize_t first, Py_ssize_t valid_hi, double coefficient, int subtract_mean) {
+    Py_ssize_t lo = start > first ? start : first, hi = start + nw < valid_hi ? start + nw : valid_hi;
+    if (hi <= lo) return -300.0;
+    if (lo == start && hi == start + nw && !subtract_mean) /* the whole window: one sum */
+        return level_db(level_power(xs + start, ws, nw, coefficient), window_sum);
+    if (lo == start && hi == start + nw) { /* the whole window: one pass */
+        double power, total, weighted;
+        level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
+        double mean = total / (double)nw; /* sum w (y - m)^2 with m the plain mean of the window */
+        power += -2.0 * mean * weighted + mean * mean * window_sum;
+        return level_db(power, window_sum);
+    }
+    /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
+    const double *wk = ws + (lo - start);
+    double mean = 0.0, power = 0.0, weight = 0.0;
+    if (subtract_mean) {
+        for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+        mean /= (double)(hi - lo);
+    }
+    for (Py_ssize_t j = lo; j < hi; j++) {
+        double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
+        power += wk[j - lo] * y * y, weight += wk[j - lo];
+    }
+    return level_db(power, weight);
+}
+
+/* The plain curve's three sums (level_sums, coefficient 0) and the pre-emphasised curve's sum w y^2
+ * (level_power) of one whole window in one pass over its samples: the same partial sums, the same values. */
+static void level_pair_sums(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient,
+                            double *sq_out, double *sum_out, double *weighted_out, double *emphasized_out) {
+    double sq[4] = {0, 0, 0, 0}, sum[4] = {0, 0, 0, 0}, wsum[4] = {0, 0, 0, 0}, esq[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    for (; j + 4 <= nw; j += 4) {
+        for (int l = 0; l < 4; l++) {
+            double y = xs[j + l], wy = ws[j + l] * y, e = y - coefficient * xs[j + l - 1];
+            sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            esq[l] += ws[j + l] * e * e;
+        }
+    }
+    for (; j < nw; j++) {
+        double y = xs[j], wy = ws[j] * y, e = y - coefficient * xs[j - 1];
+        sq[0] += wy * y, sum[0] += y, wsum[0] += wy;
+        esq[0] += ws[j] * e * e;
+    }
+    *sq_out = (sq[0] + sq[1]) + (sq[2] + sq[3]);
+    *sum_out = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
+    *emphasized_out = (esq[0] + esq[1]) + (esq[2] + esq[3]);
+}
+
+/* window_levels(samples, centres, window, coefficient, subtract_mean, valid_lo, valid_hi, out
+ * [, emphasis, emphasized_out]): with the two last arguments also the pre-emphasised curve without its mean
+ * (coefficient `emphasis`, as a call with those settings would give), from the same pass over each window. */
 static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 arguments");
+    if (nargs != 8 && nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 or 10 arguments");
         return NULL;
     }
-    double coefficient = PyFloat_AsDouble(args[3]);
+    int pair = nargs == 10;
+    double coefficient = PyFloat_AsDouble(args[3]), emphasis = pair ? PyFloat_AsDouble(args[8]) : 0.0;
     int subtract_mean = PyObject_IsTrue(args[4]);
     Py_ssize_t valid_lo = PyLong_AsSsize_t(args[5]), valid_hi = PyLong_AsSsize_t(args[6]);
     if (PyErr_Occurred() || subtract_mean < 0) return NULL;
-    Py_buffer x, c, w, o;
+    Py_buffer x, c, w, o, e;
     if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
     if (PyObject_GetBuffer(args[1], &c, PyBUF_C_CONTIGUOUS) < 0) goto fail_x;
     if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) goto fail_c;
     if (PyObject_GetBuffer(args[7], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
+    if (PyObject_GetBuffer(pair ? args[9] : args[7], &e, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_o;
     Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
     Py_ssize_t n = c.len / (Py_ssize_t)sizeof(long long), half = (nw - 1) / 2;
     /* the valid range within the samples; pre-emphasis needs the sample before each one used */
     Py_ssize_t first = valid_lo > (coefficient != 0.0) ? valid_lo : (coefficient != 0.0);
+    Py_ssize_t emphasis_first = valid_lo > (emphasis != 0.0) ? valid_lo : (emphasis != 0.0);
     if (valid_hi > nx) valid_hi = nx;
     if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || c.itemsize != sizeof(long long) ||
-        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1) {
-        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and out, "
-                                          "int64 centres (as many as out)");
+        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1 ||
+        e.itemsize != sizeof(double) || e.len != o.len) {
+        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and outs, "
+                                          "int64 centres (as many as each out)");
+        PyBuffer_Release(&e);
         PyBuffer_Release(&o);
         goto fail_w;
     }
     const long long *centres = (const long long *)c.buf;
     const double *xs = (const double *)x.buf, *ws = (const double *)w.buf;
-    double *out = (double *)o.buf, window_sum = 0.0;
+    double *out = (double *)o.buf, *emphasized = (double *)e.buf, window_sum = 0.0;
     for (Py_ssize_t j = 0; j < nw; j++) window_sum += ws[j];
     for (Py_ssize_t k = 0; k < n; k++) {
-        Py_ssize_t start = (Py_ssize_t)centres[k] - half, lo = start > first ? start : first;
-        Py_ssize_t hi = start + nw < valid_hi ? start + nw : valid_hi;
-        if (hi <= lo) {
-            out[k] = -300.0;
-        } else if (lo == start && hi == start + nw && !subtract_mean) { /* the whole window: one sum */
-            out[k] = level_db(level_power(xs + start, ws, nw, coefficient), window_sum);
-        } else if (lo == start && hi == start + nw) { /* the whole window: one pass */
-            double power, total, weighted;
-            level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
-            if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
+        Py_ssize_t start = (Py_ssize_t)centres[k] - half;
+        if (pair && coefficient == 0.0 && start >= first && start >= emphasis_first && start >= 1 &&
+            start + nw <= valid_hi) { /* both whole windows: one pass */
+            double power, total, weighted, emphasized_power;
+            level_pair_sums(xs + start, ws, nw, emphasis, &power, &total, &weighted, &emphasized_power);
+            if (subtract_mean) {
                 double mean = total / (double)nw;
                 power += -2.0 * mean * weighted + mean * mean * window_sum;
             }
             out[k] = level_db(power, window_sum);
-        } else { /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
-            const double *wk = ws + (lo - start);
-            double mean = 0.0, power = 0.0, weight = 0.0;
-            if (subtract_mean) {
-                for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
-                mean /= (double)(hi - lo);
-            }
-            for (Py_ssize_t j = lo; j < hi; j++) {
-                double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
-                power += wk[j - lo] * y * y, weight += wk[j - lo];
-            }
-            out[k] = level_db(power, weight);
+            emphasized[k] = level_db(emphasized_power, window_sum);
+            continue;
         }
+        out[k] = frame_level(xs, ws, nw, window_sum, start, first, valid_hi, coefficient, subtract_mean);
+        if (pair) emphasized[k] = frame_level(xs, ws, nw, window_sum, start, emphasis_first, valid_hi, emphasis, 0);
     }
+    PyBuffer_Release(&e);
     PyBuffer_Release(&o);
     PyBuffer_Release(&w);
     PyBuffer_Release(&c);
     PyBuffer_Release(&x);
     Py_RETURN_NONE;
+fail_o:
+    PyBuffer_Release(&o);
 fail_w:
     PyBuffer_Release(&w);
 fail_c:
@@ -1561,6 +1654,8 @@ static PyObject *running_peaks(PyObject *self, PyObject *const *args, Py_ssize_t
 }
 
 static PyMethodDef methods[] = {
+    {"frame_states", (PyCFunction)(void (*)(void))frame_states, METH_FASTCALL,
+     "(deltas, log2 F, F) of one frame's states from its candidate lists (pitch.frame_states)."},
     {"decimate", (PyCFunction)(void (*)(void))decimate, METH_FASTCALL,
      "The low-pass filter evaluated at every factor-th position (decimation.decimate_at)."},
     {"running_peaks", (PyCFunction)(void (*)(void))running_peaks, METH_FASTCALL,

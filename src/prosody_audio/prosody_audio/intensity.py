@@ -53,6 +53,7 @@ class GaussianIntensity:
         self.half_window = (self.window.size - 1) // 2
         self.window_sum = float(self.window.sum())
         self._box = np.ones(self.window.size)
+        self._window_cumsum = np.cumsum(self.window)  # weights of a window's first samples (partial_floor_db)
         self.reach = self.half_window
 
     def frames_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int) -> np.ndarray:
@@ -92,6 +93,20 @@ class GaussianIntensity:
             out[j] = self._to_db(np.array([float(np.dot(seg * seg, w) / w.sum())]))[0]
         return out
 
+    def frames_and_emphasized_db(self, samples: np.ndarray, centres: np.ndarray, valid_lo: int, valid_hi: int,
+                                 nucleus: GaussianIntensity, coefficient: float) -> tuple[np.ndarray, np.ndarray]:
+        """(`frames_db`, `nucleus.emphasized_db`) of the same frames; with the compiled kernels from one pass
+        over each window when `nucleus` has this window and subtracts no mean (the offline batches)."""
+        centres = np.ascontiguousarray(centres, dtype=np.int64)
+        if (_kernels is not None and self._compiled(samples) and nucleus.window is self.window
+                and not nucleus.subtract_mean and centres.size > 1):
+            levels, emphasized = np.empty(centres.size), np.empty(centres.size)
+            _kernels.window_levels(samples, centres, self.window, 0.0, self.subtract_mean, valid_lo, valid_hi,
+                                   levels, coefficient, emphasized)
+            return levels, emphasized
+        return (self.frames_db(samples, centres, valid_lo, valid_hi),
+                nucleus.emphasized_db(samples, centres, valid_lo, valid_hi, coefficient))
+
     def frame_db(self, samples: np.ndarray, centre: int, valid_lo: int, valid_hi: int) -> float:
         """`frames_db` for one frame (online hot path)."""
         h = self.half_window
@@ -129,16 +144,20 @@ class GaussianIntensity:
         hi = min(available, centre + h + 1)
         if hi <= lo:
             return SILENT_DB
-        if coefficient is None:
-            seg = samples[lo:hi]
+        if _kernels is not None and lo >= 1 and self._compiled(samples):  # the sums in one compiled pass
+            power, _, weighted = _kernels.window_sums(samples, lo, self.window[: hi - lo],
+                                                      0.0 if coefficient is None else coefficient)
         else:
-            part = samples[lo - 1 : hi]
-            seg = part[1:] - coefficient * part[:-1]
-        w = self.window[: hi - lo]
-        power = float(np.dot(seg * seg, w))
-        if coefficient is None and self.subtract_mean:
+            if coefficient is None:
+                seg = samples[lo:hi]
+            else:
+                part = samples[lo - 1 : hi]
+                seg = part[1:] - coefficient * part[:-1]
+            w = self.window[: hi - lo]
+            power = float(np.dot(seg * seg, w))
             weighted = float(np.dot(seg, w))
-            power -= weighted * weighted / float(np.add.reduce(w))
+        if coefficient is None and self.subtract_mean:
+            power -= weighted * weighted / float(self._window_cumsum[hi - lo - 1])
         level = max(power, 0.0) * (1.0 - 1e-9) / self.window_sum / REFERENCE_PRESSURE_SQUARED
         return SILENT_DB if level < 1e-30 else 10.0 * math.log10(level)
 

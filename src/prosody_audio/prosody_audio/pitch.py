@@ -538,6 +538,9 @@ def frame_states(freqs: list[float], strengths: list[float], relative_peak: floa
     """`local_scores` + `state_lists` for one frame of `candidate_lists`: (deltas, log2 F, F) of its states."""
     v = config.voicing_threshold
     s = config.silence_threshold
+    if _kernels is not None:  # the same arithmetic in one call (the online hot path)
+        return _kernels.frame_states(freqs, strengths, relative_peak, v, s, config.octave_cost,
+                                     math.log2(config.pitch_ceiling_hz))
     unvoiced = v + max(0.0, 2.0 - relative_peak / (s / (1.0 + v))) if s > 0 else v
     log_ceiling = math.log2(config.pitch_ceiling_hz)
     logs = [0.0] + [math.log2(f) for f in freqs]

@@ -324,9 +324,10 @@ class OfflineAnalyzer:
         delta, freq = local_scores(cands, self.config)
         self._f0.append(self._viterbi.push_batch(delta, freq))
         first_sample = -self._buffer_start - lo  # signal sample 0 and its end, in seg's indices
-        self._levels.append(self._intensity.frames_db(seg, local, first_sample, first_sample + self._n))
-        self._nucleus.append(self._nucleus_curve.emphasized_db(seg, local, first_sample, first_sample + self._n,
-                                                           self.config.nucleus_preemphasis))
+        levels, nucleus = self._intensity.frames_and_emphasized_db(
+            seg, local, first_sample, first_sample + self._n, self._nucleus_curve, self.config.nucleus_preemphasis)
+        self._levels.append(levels)
+        self._nucleus.append(nucleus)
         self._next_frame += count
 
 
