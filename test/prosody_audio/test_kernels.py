@@ -282,3 +282,19 @@ def test_one_pass_over_both_intensity_curves_gives_each_curve(speech_dir: Path, 
     np.testing.assert_array_equal(emph_c, nucleus.emphasized_db(padded, centres, lo, hi, 0.97))
     np.testing.assert_allclose(plain_c, plain_r, atol=1e-9)
     np.testing.assert_allclose(emph_c, emph_r, atol=1e-9)
+
+
+def test_compiled_local_scores_are_the_numpy_ones(speech_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """pitch.local_scores through _kernels.local_scores against numpy on the candidates of real speech (voiced,
+    empty slots, quiet frames), with and without the silence threshold."""
+    x = _resampled(speech_dir / "timit_LDC93S1.wav", 16000)
+    tracker = pitch.AutocorrelationPitch(16000, ProsodyConfig())
+    padded = np.concatenate((np.zeros(tracker.reach + 1), x, np.zeros(tracker.reach + 1)))
+    centres = np.arange(tracker.reach + 1, tracker.reach + 1 + x.size, 160)
+    frames, local_mean = tracker.frame_samples(padded, centres)
+    cands = tracker.candidates(frames, local_mean, float(np.abs(x).max()))
+    assert (cands.frequency_hz[:, 0] > 0).sum() > 100 and (cands.frequency_hz[:, 0] == 0).sum() > 20
+    for config in (ProsodyConfig(), ProsodyConfig(silence_threshold=0.0, octave_cost=0.04)):
+        (delta_c, freq_c), (delta_r, freq_r) = _both_paths(monkeypatch, lambda c=config: pitch.local_scores(cands, c))
+        np.testing.assert_array_equal(freq_c, freq_r)
+        np.testing.assert_allclose(delta_c, delta_r, rtol=1e-14)  # -inf in the same empty slots

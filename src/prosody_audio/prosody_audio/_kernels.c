@@ -228,6 +228,59 @@ fail:
     return NULL;
 }
 
+/* local_scores(freq, strength, relative_peak, voicing_threshold, silence_threshold, octave_cost, ceiling,
+ * delta_out, freq_out): pitch.local_scores of a batch (float64 rows x slots in, rows x (1 + slots) out; state 0
+ * unvoiced, empty slots -inf), the same formulas. */
+static PyObject *local_scores(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "local_scores: expected 9 arguments");
+        return NULL;
+    }
+    double v = PyFloat_AsDouble(args[3]), s = PyFloat_AsDouble(args[4]);
+    double octave_cost = PyFloat_AsDouble(args[5]), ceiling = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer b[5];
+    const int index[5] = {0, 1, 2, 7, 8};
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 5; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | (got >= 3 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index[got]], &b[got], flags) < 0) goto release;
+    }
+    Py_ssize_t rows = b[2].len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t slots = rows ? b[0].len / (Py_ssize_t)sizeof(double) / rows : 0;
+    int ok = 1;
+    for (int i = 0; i < 5; i++) ok = ok && b[i].itemsize == sizeof(double);
+    if (!ok || b[1].len != b[0].len || b[0].len != rows * slots * (Py_ssize_t)sizeof(double) ||
+        b[3].len != rows * (slots + 1) * (Py_ssize_t)sizeof(double) || b[4].len != b[3].len) {
+        PyErr_SetString(PyExc_ValueError, "local_scores: expected float64 freq and strength (rows x slots), "
+                                          "relative_peak (rows), outputs (rows x (1 + slots))");
+        goto release;
+    }
+    const double *freq = (const double *)b[0].buf, *strength = (const double *)b[1].buf;
+    const double *relative = (const double *)b[2].buf;
+    double *delta = (double *)b[3].buf, *freq_out = (double *)b[4].buf;
+    for (Py_ssize_t k = 0; k < rows; k++) {
+        double unvoiced = v, *d = delta + k * (slots + 1), *fo = freq_out + k * (slots + 1);
+        if (s > 0) {
+            double excess = 2.0 - relative[k] / (s / (1.0 + v));
+            unvoiced = v + (excess > 0.0 ? excess : 0.0);
+        }
+        d[0] = unvoiced, fo[0] = 0.0;
+        for (Py_ssize_t j = 0; j < slots; j++) {
+            double f = freq[k * slots + j];
+            d[j + 1] = f > 0 ? strength[k * slots + j] - octave_cost * log2(ceiling / f) : -INFINITY;
+            fo[j + 1] = f;
+        }
+    }
+    result = Py_None;
+    Py_INCREF(result);
+release:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    return result;
+}
+
 /* pick_row_lists(r, *params) -> (frequencies, strengths): candidate_lists' picking for one frame. */
 static PyObject *pick_row_lists(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -1654,6 +1707,8 @@ static PyObject *running_peaks(PyObject *self, PyObject *const *args, Py_ssize_t
 }
 
 static PyMethodDef methods[] = {
+    {"local_scores", (PyCFunction)(void (*)(void))local_scores, METH_FASTCALL,
+     "Local scores and state frequencies of a batch of frames' candidates (pitch.local_scores)."},
     {"frame_states", (PyCFunction)(void (*)(void))frame_states, METH_FASTCALL,
      "(deltas, log2 F, F) of one frame's states from its candidate lists (pitch.frame_states)."},
     {"decimate", (PyCFunction)(void (*)(void))decimate, METH_FASTCALL,

@@ -50,3 +50,6 @@ def running_peaks(samples: np.ndarray, begin: int, ends: np.ndarray, peak: float
 def frame_states(freqs: list[float], strengths: list[float], relative_peak: float, voicing_threshold: float,
                  silence_threshold: float, octave_cost: float, log2_ceiling: float
                  ) -> tuple[list[float], list[float], list[float]]: ...
+def local_scores(freq: np.ndarray, strength: np.ndarray, relative_peak: np.ndarray, voicing_threshold: float,
+                 silence_threshold: float, octave_cost: float, ceiling: float, delta_out: np.ndarray,
+                 freq_out: np.ndarray) -> None: ...

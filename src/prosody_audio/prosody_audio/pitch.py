@@ -400,11 +400,16 @@ def local_scores(cands: PitchCandidates, config: ProsodyConfig) -> tuple[np.ndar
     """
     v = config.voicing_threshold
     s = config.silence_threshold
+    f = cands.frequency_hz
+    if _kernels is not None and f.dtype == np.float64 and f.flags.c_contiguous and cands.strength.flags.c_contiguous:
+        delta, freq = np.empty((f.shape[0], f.shape[1] + 1)), np.empty((f.shape[0], f.shape[1] + 1))
+        _kernels.local_scores(f, cands.strength, np.ascontiguousarray(cands.relative_peak, dtype=np.float64), v, s,
+                              config.octave_cost, config.pitch_ceiling_hz, delta, freq)
+        return delta, freq
     if s > 0:
         unvoiced = v + np.maximum(0.0, 2.0 - cands.relative_peak / (s / (1.0 + v)))
     else:
         unvoiced = np.full(cands.relative_peak.shape, v)
-    f = cands.frequency_hz
     present = f > 0
     voiced = cands.strength - config.octave_cost * np.log2(config.pitch_ceiling_hz / np.where(present, f, 1.0))
     voiced[~present] = -np.inf
