@@ -8,7 +8,8 @@ Prints:
   - the same ratio (median process CPU time, ours / Praat, measured alternately) per file resampled to each
     of --rates (goal of issue 12: ours <= 0.2 of Praat's time, i.e. 5x its speed, at every rate);
   - online `ProsodyStream.push` time per 10 ms hop at 16 kHz and at 44.1 kHz: p50 / p99 / max of wall-clock
-    time, and p99 of the thread's CPU time (which excludes time the OS gave to other processes);
+    time, and p99 of the thread's CPU time (which excludes time the OS gave to other processes); with
+    --repeats >= 18 also the p99 over the pushes of each push's median over the runs (the same audio each run);
   - the library's algorithmic latency: audio time between a syllable's end boundary and the last sample
     that had been pushed when it was emitted (decided_at_s - end_s).
 BLAS/FFT threads are pinned to one (OMP_NUM_THREADS=1 etc. are set before numpy is imported).
@@ -120,7 +121,8 @@ def main() -> int:
     for hop_rate in (16000, 44100):
         wall: list[float] = []
         cpu: list[float] = []
-        for _ in range(max(1, args.repeats // 6)):
+        runs = max(1, args.repeats // 6)
+        for _ in range(runs):
             for path in files:
                 x, fs = sf.read(path, dtype="float64")
                 g = math.gcd(hop_rate, fs)
@@ -142,6 +144,10 @@ def main() -> int:
         print(f"ONLINE per 10 ms hop at {hop_rate} Hz ({w.size} pushes): wall p50 {np.percentile(w, 50):.3f} ms, "
               f"p99 {np.percentile(w, 99):.3f} ms, max {w.max():.3f} ms; thread CPU p50 {np.percentile(c, 50):.3f} ms, "
               f"p99 {np.percentile(c, 99):.3f} ms (floor p99 <= 0.3 ms)")
+        if runs >= 3:  # the same pushes in every run: each one's median leaves out most of what the load added
+            per_push = np.median(c.reshape(runs, -1), axis=0)
+            print(f"  each push's median thread CPU over {runs} runs: p50 {np.percentile(per_push, 50):.3f} ms, "
+                  f"p99 {np.percentile(per_push, 99):.3f} ms")
     lat = np.array(latency) * 1e3
     if lat.size:
         print(f"LATENCY syllable end boundary -> emitted (audio time, {lat.size} syllables): median "
