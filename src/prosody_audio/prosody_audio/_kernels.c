@@ -186,6 +186,101 @@ static PyObject *list_from(const double *values, int n) {
     return list;
 }
 
+/* frame_states(freqs, strengths, relative_peak, voicing_threshold, silence_threshold, octave_cost, log2_ceiling)
+ * -> (deltas, log2 F, F): pitch.frame_states for one frame's candidate lists (state 0 unvoiced), the same
+ * arithmetic in the same order. */
+static PyObject *frame_states(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7 || !PyList_Check(args[0]) || !PyList_Check(args[1]) ||
+        PyList_GET_SIZE(args[0]) != PyList_GET_SIZE(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "frame_states: expected two lists of one length and 5 numbers");
+        return NULL;
+    }
+    double relative = PyFloat_AsDouble(args[2]), v = PyFloat_AsDouble(args[3]), s = PyFloat_AsDouble(args[4]);
+    double octave_cost = PyFloat_AsDouble(args[5]), log_ceiling = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_ssize_t n = PyList_GET_SIZE(args[0]);
+    PyObject *deltas = PyList_New(n + 1), *logs = PyList_New(n + 1), *freqs = PyList_New(n + 1);
+    if (!deltas || !logs || !freqs) goto fail;
+    double unvoiced = v;
+    if (s > 0) {
+        double excess = 2.0 - relative / (s / (1.0 + v));
+        unvoiced = v + (excess > 0.0 ? excess : 0.0);
+    }
+    PyList_SET_ITEM(deltas, 0, PyFloat_FromDouble(unvoiced));
+    PyList_SET_ITEM(logs, 0, PyFloat_FromDouble(0.0));
+    PyList_SET_ITEM(freqs, 0, PyFloat_FromDouble(0.0));
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double f = PyFloat_AsDouble(PyList_GET_ITEM(args[0], i)), st = PyFloat_AsDouble(PyList_GET_ITEM(args[1], i));
+        if (PyErr_Occurred()) goto fail;
+        double lf = log2(f);
+        PyList_SET_ITEM(deltas, i + 1, PyFloat_FromDouble(st - octave_cost * (log_ceiling - lf)));
+        PyList_SET_ITEM(logs, i + 1, PyFloat_FromDouble(lf));
+        PyList_SET_ITEM(freqs, i + 1, PyFloat_FromDouble(f));
+    }
+    for (Py_ssize_t i = 0; i <= n; i++)
+        if (!PyList_GET_ITEM(deltas, i) || !PyList_GET_ITEM(logs, i) || !PyList_GET_ITEM(freqs, i)) goto fail;
+    PyObject *result = PyTuple_Pack(3, deltas, logs, freqs);
+    Py_DECREF(deltas), Py_DECREF(logs), Py_DECREF(freqs);
+    return result;
+fail:
+    Py_XDECREF(deltas), Py_XDECREF(logs), Py_XDECREF(freqs);
+    return NULL;
+}
+
+/* local_scores(freq, strength, relative_peak, voicing_threshold, silence_threshold, octave_cost, ceiling,
+ * delta_out, freq_out): pitch.local_scores of a batch (float64 rows x slots in, rows x (1 + slots) out; state 0
+ * unvoiced, empty slots -inf), the same formulas. */
+static PyObject *local_scores(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "local_scores: expected 9 arguments");
+        return NULL;
+    }
+    double v = PyFloat_AsDouble(args[3]), s = PyFloat_AsDouble(args[4]);
+    double octave_cost = PyFloat_AsDouble(args[5]), ceiling = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer b[5];
+    const int index[5] = {0, 1, 2, 7, 8};
+    int got = 0;
+    PyObject *result = NULL;
+    for (; got < 5; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | (got >= 3 ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index[got]], &b[got], flags) < 0) goto release;
+    }
+    Py_ssize_t rows = b[2].len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t slots = rows ? b[0].len / (Py_ssize_t)sizeof(double) / rows : 0;
+    int ok = 1;
+    for (int i = 0; i < 5; i++) ok = ok && b[i].itemsize == sizeof(double);
+    if (!ok || b[1].len != b[0].len || b[0].len != rows * slots * (Py_ssize_t)sizeof(double) ||
+        b[3].len != rows * (slots + 1) * (Py_ssize_t)sizeof(double) || b[4].len != b[3].len) {
+        PyErr_SetString(PyExc_ValueError, "local_scores: expected float64 freq and strength (rows x slots), "
+                                          "relative_peak (rows), outputs (rows x (1 + slots))");
+        goto release;
+    }
+    const double *freq = (const double *)b[0].buf, *strength = (const double *)b[1].buf;
+    const double *relative = (const double *)b[2].buf;
+    double *delta = (double *)b[3].buf, *freq_out = (double *)b[4].buf;
+    for (Py_ssize_t k = 0; k < rows; k++) {
+        double unvoiced = v, *d = delta + k * (slots + 1), *fo = freq_out + k * (slots + 1);
+        if (s > 0) {
+            double excess = 2.0 - relative[k] / (s / (1.0 + v));
+            unvoiced = v + (excess > 0.0 ? excess : 0.0);
+        }
+        d[0] = unvoiced, fo[0] = 0.0;
+        for (Py_ssize_t j = 0; j < slots; j++) {
+            double f = freq[k * slots + j];
+            d[j + 1] = f > 0 ? strength[k * slots + j] - octave_cost * log2(ceiling / f) : -INFINITY;
+            fo[j + 1] = f;
+        }
+    }
+    result = Py_None;
+    Py_INCREF(result);
+release:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    return result;
+}
+
 /* pick_row_lists(r, *params) -> (frequencies, strengths): candidate_lists' picking for one frame. */
 static PyObject *pick_row_lists(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -998,73 +1093,53 @@ fail_frame:
     return result;
 }
 
-/* batch_candidates(frames, local_means, global_peaks, window, peak_lo, peak_hi, always_unvoiced_below,
- * inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: frame_candidates for each
- * row of a float32 matrix of raw frames (AutocorrelationPitch.candidates: centred in single precision as the
- * numpy path does), written to rows of the zeroed float64 outputs (frames x slots) and relative_out. */
-static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 24) {
-        PyErr_SetString(PyExc_TypeError, "batch_candidates: expected 24 arguments");
-        return NULL;
-    }
-    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4]), peak_hi = PyLong_AsSsize_t(args[5]);
-    double always_unvoiced_below = PyFloat_AsDouble(args[6]);
-    long n = PyLong_AsLong(args[8]);
-    if (PyErr_Occurred()) return NULL;
-    Py_buffer bufs[8], sinc;
-    int got = 0;
-    static const int writable[8] = {0, 0, 0, 0, 0, 1, 1, 1};
-    static const int index[8] = {0, 1, 2, 3, 7, 9, 10, 11};
-    PyObject *result = NULL;
-    float *buf = NULL;
-    Peak *peaks = NULL;
-    for (; got < 8; got++) {
-        int flags = PyBUF_C_CONTIGUOUS | (writable[got] ? PyBUF_WRITABLE : 0);
-        if (PyObject_GetBuffer(args[index[got]], &bufs[got], flags) < 0) goto release;
-    }
-    PickParams pp;
-    if (parse_pick_params(args + 12, &pp, &sinc) < 0) goto release;
-    Py_buffer *frames = &bufs[0], *means = &bufs[1], *gpeaks = &bufs[2], *window = &bufs[3], *inverse_r = &bufs[4];
-    Py_buffer *fo = &bufs[5], *so = &bufs[6], *ro = &bufs[7];
-    Py_ssize_t length = window->len / (Py_ssize_t)sizeof(float);
-    Py_ssize_t rows = means->len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
-    if (frames->itemsize != sizeof(float) || window->itemsize != sizeof(float) ||
-        inverse_r->itemsize != sizeof(float) || means->itemsize != sizeof(double) ||
-        gpeaks->len != means->len || ro->len != means->len || fo->len != so->len ||
-        frames->len != rows * length * (Py_ssize_t)sizeof(float) ||
-        fo->len != rows * pp.slots * (Py_ssize_t)sizeof(double) || inverse_r->len / (Py_ssize_t)sizeof(float) <= top ||
-        peak_lo < 0 || peak_hi > length || peak_hi <= peak_lo || !fft_length_ok(n, top + 1) ||
-        length + top + 1 > n) {
-        PyErr_SetString(PyExc_ValueError, "batch_candidates: expected float32 frames (rows x window), float64 means, "
-                                          "peaks and relative_out (rows) and outputs (rows x slots), n a power of two or "
-                                          "three times one");
-        goto release_sinc;
-    }
+/* The frames of a batch candidate search: rows of a matrix with their local means (batch_candidates), or
+ * windows of one signal at given starts, their local means summed from it (signal_candidates). */
+typedef struct {
+    const float *base;
+    Py_ssize_t length;       /* window length */
+    const long long *starts; /* NULL: frame k is row k of base (rows x length) */
+    const double *means;     /* NULL: mean of base[start + mean_offset ..] over mean_count samples */
+    Py_ssize_t mean_offset, mean_count;
+} FrameSource;
+
+/* Candidates of `rows` frames into rows of the zeroed float64 outputs (rows x slots) and relative (rows):
+ * centre (single precision, as the numpy path) and window each frame, skip frames too quiet to be voiced,
+ * and search the others two by two through one complex transform. */
+static int candidates_core(const FrameSource *src, Py_ssize_t rows, const double *gpeak, const float *ws,
+                           Py_ssize_t peak_lo, Py_ssize_t peak_hi, double always_unvoiced_below, const float *inv,
+                           long n, const PickParams *pp, double *freq, double *strength, double *relative) {
+    Py_ssize_t length = src->length;
+    Py_ssize_t top = pp->max_lag < pp->hi + pp->sinc_depth ? pp->max_lag : pp->hi + pp->sinc_depth;
     const Plan *plan = plan_for((int)n);
     /* two slots of a windowed frame and its lags: frames to search go through the transform in pairs */
     Py_ssize_t stride = length + top + 1;
-    buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
-    peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp.slots + 1));
+    float *buf = PyMem_Malloc(sizeof(float) * (size_t)(2 * stride));
+    Peak *peaks = PyMem_Malloc(sizeof(Peak) * (size_t)(pp->slots + 1));
     if (!plan || !buf || !peaks) {
+        PyMem_Free(buf);
+        PyMem_Free(peaks);
         if (!PyErr_Occurred()) PyErr_NoMemory();
-        goto release_sinc;
+        return -1;
     }
-    const float *ws = (const float *)window->buf, *inv = (const float *)inverse_r->buf;
-    const double *mean = (const double *)means->buf, *gpeak = (const double *)gpeaks->buf;
-    double *freq = (double *)fo->buf, *strength = (double *)so->buf, *relative = (double *)ro->buf;
     Py_ssize_t waiting = -1; /* a windowed frame in slot 0, not searched yet */
     float waiting_peak = 0.0f;
     for (Py_ssize_t k = 0; k <= rows; k++) {
         float *slot = buf + (waiting < 0 ? 0 : stride), local_peak = 0.0f;
         if (k < rows) {
-            const float *xs = (const float *)frames->buf + k * length;
-            float mean32 = (float)mean[k];
-            for (Py_ssize_t j = 0; j < length; j++) {
-                slot[j] = (xs[j] - mean32) * ws[j];
-                if (j >= peak_lo && j < peak_hi && fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
+            const float *xs = src->base + (src->starts ? (Py_ssize_t)src->starts[k] : k * length);
+            double mean = 0.0;
+            if (src->means) {
+                mean = src->means[k];
+            } else {
+                const float *ms = xs + src->mean_offset;
+                for (Py_ssize_t j = 0; j < src->mean_count; j++) mean += (double)ms[j];
+                mean /= (double)src->mean_count;
             }
+            float mean32 = (float)mean;
+            for (Py_ssize_t j = 0; j < length; j++) slot[j] = (xs[j] - mean32) * ws[j];
+            for (Py_ssize_t j = peak_lo; j < peak_hi; j++)
+                if (fabsf(slot[j]) > local_peak) local_peak = fabsf(slot[j]);
             double peak = (double)local_peak, g = gpeak[k];
             relative[k] = g > 0 ? (peak / g < 1.0 ? peak / g : 1.0) : 0.0;
             if (relative[k] < always_unvoiced_below) continue;
@@ -1077,22 +1152,110 @@ static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssiz
         }
         float *r0 = buf + length, *r1 = buf + stride + length;
         autocorrelate_pair(plan, buf, k < rows ? buf + stride : NULL, length, r0, r1, top + 1);
-        pick_from_autocorrelation(r0, top, waiting_peak, inv, &pp, peaks, freq + waiting * pp.slots,
-                                  strength + waiting * pp.slots);
+        pick_from_autocorrelation(r0, top, waiting_peak, inv, pp, peaks, freq + waiting * pp->slots,
+                                  strength + waiting * pp->slots);
         if (k < rows)
-            pick_from_autocorrelation(r1, top, local_peak, inv, &pp, peaks, freq + k * pp.slots,
-                                      strength + k * pp.slots);
+            pick_from_autocorrelation(r1, top, local_peak, inv, pp, peaks, freq + k * pp->slots,
+                                      strength + k * pp->slots);
         waiting = -1;
     }
-    result = Py_None;
-    Py_INCREF(result);
+    PyMem_Free(buf);
+    PyMem_Free(peaks);
+    return 0;
+}
+
+/* batch_candidates(frames, local_means, global_peaks, window, peak_lo, peak_hi, always_unvoiced_below,
+ * inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: frame_candidates for each
+ * row of a float32 matrix of raw frames (AutocorrelationPitch.candidates: centred in single precision as the
+ * numpy path does), written to rows of the zeroed float64 outputs (frames x slots) and relative_out.
+ *
+ * signal_candidates(samples, starts, mean_offset, mean_count, global_peaks, window, peak_lo, peak_hi,
+ * always_unvoiced_below, inverse_window_r, n, freq_out, strength_out, relative_out, *pick params) -> None: the
+ * same for the windows samples[start .. start + len(window)) of a float32 signal (int64 starts), each frame's
+ * local mean the mean of samples[start + mean_offset ..] over mean_count samples (summed in double precision):
+ * AutocorrelationPitch.frame_samples and candidates without the frame matrix. */
+static PyObject *search_batch(PyObject *const *args, Py_ssize_t nargs, int from_signal) {
+    const char *name = from_signal ? "signal_candidates" : "batch_candidates";
+    Py_ssize_t expected = from_signal ? 26 : 24, shift = from_signal ? 2 : 0; /* signal: 2 more leading args */
+    if (nargs != expected) {
+        PyErr_Format(PyExc_TypeError, "%s: expected %zd arguments", name, expected);
+        return NULL;
+    }
+    Py_ssize_t mean_offset = 0, mean_count = 0;
+    if (from_signal) {
+        mean_offset = PyLong_AsSsize_t(args[2]);
+        mean_count = PyLong_AsSsize_t(args[3]);
+    }
+    Py_ssize_t peak_lo = PyLong_AsSsize_t(args[4 + shift]), peak_hi = PyLong_AsSsize_t(args[5 + shift]);
+    double always_unvoiced_below = PyFloat_AsDouble(args[6 + shift]);
+    long n = PyLong_AsLong(args[8 + shift]);
+    if (PyErr_Occurred()) return NULL;
+    /* frames or samples, means or starts, peaks, window, 1 / r_w, freq_out, strength_out, relative_out */
+    Py_buffer bufs[8], sinc;
+    int got = 0;
+    static const int writable[8] = {0, 0, 0, 0, 0, 1, 1, 1};
+    const int index[8] = {0, 1, 2 + (int)shift, 3 + (int)shift, 7 + (int)shift, 9 + (int)shift, 10 + (int)shift,
+                          11 + (int)shift};
+    PyObject *result = NULL;
+    for (; got < 8; got++) {
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable[got] ? PyBUF_WRITABLE : 0);
+        if (PyObject_GetBuffer(args[index[got]], &bufs[got], flags) < 0) goto release;
+    }
+    PickParams pp;
+    if (parse_pick_params(args + 12 + shift, &pp, &sinc) < 0) goto release;
+    Py_buffer *frames = &bufs[0], *second = &bufs[1], *gpeaks = &bufs[2], *window = &bufs[3], *inverse_r = &bufs[4];
+    Py_buffer *fo = &bufs[5], *so = &bufs[6], *ro = &bufs[7];
+    Py_ssize_t length = window->len / (Py_ssize_t)sizeof(float);
+    Py_ssize_t rows = ro->len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t top = pp.max_lag < pp.hi + pp.sinc_depth ? pp.max_lag : pp.hi + pp.sinc_depth;
+    int ok = frames->itemsize == sizeof(float) && window->itemsize == sizeof(float) &&
+             inverse_r->itemsize == sizeof(float) && second->itemsize == 8 && second->len == ro->len &&
+             gpeaks->len == ro->len && fo->len == so->len && fo->len == rows * pp.slots * (Py_ssize_t)sizeof(double) &&
+             inverse_r->len / (Py_ssize_t)sizeof(float) > top && peak_lo >= 0 && peak_hi <= length &&
+             peak_hi > peak_lo && fft_length_ok(n, top + 1) && length + top + 1 <= n;
+    FrameSource src = {(const float *)frames->buf, length, NULL, NULL, mean_offset, mean_count};
+    if (ok && from_signal) { /* every window and mean span inside the samples */
+        Py_ssize_t nx = frames->len / (Py_ssize_t)sizeof(float);
+        const long long *starts = (const long long *)second->buf;
+        ok = second->format && !strchr(second->format, 'd') && mean_count > 0; /* int64, not float64 */
+        for (Py_ssize_t k = 0; ok && k < rows; k++) {
+            Py_ssize_t s0 = (Py_ssize_t)starts[k];
+            ok = s0 >= 0 && s0 + length <= nx && s0 + mean_offset >= 0 && s0 + mean_offset + mean_count <= nx;
+        }
+        src.starts = starts;
+    } else if (ok) {
+        ok = second->format && strchr(second->format, 'd') &&
+             frames->len == rows * length * (Py_ssize_t)sizeof(float);
+        src.means = (const double *)second->buf;
+    }
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s: expected float32 %s, %s, float64 peaks and relative_out (rows) and "
+                     "outputs (rows x slots), n a power of two or three times one", name,
+                     from_signal ? "samples holding every window and mean span" : "frames (rows x window)",
+                     from_signal ? "int64 starts" : "float64 means");
+        goto release_sinc;
+    }
+    if (candidates_core(&src, rows, (const double *)gpeaks->buf, (const float *)window->buf, peak_lo, peak_hi,
+                        always_unvoiced_below, (const float *)inverse_r->buf, n, &pp, (double *)fo->buf,
+                        (double *)so->buf, (double *)ro->buf) == 0) {
+        result = Py_None;
+        Py_INCREF(result);
+    }
 release_sinc:
     PyBuffer_Release(&sinc);
 release:
     for (int i = 0; i < got; i++) PyBuffer_Release(&bufs[i]);
-    PyMem_Free(buf);
-    PyMem_Free(peaks);
     return result;
+}
+
+static PyObject *batch_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    return search_batch(args, nargs, 0);
+}
+
+static PyObject *signal_candidates(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    return search_batch(args, nargs, 1);
 }
 
 /* ---------------------------------------------------------------------------------------------- */
@@ -1172,75 +1335,150 @@ static void level_sums(const double *restrict xs, const double *restrict ws, Py_
     *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
 }
 
+/* sum w y^2 alone (level_sums' first sum, the same partial sums): a curve without its mean subtracted */
+static double level_power(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient) {
+    double sq[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    if (coefficient == 0.0) {
+        for (; j + 4 <= nw; j += 4)
+            for (int l = 0; l < 4; l++) sq[l] += ws[j + l] * xs[j + l] * xs[j + l];
+    } else {
+        for (; j + 4 <= nw; j += 4) {
+            for (int l = 0; l < 4; l++) {
+                double y = xs[j + l] - coefficient * xs[j + l - 1];
+                sq[l] += ws[j + l] * y * y;
+            }
+        }
+    }
+    for (; j < nw; j++) {
+        double y = coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+        sq[0] += ws[j] * y * y;
+    }
+    return (sq[0] + sq[1]) + (sq[2] + sq[3]);
+}
+
 /* dB of a window's power sum over its weights (re (2e-5 Pa)^2, -300 dB below 1e-30), as intensity.py */
 static double level_db(double power, double weight) {
     double level = (power > 0.0 ? power : 0.0) / weight / 4e-10;
     return level < 1e-30 ? -300.0 : 10.0 * log10(level);
 }
 
+/* dB of the frame whose window starts at `start`, clipped to [first, valid_hi) (window_levels' per frame) */
+static double frame_level(const double *xs, const double *ws, Py_ssize_t nw, double window_sum, Py_ssize_t start,
+                          Py_ssize_t first, Py_ssize_t valid_hi, double coefficient, int subtract_mean) {
+    Py_ssize_t lo = start > first ? start : first, hi = start + nw < valid_hi ? start + nw : valid_hi;
+    if (hi <= lo) return -300.0;
+    if (lo == start && hi == start + nw && !subtract_mean) /* the whole window: one sum */
+        return level_db(level_power(xs + start, ws, nw, coefficient), window_sum);
+    if (lo == start && hi == start + nw) { /* the whole window: one pass */
+        double power, total, weighted;
+        level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
+        double mean = total / (double)nw; /* sum w (y - m)^2 with m the plain mean of the window */
+        power += -2.0 * mean * weighted + mean * mean * window_sum;
+        return level_db(power, window_sum);
+    }
+    /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
+    const double *wk = ws + (lo - start);
+    double mean = 0.0, power = 0.0, weight = 0.0;
+    if (subtract_mean) {
+        for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
+        mean /= (double)(hi - lo);
+    }
+    for (Py_ssize_t j = lo; j < hi; j++) {
+        double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
+        power += wk[j - lo] * y * y, weight += wk[j - lo];
+    }
+    return level_db(power, weight);
+}
+
+/* The plain curve's three sums (level_sums, coefficient 0) and the pre-emphasised curve's sum w y^2
+ * (level_power) of one whole window in one pass over its samples: the same partial sums, the same values. */
+static void level_pair_sums(const double *restrict xs, const double *restrict ws, Py_ssize_t nw, double coefficient,
+                            double *sq_out, double *sum_out, double *weighted_out, double *emphasized_out) {
+    double sq[4] = {0, 0, 0, 0}, sum[4] = {0, 0, 0, 0}, wsum[4] = {0, 0, 0, 0}, esq[4] = {0, 0, 0, 0};
+    Py_ssize_t j = 0;
+    for (; j + 4 <= nw; j += 4) {
+        for (int l = 0; l < 4; l++) {
+            double y = xs[j + l], wy = ws[j + l] * y, e = y - coefficient * xs[j + l - 1];
+            sq[l] += wy * y, sum[l] += y, wsum[l] += wy;
+            esq[l] += ws[j + l] * e * e;
+        }
+    }
+    for (; j < nw; j++) {
+        double y = xs[j], wy = ws[j] * y, e = y - coefficient * xs[j - 1];
+        sq[0] += wy * y, sum[0] += y, wsum[0] += wy;
+        esq[0] += ws[j] * e * e;
+    }
+    *sq_out = (sq[0] + sq[1]) + (sq[2] + sq[3]);
+    *sum_out = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    *weighted_out = (wsum[0] + wsum[1]) + (wsum[2] + wsum[3]);
+    *emphasized_out = (esq[0] + esq[1]) + (esq[2] + esq[3]);
+}
+
+/* window_levels(samples, centres, window, coefficient, subtract_mean, valid_lo, valid_hi, out
+ * [, emphasis, emphasized_out]): with the two last arguments also the pre-emphasised curve without its mean
+ * (coefficient `emphasis`, as a call with those settings would give), from the same pass over each window. */
 static PyObject *window_levels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 arguments");
+    if (nargs != 8 && nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "window_levels: expected 8 or 10 arguments");
         return NULL;
     }
-    double coefficient = PyFloat_AsDouble(args[3]);
+    int pair = nargs == 10;
+    double coefficient = PyFloat_AsDouble(args[3]), emphasis = pair ? PyFloat_AsDouble(args[8]) : 0.0;
     int subtract_mean = PyObject_IsTrue(args[4]);
     Py_ssize_t valid_lo = PyLong_AsSsize_t(args[5]), valid_hi = PyLong_AsSsize_t(args[6]);
     if (PyErr_Occurred() || subtract_mean < 0) return NULL;
-    Py_buffer x, c, w, o;
+    Py_buffer x, c, w, o, e;
     if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
     if (PyObject_GetBuffer(args[1], &c, PyBUF_C_CONTIGUOUS) < 0) goto fail_x;
     if (PyObject_GetBuffer(args[2], &w, PyBUF_C_CONTIGUOUS) < 0) goto fail_c;
     if (PyObject_GetBuffer(args[7], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_w;
+    if (PyObject_GetBuffer(pair ? args[9] : args[7], &e, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) goto fail_o;
     Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nw = w.len / (Py_ssize_t)sizeof(double);
     Py_ssize_t n = c.len / (Py_ssize_t)sizeof(long long), half = (nw - 1) / 2;
     /* the valid range within the samples; pre-emphasis needs the sample before each one used */
     Py_ssize_t first = valid_lo > (coefficient != 0.0) ? valid_lo : (coefficient != 0.0);
+    Py_ssize_t emphasis_first = valid_lo > (emphasis != 0.0) ? valid_lo : (emphasis != 0.0);
     if (valid_hi > nx) valid_hi = nx;
     if (x.itemsize != sizeof(double) || w.itemsize != sizeof(double) || c.itemsize != sizeof(long long) ||
-        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1) {
-        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and out, "
-                                          "int64 centres (as many as out)");
+        o.itemsize != sizeof(double) || o.len != n * (Py_ssize_t)sizeof(double) || nw % 2 != 1 ||
+        e.itemsize != sizeof(double) || e.len != o.len) {
+        PyErr_SetString(PyExc_ValueError, "window_levels: expected float64 samples, window (odd length) and outs, "
+                                          "int64 centres (as many as each out)");
+        PyBuffer_Release(&e);
         PyBuffer_Release(&o);
         goto fail_w;
     }
     const long long *centres = (const long long *)c.buf;
     const double *xs = (const double *)x.buf, *ws = (const double *)w.buf;
-    double *out = (double *)o.buf, window_sum = 0.0;
+    double *out = (double *)o.buf, *emphasized = (double *)e.buf, window_sum = 0.0;
     for (Py_ssize_t j = 0; j < nw; j++) window_sum += ws[j];
     for (Py_ssize_t k = 0; k < n; k++) {
-        Py_ssize_t start = (Py_ssize_t)centres[k] - half, lo = start > first ? start : first;
-        Py_ssize_t hi = start + nw < valid_hi ? start + nw : valid_hi;
-        if (hi <= lo) {
-            out[k] = -300.0;
-        } else if (lo == start && hi == start + nw) { /* the whole window: one pass */
-            double power, total, weighted;
-            level_sums(xs + start, ws, nw, coefficient, &power, &total, &weighted);
-            if (subtract_mean) { /* sum w (y - m)^2 with m the plain mean of the window */
+        Py_ssize_t start = (Py_ssize_t)centres[k] - half;
+        if (pair && coefficient == 0.0 && start >= first && start >= emphasis_first && start >= 1 &&
+            start + nw <= valid_hi) { /* both whole windows: one pass */
+            double power, total, weighted, emphasized_power;
+            level_pair_sums(xs + start, ws, nw, emphasis, &power, &total, &weighted, &emphasized_power);
+            if (subtract_mean) {
                 double mean = total / (double)nw;
                 power += -2.0 * mean * weighted + mean * mean * window_sum;
             }
             out[k] = level_db(power, window_sum);
-        } else { /* clipped at the signal's ends (a few frames): the mean first, as the numpy path */
-            const double *wk = ws + (lo - start);
-            double mean = 0.0, power = 0.0, weight = 0.0;
-            if (subtract_mean) {
-                for (Py_ssize_t j = lo; j < hi; j++) mean += coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j];
-                mean /= (double)(hi - lo);
-            }
-            for (Py_ssize_t j = lo; j < hi; j++) {
-                double y = (coefficient != 0.0 ? xs[j] - coefficient * xs[j - 1] : xs[j]) - mean;
-                power += wk[j - lo] * y * y, weight += wk[j - lo];
-            }
-            out[k] = level_db(power, weight);
+            emphasized[k] = level_db(emphasized_power, window_sum);
+            continue;
         }
+        out[k] = frame_level(xs, ws, nw, window_sum, start, first, valid_hi, coefficient, subtract_mean);
+        if (pair) emphasized[k] = frame_level(xs, ws, nw, window_sum, start, emphasis_first, valid_hi, emphasis, 0);
     }
+    PyBuffer_Release(&e);
     PyBuffer_Release(&o);
     PyBuffer_Release(&w);
     PyBuffer_Release(&c);
     PyBuffer_Release(&x);
     Py_RETURN_NONE;
+fail_o:
+    PyBuffer_Release(&o);
 fail_w:
     PyBuffer_Release(&w);
 fail_c:
@@ -1262,14 +1500,21 @@ typedef struct {
     double prominence, deep, deep_rise, shallow_rise;
 } TroughRule;
 
-/* ProgressiveSegmenter._closes_at_trough */
+/* ProgressiveSegmenter._closes_at_trough (active frames) and _inactive_closes (active = 0: a loud        */
+/* inactive frame k also closes at a qualifying trough, whatever its rise, if it is not below it and the   */
+/* piece from the trough to it is a fragment)                                                             */
 static int closes_at_trough(const TroughRule *rule, Py_ssize_t start, Py_ssize_t peak, double peak_db,
-                            Py_ssize_t trough, double trough_db, double level) {
+                            Py_ssize_t trough, double trough_db, double level, Py_ssize_t k, int active) {
     if (trough - start < rule->min_frames) return 0;
-    double depth = peak_db - trough_db, rise = level - trough_db;
-    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep)) return rise >= rule->deep_rise;
-    if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames) return 0;
-    return depth >= rule->prominence && rise >= rule->shallow_rise;
+    double depth = peak_db - trough_db, rise = level - trough_db, need;
+    if (depth >= (rule->prominence > rule->deep ? rule->prominence : rule->deep)) {
+        need = rule->deep_rise;
+    } else {
+        if (trough - peak < rule->radius || trough - start < rule->shallow_min_frames || depth < rule->prominence)
+            return 0;
+        need = rule->shallow_rise;
+    }
+    return rise >= need || (!active && rise >= 0.0 && k - trough < rule->min_frames);
 }
 
 static int append_span(PyObject *spans, Py_ssize_t start, Py_ssize_t end, Py_ssize_t peak, int at_start,
@@ -1326,7 +1571,8 @@ static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_
         double v = curve[k];
         if (!(voiced[k] && loud)) {
             if (in_run) {
-                if (loud && trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+                if (loud && trough >= 0 &&
+                    closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, k, 0)) {
                     if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
                     start_at_trough = 1, start = trough;
                 }
@@ -1341,7 +1587,7 @@ static PyObject *segment_frames(PyObject *self, PyObject *const *args, Py_ssize_
             peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
             continue;
         }
-        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v)) {
+        if (trough >= 0 && closes_at_trough(&rule, start, peak, peak_db, trough, trough_db, v, k, 1)) {
             if (append_span(spans, start, trough, peak, start_at_trough, 1) < 0) goto fail;
             start_at_trough = 1, start = trough;
             peak = k, peak_db = v, trough = -1, trough_db = INFINITY;
@@ -1363,11 +1609,126 @@ done:
     return spans;
 }
 
+/* ---------------------------------------------------------------------------------------------- */
+/* decimate(samples, first, count, factor, taps, out): out[m] = sum_t taps[t] samples[first + m factor - h + t] */
+/* (h = (len(taps) - 1) / 2): decimation.decimate_at, the filter evaluated at the kept positions only.     */
+static PyObject *decimate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "decimate: expected 6 arguments");
+        return NULL;
+    }
+    Py_ssize_t first = PyLong_AsSsize_t(args[1]), count = PyLong_AsSsize_t(args[2]);
+    Py_ssize_t factor = PyLong_AsSsize_t(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, t, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[4], &t, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&t);
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), nt = t.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t half = (nt - 1) / 2, start = first - half;
+    PyObject *result = NULL;
+    if (x.itemsize != sizeof(double) || t.itemsize != sizeof(double) || o.itemsize != sizeof(double) ||
+        nt % 2 != 1 || count < 1 || factor < 1 || o.len != count * (Py_ssize_t)sizeof(double) || start < 0 ||
+        start + (count - 1) * factor + nt > nx) {
+        PyErr_SetString(PyExc_ValueError, "decimate: expected float64 samples covering every output's taps, float64 "
+                                          "taps (odd length) and out (count)");
+    } else {
+        const double *xs = (const double *)x.buf + start, *ts = (const double *)t.buf;
+        double *out = (double *)o.buf;
+        for (Py_ssize_t m = 0; m < count; m++, xs += factor) {
+            double acc[4] = {0, 0, 0, 0};
+            Py_ssize_t j = 0;
+            for (; j + 4 <= nt; j += 4)
+                for (int l = 0; l < 4; l++) acc[l] += ts[j + l] * xs[j + l];
+            for (; j < nt; j++) acc[0] += ts[j] * xs[j];
+            out[m] = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        }
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&t);
+    PyBuffer_Release(&x);
+    return result;
+}
+
+/* running_peaks(samples, begin, ends, peak, decay, out) -> peak: for each frame j the running peak of       */
+/* ProsodyStream._running_peak_one: peak = decay * peak, then the max with |samples| over [from, ends[j])    */
+/* (from = begin, then the previous end; nothing when ends[j] <= from); returns the last peak.               */
+static PyObject *running_peaks(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "running_peaks: expected 6 arguments");
+        return NULL;
+    }
+    Py_ssize_t from = PyLong_AsSsize_t(args[1]);
+    double peak = PyFloat_AsDouble(args[3]), decay = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    Py_buffer x, e, o;
+    if (PyObject_GetBuffer(args[0], &x, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &e, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[5], &o, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&e);
+        PyBuffer_Release(&x);
+        return NULL;
+    }
+    Py_ssize_t nx = x.len / (Py_ssize_t)sizeof(double), n = e.len / (Py_ssize_t)sizeof(long long);
+    PyObject *result = NULL;
+    const long long *ends = (const long long *)e.buf;
+    int ok = x.itemsize == sizeof(double) && e.itemsize == sizeof(long long) && o.itemsize == sizeof(double) &&
+             o.len == n * (Py_ssize_t)sizeof(double) && from >= 0;
+    for (Py_ssize_t j = 0; ok && j < n; j++) ok = ends[j] <= nx;
+    if (!ok) {
+        PyErr_SetString(PyExc_ValueError, "running_peaks: expected float64 samples, int64 ends within them, a "
+                                          "float64 out per end, begin >= 0");
+    } else {
+        const double *xs = (const double *)x.buf;
+        double *out = (double *)o.buf;
+        for (Py_ssize_t j = 0; j < n; j++) {
+            peak *= decay;
+            Py_ssize_t stop = (Py_ssize_t)ends[j];
+            if (stop > from) {
+                double m = 0.0;
+                for (Py_ssize_t i = from; i < stop; i++) m = fabs(xs[i]) > m ? fabs(xs[i]) : m;
+                peak = peak > m ? peak : m;
+                from = stop;
+            }
+            out[j] = peak;
+        }
+        result = PyFloat_FromDouble(peak);
+    }
+    PyBuffer_Release(&o);
+    PyBuffer_Release(&e);
+    PyBuffer_Release(&x);
+    return result;
+}
+
 static PyMethodDef methods[] = {
+    {"local_scores", (PyCFunction)(void (*)(void))local_scores, METH_FASTCALL,
+     "Local scores and state frequencies of a batch of frames' candidates (pitch.local_scores)."},
+    {"frame_states", (PyCFunction)(void (*)(void))frame_states, METH_FASTCALL,
+     "(deltas, log2 F, F) of one frame's states from its candidate lists (pitch.frame_states)."},
+    {"decimate", (PyCFunction)(void (*)(void))decimate, METH_FASTCALL,
+     "The low-pass filter evaluated at every factor-th position (decimation.decimate_at)."},
+    {"running_peaks", (PyCFunction)(void (*)(void))running_peaks, METH_FASTCALL,
+     "The decaying running peak of |samples| up to each frame's end (ProsodyStream's, for a batch)."},
     {"frame_candidates", (PyCFunction)(void (*)(void))frame_candidates, METH_FASTCALL,
      "All of AutocorrelationPitch.candidate_lists for one frame: (frequencies, strengths, relative_peak)."},
     {"batch_candidates", (PyCFunction)(void (*)(void))batch_candidates, METH_FASTCALL,
      "frame_candidates for each row of a float32 frame matrix, into float64 outputs (candidates)."},
+    {"signal_candidates", (PyCFunction)(void (*)(void))signal_candidates, METH_FASTCALL,
+     "batch_candidates for windows of one float32 signal at given starts (frame_samples + candidates)."},
     {"window_sums", (PyCFunction)(void (*)(void))window_sums, METH_FASTCALL,
      "Weighted sums of one (optionally pre-emphasised) intensity window: (sum w y^2, sum y, sum w y)."},
     {"segment_frames", (PyCFunction)(void (*)(void))segment_frames, METH_FASTCALL,
