@@ -10,6 +10,7 @@
   <depend>rclpy</depend>
   <depend>rcl_interfaces</depend>
   <depend>builtin_interfaces</depend>
+  <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
