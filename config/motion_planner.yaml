@@ -36,8 +36,10 @@ motion_planner:
     # Safety margins: the planner uses velocity/acceleration limits x these factors, in (0, 1];
     # the check before sending always uses the full URDF limits. 0.8 on the acceleration: a position servo
     # overshoots a setpoint's acceleration switch by up to ~1.45x (bench/bench_fault_matrix.py measures the
-    # executed motion), so planned at 0.8x the executed acceleration stays within the URDF limit's 1.5x.
-    velocity_scale: 1.0
+    # executed motion), so planned at 0.8x the executed acceleration stays within the URDF limit's 1.5x. 0.9 on
+    # the velocity: the servo's overshoot of a fast approach took the GENEA library's strokes to 1.08x the
+    # velocity limit when planned at the full limit (executed /joint_states of its demo on the utterance).
+    velocity_scale: 0.9
     acceleration_scale: 0.8
     # --- output ---
     # "topic": JointTrajectory on joint_trajectory (the simulator, or remap to a joint_trajectory_controller's

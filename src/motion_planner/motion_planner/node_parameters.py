@@ -106,7 +106,7 @@ PARAMETERS = ParameterTable(
     Param("stroke_calm_floor", float, _BEHAVIOUR.stroke_calm_floor, "the next onset's beat in a beat's hold is no "
           "faster than it, down to this rank among the library's strokes (1: off)", range=(0.0, 1.0)),
     Param("seed", int, 0, "seed of the stochastic selection", range=(0, 2**31 - 1)),
-    Param("velocity_scale", float, 1.0, "plan with the velocity limits x this", range=(0.01, 1.0)),
+    Param("velocity_scale", float, 0.9, "plan with the velocity limits x this", range=(0.01, 1.0)),
     Param("acceleration_scale", float, 0.8, "plan with the acceleration limits x this", range=(0.01, 1.0)),
     Param("warn_interval_s", float, 5.0, "at most one warning per kind per interval", unit="s", range=_POSITIVE,
           read_only=False),
