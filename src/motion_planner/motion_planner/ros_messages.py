@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from gesture_interfaces.msg import MotionParameters
-from gesture_ros.cdr import ENCAPSULATION, CdrReader
+from gesture_ros.cdr import ENCAPSULATION, CdrReader, CdrWriter
 from gesture_ros.stamps import NS_PER_S, ns_to_time
 from motion_planner.segment_library import PARAMETER_NAMES
 from motion_planner.trajectory_stream import Chunk
@@ -69,24 +69,16 @@ def trajectory_cdr(chunk: Chunk, joint_names: Sequence[str], epoch_ns: int) -> b
 def _names_block(joint_names: tuple[str, ...]) -> tuple[bytes, int]:
     """The bytes after the header stamp up to the points' count (frame_id "", the joint names, padding), and
     where the points start modulo 8 (their layout depends on it)."""
-    out = bytearray()
-    offset = 8  # after the stamp
-
-    def put(data: bytes, align: int = 1) -> None:
-        nonlocal offset
-        pad = -offset % align
-        out.extend(bytes(pad) + data)
-        offset += pad + len(data)
-
-    put(struct.pack("<I", 1), 4)
-    put(b"\x00")  # frame_id: empty
-    put(struct.pack("<I", len(joint_names)), 4)
+    writer = CdrWriter()
+    writer.time(0, 0)  # the stamp's place: each message writes its own
+    writer.string("")  # frame_id
+    writer.u32(len(joint_names))
     for name in joint_names:
-        data = name.encode()
-        put(struct.pack("<I", len(data) + 1), 4)
-        put(data + b"\x00")
-    put(b"", 4)
-    return bytes(out), (offset + 4) % 8  # the points follow their count
+        writer.string(name)
+    writer.u32(0)  # the points' count's place (aligned to 4 after the names)
+    data = writer.bytes()
+    offset = len(data) - len(ENCAPSULATION)  # the points follow the count
+    return data[len(ENCAPSULATION) + 8:-4], offset % 8
 
 
 @functools.lru_cache(maxsize=8)
